@@ -1,0 +1,81 @@
+"""Controller configuration: one typed, validated object (defaults: the authors' parameters)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from htmpc.errors import ConfigError
+from htmpc.params import EffortWeights, RobotLimits, SoftConstraintParams
+
+LexForm = Literal["box", "cost"]
+"""Lexicographic constraint: ``box`` |e_k,p| <= |e*_k,p| (proposed) or ``cost`` J_i <= J_i* (baseline)."""
+
+
+@dataclass(frozen=True)
+class LineSearchParams:
+    """Backtracking line search: step t in {1, beta, beta^2, ...}, Armijo coefficient ``alpha``."""
+
+    beta: float = 0.5
+    alpha: float = 0.05
+    max_backtracks: int = 10
+
+    def __post_init__(self) -> None:
+        if not (0 < self.beta < 1 and 0 < self.alpha < 1 and self.max_backtracks >= 0):
+            raise ConfigError(f"LineSearchParams out of range: {self}")
+
+
+@dataclass(frozen=True)
+class QPSettings:
+    """Settings of the QP backend (Clarabel interior point by default)."""
+
+    backend: Literal["clarabel"] = "clarabel"
+    tolerance: float = 1e-6
+    max_iter: int = 100
+
+
+@dataclass(frozen=True)
+class HTMPCConfig:
+    """All parameters of the HTMPC controller.
+
+    Attributes:
+        horizon: N, prediction steps.
+        dt: discretisation step [s].
+        lex_form: lexicographic constraint formulation.
+        lex_tolerance: delta_i, allowed violation of each higher level's lexicographic constraint in
+            the line-search acceptance test [m for ``box``, cost units for ``cost``].
+        max_iter: SQP iterations per task per control step (MAX_ITER).
+        hessian_regularisation: added to the Gauss-Newton Hessian diagonal.
+    """
+
+    horizon: int = 10
+    dt: float = 0.1
+    lex_form: LexForm = "box"
+    lex_tolerance: float = 0.01
+    max_iter: int = 1
+    hessian_regularisation: float = 1e-6
+    line_search: LineSearchParams = field(default_factory=LineSearchParams)
+    qp: QPSettings = field(default_factory=QPSettings)
+    limits: RobotLimits = field(default_factory=RobotLimits)
+    effort: EffortWeights = field(default_factory=EffortWeights)
+    soft: SoftConstraintParams = field(default_factory=SoftConstraintParams)
+    weighted_sum: bool = False
+    """Baseline: one MPC minimising the sum of all tasks' costs instead of the hierarchy."""
+    max_fallback_steps: int = 5
+    """Consecutive failed steps served from the shifted previous plan before commanding a stop."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.horizon, int) and self.horizon >= 1):
+            raise ConfigError(f"horizon must be an integer >= 1, got {self.horizon!r}")
+        if not self.dt > 0:
+            raise ConfigError(f"dt must be > 0 s, got {self.dt}")
+        if self.lex_form not in ("box", "cost"):
+            raise ConfigError(f"lex_form must be 'box' or 'cost', got {self.lex_form!r}")
+        if not self.lex_tolerance >= 0:
+            raise ConfigError(f"lex_tolerance must be >= 0, got {self.lex_tolerance}")
+        if not (isinstance(self.max_iter, int) and self.max_iter >= 1):
+            raise ConfigError(f"max_iter must be an integer >= 1, got {self.max_iter!r}")
+        if not self.hessian_regularisation >= 0:
+            raise ConfigError("hessian_regularisation must be >= 0")
+        if self.max_fallback_steps < 0:
+            raise ConfigError("max_fallback_steps must be >= 0")

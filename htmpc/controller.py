@@ -1,0 +1,270 @@
+"""HTMPC (Algorithm 2 of the paper): one STMPC per task of the window, in priority order.
+
+Level l starts from level l-1's solution and is constrained lexicographically by the optimal errors
+of levels 1..l-1. The first level starts from the previous plan shifted by one step (zero appended) and
+re-predicted from the measured state.
+
+A failed or non-finite solve never becomes a command: a failure at level l > 1 keeps level l-1's plan;
+a failure at level 1 serves the shifted previous plan, and after ``max_fallback_steps`` consecutive
+failures (or with no previous plan) a plan that brakes every joint to rest.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from htmpc.codegen import BufferedFunction, CodegenSettings, compile_functions
+from htmpc.config import HTMPCConfig
+from htmpc.errors import ConfigError, InputError, SolverError
+from htmpc.layout import Layout, rollout
+from htmpc.model import CollisionModel, Kinematics, RobotModel
+from htmpc.params import NQ, NU, NX
+from htmpc.plan import Plan, stopping_plan
+from htmpc.qp import make_qp_solver
+from htmpc.sqp import LevelResult, LevelSolver, LexBound, Timings
+from htmpc.stmpc import LevelProblem, SymbolicModel, horizon_sqrt_weights
+from htmpc.tasks import BasePositionTask, EEPositionTask, TrackingTask
+from htmpc.validation import as_finite_array
+
+log = logging.getLogger(__name__)
+
+POSITION_SLACK = 0.5
+"""Measured positions may exceed the position bounds by this much [m | rad] before being rejected."""
+
+
+@dataclass(frozen=True)
+class LevelStatus:
+    """Per-level outcome of one control step."""
+
+    task: str
+    error: float
+    """Tracking error |e_0| at the measured state [m]."""
+    predicted_terminal_error: float
+    steps: tuple[float, ...]
+    qp_iterations: tuple[int, ...]
+    ok: bool
+
+
+@dataclass(frozen=True)
+class ControllerStatus:
+    """What one control step did, for logs and the controller's status message."""
+
+    t: float
+    levels: tuple[LevelStatus, ...]
+    timings: Timings
+    fallback: str | None = None
+    """None, ``"level_failed"`` (a lower level kept the plan of the level above), ``"shifted"`` or
+    ``"stop"``."""
+    message: str = ""
+
+    @property
+    def solve_time(self) -> float:
+        return self.timings.total
+
+
+@dataclass(frozen=True)
+class StepResult:
+    plan: Plan
+    status: ControllerStatus
+
+
+@dataclass
+class _Counters:
+    consecutive_failures: int = 0
+    fallbacks: int = 0
+    events: list[str] = field(default_factory=list)
+
+
+class HTMPC:
+    """The hierarchical-task MPC controller.
+
+    Args:
+        config: controller parameters (defaults are the authors').
+        robot: robot model; built from the UR10 URDF by default.
+        codegen: compile the CasADi functions to C (cached) or interpret them.
+
+    ``step(t, x, tasks)`` solves one control step for the measured state ``x`` = [q, v] (18) and the
+    task window ``tasks`` (highest priority first) and returns the plan and a status.
+    """
+
+    KINDS = {"ee": EEPositionTask, "base": BasePositionTask}
+
+    def __init__(self, config: HTMPCConfig | None = None, robot: RobotModel | None = None,
+                 codegen: CodegenSettings | None = None) -> None:
+        self.config = config or HTMPCConfig()
+        self.robot = robot or RobotModel(self.config.limits)
+        self.codegen = codegen or CodegenSettings()
+        self.layout = Layout(self.config.horizon)
+        kin = Kinematics(self.robot)
+        self._kin = kin
+        self._symbolic = SymbolicModel(kin, CollisionModel(), {"ee": kin.position("ee"), "base": kin.q[0:2]})
+        self._levels: dict[tuple[str, ...], LevelSolver] = {}
+        self._previous: Plan | None = None
+        self._u_prev = np.zeros(NU)
+        self._counters = _Counters()
+        self.last_levels: list[LevelResult] = []
+        """SQP results of every level solved in the last step (for inspection and tests)."""
+
+    # ----------------------------------------------------------------------------------------------
+    def prepare(self, kinds: Sequence[str]) -> None:
+        """Build (and compile) the level problems for a window of task kinds, e.g. ("ee", "base")."""
+        keys = [tuple(kinds)] if self.config.weighted_sum else [tuple(kinds[: l + 1]) for l in range(len(kinds))]
+        missing = [key for key in keys if key not in self._levels]
+        if not missing:
+            return
+        problems = [
+            LevelProblem(self._symbolic, self.config, k, self.config.lex_form, self.config.weighted_sum)
+            for k in missing
+        ]
+        functions = compile_functions([f for p in problems for f in (p.qp, p.merit)], self.codegen)
+        for i, (key, problem) in enumerate(zip(missing, problems, strict=True)):
+            qp_solver = make_qp_solver(problem.p_pattern, problem.a_pattern, problem.n_eq, self.config.qp)
+            self._levels[key] = LevelSolver(
+                problem, BufferedFunction(functions[2 * i]), BufferedFunction(functions[2 * i + 1]),
+                qp_solver, self.config,
+            )
+
+    def level_problem(self, kinds: Sequence[str]) -> LevelProblem:
+        """The STMPC problem solved at level ``len(kinds)`` for a window starting with ``kinds``."""
+        self.prepare(kinds)
+        return self._levels[tuple(kinds)].problem
+
+    def reset(self) -> None:
+        """Forget the previous plan and applied input (e.g. after the robot was stopped externally)."""
+        self._previous = None
+        self._u_prev = np.zeros(NU)
+        self._counters.consecutive_failures = 0
+
+    @property
+    def fallback_count(self) -> int:
+        return self._counters.fallbacks
+
+    # ----------------------------------------------------------------------------------------------
+    def _check_inputs(self, x: object, tasks: Sequence[TrackingTask]) -> np.ndarray:
+        x = as_finite_array(x, (NX,), "measured state x")
+        lim = self.config.limits
+        q = x[:NQ]
+        if np.any(q < lim.q_lower - POSITION_SLACK) or np.any(q > lim.q_upper + POSITION_SLACK):
+            bad = np.flatnonzero((q < lim.q_lower - POSITION_SLACK) | (q > lim.q_upper + POSITION_SLACK))
+            raise InputError(f"measured state: positions {bad.tolist()} are far outside the bounds: {q[bad]}")
+        if not tasks:
+            raise InputError("the task window is empty; give at least one task")
+        for task in tasks:
+            if task.kind not in self.KINDS:
+                raise ConfigError(f"task kind {task.kind!r} unknown; known kinds: {sorted(self.KINDS)}")
+        return x
+
+    def warm_start(self, x: np.ndarray, t: float) -> np.ndarray:
+        """Initial guess: the previous inputs shifted (zero appended), re-predicted from ``x``."""
+        n = self.config.horizon
+        if self._previous is None:
+            us = np.zeros((n, NU))
+        else:
+            us = np.vstack([self._previous.inputs[1:], np.zeros((1, NU))])
+        return self.layout.pack(rollout(x, us, self.config.dt), us)
+
+    def step(self, t: float, x: object, tasks: Sequence[TrackingTask]) -> StepResult:
+        """One control step at time ``t`` [s] from the measured state ``x`` for the window ``tasks``."""
+        x = self._check_inputs(x, tasks)
+        cfg, n = self.config, self.config.horizon
+        kinds = tuple(task.kind for task in tasks)
+        self.prepare(kinds)
+        refs, weights = [], []
+        for task in tasks:
+            r = task.horizon_reference(t, cfg.dt, n)
+            r = as_finite_array(r, (n + 1, task.dim), f"reference of task {task.name!r}")
+            refs.append(r.ravel())
+            weights.append(horizon_sqrt_weights(task.stage_weight, task.terminal_weight, n))
+
+        z = self.warm_start(x, t)
+        timings = Timings()
+        bounds: list[LexBound] = []
+        results: list[LevelResult] = []
+        fallback, message = None, ""
+        levels = [len(tasks)] if cfg.weighted_sum else range(1, len(tasks) + 1)
+        try:
+            for level in levels:
+                solver = self._levels[kinds[:level]]
+                p = self._params(solver.problem, refs[:level], weights[:level], bounds)
+                try:
+                    result = solver.solve(z, p, bounds, level)
+                except SolverError:
+                    if level == 1:
+                        raise
+                    fallback, message = "level_failed", f"level {level} ({tasks[level - 1].name}) failed"
+                    log.warning("HTMPC: %s; keeping the plan of level %d", message, level - 1)
+                    break
+                timings.add(result.timings)
+                if not np.all(np.isfinite(result.z)):
+                    raise SolverError("non-finite iterate", status="nonfinite", level=level)
+                z = result.z
+                results.extend([result] * (len(tasks) if cfg.weighted_sum else 1))
+                e_star = result.errors[level - 1]
+                bounds.append(LexBound(e_star, 0.5 * float(np.sum((weights[level - 1] * e_star.ravel()) ** 2)),
+                                       weights[level - 1]))
+        except SolverError as exc:
+            return self._fallback(t, x, tasks, timings, f"level {exc.level}: {exc}")
+
+        self.last_levels = results
+        us = self.layout.inputs(z).copy()
+        plan = Plan(t, cfg.dt, rollout(x, us, cfg.dt), us)
+        self._accept(plan)
+        solved = zip(tasks, results, strict=False)
+        levels = tuple(self._level_status(task, res, i) for i, (task, res) in enumerate(solved))
+        levels += tuple(self._unsolved_status(task, x, t) for task in tasks[len(results):])
+        return StepResult(plan, ControllerStatus(t, levels, timings, fallback, message))
+
+    # ----------------------------------------------------------------------------------------------
+    def _params(self, problem: LevelProblem, refs: list[np.ndarray], weights: list[np.ndarray],
+                bounds: list[LexBound]) -> np.ndarray:
+        layout = problem.params
+        p = np.empty(layout.size)
+        p[layout.u_prev] = self._u_prev
+        for sl, r in zip(layout.refs, refs, strict=True):
+            p[sl] = r
+        for sl, w in zip(layout.sqrt_weights, weights, strict=True):
+            p[sl] = w
+        for sl, bound in zip(layout.lex, bounds, strict=True):
+            p[sl] = np.abs(bound.errors[1:]).ravel() if problem.lex_form == "box" else bound.cost
+        return p
+
+    def _accept(self, plan: Plan) -> None:
+        self._previous = plan
+        self._u_prev = plan.inputs[0].copy()
+        self._counters.consecutive_failures = 0
+
+    def _fallback(self, t: float, x: np.ndarray, tasks: Sequence[TrackingTask], timings: Timings,
+                  reason: str) -> StepResult:
+        counters = self._counters
+        counters.consecutive_failures += 1
+        counters.fallbacks += 1
+        if self._previous is not None and counters.consecutive_failures <= self.config.max_fallback_steps:
+            plan, kind = self._previous.shifted(x, t), "shifted"
+        else:
+            plan, kind = stopping_plan(x, t, self.config.dt, self.config.horizon, self.config.limits), "stop"
+        if not plan.is_finite():  # cannot happen for a finite x, kept as the last line of defence
+            plan, kind = stopping_plan(x, t, self.config.dt, self.config.horizon, self.config.limits), "stop"
+        message = f"solve failed ({reason}); fallback: {kind}"
+        counters.events.append(message)
+        log.warning("HTMPC: %s", message)
+        self._previous = plan
+        self._u_prev = plan.inputs[0].copy()
+        levels = tuple(self._unsolved_status(task, x, t) for task in tasks)
+        return StepResult(plan, ControllerStatus(t, levels, timings, kind, message))
+
+    def _tracking_error(self, task: TrackingTask, q: np.ndarray, t: float) -> float:
+        point = q[0:2] if task.kind == "base" else self.robot.ee_position(q)
+        return float(np.linalg.norm(point - task.reference.at(t)))
+
+    @staticmethod
+    def _level_status(task: TrackingTask, res: LevelResult, index: int) -> LevelStatus:
+        e = res.errors[index]
+        return LevelStatus(task.name, float(np.linalg.norm(e[0])), float(np.linalg.norm(e[-1])),
+                           tuple(res.steps), tuple(res.qp_iterations), True)
+
+    def _unsolved_status(self, task: TrackingTask, x: np.ndarray, t: float) -> LevelStatus:
+        return LevelStatus(task.name, self._tracking_error(task, x[:NQ], t), float("nan"), (), (), False)

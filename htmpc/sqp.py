@@ -1,0 +1,153 @@
+"""SQP for one STMPC level: Gauss-Newton QP step, then a backtracking line search.
+
+A trial step t dz is accepted when it decreases the level's merit sufficiently (Armijo,
+merit(z + t dz) <= merit(z) + alpha t grad.dz) and keeps every higher level's lexicographic constraint
+within its tolerance delta (the only place delta enters):
+  box:  max_{k>=1, p} |e_i,kp(z + t dz)| - |e*_i,kp| <= delta
+  cost: J_i(z + t dz) - J_i* <= delta
+If no step of the backtracking sequence is accepted, the iterate is kept (t = 0). Trial points are
+re-predicted from x_0 and their inputs, so every iterate satisfies the dynamics exactly (the QP
+solver's equality residual, ~1e-6 per iteration, would otherwise accumulate).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from htmpc.codegen import BufferedFunction
+from htmpc.config import HTMPCConfig
+from htmpc.errors import SolverError
+from htmpc.layout import rollout
+from htmpc.params import NX
+from htmpc.qp import QPSolver
+from htmpc.stmpc import LevelProblem
+
+
+@dataclass(frozen=True)
+class LexBound:
+    """What level i leaves for the levels below: its optimal errors e*_i (N+1, s) and cost J*_i."""
+
+    errors: np.ndarray
+    cost: float
+    sqrt_weights: np.ndarray
+
+
+@dataclass
+class Timings:
+    """Wall time [s] spent per phase."""
+
+    linearise: float = 0.0
+    qp: float = 0.0
+    line_search: float = 0.0
+
+    def add(self, other: Timings) -> None:
+        self.linearise += other.linearise
+        self.qp += other.qp
+        self.line_search += other.line_search
+
+    @property
+    def total(self) -> float:
+        return self.linearise + self.qp + self.line_search
+
+
+@dataclass(frozen=True)
+class LevelResult:
+    """Outcome of the SQP at one level.
+
+    Attributes:
+        z: final iterate.
+        errors: residuals e_i at ``z`` for every level i <= l, each (N+1, s_i) [m].
+        merit: the level's objective at ``z``.
+        steps: accepted step size per SQP iteration (0 = line search rejected every trial).
+        qp_iterations: interior-point iterations per SQP iteration.
+    """
+
+    z: np.ndarray
+    errors: list[np.ndarray]
+    merit: float
+    steps: list[float]
+    qp_iterations: list[int]
+    timings: Timings = field(default_factory=Timings)
+
+
+class LevelSolver:
+    """Runs SQP iterations of one :class:`LevelProblem` with a persistent QP solver."""
+
+    def __init__(self, problem: LevelProblem, qp_fn: BufferedFunction, merit_fn: BufferedFunction,
+                 qp_solver: QPSolver, config: HTMPCConfig) -> None:
+        self.problem = problem
+        self.qp_fn = qp_fn
+        self.merit_fn = merit_fn
+        self.qp_solver = qp_solver
+        self.config = config
+        n1 = problem.layout.horizon + 1
+        self._dims = [(s.stop - s.start) // n1 for s in problem.params.refs]
+
+    def _project(self, z: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """Re-predict the states from ``x0`` and the inputs, removing the QP's equality residual."""
+        lay = self.problem.layout
+        lay.states(z)[:] = rollout(x0, lay.inputs(z), self.config.dt)
+        return z
+
+    def _evaluate_merit(self, z: np.ndarray, p: np.ndarray) -> tuple[float, list[np.ndarray]]:
+        out = self.merit_fn.evaluate(z, p)
+        n1 = self.problem.layout.horizon + 1
+        errors = [out[1 + i].reshape(n1, d).copy() for i, d in enumerate(self._dims)]
+        return float(out[0][0]), errors
+
+    def _lex_violation(self, errors: list[np.ndarray], bounds: list[LexBound]) -> float:
+        """Largest violation of the higher levels' lexicographic constraints (<= 0 when satisfied)."""
+        worst = -np.inf
+        for e, bound in zip(errors, bounds, strict=False):
+            if self.problem.lex_form == "box":
+                worst = max(worst, float(np.max(np.abs(e[1:]) - np.abs(bound.errors[1:]))))
+            else:
+                cost = 0.5 * float(np.sum((bound.sqrt_weights * e.ravel()) ** 2))
+                worst = max(worst, cost - bound.cost)
+        return worst
+
+    def solve(self, z0: np.ndarray, p: np.ndarray, bounds: list[LexBound], level: int) -> LevelResult:
+        """Run ``config.max_iter`` SQP iterations from ``z0`` with parameters ``p``."""
+        cfg, ls = self.config, self.config.line_search
+        timings = Timings()
+        z = z0.copy()
+        x0 = z0[:NX].copy()
+        t0 = time.perf_counter()
+        merit, errors = self._evaluate_merit(z, p)
+        timings.line_search += time.perf_counter() - t0
+        steps, qp_iters = [], []
+        for _ in range(cfg.max_iter):
+            t0 = time.perf_counter()
+            p_nz, q, a_nz, b = self.qp_fn.evaluate(z, p)
+            if not (np.all(np.isfinite(p_nz)) and np.all(np.isfinite(q)) and np.all(np.isfinite(a_nz))
+                    and np.all(np.isfinite(b))):
+                raise SolverError("non-finite QP data (linearisation)", status="nonfinite", level=level)
+            t1 = time.perf_counter()
+            try:
+                result = self.qp_solver.solve(p_nz, q, a_nz, b)
+            except SolverError as exc:
+                exc.level = level
+                raise
+            t2 = time.perf_counter()
+            dz = result.x
+            slope = float(q @ dz)
+            accepted = 0.0
+            step = 1.0
+            for _ in range(ls.max_backtracks + 1):
+                trial = self._project(z + step * dz, x0)
+                m_trial, e_trial = self._evaluate_merit(trial, p)
+                if (np.isfinite(m_trial) and m_trial <= merit + ls.alpha * step * slope
+                        and self._lex_violation(e_trial, bounds) <= cfg.lex_tolerance):
+                    z, merit, errors, accepted = trial, m_trial, e_trial, step
+                    break
+                step *= ls.beta
+            t3 = time.perf_counter()
+            timings.linearise += t1 - t0
+            timings.qp += t2 - t1
+            timings.line_search += t3 - t2
+            steps.append(accepted)
+            qp_iters.append(result.iterations)
+        return LevelResult(z=z, errors=errors, merit=merit, steps=steps, qp_iterations=qp_iters, timings=timings)

@@ -1,0 +1,228 @@
+"""The single-task MPC (STMPC) of one hierarchy level, as CasADi functions with fixed sparsity.
+
+Level l optimises task l's tracking cost plus the effort cost and the soft-constraint barriers, subject
+to the (linear, exact) dynamics, the fixed initial state and the lexicographic constraints of the
+levels above. For SQP it exposes, at an iterate z:
+
+* ``qp``: every datum of the Gauss-Newton QP in the step dz, as nonzero vectors of fixed sparsity
+  (P upper triangle, q, A, b in Clarabel's form ``A dz + s = b``, s in {0}^m_eq x R+^m_in);
+* ``merit``: the level's objective and the residuals e_i of every task i <= l, for the line search.
+
+Lexicographic constraints (i < l), linearised at z:
+  box  (proposed):  -|e*_i,kp| <= e_i,kp + J_i,kp dz <= |e*_i,kp|, k = 1..N
+  cost (baseline):   J_i + grad J_i . dz <= J_i*
+Their tolerance delta enters only the line-search acceptance test (see sqp.py), not these rows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from htmpc.barrier import relaxed_log_barrier
+from htmpc.config import HTMPCConfig, LexForm
+from htmpc.layout import Layout, discrete_dynamics
+from htmpc.model.collision import CollisionModel
+from htmpc.model.kinematics import Kinematics
+from htmpc.params import NQ, NU, NX
+
+
+@dataclass(frozen=True)
+class ParamLayout:
+    """Slices of the level's parameter vector p = [u_prev, (r_i, sqrt w_i) for i <= l, lex bounds]."""
+
+    u_prev: slice
+    refs: tuple[slice, ...]
+    sqrt_weights: tuple[slice, ...]
+    lex: tuple[slice, ...]
+    size: int
+
+
+def _csc(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """(row indices, column pointers, shape) of a CasADi sparsity, which is column-compressed too."""
+    return (
+        np.asarray(sparsity.row(), dtype=np.int64),
+        np.asarray(sparsity.colind(), dtype=np.int64),
+        (sparsity.size1(), sparsity.size2()),
+    )
+
+
+def _nonzeros(expr: ca.SX) -> ca.SX:
+    """The structural nonzeros of ``expr`` as a dense column (no copy in the graph)."""
+    return ca.sparsity_cast(expr, ca.Sparsity.dense(expr.nnz(), 1))
+
+
+class SymbolicModel:
+    """Symbolic pieces shared by all levels: tracked points per task kind and collision distances."""
+
+    def __init__(self, kin: Kinematics, collision: CollisionModel, point_exprs: dict[str, ca.SX]) -> None:
+        self.kin = kin
+        self.points = {kind: kin.function(f"point_{kind}", expr) for kind, expr in point_exprs.items()}
+        self.dims = {kind: expr.numel() for kind, expr in point_exprs.items()}
+        self.n_pairs = len(collision.pairs)
+        self.distances = kin.function("self_collision", collision.distances(kin)) if self.n_pairs else None
+
+
+class LevelProblem:
+    """CasADi functions of the STMPC at level ``len(kinds)`` for tasks of the given kinds.
+
+    Args:
+        sym: symbolic robot pieces.
+        config: controller configuration (horizon, dt, limits, weights, barriers).
+        kinds: task kinds of levels 1..l, e.g. ("ee", "base"); the last one is optimised here.
+        lex_form: lexicographic constraint formulation for the levels above.
+        weighted_sum: instead, optimise the sum of all the tasks' costs with no lexicographic
+            constraints (the single-MPC baseline).
+
+    Besides the functions, the symbolic problem is kept (``z``, ``p``, ``merit_expr``, ``a_eq``) so
+    that a general NLP solver can be pointed at exactly the same problem.
+    """
+
+    def __init__(self, sym: SymbolicModel, config: HTMPCConfig, kinds: tuple[str, ...], lex_form: LexForm,
+                 weighted_sum: bool = False):
+        self.kinds = kinds
+        self.lex_form = lex_form
+        self.weighted_sum = weighted_sum
+        n = config.horizon
+        self.layout = lay = Layout(n)
+        dims = [sym.dims[k] for k in kinds]
+
+        z = ca.SX.sym("z", lay.nz)
+        u_prev = ca.SX.sym("u_prev", NU)
+        refs = [ca.SX.sym(f"r{i}", d * (n + 1)) for i, d in enumerate(dims)]
+        sqrt_w = [ca.SX.sym(f"w{i}", d * (n + 1)) for i, d in enumerate(dims)]
+        n_lex = 0 if weighted_sum else len(kinds) - 1
+        lex_sizes = [(d * n if lex_form == "box" else 1) for d in dims[:n_lex]]
+        lex_par = [ca.SX.sym(f"lex{i}", s) for i, s in enumerate(lex_sizes)]
+        params = ca.vertcat(u_prev, *refs, *sqrt_w, *lex_par)
+        self.params = self._param_layout(dims, lex_sizes)
+
+        q = [z[lay.q_index(k)] for k in range(n + 1)]
+        v = [z[lay.v_index(k)] for k in range(n + 1)]
+        u = [z[lay.u_index(k)] for k in range(n)]
+        du = [u[0] - u_prev] + [u[k] - u[k - 1] for k in range(1, n)]
+
+        # Task residuals e_i,k = f_i(q_k) - r_i,k, stacked k-major.
+        errors = [
+            ca.vertcat(*[sym.points[kind](q[k]) for k in range(n + 1)]) - refs[i] for i, kind in enumerate(kinds)
+        ]
+
+        # Least-squares residuals: current task and effort (exact Hessian for the quadratic effort).
+        eff = config.effort
+        objective_levels = range(len(kinds)) if weighted_sum else [len(kinds) - 1]
+        res = [sqrt_w[i] * errors[i] for i in objective_levels]
+        for weights, seq in ((eff.velocity, v[:n]), (eff.acceleration, u), (eff.jerk, du)):
+            active = np.flatnonzero(weights > 0)
+            if active.size:
+                scale = ca.DM(np.sqrt(weights[active]))
+                res.extend(scale * s[active.tolist()] for s in seq)
+        rho = ca.vertcat(*res)
+
+        # Soft constraints h >= 0 through the relaxed log barrier.
+        lim = config.limits
+        bound_h = []
+        for k in range(1, n + 1):
+            bound_h += [q[k] - lim.q_lower, lim.q_upper - q[k], lim.v_max - v[k], v[k] + lim.v_max]
+        for k in range(n):
+            bound_h += [lim.a_max - u[k], u[k] + lim.a_max]
+            if config.soft.jerk_bounds:
+                jerk = du[k] / config.dt
+                bound_h += [lim.j_max - jerk, jerk + lim.j_max]
+        groups = [(ca.vertcat(*bound_h), config.soft.bounds)]
+        if config.soft.self_collision and sym.distances is not None:
+            margin = config.soft.collision_margin
+            col_h = ca.vertcat(*[sym.distances(q[k]) - margin for k in range(1, n + 1)])
+            groups.append((col_h, config.soft.collision))
+
+        merit = 0.5 * ca.sumsqr(rho)
+        jac_rho = ca.jacobian(rho, z)
+        hess = ca.mtimes(jac_rho.T, jac_rho)
+        grad = ca.mtimes(jac_rho.T, rho)
+        for h, bp in groups:
+            value, d1, d2 = relaxed_log_barrier(h, bp)
+            jac_h = ca.jacobian(h, z)
+            scaled = ca.mtimes(ca.diag(ca.sqrt(d2)), jac_h)
+            merit += ca.sum1(value)
+            hess += ca.mtimes(scaled.T, scaled)
+            grad += ca.mtimes(jac_h.T, d1)
+        hess += config.hessian_regularisation * ca.SX.eye(lay.nz)
+        p_upper = ca.triu(hess)
+
+        # Constraints: fixed initial state and dynamics (constant), then lexicographic rows.
+        a_eq, b_eq = self._dynamics_rows(lay, config.dt)
+        a_rows, b_rows = [ca.SX(a_eq)], [ca.SX(b_eq)]
+        for i in range(n_lex):
+            e_i = errors[i]
+            if lex_form == "box":
+                e_future = e_i[dims[i] :]  # k = 1..N; e_0 is fixed by x_0
+                jac = ca.jacobian(e_future, z)
+                bound = lex_par[i]
+                a_rows += [jac, -jac]
+                b_rows += [bound - e_future, bound + e_future]
+            else:
+                cost_i = 0.5 * ca.sumsqr(sqrt_w[i] * e_i)
+                a_rows.append(ca.jacobian(cost_i, z))
+                b_rows.append(lex_par[i] - cost_i)
+        a_mat = ca.vertcat(*a_rows)
+        b_vec = ca.densify(ca.vertcat(*b_rows))
+        self.n_eq = a_eq.shape[0]
+        self.n_ineq = a_mat.shape[0] - self.n_eq
+
+        self.z, self.p, self.merit_expr, self.errors = z, params, merit, errors
+        self.a_eq = a_eq
+        self.p_pattern = _csc(p_upper.sparsity())
+        self.a_pattern = _csc(a_mat.sparsity())
+        self.qp = ca.Function(
+            f"qp_{'sum_' if weighted_sum else ''}{'_'.join(kinds)}",
+            [z, params],
+            [_nonzeros(p_upper), ca.densify(grad), _nonzeros(a_mat), b_vec],
+            ["z", "p"],
+            ["P", "q", "A", "b"],
+        )
+        self.merit = ca.Function(
+            f"merit_{'sum_' if weighted_sum else ''}{'_'.join(kinds)}", [z, params], [merit, *errors], ["z", "p"],
+            ["merit"] + [f"e{i}" for i in range(len(kinds))],
+        )
+
+    @staticmethod
+    def _dynamics_rows(lay: Layout, dt: float) -> tuple[sp.csc_matrix, np.ndarray]:
+        """dx_0 = 0 and dx_{k+1} - A dx_k - B du_k = 0 (the iterate itself is dynamically feasible)."""
+        a, b = discrete_dynamics(dt)
+        n = lay.horizon
+        rows = sp.lil_matrix((NX * (n + 1), lay.nz))
+        rows[0:NX, 0:NX] = np.eye(NX)
+        for k in range(n):
+            r = slice(NX * (k + 1), NX * (k + 2))
+            rows[r, NX * (k + 1) : NX * (k + 2)] = np.eye(NX)
+            rows[r, NX * k : NX * (k + 1)] = -a
+            rows[r, lay.u_index(k)] = -b
+        mat = rows.tocsc()
+        mat.eliminate_zeros()
+        return mat, np.zeros(mat.shape[0])
+
+    def _param_layout(self, dims: list[int], lex_sizes: list[int]) -> ParamLayout:
+        n1 = self.layout.horizon + 1
+        pos = NU
+        refs, weights, lex = [], [], []
+        for d in dims:
+            refs.append(slice(pos, pos + d * n1))
+            pos += d * n1
+        for d in dims:
+            weights.append(slice(pos, pos + d * n1))
+            pos += d * n1
+        for s in lex_sizes:
+            lex.append(slice(pos, pos + s))
+            pos += s
+        return ParamLayout(slice(0, NU), tuple(refs), tuple(weights), tuple(lex), pos)
+
+
+def horizon_sqrt_weights(stage: np.ndarray, terminal: np.ndarray, horizon: int) -> np.ndarray:
+    """sqrt of Q for k < N and of P at k = N, stacked k-major, shape ((N+1) dim,)."""
+    w = np.vstack([np.tile(stage, (horizon, 1)), terminal[None, :]])
+    return np.sqrt(w).ravel()
+
+
+__all__ = ["LevelProblem", "ParamLayout", "SymbolicModel", "horizon_sqrt_weights", "NQ"]
