@@ -170,15 +170,10 @@ class HTMPC:
     def step(self, t: float, x: object, tasks: Sequence[TrackingTask]) -> StepResult:
         """One control step at time ``t`` [s] from the measured state ``x`` for the window ``tasks``."""
         x = self._check_inputs(x, tasks)
-        cfg, n = self.config, self.config.horizon
+        cfg = self.config
         kinds = tuple(task.kind for task in tasks)
         self.prepare(kinds)
-        refs, weights = [], []
-        for task in tasks:
-            r = task.horizon_reference(t, cfg.dt, n)
-            r = as_finite_array(r, (n + 1, task.dim), f"reference of task {task.name!r}")
-            refs.append(r.ravel())
-            weights.append(horizon_sqrt_weights(task.stage_weight, task.terminal_weight, n))
+        refs, weights = self.task_parameters(t, tasks)
 
         z = self.warm_start(x, t)
         timings = Timings()
@@ -189,7 +184,7 @@ class HTMPC:
         try:
             for level in levels:
                 solver = self._levels[kinds[:level]]
-                p = self._params(solver.problem, refs[:level], weights[:level], bounds)
+                p = self.level_parameters(solver.problem, refs[:level], weights[:level], bounds)
                 try:
                     result = solver.solve(z, p, bounds, level)
                 except SolverError:
@@ -219,8 +214,25 @@ class HTMPC:
         return StepResult(plan, ControllerStatus(t, levels, timings, fallback, message))
 
     # ----------------------------------------------------------------------------------------------
-    def _params(self, problem: LevelProblem, refs: list[np.ndarray], weights: list[np.ndarray],
-                bounds: list[LexBound]) -> np.ndarray:
+    def task_parameters(self, t: float, tasks: Sequence[TrackingTask]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Reference samples and sqrt weights over the horizon for each task, stacked k-major."""
+        n = self.config.horizon
+        refs, weights = [], []
+        for task in tasks:
+            r = task.horizon_reference(t, self.config.dt, n)
+            r = as_finite_array(r, (n + 1, task.dim), f"reference of task {task.name!r}")
+            refs.append(r.ravel())
+            weights.append(horizon_sqrt_weights(task.stage_weight, task.terminal_weight, n))
+        return refs, weights
+
+    @property
+    def u_prev(self) -> np.ndarray:
+        """The input applied last (enters the jerk bounds and the input-rate cost) [m/s^2 | rad/s^2]."""
+        return self._u_prev.copy()
+
+    def level_parameters(self, problem: LevelProblem, refs: list[np.ndarray], weights: list[np.ndarray],
+                         bounds: list[LexBound]) -> np.ndarray:
+        """Parameter vector of a level: last input, references, weights and lexicographic bounds."""
         layout = problem.params
         p = np.empty(layout.size)
         p[layout.u_prev] = self._u_prev

@@ -1,0 +1,149 @@
+"""Command line: ``htmpc sim`` (closed-loop square-wave run) and ``htmpc bench`` (timing benchmark)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from htmpc.config import HTMPCConfig
+from htmpc.errors import HTMPCError
+
+
+def _progress(label: str):
+    """A one-line progress bar on stderr (silent when stderr is not a terminal, except at the end)."""
+    interactive = sys.stderr.isatty()
+
+    def report(done: int, total: int) -> None:
+        if interactive or done == total:
+            bar = "#" * (30 * done // total)
+            end = "\n" if done == total else "\r"
+            sys.stderr.write(f"{label} [{bar:<30}] {done}/{total}{end}")
+            sys.stderr.flush()
+
+    return report
+
+
+def _config(args: argparse.Namespace) -> HTMPCConfig:
+    return HTMPCConfig(lex_form=args.lex_form, lex_tolerance=args.delta, max_iter=args.max_iter,
+                       weighted_sum=getattr(args, "weighted_sum", False))
+
+
+def _add_controller_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--lex-form", choices=("box", "cost"), default="box",
+                   help="lexicographic constraint: box |e| <= |e*| (proposed) or cost J <= J* (baseline)")
+    p.add_argument("--delta", type=float, default=0.01,
+                   help="lexicographic tolerance in the line search [m for box, cost units for cost] (0.01)")
+    p.add_argument("--max-iter", type=int, default=1, help="SQP iterations per task per step (MAX_ITER, 1)")
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    from htmpc.controller import HTMPC  # noqa: PLC0415  (keep --help fast)
+    from htmpc.plotting import plot_run  # noqa: PLC0415
+    from htmpc.sim import SimConfig, home_state, simulate, square_wave_tasks  # noqa: PLC0415
+
+    controller = HTMPC(_config(args))
+    tasks = square_wave_tasks(controller, peak=np.array(args.peak), preview=not args.waypoints)
+    sim_cfg = SimConfig(duration=args.duration, noise_std=args.noise, delay_steps=args.delay, seed=args.seed)
+    sys.stderr.write("preparing the controller (first run compiles and caches its C code)...\n")
+    controller.prepare([t.kind for t in tasks])
+    result = simulate(controller, tasks, home_state(controller), sim_cfg, progress=_progress("htmpc sim"))
+    summary = {"scenario": {"peak": list(args.peak), "duration_s": args.duration, "lex_form": args.lex_form,
+                            "delta": args.delta, "max_iter": args.max_iter, "noise_std": args.noise,
+                            "delay_steps": args.delay, "weighted_sum": args.weighted_sum,
+                            "waypoints": args.waypoints},
+               **result.summary()}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    series = {"t": result.t.tolist(), "q": result.x[:, :9].tolist(), "v": result.x[:, 9:].tolist(),
+              **{f"{n}_error": result.errors[:, i].tolist() for i, n in enumerate(result.task_names)},
+              "solve_time_s": result.solve_time.tolist(), "fallbacks": result.fallbacks}
+    (out / "timeseries.json").write_text(json.dumps(series))
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    plot = plot_run(result, out / "square_wave.png", title=f"HTMPC square wave, peak {tuple(args.peak)}")
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        ee, base, st = summary["ee_error_mm"], summary["base_error_mm"], summary["solve_time_ms"]["total"]
+        print(f"square wave {args.duration:.0f} s, {summary['steps']} control steps, {summary['fallbacks']} fallbacks")
+        print(f"  EE error   mean {ee['mean']:.2f} mm, std {ee['std']:.2f} mm, max {ee['max']:.2f} mm")
+        i8 = min(int(round(8.0 / 0.1)), len(result.t)) - 1
+        print(f"  base error at 8 s {result.errors[i8, 1]:.3f} m, final {base['final'] / 1e3:.3f} m")
+        print(f"  controller time per step: median {st['median']:.2f} ms, p99 {st['p99']:.2f} ms")
+        print(f"  wrote {out / 'summary.json'}, {out / 'timeseries.json'}, {plot}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from htmpc.bench import run_benchmark  # noqa: PLC0415
+
+    report = run_benchmark(_config(args), ipopt_every=args.ipopt_every, progress=_progress("htmpc bench"))
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        h, i = report["htmpc_step_ms"], report["ipopt"]
+        print(f"HTMPC per step over {report['steps']} steps (target median <= 3 ms, p99 <= 6 ms):")
+        for phase in ("linearise", "qp", "line_search", "total"):
+            print(f"  {phase:<12} median {h[phase]['median']:6.2f} ms   p99 {h[phase]['p99']:6.2f} ms")
+        print(f"IPOPT to convergence on {i['compared_steps']} of the steps: median {i['ipopt_step_ms']['median']:.1f}"
+              f" ms, {i['time_ratio_median']:.1f}x the one-iteration SQP")
+        for g in i["cost_gap_per_level"]:
+            print(f"  level {g['level']} cost gap (SQP - IPOPT): median {g['absolute']['median']:.2e}"
+                  f" ({100 * g['relative']['median']:.2f} % relative)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="htmpc",
+        description="Hierarchical-Task MPC for a 9-DoF mobile manipulator (Ridgeback + UR10). "
+                    "Runs the controller library without any middleware.",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("sim", help="closed-loop square-wave simulation (exact double integrator, 10 Hz control)",
+                         description="EE holds its home position (level 1) while the base tracks a 16 s square "
+                                     "wave (level 2): peak for 0-8 s, home for 8-16 s. Prints a summary and writes "
+                                     "summary.json, timeseries.json and square_wave.png to --out.")
+    _add_controller_options(sim)
+    sim.add_argument("--peak", type=float, nargs=2, default=(0.5278, -1.9324), metavar=("X", "Y"),
+                     help="base peak target [m] (default: the paper's Table I case)")
+    sim.add_argument("--duration", type=float, default=16.0, help="simulated time [s] (16)")
+    sim.add_argument("--noise", type=float, default=0.0, help="measurement noise std on q and v (0)")
+    sim.add_argument("--delay", type=int, default=0, help="actuation delay in control periods (0)")
+    sim.add_argument("--seed", type=int, default=0, help="noise seed (0)")
+    sim.add_argument("--weighted-sum", action="store_true", help="baseline: one MPC on the sum of both costs")
+    sim.add_argument("--waypoints", action="store_true", help="baseline HTMPC_WPT: no preview of the base reference")
+    sim.add_argument("--out", default="results/sim", help="output folder (results/sim)")
+    sim.add_argument("--json", action="store_true", help="print the summary as JSON")
+    sim.set_defaults(func=cmd_sim)
+
+    bench = sub.add_parser("bench", help="per-step compute time in closed loop, beside IPOPT on the same problems",
+                           description="Times every HTMPC step of the 16 s square-wave run (linearisation / QP / "
+                                       "line search) and solves the same two-level lexicographic sequence to "
+                                       "convergence with IPOPT every K-th step for the time ratio and cost gap.")
+    _add_controller_options(bench)
+    bench.add_argument("--ipopt-every", type=int, default=4, metavar="K", help="IPOPT comparison every K steps (4)")
+    bench.add_argument("--json", action="store_true", help="print the full report as JSON")
+    bench.set_defaults(func=cmd_bench, weighted_sum=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.func(args)
+    except HTMPCError as exc:
+        print(f"htmpc: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
