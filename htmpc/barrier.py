@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import casadi as ca
 
-from htmpc.params import BarrierParams
 
+def relaxed_log_barrier(h: ca.SX, mu: ca.SX | float, zeta: ca.SX | float) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Elementwise value, first and second derivative of the relaxed barrier at ``h``.
 
-def relaxed_log_barrier(h: ca.SX, p: BarrierParams) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """Elementwise value, first and second derivative of the relaxed barrier at ``h``."""
-    mu, zeta = p.mu, p.zeta
+    ``mu`` (weight) and ``zeta`` (switching point, > 0) may be symbolic parameters.
+    """
     inside = h >= zeta
     h_safe = ca.fmax(h, zeta)  # keeps log and 1/h finite on the branch that is not taken
     value = ca.if_else(

@@ -26,7 +26,7 @@ from htmpc.params import NQ, NU, NX
 from htmpc.plan import Plan, stopping_plan
 from htmpc.qp import make_qp_solver
 from htmpc.sqp import LevelResult, LevelSolver, LexBound, Timings
-from htmpc.stmpc import LevelProblem, SymbolicModel, horizon_sqrt_weights
+from htmpc.stmpc import LevelProblem, SymbolicModel, constants_vector, horizon_sqrt_weights
 from htmpc.tasks import BasePositionTask, EEPositionTask, TrackingTask
 from htmpc.validation import as_finite_array
 
@@ -106,6 +106,7 @@ class HTMPC:
         self._previous: Plan | None = None
         self._u_prev = np.zeros(NU)
         self._counters = _Counters()
+        self._constants = constants_vector(self.config)
         self.last_levels: list[LevelResult] = []
         """SQP results of every level solved in the last step (for inspection and tests)."""
 
@@ -242,6 +243,7 @@ class HTMPC:
             p[sl] = w
         for sl, bound in zip(layout.lex, bounds, strict=True):
             p[sl] = np.abs(bound.errors[1:]).ravel() if problem.lex_form == "box" else bound.cost
+        p[layout.constants] = self._constants
         return p
 
     def _accept(self, plan: Plan) -> None:

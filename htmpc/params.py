@@ -121,4 +121,5 @@ class SoftConstraintParams:
     collision_margin: float = 0.05
     """Required signed distance between collision spheres [m]."""
     self_collision: bool = True
+    """False sets the collision barrier weight to zero (the compiled functions are shared)."""
     jerk_bounds: bool = True

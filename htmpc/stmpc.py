@@ -32,13 +32,51 @@ from htmpc.params import NQ, NU, NX
 
 @dataclass(frozen=True)
 class ParamLayout:
-    """Slices of the level's parameter vector p = [u_prev, (r_i, sqrt w_i) for i <= l, lex bounds]."""
+    """Slices of a level's parameter vector p = [u_prev, (r_i, sqrt w_i) for i <= l, lex bounds, constants]."""
 
     u_prev: slice
     refs: tuple[slice, ...]
     sqrt_weights: tuple[slice, ...]
     lex: tuple[slice, ...]
+    constants: slice
     size: int
+
+
+# Numeric settings passed as parameters rather than baked into the generated code, so that one compiled
+# set of functions serves every configuration with the same horizon, step and constraint structure.
+_CONSTANTS: tuple[tuple[str, int], ...] = (
+    ("q_lower", NQ), ("q_upper", NQ), ("v_max", NQ), ("a_max", NU), ("j_max", NU),
+    ("sqrt_velocity_weight", NQ), ("sqrt_acceleration_weight", NU), ("sqrt_jerk_weight", NU),
+    ("bounds_mu", 1), ("bounds_zeta", 1), ("collision_mu", 1), ("collision_zeta", 1),
+    ("collision_margin", 1), ("hessian_regularisation", 1),
+)
+N_CONSTANTS = sum(size for _, size in _CONSTANTS)
+
+
+def constants_vector(config: HTMPCConfig) -> np.ndarray:
+    """The numeric settings of ``config`` in the order the level functions expect them.
+
+    With ``soft.self_collision`` off the collision barrier weight is zero (same functions, no effect).
+    """
+    lim, eff, soft = config.limits, config.effort, config.soft
+    values = {
+        "q_lower": lim.q_lower, "q_upper": lim.q_upper, "v_max": lim.v_max, "a_max": lim.a_max,
+        "j_max": lim.j_max, "sqrt_velocity_weight": np.sqrt(eff.velocity),
+        "sqrt_acceleration_weight": np.sqrt(eff.acceleration), "sqrt_jerk_weight": np.sqrt(eff.jerk),
+        "bounds_mu": soft.bounds.mu, "bounds_zeta": soft.bounds.zeta,
+        "collision_mu": soft.collision.mu if soft.self_collision else 0.0,
+        "collision_zeta": soft.collision.zeta, "collision_margin": soft.collision_margin,
+        "hessian_regularisation": config.hessian_regularisation,
+    }
+    return np.concatenate([np.atleast_1d(np.asarray(values[name], dtype=float)) for name, _ in _CONSTANTS])
+
+
+def _unpack_constants(c: ca.SX) -> dict[str, ca.SX]:
+    out, pos = {}, 0
+    for name, size in _CONSTANTS:
+        out[name] = c[pos : pos + size]
+        pos += size
+    return out
 
 
 def _csc(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
@@ -97,7 +135,9 @@ class LevelProblem:
         n_lex = 0 if weighted_sum else len(kinds) - 1
         lex_sizes = [(d * n if lex_form == "box" else 1) for d in dims[:n_lex]]
         lex_par = [ca.SX.sym(f"lex{i}", s) for i, s in enumerate(lex_sizes)]
-        params = ca.vertcat(u_prev, *refs, *sqrt_w, *lex_par)
+        consts = ca.SX.sym("c", N_CONSTANTS)
+        c = _unpack_constants(consts)
+        params = ca.vertcat(u_prev, *refs, *sqrt_w, *lex_par, consts)
         self.params = self._param_layout(dims, lex_sizes)
 
         q = [z[lay.q_index(k)] for k in range(n + 1)]
@@ -111,44 +151,39 @@ class LevelProblem:
         ]
 
         # Least-squares residuals: current task and effort (exact Hessian for the quadratic effort).
-        eff = config.effort
         objective_levels = range(len(kinds)) if weighted_sum else [len(kinds) - 1]
         res = [sqrt_w[i] * errors[i] for i in objective_levels]
-        for weights, seq in ((eff.velocity, v[:n]), (eff.acceleration, u), (eff.jerk, du)):
-            active = np.flatnonzero(weights > 0)
-            if active.size:
-                scale = ca.DM(np.sqrt(weights[active]))
-                res.extend(scale * s[active.tolist()] for s in seq)
+        for name, seq in (("sqrt_velocity_weight", v[:n]), ("sqrt_acceleration_weight", u),
+                          ("sqrt_jerk_weight", du)):
+            res.extend(c[name] * s for s in seq)
         rho = ca.vertcat(*res)
 
         # Soft constraints h >= 0 through the relaxed log barrier.
-        lim = config.limits
         bound_h = []
         for k in range(1, n + 1):
-            bound_h += [q[k] - lim.q_lower, lim.q_upper - q[k], lim.v_max - v[k], v[k] + lim.v_max]
+            bound_h += [q[k] - c["q_lower"], c["q_upper"] - q[k], c["v_max"] - v[k], v[k] + c["v_max"]]
         for k in range(n):
-            bound_h += [lim.a_max - u[k], u[k] + lim.a_max]
+            bound_h += [c["a_max"] - u[k], u[k] + c["a_max"]]
             if config.soft.jerk_bounds:
                 jerk = du[k] / config.dt
-                bound_h += [lim.j_max - jerk, jerk + lim.j_max]
-        groups = [(ca.vertcat(*bound_h), config.soft.bounds)]
-        if config.soft.self_collision and sym.distances is not None:
-            margin = config.soft.collision_margin
-            col_h = ca.vertcat(*[sym.distances(q[k]) - margin for k in range(1, n + 1)])
-            groups.append((col_h, config.soft.collision))
+                bound_h += [c["j_max"] - jerk, jerk + c["j_max"]]
+        groups = [(ca.vertcat(*bound_h), c["bounds_mu"], c["bounds_zeta"])]
+        if sym.distances is not None:
+            col_h = ca.vertcat(*[sym.distances(q[k]) - c["collision_margin"] for k in range(1, n + 1)])
+            groups.append((col_h, c["collision_mu"], c["collision_zeta"]))
 
         merit = 0.5 * ca.sumsqr(rho)
         jac_rho = ca.jacobian(rho, z)
         hess = ca.mtimes(jac_rho.T, jac_rho)
         grad = ca.mtimes(jac_rho.T, rho)
-        for h, bp in groups:
-            value, d1, d2 = relaxed_log_barrier(h, bp)
+        for h, mu, zeta in groups:
+            value, d1, d2 = relaxed_log_barrier(h, mu, zeta)
             jac_h = ca.jacobian(h, z)
             scaled = ca.mtimes(ca.diag(ca.sqrt(d2)), jac_h)
             merit += ca.sum1(value)
             hess += ca.mtimes(scaled.T, scaled)
             grad += ca.mtimes(jac_h.T, d1)
-        hess += config.hessian_regularisation * ca.SX.eye(lay.nz)
+        hess += c["hessian_regularisation"] * ca.SX.eye(lay.nz)
         p_upper = ca.triu(hess)
 
         # Constraints: fixed initial state and dynamics (constant), then lexicographic rows.
@@ -216,7 +251,8 @@ class LevelProblem:
         for s in lex_sizes:
             lex.append(slice(pos, pos + s))
             pos += s
-        return ParamLayout(slice(0, NU), tuple(refs), tuple(weights), tuple(lex), pos)
+        constants = slice(pos, pos + N_CONSTANTS)
+        return ParamLayout(slice(0, NU), tuple(refs), tuple(weights), tuple(lex), constants, constants.stop)
 
 
 def horizon_sqrt_weights(stage: np.ndarray, terminal: np.ndarray, horizon: int) -> np.ndarray:
@@ -225,4 +261,4 @@ def horizon_sqrt_weights(stage: np.ndarray, terminal: np.ndarray, horizon: int) 
     return np.sqrt(w).ravel()
 
 
-__all__ = ["LevelProblem", "ParamLayout", "SymbolicModel", "horizon_sqrt_weights", "NQ"]
+__all__ = ["LevelProblem", "ParamLayout", "SymbolicModel", "constants_vector", "horizon_sqrt_weights"]

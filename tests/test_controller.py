@@ -43,11 +43,11 @@ def test_single_task_sqp_converges_to_ipopt_optimum():
 
     problem = controller.level_problem(["ee"])
     n = controller.config.horizon
-    p = np.concatenate([np.zeros(9), np.tile(target, n + 1),
-                        horizon_sqrt_weights(task.stage_weight, task.terminal_weight, n)])
+    weights = horizon_sqrt_weights(task.stage_weight, task.terminal_weight, n)
+    controller.reset()  # parameters of the first step: no previous input
+    p = controller.level_parameters(problem, [np.tile(target, n + 1)], [weights], [])
     z_ipopt, f_ipopt = _ipopt_solve(problem, x0, p, controller.warm_start(x0, 0.0) * 0 + sqp.z)
     # Start IPOPT from the cold warm start too: both must land on the same local optimum.
-    controller.reset()
     z_cold, f_cold = _ipopt_solve(problem, x0, p, controller.warm_start(x0, 0.0))
     assert f_cold == pytest.approx(f_ipopt, rel=1e-7)
     assert sqp.merit == pytest.approx(f_ipopt, rel=1e-6)
