@@ -8,33 +8,30 @@ the base coordinates are world-frame (planar holonomic: slide x, slide y, hinge 
 
 import math
 
-BASE_JOINT_NAMES: tuple[str, ...] = ("base_x", "base_y", "base_yaw")
-ARM_JOINT_NAMES: tuple[str, ...] = (
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-)
+from htmpc.model import robot as _controller_model
+from htmpc.params import Q_HOME as _Q_HOME
+from htmpc.params import RobotLimits
+
+# Shared with the controller's model so that the two never drift apart.
+BASE_JOINT_NAMES: tuple[str, ...] = _controller_model.BASE_JOINTS
+ARM_JOINT_NAMES: tuple[str, ...] = _controller_model.ARM_JOINTS
 JOINT_NAMES: tuple[str, ...] = BASE_JOINT_NAMES + ARM_JOINT_NAMES
 NUM_BASE_DOF = len(BASE_JOINT_NAMES)
 NUM_DOF = len(JOINT_NAMES)
 
-ARM_HOME = (math.pi / 2, -math.pi / 4, math.pi / 2, -math.pi / 4, math.pi / 2, 0.417 * math.pi)
-Q_HOME: tuple[float, ...] = (0.0, 0.0, 0.0) + ARM_HOME
+Q_HOME: tuple[float, ...] = tuple(float(v) for v in _Q_HOME)
 """Home configuration [m, m, rad, rad x 6]: base at the world origin, arm in its home pose."""
 
-VELOCITY_BOUNDS: tuple[float, ...] = (1.1, 1.1, 2.0, 2.0, 2.0, 3.0, 3.0, 3.0, 3.0)
+VELOCITY_BOUNDS: tuple[float, ...] = tuple(float(v) for v in RobotLimits().v_max)
 """Symmetric velocity bounds [m/s, m/s, rad/s, rad/s x 6], world-frame base rates."""
 
-ARM_MOUNT_POSITION_M: tuple[float, float, float] = (0.27, 0.01, 0.6658)
+ARM_MOUNT_POSITION_M: tuple[float, float, float] = tuple(float(v) for v in _controller_model.ARM_MOUNT_XYZ)
 """Position of the UR10 URDF ``base_link`` in the mobile-base frame [m]."""
-ARM_MOUNT_YAW_RAD = -math.pi / 2
+ARM_MOUNT_YAW_RAD = _controller_model.ARM_MOUNT_YAW
 """Rotation of the UR10 URDF ``base_link`` about the mobile-base z axis [rad]."""
 
 TOOL_FRAME = "tool0"
-EE_OFFSET_M = 0.29
+EE_OFFSET_M = _controller_model.EE_OFFSET
 """Distance of the end-effector point (the gripped object) along the tool0 z axis [m]."""
 
 RIDGEBACK_SIZE_M: tuple[float, float, float] = (0.96, 0.793, 0.296)

@@ -6,11 +6,12 @@ MuJoCo model and the controller's Pinocchio model share one source of truth.
 """
 
 import functools
-import importlib.metadata
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
+from htmpc.errors import ModelError
+from htmpc.model.robot import ur10_urdf_path
 from simplant.errors import PlantError
 from simplant.pose import Pose, Vec3
 from simplant.robot import ARM_JOINT_NAMES, TOOL_FRAME
@@ -74,17 +75,11 @@ class Ur10Description:
 
 
 def find_ur10_urdf() -> Path:
-    """Locate ``ur10_robot.urdf`` among the installed files of the example-robot-data distribution."""
+    """The UR10 URDF of example-robot-data, the same file the controller's Pinocchio model loads."""
     try:
-        files = importlib.metadata.distribution(DISTRIBUTION).files or []
-    except importlib.metadata.PackageNotFoundError as exc:
-        raise PlantError(f"the '{DISTRIBUTION}' package is not installed; it provides the UR10 URDF") from exc
-    for file in files:
-        if PurePosixPath(file.as_posix()).parts[-len(URDF_SUFFIX.parts) :] == URDF_SUFFIX.parts:
-            path = Path(str(file.locate())).resolve()
-            if path.is_file():
-                return path
-    raise PlantError(f"'{URDF_SUFFIX}' is not among the installed files of '{DISTRIBUTION}'")
+        return ur10_urdf_path()
+    except ModelError as exc:
+        raise PlantError(str(exc)) from exc
 
 
 @functools.cache
