@@ -1,0 +1,372 @@
+"""htmpc_stack.node over real Zenoh: a router and peer nodes on a free loopback port, no mocks."""
+
+import json
+import math
+import os
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+import pytest
+import zenoh
+
+from htmpc_stack.keys import Keys
+from htmpc_stack.messages import (
+    ArmJointState,
+    ArmJointVelocityCommand,
+    BasePose,
+    MessageError,
+    NodeStatus,
+    TrackedBody,
+    decode,
+)
+from htmpc_stack.node import Node, NodeConfig, TickSchedule
+from htmpc_stack.zconfig import SessionConfig, loopback_endpoint, open_session, peer_config, router_config
+
+LEASE_MS = 1000  # a frozen peer's tokens vanish after 1 s, not 10
+KEYS = Keys("mm1")
+Q_HOME = (math.pi / 2, -math.pi / 4, math.pi / 2, -math.pi / 4, math.pi / 2, 0.417 * math.pi)
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.fixture
+def router() -> Iterator[str]:
+    """The endpoint of a router session listening on a free loopback port."""
+    endpoint = loopback_endpoint(free_port())
+    session = open_session(router_config([endpoint], lease_ms=LEASE_MS, scouting_delay_ms=0))
+    yield endpoint
+    session.close()
+
+
+@pytest.fixture
+def observer(router: str) -> Iterator[zenoh.Session]:
+    """A plain peer session for the test itself to watch and inject traffic."""
+    session = open_session(fast_peer(router))
+    yield session
+    session.close()
+
+
+def fast_peer(router: str) -> SessionConfig:
+    """A peer of ``router`` that opens without waiting for discovery (scouting delay 0)."""
+    return peer_config([router], lease_ms=LEASE_MS, scouting_delay_ms=0)
+
+
+def node_config(router: str, name: str, rate_hz: float = 100.0) -> NodeConfig:
+    return NodeConfig(name=name, rate_hz=rate_hz, session=fast_peer(router), status_period_s=0.2)
+
+
+def wait_until(
+    condition: Callable[[], object], what: str, *, retry: Callable[[], None] | None = None, timeout_s: float = 5.0
+) -> None:
+    """Poll ``condition``, calling ``retry`` first each time (a put before discovery is lost)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if retry is not None:
+            retry()
+        if condition():
+            return
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(0.005)
+
+
+@contextmanager
+def running(node: Node) -> Iterator[Node]:
+    """Run ``node`` on a thread; stop it and re-raise its failure on exit."""
+    errors: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            node.run(handle_signals=False)
+        except BaseException as error:
+            errors.append(error)
+
+    thread = threading.Thread(target=target, name=node.config.name)
+    thread.start()
+    try:
+        yield node
+    finally:
+        node.stop()
+        thread.join(timeout=5.0)
+        assert not thread.is_alive(), f"{node.config.name} did not stop"
+    if errors:
+        raise errors[0]
+
+
+@contextmanager
+def collecting(session: zenoh.Session, key: str, *, liveliness: bool = False) -> Iterator[list[zenoh.Sample]]:
+    """Samples (or liveliness changes, with history) on ``key``, gathered from Zenoh's thread."""
+    samples: list[zenoh.Sample] = []
+    if liveliness:
+        subscriber = session.liveliness().declare_subscriber(key, samples.append, history=True)
+    else:
+        subscriber = session.declare_subscriber(key, samples.append)
+    try:
+        yield samples
+    finally:
+        subscriber.undeclare()
+
+
+class ArmDriver(Node):
+    """Publishes the arm state every tick, receives velocity commands, counts shutdowns."""
+
+    def __init__(self, config: NodeConfig) -> None:
+        super().__init__(config)
+        self.state = self.publisher(self.keys.state_arm_joints, ArmJointState)
+        self.commands = self.subscribe(self.keys.cmd_arm_joint_velocity, ArmJointVelocityCommand)
+        self.shutdowns = 0
+
+    def step(self) -> None:
+        self.state.publish(q=Q_HOME, qd=(0.0,) * 6)
+
+    def on_shutdown(self) -> None:
+        self.shutdowns += 1
+
+
+class Controller(Node):
+    """Commands joint velocities proportional to the seq of the latest arm state it received."""
+
+    def __init__(self, config: NodeConfig) -> None:
+        super().__init__(config)
+        self.arm = self.subscribe(self.keys.state_arm_joints, ArmJointState)
+        self.command = self.publisher(self.keys.cmd_arm_joint_velocity, ArmJointVelocityCommand, express=True)
+
+    def step(self) -> None:
+        state = self.arm.get()
+        if state is not None:
+            self.command.publish(qd=(1e-3 * (state.seq % 1000),) * 6)
+
+
+def test_messages_flow_between_two_peer_nodes(router: str, observer: zenoh.Session) -> None:
+    driver = ArmDriver(node_config(router, "driver"))
+    controller = Controller(node_config(router, "controller"))
+    with collecting(observer, KEYS.state_arm_joints) as raw, running(driver), running(controller):
+        wait_until(lambda: controller.arm.received >= 20 and driver.commands.received >= 20, "traffic")
+        state, command = controller.arm.get(), driver.commands.get()
+        assert state is not None and command is not None
+        assert state.q == Q_HOME and state.seq >= 19 and command.seq >= 19
+        assert 0 < controller.arm.age_s() < 1.0
+        wait_until(lambda: raw, "a raw sample")
+    assert str(raw[0].encoding) == "application/json;ArmJointState"
+    seqs = [decode(sample.payload.to_bytes(), ArmJointState).seq for sample in raw]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))  # in order, none lost
+    assert driver.dropped_messages == controller.dropped_messages == 0
+
+
+def test_publish_validates_before_sending(router: str) -> None:
+    node = Node(node_config(router, "publisher"))
+    try:
+        publisher = node.publisher(KEYS.state_base_pose, BasePose)
+        assert publisher.publish(x=1.0, y=2.0, yaw=0.5, stamp_ns=7) == BasePose(
+            stamp_ns=7, seq=0, x=1.0, y=2.0, yaw=0.5
+        )
+        with pytest.raises(MessageError, match=r"BasePose\.yaw: nan is not finite"):
+            publisher.publish(x=1.0, y=2.0, yaw=math.nan)
+        assert publisher.publish(x=1.0, y=2.0, yaw=0.5).seq == 1  # nothing was sent for the bad one
+    finally:
+        node.close()
+
+
+def test_liveliness_token_lives_exactly_while_the_node_runs(router: str, observer: zenoh.Session) -> None:
+    with collecting(observer, KEYS.all_alive, liveliness=True) as changes:
+        driver = ArmDriver(node_config(router, "driver"))
+        with running(driver):
+            wait_until(lambda: changes, "the token")
+        wait_until(lambda: len(changes) == 2, "the token to go")
+    assert [(KEYS.name_in(str(c.key_expr), KEYS.all_alive), c.kind) for c in changes] == [
+        ("driver", zenoh.SampleKind.PUT),
+        ("driver", zenoh.SampleKind.DELETE),
+    ]
+    assert driver.shutdowns == 1
+
+
+def test_status_reports_rate_and_lifecycle(router: str, observer: zenoh.Session) -> None:
+    with collecting(observer, KEYS.status("driver")) as raw:
+        driver = ArmDriver(node_config(router, "driver", rate_hz=50.0))
+        with running(driver):
+            wait_until(lambda: len(raw) >= 5, "status reports")
+        wait_until(lambda: decode(raw[-1].payload.to_bytes(), NodeStatus).state == "stopping", "stopping")
+    reports = [decode(sample.payload.to_bytes(), NodeStatus) for sample in raw]
+    rates = [report.rate_hz for report in reports if report.state in ("running", "degraded")]
+    assert len(rates) >= 2 and all(report.node == "driver" for report in reports)
+    # Never faster than the schedule; slower only by the odd late wake-up of a loaded machine.
+    assert 45.0 <= statistics.median(rates) <= 50.5 and max(rates) < 52.0, rates
+    assert [report.seq for report in reports] == list(range(reports[0].seq, reports[0].seq + len(reports)))
+
+
+def test_malformed_payloads_are_counted_and_do_not_stop_the_node(
+    router: str, observer: zenoh.Session, caplog: pytest.LogCaptureFixture
+) -> None:
+    def arm_state(seq: int, **changes: object) -> bytes:
+        obj = json.loads(ArmJointState(stamp_ns=1, seq=seq, q=Q_HOME, qd=(0.0,) * 6).encode())
+        return json.dumps({**obj, **changes}).encode()
+
+    bad = [
+        b"\x00\xff\xfe garbage",
+        b"{}",
+        arm_state(1, q=[math.nan] * 6),  # json.dumps writes the NaN literal
+        arm_state(2, qd=[0.0] * 5),
+        arm_state(3, q=[100.0] * 6),
+        arm_state(4, type="BasePose"),
+        BasePose(stamp_ns=1, seq=5, x=0.0, y=0.0, yaw=0.0).encode(),
+    ]
+    controller = Controller(node_config(router, "controller"))
+    with collecting(observer, KEYS.status("controller")) as raw, running(controller):
+        wait_until(
+            lambda: controller.arm.received, "link", retry=lambda: observer.put(KEYS.state_arm_joints, arm_state(0))
+        )
+        for payload in bad:
+            observer.put(KEYS.state_arm_joints, payload)
+        observer.delete(KEYS.state_arm_joints)  # a DELETE is no payload: ignored, not rejected
+        observer.put(KEYS.state_arm_joints, arm_state(99))
+        wait_until(lambda: (state := controller.arm.get()) is not None and state.seq == 99, "the valid marker")
+        assert controller.arm.rejected == controller.dropped_messages == len(bad)
+        reports = lambda: [decode(s.payload.to_bytes(), NodeStatus) for s in list(raw)]  # noqa: E731
+        wait_until(lambda: any(r.dropped_messages == len(bad) for r in reports()), "a status with the drops")
+    assert any(report.state == "degraded" for report in reports())
+    assert "rejected a payload" in caplog.text  # logged once per second, not once per payload
+    assert caplog.text.count("rejected a payload") < len(bad)
+
+
+def test_wildcard_subscription_keeps_the_newest_message_per_key(router: str, observer: zenoh.Session) -> None:
+    node = Node(node_config(router, "planner"))
+    try:
+        bodies = node.subscribe(KEYS.all_bodies, TrackedBody)
+        assert bodies.get() is None and bodies.age_s() == math.inf
+
+        def put(name: str, seq: int) -> None:
+            body = TrackedBody(stamp_ns=1, seq=seq, name=name, position=(seq, 0, 1), quaternion=(0, 0, 0, 1))
+            observer.put(KEYS.mocap_body(name), body.encode())
+
+        wait_until(lambda: bodies.received, "link", retry=lambda: put("cup", 0))
+        put("person1", 1)
+        put("cup", 2)
+        wait_until(lambda: len(bodies.by_key()) == 2 and bodies.by_key()[KEYS.mocap_body("cup")].seq == 2, "both")
+        assert bodies.by_key()[KEYS.mocap_body("person1")].name == "person1"
+    finally:
+        node.close()
+
+
+def test_tick_schedule_counts_overruns_and_skips_without_drift() -> None:
+    schedule = TickSchedule(period_s=0.25, start_s=10.0)  # binary fractions: exact arithmetic
+    assert schedule.due_s == 10.0
+    assert not schedule.done(10.05) and schedule.due_s == 10.25  # quick tick
+    assert not schedule.done(10.5) and schedule.due_s == 10.5  # ends exactly as the next is due
+    assert schedule.done(10.8) and schedule.due_s == 11.0  # overran: 10.75 skipped
+    assert not schedule.done(11.2) and schedule.due_s == 11.25  # back on the grid
+    assert schedule.done(12.1) and schedule.due_s == 12.25  # one miss however long the overrun
+    assert not schedule.done(12.45) and schedule.due_s == 12.5  # late in its slot: the grid holds
+
+
+class Worker(Node):
+    """Records tick start times; works ``work_s(tick)`` [s] per tick; stops itself after ``last`` ticks."""
+
+    def __init__(self, config: NodeConfig, work_s: Callable[[int], float], last: int) -> None:
+        super().__init__(config)
+        self.work_s, self.last = work_s, last
+        self.ticks: list[float] = []
+
+    def step(self) -> None:
+        self.ticks.append(time.monotonic())
+        time.sleep(self.work_s(len(self.ticks)))
+        if len(self.ticks) == self.last:
+            self.stop()
+
+
+def test_overrunning_ticks_are_counted_and_reported(router: str, observer: zenoh.Session) -> None:
+    # Every tick works a quarter period (a loop that sleeps one period after its work would drift off
+    # the grid at once); ticks 3 and 7 work 1.5 periods. Assertions leave room for late wake-ups.
+    period_s = 0.1
+    with collecting(observer, KEYS.status("worker")) as raw:
+        node = Worker(
+            node_config(router, "worker", rate_hz=1 / period_s),
+            work_s=lambda tick: (1.5 if tick in (3, 7) else 0.25) * period_s,
+            last=10,
+        )
+        node.run(handle_signals=False)
+        wait_until(lambda: raw and decode(raw[-1].payload.to_bytes(), NodeStatus).state == "stopping", "stop")
+    assert node.deadline_misses >= 2  # exactly 2 unless the machine stalls the loop for > 75 ms
+    slots = [(t - node.ticks[0]) / period_s for t in node.ticks]
+    assert statistics.median(slot - round(slot) for slot in slots) < 0.1, slots  # on the grid
+    assert round(slots[-1]) >= 11  # the two overruns each cost a slot
+    reports = [decode(sample.payload.to_bytes(), NodeStatus) for sample in raw]
+    assert reports[-1].deadline_misses == node.deadline_misses
+    assert "degraded" in {report.state for report in reports}
+
+
+class Faulty(ArmDriver):
+    """Fails on its third tick."""
+
+    ticks = 0
+
+    def step(self) -> None:
+        self.ticks += 1
+        if self.ticks == 3:
+            raise RuntimeError("controller bug")
+
+
+def test_a_failing_step_still_shuts_down_cleanly(router: str, observer: zenoh.Session) -> None:
+    with collecting(observer, KEYS.all_alive, liveliness=True) as changes:
+        node = Faulty(node_config(router, "faulty"))
+        with pytest.raises(RuntimeError, match="controller bug"):
+            node.run(handle_signals=False)
+        wait_until(lambda: changes and changes[-1].kind == zenoh.SampleKind.DELETE, "the token to go")
+    assert node.shutdowns == 1
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_signal_stops_the_loop_and_closes(router: str, observer: zenoh.Session, signum: int) -> None:
+    previous = signal.getsignal(signum)
+    driver = ArmDriver(node_config(router, "driver"))
+    with collecting(observer, KEYS.all_alive, liveliness=True) as changes:
+        timer = threading.Timer(0.2, os.kill, (os.getpid(), signum))
+        timer.start()
+        try:
+            driver.run()  # on the main thread: installs the handlers
+        finally:
+            timer.cancel()
+        wait_until(lambda: changes and changes[-1].kind == zenoh.SampleKind.DELETE, "the token to go")
+    assert driver.shutdowns == 1
+    assert signal.getsignal(signum) is previous
+    driver.close()  # idempotent
+    assert driver.shutdowns == 1
+    with pytest.raises(RuntimeError, match="closed"):
+        driver.run()
+
+
+FROZEN_NODE = """
+import sys
+from htmpc_stack.node import Node, NodeConfig
+from htmpc_stack.zconfig import peer_config
+session = peer_config([sys.argv[1]], lease_ms=int(sys.argv[2]), scouting_delay_ms=0)
+Node(NodeConfig(name="frozen", rate_hz=10.0, session=session)).run()
+"""
+
+
+def test_a_frozen_node_loses_its_token_after_the_lease(router: str, observer: zenoh.Session) -> None:
+    """A stopped (SIGSTOP) process cannot close its links: its token goes when its lease runs out."""
+    with collecting(observer, KEYS.alive("frozen"), liveliness=True) as changes:
+        process = subprocess.Popen([sys.executable, "-c", FROZEN_NODE, router, str(LEASE_MS)])
+        try:
+            wait_until(lambda: changes, "the token", timeout_s=10.0)
+            os.kill(process.pid, signal.SIGSTOP)
+            frozen_at = time.monotonic()
+            wait_until(lambda: changes[-1].kind == zenoh.SampleKind.DELETE, "the lease to expire")
+            assert 0.5 * LEASE_MS <= 1e3 * (time.monotonic() - frozen_at) <= 3 * LEASE_MS
+            os.kill(process.pid, signal.SIGCONT)
+            process.terminate()  # SIGTERM: the node stops its loop and closes
+            assert process.wait(timeout=5.0) == 0
+        finally:
+            process.kill()
+            process.wait()
