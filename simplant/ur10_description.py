@@ -16,7 +16,6 @@ from simplant.errors import PlantError
 from simplant.pose import Pose, Vec3
 from simplant.robot import ARM_JOINT_NAMES, TOOL_FRAME
 
-DISTRIBUTION = "example-robot-data"
 URDF_SUFFIX = PurePosixPath("robots/ur_description/urdf/ur10_robot.urdf")
 BASE_LINK = "base_link"
 
