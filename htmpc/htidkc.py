@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -84,6 +84,7 @@ class HTIDKCConfig:
     self_collision: bool = True
     limits: RobotLimits = field(default_factory=RobotLimits)
     qp: QPSettings = field(default_factory=lambda: QPSettings(tolerance=1e-8))
+    """Tighter than HTMPC's 1e-6: each level's slack is handed on as a hard bound to the next."""
 
     def __post_init__(self) -> None:
         if not self.dt > 0:
@@ -253,16 +254,16 @@ class CascadedQP:
         self.settings = settings
         self._solvers: dict[tuple, _LevelQP] = {}
 
-    def _solver(self, key: tuple, mask: np.ndarray, n_eq: int) -> _LevelQP:
+    def _solver(self, key: tuple, mask: Callable[[], np.ndarray], n_eq: int) -> _LevelQP:
+        """The cached solver of a level structure; ``mask`` builds its constraint mask on first use."""
         if key not in self._solvers:
-            self._solvers[key] = _LevelQP(mask, n_eq, self.settings)
+            self._solvers[key] = _LevelQP(mask(), n_eq, self.settings)
         return self._solvers[key]
 
     def solve_constraints(self, rows: InequalityRows) -> LevelSolution:
         """Level 1: min ½|w|² + ½ρ₀|q̇|² s.t. G q̇ - w <= h; w* = max(G q̇* - h, 0)."""
         m = rows.bound.size
-        mask = np.hstack([rows.mask, np.eye(m, dtype=bool)])
-        solver = self._solver(("constraints", m), mask, 0)
+        solver = self._solver(("constraints", m), lambda: np.hstack([rows.mask, np.eye(m, dtype=bool)]), 0)
         p_diag = np.concatenate([np.full(NV, self.constraint_regularisation), np.ones(m)])
         y, iterations = solver.solve(p_diag, np.hstack([rows.matrix, -np.eye(m)]), rows.bound)
         qdot = y[:NV]
@@ -280,11 +281,14 @@ class CascadedQP:
         eq_a = np.vstack([eq.jacobian for eq, _ in above] + [task.jacobian])
         slack_cols = np.vstack([np.zeros((n_eq - d, d)), -np.eye(d)])
         a = np.vstack([np.hstack([eq_a, slack_cols]), np.hstack([rows.matrix, np.zeros((rows.bound.size, d))])])
-        mask = np.vstack([
-            np.hstack([np.ones((n_eq, NV), dtype=bool), slack_cols != 0]),
-            np.hstack([rows.mask, np.zeros((rows.bound.size, d), dtype=bool)]),
-        ])
         b = np.concatenate([eq.rhs + w for eq, w in above] + [task.rhs, rows.bound + constraint_slack])
+
+        def mask() -> np.ndarray:
+            return np.vstack([
+                np.hstack([np.ones((n_eq, NV), dtype=bool), slack_cols != 0]),
+                np.hstack([rows.mask, np.zeros((rows.bound.size, d), dtype=bool)]),
+            ])
+
         solver = self._solver(("task", dims, rows.bound.size), mask, n_eq)
         p_diag = np.concatenate([np.full(NV, self.regularisation), np.ones(d)])
         y, iterations = solver.solve(p_diag, a, b)
@@ -355,6 +359,7 @@ class HTIDKC:
     """
 
     KINDS = {"ee": EEPositionTask, "base": BasePositionTask}
+    """Task kinds the controller linearises, and their task types."""
 
     def __init__(self, config: HTIDKCConfig | None = None, robot: RobotModel | None = None,
                  codegen: CodegenSettings | None = None) -> None:
@@ -380,7 +385,7 @@ class HTIDKC:
             raise InputError("the task window is empty; give at least one task")
         for task in tasks:
             if task.kind not in self.KINDS:
-                raise InputError(f"task kind {task.kind!r} unknown; known kinds: {sorted(self.KINDS)}")
+                raise ConfigError(f"task kind {task.kind!r} unknown; known kinds: {sorted(self.KINDS)}")
         return x
 
     def linearise(self, t: float, q: np.ndarray, task: TrackingTask, sample: KinematicsSample) -> EqualityRows:

@@ -64,7 +64,7 @@ def simulate_htidkc(
     names = [task.name for task in window_of(0.0, plant.x)]
     ts, xs, errs, times, fallbacks, statuses = [], [], [], [], [], []
     pending: list[np.ndarray] = []
-    command = plant.x[NQ:].copy()
+    command = np.zeros(NQ)  # as htmpc.sim: no motion is commanded before the first (delayed) command
     for step in range(n_steps):
         t = step * cfg.control_period
         window = list(window_of(t, plant.x))
