@@ -1,0 +1,43 @@
+"""Entry point shared by every node process: ``python -m <module> --profile FILE [--name NAME]``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Callable
+from typing import Any
+
+from htmpc_stack.profile import ProfileError, load_profile, node_config
+
+
+def configure_logging(name: str, level: str) -> None:
+    logging.basicConfig(level=getattr(logging, level.upper(), logging.INFO), stream=sys.stderr,
+                        format=f"%(asctime)s {name} %(levelname)s %(name)s: %(message)s")
+
+
+def node_main(
+    description: str,
+    default_name: str,
+    config_cls: type,
+    make_node: Callable[[Any], Any],
+    argv: list[str] | None = None,
+) -> int:
+    """Parse the common options, load the node's typed configuration from the profile, run the node.
+
+    Exit status: 0 after a clean shutdown, 2 for a bad profile or configuration (message on stderr).
+    """
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--profile", required=True, help="profile YAML file (e.g. profiles/sim.yaml)")
+    parser.add_argument("--name", default=default_name, help=f"process name in the profile ({default_name})")
+    parser.add_argument("--log-level", default="info", help="debug, info, warning or error (info)")
+    args = parser.parse_args(argv)
+    configure_logging(args.name, args.log_level)
+    try:
+        config = node_config(load_profile(args.profile), args.name, config_cls)
+        node = make_node(config)
+    except (ProfileError, ValueError) as exc:
+        print(f"{args.name}: configuration error: {exc}", file=sys.stderr)
+        return 2
+    node.run()
+    return 0

@@ -1,0 +1,160 @@
+"""Profiles: the files a user edits to choose backends, rates and endpoints (not code).
+
+A profile is YAML::
+
+    robot: mm1
+    router: tcp/127.0.0.1:7447        # every node connects here; the supervisor runs the router
+    lease_ms: 2000                    # liveliness lease: a frozen process disappears after this
+    groups: [[router], [simplant], [ur10, ridgeback, mocap], [htmpc], [planner]]
+    processes:
+      ur10:
+        module: drivers.ur10          # started as: python -m drivers.ur10 --profile FILE --name ur10
+        hardware: false               # a hardware driver is never restarted silently
+        restart: {max_restarts: 3, backoff_s: 1.0}
+        settings: {backend: sim, state_rate_hz: 125}   # the node's own typed configuration
+
+Each node reads its ``settings`` into its own frozen configuration dataclass with
+:func:`node_config`; unknown keys and wrong values are errors that name the profile and the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from htmpc_stack.keys import check_name
+from htmpc_stack.zconfig import SessionConfig, check_endpoint, peer_config, router_config
+
+T = TypeVar("T")
+
+
+class ProfileError(ValueError):
+    """A profile file is missing, malformed or inconsistent."""
+
+
+@dataclass(frozen=True)
+class RestartPolicy:
+    """Restart a crashed process at most ``max_restarts`` times, waiting ``backoff_s`` [s], doubling."""
+
+    max_restarts: int = 0
+    backoff_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One process of the stack: the module to run, its settings and its restart policy."""
+
+    name: str
+    module: str
+    settings: dict[str, Any] = field(default_factory=dict)
+    hardware: bool = False
+    restart: RestartPolicy = field(default_factory=RestartPolicy)
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A loaded profile (see the module docstring for the file format)."""
+
+    path: Path
+    robot: str
+    router: str
+    lease_ms: int
+    groups: tuple[tuple[str, ...], ...]
+    processes: dict[str, ProcessSpec]
+
+    def session(self) -> SessionConfig:
+        """Session of a node: a peer connected to the profile's router."""
+        return peer_config(connect=(self.router,), lease_ms=self.lease_ms)
+
+    def router_session(self) -> SessionConfig:
+        return router_config(listen=(self.router,), lease_ms=self.lease_ms)
+
+    def process(self, name: str) -> ProcessSpec:
+        if name not in self.processes:
+            raise ProfileError(f"{self.path}: no process {name!r}; known: {sorted(self.processes)}")
+        return self.processes[name]
+
+
+def _require(mapping: dict, key: str, kind: type, where: str) -> Any:
+    if key not in mapping:
+        raise ProfileError(f"{where}: missing '{key}'")
+    value = mapping[key]
+    if not isinstance(value, kind):
+        raise ProfileError(f"{where}.{key}: expected {kind.__name__}, got {type(value).__name__}")
+    return value
+
+
+def load_profile(path: str | Path) -> Profile:
+    """Read and check a profile file."""
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ProfileError(f"cannot read profile {path}: {exc}") from exc
+    except yaml.YAMLError as exc:
+        raise ProfileError(f"profile {path} is not valid YAML: {exc}") from exc
+    if not isinstance(raw, dict):
+        raise ProfileError(f"profile {path}: expected a mapping at the top level")
+    where = str(path)
+    unknown = set(raw) - {"robot", "router", "lease_ms", "groups", "processes"}
+    if unknown:
+        raise ProfileError(f"{where}: unknown keys {sorted(unknown)}")
+    robot = _require(raw, "robot", str, where)
+    try:
+        check_name(robot, "robot")
+        router = check_endpoint(_require(raw, "router", str, where), listen=True)
+    except ValueError as exc:
+        raise ProfileError(f"{where}: {exc}") from exc
+    lease_ms = int(raw.get("lease_ms", 2000))
+    processes: dict[str, ProcessSpec] = {}
+    for name, spec in _require(raw, "processes", dict, where).items():
+        w = f"{where}: processes.{name}"
+        if not isinstance(spec, dict):
+            raise ProfileError(f"{w}: expected a mapping")
+        extra = set(spec) - {"module", "settings", "hardware", "restart"}
+        if extra:
+            raise ProfileError(f"{w}: unknown keys {sorted(extra)}")
+        restart = spec.get("restart", {}) or {}
+        try:
+            policy = RestartPolicy(**restart)
+        except TypeError as exc:
+            raise ProfileError(f"{w}.restart: {exc}") from exc
+        processes[name] = ProcessSpec(
+            name=name, module=_require(spec, "module", str, w), settings=dict(spec.get("settings") or {}),
+            hardware=bool(spec.get("hardware", False)), restart=policy,
+        )
+    groups = tuple(tuple(g) for g in _require(raw, "groups", list, where))
+    listed = [n for g in groups for n in g]
+    missing = sorted(set(listed) - set(processes))
+    if missing:
+        raise ProfileError(f"{where}: groups name processes that are not defined: {missing}")
+    if len(listed) != len(set(listed)):
+        raise ProfileError(f"{where}: a process appears in more than one group")
+    return Profile(path, robot, router, lease_ms, groups, processes)
+
+
+def node_config(profile: Profile, name: str, cls: type[T], **overrides: Any) -> T:
+    """Build ``cls`` (a frozen dataclass extending NodeConfig) from the profile's settings of ``name``.
+
+    ``name``, ``robot`` and ``session`` come from the profile; ``overrides`` win over the file.
+    """
+    spec = profile.process(name)
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    settings = {**spec.settings, **overrides}
+    unknown = set(settings) - set(fields)
+    if unknown:
+        valid = sorted(set(fields) - {"name", "robot", "session"})
+        raise ProfileError(f"{profile.path}: processes.{name}.settings: unknown {sorted(unknown)}; valid: {valid}")
+    hints = typing.get_type_hints(cls)
+    for key, value in list(settings.items()):
+        if isinstance(value, list) and "tuple" in str(hints.get(key, "")):
+            settings[key] = tuple(value)
+    try:
+        return cls(name=name, robot=profile.robot, session=profile.session(), **settings)
+    except (TypeError, ValueError) as exc:
+        raise ProfileError(f"{profile.path}: processes.{name}.settings: {exc}") from exc

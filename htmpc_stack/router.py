@@ -1,0 +1,49 @@
+"""The discovery router of the stack: a Zenoh router on the profile's loopback endpoint.
+
+Run by the supervisor first; nodes are peers that connect to it. It declares the liveliness token
+``@alive/router`` so that the next group can be gated on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+
+from htmpc_stack.keys import Keys
+from htmpc_stack.launch import configure_logging
+from htmpc_stack.profile import ProfileError, load_profile
+from htmpc_stack.zconfig import open_session
+
+log = logging.getLogger(__name__)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="Zenoh discovery router of the stack (loopback only).")
+    parser.add_argument("--profile", required=True, help="profile YAML file")
+    parser.add_argument("--name", default="router", help="process name (router)")
+    parser.add_argument("--log-level", default="info")
+    args = parser.parse_args(argv)
+    configure_logging(args.name, args.log_level)
+    try:
+        profile = load_profile(args.profile)
+    except ProfileError as exc:
+        print(f"router: configuration error: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    session = open_session(profile.router_session())
+    token = session.liveliness().declare_token(Keys(profile.robot).alive(args.name))
+    log.info("router listening on %s", profile.router)
+    stop.wait()
+    token.undeclare()
+    session.close()
+    log.info("router stopped")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,34 @@
+# The simulated stack: MuJoCo plant behind the sim backends of the drivers and the mocap bridge.
+# Edit backends, rates and endpoints here; nothing else in the stack knows which backend runs.
+robot: mm1
+router: tcp/127.0.0.1:7447
+lease_ms: 2000
+groups:
+  - [router]
+  - [simplant]
+  - [ur10, ridgeback, mocap]
+  - [htmpc]
+  - [planner]
+processes:
+  router:
+    module: htmpc_stack.router
+  simplant:
+    module: simplant.node
+    restart: {max_restarts: 2, backoff_s: 1.0}
+    settings: {}
+  ur10:
+    module: drivers.ur10
+    settings: {backend: sim}
+  ridgeback:
+    module: drivers.ridgeback
+    settings: {backend: sim}
+  mocap:
+    module: mocap_bridge
+    settings: {backend: sim}
+  htmpc:
+    module: htmpc.node
+    restart: {max_restarts: 2, backoff_s: 1.0}
+    settings: {}
+  planner:
+    module: planner.node
+    settings: {}
