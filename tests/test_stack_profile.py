@@ -1,0 +1,58 @@
+"""Profiles: the shipped ones load; broken files fail with messages naming the problem."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from htmpc_stack.node import NodeConfig
+from htmpc_stack.profile import ProfileError, load_profile, node_config
+
+PROFILES = Path(__file__).resolve().parent.parent / "profiles"
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExampleConfig(NodeConfig):
+    rate_hz: float = 50.0
+    backend: str = "sim"
+    gains: tuple[float, ...] = (1.0, 2.0)
+
+
+def test_sim_profile_loads_and_lists_every_group():
+    profile = load_profile(PROFILES / "sim.yaml")
+    assert profile.groups[0] == ("router",)
+    assert [n for g in profile.groups for n in g][-1] == "planner"
+    assert profile.session().to_json5().count("127.0.0.1") >= 1
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("robot: mm1\n", "missing 'router'"),
+        ("robot: mm1\nrouter: tcp/10.0.0.1:7447\ngroups: []\nprocesses: {}\n", "127"),
+        ("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[x]]\nprocesses: {}\n", "not defined"),
+        ("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: []\nprocesses: {a: {}}\n", "missing 'module'"),
+        ("robot: Bad Name\nrouter: tcp/127.0.0.1:7447\ngroups: []\nprocesses: {}\n", "robot"),
+        ("robot: [unclosed\n", "not valid YAML"),
+        ("- just a list\n", "mapping"),
+    ],
+)
+def test_broken_profiles_are_rejected_clearly(tmp_path, text, message):
+    path = tmp_path / "p.yaml"
+    path.write_text(text)
+    with pytest.raises(ProfileError, match=message):
+        load_profile(path)
+
+
+def test_node_settings_are_typed_and_unknown_keys_listed(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[n]]\n"
+                    "processes: {n: {module: x, settings: {backend: real, gains: [3, 4]}}}\n")
+    config = node_config(load_profile(path), "n", ExampleConfig)
+    assert config.backend == "real" and config.gains == (3, 4) and config.robot == "mm1"
+    path.write_text("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[n]]\n"
+                    "processes: {n: {module: x, settings: {bakend: real}}}\n")
+    with pytest.raises(ProfileError, match=r"unknown \['bakend'\]; valid: .*backend"):
+        node_config(load_profile(path), "n", ExampleConfig)
