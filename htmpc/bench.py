@@ -12,6 +12,7 @@ from __future__ import annotations
 import platform
 import time
 from collections.abc import Callable
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -33,7 +34,7 @@ class IpoptLevel:
         lex = [e[d:] for e, d in zip(problem.errors[:-1], n_dims[:-1], strict=True)]
         g = ca.vertcat(ca.mtimes(ca.DM(problem.a_eq), problem.z), *lex)
         self.n_eq = problem.a_eq.shape[0]
-        opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-8,
+        opts: dict[str, Any] = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-8,
                 "ipopt.warm_start_init_point": "yes"}
         self.solver = ca.nlpsol(f"ipopt_{problem.qp.name()}", "ipopt", {"x": problem.z, "p": problem.p,
                                 "f": problem.merit_expr, "g": g}, opts)
@@ -75,7 +76,11 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
     plant = DoubleIntegratorPlant(home_state(controller))
     n_steps = int(round(sim.duration / sim.control_period))
     n_sub = int(round(sim.control_period / sim.command_period))
-    phases, ipopt_times, sqp_times, gaps, ipopt_fail = [], [], [], [[] for _ in kinds], 0
+    phases: list[list[float]] = []
+    ipopt_times: list[float] = []
+    sqp_times: list[float] = []
+    gaps: list[list[tuple[float, float]]] = [[] for _ in kinds]
+    ipopt_fail = 0
     for step in range(n_steps):
         t = step * sim.control_period
         x = plant.x.copy()

@@ -85,10 +85,11 @@ class BufferedFunction:
         self._buffer, self._eval = fn.buffer()
         self.inputs = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
         self.outputs = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        # CasADi's type stubs lag its API: set_arg/set_res take a buffer without a size.
         for i, arr in enumerate(self.inputs):
-            self._buffer.set_arg(i, memoryview(arr))
+            self._buffer.set_arg(i, memoryview(arr))  # type: ignore[call-arg, arg-type]
         for i, arr in enumerate(self.outputs):
-            self._buffer.set_res(i, memoryview(arr))
+            self._buffer.set_res(i, memoryview(arr))  # type: ignore[call-arg, arg-type]
 
     def evaluate(self, *args: np.ndarray) -> list[np.ndarray]:
         for dst, src in zip(self.inputs, args, strict=True):

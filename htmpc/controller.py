@@ -210,9 +210,9 @@ class HTMPC:
         plan = Plan(t, cfg.dt, rollout(x, us, cfg.dt), us)
         self._accept(plan)
         solved = zip(tasks, results, strict=False)
-        levels = tuple(self._level_status(task, res, i) for i, (task, res) in enumerate(solved))
-        levels += tuple(self._unsolved_status(task, x, t) for task in tasks[len(results):])
-        return StepResult(plan, ControllerStatus(t, levels, timings, fallback, message))
+        statuses = tuple(self._level_status(task, res, i) for i, (task, res) in enumerate(solved))
+        statuses += tuple(self._unsolved_status(task, x, t) for task in tasks[len(results):])
+        return StepResult(plan, ControllerStatus(t, statuses, timings, fallback, message))
 
     # ----------------------------------------------------------------------------------------------
     def task_parameters(self, t: float, tasks: Sequence[TrackingTask]) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -223,7 +223,7 @@ class HTMPC:
             r = task.horizon_reference(t, self.config.dt, n)
             r = as_finite_array(r, (n + 1, task.dim), f"reference of task {task.name!r}")
             refs.append(r.ravel())
-            weights.append(horizon_sqrt_weights(task.stage_weight, task.terminal_weight, n))
+            weights.append(horizon_sqrt_weights(np.asarray(task.stage_weight), np.asarray(task.terminal_weight), n))
         return refs, weights
 
     @property

@@ -11,11 +11,13 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 
-from htmpc.controller import HTMPC, ControllerStatus
+from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError
+from htmpc.model import RobotModel
 from htmpc.params import NQ, NX
 from htmpc.plan import Plan
 from htmpc.references import ConstantReference, square_wave
@@ -38,6 +40,8 @@ class SimConfig:
         noise_std: standard deviation of the measurement noise on q and v [m | rad, per s].
         delay_steps: control periods between measuring the state and applying the plan from it.
         seed: random seed of the noise.
+        trace: also record the true positions q after every command period (``SimResult.trace_t``,
+            ``trace_q``), so that runs at different control rates compare on one time grid.
     """
 
     duration: float = 16.0
@@ -46,6 +50,7 @@ class SimConfig:
     noise_std: float = 0.0
     delay_steps: int = 0
     seed: int = 0
+    trace: bool = False
 
     def __post_init__(self) -> None:
         if not (self.duration > 0 and self.control_period > 0 and self.command_period > 0):
@@ -70,7 +75,12 @@ class SimResult:
     solve_time: np.ndarray
     """Controller wall time per step (steps, 4): linearise, QP, line search, total [s]."""
     fallbacks: list[str | None] = field(default_factory=list)
-    statuses: list[ControllerStatus] = field(default_factory=list)
+    statuses: list[Any] = field(default_factory=list)
+    """The controller's status of every step (its own status type)."""
+    trace_t: np.ndarray | None = None
+    """With ``SimConfig.trace``: times of the trace, 0 and every command period [s]."""
+    trace_q: np.ndarray | None = None
+    """With ``SimConfig.trace``: true positions q at ``trace_t`` (samples, 9)."""
 
     def summary(self) -> dict:
         ms = self.solve_time * 1e3
@@ -87,6 +97,25 @@ class SimResult:
         return out
 
 
+class Trace:
+    """Collects the true positions q after every command period (see ``SimConfig.trace``)."""
+
+    def __init__(self, enabled: bool, x0: np.ndarray) -> None:
+        self.enabled = enabled
+        self.t: list[float] = [0.0]
+        self.q: list[np.ndarray] = [np.asarray(x0, dtype=float)[:NQ].copy()]
+
+    def record(self, t: float, x: np.ndarray) -> None:
+        """Record the state ``x`` (18) at time ``t`` [s] (no-op when disabled)."""
+        if self.enabled:
+            self.t.append(t)
+            self.q.append(x[:NQ].copy())
+
+    def arrays(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(trace_t, trace_q), or (None, None) when disabled."""
+        return (np.array(self.t), np.array(self.q)) if self.enabled else (None, None)
+
+
 class DoubleIntegratorPlant:
     """Exact double integrator following velocity commands with constant acceleration per period."""
 
@@ -98,7 +127,13 @@ class DoubleIntegratorPlant:
         self.x = np.concatenate([q + 0.5 * period * (v + v_cmd), v_cmd])
 
 
-def task_error(controller: HTMPC, task: TrackingTask, q: np.ndarray, t: float) -> float:
+class HasRobot(Protocol):
+    """Any controller of this project: it exposes its robot model."""
+
+    robot: RobotModel
+
+
+def task_error(controller: HasRobot, task: TrackingTask, q: np.ndarray, t: float) -> float:
     point = q[0:2] if task.kind == "base" else controller.robot.ee_position(q)
     return float(np.linalg.norm(point - task.reference.at(t)))
 
@@ -123,6 +158,7 @@ def simulate(
     ts, xs, errs, times, fallbacks, statuses = [], [], [], [], [], []
     pending: list[Plan] = []
     active: Plan | None = None
+    trace = Trace(cfg.trace, plant.x)
     for step in range(n_steps):
         t = step * cfg.control_period
         window = list(window_of(t, plant.x))
@@ -142,12 +178,14 @@ def simulate(
             tj = t + (j + 1) * cfg.command_period
             v_cmd = active.velocity_command(tj, limits) if active is not None else np.zeros(NQ)
             plant.apply(v_cmd, cfg.command_period)
+            trace.record(tj, plant.x)
         if progress is not None:
             progress(step + 1, n_steps)
-    return SimResult(names, np.array(ts), np.array(xs), np.array(errs), np.array(times), fallbacks, statuses)
+    return SimResult(names, np.array(ts), np.array(xs), np.array(errs), np.array(times), fallbacks, statuses,
+                     *trace.arrays())
 
 
-def square_wave_tasks(controller: HTMPC, peak: np.ndarray = TABLE_I_PEAK, switch_time: float = 8.0,
+def square_wave_tasks(controller: HasRobot, peak: np.ndarray = TABLE_I_PEAK, switch_time: float = 8.0,
                       preview: bool = True) -> list[TrackingTask]:
     """The paper's square-wave test: EE holds its home position (level 1), base tracks the wave."""
     ee_home = controller.robot.ee_position(controller.robot.q_home)
@@ -158,5 +196,5 @@ def square_wave_tasks(controller: HTMPC, peak: np.ndarray = TABLE_I_PEAK, switch
     ]
 
 
-def home_state(controller: HTMPC) -> np.ndarray:
+def home_state(controller: HasRobot) -> np.ndarray:
     return np.concatenate([controller.robot.q_home, np.zeros(NQ)])

@@ -33,6 +33,7 @@ def node_main(
     parser.add_argument("--log-level", default="info", help="debug, info, warning or error (info)")
     args = parser.parse_args(argv)
     configure_logging(args.name, args.log_level)
+    config: Any
     try:
         config = node_config(load_profile(args.profile), args.name, config_cls)
         node = make_node(config)

@@ -155,6 +155,6 @@ def node_config(profile: Profile, name: str, cls: type[T], **overrides: Any) -> 
         if isinstance(value, list) and "tuple" in str(hints.get(key, "")):
             settings[key] = tuple(value)
     try:
-        return cls(name=name, robot=profile.robot, session=profile.session(), **settings)
+        return cls(name=name, robot=profile.robot, session=profile.session(), **settings)  # type: ignore[call-arg]
     except (TypeError, ValueError) as exc:
         raise ProfileError(f"{profile.path}: processes.{name}.settings: {exc}") from exc

@@ -99,7 +99,7 @@ class Supervisor:
         self._lock = threading.Lock()
         self._alive_changed = threading.Condition(self._lock)
         self._session: zenoh.Session | None = None
-        self._liveliness_sub = None
+        self._liveliness_sub: zenoh.Subscriber | None = None
         self._logs: dict[str, IO[bytes]] = {}
 
     # ----------------------------------------------------------------------------------------------
@@ -244,6 +244,8 @@ class Supervisor:
 
     @staticmethod
     def _signal(proc: ManagedProcess, sig: signal.Signals) -> None:
+        if proc.popen is None:
+            return
         try:
             os.kill(proc.popen.pid, sig)  # by PID: only processes this supervisor started
         except ProcessLookupError:

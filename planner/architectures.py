@@ -97,6 +97,13 @@ def _check_positive(owner: object, names: Sequence[str]) -> None:
             raise ConfigError(f"{type(owner).__name__}.{name} must be a finite number > 0, got {value}")
 
 
+def _point3(position: Sequence[float]) -> tuple[float, float, float]:
+    values = tuple(float(v) for v in position)
+    if len(values) != 3:
+        raise ConfigError(f"expected an (x, y, z) position [m], got {position!r}")
+    return values[0], values[1], values[2]
+
+
 def _ee_name(waypoint: EEWaypoint, i: int) -> str:
     return waypoint.name or f"ee_{i + 1}"
 
@@ -154,7 +161,7 @@ class HierarchicalTaskArchitecture:
     def retarget(self, mission: Mission, ee_name: str, position: Sequence[float]) -> Mission:
         """The mission with EE task ``ee_name`` moved to ``position`` [m] and its base target moved with it."""
         index, spec, bases = _serving_base(mission, ee_name)
-        position = EEWaypoint(tuple(position), name=ee_name).position
+        position = EEWaypoint(_point3(position), name=ee_name).position
         out = mission.with_task(index, EETarget(spec.name, spec.completion, position, spec.frame))
         for i in bases:
             if not isinstance(mission.tasks[i], BaseLine):
@@ -220,7 +227,7 @@ class SingleTaskArchitecture:
         """The mission with EE task ``ee_name`` moved to ``position`` (world) [m]; its base pose keeps the
         heading and moves to the new stand-off point, and the base-frame target is recomputed from it."""
         index, spec, bases = _serving_base(mission, ee_name)
-        position = EEWaypoint(tuple(position), name=ee_name).position
+        position = EEWaypoint(_point3(position), name=ee_name).position
         if not bases:
             raise ConfigError(f"retarget: no base pose serves {ee_name!r}; its base-frame target has no base pose")
         out = mission

@@ -25,7 +25,7 @@ Q_HOME: tuple[float, ...] = tuple(float(v) for v in _Q_HOME)
 VELOCITY_BOUNDS: tuple[float, ...] = tuple(float(v) for v in RobotLimits().v_max)
 """Symmetric velocity bounds [m/s, m/s, rad/s, rad/s x 6], world-frame base rates."""
 
-ARM_MOUNT_POSITION_M: tuple[float, float, float] = tuple(float(v) for v in _controller_model.ARM_MOUNT_XYZ)
+ARM_MOUNT_POSITION_M: tuple[float, ...] = tuple(float(v) for v in _controller_model.ARM_MOUNT_XYZ)
 """Position of the UR10 URDF ``base_link`` in the mobile-base frame [m]."""
 ARM_MOUNT_YAW_RAD = _controller_model.ARM_MOUNT_YAW
 """Rotation of the UR10 URDF ``base_link`` about the mobile-base z axis [rad]."""
