@@ -27,9 +27,9 @@ from htmpc.stmpc import LevelProblem
 class IpoptLevel:
     """IPOPT on one level's NLP: the level's merit, exact dynamics, nonlinear lexicographic boxes."""
 
-    def __init__(self, problem: LevelProblem, tolerance: float) -> None:
+    def __init__(self, problem: LevelProblem, config: HTMPCConfig) -> None:
         self.problem = problem
-        self.tolerance = tolerance
+        self.config = config
         n_dims = [e.numel() // (problem.layout.horizon + 1) for e in problem.errors]
         lex = [e[d:] for e, d in zip(problem.errors[:-1], n_dims[:-1], strict=True)]
         g = ca.vertcat(ca.mtimes(ca.DM(problem.a_eq), problem.z), *lex)
@@ -42,7 +42,7 @@ class IpoptLevel:
 
     def solve(self, z0: np.ndarray, p: np.ndarray, x0: np.ndarray, bounds: list[LexBound]):
         rhs = np.concatenate([x0, np.zeros(self.n_eq - x0.size)])
-        box = [np.abs(b.errors[1:]).ravel() + self.tolerance for b in bounds]
+        box = [np.abs(b.errors[1:]).ravel() + self.config.tolerance(i) for i, b in enumerate(bounds, start=1)]
         lbg = np.concatenate([rhs, *[-b for b in box]])
         ubg = np.concatenate([rhs, *box])
         t0 = time.perf_counter()
@@ -70,7 +70,7 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
     t0 = time.perf_counter()
     controller.prepare(kinds)
     prepare_s = time.perf_counter() - t0
-    ipopt = [IpoptLevel(controller.level_problem(kinds[: l + 1]), cfg.lex_tolerance) for l in range(len(kinds))]
+    ipopt = [IpoptLevel(controller.level_problem(kinds[: l + 1]), cfg) for l in range(len(kinds))]
 
     sim = SimConfig()
     plant = DoubleIntegratorPlant(home_state(controller))

@@ -43,7 +43,8 @@ class HTMPCConfig:
         dt: discretisation step [s].
         lex_form: lexicographic constraint formulation.
         lex_tolerance: delta_i, allowed violation of each higher level's lexicographic constraint in
-            the line-search acceptance test [m for ``box``, cost units for ``cost``].
+            the line-search acceptance test [m for ``box``, cost units for ``cost``]; one value for
+            every level, or one per level (highest priority first; the last applies to deeper levels).
         max_iter: SQP iterations per task per control step (MAX_ITER).
         hessian_regularisation: added to the Gauss-Newton Hessian diagonal.
     """
@@ -51,7 +52,7 @@ class HTMPCConfig:
     horizon: int = 10
     dt: float = 0.1
     lex_form: LexForm = "box"
-    lex_tolerance: float = 0.01
+    lex_tolerance: float | tuple[float, ...] = 0.01
     max_iter: int = 1
     hessian_regularisation: float = 1e-6
     line_search: LineSearchParams = field(default_factory=LineSearchParams)
@@ -64,6 +65,12 @@ class HTMPCConfig:
     max_fallback_steps: int = 5
     """Consecutive failed steps served from the shifted previous plan before commanding a stop."""
 
+    def tolerance(self, level: int) -> float:
+        """delta of the lexicographic constraint contributed by ``level`` (1-based)."""
+        if isinstance(self.lex_tolerance, tuple):
+            return float(self.lex_tolerance[min(level, len(self.lex_tolerance)) - 1])
+        return float(self.lex_tolerance)
+
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon, int) and self.horizon >= 1):
             raise ConfigError(f"horizon must be an integer >= 1, got {self.horizon!r}")
@@ -71,8 +78,10 @@ class HTMPCConfig:
             raise ConfigError(f"dt must be > 0 s, got {self.dt}")
         if self.lex_form not in ("box", "cost"):
             raise ConfigError(f"lex_form must be 'box' or 'cost', got {self.lex_form!r}")
-        if not self.lex_tolerance >= 0:
-            raise ConfigError(f"lex_tolerance must be >= 0, got {self.lex_tolerance}")
+        tolerances = self.lex_tolerance if isinstance(self.lex_tolerance, tuple) else (self.lex_tolerance,)
+        if not tolerances or not all(isinstance(d, int | float) and d >= 0 for d in tolerances):
+            raise ConfigError(f"lex_tolerance must be a number >= 0 or a non-empty tuple of them, got "
+                              f"{self.lex_tolerance!r}")
         if not (isinstance(self.max_iter, int) and self.max_iter >= 1):
             raise ConfigError(f"max_iter must be an integer >= 1, got {self.max_iter!r}")
         if not self.hessian_regularisation >= 0:

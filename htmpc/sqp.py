@@ -99,14 +99,15 @@ class LevelSolver:
         return float(out[0][0]), errors
 
     def _lex_violation(self, errors: list[np.ndarray], bounds: list[LexBound]) -> float:
-        """Largest violation of the higher levels' lexicographic constraints (<= 0 when satisfied)."""
+        """Largest violation of the higher levels' lexicographic constraints beyond their tolerance delta_i
+        (<= 0 when the trial point is acceptable)."""
         worst = -np.inf
-        for e, bound in zip(errors, bounds, strict=False):
+        for level, (e, bound) in enumerate(zip(errors, bounds, strict=False), start=1):
             if self.problem.lex_form == "box":
-                worst = max(worst, float(np.max(np.abs(e[1:]) - np.abs(bound.errors[1:]))))
+                violation = float(np.max(np.abs(e[1:]) - np.abs(bound.errors[1:])))
             else:
-                cost = 0.5 * float(np.sum((bound.sqrt_weights * e.ravel()) ** 2))
-                worst = max(worst, cost - bound.cost)
+                violation = 0.5 * float(np.sum((bound.sqrt_weights * e.ravel()) ** 2)) - bound.cost
+            worst = max(worst, violation - self.config.tolerance(level))
         return worst
 
     def solve(self, z0: np.ndarray, p: np.ndarray, bounds: list[LexBound], level: int) -> LevelResult:
@@ -140,7 +141,7 @@ class LevelSolver:
                 trial = self._project(z + step * dz, x0)
                 m_trial, e_trial = self._evaluate_merit(trial, p)
                 if (np.isfinite(m_trial) and m_trial <= merit + ls.alpha * step * slope
-                        and self._lex_violation(e_trial, bounds) <= cfg.lex_tolerance):
+                        and self._lex_violation(e_trial, bounds) <= 0.0):
                     z, merit, errors, accepted = trial, m_trial, e_trial, step
                     break
                 step *= ls.beta

@@ -179,3 +179,18 @@ def test_qp_failure_falls_back_to_shifted_plan_then_stop():
     assert np.all(np.abs(stop.inputs) <= ht.config.limits.a_max + 1e-12)
     assert np.allclose(stop.states[-1, NQ:], 0.0)  # at rest by the end of the horizon
     assert ht.fallback_count == 4
+
+
+def test_per_level_tolerances():
+    cfg = HTMPCConfig(lex_tolerance=(0.002, 0.01))
+    assert cfg.tolerance(1) == 0.002 and cfg.tolerance(2) == 0.01 and cfg.tolerance(3) == 0.01
+    with pytest.raises(ConfigError):
+        HTMPCConfig(lex_tolerance=(-1.0,))
+    with pytest.raises(ConfigError):
+        HTMPCConfig(lex_tolerance=())
+    # A tuple with the same value as a scalar gives the same closed loop.
+    runs = []
+    for tol in (1e-3, (1e-3,)):
+        ht = HTMPC(HTMPCConfig(lex_tolerance=tol))
+        runs.append(simulate(ht, square_wave_tasks(ht), home_state(ht), SimConfig(duration=1.0)).x)
+    np.testing.assert_array_equal(runs[0], runs[1])
