@@ -27,7 +27,7 @@ from htmpc.plan import Plan, stopping_plan
 from htmpc.qp import make_qp_solver
 from htmpc.sqp import LevelResult, LevelSolver, LexBound, Timings
 from htmpc.stmpc import LevelProblem, SymbolicModel, constants_vector, horizon_sqrt_weights
-from htmpc.tasks import BasePositionTask, EEPositionTask, TrackingTask
+from htmpc.tasks import BasePoseTask, BasePositionTask, EEPositionTask, TrackingTask
 from htmpc.validation import as_finite_array
 
 log = logging.getLogger(__name__)
@@ -91,7 +91,7 @@ class HTMPC:
     task window ``tasks`` (highest priority first) and returns the plan and a status.
     """
 
-    KINDS = {"ee": EEPositionTask, "base": BasePositionTask}
+    KINDS = {"ee": EEPositionTask, "base": BasePositionTask, "base_pose": BasePoseTask}
 
     def __init__(self, config: HTMPCConfig | None = None, robot: RobotModel | None = None,
                  codegen: CodegenSettings | None = None) -> None:
@@ -101,7 +101,8 @@ class HTMPC:
         self.layout = Layout(self.config.horizon)
         kin = Kinematics(self.robot)
         self._kin = kin
-        self._symbolic = SymbolicModel(kin, CollisionModel(), {"ee": kin.position("ee"), "base": kin.q[0:2]})
+        self._symbolic = SymbolicModel(kin, CollisionModel(), {"ee": kin.position("ee"), "base": kin.q[0:2],
+                                                                          "base_pose": kin.q[0:3]})
         self._levels: dict[tuple[str, ...], LevelSolver] = {}
         self._previous: Plan | None = None
         self._u_prev = np.zeros(NU)
@@ -271,7 +272,7 @@ class HTMPC:
         return StepResult(plan, ControllerStatus(t, levels, timings, kind, message))
 
     def _tracking_error(self, task: TrackingTask, q: np.ndarray, t: float) -> float:
-        point = q[0:2] if task.kind == "base" else self.robot.ee_position(q)
+        point = q[task.coordinates] if task.coordinates is not None else self.robot.ee_position(q)
         return float(np.linalg.norm(point - task.reference.at(t)))
 
     @staticmethod

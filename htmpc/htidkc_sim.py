@@ -18,7 +18,7 @@ import numpy as np
 from htmpc.errors import ConfigError
 from htmpc.htidkc import HTIDKC
 from htmpc.params import NQ, NX
-from htmpc.sim import SimConfig, SimResult, task_error
+from htmpc.sim import SimConfig, SimResult, Trace, task_error
 from htmpc.tasks import TrackingTask
 
 log = logging.getLogger(__name__)
@@ -65,6 +65,7 @@ def simulate_htidkc(
     ts, xs, errs, times, fallbacks, statuses = [], [], [], [], [], []
     pending: list[np.ndarray] = []
     command = np.zeros(NQ)  # as htmpc.sim: no motion is commanded before the first (delayed) command
+    trace = Trace(cfg.trace, plant.x)
     for step in range(n_steps):
         t = step * cfg.control_period
         window = list(window_of(t, plant.x))
@@ -80,8 +81,10 @@ def simulate_htidkc(
         pending.append(result.command)
         if len(pending) > cfg.delay_steps:
             command = pending.pop(0)
-        for _ in range(n_sub):
+        for j in range(n_sub):
             plant.apply(command, cfg.command_period)
+            trace.record(t + (j + 1) * cfg.command_period, plant.x)
         if progress is not None:
             progress(step + 1, n_steps)
-    return SimResult(names, np.array(ts), np.array(xs), np.array(errs), np.array(times), fallbacks, statuses)
+    return SimResult(names, np.array(ts), np.array(xs), np.array(errs), np.array(times), fallbacks, statuses,
+                     *trace.arrays())

@@ -40,6 +40,9 @@ class SimConfig:
         noise_std: standard deviation of the measurement noise on q and v [m | rad, per s].
         delay_steps: control periods between measuring the state and applying the plan from it.
         seed: random seed of the noise.
+        yaw_wrap: if set, whenever the base yaw exceeds it in magnitude [rad] the plant's yaw is shifted by
+            2π toward zero at the next control step (the same physical pose, as a motion-capture system
+            reports it); without it a base that keeps turning one way runs into the ±2π yaw bound.
         trace: also record the true positions q after every command period (``SimResult.trace_t``,
             ``trace_q``), so that runs at different control rates compare on one time grid.
     """
@@ -50,6 +53,7 @@ class SimConfig:
     noise_std: float = 0.0
     delay_steps: int = 0
     seed: int = 0
+    yaw_wrap: float | None = None
     trace: bool = False
 
     def __post_init__(self) -> None:
@@ -126,6 +130,11 @@ class DoubleIntegratorPlant:
         q, v = self.x[:NQ], self.x[NQ:]
         self.x = np.concatenate([q + 0.5 * period * (v + v_cmd), v_cmd])
 
+    def wrap_yaw(self, limit: float | None) -> None:
+        """Shift the yaw by 2π toward zero if |yaw| > ``limit`` [rad] (None: never)."""
+        if limit is not None and abs(self.x[2]) > limit:
+            self.x[2] -= np.sign(self.x[2]) * 2 * np.pi
+
 
 class HasRobot(Protocol):
     """Any controller of this project: it exposes its robot model."""
@@ -134,7 +143,7 @@ class HasRobot(Protocol):
 
 
 def task_error(controller: HasRobot, task: TrackingTask, q: np.ndarray, t: float) -> float:
-    point = q[0:2] if task.kind == "base" else controller.robot.ee_position(q)
+    point = q[task.coordinates] if task.coordinates is not None else controller.robot.ee_position(q)
     return float(np.linalg.norm(point - task.reference.at(t)))
 
 
@@ -144,8 +153,12 @@ def simulate(
     x0: np.ndarray,
     config: SimConfig | None = None,
     progress: Callable[[int, int], None] | None = None,
+    until: Callable[[], bool] | None = None,
 ) -> SimResult:
-    """Run the closed loop from ``x0`` (18) with a fixed task window or a function (t, x) -> window."""
+    """Run the closed loop from ``x0`` (18) with a fixed task window or a function (t, x) -> window.
+
+    ``until``, if given, is asked after every control step; the run ends early once it returns True.
+    """
     cfg = config or SimConfig()
     rng = np.random.default_rng(cfg.seed)
     plant = DoubleIntegratorPlant(x0)
@@ -161,6 +174,7 @@ def simulate(
     trace = Trace(cfg.trace, plant.x)
     for step in range(n_steps):
         t = step * cfg.control_period
+        plant.wrap_yaw(cfg.yaw_wrap)
         window = list(window_of(t, plant.x))
         measured = plant.x + (rng.normal(0.0, cfg.noise_std, NX) if cfg.noise_std > 0 else 0.0)
         result = controller.step(t, measured, window)
@@ -181,8 +195,16 @@ def simulate(
             trace.record(tj, plant.x)
         if progress is not None:
             progress(step + 1, n_steps)
-    return SimResult(names, np.array(ts), np.array(xs), np.array(errs), np.array(times), fallbacks, statuses,
+        if until is not None and until():
+            break
+    return SimResult(names, np.array(ts), np.array(xs), _pad_rows(errs), np.array(times), fallbacks, statuses,
                      *trace.arrays())
+
+
+def _pad_rows(rows: list[list[float]]) -> np.ndarray:
+    """Rows of per-task errors as one (steps, max tasks) array, NaN where a window had fewer tasks."""
+    width = max((len(r) for r in rows), default=0)
+    return np.array([list(r) + [np.nan] * (width - len(r)) for r in rows], dtype=float).reshape(len(rows), width)
 
 
 def square_wave_tasks(controller: HasRobot, peak: np.ndarray = TABLE_I_PEAK, switch_time: float = 8.0,

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
@@ -37,6 +38,8 @@ class TrackingTask(ABC):
 
     dim: int = field(init=False, default=0)
     kind: str = field(init=False, default="")
+    coordinates: ClassVar[slice | None] = None
+    """The generalised coordinates q[coordinates] that are the tracked point, or None (forward kinematics)."""
 
     def __post_init__(self) -> None:
         dim = self._dim()
@@ -99,5 +102,26 @@ class BasePositionTask(TrackingTask):
     def _kind(cls) -> str:
         return "base"
 
+    coordinates: ClassVar[slice | None] = slice(0, 2)
+
     def point(self, kin: Kinematics) -> ca.SX:
         return kin.q[0:2]
+
+
+@dataclass(frozen=True)
+class BasePoseTask(TrackingTask):
+    """The base pose (x [m], y [m], yaw [rad]) tracks a world reference (the single-task architecture's base
+    task, and its way of holding the base still while the arm works). Weights in [1/m^2 | 1/rad^2]."""
+
+    @classmethod
+    def _dim(cls) -> int:
+        return 3
+
+    @classmethod
+    def _kind(cls) -> str:
+        return "base_pose"
+
+    coordinates: ClassVar[slice | None] = slice(0, 3)
+
+    def point(self, kin: Kinematics) -> ca.SX:
+        return kin.q[0:3]

@@ -1,0 +1,150 @@
+"""Random square-wave tests (paper Sec. VI-A, VI-C): HTMPC vs HTIDKC vs HTMPC_WPT.
+
+``tests`` peaks from the seeded generator of REFERENCE.md; each method runs every test on each plant
+option. Reported per method and part: the normalised base error's time average, mean and std over the
+tests, and the Part 2 improvement of HTMPC over HTIDKC (paper: 42 %). Figures: a violin plot, a radial
+heat map of Part 2 over the peak direction, and one error-vs-time example (the Table I peak).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from htmpc.controller import HTMPC
+from htmpc.experiments import figures
+from htmpc.experiments.metrics import EE_HOME_XY, mean_std, peak_direction, random_peaks
+from htmpc.experiments.options import ExperimentOptions, Progress
+from htmpc.experiments.square_wave_run import METHODS, SquareWaveCase, SquareWaveRun, run_method
+from htmpc.htidkc import HTIDKC
+from htmpc.sim import TABLE_I_PEAK
+
+log = logging.getLogger(__name__)
+
+NAME = "squarewave"
+PAPER = {"part2_improvement_over_htidkc": 0.42, "htmpc_beats_wpt": True}
+"""The paper's claims (Fig. 7): HTMPC's Part 2 error is 42 % below HTIDKC's and below HTMPC_WPT's."""
+
+
+def _method_stats(runs: list[SquareWaveRun]) -> dict:
+    return {
+        "part1": mean_std([r.metric.part1 for r in runs]),
+        "part2": mean_std([r.metric.part2 for r in runs]),
+        "ee_error_mm": mean_std([1e3 * float(np.mean(r.ee_error)) for r in runs]),
+        "solve_time_ms_median": float(np.median(np.concatenate([r.solve_time_ms for r in runs]))),
+        "fallbacks": int(sum(r.fallbacks for r in runs)),
+    }
+
+
+def _plant_summary(runs: dict[str, list[SquareWaveRun]]) -> dict:
+    stats = {m: _method_stats(rs) for m, rs in runs.items()}
+    p2 = {m: s["part2"]["mean"] for m, s in stats.items()}
+    wins = sum(a.metric.part2 < b.metric.part2 for a, b in zip(runs["HTMPC"], runs["HTIDKC"], strict=True))
+    return {
+        "methods": stats,
+        "part2_improvement_over_htidkc": 1.0 - p2["HTMPC"] / p2["HTIDKC"],
+        "part2_improvement_over_wpt": 1.0 - p2["HTMPC"] / p2["HTMPC_WPT"],
+        "tuned_part2_improvement_over_htidkc": 1.0 - p2["HTMPC_EEW10"] / p2["HTIDKC"],
+        "part1_ratio_htidkc_to_htmpc": stats["HTIDKC"]["part1"]["mean"] / stats["HTMPC"]["part1"]["mean"],
+        "tests_htmpc_beats_htidkc_part2": int(wins),
+        "tests": [r.summary() for m in METHODS for r in runs[m]],
+    }
+
+
+def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
+    """Run every test with every method on every plant option; write figures; return the summary."""
+    out = options.folder(NAME)
+    peaks = random_peaks(np.random.default_rng(options.seed), options.tests)
+    htmpc, htidkc = HTMPC(), HTIDKC()
+    htmpc.prepare(("ee", "base"))
+    plants = options.plants
+    total = len(plants) * (len(peaks) + 1) * len(METHODS)
+    done = 0
+    summary: dict = {"seed": options.seed, "tests": options.tests, "duration_s": options.duration,
+                     "peaks": peaks.tolist(), "paper": PAPER, "plants": {}, "figures": []}
+    for plant in plants:
+        runs: dict[str, list[SquareWaveRun]] = {m: [] for m in METHODS}
+        for i, peak in enumerate(peaks):
+            case = SquareWaveCase(tuple(peak), options.duration)
+            for method in METHODS:
+                runs[method].append(run_method(method, htmpc, htidkc, case, plant, options.noise_seed(i)))
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+        example_case = SquareWaveCase(tuple(TABLE_I_PEAK), options.duration)
+        example: dict[str, SquareWaveRun] = {}
+        for method in METHODS:
+            example[method] = run_method(method, htmpc, htidkc, example_case, plant, options.noise_seed(options.tests))
+            done += 1
+            if progress is not None:
+                progress(done, total)
+        plant_summary = _plant_summary(runs)
+        plant_summary["description"] = plant.describe()
+        plant_summary["table_i_example"] = {m: r.summary() for m, r in example.items()}
+        summary["plants"][plant.name] = plant_summary
+        summary["figures"] += [
+            _violin(runs, out / f"violin_{plant.name}.png", plant.name),
+            _radial(runs, out / f"radial_part2_{plant.name}.png", plant.name),
+            _example(example, out / f"example_error_{plant.name}.png", plant.name),
+        ]
+        log.info("squarewave %s: Part 2 improvement over HTIDKC %.1f %%", plant.name,
+                 100 * plant_summary["part2_improvement_over_htidkc"])
+    return summary
+
+
+def _violin(runs: dict[str, list[SquareWaveRun]], path, plant: str) -> str:
+    fig, ax = figures.new(size=(8, 4.5))
+    data, positions, colours = [], [], []
+    for j, method in enumerate(METHODS):
+        for k, part in enumerate(("part1", "part2")):
+            data.append([getattr(r.metric, part) for r in runs[method]])
+            positions.append(3 * j + k)
+            colours.append("lightsteelblue" if k == 0 else "navy")
+    parts = ax.violinplot(data, positions=positions, showmeans=True)
+    for body, colour in zip(parts["bodies"], colours, strict=True):
+        body.set_facecolor(colour)
+        body.set_alpha(0.6)
+    for pos, values in zip(positions, data, strict=True):
+        ax.scatter(np.full(len(values), pos), values, s=8, color="k", zorder=3)
+    ax.set_xticks([3 * j + 0.5 for j in range(len(METHODS))], METHODS)
+    ax.set_ylabel("normalised base error, time average [-]")
+    ax.set_title(f"Random square-wave tests ({plant} plant): Part 1 light, Part 2 dark")
+    ax.grid(True, axis="y", alpha=0.3)
+    return figures.save(fig, path)
+
+
+def _radial(runs: dict[str, list[SquareWaveRun]], path, plant: str) -> str:
+    fig, axes = figures.new(1, len(METHODS), size=(13, 4.5), subplot_kw={"projection": "polar"})
+    vmax = max(r.metric.part2 for rs in runs.values() for r in rs)
+    scatter = None
+    for ax, method in zip(axes, METHODS, strict=True):
+        theta = [peak_direction(np.array(r.case.peak)) for r in runs[method]]
+        radius = [float(np.linalg.norm(np.array(r.case.peak) - EE_HOME_XY)) for r in runs[method]]
+        values = [r.metric.part2 for r in runs[method]]
+        scatter = ax.scatter(theta, radius, c=values, cmap="viridis", vmin=0.0, vmax=vmax, s=60)
+        ax.set_rmin(2.0)
+        ax.set_title(method)
+    fig.colorbar(scatter, ax=list(axes), label="Part 2 normalised base error [-]", shrink=0.8)
+    fig.suptitle(f"Part 2 error over the peak direction seen from the EE home position ({plant} plant)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    figures.plt.close(fig)
+    return path.name
+
+
+def _example(example: dict[str, SquareWaveRun], path, plant: str) -> str:
+    fig, (ax_ee, ax_base) = figures.new(2, 1, size=(8, 6), sharex=True)
+    for method, r in example.items():
+        colour = figures.METHOD_COLOURS[method]
+        ax_ee.plot(r.t, 1e3 * r.ee_error, color=colour, label=method)
+        ax_base.plot(r.t, r.base_error, color=colour, label=method)
+    ax_ee.set_ylabel("EE error [mm]")
+    ax_base.set_ylabel("base error [m]")
+    ax_base.set_xlabel("time [s]")
+    for ax in (ax_ee, ax_base):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right")
+    peak = next(iter(example.values())).case.peak
+    ax_ee.set_title(f"Square wave, peak ({peak[0]:.4f}, {peak[1]:.4f}) m ({plant} plant)")
+    return figures.save(fig, path)
