@@ -14,8 +14,17 @@ attributes. Layout (``<root>`` = ``htmpc/@v1/<robot>``)::
     <root>/ctrl/status               ControllerStatus         htmpc -> planner
     <root>/plant/step/request        PlantStepRequest         lockstep driver -> simplant
     <root>/plant/step/ack            PlantStepAck             simplant -> lockstep driver
+    <root>/plant/state/arm           ArmJointState            simplant -> sim backend of drivers/ur10
+    <root>/plant/state/base          PlantBaseState           simplant -> sim backends of ridgeback, mocap_bridge
+    <root>/plant/bodies/<name>       TrackedBody              simplant -> sim backend of mocap_bridge
+    <root>/plant/cmd/arm             ArmJointVelocityCommand  sim backend of drivers/ur10 -> simplant
+    <root>/plant/cmd/base            BaseTwistCommand         sim backend of drivers/ridgeback -> simplant
     <root>/status/<node>             NodeStatus               every node, ~1 Hz
     <root>/@alive/<node>             liveliness token         every node, while it runs
+
+The ``plant/state``, ``plant/bodies`` and ``plant/cmd`` keys are the simulated plant's raw truth and
+actuator inputs: only the ``sim`` backends of the drivers and the motion-capture bridge use them; the rest
+of the stack sees the same keys in simulation and on hardware.
 
 ``@v1`` and ``@alive`` are Zenoh *verbatim* chunks: wildcards never match them, so ``htmpc/**``
 cannot reach into a future ``@v2`` layout and ``<root>/**`` (all data) never matches the
@@ -107,6 +116,31 @@ class Keys:
     def plant_step_ack(self) -> str:
         return f"{self.root}/plant/step/ack"
 
+    # Simulated plant: raw truth and actuator inputs, used only by the sim backends.
+    @property
+    def plant_state_arm(self) -> str:
+        """True UR10 joint state of the simulated plant."""
+        return f"{self.root}/plant/state/arm"
+
+    @property
+    def plant_state_base(self) -> str:
+        """True base pose (world frame) and twist (base frame) of the simulated plant."""
+        return f"{self.root}/plant/state/base"
+
+    def plant_body(self, name: str) -> str:
+        """True pose of a body of the simulated world (person, object) by its name."""
+        return f"{self.root}/plant/bodies/{check_name(name, 'body')}"
+
+    @property
+    def plant_cmd_arm(self) -> str:
+        """Joint velocities the simulated UR10 executes."""
+        return f"{self.root}/plant/cmd/arm"
+
+    @property
+    def plant_cmd_base(self) -> str:
+        """Base-frame twist the simulated Ridgeback executes."""
+        return f"{self.root}/plant/cmd/base"
+
     # Node graph.
     def status(self, node: str) -> str:
         """Periodic ``NodeStatus`` of ``node``."""
@@ -125,6 +159,10 @@ class Keys:
     @property
     def all_bodies(self) -> str:
         return f"{self.root}/mocap/bodies/*"
+
+    @property
+    def all_plant_bodies(self) -> str:
+        return f"{self.root}/plant/bodies/*"
 
     @property
     def all_status(self) -> str:

@@ -239,9 +239,12 @@ class Nested(Spec):
         return self.cls.json_schema()
 
 
-def spec(field_spec: Spec, description: str) -> Any:
-    """Declare a message field: its spec and a description with units (shown in the schema)."""
-    return dataclasses.field(metadata={"spec": field_spec, "description": description})
+def spec(field_spec: Spec, description: str, default: Any = dataclasses.MISSING) -> Any:
+    """Declare a message field: its spec and a description with units (shown in the schema).
+
+    A ``default`` only lets Python code omit the field; the wire format always carries it.
+    """
+    return dataclasses.field(default=default, metadata={"spec": field_spec, "description": description})
 
 
 def _describe(value: object) -> str:
@@ -590,6 +593,7 @@ class PlanProgress(Message):
     n_tasks: int = spec(COUNT, "tasks in the plan")
     task_id: str | None = spec(Opt(NAME), "id of the active task, or null once the plan is done")
     held_s: float = spec(DURATION, "time the active task has been within tolerance [s]")
+    elapsed_s: float = spec(DURATION, "time since the plan started; its duration once done [s]", default=0.0)
 
     @property
     def done(self) -> bool:
@@ -650,3 +654,18 @@ class PlantStepAck(Message):
     """Lockstep: the plant has stepped; ``stamp_ns`` is its simulated time after the step."""
 
     request_seq: int = spec(COUNT, "seq of the PlantStepRequest acknowledged")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlantBaseState(Message):
+    """Simulated plant: true base pose in the world frame and true twist in the base frame.
+
+    Read only by the sim backends (wheel odometry, motion capture); the stack sees their outputs.
+    """
+
+    x: float = spec(COORDINATE, "x in the world [m]")
+    y: float = spec(COORDINATE, "y in the world [m]")
+    yaw: float = spec(Float(-math.pi, math.pi), "heading about world z, wrapped to [-pi, pi] [rad]")
+    vx: float = spec(BASE_SPEED, "forward velocity in the base frame [m/s]")
+    vy: float = spec(BASE_SPEED, "leftward velocity in the base frame [m/s]")
+    wz: float = spec(BASE_YAW_RATE, "yaw rate [rad/s]")

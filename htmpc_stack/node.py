@@ -228,6 +228,14 @@ class Node:
     def on_shutdown(self) -> None:
         """Called once on the loop thread before the session closes: e.g. command zero."""
 
+    def degraded(self) -> bool:
+        """True reports the node ``degraded`` in the NodeStatus about to be published (e.g. stale inputs).
+
+        Called on the loop thread once per status period; deadline misses and dropped messages in the
+        period report ``degraded`` regardless.
+        """
+        return False
+
     # Declarations.
     def subscribe(self, key: str, msg_type: type[M]) -> Latest[M]:
         """Receive ``msg_type`` messages on ``key`` (wildcards allowed) into a :class:`Latest`."""
@@ -317,7 +325,7 @@ class Node:
             tick_start = time.monotonic()
             if tick_start >= status_due:
                 faults = self._faults()
-                state: NodeState = "running" if faults == window_faults else "degraded"
+                state: NodeState = "running" if faults == window_faults and not self.degraded() else "degraded"
                 self._publish_status(state, rate_hz=window_ticks / (tick_start - window_start))
                 window_start, window_ticks, window_faults = tick_start, 0, faults
                 status_due = tick_start + self.config.status_period_s

@@ -28,7 +28,7 @@ processes:
   htmpc:
     module: htmpc.node
     restart: {max_restarts: 2, backoff_s: 1.0}
-    settings: {}
+    settings: {rate_hz: 100.0, control_rate_hz: 10.0, base_speed_limit_m_s: 0.5}   # delivery demo bound
   planner:
     module: planner.node
-    settings: {}
+    settings: {mission: delivery}   # planner/missions/delivery.yaml

@@ -24,6 +24,7 @@ from htmpc_stack.messages import (
     MessageError,
     NodeStatus,
     PlanProgress,
+    PlantBaseState,
     PlantStepAck,
     PlantStepRequest,
     Reference,
@@ -73,6 +74,7 @@ EXAMPLES: list[Message] = [
     NodeStatus(**STAMP, node="htmpc", state="running", rate_hz=9.98, deadline_misses=2, dropped_messages=0),
     PlantStepRequest(**STAMP, duration_ns=10_000_000),
     PlantStepAck(**STAMP, request_seq=41),
+    PlantBaseState(stamp_ns=5, seq=0, x=1.0, y=-2.0, yaw=0.5, vx=0.2, vy=0.0, wz=0.1),
 ]
 EXTRA_EXAMPLES: list[Message] = [
     BaseOdometry(**STAMP, vx=0.0, vy=0.0, wz=0.0, x=1.0, y=2.0, yaw=0.5),

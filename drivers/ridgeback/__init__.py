@@ -1,0 +1,4 @@
+"""Ridgeback base driver: base-frame twist commands in (``cmd/base/twist``), wheel odometry out (``state/base/odom``).
+
+Run: ``python -m drivers.ridgeback --profile profiles/sim.yaml``. Backends: ``sim`` (simplant); CAN next.
+"""

@@ -1,0 +1,22 @@
+"""Typed settings of the UR10 driver (``processes.ur10.settings`` of a profile)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from drivers.config import DriverConfig
+from drivers.registry import BackendRegistry
+from drivers.ur10.backend import ARM_BACKENDS
+
+
+@dataclass(frozen=True, kw_only=True)
+class UR10Config(DriverConfig):
+    """UR10 driver settings; ``settings: {backend: sim}`` suffices.
+
+    rate_hz: command forwarding and joint state publication rate [Hz] (125, the CB3 RTDE rate).
+    """
+
+    BACKENDS: ClassVar[BackendRegistry] = ARM_BACKENDS
+
+    rate_hz: float = 125.0

@@ -1,0 +1,45 @@
+"""The UR10 driver process: :class:`drivers.velocity_driver.VelocityDriver` for the arm."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drivers.ur10.backend import ARM_BACKENDS, ArmReading
+from drivers.ur10.config import UR10Config
+from drivers.ur10.limits import UR10_LIMITS
+from drivers.velocity_driver import VelocityDriver
+from htmpc_stack.keys import Keys
+from htmpc_stack.launch import node_main
+from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand
+
+
+class UR10Driver(VelocityDriver[ArmJointVelocityCommand, ArmReading]):
+    """Executes ``cmd/arm/joint_velocity`` within the UR10 limits; publishes ``state/arm/joints``."""
+
+    def __init__(self, config: UR10Config) -> None:
+        backend_cls = ARM_BACKENDS.load(config.backend)
+        super().__init__(
+            config,
+            limits=UR10_LIMITS,
+            command_key=Keys(config.robot).cmd_arm_joint_velocity,
+            command_type=ArmJointVelocityCommand,
+            make_backend=lambda node: backend_cls(node, config),
+        )
+        self._state = self.publisher(self.keys.state_arm_joints, ArmJointState)
+
+    def command_velocity(self, command: ArmJointVelocityCommand) -> NDArray[np.float64]:
+        return np.asarray(command.qd)
+
+    def publish_reading(self, reading: ArmReading) -> None:
+        self._state.publish(stamp_ns=reading.stamp_ns, q=reading.q, qd=reading.qd)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return node_main("UR10 arm driver", "ur10", UR10Config, UR10Driver, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

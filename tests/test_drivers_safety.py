@@ -1,0 +1,142 @@
+"""The drivers' safety library without Zenoh: limits, limiter (clip, rate limit, NaN), watchdog, registry, config."""
+
+import logging
+import math
+
+import numpy as np
+import pytest
+
+from drivers.axis_limits import AxisLimits
+from drivers.errors import DriverError
+from drivers.limiter import VelocityLimiter
+from drivers.registry import BackendRegistry
+from drivers.ridgeback.config import RidgebackConfig
+from drivers.ridgeback.limits import RIDGEBACK_LIMITS
+from drivers.ur10.config import UR10Config
+from drivers.ur10.limits import UR10_LIMITS
+from drivers.watchdog import CommandWatchdog
+from htmpc.params import ARM, BASE, RobotLimits
+
+LIMITS = AxisLimits(names=("a", "b"), max_velocity=(1.0, 2.0), max_acceleration=(4.0, 2.0))
+DT = 0.01
+
+
+def test_driver_limits_come_from_the_robot_bounds() -> None:
+    bounds = RobotLimits()
+    assert UR10_LIMITS.max_velocity == tuple(bounds.v_max[ARM])
+    assert UR10_LIMITS.max_acceleration == tuple(bounds.a_max[ARM])
+    assert RIDGEBACK_LIMITS.max_velocity == tuple(bounds.v_max[BASE])  # the Ridgeback's 1.1 m/s, 2 rad/s
+    assert RIDGEBACK_LIMITS.max_acceleration[:2] == (2.5, 2.5)
+    assert RIDGEBACK_LIMITS.max_acceleration[2] == pytest.approx(2.5 / 0.5945)
+
+
+@pytest.mark.parametrize(
+    ("velocity", "acceleration"), [((1.0,), (1.0, 1.0)), ((1.0, 0.0), (1.0, 1.0)), ((1.0, math.nan), (1.0, 1.0))]
+)
+def test_limits_reject_wrong_lengths_and_non_positive_values(velocity: tuple, acceleration: tuple) -> None:
+    with pytest.raises(DriverError, match="AxisLimits.max_velocity"):
+        AxisLimits(names=("a", "b"), max_velocity=velocity, max_acceleration=acceleration)
+
+
+def test_command_within_limits_is_reached_within_the_acceleration_bound() -> None:
+    limiter = VelocityLimiter(LIMITS)
+    outputs = [limiter.limit([0.5, -1.0], DT) for _ in range(60)]
+    assert np.allclose(outputs[-1], [0.5, -1.0])
+    steps = np.diff(np.vstack([np.zeros(2), *outputs]), axis=0)
+    assert np.all(np.abs(steps) <= np.array(LIMITS.max_acceleration) * DT + 1e-12)
+    # Straight line in velocity space: both axes arrive together (b, the slower axis, sets the pace).
+    arrival = [int(np.argmax(np.isclose(np.vstack(outputs)[:, i], target))) for i, target in enumerate([0.5, -1.0])]
+    assert arrival[0] == arrival[1] == math.ceil(1.0 / (2.0 * DT)) - 1
+    assert limiter.acceleration_violations == arrival[0] and limiter.velocity_violations == 0
+
+
+def test_command_beyond_the_velocity_bound_is_scaled_keeping_its_direction(caplog: pytest.LogCaptureFixture) -> None:
+    limiter = VelocityLimiter(LIMITS)
+    with caplog.at_level(logging.WARNING, logger="drivers.limiter"):
+        for _ in range(200):
+            output = limiter.limit([3.0, 3.0], DT)  # a at 3x its bound, b at 1.5x
+    assert np.allclose(output, [1.0, 1.0])  # scaled by 1/3: direction kept, a at its bound
+    assert limiter.velocity_violations == 200
+    assert caplog.text.count("velocity limit of a, b") == 2  # 2 s of driver time: one line per second
+
+
+def test_decelerate_ramps_to_rest_within_limits_then_holds_zero() -> None:
+    limiter = VelocityLimiter(RIDGEBACK_LIMITS)
+    cruise = np.array([1.0, -0.5, 1.5])
+    for _ in range(100):
+        limiter.limit(cruise, DT)
+    assert np.allclose(limiter.output, cruise)
+    violations = limiter.acceleration_violations
+    profile = [limiter.decelerate(DT) for _ in range(80)]
+    steps = np.abs(np.diff(np.vstack([cruise, *profile]), axis=0))
+    assert np.all(steps <= np.array(RIDGEBACK_LIMITS.max_acceleration) * DT + 1e-12)
+    speeds = np.linalg.norm(np.vstack(profile), axis=1)
+    assert np.all(np.diff(speeds) <= 0)  # monotone
+    stop_tick = int(np.argmax(speeds == 0.0))
+    assert stop_tick == math.ceil(RIDGEBACK_LIMITS.stop_time_s(cruise) / DT) - 1  # as fast as the limits allow
+    assert limiter.at_rest() and not np.any(profile[-1])
+    assert limiter.acceleration_violations == violations  # deliberate deceleration is no violation
+
+
+@pytest.mark.parametrize(
+    "command", [[math.nan, 0.0], [0.0, math.inf], [0.0], [0.0, 0.0, 0.0], [[0.0, 0.0]], ["x", 0.0], None]
+)
+def test_malformed_command_is_rejected_and_the_output_kept(command: object) -> None:
+    limiter = VelocityLimiter(LIMITS)
+    limiter.limit([0.02, 0.01], DT)
+    with pytest.raises(DriverError, match="command"):
+        limiter.limit(command, DT)  # type: ignore[arg-type]
+    assert np.allclose(limiter.output, [0.02, 0.01])
+
+
+@pytest.mark.parametrize("dt_s", [0.0, -0.01, math.nan, math.inf])
+def test_bad_time_step_is_rejected(dt_s: float) -> None:
+    limiter = VelocityLimiter(LIMITS)
+    with pytest.raises(DriverError, match="dt_s"):
+        limiter.limit([0.0, 0.0], dt_s)
+    with pytest.raises(DriverError, match="dt_s"):
+        limiter.decelerate(dt_s)
+
+
+def test_watchdog_trips_on_fresh_to_stale_only(caplog: pytest.LogCaptureFixture) -> None:
+    watchdog = CommandWatchdog(0.2, what="test command")
+    with caplog.at_level(logging.INFO, logger="drivers.watchdog"):
+        assert not watchdog.fresh(math.inf)  # waiting for a first command: stale, not a trip
+        assert watchdog.trips == 0
+        assert watchdog.fresh(0.0) and watchdog.fresh(0.2)
+        assert not watchdog.fresh(0.21) and not watchdog.fresh(5.0)
+        assert watchdog.trips == 1
+        assert watchdog.fresh(0.01)
+        assert not watchdog.fresh(0.3)
+    assert watchdog.trips == 2
+    assert caplog.text.count("no fresh test command") == 2
+
+
+@pytest.mark.parametrize("timeout_s", [0.0, -1.0, math.nan, math.inf])
+def test_watchdog_needs_a_positive_timeout(timeout_s: float) -> None:
+    with pytest.raises(DriverError, match="timeout"):
+        CommandWatchdog(timeout_s)
+
+
+def test_registry_lists_the_known_backends_and_imports_lazily() -> None:
+    registry = BackendRegistry("test backend", {"sim": "drivers.ur10.sim_backend:SimArmBackend", "b": "x.y:Z"})
+    assert registry.names == ("b", "sim")
+    assert registry.load("sim").__name__ == "SimArmBackend"
+    with pytest.raises(DriverError, match="unknown test backend 'rtde'; known: b, sim"):
+        registry.check("rtde")
+    with pytest.raises(ModuleNotFoundError):
+        registry.load("b")  # registered, imported only when chosen
+    with pytest.raises(DriverError, match="expected 'package.module:ClassName'"):
+        BackendRegistry("test backend", {"bad": "no_colon"})
+
+
+def test_driver_configs_need_only_the_backend() -> None:
+    ur10, base = UR10Config(name="ur10", backend="sim"), RidgebackConfig(name="ridgeback", backend="sim")
+    assert (ur10.rate_hz, ur10.watchdog_s) == (125.0, 0.2)
+    assert (base.rate_hz, base.watchdog_s) == (50.0, 0.2)
+    with pytest.raises(TypeError, match="backend"):
+        UR10Config(name="ur10")  # type: ignore[call-arg]
+    with pytest.raises(DriverError, match="unknown Ridgeback backend 'can'; known: sim"):
+        RidgebackConfig(name="ridgeback", backend="can")
+    with pytest.raises(DriverError, match="one period"):
+        UR10Config(name="ur10", backend="sim", watchdog_s=0.001)

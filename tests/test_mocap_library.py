@@ -1,0 +1,108 @@
+"""The motion-capture bridge's library without Zenoh: delay line, pose noise, configuration."""
+
+import math
+
+import numpy as np
+import pytest
+
+from htmpc_stack.messages import TrackedBody
+from mocap_bridge.config import MocapConfig
+from mocap_bridge.delay_line import DelayLine
+from mocap_bridge.errors import MocapError
+from mocap_bridge.frame import BodyPose, MocapFrame
+from mocap_bridge.pose_noise import PoseNoise
+
+MS = 1_000_000
+FRAME = MocapFrame(
+    stamp_ns=7,
+    base=(1.0, -2.0, 3.1),
+    bodies={
+        "person_1": BodyPose(position=(2.0, 0.5, 0.0), quaternion=(0.0, 0.0, math.sin(0.4), math.cos(0.4))),
+        "cup": BodyPose(position=(0.0, 1.0, 0.8), quaternion=(0.0, 0.0, 0.0, 1.0)),
+    },
+)
+
+
+def test_zero_latency_passes_each_item_at_once() -> None:
+    line: DelayLine[int] = DelayLine(0)
+    for stamp in (0, 10, 20):
+        line.push(stamp * MS, stamp)
+        assert line.pop(stamp * MS) == stamp
+    assert len(line) == 0 and line.pop(30 * MS) is None
+
+
+def test_latency_holds_items_until_the_clock_passes_stamp_plus_latency() -> None:
+    line: DelayLine[int] = DelayLine(50 * MS)
+    released = {}
+    for now in range(0, 200, 10):
+        line.push(now * MS, now)
+        item = line.pop(now * MS)
+        if item is not None:
+            released[now] = item
+    assert released == {now: now - 50 for now in range(50, 200, 10)}
+
+
+def test_jittery_sampling_loses_no_item_and_adds_at_most_one_period() -> None:
+    # The plant's clock sampled every 10 ms on its 4 ms grid: stamps 8 and 12 ms apart, which makes two
+    # items due at once every other call. Each still comes out, at most one call late.
+    line: DelayLine[int] = DelayLine(50 * MS)
+    stamp, released = 0, []
+    for k in range(1000):
+        stamp += (8, 12)[k % 2] * MS
+        line.push(stamp, stamp)
+        item = line.pop(stamp)
+        if item is not None:
+            released.append((stamp - item) // MS - 50)
+    assert len(released) >= 1000 - 6  # all but the first 50 ms
+    assert 0 <= min(released) and max(released) <= 12
+
+
+def test_after_a_stall_old_items_are_dropped_so_delay_does_not_build_up() -> None:
+    line: DelayLine[int] = DelayLine(20 * MS)
+    for stamp in range(0, 100, 10):
+        line.push(stamp * MS, stamp)
+    assert line.pop(100 * MS) == 70  # 0..60 dropped; 80 is the next one due
+    assert line.pop(100 * MS) == 80
+    assert line.pop(100 * MS) is None and len(line) == 1
+
+
+def test_delay_line_rejects_negative_latency_and_out_of_order_stamps() -> None:
+    with pytest.raises(MocapError, match="latency"):
+        DelayLine(-1)
+    line: DelayLine[int] = DelayLine(0)
+    line.push(10, 1)
+    with pytest.raises(MocapError, match="older than the newest"):
+        line.push(5, 2)
+
+
+def test_zero_noise_returns_the_truth_exactly() -> None:
+    assert PoseNoise(0.0, 0.0, seed=3).apply(FRAME) == FRAME
+
+
+def test_noise_is_seeded_unbiased_with_the_configured_spread() -> None:
+    frames = [PoseNoise(0.01, 0.02, seed=5).apply(FRAME) for _ in range(2)]
+    assert frames[0] == frames[1]  # the same seed repeats the run
+    noise = PoseNoise(0.01, 0.02, seed=5)
+    samples = [noise.apply(FRAME) for _ in range(4000)]
+    x = np.array([frame.base[0] for frame in samples])
+    yaw_error = np.array([math.remainder(frame.base[2] - FRAME.base[2], 2 * math.pi) for frame in samples])
+    cup_z = np.array([frame.bodies["cup"].position[2] for frame in samples])
+    assert abs(x.mean() - 1.0) < 1e-3 and x.std() == pytest.approx(0.01, rel=0.05)
+    assert abs(yaw_error.mean()) < 2e-3 and yaw_error.std() == pytest.approx(0.02, rel=0.05)
+    assert cup_z.std() == pytest.approx(0.01, rel=0.05)
+    # Yaw 3.1 rad plus noise crosses pi: published wrapped.
+    assert all(-math.pi <= frame.base[2] <= math.pi for frame in samples) and yaw_error.max() > 0.05
+    for frame in samples[:50]:  # every noisy pose is a valid TrackedBody: unit quaternion
+        body = frame.bodies["person_1"]
+        TrackedBody(stamp_ns=0, seq=0, name="person_1", position=body.position, quaternion=body.quaternion)
+        assert math.hypot(*body.quaternion) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_noise_and_config_reject_bad_values() -> None:
+    with pytest.raises(MocapError, match="position_std_m"):
+        PoseNoise(-0.1, 0.0, seed=0)
+    assert MocapConfig(name="mocap", backend="sim").latency_ns == 0
+    assert MocapConfig(name="mocap", backend="sim", latency_s=0.025).latency_ns == 25 * MS
+    for bad in ({"latency_s": -1.0}, {"orientation_noise_std_rad": math.nan}, {"seed": -1}, {"backend": "natnet"}):
+        with pytest.raises(ValueError):
+            MocapConfig(name="mocap", **{"backend": "sim", **bad})

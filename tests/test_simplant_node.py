@@ -1,0 +1,247 @@
+"""The plant node over real Zenoh on loopback: lockstep stepping, plant keys, configuration, viewer fallback."""
+
+import logging
+import math
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+import zenoh
+
+from htmpc_stack.keys import Keys
+from htmpc_stack.messages import (
+    ArmJointState,
+    ArmJointVelocityCommand,
+    PlantBaseState,
+    PlantStepAck,
+    PlantStepRequest,
+    TrackedBody,
+    decode,
+)
+from htmpc_stack.profile import ProfileError, load_profile, node_config
+from htmpc_stack.zconfig import SessionConfig, loopback_endpoint, open_session, peer_config, router_config
+from simplant import CHAIR_NAMES, PERSON_NAMES
+from simplant.node import SimplantConfig, SimplantNode
+
+KEYS = Keys("mm1")
+LEASE_MS = 1000
+STEP_NS = 10_000_000  # one 100 Hz controller period: 5 physics steps of 2 ms
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.fixture
+def router() -> Iterator[str]:
+    endpoint = loopback_endpoint(free_port())
+    session = open_session(router_config([endpoint], lease_ms=LEASE_MS, scouting_delay_ms=0))
+    yield endpoint
+    session.close()
+
+
+@pytest.fixture
+def observer(router: str) -> Iterator[zenoh.Session]:
+    session = open_session(fast_peer(router))
+    yield session
+    session.close()
+
+
+def fast_peer(router: str) -> SessionConfig:
+    return peer_config([router], lease_ms=LEASE_MS, scouting_delay_ms=0)
+
+
+def wait_until(condition: Callable[[], object], what: str, *, timeout_s: float = 5.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(0.002)
+
+
+@contextmanager
+def running(node: SimplantNode) -> Iterator[SimplantNode]:
+    """Run ``node`` on a thread; stop it and re-raise its failure on exit."""
+    errors: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            node.run(handle_signals=False)
+        except BaseException as error:
+            errors.append(error)
+
+    thread = threading.Thread(target=target, name=node.config.name)
+    thread.start()
+    try:
+        yield node
+    finally:
+        node.stop()
+        thread.join(timeout=5.0)
+        assert not thread.is_alive(), "the plant did not stop"
+    if errors:
+        raise errors[0]
+
+
+@contextmanager
+def collecting(session: zenoh.Session, key: str, msg_type: type) -> Iterator[list]:
+    """Decoded messages on ``key``, gathered from Zenoh's thread."""
+    messages: list = []
+    subscriber = session.declare_subscriber(key, lambda s: messages.append(decode(s.payload.to_bytes(), msg_type)))
+    try:
+        yield messages
+    finally:
+        subscriber.undeclare()
+
+
+def plant_node(router: str, **settings: object) -> SimplantNode:
+    return SimplantNode(SimplantConfig(name="simplant", session=fast_peer(router), status_period_s=0.2, **settings))
+
+
+def test_plant_keys_sit_under_the_robot_root() -> None:
+    plant_keys = [KEYS.plant_state_arm, KEYS.plant_state_base, KEYS.plant_cmd_arm, KEYS.plant_cmd_base]
+    assert [key.removeprefix(KEYS.root) for key in plant_keys] == [
+        "/plant/state/arm",
+        "/plant/state/base",
+        "/plant/cmd/arm",
+        "/plant/cmd/base",
+    ]
+    assert KEYS.plant_body("chair_1") == f"{KEYS.root}/plant/bodies/chair_1"
+    assert KEYS.name_in(KEYS.plant_body("person_2"), KEYS.all_plant_bodies) == "person_2"
+    assert all(zenoh.KeyExpr(KEYS.everything).includes(zenoh.KeyExpr(key)) for key in plant_keys)
+
+
+def test_lockstep_advances_exactly_n_dt_per_request_and_acks_with_plant_time(
+    router: str, observer: zenoh.Session
+) -> None:
+    node = plant_node(router, lockstep=True, rate_hz=1000.0)
+    requests = observer.declare_publisher(KEYS.plant_step_request)
+    commands = observer.declare_publisher(KEYS.plant_cmd_arm)
+    with (
+        collecting(observer, KEYS.plant_step_ack, PlantStepAck) as acks,
+        collecting(observer, KEYS.plant_state_arm, ArmJointState) as states,
+        running(node),
+    ):
+        wait_until(lambda: states, "the idle plant's state")
+        time.sleep(0.2)
+        assert node.sim_time_ns == 0 and node.plant.time == 0.0  # no request, no physics
+        assert {state.stamp_ns for state in states} == {0}
+
+        def step(seq: int, duration_ns: int = STEP_NS) -> None:
+            requests.put(PlantStepRequest(stamp_ns=0, seq=seq, duration_ns=duration_ns).encode())
+
+        # Discovery: a put before the link is up is lost, so repeat the first request until it is acked.
+        # Repeats of a served request are acked again, never stepped again.
+        wait_until(lambda: acks or step(0), "the first ack")
+        time.sleep(0.05)
+        retries = list(acks)
+        assert node.sim_time_ns == STEP_NS
+        assert {(ack.request_seq, ack.stamp_ns) for ack in retries} == {(0, STEP_NS)}
+        qd = (0.0, 0.0, 0.0, 0.0, 0.0, 0.5)
+        n = 40
+        for seq in range(1, n + 1):
+            commands.put(ArmJointVelocityCommand(stamp_ns=0, seq=seq, qd=qd).encode())
+            step(seq)
+            wait_until(lambda seq=seq: acks[-1].request_seq == seq, f"ack {seq}")
+        served = acks[len(retries) :]
+        assert [ack.request_seq for ack in served] == list(range(1, n + 1))
+        assert [ack.stamp_ns for ack in served] == [(seq + 1) * STEP_NS for seq in range(1, n + 1)]
+        assert node.sim_time_ns == (n + 1) * STEP_NS
+        step(n)  # a retry of the last request: acked with the same time, not stepped
+        wait_until(lambda: len(acks) == len(retries) + n + 1, "the repeated ack")
+        assert acks[-1].stamp_ns == (n + 1) * STEP_NS and node.sim_time_ns == (n + 1) * STEP_NS
+        assert node.plant.time == pytest.approx((n + 1) * STEP_NS * 1e-9, abs=1e-12)
+        # The state of each stepped time is published before its ack, stamped with that time.
+        wait_until(lambda: states[-1].stamp_ns == acks[-1].stamp_ns, "the last state")
+        # The joint moved at the commanded rate: at most 0.5 rad/s for n steps, less the servo's response
+        # and the first commands, which may arrive after the first requests.
+        assert 0.75 * 0.5 * n * STEP_NS * 1e-9 < states[-1].q[5] - states[0].q[5] <= 0.5 * n * STEP_NS * 1e-9
+        assert states[-1].qd[5] == pytest.approx(0.5, abs=0.01)
+
+        step(n + 1, duration_ns=3_000_000)  # not a whole number of 2 ms steps: rejected, not acked
+        step(n + 3)  # seq n + 2 never sent: counted as overwritten, this one served
+        wait_until(lambda: acks[-1].request_seq == n + 3, "the request after the rejected one")
+        assert node.sim_time_ns == (n + 2) * STEP_NS
+        assert node.dropped_messages == 2
+
+
+def test_real_time_plant_publishes_state_and_world_bodies(router: str, observer: zenoh.Session) -> None:
+    node = plant_node(router)
+    assert node.config.steps_per_tick == 2
+    with (
+        collecting(observer, KEYS.plant_state_base, PlantBaseState) as bases,
+        collecting(observer, KEYS.all_plant_bodies, TrackedBody) as bodies,
+        running(node),
+    ):
+        wait_until(lambda: node.plant.time > 0.0, "the first tick")
+        start_wall_s, start_sim_s = time.monotonic(), node.plant.time
+        wait_until(lambda: len(bases) >= 50 and len(bodies) >= 50, "plant output")
+        time.sleep(0.5)
+        wall_s, sim_s = time.monotonic() - start_wall_s, node.plant.time - start_sim_s
+    assert sim_s == pytest.approx(wall_s, abs=0.02)  # 500 Hz physics in step with the wall clock
+    assert {body.name for body in bodies} == set(CHAIR_NAMES + PERSON_NAMES)  # the base itself is on its own key
+    assert bases[-1].stamp_ns == pytest.approx(time.time_ns(), abs=2e9)  # wall clock in real time
+    assert (bases[-1].x, bases[-1].y, bases[-1].yaw) == pytest.approx((0.0, 0.0, 0.0), abs=1e-6)
+    assert node.plant.time > 0.1
+
+
+def test_malformed_plant_commands_are_rejected_and_never_reach_mujoco(router: str, observer: zenoh.Session) -> None:
+    node = plant_node(router, lockstep=True, rate_hz=1000.0)
+    requests = observer.declare_publisher(KEYS.plant_step_request)
+    bad = [
+        b'{"type":"ArmJointVelocityCommand","stamp_ns":0,"seq":0,"qd":[NaN,0,0,0,0,0]}',
+        b'{"type":"ArmJointVelocityCommand","stamp_ns":0,"seq":0,"qd":[0,0,0,0,0]}',
+        b'{"type":"ArmJointVelocityCommand","stamp_ns":0,"seq":0,"qd":[50,0,0,0,0,0]}',
+        b"\xff not json",
+    ]
+    with collecting(observer, KEYS.plant_step_ack, PlantStepAck) as acks, running(node):
+        wait_until(
+            lambda: acks
+            or requests.put(PlantStepRequest(stamp_ns=0, seq=0, duration_ns=STEP_NS).encode()),
+            "the first ack",
+        )
+        for payload in bad:
+            observer.put(KEYS.plant_cmd_arm, payload)
+        wait_until(lambda: node.dropped_messages == len(bad), "the rejections")
+        for seq in range(1, 11):
+            requests.put(PlantStepRequest(stamp_ns=0, seq=seq, duration_ns=STEP_NS).encode())
+            wait_until(lambda seq=seq: acks[-1].request_seq == seq, f"ack {seq}")
+    assert not np.any(node.plant.mj_data.ctrl)
+    assert np.max(np.abs(node.plant.state().v)) < 1e-3
+
+
+def test_viewer_without_a_display_warns_and_runs_headless(
+    router: str, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with caplog.at_level(logging.WARNING):
+        node = plant_node(router, viewer=True)
+    with running(node):
+        wait_until(lambda: node.plant.time > 0.05, "physics")
+    assert "viewer requested, but no display" in caplog.text and "headless" in caplog.text
+
+
+def test_settings_are_checked_with_the_valid_alternatives(tmp_path) -> None:  # noqa: ANN001
+    config = SimplantConfig(name="simplant")
+    assert (config.rate_hz, config.timestep_s, config.lockstep, config.viewer) == (250.0, 0.002, False, False)
+    with pytest.raises(ValueError, match="whole number of 0.002 s physics steps, e.g. rate_hz 500, 250 or 100"):
+        SimplantConfig(name="simplant", rate_hz=200.0)
+    assert SimplantConfig(name="simplant", rate_hz=200.0, lockstep=True).lockstep  # lockstep: any poll rate
+    with pytest.raises(ValueError, match="timestep_s"):
+        SimplantConfig(name="simplant", timestep_s=0.0)
+    with pytest.raises(ValueError, match="lockstep"):
+        SimplantConfig(name="simplant", lockstep="yes")  # type: ignore[arg-type]
+    profile = tmp_path / "profile.yaml"
+    profile.write_text(
+        "robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[simplant]]\n"
+        "processes:\n  simplant: {module: simplant.node, settings: {lockstep: true, viewr: true}}\n"
+    )
+    with pytest.raises(ProfileError, match=r"unknown \['viewr'\]; valid: .*'viewer'"):
+        node_config(load_profile(profile), "simplant", SimplantConfig)
+    assert math.isclose(SimplantConfig(name="simplant").steps_per_tick * 0.002 * 250.0, 1.0)
