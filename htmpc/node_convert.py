@@ -1,0 +1,103 @@
+"""Pure conversions between the bus messages and the controller's types (used by :mod:`htmpc.node` only).
+
+Frames: the controller's model uses world-frame base rates (x', y', yaw'); the odometry measures and
+the base driver takes a body-frame twist (v_x forward, v_y left, w_z). With R(yaw) the planar rotation,
+[x', y'] = R(yaw) [v_x, v_y] and w_z = yaw' (the G(q) mapping). Times: the controller runs on seconds
+since an epoch on the stack clock, ``t = (stamp_ns - epoch_ns) * 1e-9``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from htmpc.errors import InputError
+from htmpc.params import ARM, NQ, NX, RobotLimits
+from htmpc.references import ConstantReference, PiecewiseLinearReference, Reference
+from htmpc.tasks import BasePositionTask, EEPositionTask, TrackingTask
+from htmpc_stack import messages as bus
+
+EE_REACH_M = 1.3 + 0.27 + 0.29
+"""Farthest the EE point can be from the base's (x, y) [m]: UR10 reach, arm mount offset, gripped object."""
+
+NS_PER_S = 1e9
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` [rad] wrapped to [-π, π)."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def body_to_world(yaw: float, vx: float, vy: float) -> tuple[float, float]:
+    """Planar body-frame velocity (v_x, v_y) [m/s] of a base at ``yaw`` [rad] in the world frame."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * vx - s * vy, s * vx + c * vy
+
+
+def world_to_body(yaw: float, vx: float, vy: float) -> tuple[float, float]:
+    """Planar world-frame velocity (x', y') [m/s] of a base at ``yaw`` [rad] in the body frame."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * vx + s * vy, -s * vx + c * vy
+
+
+def state_vector(pose: bus.BasePose, arm: bus.ArmJointState, odom: bus.BaseOdometry) -> np.ndarray:
+    """The controller state x = [q, v] (18) from the mocap pose, the arm joints and the wheel odometry.
+
+    The yaw is wrapped to [-π, π) (the EE kinematics are periodic in it; this keeps it far from the
+    ±2π bounds); the odometry twist is rotated to world-frame base rates with the mocap yaw.
+    """
+    yaw = wrap_angle(pose.yaw)
+    xdot, ydot = body_to_world(pose.yaw, odom.vx, odom.vy)
+    x = np.empty(NX)
+    x[0:3] = pose.x, pose.y, yaw
+    x[ARM] = arm.q
+    x[NQ:NQ + 3] = xdot, ydot, odom.wz
+    x[NQ + 3:] = arm.qd
+    return x
+
+
+def command_fields(v: np.ndarray, yaw: float) -> tuple[tuple[float, ...], tuple[float, float, float]]:
+    """Split a generalised velocity command (9) [m/s | rad/s] into the arm joint velocities (6) and the
+    body-frame base twist (v_x, v_y, w_z) of a base at ``yaw`` [rad]."""
+    vx, vy = world_to_body(yaw, float(v[0]), float(v[1]))
+    return tuple(float(qd) for qd in v[ARM]), (vx, vy, float(v[2]))
+
+
+def reference_from_message(ref: bus.Reference, epoch_ns: int) -> Reference:
+    """The controller's reference for a message reference, on seconds since ``epoch_ns`` [ns]."""
+    points = np.array(ref.points, dtype=float)
+    if len(ref.t_s) == 1:
+        return ConstantReference(points[0])
+    times = (ref.start_ns - epoch_ns) / NS_PER_S + np.array(ref.t_s)
+    if np.any(np.diff(times) <= 0):
+        raise InputError(f"reference sample times {ref.t_s[:3]}... collapse on the controller clock")
+    return PiecewiseLinearReference(times, points)
+
+
+def _check_workspace(task: bus.Task, limits: RobotLimits) -> None:
+    """Reject reference points the robot cannot reach: the base must stay in its position bounds, the EE
+    within reach of them."""
+    margin = EE_REACH_M if task.kind == "ee" else 0.0
+    lower, upper = limits.q_lower[0:2] - margin, limits.q_upper[0:2] + margin
+    xy = np.array(task.reference.points)[:, 0:2]
+    outside = np.flatnonzero(np.any((xy < lower) | (xy > upper), axis=1))
+    if outside.size:
+        i = int(outside[0])
+        raise InputError(f"task {task.id!r}: reference point {i} {task.reference.points[i]} is outside the "
+                         f"reachable box x, y in [{lower.tolist()}, {upper.tolist()}] m")
+
+
+def tasks_from_window(window: bus.TaskWindow, epoch_ns: int, limits: RobotLimits) -> list[TrackingTask]:
+    """The controller's task window (highest priority first) for a TaskWindow message.
+
+    Each task tracks its reference with the authors' weights, named by its id. Raises InputError for a
+    reference outside the robot's reachable box or one whose times collapse on the controller clock.
+    """
+    tasks: list[TrackingTask] = []
+    for task in window.tasks:
+        _check_workspace(task, limits)
+        reference = reference_from_message(task.reference, epoch_ns)
+        cls = EEPositionTask if task.kind == "ee" else BasePositionTask
+        tasks.append(cls(reference, name=task.id))
+    return tasks

@@ -1,0 +1,289 @@
+"""Mission files and the planner node over real Zenoh (router on a free loopback port, scripted state)."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zenoh
+
+from htmpc.model import RobotModel
+from htmpc.node_convert import tasks_from_window
+from htmpc.params import Q_HOME, RobotLimits
+from htmpc_stack.keys import Keys
+from htmpc_stack.messages import (
+    ArmJointState,
+    BaseOdometry,
+    BasePose,
+    NodeStatus,
+    PlanProgress,
+    TaskWindow,
+    decode,
+)
+from htmpc_stack.zconfig import SessionConfig, loopback_endpoint, open_session, peer_config, router_config
+from planner.architectures import HierarchicalTaskArchitecture
+from planner.mission import BaseLine, EETarget, Measurement
+from planner.mission_file import MissionFileError, load_mission, parse_mission
+from planner.node import MISSIONS_DIR, PlannerNode, PlannerNodeConfig, main, task_message
+from planner.scenarios import DELIVERY_EE_TARGETS
+from planner.window import TaskWindow as Tracker
+
+LEASE_MS = 1000
+KEYS = Keys("mm1")
+ARM_HOME = tuple(float(q) for q in Q_HOME[3:])
+ROBOT = RobotModel()
+
+
+# --- mission files ---------------------------------------------------------------------------------
+def test_the_delivery_mission_is_three_people_one_round_of_ht_arch() -> None:
+    mission = load_mission(MISSIONS_DIR / "delivery.yaml")
+    assert mission.window_size == 2 and len(mission) == 6 and mission.name == "delivery"
+    bases, people = mission.tasks[0::2], mission.tasks[1::2]
+    assert all(isinstance(b, BaseLine) for b in bases) and all(isinstance(p, EETarget) for p in people)
+    assert [p.position for p in people] == list(DELIVERY_EE_TARGETS)
+    assert all((p.completion.tolerance, p.completion.hold_time) == (0.02, 1.0) for p in people)
+    assert all((b.speed, b.completion.tolerance) == (0.5, 0.8) for b in bases)
+    architecture = HierarchicalTaskArchitecture()
+    for base, person in zip(bases, people, strict=True):
+        assert base.serves == person.name
+        np.testing.assert_allclose(base.position, architecture.base_target(person.position), atol=0.01)
+    assert PlannerNodeConfig(session=peer_config()).mission_path() == MISSIONS_DIR / "delivery.yaml"
+
+
+def test_rounds_repeat_the_tasks_under_new_names() -> None:
+    doc = {"rounds": 2, "tasks": [
+        {"kind": "base_line", "name": "b", "position": [1, 0], "speed": 0.5, "tolerance": 0.5, "serves": "e"},
+        {"kind": "ee_target", "name": "e", "position": [1.5, 0, 0.8], "tolerance": 0.02, "hold": 0.5},
+    ]}
+    mission = parse_mission(doc)
+    assert [t.name for t in mission.tasks] == ["b_r1", "e_r1", "b_r2", "e_r2"]
+    assert mission.tasks[2].serves == "e_r2" and mission.window_size == 2
+
+
+BASE = "{kind: base_line, name: b, position: [1.0, 0.0], speed: 0.5, tolerance: 0.5}"
+EE = "{kind: ee_target, name: e, position: [1.5, 0.0, 0.8], tolerance: 0.02, hold: 1.0}"
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("[1, 2]", "expected a mapping"),
+    ("name: x", "missing tasks"),
+    ("tasks: []", "non-empty list"),
+    (f"tasks: [{BASE}]\nwindow: 2", r"unknown window; valid: tasks, name, window_size, rounds"),
+    (f"tasks: [{BASE}]\nwindow_size: 0", "window_size: expected an integer >= 1"),
+    ("tasks: [{name: b, position: [1, 0]}]", r"tasks\[0\]: missing kind; known kinds: base_line, ee_target"),
+    ("tasks: [{kind: base_pose, name: b}]", r"tasks\[0\].kind: 'base_pose' is not a task kind"),
+    ("tasks: [{kind: base_line, name: b, position: [1, 0], speed: 0.5}]", r"tasks\[0\]: missing tolerance"),
+    (f"tasks: [{BASE[:-1]}, colour: red}}]", r"tasks\[0\]: unknown colour; valid: kind, name, position"),
+    (f"tasks: [{EE.replace('0.02', '-0.02')}]", r"tasks\[0\].tolerance: expected a finite number > 0, got -0.02"),
+    (f"tasks: [{EE.replace('hold: 1.0', 'hold: -1')}]", r"tasks\[0\].hold: expected a finite number >= 0"),
+    (f"tasks: [{EE.replace('0.8]', '.nan]')}]", r"tasks\[0\].position: expected 3 finite numbers"),
+    (f"tasks: [{BASE.replace('[1.0, 0.0]', '[1.0]')}]", r"tasks\[0\].position: expected 2 finite numbers"),
+    (f"tasks: [{BASE.replace('0.5,', 'fast,')}]", r"tasks\[0\].speed: expected a finite number > 0, got 'fast'"),
+    (f"tasks: [{BASE.replace('0.5,', 'true,')}]", r"tasks\[0\].speed: expected a finite number > 0, got True"),
+    (f"tasks: [{EE.replace('name: e', 'name: Person 1')}]", r"tasks\[0\].name: invalid task name 'Person 1'"),
+    (f"tasks: [{EE}, {EE}]", "task names must be unique; repeated: \\['e'\\]"),
+    (f"tasks: [{BASE[:-1]}, serves: f}}, {EE}]", r"tasks\[0\].serves: 'f' is not an ee_target"),
+    (f"tasks: [{EE[:-1]}, frame: tool}}]", r"tasks\[0\].frame: expected 'world' or 'base', got 'tool'"),
+    ("tasks: [unclosed", "not valid YAML"),
+])
+def test_bad_mission_files_are_rejected_naming_the_file_and_field(tmp_path: Path, text: str, message: str) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(MissionFileError, match=message) as info:
+        load_mission(path)
+    assert str(path) in str(info.value)
+
+
+def test_a_missing_mission_file_fails_the_node_start(tmp_path: Path) -> None:
+    with pytest.raises(MissionFileError, match="cannot read mission file"):
+        load_mission(tmp_path / "absent.yaml")
+    profile = tmp_path / "profile.yaml"
+    settings = f"{{mission: {tmp_path / 'absent.yaml'}}}"
+    profile.write_text("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[planner]]\n"
+                       f"processes: {{planner: {{module: planner.node, settings: {settings}}}}}\n")
+    assert main(["--profile", str(profile)]) == 2
+
+
+def test_task_messages_carry_the_reference_on_the_stack_clock() -> None:
+    """A base line the planner anchors at its t = 2 s is the same line on the controller's clock."""
+    mission = parse_mission({"tasks": [
+        {"kind": "base_line", "name": "b", "position": [1.0, 0.0], "speed": 0.5, "tolerance": 0.5},
+        {"kind": "ee_target", "name": "e", "position": [1.5, 0.0, 0.8], "tolerance": 0.02, "hold": 0.5},
+    ]})
+    tracker = Tracker(mission, Measurement(2.0, np.zeros(3), np.zeros(3)))
+    planner_epoch, controller_epoch = 1_700_000_000_000_000_000, 1_700_000_000_500_000_000
+    tasks = tuple(task_message(active, planner_epoch) for active in tracker.active)
+    assert [(t.id, t.kind, t.tolerance_m, t.hold_s) for t in tasks] == [("b", "base", 0.5, 0.0), ("e", "ee", 0.02, 0.5)]
+    base, ee = tasks_from_window(TaskWindow(stamp_ns=0, seq=0, l_o=0, tasks=tasks), controller_epoch, RobotLimits())
+    times = np.array([0.0, 2.0, 3.0, 4.0, 5.0])  # planner clock [s]
+    np.testing.assert_allclose(base.reference.sample(times - 0.5), tracker.active[0].task.reference.sample(times))
+    np.testing.assert_allclose(ee.reference.at(0.0), [1.5, 0.0, 0.8])
+
+
+# --- the node over Zenoh ---------------------------------------------------------------------------
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.fixture
+def router() -> Iterator[str]:
+    endpoint = loopback_endpoint(free_port())
+    session = open_session(router_config([endpoint], lease_ms=LEASE_MS, scouting_delay_ms=0))
+    yield endpoint
+    session.close()
+
+
+@pytest.fixture
+def observer(router: str) -> Iterator[zenoh.Session]:
+    session = open_session(fast_peer(router))
+    yield session
+    session.close()
+
+
+def fast_peer(router: str) -> SessionConfig:
+    return peer_config([router], lease_ms=LEASE_MS, scouting_delay_ms=0)
+
+
+def wait_until(condition: Callable[[], object], what: str, timeout_s: float = 5.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(0.005)
+
+
+@contextmanager
+def running(node: PlannerNode) -> Iterator[PlannerNode]:
+    errors: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            node.run(handle_signals=False)
+        except BaseException as error:
+            errors.append(error)
+
+    thread = threading.Thread(target=target, name="planner-node")
+    thread.start()
+    try:
+        yield node
+    finally:
+        node.stop()
+        thread.join(timeout=5.0)
+        assert not thread.is_alive(), "the node did not stop"
+    if errors:
+        raise errors[0]
+
+
+class Inbox:
+    """Decoded messages of one key with their arrival times [s, monotonic]."""
+
+    def __init__(self, session: zenoh.Session, key: str, msg_type: type) -> None:
+        self.items: list[tuple[float, object]] = []
+        self._type = msg_type
+        self._subscriber = session.declare_subscriber(key, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        self.items.append((time.monotonic(), decode(sample.payload.to_bytes(), self._type)))
+
+    def last(self) -> object | None:
+        return self.items[-1][1] if self.items else None
+
+    def since(self, t: float) -> list:
+        return [message for arrived, message in list(self.items) if arrived >= t]
+
+    def close(self) -> None:
+        self._subscriber.undeclare()
+
+
+class ScriptedState:
+    """Publishes the base pose, arm joints and (zero) odometry at 100 Hz until paused."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self.pose = (0.0, 0.0, 0.0)
+        self.paused = threading.Event()
+        self._session = session
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="scripted-state")
+
+    def __enter__(self) -> ScriptedState:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def _run(self) -> None:
+        seq = 0
+        while not self._stop.wait(0.01):
+            if self.paused.is_set():
+                continue
+            stamp, (x, y, yaw) = time.time_ns(), self.pose
+            self._session.put(KEYS.state_base_pose, BasePose(stamp_ns=stamp, seq=seq, x=x, y=y, yaw=yaw).encode())
+            self._session.put(KEYS.state_arm_joints,
+                              ArmJointState(stamp_ns=stamp, seq=seq, q=ARM_HOME, qd=(0.0,) * 6).encode())
+            self._session.put(KEYS.state_base_odom, BaseOdometry(stamp_ns=stamp, seq=seq, vx=0.0, vy=0.0, wz=0.0,
+                                                                 x=None, y=None, yaw=None).encode())
+            seq += 1
+
+
+HOLD_S = 0.4
+
+
+def test_the_window_advances_on_completion_and_the_plan_finishes(
+    router: str, observer: zenoh.Session, tmp_path: Path
+) -> None:
+    # The EE target is where the home arm puts the EE with the base at (1, 0).
+    ee_target = ROBOT.ee_position(np.array([1.0, 0.0, 0.0, *ARM_HOME])).round(4).tolist()
+    path = tmp_path / "mission.yaml"
+    path.write_text(
+        "name: test\ntasks:\n"
+        "  - {kind: base_line, name: to_a, position: [1.0, 0.0], speed: 0.5, tolerance: 0.3}\n"
+        f"  - {{kind: ee_target, name: serve_a, position: {ee_target}, tolerance: 0.02, hold: {HOLD_S}}}\n"
+        "  - {kind: base_line, name: home, position: [0.0, 0.0], speed: 0.5, tolerance: 0.3}\n"
+    )
+    windows = Inbox(observer, KEYS.plan_tasks, TaskWindow)
+    progress = Inbox(observer, KEYS.plan_progress, PlanProgress)
+    reports = Inbox(observer, KEYS.status("planner"), NodeStatus)
+    node = PlannerNode(PlannerNodeConfig(mission=str(path), session=fast_peer(router), status_period_s=0.2))
+
+    def ids() -> list[str]:
+        window = windows.last()
+        return [task.id for task in window.tasks] if window is not None else []
+
+    with ScriptedState(observer) as state, running(node):
+        wait_until(lambda: ids() == ["to_a", "serve_a"] and progress.last(), "the first window of L = 2 tasks")
+        assert windows.last().l_o == 0 and progress.last().task_id == "to_a" and not progress.last().done
+        line = windows.last().tasks[0].reference  # anchored where the base is: from (0, 0) at 0.5 m/s
+        assert line.points == ((0.0, 0.0), (1.0, 0.0)) and line.t_s == pytest.approx((0.0, 2.0))
+        state.pose = (0.8, 0.0, 0.0)  # base within 0.3 m; the EE 0.2 m short of its target
+        wait_until(lambda: ids() == ["serve_a", "home"] and windows.last().l_o == progress.last().l_o == 1,
+                   "the window to advance past the base task")
+        time.sleep(0.3)
+        assert ids() == ["serve_a", "home"]  # the EE task waits for its target
+        state.pose = (1.0, 0.0, 0.0)
+        reached = time.monotonic()
+        wait_until(lambda: progress.last().l_o == 2, "the EE task to complete")
+        assert time.monotonic() - reached >= HOLD_S - 0.01
+        assert max(p.held_s for p in progress.since(reached) if p.l_o == 1) >= HOLD_S - 0.1
+        wait_until(lambda: ids() == ["home"] and windows.last().l_o == 2, "the last task alone in the window")
+        state.pose = (0.1, 0.0, 0.0)
+        wait_until(lambda: progress.last().done, "the plan to finish")
+        done = progress.last()
+        assert (done.l_o, done.n_tasks, done.task_id) == (3, 3, None) and done.elapsed_s > HOLD_S
+        time.sleep(0.2)
+        assert progress.last().elapsed_s == done.elapsed_s  # the mission's duration, frozen
+        assert ids() == ["home"]  # the controller goes on holding the last task
+        state.paused.set()
+        paused = time.monotonic()
+        wait_until(lambda: any(r.state == "degraded" for r in reports.since(paused + 0.5)), "a degraded status")
+    for inbox in (windows, progress, reports):
+        inbox.close()
