@@ -158,3 +158,24 @@ def node_config(profile: Profile, name: str, cls: type[T], **overrides: Any) -> 
         return cls(name=name, robot=profile.robot, session=profile.session(), **settings)  # type: ignore[call-arg]
     except (TypeError, ValueError) as exc:
         raise ProfileError(f"{profile.path}: processes.{name}.settings: {exc}") from exc
+
+
+def derive_profile(source: str | Path, target: str | Path, *, router: str | None = None,
+                   settings: dict[str, dict[str, Any]] | None = None,
+                   restart: dict[str, dict[str, Any]] | None = None, drop: tuple[str, ...] = ()) -> Profile:
+    """Write a copy of the profile ``source`` to ``target`` with another router endpoint, merged
+    per-process ``settings`` / ``restart`` overrides and the processes in ``drop`` left out (for tests
+    and benchmarks), and load it."""
+    raw = yaml.safe_load(Path(source).read_text())
+    if router is not None:
+        raw["router"] = router
+    raw["groups"] = [[n for n in group if n not in drop] for group in raw["groups"]]
+    raw["groups"] = [group for group in raw["groups"] if group]
+    for name, values in (settings or {}).items():
+        if name not in raw.get("processes", {}):
+            raise ProfileError(f"{source}: no process {name!r} to override; known: {sorted(raw['processes'])}")
+        raw["processes"][name]["settings"] = {**(raw["processes"][name].get("settings") or {}), **values}
+    for name, policy in (restart or {}).items():
+        raw["processes"][name]["restart"] = policy
+    Path(target).write_text(yaml.safe_dump(raw, sort_keys=False))
+    return load_profile(target)
