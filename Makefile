@@ -1,11 +1,12 @@
-# Two entry points for a newcomer: `make demo` (main job) and `make test`.
+# Two entry points for a newcomer: `make demo` (main job: the simulated stack delivers to three people)
+# and `make test`.
 # Both create the virtual environment in .venv on first use.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo sim test lint bench clean
 
 setup: $(STAMP)
 
@@ -16,6 +17,9 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 demo: $(STAMP)
+	$(BIN)/htmpc-stack demo
+
+sim: $(STAMP)
 	$(BIN)/htmpc sim --out results/sim
 
 test: $(STAMP)
