@@ -9,6 +9,11 @@ Outputs:  cmd/arm/joint_velocity (ArmJointVelocityCommand) and cmd/base/twist (B
 Rates:    the loop (``rate_hz``, 100 Hz) interpolates the commands from the newest plan
           (:meth:`Plan.velocity_command`); every ``1 / control_rate_hz`` (0.1 s) it hands one HTMPC step
           to a worker thread and collects the plan on a later tick, so it never waits on a solve.
+Latency:  the worker starts the solve as soon as an arm joint state arrives after the control tick is due
+          (a cheap subscription hook wakes it; nothing is solved on Zenoh's threads), on the newest state,
+          and publishes the new plan's first command the moment the solve returns; the loop then
+          interpolates the following ones. Commands and ControllerStatus carry ``source_stamp_ns``, the
+          stamp of the newest state sample behind the plan; a lock orders the two threads' commands.
 
 Safety: missing or stale state (older than ``state_timeout_s``), a state the controller rejects and a
 plan older than ``plan_timeout_s`` command zero and report ``degraded``; no window or an empty one brakes
@@ -19,8 +24,10 @@ last line of defence.
 from __future__ import annotations
 
 import logging
+import math
 import re
 import sys
+import threading
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -123,6 +130,10 @@ class _Solved:
     error: InputError | None
     wall_s: float
     """Wall time of the step [s]."""
+    source_stamp_ns: int = 0
+    """Newest stamp of the state samples the step ran on [ns, stack clock]; 0 if it did not run."""
+    skipped: str | None = None
+    """Why the step did not run (no fresh state), or None."""
 
 
 class _Faults:
@@ -166,7 +177,10 @@ class HTMPCNode(Node):
         self._epoch_ns = self.now_ns()
         keys = self.keys
         self._pose = self.subscribe(keys.state_base_pose, BasePose)
-        self._arm = self.subscribe(keys.state_arm_joints, ArmJointState)
+        self._state_arrived = threading.Condition()
+        self._arm_arrival_s = -math.inf  # monotonic arrival of the newest arm joint state, under the condition
+        self._closing = False  # set once on shutdown: the worker then neither waits nor publishes
+        self._arm = self.subscribe(keys.state_arm_joints, ArmJointState, self._on_arm_state)
         self._odom = self.subscribe(keys.state_base_odom, BaseOdometry)
         self._window_in = self.subscribe(keys.plan_tasks, TaskWindow)
         self._arm_cmd = self.publisher(keys.cmd_arm_joint_velocity, ArmJointVelocityCommand, express=True)
@@ -176,7 +190,10 @@ class HTMPCNode(Node):
         self._pending: Future[_Solved] | None = None
         self._pending_since = 0.0
         self._control: TickSchedule | None = None
+        self._command_lock = threading.Lock()  # orders the loop's and the worker's commands and plan hand-over
         self._plan: Plan | None = None
+        self._plan_source_ns = 0
+        self._state_stamp_ns = 0
         self._reset = True
         self._window: tuple[int, tuple[Task, ...]] | None = None
         self._rejected_window: tuple[int, tuple[Task, ...]] | None = None
@@ -214,14 +231,37 @@ class HTMPCNode(Node):
         self._read_window()
         if self._control is None:
             self._control = TickSchedule(1.0 / self.config.control_rate_hz, now)
-        if now >= self._control.due_s:
+        # The control tick is taken on the loop tick nearest its due time (not the one after: up to a loop
+        # period late); the worker still waits for a state sample that arrives after it is due.
+        if now >= self._control.due_s - 0.5 / self.config.rate_hz:
+            due_s = self._control.due_s
             self._control.done(now)
-            self._control_tick(t, x)
+            self._control_tick(t, x, due_s)
         self._command(t, x)
 
     def on_shutdown(self) -> None:
-        self._publish_zero()
+        with self._command_lock:
+            self._closing = True
+            self._publish_zero()
+        with self._state_arrived:
+            self._state_arrived.notify_all()
         self._solver.shutdown(wait=True, cancel_futures=True)
+
+    # ----------------------------------------------------------------------------------------------
+    def _on_arm_state(self, _message: ArmJointState) -> None:
+        """Zenoh thread: note the arrival and wake a worker waiting for a fresh state; nothing else."""
+        with self._state_arrived:
+            self._arm_arrival_s = time.monotonic()
+            self._state_arrived.notify_all()
+
+    def _snapshot(self) -> tuple[np.ndarray, int] | None:
+        """The state x (18) and the newest input stamp [ns] if every input is present and fresh; any thread."""
+        pose, arm, odom = self._pose.get(), self._arm.get(), self._odom.get()
+        limit = self.config.state_timeout_s
+        if pose is None or arm is None or odom is None or any(
+                inbox.age_s() > limit for inbox in (self._pose, self._arm, self._odom)):
+            return None
+        return state_vector(pose, arm, odom), max(pose.stamp_ns, arm.stamp_ns, odom.stamp_ns)
 
     # ----------------------------------------------------------------------------------------------
     def _time(self) -> float:
@@ -242,6 +282,7 @@ class HTMPCNode(Node):
             return None
         self._active_faults.set("state", None)
         self._state_seen = True
+        self._state_stamp_ns = max(pose.stamp_ns, arm.stamp_ns, odom.stamp_ns)
         return state_vector(pose, arm, odom)
 
     def _read_window(self) -> None:
@@ -262,36 +303,55 @@ class HTMPCNode(Node):
         self._window, self._tasks = content, tasks
         self.log.info("task window l_o=%d: %s", message.l_o, [task.id for task in message.tasks])
 
-    def _control_tick(self, t: float, x: np.ndarray | None) -> None:
-        """Start a control step, or report why none starts."""
+    def _control_tick(self, t: float, x: np.ndarray | None, due_s: float) -> None:
+        """Start the control step of the tick due at ``due_s`` [s, monotonic], or report why none starts."""
         if self._pending is not None:
             self._control_misses += 1
             self._report(time.monotonic() - self._pending_since, (), ())
         elif x is None:
-            self._plan, self._reset = None, True
+            with self._command_lock:
+                self._plan = None
+            self._reset = True
             if self._state_seen:  # before the first state the robot is merely waiting, nothing failed
                 self._fallback(self._active_faults.current or "no state")
             self._report(0.0, (), ())
         elif not self._tasks:
             cfg = self._controller.config
-            self._plan, self._reset = stopping_plan(x, t, cfg.dt, cfg.horizon, cfg.limits), True
+            with self._command_lock:
+                self._plan = stopping_plan(x, t, cfg.dt, cfg.horizon, cfg.limits)
+                self._plan_source_ns = self._state_stamp_ns
+            self._reset = True
             self._report(0.0, (), ())
         else:
             ids = tuple(task.name for task in self._tasks)
-            self._pending = self._solver.submit(self._solve, t, x, list(self._tasks), ids, self._reset)
+            self._pending = self._solver.submit(self._solve, due_s, list(self._tasks), ids, self._reset)
             self._pending_since, self._reset = time.monotonic(), False
 
-    def _solve(self, t: float, x: np.ndarray, tasks: list[TrackingTask], ids: tuple[str, ...],
-               reset: bool) -> _Solved:
-        """One HTMPC step; runs on the worker thread, the only one that touches the controller."""
+    def _solve(self, due_s: float, tasks: list[TrackingTask], ids: tuple[str, ...], reset: bool) -> _Solved:
+        """One HTMPC step on the first state that arrives after ``due_s`` [s, monotonic] (waiting at most a
+        control period for it), then the new plan's first command; runs on the worker thread, the only one
+        that touches the controller."""
+        with self._state_arrived:
+            self._state_arrived.wait_for(lambda: self._arm_arrival_s >= due_s or self._closing,
+                                         timeout=1.0 / self.config.control_rate_hz)
+        snapshot = self._snapshot()
+        if snapshot is None or self._closing:
+            return _Solved(ids, None, None, 0.0, skipped="no fresh state for the control step")
+        x, source_ns = snapshot
         if reset:
             self._controller.reset()
+        t = self._time()
         start = time.perf_counter()
         try:
             result = self._controller.step(t, x, tasks)
         except InputError as error:
-            return _Solved(ids, None, error, time.perf_counter() - start)
-        return _Solved(ids, result, None, time.perf_counter() - start)
+            return _Solved(ids, None, error, time.perf_counter() - start, source_ns)
+        wall_s = time.perf_counter() - start
+        with self._command_lock:
+            if not self._closing:
+                self._plan, self._plan_source_ns = result.plan, source_ns
+                self._publish_plan(result.plan, self._time(), float(x[2]))
+        return _Solved(ids, result, None, wall_s, source_ns)
 
     def _collect(self) -> None:
         """Take the plan of a finished control step and report it."""
@@ -299,33 +359,51 @@ class HTMPCNode(Node):
             return
         solved = self._pending.result()  # an exception other than InputError is a bug: let it stop the node
         self._pending = None
+        if solved.skipped is not None:
+            with self._command_lock:
+                self._plan = None
+            self._reset = True
+            self._fallback(solved.skipped)
+            self._report(0.0, (), ())
+            return
         if solved.result is None:
             self._rejected_inputs += 1
-            self._plan, self._reset = None, True
+            with self._command_lock:
+                self._plan = None
+            self._reset = True
             self._active_faults.set("input", str(solved.error))
             self._fallback(f"rejected input: {solved.error}")
             self._report(solved.wall_s, (), ())
             return
-        self._active_faults.set("input", None)
-        self._plan = solved.result.plan
+        self._active_faults.set("input", None)  # the worker has already adopted the plan
         status = solved.result.status
         if status.fallback is not None:
             self._fallback(status.message)
-        self._report(solved.wall_s, solved.window_ids, tuple(level.error for level in status.levels))
+        self._report(solved.wall_s, solved.window_ids, tuple(level.error for level in status.levels),
+                     solved.source_stamp_ns)
 
     def _command(self, t: float, x: np.ndarray | None) -> None:
         """Publish the velocity command of the newest plan at ``t`` [s], or zero."""
-        plan, timeout = self._plan, self.config.plan_timeout_s
-        age = t - plan.t0 if plan is not None else 0.0
-        self._active_faults.set("plan", f"the newest plan is {age:.2f} s old" if age > timeout else None)
-        if x is None or plan is None or age > timeout:
-            self._publish_zero()
-            return
-        qd, (vx, vy, wz) = command_fields(plan.velocity_command(t, self._limits), float(x[2]))
-        self._arm_cmd.publish(qd=qd)
-        self._base_cmd.publish(vx=vx, vy=vy, wz=wz)
+        with self._command_lock:
+            plan, timeout = self._plan, self.config.plan_timeout_s
+            age = t - plan.t0 if plan is not None else 0.0
+            self._active_faults.set("plan", f"the newest plan is {age:.2f} s old" if age > timeout else None)
+            if self._closing:
+                return
+            if x is None or plan is None or age > timeout:
+                self._publish_zero()
+                return
+            self._publish_plan(plan, t, float(x[2]))
+
+    def _publish_plan(self, plan: Plan, t: float, yaw: float) -> None:
+        """Publish ``plan``'s command at ``t`` [s] for a base at ``yaw`` [rad]; the caller holds the lock."""
+        qd, (vx, vy, wz) = command_fields(plan.velocity_command(t, self._limits), yaw)
+        source = self._plan_source_ns
+        self._arm_cmd.publish(qd=qd, source_stamp_ns=source)
+        self._base_cmd.publish(vx=vx, vy=vy, wz=wz, source_stamp_ns=source)
 
     def _publish_zero(self) -> None:
+        """Command zero; the caller holds the lock."""
         self._arm_cmd.publish(qd=ZERO_ARM)
         self._base_cmd.publish(vx=0.0, vy=0.0, wz=0.0)
 
@@ -333,7 +411,8 @@ class HTMPCNode(Node):
         self._fallbacks += 1
         self._last_fallback = _status_text(reason)
 
-    def _report(self, solve_s: float, window_ids: tuple[str, ...], errors: tuple[float, ...]) -> None:
+    def _report(self, solve_s: float, window_ids: tuple[str, ...], errors: tuple[float, ...],
+                source_stamp_ns: int = 0) -> None:
         self._status_out.publish(
             solve_time_ms=min(1e3 * solve_s, MAX_SOLVE_TIME_MS),
             window_ids=window_ids,
@@ -341,6 +420,7 @@ class HTMPCNode(Node):
             fallback_count=self._fallbacks,
             last_fallback=self._last_fallback,
             deadline_misses=self._control_misses,
+            source_stamp_ns=source_stamp_ns,
         )
 
 

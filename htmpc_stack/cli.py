@@ -2,6 +2,8 @@
 
     htmpc-stack up   --profile profiles/sim.yaml    start every group, run until Ctrl-C
     htmpc-stack demo [--profile profiles/sim.yaml]  the delivery mission end to end, then a summary
+    htmpc-stack bench [--duration 120] [--control-rate 50] [--json]
+                                                    state-to-command latency, overhead, deadline misses
 """
 
 from __future__ import annotations
@@ -165,6 +167,20 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0 if success else 1
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from htmpc_stack.bench import format_report, run_bench
+
+    stop = threading.Event()
+    _install_stop_handler(stop)
+    try:
+        result = run_bench(args.duration, args.control_rate, Path(args.log_dir), args.startup_timeout, stop)
+    except RuntimeError as exc:
+        print(f"htmpc-stack bench: {exc}", file=sys.stderr)
+        return 1
+    print(json.dumps(result, indent=2) if args.json else format_report(result))
+    return 0  # a measurement: missing a target is reported, not an error
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="htmpc-stack", description="Run the HTMPC stack's processes from a profile.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
@@ -182,6 +198,15 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "demo":
             p.add_argument("--timeout", type=float, default=600.0, help="mission time limit [s] (600)")
             p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    bench_help = "measure state-to-command latency, overhead beyond the solve and deadline misses (sim stack)"
+    p = sub.add_parser("bench", help=bench_help, description=bench_help)
+    p.add_argument("--duration", type=float, default=120.0, help="measurement time once the controller solves [s]")
+    p.add_argument("--control-rate", type=float, default=50.0, help="HTMPC control_rate_hz [Hz] (50)")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--log-dir", default="results/bench-logs", help="per-process logs (results/bench-logs)")
+    p.add_argument("--startup-timeout", type=float, default=180.0,
+                   help="seconds each group may take to come alive (180; the first run compiles)")
+    p.set_defaults(func=cmd_bench)
     return parser
 
 

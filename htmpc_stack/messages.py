@@ -442,6 +442,9 @@ def schema_json(cls: type[Message]) -> bytes:
 # ---------------------------------------------------------------------------------------------
 # State and commands.
 
+SOURCE_STAMP = ("provenance: stamp_ns of the newest state sample the plan behind this was computed from "
+                "[ns, stack clock], 0 = none")
+
 
 @dataclass(frozen=True, kw_only=True)
 class ArmJointState(Message):
@@ -456,6 +459,7 @@ class ArmJointVelocityCommand(Message):
     """Commanded UR10 joint velocities, base joint first."""
 
     qd: tuple[float, ...] = spec(JOINT_VELOCITIES, "joint velocities [rad/s]")
+    source_stamp_ns: int = spec(STAMP, SOURCE_STAMP, default=0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -465,6 +469,7 @@ class BaseTwistCommand(Message):
     vx: float = spec(BASE_SPEED, "forward velocity [m/s]")
     vy: float = spec(BASE_SPEED, "leftward velocity [m/s]")
     wz: float = spec(BASE_YAW_RATE, "yaw rate [rad/s]")
+    source_stamp_ns: int = spec(STAMP, SOURCE_STAMP, default=0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -619,6 +624,7 @@ class ControllerStatus(Message):
     fallback_count: int = spec(COUNT, "solves replaced by the fallback since start")
     last_fallback: str | None = spec(Opt(Str()), "reason for the last fallback, or null if none yet")
     deadline_misses: int = spec(COUNT, "control ticks that overran their period since start")
+    source_stamp_ns: int = spec(STAMP, SOURCE_STAMP, default=0)
 
     def _check(self) -> None:
         if len(self.task_errors_m) != len(self.window_ids):

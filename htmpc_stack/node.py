@@ -57,13 +57,17 @@ class NodeConfig:
 class Latest(Generic[M]):
     """Newest valid message of one subscription, safe to read from any thread.
 
-    With a wildcard key, :meth:`by_key` keeps the newest message of each matching key.
+    With a wildcard key, :meth:`by_key` keeps the newest message of each matching key. ``on_message``,
+    if given, is called with every valid message once it is stored, on Zenoh's thread: it must be cheap
+    and must not raise (e.g. set a :class:`threading.Event`).
     """
 
-    def __init__(self, key: str, msg_type: type[M], log: logging.Logger) -> None:
+    def __init__(self, key: str, msg_type: type[M], log: logging.Logger,
+                 on_message: Callable[[M], None] | None = None) -> None:
         self.key = key
         self.msg_type = msg_type
         self._log = log
+        self._on_message = on_message
         self._lock = threading.Lock()
         self._latest: M | None = None
         self._by_key: dict[str, M] = {}
@@ -114,6 +118,8 @@ class Latest(Generic[M]):
             self._by_key[key] = message
             self._received_at = time.monotonic()
             self._received += 1
+        if self._on_message is not None:
+            self._on_message(message)
 
     def _reject(self, key: str, error: Exception) -> None:
         now = time.monotonic()
@@ -135,7 +141,7 @@ class Latest(Generic[M]):
 class Publisher(Generic[M]):
     """Publishes messages of one type on one key, stamping and numbering them.
 
-    Not thread-safe: publish from one thread, normally the loop.
+    Thread-safe: ``seq`` assignment and sending happen under a lock, so two threads may publish.
     """
 
     def __init__(
@@ -151,6 +157,7 @@ class Publisher(Generic[M]):
         self.msg_type = msg_type
         self._clock_ns = clock_ns
         self._seq = 0
+        self._lock = threading.Lock()
         encoding = zenoh.Encoding.APPLICATION_JSON.with_schema(msg_type.__name__)
         self._publisher = session.declare_publisher(key, encoding=encoding, express=express)
 
@@ -161,10 +168,11 @@ class Publisher(Generic[M]):
         defaults to the node clock now (pass it for the time of a measurement).
         Raises MessageError, sending nothing, if the fields are invalid.
         """
-        stamp = self._clock_ns() if stamp_ns is None else stamp_ns
-        message = self.msg_type(stamp_ns=stamp, seq=self._seq, **fields)
-        self._publisher.put(message.encode())
-        self._seq += 1
+        with self._lock:
+            stamp = self._clock_ns() if stamp_ns is None else stamp_ns
+            message = self.msg_type(stamp_ns=stamp, seq=self._seq, **fields)
+            self._publisher.put(message.encode())
+            self._seq += 1
         return message
 
 
@@ -237,9 +245,11 @@ class Node:
         return False
 
     # Declarations.
-    def subscribe(self, key: str, msg_type: type[M]) -> Latest[M]:
-        """Receive ``msg_type`` messages on ``key`` (wildcards allowed) into a :class:`Latest`."""
-        inbox = Latest(key, msg_type, self.log)
+    def subscribe(self, key: str, msg_type: type[M],
+                  on_message: Callable[[M], None] | None = None) -> Latest[M]:
+        """Receive ``msg_type`` messages on ``key`` (wildcards allowed) into a :class:`Latest`;
+        ``on_message`` is a cheap hook run on Zenoh's thread for each valid message (see :class:`Latest`)."""
+        inbox = Latest(key, msg_type, self.log, on_message)
         self._subscribers.append(self._session.declare_subscriber(key, inbox.on_sample))
         self._inboxes.append(inbox)
         return inbox

@@ -55,7 +55,7 @@ WINDOW = TaskWindow(
 # One valid example of every message type.
 EXAMPLES: list[Message] = [
     ArmJointState(**STAMP, q=Q_HOME, qd=(0.0, 0.1, -0.2, 0.3, -0.4, 0.5)),
-    ArmJointVelocityCommand(**STAMP, qd=(-1.25,) * 6),
+    ArmJointVelocityCommand(**STAMP, qd=(-1.25,) * 6, source_stamp_ns=1_700_000_000_000_000_000),
     BaseTwistCommand(**STAMP, vx=0.5, vy=-0.25, wz=1),
     BaseOdometry(**STAMP, vx=0.5, vy=0.0, wz=-0.1, x=None, y=None, yaw=None),
     BasePose(**STAMP, x=1.5, y=-0.7, yaw=-3.0),
@@ -70,6 +70,7 @@ EXAMPLES: list[Message] = [
         fallback_count=1,
         last_fallback="QP infeasible: braking",
         deadline_misses=0,
+        source_stamp_ns=1_700_000_000_000_000_000,
     ),
     NodeStatus(**STAMP, node="htmpc", state="running", rate_hz=9.98, deadline_misses=2, dropped_messages=0),
     PlantStepRequest(**STAMP, duration_ns=10_000_000),

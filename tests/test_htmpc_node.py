@@ -279,13 +279,19 @@ def test_commands_at_100_hz_move_toward_the_tasks_and_status_at_10_hz(router: st
         end = time.monotonic()
     arm_times = [t for t, _ in arms.items if start <= t < end]
     status_window = [s for t, s in statuses.items if start <= t < end]
-    # Never faster than 100 Hz; slower only by the odd late wake-up of a loaded machine.
-    assert 80 <= len(arm_times) <= 102, len(arm_times)
+    # The loop's 100 Hz plus each plan's first command, sent as its solve returns (10 per second); never
+    # faster than that, slower only by the odd late wake-up of a loaded machine.
+    assert 80 <= len(arm_times) <= 102 + 11, len(arm_times)
     assert statistics.median(np.diff(arm_times)) == pytest.approx(0.01, abs=0.001)
     assert 7 <= len(status_window) <= 11, len(status_window)
     assert all(s.window_ids == ("ee_up", "base_x") for s in status_window)
     assert all(s.fallback_count == 0 and s.deadline_misses == 0 for s in status_window)
     assert status_window[0].task_errors_m[1] == pytest.approx(1.0, abs=0.05)
+    # Provenance: each solve names the newest state sample it ran on, and its plan's commands carry it.
+    sources = {arm.source_stamp_ns for arm in arms.messages(start)}
+    assert all(0 < s.source_stamp_ns < s.stamp_ns for s in status_window)
+    assert all(s.source_stamp_ns in sources for s in status_window[:-1])
+    assert all(arm.stamp_ns > arm.source_stamp_ns for arm in arms.messages(start))
     assert statistics.median(s.solve_time_ms for s in status_window) < 100.0
     # Signs: the base drives to world +x (body -y), the EE rises.
     q = np.array([*pose, *ARM_HOME])
@@ -310,6 +316,7 @@ def test_stale_state_commands_zero_and_reports_degraded(router: str, observer: z
     with ScriptedState(observer) as state, running(node):
         state.window = ee_up_window(state.pose)
         wait_until(lambda: any(not is_zero(tw) for tw in twists.messages()), "a motion command")
+        wait_until(lambda: statuses.last() is not None, "a status")  # it follows a plan's first command
         before = statuses.last().fallback_count
         state.paused.set()
         paused = time.monotonic()
@@ -363,7 +370,8 @@ def test_bad_state_and_task_messages_are_rejected_and_counted(router: str, obser
         state.pose = (0.0, 0.0, 0.0)
         back = time.monotonic()
         wait_until(lambda: any(not is_zero(tw) for tw in twists.messages(back)), "motion with a good state again")
-        assert statuses.last().window_ids == ("ee_up", "base_x")
+        # A plan's first command goes out as its solve returns, its status on the next loop tick.
+        wait_until(lambda: statuses.last().window_ids == ("ee_up", "base_x"), "the status of a solved step")
     for inbox in (twists, statuses):
         inbox.close()
 

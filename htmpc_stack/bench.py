@@ -1,0 +1,292 @@
+"""``htmpc-stack bench``: state-to-command latency, the stack's overhead beyond the solve, deadline misses.
+
+The simulated stack (``profiles/sim.yaml`` on a free loopback port, the controller at ``control_rate_hz``,
+the ``bench`` mission, which keeps a task window busy) is started with the :class:`Supervisor`; the bench
+listens on the supervisor's session and computes, per plan:
+
+* latency = stamp of the first command carrying a new ``source_stamp_ns`` minus that stamp [ms]: from
+  the newest state sample the plan was computed from to the command it causes;
+* solve = ``solve_time_ms`` of the ControllerStatus with the same ``source_stamp_ns``;
+* overhead = latency - solve: everything the stack adds (state delivery, wake-up, conversion, publication).
+
+Baselines measured in the same run, on the bench's own subscriber: the one-way delay (receipt minus stamp)
+of the plant's raw arm state (``plant/state/arm``: Zenoh through the router) and of the arm joint state the
+controller reads (``state/arm/joints``: plant, then the UR10 driver, which forwards it on its own loop).
+Deadline misses: the controller's ``deadline_misses`` over the ControllerStatus messages (one per control
+tick) in the measurement window.
+"""
+
+from __future__ import annotations
+
+import socket
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from htmpc_stack.keys import Keys
+from htmpc_stack.messages import (
+    ArmJointState,
+    ArmJointVelocityCommand,
+    BaseTwistCommand,
+    ControllerStatus,
+    MessageError,
+    decode,
+)
+from htmpc_stack.profile import derive_profile
+from htmpc_stack.supervisor import Supervisor
+from htmpc_stack.zconfig import loopback_endpoint
+
+SIM_PROFILE = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"
+BENCH_MISSION = "bench"
+"""planner/missions/bench.yaml: the delivery round, then a long hold that keeps the window busy."""
+OVERHEAD_TARGET_MS = 1.0
+"""Target: median overhead beyond the solve [ms]."""
+MISS_TARGET_PERCENT = 1.0
+"""Target: controller deadline misses below this share of control ticks [%]."""
+NS_PER_MS = 1e6
+
+
+@dataclass(frozen=True)
+class PlanTiming:
+    """One plan: its source state stamp [ns], its first command's stamp [ns] and its solve time [ms]."""
+
+    source_stamp_ns: int
+    command_stamp_ns: int
+    solve_ms: float
+
+    @property
+    def latency_ms(self) -> float:
+        """From the newest state sample behind the plan to its first command [ms]."""
+        return (self.command_stamp_ns - self.source_stamp_ns) / NS_PER_MS
+
+    @property
+    def overhead_ms(self) -> float:
+        """Latency beyond the solve [ms]."""
+        return self.latency_ms - self.solve_ms
+
+
+def plan_timings(commands: Iterable[tuple[int, int]], statuses: Iterable[tuple[int, float]]) -> list[PlanTiming]:
+    """Join commands and controller statuses by provenance, one :class:`PlanTiming` per solved plan.
+
+    Args:
+        commands: ``(stamp_ns, source_stamp_ns)`` of every command seen (arm and base, any order).
+        statuses: ``(source_stamp_ns, solve_time_ms)`` of every ControllerStatus seen.
+
+    A plan counts once its status reports a solve (``source_stamp_ns`` > 0) and a command carries its
+    source; its command stamp is the earliest such command's. Sorted by source stamp.
+    """
+    first: dict[int, int] = {}
+    for stamp_ns, source_ns in commands:
+        if source_ns > 0 and (source_ns not in first or stamp_ns < first[source_ns]):
+            first[source_ns] = stamp_ns
+    solves = {source_ns: solve_ms for source_ns, solve_ms in statuses if source_ns > 0}
+    return [PlanTiming(source_ns, first[source_ns], solves[source_ns]) for source_ns in sorted(solves)
+            if source_ns in first]
+
+
+def stats(values: Iterable[float]) -> dict[str, float | int | None]:
+    """Median, 99th percentile (linear interpolation) and count of ``values``; None figures if empty."""
+    array = np.asarray(list(values), dtype=float)
+    if array.size == 0:
+        return {"median": None, "p99": None, "n": 0}
+    return {"median": float(np.median(array)), "p99": float(np.percentile(array, 99)), "n": int(array.size)}
+
+
+def miss_figures(statuses: list[tuple[int, int]]) -> dict[str, float | int | None]:
+    """Deadline misses over a window of ControllerStatus ``(seq, deadline_misses)`` (one per control tick):
+    misses counted since the first, ticks = statuses after the first (seq span, so lost ones count)."""
+    if len(statuses) < 2:
+        return {"misses": 0, "ticks": 0, "miss_percent": None}
+    ordered = sorted(statuses)
+    ticks = ordered[-1][0] - ordered[0][0]
+    misses = ordered[-1][1] - ordered[0][1]
+    return {"misses": misses, "ticks": ticks, "miss_percent": 100.0 * misses / ticks}
+
+
+def free_port() -> int:
+    """A TCP port free on 127.0.0.1 now."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+class Recorder:
+    """Collects what the bench needs from the bus (commands, controller status, state delays), once started.
+
+    Callbacks run on Zenoh's threads; each one takes the receipt time first and appends under a lock.
+    """
+
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        self.commands: list[tuple[int, int]] = []
+        self.statuses: list[tuple[int, float]] = []
+        self.ticks: list[tuple[int, int]] = []
+        self.transport_ms: list[float] = []
+        self.state_ms: list[float] = []
+        self.solved = threading.Event()
+        self._recording = False
+        self._lock = threading.Lock()
+        self._subs = [
+            session.declare_subscriber(keys.cmd_arm_joint_velocity, self._command(ArmJointVelocityCommand)),
+            session.declare_subscriber(keys.cmd_base_twist, self._command(BaseTwistCommand)),
+            session.declare_subscriber(keys.ctrl_status, self._status),
+            session.declare_subscriber(keys.plant_state_arm, self._delay(self.transport_ms)),
+            session.declare_subscriber(keys.state_arm_joints, self._delay(self.state_ms)),
+        ]
+
+    def start(self) -> None:
+        with self._lock:
+            self._recording = True
+
+    def stop(self) -> None:
+        with self._lock:
+            self._recording = False
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()
+
+    def _command(self, cls: type[ArmJointVelocityCommand] | type[BaseTwistCommand]) -> Any:
+        def callback(sample: zenoh.Sample) -> None:
+            try:
+                message = decode(sample.payload.to_bytes(), cls)
+            except MessageError:
+                return
+            with self._lock:
+                if self._recording:
+                    self.commands.append((message.stamp_ns, message.source_stamp_ns))
+        return callback
+
+    def _status(self, sample: zenoh.Sample) -> None:
+        try:
+            message = decode(sample.payload.to_bytes(), ControllerStatus)
+        except MessageError:
+            return
+        if message.window_ids:
+            self.solved.set()
+        with self._lock:
+            if self._recording:
+                self.statuses.append((message.source_stamp_ns, message.solve_time_ms))
+                self.ticks.append((message.seq, message.deadline_misses))
+
+    def _delay(self, into: list[float]) -> Any:
+        def callback(sample: zenoh.Sample) -> None:
+            received_ns = time.time_ns()
+            try:
+                message = decode(sample.payload.to_bytes(), ArmJointState)
+            except MessageError:
+                return
+            with self._lock:
+                if self._recording:
+                    into.append((received_ns - message.stamp_ns) / NS_PER_MS)
+        return callback
+
+    def report(self, duration_s: float, control_rate_hz: float) -> dict[str, Any]:
+        """The bench's figures (see the module docstring) and which targets they meet."""
+        with self._lock:
+            timings = plan_timings(self.commands, self.statuses)
+            misses = miss_figures(self.ticks)
+            transport, state = stats(self.transport_ms), stats(self.state_ms)
+        overhead = stats(t.overhead_ms for t in timings)
+        overhead_met = overhead["median"] is not None and overhead["median"] <= OVERHEAD_TARGET_MS
+        miss_met = misses["miss_percent"] is not None and misses["miss_percent"] < MISS_TARGET_PERCENT
+        return {
+            "duration_s": duration_s,
+            "control_rate_hz": control_rate_hz,
+            "plans": len(timings),
+            "latency_ms": stats(t.latency_ms for t in timings),
+            "solve_ms": stats(t.solve_ms for t in timings),
+            "overhead_ms": overhead,
+            "baseline": {"plant_state_one_way_ms": transport, "arm_state_one_way_ms": state},
+            "deadline": misses,
+            "targets": {
+                "overhead_median_ms": {"target": f"<= {OVERHEAD_TARGET_MS}", "value": overhead["median"],
+                                       "met": overhead_met},
+                "miss_percent": {"target": f"< {MISS_TARGET_PERCENT}", "value": misses["miss_percent"],
+                                 "met": miss_met},
+            },
+        }
+
+
+def run_bench(duration_s: float, control_rate_hz: float, log_dir: Path, startup_timeout_s: float,
+              stop: threading.Event | None = None) -> dict[str, Any]:
+    """Start the simulated stack, measure for ``duration_s`` [s] once the controller solves, stop it."""
+    stop = stop or threading.Event()
+    with tempfile.TemporaryDirectory(prefix="htmpc-bench-") as tmp:
+        profile = derive_profile(
+            SIM_PROFILE, Path(tmp) / "bench.yaml", router=loopback_endpoint(free_port()),
+            settings={"htmpc": {"control_rate_hz": control_rate_hz}, "planner": {"mission": BENCH_MISSION}},
+        )
+        supervisor = Supervisor(profile, log_dir, startup_timeout_s=startup_timeout_s)
+        _progress(f"starting the stack from {SIM_PROFILE.name} on {profile.router} (logs in {log_dir})")
+        supervisor.start()
+        recorder = Recorder(supervisor.session, Keys(profile.robot))
+        try:
+            if not supervisor.run_until(lambda: recorder.solved.is_set() or stop.is_set(), timeout_s=60.0):
+                raise RuntimeError(f"the controller solved no task window within 60 s: {supervisor.reports}")
+            _progress(f"controller solving; measuring for {duration_s:g} s at {control_rate_hz:g} Hz")
+            recorder.start()
+            started = time.monotonic()
+            next_note = started + 10.0
+
+            def finished() -> bool:
+                nonlocal next_note
+                now = time.monotonic()
+                if now >= next_note:
+                    next_note += 10.0
+                    _progress(f"  {now - started:5.0f} s / {duration_s:g} s, {len(recorder.statuses)} control ticks")
+                return now - started >= duration_s or stop.is_set()
+
+            supervisor.run_until(finished)
+            recorder.stop()
+            elapsed = time.monotonic() - started
+        finally:
+            recorder.close()
+            supervisor.stop()
+        if supervisor.failure is not None:
+            raise RuntimeError(f"the stack failed during the bench: {supervisor.failure}")
+    result = recorder.report(elapsed, control_rate_hz)
+    result["supervisor_reports"] = supervisor.reports
+    return result
+
+
+def format_report(result: dict[str, Any]) -> str:
+    """The figures side by side with the baselines and the targets, for people."""
+    def row(name: str, figures: dict[str, Any], note: str = "") -> str:
+        median, p99 = figures["median"], figures["p99"]
+        cells = "      n/a      n/a" if median is None else f"{median:9.3f}{p99:9.3f}"
+        return f"  {name:<34}{cells}{figures['n']:8d}  {note}"
+
+    targets, deadline = result["targets"], result["deadline"]
+
+    def met(name: str) -> str:
+        return "met" if targets[name]["met"] else "NOT met"
+
+    lines = [
+        f"htmpc-stack bench: {result['duration_s']:.0f} s at control rate {result['control_rate_hz']:g} Hz, "
+        f"{result['plans']} plans",
+        f"  {'[ms]':<34}{'median':>9}{'p99':>9}{'n':>8}",
+        row("latency (state -> command)", result["latency_ms"]),
+        row("solve", result["solve_ms"]),
+        row("overhead (latency - solve)", result["overhead_ms"],
+            f"target median <= {OVERHEAD_TARGET_MS} ms: {met('overhead_median_ms')}"),
+        row("baseline: plant state one-way", result["baseline"]["plant_state_one_way_ms"], "Zenoh via the router"),
+        row("baseline: arm state one-way", result["baseline"]["arm_state_one_way_ms"], "plant -> UR10 driver -> bus"),
+    ]
+    percent = deadline["miss_percent"]
+    lines.append(f"  deadline misses: {deadline['misses']} / {deadline['ticks']} control ticks "
+                 f"({'n/a' if percent is None else f'{percent:.2f} %'}); target < {MISS_TARGET_PERCENT} %: "
+                 f"{met('miss_percent')}")
+    return "\n".join(lines)
+
+
+def _progress(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
