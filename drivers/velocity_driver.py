@@ -1,7 +1,8 @@
 """The process structure every velocity-controlled driver shares, whatever its backend.
 
 Each tick: take the newest stack command if the watchdog finds it fresh, else decelerate; shape it with
-the limiter; send it to the backend; publish the backend's newest reading. On shutdown: decelerate to
+the limiter; send it to the backend. Readings are published as they arrive when the backend announces
+them (otherwise at the tick), at most at the driver's rate. On shutdown: decelerate to
 rest within the limits, command zero, close the backend. Malformed commands never get here: the bus
 layer rejects and counts them on decoding.
 """
@@ -9,6 +10,7 @@ layer rejects and counts them on decoding.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -32,6 +34,9 @@ R = TypeVar("R")
 
 BACKEND_SILENT_S = 1.0
 """A backend without a new reading for this long is reported (log, ``degraded`` status) [s]."""
+READING_GATE = 0.9
+"""Readings are published at most once per this fraction of the driver's period (keeps its state rate
+when the backend delivers faster, e.g. the 250 Hz plant behind a 125 Hz UR10)."""
 MAX_TICK_GAP_PERIODS = 2.0
 """The limiter's time step is the measured time since the previous send, capped at this many periods."""
 
@@ -63,11 +68,14 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         self._last_reading_s = time.monotonic()
         self._backend_silent = False
         self._rejected_readings = 0
+        self._reading_lock = threading.Lock()
+        self._last_published_s = -math.inf
         try:
             self.backend = make_backend(self)
         except BaseException:
             self.close()
             raise
+        self.backend.on_reading(self._on_backend_reading)
 
     @abstractmethod
     def command_velocity(self, command: C) -> NDArray[np.float64]:
@@ -93,6 +101,9 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
             velocity = self.limiter.decelerate(dt_s)
         self.backend.send(velocity)
         self._publish_newest_reading(now_s)
+        if not self._backend_silent and now_s - self._last_reading_s > BACKEND_SILENT_S:
+            self._backend_silent = True
+            self.log.warning("no reading from the %s backend for %.1f s", self.config.backend, BACKEND_SILENT_S)
 
     def degraded(self) -> bool:
         """Degraded while the backend is silent."""
@@ -103,24 +114,36 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         if not hasattr(self, "backend"):
             return  # the backend failed to start: there is nothing to stop
         try:
-            deadline_s = time.monotonic() + self.limiter.limits.stop_time_s(self.limiter.output) + self._period_s
+            # A bounded number of nominal periods reaches rest whatever the machine load (a wall-clock
+            # deadline would cut the ramp short, and the last step would then exceed the limits).
+            steps = math.ceil(self.limiter.limits.stop_time_s(self.limiter.output) / self._period_s) + 1
             if not self.limiter.at_rest():
                 self.log.info("stopping: decelerating from %s", self.limiter.output)
-            while not self.limiter.at_rest() and time.monotonic() < deadline_s:
+            for _ in range(steps):
+                if self.limiter.at_rest():
+                    break
                 time.sleep(self._period_s)
                 self.backend.send(self.limiter.decelerate(self._period_s))
             self.backend.send(np.zeros(self.limiter.limits.size))
         finally:
             self.backend.close()
 
+    def _on_backend_reading(self) -> None:
+        """A reading arrived (backend thread): publish it now rather than at the next tick."""
+        self._publish_newest_reading(time.monotonic())
+
     def _publish_newest_reading(self, now_s: float) -> None:
-        reading = self.backend.read()
-        if reading is None:
-            if not self._backend_silent and now_s - self._last_reading_s > BACKEND_SILENT_S:
-                self._backend_silent = True
-                self.log.warning("no reading from the %s backend for %.1f s", self.config.backend, BACKEND_SILENT_S)
-            return
-        self._last_reading_s = now_s
+        """Publish the backend's newest reading, at most at the driver's rate (from the loop or on arrival)."""
+        with self._reading_lock:
+            if now_s - self._last_published_s < READING_GATE * self._period_s:
+                return
+            reading = self.backend.read()
+            if reading is None:
+                return
+            self._last_published_s = self._last_reading_s = now_s
+            self._publish(reading)
+
+    def _publish(self, reading: R) -> None:
         if self._backend_silent:
             self._backend_silent = False
             self.log.info("the %s backend is reading again", self.config.backend)
