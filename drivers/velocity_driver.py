@@ -70,6 +70,7 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         self._rejected_readings = 0
         self._reading_lock = threading.Lock()
         self._last_published_s = -math.inf
+        self._readings_announced = False
         try:
             self.backend = make_backend(self)
         except BaseException:
@@ -100,7 +101,8 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         else:
             velocity = self.limiter.decelerate(dt_s)
         self.backend.send(velocity)
-        self._publish_newest_reading(now_s)
+        if not self._readings_announced:  # a backend that announces its readings publishes them on arrival
+            self._publish_newest_reading(now_s)
         if not self._backend_silent and now_s - self._last_reading_s > BACKEND_SILENT_S:
             self._backend_silent = True
             self.log.warning("no reading from the %s backend for %.1f s", self.config.backend, BACKEND_SILENT_S)
@@ -130,6 +132,7 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
 
     def _on_backend_reading(self) -> None:
         """A reading arrived (backend thread): publish it now rather than at the next tick."""
+        self._readings_announced = True
         self._publish_newest_reading(time.monotonic())
 
     def _publish_newest_reading(self, now_s: float) -> None:

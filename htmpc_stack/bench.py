@@ -7,7 +7,11 @@ listens on the supervisor's session and computes, per plan:
 * latency = stamp of the first command carrying a new ``source_stamp_ns`` minus that stamp [ms]: from
   the newest state sample the plan was computed from to the command it causes;
 * solve = ``solve_time_ms`` of the ControllerStatus with the same ``source_stamp_ns``;
-* overhead = latency - solve: everything the stack adds (state delivery, wake-up, conversion, publication).
+* overhead = latency - solve: everything the stack adds (state delivery, wake-up, conversion, publication);
+* node overhead = (receipt of that first command) - (receipt of the arm state sample it derives from)
+  - solve, both received by the bench's own subscriber, so the transport cancels: what the stack adds
+  between a state sample's publication on the bus and the command it causes, beyond the solve (plans
+  whose newest input was an arm sample).
 
 Baselines measured in the same run, on the bench's own subscriber: the one-way delay (receipt minus stamp)
 of the plant's raw arm state (``plant/state/arm``: Zenoh through the router) and of the arm joint state the
@@ -92,6 +96,17 @@ def plan_timings(commands: Iterable[tuple[int, int]], statuses: Iterable[tuple[i
             if source_ns in first]
 
 
+def node_overheads(timings: Iterable[PlanTiming], state_received: dict[int, int],
+                   command_received: dict[int, int]) -> list[float]:
+    """Per plan whose source is an arm state sample: command receipt - state receipt - solve [ms]."""
+    out = []
+    for t in timings:
+        state_ns, command_ns = state_received.get(t.source_stamp_ns), command_received.get(t.source_stamp_ns)
+        if state_ns is not None and command_ns is not None:
+            out.append((command_ns - state_ns) / NS_PER_MS - t.solve_ms)
+    return out
+
+
 def stats(values: Iterable[float]) -> dict[str, float | int | None]:
     """Median, 99th percentile (linear interpolation) and count of ``values``; None figures if empty."""
     array = np.asarray(list(values), dtype=float)
@@ -130,6 +145,10 @@ class Recorder:
         self.ticks: list[tuple[int, int]] = []
         self.transport_ms: list[float] = []
         self.state_ms: list[float] = []
+        self.state_received: dict[int, int] = {}
+        """Receipt time [ns] of every arm joint state sample, by its stamp."""
+        self.command_received: dict[int, int] = {}
+        """Receipt time [ns] of the first command derived from each source stamp."""
         self.solved = threading.Event()
         self._recording = False
         self._lock = threading.Lock()
@@ -138,7 +157,7 @@ class Recorder:
             session.declare_subscriber(keys.cmd_base_twist, self._command(BaseTwistCommand)),
             session.declare_subscriber(keys.ctrl_status, self._status),
             session.declare_subscriber(keys.plant_state_arm, self._delay(self.transport_ms)),
-            session.declare_subscriber(keys.state_arm_joints, self._delay(self.state_ms)),
+            session.declare_subscriber(keys.state_arm_joints, self._delay(self.state_ms, self.state_received)),
         ]
 
     def start(self) -> None:
@@ -155,6 +174,7 @@ class Recorder:
 
     def _command(self, cls: type[ArmJointVelocityCommand] | type[BaseTwistCommand]) -> Any:
         def callback(sample: zenoh.Sample) -> None:
+            received_ns = time.time_ns()
             try:
                 message = decode(sample.payload.to_bytes(), cls)
             except MessageError:
@@ -162,6 +182,7 @@ class Recorder:
             with self._lock:
                 if self._recording:
                     self.commands.append((message.stamp_ns, message.source_stamp_ns))
+                    self.command_received.setdefault(message.source_stamp_ns, received_ns)
         return callback
 
     def _status(self, sample: zenoh.Sample) -> None:
@@ -176,7 +197,7 @@ class Recorder:
                 self.statuses.append((message.source_stamp_ns, message.solve_time_ms))
                 self.ticks.append((message.seq, message.deadline_misses))
 
-    def _delay(self, into: list[float]) -> Any:
+    def _delay(self, into: list[float], receipts: dict[int, int] | None = None) -> Any:
         def callback(sample: zenoh.Sample) -> None:
             received_ns = time.time_ns()
             try:
@@ -186,6 +207,8 @@ class Recorder:
             with self._lock:
                 if self._recording:
                     into.append((received_ns - message.stamp_ns) / NS_PER_MS)
+                    if receipts is not None:
+                        receipts[message.stamp_ns] = received_ns
         return callback
 
     def report(self, duration_s: float, control_rate_hz: float) -> dict[str, Any]:
@@ -194,7 +217,9 @@ class Recorder:
             timings = plan_timings(self.commands, self.statuses)
             misses = miss_figures(self.ticks)
             transport, state = stats(self.transport_ms), stats(self.state_ms)
+            node = node_overheads(timings, self.state_received, self.command_received)
         overhead = stats(t.overhead_ms for t in timings)
+        node_overhead = stats(node)
         overhead_met = overhead["median"] is not None and overhead["median"] <= OVERHEAD_TARGET_MS
         miss_met = misses["miss_percent"] is not None and misses["miss_percent"] < MISS_TARGET_PERCENT
         return {
@@ -204,11 +229,15 @@ class Recorder:
             "latency_ms": stats(t.latency_ms for t in timings),
             "solve_ms": stats(t.solve_ms for t in timings),
             "overhead_ms": overhead,
+            "node_overhead_ms": node_overhead,
             "baseline": {"plant_state_one_way_ms": transport, "arm_state_one_way_ms": state},
             "deadline": misses,
             "targets": {
                 "overhead_median_ms": {"target": f"<= {OVERHEAD_TARGET_MS}", "value": overhead["median"],
                                        "met": overhead_met},
+                "node_overhead_median_ms": {
+                    "target": f"<= {OVERHEAD_TARGET_MS}", "value": node_overhead["median"],
+                    "met": node_overhead["median"] is not None and node_overhead["median"] <= OVERHEAD_TARGET_MS},
                 "miss_percent": {"target": f"< {MISS_TARGET_PERCENT}", "value": misses["miss_percent"],
                                  "met": miss_met},
             },
@@ -276,7 +305,10 @@ def format_report(result: dict[str, Any]) -> str:
         row("latency (state -> command)", result["latency_ms"]),
         row("solve", result["solve_ms"]),
         row("overhead (latency - solve)", result["overhead_ms"],
-            f"target median <= {OVERHEAD_TARGET_MS} ms: {met('overhead_median_ms')}"),
+            f"from the measurement stamp; target median <= {OVERHEAD_TARGET_MS} ms: {met('overhead_median_ms')}"),
+        row("node overhead (bus-observed)", result["node_overhead_ms"],
+            f"from the state's publication; target median <= {OVERHEAD_TARGET_MS} ms: "
+            f"{met('node_overhead_median_ms')}"),
         row("baseline: plant state one-way", result["baseline"]["plant_state_one_way_ms"], "Zenoh via the router"),
         row("baseline: arm state one-way", result["baseline"]["arm_state_one_way_ms"], "plant -> UR10 driver -> bus"),
     ]

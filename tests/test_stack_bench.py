@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from htmpc_stack.bench import PlanTiming, miss_figures, plan_timings, stats
+from htmpc_stack.bench import PlanTiming, miss_figures, node_overheads, plan_timings, stats
 
 REPO = Path(__file__).resolve().parents[1]
 MS = 1_000_000  # [ns]
@@ -35,6 +35,14 @@ def test_latency_and_overhead_join_commands_and_statuses_by_source_stamp() -> No
     assert stats(range(1, 102)) == {"median": 51.0, "p99": 100.0, "n": 101}
 
 
+def test_node_overhead_cancels_the_transport_seen_by_the_bench() -> None:
+    timings = [PlanTiming(1_000_000, 9_000_000, 5.0), PlanTiming(2_000_000, 12_000_000, 6.0),
+               PlanTiming(3_000_000, 20_000_000, 4.0)]
+    state_received = {1_000_000: 1_500_000, 2_000_000: 2_400_000}  # plan 3's source was not an arm sample
+    command_received = {1_000_000: 7_000_000, 2_000_000: 9_200_000, 3_000_000: 20_500_000}
+    assert node_overheads(timings, state_received, command_received) == pytest.approx([0.5, 0.8])
+
+
 def test_deadline_misses_over_the_window_count_lost_statuses_as_ticks() -> None:
     # (seq, cumulative deadline_misses); seq 12 lost on the way
     assert miss_figures([(10, 3), (11, 3), (13, 4), (14, 5)]) == {"misses": 2, "ticks": 4, "miss_percent": 50.0}
@@ -56,6 +64,8 @@ def test_a_short_bench_run_reports_finite_figures(tmp_path: Path) -> None:
         assert all(math.isfinite(figures[k]) and figures[k] > 0 for k in ("median", "p99")), figures
     assert all(math.isfinite(result["overhead_ms"][k]) for k in ("median", "p99"))
     assert result["deadline"]["ticks"] > 100 and 0 <= result["deadline"]["miss_percent"] <= 100
-    assert set(result["targets"]) == {"overhead_median_ms", "miss_percent"}
+    assert set(result["targets"]) == {"overhead_median_ms", "node_overhead_median_ms", "miss_percent"}
+    assert 0 < result["node_overhead_ms"]["n"] <= result["plans"]
+    assert all(math.isfinite(result["node_overhead_ms"][k]) for k in ("median", "p99"))
     assert all(isinstance(t["met"], bool) for t in result["targets"].values())
     assert "measuring for 10 s" in out.stderr
