@@ -131,9 +131,10 @@ def _timing(s: dict) -> list[str]:
         lines.append(f"| {name} | {v['rate_hz']} | {v['total']['median']:.2f} | {v['total']['p99']:.2f} | "
                      f"{v['total']['mean']:.2f} | {'-' if paper is None else f'{paper:.0f}'} |")
     ratio = c["HTMPC"]["total"]["mean"] / c["HTIDKC"]["total"]["mean"]
-    lines += ["", f"Ours is far faster than the paper's 63 ms / 17 ms because the CasADi functions are "
-              "compiled to C and the QPs go to Clarabel through preallocated buffers, where the paper ran "
-              f"interpreted CasADi with Gurobi from Python. The HTMPC / HTIDKC ratio is {ratio:.1f} (paper "
+    lines += ["", f"Ours is far faster than the paper's 63 ms / 17 ms, most likely because our CasADi functions "
+              "are compiled to C and the QPs go to Clarabel through preallocated buffers (the paper's "
+              "implementation used CasADi from Python with Gurobi; its machine differs too). "
+              f"The HTMPC / HTIDKC ratio is {ratio:.1f} (paper "
               f"{63 / 17:.1f}); the control rates keep the paper's 10 Hz and 50 Hz so that behaviour, not "
               "speed, is compared.", "", *[f"![{f}](timing/{f})" for f in s["figures"]], ""]
     return lines
