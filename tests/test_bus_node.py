@@ -4,7 +4,6 @@ import json
 import math
 import os
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -15,6 +14,7 @@ from contextlib import contextmanager
 
 import pytest
 import zenoh
+from helpers import LEASE_MS, fast_peer, running, wait_until
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
@@ -27,81 +27,13 @@ from htmpc_stack.messages import (
     decode,
 )
 from htmpc_stack.node import Node, NodeConfig, TickSchedule
-from htmpc_stack.zconfig import SessionConfig, loopback_endpoint, open_session, peer_config, router_config
 
-LEASE_MS = 1000  # a frozen peer's tokens vanish after 1 s, not 10
 KEYS = Keys("mm1")
 Q_HOME = (math.pi / 2, -math.pi / 4, math.pi / 2, -math.pi / 4, math.pi / 2, 0.417 * math.pi)
 
 
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-@pytest.fixture
-def router() -> Iterator[str]:
-    """The endpoint of a router session listening on a free loopback port."""
-    endpoint = loopback_endpoint(free_port())
-    session = open_session(router_config([endpoint], lease_ms=LEASE_MS, scouting_delay_ms=0))
-    yield endpoint
-    session.close()
-
-
-@pytest.fixture
-def observer(router: str) -> Iterator[zenoh.Session]:
-    """A plain peer session for the test itself to watch and inject traffic."""
-    session = open_session(fast_peer(router))
-    yield session
-    session.close()
-
-
-def fast_peer(router: str) -> SessionConfig:
-    """A peer of ``router`` that opens without waiting for discovery (scouting delay 0)."""
-    return peer_config([router], lease_ms=LEASE_MS, scouting_delay_ms=0)
-
-
 def node_config(router: str, name: str, rate_hz: float = 100.0) -> NodeConfig:
     return NodeConfig(name=name, rate_hz=rate_hz, session=fast_peer(router), status_period_s=0.2)
-
-
-def wait_until(
-    condition: Callable[[], object], what: str, *, retry: Callable[[], None] | None = None, timeout_s: float = 5.0
-) -> None:
-    """Poll ``condition``, calling ``retry`` first each time (a put before discovery is lost)."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        if retry is not None:
-            retry()
-        if condition():
-            return
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(0.005)
-
-
-@contextmanager
-def running(node: Node) -> Iterator[Node]:
-    """Run ``node`` on a thread; stop it and re-raise its failure on exit."""
-    errors: list[BaseException] = []
-
-    def target() -> None:
-        try:
-            node.run(handle_signals=False)
-        except BaseException as error:
-            errors.append(error)
-
-    thread = threading.Thread(target=target, name=node.config.name)
-    thread.start()
-    try:
-        yield node
-    finally:
-        node.stop()
-        thread.join(timeout=5.0)
-        assert not thread.is_alive(), f"{node.config.name} did not stop"
-    if errors:
-        raise errors[0]
 
 
 @contextmanager

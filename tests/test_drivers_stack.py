@@ -7,18 +7,18 @@ router and an observer that commands the robot like the controller would and rea
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 import zenoh
+from helpers import LEASE_MS, free_port, wait_until
 
 from drivers.ridgeback.limits import MAX_ACCELERATION_M_S2
 from drivers.ur10.limits import UR10_LIMITS
@@ -39,7 +39,6 @@ from htmpc_stack.zconfig import loopback_endpoint, open_session, peer_config, ro
 from simplant import CHAIR_NAMES, PERSON_NAMES
 
 KEYS = Keys("mm1")
-LEASE_MS = 1000
 WATCHDOG_S = 0.2
 COMMAND_PERIOD_S = 0.02  # the test commands at 50 Hz
 REPO = Path(__file__).resolve().parents[1]
@@ -55,20 +54,6 @@ processes:
   ridgeback: {{module: drivers.ridgeback, settings: {{backend: sim, watchdog_s: {watchdog_s}, status_period_s: 0.2}}}}
   mocap: {{module: mocap_bridge, settings: {{backend: sim, status_period_s: 0.2}}}}
 """
-
-
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-def wait_until(condition: Callable[[], object], what: str, *, timeout_s: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(0.005)
 
 
 @dataclass(frozen=True)

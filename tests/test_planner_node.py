@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pytest
 import zenoh
+from helpers import fast_peer, running, wait_until
 
 from htmpc.model import RobotModel
 from htmpc.node_convert import tasks_from_window
@@ -26,7 +24,7 @@ from htmpc_stack.messages import (
     TaskWindow,
     decode,
 )
-from htmpc_stack.zconfig import SessionConfig, loopback_endpoint, open_session, peer_config, router_config
+from htmpc_stack.zconfig import peer_config
 from planner.architectures import HierarchicalTaskArchitecture
 from planner.mission import BaseLine, EETarget, Measurement
 from planner.mission_file import MissionFileError, load_mission, parse_mission
@@ -34,7 +32,6 @@ from planner.node import MISSIONS_DIR, PlannerNode, PlannerNodeConfig, main, tas
 from planner.scenarios import DELIVERY_EE_TARGETS
 from planner.window import TaskWindow as Tracker
 
-LEASE_MS = 1000
 KEYS = Keys("mm1")
 ARM_HOME = tuple(float(q) for q in Q_HOME[3:])
 ROBOT = RobotModel()
@@ -127,59 +124,6 @@ def test_task_messages_carry_the_reference_on_the_stack_clock() -> None:
 
 
 # --- the node over Zenoh ---------------------------------------------------------------------------
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-@pytest.fixture
-def router() -> Iterator[str]:
-    endpoint = loopback_endpoint(free_port())
-    session = open_session(router_config([endpoint], lease_ms=LEASE_MS, scouting_delay_ms=0))
-    yield endpoint
-    session.close()
-
-
-@pytest.fixture
-def observer(router: str) -> Iterator[zenoh.Session]:
-    session = open_session(fast_peer(router))
-    yield session
-    session.close()
-
-
-def fast_peer(router: str) -> SessionConfig:
-    return peer_config([router], lease_ms=LEASE_MS, scouting_delay_ms=0)
-
-
-def wait_until(condition: Callable[[], object], what: str, timeout_s: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(0.005)
-
-
-@contextmanager
-def running(node: PlannerNode) -> Iterator[PlannerNode]:
-    errors: list[BaseException] = []
-
-    def target() -> None:
-        try:
-            node.run(handle_signals=False)
-        except BaseException as error:
-            errors.append(error)
-
-    thread = threading.Thread(target=target, name="planner-node")
-    thread.start()
-    try:
-        yield node
-    finally:
-        node.stop()
-        thread.join(timeout=5.0)
-        assert not thread.is_alive(), "the node did not stop"
-    if errors:
-        raise errors[0]
 
 
 class Inbox:

@@ -2,15 +2,14 @@
 
 import logging
 import math
-import socket
-import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 
 import numpy as np
 import pytest
 import zenoh
+from helpers import fast_peer, running, wait_until
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
@@ -23,69 +22,11 @@ from htmpc_stack.messages import (
     decode,
 )
 from htmpc_stack.profile import ProfileError, load_profile, node_config
-from htmpc_stack.zconfig import SessionConfig, loopback_endpoint, open_session, peer_config, router_config
 from simplant import CHAIR_NAMES, PERSON_NAMES
 from simplant.node import SimplantConfig, SimplantNode
 
 KEYS = Keys("mm1")
-LEASE_MS = 1000
 STEP_NS = 10_000_000  # one 100 Hz controller period: 5 physics steps of 2 ms
-
-
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-@pytest.fixture
-def router() -> Iterator[str]:
-    endpoint = loopback_endpoint(free_port())
-    session = open_session(router_config([endpoint], lease_ms=LEASE_MS, scouting_delay_ms=0))
-    yield endpoint
-    session.close()
-
-
-@pytest.fixture
-def observer(router: str) -> Iterator[zenoh.Session]:
-    session = open_session(fast_peer(router))
-    yield session
-    session.close()
-
-
-def fast_peer(router: str) -> SessionConfig:
-    return peer_config([router], lease_ms=LEASE_MS, scouting_delay_ms=0)
-
-
-def wait_until(condition: Callable[[], object], what: str, *, timeout_s: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(0.002)
-
-
-@contextmanager
-def running(node: SimplantNode) -> Iterator[SimplantNode]:
-    """Run ``node`` on a thread; stop it and re-raise its failure on exit."""
-    errors: list[BaseException] = []
-
-    def target() -> None:
-        try:
-            node.run(handle_signals=False)
-        except BaseException as error:
-            errors.append(error)
-
-    thread = threading.Thread(target=target, name=node.config.name)
-    thread.start()
-    try:
-        yield node
-    finally:
-        node.stop()
-        thread.join(timeout=5.0)
-        assert not thread.is_alive(), "the plant did not stop"
-    if errors:
-        raise errors[0]
 
 
 @contextmanager

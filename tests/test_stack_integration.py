@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import free_port
 
 from htmpc_stack.cli import MissionMonitor
 from htmpc_stack.keys import Keys
@@ -32,12 +32,6 @@ pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parent.parent
 SHORT_MISSION = Path(__file__).parent / "fixtures" / "short_mission.yaml"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class PlantWatch:

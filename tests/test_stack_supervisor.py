@@ -4,22 +4,16 @@ from __future__ import annotations
 
 import os
 import re
-import socket
 import textwrap
 from pathlib import Path
 
 import pytest
+from helpers import free_port
 
 from htmpc_stack.profile import load_profile
 from htmpc_stack.supervisor import StartupError, Supervisor
 
 FIXTURES = Path(__file__).parent / "fixtures"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(autouse=True)
