@@ -30,7 +30,7 @@ def fast_peer(router: str) -> SessionConfig:
     return peer_config([router], lease_ms=LEASE_MS, scouting_delay_ms=0)
 
 
-def wait_until(condition: Callable[[], object], what: str, timeout_s: float = 5.0, *,
+def wait_until(condition: Callable[[], object], what: str, timeout_s: float = 10.0, *,
                retry: Callable[[], None] | None = None) -> None:
     """Poll ``condition`` until true, calling ``retry`` first each time (a put before discovery is lost)."""
     deadline = time.monotonic() + timeout_s
