@@ -11,6 +11,7 @@ A profile is YAML::
         module: drivers.ur10          # started as: python -m drivers.ur10 --profile FILE --name ur10
         hardware: false               # a hardware driver is never restarted silently
         restart: {max_restarts: 3, backoff_s: 1.0}
+        nice: 0                       # scheduling priority (-20..19; below 0 needs privileges)
         settings: {backend: sim, state_rate_hz: 125}   # the node's own typed configuration
 
 Each node reads its ``settings`` into its own frozen configuration dataclass with
@@ -54,6 +55,8 @@ class ProcessSpec:
     settings: dict[str, Any] = field(default_factory=dict)
     hardware: bool = False
     restart: RestartPolicy = field(default_factory=RestartPolicy)
+    nice: int = 0
+    """Scheduling niceness of the process (-20 highest priority .. 19); below 0 needs privileges."""
 
 
 @dataclass(frozen=True)
@@ -116,7 +119,7 @@ def load_profile(path: str | Path) -> Profile:
         w = f"{where}: processes.{name}"
         if not isinstance(spec, dict):
             raise ProfileError(f"{w}: expected a mapping")
-        extra = set(spec) - {"module", "settings", "hardware", "restart"}
+        extra = set(spec) - {"module", "settings", "hardware", "restart", "nice"}
         if extra:
             raise ProfileError(f"{w}: unknown keys {sorted(extra)}")
         restart = spec.get("restart", {}) or {}
@@ -126,8 +129,10 @@ def load_profile(path: str | Path) -> Profile:
             raise ProfileError(f"{w}.restart: {exc}") from exc
         processes[name] = ProcessSpec(
             name=name, module=_require(spec, "module", str, w), settings=dict(spec.get("settings") or {}),
-            hardware=bool(spec.get("hardware", False)), restart=policy,
+            hardware=bool(spec.get("hardware", False)), restart=policy, nice=int(spec.get("nice", 0)),
         )
+        if not -20 <= processes[name].nice <= 19:
+            raise ProfileError(f"{w}.nice: {processes[name].nice} is outside -20..19")
     groups = tuple(tuple(g) for g in _require(raw, "groups", list, where))
     listed = [n for g in groups for n in g]
     missing = sorted(set(listed) - set(processes))

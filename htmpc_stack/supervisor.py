@@ -118,6 +118,11 @@ class Supervisor:
         proc.popen = subprocess.Popen(cmd, stdout=logfile, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                       start_new_session=True)  # Ctrl-C in the terminal reaches only us
         proc.stopping = False
+        if spec.nice:
+            try:
+                os.setpriority(os.PRIO_PROCESS, proc.popen.pid, spec.nice)
+            except OSError as exc:
+                self._report(f"{spec.name}: cannot set niceness {spec.nice} ({exc}); it runs at the default priority")
         log.info("started %s (pid %d), log %s", spec.name, proc.popen.pid, proc.log_path)
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
