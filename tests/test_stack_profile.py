@@ -37,6 +37,8 @@ def test_sim_profile_loads_and_lists_every_group():
         ("robot: Bad Name\nrouter: tcp/127.0.0.1:7447\ngroups: []\nprocesses: {}\n", "robot"),
         ("robot: [unclosed\n", "not valid YAML"),
         ("- just a list\n", "mapping"),
+        ("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[a]]\nprocesses: {a: {module: x, nice: -40}}\n",
+         "outside -20..19"),
     ],
 )
 def test_broken_profiles_are_rejected_clearly(tmp_path, text, message):
