@@ -27,7 +27,6 @@ processes:
     settings: {backend: sim}
   htmpc:
     module: htmpc.node
-    nice: -5          # the controller first when the machine is busy (ignored, with a report, if not permitted)
     restart: {max_restarts: 2, backoff_s: 1.0}
     settings: {rate_hz: 100.0, control_rate_hz: 10.0, base_speed_limit_m_s: 0.5}   # delivery demo bound
   planner:
