@@ -34,9 +34,6 @@ R = TypeVar("R")
 
 BACKEND_SILENT_S = 1.0
 """A backend without a new reading for this long is reported (log, ``degraded`` status) [s]."""
-READING_GATE = 0.9
-"""Readings are published at most once per this fraction of the driver's period (keeps its state rate
-when the backend delivers faster, e.g. the 250 Hz plant behind a 125 Hz UR10)."""
 MAX_TICK_GAP_PERIODS = 2.0
 """The limiter's time step is the measured time since the previous send, capped at this many periods."""
 
@@ -69,7 +66,7 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         self._backend_silent = False
         self._rejected_readings = 0
         self._reading_lock = threading.Lock()
-        self._last_published_s = -math.inf
+        self._next_publish_s = -math.inf
         self._readings_announced = False
         try:
             self.backend = make_backend(self)
@@ -136,14 +133,19 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         self._publish_newest_reading(time.monotonic())
 
     def _publish_newest_reading(self, now_s: float) -> None:
-        """Publish the backend's newest reading, at most at the driver's rate (from the loop or on arrival)."""
+        """Publish the backend's newest reading on the driver's schedule, at most one per period (from the loop or
+        on arrival), so a backend that delivers faster (the 250 Hz plant behind a 125 Hz UR10) keeps the rate."""
         with self._reading_lock:
-            if now_s - self._last_published_s < READING_GATE * self._period_s:
+            if now_s < self._next_publish_s:
                 return
             reading = self.backend.read()
             if reading is None:
                 return
-            self._last_published_s = self._last_reading_s = now_s
+            # The publication schedule advances by whole periods, so a late reading does not lower the rate;
+            # after a long gap it restarts from now.
+            behind = now_s - self._next_publish_s >= self._period_s
+            self._next_publish_s = now_s + self._period_s if behind else self._next_publish_s + self._period_s
+            self._last_reading_s = now_s
             self._publish(reading)
 
     def _publish(self, reading: R) -> None:
