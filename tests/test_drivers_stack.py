@@ -228,7 +228,7 @@ def test_base_twist_is_executed_in_the_base_frame(stack: Stack) -> None:
         before = stack.plant_position()
         start_s = time.monotonic()
         stack.command(KEYS.cmd_base_twist, 0.5, vx=twist[0], vy=twist[1], wz=0.0)
-        moving = stack.watch("odom").since(time.monotonic() - 0.1)
+        moving = stack.watch("odom").since(start_s + 0.25)  # the second half of the 0.5 s command
         stack.settle()
         dx, dy = (stack.plant_position() - before)[:2]
         yaw = before[2]
