@@ -203,9 +203,9 @@ class TickSchedule:
 class Node:
     """Base class of a stack process.
 
-    Construction opens the session, declares the liveliness token ``@alive/<name>`` and
-    publishes a ``starting`` NodeStatus; a subclass then declares its subscriptions and publishers
-    in its own ``__init__``. :meth:`run` calls :meth:`step` every ``1 / rate_hz`` seconds on a
+    Construction opens the session and publishes a ``starting`` NodeStatus; a subclass then declares
+    its subscriptions and publishers in its own ``__init__``. :meth:`run` declares the liveliness token
+    ``@alive/<name>`` (the node is alive while it runs), calls :meth:`step` every ``1 / rate_hz`` seconds on a
     fixed schedule, publishes NodeStatus every ``status_period_s``, and on :meth:`stop`, SIGINT or
     SIGTERM calls :meth:`close`.
     """
@@ -221,8 +221,8 @@ class Node:
         self._inboxes: list[Latest[Any]] = []
         self._subscribers: list[zenoh.Subscriber[None]] = []
         self._session = open_session(config.session)
+        self._token: zenoh.LivelinessToken | None = None  # declared by run(): alive means serving
         try:
-            self._token = self._session.liveliness().declare_token(self.keys.alive(config.name))
             self._status = self.publisher(self.keys.status(config.name), NodeStatus)
             self._publish_status("starting", rate_hz=0.0)
         except BaseException:
@@ -287,6 +287,9 @@ class Node:
             if handle_signals:
                 for signum in (signal.SIGINT, signal.SIGTERM):
                     previous[signum] = signal.signal(signum, self._on_signal)
+            # Alive only once constructed and with its handlers in place: a supervisor that sees the token
+            # and then stops the node gets a clean shutdown, never a KeyboardInterrupt in a constructor.
+            self._token = self._session.liveliness().declare_token(self.keys.alive(self.config.name))
             self._loop()
         finally:
             try:
@@ -315,7 +318,8 @@ class Node:
             self._publish_status("stopping", rate_hz=0.0)
             for subscriber in self._subscribers:
                 subscriber.undeclare()
-            self._token.undeclare()
+            if self._token is not None:
+                self._token.undeclare()
             self._session.close()
             self.log.info("closed")
 
