@@ -1,8 +1,7 @@
 """The process structure every velocity-controlled driver shares, whatever its backend.
 
 Each tick: take the newest stack command if the watchdog finds it fresh, else decelerate; shape it with
-the limiter; send it to the backend. Readings are published as they arrive when the backend announces
-them (otherwise at the tick), at most at the driver's rate. On shutdown: decelerate to
+the limiter; send it to the backend; publish the backend's newest reading. On shutdown: decelerate to
 rest within the limits, command zero, close the backend. Malformed commands never get here: the bus
 layer rejects and counts them on decoding.
 """
@@ -10,7 +9,6 @@ layer rejects and counts them on decoding.
 from __future__ import annotations
 
 import math
-import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -65,15 +63,11 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         self._last_reading_s = time.monotonic()
         self._backend_silent = False
         self._rejected_readings = 0
-        self._reading_lock = threading.Lock()
-        self._next_publish_s = -math.inf
-        self._readings_announced = False
         try:
             self.backend = make_backend(self)
         except BaseException:
             self.close()
             raise
-        self.backend.on_reading(self._on_backend_reading)
 
     @abstractmethod
     def command_velocity(self, command: C) -> NDArray[np.float64]:
@@ -98,11 +92,7 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         else:
             velocity = self.limiter.decelerate(dt_s)
         self.backend.send(velocity)
-        if not self._readings_announced:  # a backend that announces its readings publishes them on arrival
-            self._publish_newest_reading(now_s)
-        if not self._backend_silent and now_s - self._last_reading_s > BACKEND_SILENT_S:
-            self._backend_silent = True
-            self.log.warning("no reading from the %s backend for %.1f s", self.config.backend, BACKEND_SILENT_S)
+        self._publish_newest_reading(now_s)
 
     def degraded(self) -> bool:
         """Degraded while the backend is silent."""
@@ -127,28 +117,14 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         finally:
             self.backend.close()
 
-    def _on_backend_reading(self) -> None:
-        """A reading arrived (backend thread): publish it now rather than at the next tick."""
-        self._readings_announced = True
-        self._publish_newest_reading(time.monotonic())
-
     def _publish_newest_reading(self, now_s: float) -> None:
-        """Publish the backend's newest reading on the driver's schedule, at most one per period (from the loop or
-        on arrival), so a backend that delivers faster (the 250 Hz plant behind a 125 Hz UR10) keeps the rate."""
-        with self._reading_lock:
-            if now_s < self._next_publish_s:
-                return
-            reading = self.backend.read()
-            if reading is None:
-                return
-            # The publication schedule advances by whole periods, so a late reading does not lower the rate;
-            # after a long gap it restarts from now.
-            behind = now_s - self._next_publish_s >= self._period_s
-            self._next_publish_s = now_s + self._period_s if behind else self._next_publish_s + self._period_s
-            self._last_reading_s = now_s
-            self._publish(reading)
-
-    def _publish(self, reading: R) -> None:
+        reading = self.backend.read()
+        if reading is None:
+            if not self._backend_silent and now_s - self._last_reading_s > BACKEND_SILENT_S:
+                self._backend_silent = True
+                self.log.warning("no reading from the %s backend for %.1f s", self.config.backend, BACKEND_SILENT_S)
+            return
+        self._last_reading_s = now_s
         if self._backend_silent:
             self._backend_silent = False
             self.log.info("the %s backend is reading again", self.config.backend)

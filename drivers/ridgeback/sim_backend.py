@@ -17,8 +17,7 @@ class SimBaseBackend(BaseBackend):
     def __init__(self, node: Node, config: RidgebackConfig) -> None:
         del config  # the simulated base needs no connection settings
         self._command = node.publisher(node.keys.plant_cmd_base, BaseTwistCommand, express=True)
-        self._state = node.subscribe(node.keys.plant_state_base, PlantBaseState,
-                                     on_message=lambda _msg: self.notify_reading())
+        self._state = node.subscribe(node.keys.plant_state_base, PlantBaseState)
         self._last: PlantBaseState | None = None
 
     def send(self, velocity: NDArray[np.float64]) -> None:

@@ -17,8 +17,7 @@ class SimArmBackend(ArmBackend):
     def __init__(self, node: Node, config: UR10Config) -> None:
         del config  # the simulated arm needs no connection settings
         self._command = node.publisher(node.keys.plant_cmd_arm, ArmJointVelocityCommand, express=True)
-        self._state = node.subscribe(node.keys.plant_state_arm, ArmJointState,
-                                     on_message=lambda _msg: self.notify_reading())
+        self._state = node.subscribe(node.keys.plant_state_arm, ArmJointState)
         self._last: ArmJointState | None = None
 
     def send(self, velocity: NDArray[np.float64]) -> None:
