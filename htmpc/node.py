@@ -58,6 +58,8 @@ from htmpc_stack.node import Latest, Node, NodeConfig, TickSchedule
 
 MAX_STATUS_TEXT = 200
 """Longest fallback reason a ControllerStatus carries [characters]."""
+SHUTDOWN_FLUSH_S = 0.05
+"""Time given to the transport to send the final zero commands before the session closes [s]."""
 MAX_SOLVE_TIME_MS = 60_000.0
 """Largest solve time a ControllerStatus carries [ms]; a longer one is reported as this."""
 ZERO_ARM = (0.0,) * ARM_DOF
@@ -246,6 +248,9 @@ class HTMPCNode(Node):
         with self._state_arrived:
             self._state_arrived.notify_all()
         self._solver.shutdown(wait=True, cancel_futures=True)
+        with self._command_lock:
+            self._publish_zero()  # again, now that no solve can follow it
+        time.sleep(SHUTDOWN_FLUSH_S)  # let the transport send it before the session closes
 
     # ----------------------------------------------------------------------------------------------
     def _on_arm_state(self, _message: ArmJointState) -> None:
