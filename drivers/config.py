@@ -10,20 +10,29 @@ from drivers.errors import DriverError
 from drivers.registry import BackendRegistry
 from htmpc_stack.node import NodeConfig
 
+LOCKSTEP_BACKEND = "sim"
+"""The only backend that can run in lockstep: simulated time exists only in the simulated plant."""
+
 
 @dataclass(frozen=True, kw_only=True)
 class DriverConfig(NodeConfig):
-    """A driver process: its backend and its command watchdog.
+    """A driver process: its backend, its command watchdog and its timing mode.
 
     backend: name of the backend in the driver's registry (``sim``, ...); required, so that a profile
-    always says what it drives. watchdog_s: a command older than this is stale [s]; the driver then
-    decelerates to zero. rate_hz: the loop rate [Hz], at which commands are forwarded and state published.
+    always says what it drives. watchdog_s: in real time, a command older than this is stale [s]; the
+    driver then decelerates to zero. rate_hz: the loop rate [Hz]; in real time commands are forwarded
+    at it and readings published at it, decimated by their stamps. lockstep: the plant (simplant with
+    ``lockstep: true``) advances only on the controller's step requests and stamps are simulated time;
+    the driver then forwards each command and each reading as it arrives, limits by the time between
+    command stamps, and applies no wall-clock watchdog (simulated time stands still between steps; the
+    plant holds zero after its own ``command_timeout_s`` of plant time). Only the ``sim`` backend.
     """
 
     BACKENDS: ClassVar[BackendRegistry]
 
     backend: str
     watchdog_s: float = 0.2
+    lockstep: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -33,3 +42,9 @@ class DriverConfig(NodeConfig):
         if not (math.isfinite(self.watchdog_s) and 1.0 / self.rate_hz <= self.watchdog_s):
             period_s = 1.0 / self.rate_hz
             raise DriverError(f"watchdog_s {self.watchdog_s!r}: expected a finite time >= one period, {period_s} s")
+        if not isinstance(self.lockstep, bool):
+            raise DriverError(f"lockstep {self.lockstep!r}: expected true or false")
+        if self.lockstep and self.backend != LOCKSTEP_BACKEND:
+            raise DriverError(
+                f"lockstep: only the {LOCKSTEP_BACKEND!r} backend runs on simulated time, not {self.backend!r}"
+            )

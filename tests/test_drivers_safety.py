@@ -1,4 +1,5 @@
-"""The drivers' safety library without Zenoh: limits, limiter (clip, rate limit, NaN), watchdog, registry, config."""
+"""The drivers' library without Zenoh: limits, limiter (clip, rate limit, NaN), watchdog, registry, config and
+the decimation of readings by their stamps."""
 
 import logging
 import math
@@ -7,6 +8,7 @@ import numpy as np
 import pytest
 
 from drivers.axis_limits import AxisLimits
+from drivers.decimator import StampDecimator
 from drivers.errors import DriverError
 from drivers.limiter import VelocityLimiter
 from drivers.registry import BackendRegistry
@@ -132,11 +134,56 @@ def test_registry_lists_the_known_backends_and_imports_lazily() -> None:
 
 def test_driver_configs_need_only_the_backend() -> None:
     ur10, base = UR10Config(name="ur10", backend="sim"), RidgebackConfig(name="ridgeback", backend="sim")
-    assert (ur10.rate_hz, ur10.watchdog_s) == (125.0, 0.2)
-    assert (base.rate_hz, base.watchdog_s) == (50.0, 0.2)
+    assert (ur10.rate_hz, ur10.watchdog_s, ur10.lockstep) == (125.0, 0.2, False)
+    assert (base.rate_hz, base.watchdog_s, base.lockstep) == (50.0, 0.2, False)
     with pytest.raises(TypeError, match="backend"):
         UR10Config(name="ur10")  # type: ignore[call-arg]
     with pytest.raises(DriverError, match="unknown Ridgeback backend 'can'; known: sim"):
         RidgebackConfig(name="ridgeback", backend="can")
     with pytest.raises(DriverError, match="one period"):
         UR10Config(name="ur10", backend="sim", watchdog_s=0.001)
+
+
+MS = 1_000_000  # [ns]
+
+
+def picked(decimator: StampDecimator, stamps: list[int]) -> list[int]:
+    return [stamp for stamp in stamps if decimator.pick(stamp)]
+
+
+@pytest.mark.parametrize(("period_ms", "every"), [(8, 2), (20, 5), (4, 1)])
+def test_decimator_keeps_every_nth_reading_of_a_faster_stream(period_ms: int, every: int) -> None:
+    plant = [1_000 * MS + 4 * MS * k for k in range(200)]  # 250 Hz
+    assert picked(StampDecimator(period_ms * MS), plant) == plant[::every]
+
+
+def test_decimator_choice_does_not_drift_with_late_readings() -> None:
+    """Late readings (positive jitter below half the input interval) change no choice; the phase is kept."""
+    rng = np.random.default_rng(1)
+    nominal = [4 * MS * k for k in range(500)]
+    late = [stamp + int(rng.uniform(0.0, 1.9 * MS)) for stamp in nominal]
+    late[0] = nominal[0]  # the slots start on time
+    assert picked(StampDecimator(20 * MS), late) == late[::5]
+    assert picked(StampDecimator(8 * MS), late) == late[::2]
+
+
+def test_decimator_fills_each_slot_after_a_stall_and_keeps_the_mean_rate() -> None:
+    """The plant stalls for 17 ms (one late sample), then resumes on its grid: no slot stays empty for long."""
+    stamps = [stamp * MS for stamp in (0, 4, 8, 12, 16, 33, 36, 40, 44, 48, 52, 56, 60)]
+    assert picked(StampDecimator(8 * MS), stamps) == [stamp * MS for stamp in (0, 8, 16, 33, 40, 48, 56)]
+
+
+def test_decimator_restarts_when_the_clock_goes_back_and_ignores_repeats() -> None:
+    decimator = StampDecimator(8 * MS)
+    assert picked(decimator, [s * MS for s in (100, 104, 108, 108, 108, 112, 116)]) == [100 * MS, 108 * MS, 116 * MS]
+    assert picked(decimator, [s * MS for s in (3, 7, 11, 15, 19)]) == [3 * MS, 11 * MS, 19 * MS]  # a restart at 3 ms
+
+
+def test_decimator_passes_a_slower_stream_whole() -> None:
+    stamps = [10 * MS * k for k in range(100)]  # 100 Hz into a 125 Hz driver
+    assert picked(StampDecimator(8 * MS), stamps) == stamps
+
+
+def test_decimator_needs_a_positive_period() -> None:
+    with pytest.raises(DriverError, match="period"):
+        StampDecimator(0)

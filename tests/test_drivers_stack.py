@@ -7,6 +7,7 @@ router and an observer that commands the robot like the controller would and rea
 import math
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import threading
@@ -58,9 +59,10 @@ processes:
 
 @dataclass(frozen=True)
 class Received:
-    """A decoded message and when the observer got it [s, monotonic]."""
+    """A decoded message and when the observer got it: ``at_s`` [s, monotonic], ``wall_ns`` [ns, wall clock]."""
 
     at_s: float
+    wall_ns: int
     message: Message
 
 
@@ -73,13 +75,17 @@ class Watch:
         self._subscriber = session.declare_subscriber(key, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        self.items.append(Received(time.monotonic(), decode(sample.payload.to_bytes(), self._type)))
+        at_s, wall_ns = time.monotonic(), time.time_ns()
+        self.items.append(Received(at_s, wall_ns, decode(sample.payload.to_bytes(), self._type)))
 
     def latest(self) -> Message:
         return self.items[-1].message
 
     def since(self, start_s: float, end_s: float = math.inf) -> list[Message]:
-        return [item.message for item in list(self.items) if start_s <= item.at_s < end_s]
+        return [item.message for item in self.received(start_s, end_s)]
+
+    def received(self, start_s: float, end_s: float = math.inf) -> list[Received]:
+        return [item for item in list(self.items) if start_s <= item.at_s < end_s]
 
 
 @dataclass
@@ -197,6 +203,27 @@ def test_state_is_published_at_the_configured_rates(stack: Stack) -> None:
     assert 200.0 <= rate("plant_arm") <= 255.0  # plant: 250 Hz ticks of 2 physics steps
     odom = stack.watch("odom").latest()
     assert (odom.x, odom.y, odom.yaw) == (None, None, None)  # twist only: the pose comes from mocap
+
+
+def test_arm_state_is_published_on_arrival_with_the_plant_stamps(stack: Stack) -> None:
+    start_s = time.monotonic()
+    time.sleep(2.0)
+    end_s = time.monotonic()
+    time.sleep(0.1)  # the plant samples behind the last driver messages have arrived too
+    arm = stack.watch("arm").received(start_s, end_s)
+    plant_at_s = {item.message.stamp_ns: item.at_s for item in stack.watch("plant_arm").received(start_s - 0.5)}
+    stamps = [item.message.stamp_ns for item in arm]
+    assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))  # each plant sample at most once, in order
+    # Stamped as read: the plant's own stamps (the observer may miss a plant sample the driver got).
+    assert len([stamp for stamp in stamps if stamp in plant_at_s]) >= 0.98 * len(stamps)
+    # One-way delay from the plant's stamp (same host, same clock): transport and decoding only, no driver tick.
+    # Forwarding at the driver's 125 Hz tick adds the time since the newest sample, 0-4 ms.
+    delays_ms = [(item.wall_ns - item.message.stamp_ns) / 1e6 for item in arm]
+    assert statistics.median(delays_ms) < 3.0, statistics.quantiles(delays_ms, n=10)
+    # What the driver adds: its output after the plant sample it carries, both as the observer got them.
+    added_ms = [(item.at_s - plant_at_s[item.message.stamp_ns]) * 1e3
+                for item in arm if item.message.stamp_ns in plant_at_s]
+    assert statistics.median(added_ms) < 1.5, statistics.quantiles(added_ms, n=10)
 
 
 def test_arm_joint_velocity_moves_the_joint_within_its_bound(stack: Stack) -> None:

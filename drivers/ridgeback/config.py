@@ -14,7 +14,8 @@ from drivers.ridgeback.backend import BASE_BACKENDS
 class RidgebackConfig(DriverConfig):
     """Ridgeback driver settings; ``settings: {backend: sim}`` suffices.
 
-    rate_hz: command forwarding and odometry publication rate [Hz] (50, the Ridgeback's control rate).
+    rate_hz: command forwarding and odometry publication rate [Hz] in real time (50, the Ridgeback's control
+    rate); in lockstep, commands and odometry are forwarded as they arrive (see :class:`DriverConfig`).
     """
 
     BACKENDS: ClassVar[BackendRegistry] = BASE_BACKENDS

@@ -14,7 +14,8 @@ from drivers.ur10.backend import ARM_BACKENDS
 class UR10Config(DriverConfig):
     """UR10 driver settings; ``settings: {backend: sim}`` suffices.
 
-    rate_hz: command forwarding and joint state publication rate [Hz] (125, the CB3 RTDE rate).
+    rate_hz: command forwarding and joint state publication rate [Hz] in real time (125, the CB3 RTDE rate);
+    in lockstep, commands and joint states are forwarded as they arrive (see :class:`DriverConfig`).
     """
 
     BACKENDS: ClassVar[BackendRegistry] = ARM_BACKENDS
