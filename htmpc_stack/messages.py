@@ -491,6 +491,10 @@ class BaseOdometry(Message):
             raise MessageError("x", "x, y and yaw must be all numbers or all null")
 
 
+TRANSMIT_STAMP = ("when the motion-capture bridge sent this frame [ns, stack clock], 0 = unknown; stamp_ns is "
+                  "its capture time (in lockstep: the simulated time of the plant state that released it)")
+
+
 @dataclass(frozen=True, kw_only=True)
 class BasePose(Message):
     """Motion-capture pose of the base in the world frame."""
@@ -498,6 +502,7 @@ class BasePose(Message):
     x: float = spec(COORDINATE, "x [m]")
     y: float = spec(COORDINATE, "y [m]")
     yaw: float = spec(ANGLE, "yaw about world z [rad]")
+    transmit_stamp_ns: int = spec(STAMP, TRANSMIT_STAMP, default=0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -507,6 +512,7 @@ class TrackedBody(Message):
     name: str = spec(NAME, "body name, as in its key")
     position: tuple[float, ...] = spec(Array(COORDINATE, 3, 3), "position (x, y, z) [m]")
     quaternion: tuple[float, ...] = spec(Array(Float(-1.0, 1.0), 4, 4), "orientation (x, y, z, w), unit norm")
+    transmit_stamp_ns: int = spec(STAMP, TRANSMIT_STAMP, default=0)
 
     def _check(self) -> None:
         norm = math.hypot(*self.quaternion)
@@ -653,6 +659,9 @@ class PlantStepRequest(Message):
     """Lockstep: advance the simulated plant by ``duration_ns``, then acknowledge."""
 
     duration_ns: int = spec(Int(1, 10**10), "simulated time to advance [ns]")
+    commands_stamp_ns: int = spec(
+        STAMP, "step only once both plant commands are stamped at least this [ns]: the commands computed for "
+        "the current instant have arrived; 0 steps at once", default=0)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -18,6 +18,7 @@ class DelayLine(Generic[T]):
     :meth:`pop`. A caller that pushes and pops once per period sees every item, each delayed by the
     latency plus at most one period: when sampling jitter makes two items due at once, the newer one
     waits for the next call, and any older still (only after a stall) are dropped, so delay never builds up.
+    A caller that calls once per clock instant (lockstep) wants what is due then: :meth:`pop_newest`.
     """
 
     def __init__(self, latency_ns: int) -> None:
@@ -45,3 +46,10 @@ class DelayLine(Generic[T]):
         for _ in range(due - 2):
             self._items.popleft()
         return self._items.popleft()[1] if due else None
+
+    def pop_newest(self, now_ns: int) -> T | None:
+        """The newest item due at ``now_ns`` [ns], dropping the older due ones, or None if none is due."""
+        newest = None
+        while self._items and self._items[0][0] + self.latency_ns <= now_ns:
+            newest = self._items.popleft()[1]
+        return newest

@@ -16,8 +16,10 @@ class PoseNoise:
 
     position_std_m: per-axis standard deviation of positions [m] (x, y of the base; x, y, z of bodies).
     orientation_std_rad: per-axis standard deviation of a small rotation [rad] applied in the body frame
-    (about z only for the base, whose yaw is then wrapped to [-pi, pi]). seed: the generator's seed, so
-    that runs repeat. Zero deviations return exactly the input.
+    (about z only for the base, whose yaw is then wrapped to [-pi, pi]). seed: the generators' seed, so
+    that runs repeat. The base and each body (by name) draw from their own stream, so the noise of a pose
+    depends only on the seed and how many frames held that pose: not on which other bodies a frame holds
+    (in simulation, body poses arrive on their own schedule). Zero deviations return exactly the input.
     """
 
     def __init__(self, position_std_m: float, orientation_std_rad: float, seed: int) -> None:
@@ -26,20 +28,26 @@ class PoseNoise:
                 raise MocapError(f"{name} must be finite and >= 0, got {value}")
         self.position_std_m = position_std_m
         self.orientation_std_rad = orientation_std_rad
+        self._seed = seed
         self._rng = np.random.default_rng(seed)
+        self._body_rngs: dict[str, np.random.Generator] = {}
 
     def apply(self, frame: MocapFrame) -> MocapFrame:
-        """``frame`` with noise drawn for each pose, in the frame's body order."""
+        """``frame`` with noise drawn for each pose, from that pose's stream."""
         x, y, yaw = frame.base
         dx, dy = self._rng.normal(0.0, self.position_std_m, 2)
         dyaw = self._rng.normal(0.0, self.orientation_std_rad)
-        bodies = {name: self._body(pose) for name, pose in frame.bodies.items()}
+        bodies = {name: self._body(name, pose) for name, pose in frame.bodies.items()}
         base = (float(x + dx), float(y + dy), math.remainder(yaw + dyaw, 2 * math.pi))
         return MocapFrame(stamp_ns=frame.stamp_ns, base=base, bodies=bodies)
 
-    def _body(self, pose: BodyPose) -> BodyPose:
-        position = np.asarray(pose.position) + self._rng.normal(0.0, self.position_std_m, 3)
-        rotation = _rotation_vector_to_quaternion(self._rng.normal(0.0, self.orientation_std_rad, 3))
+    def _body(self, name: str, pose: BodyPose) -> BodyPose:
+        rng = self._body_rngs.get(name)
+        if rng is None:  # a stream of its own, derived from the seed and the name
+            rng = np.random.default_rng(np.random.SeedSequence(self._seed, spawn_key=(1, *name.encode())))
+            self._body_rngs[name] = rng
+        position = np.asarray(pose.position) + rng.normal(0.0, self.position_std_m, 3)
+        rotation = _rotation_vector_to_quaternion(rng.normal(0.0, self.orientation_std_rad, 3))
         px, py, pz = (float(v) for v in position)
         return BodyPose(position=(px, py, pz), quaternion=_multiply(pose.quaternion, rotation))
 

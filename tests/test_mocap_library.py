@@ -66,6 +66,16 @@ def test_after_a_stall_old_items_are_dropped_so_delay_does_not_build_up() -> Non
     assert line.pop(100 * MS) is None and len(line) == 1
 
 
+def test_pop_newest_takes_what_is_due_at_one_instant_and_drops_the_older() -> None:
+    line: DelayLine[int] = DelayLine(20 * MS)
+    for stamp in (0, 10, 20, 30, 100):  # a long step after 30 ms
+        line.push(stamp * MS, stamp)
+    assert line.pop_newest(15 * MS) is None
+    assert line.pop_newest(100 * MS) == 30  # 0..30 due: the newest; 100 is due at 120
+    assert line.pop_newest(110 * MS) is None and len(line) == 1
+    assert line.pop_newest(120 * MS) == 100 and len(line) == 0
+
+
 def test_delay_line_rejects_negative_latency_and_out_of_order_stamps() -> None:
     with pytest.raises(MocapError, match="latency"):
         DelayLine(-1)
@@ -98,11 +108,28 @@ def test_noise_is_seeded_unbiased_with_the_configured_spread() -> None:
         assert math.hypot(*body.quaternion) == pytest.approx(1.0, abs=1e-12)
 
 
+def test_each_pose_draws_from_its_own_stream_so_other_bodies_do_not_change_its_noise() -> None:
+    base_only = MocapFrame(stamp_ns=7, base=FRAME.base, bodies={})
+    cup_only = MocapFrame(stamp_ns=7, base=FRAME.base, bodies={"cup": FRAME.bodies["cup"]})
+    alone, with_bodies, with_cup = (PoseNoise(0.01, 0.02, seed=5) for _ in range(3))
+    for _ in range(3):  # in simulation, bodies arrive on their own schedule: frames differ in what they hold
+        base = alone.apply(base_only)
+        full = with_bodies.apply(FRAME)
+        cup = with_cup.apply(cup_only)
+        assert base.base == full.base == cup.base
+        assert full.bodies["cup"] == cup.bodies["cup"]
+    assert full.bodies["cup"] != full.bodies["person_1"] and base.base != FRAME.base
+
+
 def test_noise_and_config_reject_bad_values() -> None:
     with pytest.raises(MocapError, match="position_std_m"):
         PoseNoise(-0.1, 0.0, seed=0)
     assert MocapConfig(name="mocap", backend="sim").latency_ns == 0
     assert MocapConfig(name="mocap", backend="sim", latency_s=0.025).latency_ns == 25 * MS
-    for bad in ({"latency_s": -1.0}, {"orientation_noise_std_rad": math.nan}, {"seed": -1}, {"backend": "natnet"}):
+    assert not MocapConfig(name="mocap", backend="sim").lockstep
+    assert MocapConfig(name="mocap", backend="sim", lockstep=True).lockstep
+    bad_values = ({"latency_s": -1.0}, {"orientation_noise_std_rad": math.nan}, {"seed": -1}, {"backend": "natnet"},
+                  {"lockstep": 1})
+    for bad in bad_values:
         with pytest.raises(ValueError):
             MocapConfig(name="mocap", **{"backend": "sim", **bad})
