@@ -82,15 +82,17 @@ class MissionMonitor:
 
     def summary(self) -> dict:
         with self._lock:
-            elapsed = None
+            wall = None
             if self.started_at is not None:
-                elapsed = (self.finished_at or time.monotonic()) - self.started_at
+                wall = (self.finished_at or time.monotonic()) - self.started_at
             ctrl = self.controller
             return {
                 "finished": self.done,
                 "tasks_done": self.progress.l_o if self.progress else 0,
                 "tasks_total": self.progress.n_tasks if self.progress else None,
-                "mission_time_s": elapsed,
+                # The planner's own account, on the stack clock: simulated time in lockstep.
+                "mission_time_s": self.progress.elapsed_s if self.progress else None,
+                "wall_time_s": wall,
                 "task_errors_m": dict(self.task_errors),
                 "controller": None if ctrl is None else {
                     "fallbacks": ctrl.fallback_count, "last_fallback": ctrl.last_fallback,
@@ -156,7 +158,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     else:
         print(f"mission {'completed' if summary['finished'] else 'NOT completed'}: "
               f"{summary['tasks_done']}/{summary['tasks_total']} tasks in "
-              f"{summary['mission_time_s'] or 0.0:.1f} s")
+              f"{summary['mission_time_s'] or 0.0:.1f} s of stack time ({summary['wall_time_s'] or 0.0:.1f} s wall)")
         for task_id, err in summary["task_errors_m"].items():
             print(f"  {task_id:<24} last error {1e3 * err:8.1f} mm")
         ctrl = summary["controller"] or {}

@@ -8,7 +8,10 @@ Outputs:  plan/tasks (TaskWindow: mission tasks l_o .. l_o + L - 1) and plan/pro
           every loop tick (``rate_hz``, 20 Hz).
 
 The mission starts (its first L tasks are anchored, a base line starting where the base is) at the first
-complete state; a task completes once its criterion has held for its hold time (planner.window). While
+complete state; a task completes once its criterion has held for its hold time (planner.window). With
+``lockstep: true`` the planner follows simulated time instead of its loop: it serves each instant t whose
+arm joint state and odometry are stamped t and whose base pose was transmitted at t, once, and publishes
+the window and progress stamped t (the lockstep controller waits for that window before it steps). While
 any state input is older than ``state_timeout_s`` the window is not advanced and the node reports
 ``degraded``; the last window keeps being published. After the last task the window keeps it (the
 controller goes on holding it) and the progress reports the plan done.
@@ -18,6 +21,8 @@ from __future__ import annotations
 
 import logging
 import sys
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
@@ -46,6 +51,8 @@ from planner.mission_file import load_mission
 MISSIONS_DIR = Path(__file__).resolve().parent / "missions"
 """Where a mission given by name is found: ``<name>.yaml``."""
 NS_PER_S = 1_000_000_000
+LOCKSTEP_POLL_S = 0.05
+"""Lockstep: the loop waits this long for a new instant before it checks for shutdown again [s]."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -56,16 +63,20 @@ class PlannerNodeConfig(NodeConfig):
         rate_hz: loop rate: window updates and publications [Hz].
         mission: a mission name (a file ``planner/missions/<name>.yaml``) or a path to a mission file
             (relative to the working directory); default: the delivery to three people, one round.
-        state_timeout_s: state older than this pauses the mission [s].
+        state_timeout_s: state older than this pauses the mission [s] (real time only).
+        lockstep: follow the simulated time of a lockstep stack (see the module docstring).
     """
 
     name: str = "planner"
     rate_hz: float = 20.0
     mission: str = "delivery"
     state_timeout_s: float = 0.5
+    lockstep: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if not isinstance(self.lockstep, bool):
+            raise ValueError(f"lockstep {self.lockstep!r}: expected true or false")
         timeout = self.state_timeout_s
         if isinstance(timeout, bool) or not isinstance(timeout, int | float) or not 0 < timeout < float("inf"):
             raise ValueError(f"state_timeout_s {timeout!r}: expected a finite number > 0 [s]")
@@ -100,15 +111,19 @@ class PlannerNode(Node):
 
     def __init__(self, config: PlannerNodeConfig) -> None:
         mission = load_mission(config.mission_path())
+        self._instant_ns: int | None = None  # lockstep: the simulated instant served last [ns]
         super().__init__(config)
         self.config: PlannerNodeConfig = config
         self._mission = mission
         self._robot = RobotModel()
-        self._epoch_ns = self.now_ns()
+        self._epoch_ns = 0 if config.lockstep else self.now_ns()
         keys = self.keys
-        self._pose = self.subscribe(keys.state_base_pose, BasePose)
-        self._arm = self.subscribe(keys.state_arm_joints, ArmJointState)
-        self._odom = self.subscribe(keys.state_base_odom, BaseOdometry)
+        self._inputs = threading.Condition()  # lockstep: input arrivals wake the loop
+        wake = self._on_input if config.lockstep else None
+        self._pose = self.subscribe(keys.state_base_pose, BasePose, wake)
+        self._arm = self.subscribe(keys.state_arm_joints, ArmJointState, wake)
+        self._odom = self.subscribe(keys.state_base_odom, BaseOdometry, wake)
+        self.paced = not config.lockstep
         self._window_out = self.publisher(keys.plan_tasks, TaskWindow)
         self._progress_out = self.publisher(keys.plan_progress, PlanProgress)
         self._window: task_window.TaskWindow | None = None
@@ -124,7 +139,15 @@ class PlannerNode(Node):
         """A state input is missing or stale."""
         return self._stale is not None
 
+    def now_ns(self) -> int:
+        """Stack clock: the instant served in lockstep (0 before the first), wall time otherwise [ns]."""
+        if self.config.lockstep:
+            return self._instant_ns or 0
+        return time.time_ns()
+
     def step(self) -> None:
+        if self.config.lockstep and not self._await_instant():
+            return
         self._last_t = t = max(self._last_t, (self.now_ns() - self._epoch_ns) / NS_PER_S)
         m = self._measure(t)
         if m is not None:
@@ -135,11 +158,34 @@ class PlannerNode(Node):
         self._publish_progress(t)
 
     # ----------------------------------------------------------------------------------------------
+    def _on_input(self, _message: object) -> None:
+        """Zenoh thread (lockstep): wake the loop waiting for an instant's inputs."""
+        with self._inputs:
+            self._inputs.notify_all()
+
+    def _await_instant(self) -> bool:
+        """Lockstep: wait (briefly) for a new instant whose inputs are all in; True once it is the clock."""
+        def complete() -> int | None:
+            arm, odom, pose = self._arm.get(), self._odom.get(), self._pose.get()
+            if arm is None or odom is None or pose is None:
+                return None
+            instant_ns = arm.stamp_ns
+            if odom.stamp_ns != instant_ns or pose.transmit_stamp_ns != instant_ns:
+                return None
+            return instant_ns if self._instant_ns is None or instant_ns > self._instant_ns else None
+
+        with self._inputs:
+            if not self._inputs.wait_for(lambda: complete() is not None, timeout=LOCKSTEP_POLL_S):
+                return False
+            self._instant_ns = complete()
+        return True
+
     def _measure(self, t: float) -> Measurement | None:
         """The measurement at ``t`` [s] from the newest state, or None if an input is missing or stale."""
         limit = self.config.state_timeout_s
         inputs: dict[str, Latest[Any]] = {"base pose": self._pose, "arm joints": self._arm, "base odometry": self._odom}
-        stale = [name for name, inbox in inputs.items() if inbox.age_s() > limit]
+        stale = [name for name, inbox in inputs.items()
+                 if inbox.get() is None or (not self.config.lockstep and inbox.age_s() > limit)]
         pose, arm, odom = self._pose.get(), self._arm.get(), self._odom.get()
         if stale or pose is None or arm is None or odom is None:
             starting = all(inputs[name].received == 0 for name in stale)

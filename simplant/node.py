@@ -10,13 +10,16 @@ the motion-capture bridge talk to it, over the plant keys (see :mod:`htmpc_stack
   ``bodies_rate_hz``: ``plant/bodies/<name>`` (TrackedBody) for the people and objects; in lockstep
   ``plant/step/ack`` after the state of the stepped time. A lockstep driver sends one request, waits
   for its ack, then sends the next; it may repeat an unacknowledged request (same seq and stamp), which
-  is acknowledged again but stepped once.
+  is acknowledged again but stepped once. A request with ``commands_stamp_ns`` waits until both plant
+  commands carry at least that stamp (the drivers stamp them with the controller's command stamp), so the
+  step applies exactly the commands computed for its instant, whatever the order messages arrive in.
 
 Real time: each tick of the ``rate_hz`` loop steps ``1 / (rate_hz * timestep_s)`` physics steps, more
 after a late tick so that simulated time keeps up with the wall clock (a stall longer than
 ``MAX_CATCH_UP_S`` is dropped, not replayed in a burst), and messages are stamped with wall time.
-Lockstep: physics advances only on step requests, and the stack clock (stamps, acks) is the simulated
-time, ``steps * timestep`` from 0, exact in integer nanoseconds.
+Lockstep: physics advances only on step requests, served as they arrive (the loop republishes the
+current state at ``rate_hz`` while none comes, for nodes that join late), and the stack clock (stamps,
+acks) is the simulated time, ``steps * timestep`` from 0, exact in integer nanoseconds.
 Commands that fail decoding (NaN, wrong shape, implausible values) are rejected and counted by the
 bus layer and never reach MuJoCo; plausible values beyond the velocity bounds are clipped by the Plant.
 """
@@ -27,6 +30,7 @@ import contextlib
 import logging
 import math
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -61,6 +65,8 @@ if TYPE_CHECKING:
     import mujoco.viewer
 
 NS_PER_S = 1_000_000_000
+COMMAND_WAIT_S = 2.0
+"""Lockstep: how long a step request waits for the commands of its instant (``commands_stamp_ns``) [s]."""
 MAX_CATCH_UP_S = 0.25
 """Real time: the longest stall a late loop catches up on at once (a few ms of physics); beyond, the time is
 dropped: a process that was stopped or frozen resumes where it was instead of replaying seconds."""
@@ -134,6 +140,12 @@ class HeldCommand(Generic[M]):
         self._since_s = 0.0
         self._expired = False
 
+    @property
+    def newest_stamp_ns(self) -> int:
+        """Stamp of the newest command received [ns], or -1 before the first."""
+        command = self._inbox.get()
+        return -1 if command is None else command.stamp_ns
+
     def current(self, now_s: float) -> M | None:
         """The command to execute at plant time ``now_s`` [s], or None (zero velocity)."""
         command = self._inbox.get()
@@ -170,11 +182,13 @@ class SimplantNode(Node):
         self._implausible_states = 0
         super().__init__(config)
         keys = self.keys
+        self._arrivals = threading.Condition()  # lockstep: requests and commands wake the loop
+        wake = self._on_arrival if config.lockstep else None
         self._arm_command = HeldCommand(
-            self.subscribe(keys.plant_cmd_arm, ArmJointVelocityCommand), config.command_timeout_s, self.log
+            self.subscribe(keys.plant_cmd_arm, ArmJointVelocityCommand, wake), config.command_timeout_s, self.log
         )
         self._base_command = HeldCommand(
-            self.subscribe(keys.plant_cmd_base, BaseTwistCommand), config.command_timeout_s, self.log
+            self.subscribe(keys.plant_cmd_base, BaseTwistCommand, wake), config.command_timeout_s, self.log
         )
         self._arm_state = self.publisher(keys.plant_state_arm, ArmJointState)
         self._base_state = self.publisher(keys.plant_state_base, PlantBaseState)
@@ -184,10 +198,12 @@ class SimplantNode(Node):
         self._bodies_due_s = time.monotonic()
         self._steps_due: Callable[[], tuple[int, PlantStepRequest | None]]
         if config.lockstep:
-            self._requests = self.subscribe(keys.plant_step_request, PlantStepRequest)
+            self._requests = self.subscribe(keys.plant_step_request, PlantStepRequest, wake)
+            self.paced = False  # served on arrival; idle, the loop republishes the state at rate_hz
             self._acks = self.publisher(keys.plant_step_ack, PlantStepAck, express=True)
             self._last_request: PlantStepRequest | None = None  # the newest request seen
             self._served_request: PlantStepRequest | None = None  # the newest request stepped
+            self._barrier_since_s: float | None = None  # when the request now waiting for its commands came
             self._steps_due = self._requested_steps
         else:
             self._steps_due = self._real_time_steps
@@ -215,6 +231,9 @@ class SimplantNode(Node):
         return self.sim_time_ns if self._lockstep else time.time_ns()
 
     def step(self) -> None:
+        if self._lockstep:
+            with self._arrivals:  # a request (or the commands it waits for) ends the wait at once
+                self._arrivals.wait_for(self._request_pending, timeout=1.0 / self.config.rate_hz)
         steps, request = self._steps_due()
         if steps:
             self._advance(steps)
@@ -255,6 +274,8 @@ class SimplantNode(Node):
         request = self._requests.get()
         if request is None or request is self._last_request:
             return 0, None
+        if not self._commands_arrived(request):
+            return 0, None
         previous, self._last_request = self._last_request, request
         served = self._served_request
         if served is not None and (request.seq, request.stamp_ns) == (served.seq, served.stamp_ns):
@@ -281,6 +302,37 @@ class SimplantNode(Node):
             return 0, None
         self._served_request = request
         return steps, request
+
+    def _request_pending(self) -> bool:
+        """Lockstep: a step request not seen yet is in, and the commands it waits for (if any)."""
+        request = self._requests.get()
+        if request is None or request is self._last_request:
+            return False
+        return request.commands_stamp_ns == 0 or min(
+            self._arm_command.newest_stamp_ns, self._base_command.newest_stamp_ns) >= request.commands_stamp_ns
+
+    def _on_arrival(self, _message: object) -> None:
+        """Zenoh thread (lockstep): a step request or a command arrived; wake the loop."""
+        with self._arrivals:
+            self._arrivals.notify_all()
+
+    def _commands_arrived(self, request: PlantStepRequest) -> bool:
+        """Whether both plant commands are stamped at least ``request.commands_stamp_ns`` (the commands for the
+        instant being stepped have arrived); after ``COMMAND_WAIT_S`` of waiting the request is served anyway
+        with the commands held, and a warning says so (the run is then no longer deterministic)."""
+        if request.commands_stamp_ns == 0 or min(
+                self._arm_command.newest_stamp_ns, self._base_command.newest_stamp_ns) >= request.commands_stamp_ns:
+            self._barrier_since_s = None
+            return True
+        now_s = time.monotonic()
+        if self._barrier_since_s is None:
+            self._barrier_since_s = now_s
+        if now_s - self._barrier_since_s < COMMAND_WAIT_S:
+            return False
+        self.log.warning("step request %d: no commands stamped %d ns within %.1f s; stepping with the commands held",
+                         request.seq, request.commands_stamp_ns, COMMAND_WAIT_S)
+        self._barrier_since_s = None
+        return True
 
     def _advance(self, steps: int) -> None:
         """Apply the held commands and step the physics ``steps`` times."""

@@ -15,6 +15,7 @@ from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
     ArmJointState,
     ArmJointVelocityCommand,
+    BaseTwistCommand,
     PlantBaseState,
     PlantStepAck,
     PlantStepRequest,
@@ -109,6 +110,32 @@ def test_lockstep_advances_exactly_n_dt_per_request_and_acks_with_plant_time(
         wait_until(lambda: acks[-1].request_seq == n + 3, "the request after the rejected one")
         assert node.sim_time_ns == (n + 2) * STEP_NS
         assert node.dropped_messages == 2
+
+
+def test_lockstep_request_waits_for_the_commands_of_its_instant(router: str, observer: zenoh.Session) -> None:
+    """A request with commands_stamp_ns steps only once both plant commands carry that stamp, and then
+    applies them: the order in which the request and the commands arrive does not matter."""
+    node = plant_node(router, lockstep=True, rate_hz=1000.0)
+    requests = observer.declare_publisher(KEYS.plant_step_request)
+    arm = observer.declare_publisher(KEYS.plant_cmd_arm)
+    base = observer.declare_publisher(KEYS.plant_cmd_base)
+    with collecting(observer, KEYS.plant_step_ack, PlantStepAck) as acks, running(node):
+        wait_until(lambda: acks or requests.put(PlantStepRequest(stamp_ns=0, seq=0, duration_ns=STEP_NS).encode()),
+                   "the link (a request without a barrier steps at once)")
+        instant = STEP_NS
+        requests.put(PlantStepRequest(stamp_ns=instant, seq=1, duration_ns=STEP_NS,
+                                      commands_stamp_ns=instant).encode())
+        arm.put(ArmJointVelocityCommand(stamp_ns=instant, seq=0, qd=(0.0,) * 5 + (0.5,)).encode())
+        time.sleep(0.3)
+        assert node.sim_time_ns == STEP_NS and [a.request_seq for a in acks] == [0] * len(acks)  # base missing
+        base.put(BaseTwistCommand(stamp_ns=instant - 1, seq=0, vx=0.2, vy=0.0, wz=0.0).encode())
+        time.sleep(0.3)
+        assert node.sim_time_ns == STEP_NS  # an older base command is not the one of this instant
+        base.put(BaseTwistCommand(stamp_ns=instant, seq=1, vx=0.2, vy=0.0, wz=0.0).encode())
+        wait_until(lambda: acks[-1].request_seq == 1, "the ack once both commands are in")
+        assert node.sim_time_ns == 2 * STEP_NS
+        command = node._velocity_command()
+        assert command[0] == pytest.approx(0.2) and command[-1] == pytest.approx(0.5)
 
 
 def test_real_time_plant_publishes_state_and_world_bodies(router: str, observer: zenoh.Session) -> None:
