@@ -25,6 +25,7 @@ from htmpc.model import CollisionModel, Kinematics, RobotModel
 from htmpc.params import NQ, NU, NX
 from htmpc.plan import Plan, stopping_plan
 from htmpc.qp import make_qp_solver
+from htmpc.references import ConstantReference
 from htmpc.sqp import LevelResult, LevelSolver, LexBound, Timings
 from htmpc.stmpc import LevelProblem, SymbolicModel, constants_vector, horizon_sqrt_weights
 from htmpc.tasks import BasePoseTask, BasePositionTask, EEPositionTask, TrackingTask
@@ -129,6 +130,24 @@ class HTMPC:
                 problem, BufferedFunction(functions[2 * i]), BufferedFunction(functions[2 * i + 1]),
                 qp_solver, self.config,
             )
+
+    def warm_up(self, kinds: Sequence[str]) -> None:
+        """Prepare ``kinds`` and solve one step on it (robot at home, every task a little away), then
+        forget it: the QP solvers' one-off set-up (their structure analysis, tens of ms) happens here, not
+        in the first control step on such a window. Leaves the controller as :meth:`reset` does."""
+        self.prepare(kinds)
+        q = self.robot.q_home
+        ee, base = self.robot.ee_position(q), q[:2]
+        targets = {"ee": lambda: EEPositionTask(ConstantReference(ee + np.array([0.05, 0.0, 0.05]))),
+                   "base": lambda: BasePositionTask(ConstantReference(base + np.array([0.1, 0.0]))),
+                   "base_pose": lambda: BasePoseTask(ConstantReference(np.array([base[0] + 0.1, base[1], 0.0])))}
+        counters = self._counters
+        self._counters = _Counters()
+        try:
+            self.step(0.0, np.concatenate([q, np.zeros(NQ)]), [targets[kind]() for kind in kinds])
+        finally:
+            self._counters = counters
+            self.reset()
 
     def level_problem(self, kinds: Sequence[str]) -> LevelProblem:
         """The STMPC problem solved at level ``len(kinds)`` for a window starting with ``kinds``."""

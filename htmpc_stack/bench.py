@@ -17,12 +17,16 @@ Baselines measured in the same run, on the bench's own subscriber: the one-way d
 of the plant's raw arm state (``plant/state/arm``: Zenoh through the router) and of the arm joint state the
 controller reads (``state/arm/joints``: plant, then the UR10 driver, which forwards it on its own loop).
 Deadline misses: the controller's ``deadline_misses`` over the ControllerStatus messages (one per control
-tick) in the measurement window.
+tick) in the measurement window. Baseline in the same run: an empty loop at the control rate in its own
+process (:mod:`htmpc_stack.timer_baseline`), counting its misses the same way: the share of deadlines the
+machine misses with no work at all (on a shared virtual machine, CPU stalls of tens of ms set this floor).
 """
 
 from __future__ import annotations
 
+import json
 import socket
+import subprocess
 import sys
 import tempfile
 import threading
@@ -263,6 +267,9 @@ def run_bench(duration_s: float, control_rate_hz: float, log_dir: Path, startup_
             _progress(f"controller solving; measuring for {duration_s:g} s at {control_rate_hz:g} Hz")
             recorder.start()
             started = time.monotonic()
+            baseline = subprocess.Popen(
+                [sys.executable, "-m", "htmpc_stack.timer_baseline", "--rate", str(control_rate_hz),
+                 "--duration", str(duration_s)], stdout=subprocess.PIPE, text=True)
             next_note = started + 10.0
 
             def finished() -> bool:
@@ -276,14 +283,30 @@ def run_bench(duration_s: float, control_rate_hz: float, log_dir: Path, startup_
             supervisor.run_until(finished)
             recorder.stop()
             elapsed = time.monotonic() - started
+            empty_loop = _baseline_result(baseline)
         finally:
             recorder.close()
             supervisor.stop()
         if supervisor.failure is not None:
             raise RuntimeError(f"the stack failed during the bench: {supervisor.failure}")
     result = recorder.report(elapsed, control_rate_hz)
+    result["deadline_baseline"] = empty_loop
     result["supervisor_reports"] = supervisor.reports
     return result
+
+
+def _baseline_result(process: subprocess.Popen[str]) -> dict[str, Any] | None:
+    """The empty loop's figures, once it has finished (None, killed, if it does not within 10 s)."""
+    try:
+        out, _ = process.communicate(timeout=10.0)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.communicate()
+        return None
+    try:
+        return dict(json.loads(out))
+    except (json.JSONDecodeError, TypeError, ValueError):
+        return None
 
 
 def format_report(result: dict[str, Any]) -> str:
@@ -316,6 +339,13 @@ def format_report(result: dict[str, Any]) -> str:
     lines.append(f"  deadline misses: {deadline['misses']} / {deadline['ticks']} control ticks "
                  f"({'n/a' if percent is None else f'{percent:.2f} %'}); target < {MISS_TARGET_PERCENT} %: "
                  f"{met('miss_percent')}")
+    empty = result.get("deadline_baseline")
+    if empty is None:
+        lines.append("  baseline: empty loop at the control rate: no result")
+    else:
+        lines.append(f"  baseline: an empty loop at the control rate missed {empty['misses']} / {empty['ticks']} "
+                     f"({empty['miss_percent']:.2f} %; wake-up lag median {empty['wake_lag_median_ms']:.2f} ms, "
+                     f"p99 {empty['wake_lag_p99_ms']:.1f} ms): the machine's own floor")
     return "\n".join(lines)
 
 

@@ -13,6 +13,7 @@ import math
 import signal
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import FrameType
@@ -152,6 +153,7 @@ class Publisher(Generic[M]):
         clock_ns: Callable[[], int],
         *,
         express: bool,
+        block: bool = False,
     ) -> None:
         self.key = key
         self.msg_type = msg_type
@@ -159,7 +161,9 @@ class Publisher(Generic[M]):
         self._seq = 0
         self._lock = threading.Lock()
         encoding = zenoh.Encoding.APPLICATION_JSON.with_schema(msg_type.__name__)
-        self._publisher = session.declare_publisher(key, encoding=encoding, express=express)
+        congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
+        self._publisher = session.declare_publisher(key, encoding=encoding, express=express,
+                                                    congestion_control=congestion)
 
     def publish(self, *, stamp_ns: int | None = None, **fields: Any) -> M:
         """Build, validate and send a message; returns it.
@@ -195,9 +199,54 @@ class TickSchedule:
 
     def done(self, end_s: float) -> bool:
         """The current tick's work ended at ``end_s`` [s]: move to the next tick; True if it overran."""
-        overran = end_s > self.start_s + (self._k + 1) * self.period_s
-        self._k = math.ceil((end_s - self.start_s) / self.period_s) if overran else self._k + 1
-        return overran
+        return self.skip_to(end_s) > 0
+
+    def skip_to(self, end_s: float) -> int:
+        """Like :meth:`done`, returning how many ticks were skipped because the work ended after them."""
+        k = self._k
+        overran = end_s > self.start_s + (k + 1) * self.period_s
+        self._k = math.ceil((end_s - self.start_s) / self.period_s) if overran else k + 1
+        return self._k - k - 1
+
+    def shift(self, delay_s: float) -> None:
+        """Move every tick from now on ``delay_s`` [s] later (>= 0): a phase correction, never a burst."""
+        if not 0.0 <= delay_s < math.inf:
+            raise ValueError(f"a tick schedule moves only later, by a finite time: {delay_s!r}")
+        self.start_s += delay_s
+
+
+class PhaseLock:
+    """Keeps a fixed-rate tick just ahead of a periodic input, so that waiting for it costs little.
+
+    A tick that waits for the first input sample after it is due observes ``wait_s``, the time from the
+    due time to that sample's arrival. Where the tick and input periods are not multiples of each other
+    the waits repeat in a short pattern; the smallest of the last ``window`` waits is how late the grid
+    could be moved with every one of them still arriving after its tick. :meth:`observe` returns the
+    correction (move the grid later) that brings that smallest wait to ``target_s``; waits within
+    ``tolerance_s`` of the target need none. Corrections only ever delay ticks (a tick that came after
+    its sample would wait a whole input period), so the grid stays put once locked.
+    """
+
+    def __init__(self, target_s: float, tolerance_s: float, window: int = 4) -> None:
+        if not 0.0 <= target_s < math.inf or not 0.0 < tolerance_s < math.inf or window < 1:
+            raise ValueError("PhaseLock: target_s >= 0, tolerance_s > 0 and window >= 1 expected")
+        self.target_s = target_s
+        self.tolerance_s = tolerance_s
+        self._waits: deque[float] = deque(maxlen=window)
+
+    def observe(self, wait_s: float | None) -> float:
+        """Record one tick's wait [s] (None: no sample came); the delay to apply to the grid [s], or 0."""
+        if wait_s is None or not math.isfinite(wait_s):
+            self._waits.clear()  # the input paused: relearn its phase
+            return 0.0
+        self._waits.append(max(0.0, wait_s))
+        if len(self._waits) < (self._waits.maxlen or 1):
+            return 0.0
+        excess = min(self._waits) - self.target_s
+        if excess <= self.tolerance_s:
+            return 0.0
+        self._waits.clear()  # the pattern after the correction is a new one
+        return excess
 
 
 class Node:
@@ -236,6 +285,10 @@ class Node:
     def on_shutdown(self) -> None:
         """Called once on the loop thread before the session closes: e.g. command zero."""
 
+    paced = True
+    """True: :meth:`step` runs every ``1 / rate_hz`` on a fixed schedule. False: back to back, for a step
+    that itself waits for its inputs (a lockstep node following simulated time); no deadlines then."""
+
     def degraded(self) -> bool:
         """True reports the node ``degraded`` in the NodeStatus about to be published (e.g. stale inputs).
 
@@ -255,8 +308,14 @@ class Node:
         return inbox
 
     def publisher(self, key: str, msg_type: type[M], *, express: bool = False) -> Publisher[M]:
-        """A publisher of ``msg_type`` on ``key``; ``express`` sends without batching (commands)."""
-        return Publisher(self._session, key, msg_type, self.now_ns, express=express)
+        """A publisher of ``msg_type`` on ``key``; ``express`` sends without batching (commands).
+
+        Under congestion Zenoh drops what it cannot queue (the right thing in real time, where a newer
+        sample follows). A lockstep node (a configuration with ``lockstep: true``) blocks instead: there a
+        lost message would stall the run or change it.
+        """
+        block = bool(getattr(self.config, "lockstep", False))
+        return Publisher(self._session, key, msg_type, self.now_ns, express=express, block=block)
 
     def now_ns(self) -> int:
         """The stack clock [ns since the Unix epoch] used to stamp messages: wall time by default."""
@@ -302,6 +361,11 @@ class Node:
         """Ask the loop to end after the current tick; safe from any thread."""
         self._stop.set()
 
+    @property
+    def stopping(self) -> bool:
+        """The loop has been asked to end (:meth:`stop`, SIGINT, SIGTERM): a step that waits should return."""
+        return self._stop.is_set() or self._signalled is not None
+
     def close(self) -> None:
         """Call :meth:`on_shutdown`, publish a ``stopping`` status, undeclare all, close the session.
 
@@ -345,6 +409,8 @@ class Node:
                 status_due = tick_start + self.config.status_period_s
             self.step()
             window_ticks += 1
+            if not self.paced:
+                continue  # the step waits for its own inputs (lockstep): no period, no deadline
             if schedule.done(time.monotonic()):
                 self._deadline_misses += 1
             self._stop.wait(max(0.0, schedule.due_s - time.monotonic()))

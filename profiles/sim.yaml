@@ -27,8 +27,13 @@ processes:
     settings: {backend: sim}
   htmpc:
     module: htmpc.node
+    nice: -10               # needs privileges; without them the supervisor says so and runs it at 0
     restart: {max_restarts: 2, backoff_s: 1.0}
-    settings: {rate_hz: 100.0, control_rate_hz: 10.0, base_speed_limit_m_s: 0.5}   # delivery demo bound
+    settings:
+      rate_hz: 100.0
+      control_rate_hz: 10.0
+      base_speed_limit_m_s: 0.5   # delivery demo bound
+      realtime_priority: 20       # SCHED_FIFO control thread where allowed, else a warning
   planner:
     module: planner.node
     settings: {mission: delivery}   # planner/missions/delivery.yaml

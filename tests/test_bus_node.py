@@ -26,7 +26,7 @@ from htmpc_stack.messages import (
     TrackedBody,
     decode,
 )
-from htmpc_stack.node import Node, NodeConfig, TickSchedule
+from htmpc_stack.node import Node, NodeConfig, PhaseLock, TickSchedule
 
 KEYS = Keys("mm1")
 Q_HOME = (math.pi / 2, -math.pi / 4, math.pi / 2, -math.pi / 4, math.pi / 2, 0.417 * math.pi)
@@ -200,6 +200,36 @@ def test_tick_schedule_counts_overruns_and_skips_without_drift() -> None:
     assert not schedule.done(11.2) and schedule.due_s == 11.25  # back on the grid
     assert schedule.done(12.1) and schedule.due_s == 12.25  # one miss however long the overrun
     assert not schedule.done(12.45) and schedule.due_s == 12.5  # late in its slot: the grid holds
+
+
+def test_tick_schedule_reports_skipped_ticks_and_shifts_only_later() -> None:
+    schedule = TickSchedule(period_s=0.25, start_s=10.0)
+    assert schedule.skip_to(10.1) == 0 and schedule.due_s == 10.25
+    assert schedule.skip_to(11.1) == 3 and schedule.due_s == 11.25  # 10.5, 10.75 and 11.0 skipped
+    schedule.shift(0.125)
+    assert schedule.due_s == 11.375 and schedule.skip_to(11.4) == 0 and schedule.due_s == 11.625
+    with pytest.raises(ValueError, match="later"):
+        schedule.shift(-0.01)
+
+
+@pytest.mark.parametrize("phase_s", [0.0002, 0.003, 0.0065, 0.0079])
+def test_phase_lock_brings_the_awaited_sample_just_after_the_tick(phase_s: float) -> None:
+    """50 Hz ticks waiting for 125 Hz samples: whatever the initial phase, the grid settles where the shorter
+    of the two alternating waits is about the target, and stays there."""
+    input_period, tick_period = 0.008, 0.02
+    lock = PhaseLock(target_s=0.0005, tolerance_s=0.001)
+    schedule = TickSchedule(tick_period, start_s=0.0)
+    waits = []
+    for _ in range(40):
+        due = schedule.due_s
+        arrival = phase_s + math.ceil((due - phase_s) / input_period) * input_period  # first sample at/after due
+        waits.append(arrival - due)
+        schedule.skip_to(due + 0.001)
+        schedule.shift(lock.observe(arrival - due))
+    settled = waits[-20:]
+    assert min(settled) <= 0.0005 + 0.001 + 1e-9
+    assert max(settled) <= 0.0045 + 0.001 + 1e-9  # the other tick waits the 4 ms beat of the two periods
+    assert lock.observe(None) == 0.0  # a gap in the input: nothing to correct, the pattern is relearnt
 
 
 class Worker(Node):

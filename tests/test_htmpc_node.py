@@ -253,6 +253,34 @@ def test_commands_at_100_hz_move_toward_the_tasks_and_status_at_10_hz(router: st
         inbox.close()
 
 
+@pytest.mark.parametrize("velocity_state", ["commanded", "measured"])
+def test_a_new_plan_continues_the_command_when_the_robot_lags(router: str, observer: zenoh.Session,
+                                                              velocity_state: str) -> None:
+    """The scripted robot does not move at all (the extreme of a lagging velocity servo). Planned from the
+    command, successive arm commands change no faster than the acceleration bound; planned from the
+    measured (zero) velocity, every re-plan steps the command back by a tenth of a second of acceleration."""
+    arms = Inbox(observer, KEYS.cmd_arm_joint_velocity, ArmJointVelocityCommand)
+    statuses = Inbox(observer, KEYS.ctrl_status, ControllerStatus)
+    node = HTMPCNode(HTMPCNodeConfig(session=fast_peer(router), status_period_s=0.2, velocity_state=velocity_state))
+    with ScriptedState(observer) as state, running(node):
+        state.window = ee_up_window(state.pose, lift_m=0.3)
+        wait_until(lambda: any(s.window_ids for s in statuses.messages()), "a solved step")
+        start = time.monotonic()
+        time.sleep(1.0)
+        end = time.monotonic()
+    commands = sorted((arm for t, arm in arms.items if start <= t < end), key=lambda arm: arm.stamp_ns)
+    qd = np.array([arm.qd for arm in commands])
+    dt = np.maximum(np.diff([arm.stamp_ns * 1e-9 for arm in commands]), 0.01)  # commands 10 ms apart, or closer
+    rate = np.abs(np.diff(qd, axis=0)) / dt[:, None] / RobotLimits().a_max[3:]  # fraction of the bound
+    assert len(commands) > 50 and np.abs(qd).max() > 0.05  # the arm is asked to move
+    if velocity_state == "commanded":
+        assert rate.max() <= 1.05, rate.max()
+    else:
+        assert rate.max() > 3.0, rate.max()
+    for inbox in (arms, statuses):
+        inbox.close()
+
+
 def test_stale_state_commands_zero_and_reports_degraded(router: str, observer: zenoh.Session) -> None:
     twists = Inbox(observer, KEYS.cmd_base_twist, BaseTwistCommand)
     statuses = Inbox(observer, KEYS.ctrl_status, ControllerStatus)

@@ -69,3 +69,14 @@ def test_a_short_bench_run_reports_finite_figures(tmp_path: Path) -> None:
     assert all(math.isfinite(result["node_overhead_ms"][k]) for k in ("median", "p99"))
     assert all(isinstance(t["met"], bool) for t in result["targets"].values())
     assert "measuring for 10 s" in out.stderr
+    empty = result["deadline_baseline"]  # the empty loop beside the stack, same rate and time
+    assert 450 <= empty["ticks"] <= 510 and 0 <= empty["misses"] <= empty["ticks"]
+
+
+def test_the_empty_loop_baseline_counts_its_ticks_and_misses() -> None:
+    from htmpc_stack.timer_baseline import run
+
+    figures = run(rate_hz=100.0, duration_s=0.5)
+    assert 48 <= figures["ticks"] <= 51 and 0 <= figures["misses"] < figures["ticks"]
+    assert figures["miss_percent"] == pytest.approx(100.0 * figures["misses"] / figures["ticks"])
+    assert 0.0 <= figures["wake_lag_median_ms"] <= figures["wake_lag_p99_ms"]
