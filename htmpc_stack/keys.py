@@ -12,8 +12,8 @@ attributes. Layout (``<root>`` = ``htmpc/@v1/<robot>``)::
     <root>/plan/tasks                TaskWindow               planner -> htmpc
     <root>/plan/progress             PlanProgress             planner -> everyone
     <root>/ctrl/status               ControllerStatus         htmpc -> planner
-    <root>/plant/step/request        PlantStepRequest         lockstep driver -> simplant
-    <root>/plant/step/ack            PlantStepAck             simplant -> lockstep driver
+    <root>/plant/step/request        PlantStepRequest         htmpc (lockstep) -> simplant
+    <root>/plant/step/ack            PlantStepAck             simplant -> whoever steps it
     <root>/plant/state/arm           ArmJointState            simplant -> sim backend of drivers/ur10
     <root>/plant/state/base          PlantBaseState           simplant -> sim backends of ridgeback, mocap_bridge
     <root>/plant/bodies/<name>       TrackedBody              simplant -> sim backend of mocap_bridge
