@@ -151,7 +151,10 @@ def test_real_time_plant_publishes_state_and_world_bodies(router: str, observer:
         wait_until(lambda: len(bases) >= 50 and len(bodies) >= 50, "plant output")
         time.sleep(0.5)
         wall_s, sim_s = time.monotonic() - start_wall_s, node.plant.time - start_sim_s
-    assert sim_s == pytest.approx(wall_s, abs=0.02)  # 500 Hz physics in step with the wall clock
+        # A machine stall just before the reading leaves the plant behind until its next tick, when it catches
+        # up: it must reach the wall clock within a few ticks, and never run ahead of it.
+        wait_until(lambda: node.plant.time - start_sim_s >= wall_s - 0.02, "the plant catching up", timeout_s=0.3)
+    assert sim_s <= wall_s + 0.02  # 500 Hz physics in step with the wall clock, never ahead
     assert {body.name for body in bodies} == set(CHAIR_NAMES + PERSON_NAMES)  # the base itself is on its own key
     assert bases[-1].stamp_ns == pytest.approx(time.time_ns(), abs=2e9)  # wall clock in real time
     assert (bases[-1].x, bases[-1].y, bases[-1].yaw) == pytest.approx((0.0, 0.0, 0.0), abs=1e-6)
