@@ -7,8 +7,11 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import TypeVar
+from typing import Any, TypeVar
 
+import zenoh
+
+from htmpc_stack.messages import decode
 from htmpc_stack.node import Node
 from htmpc_stack.zconfig import SessionConfig, peer_config
 
@@ -23,6 +26,17 @@ def free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
+
+
+@contextmanager
+def collecting(session: zenoh.Session, key: str, msg_type: type) -> Iterator[list[Any]]:
+    """The messages of ``msg_type`` on ``key``, decoded as they arrive (on Zenoh's thread)."""
+    messages: list[Any] = []
+    subscriber = session.declare_subscriber(key, lambda s: messages.append(decode(s.payload.to_bytes(), msg_type)))
+    try:
+        yield messages
+    finally:
+        subscriber.undeclare()
 
 
 def fast_peer(router: str) -> SessionConfig:

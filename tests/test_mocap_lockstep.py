@@ -6,16 +6,14 @@ as a lockstep plant does between step requests, and reads what the bridge publis
 
 import itertools
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 
 import pytest
 import zenoh
-from helpers import fast_peer, running, wait_until
+from helpers import collecting, fast_peer, running, wait_until
 
 from drivers.registry import BackendRegistry
 from htmpc_stack.keys import Keys
-from htmpc_stack.messages import BasePose, Message, PlantBaseState, TrackedBody, decode
+from htmpc_stack.messages import BasePose, PlantBaseState, TrackedBody
 from mocap_bridge.backend import MOCAP_BACKENDS, MocapBackend
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.errors import MocapError
@@ -27,17 +25,6 @@ MS = 1_000_000
 STEP_NS = 10 * MS
 SETTLE_S = 0.2
 """Time for stray publications to arrive before counting them [s]."""
-
-
-@contextmanager
-def collecting(session: zenoh.Session, key: str, msg_type: type[Message]) -> Iterator[list]:
-    """Decoded messages on ``key``, gathered from Zenoh's thread."""
-    messages: list = []
-    subscriber = session.declare_subscriber(key, lambda s: messages.append(decode(s.payload.to_bytes(), msg_type)))
-    try:
-        yield messages
-    finally:
-        subscriber.undeclare()
 
 
 def bridge(router: str, **settings: object) -> MocapBridge:

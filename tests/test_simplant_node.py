@@ -3,13 +3,11 @@
 import logging
 import math
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 
 import numpy as np
 import pytest
 import zenoh
-from helpers import fast_peer, running, wait_until
+from helpers import collecting, fast_peer, running, wait_until
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
@@ -20,7 +18,6 @@ from htmpc_stack.messages import (
     PlantStepAck,
     PlantStepRequest,
     TrackedBody,
-    decode,
 )
 from htmpc_stack.profile import ProfileError, load_profile, node_config
 from simplant import CHAIR_NAMES, PERSON_NAMES
@@ -28,17 +25,6 @@ from simplant.node import SimplantConfig, SimplantNode
 
 KEYS = Keys("mm1")
 STEP_NS = 10_000_000  # one 100 Hz controller period: 5 physics steps of 2 ms
-
-
-@contextmanager
-def collecting(session: zenoh.Session, key: str, msg_type: type) -> Iterator[list]:
-    """Decoded messages on ``key``, gathered from Zenoh's thread."""
-    messages: list = []
-    subscriber = session.declare_subscriber(key, lambda s: messages.append(decode(s.payload.to_bytes(), msg_type)))
-    try:
-        yield messages
-    finally:
-        subscriber.undeclare()
 
 
 def plant_node(router: str, **settings: object) -> SimplantNode:
