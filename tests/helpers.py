@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import socket
 import threading
 import time
@@ -11,7 +12,9 @@ from typing import Any, TypeVar
 
 import zenoh
 
-from htmpc_stack.messages import decode
+from htmpc.params import Q_HOME
+from htmpc_stack.keys import Keys
+from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, decode
 from htmpc_stack.node import Node
 from htmpc_stack.zconfig import SessionConfig, peer_config
 
@@ -19,6 +22,9 @@ LEASE_MS = 1000
 """Liveliness lease of the test sessions: a frozen peer's tokens vanish after 1 s, not 10."""
 
 N = TypeVar("N", bound=Node)
+KEYS = Keys("mm1")
+ARM_HOME = tuple(float(q) for q in Q_HOME[3:])
+"""The UR10's home joint positions [rad]."""
 
 
 def free_port() -> int:
@@ -79,3 +85,64 @@ def running(node: N) -> Iterator[N]:
         assert not thread.is_alive(), f"{node.config.name} did not stop"
     if errors:
         raise errors[0]
+
+
+class Inbox:
+    """Decoded messages of one key with their arrival times [s, monotonic], from Zenoh's thread."""
+
+    def __init__(self, session: zenoh.Session, key: str, msg_type: type) -> None:
+        self.items: list[tuple[float, object]] = []
+        self._type = msg_type
+        self._subscriber = session.declare_subscriber(key, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        self.items.append((time.monotonic(), decode(sample.payload.to_bytes(), self._type)))
+
+    def messages(self, since: float = -math.inf) -> list:
+        return [message for t, message in list(self.items) if t >= since]
+
+    def last(self) -> object | None:
+        return self.items[-1][1] if self.items else None
+
+    def close(self) -> None:
+        self._subscriber.undeclare()
+
+
+class ScriptedState:
+    """Publishes the base pose, arm joints and odometry at 100 Hz until paused, and ``window`` (an encoded
+    TaskWindow) if set, as the planner does; set the fields to move."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self.pose = (0.0, 0.0, 0.0)
+        self.q = ARM_HOME
+        self.twist = (0.0, 0.0, 0.0)
+        self.window: bytes | None = None
+        self.paused = threading.Event()
+        self._session = session
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="scripted-state")
+
+    def __enter__(self) -> ScriptedState:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def _run(self) -> None:
+        seq = 0
+        while not self._stop.wait(0.01):
+            if self.paused.is_set():
+                continue
+            stamp = time.time_ns()
+            x, y, yaw = self.pose
+            vx, vy, wz = self.twist
+            self._session.put(KEYS.state_base_pose, BasePose(stamp_ns=stamp, seq=seq, x=x, y=y, yaw=yaw).encode())
+            self._session.put(KEYS.state_arm_joints,
+                              ArmJointState(stamp_ns=stamp, seq=seq, q=self.q, qd=(0.0,) * 6).encode())
+            self._session.put(KEYS.state_base_odom, BaseOdometry(stamp_ns=stamp, seq=seq, vx=vx, vy=vy, wz=wz,
+                                                                 x=None, y=None, yaw=None).encode())
+            if self.window is not None and seq % 10 == 0:
+                self._session.put(KEYS.plan_tasks, self.window)
+            seq += 1

@@ -8,20 +8,19 @@ import signal
 import statistics
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import zenoh
-from helpers import LEASE_MS, fast_peer, running, wait_until
+from helpers import ARM_HOME, LEASE_MS, Inbox, ScriptedState, fast_peer, running, wait_until
 
 from htmpc.errors import InputError
 from htmpc.model import RobotModel
 from htmpc.node import HTMPCNode, HTMPCNodeConfig
 from htmpc.node_convert import body_to_world, command_fields, state_vector, tasks_from_window, world_to_body
-from htmpc.params import Q_HOME, RobotLimits
+from htmpc.params import RobotLimits
 from htmpc.references import ConstantReference, PiecewiseLinearReference
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
@@ -35,79 +34,16 @@ from htmpc_stack.messages import (
     Reference,
     Task,
     TaskWindow,
-    decode,
 )
 from htmpc_stack.profile import load_profile, node_config
 from htmpc_stack.zconfig import peer_config
 
 KEYS = Keys("mm1")
 REPO = Path(__file__).resolve().parents[1]
-ARM_HOME = tuple(float(q) for q in Q_HOME[3:])
 ROBOT = RobotModel()
 
 
 # --- bus helpers -----------------------------------------------------------------------------------
-
-
-class Inbox:
-    """Decoded messages of one key with their arrival times [s, monotonic], from Zenoh's thread."""
-
-    def __init__(self, session: zenoh.Session, key: str, msg_type: type) -> None:
-        self.items: list[tuple[float, object]] = []
-        self._type = msg_type
-        self._subscriber = session.declare_subscriber(key, self._on_sample)
-
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        self.items.append((time.monotonic(), decode(sample.payload.to_bytes(), self._type)))
-
-    def messages(self, since: float = -math.inf) -> list:
-        return [message for t, message in list(self.items) if t >= since]
-
-    def last(self) -> object | None:
-        return self.items[-1][1] if self.items else None
-
-    def close(self) -> None:
-        self._subscriber.undeclare()
-
-
-class ScriptedState:
-    """Publishes the base pose, arm joints and odometry at 100 Hz until paused, and ``window`` (an encoded
-    TaskWindow) if set, as the planner does; set the fields to move."""
-
-    def __init__(self, session: zenoh.Session) -> None:
-        self.pose = (0.0, 0.0, 0.0)
-        self.q = ARM_HOME
-        self.twist = (0.0, 0.0, 0.0)
-        self.window: bytes | None = None
-        self.paused = threading.Event()
-        self._session = session
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="scripted-state")
-
-    def __enter__(self) -> ScriptedState:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *_: object) -> None:
-        self._stop.set()
-        self._thread.join()
-
-    def _run(self) -> None:
-        seq = 0
-        while not self._stop.wait(0.01):
-            if self.paused.is_set():
-                continue
-            stamp = time.time_ns()
-            x, y, yaw = self.pose
-            vx, vy, wz = self.twist
-            self._session.put(KEYS.state_base_pose, BasePose(stamp_ns=stamp, seq=seq, x=x, y=y, yaw=yaw).encode())
-            self._session.put(KEYS.state_arm_joints,
-                              ArmJointState(stamp_ns=stamp, seq=seq, q=self.q, qd=(0.0,) * 6).encode())
-            self._session.put(KEYS.state_base_odom, BaseOdometry(stamp_ns=stamp, seq=seq, vx=vx, vy=vy, wz=wz,
-                                                                 x=None, y=None, yaw=None).encode())
-            if self.window is not None and seq % 10 == 0:
-                self._session.put(KEYS.plan_tasks, self.window)
-            seq += 1
 
 
 def node_settings(router: str) -> HTMPCNodeConfig:

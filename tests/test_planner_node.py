@@ -2,27 +2,22 @@
 
 from __future__ import annotations
 
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import zenoh
-from helpers import fast_peer, running, wait_until
+from helpers import ARM_HOME, Inbox, ScriptedState, fast_peer, running, wait_until
 
 from htmpc.model import RobotModel
 from htmpc.node_convert import tasks_from_window
-from htmpc.params import Q_HOME, RobotLimits
+from htmpc.params import RobotLimits
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
-    ArmJointState,
-    BaseOdometry,
-    BasePose,
     NodeStatus,
     PlanProgress,
     TaskWindow,
-    decode,
 )
 from htmpc_stack.zconfig import peer_config
 from planner.architectures import HierarchicalTaskArchitecture
@@ -33,7 +28,6 @@ from planner.scenarios import DELIVERY_EE_TARGETS
 from planner.window import TaskWindow as Tracker
 
 KEYS = Keys("mm1")
-ARM_HOME = tuple(float(q) for q in Q_HOME[3:])
 ROBOT = RobotModel()
 
 
@@ -126,59 +120,6 @@ def test_task_messages_carry_the_reference_on_the_stack_clock() -> None:
 # --- the node over Zenoh ---------------------------------------------------------------------------
 
 
-class Inbox:
-    """Decoded messages of one key with their arrival times [s, monotonic]."""
-
-    def __init__(self, session: zenoh.Session, key: str, msg_type: type) -> None:
-        self.items: list[tuple[float, object]] = []
-        self._type = msg_type
-        self._subscriber = session.declare_subscriber(key, self._on_sample)
-
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        self.items.append((time.monotonic(), decode(sample.payload.to_bytes(), self._type)))
-
-    def last(self) -> object | None:
-        return self.items[-1][1] if self.items else None
-
-    def since(self, t: float) -> list:
-        return [message for arrived, message in list(self.items) if arrived >= t]
-
-    def close(self) -> None:
-        self._subscriber.undeclare()
-
-
-class ScriptedState:
-    """Publishes the base pose, arm joints and (zero) odometry at 100 Hz until paused."""
-
-    def __init__(self, session: zenoh.Session) -> None:
-        self.pose = (0.0, 0.0, 0.0)
-        self.paused = threading.Event()
-        self._session = session
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="scripted-state")
-
-    def __enter__(self) -> ScriptedState:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *_: object) -> None:
-        self._stop.set()
-        self._thread.join()
-
-    def _run(self) -> None:
-        seq = 0
-        while not self._stop.wait(0.01):
-            if self.paused.is_set():
-                continue
-            stamp, (x, y, yaw) = time.time_ns(), self.pose
-            self._session.put(KEYS.state_base_pose, BasePose(stamp_ns=stamp, seq=seq, x=x, y=y, yaw=yaw).encode())
-            self._session.put(KEYS.state_arm_joints,
-                              ArmJointState(stamp_ns=stamp, seq=seq, q=ARM_HOME, qd=(0.0,) * 6).encode())
-            self._session.put(KEYS.state_base_odom, BaseOdometry(stamp_ns=stamp, seq=seq, vx=0.0, vy=0.0, wz=0.0,
-                                                                 x=None, y=None, yaw=None).encode())
-            seq += 1
-
-
 HOLD_S = 0.4
 
 
@@ -217,7 +158,7 @@ def test_the_window_advances_on_completion_and_the_plan_finishes(
         reached = time.monotonic()
         wait_until(lambda: progress.last().l_o == 2, "the EE task to complete")
         assert time.monotonic() - reached >= HOLD_S - 0.01
-        assert max(p.held_s for p in progress.since(reached) if p.l_o == 1) >= HOLD_S - 0.1
+        assert max(p.held_s for p in progress.messages(reached) if p.l_o == 1) >= HOLD_S - 0.1
         wait_until(lambda: ids() == ["home"] and windows.last().l_o == 2, "the last task alone in the window")
         state.pose = (0.1, 0.0, 0.0)
         wait_until(lambda: progress.last().done, "the plan to finish")
@@ -228,6 +169,6 @@ def test_the_window_advances_on_completion_and_the_plan_finishes(
         assert ids() == ["home"]  # the controller goes on holding the last task
         state.paused.set()
         paused = time.monotonic()
-        wait_until(lambda: any(r.state == "degraded" for r in reports.since(paused + 0.5)), "a degraded status")
+        wait_until(lambda: any(r.state == "degraded" for r in reports.messages(paused + 0.5)), "a degraded status")
     for inbox in (windows, progress, reports):
         inbox.close()
