@@ -258,6 +258,7 @@ class HTMPCNode(Node):
         self._rejected_inputs = 0
         self._control_misses = 0
         self._control_thread: threading.Thread | None = None
+        self._control_error: BaseException | None = None
         if config.lockstep:
             self.paced = False
             self._step_requests = self.publisher(keys.plant_step_request, PlantStepRequest, express=True)
@@ -290,6 +291,8 @@ class HTMPCNode(Node):
         if self.config.lockstep:
             self._lockstep_instant()
             return
+        if self._control_error is not None:
+            raise RuntimeError("the control thread failed; stopping") from self._control_error
         if self._control_thread is None:
             self._control_thread = threading.Thread(target=self._control_loop, name=f"{self.config.name}-control",
                                                     daemon=True)
@@ -379,7 +382,18 @@ class HTMPCNode(Node):
 
     # Real time: the control thread. ------------------------------------------------------------------
     def _control_loop(self) -> None:
-        """The control thread: one control step per tick of a phase-locked grid; the only user of the controller."""
+        """The control thread: one control step per tick of a phase-locked grid; the only user of the controller.
+
+        An exception here is a bug: it is kept for the loop, which re-raises it and so stops the node
+        (commanding zero on the way out) instead of running on without a controller.
+        """
+        try:
+            self._control_ticks()
+        except BaseException as error:
+            self._control_error = error
+            raise
+
+    def _control_ticks(self) -> None:
         self._set_realtime_priority()
         period_s = 1.0 / self.config.control_rate_hz
         schedule = TickSchedule(period_s, time.monotonic())

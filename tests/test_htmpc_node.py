@@ -217,6 +217,27 @@ def test_a_new_plan_continues_the_command_when_the_robot_lags(router: str, obser
         inbox.close()
 
 
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")  # the thread's traceback
+def test_a_failing_control_thread_stops_the_node_at_zero(router: str, observer: zenoh.Session) -> None:
+    """A bug in the control thread must not leave a node that runs on without a controller."""
+    arms = Inbox(observer, KEYS.cmd_arm_joint_velocity, ArmJointVelocityCommand)
+    twists = Inbox(observer, KEYS.cmd_base_twist, BaseTwistCommand)
+    node = HTMPCNode(node_settings(router))
+
+    def broken(*_args: object) -> None:
+        raise ValueError("a bug in the controller")
+
+    node._controller.step = broken  # type: ignore[method-assign]
+    with pytest.raises(RuntimeError, match="control thread failed") as failure:
+        with ScriptedState(observer) as state, running(node):
+            state.window = ee_up_window(state.pose)
+            wait_until(lambda: node.stopping, "the node stopping on its own")
+    assert isinstance(failure.value.__cause__, ValueError)
+    wait_until(lambda: stopped_last(arms, twists), "zero commands on the way out")
+    for inbox in (arms, twists):
+        inbox.close()
+
+
 def test_stale_state_commands_zero_and_reports_degraded(router: str, observer: zenoh.Session) -> None:
     twists = Inbox(observer, KEYS.cmd_base_twist, BaseTwistCommand)
     statuses = Inbox(observer, KEYS.ctrl_status, ControllerStatus)
