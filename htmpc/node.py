@@ -264,6 +264,7 @@ class HTMPCNode(Node):
             self._step_requests = self.publisher(keys.plant_step_request, PlantStepRequest, express=True)
             self._next_instant_ns: int | None = None  # the instant whose inputs the node waits for
             self._instants = 0  # instants stepped since simulated time started
+            self._announced_wait = False
 
     # ----------------------------------------------------------------------------------------------
     @property
@@ -500,6 +501,8 @@ class HTMPCNode(Node):
         instant_ns = self._await_instant()
         if instant_ns is None:
             return
+        if self._next_instant_ns is None:
+            self.log.info("lockstep: simulated time starts at t = %.3f s", instant_ns / NS_PER_S)
         self._instant_ns = instant_ns
         x = self._measure()
         self._read_window()
@@ -515,6 +518,9 @@ class HTMPCNode(Node):
         window: simulated time starts with the mission). Inputs that do not come within ``lockstep_wait_s``
         are replaced by the newest ones, with a warning."""
         if self._next_instant_ns is None:  # before simulated time starts: the plant's current instant
+            if not self._announced_wait:
+                self.log.info("lockstep: simulated time starts once the state and a task window are in")
+                self._announced_wait = True
             arm = self._arm.get()
             if arm is None or not self._wait_inputs(partial(self._instant_ready, arm.stamp_ns), LOCKSTEP_POLL_S):
                 time.sleep(LOCKSTEP_POLL_S if arm is None else 0.0)
