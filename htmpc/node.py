@@ -56,6 +56,7 @@ from htmpc.params import NQ, RobotLimits
 from htmpc.plan import Plan, stopping_plan
 from htmpc.tasks import TrackingTask
 from htmpc_stack.launch import node_main
+from htmpc_stack.lockstep import state_instant
 from htmpc_stack.messages import (
     ARM_DOF,
     ArmJointState,
@@ -531,9 +532,9 @@ class HTMPCNode(Node):
             return instant_ns
         if self.stopping:
             return None
-        missing = [name for name, present in self._instant_inputs(instant_ns).items() if not present]
-        self.log.warning("lockstep: no %s for t = %.3f s within %g s; going on with the newest inputs",
-                         ", ".join(missing), instant_ns / NS_PER_S, self.config.lockstep_wait_s)
+        self.log.warning("lockstep: the inputs of t = %.3f s are not all in after %g s (newest: %s); going on "
+                         "with the newest inputs", instant_ns / NS_PER_S, self.config.lockstep_wait_s,
+                         self._inputs_seen())
         return instant_ns
 
     def _wait_inputs(self, ready: Callable[[], bool], timeout_s: float) -> bool:
@@ -548,18 +549,21 @@ class HTMPCNode(Node):
         return True
 
     def _instant_ready(self, instant_ns: int) -> bool:
-        return all(self._instant_inputs(instant_ns).values())
+        """Lockstep: the state of ``instant_ns`` [ns] and the planner's window for it are in."""
+        window = self._window_in.get()
+        return (state_instant(self._arm.get(), self._odom.get(), self._pose.get()) == instant_ns
+                and window is not None and window.stamp_ns == instant_ns)
 
-    def _instant_inputs(self, instant_ns: int) -> dict[str, bool]:
-        """Lockstep: which inputs of ``instant_ns`` [ns] are in: arm and odometry stamped with it, the pose
-        transmitted at it, the planner's window for it."""
+    def _inputs_seen(self) -> str:
+        """Lockstep diagnostics: the instants the newest inputs belong to [s]."""
+        def seconds(stamp_ns: int | None) -> str:
+            return "none" if stamp_ns is None else f"{stamp_ns / NS_PER_S:.3f} s"
+
         arm, odom, pose, window = self._arm.get(), self._odom.get(), self._pose.get(), self._window_in.get()
-        return {
-            "arm joint state": arm is not None and arm.stamp_ns == instant_ns,
-            "odometry": odom is not None and odom.stamp_ns == instant_ns,
-            "base pose": pose is not None and pose.transmit_stamp_ns == instant_ns,
-            "task window": window is not None and window.stamp_ns == instant_ns,
-        }
+        return (f"arm joints {seconds(None if arm is None else arm.stamp_ns)}, "
+                f"odometry {seconds(None if odom is None else odom.stamp_ns)}, "
+                f"pose transmitted {seconds(None if pose is None else pose.transmit_stamp_ns)}, "
+                f"window {seconds(None if window is None else window.stamp_ns)}")
 
     # Commands and status. ---------------------------------------------------------------------------
     def _command(self, t: float, x: np.ndarray | None) -> None:

@@ -32,6 +32,7 @@ from htmpc.model import RobotModel
 from htmpc.node_convert import state_vector
 from htmpc.references import ConstantReference, PiecewiseLinearReference
 from htmpc_stack.launch import node_main
+from htmpc_stack.lockstep import state_instant
 from htmpc_stack.messages import (
     DURATION_BOUND_S,
     ArmJointState,
@@ -166,13 +167,10 @@ class PlannerNode(Node):
     def _await_instant(self) -> bool:
         """Lockstep: wait (briefly) for a new instant whose inputs are all in; True once it is the clock."""
         def complete() -> int | None:
-            arm, odom, pose = self._arm.get(), self._odom.get(), self._pose.get()
-            if arm is None or odom is None or pose is None:
+            instant_ns = state_instant(self._arm.get(), self._odom.get(), self._pose.get())
+            if instant_ns is None or (self._instant_ns is not None and instant_ns <= self._instant_ns):
                 return None
-            instant_ns = arm.stamp_ns
-            if odom.stamp_ns != instant_ns or pose.transmit_stamp_ns != instant_ns:
-                return None
-            return instant_ns if self._instant_ns is None or instant_ns > self._instant_ns else None
+            return instant_ns
 
         with self._inputs:
             if not self._inputs.wait_for(lambda: complete() is not None, timeout=LOCKSTEP_POLL_S):
