@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from htmpc.config import HTMPCConfig
-from htmpc.errors import HTMPCError
+from htmpc.errors import StackError
 
 
 def _progress(label: str):
@@ -216,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         return args.func(args)
-    except HTMPCError as exc:
+    except StackError as exc:
         print(f"htmpc: error: {exc}", file=sys.stderr)
         return 2
 

@@ -5,17 +5,16 @@ Every failure the library can diagnose raises one of these, never a bare ``asser
 
 from __future__ import annotations
 
+from mm_description.errors import ConfigError, InputError, StackError
 
-class HTMPCError(Exception):
-    """Base class of all errors raised by the :mod:`htmpc` library."""
-
-
-class ConfigError(HTMPCError, ValueError):
-    """A configuration is inconsistent (e.g. lower bound above upper bound, negative weight)."""
+__all__ = ["ConfigError", "HTMPCError", "InputError", "ModelError", "SolverError", "StackError"]
 
 
-class InputError(HTMPCError, ValueError):
-    """A run-time input is malformed: wrong shape, NaN/Inf, or outside its declared range."""
+class HTMPCError(StackError):
+    """Base class of the errors only the :mod:`htmpc` library raises (model and solver failures).
+
+    Configuration and input errors are the project-wide :class:`ConfigError` and :class:`InputError`.
+    """
 
 
 class ModelError(HTMPCError):

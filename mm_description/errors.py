@@ -1,0 +1,20 @@
+"""The project's error hierarchy: one base class, a typed configuration error and a typed input error.
+
+Every failure the project diagnoses raises a subclass of :class:`StackError`, so a process can tell a
+diagnosed failure (reported in one sentence) from a bug (reported with its traceback). The packages
+add their own subclasses (``SolverError`` in the controller, ``PlantError`` in the plant, ...).
+"""
+
+from __future__ import annotations
+
+
+class StackError(Exception):
+    """Base class of every error the project raises on purpose."""
+
+
+class ConfigError(StackError, ValueError):
+    """A configuration is invalid: a profile, a mission, a node setting or a library parameter."""
+
+
+class InputError(StackError, ValueError):
+    """A run-time input is malformed: wrong shape, NaN/Inf, or outside its declared range."""
