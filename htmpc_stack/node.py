@@ -1,4 +1,4 @@
-"""Base class of every stack process: session, liveliness, periodic loop, status, typed pub/sub.
+"""Base class of every stack process: session, liveliness, status, typed pub/sub; its runner drives the loop.
 
 Threads: Zenoh runs subscription callbacks on its own threads. :class:`Latest` decodes and
 validates there (never raising) and hands the newest message to the loop thread under a lock;
@@ -13,17 +13,20 @@ import math
 import signal
 import threading
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import FrameType
-from typing import Any, Generic
+from typing import Any, ClassVar, Generic
 
 import zenoh
 
 from htmpc_stack.keys import Keys, check_name
 from htmpc_stack.messages import M, MessageError, NodeState, NodeStatus, decode
+from htmpc_stack.runtime import Input, PhaseLock, Runner, TickSchedule, runner_for
 from htmpc_stack.zconfig import SessionConfig, open_session, peer_config
+
+__all__ = ["Latest", "Node", "NodeConfig", "PhaseLock", "Publisher", "TickSchedule"]
+"""PhaseLock and TickSchedule live in :mod:`htmpc_stack.runtime`; they are re-exported here."""
 
 MAX_RATE_HZ = 10_000.0
 """Fastest loop a node may request [Hz]."""
@@ -91,6 +94,11 @@ class Latest(Generic[M]):
         """Time since the newest valid message arrived [s, monotonic]; inf before the first."""
         with self._lock:
             return time.monotonic() - self._received_at
+
+    def snapshot(self) -> Input[M]:
+        """The newest message, its age [s] and the count received, as one consistent :class:`Input`."""
+        with self._lock:
+            return Input(self._latest, time.monotonic() - self._received_at, self._received)
 
     @property
     def received(self) -> int:
@@ -180,83 +188,14 @@ class Publisher(Generic[M]):
         return message
 
 
-class TickSchedule:
-    """Fixed-rate tick times ``start_s + k * period_s`` [s, monotonic clock]: no drift.
-
-    A tick whose work ends after the next tick is due has overrun: a deadline miss. The schedule
-    then skips the ticks already past instead of bursting to catch up.
-    """
-
-    def __init__(self, period_s: float, start_s: float) -> None:
-        self.period_s = period_s
-        self.start_s = start_s
-        self._k = 0
-
-    @property
-    def due_s(self) -> float:
-        """When the current tick is (or was) due [s]."""
-        return self.start_s + self._k * self.period_s
-
-    def done(self, end_s: float) -> bool:
-        """The current tick's work ended at ``end_s`` [s]: move to the next tick; True if it overran."""
-        return self.skip_to(end_s) > 0
-
-    def skip_to(self, end_s: float) -> int:
-        """Like :meth:`done`, returning how many ticks were skipped because the work ended after them."""
-        k = self._k
-        overran = end_s > self.start_s + (k + 1) * self.period_s
-        self._k = math.ceil((end_s - self.start_s) / self.period_s) if overran else k + 1
-        return self._k - k - 1
-
-    def shift(self, delay_s: float) -> None:
-        """Move every tick from now on ``delay_s`` [s] later (>= 0): a phase correction, never a burst."""
-        if not 0.0 <= delay_s < math.inf:
-            raise ValueError(f"a tick schedule moves only later, by a finite time: {delay_s!r}")
-        self.start_s += delay_s
-
-
-class PhaseLock:
-    """Keeps a fixed-rate tick just ahead of a periodic input, so that waiting for it costs little.
-
-    A tick that waits for the first input sample after it is due observes ``wait_s``, the time from the
-    due time to that sample's arrival. Where the tick and input periods are not multiples of each other
-    the waits repeat in a short pattern; the smallest of the last ``window`` waits is how late the grid
-    could be moved with every one of them still arriving after its tick. :meth:`observe` returns the
-    correction (move the grid later) that brings that smallest wait to ``target_s``; waits within
-    ``tolerance_s`` of the target need none. Corrections only ever delay ticks (a tick that came after
-    its sample would wait a whole input period), so the grid stays put once locked.
-    """
-
-    def __init__(self, target_s: float, tolerance_s: float, window: int = 4) -> None:
-        if not 0.0 <= target_s < math.inf or not 0.0 < tolerance_s < math.inf or window < 1:
-            raise ValueError("PhaseLock: target_s >= 0, tolerance_s > 0 and window >= 1 expected")
-        self.target_s = target_s
-        self.tolerance_s = tolerance_s
-        self._waits: deque[float] = deque(maxlen=window)
-
-    def observe(self, wait_s: float | None) -> float:
-        """Record one tick's wait [s] (None: no sample came); the delay to apply to the grid [s], or 0."""
-        if wait_s is None or not math.isfinite(wait_s):
-            self._waits.clear()  # the input paused: relearn its phase
-            return 0.0
-        self._waits.append(max(0.0, wait_s))
-        if len(self._waits) < (self._waits.maxlen or 1):
-            return 0.0
-        excess = min(self._waits) - self.target_s
-        if excess <= self.tolerance_s:
-            return 0.0
-        self._waits.clear()  # the pattern after the correction is a new one
-        return excess
-
-
 class Node:
     """Base class of a stack process.
 
     Construction opens the session and publishes a ``starting`` NodeStatus; a subclass then declares
     its subscriptions and publishers in its own ``__init__``. :meth:`run` declares the liveliness token
-    ``@alive/<name>`` (the node is alive while it runs), calls :meth:`step` every ``1 / rate_hz`` seconds on a
-    fixed schedule, publishes NodeStatus every ``status_period_s``, and on :meth:`stop`, SIGINT or
-    SIGTERM calls :meth:`close`.
+    ``@alive/<name>`` (the node is alive while it runs), has its :attr:`runner` call :meth:`step` (every
+    ``1 / rate_hz`` seconds on a fixed schedule in real time, back to back in lockstep), publishes NodeStatus
+    every ``status_period_s``, and on :meth:`stop`, SIGINT or SIGTERM calls :meth:`close`.
     """
 
     def __init__(self, config: NodeConfig) -> None:
@@ -266,7 +205,10 @@ class Node:
         self._stop = threading.Event()
         self._signalled: signal.Signals | None = None  # set by handlers, which must not take locks
         self._closed = False
-        self._deadline_misses = 0
+        # The one real-time/lockstep decision: a configuration with ``lockstep: true`` runs its ticks back
+        # to back on simulated time (each waits for its own inputs), any other on the wall clock's schedule.
+        self.runner: Runner = runner_for(rate_hz=config.rate_hz, lockstep=bool(getattr(config, "lockstep", False)),
+                                         waits_for_instants=self.waits_for_instants)
         self._inboxes: list[Latest[Any]] = []
         self._subscribers: list[zenoh.Subscriber[None]] = []
         self._session = open_session(config.session)
@@ -285,9 +227,10 @@ class Node:
     def on_shutdown(self) -> None:
         """Called once on the loop thread before the session closes: e.g. command zero."""
 
-    paced = True
-    """True: :meth:`step` runs every ``1 / rate_hz`` on a fixed schedule. False: back to back, for a step
-    that itself waits for its inputs (a lockstep node following simulated time); no deadlines then."""
+    waits_for_instants: ClassVar[bool] = False
+    """In lockstep: True if :meth:`step` itself waits for the inputs of each simulated instant (the runner then
+    calls it back to back); False if the node's lockstep work happens as messages arrive and :meth:`step` is
+    housekeeping, called at ``rate_hz``."""
 
     def degraded(self) -> bool:
         """True reports the node ``degraded`` in the NodeStatus about to be published (e.g. stale inputs).
@@ -311,10 +254,10 @@ class Node:
         """A publisher of ``msg_type`` on ``key``; ``express`` sends without batching (commands).
 
         Under congestion Zenoh drops what it cannot queue (the right thing in real time, where a newer
-        sample follows). A lockstep node (a configuration with ``lockstep: true``) blocks instead: there a
+        sample follows). A node on the lockstep runner blocks instead: there a
         lost message would stall the run or change it.
         """
-        block = bool(getattr(self.config, "lockstep", False))
+        block = self.runner.blocking_publishers
         return Publisher(self._session, key, msg_type, self.now_ns, express=express, block=block)
 
     def now_ns(self) -> int:
@@ -325,7 +268,7 @@ class Node:
     @property
     def deadline_misses(self) -> int:
         """Ticks whose work overran the period, since start."""
-        return self._deadline_misses
+        return self.runner.deadline_misses
 
     @property
     def dropped_messages(self) -> int:
@@ -393,13 +336,13 @@ class Node:
         self._signalled = signal.Signals(signum)
 
     def _loop(self) -> None:
-        schedule = TickSchedule(1.0 / self.config.rate_hz, time.monotonic())
-        window_start = schedule.start_s
+        window_start = time.monotonic()
         status_due = window_start + self.config.status_period_s
         window_ticks = 0
         window_faults = self._faults()
-        self.log.info("running at %g Hz", self.config.rate_hz)
-        while not (self._stop.is_set() or self._signalled is not None):
+
+        def tick() -> None:
+            nonlocal window_start, status_due, window_ticks, window_faults
             tick_start = time.monotonic()
             if tick_start >= status_due:
                 faults = self._faults()
@@ -409,22 +352,20 @@ class Node:
                 status_due = tick_start + self.config.status_period_s
             self.step()
             window_ticks += 1
-            if not self.paced:
-                continue  # the step waits for its own inputs (lockstep): no period, no deadline
-            if schedule.done(time.monotonic()):
-                self._deadline_misses += 1
-            self._stop.wait(max(0.0, schedule.due_s - time.monotonic()))
+
+        self.log.info("running at %g Hz (%s)", self.config.rate_hz, type(self.runner).__name__)
+        self.runner.run(tick, self._stop, lambda: self.stopping)
         if self._signalled is not None:
             self.log.info("%s received, stopping", self._signalled.name)
 
     def _faults(self) -> tuple[int, int]:
-        return self._deadline_misses, self.dropped_messages
+        return self.deadline_misses, self.dropped_messages
 
     def _publish_status(self, state: NodeState, *, rate_hz: float) -> None:
         self._status.publish(
             node=self.config.name,
             state=state,
             rate_hz=rate_hz,
-            deadline_misses=self._deadline_misses,
+            deadline_misses=self.deadline_misses,
             dropped_messages=self.dropped_messages,
         )

@@ -14,7 +14,7 @@ import json
 import sys
 import time
 
-from htmpc_stack.node import TickSchedule
+from htmpc_stack.runtime import TickSchedule
 
 
 def run(rate_hz: float, duration_s: float) -> dict[str, float | int]:

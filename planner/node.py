@@ -29,7 +29,6 @@ from typing import Any, cast
 
 from htmpc.errors import ConfigError
 from htmpc.model import RobotModel
-from htmpc.node_convert import state_vector
 from htmpc.references import ConstantReference, PiecewiseLinearReference
 from htmpc_stack.launch import node_main
 from htmpc_stack.lockstep import state_instant
@@ -45,6 +44,7 @@ from htmpc_stack.messages import (
     TaskWindow,
 )
 from htmpc_stack.node import Latest, Node, NodeConfig
+from htmpc_stack.state_estimate import state_vector
 from planner import window as task_window
 from planner.mission import ActiveTask, Measurement
 from planner.mission_file import load_mission
@@ -110,6 +110,8 @@ def task_message(active: ActiveTask, epoch_ns: int) -> Task:
 class PlannerNode(Node):
     """The planner node (see the module docstring)."""
 
+    waits_for_instants = True  # in lockstep, each tick serves one simulated instant (or step request)
+
     def __init__(self, config: PlannerNodeConfig) -> None:
         mission = load_mission(config.mission_path())
         self._instant_ns: int | None = None  # lockstep: the simulated instant served last [ns]
@@ -124,7 +126,7 @@ class PlannerNode(Node):
         self._pose = self.subscribe(keys.state_base_pose, BasePose, wake)
         self._arm = self.subscribe(keys.state_arm_joints, ArmJointState, wake)
         self._odom = self.subscribe(keys.state_base_odom, BaseOdometry, wake)
-        self.paced = not config.lockstep
+
         self._window_out = self.publisher(keys.plan_tasks, TaskWindow)
         self._progress_out = self.publisher(keys.plan_progress, PlanProgress)
         self._window: task_window.TaskWindow | None = None

@@ -167,6 +167,8 @@ class HeldCommand(Generic[M]):
 class SimplantNode(Node):
     """The plant process (see the module docstring)."""
 
+    waits_for_instants = True  # in lockstep, each tick serves one simulated instant (or step request)
+
     config: SimplantConfig
 
     def __init__(self, config: SimplantConfig) -> None:
@@ -199,7 +201,6 @@ class SimplantNode(Node):
         self._steps_due: Callable[[], tuple[int, PlantStepRequest | None]]
         if config.lockstep:
             self._requests = self.subscribe(keys.plant_step_request, PlantStepRequest, wake)
-            self.paced = False  # served on arrival; idle, the loop republishes the state at rate_hz
             self._acks = self.publisher(keys.plant_step_ack, PlantStepAck, express=True)
             self._last_request: PlantStepRequest | None = None  # the newest request seen
             self._served_request: PlantStepRequest | None = None  # the newest request stepped

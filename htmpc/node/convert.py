@@ -2,59 +2,29 @@
 
 Frames: the controller's model uses world-frame base rates (x', y', yaw'); the odometry measures and
 the base driver takes a body-frame twist (v_x forward, v_y left, w_z). With R(yaw) the planar rotation,
-[x', y'] = R(yaw) [v_x, v_y] and w_z = yaw' (the G(q) mapping). Times: the controller runs on seconds
-since an epoch on the stack clock, ``t = (stamp_ns - epoch_ns) * 1e-9``.
+[x', y'] = R(yaw) [v_x, v_y] and w_z = yaw' (the G(q) mapping). The state, from the messages, is
+:func:`htmpc_stack.state_estimate.state_vector` (shared with the planner). Times: the controller runs on
+seconds since an epoch on the stack clock, ``t = (stamp_ns - epoch_ns) * 1e-9``.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from htmpc.errors import InputError
-from htmpc.params import ARM, NQ, NX, RobotLimits
+from htmpc.params import ARM, RobotLimits
 from htmpc.references import ConstantReference, PiecewiseLinearReference, Reference
 from htmpc.tasks import BasePositionTask, EEPositionTask, TrackingTask
 from htmpc_stack import messages as bus
+from htmpc_stack.state_estimate import body_to_world, state_vector, world_to_body, wrap_angle
+
+__all__ = ["EE_REACH_M", "body_to_world", "command_fields", "reference_from_message", "state_vector",
+           "tasks_from_window", "world_to_body", "wrap_angle"]
 
 EE_REACH_M = 1.3 + 0.27 + 0.29
 """Farthest the EE point can be from the base's (x, y) [m]: UR10 reach, arm mount offset, gripped object."""
 
 NS_PER_S = 1e9
-
-
-def wrap_angle(angle: float) -> float:
-    """``angle`` [rad] wrapped to [-π, π)."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
-def body_to_world(yaw: float, vx: float, vy: float) -> tuple[float, float]:
-    """Planar body-frame velocity (v_x, v_y) [m/s] of a base at ``yaw`` [rad] in the world frame."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return c * vx - s * vy, s * vx + c * vy
-
-
-def world_to_body(yaw: float, vx: float, vy: float) -> tuple[float, float]:
-    """Planar world-frame velocity (x', y') [m/s] of a base at ``yaw`` [rad] in the body frame."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return c * vx + s * vy, -s * vx + c * vy
-
-
-def state_vector(pose: bus.BasePose, arm: bus.ArmJointState, odom: bus.BaseOdometry) -> np.ndarray:
-    """The controller state x = [q, v] (18) from the mocap pose, the arm joints and the wheel odometry.
-
-    The yaw is wrapped to [-π, π) (the EE kinematics are periodic in it; this keeps it far from the
-    ±2π bounds); the odometry twist is rotated to world-frame base rates with the mocap yaw.
-    """
-    yaw = wrap_angle(pose.yaw)
-    xdot, ydot = body_to_world(pose.yaw, odom.vx, odom.vy)
-    x = np.empty(NX)
-    x[0:3] = pose.x, pose.y, yaw
-    x[ARM] = arm.q
-    x[NQ:NQ + 3] = xdot, ydot, odom.wz
-    x[NQ + 3:] = arm.qd
-    return x
 
 
 def command_fields(v: np.ndarray, yaw: float) -> tuple[tuple[float, ...], tuple[float, float, float]]:

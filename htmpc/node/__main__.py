@@ -1,0 +1,7 @@
+"""``python -m htmpc.node``: the controller process."""
+
+import sys
+
+from htmpc.node.process import main
+
+sys.exit(main())

@@ -1,0 +1,109 @@
+"""The controller node's settings (:class:`HTMPCNodeConfig`), loaded from the profile and checked at start-up."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from htmpc.config import HTMPCConfig
+from htmpc.controller import HTMPC
+from htmpc.params import RobotLimits
+from htmpc_stack.node import NodeConfig
+
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True, kw_only=True)
+class HTMPCNodeConfig(NodeConfig):
+    """The controller node's ``settings``; every field has a default, so ``settings: {}`` works.
+
+    Attributes:
+        rate_hz: command loop rate [Hz] (paper: 100).
+        control_rate_hz: HTMPC steps per second [Hz] (paper: 10).
+        state_timeout_s: a state input older than this stops the robot [s].
+        plan_timeout_s: a plan older than this is no longer followed [s] (a solve that does not return).
+        base_speed_limit_m_s: planar base speed bound of the controller [m/s]; None keeps the robot's
+            (1.1). The delivery demo uses 0.5.
+        prepare: task-kind windows compiled and solved once before the node announces itself (so the first
+            control step on such a window does no set-up); each one covers its
+            prefixes, so the default covers ("ee",), ("base",), ("ee", "base") and ("base", "ee").
+        state_wait_s: longest a control tick waits for a fresh arm joint state [s] (at most half a control
+            period); a later one (a stalled stream) is not waited for: the step runs on the newest state.
+        realtime_priority: SCHED_FIFO priority (1..99) of the control thread, as robot control loops
+            usually run; needs the privilege (root or CAP_SYS_NICE, or an rtprio limit), else a warning
+            and normal scheduling. None: normal scheduling.
+        velocity_state: the joint and base velocities the controller starts each plan from:
+            ``commanded`` (default) the current plan's command at that instant, so that a new plan continues
+            the command without a jump (the drivers' velocity servos lag their commands; a plan started
+            from the measured velocity would step the command back at every re-plan); ``measured`` the
+            arm's and odometry's velocities. Positions are always measured; without a current plan the
+            measured velocities are used.
+        lockstep: drive the lockstep plant in simulated time (see :mod:`htmpc.node.lockstep_control`).
+        lockstep_wait_s: lockstep: wall time to wait for the inputs of an instant before going on with
+            the newest ones, with a warning (a peer that died) [s].
+    """
+
+    name: str = "htmpc"
+    rate_hz: float = 100.0
+    control_rate_hz: float = 10.0
+    state_timeout_s: float = 0.2
+    plan_timeout_s: float = 0.5
+    base_speed_limit_m_s: float | None = None
+    prepare: tuple[tuple[str, ...], ...] = (("ee", "base"), ("base", "ee"))
+    state_wait_s: float = 0.006
+    realtime_priority: int | None = None
+    velocity_state: str = "commanded"
+    lockstep: bool = False
+    lockstep_wait_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("control_rate_hz", "state_timeout_s", "plan_timeout_s", "state_wait_s", "lockstep_wait_s"):
+            _check_positive(name, getattr(self, name))
+        priority = self.realtime_priority
+        if priority is not None and (isinstance(priority, bool) or not isinstance(priority, int)
+                                     or not 1 <= priority <= 99):
+            raise ValueError(f"realtime_priority {priority!r}: expected an integer 1..99 or null")
+        if self.velocity_state not in ("commanded", "measured"):
+            raise ValueError(f"velocity_state {self.velocity_state!r}: expected 'commanded' or 'measured'")
+        if not isinstance(self.lockstep, bool):
+            raise ValueError(f"lockstep {self.lockstep!r}: expected true or false")
+        if self.lockstep:
+            ratio = self.rate_hz / self.control_rate_hz
+            step_ns = NS_PER_S / self.rate_hz
+            if abs(ratio - round(ratio)) > 1e-9 or abs(step_ns - round(step_ns)) > 1e-6:
+                raise ValueError(f"lockstep: rate_hz {self.rate_hz} must be a whole multiple of control_rate_hz "
+                                 f"{self.control_rate_hz} and its period a whole number of nanoseconds")
+        if self.base_speed_limit_m_s is not None:
+            _check_positive("base_speed_limit_m_s", self.base_speed_limit_m_s)
+        if self.control_rate_hz > self.rate_hz:
+            raise ValueError(f"control_rate_hz {self.control_rate_hz} exceeds the loop rate_hz {self.rate_hz}")
+        if self.plan_timeout_s <= 1.0 / self.control_rate_hz:
+            raise ValueError(f"plan_timeout_s {self.plan_timeout_s} must exceed the control period "
+                             f"{1.0 / self.control_rate_hz} s")
+        prepare = tuple(tuple(kinds) for kinds in self.prepare)
+        for kinds in prepare:
+            if not kinds or any(kind not in HTMPC.KINDS for kind in kinds):
+                raise ValueError(f"prepare: {list(kinds)} is not a non-empty list of {sorted(HTMPC.KINDS)}")
+        object.__setattr__(self, "prepare", prepare)
+
+    def controller_config(self) -> HTMPCConfig:
+        """The controller's parameters: the authors' defaults with this node's base speed bound."""
+        limits = RobotLimits()
+        if self.base_speed_limit_m_s is not None:
+            limits = limits.with_base_speed(self.base_speed_limit_m_s)
+        return HTMPCConfig(limits=limits)
+
+    @property
+    def instant_ns(self) -> int:
+        """Lockstep: simulated time between two instants, one loop period [ns]."""
+        return round(NS_PER_S / self.rate_hz)
+
+    @property
+    def instants_per_control_step(self) -> int:
+        """Lockstep: instants from one control step to the next."""
+        return round(self.rate_hz / self.control_rate_hz)
+
+
+def _check_positive(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value < float("inf"):
+        raise ValueError(f"{name} {value!r}: expected a finite number > 0")
