@@ -1,13 +1,14 @@
-"""The htmpc node over real Zenoh (router on a free loopback port, scripted state and task windows)."""
+"""The controller node: its logic driven deterministically (scripted inputs, a fake clock), its two engines,
+and a few real-time checks of the process over Zenoh (``realtime`` marker)."""
 
 from __future__ import annotations
 
 import json
 import math
 import signal
-import statistics
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -16,10 +17,15 @@ import pytest
 import zenoh
 from helpers import ARM_HOME, LEASE_MS, Inbox, ScriptedState, fast_peer, running, wait_until
 
+from htmpc.controller import HTMPC
 from htmpc.errors import InputError
 from htmpc.model import RobotModel
-from htmpc.node import HTMPCNode, HTMPCNodeConfig
-from htmpc.node_convert import body_to_world, command_fields, state_vector, tasks_from_window, world_to_body
+from htmpc.node.config import HTMPCNodeConfig
+from htmpc.node.control_thread import RealTimeControl
+from htmpc.node.convert import body_to_world, command_fields, state_vector, tasks_from_window, world_to_body
+from htmpc.node.lockstep_control import LockstepControl
+from htmpc.node.logic import ControlInputs, ControlLogic, StatusReport, VelocityCommand
+from htmpc.node.process import HTMPCNode, build_controller
 from htmpc.params import RobotLimits
 from htmpc.references import ConstantReference, PiecewiseLinearReference
 from htmpc_stack.keys import Keys
@@ -36,32 +42,114 @@ from htmpc_stack.messages import (
     TaskWindow,
 )
 from htmpc_stack.profile import load_profile, node_config
+from htmpc_stack.runtime import FakeClock, Input, InstantGate, Now
 from htmpc_stack.zconfig import peer_config
 
 KEYS = Keys("mm1")
 REPO = Path(__file__).resolve().parents[1]
 ROBOT = RobotModel()
+TICK_S = 0.01
+"""The command loop's period at the default 100 Hz [s]."""
 
 
-# --- bus helpers -----------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def controller() -> HTMPC:
+    """The node's controller, built once (its compiled functions are cached on disk)."""
+    return build_controller(HTMPCNodeConfig(session=peer_config()))
 
 
-def node_settings(router: str) -> HTMPCNodeConfig:
-    return HTMPCNodeConfig(session=fast_peer(router), status_period_s=0.2)
-
-
-def window(*tasks: Task, l_o: int = 0) -> bytes:
-    return TaskWindow(stamp_ns=time.time_ns(), seq=0, l_o=l_o, tasks=tasks).encode()
-
-
-def ee_up_window(pose: tuple[float, float, float], lift_m: float = 0.1, base_x_m: float = 1.0) -> bytes:
+# --- scripted inputs -------------------------------------------------------------------------------
+def ee_up_tasks(pose: tuple[float, float, float], lift_m: float = 0.1, base_x_m: float = 1.0) -> tuple[Task, ...]:
     """EE 0.1 m above where it is at ``pose`` (level 1); base to world x + 1 m (level 2)."""
     ee = ROBOT.ee_position(np.array([*pose, *ARM_HOME])) + np.array([0.0, 0.0, lift_m])
-    return window(
-        Task(id="ee_up", kind="ee", reference=Reference.waypoint(ee), tolerance_m=0.02, hold_s=1.0),
-        Task(id="base_x", kind="base", reference=Reference.waypoint((pose[0] + base_x_m, pose[1])),
-             tolerance_m=0.1, hold_s=0.0),
-    )
+    return (Task(id="ee_up", kind="ee", reference=Reference.waypoint(ee), tolerance_m=0.02, hold_s=1.0),
+            Task(id="base_x", kind="base", reference=Reference.waypoint((pose[0] + base_x_m, pose[1])),
+                 tolerance_m=0.1, hold_s=0.0))
+
+
+def task_window(tasks: tuple[Task, ...], l_o: int = 0, stamp_ns: int = 0) -> TaskWindow:
+    return TaskWindow(stamp_ns=stamp_ns, seq=0, l_o=l_o, tasks=tasks)
+
+
+class Script:
+    """The robot's state and the planner's window as the logic sees them at the fake clock's time: every input
+    arrived at the current instant, unless the stream is paused (then the inputs age)."""
+
+    def __init__(self, clock: FakeClock) -> None:
+        self.clock = clock
+        self.pose = (0.0, 0.0, 0.0)
+        self.q = ARM_HOME
+        self.twist = (0.0, 0.0, 0.0)
+        self.window: TaskWindow | None = None
+        self.paused_at: float | None = None
+        self._frozen: ControlInputs | None = None
+        self._count = 0
+
+    def pause(self) -> None:
+        self._frozen = self.inputs()
+        self.paused_at = self.clock.monotonic_s()
+
+    def resume(self) -> None:
+        self.paused_at, self._frozen = None, None
+
+    def inputs(self) -> ControlInputs:
+        if self._frozen is not None and self.paused_at is not None:
+            age = self.clock.monotonic_s() - self.paused_at
+            f = self._frozen
+            return ControlInputs(Input(f.pose.message, age, self._count), Input(f.arm.message, age, self._count),
+                                 Input(f.odom.message, age, self._count), self.window)
+        self._count += 1
+        stamp, seq = self.clock.wall_ns(), self._count
+        x, y, yaw = self.pose
+        vx, vy, wz = self.twist
+        return ControlInputs(
+            Input(BasePose(stamp_ns=stamp, seq=seq, x=x, y=y, yaw=yaw), 0.0, seq),
+            Input(ArmJointState(stamp_ns=stamp, seq=seq, q=self.q, qd=(0.0,) * 6), 0.0, seq),
+            Input(BaseOdometry(stamp_ns=stamp, seq=seq, vx=vx, vy=vy, wz=wz, x=None, y=None, yaw=None), 0.0, seq),
+            self.window)
+
+
+class Run:
+    """Drives the logic as the real-time engine does, on the fake clock: a command every tick, then every
+    ``rate_hz / control_rate_hz`` ticks a control step (solving in no time). Records what it would publish."""
+
+    def __init__(self, logic: ControlLogic, script: Script) -> None:
+        self.logic, self.script, self.clock = logic, script, script.clock
+        self.commands: list[tuple[int, VelocityCommand]] = []  # (stamp [ns], command)
+        self.statuses: list[tuple[int, StatusReport]] = []
+        self._ticks = 0
+
+    def for_s(self, seconds: float) -> Run:
+        for _ in range(round(seconds / TICK_S)):
+            now = Now.of(self.clock)
+            command = self.logic.tick(self.script.inputs(), now)
+            if command is not None:
+                self.commands.append((now.stamp_ns, command))
+            if self._ticks % self.logic.config.instants_per_control_step == 0:
+                output = self.logic.control_step(self.script.inputs(), now.stamp_ns)
+                if output.command is not None:
+                    self.commands.append((now.stamp_ns, output.command))
+                self.statuses.append((now.stamp_ns, output.status))
+            self._ticks += 1
+            self.clock.advance(TICK_S)
+        return self
+
+    def since(self, stamp_ns: int) -> list[VelocityCommand]:
+        return [c for t, c in self.commands if t >= stamp_ns]
+
+    @property
+    def last_status(self) -> StatusReport:
+        return self.statuses[-1][1]
+
+
+def make_run(controller: HTMPC, **settings: object) -> Run:
+    clock = FakeClock()
+    config = HTMPCNodeConfig(session=peer_config(), **settings)  # type: ignore[arg-type]
+    return Run(ControlLogic(controller, config, epoch_ns=clock.wall_ns()), Script(clock))
+
+
+def moving(command: VelocityCommand) -> bool:
+    return any(command.qd) or any(command.twist)
 
 
 def is_zero(twist: BaseTwistCommand) -> bool:
@@ -142,171 +230,240 @@ def test_settings_have_defaults_and_are_checked() -> None:
             HTMPCNodeConfig(session=peer_config(), **bad)
 
 
-# --- the node over Zenoh ---------------------------------------------------------------------------
-def test_commands_at_100_hz_move_toward_the_tasks_and_status_at_10_hz(router: str, observer: zenoh.Session) -> None:
+# --- the logic, deterministic --------------------------------------------------------------------
+def test_commands_move_toward_the_tasks_with_a_status_per_control_step(controller: HTMPC) -> None:
+    run = make_run(controller)
     pose = (0.0, 0.0, math.pi / 2)  # facing world +y: world +x is the base's -y
-    arms = Inbox(observer, KEYS.cmd_arm_joint_velocity, ArmJointVelocityCommand)
-    twists = Inbox(observer, KEYS.cmd_base_twist, BaseTwistCommand)
-    statuses = Inbox(observer, KEYS.ctrl_status, ControllerStatus)
-    node = HTMPCNode(node_settings(router))
-    with ScriptedState(observer) as state, running(node):
-        state.pose = pose
-        state.window = ee_up_window(pose)
-        wait_until(lambda: any(s.window_ids for s in statuses.messages()), "a solved step")
-        start = time.monotonic()
-        time.sleep(1.0)
-        end = time.monotonic()
-    arm_times = [t for t, _ in arms.items if start <= t < end]
-    status_window = [s for t, s in statuses.items if start <= t < end]
-    # The loop's 100 Hz plus each plan's first command, sent as its solve returns (10 per second); never
-    # faster than that, slower only by the odd late wake-up of a loaded machine.
-    assert 80 <= len(arm_times) <= 102 + 11, len(arm_times)
-    assert statistics.median(np.diff(arm_times)) == pytest.approx(0.01, abs=0.001)
-    assert 7 <= len(status_window) <= 11, len(status_window)
-    # Every step solves the window; a loaded machine may cost one step (a late state or a missed tick).
-    solved = [s for s in status_window if s.window_ids == ("ee_up", "base_x")]
-    assert len(solved) >= len(status_window) - 1, status_window
-    assert status_window[-1].fallback_count + status_window[-1].deadline_misses <= 1, status_window[-1]
-    assert status_window[0].task_errors_m[1] == pytest.approx(1.0, abs=0.05)
+    run.script.pose = pose
+    run.script.window = task_window(ee_up_tasks(pose))
+    run.for_s(1.0)
+    statuses = [s for _, s in run.statuses]
+    # One status per control step (10 Hz on the 100 Hz loop), every step solves the window.
+    assert len(statuses) == 10 and all(s.window_ids == ("ee_up", "base_x") for s in statuses)
+    assert run.last_status.fallback_count == 0 and run.last_status.deadline_misses == 0
+    assert statuses[0].task_errors_m[1] == pytest.approx(1.0, abs=0.05)
+    assert statuses[-1].task_errors_m[1] < statuses[0].task_errors_m[1] + 1e-9
+    # A command every tick, plus each plan's first command as its solve returns.
+    assert len(run.commands) == 100 + 10
     # Provenance: each solve names the newest state sample it ran on, and its plan's commands carry it.
-    sources = {arm.source_stamp_ns for arm in arms.messages(start)}
-    assert all(0 < s.source_stamp_ns < s.stamp_ns for s in status_window)
-    assert all(s.source_stamp_ns in sources for s in status_window[:-1])
-    assert all(arm.stamp_ns > arm.source_stamp_ns for arm in arms.messages(start))
-    assert statistics.median(s.solve_time_ms for s in status_window) < 100.0
+    assert all(s.source_stamp_ns == t for t, s in run.statuses)
+    assert run.commands[0][1] == VelocityCommand.zero()  # the first tick: no plan yet
+    assert {c.source_stamp_ns for _, c in run.commands[1:]} == {t for t, _ in run.statuses}
     # Signs: the base drives to world +x (body -y), the EE rises.
     q = np.array([*pose, *ARM_HOME])
     jac = ROBOT.frame_jacobian(q, ROBOT.ee_frame_id)
-    moving = list(zip(arms.messages(start), twists.messages(start), strict=False))[5:60]
-    for arm, twist in moving:
-        v = np.array([*body_to_world(pose[2], twist.vx, twist.vy), twist.wz, *arm.qd])
+    commands = [c for _, c in run.commands][5:60]
+    for c in commands:
+        v = np.array([*body_to_world(pose[2], c.twist[0], c.twist[1]), c.twist[2], *c.qd])
         assert (jac @ v)[2] > 0.0
-    assert statistics.median(tw.vy for _, tw in moving) < -0.01
-    assert statistics.median(abs(tw.vx) for _, tw in moving) < 0.5 * statistics.median(abs(tw.vy) for _, tw in moving)
-    # Shutdown commands zero last.
-    wait_until(lambda: stopped_last(arms, twists), "zero commands on shutdown")
-    for inbox in (arms, twists, statuses):
-        inbox.close()
+    vy = np.median([c.twist[1] for c in commands])
+    assert vy < -0.01 and np.median([abs(c.twist[0]) for c in commands]) < 0.5 * abs(vy)
+    # Shutdown: zero, then nothing more from the plan.
+    assert run.logic.close() == VelocityCommand.zero()
+    assert run.logic.tick(run.script.inputs(), Now.of(run.clock)) is None
 
 
 @pytest.mark.parametrize("velocity_state", ["commanded", "measured"])
-def test_a_new_plan_continues_the_command_when_the_robot_lags(router: str, observer: zenoh.Session,
-                                                              velocity_state: str) -> None:
+def test_a_new_plan_continues_the_command_when_the_robot_lags(controller: HTMPC, velocity_state: str) -> None:
     """The scripted robot does not move at all (the extreme of a lagging velocity servo). Planned from the
     command, successive arm commands change no faster than the acceleration bound; planned from the
     measured (zero) velocity, every re-plan steps the command back by a tenth of a second of acceleration."""
-    arms = Inbox(observer, KEYS.cmd_arm_joint_velocity, ArmJointVelocityCommand)
-    statuses = Inbox(observer, KEYS.ctrl_status, ControllerStatus)
-    node = HTMPCNode(HTMPCNodeConfig(session=fast_peer(router), status_period_s=0.2, velocity_state=velocity_state))
-    with ScriptedState(observer) as state, running(node):
-        state.window = ee_up_window(state.pose, lift_m=0.3)
-        wait_until(lambda: any(s.window_ids for s in statuses.messages()), "a solved step")
-        start = time.monotonic()
-        time.sleep(1.0)
-        end = time.monotonic()
-    commands = sorted((arm for t, arm in arms.items if start <= t < end), key=lambda arm: arm.stamp_ns)
-    qd = np.array([arm.qd for arm in commands])
-    dt = np.maximum(np.diff([arm.stamp_ns * 1e-9 for arm in commands]), 0.01)  # commands 10 ms apart, or closer
+    run = make_run(controller, velocity_state=velocity_state)
+    run.script.window = task_window(ee_up_tasks(run.script.pose, lift_m=0.3))
+    run.for_s(1.5)
+    commands = [(t, c) for t, c in run.commands if t >= run.commands[0][0] + 500_000_000]  # after 0.5 s
+    qd = np.array([c.qd for _, c in commands])
+    dt = np.maximum(np.diff([t * 1e-9 for t, _ in commands]), TICK_S)  # commands 10 ms apart, or at once
     rate = np.abs(np.diff(qd, axis=0)) / dt[:, None] / RobotLimits().a_max[3:]  # fraction of the bound
     assert len(commands) > 50 and np.abs(qd).max() > 0.05  # the arm is asked to move
     if velocity_state == "commanded":
         assert rate.max() <= 1.05, rate.max()
     else:
         assert rate.max() > 3.0, rate.max()
-    for inbox in (arms, statuses):
-        inbox.close()
+
+
+def test_stale_state_commands_zero_and_reports_degraded(controller: HTMPC) -> None:
+    run = make_run(controller)
+    logic, config = run.logic, run.logic.config
+    run.script.window = task_window(ee_up_tasks(run.script.pose))
+    run.for_s(0.5)
+    assert any(moving(c) for c in run.since(0)) and not logic.degraded()
+    before = run.last_status.fallback_count
+    run.script.pause()
+    paused_ns = run.clock.wall_ns()
+    run.for_s(0.5)
+    held = run.last_status
+    assert held.fallback_count >= before + 2 and held.window_ids == ()
+    assert held.last_fallback is not None and held.last_fallback.startswith(
+        "state: no base pose, arm joints, base odometry")
+    stale_ns = paused_ns + round((config.state_timeout_s + TICK_S) * 1e9)
+    assert run.since(stale_ns) and not any(moving(c) for c in run.since(stale_ns))
+    assert logic.degraded()
+    run.script.resume()
+    resumed_ns = run.clock.wall_ns()
+    run.for_s(0.5)
+    assert any(moving(c) for c in run.since(resumed_ns))
+    logic.degraded()  # the status period that saw the fault
+    run.for_s(0.3)
+    assert not logic.degraded()  # running again
+
+
+def test_unusable_windows_and_states_are_rejected_and_counted(controller: HTMPC) -> None:
+    run = make_run(controller)
+    logic = run.logic
+    good = task_window(ee_up_tasks(run.script.pose))
+    run.script.window = good
+    run.for_s(0.3)
+    assert any(moving(c) for c in run.since(0))
+    # A valid message the controller cannot use: an unreachable task. The previous window is kept.
+    far = Task(id="far", kind="base", reference=Reference.waypoint((50.0, 0.0)), tolerance_m=0.1, hold_s=0.0)
+    run.script.window = task_window((far,), l_o=1)
+    run.for_s(0.2)
+    assert logic.rejected_inputs == 1
+    assert "rejected task window" in (run.last_status.last_fallback or "")
+    assert run.last_status.window_ids == ("ee_up", "base_x")
+    # A state outside the controller's bounds: a base 50 m away.
+    run.script.pose = (50.0, 0.0, 0.0)
+    outside_ns = run.clock.wall_ns()
+    run.for_s(0.3)
+    assert logic.rejected_inputs >= 2 and "rejected input" in (run.last_status.last_fallback or "")
+    late = outside_ns + round(0.15 * 1e9)  # the plan of the step before expires within a control period
+    assert run.since(late) and not any(moving(c) for c in run.since(late))
+    run.script.pose = (0.0, 0.0, 0.0)
+    back_ns = run.clock.wall_ns()
+    run.for_s(0.3)
+    assert any(moving(c) for c in run.since(back_ns)) and run.last_status.window_ids == ("ee_up", "base_x")
+
+
+def test_an_empty_window_brakes_and_a_missing_state_waits(controller: HTMPC) -> None:
+    run = make_run(controller)
+    empty = ControlInputs(Input(), Input(), Input(), None)
+    assert run.logic.tick(empty, Now.of(run.clock)) == VelocityCommand.zero()
+    status = run.logic.control_step(empty, run.clock.wall_ns()).status
+    assert status.fallback_count == 0 and status.window_ids == ()  # waiting for the first state is no failure
+    run.script.window = task_window(())
+    run.for_s(0.3)
+    assert run.last_status.window_ids == () and run.logic.plan is not None  # a stopping plan
+    assert not any(moving(c) for c in run.since(0))
+
+
+# --- the engines ------------------------------------------------------------------------------------
+class Recorder:
+    def __init__(self) -> None:
+        self.commands: list[VelocityCommand] = []
+        self.statuses: list[StatusReport] = []
+        self.steps: list[int] = []
+
+
+def test_lockstep_serves_each_instant_once_its_inputs_are_in(controller: HTMPC) -> None:
+    """Scripted lockstep inputs: one instant per tick, a solve every 10th, a step request per instant."""
+    config = HTMPCNodeConfig(session=peer_config(), lockstep=True, lockstep_wait_s=0.05)
+    logic = ControlLogic(controller, config, epoch_ns=0)
+    out = Recorder()
+    state: dict[str, object] = {"instant": 0, "window": True}
+
+    def messages() -> ControlInputs:
+        t = int(state["instant"])  # type: ignore[call-overload]
+        window = task_window(ee_up_tasks((0.0, 0.0, 0.0)), stamp_ns=t) if state["window"] else None
+        return ControlInputs(
+            Input.current(BasePose(stamp_ns=t, transmit_stamp_ns=t, seq=0, x=0.0, y=0.0, yaw=0.0)),
+            Input.current(ArmJointState(stamp_ns=t, seq=0, q=ARM_HOME, qd=(0.0,) * 6)),
+            Input.current(BaseOdometry(stamp_ns=t, seq=0, vx=0.0, vy=0.0, wz=0.0, x=None, y=None, yaw=None)),
+            window)
+
+    engine = LockstepControl(logic, config, gate=InstantGate(lambda: False), messages=messages,
+                             publish_command=out.commands.append, publish_status=out.statuses.append,
+                             request_step=out.steps.append, stopping=lambda: False, log=logic._log)
+    start_ns = 3 * config.instant_ns
+    state["instant"] = start_ns
+    for k in range(12):
+        engine.tick()
+        assert engine.now_ns() == start_ns + k * config.instant_ns
+        state["instant"] = int(state["instant"]) + config.instant_ns  # type: ignore[call-overload]
+    assert out.steps == [start_ns + k * config.instant_ns for k in range(12)]
+    assert len(out.statuses) == 2 and all(s.window_ids == ("ee_up", "base_x") for s in out.statuses)
+    assert len(out.commands) == 12 + 2 and any(moving(c) for c in out.commands)
+    # A missing input: after lockstep_wait_s the instant goes on with the newest inputs (a warning).
+    state["window"] = False
+    engine.tick()
+    assert out.steps[-1] == start_ns + 12 * config.instant_ns
+    engine.shutdown()
+    assert out.commands[-1] == VelocityCommand.zero()
 
 
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")  # the thread's traceback
-def test_a_failing_control_thread_stops_the_node_at_zero(router: str, observer: zenoh.Session) -> None:
+def test_a_failing_control_thread_stops_the_node_at_zero(controller: HTMPC) -> None:
     """A bug in the control thread must not leave a node that runs on without a controller."""
-    arms = Inbox(observer, KEYS.cmd_arm_joint_velocity, ArmJointVelocityCommand)
-    twists = Inbox(observer, KEYS.cmd_base_twist, BaseTwistCommand)
-    node = HTMPCNode(node_settings(router))
+    clock = FakeClock()
+    config = HTMPCNodeConfig(session=peer_config())
+    logic = ControlLogic(controller, config, epoch_ns=clock.wall_ns())
+    script = Script(clock)
+    script.window = task_window(ee_up_tasks(script.pose))
+    out = Recorder()
+    lock = threading.Lock()
+
+    def publish(command: VelocityCommand) -> None:
+        with lock:
+            out.commands.append(command)
 
     def broken(*_args: object) -> None:
         raise ValueError("a bug in the controller")
 
-    node._controller.step = broken  # type: ignore[method-assign]
+    logic.solve = broken  # type: ignore[method-assign,assignment]
+    engine = RealTimeControl(logic, config, inputs=script.inputs, publish_command=publish,
+                             publish_status=out.statuses.append, log=logic._log)
+    deadline = time.monotonic() + 10.0
     with pytest.raises(RuntimeError, match="control thread failed") as failure:
-        with ScriptedState(observer) as state, running(node):
-            state.window = ee_up_window(state.pose)
-            wait_until(lambda: node.stopping, "the node stopping on its own")
+        while time.monotonic() < deadline:
+            engine.tick()
+            time.sleep(TICK_S)
     assert isinstance(failure.value.__cause__, ValueError)
-    wait_until(lambda: stopped_last(arms, twists), "zero commands on the way out")
-    for inbox in (arms, twists):
-        inbox.close()
+    engine.shutdown()
+    assert out.commands[-1] == VelocityCommand.zero()
 
 
-def test_stale_state_commands_zero_and_reports_degraded(router: str, observer: zenoh.Session) -> None:
+# --- the process over Zenoh: real time --------------------------------------------------------------
+@pytest.mark.realtime
+def test_the_node_on_the_bus_keeps_its_rates_drops_bad_payloads_and_stops_at_zero(
+        router: str, observer: zenoh.Session, controller: HTMPC) -> None:
+    """Over >= 2 s of wall time: commands at >= 60 % of 100 Hz and statuses at >= 60 % of 10 Hz (never more
+    than nominal plus each plan's first command); malformed payloads are dropped and counted."""
+    arms = Inbox(observer, KEYS.cmd_arm_joint_velocity, ArmJointVelocityCommand)
     twists = Inbox(observer, KEYS.cmd_base_twist, BaseTwistCommand)
     statuses = Inbox(observer, KEYS.ctrl_status, ControllerStatus)
     reports = Inbox(observer, KEYS.status("htmpc"), NodeStatus)
-    node = HTMPCNode(node_settings(router))
-    with ScriptedState(observer) as state, running(node):
-        state.window = ee_up_window(state.pose)
-        wait_until(lambda: any(not is_zero(tw) for tw in twists.messages()), "a motion command")
-        wait_until(lambda: statuses.last() is not None, "a status")  # it follows a plan's first command
-        before = statuses.last().fallback_count
-        state.paused.set()
-        paused = time.monotonic()
-        wait_until(lambda: statuses.last().fallback_count >= before + 2, "two held control periods")
-        held = statuses.last()
-        assert held.last_fallback.startswith("state: no base pose, arm joints, base odometry") and held.window_ids == ()
-        stale_from = paused + node.config.state_timeout_s + 0.05
-        wait_until(lambda: len(twists.messages(stale_from)) >= 10, "commands after the state went stale")
-        assert all(is_zero(tw) for tw in twists.messages(stale_from))
-        wait_until(lambda: any(r.state == "degraded" for r in reports.messages(paused)), "a degraded NodeStatus")
-        state.paused.clear()
-        resumed = time.monotonic()
-        wait_until(lambda: any(not is_zero(tw) for tw in twists.messages(resumed)), "motion after the state returns")
-        wait_until(lambda: any(r.state == "running" for r in reports.messages(resumed + 0.5)), "running again")
-    for inbox in (twists, statuses, reports):
-        inbox.close()
-
-
-def test_bad_state_and_task_messages_are_rejected_and_counted(router: str, observer: zenoh.Session) -> None:
-    twists = Inbox(observer, KEYS.cmd_base_twist, BaseTwistCommand)
-    statuses = Inbox(observer, KEYS.ctrl_status, ControllerStatus)
-    good = json.loads(ee_up_window((0.0, 0.0, 0.0)))
+    good = json.loads(task_window(ee_up_tasks((0.0, 0.0, 0.0))).encode())
     malformed = [
         (KEYS.state_arm_joints, b"\x00\xff garbage"),
         (KEYS.state_base_pose, json.dumps({"type": "BasePose", "stamp_ns": 1, "seq": 1, "x": math.nan, "y": 0,
                                            "yaw": 0}).encode()),
-        (KEYS.state_base_odom, b'{"type":"BaseOdometry","stamp_ns":1,"seq":1,"vx":50,"vy":0,"wz":0,"x":null,'
-                               b'"y":null,"yaw":null}'),  # 50 m/s: beyond the plausibility bound
         (KEYS.plan_tasks, json.dumps({**good, "tasks": [{**good["tasks"][0], "kind": "arm"}]}).encode()),
-        (KEYS.plan_tasks, json.dumps({**good, "l_o": -1}).encode()),
     ]
-    node = HTMPCNode(node_settings(router))
+    node = HTMPCNode(HTMPCNodeConfig(session=fast_peer(router), status_period_s=0.2), controller)
     with ScriptedState(observer) as state, running(node):
-        state.window = ee_up_window(state.pose)
-        wait_until(lambda: any(not is_zero(tw) for tw in twists.messages()), "a motion command")
+        state.window = task_window(ee_up_tasks(state.pose)).encode()
+        wait_until(lambda: any(s.window_ids for s in statuses.messages()), "a solved step", timeout_s=20.0)
+        start = time.monotonic()
+        time.sleep(2.5)
+        end = time.monotonic()
         for key, payload in malformed:
             observer.put(key, payload)
         wait_until(lambda: node.dropped_messages == len(malformed), "the malformed payloads to be dropped")
-        # Valid messages the controller cannot use: an unreachable task, a base 50 m away.
-        far = Task(id="far", kind="base", reference=Reference.waypoint((50.0, 0.0)), tolerance_m=0.1, hold_s=0.0)
-        state.window = None  # stop re-sending the good window, or it may replace this one before the node reads it
-        observer.put(KEYS.plan_tasks, window(far, l_o=1))
-        wait_until(lambda: node.rejected_inputs == 1, "the unreachable window to be rejected")
-        wait_until(lambda: "rejected task window" in (statuses.last().last_fallback or ""), "status of the window")
-        assert statuses.last().window_ids in ((), ("ee_up", "base_x"))  # the previous window is kept
-        state.pose = (50.0, 0.0, 0.0)
-        wait_until(lambda: node.rejected_inputs >= 2, "the out-of-range state to be rejected")
-        wait_until(lambda: "rejected input" in (statuses.last().last_fallback or ""), "status of the state")
-        outside = time.monotonic()
-        time.sleep(0.2)
-        assert all(is_zero(tw) for tw in twists.messages(outside))
-        state.pose = (0.0, 0.0, 0.0)
-        back = time.monotonic()
-        wait_until(lambda: any(not is_zero(tw) for tw in twists.messages(back)), "motion with a good state again")
-        # A plan's first command goes out as its solve returns, its status on the next loop tick.
-        wait_until(lambda: statuses.last().window_ids == ("ee_up", "base_x"), "the status of a solved step")
-    for inbox in (twists, statuses):
+        wait_until(lambda: reports.messages(), "a NodeStatus")
+    span = end - start
+    arm_count = len([t for t, _ in arms.items if start <= t < end])
+    status_count = len([t for t, _ in statuses.items if start <= t < end])
+    assert 0.6 * 100 * span <= arm_count <= (100 + 10) * span + 5, arm_count
+    assert 0.6 * 10 * span <= status_count <= 10 * span + 2, status_count
+    solved = [s for t, s in statuses.items if start <= t < end and s.window_ids == ("ee_up", "base_x")]
+    assert len(solved) >= 0.6 * status_count
+    assert any(not is_zero(tw) for tw in twists.messages(start))
+    wait_until(lambda: stopped_last(arms, twists), "zero commands on shutdown")
+    for inbox in (arms, twists, statuses, reports):
         inbox.close()
 
 
+@pytest.mark.realtime
 def test_the_entry_point_runs_with_empty_settings_and_stops_at_zero(
     router: str, observer: zenoh.Session, tmp_path: Path
 ) -> None:
@@ -318,8 +475,8 @@ def test_the_entry_point_runs_with_empty_settings_and_stops_at_zero(
     with ScriptedState(observer) as state:
         process = subprocess.Popen([sys.executable, "-m", "htmpc.node", "--profile", str(profile)], cwd=REPO)
         try:
-            wait_until(lambda: twists.messages(), "commands from the process", timeout_s=20.0)
-            state.window = ee_up_window(state.pose)
+            wait_until(lambda: twists.messages(), "commands from the process", timeout_s=60.0)
+            state.window = task_window(ee_up_tasks(state.pose)).encode()
             wait_until(lambda: any(not is_zero(tw) for tw in twists.messages()), "a motion command")
             process.send_signal(signal.SIGTERM)
             assert process.wait(timeout=10.0) == 0

@@ -11,7 +11,7 @@ import zenoh
 from helpers import ARM_HOME, Inbox, ScriptedState, fast_peer, running, wait_until
 
 from htmpc.model import RobotModel
-from htmpc.node_convert import tasks_from_window
+from htmpc.node.convert import tasks_from_window
 from htmpc.params import RobotLimits
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
