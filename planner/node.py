@@ -1,5 +1,8 @@
 """The planner process (minimal): runs a mission file and keeps the controller's task window.
 
+This module is the shell: the bus side, and the feed its runner selects (real time: the newest state at
+each tick; lockstep: each new simulated instant once). The logic is :class:`planner.logic.PlannerLogic`.
+
 Run as ``python -m planner.node --profile profiles/sim.yaml``; the ``mission`` setting names the file.
 
 Inputs:   state/base/pose (BasePose), state/arm/joints (ArmJointState), state/base/odom (BaseOdometry):
@@ -19,41 +22,24 @@ controller goes on holding it) and the progress reports the plan done.
 
 from __future__ import annotations
 
-import logging
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
 
-from htmpc.errors import ConfigError
 from htmpc.model import RobotModel
-from htmpc.references import ConstantReference, PiecewiseLinearReference
 from htmpc_stack.launch import node_main
-from htmpc_stack.lockstep import state_instant
-from htmpc_stack.messages import (
-    DURATION_BOUND_S,
-    ArmJointState,
-    BaseOdometry,
-    BasePose,
-    PlanProgress,
-    Reference,
-    Task,
-    TaskKind,
-    TaskWindow,
-)
+from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, PlanProgress, TaskWindow
 from htmpc_stack.node import Latest, Node, NodeConfig
-from htmpc_stack.state_estimate import state_vector
-from planner import window as task_window
-from planner.mission import ActiveTask, Measurement
+from htmpc_stack.runtime import Input, InstantGate, Now, state_instant
+from htmpc_stack.runtime.lockstep import POLL_S
+from planner.logic import PlannerInputs, PlannerLogic, task_message
 from planner.mission_file import load_mission
+
+__all__ = ["MISSIONS_DIR", "PlannerNode", "PlannerNodeConfig", "main", "task_message"]
 
 MISSIONS_DIR = Path(__file__).resolve().parent / "missions"
 """Where a mission given by name is found: ``<name>.yaml``."""
-NS_PER_S = 1_000_000_000
-LOCKSTEP_POLL_S = 0.05
-"""Lockstep: the loop waits this long for a new instant before it checks for shutdown again [s]."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -91,138 +77,107 @@ class PlannerNodeConfig(NodeConfig):
         return MISSIONS_DIR / f"{self.mission}.yaml"
 
 
-def task_message(active: ActiveTask, epoch_ns: int) -> Task:
-    """The bus form of an active task; its reference times [s] count from ``epoch_ns`` [ns]."""
-    ref = active.task.reference
-    if isinstance(ref, ConstantReference):
-        reference = Reference.waypoint(ref.point)
-    elif isinstance(ref, PiecewiseLinearReference):
-        start_ns = epoch_ns + round(float(ref.times[0]) * NS_PER_S)
-        t_s = tuple((ref.times - ref.times[0]).tolist())
-        reference = Reference(start_ns=start_ns, t_s=t_s, points=tuple(map(tuple, ref.points.tolist())))
-    else:
-        raise ConfigError(f"task {active.spec.name!r}: a {type(ref).__name__} cannot be sent as a task reference")
-    completion = active.spec.completion
-    return Task(id=active.spec.name, kind=cast(TaskKind, active.spec.kind), reference=reference,
-                tolerance_m=completion.tolerance, hold_s=completion.hold_time)
+class _RealTimeFeed:
+    """Real time: the newest state at every tick, on the wall clock."""
 
-
-class PlannerNode(Node):
-    """The planner node (see the module docstring)."""
-
-    waits_for_instants = True  # in lockstep, each tick serves one simulated instant (or step request)
-
-    def __init__(self, config: PlannerNodeConfig) -> None:
-        mission = load_mission(config.mission_path())
-        self._instant_ns: int | None = None  # lockstep: the simulated instant served last [ns]
-        super().__init__(config)
-        self.config: PlannerNodeConfig = config
-        self._mission = mission
-        self._robot = RobotModel()
-        self._epoch_ns = 0 if config.lockstep else self.now_ns()
-        keys = self.keys
-        self._inputs = threading.Condition()  # lockstep: input arrivals wake the loop
-        wake = self._on_input if config.lockstep else None
-        self._pose = self.subscribe(keys.state_base_pose, BasePose, wake)
-        self._arm = self.subscribe(keys.state_arm_joints, ArmJointState, wake)
-        self._odom = self.subscribe(keys.state_base_odom, BaseOdometry, wake)
-
-        self._window_out = self.publisher(keys.plan_tasks, TaskWindow)
-        self._progress_out = self.publisher(keys.plan_progress, PlanProgress)
-        self._window: task_window.TaskWindow | None = None
-        self._held_s = 0.0
-        self._started_at = 0.0
-        self._finished_at: float | None = None
-        self._last_t = 0.0
-        self._stale: str | None = None
-        self.log.info("mission %r from %s: %d tasks, window L=%d", mission.name, config.mission_path(),
-                      len(mission), mission.window_size)
-
-    def degraded(self) -> bool:
-        """A state input is missing or stale."""
-        return self._stale is not None
+    def __init__(self, pose: Latest[BasePose], arm: Latest[ArmJointState], odom: Latest[BaseOdometry]) -> None:
+        self._pose, self._arm, self._odom = pose, arm, odom
 
     def now_ns(self) -> int:
-        """Stack clock: the instant served in lockstep (0 before the first), wall time otherwise [ns]."""
-        if self.config.lockstep:
-            return self._instant_ns or 0
         return time.time_ns()
 
-    def step(self) -> None:
-        if self.config.lockstep and not self._await_instant():
-            return
-        self._last_t = t = max(self._last_t, (self.now_ns() - self._epoch_ns) / NS_PER_S)
-        m = self._measure(t)
-        if m is not None:
-            self._advance(m)
-        if self._window is not None:
-            self._window_out.publish(l_o=self._window.head,
-                                     tasks=tuple(task_message(a, self._epoch_ns) for a in self._window.active))
-        self._publish_progress(t)
+    def on_input(self, _message: object) -> None:
+        """Arrivals wake nothing: the tick is paced."""
 
-    # ----------------------------------------------------------------------------------------------
-    def _on_input(self, _message: object) -> None:
-        """Zenoh thread (lockstep): wake the loop waiting for an instant's inputs."""
-        with self._inputs:
-            self._inputs.notify_all()
+    def next(self) -> tuple[PlannerInputs, Now] | None:
+        return PlannerInputs(self._pose.snapshot(), self._arm.snapshot(), self._odom.snapshot()), Now(
+            time.monotonic(), time.time_ns())
 
-    def _await_instant(self) -> bool:
-        """Lockstep: wait (briefly) for a new instant whose inputs are all in; True once it is the clock."""
+
+class _LockstepFeed:
+    """Lockstep: each new instant whose arm joint state and odometry are stamped t and whose base pose was
+    transmitted at t, once, on simulated time."""
+
+    def __init__(self, pose: Latest[BasePose], arm: Latest[ArmJointState], odom: Latest[BaseOdometry],
+                 gate: InstantGate) -> None:
+        self._pose, self._arm, self._odom, self._gate = pose, arm, odom, gate
+        self._instant_ns: int | None = None  # the simulated instant served last [ns]
+
+    def now_ns(self) -> int:
+        return self._instant_ns or 0
+
+    def on_input(self, message: object) -> None:
+        self._gate.notify(message)
+
+    def next(self) -> tuple[PlannerInputs, Now] | None:
+        """Wait (briefly) for a new instant whose inputs are all in; None if none came."""
         def complete() -> int | None:
             instant_ns = state_instant(self._arm.get(), self._odom.get(), self._pose.get())
             if instant_ns is None or (self._instant_ns is not None and instant_ns <= self._instant_ns):
                 return None
             return instant_ns
 
-        with self._inputs:
-            if not self._inputs.wait_for(lambda: complete() is not None, timeout=LOCKSTEP_POLL_S):
-                return False
-            self._instant_ns = complete()
-        return True
-
-    def _measure(self, t: float) -> Measurement | None:
-        """The measurement at ``t`` [s] from the newest state, or None if an input is missing or stale."""
-        limit = self.config.state_timeout_s
-        inputs: dict[str, Latest[Any]] = {"base pose": self._pose, "arm joints": self._arm, "base odometry": self._odom}
-        stale = [name for name, inbox in inputs.items()
-                 if inbox.get() is None or (not self.config.lockstep and inbox.age_s() > limit)]
-        pose, arm, odom = self._pose.get(), self._arm.get(), self._odom.get()
-        if stale or pose is None or arm is None or odom is None:
-            starting = all(inputs[name].received == 0 for name in stale)
-            names = ", ".join(stale)
-            reason = f"waiting for the first {names}" if starting else f"no {names} within {limit} s"
-            if reason != self._stale:
-                self.log.log(logging.INFO if starting else logging.WARNING, "%s: mission paused", reason)
-            self._stale = reason
+        if not self._gate.wait(lambda: complete() is not None, POLL_S):
             return None
-        if self._stale is not None:
-            self.log.info("state is fresh: mission running")
-            self._stale = None
-        return Measurement.from_state(t, state_vector(pose, arm, odom), self._robot)
+        self._instant_ns = complete()
+        inputs = PlannerInputs(Input.current(self._pose.get()), Input.current(self._arm.get()),
+                               Input.current(self._odom.get()))
+        return inputs, Now(0.0, self.now_ns())
 
-    def _advance(self, m: Measurement) -> None:
-        """Start the mission at the first measurement, then check and advance its window."""
-        if self._window is None:
-            self._window, self._started_at = task_window.TaskWindow(self._mission, m), m.t
-            return
-        if self._window.finished:
-            return
-        status = self._window.update(m)
-        self._held_s = status.hold_elapsed
-        if status.finished:
-            self._finished_at = m.t
-            self.log.info("mission %r done in %.2f s", self._mission.name, m.t - self._started_at)
 
-    def _publish_progress(self, t: float) -> None:
-        window, n = self._window, len(self._mission)
-        if window is None:
-            l_o, task_id, elapsed = 0, self._mission.tasks[0].name, 0.0
-        elif self._finished_at is not None:
-            l_o, task_id, elapsed = n, None, self._finished_at - self._started_at
-        else:
-            l_o, task_id, elapsed = window.head, window.active[0].spec.name, t - self._started_at
-        self._progress_out.publish(l_o=l_o, n_tasks=n, task_id=task_id, held_s=min(self._held_s, DURATION_BOUND_S),
-                                   elapsed_s=min(elapsed, DURATION_BOUND_S))
+class PlannerNode(Node):
+    """The planner node (see the module docstring)."""
+
+    waits_for_instants = True  # in lockstep, each tick serves one simulated instant
+
+    def __init__(self, config: PlannerNodeConfig) -> None:
+        mission = load_mission(config.mission_path())
+        self._feed: _RealTimeFeed | _LockstepFeed | None = None
+        super().__init__(config)
+        self.config: PlannerNodeConfig = config
+        keys = self.keys
+        self._pose = self.subscribe(keys.state_base_pose, BasePose, self._on_input)
+        self._arm = self.subscribe(keys.state_arm_joints, ArmJointState, self._on_input)
+        self._odom = self.subscribe(keys.state_base_odom, BaseOdometry, self._on_input)
+        self._window_out = self.publisher(keys.plan_tasks, TaskWindow)
+        self._progress_out = self.publisher(keys.plan_progress, PlanProgress)
+        pose, arm, odom = self._pose, self._arm, self._odom
+        epoch_ns = self.runner.select(realtime=time.time_ns, lockstep=lambda: 0)
+        self.logic = PlannerLogic(mission, RobotModel(), epoch_ns=epoch_ns, state_timeout_s=config.state_timeout_s,
+                                  log=self.log)
+
+        def realtime() -> _RealTimeFeed | _LockstepFeed:
+            return _RealTimeFeed(pose, arm, odom)
+
+        def lockstep() -> _RealTimeFeed | _LockstepFeed:
+            return _LockstepFeed(pose, arm, odom, InstantGate(lambda: self.stopping))
+
+        self._feed = self.runner.select(realtime=realtime, lockstep=lockstep)
+        self.log.info("mission %r from %s: %d tasks, window L=%d", mission.name, config.mission_path(),
+                      len(mission), mission.window_size)
+
+    def degraded(self) -> bool:
+        """A state input is missing or stale."""
+        return self.logic.degraded()
+
+    def now_ns(self) -> int:
+        """Stack clock: the instant served in lockstep (0 before the first), wall time otherwise [ns]."""
+        return time.time_ns() if self._feed is None else self._feed.now_ns()
+
+    def step(self) -> None:
+        fed = None if self._feed is None else self._feed.next()
+        if fed is None:
+            return
+        output = self.logic.tick(*fed)
+        if output.window is not None:
+            self._window_out.publish(l_o=output.window.l_o, tasks=output.window.tasks)
+        p = output.progress
+        self._progress_out.publish(l_o=p.l_o, n_tasks=p.n_tasks, task_id=p.task_id, held_s=p.held_s,
+                                   elapsed_s=p.elapsed_s)
+
+    def _on_input(self, message: object) -> None:
+        if self._feed is not None:
+            self._feed.on_input(message)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""Mission files and the planner node over real Zenoh (router on a free loopback port, scripted state)."""
+"""Mission files, the planner's logic on a fake clock, and the planner node over Zenoh (``realtime``)."""
 
 from __future__ import annotations
 
@@ -14,16 +14,14 @@ from htmpc.model import RobotModel
 from htmpc.node.convert import tasks_from_window
 from htmpc.params import RobotLimits
 from htmpc_stack.keys import Keys
-from htmpc_stack.messages import (
-    NodeStatus,
-    PlanProgress,
-    TaskWindow,
-)
+from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, NodeStatus, PlanProgress, TaskWindow
+from htmpc_stack.runtime import FakeClock, Input, Now
 from htmpc_stack.zconfig import peer_config
 from planner.architectures import HierarchicalTaskArchitecture
+from planner.logic import PlannerInputs, PlannerLogic, PlannerOutput, task_message
 from planner.mission import BaseLine, EETarget, Measurement
 from planner.mission_file import MissionFileError, load_mission, parse_mission
-from planner.node import MISSIONS_DIR, PlannerNode, PlannerNodeConfig, main, task_message
+from planner.node import MISSIONS_DIR, PlannerNode, PlannerNodeConfig, main
 from planner.scenarios import DELIVERY_EE_TARGETS
 from planner.window import TaskWindow as Tracker
 
@@ -117,15 +115,13 @@ def test_task_messages_carry_the_reference_on_the_stack_clock() -> None:
     np.testing.assert_allclose(ee.reference.at(0.0), [1.5, 0.0, 0.8])
 
 
-# --- the node over Zenoh ---------------------------------------------------------------------------
-
-
+# --- the logic, deterministic ------------------------------------------------------------------------
 HOLD_S = 0.4
+TICK_S = 0.05
+"""The planner's period at the default 20 Hz [s]."""
 
 
-def test_the_window_advances_on_completion_and_the_plan_finishes(
-    router: str, observer: zenoh.Session, tmp_path: Path
-) -> None:
+def three_task_mission(tmp_path: Path) -> Path:
     # The EE target is where the home arm puts the EE with the base at (1, 0).
     ee_target = ROBOT.ee_position(np.array([1.0, 0.0, 0.0, *ARM_HOME])).round(4).tolist()
     path = tmp_path / "mission.yaml"
@@ -135,38 +131,91 @@ def test_the_window_advances_on_completion_and_the_plan_finishes(
         f"  - {{kind: ee_target, name: serve_a, position: {ee_target}, tolerance: 0.02, hold: {HOLD_S}}}\n"
         "  - {kind: base_line, name: home, position: [0.0, 0.0], speed: 0.5, tolerance: 0.3}\n"
     )
+    return path
+
+
+class Planner:
+    """The planner's logic on a fake clock, fed a scripted state at 20 Hz."""
+
+    def __init__(self, path: Path) -> None:
+        self.clock = FakeClock()
+        self.logic = PlannerLogic(load_mission(path), ROBOT, epoch_ns=self.clock.wall_ns(), state_timeout_s=0.5)
+        self.pose = (0.0, 0.0, 0.0)
+        self.paused_at: float | None = None
+        self.outputs: list[tuple[float, PlannerOutput]] = []  # (monotonic time [s], output)
+
+    def inputs(self) -> PlannerInputs:
+        stamp = self.clock.wall_ns()
+        age = 0.0 if self.paused_at is None else self.clock.monotonic_s() - self.paused_at
+        x, y, yaw = self.pose
+        return PlannerInputs(
+            Input(BasePose(stamp_ns=stamp, seq=0, x=x, y=y, yaw=yaw), age, 1),
+            Input(ArmJointState(stamp_ns=stamp, seq=0, q=ARM_HOME, qd=(0.0,) * 6), age, 1),
+            Input(BaseOdometry(stamp_ns=stamp, seq=0, vx=0.0, vy=0.0, wz=0.0, x=None, y=None, yaw=None), age, 1))
+
+    def run(self, seconds: float) -> PlannerOutput:
+        for _ in range(round(seconds / TICK_S)):
+            self.outputs.append((self.clock.monotonic_s(), self.logic.tick(self.inputs(), Now.of(self.clock))))
+            self.clock.advance(TICK_S)
+        return self.outputs[-1][1]
+
+    def ids(self) -> list[str]:
+        window = self.outputs[-1][1].window
+        return [task.id for task in window.tasks] if window is not None else []
+
+
+def test_the_window_advances_on_completion_and_the_plan_finishes(tmp_path: Path) -> None:
+    planner = Planner(three_task_mission(tmp_path))
+    out = planner.run(TICK_S)
+    assert planner.ids() == ["to_a", "serve_a"] and out.window is not None and out.window.l_o == 0
+    assert out.progress.task_id == "to_a" and out.progress.l_o == 0
+    line = out.window.tasks[0].reference  # anchored where the base is: from (0, 0) at 0.5 m/s
+    assert line.points == ((0.0, 0.0), (1.0, 0.0)) and line.t_s == pytest.approx((0.0, 2.0))
+    planner.pose = (0.8, 0.0, 0.0)  # base within 0.3 m; the EE 0.2 m short of its target
+    out = planner.run(0.1)
+    assert planner.ids() == ["serve_a", "home"] and out.window is not None and out.window.l_o == out.progress.l_o == 1
+    planner.run(0.3)
+    assert planner.ids() == ["serve_a", "home"]  # the EE task waits for its target
+    planner.pose = (1.0, 0.0, 0.0)
+    reached = planner.clock.monotonic_s()
+    planner.run(1.0)
+    completed = min(t for t, o in planner.outputs if o.progress.l_o == 2)
+    assert completed - reached >= HOLD_S - 1e-9
+    assert max(o.progress.held_s for t, o in planner.outputs if t >= reached and o.progress.l_o == 1) >= HOLD_S - TICK_S
+    assert planner.ids() == ["home"] and planner.outputs[-1][1].window.l_o == 2  # type: ignore[union-attr]
+    planner.pose = (0.1, 0.0, 0.0)
+    done = planner.run(0.1).progress
+    assert (done.l_o, done.n_tasks, done.task_id) == (3, 3, None) and done.elapsed_s > HOLD_S
+    assert planner.run(0.2).progress.elapsed_s == done.elapsed_s  # the mission's duration, frozen
+    assert planner.ids() == ["home"]  # the controller goes on holding the last task
+    assert not planner.logic.degraded()
+    planner.paused_at = planner.clock.monotonic_s()
+    planner.run(0.6)
+    assert planner.logic.degraded()  # state older than state_timeout_s
+
+
+def test_without_state_the_mission_waits_and_progress_names_the_first_task(tmp_path: Path) -> None:
+    planner = Planner(three_task_mission(tmp_path))
+    out = planner.logic.tick(PlannerInputs(Input(), Input(), Input()), Now.of(planner.clock))
+    assert out.window is None and (out.progress.l_o, out.progress.task_id) == (0, "to_a")
+    assert planner.logic.degraded()
+
+
+# --- the node over Zenoh: real time --------------------------------------------------------------------
+@pytest.mark.realtime
+def test_the_node_publishes_the_window_and_reports_stale_state(
+    router: str, observer: zenoh.Session, tmp_path: Path
+) -> None:
     windows = Inbox(observer, KEYS.plan_tasks, TaskWindow)
     progress = Inbox(observer, KEYS.plan_progress, PlanProgress)
     reports = Inbox(observer, KEYS.status("planner"), NodeStatus)
+    path = three_task_mission(tmp_path)
     node = PlannerNode(PlannerNodeConfig(mission=str(path), session=fast_peer(router), status_period_s=0.2))
-
-    def ids() -> list[str]:
-        window = windows.last()
-        return [task.id for task in window.tasks] if window is not None else []
-
     with ScriptedState(observer) as state, running(node):
-        wait_until(lambda: ids() == ["to_a", "serve_a"] and progress.last(), "the first window of L = 2 tasks")
-        assert windows.last().l_o == 0 and progress.last().task_id == "to_a" and not progress.last().done
-        line = windows.last().tasks[0].reference  # anchored where the base is: from (0, 0) at 0.5 m/s
-        assert line.points == ((0.0, 0.0), (1.0, 0.0)) and line.t_s == pytest.approx((0.0, 2.0))
-        state.pose = (0.8, 0.0, 0.0)  # base within 0.3 m; the EE 0.2 m short of its target
-        wait_until(lambda: ids() == ["serve_a", "home"] and windows.last().l_o == progress.last().l_o == 1,
-                   "the window to advance past the base task")
-        time.sleep(0.3)
-        assert ids() == ["serve_a", "home"]  # the EE task waits for its target
-        state.pose = (1.0, 0.0, 0.0)
-        reached = time.monotonic()
-        wait_until(lambda: progress.last().l_o == 2, "the EE task to complete")
-        assert time.monotonic() - reached >= HOLD_S - 0.01
-        assert max(p.held_s for p in progress.messages(reached) if p.l_o == 1) >= HOLD_S - 0.1
-        wait_until(lambda: ids() == ["home"] and windows.last().l_o == 2, "the last task alone in the window")
-        state.pose = (0.1, 0.0, 0.0)
-        wait_until(lambda: progress.last().done, "the plan to finish")
-        done = progress.last()
-        assert (done.l_o, done.n_tasks, done.task_id) == (3, 3, None) and done.elapsed_s > HOLD_S
-        time.sleep(0.2)
-        assert progress.last().elapsed_s == done.elapsed_s  # the mission's duration, frozen
-        assert ids() == ["home"]  # the controller goes on holding the last task
+        wait_until(lambda: windows.last() is not None and progress.last() is not None, "the first window")
+        assert [task.id for task in windows.last().tasks] == ["to_a", "serve_a"]
+        state.pose = (0.8, 0.0, 0.0)
+        wait_until(lambda: windows.last().l_o == 1, "the window to advance past the base task")
         state.paused.set()
         paused = time.monotonic()
         wait_until(lambda: any(r.state == "degraded" for r in reports.messages(paused + 0.5)), "a degraded status")
