@@ -1,4 +1,7 @@
-"""The process structure every velocity-controlled driver shares, whatever its backend.
+"""The process shell every velocity-controlled driver shares, whatever its backend.
+
+The decisions (watchdog, limiter, decimation, silence) are :class:`drivers.logic.DriverLogic`; this shell
+holds the bus side and the backend, and the command path its runner selects (real time or lockstep).
 
 Real time (default). Each tick: take the newest stack command if the watchdog finds it fresh, else
 decelerate; shape it with the limiter; send it to the backend. Readings of a backend that announces
@@ -24,7 +27,6 @@ fail validation (implausible values) are counted and not published.
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from abc import ABC, abstractmethod
@@ -37,24 +39,96 @@ from numpy.typing import NDArray
 from drivers.axis_limits import AxisLimits
 from drivers.backend import StampedReading, VelocityBackend
 from drivers.config import DriverConfig
-from drivers.decimator import StampDecimator
-from drivers.errors import DriverError
 from drivers.limiter import VelocityLimiter
+from drivers.logic import BACKEND_SILENT_S, MAX_TICK_GAP_PERIODS, DriverLogic, Send
 from drivers.watchdog import CommandWatchdog
 from htmpc_stack.messages import Message, MessageError
 from htmpc_stack.node import Node
+
+__all__ = ["BACKEND_SILENT_S", "MAX_TICK_GAP_PERIODS", "VelocityDriver"]
 
 C = TypeVar("C", bound=Message)
 """The stack command message the driver executes."""
 R = TypeVar("R", bound=StampedReading)
 """The backend's reading type."""
 
-NS_PER_S = 1_000_000_000
-BACKEND_SILENT_S = 1.0
-"""A backend without a new reading for this long is reported (log, ``degraded`` status) [s]."""
-MAX_TICK_GAP_PERIODS = 2.0
-"""The limiter's time step (measured since the previous send; in lockstep, between command stamps) is capped
-at this many periods."""
+
+class _RealTimeCommands:
+    """Real time: the command is read and sent at each tick; readings decimated; shutdown ramps to rest."""
+
+    every_reading = False
+
+    def __init__(self, driver: VelocityDriver) -> None:
+        self._driver = driver
+
+    def on_command(self, command: Message) -> None:
+        """Arrivals are only stored: the tick sends."""
+
+    def start(self) -> None:
+        """Nothing waits to be forwarded."""
+
+    def tick(self, now_s: float) -> None:
+        d = self._driver
+        with d._command_lock:
+            d._send(d.logic.tick(d.commands.snapshot(), now_s))
+
+    def shutdown(self) -> None:
+        """Decelerate within the limits, one send per nominal period, then command zero."""
+        d = self._driver
+        with d._command_lock:
+            *ramp, zero = d.logic.stop_ramp()
+        for send in ramp:
+            time.sleep(d.logic.period_s)
+            with d._command_lock:
+                d._send(send)
+        with d._command_lock:
+            d._send(zero)
+
+
+class _LockstepCommands:
+    """Lockstep: each command is forwarded as it arrives (stamps, no watchdog); every reading is published;
+    shutdown commands zero once."""
+
+    every_reading = True
+
+    def __init__(self, driver: VelocityDriver) -> None:
+        self._driver = driver
+        self._forwarding = False
+
+    def on_command(self, command: Message) -> None:
+        """On Zenoh's thread: forward the command now; never raises."""
+        d = self._driver
+        try:
+            with d._command_lock:
+                if self._forwarding:
+                    self._forward(command)
+        except Exception:  # Zenoh's thread lives on; the command is not forwarded
+            d.log.exception("command %d not forwarded", command.seq)
+
+    def start(self) -> None:
+        """First tick: forward on arrival from now on, and a command that came before."""
+        d = self._driver
+        with d._command_lock:
+            self._forwarding = True
+            command = d.commands.get()
+            if command is not None:
+                self._forward(command)
+
+    def tick(self, now_s: float) -> None:
+        """Commands are forwarded on arrival."""
+
+    def shutdown(self) -> None:
+        d = self._driver
+        with d._command_lock:
+            self._forwarding = False
+            with d._reading_lock:
+                send = d.logic.zero_once()
+            d._send(send)
+
+    def _forward(self, command: Message) -> None:
+        send = self._driver.logic.forward(command)
+        if send is not None:
+            self._driver._send(send)
 
 
 class VelocityDriver(Node, ABC, Generic[C, R]):
@@ -78,32 +152,39 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         make_backend: Callable[[Node], VelocityBackend[R]],
     ) -> None:
         super().__init__(config)
-        self.limiter = VelocityLimiter(limits)
-        self.watchdog = CommandWatchdog(config.watchdog_s, what=f"{command_type.__name__} on {command_key}")
-        self._lockstep = config.lockstep
-        self._period_s = 1.0 / config.rate_hz
-        self._last_send_s = time.monotonic()
+        self.logic: DriverLogic[C] = DriverLogic(
+            limits, rate_hz=config.rate_hz, watchdog_s=config.watchdog_s,
+            what=f"{command_type.__name__} on {command_key}", command_velocity=self.command_velocity,
+            backend=config.backend, start_s=time.monotonic(), log=self.log)
         self._started = False  # loop thread only: the first tick has enabled forwarding on arrival
         # The command path (limiter, backend.send): the loop thread, and in lockstep the command hook.
         self._command_lock = threading.Lock()
-        self._forwarding = False
-        self._forwarded: C | None = None  # lockstep: the command forwarded last
         # The reading path (bookkeeping, publication): the backend's thread and the loop thread.
         self._reading_lock = threading.Lock()
         self._publishing = False
-        self._decimator = StampDecimator(round(NS_PER_S / config.rate_hz))
-        self._last_stamp_ns = 0  # of the reading seen last
-        self._last_reading_s = time.monotonic()
-        self._backend_silent = False
-        self._rejected_readings = 0
-        on_command = self._on_command if self._lockstep else None
-        self.commands = self.subscribe(command_key, command_type, on_message=on_command)
+
+        def realtime() -> _RealTimeCommands | _LockstepCommands:
+            return _RealTimeCommands(self)
+
+        def lockstep() -> _RealTimeCommands | _LockstepCommands:
+            return _LockstepCommands(self)
+
+        self._commands_path = self.runner.select(realtime=realtime, lockstep=lockstep)
+        self.commands = self.subscribe(command_key, command_type, on_message=self._commands_path.on_command)
         try:
             self.backend = make_backend(self)
         except BaseException:
             self.close()
             raise
         self.backend.on_reading(self._on_reading)
+
+    @property
+    def limiter(self) -> VelocityLimiter:
+        return self.logic.limiter
+
+    @property
+    def watchdog(self) -> CommandWatchdog:
+        return self.logic.watchdog
 
     @abstractmethod
     def command_velocity(self, command: C) -> NDArray[np.float64]:
@@ -121,132 +202,50 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
     def rejected_readings(self) -> int:
         """Backend readings not published because they failed validation (implausible values)."""
         with self._reading_lock:
-            return self._rejected_readings
+            return self.logic.rejected_readings
 
     def step(self) -> None:
         now_s = time.monotonic()
         if not self._started:
-            self._start_forwarding()
-        if not self._lockstep:
-            self._send_command(now_s)
+            self._started = True
+            with self._reading_lock:
+                self._publishing = True
+            self._commands_path.start()
+        self._commands_path.tick(now_s)
         if self.backend.announces_readings:
-            self._check_silence(now_s)
+            with self._reading_lock:
+                self.logic.check_silence(now_s)
         else:
             self._publish_newest_reading(now_s)
 
     def degraded(self) -> bool:
         """Degraded while the backend is silent."""
         with self._reading_lock:
-            return self._backend_silent
+            return self.logic.degraded()
 
     def on_shutdown(self) -> None:
         """Stop the robot (real time: ramp to rest, then zero; lockstep: zero once), then close the backend."""
         if not hasattr(self, "backend"):
             return  # the backend failed to start: there is nothing to stop
         try:
-            if self._lockstep:
-                self._command_zero_once()
-            else:
-                self._decelerate_to_rest()
+            self._commands_path.shutdown()
         finally:
             with self._reading_lock:
                 self._publishing = False
             self.backend.close()  # outside the lock: closing may wait for the backend's thread
 
-    # Commands.
-    def _start_forwarding(self) -> None:
-        """First tick: forward on arrival from now on; in lockstep, forward a command that came before."""
-        self._started = True
-        with self._reading_lock:
-            self._publishing = True
-        with self._command_lock:
-            self._forwarding = True
-            command = self.commands.get()
-            if self._lockstep and command is not None:
-                self._forward(command)
+    # ----------------------------------------------------------------------------------------------
+    def _send(self, send: Send) -> None:
+        """Hand ``send`` to the backend (command lock held)."""
+        self.backend.send(send.velocity, stamp_ns=send.stamp_ns, source_stamp_ns=send.source_stamp_ns)
 
-    def _send_command(self, now_s: float) -> None:
-        """Real time, each tick: the fresh command limited over the time since the previous send, or decelerate."""
-        dt_s = min(now_s - self._last_send_s, MAX_TICK_GAP_PERIODS * self._period_s)
-        self._last_send_s = now_s
-        command = self.commands.get()
-        if command is not None and self.watchdog.fresh(self.commands.age_s()):
-            velocity = self.limiter.limit(self.command_velocity(command), dt_s)
-            source_stamp_ns = _source_stamp_ns(command)
-        else:
-            velocity = self.limiter.decelerate(dt_s)
-            source_stamp_ns = 0
-        with self._command_lock:
-            self.backend.send(velocity, source_stamp_ns=source_stamp_ns)
-
-    def _on_command(self, command: C) -> None:
-        """Lockstep, on Zenoh's thread: forward the command now; never raises."""
-        try:
-            with self._command_lock:
-                if self._forwarding:
-                    self._forward(command)
-        except Exception:  # Zenoh's thread lives on; the command is not forwarded
-            self.log.exception("command %d not forwarded", command.seq)
-
-    def _forward(self, command: C) -> None:
-        """Lockstep: limit ``command`` over the stamp step since the previous one; send it with its stamps."""
-        if command is self._forwarded:
-            return
-        dt_s = self._stamp_step_s(command.stamp_ns)
-        try:
-            # No simulated time between the two stamps: the output cannot change.
-            velocity = self.limiter.limit(self.command_velocity(command), dt_s) if dt_s > 0.0 else self.limiter.output
-        except DriverError as error:
-            self.log.warning("command %d not forwarded: %s", command.seq, error)
-            return
-        self._forwarded = command
-        self.backend.send(velocity, stamp_ns=command.stamp_ns, source_stamp_ns=_source_stamp_ns(command))
-
-    def _stamp_step_s(self, stamp_ns: int) -> float:
-        """Lockstep limiter step [s]: simulated time since the previous forwarded command (first: one period),
-        within [0, MAX_TICK_GAP_PERIODS periods]."""
-        if self._forwarded is None:
-            return self._period_s
-        dt_s = (stamp_ns - self._forwarded.stamp_ns) / NS_PER_S
-        return min(max(dt_s, 0.0), MAX_TICK_GAP_PERIODS * self._period_s)
-
-    def _decelerate_to_rest(self) -> None:
-        """Real-time shutdown: decelerate within the limits (bounded by the stop time), then command zero."""
-        # A bounded number of nominal periods reaches rest whatever the machine load (a wall-clock
-        # deadline would cut the ramp short, and the last step would then exceed the limits).
-        steps = math.ceil(self.limiter.limits.stop_time_s(self.limiter.output) / self._period_s) + 1
-        if not self.limiter.at_rest():
-            self.log.info("stopping: decelerating from %s", self.limiter.output)
-        for _ in range(steps):
-            if self.limiter.at_rest():
-                break
-            time.sleep(self._period_s)
-            with self._command_lock:
-                self.backend.send(self.limiter.decelerate(self._period_s))
-        with self._command_lock:
-            self.backend.send(np.zeros(self.limiter.limits.size))
-
-    def _command_zero_once(self) -> None:
-        """Lockstep shutdown: stop forwarding; command zero from the latest simulated time the driver has seen."""
-        with self._command_lock:
-            self._forwarding = False
-            with self._reading_lock:
-                stamp_ns = self._last_stamp_ns
-            if self._forwarded is not None:
-                stamp_ns = max(stamp_ns, self._forwarded.stamp_ns)
-            if not self.limiter.at_rest():
-                self.log.info("stopping: commanding zero from %s", self.limiter.output)
-            self.backend.send(np.zeros(self.limiter.limits.size), stamp_ns=stamp_ns)
-
-    # Readings.
     def _on_reading(self, reading: R) -> None:
         """An announced reading, on the backend's thread: publish it now (real time: if the decimator picks it)."""
         try:
             with self._reading_lock:
                 if not self._publishing:
                     return
-                self._reading_arrived(reading, time.monotonic())
-                if self._lockstep or self._decimator.pick(reading.stamp_ns):
+                if self.logic.reading(reading.stamp_ns, time.monotonic(), every=self._commands_path.every_reading):
                     self._publish(reading)
         except Exception:  # the backend's thread lives on; the reading is not published
             self.log.exception("reading stamped %d not published", reading.stamp_ns)
@@ -256,40 +255,14 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         with self._reading_lock:
             reading = self.backend.read()
             if reading is None:
-                self._check_silence_locked(now_s)
+                self.logic.check_silence(now_s)
                 return
-            self._reading_arrived(reading, now_s)
+            self.logic.reading(reading.stamp_ns, now_s, every=True)
             self._publish(reading)
 
-    def _check_silence(self, now_s: float) -> None:
-        with self._reading_lock:
-            self._check_silence_locked(now_s)
-
-    def _check_silence_locked(self, now_s: float) -> None:
-        """Report the backend silent once it has had no reading for BACKEND_SILENT_S (reading lock held)."""
-        if not self._backend_silent and now_s - self._last_reading_s > BACKEND_SILENT_S:
-            self._backend_silent = True
-            self.log.warning("no reading from the %s backend for %.1f s", self.config.backend, BACKEND_SILENT_S)
-
-    def _reading_arrived(self, reading: R, now_s: float) -> None:
-        """Bookkeeping of every reading, published or not (reading lock held)."""
-        self._last_reading_s = now_s
-        self._last_stamp_ns = reading.stamp_ns
-        if self._backend_silent:
-            self._backend_silent = False
-            self.log.info("the %s backend is reading again", self.config.backend)
-
     def _publish(self, reading: R) -> None:
-        """Publish ``reading``; an implausible one is counted and logged, never a flood (reading lock held)."""
+        """Publish ``reading``; an implausible one is counted and logged (reading lock held)."""
         try:
             self.publish_reading(reading)
         except MessageError as error:
-            self._rejected_readings += 1
-            if math.log2(self._rejected_readings).is_integer():  # 1st, 2nd, 4th, ...: never a flood
-                self.log.warning("implausible reading not published (%d so far): %s", self._rejected_readings, error)
-
-
-def _source_stamp_ns(command: Message) -> int:
-    """The provenance a stack command carries (``source_stamp_ns``), 0 for a type without it."""
-    stamp = getattr(command, "source_stamp_ns", 0)
-    return stamp if isinstance(stamp, int) else 0
+            self.logic.reading_rejected(error)

@@ -1,0 +1,174 @@
+"""The logic every velocity-controlled driver shares: commands in, limited velocities out; readings chosen.
+
+No bus, no clock, no threads: each call gets the time it runs at; the shell
+(:class:`drivers.velocity_driver.VelocityDriver`) serialises the calls and talks to the bus and the backend.
+
+Real time, each tick (:meth:`DriverLogic.tick`): the newest stack command if the watchdog finds it fresh,
+limited over the time since the previous send (capped at ``MAX_TICK_GAP_PERIODS`` periods), else a
+deceleration. Lockstep (:meth:`DriverLogic.forward`): each command as it arrives, limited over the time
+between its stamp and the previous command's, sent with the command's own stamps. Readings
+(:meth:`DriverLogic.reading`): published if the stamp decimator picks them (lockstep: every one); a
+backend silent for ``BACKEND_SILENT_S`` is reported. Shutdown: :meth:`DriverLogic.stop_ramp` (real time)
+or :meth:`DriverLogic.zero_once` (lockstep).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drivers.axis_limits import AxisLimits
+from drivers.decimator import StampDecimator
+from drivers.errors import DriverError
+from drivers.limiter import VelocityLimiter
+from drivers.watchdog import CommandWatchdog
+from htmpc_stack.messages import Message
+from htmpc_stack.runtime import Input
+
+C = TypeVar("C", bound=Message)
+"""The stack command message the driver executes."""
+
+NS_PER_S = 1_000_000_000
+BACKEND_SILENT_S = 1.0
+"""A backend without a new reading for this long is reported (log, ``degraded`` status) [s]."""
+MAX_TICK_GAP_PERIODS = 2.0
+"""The limiter's time step (measured since the previous send; in lockstep, between command stamps) is capped
+at this many periods."""
+
+
+@dataclass(frozen=True)
+class Send:
+    """One velocity for the backend: ``stamp_ns`` [ns] the time it is for (None: now), ``source_stamp_ns`` the
+    stack command's provenance (0: none)."""
+
+    velocity: NDArray[np.float64]
+    stamp_ns: int | None = None
+    source_stamp_ns: int = 0
+
+
+def source_stamp_ns(command: Message) -> int:
+    """The provenance a stack command carries (``source_stamp_ns``), 0 for a type without it."""
+    stamp = getattr(command, "source_stamp_ns", 0)
+    return stamp if isinstance(stamp, int) else 0
+
+
+class DriverLogic(Generic[C]):
+    """Watchdog, limiter and reading bookkeeping of one driver (see the module docstring).
+
+    ``command_velocity`` turns a (valid) command into the velocity vector it asks for; ``start_s`` [s,
+    monotonic] is when the driver started (its first send and its silence watch count from it).
+    """
+
+    def __init__(self, limits: AxisLimits, *, rate_hz: float, watchdog_s: float, what: str,
+                 command_velocity: Callable[[C], NDArray[np.float64]], backend: str, start_s: float,
+                 log: logging.Logger | None = None) -> None:
+        self.limiter = VelocityLimiter(limits)
+        self.watchdog = CommandWatchdog(watchdog_s, what=what)
+        self.period_s = 1.0 / rate_hz
+        self._command_velocity = command_velocity
+        self._backend = backend
+        self._log = log or logging.getLogger(__name__)
+        self._last_send_s = start_s
+        self._forwarded: C | None = None  # lockstep: the command forwarded last
+        self._decimator = StampDecimator(round(NS_PER_S / rate_hz))
+        self._last_stamp_ns = 0  # of the reading seen last
+        self._last_reading_s = start_s
+        self._silent = False
+        self._rejected_readings = 0
+
+    # Commands. -------------------------------------------------------------------------------------
+    def tick(self, command: Input[C], now_s: float) -> Send:
+        """Real time, each tick at ``now_s`` [s]: the fresh command limited over the time since the previous
+        send, or a deceleration."""
+        dt_s = min(now_s - self._last_send_s, MAX_TICK_GAP_PERIODS * self.period_s)
+        self._last_send_s = now_s
+        if command.message is not None and self.watchdog.fresh(command.age_s):
+            velocity = self.limiter.limit(self._command_velocity(command.message), dt_s)
+            return Send(velocity, source_stamp_ns=source_stamp_ns(command.message))
+        return Send(self.limiter.decelerate(dt_s))
+
+    def forward(self, command: C) -> Send | None:
+        """Lockstep: ``command`` limited over the stamp step since the previous one, with its stamps; None for a
+        command already forwarded or one the limiter rejects (logged)."""
+        if command is self._forwarded:
+            return None
+        dt_s = self._stamp_step_s(command.stamp_ns)
+        try:
+            # No simulated time between the two stamps: the output cannot change.
+            velocity = self.limiter.limit(self._command_velocity(command), dt_s) if dt_s > 0.0 else self.limiter.output
+        except DriverError as error:
+            self._log.warning("command %d not forwarded: %s", command.seq, error)
+            return None
+        self._forwarded = command
+        return Send(velocity, stamp_ns=command.stamp_ns, source_stamp_ns=source_stamp_ns(command))
+
+    def stop_ramp(self) -> list[Send]:
+        """Real-time shutdown: the decelerations to send one period apart (bounded by the stop time), then zero.
+
+        A bounded number of nominal periods reaches rest whatever the machine load (a wall-clock deadline
+        would cut the ramp short, and the last step would then exceed the limits).
+        """
+        steps = math.ceil(self.limiter.limits.stop_time_s(self.limiter.output) / self.period_s) + 1
+        if not self.limiter.at_rest():
+            self._log.info("stopping: decelerating from %s", self.limiter.output)
+        ramp = []
+        for _ in range(steps):
+            if self.limiter.at_rest():
+                break
+            ramp.append(Send(self.limiter.decelerate(self.period_s)))
+        return [*ramp, Send(np.zeros(self.limiter.limits.size))]
+
+    def zero_once(self) -> Send:
+        """Lockstep shutdown: zero, stamped with the latest simulated time the driver has seen."""
+        stamp_ns = self._last_stamp_ns
+        if self._forwarded is not None:
+            stamp_ns = max(stamp_ns, self._forwarded.stamp_ns)
+        if not self.limiter.at_rest():
+            self._log.info("stopping: commanding zero from %s", self.limiter.output)
+        return Send(np.zeros(self.limiter.limits.size), stamp_ns=stamp_ns)
+
+    # Readings. -------------------------------------------------------------------------------------
+    def reading(self, stamp_ns: int, now_s: float, *, every: bool = False) -> bool:
+        """A reading stamped ``stamp_ns`` [ns] arrived at ``now_s`` [s]: True to publish it (``every``: each one,
+        as in lockstep; else if the stamp decimator picks it)."""
+        self._last_reading_s = now_s
+        self._last_stamp_ns = stamp_ns
+        if self._silent:
+            self._silent = False
+            self._log.info("the %s backend is reading again", self._backend)
+        return every or self._decimator.pick(stamp_ns)
+
+    def check_silence(self, now_s: float) -> None:
+        """Report the backend silent once it has had no reading for BACKEND_SILENT_S."""
+        if not self._silent and now_s - self._last_reading_s > BACKEND_SILENT_S:
+            self._silent = True
+            self._log.warning("no reading from the %s backend for %.1f s", self._backend, BACKEND_SILENT_S)
+
+    def reading_rejected(self, error: Exception) -> None:
+        """A reading failed validation: count it; log the 1st, 2nd, 4th, ... (never a flood)."""
+        self._rejected_readings += 1
+        if math.log2(self._rejected_readings).is_integer():
+            self._log.warning("implausible reading not published (%d so far): %s", self._rejected_readings, error)
+
+    @property
+    def rejected_readings(self) -> int:
+        """Readings not published because they failed validation (implausible values)."""
+        return self._rejected_readings
+
+    def degraded(self) -> bool:
+        """Degraded while the backend is silent."""
+        return self._silent
+
+    def _stamp_step_s(self, stamp_ns: int) -> float:
+        """Lockstep limiter step [s]: simulated time since the previous forwarded command (first: one period),
+        within [0, MAX_TICK_GAP_PERIODS periods]."""
+        if self._forwarded is None:
+            return self.period_s
+        dt_s = (stamp_ns - self._forwarded.stamp_ns) / NS_PER_S
+        return min(max(dt_s, 0.0), MAX_TICK_GAP_PERIODS * self.period_s)
