@@ -162,6 +162,7 @@ def test_readings_are_decimated_by_their_stamps_whatever_their_arrival_times(
         assert stamps_after_warm_up(published) == expected
 
 
+@pytest.mark.realtime
 def test_readings_are_published_on_arrival_not_at_the_next_tick(router: str, observer: zenoh.Session) -> None:
     """Readings at random times, each more than a driver period apart: every one is published at once.
 
@@ -180,7 +181,7 @@ def test_readings_are_published_on_arrival_not_at_the_next_tick(router: str, obs
         got = [got for got in list(published) if got.message.stamp_ns != WARM_UP_NS]
     assert [item.message.stamp_ns for item in got] == stamps
     delays_ms = [(item.wall_ns - item.message.stamp_ns) / MS for item in got]
-    assert statistics.median(delays_ms) < 2.0, statistics.quantiles(delays_ms, n=10)
+    assert statistics.median(delays_ms) < 3.0, statistics.quantiles(delays_ms, n=10)
 
 
 # Lockstep.

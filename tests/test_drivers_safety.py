@@ -1,5 +1,5 @@
-"""The drivers' library without Zenoh: limits, limiter (clip, rate limit, NaN), watchdog, registry, config and
-the decimation of readings by their stamps."""
+"""The drivers' library without Zenoh: limits, limiter (clip, rate limit, NaN), watchdog, registry, config, the
+decimation of readings by their stamps, and the drivers' logic (real-time ticks, lockstep stamps) on given times."""
 
 import logging
 import math
@@ -11,6 +11,7 @@ from drivers.axis_limits import AxisLimits
 from drivers.decimator import StampDecimator
 from drivers.errors import DriverError
 from drivers.limiter import VelocityLimiter
+from drivers.logic import DriverLogic
 from drivers.registry import BackendRegistry
 from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.limits import RIDGEBACK_LIMITS
@@ -18,6 +19,8 @@ from drivers.ur10.config import UR10Config
 from drivers.ur10.limits import UR10_LIMITS
 from drivers.watchdog import CommandWatchdog
 from htmpc.params import ARM, BASE, RobotLimits
+from htmpc_stack.messages import ArmJointVelocityCommand
+from htmpc_stack.runtime import Input
 
 LIMITS = AxisLimits(names=("a", "b"), max_velocity=(1.0, 2.0), max_acceleration=(4.0, 2.0))
 DT = 0.01
@@ -187,3 +190,81 @@ def test_decimator_passes_a_slower_stream_whole() -> None:
 def test_decimator_needs_a_positive_period() -> None:
     with pytest.raises(DriverError, match="period"):
         StampDecimator(0)
+
+
+# --- the driver logic, deterministic (times passed in, no bus) -------------------------------------
+MS = 1_000_000  # [ns]
+
+
+def arm_logic(start_s: float = 0.0) -> DriverLogic[ArmJointVelocityCommand]:
+    return DriverLogic(UR10_LIMITS, rate_hz=125.0, watchdog_s=0.2, what="arm commands",
+                       command_velocity=lambda c: np.asarray(c.qd), backend="sim", start_s=start_s)
+
+
+def arm_command(qd0: float, stamp_ns: int = 0, source_stamp_ns: int = 0) -> ArmJointVelocityCommand:
+    return ArmJointVelocityCommand(stamp_ns=stamp_ns, seq=0, qd=(qd0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                                   source_stamp_ns=source_stamp_ns)
+
+
+def test_logic_limits_fresh_commands_over_the_tick_step_and_decelerates_when_stale() -> None:
+    logic = arm_logic()
+    a_max, period = UR10_LIMITS.max_acceleration[0], 1.0 / 125.0
+    command = arm_command(1.0, source_stamp_ns=7)
+    sent = logic.tick(Input(command, age_s=0.0, received=1), now_s=period)
+    assert sent.velocity[0] == pytest.approx(a_max * period) and sent.source_stamp_ns == 7 and sent.stamp_ns is None
+    # A late tick: the step is measured, capped at two periods.
+    sent = logic.tick(Input(command, age_s=0.05, received=1), now_s=period + 1.0)
+    assert sent.velocity[0] == pytest.approx(a_max * 3 * period)
+    # Older than the watchdog: decelerate (a trip), no provenance.
+    before = sent.velocity[0]
+    sent = logic.tick(Input(command, age_s=0.25, received=1), now_s=period + 1.0 + period)
+    assert sent.velocity[0] == pytest.approx(before - a_max * period) and sent.source_stamp_ns == 0
+    assert logic.watchdog.trips == 1
+    # No command at all: at rest, and it stays there.
+    assert not np.any(arm_logic().tick(Input(), now_s=period).velocity)
+
+
+def test_logic_stop_ramp_reaches_rest_within_the_limits_then_zero() -> None:
+    logic = arm_logic()
+    for k in range(1, 80):
+        logic.tick(Input(arm_command(1.0), age_s=0.0, received=1), now_s=k / 125.0)
+    assert logic.limiter.output[0] == pytest.approx(1.0)
+    *ramp, zero = logic.stop_ramp()
+    qd0 = np.array([1.0] + [send.velocity[0] for send in ramp])
+    assert len(ramp) >= 2 and qd0[-1] == 0.0 and not np.any(zero.velocity)
+    assert np.all(np.diff(qd0) < 0) and np.max(-np.diff(qd0)) <= UR10_LIMITS.max_acceleration[0] / 125.0 * 1.0001
+
+
+def test_logic_lockstep_limits_over_the_stamp_step_and_stops_at_the_newest_stamp() -> None:
+    logic = arm_logic()
+    a_max, period = UR10_LIMITS.max_acceleration[0], 1.0 / 125.0
+    start = 5_000 * MS
+    first = logic.forward(arm_command(0.0, start, 11))
+    assert first is not None and (first.stamp_ns, first.source_stamp_ns) == (start, 11)
+    step = logic.forward(arm_command(1.0, start + 10 * MS, 22))  # 10 ms of simulated time
+    assert step is not None and step.velocity[0] == pytest.approx(a_max * 0.010, rel=1e-9)
+    gap_command = arm_command(1.0, start + 1010 * MS, 33)
+    gap = logic.forward(gap_command)  # 1 s later: capped at two periods
+    assert gap is not None and gap.velocity[0] == pytest.approx(a_max * (0.010 + 2 * period), rel=1e-9)
+    assert logic.forward(gap_command) is None  # the same command again is not forwarded twice
+    back = logic.forward(arm_command(1.0, start, 44))  # the stamp went back: no time to accelerate in
+    assert back is not None and back.stamp_ns == start and back.velocity[0] == gap.velocity[0]
+    logic.reading(start + 2000 * MS, now_s=0.0, every=True)
+    stop = logic.zero_once()  # the newest simulated time seen: the reading's
+    assert stop.stamp_ns == start + 2000 * MS and not np.any(stop.velocity)
+
+
+def test_logic_picks_readings_by_their_stamps_and_reports_a_silent_backend() -> None:
+    logic = arm_logic(start_s=0.0)
+    stamps = [10_000 * MS + 4 * MS * k for k in range(20)]  # 250 Hz plant
+    picked = [s for k, s in enumerate(stamps) if logic.reading(s, now_s=0.001 * k)]
+    assert picked == stamps[::2]  # 125 Hz: every 2nd
+    assert all(logic.reading(s, now_s=0.1, every=True) for s in (1, 1, 2))  # lockstep: every one, repeats too
+    logic.check_silence(now_s=0.1 + 0.9)
+    assert not logic.degraded()
+    logic.check_silence(now_s=0.1 + 1.01)
+    assert logic.degraded()
+    logic.reading(3, now_s=1.2)
+    assert not logic.degraded()
+    logic.reading_rejected(ValueError("implausible"))
+    assert logic.rejected_readings == 1

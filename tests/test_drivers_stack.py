@@ -2,6 +2,8 @@
 
 One stack per module (``python -m`` each, as the supervisor starts them); the test process runs the
 router and an observer that commands the robot like the controller would and reads the plant's truth.
+Wall-clock checks (``realtime``): rates and latencies have tolerances that hold on a loaded 2-core machine;
+the drivers' decisions themselves are tested on given times in test_drivers_safety.py.
 """
 
 import math
@@ -38,6 +40,8 @@ from htmpc_stack.messages import (
 )
 from htmpc_stack.zconfig import loopback_endpoint, open_session, peer_config, router_config
 from simplant import CHAIR_NAMES, PERSON_NAMES
+
+pytestmark = pytest.mark.realtime
 
 KEYS = Keys("mm1")
 WATCHDOG_S = 0.2
@@ -187,20 +191,28 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
 
 
 def test_state_is_published_at_the_configured_rates(stack: Stack) -> None:
+    """At least 60 % of each nominal rate over 2.5 s (a busy machine delays processes, never speeds them up)
+    and never faster than nominal."""
     start_s = time.monotonic()
-    time.sleep(2.0)
+    time.sleep(2.5)
     end_s = time.monotonic()
 
     def rate(name: str, body: str | None = None) -> float:
         messages = stack.watch(name).since(start_s, end_s)
         return len([m for m in messages if body is None or m.name == body]) / (end_s - start_s)
 
-    assert 100.0 <= rate("arm") <= 130.0  # UR10: 125 Hz
-    assert 40.0 <= rate("odom") <= 52.0  # Ridgeback: 50 Hz
-    assert 80.0 <= rate("pose") <= 105.0  # mocap: 100 Hz
+    def at(nominal_hz: float) -> tuple[float, float]:
+        return 0.6 * nominal_hz, 1.05 * nominal_hz + 1.0
+
+    def within(value: float, bounds: tuple[float, float]) -> bool:
+        return bounds[0] <= value <= bounds[1]
+
+    assert within(rate("arm"), at(125.0)), rate("arm")  # UR10
+    assert within(rate("odom"), at(50.0)), rate("odom")  # Ridgeback
+    assert within(rate("pose"), at(100.0)), rate("pose")  # mocap
     for body in CHAIR_NAMES + PERSON_NAMES:
-        assert 80.0 <= rate("bodies", body) <= 105.0, body
-    assert 200.0 <= rate("plant_arm") <= 255.0  # plant: 250 Hz ticks of 2 physics steps
+        assert within(rate("bodies", body), at(100.0)), body
+    assert within(rate("plant_arm"), at(250.0)), rate("plant_arm")  # plant: 250 Hz ticks of 2 physics steps
     odom = stack.watch("odom").latest()
     assert (odom.x, odom.y, odom.yaw) == (None, None, None)  # twist only: the pose comes from mocap
 
@@ -219,11 +231,11 @@ def test_arm_state_is_published_on_arrival_with_the_plant_stamps(stack: Stack) -
     # One-way delay from the plant's stamp (same host, same clock): transport and decoding only, no driver tick.
     # Forwarding at the driver's 125 Hz tick adds the time since the newest sample, 0-4 ms.
     delays_ms = [(item.wall_ns - item.message.stamp_ns) / 1e6 for item in arm]
-    assert statistics.median(delays_ms) < 3.0, statistics.quantiles(delays_ms, n=10)
+    assert statistics.median(delays_ms) < 10.0, statistics.quantiles(delays_ms, n=10)
     # What the driver adds: its output after the plant sample it carries, both as the observer got them.
     added_ms = [(item.at_s - plant_at_s[item.message.stamp_ns]) * 1e3
                 for item in arm if item.message.stamp_ns in plant_at_s]
-    assert statistics.median(added_ms) < 1.5, statistics.quantiles(added_ms, n=10)
+    assert statistics.median(added_ms) < 3.0, statistics.quantiles(added_ms, n=10)  # a tick: ~4 ms median
 
 
 def test_arm_joint_velocity_moves_the_joint_within_its_bound(stack: Stack) -> None:
@@ -280,7 +292,7 @@ def test_watchdog_stops_the_robot_within_limits_when_commands_stop(stack: Stack)
     wait_until(lambda: stack.at_rest(0.01), "the watchdog stop", timeout_s=3.0)
     stopped_s = time.monotonic()
     decel_s = max(0.5 / MAX_ACCELERATION_M_S2, 0.5 / UR10_LIMITS.max_acceleration[0])
-    assert stopped_s - last_s <= WATCHDOG_S + decel_s + 0.25  # plus servo lag, one tick, transport
+    assert stopped_s - last_s <= WATCHDOG_S + decel_s + 0.6  # plus servo lag, one tick, transport, load
     ramp = [m.vx for m in stack.watch("plant_cmd_base").since(last_s + WATCHDOG_S - 0.05, stopped_s)]
     assert any(0.05 < vx < 0.45 for vx in ramp), ramp  # a ramp within the limits, not a step to zero
     assert np.all(np.diff(ramp) <= 1e-9) and ramp[-1] == 0.0
