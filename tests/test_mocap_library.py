@@ -10,6 +10,7 @@ from mocap_bridge.config import MocapConfig
 from mocap_bridge.delay_line import DelayLine
 from mocap_bridge.errors import MocapError
 from mocap_bridge.frame import BodyPose, MocapFrame
+from mocap_bridge.logic import SILENT_S, MocapLogic
 from mocap_bridge.pose_noise import PoseNoise
 
 MS = 1_000_000
@@ -133,3 +134,21 @@ def test_noise_and_config_reject_bad_values() -> None:
     for bad in bad_values:
         with pytest.raises(ValueError):
             MocapConfig(name="mocap", **{"backend": "sim", **bad})
+
+
+# --- the bridge's logic, on given times -------------------------------------------------------------
+def test_bridge_logic_maps_frames_and_reports_silence_and_rejects() -> None:
+    logic = MocapLogic("sim", start_s=10.0)
+    body = BodyPose(position=(1.0, 2.0, 0.5), quaternion=(1.0, 0.0, 0.0, 0.0))
+    fields = logic.frame(MocapFrame(stamp_ns=5, base=(1.0, 2.0, 0.3), bodies={"chair_1": body}), 9, now_s=10.0)
+    assert (fields.stamp_ns, fields.transmit_stamp_ns, fields.base, fields.bodies) == (5, 9, (1.0, 2.0, 0.3),
+                                                                                        {"chair_1": body})
+    logic.no_frame(now_s=10.0 + SILENT_S)
+    assert not logic.degraded()  # silent for exactly SILENT_S: not yet
+    logic.no_frame(now_s=10.0 + SILENT_S + 0.01)
+    assert logic.degraded()
+    logic.frame(MocapFrame(stamp_ns=6, base=(1.0, 2.0, 0.3), bodies={}), 10, now_s=11.5)
+    assert not logic.degraded()
+    logic.rejected(ValueError("implausible"))
+    logic.rejected(ValueError("implausible"))
+    assert logic.rejected_frames == 2

@@ -189,6 +189,7 @@ def test_a_plant_restart_starts_over_from_its_first_capture(router: str, observe
     assert (after.stamp_ns, after.x, after.y) == (0, 3.0, 3.0)  # still within the latency: the first capture
 
 
+@pytest.mark.realtime
 def test_real_time_sends_each_frame_after_its_capture(router: str, observer: zenoh.Session) -> None:
     plant = ScriptedPlant(observer)
     node = bridge(router, lockstep=False)
