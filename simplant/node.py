@@ -30,11 +30,10 @@ import contextlib
 import logging
 import math
 import sys
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Generic
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,33 +44,27 @@ from htmpc_stack.messages import (
     ArmJointState,
     ArmJointVelocityCommand,
     BaseTwistCommand,
-    M,
     MessageError,
     PlantBaseState,
     PlantStepAck,
     PlantStepRequest,
     TrackedBody,
 )
-from htmpc_stack.node import Latest, Node, NodeConfig, Publisher
-from simplant.base_twist import body_twist_to_world_rates
+from htmpc_stack.node import Node, NodeConfig, Publisher
+from htmpc_stack.runtime import InstantGate
 from simplant.config import PlantConfig
 from simplant.errors import PlantError
+from simplant.logic import COMMAND_WAIT_S, MAX_CATCH_UP_S, HeldCommand, RealTimeSteps, StepRequests, plant_command
 from simplant.plant import Plant
-from simplant.robot import NUM_BASE_DOF, NUM_DOF
 from simplant.robot_model import BASE_BODY
+
+__all__ = ["COMMAND_WAIT_S", "MAX_CATCH_UP_S", "HeldCommand", "SimplantConfig", "SimplantNode", "main"]
 from simplant.viewer import launch_viewer
 
 if TYPE_CHECKING:
     import mujoco.viewer
 
 NS_PER_S = 1_000_000_000
-COMMAND_WAIT_S = 2.0
-"""Lockstep: how long a step request waits for the commands of its instant (``commands_stamp_ns``) [s]."""
-MAX_CATCH_UP_S = 0.25
-"""Real time: the longest stall a late loop catches up on at once (a few ms of physics); beyond, the time is
-dropped: a process that was stopped or frozen resumes where it was instead of replaying seconds."""
-
-
 @dataclass(frozen=True, kw_only=True)
 class SimplantConfig(NodeConfig):
     """Settings of the plant process; all have defaults (``settings: {}`` runs 500 Hz physics in real time).
@@ -126,90 +119,85 @@ class SimplantConfig(NodeConfig):
         return PlantConfig(timestep_s=self.timestep_s, scene=self.scene)
 
 
-class HeldCommand(Generic[M]):
-    """The newest command of one plant key, held for ``timeout_s`` [s] of plant time, then None.
+class _RealTimeStepping:
+    """Real time: each tick steps the physics due on the wall clock; nothing to acknowledge."""
 
-    Plant time, not wall time, so that lockstep runs behave the same however fast they go.
-    """
+    def __init__(self, config: SimplantConfig, log: logging.Logger) -> None:
+        self._steps = RealTimeSteps(config.rate_hz, config.steps_per_tick, log)
+        self.rejected_requests = 0
 
-    def __init__(self, inbox: Latest[M], timeout_s: float, log: logging.Logger) -> None:
-        self._inbox = inbox
-        self._timeout_s = timeout_s
-        self._log = log
-        self._last: M | None = None
-        self._since_s = 0.0
-        self._expired = False
+    def wait(self) -> None:
+        """The runner paces the ticks."""
+
+    def due(self) -> tuple[int, PlantStepRequest | None]:
+        return self._steps.due(time.monotonic()), None
+
+
+class _LockstepStepping:
+    """Lockstep: step requests are served as they arrive (the tick waits for one, at most a period: idle,
+    the loop republishes the state at ``rate_hz``) once the commands of their instant are in."""
+
+    def __init__(self, node: SimplantNode, config: SimplantConfig, log: logging.Logger) -> None:
+        self._node = node
+        self._period_s = 1.0 / config.rate_hz
+        self._requests = StepRequests(config.timestep_ns, log)
+        self.gate = InstantGate(lambda: node.stopping)
+        self.inbox = node.subscribe(node.keys.plant_step_request, PlantStepRequest, self.gate.notify)
+        self.acks = node.publisher(node.keys.plant_step_ack, PlantStepAck, express=True)
 
     @property
-    def newest_stamp_ns(self) -> int:
-        """Stamp of the newest command received [ns], or -1 before the first."""
-        command = self._inbox.get()
-        return -1 if command is None else command.stamp_ns
+    def rejected_requests(self) -> int:
+        return self._requests.rejected
 
-    def current(self, now_s: float) -> M | None:
-        """The command to execute at plant time ``now_s`` [s], or None (zero velocity)."""
-        command = self._inbox.get()
-        if command is None:
-            return None
-        if command is not self._last:
-            self._last, self._since_s = command, now_s
-        expired = now_s - self._since_s > self._timeout_s
-        if expired and not self._expired:
-            self._log.warning(
-                "no command on %s for %.3f s of plant time: holding zero", self._inbox.key, self._timeout_s
-            )
-        elif self._expired and not expired:
-            self._log.info("commands on %s resumed", self._inbox.key)
-        self._expired = expired
-        return None if expired else command
+    def wait(self) -> None:
+        self.gate.wait(lambda: self._requests.pending(self.inbox.get(), self._node.commands_stamp_ns()),
+                       self._period_s)
+
+    def due(self) -> tuple[int, PlantStepRequest | None]:
+        return self._requests.due(self.inbox.get(), self._node.commands_stamp_ns(), time.monotonic())
 
 
 class SimplantNode(Node):
     """The plant process (see the module docstring)."""
 
-    waits_for_instants = True  # in lockstep, each tick serves one simulated instant (or step request)
+    waits_for_instants = True  # in lockstep, each tick serves the step request that arrived
 
     config: SimplantConfig
 
     def __init__(self, config: SimplantConfig) -> None:
-        # Before the session opens: a bad configuration fails without touching the bus, and the clock
-        # (used by the base class to stamp its first status) is ready.
+        # Before the session opens: a bad configuration fails without touching the bus.
         self._plant = Plant(config.plant_config())
-        self._lockstep = config.lockstep
         self._timestep_ns = config.timestep_ns
         self._steps = 0
-        self._ticks_stepped = 0  # real time: ticks of physics stepped since the first tick
-        self._epoch_s: float | None = None  # real time: half a period before the first tick [s, monotonic]
-        self._rejected_requests = 0
         self._implausible_states = 0
+        self._stepping: _RealTimeStepping | _LockstepStepping | None = None
+        self._clock_ns: Callable[[], int] = time.time_ns
         super().__init__(config)
         keys = self.keys
-        self._arrivals = threading.Condition()  # lockstep: requests and commands wake the loop
-        wake = self._on_arrival if config.lockstep else None
-        self._arm_command = HeldCommand(
-            self.subscribe(keys.plant_cmd_arm, ArmJointVelocityCommand, wake), config.command_timeout_s, self.log
-        )
-        self._base_command = HeldCommand(
-            self.subscribe(keys.plant_cmd_base, BaseTwistCommand, wake), config.command_timeout_s, self.log
-        )
+        self._arm_in = self.subscribe(keys.plant_cmd_arm, ArmJointVelocityCommand, self._on_arrival)
+        self._base_in = self.subscribe(keys.plant_cmd_base, BaseTwistCommand, self._on_arrival)
+        self._arm_command: HeldCommand[ArmJointVelocityCommand] = HeldCommand(
+            keys.plant_cmd_arm, config.command_timeout_s, self.log)
+        self._base_command: HeldCommand[BaseTwistCommand] = HeldCommand(
+            keys.plant_cmd_base, config.command_timeout_s, self.log)
         self._arm_state = self.publisher(keys.plant_state_arm, ArmJointState)
         self._base_state = self.publisher(keys.plant_state_base, PlantBaseState)
         world_bodies = [name for name in self._plant.bodies() if name != BASE_BODY]  # the base is on plant/state/base
         self._bodies = {name: self.publisher(keys.plant_body(name), TrackedBody) for name in world_bodies}
         self._bodies_period_s = 1.0 / config.bodies_rate_hz
         self._bodies_due_s = time.monotonic()
-        self._steps_due: Callable[[], tuple[int, PlantStepRequest | None]]
-        if config.lockstep:
-            self._requests = self.subscribe(keys.plant_step_request, PlantStepRequest, wake)
-            self._acks = self.publisher(keys.plant_step_ack, PlantStepAck, express=True)
-            self._last_request: PlantStepRequest | None = None  # the newest request seen
-            self._served_request: PlantStepRequest | None = None  # the newest request stepped
-            self._barrier_since_s: float | None = None  # when the request now waiting for its commands came
-            self._steps_due = self._requested_steps
-        else:
-            self._steps_due = self._real_time_steps
+
+        def realtime() -> _RealTimeStepping | _LockstepStepping:
+            return _RealTimeStepping(config, self.log)
+
+        def lockstep() -> _RealTimeStepping | _LockstepStepping:
+            self._clock_ns = lambda: self.sim_time_ns  # the stack clock is simulated time
+            return _LockstepStepping(self, config, self.log)
+
+        self._stepping = self.runner.select(realtime=realtime, lockstep=lockstep)
         self._viewer = self._open_viewer() if config.viewer else None
-        mode = "lockstep" if config.lockstep else f"real time, {config.steps_per_tick} steps per tick"
+        mode = "lockstep" if isinstance(self._stepping, _LockstepStepping) else (
+            f"real time, {config.steps_per_tick} steps per tick")
         self.log.info("plant ready: %g s timestep, %s", config.timestep_s, mode)
 
     @property
@@ -225,17 +213,24 @@ class SimplantNode(Node):
     @property
     def dropped_messages(self) -> int:
         """Rejected payloads, plus step requests rejected or overwritten before they were served."""
-        return super().dropped_messages + self._rejected_requests
+        rejected = 0 if self._stepping is None else self._stepping.rejected_requests
+        return super().dropped_messages + rejected
 
     def now_ns(self) -> int:
         """Stack clock: the simulated time in lockstep, wall time in real time [ns]."""
-        return self.sim_time_ns if self._lockstep else time.time_ns()
+        return self._clock_ns()
+
+    def commands_stamp_ns(self) -> int:
+        """The older stamp of the two plant commands received [ns]; -1 while one is missing."""
+        arm, base = self._arm_in.get(), self._base_in.get()
+        return -1 if arm is None or base is None else min(arm.stamp_ns, base.stamp_ns)
 
     def step(self) -> None:
-        if self._lockstep:
-            with self._arrivals:  # a request (or the commands it waits for) ends the wait at once
-                self._arrivals.wait_for(self._request_pending, timeout=1.0 / self.config.rate_hz)
-        steps, request = self._steps_due()
+        stepping = self._stepping
+        if stepping is None:
+            return
+        stepping.wait()  # lockstep: a request (or the commands it waits for) ends the wait at once
+        steps, request = stepping.due()
         if steps:
             self._advance(steps)
         self._publish_state()
@@ -243,98 +238,20 @@ class SimplantNode(Node):
         if now_s >= self._bodies_due_s:
             self._publish_bodies()
             self._bodies_due_s = max(self._bodies_due_s + self._bodies_period_s, now_s)
-        if request is not None:
-            self._acks.publish(request_seq=request.seq)
+        if request is not None and isinstance(stepping, _LockstepStepping):
+            stepping.acks.publish(request_seq=request.seq)
         self._sync_viewer()
 
     def on_shutdown(self) -> None:
         if self._viewer is not None:
             self._viewer.close()
 
+    def _on_arrival(self, message: object) -> None:
+        """Zenoh thread: a command arrived; wake a lockstep tick waiting for it."""
+        if isinstance(self._stepping, _LockstepStepping):
+            self._stepping.gate.notify(message)
+
     # Stepping.
-    def _real_time_steps(self) -> tuple[int, PlantStepRequest | None]:
-        """One tick of physics steps per tick of the wall clock since the first, including ticks missed."""
-        period_s = 1.0 / self.config.rate_hz
-        now_s = time.monotonic()
-        if self._epoch_s is None:
-            self._epoch_s = now_s - 0.5 * period_s  # ticks wake up late by less than half a period
-        ticks = math.floor((now_s - self._epoch_s) / period_s) + 1 - self._ticks_stepped
-        if (ticks - 1) * period_s > MAX_CATCH_UP_S:
-            self.log.warning("the loop stalled for %.0f ms: simulated time drops it", 1e3 * (ticks - 1) * period_s)
-            self._epoch_s += (ticks - 1) * period_s
-            ticks = 1
-        self._ticks_stepped += ticks
-        return ticks * self.config.steps_per_tick, None
-
-    def _requested_steps(self) -> tuple[int, PlantStepRequest | None]:
-        """The steps of the newest step request not served yet and the request to ack.
-
-        (0, None) if there is none or it is invalid. A repeat of the request served last (same seq and
-        stamp: a retry, e.g. while discovery completes) is acknowledged again without stepping.
-        """
-        request = self._requests.get()
-        if request is None or request is self._last_request:
-            return 0, None
-        if not self._commands_arrived(request):
-            return 0, None
-        previous, self._last_request = self._last_request, request
-        served = self._served_request
-        if served is not None and (request.seq, request.stamp_ns) == (served.seq, served.stamp_ns):
-            return 0, request
-        if previous is not None and request.seq > previous.seq + 1:
-            overwritten = request.seq - previous.seq - 1
-            self._rejected_requests += overwritten
-            self.log.warning(
-                "%d step request(s) overwritten before they were served (seq %d, then %d): "
-                "a lockstep driver must wait for each ack",
-                overwritten,
-                previous.seq,
-                request.seq,
-            )
-        steps, remainder = divmod(request.duration_ns, self._timestep_ns)
-        if remainder:
-            self._rejected_requests += 1
-            self.log.warning(
-                "step request %d rejected: %d ns is not a multiple of the %d ns timestep",
-                request.seq,
-                request.duration_ns,
-                self._timestep_ns,
-            )
-            return 0, None
-        self._served_request = request
-        return steps, request
-
-    def _request_pending(self) -> bool:
-        """Lockstep: a step request not seen yet is in, and the commands it waits for (if any)."""
-        request = self._requests.get()
-        if request is None or request is self._last_request:
-            return False
-        return request.commands_stamp_ns == 0 or min(
-            self._arm_command.newest_stamp_ns, self._base_command.newest_stamp_ns) >= request.commands_stamp_ns
-
-    def _on_arrival(self, _message: object) -> None:
-        """Zenoh thread (lockstep): a step request or a command arrived; wake the loop."""
-        with self._arrivals:
-            self._arrivals.notify_all()
-
-    def _commands_arrived(self, request: PlantStepRequest) -> bool:
-        """Whether both plant commands are stamped at least ``request.commands_stamp_ns`` (the commands for the
-        instant being stepped have arrived); after ``COMMAND_WAIT_S`` of waiting the request is served anyway
-        with the commands held, and a warning says so (the run is then no longer deterministic)."""
-        if request.commands_stamp_ns == 0 or min(
-                self._arm_command.newest_stamp_ns, self._base_command.newest_stamp_ns) >= request.commands_stamp_ns:
-            self._barrier_since_s = None
-            return True
-        now_s = time.monotonic()
-        if self._barrier_since_s is None:
-            self._barrier_since_s = now_s
-        if now_s - self._barrier_since_s < COMMAND_WAIT_S:
-            return False
-        self.log.warning("step request %d: no commands stamped %d ns within %.1f s; stepping with the commands held",
-                         request.seq, request.commands_stamp_ns, COMMAND_WAIT_S)
-        self._barrier_since_s = None
-        return True
-
     def _advance(self, steps: int) -> None:
         """Apply the held commands and step the physics ``steps`` times."""
         with self._viewer.lock() if self._viewer is not None else contextlib.nullcontext():
@@ -345,15 +262,9 @@ class SimplantNode(Node):
     def _velocity_command(self) -> NDArray[np.float64]:
         """The plant's 9-DoF command: world base rates from the base-frame twist, then the joint rates."""
         now_s = self.sim_time_ns / NS_PER_S
-        command = np.zeros(NUM_DOF)
-        base = self._base_command.current(now_s)
-        if base is not None:
-            yaw = float(self._plant.base_pose()[2])
-            command[:NUM_BASE_DOF] = body_twist_to_world_rates((base.vx, base.vy, base.wz), yaw)
-        arm = self._arm_command.current(now_s)
-        if arm is not None:
-            command[NUM_BASE_DOF:] = arm.qd
-        return command
+        base = self._base_command.current(self._base_in.get(), now_s)
+        arm = self._arm_command.current(self._arm_in.get(), now_s)
+        return plant_command(base, arm, float(self._plant.base_pose()[2]))
 
     # Publication.
     def _publish_state(self) -> None:
