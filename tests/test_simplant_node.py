@@ -21,6 +21,7 @@ from htmpc_stack.messages import (
 )
 from htmpc_stack.profile import ProfileError, load_profile, node_config
 from simplant import CHAIR_NAMES, PERSON_NAMES
+from simplant.logic import COMMAND_WAIT_S, HeldCommand, RealTimeSteps, StepRequests, plant_command
 from simplant.node import SimplantConfig, SimplantNode
 
 KEYS = Keys("mm1")
@@ -124,6 +125,7 @@ def test_lockstep_request_waits_for_the_commands_of_its_instant(router: str, obs
         assert command[0] == pytest.approx(0.2) and command[-1] == pytest.approx(0.5)
 
 
+@pytest.mark.realtime
 def test_real_time_plant_publishes_state_and_world_bodies(router: str, observer: zenoh.Session) -> None:
     node = plant_node(router)
     assert node.config.steps_per_tick == 2
@@ -202,3 +204,63 @@ def test_settings_are_checked_with_the_valid_alternatives(tmp_path) -> None:  # 
     with pytest.raises(ProfileError, match=r"unknown \['viewr'\]; valid: .*'viewer'"):
         node_config(load_profile(profile), "simplant", SimplantConfig)
     assert math.isclose(SimplantConfig(name="simplant").steps_per_tick * 0.002 * 250.0, 1.0)
+
+
+# --- the plant process's logic, on given times ----------------------------------------------------------
+LOG = logging.getLogger("test")
+
+
+def test_a_command_is_held_for_its_timeout_of_plant_time_then_zero() -> None:
+    held: HeldCommand[ArmJointVelocityCommand] = HeldCommand("plant/cmd/arm", 0.5, LOG)
+    command = ArmJointVelocityCommand(stamp_ns=0, seq=0, qd=(0.1,) * 6)
+    assert held.current(None, 0.0) is None
+    assert held.current(command, 1.0) is command and held.current(command, 1.5) is command
+    assert held.current(command, 1.51) is None  # 0.5 s of plant time without a new command
+    newer = ArmJointVelocityCommand(stamp_ns=1, seq=1, qd=(0.2,) * 6)
+    assert held.current(newer, 2.0) is newer
+
+
+def test_the_plant_command_turns_the_base_twist_into_world_rates() -> None:
+    twist = BaseTwistCommand(stamp_ns=0, seq=0, vx=0.2, vy=0.0, wz=0.1)
+    arm = ArmJointVelocityCommand(stamp_ns=0, seq=0, qd=(0.0,) * 5 + (0.5,))
+    command = plant_command(twist, arm, math.pi / 2)
+    np.testing.assert_allclose(command[:3], [0.0, 0.2, 0.1], atol=1e-12)  # forward at yaw pi/2 is world +y
+    assert command[-1] == 0.5 and not np.any(plant_command(None, None, 0.0))
+
+
+def test_real_time_steps_keep_up_with_the_clock_and_drop_a_long_stall() -> None:
+    steps = RealTimeSteps(rate_hz=250.0, steps_per_tick=2, log=LOG)
+    assert steps.due(100.0) == 2  # the first tick
+    assert steps.due(100.004) == 2
+    assert steps.due(100.004 + 0.012) == 3 * 2  # a late tick catches up on the ticks it missed
+    assert steps.due(100.016 + 1.0) == 2  # a stall beyond MAX_CATCH_UP_S is dropped, not replayed
+    assert steps.due(100.016 + 1.004) == 2
+
+
+def request(seq: int, duration_ns: int = STEP_NS, commands_stamp_ns: int = 0, stamp_ns: int = 0) -> PlantStepRequest:
+    return PlantStepRequest(stamp_ns=stamp_ns, seq=seq, duration_ns=duration_ns, commands_stamp_ns=commands_stamp_ns)
+
+
+def test_step_requests_step_once_ack_repeats_and_count_the_lost() -> None:
+    requests = StepRequests(timestep_ns=2_000_000, log=LOG)
+    first = request(0)
+    assert requests.pending(first, -1) and requests.due(first, -1, 0.0) == (STEP_NS // 2_000_000, first)
+    assert not requests.pending(first, -1) and requests.due(first, -1, 0.0) == (0, None)  # seen
+    again = request(0)  # a retry of the served request: acked again, not stepped
+    assert requests.due(again, -1, 0.0) == (0, again)
+    assert requests.due(request(1, duration_ns=3_000_000), -1, 0.0) == (0, None)  # not whole steps: rejected
+    later = request(3)  # seq 2 never came: overwritten
+    assert requests.due(later, -1, 0.0)[0] > 0 and requests.rejected == 2
+
+
+def test_a_step_request_waits_for_the_commands_of_its_instant_then_goes_on_after_a_while() -> None:
+    requests = StepRequests(timestep_ns=2_000_000, log=LOG)
+    waiting = request(0, commands_stamp_ns=10 * STEP_NS)
+    assert not requests.pending(waiting, 10 * STEP_NS - 1)
+    assert requests.due(waiting, 10 * STEP_NS - 1, 50.0) == (0, None)
+    assert requests.due(waiting, 10 * STEP_NS - 1, 50.0 + COMMAND_WAIT_S - 0.01) == (0, None)
+    assert requests.pending(waiting, 10 * STEP_NS)
+    assert requests.due(waiting, 10 * STEP_NS, 50.0 + 0.1)[1] is waiting  # both commands are in
+    stuck = request(1, commands_stamp_ns=20 * STEP_NS)
+    assert requests.due(stuck, -1, 60.0) == (0, None)
+    assert requests.due(stuck, -1, 60.0 + COMMAND_WAIT_S)[1] is stuck  # served with the commands held
