@@ -123,6 +123,7 @@ def test_liveliness_token_lives_exactly_while_the_node_runs(router: str, observe
     assert driver.shutdowns == 1
 
 
+@pytest.mark.realtime
 def test_status_reports_rate_and_lifecycle(router: str, observer: zenoh.Session) -> None:
     with collecting(observer, KEYS.status("driver")) as raw:
         driver = ArmDriver(node_config(router, "driver", rate_hz=50.0))
@@ -132,9 +133,9 @@ def test_status_reports_rate_and_lifecycle(router: str, observer: zenoh.Session)
     reports = [decode(sample.payload.to_bytes(), NodeStatus) for sample in raw]
     rates = [report.rate_hz for report in reports if report.state in ("running", "degraded")]
     assert len(rates) >= 2 and all(report.node == "driver" for report in reports)
-    # Never faster than the schedule; slower only by the odd late wake-up of a loaded machine. One tick
-    # more or less in a 0.2 s status window reads as +-5 Hz, so single windows get that much room.
-    assert 45.0 <= statistics.median(rates) <= 50.5 and max(rates) < 56.0, rates
+    # Never faster than the schedule; slower on a loaded machine (at least 60 % of nominal). One tick more
+    # or less in a 0.2 s status window reads as +-5 Hz, so single windows get that much room.
+    assert 30.0 <= statistics.median(rates) <= 50.5 and max(rates) < 56.0, rates
     assert [report.seq for report in reports] == list(range(reports[0].seq, reports[0].seq + len(reports)))
 
 

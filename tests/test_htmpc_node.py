@@ -145,7 +145,7 @@ class Run:
 def make_run(controller: HTMPC, **settings: object) -> Run:
     clock = FakeClock()
     config = HTMPCNodeConfig(session=peer_config(), **settings)  # type: ignore[arg-type]
-    return Run(ControlLogic(controller, config, epoch_ns=clock.wall_ns()), Script(clock))
+    return Run(ControlLogic(controller, config.control_settings(), epoch_ns=clock.wall_ns()), Script(clock))
 
 
 def moving(command: VelocityCommand) -> bool:
@@ -358,7 +358,7 @@ class Recorder:
 def test_lockstep_serves_each_instant_once_its_inputs_are_in(controller: HTMPC) -> None:
     """Scripted lockstep inputs: one instant per tick, a solve every 10th, a step request per instant."""
     config = HTMPCNodeConfig(session=peer_config(), lockstep=True, lockstep_wait_s=0.05)
-    logic = ControlLogic(controller, config, epoch_ns=0)
+    logic = ControlLogic(controller, config.control_settings(), epoch_ns=0)
     out = Recorder()
     state: dict[str, object] = {"instant": 0, "window": True}
 
@@ -396,7 +396,7 @@ def test_a_failing_control_thread_stops_the_node_at_zero(controller: HTMPC) -> N
     """A bug in the control thread must not leave a node that runs on without a controller."""
     clock = FakeClock()
     config = HTMPCNodeConfig(session=peer_config())
-    logic = ControlLogic(controller, config, epoch_ns=clock.wall_ns())
+    logic = ControlLogic(controller, config.control_settings(), epoch_ns=clock.wall_ns())
     script = Script(clock)
     script.window = task_window(ee_up_tasks(script.pose))
     out = Recorder()

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from htmpc.config import HTMPCConfig
 from htmpc.controller import HTMPC
+from htmpc.node.logic import ControlSettings
 from htmpc.params import RobotLimits
 from htmpc_stack.node import NodeConfig
 
@@ -92,6 +93,12 @@ class HTMPCNodeConfig(NodeConfig):
         if self.base_speed_limit_m_s is not None:
             limits = limits.with_base_speed(self.base_speed_limit_m_s)
         return HTMPCConfig(limits=limits)
+
+    def control_settings(self) -> ControlSettings:
+        """What the node's logic needs of these settings."""
+        return ControlSettings(state_timeout_s=self.state_timeout_s, plan_timeout_s=self.plan_timeout_s,
+                               velocity_state=self.velocity_state,
+                               instants_per_control_step=self.instants_per_control_step)
 
     @property
     def instant_ns(self) -> int:

@@ -25,7 +25,6 @@ import numpy as np
 
 from htmpc.controller import HTMPC, StepResult
 from htmpc.errors import InputError
-from htmpc.node.config import HTMPCNodeConfig
 from htmpc.node.convert import command_fields, state_vector, tasks_from_window
 from htmpc.node.faults import Faults
 from htmpc.params import NQ
@@ -39,6 +38,21 @@ MAX_STATUS_TEXT = 200
 MAX_SOLVE_TIME_MS = 60_000.0
 """Largest solve time a ControllerStatus carries [ms]; a longer one is reported as this."""
 ZERO_ARM = (0.0,) * ARM_DOF
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControlSettings:
+    """What the logic needs of the node's settings (:meth:`htmpc.node.config.HTMPCNodeConfig.control_settings`).
+
+    state_timeout_s: a state input older than this stops the robot [s]. plan_timeout_s: a plan older than
+    this is no longer followed [s]. velocity_state: ``commanded`` or ``measured``, the velocities each plan
+    starts from. instants_per_control_step: command ticks per control step.
+    """
+
+    state_timeout_s: float = 0.2
+    plan_timeout_s: float = 0.5
+    velocity_state: str = "commanded"
+    instants_per_control_step: int = 10
 
 
 @dataclass(frozen=True)
@@ -110,7 +124,7 @@ class ControlLogic:
     ``epoch_ns`` [ns, stack clock] is controller time 0: the start in real time, 0 in lockstep.
     """
 
-    def __init__(self, controller: HTMPC, config: HTMPCNodeConfig, epoch_ns: int,
+    def __init__(self, controller: HTMPC, config: ControlSettings, epoch_ns: int,
                  log: logging.Logger | None = None) -> None:
         self.config = config
         self.controller = controller

@@ -83,7 +83,7 @@ class HTMPCNode(Node):
         self._status_out = self.publisher(keys.ctrl_status, ControllerStatus)
         # Controller time 0: the start in real time, the start of simulated time in lockstep.
         epoch_ns = self.runner.select(realtime=time.time_ns, lockstep=lambda: 0)
-        self.logic = ControlLogic(controller, config, epoch_ns, self.log)
+        self.logic = ControlLogic(controller, config.control_settings(), epoch_ns, self.log)
         engine: ControlEngine = self.runner.select(realtime=self._real_time, lockstep=self._lockstep)
         self._engine = engine
 
