@@ -43,7 +43,21 @@ def run_mission(tmp_path: Path, tag: str) -> Run:
     profile = derive_profile(REPO / "profiles" / "lockstep.yaml", tmp_path / f"{tag}.yaml",
                              router=f"tcp/127.0.0.1:{free_port()}",
                              settings={"planner": {"mission": str(SHORT_MISSION)}})
-    supervisor = Supervisor(profile, tmp_path / f"logs-{tag}", startup_timeout_s=240)
+    subs: list = []
+
+    class ObservedSupervisor(Supervisor):
+        """Subscribes the test as soon as its session is up (after the router, before any node): on a loaded
+        machine a subscription declared after start() may miss the first instants, served at once."""
+
+        def _open_session(self) -> None:
+            super()._open_session()
+            session = self._session
+            if not subs and session is not None:
+                subs.extend([session.declare_subscriber(keys.cmd_arm_joint_velocity, on_command),
+                             session.declare_subscriber(keys.plant_state_arm, on_plant),
+                             session.declare_subscriber(keys.plan_progress, on_progress)])
+
+    supervisor = ObservedSupervisor(profile, tmp_path / f"logs-{tag}", startup_timeout_s=240)
     keys = Keys(profile.robot)
     run = Run()
     lock = threading.Lock()
@@ -69,9 +83,6 @@ def run_mission(tmp_path: Path, tag: str) -> Run:
 
     supervisor.start()
     try:
-        subs = [supervisor.session.declare_subscriber(keys.cmd_arm_joint_velocity, on_command),
-                supervisor.session.declare_subscriber(keys.plant_state_arm, on_plant),
-                supervisor.session.declare_subscriber(keys.plan_progress, on_progress)]
         monitor = MissionMonitor(supervisor)
         try:
             assert supervisor.run_until(lambda: monitor.done, timeout_s=240), (monitor.summary(), supervisor.reports)
