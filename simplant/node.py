@@ -40,7 +40,6 @@ from numpy.typing import NDArray
 
 from htmpc_stack.launch import node_main
 from htmpc_stack.messages import (
-    TAU,
     ArmJointState,
     ArmJointVelocityCommand,
     BaseTwistCommand,
@@ -274,7 +273,7 @@ class SimplantNode(Node):
         stamp_ns = self.now_ns()
         self._publish(self._arm_state, stamp_ns=stamp_ns, q=arm.q, qd=arm.v)
         self._publish(
-            self._base_state, stamp_ns=stamp_ns, x=x, y=y, yaw=math.remainder(yaw, TAU), vx=vx, vy=vy, wz=wz
+            self._base_state, stamp_ns=stamp_ns, x=x, y=y, yaw=math.remainder(yaw, math.tau), vx=vx, vy=vy, wz=wz
         )
 
     def _publish_bodies(self) -> None:
