@@ -7,8 +7,8 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from drivers.errors import DriverError
-from drivers.registry import BackendRegistry
 from htmpc_stack.node import NodeConfig
+from htmpc_stack.registry import BackendRegistry
 
 LOCKSTEP_BACKEND = "sim"
 """The only backend that can run in lockstep: simulated time exists only in the simulated plant."""

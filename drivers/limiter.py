@@ -13,8 +13,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from drivers.axis_limits import AxisLimits
 from drivers.errors import DriverError
+from mm_description.limits import AxisLimits
 
 logger = logging.getLogger(__name__)
 

@@ -34,7 +34,6 @@ from typing import Generic, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from drivers.axis_limits import AxisLimits
 from drivers.backend import StampedReading, VelocityBackend
 from drivers.config import DriverConfig
 from drivers.decimator import StampDecimator
@@ -43,6 +42,7 @@ from drivers.limiter import VelocityLimiter
 from drivers.watchdog import CommandWatchdog
 from htmpc_stack.messages import Message, MessageError
 from htmpc_stack.node import Node
+from mm_description.limits import AxisLimits
 
 C = TypeVar("C", bound=Message)
 """The stack command message the driver executes."""

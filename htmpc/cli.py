@@ -1,5 +1,6 @@
-"""Command line: ``htmpc sim`` (closed-loop square-wave run), ``htmpc bench`` (timing benchmark) and
-``htmpc experiments`` (the paper's experiments and the report)."""
+"""Command line of the controller library: ``htmpc sim`` (closed-loop square-wave run) and ``htmpc bench``
+(timing benchmark). The installed ``htmpc`` command also has ``htmpc experiments``, added by
+:mod:`experiments.cli` (the experiments use the controller and the planner, so they live above both)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,9 @@ import argparse
 import json
 import logging
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -15,7 +18,7 @@ from htmpc.config import HTMPCConfig
 from htmpc.errors import StackError
 
 
-def _progress(label: str):
+def progress_bar(label: str):
     """A one-line progress bar on stderr (silent when stderr is not a terminal, except at the end)."""
     interactive = sys.stderr.isatty()
 
@@ -52,7 +55,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     sim_cfg = SimConfig(duration=args.duration, noise_std=args.noise, delay_steps=args.delay, seed=args.seed)
     sys.stderr.write("preparing the controller (first run compiles and caches its C code)...\n")
     controller.prepare([t.kind for t in tasks])
-    result = simulate(controller, tasks, home_state(controller), sim_cfg, progress=_progress("htmpc sim"))
+    result = simulate(controller, tasks, home_state(controller), sim_cfg, progress=progress_bar("htmpc sim"))
     summary = {"scenario": {"peak": list(args.peak), "duration_s": args.duration, "lex_form": args.lex_form,
                             "delta": args.delta, "max_iter": args.max_iter, "noise_std": args.noise,
                             "delay_steps": args.delay, "weighted_sum": args.weighted_sum,
@@ -82,7 +85,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from htmpc.bench import run_benchmark  # noqa: PLC0415
 
-    report = run_benchmark(_config(args), ipopt_every=args.ipopt_every, progress=_progress("htmpc bench"))
+    report = run_benchmark(_config(args), ipopt_every=args.ipopt_every, progress=progress_bar("htmpc bench"))
     if args.json:
         print(json.dumps(report, indent=2))
     else:
@@ -98,66 +101,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-EXPERIMENT_NAMES = ("lexcst", "squarewave", "arch-path", "delivery", "timing", "all")
-DEFAULT_EXPERIMENTS_OUT = "results"
-COMMITTED_REPORT = Path("docs/REPORT.md")
-"""With the default --out, ``experiments all`` also writes the report here (to be committed)."""
+Command = Callable[[Any], None]
+"""Adds one subcommand to the ``htmpc`` parser's subparsers (argparse's ``add_subparsers()`` object)."""
 
 
-def _print_experiment(name: str, summary: dict) -> None:
-    """A few headline lines per experiment for people; the full numbers are in summary.json."""
-    if name == "squarewave":
-        for plant, p in summary["plants"].items():
-            m = p["methods"]
-            print(f"squarewave ({plant}, {summary['tests']} tests): Part 2 HTMPC {m['HTMPC']['part2']['mean']:.3f}, "
-                  f"HTIDKC {m['HTIDKC']['part2']['mean']:.3f}, HTMPC_WPT {m['HTMPC_WPT']['part2']['mean']:.3f}; "
-                  f"improvement over HTIDKC {100 * p['part2_improvement_over_htidkc']:.1f} % (paper 42 %)")
-    elif name == "lexcst":
-        for plant, p in summary["plants"].items():
-            cells = ", ".join(f"{k} {v['ee_error_mm']['mean']:.2f}/{v['ee_error_mm']['std']:.2f} mm Part 2 "
-                              f"{v['part2']:.3f}" for k, v in p["table_i"].items())
-            print(f"lexcst ({plant}): {cells}")
-    elif name == "timing":
-        for ctrl, v in summary["controllers"].items():
-            print(f"timing {ctrl} ({v['rate_hz']} Hz): median {v['total']['median']:.2f} ms, "
-                  f"p99 {v['total']['p99']:.2f} ms")
-    elif name == "delivery":
-        times = ", ".join(f"{a} {v['time_s'] if v['time_s'] is None else round(v['time_s'], 1)} s"
-                          for a, v in summary["architectures"].items())
-        speedup = summary["speedup"]
-        print(f"delivery: {times}; speed-up {'-' if speedup is None else f'{speedup:.2f}x'} (paper 2.3x)")
-    elif name == "arch-path":
-        for row in summary["runs"]:
-            time = "-" if row["time_s"] is None else f"{row['time_s']:.1f} s"
-            print(f"arch-path h={row['height_m']} {row['architecture']}: finished {row['finished']}, "
-                  f"time {time}, closest to EE1 {row['closest_to_ee1_m']:.2f} m")
-    print(f"  {name}: {summary['wall_time_s']:.1f} s wall")
-
-
-def cmd_experiments(args: argparse.Namespace) -> int:
-    from htmpc.experiments.options import ExperimentOptions  # noqa: PLC0415  (keep --help fast)
-    from htmpc.experiments.runner import run_all, run_experiment  # noqa: PLC0415
-
-    options = ExperimentOptions(seed=args.seed, tests=args.tests, out=Path(args.out), plant=args.plant,
-                                duration=args.duration)
-    if args.name == "all":
-        copies = (COMMITTED_REPORT,) if args.out == DEFAULT_EXPERIMENTS_OUT else ()
-        summaries = run_all(options, lambda n: _progress(f"experiments {n}"), copies)
-    else:
-        summaries = {args.name: run_experiment(args.name, options, _progress(f"experiments {args.name}"))}
-    if args.json:
-        print(json.dumps(summaries if args.name == "all" else summaries[args.name], indent=2, default=str))
-    else:
-        for name, summary in summaries.items():
-            _print_experiment(name, summary)
-        where = Path(args.out)
-        print(f"wrote {where}/<experiment>/summary.json and figures"
-              + (f", {where / 'REPORT.md'}" if args.name == "all" else "")
-              + (f" and {COMMITTED_REPORT}" if args.name == "all" and args.out == DEFAULT_EXPERIMENTS_OUT else ""))
-    return 0
-
-
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(extra_commands: Sequence[Command] = ()) -> argparse.ArgumentParser:
+    """The ``htmpc`` parser with ``sim`` and ``bench``, and any ``extra_commands`` (the installed command adds
+    ``experiments``, which sits above the controller library: :mod:`experiments.cli`)."""
     parser = argparse.ArgumentParser(
         prog="htmpc",
         description="Hierarchical-Task MPC for a 9-DoF mobile manipulator (Ridgeback + UR10). "
@@ -191,27 +141,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--ipopt-every", type=int, default=4, metavar="K", help="IPOPT comparison every K steps (4)")
     bench.add_argument("--json", action="store_true", help="print the full report as JSON")
     bench.set_defaults(func=cmd_bench, weighted_sum=False)
+    for add in extra_commands:
+        add(sub)
 
-    exp = sub.add_parser("experiments", help="the paper's experiments (Sec. VI): summary.json, figures, a report",
-                         description="lexcst: Table I lexicographic constraints; squarewave: the random square-wave "
-                                     "tests, HTMPC vs HTIDKC vs HTMPC_WPT; arch-path: HT-Arch vs ST-Arch base paths; "
-                                     "delivery: three people, four rounds, execution time; timing: compute time per "
-                                     "step; all: every one and REPORT.md (also docs/REPORT.md with the default --out).")
-    exp.add_argument("name", choices=EXPERIMENT_NAMES, help="experiment to run")
-    exp.add_argument("--seed", type=int, default=0, help="seed of the random tests and of the noise (0)")
-    exp.add_argument("--tests", type=int, default=25, metavar="K", help="random square-wave tests (25)")
-    exp.add_argument("--plant", choices=("ideal", "realistic", "both"), default="both",
-                     help="plant: exact model, or 1 mm noise + one-period actuation delay, or both (both)")
-    exp.add_argument("--duration", type=float, default=16.0,
-                     help="square-wave test length [s], the step at half of it (16; shorter for smoke tests)")
-    exp.add_argument("--out", default=DEFAULT_EXPERIMENTS_OUT, help="output folder (results)")
-    exp.add_argument("--json", action="store_true", help="print the summary as JSON")
-    exp.set_defaults(func=cmd_experiments)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def main(argv: list[str] | None = None, extra_commands: Sequence[Command] = ()) -> int:
+    args = build_parser(extra_commands).parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:

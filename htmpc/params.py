@@ -1,4 +1,7 @@
-"""Default parameters, taken from the paper and the authors' published configuration.
+"""Default parameters of the controller, taken from the paper and the authors' published configuration.
+
+The robot's dimensions, home pose and limits are the robot description's (:mod:`mm_description`),
+re-exported here for the controller's modules; the cost weights and barrier settings live here.
 
 Sources (see ``shared/REFERENCE.md``): Du, Zhou, Schoellig, "Hierarchical Task Model Predictive Control
 for Sequential Mobile Manipulation Tasks", and GitHub utiasDSL/mobile_manipulation (commit 03bdc7e,
@@ -12,65 +15,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from htmpc.errors import ConfigError
+from mm_description.joints import ARM, BASE, NQ, NU, NV, NX, Q_HOME
+from mm_description.limits import RobotLimits
 
-NQ = 9
-"""Generalised coordinates: base x [m], y [m], yaw [rad], then the six UR10 joints [rad]."""
-NV = 9
-"""Generalised velocities: world-frame base rates (x, y, yaw), then the six joint rates."""
-NX = NQ + NV
-NU = NV
-"""Inputs are generalised accelerations."""
-
-BASE = slice(0, 3)
-ARM = slice(3, 9)
-
-Q_HOME = np.array([0.0, 0.0, 0.0, np.pi / 2, -np.pi / 4, np.pi / 2, -np.pi / 4, np.pi / 2, 0.417 * np.pi])
-"""Home configuration [m, m, rad, rad x6] (authors' configuration)."""
+__all__ = ["ARM", "BASE", "NQ", "NU", "NV", "NX", "Q_HOME", "BarrierParams", "EffortWeights", "RobotLimits",
+           "SoftConstraintParams"]
 
 
 def _vec(values: list[float]) -> np.ndarray:
     return np.array(values, dtype=float)
-
-
-@dataclass(frozen=True)
-class RobotLimits:
-    """Box limits of the 9-DoF robot, each a length-9 array.
-
-    Attributes:
-        q_lower, q_upper: position bounds [m | rad].
-        v_max: symmetric velocity bound [m/s | rad/s].
-        a_max: symmetric acceleration (input) bound [m/s^2 | rad/s^2].
-        j_max: symmetric jerk (input-rate) bound [m/s^3 | rad/s^3].
-    """
-
-    q_lower: np.ndarray = field(
-        default_factory=lambda: _vec([-10, -10, -2 * np.pi, 0, -np.pi, -np.pi, -np.pi, -np.pi, -np.pi])
-    )
-    q_upper: np.ndarray = field(
-        default_factory=lambda: _vec([10, 10, 2 * np.pi, np.pi, np.pi, np.pi, np.pi, np.pi, np.pi])
-    )
-    v_max: np.ndarray = field(default_factory=lambda: _vec([1.1, 1.1, 2, 2, 2, 3, 3, 3, 3]))
-    a_max: np.ndarray = field(default_factory=lambda: _vec([2.5, 2.5, 1.0, 2.16, 2.16, 3.15, 3.2, 3.2, 3.2]))
-    j_max: np.ndarray = field(default_factory=lambda: _vec([10, 10, 10, 80, 80, 80, 80, 80, 80]))
-
-    def __post_init__(self) -> None:
-        for name in ("q_lower", "q_upper", "v_max", "a_max", "j_max"):
-            arr = np.asarray(getattr(self, name), dtype=float)
-            if arr.shape != (NQ,) or not np.all(np.isfinite(arr)):
-                raise ConfigError(f"RobotLimits.{name}: expected {NQ} finite values, got {arr!r}")
-            object.__setattr__(self, name, arr)
-        if np.any(self.q_lower >= self.q_upper):
-            bad = np.flatnonzero(self.q_lower >= self.q_upper).tolist()
-            raise ConfigError(f"RobotLimits: q_lower >= q_upper at joints {bad}")
-        for name in ("v_max", "a_max", "j_max"):
-            if np.any(getattr(self, name) <= 0):
-                raise ConfigError(f"RobotLimits.{name}: every bound must be > 0")
-
-    def with_base_speed(self, speed: float) -> RobotLimits:
-        """Copy with the planar base speed bound set to ``speed`` [m/s] (the delivery demo uses 0.5)."""
-        v = self.v_max.copy()
-        v[0:2] = speed
-        return RobotLimits(self.q_lower, self.q_upper, v, self.a_max, self.j_max)
 
 
 @dataclass(frozen=True)

@@ -18,3 +18,7 @@ class ConfigError(StackError, ValueError):
 
 class InputError(StackError, ValueError):
     """A run-time input is malformed: wrong shape, NaN/Inf, or outside its declared range."""
+
+
+class DescriptionError(StackError):
+    """The robot description cannot be loaded (e.g. the UR10 URDF is not installed)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
-from drivers.registry import BackendRegistry
+from htmpc_stack.registry import BackendRegistry
 from mocap_bridge.errors import MocapError
 from mocap_bridge.frame import MocapFrame
 

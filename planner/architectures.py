@@ -19,8 +19,9 @@ from typing import Protocol
 
 import numpy as np
 
-from htmpc.errors import ConfigError
-from planner.mission import BaseLine, BasePose, Completion, EETarget, Mission, TaskSpec, world_to_base
+from mm_description.errors import ConfigError
+from mm_description.frames import world_to_base
+from planner.mission import BaseLine, BasePose, Completion, EETarget, Mission, TaskSpec
 
 ROBOT_RADIUS = 0.5
 """Footprint radius of the mobile base [m] (architecture path test)."""

@@ -18,33 +18,15 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from htmpc.errors import ConfigError, InputError
 from htmpc.model import RobotModel
 from htmpc.params import NQ, NX
 from htmpc.references import ConstantReference, Reference, straight_line
 from htmpc.tasks import BasePositionTask, EEPositionTask, TrackingTask
 from htmpc.validation import as_finite_array
+from mm_description.errors import ConfigError, InputError
+from mm_description.frames import base_to_world, wrap_angle
 
 Frame = Literal["world", "base"]
-
-
-def wrap_angle(angle: float) -> float:
-    """``angle`` [rad] wrapped to [-π, π)."""
-    return float((angle + np.pi) % (2 * np.pi) - np.pi)
-
-
-def base_to_world(base_pose: np.ndarray, point: np.ndarray) -> np.ndarray:
-    """A point (3) [m] given in the frame of the base at ``base_pose`` (x, y, yaw) [m, m, rad], in world."""
-    c, s = np.cos(base_pose[2]), np.sin(base_pose[2])
-    x, y, z = point
-    return np.array([base_pose[0] + c * x - s * y, base_pose[1] + s * x + c * y, z])
-
-
-def world_to_base(base_pose: np.ndarray, point: np.ndarray) -> np.ndarray:
-    """A world point (3) [m] in the frame of the base at ``base_pose`` (x, y, yaw) [m, m, rad]."""
-    c, s = np.cos(base_pose[2]), np.sin(base_pose[2])
-    dx, dy = point[0] - base_pose[0], point[1] - base_pose[1]
-    return np.array([c * dx + s * dy, -s * dx + c * dy, point[2]])
 
 
 def _finite_tuple(value: object, size: int, name: str) -> tuple[float, ...]:

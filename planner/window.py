@@ -14,8 +14,8 @@ import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from htmpc.errors import ConfigError, InputError
 from htmpc.tasks import TrackingTask
+from mm_description.errors import ConfigError, InputError
 from planner.architectures import Architecture
 from planner.mission import ActiveTask, Measurement, Mission
 

@@ -5,7 +5,6 @@ delivery scene (chairs, people as movable mocap bodies). Run it in lockstep (cal
 directly) or in real time (pace the same loop with ``RealTimePacer``); see ``simplant.plant``.
 """
 
-from simplant.base_twist import body_twist_to_world_rates, world_rates_to_body_twist
 from simplant.config import MeasurementNoise, PlantConfig
 from simplant.errors import PlantError
 from simplant.pacer import RealTimePacer
@@ -33,7 +32,5 @@ __all__ = [
     "PlantError",
     "PlantState",
     "RealTimePacer",
-    "body_twist_to_world_rates",
     "launch_viewer",
-    "world_rates_to_body_twist",
 ]

@@ -53,7 +53,7 @@ from htmpc_stack.messages import (
     TrackedBody,
 )
 from htmpc_stack.node import Latest, Node, NodeConfig, Publisher
-from simplant.base_twist import body_twist_to_world_rates
+from mm_description.frames import body_twist_to_world_rates
 from simplant.config import PlantConfig
 from simplant.errors import PlantError
 from simplant.plant import Plant

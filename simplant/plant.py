@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from simplant.base_twist import world_rates_to_body_twist
+from mm_description.frames import world_rates_to_body_twist
 from simplant.config import PlantConfig
 from simplant.errors import PlantError
 from simplant.model_builder import build_model

@@ -10,8 +10,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
-from htmpc.errors import ModelError
-from htmpc.model.robot import ur10_urdf_path
+from mm_description.errors import DescriptionError
+from mm_description.urdf import ur10_urdf_path
 from simplant.errors import PlantError
 from simplant.pose import Pose, Vec3
 from simplant.robot import ARM_JOINT_NAMES, TOOL_FRAME
@@ -77,7 +77,7 @@ def find_ur10_urdf() -> Path:
     """The UR10 URDF of example-robot-data, the same file the controller's Pinocchio model loads."""
     try:
         return ur10_urdf_path()
-    except ModelError as exc:
+    except DescriptionError as exc:
         raise PlantError(str(exc)) from exc
 
 

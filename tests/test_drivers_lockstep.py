@@ -23,7 +23,6 @@ from helpers import fast_peer, running, wait_until
 
 from drivers.config import DriverConfig
 from drivers.errors import DriverError
-from drivers.registry import BackendRegistry
 from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.limits import MAX_ACCELERATION_M_S2
 from drivers.ridgeback.node import RidgebackDriver
@@ -41,6 +40,7 @@ from htmpc_stack.messages import (
     PlantBaseState,
     decode,
 )
+from htmpc_stack.registry import BackendRegistry
 
 KEYS = Keys("mm1")
 MS = 1_000_000  # [ns]

@@ -7,17 +7,18 @@ import math
 import numpy as np
 import pytest
 
-from drivers.axis_limits import AxisLimits
 from drivers.decimator import StampDecimator
 from drivers.errors import DriverError
 from drivers.limiter import VelocityLimiter
-from drivers.registry import BackendRegistry
 from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.limits import RIDGEBACK_LIMITS
 from drivers.ur10.config import UR10Config
 from drivers.ur10.limits import UR10_LIMITS
 from drivers.watchdog import CommandWatchdog
 from htmpc.params import ARM, BASE, RobotLimits
+from htmpc_stack.registry import BackendRegistry
+from mm_description.errors import ConfigError
+from mm_description.limits import AxisLimits
 
 LIMITS = AxisLimits(names=("a", "b"), max_velocity=(1.0, 2.0), max_acceleration=(4.0, 2.0))
 DT = 0.01
@@ -36,7 +37,7 @@ def test_driver_limits_come_from_the_robot_bounds() -> None:
     ("velocity", "acceleration"), [((1.0,), (1.0, 1.0)), ((1.0, 0.0), (1.0, 1.0)), ((1.0, math.nan), (1.0, 1.0))]
 )
 def test_limits_reject_wrong_lengths_and_non_positive_values(velocity: tuple, acceleration: tuple) -> None:
-    with pytest.raises(DriverError, match="AxisLimits.max_velocity"):
+    with pytest.raises(ConfigError, match="AxisLimits.max_velocity"):
         AxisLimits(names=("a", "b"), max_velocity=velocity, max_acceleration=acceleration)
 
 
@@ -124,11 +125,11 @@ def test_registry_lists_the_known_backends_and_imports_lazily() -> None:
     registry = BackendRegistry("test backend", {"sim": "drivers.ur10.sim_backend:SimArmBackend", "b": "x.y:Z"})
     assert registry.names == ("b", "sim")
     assert registry.load("sim").__name__ == "SimArmBackend"
-    with pytest.raises(DriverError, match="unknown test backend 'rtde'; known: b, sim"):
+    with pytest.raises(ConfigError, match="unknown test backend 'rtde'; known: b, sim"):
         registry.check("rtde")
     with pytest.raises(ModuleNotFoundError):
         registry.load("b")  # registered, imported only when chosen
-    with pytest.raises(DriverError, match="expected 'package.module:ClassName'"):
+    with pytest.raises(ConfigError, match="expected 'package.module:ClassName'"):
         BackendRegistry("test backend", {"bad": "no_colon"})
 
 
@@ -138,7 +139,7 @@ def test_driver_configs_need_only_the_backend() -> None:
     assert (base.rate_hz, base.watchdog_s, base.lockstep) == (50.0, 0.2, False)
     with pytest.raises(TypeError, match="backend"):
         UR10Config(name="ur10")  # type: ignore[call-arg]
-    with pytest.raises(DriverError, match="unknown Ridgeback backend 'can'; known: sim"):
+    with pytest.raises(ConfigError, match="unknown Ridgeback backend 'can'; known: sim"):
         RidgebackConfig(name="ridgeback", backend="can")
     with pytest.raises(DriverError, match="one period"):
         UR10Config(name="ur10", backend="sim", watchdog_s=0.001)

@@ -6,7 +6,12 @@ import json
 
 import pytest
 
-from htmpc.cli import EXPERIMENT_NAMES, build_parser, main
+from experiments.cli import EXPERIMENT_NAMES, add_experiments_command, main
+from htmpc import cli as htmpc_cli
+
+
+def build_parser():
+    return htmpc_cli.build_parser((add_experiments_command,))
 
 
 def test_parses_every_experiment_and_option():

@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from htmpc.errors import InputError
-from htmpc.experiments.metrics import (
+from experiments.metrics import (
     EE_HOME_XY,
     normalised_base_error,
     random_peaks,
     split_index,
     time_average,
 )
+from htmpc.errors import InputError
 
 
 class ScriptedGenerator:

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from htmpc.experiments.options import ExperimentOptions
-from htmpc.experiments.runner import run_experiment
+from experiments.options import ExperimentOptions
+from experiments.runner import run_experiment
 
 METHODS = {"HTMPC", "HTIDKC", "HTMPC_WPT", "HTMPC_EEW10"}
 

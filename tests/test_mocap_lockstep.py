@@ -11,9 +11,9 @@ import pytest
 import zenoh
 from helpers import collecting, fast_peer, running, wait_until
 
-from drivers.registry import BackendRegistry
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import BasePose, PlantBaseState, TrackedBody
+from htmpc_stack.registry import BackendRegistry
 from mocap_bridge.backend import MOCAP_BACKENDS, MocapBackend
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.errors import MocapError

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from htmpc.errors import ConfigError
+from mm_description.frames import base_to_world
 from planner.architectures import (
     EEWaypoint,
     HierarchicalTaskArchitecture,
@@ -13,7 +14,7 @@ from planner.architectures import (
     passing_waypoint,
     standoff_point,
 )
-from planner.mission import BaseLine, BasePose, EETarget, base_to_world
+from planner.mission import BaseLine, BasePose, EETarget
 from planner.scenarios import (
     DELIVERY_EE_TARGETS,
     PATH_TEST_EE1_XY,

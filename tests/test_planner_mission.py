@@ -8,6 +8,7 @@ import pytest
 from htmpc.errors import ConfigError, InputError
 from htmpc.params import NQ, Q_HOME
 from htmpc.tasks import BasePositionTask, EEPositionTask
+from mm_description.frames import base_to_world, world_to_base, wrap_angle
 from planner.mission import (
     BaseLine,
     BasePose,
@@ -15,9 +16,6 @@ from planner.mission import (
     EETarget,
     Measurement,
     Mission,
-    base_to_world,
-    world_to_base,
-    wrap_angle,
 )
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from drivers.backend import VelocityBackend
-from drivers.registry import BackendRegistry
+from htmpc_stack.registry import BackendRegistry
 
 
 @dataclass(frozen=True)

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from drivers.config import DriverConfig
-from drivers.registry import BackendRegistry
 from drivers.ridgeback.backend import BASE_BACKENDS
+from htmpc_stack.registry import BackendRegistry
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -1,10 +1,6 @@
-"""The limits the UR10 driver enforces: the arm bounds HTMPC plans with (REFERENCE.md, "Robot")."""
+"""The limits the UR10 driver enforces: the arm's joint limits from the robot description."""
 
-from drivers.axis_limits import AxisLimits
-from htmpc.model.robot import ARM_JOINTS
-from htmpc.params import ARM, RobotLimits
+from mm_description.limits import ARM_JOINT_LIMITS
 
-_BOUNDS = RobotLimits()
-
-UR10_LIMITS = AxisLimits.of(ARM_JOINTS, _BOUNDS.v_max[ARM], _BOUNDS.a_max[ARM])
+UR10_LIMITS = ARM_JOINT_LIMITS
 """Joint velocity [rad/s] and acceleration [rad/s^2] bounds, base joint first."""

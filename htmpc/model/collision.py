@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 
 from htmpc.model.kinematics import Kinematics
-from htmpc.model.robot import BASE_FRAME, EE_FRAME
+from mm_description.geometry import BASE_FRAME, EE_FRAME
 
 
 @dataclass(frozen=True)

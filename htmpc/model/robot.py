@@ -9,46 +9,18 @@ includes the usual UR Rz(pi) to the DH frame); the end-effector point is 0.29 m 
 from __future__ import annotations
 
 import functools
-import importlib.metadata
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from htmpc.errors import ModelError
 from htmpc.params import NQ, Q_HOME, RobotLimits
+from mm_description.errors import DescriptionError
+from mm_description.geometry import ARM_MOUNT_XYZ_M, ARM_MOUNT_YAW_RAD, BASE_FRAME, EE_FRAME, EE_OFFSET_M, TOOL_FRAME
+from mm_description.joints import ARM_JOINTS, BASE_JOINTS
+from mm_description.urdf import ur10_urdf_path
 
-ARM_MOUNT_XYZ = np.array([0.27, 0.01, 0.6658])
-"""Arm base_link position in the mobile-base frame [m]."""
-ARM_MOUNT_YAW = -np.pi / 2
-"""Arm base_link yaw in the mobile-base frame [rad]."""
-EE_OFFSET = 0.29
-"""End-effector point along tool0's z axis [m] (the gripped object)."""
-
-BASE_JOINTS = ("base_x", "base_y", "base_yaw")
-ARM_JOINTS = (
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-)
-EE_FRAME = "ee"
-BASE_FRAME = "mobile_base"
-
-
-def ur10_urdf_path() -> Path:
-    """Locate the UR10 URDF shipped by example-robot-data 6 (the wheel has no Python loader for it)."""
-    relative = "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur10_robot.urdf"
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError as exc:
-        raise ModelError("example-robot-data is not installed; install example-robot-data>=6") from exc
-    path = Path(str(dist.locate_file(relative)))
-    if not path.is_file():
-        raise ModelError(f"UR10 URDF not found at {path} (example-robot-data {dist.version})")
-    return path
+__all__ = ["ARM_JOINTS", "BASE_FRAME", "BASE_JOINTS", "EE_FRAME", "RobotModel", "ur10_urdf_path"]
 
 
 class RobotModel:
@@ -95,7 +67,10 @@ class RobotModel:
 
 @functools.lru_cache(maxsize=4)
 def _arm_model() -> pin.Model:
-    path = ur10_urdf_path()
+    try:
+        path = ur10_urdf_path()
+    except DescriptionError as exc:
+        raise ModelError(str(exc)) from exc
     try:
         return pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:
@@ -123,16 +98,16 @@ def _build_model(limits: RobotLimits) -> pin.Model:
     base.lowerVelocityLimit = -limits.v_max[:3].copy()
     base.upperVelocityLimit = limits.v_max[:3].copy()
 
-    mount = pin.SE3(pin.utils.rotate("z", ARM_MOUNT_YAW), ARM_MOUNT_XYZ)
+    mount = pin.SE3(pin.utils.rotate("z", ARM_MOUNT_YAW_RAD), np.array(ARM_MOUNT_XYZ_M))
     model = pin.appendModel(base, arm, base.getFrameId(BASE_FRAME), mount)
     if model.nq != NQ or model.nv != NQ:
         raise ModelError(f"expected nq = nv = {NQ}, built nq={model.nq}, nv={model.nv}")
     model.lowerPositionLimit = limits.q_lower.copy()
     model.upperPositionLimit = limits.q_upper.copy()
 
-    tool0 = model.getFrameId("tool0")
+    tool0 = model.getFrameId(TOOL_FRAME)
     tool_frame = model.frames[tool0]
-    ee_placement = tool_frame.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, EE_OFFSET]))
+    ee_placement = tool_frame.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, EE_OFFSET_M]))
     model.addFrame(
         pin.Frame(EE_FRAME, tool_frame.parentJoint, tool0, ee_placement, pin.FrameType.OP_FRAME)
     )

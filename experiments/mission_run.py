@@ -16,9 +16,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from experiments.plant import IDEAL
 from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError
-from htmpc.experiments.plant import IDEAL
 from htmpc.references import ConstantReference, Reference
 from htmpc.sim import SimResult, home_state, simulate
 from htmpc.tasks import BasePoseTask, EEPositionTask, TrackingTask

@@ -12,11 +12,11 @@ import logging
 
 import numpy as np
 
+from experiments import figures
+from experiments.metrics import EE_HOME_XY, mean_std, peak_direction, random_peaks
+from experiments.options import ExperimentOptions, Progress
+from experiments.square_wave_run import METHODS, SquareWaveCase, SquareWaveRun, run_method
 from htmpc.controller import HTMPC
-from htmpc.experiments import figures
-from htmpc.experiments.metrics import EE_HOME_XY, mean_std, peak_direction, random_peaks
-from htmpc.experiments.options import ExperimentOptions, Progress
-from htmpc.experiments.square_wave_run import METHODS, SquareWaveCase, SquareWaveRun, run_method
 from htmpc.htidkc import HTIDKC
 from htmpc.sim import TABLE_I_PEAK
 

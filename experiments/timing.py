@@ -12,10 +12,10 @@ import platform
 
 import numpy as np
 
+from experiments import figures
+from experiments.options import ExperimentOptions, Progress
+from experiments.plant import IDEAL
 from htmpc.controller import HTMPC
-from htmpc.experiments import figures
-from htmpc.experiments.options import ExperimentOptions, Progress
-from htmpc.experiments.plant import IDEAL
 from htmpc.htidkc import HTIDKC
 from htmpc.htidkc_sim import simulate_htidkc
 from htmpc.sim import TABLE_I_PEAK, home_state, simulate, square_wave_tasks

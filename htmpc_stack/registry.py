@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
-from drivers.errors import DriverError
+from mm_description.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -26,7 +26,7 @@ class BackendRegistry:
         for name, target in self.entries.items():
             module, _, attribute = target.partition(":")
             if not (module and attribute):
-                raise DriverError(f"{self.kind} {name!r}: expected 'package.module:ClassName', got {target!r}")
+                raise ConfigError(f"{self.kind} {name!r}: expected 'package.module:ClassName', got {target!r}")
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -34,9 +34,9 @@ class BackendRegistry:
         return tuple(sorted(self.entries))
 
     def check(self, name: str) -> str:
-        """Return ``name`` if it is registered, else raise DriverError listing the known ones."""
+        """Return ``name`` if it is registered, else raise ConfigError listing the known ones."""
         if name not in self.entries:
-            raise DriverError(f"unknown {self.kind} {name!r}; known: {', '.join(self.names)}")
+            raise ConfigError(f"unknown {self.kind} {name!r}; known: {', '.join(self.names)}")
         return name
 
     def load(self, name: str) -> Any:

@@ -3,7 +3,7 @@
 Both architectures get the planner's task sequences for the same EE targets (REFERENCE.md, "Delivery
 tasks"; :mod:`planner.scenarios`) and the same HTMPC with the demo's 0.5 m/s base speed bound. HT-Arch
 shows the controller two tasks at a time (base line toward the next person while the EE serves);
-ST-Arch one at a time with the arm and base decoupled (:mod:`htmpc.experiments.mission_run`).
+ST-Arch one at a time with the arm and base decoupled (:mod:`experiments.mission_run`).
 """
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ import logging
 
 import numpy as np
 
+from experiments import figures
+from experiments.mission_run import MissionRun, run_mission
+from experiments.options import ExperimentOptions, Progress
+from experiments.square_wave_run import TUNED_EE_WEIGHTS
 from htmpc.config import HTMPCConfig
 from htmpc.controller import HTMPC
-from htmpc.experiments import figures
-from htmpc.experiments.mission_run import MissionRun, run_mission
-from htmpc.experiments.options import ExperimentOptions, Progress
-from htmpc.experiments.square_wave_run import TUNED_EE_WEIGHTS
 from htmpc.params import RobotLimits
 from planner import HierarchicalTaskArchitecture, SingleTaskArchitecture
 from planner.scenarios import DELIVERY_CHAIRS, DELIVERY_EE_TARGETS, delivery_headings, delivery_waypoints

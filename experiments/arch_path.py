@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from experiments import figures
+from experiments.delivery import delivery_controller
+from experiments.mission_run import MissionRun, run_mission
+from experiments.options import ExperimentOptions, Progress
 from htmpc.controller import HTMPC
-from htmpc.experiments import figures
-from htmpc.experiments.delivery import delivery_controller
-from htmpc.experiments.mission_run import MissionRun, run_mission
-from htmpc.experiments.options import ExperimentOptions, Progress
+from mm_description.frames import world_to_base
 from planner import BaseLine, BasePose, Completion, EETarget, Mission, passing_waypoint
-from planner.mission import world_to_base
 from planner.scenarios import (
     PATH_TEST_EE1_HEIGHTS,
     PATH_TEST_EE1_XY,

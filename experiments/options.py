@@ -6,8 +6,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from experiments.plant import PlantOptions, plants_named
 from htmpc.errors import ConfigError
-from htmpc.experiments.plant import PlantOptions, plants_named
 
 Progress = Callable[[int, int], None]
 """progress(done, total): called after each unit of work (a closed-loop run)."""
@@ -22,7 +22,7 @@ class ExperimentOptions:
     seed: seed of the random square-wave generator and of the measurement noise.
     tests: number of random square-wave tests.
     out: output folder; each experiment writes into ``out / <name>``.
-    plant: ``"ideal"``, ``"realistic"`` or ``"both"`` (see :mod:`htmpc.experiments.plant`).
+    plant: ``"ideal"``, ``"realistic"`` or ``"both"`` (see :mod:`experiments.plant`).
     duration: square-wave test length [s] (the paper: 16; shorter only for smoke tests).
     """
 

@@ -6,7 +6,7 @@ comparing those numbers with the paper's claims, so a different seed gives an ho
 
 from __future__ import annotations
 
-from htmpc.experiments.options import ExperimentOptions
+from experiments.options import ExperimentOptions
 
 PAPER_PART2_IMPROVEMENT = 0.42
 SPEEDUP_TARGET = 2.0

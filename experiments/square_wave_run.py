@@ -11,10 +11,10 @@ from typing import Literal
 
 import numpy as np
 
+from experiments.metrics import NormalisedError, normalised_base_error
+from experiments.plant import COMMAND_PERIOD, PlantOptions
 from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError
-from htmpc.experiments.metrics import NormalisedError, normalised_base_error
-from htmpc.experiments.plant import COMMAND_PERIOD, PlantOptions
 from htmpc.htidkc import HTIDKC
 from htmpc.htidkc_sim import simulate_htidkc
 from htmpc.model import RobotModel

@@ -13,11 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from experiments import figures
+from experiments.options import ExperimentOptions, Progress
+from experiments.square_wave_run import SquareWaveCase, SquareWaveRun, run_htmpc
 from htmpc.config import HTMPCConfig, LexForm
 from htmpc.controller import HTMPC
-from htmpc.experiments import figures
-from htmpc.experiments.options import ExperimentOptions, Progress
-from htmpc.experiments.square_wave_run import SquareWaveCase, SquareWaveRun, run_htmpc
 from htmpc.sim import TABLE_I_PEAK
 
 log = logging.getLogger(__name__)

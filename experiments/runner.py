@@ -12,10 +12,10 @@ from types import ModuleType
 
 import numpy as np
 
+from experiments import arch_path, delivery, lexcst, squarewave, timing
+from experiments.options import ExperimentOptions, Progress
+from experiments.report import write_report
 from htmpc.errors import ConfigError
-from htmpc.experiments import arch_path, delivery, lexcst, squarewave, timing
-from htmpc.experiments.options import ExperimentOptions, Progress
-from htmpc.experiments.report import write_report
 
 log = logging.getLogger(__name__)
 
