@@ -1,0 +1,69 @@
+"""The layer contracts (pyproject.toml, ``[tool.importlinter]``) hold, and a forbidden import breaks them.
+
+``make lint`` runs the same contracts; here they run on a copy of the source tree, once as it is and once
+with one forbidden import added per contract, so a contract that silently stopped checking is caught.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("mm_description", "htmpc", "planner", "experiments", "drivers", "mocap_bridge", "simplant", "recordings",
+            "htmpc_stack")
+LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
+
+
+def _copy_tree(dest: Path) -> Path:
+    for package in PACKAGES:
+        shutil.copytree(ROOT / package, dest / package, ignore=shutil.ignore_patterns("__pycache__", "*.so"))
+    shutil.copy(ROOT / "pyproject.toml", dest / "pyproject.toml")
+    return dest
+
+
+def _lint(tree: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(LINT_IMPORTS), "--no-cache", str(tree / "pyproject.toml")], cwd=tree,
+                          env={"PYTHONPATH": str(tree), "PATH": "/usr/bin:/bin"}, capture_output=True, text=True,
+                          timeout=120)
+
+
+@pytest.fixture(scope="module")
+def clean_tree(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _copy_tree(tmp_path_factory.mktemp("layers"))
+
+
+def test_contracts_hold_on_the_source_tree(clean_tree: Path) -> None:
+    result = _lint(clean_tree)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "BROKEN" not in result.stdout
+
+
+@pytest.mark.parametrize(
+    "module, forbidden_import, contract",
+    [
+        ("mm_description/joints.py", "import scipy", "The robot description depends on numpy only"),
+        ("htmpc/sqp.py", "import htmpc_stack.keys", "The controller library"),
+        ("htmpc/tasks.py", "import planner.window", "The controller library"),
+        ("drivers/ur10/limits.py", "import htmpc.params", "Drivers, mocap bridge and plant never load"),
+        ("simplant/plant.py", "import pinocchio", "Drivers, mocap bridge and plant never load"),
+        ("drivers/ridgeback/limits.py", "import drivers.ur10.limits", "The hardware faces are siblings"),
+        ("planner/window.py", "import simplant.plant", "The planner uses the controller library"),
+        ("htmpc_stack/keys.py", "import htmpc.controller", "The bus plumbing knows messages"),
+    ],
+)
+def test_a_forbidden_import_breaks_its_contract(tmp_path: Path, module: str, forbidden_import: str,
+                                                contract: str) -> None:
+    tree = _copy_tree(tmp_path)
+    path = tree / module
+    path.write_text(path.read_text() + f"\n{forbidden_import}  # added by the test\n")
+    result = _lint(tree)
+    assert result.returncode != 0, result.stdout
+    assert "Broken contracts" in result.stdout, result.stdout
+    # The report lists the broken contracts' names (wrapped at 80 columns) after that heading.
+    broken_section = " ".join(result.stdout.split("Broken contracts", 1)[1].split())
+    assert contract in broken_section, result.stdout
