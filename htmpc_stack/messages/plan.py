@@ -1,0 +1,112 @@
+"""The plan on the bus: task references, the task window the controller sees and the planner's progress."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Literal, get_args
+
+import numpy as np
+
+from htmpc_stack.messages.fields import COORDINATE, DURATION, MAX_REFERENCE_SAMPLES, MAX_WINDOW_TASKS, NAME
+from htmpc_stack.messages.message import COUNT, STAMP, Message
+from htmpc_stack.messages.schema import Array, Float, MessageError, Nested, Opt, Str, Struct, spec
+
+TaskKind = Literal["ee", "base"]
+TASK_POINT_DIM: Mapping[str, int] = MappingProxyType({"ee": 3, "base": 2})
+"""Reference point dimension per task kind: EE (x, y, z); base (x, y), its yaw is free."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Reference(Struct):
+    """Piecewise-linear position reference in the world frame, held outside its sample times.
+
+    Before its first sample the reference is that sample, after its last the last one, so a
+    single sample is a fixed waypoint: see :meth:`waypoint`.
+    """
+
+    start_ns: int = spec(STAMP, "stack-clock time at which t_s = 0 [ns]")
+    t_s: tuple[float, ...] = spec(
+        Array(DURATION, 1, MAX_REFERENCE_SAMPLES), "sample times after start_ns, strictly increasing [s]"
+    )
+    points: tuple[tuple[float, ...], ...] = spec(
+        Array(Array(COORDINATE, 2, 3), 1, MAX_REFERENCE_SAMPLES),
+        "sample positions, one per time, (x, y) or (x, y, z) [m]",
+    )
+
+    @classmethod
+    def waypoint(cls, position: Sequence[float] | np.ndarray) -> Reference:
+        """A fixed target position (x, y) or (x, y, z) [m]."""
+        return cls(start_ns=0, t_s=(0.0,), points=(tuple(position),))
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the points: 2 (x, y) or 3 (x, y, z)."""
+        return len(self.points[0])
+
+    def _check(self) -> None:
+        if len(self.points) != len(self.t_s):
+            raise MessageError("points", f"{len(self.points)} points for {len(self.t_s)} times")
+        for i, point in enumerate(self.points):
+            if len(point) != self.dim:
+                raise MessageError(f"points[{i}]", f"has {len(point)} coordinates, points[0] has {self.dim}")
+        for i in range(1, len(self.t_s)):
+            if self.t_s[i] <= self.t_s[i - 1]:
+                raise MessageError(f"t_s[{i}]", f"{self.t_s[i]} is not after t_s[{i - 1}] = {self.t_s[i - 1]}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Task(Struct):
+    """One task of the sequence: drive the end effector or the base along a reference."""
+
+    id: str = spec(NAME, "task id, unique within the plan")
+    kind: TaskKind = spec(Str(choices=get_args(TaskKind)), "controlled point: 'ee' (x, y, z) or 'base' (x, y)")
+    reference: Reference = spec(Nested(Reference), "position reference of the controlled point")
+    tolerance_m: float = spec(Float(0.0, 10.0), "completion tolerance on the position error [m]")
+    hold_s: float = spec(DURATION, "time the error must stay within tolerance to complete [s]")
+
+    def _check(self) -> None:
+        if self.reference.dim != TASK_POINT_DIM[self.kind]:
+            raise MessageError(
+                "reference",
+                f"kind {self.kind!r} needs {TASK_POINT_DIM[self.kind]}-D points, got {self.reference.dim}-D",
+            )
+
+
+@dataclass(frozen=True, kw_only=True)
+class TaskWindow(Message):
+    """The tasks the controller sees: plan tasks l_o .. l_o + L - 1, highest priority first."""
+
+    l_o: int = spec(COUNT, "plan index of tasks[0], the window start")
+    tasks: tuple[Task, ...] = spec(
+        Array(Nested(Task), 0, MAX_WINDOW_TASKS), "the window, in sequence order; empty: hold still"
+    )
+
+    def _check(self) -> None:
+        ids = [task.id for task in self.tasks]
+        for i, task_id in enumerate(ids):
+            if task_id in ids[:i]:
+                raise MessageError(f"tasks[{i}].id", f"{task_id!r} is already used by tasks[{ids.index(task_id)}]")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanProgress(Message):
+    """Where the planner is in its task sequence."""
+
+    l_o: int = spec(COUNT, "plan index of the active task; n_tasks once the plan is done")
+    n_tasks: int = spec(COUNT, "tasks in the plan")
+    task_id: str | None = spec(Opt(NAME), "id of the active task, or null once the plan is done")
+    held_s: float = spec(DURATION, "time the active task has been within tolerance [s]")
+    elapsed_s: float = spec(DURATION, "time since the plan started; its duration once done [s]", default=0.0)
+
+    @property
+    def done(self) -> bool:
+        """True once every task of the plan is complete."""
+        return self.l_o == self.n_tasks
+
+    def _check(self) -> None:
+        if self.l_o > self.n_tasks:
+            raise MessageError("l_o", f"{self.l_o} is past the last of {self.n_tasks} tasks")
+        if (self.task_id is None) != self.done:
+            raise MessageError("task_id", "must be null exactly when the plan is done (l_o == n_tasks)")
