@@ -19,8 +19,9 @@ from pathlib import Path
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import ControllerStatus, MessageError, NodeStatus, PlanProgress, decode
-from htmpc_stack.profile import ProfileError, load_profile
+from htmpc_stack.profile import load_profile
 from htmpc_stack.supervisor import StartupError, Supervisor
+from mm_description.errors import ConfigError
 
 DEFAULT_PROFILE = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"
 log = logging.getLogger("htmpc-stack")
@@ -218,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         return args.func(args)
-    except (ProfileError, StartupError) as exc:
+    except (ConfigError, StartupError) as exc:  # ConfigError: a profile (ProfileError), a setting, a session
         print(f"htmpc-stack: error: {exc}", file=sys.stderr)
         return 2
 

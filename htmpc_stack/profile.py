@@ -30,12 +30,13 @@ import yaml
 
 from htmpc_stack.keys import check_name
 from htmpc_stack.zconfig import SessionConfig, check_endpoint, peer_config, router_config
+from mm_description.errors import ConfigError
 
 T = TypeVar("T")
 
 
-class ProfileError(ValueError):
-    """A profile file is missing, malformed or inconsistent."""
+class ProfileError(ConfigError):
+    """A profile file is missing, malformed or inconsistent; the message names the file and the key."""
 
 
 @dataclass(frozen=True)

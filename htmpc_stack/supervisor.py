@@ -31,11 +31,12 @@ import zenoh
 from htmpc_stack.keys import Keys
 from htmpc_stack.profile import ProcessSpec, Profile
 from htmpc_stack.zconfig import open_session, peer_config
+from mm_description.errors import StackError
 
 log = logging.getLogger(__name__)
 
 
-class StartupError(RuntimeError):
+class StartupError(StackError, RuntimeError):
     """A process failed to start; ``process`` names it."""
 
     def __init__(self, process: str, message: str) -> None:

@@ -19,6 +19,8 @@ from typing import Literal
 
 import zenoh
 
+from mm_description.errors import ConfigError
+
 DEFAULT_ROUTER_ENDPOINT = "tcp/127.0.0.1:7447"
 """Where the supervisor's router listens and every peer connects by default."""
 
@@ -26,10 +28,6 @@ EPHEMERAL_LOOPBACK_ENDPOINT = "tcp/127.0.0.1:0"
 """A peer's own listener: loopback, port chosen by the OS, advertised to other peers by gossip."""
 
 _ENDPOINT = re.compile(r"tcp/(?P<host>[^/:\[\]]+|\[[0-9A-Fa-f:.]+\]):(?P<port>[0-9]{1,5})")
-
-
-class ConfigError(ValueError):
-    """A session configuration that breaks the bus policy."""
 
 
 def loopback_endpoint(port: int) -> str:

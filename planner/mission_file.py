@@ -45,7 +45,7 @@ _TOP_REQUIRED = ("tasks",)
 _TOP_OPTIONAL = ("name", "window_size", "rounds")
 
 
-class MissionFileError(ValueError):
+class MissionFileError(ConfigError):
     """A mission file is missing, malformed or inconsistent; the message names the file and the field."""
 
 
@@ -123,6 +123,8 @@ def _task(entry: object, where: str) -> TaskSpec:
     build, required, optional = _KINDS[entry["kind"]]
     try:
         return build(_mapping(entry, where, required, optional), where)
+    except MissionFileError:
+        raise  # already names the file and the field
     except ConfigError as exc:
         raise MissionFileError(f"{where}: {exc}") from exc
 

@@ -1,7 +1,9 @@
 """The one exception type the simulated plant raises."""
 
+from mm_description.errors import StackError
 
-class PlantError(ValueError):
+
+class PlantError(StackError, ValueError):
     """A request to the simulated plant was invalid or the physics failed.
 
     Raised for malformed commands (wrong shape, NaN/Inf), invalid configuration, unknown body names,

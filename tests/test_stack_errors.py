@@ -1,0 +1,75 @@
+"""The project's error hierarchy and class names, checked over the source of every package."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+from mm_description.errors import ConfigError, InputError, StackError
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("mm_description", "htmpc", "htmpc_stack", "simplant", "planner", "drivers", "mocap_bridge", "recordings")
+
+KNOWN_DUPLICATES = {
+    "ArmJointState": {"htmpc_stack.messages.state", "simplant.state"},
+    "BasePose": {"htmpc_stack.messages.state", "planner.mission"},
+    "ControllerStatus": {"htmpc_stack.messages.status", "htmpc.controller"},
+    "Reference": {"htmpc_stack.messages.plan", "htmpc.references"},
+    "TaskWindow": {"htmpc_stack.messages.plan", "planner.window"},
+}
+"""Class names still defined twice with different meanings: the library classes are to be renamed.
+Remove an entry once its rename is done; a new duplicate fails the test."""
+
+EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
+    "htmpc_stack.messages.schema.MessageError": (InputError,),
+    "htmpc_stack.profile.ProfileError": (ConfigError,),
+    "htmpc_stack.supervisor.StartupError": (StackError, RuntimeError),
+    "planner.mission_file.MissionFileError": (ConfigError,),
+    "drivers.errors.DriverError": (StackError, ValueError),
+    "mocap_bridge.errors.MocapError": (StackError, ValueError),
+    "simplant.errors.PlantError": (StackError, ValueError),
+}
+"""Where the stack's own errors sit, keeping the ValueError or RuntimeError their callers catch."""
+
+
+def _classes() -> dict[str, list[tuple[str, ast.ClassDef]]]:
+    found: dict[str, list[tuple[str, ast.ClassDef]]] = defaultdict(list)
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            module = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+            for node in ast.parse(path.read_text(encoding="utf-8")).body:
+                if isinstance(node, ast.ClassDef):
+                    found[node.name].append((module, node))
+    return found
+
+
+def test_no_two_classes_share_a_name_except_the_known_ones() -> None:
+    duplicates = {name: {module for module, _ in where} for name, where in _classes().items() if len(where) > 1}
+    assert duplicates == KNOWN_DUPLICATES
+
+
+def test_every_error_class_is_a_stack_error() -> None:
+    errors = [(module, name) for name, where in _classes().items() for module, _ in where
+              if name.endswith("Error")]
+    assert {f"{module}.{name}" for module, name in errors} >= set(EXPECTED_BASES)
+    for module, name in errors:
+        cls = getattr(importlib.import_module(module), name)
+        if isinstance(cls, type) and issubclass(cls, BaseException):  # not a record such as NormalisedError
+            assert issubclass(cls, StackError), f"{module}.{name} does not derive from StackError"
+
+
+@pytest.mark.parametrize("qualified", sorted(EXPECTED_BASES))
+def test_error_bases(qualified: str) -> None:
+    module, name = qualified.rsplit(".", 1)
+    cls = getattr(importlib.import_module(module), name)
+    assert all(issubclass(cls, base) for base in EXPECTED_BASES[qualified])
+
+
+def test_the_zconfig_policy_error_is_the_shared_config_error() -> None:
+    from htmpc_stack import zconfig
+
+    assert zconfig.ConfigError is ConfigError
