@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from drivers.errors import DriverError
 from drivers.registry import BackendRegistry
 from htmpc_stack.node import NodeConfig
+from mm_description.errors import ConfigError
+from mm_description.validate import boolean, number
 
 LOCKSTEP_BACKEND = "sim"
 """The only backend that can run in lockstep: simulated time exists only in the simulated plant."""
@@ -37,14 +37,9 @@ class DriverConfig(NodeConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         self.BACKENDS.check(self.backend)
-        if isinstance(self.watchdog_s, bool) or not isinstance(self.watchdog_s, int | float):
-            raise DriverError(f"watchdog_s {self.watchdog_s!r}: expected a number [s]")
-        if not (math.isfinite(self.watchdog_s) and 1.0 / self.rate_hz <= self.watchdog_s):
-            period_s = 1.0 / self.rate_hz
-            raise DriverError(f"watchdog_s {self.watchdog_s!r}: expected a finite time >= one period, {period_s} s")
-        if not isinstance(self.lockstep, bool):
-            raise DriverError(f"lockstep {self.lockstep!r}: expected true or false")
+        number("watchdog_s", self.watchdog_s, lo=1.0 / self.rate_hz, unit="s")  # at least one period
+        boolean("lockstep", self.lockstep)
         if self.lockstep and self.backend != LOCKSTEP_BACKEND:
-            raise DriverError(
+            raise ConfigError(
                 f"lockstep: only the {LOCKSTEP_BACKEND!r} backend runs on simulated time, not {self.backend!r}"
             )

@@ -24,6 +24,8 @@ import zenoh
 from htmpc_stack.keys import Keys, check_name
 from htmpc_stack.messages import M, MessageError, NodeState, NodeStatus, decode
 from htmpc_stack.zconfig import SessionConfig, open_session, peer_config
+from mm_description.errors import ConfigError
+from mm_description.validate import number, positive
 
 MAX_RATE_HZ = 10_000.0
 """Fastest loop a node may request [Hz]."""
@@ -45,14 +47,16 @@ class NodeConfig:
     status_period_s: float = 1.0
 
     def __post_init__(self) -> None:
-        check_name(self.name, "node")
-        check_name(self.robot, "robot")
-        for name, upper in (("rate_hz", MAX_RATE_HZ), ("status_period_s", math.inf)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value < upper:
-                raise ValueError(f"{name} {value!r}: expected a number in (0, {upper})")
+        """Raise :class:`~mm_description.errors.ConfigError` naming the first invalid setting."""
+        try:
+            check_name(self.name, "node")
+            check_name(self.robot, "robot")
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        number("rate_hz", self.rate_hz, lo=0.0, hi=MAX_RATE_HZ, lo_open=True, hi_open=True, unit="Hz")
+        positive("status_period_s", self.status_period_s, unit="s")
         if not isinstance(self.session, SessionConfig):
-            raise ValueError(f"session: expected a SessionConfig, got {type(self.session).__name__}")
+            raise ConfigError(f"session: expected a SessionConfig, got {type(self.session).__name__}")
 
 
 class Latest(Generic[M]):

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
@@ -31,6 +32,7 @@ import yaml
 from htmpc_stack.keys import check_name
 from htmpc_stack.zconfig import SessionConfig, check_endpoint, peer_config, router_config
 from mm_description.errors import ConfigError
+from mm_description.validate import boolean, integer, non_negative
 
 T = TypeVar("T")
 
@@ -45,6 +47,10 @@ class RestartPolicy:
 
     max_restarts: int = 0
     backoff_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        integer("max_restarts", self.max_restarts, lo=0)
+        non_negative("backoff_s", self.backoff_s, unit="s")
 
 
 @dataclass(frozen=True)
@@ -93,6 +99,14 @@ def _require(mapping: dict, key: str, kind: type, where: str) -> Any:
     return value
 
 
+def _checked(where: str, check: Callable[..., T], key: str, value: object, **bounds: Any) -> T:
+    """``check(key, value, **bounds)``, its ConfigError re-raised as a ProfileError naming ``where``."""
+    try:
+        return check(key, value, **bounds)
+    except ConfigError as exc:
+        raise ProfileError(f"{where}: {exc}") from exc
+
+
 def load_profile(path: str | Path) -> Profile:
     """Read and check a profile file."""
     path = Path(path)
@@ -114,7 +128,7 @@ def load_profile(path: str | Path) -> Profile:
         router = check_endpoint(_require(raw, "router", str, where), listen=True)
     except ValueError as exc:
         raise ProfileError(f"{where}: {exc}") from exc
-    lease_ms = int(raw.get("lease_ms", 2000))
+    lease_ms = _checked(where, integer, "lease_ms", raw.get("lease_ms", 2000), lo=1, unit="ms")
     processes: dict[str, ProcessSpec] = {}
     for name, spec in _require(raw, "processes", dict, where).items():
         w = f"{where}: processes.{name}"
@@ -124,17 +138,23 @@ def load_profile(path: str | Path) -> Profile:
         if extra:
             raise ProfileError(f"{w}: unknown keys {sorted(extra)}")
         restart = spec.get("restart", {}) or {}
+        if not isinstance(restart, dict):
+            raise ProfileError(f"{w}.restart: expected a mapping {{max_restarts, backoff_s}}, got {restart!r}")
         try:
             policy = RestartPolicy(**restart)
-        except TypeError as exc:
+        except (TypeError, ConfigError) as exc:
             raise ProfileError(f"{w}.restart: {exc}") from exc
+        settings = spec.get("settings") or {}
+        if not isinstance(settings, dict):
+            raise ProfileError(f"{w}.settings: expected a mapping, got {settings!r}")
         processes[name] = ProcessSpec(
-            name=name, module=_require(spec, "module", str, w), settings=dict(spec.get("settings") or {}),
-            hardware=bool(spec.get("hardware", False)), restart=policy, nice=int(spec.get("nice", 0)),
+            name=name, module=_require(spec, "module", str, w), settings=dict(settings),
+            hardware=_checked(w, boolean, "hardware", spec.get("hardware", False)), restart=policy,
+            nice=_checked(w, integer, "nice", spec.get("nice", 0), lo=-20, hi=19),
         )
-        if not -20 <= processes[name].nice <= 19:
-            raise ProfileError(f"{w}.nice: {processes[name].nice} is outside -20..19")
-    groups = tuple(tuple(g) for g in _require(raw, "groups", list, where))
+    groups = tuple(tuple(g) for g in _require(raw, "groups", list, where) if isinstance(g, list))
+    if len(groups) != len(raw["groups"]) or not all(isinstance(n, str) for g in groups for n in g):
+        raise ProfileError(f"{where}: groups: expected a list of lists of process names, got {raw['groups']!r}")
     listed = [n for g in groups for n in g]
     missing = sorted(set(listed) - set(processes))
     if missing:

@@ -20,6 +20,7 @@ from typing import Literal
 import zenoh
 
 from mm_description.errors import ConfigError
+from mm_description.validate import boolean, choice, integer
 
 DEFAULT_ROUTER_ENDPOINT = "tcp/127.0.0.1:7447"
 """Where the supervisor's router listens and every peer connects by default."""
@@ -78,8 +79,8 @@ class SessionConfig:
     allow_non_loopback: bool = False
 
     def __post_init__(self) -> None:
-        if self.mode not in ("router", "peer"):
-            raise ConfigError(f"mode {self.mode!r}: expected 'router' or 'peer'")
+        choice("mode", self.mode, ("router", "peer"))
+        boolean("allow_non_loopback", self.allow_non_loopback)  # before it relaxes the endpoint checks
         for endpoint in self.listen:
             check_endpoint(endpoint, listen=True, allow_non_loopback=self.allow_non_loopback)
         for endpoint in self.connect:
@@ -88,10 +89,10 @@ class SessionConfig:
             raise ConfigError("a router needs at least one listen endpoint")
         if not (self.listen or self.connect):
             raise ConfigError("a session needs at least one listen or connect endpoint")
-        for name, lowest in (("lease_ms", 1), ("scouting_delay_ms", 0)):
-            value = getattr(self, name)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < lowest):
-                raise ConfigError(f"{name} {value!r}: expected an integer >= {lowest} [ms]")
+        if self.lease_ms is not None:
+            integer("lease_ms", self.lease_ms, lo=1, unit="ms")
+        if self.scouting_delay_ms is not None:
+            integer("scouting_delay_ms", self.scouting_delay_ms, lo=0, unit="ms")
 
     def to_json5(self) -> str:
         """The Zenoh configuration document (JSON, a subset of JSON5)."""

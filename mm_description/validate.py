@@ -63,13 +63,13 @@ def boolean(name: str, value: object) -> bool:
     return bool(value)
 
 
-def integer(name: str, value: object, *, lo: int | None = None, hi: int | None = None) -> int:
+def integer(name: str, value: object, *, lo: int | None = None, hi: int | None = None, unit: str = "") -> int:
     """An integer (not a bool, not a float such as 2.0) in [lo, hi]; a ``None`` bound is open."""
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
-        raise ConfigError(f"{name} {value!r}: expected {_integer_range(lo, hi)}")
+        raise ConfigError(f"{name} {value!r}: expected {_integer_range(lo, hi)}{_unit(unit)}")
     whole = int(value)
     if (lo is not None and whole < lo) or (hi is not None and whole > hi):
-        raise ConfigError(f"{name} {value!r}: expected {_integer_range(lo, hi)}")
+        raise ConfigError(f"{name} {value!r}: expected {_integer_range(lo, hi)}{_unit(unit)}")
     return whole
 
 

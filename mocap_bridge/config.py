@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from htmpc_stack.node import NodeConfig
+from mm_description.errors import ConfigError
+from mm_description.validate import boolean, integer, non_negative
 from mocap_bridge.backend import MOCAP_BACKENDS
-from mocap_bridge.errors import MocapError
 
 LOCKSTEP_BACKENDS = ("sim",)
 """The backends that run on the plant's simulated time, so can run in lockstep."""
@@ -35,17 +35,14 @@ class MocapConfig(NodeConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         MOCAP_BACKENDS.check(self.backend)
-        for name in ("position_noise_std_m", "orientation_noise_std_rad", "latency_s"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not 0.0 <= value < math.inf:
-                raise MocapError(f"{name} {value!r}: expected a finite number >= 0")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise MocapError(f"seed {self.seed!r}: expected an integer >= 0")
-        if not isinstance(self.lockstep, bool):
-            raise MocapError(f"lockstep {self.lockstep!r}: expected true or false")
+        non_negative("position_noise_std_m", self.position_noise_std_m, unit="m")
+        non_negative("orientation_noise_std_rad", self.orientation_noise_std_rad, unit="rad")
+        non_negative("latency_s", self.latency_s, unit="s")
+        integer("seed", self.seed, lo=0)
+        boolean("lockstep", self.lockstep)
         if self.lockstep and self.backend not in LOCKSTEP_BACKENDS:
             names = ", ".join(LOCKSTEP_BACKENDS)
-            raise MocapError(f"lockstep: only the {names} backend runs on simulated time, not {self.backend!r}")
+            raise ConfigError(f"lockstep: only the {names} backend runs on simulated time, not {self.backend!r}")
 
     @property
     def latency_ns(self) -> int:

@@ -7,13 +7,13 @@ import zenoh
 
 from htmpc_stack.zconfig import (
     DEFAULT_ROUTER_ENDPOINT,
-    ConfigError,
     SessionConfig,
     loopback_endpoint,
     open_session,
     peer_config,
     router_config,
 )
+from mm_description.errors import ConfigError
 
 
 def test_defaults_are_loopback_without_multicast() -> None:
@@ -69,9 +69,16 @@ def test_other_mistakes_are_rejected() -> None:
         peer_config(lease_ms=0)
     with pytest.raises(ConfigError, match="scouting_delay_ms"):
         router_config(scouting_delay_ms=-1)
-    with pytest.raises(ConfigError, match="mode"):
+    with pytest.raises(ConfigError, match="mode 'client': expected one of 'router', 'peer'"):
         SessionConfig(mode="client", connect=(DEFAULT_ROUTER_ENDPOINT,))  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="lease_ms 1.5: expected an integer >= 1"):
+        peer_config(lease_ms=1.5)  # type: ignore[arg-type]
     assert router_config([loopback_endpoint(0)]).listen == ("tcp/127.0.0.1:0",)
+
+
+def test_the_loopback_policy_is_relaxed_only_by_a_real_true() -> None:
+    with pytest.raises(ConfigError, match="allow_non_loopback 'false': expected true or false"):
+        peer_config(["tcp/192.168.1.10:7447"], allow_non_loopback="false")  # type: ignore[arg-type]
 
 
 def test_open_session_refuses_a_raw_zenoh_config() -> None:

@@ -44,6 +44,8 @@ def test_integers_are_strict_and_bounded() -> None:
         integer("seed", 2.0, lo=0)
     with pytest.raises(ConfigError, match=r"^n True: expected an integer <= 5$"):
         integer("n", True, hi=5)
+    with pytest.raises(ConfigError, match=r"^lease_ms 0: expected an integer >= 1 \[ms\]$"):
+        integer("lease_ms", 0, lo=1, unit="ms")
     with pytest.raises(ConfigError, match=r"^n '3': expected an integer$"):
         integer("n", "3")
 

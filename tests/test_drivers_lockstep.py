@@ -22,7 +22,6 @@ import zenoh
 from helpers import fast_peer, running, wait_until
 
 from drivers.config import DriverConfig
-from drivers.errors import DriverError
 from drivers.registry import BackendRegistry
 from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.limits import MAX_ACCELERATION_M_S2
@@ -41,6 +40,7 @@ from htmpc_stack.messages import (
     PlantBaseState,
     decode,
 )
+from mm_description.errors import ConfigError
 
 KEYS = Keys("mm1")
 MS = 1_000_000  # [ns]
@@ -302,8 +302,8 @@ def test_lockstep_is_a_setting_of_the_sim_backend_only() -> None:
     assert not TwoBackendConfig(name="ur10", backend="rtde").lockstep
     assert TwoBackendConfig(name="ur10", backend="sim", lockstep=True).lockstep
     assert UR10Config(name="ur10", backend="sim", lockstep=True).lockstep
-    with pytest.raises(DriverError, match="^lockstep: only the 'sim' backend .*not 'rtde'"):
+    with pytest.raises(ConfigError, match="^lockstep: only the 'sim' backend .*not 'rtde'"):
         TwoBackendConfig(name="ur10", backend="rtde", lockstep=True)
-    with pytest.raises(DriverError, match="^lockstep 'yes': expected true or false"):
+    with pytest.raises(ConfigError, match="^lockstep 'yes': expected true or false"):
         RidgebackConfig(name="ridgeback", backend="sim", lockstep="yes")  # type: ignore[arg-type]
 

@@ -18,6 +18,7 @@ from drivers.ur10.config import UR10Config
 from drivers.ur10.limits import UR10_LIMITS
 from drivers.watchdog import CommandWatchdog
 from htmpc.params import ARM, BASE, RobotLimits
+from mm_description.errors import ConfigError, StackError
 
 LIMITS = AxisLimits(names=("a", "b"), max_velocity=(1.0, 2.0), max_acceleration=(4.0, 2.0))
 DT = 0.01
@@ -140,8 +141,16 @@ def test_driver_configs_need_only_the_backend() -> None:
         UR10Config(name="ur10")  # type: ignore[call-arg]
     with pytest.raises(DriverError, match="unknown Ridgeback backend 'can'; known: sim"):
         RidgebackConfig(name="ridgeback", backend="can")
-    with pytest.raises(DriverError, match="one period"):
-        UR10Config(name="ur10", backend="sim", watchdog_s=0.001)
+    with pytest.raises(ConfigError, match=r"^watchdog_s 0.001: expected a finite number >= 0.008 \[s\]$"):
+        UR10Config(name="ur10", backend="sim", watchdog_s=0.001)  # less than one period
+    for bad in ({"watchdog_s": "0.2"}, {"watchdog_s": math.inf}, {"lockstep": "false"}, {"rate_hz": True}):
+        with pytest.raises(ConfigError, match=next(iter(bad))):
+            RidgebackConfig(name="ridgeback", backend="sim", **bad)
+
+
+def test_driver_errors_are_stack_errors_and_value_errors() -> None:
+    assert issubclass(DriverError, StackError) and issubclass(DriverError, ValueError)
+    assert not issubclass(DriverError, ConfigError)  # a bad command is not a configuration error
 
 
 MS = 1_000_000  # [ns]

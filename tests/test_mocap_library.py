@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from htmpc_stack.messages import TrackedBody
+from mm_description.errors import ConfigError, StackError
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.delay_line import DelayLine
 from mocap_bridge.errors import MocapError
@@ -128,8 +129,11 @@ def test_noise_and_config_reject_bad_values() -> None:
     assert MocapConfig(name="mocap", backend="sim", latency_s=0.025).latency_ns == 25 * MS
     assert not MocapConfig(name="mocap", backend="sim").lockstep
     assert MocapConfig(name="mocap", backend="sim", lockstep=True).lockstep
-    bad_values = ({"latency_s": -1.0}, {"orientation_noise_std_rad": math.nan}, {"seed": -1}, {"backend": "natnet"},
-                  {"lockstep": 1})
+    bad_values = ({"latency_s": -1.0}, {"orientation_noise_std_rad": math.nan}, {"seed": -1}, {"seed": 2.0},
+                  {"position_noise_std_m": "0.1"}, {"lockstep": 1}, {"lockstep": "false"})
     for bad in bad_values:
-        with pytest.raises(ValueError):
+        with pytest.raises(ConfigError, match=f"^{next(iter(bad))} .*: expected "):
             MocapConfig(name="mocap", **{"backend": "sim", **bad})
+    with pytest.raises(ValueError, match="natnet"):
+        MocapConfig(name="mocap", backend="natnet")
+    assert issubclass(MocapError, StackError) and issubclass(MocapError, ValueError)

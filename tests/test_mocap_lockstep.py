@@ -14,6 +14,7 @@ from helpers import collecting, fast_peer, running, wait_until
 from drivers.registry import BackendRegistry
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import BasePose, PlantBaseState, TrackedBody
+from mm_description.errors import ConfigError
 from mocap_bridge.backend import MOCAP_BACKENDS, MocapBackend
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.errors import MocapError
@@ -210,9 +211,9 @@ def test_lockstep_needs_the_sim_backend(monkeypatch: pytest.MonkeyPatch) -> None
     registry = BackendRegistry(MOCAP_BACKENDS.kind, {**MOCAP_BACKENDS.entries, "natnet": f"{__name__}:OnlyRealTime"})
     monkeypatch.setattr("mocap_bridge.config.MOCAP_BACKENDS", registry)
     assert not MocapConfig(name="mocap", backend="natnet").lockstep
-    with pytest.raises(MocapError, match="lockstep.*'natnet'"):
+    with pytest.raises(ConfigError, match="lockstep.*'natnet'"):
         MocapConfig(name="mocap", backend="natnet", lockstep=True)
-    with pytest.raises(MocapError, match="lockstep"):
+    with pytest.raises(ConfigError, match="lockstep"):
         MocapConfig(name="mocap", backend="sim", lockstep="yes")  # type: ignore[arg-type]
     with pytest.raises(MocapError, match="lockstep"):
         OnlyRealTime().start_lockstep(lambda frame, transmit_stamp_ns: None)

@@ -9,6 +9,7 @@ import pytest
 
 from htmpc_stack.node import NodeConfig
 from htmpc_stack.profile import ProfileError, load_profile, node_config
+from mm_description.errors import ConfigError, StackError
 
 PROFILES = Path(__file__).resolve().parent.parent / "profiles"
 
@@ -38,7 +39,19 @@ def test_sim_profile_loads_and_lists_every_group():
         ("robot: [unclosed\n", "not valid YAML"),
         ("- just a list\n", "mapping"),
         ("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[a]]\nprocesses: {a: {module: x, nice: -40}}\n",
-         "outside -20..19"),
+         r"processes.a: nice -40: expected an integer in \[-20, 19\]"),
+        ("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[a]]\nprocesses: {a: {module: x, hardware: 'false'}}\n",
+         "processes.a: hardware 'false': expected true or false"),
+        ("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[a]]\n"
+         "processes: {a: {module: x, restart: {max_restarts: -1}}}\n",
+         r"processes.a.restart: max_restarts -1: expected an integer >= 0"),
+        ("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[a]]\n"
+         "processes: {a: {module: x, restart: {backoff_s: x}}}\n",
+         r"processes.a.restart: backoff_s 'x': expected a finite number >= 0 \[s\]"),
+        ("robot: mm1\nrouter: tcp/127.0.0.1:7447\nlease_ms: 1.5\ngroups: []\nprocesses: {}\n",
+         "lease_ms 1.5: expected an integer >= 1"),
+        ("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [a]\nprocesses: {a: {module: x}}\n",
+         "groups: expected a list of lists"),
     ],
 )
 def test_broken_profiles_are_rejected_clearly(tmp_path, text, message):
@@ -58,3 +71,12 @@ def test_node_settings_are_typed_and_unknown_keys_listed(tmp_path):
                     "processes: {n: {module: x, settings: {bakend: real}}}\n")
     with pytest.raises(ProfileError, match=r"unknown \['bakend'\]; valid: .*backend"):
         node_config(load_profile(path), "n", ExampleConfig)
+
+
+def test_profile_errors_are_configuration_errors(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[n]]\n"
+                    "processes: {n: {module: x, settings: {rate_hz: 0}}}\n")
+    with pytest.raises(ConfigError, match=r"processes.n.settings: rate_hz 0: expected a number in \(0, 10000\) \[Hz\]"):
+        node_config(load_profile(path), "n", ExampleConfig)
+    assert issubclass(ProfileError, ConfigError) and issubclass(ProfileError, StackError)
