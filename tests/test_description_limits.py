@@ -98,3 +98,18 @@ def test_axis_limits_reject_bad_values() -> None:
         limits.AxisLimits(("a",), (1.0,), (0.0,))
     with pytest.raises(ConfigError, match="q_lower >= q_upper"):
         limits.RobotLimits(q_lower=np.zeros(9), q_upper=np.zeros(9))
+
+
+def test_message_bounds_are_twice_the_hardware_figures() -> None:
+    import json
+
+    from htmpc_stack.messages import ArmJointState, BaseOdometry, BaseTwistCommand, schema_json
+
+    arm = json.loads(schema_json(ArmJointState))["properties"]
+    assert arm["q"]["items"]["maximum"] == 2 * limits.ARM_JOINT_RANGE_RAD == limits.PLAUSIBLE_ANGLE_RAD
+    assert arm["qd"]["items"]["maximum"] == 2 * limits.ARM_RATED_MAX_JOINT_SPEED_RAD_S
+    assert max(limits.ARM_MAX_VELOCITY_RAD_S) <= arm["qd"]["items"]["maximum"]
+    for message in (BaseTwistCommand, BaseOdometry):
+        twist = json.loads(schema_json(message))["properties"]
+        assert twist["vx"]["maximum"] == twist["vy"]["maximum"] == 2 * limits.BASE_MAX_SPEED_M_S
+        assert twist["wz"]["maximum"] == 2 * limits.BASE_MAX_YAW_RATE_RAD_S

@@ -32,7 +32,6 @@ from htmpc_stack.messages.fields import (
     NAME,
     QUATERNION_NORM_TOL,
     SOURCE_STAMP,
-    TAU,
     WORLD_BOUND_M,
 )
 from htmpc_stack.messages.message import (
@@ -93,7 +92,6 @@ __all__ = [
     "SOURCE_STAMP",
     "STAMP",
     "TASK_POINT_DIM",
-    "TAU",
     "TRANSMIT_STAMP",
     "WORLD_BOUND_M",
     "ArmJointState",

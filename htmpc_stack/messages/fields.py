@@ -1,36 +1,35 @@
 """Plausibility bounds of the message fields, and the field types built from them.
 
-The range bounds below are plausibility bounds: a value beyond them is corrupt, not merely fast.
-The drivers enforce the real joint, velocity and acceleration limits.
+The range bounds below are plausibility bounds from the robot description (twice its hardware
+figures): a value beyond them is corrupt, not merely fast. The drivers enforce the real limits.
 """
 
 from __future__ import annotations
 
-import math
-
 from htmpc_stack.keys import NAME_PATTERN
 from htmpc_stack.messages.schema import Array, Float, Str
+from mm_description.joints import NUM_ARM_DOF
+from mm_description.limits import (
+    PLAUSIBLE_ANGLE_RAD,
+    PLAUSIBLE_BASE_SPEED_M_S,
+    PLAUSIBLE_BASE_YAW_RATE_RAD_S,
+    PLAUSIBLE_COORDINATE_M,
+    PLAUSIBLE_JOINT_SPEED_RAD_S,
+)
 
-TAU = 2 * math.pi
-ARM_DOF = 6
+ARM_DOF = NUM_ARM_DOF
 """UR10 joints."""
 
-# Hardware figures the plausibility bounds derive from (REFERENCE.md; UR10 data sheet).
-_UR10_JOINT_RANGE_RAD = TAU  # every joint turns ±2π
-_UR10_MAX_JOINT_SPEED_RAD_S = math.pi  # wrist joints 180 °/s; base and shoulder 120 °/s
-_RIDGEBACK_SPEED_M_S = 1.1
-_RIDGEBACK_YAW_RATE_RAD_S = 2.0
-_BASE_POSITION_BOUND_M = 10.0  # HTMPC base x, y bounds
-
-ANGLE_BOUND_RAD = 2 * _UR10_JOINT_RANGE_RAD
+# The plausibility bounds are the robot description's (twice the hardware figures).
+ANGLE_BOUND_RAD = PLAUSIBLE_ANGLE_RAD
 """|joint angle| and |yaw| [rad]."""
-JOINT_SPEED_BOUND_RAD_S = 2 * _UR10_MAX_JOINT_SPEED_RAD_S
+JOINT_SPEED_BOUND_RAD_S = PLAUSIBLE_JOINT_SPEED_RAD_S
 """|joint velocity| [rad/s]."""
-BASE_SPEED_BOUND_M_S = 2 * _RIDGEBACK_SPEED_M_S
+BASE_SPEED_BOUND_M_S = PLAUSIBLE_BASE_SPEED_M_S
 """|vx|, |vy| of the base [m/s]."""
-BASE_YAW_RATE_BOUND_RAD_S = 2 * _RIDGEBACK_YAW_RATE_RAD_S
+BASE_YAW_RATE_BOUND_RAD_S = PLAUSIBLE_BASE_YAW_RATE_RAD_S
 """|wz| of the base [rad/s]."""
-WORLD_BOUND_M = 10 * _BASE_POSITION_BOUND_M
+WORLD_BOUND_M = PLAUSIBLE_COORDINATE_M
 """|world coordinate| [m]."""
 DURATION_BOUND_S = 3600.0
 """Longest trajectory, hold time or other duration carried in a message [s]."""
