@@ -19,7 +19,7 @@ import numpy as np
 
 from htmpc.codegen import BufferedFunction, CodegenSettings, compile_functions
 from htmpc.config import HTMPCConfig
-from htmpc.errors import ConfigError, InputError, SolverError
+from htmpc.errors import InputError, SolverError
 from htmpc.layout import Layout, rollout
 from htmpc.model import CollisionModel, Kinematics, RobotModel
 from htmpc.params import NQ, NU, NX
@@ -28,13 +28,18 @@ from htmpc.qp import make_qp_solver
 from htmpc.references import ConstantReference
 from htmpc.sqp import LevelResult, LevelSolver, LexBound, Timings
 from htmpc.stmpc import LevelProblem, SymbolicModel, constants_vector, horizon_sqrt_weights
-from htmpc.tasks import BasePoseTask, BasePositionTask, EEPositionTask, TrackingTask
+from htmpc.tasks import TASK_TYPES, TrackingTask, task_type
 from htmpc.validation import as_finite_array
+from mm_description.task_kinds import BASE, BASE_POSE, EE
 
 log = logging.getLogger(__name__)
 
 POSITION_SLACK = 0.5
 """Measured positions may exceed the position bounds by this much [m | rad] before being rejected."""
+
+WARM_UP_OFFSETS: dict[str, tuple[float, ...]] = {EE.name: (0.05, 0.0, 0.05), BASE.name: (0.1, 0.0),
+                                                 BASE_POSE.name: (0.1, 0.0, 0.0)}
+"""Target of each task kind in :meth:`HTMPC.warm_up`: its point at home plus this [m | rad] (zero if absent)."""
 
 
 @dataclass(frozen=True)
@@ -92,7 +97,8 @@ class HTMPC:
     task window ``tasks`` (highest priority first) and returns the plan and a status.
     """
 
-    KINDS = {"ee": EEPositionTask, "base": BasePositionTask, "base_pose": BasePoseTask}
+    KINDS = TASK_TYPES
+    """Task kinds the controller tracks, and their task types (every registered kind)."""
 
     def __init__(self, config: HTMPCConfig | None = None, robot: RobotModel | None = None,
                  codegen: CodegenSettings | None = None) -> None:
@@ -102,8 +108,8 @@ class HTMPC:
         self.layout = Layout(self.config.horizon)
         kin = Kinematics(self.robot)
         self._kin = kin
-        self._symbolic = SymbolicModel(kin, CollisionModel(), {"ee": kin.position("ee"), "base": kin.q[0:2],
-                                                                          "base_pose": kin.q[0:3]})
+        points = {kind: cls.point(kin) for kind, cls in self.KINDS.items()}
+        self._symbolic = SymbolicModel(kin, CollisionModel(), points)
         self._levels: dict[tuple[str, ...], LevelSolver] = {}
         self._previous: Plan | None = None
         self._u_prev = np.zeros(NU)
@@ -137,14 +143,14 @@ class HTMPC:
         in the first control step on such a window. Leaves the controller as :meth:`reset` does."""
         self.prepare(kinds)
         q = self.robot.q_home
-        ee, base = self.robot.ee_position(q), q[:2]
-        targets = {"ee": lambda: EEPositionTask(ConstantReference(ee + np.array([0.05, 0.0, 0.05]))),
-                   "base": lambda: BasePositionTask(ConstantReference(base + np.array([0.1, 0.0]))),
-                   "base_pose": lambda: BasePoseTask(ConstantReference(np.array([base[0] + 0.1, base[1], 0.0])))}
+        tasks: list[TrackingTask] = []
+        for cls in map(task_type, kinds):
+            offset = np.array(WARM_UP_OFFSETS.get(cls.kind, 0.0))
+            tasks.append(cls(ConstantReference(cls.measured_point(self.robot, q) + offset)))
         counters = self._counters
         self._counters = _Counters()
         try:
-            self.step(0.0, np.concatenate([q, np.zeros(NQ)]), [targets[kind]() for kind in kinds])
+            self.step(0.0, np.concatenate([q, np.zeros(NQ)]), tasks)
         finally:
             self._counters = counters
             self.reset()
@@ -175,8 +181,7 @@ class HTMPC:
         if not tasks:
             raise InputError("the task window is empty; give at least one task")
         for task in tasks:
-            if task.kind not in self.KINDS:
-                raise ConfigError(f"task kind {task.kind!r} unknown; known kinds: {sorted(self.KINDS)}")
+            task_type(task.kind)  # raises ConfigError listing the known kinds
         return x
 
     def warm_start(self, x: np.ndarray, t: float) -> np.ndarray:
@@ -290,10 +295,6 @@ class HTMPC:
         levels = tuple(self._unsolved_status(task, x, t) for task in tasks)
         return StepResult(plan, ControllerStatus(t, levels, timings, kind, message))
 
-    def _tracking_error(self, task: TrackingTask, q: np.ndarray, t: float) -> float:
-        point = q[task.coordinates] if task.coordinates is not None else self.robot.ee_position(q)
-        return float(np.linalg.norm(point - task.reference.at(t)))
-
     @staticmethod
     def _level_status(task: TrackingTask, res: LevelResult, index: int) -> LevelStatus:
         e = res.errors[index]
@@ -301,4 +302,4 @@ class HTMPC:
                            tuple(res.steps), tuple(res.qp_iterations), True)
 
     def _unsolved_status(self, task: TrackingTask, x: np.ndarray, t: float) -> LevelStatus:
-        return LevelStatus(task.name, self._tracking_error(task, x[:NQ], t), float("nan"), (), (), False)
+        return LevelStatus(task.name, task.error(self.robot, x[:NQ], t), float("nan"), (), (), False)

@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import casadi as ca
 import numpy as np
@@ -47,9 +48,6 @@ log = logging.getLogger(__name__)
 
 CONSTRAINT_LEVEL = "joints_collision"
 """Name of the first (inequality) level in statuses."""
-
-BASE_JACOBIAN = np.hstack([np.eye(2), np.zeros((2, NQ - 2))])
-"""∂(base x, y)/∂q: the base coordinates are the first two generalised coordinates."""
 
 RATE_STEP = 1e-3
 """Half-width of the central difference that estimates a reference's velocity [s]."""
@@ -99,7 +97,7 @@ class HTIDKCConfig:
 
     def gain(self, kind: str) -> float:
         """κ of a task kind [1/s]."""
-        gains = {"ee": self.ee_gain, "base": self.base_gain}
+        gains = {EEPositionTask.kind: self.ee_gain, BasePositionTask.kind: self.base_gain}
         if kind not in gains:
             raise ConfigError(f"HTIDKC: task kind {kind!r} unknown; known kinds: {sorted(gains)}")
         return gains[kind]
@@ -123,42 +121,47 @@ class KinematicsSample:
     """Kinematic quantities at one configuration q.
 
     Attributes:
-        ee_position: end-effector point (3) [m].
-        ee_jacobian: ∂p_ee/∂q (3, 9) [m/rad | -].
+        points: tracked point f(q) of each task kind (dim) [m], by wire name.
+        jacobians: ∂f/∂q of each task kind (dim, 9) [m/m | m/rad], by wire name.
         distances: signed distance of each collision pair (n_pairs) [m].
         distance_jacobian: ∂d/∂q (n_pairs, 9) [m/rad | -].
     """
 
-    ee_position: np.ndarray
-    ee_jacobian: np.ndarray
+    points: Mapping[str, np.ndarray]
+    jacobians: Mapping[str, np.ndarray]
     distances: np.ndarray
     distance_jacobian: np.ndarray
 
 
 class IDKCKinematics:
-    """One compiled CasADi function q -> (p_ee, ∂p_ee/∂q, d, ∂d/∂q), evaluated into preallocated buffers."""
+    """One compiled CasADi function q -> (f_i, ∂f_i/∂q for each task kind i, d, ∂d/∂q), evaluated into
+    preallocated buffers. Each task class gives its point and Jacobian (:meth:`TrackingTask.point`,
+    :meth:`TrackingTask.jacobian`)."""
 
-    def __init__(self, robot: RobotModel, collision: CollisionModel | None, codegen: CodegenSettings) -> None:
+    def __init__(self, robot: RobotModel, collision: CollisionModel | None, codegen: CodegenSettings,
+                 kinds: Mapping[str, type[TrackingTask]]) -> None:
         kin = Kinematics(robot)
-        ee = kin.position("ee")
         dist = collision.distances(kin) if collision is not None and collision.pairs else ca.SX.zeros(0, 1)
         self.n_pairs = int(dist.numel())
+        self.dims = {kind: cls.dim for kind, cls in kinds.items()}
         d_jac = ca.jacobian(dist, kin.q)
         self.distance_jacobian_mask = np.array(ca.DM.ones(d_jac.sparsity()).full(), dtype=bool)
-        fn = ca.Function(
-            "htidkc_kinematics", [kin.q],
-            [ee, ca.densify(ca.jacobian(ee, kin.q)), ca.densify(dist), ca.densify(d_jac)],
-            ["q"], ["ee", "ee_jacobian", "distances", "distance_jacobian"],
-        )
+        outputs, names = [], []
+        for kind, cls in kinds.items():
+            outputs += [cls.point(kin), ca.densify(cls.jacobian(kin))]
+            names += [kind, f"{kind}_jacobian"]
+        fn = ca.Function("htidkc_kinematics", [kin.q], [*outputs, ca.densify(dist), ca.densify(d_jac)],
+                         ["q"], [*names, "distances", "distance_jacobian"])
         self._fn = BufferedFunction(compile_functions([fn], codegen)[0])
 
     def evaluate(self, q: np.ndarray) -> KinematicsSample:
         """All quantities at ``q`` (9) [m, m, rad, rad x6] (copies, safe to keep)."""
-        ee, ee_jac, dist, d_jac = self._fn.evaluate(q)
-        return KinematicsSample(
-            ee.copy(), ee_jac.reshape((3, NQ), order="F").copy(), dist.copy(),
-            d_jac.reshape((self.n_pairs, NQ), order="F").copy(),
-        )
+        *values, dist, d_jac = self._fn.evaluate(q)
+        points, jacobians = {}, {}
+        for i, (kind, dim) in enumerate(self.dims.items()):
+            points[kind] = values[2 * i].copy()
+            jacobians[kind] = values[2 * i + 1].reshape((dim, NQ), order="F").copy()
+        return KinematicsSample(points, jacobians, dist.copy(), d_jac.reshape((self.n_pairs, NQ), order="F").copy())
 
 
 @dataclass(frozen=True)
@@ -358,15 +361,16 @@ class HTIDKC:
     the task window (highest priority first; :class:`EEPositionTask` / :class:`BasePositionTask`).
     """
 
-    KINDS = {"ee": EEPositionTask, "base": BasePositionTask}
-    """Task kinds the controller linearises, and their task types."""
+    KINDS: Mapping[str, type[TrackingTask]] = MappingProxyType(
+        {cls.kind: cls for cls in (EEPositionTask, BasePositionTask)})
+    """Task kinds the controller linearises (those with a gain in :class:`HTIDKCConfig`), and their task types."""
 
     def __init__(self, config: HTIDKCConfig | None = None, robot: RobotModel | None = None,
                  codegen: CodegenSettings | None = None) -> None:
         self.config = config or HTIDKCConfig()
         self.robot = robot or RobotModel(self.config.limits)
         collision = CollisionModel() if self.config.self_collision else None
-        self.kinematics = IDKCKinematics(self.robot, collision, codegen or CodegenSettings())
+        self.kinematics = IDKCKinematics(self.robot, collision, codegen or CodegenSettings(), self.KINDS)
         self.cascade = CascadedQP(self.config.regularisation, self.config.constraint_regularisation, self.config.qp)
         self._qdot_prev: np.ndarray | None = None
         self.last_levels: list[LevelSolution] = []
@@ -388,12 +392,9 @@ class HTIDKC:
                 raise ConfigError(f"task kind {task.kind!r} unknown; known kinds: {sorted(self.KINDS)}")
         return x
 
-    def linearise(self, t: float, q: np.ndarray, task: TrackingTask, sample: KinematicsSample) -> EqualityRows:
-        """J q̇ = -κ (f(q) - r(t)) + ṙ(t) for one task at the configuration ``q``."""
-        if task.kind == "ee":
-            point, jacobian = sample.ee_position, sample.ee_jacobian
-        else:
-            point, jacobian = q[0:2], BASE_JACOBIAN
+    def linearise(self, t: float, task: TrackingTask, sample: KinematicsSample) -> EqualityRows:
+        """J q̇ = -κ (f(q) - r(t)) + ṙ(t) for one task at the configuration ``sample`` was evaluated at."""
+        point, jacobian = sample.points[task.kind], sample.jacobians[task.kind]
         r = as_finite_array(task.reference.at(t), (task.dim,), f"reference of task {task.name!r}")
         r_dot = as_finite_array(reference_rate(task.reference, t), (task.dim,), f"reference rate of {task.name!r}")
         error = point - r
@@ -408,7 +409,7 @@ class HTIDKC:
         t0 = time.perf_counter()
         sample = self.kinematics.evaluate(q)
         rows = constraint_rows(q, qdot_prev, sample, self.config, self.kinematics.distance_jacobian_mask)
-        equalities = [self.linearise(t, q, task, sample) for task in tasks]
+        equalities = [self.linearise(t, task, sample) for task in tasks]
         t1 = time.perf_counter()
         solved, message = self._solve_cascade(rows, equalities)
         t2 = time.perf_counter()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from htmpc.errors import ConfigError, InputError, SolverError
-from htmpc.htidkc import BASE_JACOBIAN, CONSTRAINT_LEVEL, HTIDKC, HTIDKCConfig, constraint_rows, reference_rate
+from htmpc.htidkc import CONSTRAINT_LEVEL, HTIDKC, HTIDKCConfig, constraint_rows, reference_rate
 from htmpc.htidkc_sim import default_sim_config, simulate_htidkc
 from htmpc.model import CollisionModel
 from htmpc.params import NQ, Q_HOME
@@ -43,18 +43,21 @@ def _state(q: np.ndarray, v: np.ndarray | None = None) -> np.ndarray:
 
 
 # --- Jacobians -----------------------------------------------------------------------------------------
-def test_base_jacobian_matches_finite_differences(rng):
+def test_base_point_and_jacobian_are_the_base_coordinates(controller, rng):
     q = Q_HOME + rng.normal(0.0, 0.3, NQ)
-    np.testing.assert_allclose(_central_difference(lambda qq: qq[0:2], q), BASE_JACOBIAN, atol=1e-9)
+    sample = controller.kinematics.evaluate(q)
+    np.testing.assert_array_equal(sample.points["base"], q[0:2])
+    np.testing.assert_array_equal(sample.jacobians["base"], np.hstack([np.eye(2), np.zeros((2, NQ - 2))]))
+    np.testing.assert_allclose(_central_difference(lambda qq: qq[0:2], q), sample.jacobians["base"], atol=1e-9)
 
 
 def test_kinematics_jacobians_match_finite_differences(controller, rng):
     q = Q_HOME + rng.normal(0.0, 0.3, NQ)
     sample = controller.kinematics.evaluate(q)
-    np.testing.assert_allclose(sample.ee_position, controller.robot.ee_position(q), atol=1e-12)
-    fd_ee = _central_difference(lambda qq: controller.kinematics.evaluate(qq).ee_position, q)
-    np.testing.assert_allclose(sample.ee_jacobian, fd_ee, atol=1e-7)
-    np.testing.assert_allclose(sample.ee_jacobian, controller.robot.frame_jacobian(q, "ee"), atol=1e-10)
+    np.testing.assert_allclose(sample.points["ee"], controller.robot.ee_position(q), atol=1e-12)
+    fd_ee = _central_difference(lambda qq: controller.kinematics.evaluate(qq).points["ee"], q)
+    np.testing.assert_allclose(sample.jacobians["ee"], fd_ee, atol=1e-7)
+    np.testing.assert_allclose(sample.jacobians["ee"], controller.robot.frame_jacobian(q, "ee"), atol=1e-10)
     assert sample.distances.shape == (len(CollisionModel().pairs),)
     fd_d = _central_difference(lambda qq: controller.kinematics.evaluate(qq).distances, q)
     np.testing.assert_allclose(sample.distance_jacobian, fd_d, atol=1e-7)
