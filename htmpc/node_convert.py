@@ -15,7 +15,7 @@ import numpy as np
 from htmpc.errors import InputError
 from htmpc.params import ARM, NQ, NX, RobotLimits
 from htmpc.references import ConstantReference, PiecewiseLinearReference, Reference
-from htmpc.tasks import BasePositionTask, EEPositionTask, TrackingTask
+from htmpc.tasks import TrackingTask, task_type
 from htmpc_stack import messages as bus
 
 EE_REACH_M = 1.3 + 0.27 + 0.29
@@ -78,7 +78,7 @@ def reference_from_message(ref: bus.Reference, epoch_ns: int) -> Reference:
 def _check_workspace(task: bus.Task, limits: RobotLimits) -> None:
     """Reject reference points the robot cannot reach: the base must stay in its position bounds, the EE
     within reach of them."""
-    margin = EE_REACH_M if task.kind == "ee" else 0.0
+    margin = EE_REACH_M if task_type(task.kind).coordinates is None else 0.0  # a point by kinematics: the EE
     lower, upper = limits.q_lower[0:2] - margin, limits.q_upper[0:2] + margin
     xy = np.array(task.reference.points)[:, 0:2]
     outside = np.flatnonzero(np.any((xy < lower) | (xy > upper), axis=1))
@@ -98,6 +98,5 @@ def tasks_from_window(window: bus.TaskWindow, epoch_ns: int, limits: RobotLimits
     for task in window.tasks:
         _check_workspace(task, limits)
         reference = reference_from_message(task.reference, epoch_ns)
-        cls = EEPositionTask if task.kind == "ee" else BasePositionTask
-        tasks.append(cls(reference, name=task.id))
+        tasks.append(task_type(task.kind)(reference, name=task.id))
     return tasks

@@ -29,6 +29,7 @@ from typing import Any, Literal, TypeVar, cast, get_args
 import numpy as np
 
 from htmpc_stack.keys import NAME_PATTERN
+from mm_description.task_kinds import TASK_POINT_DIM, TaskKind
 
 ENCODING = "json"
 """MCAP message encoding of every message."""
@@ -347,10 +348,7 @@ BASE_YAW_RATE = Float(-BASE_YAW_RATE_BOUND_RAD_S, BASE_YAW_RATE_BOUND_RAD_S)
 COORDINATE = Float(-WORLD_BOUND_M, WORLD_BOUND_M)
 ANGLE = Float(-ANGLE_BOUND_RAD, ANGLE_BOUND_RAD)
 DURATION = Float(0.0, DURATION_BOUND_S)
-TaskKind = Literal["ee", "base"]
 NodeState = Literal["starting", "running", "degraded", "stopping"]
-TASK_POINT_DIM: Mapping[str, int] = MappingProxyType({"ee": 3, "base": 2})
-"""Reference point dimension per task kind: EE (x, y, z); base (x, y), its yaw is free."""
 
 
 _REGISTRY: dict[str, type[Message]] = {}

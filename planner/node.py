@@ -103,7 +103,7 @@ def task_message(active: ActiveTask, epoch_ns: int) -> Task:
     else:
         raise ConfigError(f"task {active.spec.name!r}: a {type(ref).__name__} cannot be sent as a task reference")
     completion = active.spec.completion
-    return Task(id=active.spec.name, kind=cast(TaskKind, active.spec.kind), reference=reference,
+    return Task(id=active.spec.name, kind=cast(TaskKind, active.task.kind), reference=reference,
                 tolerance_m=completion.tolerance, hold_s=completion.hold_time)
 
 
