@@ -1,8 +1,14 @@
-"""Closed-loop simulation in process: exact double-integrator plant, HTMPC at 10 Hz, 100 Hz commands.
+"""Closed-loop simulation in process: one loop (:func:`closed_loop`) for every controller.
 
-Between control steps a 100 Hz loop integrates the planned accelerations into velocity commands; the
-plant follows each command with a constant acceleration over the command period, which is exact for
-the double integrator. Options for realism: Gaussian measurement noise and a delay of whole control
+A controller enters the loop through a small adapter (:class:`LoopController`): given t and the measured
+state it returns the velocity commands of the next period, and it names the plant its commands drive.
+The plant, measurement noise, actuation delay, traces and results are shared, so runs of different
+controllers compare sample by sample.
+
+HTMPC (:class:`HTMPCLoop`, :func:`simulate`) runs at 10 Hz: between control steps a 100 Hz loop
+integrates the planned accelerations into velocity commands, and the plant follows each command with a
+constant acceleration over the command period, which is exact for the double integrator. HTIDKC is in
+:mod:`htmpc.htidkc_sim`. Options for realism: Gaussian measurement noise and a delay of whole control
 periods between measurement and actuation.
 """
 
@@ -19,8 +25,8 @@ from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError
 from htmpc.model import RobotModel
 from htmpc.params import NQ, NX
-from htmpc.plan import Plan
 from htmpc.references import ConstantReference, square_wave
+from htmpc.sqp import Timings
 from htmpc.tasks import BasePositionTask, EEPositionTask, TrackingTask
 
 log = logging.getLogger(__name__)
@@ -120,6 +126,15 @@ class Trace:
         return (np.array(self.t), np.array(self.q)) if self.enabled else (None, None)
 
 
+class Plant(Protocol):
+    """A simulated robot: state x = [q, v] (18) [m, rad, m/s, rad/s], driven by velocity commands."""
+
+    x: np.ndarray
+
+    def apply(self, v_cmd: np.ndarray, period: float) -> None:
+        """Follow the velocity command ``v_cmd`` (9) [m/s | rad/s] for ``period`` [s]."""
+
+
 class DoubleIntegratorPlant:
     """Exact double integrator following velocity commands with constant acceleration per period."""
 
@@ -130,10 +145,11 @@ class DoubleIntegratorPlant:
         q, v = self.x[:NQ], self.x[NQ:]
         self.x = np.concatenate([q + 0.5 * period * (v + v_cmd), v_cmd])
 
-    def wrap_yaw(self, limit: float | None) -> None:
-        """Shift the yaw by 2π toward zero if |yaw| > ``limit`` [rad] (None: never)."""
-        if limit is not None and abs(self.x[2]) > limit:
-            self.x[2] -= np.sign(self.x[2]) * 2 * np.pi
+
+def wrap_yaw(plant: Plant, limit: float | None) -> None:
+    """Shift the plant's yaw by 2π toward zero if |yaw| > ``limit`` [rad] (None: never)."""
+    if limit is not None and abs(plant.x[2]) > limit:
+        plant.x[2] -= np.sign(plant.x[2]) * 2 * np.pi
 
 
 class HasRobot(Protocol):
@@ -142,9 +158,129 @@ class HasRobot(Protocol):
     robot: RobotModel
 
 
-def task_error(controller: HasRobot, task: TrackingTask, q: np.ndarray, t: float) -> float:
-    point = q[task.coordinates] if task.coordinates is not None else controller.robot.ee_position(q)
-    return float(np.linalg.norm(point - task.reference.at(t)))
+class LoopStatus(Protocol):
+    """What the closed loop records of a controller's step status."""
+
+    @property
+    def timings(self) -> Timings: ...
+
+    @property
+    def fallback(self) -> str | None: ...
+
+
+@dataclass(frozen=True)
+class LoopStep:
+    """One control step as the closed loop sees it.
+
+    Attributes:
+        status: the controller's own status of the step (recorded in ``SimResult.statuses``).
+        command: the velocity command (9) [m/s | rad/s] to apply at each command instant t [s] of the
+            control period(s) until the next step's output takes over.
+    """
+
+    status: LoopStatus
+    command: Callable[[float], np.ndarray]
+
+
+class LoopController(Protocol):
+    """A controller adapted to the closed loop: given t and the measured state, the commands of the next
+    period; it also names the plant its commands drive (its actuation model)."""
+
+    @property
+    def robot(self) -> RobotModel: ...
+
+    def check(self, config: SimConfig) -> None:
+        """Raise :class:`ConfigError` if the controller cannot run with ``config``."""
+
+    def plant(self, x0: np.ndarray) -> Plant:
+        """The simulated plant started at ``x0`` (18)."""
+
+    def step(self, t: float, x: np.ndarray, tasks: Sequence[TrackingTask]) -> LoopStep:
+        """One control step at ``t`` [s] on the measured state ``x`` (18)."""
+
+
+class HTMPCLoop:
+    """HTMPC in the closed loop: each plan is followed by velocity commands integrated from its
+    accelerations (``Plan.velocity_command``, as the node sends them), on an exact double integrator."""
+
+    def __init__(self, controller: HTMPC) -> None:
+        self.controller = controller
+
+    @property
+    def robot(self) -> RobotModel:
+        return self.controller.robot
+
+    def check(self, config: SimConfig) -> None:
+        pass
+
+    def plant(self, x0: np.ndarray) -> Plant:
+        return DoubleIntegratorPlant(x0)
+
+    def step(self, t: float, x: np.ndarray, tasks: Sequence[TrackingTask]) -> LoopStep:
+        result = self.controller.step(t, x, tasks)
+        plan, limits = result.plan, self.controller.config.limits
+        return LoopStep(result.status, lambda tj: plan.velocity_command(tj, limits))
+
+
+def closed_loop(
+    controller: LoopController,
+    tasks: Sequence[TrackingTask] | Callable[[float, np.ndarray], Sequence[TrackingTask]],
+    x0: np.ndarray,
+    config: SimConfig,
+    progress: Callable[[int, int], None] | None = None,
+    until: Callable[[], bool] | None = None,
+) -> SimResult:
+    """The closed loop of any controller from ``x0`` (18) with a fixed task window or a function
+    (t, x) -> window.
+
+    Every ``control_period`` the window is taken, the state measured (with noise) and the controller
+    stepped; its commands act ``delay_steps`` periods later (zero velocity before the first), one per
+    ``command_period``. ``until``, if given, is asked after every control step; the run ends early once
+    it returns True.
+    """
+    cfg = config
+    controller.check(cfg)
+    rng = np.random.default_rng(cfg.seed)
+    plant = controller.plant(x0)
+    n_steps = int(round(cfg.duration / cfg.control_period))
+    n_sub = int(round(cfg.control_period / cfg.command_period))
+    window_of = tasks if callable(tasks) else (lambda _t, _x: tasks)
+    names = [task.name for task in window_of(0.0, plant.x)]
+    ts, xs, errs, times, fallbacks, statuses = [], [], [], [], [], []
+    pending: list[Callable[[float], np.ndarray]] = []
+    command: Callable[[float], np.ndarray] = _no_motion
+    trace = Trace(cfg.trace, plant.x)
+    for step in range(n_steps):
+        t = step * cfg.control_period
+        wrap_yaw(plant, cfg.yaw_wrap)
+        window = list(window_of(t, plant.x))
+        measured = plant.x + (rng.normal(0.0, cfg.noise_std, NX) if cfg.noise_std > 0 else 0.0)
+        result = controller.step(t, measured, window)
+        ts.append(t)
+        xs.append(plant.x.copy())
+        errs.append([task.error(controller.robot, plant.x[:NQ], t) for task in window])
+        tm = result.status.timings
+        times.append([tm.linearise, tm.qp, tm.line_search, tm.total])
+        fallbacks.append(result.status.fallback)
+        statuses.append(result.status)
+        pending.append(result.command)
+        if len(pending) > cfg.delay_steps:
+            command = pending.pop(0)
+        for j in range(n_sub):
+            tj = t + (j + 1) * cfg.command_period
+            plant.apply(command(tj), cfg.command_period)
+            trace.record(tj, plant.x)
+        if progress is not None:
+            progress(step + 1, n_steps)
+        if until is not None and until():
+            break
+    return SimResult(names, np.array(ts), np.array(xs), _pad_rows(errs), np.array(times), fallbacks, statuses,
+                     *trace.arrays())
+
+
+def _no_motion(_t: float) -> np.ndarray:
+    """The command before the first (delayed) one: stand still."""
+    return np.zeros(NQ)
 
 
 def simulate(
@@ -155,50 +291,9 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     until: Callable[[], bool] | None = None,
 ) -> SimResult:
-    """Run the closed loop from ``x0`` (18) with a fixed task window or a function (t, x) -> window.
-
-    ``until``, if given, is asked after every control step; the run ends early once it returns True.
-    """
-    cfg = config or SimConfig()
-    rng = np.random.default_rng(cfg.seed)
-    plant = DoubleIntegratorPlant(x0)
-    n_steps = int(round(cfg.duration / cfg.control_period))
-    n_sub = int(round(cfg.control_period / cfg.command_period))
-    limits = controller.config.limits
-    window_of = tasks if callable(tasks) else (lambda _t, _x: tasks)
-    first_window = list(window_of(0.0, plant.x))
-    names = [t.name for t in first_window]
-    ts, xs, errs, times, fallbacks, statuses = [], [], [], [], [], []
-    pending: list[Plan] = []
-    active: Plan | None = None
-    trace = Trace(cfg.trace, plant.x)
-    for step in range(n_steps):
-        t = step * cfg.control_period
-        plant.wrap_yaw(cfg.yaw_wrap)
-        window = list(window_of(t, plant.x))
-        measured = plant.x + (rng.normal(0.0, cfg.noise_std, NX) if cfg.noise_std > 0 else 0.0)
-        result = controller.step(t, measured, window)
-        ts.append(t)
-        xs.append(plant.x.copy())
-        errs.append([task_error(controller, task, plant.x[:NQ], t) for task in window])
-        tm = result.status.timings
-        times.append([tm.linearise, tm.qp, tm.line_search, tm.total])
-        fallbacks.append(result.status.fallback)
-        statuses.append(result.status)
-        pending.append(result.plan)
-        if len(pending) > cfg.delay_steps:
-            active = pending.pop(0)
-        for j in range(n_sub):
-            tj = t + (j + 1) * cfg.command_period
-            v_cmd = active.velocity_command(tj, limits) if active is not None else np.zeros(NQ)
-            plant.apply(v_cmd, cfg.command_period)
-            trace.record(tj, plant.x)
-        if progress is not None:
-            progress(step + 1, n_steps)
-        if until is not None and until():
-            break
-    return SimResult(names, np.array(ts), np.array(xs), _pad_rows(errs), np.array(times), fallbacks, statuses,
-                     *trace.arrays())
+    """HTMPC in the closed loop (:func:`closed_loop` with :class:`HTMPCLoop`); ``config`` defaults to
+    the paper's 10 Hz control, 100 Hz commands, 16 s."""
+    return closed_loop(HTMPCLoop(controller), tasks, x0, config or SimConfig(), progress, until)
 
 
 def _pad_rows(rows: list[list[float]]) -> np.ndarray:
