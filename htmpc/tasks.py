@@ -64,6 +64,8 @@ class TrackingTask(ABC):
             cls.coordinates = slice(*spec.coordinates) if spec.coordinates is not None else None
 
     def __post_init__(self) -> None:
+        if not hasattr(type(self), "spec"):
+            raise ConfigError(f"{type(self).__name__} declares no task kind (spec); use one of {sorted(TASK_TYPES)}")
         dim = self.dim
         if not self.name:
             object.__setattr__(self, "name", self.kind)

@@ -15,7 +15,7 @@ from htmpc.model import Kinematics
 from htmpc.node_convert import tasks_from_window
 from htmpc.params import NQ, Q_HOME, RobotLimits
 from htmpc.references import ConstantReference
-from htmpc.tasks import TASK_TYPES, BasePoseTask, BasePositionTask, EEPositionTask, task_type
+from htmpc.tasks import TASK_TYPES, BasePoseTask, BasePositionTask, EEPositionTask, FrameTask, task_type
 from htmpc_stack import messages as bus
 from mm_description.task_kinds import TASK_KINDS, TASK_POINT_DIM, TaskKind, task_kind
 
@@ -77,3 +77,8 @@ def test_points_and_jacobians_match_the_robot_and_finite_differences(cls, robot,
     np.testing.assert_allclose(np.array(jacobian(q)), fd, atol=1e-7)
     task = cls(ConstantReference(np.zeros(cls.dim)))
     assert task.error(robot, q, 0.0) == pytest.approx(float(np.linalg.norm(cls.measured_point(robot, q))))
+
+
+def test_a_task_class_without_a_kind_cannot_be_instantiated():
+    with pytest.raises(ConfigError, match="declares no task kind"):
+        FrameTask(ConstantReference(np.zeros(3)))
