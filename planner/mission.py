@@ -25,6 +25,7 @@ from htmpc.tasks import BasePositionTask, EEPositionTask, TrackingTask
 from htmpc.validation import as_finite_array
 from mm_description.errors import ConfigError, InputError
 from mm_description.frames import base_to_world, wrap_angle
+from mm_description.task_kinds import BASE, EE, TaskKindSpec
 
 Frame = Literal["world", "base"]
 
@@ -117,8 +118,7 @@ class ActiveTask:
 
     def error(self, m: Measurement) -> float:
         """Position error to the goal [m]."""
-        point = m.ee_position if self.spec.kind == "ee" else m.base_pose[0:2]
-        return float(np.linalg.norm(point - self.goal))
+        return float(np.linalg.norm(self.spec.measured_point(m) - self.goal))
 
     def satisfied(self, m: Measurement) -> bool:
         """Every check of the completion criterion holds at ``m`` (the hold time is the window's job)."""
@@ -138,8 +138,8 @@ class TaskSpec(ABC):
     name: str
     completion: Completion
 
-    kind: ClassVar[str]
-    """Task kind of the controller task it becomes: ``"ee"`` or ``"base"``."""
+    kind: ClassVar[TaskKindSpec]
+    """Task kind of the controller task it becomes (:mod:`mm_description.task_kinds`)."""
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -148,6 +148,10 @@ class TaskSpec(ABC):
     @abstractmethod
     def activate(self, index: int, m: Measurement) -> ActiveTask:
         """The task as the controller sees it from ``m.t``, anchored at the measurement ``m``."""
+
+    @abstractmethod
+    def measured_point(self, m: Measurement) -> np.ndarray:
+        """The point completion is judged on: the EE position (3) or the base position (2), world [m]."""
 
 
 @dataclass(frozen=True)
@@ -161,7 +165,7 @@ class EETarget(TaskSpec):
     position: tuple[float, float, float]
     frame: Frame = "world"
 
-    kind: ClassVar[str] = "ee"
+    kind: ClassVar[TaskKindSpec] = EE
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -173,6 +177,9 @@ class EETarget(TaskSpec):
         """The target in the world [m] for a base at ``base_pose`` (x, y, yaw) [m, m, rad]."""
         target = np.array(self.position)
         return target if self.frame == "world" else base_to_world(base_pose, target)
+
+    def measured_point(self, m: Measurement) -> np.ndarray:
+        return m.ee_position
 
     def activate(self, index: int, m: Measurement) -> ActiveTask:
         goal = self.world_position(m.base_pose)
@@ -191,13 +198,16 @@ class BaseLine(TaskSpec):
     speed: float = 0.5
     serves: str | None = None
 
-    kind: ClassVar[str] = "base"
+    kind: ClassVar[TaskKindSpec] = BASE
 
     def __post_init__(self) -> None:
         super().__post_init__()
         object.__setattr__(self, "position", _finite_tuple(self.position, 2, f"BaseLine {self.name!r} position"))
         if not (np.isfinite(self.speed) and self.speed > 0):
             raise ConfigError(f"BaseLine {self.name!r}: speed must be a finite number > 0 m/s, got {self.speed}")
+
+    def measured_point(self, m: Measurement) -> np.ndarray:
+        return m.base_pose[0:2]
 
     def activate(self, index: int, m: Measurement) -> ActiveTask:
         goal = np.array(self.position)
@@ -217,7 +227,7 @@ class BasePose(TaskSpec):
     yaw_rate: float = 0.5
     serves: str | None = None
 
-    kind: ClassVar[str] = "base"
+    kind: ClassVar[TaskKindSpec] = BASE
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -226,6 +236,9 @@ class BasePose(TaskSpec):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"BasePose {self.name!r}: {name} must be a finite number > 0, got {value}")
+
+    def measured_point(self, m: Measurement) -> np.ndarray:
+        return m.base_pose[0:2]
 
     def activate(self, index: int, m: Measurement) -> ActiveTask:
         goal = np.array(self.pose[0:2])

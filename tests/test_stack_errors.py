@@ -12,7 +12,8 @@ import pytest
 from mm_description.errors import ConfigError, InputError, StackError
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("mm_description", "htmpc", "htmpc_stack", "simplant", "planner", "drivers", "mocap_bridge", "recordings")
+PACKAGES = ("mm_description", "htmpc", "htmpc_stack", "simplant", "planner", "drivers", "mocap_bridge", "recordings",
+            "experiments")
 
 KNOWN_DUPLICATES = {
     "ArmJointState": {"htmpc_stack.messages.state", "simplant.state"},

@@ -2,20 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from types import MappingProxyType
-from typing import Literal, get_args
+from typing import get_args
 
 import numpy as np
 
 from htmpc_stack.messages.fields import COORDINATE, DURATION, MAX_REFERENCE_SAMPLES, MAX_WINDOW_TASKS, NAME
 from htmpc_stack.messages.message import COUNT, STAMP, Message
 from htmpc_stack.messages.schema import Array, Float, MessageError, Nested, Opt, Str, Struct, spec
-
-TaskKind = Literal["ee", "base"]
-TASK_POINT_DIM: Mapping[str, int] = MappingProxyType({"ee": 3, "base": 2})
-"""Reference point dimension per task kind: EE (x, y, z); base (x, y), its yaw is free."""
+from mm_description.task_kinds import TASK_POINT_DIM, TaskKind
 
 
 @dataclass(frozen=True, kw_only=True)
