@@ -23,13 +23,13 @@ from typing import Generic, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from drivers.axis_limits import AxisLimits
 from drivers.decimator import StampDecimator
 from drivers.errors import DriverError
 from drivers.limiter import VelocityLimiter
 from drivers.watchdog import CommandWatchdog
 from htmpc_stack.messages import Message
 from htmpc_stack.runtime import Input
+from mm_description.limits import AxisLimits
 
 C = TypeVar("C", bound=Message)
 """The stack command message the driver executes."""

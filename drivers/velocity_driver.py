@@ -36,7 +36,6 @@ from typing import Generic, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from drivers.axis_limits import AxisLimits
 from drivers.backend import StampedReading, VelocityBackend
 from drivers.config import DriverConfig
 from drivers.limiter import VelocityLimiter
@@ -44,6 +43,7 @@ from drivers.logic import BACKEND_SILENT_S, MAX_TICK_GAP_PERIODS, DriverLogic, S
 from drivers.watchdog import CommandWatchdog
 from htmpc_stack.messages import Message, MessageError
 from htmpc_stack.node import Node
+from mm_description.limits import AxisLimits
 
 __all__ = ["BACKEND_SILENT_S", "MAX_TICK_GAP_PERIODS", "VelocityDriver"]
 

@@ -24,6 +24,8 @@ from htmpc_stack.keys import Keys, check_name
 from htmpc_stack.messages import M, MessageError, NodeState, NodeStatus, decode
 from htmpc_stack.runtime import Input, PhaseLock, Runner, TickSchedule, runner_for
 from htmpc_stack.zconfig import SessionConfig, open_session, peer_config
+from mm_description.errors import ConfigError
+from mm_description.validate import number, positive
 
 __all__ = ["Latest", "Node", "NodeConfig", "PhaseLock", "Publisher", "TickSchedule"]
 """PhaseLock and TickSchedule live in :mod:`htmpc_stack.runtime`; they are re-exported here."""
@@ -48,14 +50,16 @@ class NodeConfig:
     status_period_s: float = 1.0
 
     def __post_init__(self) -> None:
-        check_name(self.name, "node")
-        check_name(self.robot, "robot")
-        for name, upper in (("rate_hz", MAX_RATE_HZ), ("status_period_s", math.inf)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value < upper:
-                raise ValueError(f"{name} {value!r}: expected a number in (0, {upper})")
+        """Raise :class:`~mm_description.errors.ConfigError` naming the first invalid setting."""
+        try:
+            check_name(self.name, "node")
+            check_name(self.robot, "robot")
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        number("rate_hz", self.rate_hz, lo=0.0, hi=MAX_RATE_HZ, lo_open=True, hi_open=True, unit="Hz")
+        positive("status_period_s", self.status_period_s, unit="s")
         if not isinstance(self.session, SessionConfig):
-            raise ValueError(f"session: expected a SessionConfig, got {type(self.session).__name__}")
+            raise ConfigError(f"session: expected a SessionConfig, got {type(self.session).__name__}")
 
 
 class Latest(Generic[M]):

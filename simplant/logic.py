@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from htmpc_stack.messages import ArmJointVelocityCommand, BaseTwistCommand, M, PlantStepRequest
-from simplant.base_twist import body_twist_to_world_rates
+from mm_description.frames import body_twist_to_world_rates
 from simplant.robot import NUM_BASE_DOF, NUM_DOF
 
 COMMAND_WAIT_S = 2.0

@@ -22,10 +22,7 @@ import zenoh
 from helpers import fast_peer, running, wait_until
 
 from drivers.config import DriverConfig
-from drivers.errors import DriverError
-from drivers.registry import BackendRegistry
 from drivers.ridgeback.config import RidgebackConfig
-from drivers.ridgeback.limits import MAX_ACCELERATION_M_S2
 from drivers.ridgeback.node import RidgebackDriver
 from drivers.ur10.config import UR10Config
 from drivers.ur10.limits import UR10_LIMITS
@@ -41,6 +38,9 @@ from htmpc_stack.messages import (
     PlantBaseState,
     decode,
 )
+from htmpc_stack.registry import BackendRegistry
+from mm_description.errors import ConfigError
+from mm_description.limits import BASE_MAX_ACCELERATION_M_S2 as MAX_ACCELERATION_M_S2
 
 KEYS = Keys("mm1")
 MS = 1_000_000  # [ns]
@@ -303,8 +303,8 @@ def test_lockstep_is_a_setting_of_the_sim_backend_only() -> None:
     assert not TwoBackendConfig(name="ur10", backend="rtde").lockstep
     assert TwoBackendConfig(name="ur10", backend="sim", lockstep=True).lockstep
     assert UR10Config(name="ur10", backend="sim", lockstep=True).lockstep
-    with pytest.raises(DriverError, match="^lockstep: only the 'sim' backend .*not 'rtde'"):
+    with pytest.raises(ConfigError, match="^lockstep: only the 'sim' backend .*not 'rtde'"):
         TwoBackendConfig(name="ur10", backend="rtde", lockstep=True)
-    with pytest.raises(DriverError, match="^lockstep 'yes': expected true or false"):
+    with pytest.raises(ConfigError, match="^lockstep 'yes': expected true or false"):
         RidgebackConfig(name="ridgeback", backend="sim", lockstep="yes")  # type: ignore[arg-type]
 

@@ -23,7 +23,6 @@ import pytest
 import zenoh
 from helpers import LEASE_MS, free_port, wait_until
 
-from drivers.ridgeback.limits import MAX_ACCELERATION_M_S2
 from drivers.ur10.limits import UR10_LIMITS
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
@@ -39,6 +38,7 @@ from htmpc_stack.messages import (
     decode,
 )
 from htmpc_stack.zconfig import loopback_endpoint, open_session, peer_config, router_config
+from mm_description.limits import BASE_MAX_ACCELERATION_M_S2 as MAX_ACCELERATION_M_S2
 from simplant import CHAIR_NAMES, PERSON_NAMES
 
 pytestmark = pytest.mark.realtime

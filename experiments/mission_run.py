@@ -16,12 +16,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from experiments.plant import IDEAL
 from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError
-from htmpc.experiments.plant import IDEAL
 from htmpc.references import ConstantReference, Reference
 from htmpc.sim import SimResult, home_state, simulate
 from htmpc.tasks import BasePoseTask, EEPositionTask, TrackingTask
+from mm_description.task_kinds import BASE
 from planner import Measurement, Mission, TaskWindow
 
 
@@ -85,7 +86,7 @@ class WindowDriver:
     def _decoupled_tasks(self, hold_pose: np.ndarray) -> list[TrackingTask]:
         """ST-Arch tasks of the current task; ``hold_pose`` is the base pose (3) when it started [m, m, rad]."""
         head = self.window.active[0]
-        if head.spec.kind == "base":
+        if head.spec.kind is BASE:
             if head.yaw_reference is None:
                 raise ConfigError(f"ST-Arch: base task {head.spec.name!r} has no heading; use a BasePose")
             return [BasePoseTask(StackedReference((head.task.reference, head.yaw_reference)), name=head.spec.name)]
