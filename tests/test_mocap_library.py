@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from htmpc_stack.messages import TrackedBody
+from htmpc_stack.messages import PlantBaseState, TrackedBody
 from mm_description.errors import ConfigError, StackError
+from mocap_bridge.capture import SimCapture
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.delay_line import DelayLine
 from mocap_bridge.errors import MocapError
@@ -157,3 +158,38 @@ def test_bridge_logic_maps_frames_and_reports_silence_and_rejects() -> None:
     logic.rejected(ValueError("implausible"))
     assert logic.rejected_frames == 2
 
+
+
+# --- the simulated camera's logic, on plant stamps ----------------------------------------------------
+def plant_base(stamp_ns: int, x: float | None = None) -> PlantBaseState:
+    x = stamp_ns / 1e9 if x is None else x
+    return PlantBaseState(stamp_ns=stamp_ns, seq=0, x=x, y=0.0, yaw=0.0, vx=0.0, vy=0.0, wz=0.0)
+
+
+def test_lockstep_capture_gives_one_frame_per_instant_delayed_by_the_latency_in_plant_time() -> None:
+    capture = SimCapture(PoseNoise(0.0, 0.0, 0), latency_ns=20 * MS)
+    frames = [capture.lockstep_frame(plant_base(k * 10 * MS), ()) for k in range(5)]
+    # The first capture fills the first latency of simulated time; then each instant's capture 20 ms old.
+    assert [f.stamp_ns for f in frames] == [0, 0, 0, 10 * MS, 20 * MS]
+    assert capture.lockstep_frame(plant_base(40 * MS), ()) is frames[-1]  # a repeat: the same frame, no new draw
+    restarted = capture.lockstep_frame(plant_base(0, x=3.0), ())  # the plant's clock went back: start over
+    assert (restarted.stamp_ns, restarted.base[0]) == (0, 3.0)
+
+
+def test_real_time_capture_returns_the_newest_frame_due_and_ignores_repeats() -> None:
+    capture = SimCapture(PoseNoise(0.0, 0.0, 0), latency_ns=10 * MS)
+    body = TrackedBody(stamp_ns=0, seq=0, name="chair_1", position=(1.0, 0.0, 0.5), quaternion=(1.0, 0.0, 0.0, 0.0))
+    assert capture.read(None, ()) is None
+    first = plant_base(0)
+    assert capture.read(first, [body]) is None  # not due yet
+    assert capture.read(first, [body]) is None  # the same state again
+    frame = capture.read(plant_base(10 * MS), [body])
+    assert frame is not None and frame.stamp_ns == 0 and set(frame.bodies) == {"chair_1"}
+
+
+def test_the_same_seed_and_instants_give_the_same_noisy_frames() -> None:
+    def run() -> list[tuple[float, float, float]]:
+        capture = SimCapture(PoseNoise(0.01, 0.01, 7), latency_ns=0)
+        return [capture.lockstep_frame(plant_base(k * 10 * MS), ()).base for k in range(10)]
+
+    assert run() == run() and len(set(run())) == 10

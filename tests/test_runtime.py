@@ -34,6 +34,7 @@ LOGIC_MODULES = [
     "drivers.decimator",
     "drivers.watchdog",
     "mocap_bridge.logic",
+    "mocap_bridge.capture",
     "planner.logic",
     "simplant.logic",
 ]
