@@ -173,7 +173,7 @@ print(len(names), sorted(m for m in ("zenoh", "htmpc_stack", "mujoco") if m in s
 
 
 def test_the_library_core_imports_no_bus() -> None:
-    """Only htmpc.node (and its htmpc.node_* helpers) may reach the bus."""
+    """Only the controller process (the package htmpc.node) may reach the bus."""
     out = subprocess.run([sys.executable, "-c", LIBRARY_IMPORTS], cwd=REPO, capture_output=True, text=True, check=True)
     count, loaded = out.stdout.split(" ", 1)
     assert int(count) > 10 and loaded.strip() == "[]"
