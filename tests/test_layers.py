@@ -54,6 +54,8 @@ def test_contracts_hold_on_the_source_tree(clean_tree: Path) -> None:
         ("drivers/ridgeback/limits.py", "import drivers.ur10.limits", "The hardware faces are siblings"),
         ("planner/window.py", "import simplant.plant", "The planner uses the controller library"),
         ("htmpc_stack/keys.py", "import htmpc.controller", "The bus plumbing knows messages"),
+        ("drivers/logic.py", "import htmpc_stack.node", "Node logic (inputs in, outputs out, time passed in)"),
+        ("htmpc/node/logic.py", "import zenoh", "Node logic (inputs in, outputs out, time passed in)"),
     ],
 )
 def test_a_forbidden_import_breaks_its_contract(tmp_path: Path, module: str, forbidden_import: str,
