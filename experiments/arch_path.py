@@ -17,7 +17,7 @@ from experiments.mission_run import MissionRun, run_mission
 from experiments.options import ExperimentOptions, Progress
 from htmpc.controller import HTMPC
 from mm_description.frames import world_to_base
-from planner import BaseLine, BasePose, Completion, EETarget, Mission, passing_waypoint
+from planner import BaseLine, BasePoseTarget, Completion, EETarget, Mission, passing_waypoint
 from planner.scenarios import (
     PATH_TEST_EE1_HEIGHTS,
     PATH_TEST_EE1_XY,
@@ -57,9 +57,9 @@ def st_mission(controller: HTMPC, ee1: tuple[float, float, float]) -> tuple[Miss
     pose1 = np.array([wp[0], wp[1], _reach_heading(controller, wp, np.array(ee1[:2]))])
     pose2 = np.array([end[0], end[1], _reach_heading(controller, end, np.array(PATH_TEST_EE2[:2]))])
     tasks = (
-        BasePose("base_to_ee_1", ST_BASE_COMPLETION, tuple(pose1), SPEED, YAW_RATE, serves="ee_1"),
+        BasePoseTarget("base_to_ee_1", ST_BASE_COMPLETION, tuple(pose1), SPEED, YAW_RATE, serves="ee_1"),
         EETarget("ee_1", EE_COMPLETION, tuple(world_to_base(pose1, np.array(ee1))), "base"),
-        BasePose("base_to_ee_2", ST_BASE_COMPLETION, tuple(pose2), SPEED, YAW_RATE, serves="ee_2"),
+        BasePoseTarget("base_to_ee_2", ST_BASE_COMPLETION, tuple(pose2), SPEED, YAW_RATE, serves="ee_2"),
         EETarget("ee_2", EE_COMPLETION, tuple(world_to_base(pose2, np.array(PATH_TEST_EE2))), "base"),
     )
     return Mission(tasks, 1, "ST-Arch"), wp

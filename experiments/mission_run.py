@@ -23,7 +23,7 @@ from htmpc.references import ConstantReference, Reference
 from htmpc.sim import SimResult, home_state, simulate
 from htmpc.tasks import BasePoseTask, EEPositionTask, TrackingTask
 from mm_description.task_kinds import BASE
-from planner import Measurement, Mission, TaskWindow
+from planner import Measurement, Mission, WindowTracker
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,7 @@ class WindowDriver:
         finished_at: when the last task completed [s], else None.
     """
 
-    window: TaskWindow
+    window: WindowTracker
     robot_controller: HTMPC
     decoupled: bool
     ee_weights: tuple[float, float] | None = None
@@ -88,7 +88,7 @@ class WindowDriver:
         head = self.window.active[0]
         if head.spec.kind is BASE:
             if head.yaw_reference is None:
-                raise ConfigError(f"ST-Arch: base task {head.spec.name!r} has no heading; use a BasePose")
+                raise ConfigError(f"ST-Arch: base task {head.spec.name!r} has no heading; use a BasePoseTarget")
             return [BasePoseTask(StackedReference((head.task.reference, head.yaw_reference)), name=head.spec.name)]
         return [BasePoseTask(ConstantReference(hold_pose), name="hold_base"), head.task]
 
@@ -119,7 +119,7 @@ def run_mission(controller: HTMPC, mission: Mission, decoupled: bool, time_limit
                 ee_weights: tuple[float, float] | None = None) -> MissionRun:
     """Run ``mission`` from the home state until it finishes or ``time_limit`` [s] passes (ideal plant)."""
     x0 = home_state(controller)
-    window = TaskWindow(mission, Measurement.from_state(0.0, x0, controller.robot))
+    window = WindowTracker(mission, Measurement.from_state(0.0, x0, controller.robot))
     driver = WindowDriver(window, controller, decoupled, ee_weights)
     controller.reset()
     cfg = replace(IDEAL.sim_config(time_limit, controller.config.dt, 0), yaw_wrap=YAW_WRAP)

@@ -56,7 +56,7 @@ class LevelStatus:
 
 
 @dataclass(frozen=True)
-class ControllerStatus:
+class StepStatus:
     """What one control step did, for logs and the controller's status message."""
 
     t: float
@@ -75,7 +75,7 @@ class ControllerStatus:
 @dataclass(frozen=True)
 class StepResult:
     plan: Plan
-    status: ControllerStatus
+    status: StepStatus
 
 
 @dataclass
@@ -237,7 +237,7 @@ class HTMPC:
         solved = zip(tasks, results, strict=False)
         statuses = tuple(self._level_status(task, res, i) for i, (task, res) in enumerate(solved))
         statuses += tuple(self._unsolved_status(task, x, t) for task in tasks[len(results):])
-        return StepResult(plan, ControllerStatus(t, statuses, timings, fallback, message))
+        return StepResult(plan, StepStatus(t, statuses, timings, fallback, message))
 
     # ----------------------------------------------------------------------------------------------
     def task_parameters(self, t: float, tasks: Sequence[TrackingTask]) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -293,7 +293,7 @@ class HTMPC:
         self._previous = plan
         self._u_prev = plan.inputs[0].copy()
         levels = tuple(self._unsolved_status(task, x, t) for task in tasks)
-        return StepResult(plan, ControllerStatus(t, levels, timings, kind, message))
+        return StepResult(plan, StepStatus(t, levels, timings, kind, message))
 
     @staticmethod
     def _level_status(task: TrackingTask, res: LevelResult, index: int) -> LevelStatus:

@@ -12,20 +12,20 @@ from planner.architectures import (
 from planner.mission import (
     ActiveTask,
     BaseLine,
-    BasePose,
+    BasePoseTarget,
     Completion,
     EETarget,
     Measurement,
     Mission,
     TaskSpec,
 )
-from planner.window import TaskWindow, WindowStatus
+from planner.window import WindowStatus, WindowTracker
 
 __all__ = [
     "ActiveTask",
     "Architecture",
     "BaseLine",
-    "BasePose",
+    "BasePoseTarget",
     "Completion",
     "EETarget",
     "EEWaypoint",
@@ -34,7 +34,7 @@ __all__ = [
     "Mission",
     "SingleTaskArchitecture",
     "TaskSpec",
-    "TaskWindow",
+    "WindowTracker",
     "WindowStatus",
     "passing_waypoint",
     "standoff_point",

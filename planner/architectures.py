@@ -21,7 +21,7 @@ import numpy as np
 
 from mm_description.errors import ConfigError
 from mm_description.frames import world_to_base
-from planner.mission import BaseLine, BasePose, Completion, EETarget, Mission, TaskSpec
+from planner.mission import BaseLine, BasePoseTarget, Completion, EETarget, Mission, TaskSpec
 
 ROBOT_RADIUS = 0.5
 """Footprint radius of the mobile base [m] (architecture path test)."""
@@ -234,16 +234,17 @@ class SingleTaskArchitecture:
         out = mission
         for i in bases:
             base = mission.tasks[i]
-            if not isinstance(base, BasePose):
-                raise ConfigError(f"retarget: {base.name!r} is a {type(base).__name__}; ST-Arch bases are BasePose")
+            if not isinstance(base, BasePoseTarget):
+                raise ConfigError(
+                    f"retarget: {base.name!r} is a {type(base).__name__}; ST-Arch bases are BasePoseTarget")
             new_base, new_ee = self._pair(base.name, ee_name, spec.completion, position, base.pose[2])
             out = out.with_task(i, new_base).with_task(index, new_ee)
         return out
 
     def _pair(self, base_name: str, ee_name: str, ee_completion: Completion, ee_position: Sequence[float],
-              heading: float) -> tuple[BasePose, EETarget]:
+              heading: float) -> tuple[BasePoseTarget, EETarget]:
         pose = self.base_pose(ee_position, heading)
-        base = BasePose(base_name, Completion(self.base_tolerance, yaw_tolerance=self.yaw_tolerance,
+        base = BasePoseTarget(base_name, Completion(self.base_tolerance, yaw_tolerance=self.yaw_tolerance,
                                               stop_speed=self.stop_speed),
                         tuple(pose), self.cruise_speed, self.yaw_rate, serves=ee_name)
         target_b = world_to_base(pose, np.asarray(ee_position, dtype=float))

@@ -19,7 +19,7 @@ from typing import Any, cast
 from htmpc.errors import ConfigError
 from htmpc.model import RobotModel
 from htmpc.references import ConstantReference, PiecewiseLinearReference
-from htmpc_stack.messages import DURATION_BOUND_S, ArmJointState, BaseOdometry, BasePose, Reference, Task, TaskKind
+from htmpc_stack.messages import DURATION_BOUND_S, ArmJointState, BaseOdometry, BasePose, Task, TaskKind, TaskReference
 from htmpc_stack.runtime import Input, Now
 from htmpc_stack.state_estimate import state_vector
 from planner import window as task_window
@@ -32,11 +32,11 @@ def task_message(active: ActiveTask, epoch_ns: int) -> Task:
     """The bus form of an active task; its reference times [s] count from ``epoch_ns`` [ns]."""
     ref = active.task.reference
     if isinstance(ref, ConstantReference):
-        reference = Reference.waypoint(ref.point)
+        reference = TaskReference.waypoint(ref.point)
     elif isinstance(ref, PiecewiseLinearReference):
         start_ns = epoch_ns + round(float(ref.times[0]) * NS_PER_S)
         t_s = tuple((ref.times - ref.times[0]).tolist())
-        reference = Reference(start_ns=start_ns, t_s=t_s, points=tuple(map(tuple, ref.points.tolist())))
+        reference = TaskReference(start_ns=start_ns, t_s=t_s, points=tuple(map(tuple, ref.points.tolist())))
     else:
         raise ConfigError(f"task {active.spec.name!r}: a {type(ref).__name__} cannot be sent as a task reference")
     completion = active.spec.completion
@@ -91,7 +91,7 @@ class PlannerLogic:
         self.state_timeout_s = state_timeout_s
         self._robot = robot
         self._log = log or logging.getLogger(__name__)
-        self._window: task_window.TaskWindow | None = None
+        self._window: task_window.WindowTracker | None = None
         self._held_s = 0.0
         self._started_at = 0.0
         self._finished_at: float | None = None
@@ -138,7 +138,7 @@ class PlannerLogic:
     def _advance(self, m: Measurement) -> None:
         """Start the mission at the first measurement, then check and advance its window."""
         if self._window is None:
-            self._window, self._started_at = task_window.TaskWindow(self.mission, m), m.t
+            self._window, self._started_at = task_window.WindowTracker(self.mission, m), m.t
             return
         if self._window.finished:
             return

@@ -216,7 +216,7 @@ class BaseLine(TaskSpec):
 
 
 @dataclass(frozen=True)
-class BasePose(TaskSpec):
+class BasePoseTarget(TaskSpec):
     """Drive the base to ``pose`` (x, y, yaw) [m, m, rad]: a straight line at ``speed`` [m/s] and, at the
     same time, the heading at ``yaw_rate`` [rad/s] the short way round; both start from the pose measured
     at activation. ``serves`` as in :class:`BaseLine`.
@@ -231,11 +231,11 @@ class BasePose(TaskSpec):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "pose", _finite_tuple(self.pose, 3, f"BasePose {self.name!r} pose"))
+        object.__setattr__(self, "pose", _finite_tuple(self.pose, 3, f"BasePoseTarget {self.name!r} pose"))
         for name in ("speed", "yaw_rate"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
-                raise ConfigError(f"BasePose {self.name!r}: {name} must be a finite number > 0, got {value}")
+                raise ConfigError(f"BasePoseTarget {self.name!r}: {name} must be a finite number > 0, got {value}")
 
     def measured_point(self, m: Measurement) -> np.ndarray:
         return m.base_pose[0:2]

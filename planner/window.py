@@ -1,6 +1,6 @@
 """The task window [T_lo .. T_lo+L-1] the controller sees, advanced as the current task completes.
 
-``TaskWindow(mission, m)`` activates the first L tasks at the measurement ``m``; ``update(m)`` checks the
+``WindowTracker(mission, m)`` activates the first L tasks at the measurement ``m``; ``update(m)`` checks the
 current task T_lo and, once its completion criterion has held for its hold time, drops it and activates
 the task that enters the window, anchored at that measurement (a base line starts where the base is).
 At most one task completes per update. After the last task completes, the window keeps it so the
@@ -52,7 +52,7 @@ class WindowStatus:
     window: tuple[str, ...]
 
 
-class TaskWindow:
+class WindowTracker:
     """Tracks which tasks of a mission the controller sees.
 
     Args:

@@ -12,7 +12,7 @@ from simplant.plant import Plant
 from simplant.robot import ARM_JOINT_NAMES, BASE_JOINT_NAMES, JOINT_NAMES, Q_HOME, VELOCITY_BOUNDS
 from simplant.robot_model import BASE_BODY
 from simplant.scene import CHAIR_NAMES, DELIVERY_EE_TARGETS_M, PERSON_NAMES
-from simplant.state import ArmJointState, PlantState
+from simplant.state import PlantArmState, PlantState
 from simplant.viewer import launch_viewer
 
 __all__ = [
@@ -25,7 +25,7 @@ __all__ = [
     "PERSON_NAMES",
     "Q_HOME",
     "VELOCITY_BOUNDS",
-    "ArmJointState",
+    "PlantArmState",
     "MeasurementNoise",
     "Plant",
     "PlantConfig",

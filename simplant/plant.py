@@ -24,7 +24,7 @@ from simplant.pose import wxyz_to_xyzw, xyzw_to_wxyz
 from simplant.robot import JOINT_NAMES, NUM_BASE_DOF, NUM_DOF, VELOCITY_BOUNDS
 from simplant.robot_model import BASE_BODY, EE_SITE
 from simplant.scene import CHAIR_NAMES, PERSON_NAMES
-from simplant.state import ArmJointState, PlantState, frozen_copy
+from simplant.state import PlantArmState, PlantState, frozen_copy
 
 logger = logging.getLogger(__name__)
 
@@ -155,10 +155,10 @@ class Plant:
             self._measured = PlantState(t=self.time, q=frozen_copy(q), v=frozen_copy(v))
         return self._measured
 
-    def arm_joint_state(self) -> ArmJointState:
+    def arm_joint_state(self) -> PlantArmState:
         """The measured UR10 joint angles [rad] and rates [rad/s]."""
         state = self.state()
-        return ArmJointState(t=state.t, q=state.q[NUM_BASE_DOF:], v=state.v[NUM_BASE_DOF:])
+        return PlantArmState(t=state.t, q=state.q[NUM_BASE_DOF:], v=state.v[NUM_BASE_DOF:])
 
     def base_pose(self) -> NDArray[np.float64]:
         """The measured base pose (x m, y m, yaw rad) in the world, shape (3,)."""

@@ -28,7 +28,7 @@ class PlantState:
 
 
 @dataclass(frozen=True)
-class ArmJointState:
+class PlantArmState:
     """UR10 joint angles ``q`` [rad] and rates ``v`` [rad/s], shape (6,), at simulation time ``t`` [s]."""
 
     t: float

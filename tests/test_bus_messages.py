@@ -27,8 +27,8 @@ from htmpc_stack.messages import (
     PlantBaseState,
     PlantStepAck,
     PlantStepRequest,
-    Reference,
     Task,
+    TaskReference,
     TaskWindow,
     TrackedBody,
     decode,
@@ -41,11 +41,11 @@ WINDOW = TaskWindow(
     **STAMP,
     l_o=3,
     tasks=(
-        Task(id="ee1", kind="ee", reference=Reference.waypoint((0.0, 2.0, 0.8)), tolerance_m=0.02, hold_s=1.0),
+        Task(id="ee1", kind="ee", reference=TaskReference.waypoint((0.0, 2.0, 0.8)), tolerance_m=0.02, hold_s=1.0),
         Task(
             id="base2",
             kind="base",
-            reference=Reference(start_ns=10**18, t_s=(0.0, 0.5, 8.0), points=((0, 0), (0.25, 0), (3, 0))),
+            reference=TaskReference(start_ns=10**18, t_s=(0.0, 0.5, 8.0), points=((0, 0), (0.25, 0), (3, 0))),
             tolerance_m=0.8,
             hold_s=0.0,
         ),
@@ -104,8 +104,8 @@ def test_values_are_normalised_and_immutable() -> None:
     state = ArmJointState(stamp_ns=np.int64(5), seq=0, q=np.zeros(6, np.float32), qd=[0, 0, 0, 0, 0, 1])  # type: ignore[arg-type]
     assert state.q == (0.0,) * 6 and all(type(x) is float for x in state.q + state.qd)
     assert type(state.stamp_ns) is int
-    reference = Reference(start_ns=0, t_s=np.arange(3.0), points=np.eye(3)[:, :2])  # type: ignore[arg-type]
-    assert reference.points == ((1.0, 0.0), (0.0, 1.0), (0.0, 0.0)) and Reference.waypoint(np.ones(2)).dim == 2
+    reference = TaskReference(start_ns=0, t_s=np.arange(3.0), points=np.eye(3)[:, :2])  # type: ignore[arg-type]
+    assert reference.points == ((1.0, 0.0), (0.0, 1.0), (0.0, 0.0)) and TaskReference.waypoint(np.ones(2)).dim == 2
     with pytest.raises(dataclasses.FrozenInstanceError):
         state.seq = 1  # type: ignore[misc]
 
@@ -113,8 +113,8 @@ def test_values_are_normalised_and_immutable() -> None:
 def test_construction_validates_too() -> None:
     with pytest.raises(MessageError, match=r"BaseTwistCommand\.vx: nan is not finite"):
         BaseTwistCommand(stamp_ns=0, seq=0, vx=math.nan, vy=0.0, wz=0.0)
-    with pytest.raises(MessageError, match=r"Reference\.t_s\[1\]"):
-        Reference(start_ns=0, t_s=(1.0, 1.0), points=((0, 0), (1, 1)))
+    with pytest.raises(MessageError, match=r"TaskReference\.t_s\[1\]"):
+        TaskReference(start_ns=0, t_s=(1.0, 1.0), points=((0, 0), (1, 1)))
     assert issubclass(MessageError, ValueError)
 
 

@@ -37,8 +37,8 @@ from htmpc_stack.messages import (
     BaseTwistCommand,
     ControllerStatus,
     NodeStatus,
-    Reference,
     Task,
+    TaskReference,
     TaskWindow,
 )
 from htmpc_stack.profile import load_profile, node_config
@@ -62,8 +62,8 @@ def controller() -> HTMPC:
 def ee_up_tasks(pose: tuple[float, float, float], lift_m: float = 0.1, base_x_m: float = 1.0) -> tuple[Task, ...]:
     """EE 0.1 m above where it is at ``pose`` (level 1); base to world x + 1 m (level 2)."""
     ee = ROBOT.ee_position(np.array([*pose, *ARM_HOME])) + np.array([0.0, 0.0, lift_m])
-    return (Task(id="ee_up", kind="ee", reference=Reference.waypoint(ee), tolerance_m=0.02, hold_s=1.0),
-            Task(id="base_x", kind="base", reference=Reference.waypoint((pose[0] + base_x_m, pose[1])),
+    return (Task(id="ee_up", kind="ee", reference=TaskReference.waypoint(ee), tolerance_m=0.02, hold_s=1.0),
+            Task(id="base_x", kind="base", reference=TaskReference.waypoint((pose[0] + base_x_m, pose[1])),
                  tolerance_m=0.1, hold_s=0.0))
 
 
@@ -197,9 +197,9 @@ def test_base_frames_and_the_state_vector() -> None:
 
 def test_task_window_becomes_controller_tasks() -> None:
     epoch_ns = 1_700_000_000_000_000_000
-    line = Reference(start_ns=epoch_ns + 2_000_000_000, t_s=(0.0, 4.0), points=((0.0, 0.0), (2.0, 0.0)))
+    line = TaskReference(start_ns=epoch_ns + 2_000_000_000, t_s=(0.0, 4.0), points=((0.0, 0.0), (2.0, 0.0)))
     message = TaskWindow(stamp_ns=0, seq=0, l_o=3, tasks=(
-        Task(id="ee1", kind="ee", reference=Reference.waypoint((0.0, 2.0, 0.8)), tolerance_m=0.02, hold_s=1.0),
+        Task(id="ee1", kind="ee", reference=TaskReference.waypoint((0.0, 2.0, 0.8)), tolerance_m=0.02, hold_s=1.0),
         Task(id="base2", kind="base", reference=line, tolerance_m=0.8, hold_s=0.0),
     ))
     ee, base = tasks_from_window(message, epoch_ns, RobotLimits())
@@ -209,10 +209,11 @@ def test_task_window_becomes_controller_tasks() -> None:
     # Controller time counts from the epoch: the line starts at 2 s and takes 4 s.
     np.testing.assert_allclose(base.reference.sample(np.array([0.0, 2.0, 4.0, 6.0, 9.0])),
                                [[0, 0], [0, 0], [1, 0], [2, 0], [2, 0]])
-    far = Task(id="far", kind="base", reference=Reference.waypoint((50.0, 0.0)), tolerance_m=0.1, hold_s=0.0)
+    far = Task(id="far", kind="base", reference=TaskReference.waypoint((50.0, 0.0)), tolerance_m=0.1, hold_s=0.0)
     with pytest.raises(InputError, match="far.*outside the reachable box"):
         tasks_from_window(TaskWindow(stamp_ns=0, seq=0, l_o=0, tasks=(far,)), epoch_ns, RobotLimits())
-    reachable = Task(id="reach", kind="ee", reference=Reference.waypoint((11.0, 0.0, 0.8)), tolerance_m=0.1, hold_s=0)
+    reachable = Task(id="reach", kind="ee", reference=TaskReference.waypoint((11.0, 0.0, 0.8)), tolerance_m=0.1,
+                     hold_s=0)
     assert tasks_from_window(TaskWindow(stamp_ns=0, seq=0, l_o=0, tasks=(reachable,)), epoch_ns, RobotLimits())
 
 
@@ -316,7 +317,7 @@ def test_unusable_windows_and_states_are_rejected_and_counted(controller: HTMPC)
     run.for_s(0.3)
     assert any(moving(c) for c in run.since(0))
     # A valid message the controller cannot use: an unreachable task. The previous window is kept.
-    far = Task(id="far", kind="base", reference=Reference.waypoint((50.0, 0.0)), tolerance_m=0.1, hold_s=0.0)
+    far = Task(id="far", kind="base", reference=TaskReference.waypoint((50.0, 0.0)), tolerance_m=0.1, hold_s=0.0)
     run.script.window = task_window((far,), l_o=1)
     run.for_s(0.2)
     assert logic.rejected_inputs == 1

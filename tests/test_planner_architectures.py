@@ -14,7 +14,7 @@ from planner.architectures import (
     passing_waypoint,
     standoff_point,
 )
-from planner.mission import BaseLine, BasePose, EETarget
+from planner.mission import BaseLine, BasePoseTarget, EETarget
 from planner.scenarios import (
     DELIVERY_EE_TARGETS,
     PATH_TEST_EE1_XY,
@@ -65,7 +65,7 @@ def test_st_mission_poses_stop_and_ee_targets_are_in_the_base_frame():
     np.testing.assert_allclose(poses[:, 2], [0.0, -1.57, 1.57])
     np.testing.assert_allclose(poses[0, :2], REFERENCE_BASE_TARGETS[0], atol=1e-3)
     for base, ee, world in zip(mission.tasks[0::2], mission.tasks[1::2], DELIVERY_EE_TARGETS, strict=True):
-        assert isinstance(base, BasePose) and isinstance(ee, EETarget)
+        assert isinstance(base, BasePoseTarget) and isinstance(ee, EETarget)
         c = base.completion
         assert (c.tolerance, c.stop_speed, base.speed, base.yaw_rate) == (0.05, 0.01, 0.5, 0.5)
         assert ee.frame == "base" and ee.completion.tolerance == 0.05 and ee.completion.hold_time == 0.75

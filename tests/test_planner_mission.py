@@ -11,7 +11,7 @@ from htmpc.tasks import BasePositionTask, EEPositionTask
 from mm_description.frames import base_to_world, world_to_base, wrap_angle
 from planner.mission import (
     BaseLine,
-    BasePose,
+    BasePoseTarget,
     Completion,
     EETarget,
     Measurement,
@@ -94,7 +94,7 @@ def test_base_line_starts_at_the_base_position_at_activation():
 
 
 def test_base_pose_turns_the_short_way_at_its_yaw_rate():
-    spec = BasePose("base", Completion(0.05, yaw_tolerance=0.05, stop_speed=0.01), (1.0, 0.0, -3.0), 0.5, 0.5)
+    spec = BasePoseTarget("base", Completion(0.05, yaw_tolerance=0.05, stop_speed=0.01), (1.0, 0.0, -3.0), 0.5, 0.5)
     active = spec.activate(0, _m(2.0, base=(0.0, 0.0, 3.0)))
     turn = wrap_angle(-3.0 - 3.0)  # +0.283 rad through ±π, not -6 rad
     assert active.yaw_reference is not None
@@ -113,7 +113,7 @@ def test_base_frame_ee_target_is_placed_with_the_measured_base_pose():
 
 
 def test_pose_completion_needs_position_heading_and_stopped():
-    spec = BasePose("base", Completion(0.05, yaw_tolerance=0.05, stop_speed=0.01), (1.0, 0.0, 0.5), 0.5, 0.5)
+    spec = BasePoseTarget("base", Completion(0.05, yaw_tolerance=0.05, stop_speed=0.01), (1.0, 0.0, 0.5), 0.5, 0.5)
     active = spec.activate(0, _m(0.0))
     assert active.satisfied(_m(1.0, base=(1.03, 0.0, 0.5)))
     assert not active.satisfied(_m(1.0, base=(1.06, 0.0, 0.5)))  # position

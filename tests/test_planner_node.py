@@ -23,7 +23,7 @@ from planner.mission import BaseLine, EETarget, Measurement
 from planner.mission_file import MissionFileError, load_mission, parse_mission
 from planner.node import MISSIONS_DIR, PlannerNode, PlannerNodeConfig, main
 from planner.scenarios import DELIVERY_EE_TARGETS
-from planner.window import TaskWindow as Tracker
+from planner.window import WindowTracker
 
 KEYS = Keys("mm1")
 ROBOT = RobotModel()
@@ -105,7 +105,7 @@ def test_task_messages_carry_the_reference_on_the_stack_clock() -> None:
         {"kind": "base_line", "name": "b", "position": [1.0, 0.0], "speed": 0.5, "tolerance": 0.5},
         {"kind": "ee_target", "name": "e", "position": [1.5, 0.0, 0.8], "tolerance": 0.02, "hold": 0.5},
     ]})
-    tracker = Tracker(mission, Measurement(2.0, np.zeros(3), np.zeros(3)))
+    tracker = WindowTracker(mission, Measurement(2.0, np.zeros(3), np.zeros(3)))
     planner_epoch, controller_epoch = 1_700_000_000_000_000_000, 1_700_000_000_500_000_000
     tasks = tuple(task_message(active, planner_epoch) for active in tracker.active)
     assert [(t.id, t.kind, t.tolerance_m, t.hold_s) for t in tasks] == [("b", "base", 0.5, 0.0), ("e", "ee", 0.02, 0.5)]

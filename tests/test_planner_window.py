@@ -9,7 +9,7 @@ from htmpc.errors import ConfigError, InputError
 from planner.architectures import HierarchicalTaskArchitecture, SingleTaskArchitecture
 from planner.mission import Measurement
 from planner.scenarios import delivery_headings, delivery_waypoints
-from planner.window import TaskWindow
+from planner.window import WindowTracker
 
 EE_1 = np.array([0.0, 2.0, 0.8])
 BASE_1 = np.array([0.0, 1.2])
@@ -20,8 +20,8 @@ def _m(t: float, ee=(1.5, 0.17, 0.7), base=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 
 
 
 @pytest.fixture()
-def ht_window() -> TaskWindow:
-    return TaskWindow(HierarchicalTaskArchitecture().mission(delivery_waypoints(rounds=1)), _m(0.0))
+def ht_window() -> WindowTracker:
+    return WindowTracker(HierarchicalTaskArchitecture().mission(delivery_waypoints(rounds=1)), _m(0.0))
 
 
 def test_window_shows_the_first_l_tasks(ht_window):
@@ -71,7 +71,7 @@ def test_task_entering_the_window_is_anchored_at_that_moment(ht_window):
 
 def test_single_task_base_must_stop_before_the_window_advances():
     mission = SingleTaskArchitecture().mission(delivery_waypoints(rounds=1), delivery_headings(rounds=1))
-    window = TaskWindow(mission, _m(0.0))
+    window = WindowTracker(mission, _m(0.0))
     assert [t.name for t in window.tasks] == ["base_to_ee_1_1"]
     at_pose = (0.0, 1.2 + 0.02, 0.01)
     assert not window.update(_m(5.0, base=at_pose, velocity=(0.05, 0.0, 0.0))).advanced
@@ -85,7 +85,7 @@ def test_single_task_base_must_stop_before_the_window_advances():
 
 def test_finished_mission_keeps_holding_the_last_task():
     mission = HierarchicalTaskArchitecture().mission(delivery_waypoints(rounds=1)[:1])
-    window = TaskWindow(mission, _m(0.0))
+    window = WindowTracker(mission, _m(0.0))
     window.update(_m(1.0, base=(0.0, 1.0, 0.0)))
     window.update(_m(2.0, ee=EE_1))
     status = window.update(_m(3.0, ee=EE_1))
@@ -97,7 +97,7 @@ def test_finished_mission_keeps_holding_the_last_task():
 def test_replan_reanchors_only_the_changed_active_tasks():
     ht = HierarchicalTaskArchitecture()
     mission = ht.mission(delivery_waypoints(rounds=1))
-    window = TaskWindow(mission, _m(0.0))
+    window = WindowTracker(mission, _m(0.0))
     window.update(_m(3.0, base=(0.0, 0.5, 0.0)))  # window: [ee_1_1, base_to_ee_1_2 (anchored at 3 s)]
     untouched = window.active[0]
 

@@ -15,15 +15,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("mm_description", "htmpc", "htmpc_stack", "simplant", "planner", "drivers", "mocap_bridge", "recordings",
             "experiments")
 
-KNOWN_DUPLICATES = {
-    "ArmJointState": {"htmpc_stack.messages.state", "simplant.state"},
-    "BasePose": {"htmpc_stack.messages.state", "planner.mission"},
-    "ControllerStatus": {"htmpc_stack.messages.status", "htmpc.controller"},
-    "Reference": {"htmpc_stack.messages.plan", "htmpc.references"},
-    "TaskWindow": {"htmpc_stack.messages.plan", "planner.window"},
-}
-"""Class names still defined twice with different meanings: the library classes are to be renamed.
-Remove an entry once its rename is done; a new duplicate fails the test."""
+KNOWN_DUPLICATES: dict[str, set[str]] = {}
+"""Class names defined twice with different meanings (none: a new duplicate fails the test)."""
 
 EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "htmpc_stack.messages.schema.MessageError": (InputError,),

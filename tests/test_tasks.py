@@ -37,14 +37,14 @@ def test_a_bus_kind_round_trips_wire_name_class_message(name):
     assert TASK_POINT_DIM[name] == cls.dim
     point = tuple(0.1 * (i + 1) for i in range(cls.dim))
     message = bus.TaskWindow(stamp_ns=0, seq=0, l_o=0, tasks=(
-        bus.Task(id="t", kind=name, reference=bus.Reference.waypoint(point), tolerance_m=0.1, hold_s=0.0),))
+        bus.Task(id="t", kind=name, reference=bus.TaskReference.waypoint(point), tolerance_m=0.1, hold_s=0.0),))
     decoded = bus.decode(message.encode(), bus.TaskWindow)
     (task,) = tasks_from_window(decoded, 0, RobotLimits())
     assert type(task) is cls and task.kind == name and task.name == "t"
     np.testing.assert_array_equal(task.reference.at(0.0), point)
     other = next(k for k in TASK_POINT_DIM.values() if k != cls.dim)
     with pytest.raises(bus.MessageError, match=f"needs {cls.dim}-D points, got {other}-D"):
-        bus.Task(id="t", kind=name, reference=bus.Reference.waypoint((0.0,) * other), tolerance_m=0.1, hold_s=0.0)
+        bus.Task(id="t", kind=name, reference=bus.TaskReference.waypoint((0.0,) * other), tolerance_m=0.1, hold_s=0.0)
 
 
 def test_the_bus_literal_matches_the_table():

@@ -34,7 +34,7 @@ def command_fields(v: np.ndarray, yaw: float) -> tuple[tuple[float, ...], tuple[
     return tuple(float(qd) for qd in v[ARM]), (vx, vy, float(v[2]))
 
 
-def reference_from_message(ref: bus.Reference, epoch_ns: int) -> Reference:
+def reference_from_message(ref: bus.TaskReference, epoch_ns: int) -> Reference:
     """The controller's reference for a message reference, on seconds since ``epoch_ns`` [ns]."""
     points = np.array(ref.points, dtype=float)
     if len(ref.t_s) == 1:

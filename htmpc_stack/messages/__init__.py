@@ -46,7 +46,7 @@ from htmpc_stack.messages.message import (
     decode,
     schema_json,
 )
-from htmpc_stack.messages.plan import TASK_POINT_DIM, PlanProgress, Reference, Task, TaskKind, TaskWindow
+from htmpc_stack.messages.plan import TASK_POINT_DIM, PlanProgress, Task, TaskKind, TaskReference, TaskWindow
 from htmpc_stack.messages.plant import PlantBaseState, PlantStepAck, PlantStepRequest
 from htmpc_stack.messages.schema import (
     INT64_MAX,
@@ -113,7 +113,7 @@ __all__ = [
     "PlantBaseState",
     "PlantStepAck",
     "PlantStepRequest",
-    "Reference",
+    "TaskReference",
     "Spec",
     "Str",
     "Struct",

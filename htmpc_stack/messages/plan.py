@@ -15,7 +15,7 @@ from mm_description.task_kinds import TASK_POINT_DIM, TaskKind
 
 
 @dataclass(frozen=True, kw_only=True)
-class Reference(Struct):
+class TaskReference(Struct):
     """Piecewise-linear position reference in the world frame, held outside its sample times.
 
     Before its first sample the reference is that sample, after its last the last one, so a
@@ -32,7 +32,7 @@ class Reference(Struct):
     )
 
     @classmethod
-    def waypoint(cls, position: Sequence[float] | np.ndarray) -> Reference:
+    def waypoint(cls, position: Sequence[float] | np.ndarray) -> TaskReference:
         """A fixed target position (x, y) or (x, y, z) [m]."""
         return cls(start_ns=0, t_s=(0.0,), points=(tuple(position),))
 
@@ -58,7 +58,7 @@ class Task(Struct):
 
     id: str = spec(NAME, "task id, unique within the plan")
     kind: TaskKind = spec(Str(choices=get_args(TaskKind)), "controlled point: 'ee' (x, y, z) or 'base' (x, y)")
-    reference: Reference = spec(Nested(Reference), "position reference of the controlled point")
+    reference: TaskReference = spec(Nested(TaskReference), "position reference of the controlled point")
     tolerance_m: float = spec(Float(0.0, 10.0), "completion tolerance on the position error [m]")
     hold_s: float = spec(DURATION, "time the error must stay within tolerance to complete [s]")
 
