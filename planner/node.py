@@ -33,6 +33,8 @@ from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, PlanProg
 from htmpc_stack.node import Latest, Node, NodeConfig
 from htmpc_stack.runtime import Input, InstantGate, Now, state_instant
 from htmpc_stack.runtime.lockstep import POLL_S
+from mm_description.errors import ConfigError
+from mm_description.validate import boolean, positive
 from planner.logic import PlannerInputs, PlannerLogic, task_message
 from planner.mission_file import load_mission
 
@@ -62,13 +64,10 @@ class PlannerNodeConfig(NodeConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not isinstance(self.lockstep, bool):
-            raise ValueError(f"lockstep {self.lockstep!r}: expected true or false")
-        timeout = self.state_timeout_s
-        if isinstance(timeout, bool) or not isinstance(timeout, int | float) or not 0 < timeout < float("inf"):
-            raise ValueError(f"state_timeout_s {timeout!r}: expected a finite number > 0 [s]")
+        boolean("lockstep", self.lockstep)
+        positive("state_timeout_s", self.state_timeout_s, unit="s")
         if not isinstance(self.mission, str) or not self.mission:
-            raise ValueError(f"mission {self.mission!r}: expected a mission name or a file path")
+            raise ConfigError(f"mission {self.mission!r}: expected a mission name or a file path")
 
     def mission_path(self) -> Path:
         """The mission file: a bare name is looked up in :data:`MISSIONS_DIR`."""

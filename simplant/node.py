@@ -51,6 +51,8 @@ from htmpc_stack.messages import (
 )
 from htmpc_stack.node import Node, NodeConfig, Publisher
 from htmpc_stack.runtime import InstantGate
+from mm_description.errors import ConfigError
+from mm_description.validate import boolean, positive
 from simplant.config import PlantConfig
 from simplant.errors import PlantError
 from simplant.logic import COMMAND_WAIT_S, MAX_CATCH_UP_S, HeldCommand, RealTimeSteps, StepRequests, plant_command
@@ -86,18 +88,16 @@ class SimplantConfig(NodeConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         for name in ("lockstep", "viewer", "scene"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} {getattr(self, name)!r}: expected true or false")
-        for name in ("bodies_rate_hz", "command_timeout_s"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value < math.inf:
-                raise ValueError(f"{name} {value!r}: expected a finite number > 0")
-        self.plant_config()  # raises PlantError (a ValueError) for a bad timestep
+            boolean(name, getattr(self, name))
+        positive("bodies_rate_hz", self.bodies_rate_hz, unit="Hz")
+        positive("command_timeout_s", self.command_timeout_s, unit="s")
+        positive("timestep_s", self.timestep_s, unit="s")
+        self.plant_config()  # raises PlantError for a timestep the plant cannot take
         if abs(self.timestep_s * NS_PER_S - self.timestep_ns) > 1e-6:
-            raise ValueError(f"timestep_s {self.timestep_s!r}: must be a whole number of nanoseconds")
+            raise ConfigError(f"timestep_s {self.timestep_s!r}: must be a whole number of nanoseconds")
         ratio = 1.0 / (self.rate_hz * self.timestep_s)
         if not self.lockstep and (round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9):
-            raise ValueError(
+            raise ConfigError(
                 f"rate_hz {self.rate_hz!r}: a real-time tick must be a whole number of {self.timestep_s} s "
                 f"physics steps, e.g. rate_hz {1 / self.timestep_s:g}, {1 / (2 * self.timestep_s):g} "
                 f"or {1 / (5 * self.timestep_s):g}"

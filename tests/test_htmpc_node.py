@@ -226,8 +226,9 @@ def test_settings_have_defaults_and_are_checked() -> None:
     assert (defaults.name, defaults.rate_hz, defaults.control_rate_hz) == ("htmpc", 100.0, 10.0)
     for bad, match in [({"control_rate_hz": 0.0}, "control_rate_hz"), ({"control_rate_hz": 200.0}, "exceeds"),
                        ({"plan_timeout_s": 0.05}, "control period"), ({"prepare": [["ee", "arm"]]}, "prepare"),
-                       ({"base_speed_limit_m_s": -0.5}, "base_speed_limit_m_s")]:
-        with pytest.raises(ValueError, match=match):
+                       ({"base_speed_limit_m_s": -0.5}, "base_speed_limit_m_s"), ({"lockstep": "false"}, "lockstep"),
+                       ({"realtime_priority": 1.5}, "realtime_priority"), ({"velocity_state": "fast"}, "commanded")]:
+        with pytest.raises(ConfigError, match=match):
             HTMPCNodeConfig(session=peer_config(), **bad)
 
 

@@ -9,6 +9,8 @@ from htmpc.controller import HTMPC
 from htmpc.node.logic import ControlSettings
 from htmpc.params import RobotLimits
 from htmpc_stack.node import NodeConfig
+from mm_description.errors import ConfigError
+from mm_description.validate import boolean, choice, integer, positive
 
 NS_PER_S = 1_000_000_000
 
@@ -58,33 +60,32 @@ class HTMPCNodeConfig(NodeConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in ("control_rate_hz", "state_timeout_s", "plan_timeout_s", "state_wait_s", "lockstep_wait_s"):
-            _check_positive(name, getattr(self, name))
-        priority = self.realtime_priority
-        if priority is not None and (isinstance(priority, bool) or not isinstance(priority, int)
-                                     or not 1 <= priority <= 99):
-            raise ValueError(f"realtime_priority {priority!r}: expected an integer 1..99 or null")
-        if self.velocity_state not in ("commanded", "measured"):
-            raise ValueError(f"velocity_state {self.velocity_state!r}: expected 'commanded' or 'measured'")
-        if not isinstance(self.lockstep, bool):
-            raise ValueError(f"lockstep {self.lockstep!r}: expected true or false")
+        positive("control_rate_hz", self.control_rate_hz, unit="Hz")
+        for name in ("state_timeout_s", "plan_timeout_s", "state_wait_s", "lockstep_wait_s"):
+            positive(name, getattr(self, name), unit="s")
+        if self.realtime_priority is not None:
+            integer("realtime_priority", self.realtime_priority, lo=1, hi=99)
+        choice("velocity_state", self.velocity_state, ("commanded", "measured"))
+        boolean("lockstep", self.lockstep)
         if self.lockstep:
             ratio = self.rate_hz / self.control_rate_hz
             step_ns = NS_PER_S / self.rate_hz
             if abs(ratio - round(ratio)) > 1e-9 or abs(step_ns - round(step_ns)) > 1e-6:
-                raise ValueError(f"lockstep: rate_hz {self.rate_hz} must be a whole multiple of control_rate_hz "
-                                 f"{self.control_rate_hz} and its period a whole number of nanoseconds")
+                raise ConfigError(f"lockstep: rate_hz {self.rate_hz} must be a whole multiple of control_rate_hz "
+                                  f"{self.control_rate_hz} and its period a whole number of nanoseconds")
         if self.base_speed_limit_m_s is not None:
-            _check_positive("base_speed_limit_m_s", self.base_speed_limit_m_s)
+            positive("base_speed_limit_m_s", self.base_speed_limit_m_s, unit="m/s")
         if self.control_rate_hz > self.rate_hz:
-            raise ValueError(f"control_rate_hz {self.control_rate_hz} exceeds the loop rate_hz {self.rate_hz}")
+            raise ConfigError(f"control_rate_hz {self.control_rate_hz} exceeds the loop rate_hz {self.rate_hz}")
         if self.plan_timeout_s <= 1.0 / self.control_rate_hz:
-            raise ValueError(f"plan_timeout_s {self.plan_timeout_s} must exceed the control period "
-                             f"{1.0 / self.control_rate_hz} s")
+            raise ConfigError(f"plan_timeout_s {self.plan_timeout_s} must exceed the control period "
+                              f"{1.0 / self.control_rate_hz} s")
         prepare = tuple(tuple(kinds) for kinds in self.prepare)
-        for kinds in prepare:
-            if not kinds or any(kind not in HTMPC.KINDS for kind in kinds):
-                raise ValueError(f"prepare: {list(kinds)} is not a non-empty list of {sorted(HTMPC.KINDS)}")
+        for i, kinds in enumerate(prepare):
+            if not kinds:
+                raise ConfigError(f"prepare[{i}]: expected a non-empty list of task kinds {sorted(HTMPC.KINDS)}")
+            for j, kind in enumerate(kinds):
+                choice(f"prepare[{i}][{j}]", kind, sorted(HTMPC.KINDS))
         object.__setattr__(self, "prepare", prepare)
 
     def controller_config(self) -> HTMPCConfig:
@@ -109,8 +110,3 @@ class HTMPCNodeConfig(NodeConfig):
     def instants_per_control_step(self) -> int:
         """Lockstep: instants from one control step to the next."""
         return round(self.rate_hz / self.control_rate_hz)
-
-
-def _check_positive(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value < float("inf"):
-        raise ValueError(f"{name} {value!r}: expected a finite number > 0")
