@@ -18,7 +18,7 @@ import zenoh
 from helpers import ARM_HOME, LEASE_MS, Inbox, ScriptedState, fast_peer, running, wait_until
 
 from htmpc.controller import HTMPC
-from htmpc.errors import InputError
+from htmpc.errors import ConfigError, InputError
 from htmpc.model import RobotModel
 from htmpc.node.config import HTMPCNodeConfig
 from htmpc.node.control_thread import RealTimeControl
