@@ -17,6 +17,11 @@ ARM_MOUNT_YAW_RAD = -np.pi / 2
 EE_OFFSET_M = 0.29
 """Distance of the end-effector point (the gripped object) along tool0's z axis [m]."""
 
+UR10_REACH_M = 1.3
+"""The UR10's reach from its base axis to the flange [m] (Universal Robots data sheet)."""
+EE_REACH_M = UR10_REACH_M + float(np.hypot(ARM_MOUNT_XYZ_M[0], ARM_MOUNT_XYZ_M[1])) + EE_OFFSET_M
+"""Farthest the EE point can be from the base's (x, y) [m]: reach, arm mount offset, gripped object."""
+
 TOOL_FRAME = "tool0"
 """The UR flange frame of the URDF."""
 EE_FRAME = "ee"

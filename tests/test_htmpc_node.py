@@ -22,7 +22,7 @@ from htmpc.errors import ConfigError, InputError
 from htmpc.model import RobotModel
 from htmpc.node.config import HTMPCNodeConfig
 from htmpc.node.control_thread import RealTimeControl
-from htmpc.node.convert import body_to_world, command_fields, state_vector, tasks_from_window, world_to_body
+from htmpc.node.convert import command_fields, state_vector, tasks_from_window
 from htmpc.node.lockstep_control import LockstepControl
 from htmpc.node.logic import ControlInputs, ControlLogic, StatusReport, VelocityCommand
 from htmpc.node.process import HTMPCNode, build_controller
@@ -44,6 +44,7 @@ from htmpc_stack.messages import (
 from htmpc_stack.profile import load_profile, node_config
 from htmpc_stack.runtime import FakeClock, Input, InstantGate, Now
 from htmpc_stack.zconfig import peer_config
+from mm_description.frames import body_twist_to_world_rates
 
 KEYS = Keys("mm1")
 REPO = Path(__file__).resolve().parents[1]
@@ -180,9 +181,6 @@ def test_the_library_core_imports_no_bus() -> None:
 
 
 def test_base_frames_and_the_state_vector() -> None:
-    assert body_to_world(math.pi / 2, 1.0, 0.0) == pytest.approx((0.0, 1.0))
-    assert world_to_body(math.pi / 2, 1.0, 0.0) == pytest.approx((0.0, -1.0))
-    assert world_to_body(0.7, *body_to_world(0.7, 0.3, -0.2)) == pytest.approx((0.3, -0.2))
     pose = BasePose(stamp_ns=0, seq=0, x=1.0, y=-2.0, yaw=math.pi / 2 + 2 * math.pi)
     arm = ArmJointState(stamp_ns=0, seq=0, q=ARM_HOME, qd=(0.1, 0.2, 0.3, 0.4, 0.5, 0.6))
     odom = BaseOdometry(stamp_ns=0, seq=0, vx=0.2, vy=0.0, wz=0.3, x=None, y=None, yaw=None)
@@ -256,7 +254,7 @@ def test_commands_move_toward_the_tasks_with_a_status_per_control_step(controlle
     jac = ROBOT.frame_jacobian(q, ROBOT.ee_frame_id)
     commands = [c for _, c in run.commands][5:60]
     for c in commands:
-        v = np.array([*body_to_world(pose[2], c.twist[0], c.twist[1]), c.twist[2], *c.qd])
+        v = np.array([*body_twist_to_world_rates(c.twist, pose[2]), *c.qd])
         assert (jac @ v)[2] > 0.0
     vy = np.median([c.twist[1] for c in commands])
     assert vy < -0.01 and np.median([abs(c.twist[0]) for c in commands]) < 0.5 * abs(vy)

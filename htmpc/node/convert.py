@@ -16,13 +16,11 @@ from htmpc.params import ARM, RobotLimits
 from htmpc.references import ConstantReference, PiecewiseLinearReference, Reference
 from htmpc.tasks import TrackingTask, task_type
 from htmpc_stack import messages as bus
-from htmpc_stack.state_estimate import body_to_world, state_vector, world_to_body, wrap_angle
+from htmpc_stack.state_estimate import state_vector
+from mm_description.frames import world_rates_to_body_twist
+from mm_description.geometry import EE_REACH_M
 
-__all__ = ["EE_REACH_M", "body_to_world", "command_fields", "reference_from_message", "state_vector",
-           "tasks_from_window", "world_to_body", "wrap_angle"]
-
-EE_REACH_M = 1.3 + 0.27 + 0.29
-"""Farthest the EE point can be from the base's (x, y) [m]: UR10 reach, arm mount offset, gripped object."""
+__all__ = ["command_fields", "reference_from_message", "state_vector", "tasks_from_window"]
 
 NS_PER_S = 1e9
 
@@ -30,8 +28,8 @@ NS_PER_S = 1e9
 def command_fields(v: np.ndarray, yaw: float) -> tuple[tuple[float, ...], tuple[float, float, float]]:
     """Split a generalised velocity command (9) [m/s | rad/s] into the arm joint velocities (6) and the
     body-frame base twist (v_x, v_y, w_z) of a base at ``yaw`` [rad]."""
-    vx, vy = world_to_body(yaw, float(v[0]), float(v[1]))
-    return tuple(float(qd) for qd in v[ARM]), (vx, vy, float(v[2]))
+    vx, vy, wz = world_rates_to_body_twist(v[0:3], yaw)
+    return tuple(float(qd) for qd in v[ARM]), (float(vx), float(vy), float(wz))
 
 
 def reference_from_message(ref: bus.TaskReference, epoch_ns: int) -> Reference:
