@@ -22,13 +22,10 @@ import zenoh
 
 from htmpc_stack.keys import Keys, check_name
 from htmpc_stack.messages import M, MessageError, NodeState, NodeStatus, decode
-from htmpc_stack.runtime import Input, PhaseLock, Runner, TickSchedule, runner_for
+from htmpc_stack.runtime import Input, Runner, runner_for
 from htmpc_stack.zconfig import SessionConfig, open_session, peer_config
 from mm_description.errors import ConfigError
 from mm_description.validate import number, positive
-
-__all__ = ["Latest", "Node", "NodeConfig", "PhaseLock", "Publisher", "TickSchedule"]
-"""PhaseLock and TickSchedule live in :mod:`htmpc_stack.runtime`; they are re-exported here."""
 
 MAX_RATE_HZ = 10_000.0
 """Fastest loop a node may request [Hz]."""

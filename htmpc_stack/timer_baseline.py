@@ -1,7 +1,7 @@
 """An empty fixed-rate loop: how many deadlines the machine itself misses, as a baseline for the stack's.
 
 ``python -m htmpc_stack.timer_baseline --rate 50 --duration 60`` sleeps to each tick of a
-:class:`~htmpc_stack.node.TickSchedule` and does no work; a tick whose wake-up comes after the next tick
+:class:`~htmpc_stack.runtime.TickSchedule` and does no work; a tick whose wake-up comes after the next tick
 is due counts the ticks it skipped, exactly as the controller counts its deadline misses. On a machine
 whose CPUs are sometimes not scheduled for tens of milliseconds (shared virtual machines), this floor is
 far from zero; ``htmpc-stack bench`` runs it beside the stack and prints both.

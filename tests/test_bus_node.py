@@ -26,7 +26,8 @@ from htmpc_stack.messages import (
     TrackedBody,
     decode,
 )
-from htmpc_stack.node import Node, NodeConfig, PhaseLock, TickSchedule
+from htmpc_stack.node import Node, NodeConfig
+from htmpc_stack.runtime import PhaseLock, TickSchedule
 
 KEYS = Keys("mm1")
 Q_HOME = (math.pi / 2, -math.pi / 4, math.pi / 2, -math.pi / 4, math.pi / 2, 0.417 * math.pi)
