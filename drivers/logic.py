@@ -29,6 +29,7 @@ from drivers.limiter import VelocityLimiter
 from drivers.watchdog import CommandWatchdog
 from htmpc_stack.messages import Message
 from htmpc_stack.runtime import Input
+from htmpc_stack.runtime.source_watch import SourceWatch
 from mm_description.limits import AxisLimits
 
 C = TypeVar("C", bound=Message)
@@ -72,15 +73,12 @@ class DriverLogic(Generic[C]):
         self.watchdog = CommandWatchdog(watchdog_s, what=what)
         self.period_s = 1.0 / rate_hz
         self._command_velocity = command_velocity
-        self._backend = backend
         self._log = log or logging.getLogger(__name__)
         self._last_send_s = start_s
         self._forwarded: C | None = None  # lockstep: the command forwarded last
         self._decimator = StampDecimator(round(NS_PER_S / rate_hz))
         self._last_stamp_ns = 0  # of the reading seen last
-        self._last_reading_s = start_s
-        self._silent = False
-        self._rejected_readings = 0
+        self._watch = SourceWatch(f"the {backend} backend", BACKEND_SILENT_S, start_s, self._log)
 
     # Commands. -------------------------------------------------------------------------------------
     def tick(self, command: Input[C], now_s: float) -> Send:
@@ -137,33 +135,26 @@ class DriverLogic(Generic[C]):
     def reading(self, stamp_ns: int, now_s: float, *, every: bool = False) -> bool:
         """A reading stamped ``stamp_ns`` [ns] arrived at ``now_s`` [s]: True to publish it (``every``: each one,
         as in lockstep; else if the stamp decimator picks it)."""
-        self._last_reading_s = now_s
         self._last_stamp_ns = stamp_ns
-        if self._silent:
-            self._silent = False
-            self._log.info("the %s backend is reading again", self._backend)
+        self._watch.arrived(now_s, "reading")
         return every or self._decimator.pick(stamp_ns)
 
     def check_silence(self, now_s: float) -> None:
         """Report the backend silent once it has had no reading for BACKEND_SILENT_S."""
-        if not self._silent and now_s - self._last_reading_s > BACKEND_SILENT_S:
-            self._silent = True
-            self._log.warning("no reading from the %s backend for %.1f s", self._backend, BACKEND_SILENT_S)
+        self._watch.check(now_s, "reading")
 
     def reading_rejected(self, error: Exception) -> None:
         """A reading failed validation: count it; log the 1st, 2nd, 4th, ... (never a flood)."""
-        self._rejected_readings += 1
-        if math.log2(self._rejected_readings).is_integer():
-            self._log.warning("implausible reading not published (%d so far): %s", self._rejected_readings, error)
+        self._watch.reject("reading", error)
 
     @property
     def rejected_readings(self) -> int:
         """Readings not published because they failed validation (implausible values)."""
-        return self._rejected_readings
+        return self._watch.rejected
 
     def degraded(self) -> bool:
         """Degraded while the backend is silent."""
-        return self._silent
+        return self._watch.silent
 
     def _stamp_step_s(self, stamp_ns: int) -> float:
         """Lockstep limiter step [s]: simulated time since the previous forwarded command (first: one period),

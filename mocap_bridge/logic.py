@@ -7,9 +7,9 @@ and the time it arrived, publishes what comes back and serialises the calls.
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 
+from htmpc_stack.runtime.source_watch import SourceWatch
 from mocap_bridge.frame import BodyPose, MocapFrame
 
 SILENT_S = 1.0
@@ -31,38 +31,26 @@ class MocapLogic:
     """Turns frames into messages and watches the backend (see the module docstring)."""
 
     def __init__(self, backend: str, start_s: float, log: logging.Logger | None = None) -> None:
-        self._backend = backend
-        self._log = log or logging.getLogger(__name__)
-        self._last_frame_s = start_s
-        self._silent = False
-        self._rejected_frames = 0
+        self._watch = SourceWatch(f"the {backend} backend", SILENT_S, start_s, log or logging.getLogger(__name__))
 
     def frame(self, frame: MocapFrame, transmit_stamp_ns: int, now_s: float) -> FrameFields:
         """A frame sent at ``transmit_stamp_ns`` [ns], arriving at ``now_s`` [s]: what to publish."""
-        self._last_frame_s = now_s
-        if self._silent:
-            self._silent = False
-            self._log.info("the %s backend is sending frames again", self._backend)
+        self._watch.arrived(now_s, "sending frames")
         return FrameFields(frame.stamp_ns, transmit_stamp_ns, frame.base, dict(frame.bodies))
 
     def no_frame(self, now_s: float) -> None:
         """No new frame at ``now_s`` [s]: report the backend once it has been silent for ``SILENT_S``."""
-        if self._silent or now_s - self._last_frame_s <= SILENT_S:
-            return
-        self._silent = True
-        self._log.warning("no frame from the %s backend for %.1f s", self._backend, SILENT_S)
+        self._watch.check(now_s, "frame")
 
     def rejected(self, error: Exception) -> None:
         """A frame's pose failed validation: count it; log the 1st, 2nd, 4th, ... (never a flood)."""
-        self._rejected_frames += 1
-        if math.log2(self._rejected_frames).is_integer():
-            self._log.warning("implausible frame not published (%d so far): %s", self._rejected_frames, error)
+        self._watch.reject("frame", error)
 
     @property
     def rejected_frames(self) -> int:
         """Frames not published because a pose failed validation."""
-        return self._rejected_frames
+        return self._watch.rejected
 
     def degraded(self) -> bool:
         """Degraded while the backend is silent."""
-        return self._silent
+        return self._watch.silent

@@ -26,6 +26,7 @@ REPO = Path(__file__).resolve().parents[1]
 LOGIC_MODULES = [
     "htmpc_stack.runtime.logic",
     "htmpc_stack.runtime.schedule",
+    "htmpc_stack.runtime.source_watch",
     "htmpc_stack.state_estimate",
     "htmpc.node.convert",
     "htmpc.node.faults",
