@@ -20,7 +20,7 @@ attributes. Layout (``<root>`` = ``htmpc/@v1/<robot>``)::
     <root>/plant/cmd/arm             ArmJointVelocityCommand  sim backend of drivers/ur10 -> simplant
     <root>/plant/cmd/base            BaseTwistCommand         sim backend of drivers/ridgeback -> simplant
     <root>/status/<node>             NodeStatus               every node, ~1 Hz
-    <root>/@alive/<node>             liveliness token         every node, while it runs
+    <root>/@alive/<node>[/<run>]     liveliness token         every node, while it runs
 
 The ``plant/state``, ``plant/bodies`` and ``plant/cmd`` keys are the simulated plant's raw truth and
 actuator inputs: only the ``sim`` backends of the drivers and the motion-capture bridge use them; the rest
@@ -29,11 +29,18 @@ of the stack sees the same keys in simulation and on hardware.
 ``@v1`` and ``@alive`` are Zenoh *verbatim* chunks: wildcards never match them, so ``htmpc/**``
 cannot reach into a future ``@v2`` layout and ``<root>/**`` (all data) never matches the
 liveliness tokens, which have their own wildcard :attr:`Keys.all_alive`.
+
+Run ids: a process started by the supervisor gets the supervisor's run id in the environment
+(:data:`RUN_ID_ENV`) and declares its token as ``<root>/@alive/<node>/<run>``
+(:meth:`Keys.own_alive`), so a supervisor gates its start-up on the tokens of its own processes only
+(:meth:`Keys.run_alive`), never on those of another stack that shares the bus.
 """
 
 from __future__ import annotations
 
+import os
 import re
+import secrets
 from dataclasses import dataclass
 
 PREFIX = "htmpc/@v1"
@@ -49,6 +56,27 @@ def check_name(name: object, what: str) -> str:
     if not isinstance(name, str) or NAME_PATTERN.fullmatch(name) is None:
         raise ValueError(f"invalid {what} name {name!r}: expected {NAME_RULE}")
     return name
+
+
+ANY_STACK_ALIVE = f"{PREFIX}/*/@alive/**"
+"""Every liveliness token of any robot and run: who answers on a router."""
+
+RUN_ID_ENV = "HTMPC_RUN_ID"
+"""Environment variable in which the supervisor passes its run id to the processes it starts."""
+
+
+def new_run_id() -> str:
+    """A fresh run id: ``r`` and 12 hex digits, a valid key chunk."""
+    return f"r{secrets.token_hex(6)}"
+
+
+def run_id_from_environment() -> str | None:
+    """The run id this process was started with (:data:`RUN_ID_ENV`), or None outside a supervised run.
+
+    Raises ``ValueError`` if the variable is set to something that is not a valid name.
+    """
+    value = os.environ.get(RUN_ID_ENV)
+    return None if not value else check_name(value, "run id")
 
 
 @dataclass(frozen=True)
@@ -146,9 +174,33 @@ class Keys:
         """Periodic ``NodeStatus`` of ``node``."""
         return f"{self.root}/status/{check_name(node, 'node')}"
 
-    def alive(self, node: str) -> str:
-        """Liveliness token of ``node``: present exactly while the node runs."""
-        return f"{self.root}/@alive/{check_name(node, 'node')}"
+    def alive(self, node: str, run: str | None = None) -> str:
+        """Liveliness token of ``node``: present exactly while the node runs.
+
+        With ``run`` (the supervisor's run id) the key gets it as a last chunk: ``@alive/<node>/<run>``.
+        """
+        key = f"{self.root}/@alive/{check_name(node, 'node')}"
+        return key if run is None else f"{key}/{check_name(run, 'run id')}"
+
+    def own_alive(self, node: str) -> str:
+        """The key this process declares its liveliness token on: :meth:`alive` with the run id it was
+        started with (:func:`run_id_from_environment`), if any."""
+        return self.alive(node, run_id_from_environment())
+
+    def run_alive(self, run: str) -> str:
+        """Liveliness wildcard of the processes of one run (``@alive/*/<run>``)."""
+        return f"{self.root}/@alive/*/{check_name(run, 'run id')}"
+
+    def node_of_run(self, key: str, run: str) -> str:
+        """The node whose token ``key`` is, for a key matching :meth:`run_alive` ``(run)``.
+
+        Raises ``ValueError`` otherwise.
+        """
+        head = f"{self.root}/@alive/"
+        tail = f"/{run}"
+        if not (key.startswith(head) and key.endswith(tail)):
+            raise ValueError(f"key {key!r} does not match {self.run_alive(run)!r}")
+        return check_name(key[len(head):-len(tail)], "node")
 
     # Wildcards.
     @property
@@ -170,8 +222,14 @@ class Keys:
 
     @property
     def all_alive(self) -> str:
-        """Liveliness wildcard: use with ``session.liveliness().declare_subscriber``."""
+        """Liveliness wildcard of the tokens without a run id: use with
+        ``session.liveliness().declare_subscriber``."""
         return f"{self.root}/@alive/*"
+
+    @property
+    def any_alive(self) -> str:
+        """Every liveliness token of the robot, with or without a run id (``@alive/**``)."""
+        return f"{self.root}/@alive/**"
 
     def name_in(self, key: str, wildcard: str) -> str:
         """The name that ``key`` has in place of the final ``*`` of ``wildcard``.

@@ -348,7 +348,7 @@ class Node:
                     previous[signum] = signal.signal(signum, self._on_signal)
             # Alive only once constructed and with its handlers in place: a supervisor that sees the token
             # and then stops the node gets a clean shutdown, never a KeyboardInterrupt in a constructor.
-            self._token = self._session.liveliness().declare_token(self.keys.alive(self.config.name))
+            self._token = self._session.liveliness().declare_token(self.keys.own_alive(self.config.name))
             self._loop()
         finally:
             try:

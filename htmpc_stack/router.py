@@ -12,6 +12,8 @@ import signal
 import sys
 import threading
 
+import zenoh
+
 from htmpc_stack.keys import Keys
 from htmpc_stack.launch import configure_logging
 from htmpc_stack.profile import ProfileError, load_profile
@@ -35,8 +37,12 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    session = open_session(profile.router_session())
-    token = session.liveliness().declare_token(Keys(profile.robot).alive(args.name))
+    try:
+        session = open_session(profile.router_session())
+    except zenoh.ZError as exc:
+        print(f"router: cannot listen on {profile.router}: {exc}", file=sys.stderr)
+        return 1
+    token = session.liveliness().declare_token(Keys(profile.robot).own_alive(args.name))
     log.info("router listening on %s", profile.router)
     stop.wait()
     token.undeclare()

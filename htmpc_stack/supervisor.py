@@ -10,37 +10,72 @@ A frozen process loses its liveliness token after the lease; that is reported to
 
 Shutdown (Ctrl-C or :meth:`Supervisor.stop`): groups in reverse order, so the planner stops first and
 the controller, on its way out, commands zero before the drivers stop; each process gets SIGINT,
-then SIGTERM, then SIGKILL if it does not exit in time.
+then SIGTERM, then SIGKILL if it does not exit in time. Only processes that were started are waited for.
+
+Faults: each child runs in its own process group with a parent-death signal (SIGTERM), so the stack
+ends with the supervisor even if it is SIGKILLed. A run id (``HTMPC_RUN_ID`` in the children's
+environment, a chunk of their token keys) keeps another stack's tokens from passing our gates, and a
+router port that is taken (by an old stack or anything else) is refused before anything starts.
+Ctrl-C works at any moment of the start-up.
 """
 
 from __future__ import annotations
 
+import ctypes
+import json
 import logging
 import os
+import re
 import signal
+import socket
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO
+from types import FrameType
+from typing import IO, Any
 
 import zenoh
 
-from htmpc_stack.keys import Keys
+from htmpc_stack.keys import ANY_STACK_ALIVE, PREFIX, RUN_ID_ENV, Keys, new_run_id
 from htmpc_stack.profile import ProcessSpec, Profile
 from htmpc_stack.zconfig import open_session, peer_config
+from mm_description.errors import StackError
 
 log = logging.getLogger(__name__)
 
 
-class StartupError(RuntimeError):
+class StartupError(StackError, RuntimeError):
     """A process failed to start; ``process`` names it."""
 
     def __init__(self, process: str, message: str) -> None:
         super().__init__(f"{process}: {message}")
         self.process = process
+
+
+class StartupInterrupted(StartupError):
+    """SIGINT or SIGTERM arrived during start-up; what had started has been stopped."""
+
+    def __init__(self, signum: signal.Signals, waiting: str) -> None:
+        super().__init__(waiting, f"start-up interrupted by {signum.name}; the processes started so far "
+                                  "have been stopped")
+        self.signum = signum
+
+
+PROGRESS_LOGGER = "htmpc_stack.supervisor.progress"
+"""Start-up progress for people (one line per group, the compiler's work, long waits): the CLI prints it."""
+progress = logging.getLogger(PROGRESS_LOGGER)
+
+PROGRESS_LINE = re.compile(r"\bcompiling\b")
+"""Log lines of a starting process relayed as progress: the controller's first build (``htmpc.codegen``)."""
+
+ROUTER_MODULE = "htmpc_stack.router"
+
+PR_SET_PDEATHSIG = 1
+"""Linux ``prctl`` option: the signal a process gets when the thread that started it exits."""
 
 
 @dataclass
@@ -54,21 +89,95 @@ class ManagedProcess:
     alive: bool = False
     stopping: bool = False
     events: list[str] = field(default_factory=list)
+    log_offset: int = 0
+    """Size of the log when this process was last spawned [bytes]: its own output starts there."""
+    relayed_offset: int = 0
+    """How far the log has been scanned for progress lines [bytes]."""
 
     @property
     def pid(self) -> int | None:
         return self.popen.pid if self.popen else None
 
+    @property
+    def started(self) -> bool:
+        """A process was spawned for it (it may have exited since)."""
+        return self.popen is not None
+
     def exited(self) -> int | None:
+        """Exit code, or None while it runs (and if it was never started: see :attr:`started`)."""
         return None if self.popen is None else self.popen.poll()
 
+    @property
+    def running(self) -> bool:
+        return self.popen is not None and self.popen.poll() is None
 
-def tail(path: Path, lines: int = 15) -> str:
-    """The last lines of a log file, for error messages."""
+
+def tail(path: Path, lines: int = 15, offset: int = 0) -> str:
+    """The last lines of a log file from byte ``offset`` on (one spawn's own output), for error messages."""
     try:
-        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+        with open(path, "rb") as f:
+            f.seek(offset)
+            text = f.read().decode(errors="replace")
     except OSError:
         return "(no log)"
+    kept = [line for line in text.splitlines() if not line.startswith("--- supervisor:")]
+    return "\n".join(kept[-lines:]) if kept else "(nothing written)"
+
+
+def _child_setup(parent_pid: int) -> Callable[[], None] | None:
+    """What a child runs between fork and exec: die with the supervisor (Linux parent-death signal).
+
+    SIGTERM, so a node still shuts down cleanly (the controller and the drivers command zero); a
+    process still in its constructor has no handler yet and ends at once. The parent-death signal is
+    sent when the *thread* that spawned the child ends: spawn from a thread that lives as long as the
+    supervisor (the CLI spawns from the main thread). None where prctl is unavailable.
+    """
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl  # resolved before fork: no loading in the child
+    except (OSError, AttributeError):
+        return None
+    sigterm = int(signal.SIGTERM)
+
+    def setup() -> None:
+        prctl(PR_SET_PDEATHSIG, sigterm, 0, 0, 0)
+        if os.getppid() != parent_pid:  # the supervisor died before prctl took effect
+            os.kill(os.getpid(), sigterm)
+
+    return setup
+
+
+def _endpoint_address(endpoint: str) -> tuple[str, int]:
+    host, _, port = endpoint.removeprefix("tcp/").rpartition(":")
+    return host.strip("[]"), int(port)
+
+
+def port_in_use(endpoint: str) -> OSError | None:
+    """None if a listener could bind ``endpoint`` (``tcp/<host>:<port>``) now, else the bind error."""
+    host, port = _endpoint_address(endpoint)
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as Zenoh's listener: TIME_WAIT is no obstacle
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            return exc
+    return None
+
+
+def stack_on(endpoint: str, lease_ms: int, wait_s: float = 2.0) -> list[str]:
+    """The liveliness tokens that answer on the Zenoh router at ``endpoint`` (any robot, any run)."""
+    session = open_session(peer_config(connect=(endpoint,), listen=(), lease_ms=lease_ms, scouting_delay_ms=0))
+    try:
+        deadline = time.monotonic() + wait_s
+        while True:
+            replies = session.liveliness().get(ANY_STACK_ALIVE, timeout=min(1.0, wait_s))
+            keys = sorted({str(r.ok.key_expr) for r in replies if r.ok is not None})
+            if keys or time.monotonic() >= deadline:
+                return keys
+            time.sleep(0.2)  # the connection to the router may still be under way
+    finally:
+        session.close()
 
 
 class Supervisor:
@@ -76,19 +185,24 @@ class Supervisor:
 
     Args:
         profile: the loaded profile.
-        log_dir: one ``<name>.log`` per process is written here.
+        log_dir: one ``<name>.log`` per process is written here, fresh for each run (the previous run's
+            is kept as ``<name>.log.1``); ``run.json`` lists the run id and the PID of every process.
         startup_timeout_s: per group, time to wait for every liveliness token [s].
         stop_timeout_s: per escalation step at shutdown (SIGINT, then SIGTERM, then SIGKILL) [s].
+        progress_period_s: while a group is starting, say every this often what it still waits for [s].
     """
 
     def __init__(self, profile: Profile, log_dir: Path, startup_timeout_s: float = 120.0,
-                 stop_timeout_s: float = 5.0) -> None:
+                 stop_timeout_s: float = 5.0, progress_period_s: float = 15.0) -> None:
         self.profile = profile
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.startup_timeout_s = startup_timeout_s
         self.stop_timeout_s = stop_timeout_s
+        self.progress_period_s = progress_period_s
         self.keys = Keys(profile.robot)
+        self.run_id = new_run_id()
+        """Carried by the liveliness tokens of this run's processes (``@alive/<name>/<run_id>``)."""
         self.processes: dict[str, ManagedProcess] = {
             name: ManagedProcess(profile.process(name), self.log_dir / f"{name}.log")
             for group in profile.groups for name in group
@@ -101,6 +215,8 @@ class Supervisor:
         self._session: zenoh.Session | None = None
         self._liveliness_sub: zenoh.Subscriber | None = None
         self._logs: dict[str, IO[bytes]] = {}
+        self._interrupted: signal.Signals | None = None  # set by signal handlers: no locks there
+        self._child_setup = _child_setup(os.getpid())
 
     # ----------------------------------------------------------------------------------------------
     def _report(self, message: str, level: int = logging.WARNING) -> None:
@@ -108,25 +224,52 @@ class Supervisor:
         with self._lock:
             self.reports.append(message)
 
+    def _open_log(self, proc: ManagedProcess) -> IO[bytes]:
+        """The process's log: a fresh file at its first start in this run, appended to on restarts."""
+        if proc.spec.name not in self._logs:
+            if proc.log_path.exists():
+                proc.log_path.replace(proc.log_path.with_name(proc.log_path.name + ".1"))
+            self._logs[proc.spec.name] = open(proc.log_path, "ab")  # noqa: SIM115  (open for the run)
+        return self._logs[proc.spec.name]
+
     def _spawn(self, proc: ManagedProcess) -> None:
         spec = proc.spec
         cmd = [sys.executable, "-m", spec.module, "--profile", str(self.profile.path), "--name", spec.name]
-        logfile = open(proc.log_path, "ab")  # noqa: SIM115  (kept open for the child's lifetime)
-        self._logs[spec.name] = logfile
-        logfile.write(f"--- supervisor: starting {' '.join(cmd)}\n".encode())
+        logfile = self._open_log(proc)
+        logfile.write(f"--- supervisor: run {self.run_id}: starting {' '.join(cmd)}\n".encode())
         logfile.flush()
+        proc.log_offset = proc.relayed_offset = logfile.tell()
+        env = {**os.environ, RUN_ID_ENV: self.run_id}
+        # Its own process group, outside the terminal's: Ctrl-C reaches only us, and stop() can signal
+        # whatever the process itself started (the C compiler). The parent-death signal ends it with us.
         proc.popen = subprocess.Popen(cmd, stdout=logfile, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                      start_new_session=True)  # Ctrl-C in the terminal reaches only us
+                                      env=env, process_group=0, preexec_fn=self._child_setup)
         proc.stopping = False
+        proc.alive = False
         if spec.nice:
             try:
                 os.setpriority(os.PRIO_PROCESS, proc.popen.pid, spec.nice)
             except OSError as exc:
                 self._report(f"{spec.name}: cannot set niceness {spec.nice} ({exc}); it runs at the default priority")
         log.info("started %s (pid %d), log %s", spec.name, proc.popen.pid, proc.log_path)
+        self._write_run_file()
+
+    def _write_run_file(self) -> None:
+        """``run.json`` in the log folder: the run id, our PID and each process's PID (= its process group)."""
+        doc: dict[str, Any] = {
+            "run_id": self.run_id, "supervisor_pid": os.getpid(), "router": self.profile.router,
+            "profile": str(self.profile.path),
+            "processes": {n: p.pid for n, p in self.processes.items() if p.pid is not None},
+        }
+        tmp = self.log_dir / "run.json.tmp"
+        tmp.write_text(json.dumps(doc, indent=2))
+        tmp.replace(self.log_dir / "run.json")
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
-        name = self.keys.name_in(str(sample.key_expr), self.keys.all_alive)
+        try:
+            name = self.keys.node_of_run(str(sample.key_expr), self.run_id)
+        except ValueError:
+            return
         if name not in self.processes:
             return
         alive = sample.kind == zenoh.SampleKind.PUT
@@ -142,7 +285,7 @@ class Supervisor:
             self._session = open_session(peer_config(connect=(self.profile.router,), listen=(),
                                                      lease_ms=self.profile.lease_ms))
             self._liveliness_sub = self._session.liveliness().declare_subscriber(
-                self.keys.all_alive, self._on_liveliness, history=True)
+                self.keys.run_alive(self.run_id), self._on_liveliness, history=True)
 
     @property
     def session(self) -> zenoh.Session:
@@ -152,40 +295,118 @@ class Supervisor:
         return self._session
 
     # ----------------------------------------------------------------------------------------------
-    def start(self) -> None:
+    def check_router_port(self) -> None:
+        """Refuse to start a router on a taken port: raise :class:`StartupError` saying who holds it.
+
+        Only for a profile that runs its own router (a process of module ``htmpc_stack.router``).
+        """
+        routers = [p.spec.name for p in self.processes.values() if p.spec.module == ROUTER_MODULE]
+        if not routers:
+            return
+        error = port_in_use(self.profile.router)
+        if error is None:
+            return
+        tokens = stack_on(self.profile.router, self.profile.lease_ms)
+        if tokens:
+            names = ", ".join(key.removeprefix(f"{PREFIX}/") for key in tokens[:12])
+            raise StartupError(routers[0], f"another stack answers on {self.profile.router} (alive: {names}); stop "
+                                           "it first (Ctrl-C in its terminal) or give this profile another router "
+                                           "port; nothing was started")
+        raise StartupError(routers[0], f"{self.profile.router} is already in use ({error.strerror}) by a program "
+                                       "that is not an htmpc stack; free the port or give this profile another "
+                                       "router port; nothing was started")
+
+    def start(self, *, handle_signals: bool = True) -> None:
         """Start every group in order, each gated on the liveliness of the previous one.
 
         Raises :class:`StartupError` naming the first process that failed; what had started is stopped.
+        With ``handle_signals`` and on the main thread, SIGINT and SIGTERM abort the start-up at any
+        moment (:class:`StartupInterrupted`); handlers installed before are called as well, so a
+        caller's own stop flag is set too.
         """
+        previous: dict[signal.Signals, Any] = {}
+        if handle_signals and threading.current_thread() is threading.main_thread():
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                previous[signum] = signal.signal(signum, self._signal_handler(signal.getsignal(signum)))
         try:
+            self.check_router_port()
             for group in self.profile.groups:
+                self._check_interrupted(group)
+                began = time.monotonic()
+                progress.info("starting %s...", ", ".join(group))
                 for name in group:
                     self._spawn(self.processes[name])
                 self._open_session()
                 self._wait_alive(group)
-                log.info("group %s is up", ", ".join(group))
+                progress.info("%s up (%.1f s)", ", ".join(group), time.monotonic() - began)
         except BaseException:
             self.stop()
             raise
+        finally:
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
+
+    def _signal_handler(self, chained: Any) -> Callable[[int, FrameType | None], None]:
+        def handler(signum: int, frame: FrameType | None) -> None:
+            self._interrupted = signal.Signals(signum)  # only a flag: the wait loop sees it within 0.2 s
+            if callable(chained) and chained is not signal.default_int_handler:
+                chained(signum, frame)
+        return handler
+
+    def interrupt(self) -> None:
+        """Abort a start-up under way (from another thread or a signal handler)."""
+        self._interrupted = signal.SIGINT
+
+    def _check_interrupted(self, group: tuple[str, ...]) -> None:
+        if self._interrupted is not None:
+            raise StartupInterrupted(self._interrupted, ", ".join(group))
 
     def _wait_alive(self, group: tuple[str, ...]) -> None:
-        deadline = time.monotonic() + self.startup_timeout_s
-        with self._lock:
-            while True:
-                for name in group:
-                    code = self.processes[name].exited()
-                    if code is not None:
-                        raise StartupError(name, f"exited with code {code} during start-up; its log ends:\n"
-                                                 f"{tail(self.processes[name].log_path)}")
+        began = time.monotonic()
+        deadline = began + self.startup_timeout_s
+        next_note = began + self.progress_period_s
+        while True:
+            with self._lock:
+                exited = [(n, code) for n in group if (code := self.processes[n].exited()) is not None]
                 waiting = [n for n in group if not self.processes[n].alive]
-                if not waiting:
-                    return
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    name = waiting[0]
-                    raise StartupError(name, f"not alive after {self.startup_timeout_s:.0f} s; its log ends:\n"
-                                             f"{tail(self.processes[name].log_path)}")
-                self._alive_changed.wait(min(remaining, 0.2))
+            if exited:
+                name, code = exited[0]
+                proc = self.processes[name]
+                raise StartupError(name, f"exited with code {code} during start-up; its output ends:\n"
+                                         f"{tail(proc.log_path, offset=proc.log_offset)}")
+            if not waiting:
+                return
+            self._check_interrupted(group)
+            self._relay_progress(waiting)
+            now = time.monotonic()
+            if now >= deadline:
+                proc = self.processes[waiting[0]]
+                raise StartupError(waiting[0], f"not alive after {self.startup_timeout_s:.0f} s; its output ends:\n"
+                                               f"{tail(proc.log_path, offset=proc.log_offset)}")
+            if now >= next_note:
+                next_note += self.progress_period_s
+                last = tail(self.processes[waiting[0]].log_path, 1, self.processes[waiting[0]].log_offset)
+                progress.info("  still waiting for %s (%.0f s); %s's last output: %s",
+                              ", ".join(waiting), now - began, waiting[0], last)
+            with self._lock:
+                self._alive_changed.wait(min(deadline - now, 0.2))
+
+    def _relay_progress(self, names: list[str]) -> None:
+        """Relay the new progress lines (:data:`PROGRESS_LINE`) of the processes still starting."""
+        for name in names:
+            proc = self.processes[name]
+            try:
+                with open(proc.log_path, "rb") as f:
+                    f.seek(proc.relayed_offset)
+                    chunk = f.read()
+            except OSError:
+                continue
+            complete = chunk[:chunk.rfind(b"\n") + 1]
+            proc.relayed_offset += len(complete)
+            for line in complete.decode(errors="replace").splitlines():
+                if PROGRESS_LINE.search(line):
+                    _, _, message = line.partition(": ")
+                    progress.info("  %s: %s", name, message or line)
 
     def poll(self) -> None:
         """Check every process once: restart a crashed one if allowed, else record the failure."""
@@ -221,22 +442,35 @@ class Supervisor:
         return True
 
     def stop(self) -> None:
-        """Stop the processes group by group in reverse order (SIGINT, SIGTERM, SIGKILL)."""
+        """Stop the processes group by group in reverse order (SIGINT, SIGTERM, SIGKILL).
+
+        Only processes that were started and still run are waited for; at the end, whatever is left
+        in their process groups (e.g. a compiler the controller had started) is killed.
+        """
         for group in reversed(self.profile.groups):
-            procs = [self.processes[n] for n in group if self.processes[n].exited() is None]
+            procs = [self.processes[n] for n in group if self.processes[n].running]
+            if not procs:
+                continue
             for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
                 for proc in procs:
-                    if proc.exited() is None:
+                    if proc.running:
                         proc.stopping = True
                         self._signal(proc, sig)
                 deadline = time.monotonic() + self.stop_timeout_s
-                while time.monotonic() < deadline and any(p.exited() is None for p in procs):
+                while time.monotonic() < deadline and any(p.running for p in procs):
                     time.sleep(0.05)
-                if all(p.exited() is not None for p in procs):
+                if not any(p.running for p in procs):
                     break
                 if sig is not signal.SIGKILL:
                     log.warning("%s still running after %s; escalating",
-                                ", ".join(p.spec.name for p in procs if p.exited() is None), sig.name)
+                                ", ".join(p.spec.name for p in procs if p.running), sig.name)
+        for proc in self.processes.values():
+            if proc.popen is not None:
+                proc.popen.poll()
+                try:
+                    os.killpg(proc.popen.pid, signal.SIGKILL)  # its group: only what it started
+                except (ProcessLookupError, PermissionError):
+                    pass
         if self._liveliness_sub is not None:
             self._liveliness_sub.undeclare()
             self._liveliness_sub = None
@@ -252,6 +486,6 @@ class Supervisor:
         if proc.popen is None:
             return
         try:
-            os.kill(proc.popen.pid, sig)  # by PID: only processes this supervisor started
+            os.killpg(proc.popen.pid, sig)  # its process group (pgid = its PID): only processes we started
         except ProcessLookupError:
             pass
