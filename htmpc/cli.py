@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -32,6 +33,26 @@ def progress_bar(label: str):
     return report
 
 
+def number(low: float | None = None, *, strict: bool = False, integer: bool = False):
+    """An argparse type: a finite number (an integer if ``integer``), at least ``low`` (above it if ``strict``).
+
+    NaN and infinities are refused, so ``--noise nan`` is an error instead of a silent run.
+    """
+    kind = "an integer" if integer else "a finite number"
+    bound = "" if low is None else f" {'>' if strict else '>='} {low:g}"
+
+    def parse(text: str) -> float | int:
+        try:
+            value: float | int = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {kind}") from None
+        if not math.isfinite(value) or (low is not None and (value < low or (strict and value == low))):
+            raise argparse.ArgumentTypeError(f"{text} is not {kind}{bound}")
+        return value
+
+    return parse
+
+
 def _config(args: argparse.Namespace) -> HTMPCConfig:
     return HTMPCConfig(lex_form=args.lex_form, lex_tolerance=args.delta, max_iter=args.max_iter,
                        weighted_sum=getattr(args, "weighted_sum", False))
@@ -40,7 +61,7 @@ def _config(args: argparse.Namespace) -> HTMPCConfig:
 def _add_controller_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lex-form", choices=("box", "cost"), default="box",
                    help="lexicographic constraint: box |e| <= |e*| (proposed) or cost J <= J* (baseline)")
-    p.add_argument("--delta", type=float, default=0.01,
+    p.add_argument("--delta", type=number(0.0), default=0.01,
                    help="lexicographic tolerance in the line search [m for box, cost units for cost] (0.01)")
     p.add_argument("--max-iter", type=int, default=1, help="SQP iterations per task per step (MAX_ITER, 1)")
 
@@ -121,11 +142,11 @@ def build_parser(extra_commands: Sequence[Command] = ()) -> argparse.ArgumentPar
                                      "wave (level 2): peak for 0-8 s, home for 8-16 s. Prints a summary and writes "
                                      "summary.json, timeseries.json and square_wave.png to --out.")
     _add_controller_options(sim)
-    sim.add_argument("--peak", type=float, nargs=2, default=(0.5278, -1.9324), metavar=("X", "Y"),
+    sim.add_argument("--peak", type=number(), nargs=2, default=(0.5278, -1.9324), metavar=("X", "Y"),
                      help="base peak target [m] (default: the paper's Table I case)")
-    sim.add_argument("--duration", type=float, default=16.0, help="simulated time [s] (16)")
-    sim.add_argument("--noise", type=float, default=0.0, help="measurement noise std on q and v (0)")
-    sim.add_argument("--delay", type=int, default=0, help="actuation delay in control periods (0)")
+    sim.add_argument("--duration", type=number(0.0, strict=True), default=16.0, help="simulated time [s] (16)")
+    sim.add_argument("--noise", type=number(0.0), default=0.0, help="measurement noise std on q and v (0)")
+    sim.add_argument("--delay", type=number(0, integer=True), default=0, help="actuation delay in control periods (0)")
     sim.add_argument("--seed", type=int, default=0, help="noise seed (0)")
     sim.add_argument("--weighted-sum", action="store_true", help="baseline: one MPC on the sum of both costs")
     sim.add_argument("--waypoints", action="store_true", help="baseline HTMPC_WPT: no preview of the base reference")
@@ -138,7 +159,7 @@ def build_parser(extra_commands: Sequence[Command] = ()) -> argparse.ArgumentPar
                                        "line search) and solves the same two-level lexicographic sequence to "
                                        "convergence with IPOPT every K-th step for the time ratio and cost gap.")
     _add_controller_options(bench)
-    bench.add_argument("--ipopt-every", type=int, default=4, metavar="K", help="IPOPT comparison every K steps (4)")
+    bench.add_argument("--ipopt-every", type=number(1, integer=True), default=4, metavar="K", help="IPOPT comparison every K steps (4)")
     bench.add_argument("--json", action="store_true", help="print the full report as JSON")
     bench.set_defaults(func=cmd_bench, weighted_sum=False)
     for add in extra_commands:

@@ -11,16 +11,19 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import signal
 import sys
 import threading
 import time
 from pathlib import Path
+from types import FrameType
+from typing import Any
 
 from htmpc_stack.keys import Keys
-from htmpc_stack.messages import ControllerStatus, MessageError, NodeStatus, PlanProgress, decode
+from htmpc_stack.messages import ControllerStatus, MessageError, NodeStatus, PlanProgress, TaskWindow, decode
 from htmpc_stack.profile import ProfileError, load_profile
-from htmpc_stack.supervisor import StartupError, Supervisor
+from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted, Supervisor
 
 DEFAULT_PROFILE = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"
 log = logging.getLogger("htmpc-stack")
@@ -35,6 +38,8 @@ class MissionMonitor:
         self.started_at: float | None = None
         self.finished_at: float | None = None
         self.task_errors: dict[str, float] = {}
+        self.tasks: dict[str, tuple[str, float, int]] = {}
+        """Each task seen in a window: (kind, tolerance [m], plan index)."""
         self.controller: ControllerStatus | None = None
         self.nodes: dict[str, NodeStatus] = {}
         self.rejected = 0
@@ -42,6 +47,7 @@ class MissionMonitor:
         session = supervisor.session
         self._subs = [
             session.declare_subscriber(keys.plan_progress, self._on(PlanProgress, self._progress)),
+            session.declare_subscriber(keys.plan_tasks, self._on(TaskWindow, self._window)),
             session.declare_subscriber(keys.ctrl_status, self._on(ControllerStatus, self._status)),
             session.declare_subscriber(keys.all_status, self._on(NodeStatus, self._node)),
         ]
@@ -63,6 +69,10 @@ class MissionMonitor:
         self.progress = msg
         if msg.done and self.finished_at is None:
             self.finished_at = time.monotonic()
+
+    def _window(self, msg: TaskWindow) -> None:
+        for i, task in enumerate(msg.tasks):
+            self.tasks[task.id] = (task.kind, task.tolerance_m, msg.l_o + i)
 
     def _status(self, msg: ControllerStatus) -> None:
         self.controller = msg
@@ -86,21 +96,89 @@ class MissionMonitor:
             if self.started_at is not None:
                 wall = (self.finished_at or time.monotonic()) - self.started_at
             ctrl = self.controller
+            done_before = self.progress.l_o if self.progress else 0
+            tasks = {}
+            for task_id, err in self.task_errors.items():
+                kind, tolerance, index = self.tasks.get(task_id, (None, None, None))
+                tasks[task_id] = {"kind": kind, "last_error_m": err, "tolerance_m": tolerance,
+                                  "done": index is not None and index < done_before}
+            misses: dict[str, dict[str, Any]] = {
+                n: {"loop": s.deadline_misses, "loop_rate_hz": s.rate_hz} for n, s in sorted(self.nodes.items())}
+            if ctrl is not None:
+                misses.setdefault("htmpc", {})["control_thread"] = ctrl.deadline_misses
             return {
                 "finished": self.done,
-                "tasks_done": self.progress.l_o if self.progress else 0,
+                "tasks_done": done_before,
                 "tasks_total": self.progress.n_tasks if self.progress else None,
                 # The planner's own account, on the stack clock: simulated time in lockstep.
                 "mission_time_s": self.progress.elapsed_s if self.progress else None,
                 "wall_time_s": wall,
+                # The controller's last report while each task was in the window (10 Hz): a task that
+                # completed can show a little more than its tolerance.
                 "task_errors_m": dict(self.task_errors),
+                "tasks": tasks,
                 "controller": None if ctrl is None else {
                     "fallbacks": ctrl.fallback_count, "last_fallback": ctrl.last_fallback,
                     "deadline_misses": ctrl.deadline_misses, "last_solve_ms": ctrl.solve_time_ms,
                 },
+                # Ticks that overran their period since start: "loop" from each node's NodeStatus (its
+                # main loop; htmpc's is the command loop), "control_thread" from ControllerStatus.
+                "deadline_misses": misses,
                 "node_deadline_misses": {n: s.deadline_misses for n, s in sorted(self.nodes.items())},
                 "node_dropped_messages": {n: s.dropped_messages for n, s in sorted(self.nodes.items())},
             }
+
+
+def format_summary(summary: dict) -> list[str]:
+    """The demo's summary for people, one string per line."""
+    total = summary["tasks_total"]
+    lines = [f"mission {'completed' if summary['finished'] else 'NOT completed'}: "
+             f"{summary['tasks_done']}/{'?' if total is None else total} tasks in "
+             f"{summary['mission_time_s'] or 0.0:.1f} s of stack time ({summary['wall_time_s'] or 0.0:.1f} s wall)"]
+    if summary["tasks"]:
+        lines.append(f"  {'task':<24} {'kind':<5} {'last error':>11} {'tolerance':>10}")
+        for task_id, t in summary["tasks"].items():
+            tol = "?" if t["tolerance_m"] is None else f"{1e3 * t['tolerance_m']:7.1f} mm"
+            state = "done" if t["done"] else "not done"
+            lines.append(f"  {task_id:<24} {t['kind'] or '?':<5} {1e3 * t['last_error_m']:8.1f} mm {tol:>10}  {state}")
+        lines.append("  (last error: the controller's last report while the task was in its window, at its control "
+                     "rate; a task is done once within tolerance for its hold time)")
+    ctrl = summary["controller"]
+    if ctrl is not None:
+        last = f" (last: {ctrl['last_fallback']})" if ctrl["last_fallback"] else ""
+        lines.append(f"  controller: {ctrl['fallbacks']} fallbacks{last}, last solve {ctrl['last_solve_ms']:.1f} ms")
+    parts = []
+    for node, m in summary["deadline_misses"].items():
+        if "loop" not in m:
+            parts.append(f"{node} control thread {m['control_thread']}")
+            continue
+        text = f"{node} {m['loop']}"
+        if "control_thread" in m:
+            text += f" in its {m['loop_rate_hz']:.0f} Hz command loop, {m['control_thread']} in its control thread"
+        parts.append(text)
+    lines.append("  deadline misses (ticks that overran their period since start; NodeStatus of each node, "
+                 "ControllerStatus for htmpc's control thread):")
+    lines.append(f"    {', '.join(parts) if parts else 'no status received'}")
+    return lines
+
+
+class StopFlag:
+    """Set by SIGINT/SIGTERM. A handler only assigns an attribute: it takes no lock, so it cannot deadlock
+    with the main thread it interrupts."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def install(self) -> StopFlag:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, self._handler)
+        return self
+
+    def _handler(self, signum: int, _frame: FrameType | None) -> None:
+        self.signum = signum
+
+    def is_set(self) -> bool:
+        return self.signum is not None
 
 
 def _install_stop_handler(stop: threading.Event) -> None:
@@ -111,8 +189,8 @@ def _install_stop_handler(stop: threading.Event) -> None:
 def cmd_up(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
-    stop = threading.Event()
-    _install_stop_handler(stop)
+    stop = StopFlag().install()
+    print(f"starting the stack from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...", flush=True)
     supervisor.start()
     print(f"stack up ({', '.join(supervisor.processes)}); logs in {args.log_dir}; Ctrl-C stops it", flush=True)
     try:
@@ -129,9 +207,8 @@ def cmd_up(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
-    stop = threading.Event()
-    _install_stop_handler(stop)
-    print(f"starting the stack from {profile.path} (logs in {args.log_dir})...", flush=True)
+    stop = StopFlag().install()
+    print(f"starting the stack from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...", flush=True)
     supervisor.start()
     monitor = MissionMonitor(supervisor)
     print("stack up; running the delivery mission", flush=True)
@@ -156,14 +233,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        print(f"mission {'completed' if summary['finished'] else 'NOT completed'}: "
-              f"{summary['tasks_done']}/{summary['tasks_total']} tasks in "
-              f"{summary['mission_time_s'] or 0.0:.1f} s of stack time ({summary['wall_time_s'] or 0.0:.1f} s wall)")
-        for task_id, err in summary["task_errors_m"].items():
-            print(f"  {task_id:<24} last error {1e3 * err:8.1f} mm")
-        ctrl = summary["controller"] or {}
-        print(f"  controller: {ctrl.get('fallbacks')} fallbacks, {ctrl.get('deadline_misses')} deadline misses")
-        print(f"  deadline misses per node: {summary['node_deadline_misses']}")
+        for line in format_summary(summary):
+            print(line)
         for line in supervisor.reports:
             print(f"  supervisor: {line}")
     return 0 if success else 1
@@ -176,11 +247,32 @@ def cmd_bench(args: argparse.Namespace) -> int:
     _install_stop_handler(stop)
     try:
         result = run_bench(args.duration, args.control_rate, Path(args.log_dir), args.startup_timeout, stop)
+    except StartupInterrupted:
+        raise  # main() reports it with the signal's exit status
     except RuntimeError as exc:
         print(f"htmpc-stack bench: {exc}", file=sys.stderr)
         return 1
     print(json.dumps(result, indent=2) if args.json else format_report(result))
     return 0  # a measurement: missing a target is reported, not an error
+
+
+def _number(low: float, *, inclusive: bool, unit: str):
+    """An argparse type: a finite float above ``low`` (or equal to it if ``inclusive``)."""
+    bound = f">= {low:g}" if inclusive else f"> {low:g}"
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not math.isfinite(value) or value < low or (value == low and not inclusive):
+            raise argparse.ArgumentTypeError(f"{text} is not a finite number {bound} {unit}".rstrip())
+        return value
+
+    return parse
+
+
+SECONDS = _number(0.0, inclusive=False, unit="[s]")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -194,30 +286,46 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.add_argument("--profile", default=str(DEFAULT_PROFILE), help=f"profile YAML ({DEFAULT_PROFILE.name})")
         p.add_argument("--log-dir", default="results/stack-logs", help="per-process logs (results/stack-logs)")
-        p.add_argument("--startup-timeout", type=float, default=180.0,
+        p.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                        help="seconds each group may take to come alive (180; the first run compiles)")
         p.set_defaults(func=func)
         if name == "demo":
-            p.add_argument("--timeout", type=float, default=600.0, help="mission time limit [s] (600)")
+            p.add_argument("--timeout", type=SECONDS, default=600.0, help="mission time limit [s] (600)")
             p.add_argument("--json", action="store_true", help="print the summary as JSON")
     bench_help = "measure state-to-command latency, overhead beyond the solve and deadline misses (sim stack)"
     p = sub.add_parser("bench", help=bench_help, description=bench_help)
-    p.add_argument("--duration", type=float, default=120.0, help="measurement time once the controller solves [s]")
-    p.add_argument("--control-rate", type=float, default=50.0, help="HTMPC control_rate_hz [Hz] (50)")
+    p.add_argument("--duration", type=SECONDS, default=120.0, help="measurement time once the controller solves [s]")
+    p.add_argument("--control-rate", type=_number(0.0, inclusive=False, unit="[Hz]"), default=50.0,
+                   help="HTMPC control_rate_hz [Hz] (50)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--log-dir", default="results/bench-logs", help="per-process logs (results/bench-logs)")
-    p.add_argument("--startup-timeout", type=float, default=180.0,
+    p.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                    help="seconds each group may take to come alive (180; the first run compiles)")
     p.set_defaults(func=cmd_bench)
     return parser
+
+
+def _show_progress() -> None:
+    """Print the supervisor's start-up progress (groups, the controller's first build) on stderr."""
+    progress = logging.getLogger(PROGRESS_LOGGER)
+    if not progress.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        progress.addHandler(handler)
+    progress.setLevel(logging.INFO)
+    progress.propagate = False
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    _show_progress()
     try:
         return args.func(args)
+    except StartupInterrupted as exc:
+        print(f"htmpc-stack: {exc}", file=sys.stderr)
+        return 128 + exc.signum
     except (ProfileError, StartupError) as exc:
         print(f"htmpc-stack: error: {exc}", file=sys.stderr)
         return 2
