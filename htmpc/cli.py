@@ -159,7 +159,8 @@ def build_parser(extra_commands: Sequence[Command] = ()) -> argparse.ArgumentPar
                                        "line search) and solves the same two-level lexicographic sequence to "
                                        "convergence with IPOPT every K-th step for the time ratio and cost gap.")
     _add_controller_options(bench)
-    bench.add_argument("--ipopt-every", type=number(1, integer=True), default=4, metavar="K", help="IPOPT comparison every K steps (4)")
+    bench.add_argument("--ipopt-every", type=number(1, integer=True), default=4, metavar="K",
+                       help="IPOPT comparison every K steps (4)")
     bench.add_argument("--json", action="store_true", help="print the full report as JSON")
     bench.set_defaults(func=cmd_bench, weighted_sum=False)
     for add in extra_commands:
