@@ -208,10 +208,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
     stop = StopFlag().install()
-    print(f"starting the stack from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...", flush=True)
+    info = sys.stderr if args.json else sys.stdout  # with --json, stdout holds the summary only
+    print(f"starting the stack from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...",
+          file=info, flush=True)
     supervisor.start()
     monitor = MissionMonitor(supervisor)
-    print("stack up; running the delivery mission", flush=True)
+    print("stack up; running the delivery mission", file=info, flush=True)
     last_report = 0.0
 
     def finished() -> bool:
@@ -219,7 +221,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         if time.monotonic() - last_report > 5.0 and monitor.progress is not None:
             last_report = time.monotonic()
             p = monitor.progress
-            print(f"  task {p.l_o}/{p.n_tasks} ({p.task_id})", flush=True)
+            print(f"  task {p.l_o}/{p.n_tasks} ({p.task_id})", file=info, flush=True)
         return monitor.done or stop.is_set()
 
     try:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import textwrap
@@ -111,3 +112,26 @@ def test_shutdown_escalates_when_sigint_is_ignored(tmp_path):
     sup.start()
     sup.stop()
     assert sup.processes["stubborn"].exited() is not None
+
+
+def test_tokens_carry_the_run_id_and_each_child_leads_its_own_process_group(tmp_path):
+    profile = load_profile(write_profile(tmp_path, """\
+        a: {module: supervised_dummy}
+        """, "[[router], [a]]"))
+    sup = Supervisor(profile, tmp_path / "logs", startup_timeout_s=60)
+    keys = sup.keys
+    assert keys.alive("a", sup.run_id) == f"{keys.alive('a')}/{sup.run_id}"
+    assert keys.node_of_run(keys.alive("a", sup.run_id), sup.run_id) == "a"
+    with pytest.raises(ValueError):
+        keys.node_of_run(keys.alive("a", "rother"), sup.run_id)
+    with pytest.raises(ValueError):
+        keys.node_of_run(keys.alive("a"), sup.run_id)
+    sup.start()
+    try:
+        run = json.loads((tmp_path / "logs" / "run.json").read_text())
+        assert run["run_id"] == sup.run_id and run["supervisor_pid"] == os.getpid()
+        assert run["processes"] == {name: p.pid for name, p in sup.processes.items()}
+        assert all(os.getpgid(pid) == pid for pid in run["processes"].values())
+    finally:
+        sup.stop()
+    assert all(p.exited() is not None for p in sup.processes.values())
