@@ -226,11 +226,6 @@ class Keys:
         ``session.liveliness().declare_subscriber``."""
         return f"{self.root}/@alive/*"
 
-    @property
-    def any_alive(self) -> str:
-        """Every liveliness token of the robot, with or without a run id (``@alive/**``)."""
-        return f"{self.root}/@alive/**"
-
     def name_in(self, key: str, wildcard: str) -> str:
         """The name that ``key`` has in place of the final ``*`` of ``wildcard``.
 
