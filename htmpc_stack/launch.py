@@ -25,15 +25,29 @@ def node_main(
 ) -> int:
     """Parse the common options, load the node's typed configuration from the profile, run the node.
 
-    Exit status: 0 after a clean shutdown, 2 for a bad profile or configuration (message on stderr).
+    With ``--check``, only load and check the configuration (and the files it names: the node config's
+    ``preflight()``) and exit: the supervisor checks every process this way before it starts any.
+    Exit status: 0 after a clean shutdown (or a passed check), 2 for a bad profile or configuration
+    (message on stderr).
     """
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--profile", required=True, help="profile YAML file (e.g. profiles/sim.yaml)")
     parser.add_argument("--name", default=default_name, help=f"process name in the profile ({default_name})")
     parser.add_argument("--log-level", default="info", help="debug, info, warning or error (info)")
+    parser.add_argument("--check", action="store_true", help="check the configuration and exit (0: valid)")
     args = parser.parse_args(argv)
-    configure_logging(args.name, args.log_level)
     config: Any
+    if args.check:
+        try:
+            config = node_config(load_profile(args.profile), args.name, config_cls)
+            preflight = getattr(config, "preflight", None)
+            if preflight is not None:
+                preflight()
+        except (ProfileError, ValueError) as exc:
+            print(f"{args.name}: configuration error: {exc}", file=sys.stderr)
+            return 2
+        return 0
+    configure_logging(args.name, args.log_level)
     try:
         config = node_config(load_profile(args.profile), args.name, config_cls)
         node = make_node(config)

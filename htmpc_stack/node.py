@@ -58,6 +58,10 @@ class NodeConfig:
         if not isinstance(self.session, SessionConfig):
             raise ConfigError(f"session: expected a SessionConfig, got {type(self.session).__name__}")
 
+    def preflight(self) -> None:
+        """Checks beyond the settings' own, run before any process starts (``--check``): e.g. that the
+        files a setting names load. None by default."""
+
 
 class Latest(Generic[M]):
     """Newest valid message of one subscription, safe to read from any thread.

@@ -21,6 +21,7 @@ Each node reads its ``settings`` into its own frozen configuration dataclass wit
 from __future__ import annotations
 
 import dataclasses
+import re
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -30,6 +31,7 @@ from typing import Any, TypeVar
 import yaml
 
 from htmpc_stack.keys import check_name
+from htmpc_stack.yaml_doc import Key, YamlDoc, dotted, load_yaml
 from htmpc_stack.zconfig import SessionConfig, check_endpoint, peer_config, router_config
 from mm_description.errors import ConfigError
 from mm_description.validate import boolean, integer, non_negative
@@ -76,6 +78,16 @@ class Profile:
     lease_ms: int
     groups: tuple[tuple[str, ...], ...]
     processes: dict[str, ProcessSpec]
+    doc: YamlDoc | None = field(default=None, compare=False, repr=False)
+    """The file as parsed, for the line of a setting in error messages."""
+
+    def where(self, *path: Key) -> str:
+        """``file:line: key.path`` of a value of this profile (without a line if unknown)."""
+        return self.doc.where(*path) if self.doc is not None else f"{self.path}: {dotted(path)}"
+
+    def where_key(self, *path: Key) -> str:
+        """``file:line: parent.path`` for a message that names the last key itself."""
+        return self.doc.where_key(*path) if self.doc is not None else f"{self.path}: {dotted(path[:-1])}"
 
     def session(self) -> SessionConfig:
         """Session of a node: a peer connected to the profile's router."""
@@ -90,92 +102,113 @@ class Profile:
         return self.processes[name]
 
 
-def _require(mapping: dict, key: str, kind: type, where: str) -> Any:
+def _require(doc: YamlDoc, mapping: dict, path: tuple[Key, ...], key: str, kind: type) -> Any:
     if key not in mapping:
-        raise ProfileError(f"{where}: missing '{key}'")
+        raise ProfileError(f"{doc.where(*path)}: missing '{key}'" if path else f"{doc.where()}: missing '{key}'")
     value = mapping[key]
     if not isinstance(value, kind):
-        raise ProfileError(f"{where}.{key}: expected {kind.__name__}, got {type(value).__name__}")
+        raise ProfileError(f"{doc.where(*path, key)}: expected {kind.__name__}, got {type(value).__name__}"
+                           f" {value!r}")
     return value
 
 
-def _checked(where: str, check: Callable[..., T], key: str, value: object, **bounds: Any) -> T:
-    """``check(key, value, **bounds)``, its ConfigError re-raised as a ProfileError naming ``where``."""
+def _checked(doc: YamlDoc, path: tuple[Key, ...], check: Callable[..., T], value: object, **bounds: Any) -> T:
+    """``check(key, value, **bounds)`` for the value at ``path``; its ConfigError re-raised as a ProfileError
+    naming the file and the line."""
     try:
-        return check(key, value, **bounds)
+        return check(str(path[-1]), value, **bounds)
     except ConfigError as exc:
-        raise ProfileError(f"{where}: {exc}") from exc
+        raise ProfileError(f"{doc.where_key(*path)}: {exc}") from exc
+
+
+MIN_LEASE_MS = 500
+"""Shortest liveliness lease a profile may set [ms]: below it, a loaded machine loses tokens of live
+processes (every stall longer than the lease reads as a frozen process)."""
 
 
 def load_profile(path: str | Path) -> Profile:
-    """Read and check a profile file."""
+    """Read and check a profile file; every error names the file, the line and the key."""
+    doc = load_yaml(path, ProfileError, "profile")
     path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ProfileError(f"cannot read profile {path}: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise ProfileError(f"profile {path} is not valid YAML: {exc}") from exc
+    raw = doc.data
     if not isinstance(raw, dict):
-        raise ProfileError(f"profile {path}: expected a mapping at the top level")
-    where = str(path)
-    unknown = set(raw) - {"robot", "router", "lease_ms", "groups", "processes"}
+        raise ProfileError(f"{doc.where()}: expected a mapping at the top level (robot, router, groups, processes)")
+    unknown = sorted(set(raw) - {"robot", "router", "lease_ms", "groups", "processes"})
     if unknown:
-        raise ProfileError(f"{where}: unknown keys {sorted(unknown)}")
-    robot = _require(raw, "robot", str, where)
+        raise ProfileError(f"{doc.where(unknown[0])}: unknown keys {unknown}; "
+                           "valid: robot, router, lease_ms, groups, processes")
+    robot = _require(doc, raw, (), "robot", str)
     try:
         check_name(robot, "robot")
-        router = check_endpoint(_require(raw, "router", str, where), listen=True)
     except ValueError as exc:
-        raise ProfileError(f"{where}: {exc}") from exc
-    lease_ms = _checked(where, integer, "lease_ms", raw.get("lease_ms", 2000), lo=1, unit="ms")
+        raise ProfileError(f"{doc.where('robot')}: {exc}") from exc
+    try:
+        router = check_endpoint(_require(doc, raw, (), "router", str), listen=True)
+    except ValueError as exc:
+        raise ProfileError(f"{doc.where('router')}: {exc}") from exc
+    lease_ms = _checked(doc, ("lease_ms",), integer, raw.get("lease_ms", 2000), lo=MIN_LEASE_MS, unit="ms")
     processes: dict[str, ProcessSpec] = {}
-    for name, spec in _require(raw, "processes", dict, where).items():
-        w = f"{where}: processes.{name}"
+    for name, spec in _require(doc, raw, (), "processes", dict).items():
+        at: tuple[Key, ...] = ("processes", name)
         if not isinstance(spec, dict):
-            raise ProfileError(f"{w}: expected a mapping")
-        extra = set(spec) - {"module", "settings", "hardware", "restart", "nice"}
+            raise ProfileError(f"{doc.where(*at)}: expected a mapping (module, settings, hardware, restart, nice)")
+        extra = sorted(set(spec) - {"module", "settings", "hardware", "restart", "nice"})
         if extra:
-            raise ProfileError(f"{w}: unknown keys {sorted(extra)}")
+            raise ProfileError(f"{doc.where(*at, extra[0])}: unknown keys {extra}; "
+                               "valid: module, settings, hardware, restart, nice")
         restart = spec.get("restart", {}) or {}
         if not isinstance(restart, dict):
-            raise ProfileError(f"{w}.restart: expected a mapping {{max_restarts, backoff_s}}, got {restart!r}")
-        try:
-            policy = RestartPolicy(**restart)
-        except (TypeError, ConfigError) as exc:
-            raise ProfileError(f"{w}.restart: {exc}") from exc
+            raise ProfileError(f"{doc.where(*at, 'restart')}: expected a mapping {{max_restarts, backoff_s}}, "
+                               f"got {restart!r}")
+        extra = sorted(set(restart) - {"max_restarts", "backoff_s"})
+        if extra:
+            raise ProfileError(f"{doc.where(*at, 'restart', extra[0])}: unknown keys {extra}; "
+                               "valid: max_restarts, backoff_s")
+        policy = RestartPolicy(
+            max_restarts=_checked(doc, (*at, "restart", "max_restarts"), integer, restart.get("max_restarts", 0), lo=0),
+            backoff_s=_checked(doc, (*at, "restart", "backoff_s"), non_negative, restart.get("backoff_s", 1.0),
+                               unit="s"),
+        )
         settings = spec.get("settings") or {}
         if not isinstance(settings, dict):
-            raise ProfileError(f"{w}.settings: expected a mapping, got {settings!r}")
+            raise ProfileError(f"{doc.where(*at, 'settings')}: expected a mapping, got {settings!r}")
         processes[name] = ProcessSpec(
-            name=name, module=_require(spec, "module", str, w), settings=dict(settings),
-            hardware=_checked(w, boolean, "hardware", spec.get("hardware", False)), restart=policy,
-            nice=_checked(w, integer, "nice", spec.get("nice", 0), lo=-20, hi=19),
+            name=name, module=_require(doc, spec, at, "module", str), settings=dict(settings),
+            hardware=_checked(doc, (*at, "hardware"), boolean, spec.get("hardware", False)), restart=policy,
+            nice=_checked(doc, (*at, "nice"), integer, spec.get("nice", 0), lo=-20, hi=19),
         )
-    groups = tuple(tuple(g) for g in _require(raw, "groups", list, where) if isinstance(g, list))
-    if len(groups) != len(raw["groups"]) or not all(isinstance(n, str) for g in groups for n in g):
-        raise ProfileError(f"{where}: groups: expected a list of lists of process names, got {raw['groups']!r}")
+    raw_groups = _require(doc, raw, (), "groups", list)
+    for i, group in enumerate(raw_groups):
+        if not isinstance(group, list) or not all(isinstance(n, str) for n in group):
+            raise ProfileError(
+                f"{doc.where('groups', i)}: each group is a list of process names started together, e.g. "
+                f"groups: [[router], [simplant], [ur10, ridgeback, mocap], [htmpc], [planner]]; got {group!r}")
+    groups = tuple(tuple(g) for g in raw_groups)
     listed = [n for g in groups for n in g]
     missing = sorted(set(listed) - set(processes))
     if missing:
-        raise ProfileError(f"{where}: groups name processes that are not defined: {missing}")
+        raise ProfileError(f"{doc.where('groups')}: groups name processes that are not defined: {missing}; "
+                           f"defined: {sorted(processes)}")
     if len(listed) != len(set(listed)):
-        raise ProfileError(f"{where}: a process appears in more than one group")
-    return Profile(path, robot, router, lease_ms, groups, processes)
+        twice = sorted({n for n in listed if listed.count(n) > 1})
+        raise ProfileError(f"{doc.where('groups')}: {twice} appear in more than one group")
+    return Profile(path, robot, router, lease_ms, groups, processes, doc)
 
 
 def node_config(profile: Profile, name: str, cls: type[T], **overrides: Any) -> T:
     """Build ``cls`` (a frozen dataclass extending NodeConfig) from the profile's settings of ``name``.
 
-    ``name``, ``robot`` and ``session`` come from the profile; ``overrides`` win over the file.
+    ``name``, ``robot`` and ``session`` come from the profile; ``overrides`` win over the file. An error
+    names the file and the line of the setting it is about (the first setting its message names).
     """
     spec = profile.process(name)
+    at: tuple[Key, ...] = ("processes", name, "settings")
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     settings = {**spec.settings, **overrides}
-    unknown = set(settings) - set(fields)
+    unknown = sorted(set(settings) - set(fields))
     if unknown:
         valid = sorted(set(fields) - {"name", "robot", "session"})
-        raise ProfileError(f"{profile.path}: processes.{name}.settings: unknown {sorted(unknown)}; valid: {valid}")
+        raise ProfileError(f"{profile.where(*at, unknown[0])}: unknown settings {unknown}; valid: {valid}")
     hints = typing.get_type_hints(cls)
     for key, value in list(settings.items()):
         if isinstance(value, list) and "tuple" in str(hints.get(key, "")):
@@ -183,7 +216,14 @@ def node_config(profile: Profile, name: str, cls: type[T], **overrides: Any) -> 
     try:
         return cls(name=name, robot=profile.robot, session=profile.session(), **settings)  # type: ignore[call-arg]
     except (TypeError, ValueError) as exc:
-        raise ProfileError(f"{profile.path}: processes.{name}.settings: {exc}") from exc
+        named = _SETTING_NAMED.match(str(exc))
+        where = (profile.where_key(*at, named.group(1)) if named and named.group(1) in settings
+                 else profile.where(*at))
+        raise ProfileError(f"{where}: {exc}") from exc
+
+
+_SETTING_NAMED = re.compile(r"^([A-Za-z_]\w*)")
+"""The setting an error message is about: the validators' messages start with the field's name."""
 
 
 def derive_profile(source: str | Path, target: str | Path, *, router: str | None = None,

@@ -27,13 +27,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profile", required=True, help="profile YAML file")
     parser.add_argument("--name", default="router", help="process name (router)")
     parser.add_argument("--log-level", default="info")
+    parser.add_argument("--check", action="store_true", help="check the profile and exit (0: valid)")
     args = parser.parse_args(argv)
-    configure_logging(args.name, args.log_level)
+    if not args.check:
+        configure_logging(args.name, args.log_level)
     try:
         profile = load_profile(args.profile)
     except ProfileError as exc:
         print(f"router: configuration error: {exc}", file=sys.stderr)
         return 2
+    if args.check:
+        return 0
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())

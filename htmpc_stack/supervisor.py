@@ -74,6 +74,9 @@ PROGRESS_LINE = re.compile(r"\bcompiling\b")
 
 ROUTER_MODULE = "htmpc_stack.router"
 
+PREFLIGHT_TIMEOUT_S = 120.0
+"""Longest the profile check may take (it imports every node's modules once) [s]."""
+
 PR_SET_PDEATHSIG = 1
 """Linux ``prctl`` option: the signal a process gets when the thread that started it exits."""
 
@@ -190,16 +193,18 @@ class Supervisor:
         startup_timeout_s: per group, time to wait for every liveliness token [s].
         stop_timeout_s: per escalation step at shutdown (SIGINT, then SIGTERM, then SIGKILL) [s].
         progress_period_s: while a group is starting, say every this often what it still waits for [s].
+        preflight: check the whole profile (:meth:`check_profile`) before starting anything.
     """
 
     def __init__(self, profile: Profile, log_dir: Path, startup_timeout_s: float = 120.0,
-                 stop_timeout_s: float = 5.0, progress_period_s: float = 15.0) -> None:
+                 stop_timeout_s: float = 5.0, progress_period_s: float = 15.0, preflight: bool = True) -> None:
         self.profile = profile
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.startup_timeout_s = startup_timeout_s
         self.stop_timeout_s = stop_timeout_s
         self.progress_period_s = progress_period_s
+        self.preflight = preflight
         self.keys = Keys(profile.robot)
         self.run_id = new_run_id()
         """Carried by the liveliness tokens of this run's processes (``@alive/<name>/<run_id>``)."""
@@ -295,6 +300,20 @@ class Supervisor:
         return self._session
 
     # ----------------------------------------------------------------------------------------------
+    def check_profile(self) -> None:
+        """Check every process's settings and the files they name (:mod:`htmpc_stack.preflight`) before
+        anything starts; raise :class:`StartupError` quoting every problem found."""
+        progress.info("checking the profile, the node settings and the files they name...")
+        try:
+            command = [sys.executable, "-m", "htmpc_stack.preflight", "--profile", str(self.profile.path)]
+            result = subprocess.run(command, capture_output=True, text=True, timeout=PREFLIGHT_TIMEOUT_S,
+                                    stdin=subprocess.DEVNULL)
+        except subprocess.TimeoutExpired as exc:
+            raise StartupError("profile check", f"no answer within {PREFLIGHT_TIMEOUT_S:g} s") from exc
+        if result.returncode != 0:
+            problems = (result.stderr or result.stdout).strip() or f"exit status {result.returncode}"
+            raise StartupError("profile check", f"nothing was started:\n{problems}")
+
     def check_router_port(self) -> None:
         """Refuse to start a router on a taken port: raise :class:`StartupError` saying who holds it.
 
@@ -329,6 +348,9 @@ class Supervisor:
             for signum in (signal.SIGINT, signal.SIGTERM):
                 previous[signum] = signal.signal(signum, self._signal_handler(signal.getsignal(signum)))
         try:
+            if self.preflight:
+                self.check_profile()
+                self._check_interrupted(("the profile check",))
             self.check_router_port()
             for group in self.profile.groups:
                 self._check_interrupted(group)

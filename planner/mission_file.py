@@ -21,7 +21,10 @@ Format (world frame: x, y on the floor, z up; SI units)::
         hold: 1.0               # [s]
 
 Task names become task ids on the bus: 1-64 characters, a lowercase letter then lowercase letters,
-digits, '_' or '-'. Every error names the file and the offending field.
+digits, '_' or '-'. Every error names the file, the line and the offending field. Targets are checked
+against the robot's workspace (:mod:`mm_description.workspace`): a base target outside the base
+workspace, or an EE target above the arm's highest point, under the floor or out of reach, is refused
+at load, before anything moves.
 """
 
 from __future__ import annotations
@@ -32,10 +35,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, cast
 
-import yaml
-
-from htmpc.errors import ConfigError
 from htmpc_stack.keys import check_name
+from htmpc_stack.yaml_doc import At, YamlDoc, load_yaml
+from mm_description.errors import ConfigError, InputError
+from mm_description.workspace import check_base_target, check_ee_target
 from planner.mission import BaseLine, Completion, EETarget, Mission, TaskSpec
 
 DEFAULT_WINDOW_SIZE = 2
@@ -50,149 +53,159 @@ class MissionFileError(ConfigError):
 
 
 def load_mission(path: str | Path) -> Mission:
-    """Read and check the mission file at ``path``."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise MissionFileError(f"cannot read mission file {path}: {exc}") from exc
-    try:
-        document = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise MissionFileError(f"mission file {path} is not valid YAML: {exc}") from exc
-    return parse_mission(document, str(path))
+    """Read and check the mission file at ``path``; every error names the file, the line and the field."""
+    return parse_document(load_yaml(path, MissionFileError, "mission file"))
 
 
 def parse_mission(document: object, source: str = "<mission>") -> Mission:
-    """The mission described by a parsed YAML ``document``; ``source`` names it in errors."""
-    top = _mapping(document, source, _TOP_REQUIRED, _TOP_OPTIONAL)
-    name = top.get("name", Path(source).stem)
+    """The mission described by an already parsed YAML ``document``; ``source`` names it in errors."""
+    return parse_document(YamlDoc(source, document))
+
+
+def parse_document(doc: YamlDoc) -> Mission:
+    """The mission of a parsed mission file, checked against the robot's workspace."""
+    top_at = At(doc)
+    top = _mapping(doc.data, top_at, _TOP_REQUIRED, _TOP_OPTIONAL)
+    name = top.get("name", Path(doc.source).stem)
     if not isinstance(name, str):
-        raise MissionFileError(f"{source}: name: expected a string, got {name!r}")
-    window_size = _count(top, "window_size", source, DEFAULT_WINDOW_SIZE)
-    rounds = _count(top, "rounds", source, 1)
+        raise MissionFileError(f"{top_at / 'name'}: expected a string, got {name!r}")
+    window_size = _count(top, "window_size", top_at, DEFAULT_WINDOW_SIZE)
+    rounds = _count(top, "rounds", top_at, 1)
     entries = top["tasks"]
     if not isinstance(entries, list) or not entries:
-        raise MissionFileError(f"{source}: tasks: expected a non-empty list of tasks, got {entries!r}")
-    raw = [_task(entry, f"{source}: tasks[{i}]") for i, entry in enumerate(entries)]
-    _check_serves(raw, source)
+        raise MissionFileError(f"{top_at / 'tasks'}: expected a non-empty list of tasks, got {entries!r}")
+    raw = [_task(entry, top_at / "tasks" / i) for i, entry in enumerate(entries)]
+    _check_serves(raw, top_at / "tasks")
     tasks: list[TaskSpec] = []
     for k in range(1, rounds + 1):
         suffix = f"_r{k}" if rounds > 1 else ""
-        tasks.extend(_renamed(spec, suffix, source) for spec in raw)
+        tasks.extend(_renamed(spec, suffix, top_at) for spec in raw)
     try:
         return Mission(tuple(tasks), window_size, name)
     except ConfigError as exc:
-        raise MissionFileError(f"{source}: {exc}") from exc
+        raise MissionFileError(f"{top_at}: {exc}") from exc
 
 
 # --------------------------------------------------------------------------------------------------
-def _base_line(entry: Mapping[str, Any], where: str) -> TaskSpec:
+def _base_line(entry: Mapping[str, Any], at: At) -> TaskSpec:
     serves = entry.get("serves")
+    position = _vector(entry, "position", 2, at)
+    _reachable(check_base_target, position, at / "position")
     return BaseLine(
-        _name(entry["name"], f"{where}.name"),
-        _completion(entry, where),
-        cast(tuple[float, float], _vector(entry, "position", 2, where)),
-        _number(entry, "speed", where, positive=True),
-        serves=None if serves is None else _name(serves, f"{where}.serves"),
+        _name(entry["name"], at / "name"),
+        _completion(entry, at),
+        cast(tuple[float, float], position),
+        _number(entry, "speed", at, positive=True),
+        serves=None if serves is None else _name(serves, at / "serves"),
     )
 
 
-def _ee_target(entry: Mapping[str, Any], where: str) -> TaskSpec:
+def _ee_target(entry: Mapping[str, Any], at: At) -> TaskSpec:
     frame = entry.get("frame", "world")
     if frame not in ("world", "base"):
-        raise MissionFileError(f"{where}.frame: expected 'world' or 'base', got {frame!r}")
-    return EETarget(_name(entry["name"], f"{where}.name"), _completion(entry, where),
-                    cast(tuple[float, float, float], _vector(entry, "position", 3, where)), frame)
+        raise MissionFileError(f"{at / 'frame'}: expected 'world' or 'base', got {frame!r}")
+    position = _vector(entry, "position", 3, at)
+    _reachable(lambda p, what: check_ee_target(p, frame, what), position, at / "position")
+    return EETarget(_name(entry["name"], at / "name"), _completion(entry, at),
+                    cast(tuple[float, float, float], position), frame)
 
 
-_KINDS: dict[str, tuple[Callable[[Mapping[str, Any], str], TaskSpec], tuple[str, ...], tuple[str, ...]]] = {
+def _reachable(check: Callable[[tuple[float, ...], str], None], position: tuple[float, ...], at: At) -> None:
+    """``check`` (a :mod:`mm_description.workspace` check) of ``position``, refused as a MissionFileError."""
+    try:
+        check(position, "target")
+    except InputError as exc:
+        raise MissionFileError(f"{at}: {exc}; the robot cannot reach it") from exc
+
+
+_KINDS: dict[str, tuple[Callable[[Mapping[str, Any], At], TaskSpec], tuple[str, ...], tuple[str, ...]]] = {
     "base_line": (_base_line, ("kind", "name", "position", "speed", "tolerance"), ("hold", "serves")),
     "ee_target": (_ee_target, ("kind", "name", "position", "tolerance"), ("hold", "frame")),
 }
 """Task kinds: builder, required fields, optional fields."""
 
 
-def _task(entry: object, where: str) -> TaskSpec:
+def _task(entry: object, at: At) -> TaskSpec:
     if not isinstance(entry, dict):
-        raise MissionFileError(f"{where}: expected a mapping, got {entry!r}")
+        raise MissionFileError(f"{at}: expected a mapping, got {entry!r}")
     if "kind" not in entry:
-        raise MissionFileError(f"{where}: missing kind; known kinds: {', '.join(_KINDS)}")
+        raise MissionFileError(f"{at}: missing kind; known kinds: {', '.join(_KINDS)}")
     if entry["kind"] not in _KINDS:
-        raise MissionFileError(f"{where}.kind: {entry['kind']!r} is not a task kind; known kinds: {', '.join(_KINDS)}")
+        raise MissionFileError(f"{at / 'kind'}: {entry['kind']!r} is not a task kind; known kinds: {', '.join(_KINDS)}")
     build, required, optional = _KINDS[entry["kind"]]
     try:
-        return build(_mapping(entry, where, required, optional), where)
+        return build(_mapping(entry, at, required, optional), at)
     except MissionFileError:
         raise  # already names the file and the field
     except ConfigError as exc:
-        raise MissionFileError(f"{where}: {exc}") from exc
+        raise MissionFileError(f"{at}: {exc}") from exc
 
 
-def _completion(entry: Mapping[str, Any], where: str) -> Completion:
-    tolerance = _number(entry, "tolerance", where, positive=True)
-    hold = _number(entry, "hold", where, positive=False) if "hold" in entry else 0.0
+def _completion(entry: Mapping[str, Any], at: At) -> Completion:
+    tolerance = _number(entry, "tolerance", at, positive=True)
+    hold = _number(entry, "hold", at, positive=False) if "hold" in entry else 0.0
     return Completion(tolerance, hold)
 
 
-def _check_serves(tasks: list[TaskSpec], source: str) -> None:
+def _check_serves(tasks: list[TaskSpec], at: At) -> None:
     ee_names = sorted(spec.name for spec in tasks if isinstance(spec, EETarget))
     for i, spec in enumerate(tasks):
         if isinstance(spec, BaseLine) and spec.serves is not None and spec.serves not in ee_names:
-            raise MissionFileError(f"{source}: tasks[{i}].serves: {spec.serves!r} is not an ee_target of this "
+            raise MissionFileError(f"{at / i / 'serves'}: {spec.serves!r} is not an ee_target of this "
                                    f"mission; ee_targets: {ee_names}")
 
 
-def _renamed(spec: TaskSpec, suffix: str, source: str) -> TaskSpec:
+def _renamed(spec: TaskSpec, suffix: str, at: At) -> TaskSpec:
     """``spec`` renamed for a repeated round (and its ``serves`` with it)."""
     if not suffix:
         return spec
-    changes: dict[str, Any] = {"name": _name(spec.name + suffix, f"{source}: task {spec.name!r} repeated")}
+    changes: dict[str, Any] = {"name": _name(spec.name + suffix, f"{at / 'rounds'} (task {spec.name!r} repeated)")}
     if isinstance(spec, BaseLine) and spec.serves is not None:
         changes["serves"] = spec.serves + suffix
     return replace(spec, **changes)
 
 
 # --------------------------------------------------------------------------------------------------
-def _mapping(value: object, where: str, required: tuple[str, ...], optional: tuple[str, ...]) -> dict[str, Any]:
+def _mapping(value: object, at: At, required: tuple[str, ...], optional: tuple[str, ...]) -> dict[str, Any]:
     if not isinstance(value, dict):
-        raise MissionFileError(f"{where}: expected a mapping, got {value!r}")
+        raise MissionFileError(f"{at}: expected a mapping, got {value!r}")
     missing = [key for key in required if key not in value]
     if missing:
-        raise MissionFileError(f"{where}: missing {', '.join(missing)}")
+        raise MissionFileError(f"{at}: missing {', '.join(missing)}")
     unknown = sorted(str(key) for key in value if key not in required + optional)
     if unknown:
-        raise MissionFileError(f"{where}: unknown {', '.join(unknown)}; valid: {', '.join(required + optional)}")
+        raise MissionFileError(f"{at / unknown[0]}: unknown {', '.join(unknown)}; "
+                               f"valid: {', '.join(required + optional)}")
     return value
 
 
-def _number(entry: Mapping[str, Any], key: str, where: str, *, positive: bool) -> float:
+def _number(entry: Mapping[str, Any], key: str, at: At, *, positive: bool) -> float:
     """``entry[key]`` as a finite number, > 0 if ``positive`` else >= 0."""
     value = entry[key]
     bound = "> 0" if positive else ">= 0"
     number = float(value) if isinstance(value, int | float) and not isinstance(value, bool) else math.nan
     if not (math.isfinite(number) and (number > 0 or (number == 0 and not positive))):
-        raise MissionFileError(f"{where}.{key}: expected a finite number {bound}, got {value!r}")
+        raise MissionFileError(f"{at / key}: expected a finite number {bound}, got {value!r}")
     return number
 
 
-def _vector(entry: Mapping[str, Any], key: str, size: int, where: str) -> tuple[float, ...]:
+def _vector(entry: Mapping[str, Any], key: str, size: int, at: At) -> tuple[float, ...]:
     value = entry[key]
     numbers = value if isinstance(value, list) and len(value) == size else None
     if numbers is None or not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
                                   for v in numbers):
-        raise MissionFileError(f"{where}.{key}: expected {size} finite numbers [m], got {value!r}")
+        raise MissionFileError(f"{at / key}: expected {size} finite numbers [m], got {value!r}")
     return tuple(float(v) for v in numbers)
 
 
-def _count(top: Mapping[str, Any], key: str, source: str, default: int) -> int:
+def _count(top: Mapping[str, Any], key: str, at: At, default: int) -> int:
     value = top.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise MissionFileError(f"{source}: {key}: expected an integer >= 1, got {value!r}")
+        raise MissionFileError(f"{at / key}: expected an integer >= 1, got {value!r}")
     return value
 
 
-def _name(value: object, where: str) -> str:
+def _name(value: object, where: At | str) -> str:
     try:
         return check_name(value, "task")
     except ValueError as exc:

@@ -75,6 +75,10 @@ class PlannerNodeConfig(NodeConfig):
             return Path(self.mission)
         return MISSIONS_DIR / f"{self.mission}.yaml"
 
+    def preflight(self) -> None:
+        """Load and check the mission file (against the robot's workspace) before anything starts."""
+        load_mission(self.mission_path())
+
 
 class _RealTimeFeed:
     """Real time: the newest state at every tick, on the wall clock."""

@@ -68,7 +68,7 @@ EE = "{kind: ee_target, name: e, position: [1.5, 0.0, 0.8], tolerance: 0.02, hol
     ("tasks: [{name: b, position: [1, 0]}]", r"tasks\[0\]: missing kind; known kinds: base_line, ee_target"),
     ("tasks: [{kind: base_pose, name: b}]", r"tasks\[0\].kind: 'base_pose' is not a task kind"),
     ("tasks: [{kind: base_line, name: b, position: [1, 0], speed: 0.5}]", r"tasks\[0\]: missing tolerance"),
-    (f"tasks: [{BASE[:-1]}, colour: red}}]", r"tasks\[0\]: unknown colour; valid: kind, name, position"),
+    (f"tasks: [{BASE[:-1]}, colour: red}}]", r":1: tasks\[0\]\.colour: unknown colour; valid: kind, name, position"),
     (f"tasks: [{EE.replace('0.02', '-0.02')}]", r"tasks\[0\].tolerance: expected a finite number > 0, got -0.02"),
     (f"tasks: [{EE.replace('hold: 1.0', 'hold: -1')}]", r"tasks\[0\].hold: expected a finite number >= 0"),
     (f"tasks: [{EE.replace('0.8]', '.nan]')}]", r"tasks\[0\].position: expected 3 finite numbers"),

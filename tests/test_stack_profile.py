@@ -49,9 +49,9 @@ def test_sim_profile_loads_and_lists_every_group():
          "processes: {a: {module: x, restart: {backoff_s: x}}}\n",
          r"processes.a.restart: backoff_s 'x': expected a finite number >= 0 \[s\]"),
         ("robot: mm1\nrouter: tcp/127.0.0.1:7447\nlease_ms: 1.5\ngroups: []\nprocesses: {}\n",
-         "lease_ms 1.5: expected an integer >= 1"),
+         "lease_ms 1.5: expected an integer >= 500"),
         ("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [a]\nprocesses: {a: {module: x}}\n",
-         "groups: expected a list of lists"),
+         "groups\\[0\\]: each group is a list of process names"),
     ],
 )
 def test_broken_profiles_are_rejected_clearly(tmp_path, text, message):
@@ -69,7 +69,7 @@ def test_node_settings_are_typed_and_unknown_keys_listed(tmp_path):
     assert config.backend == "real" and config.gains == (3, 4) and config.robot == "mm1"
     path.write_text("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[n]]\n"
                     "processes: {n: {module: x, settings: {bakend: real}}}\n")
-    with pytest.raises(ProfileError, match=r"unknown \['bakend'\]; valid: .*backend"):
+    with pytest.raises(ProfileError, match=r"unknown settings \['bakend'\]; valid: .*backend"):
         node_config(load_profile(path), "n", ExampleConfig)
 
 
