@@ -7,6 +7,7 @@ attributes. Layout (``<root>`` = ``htmpc/@v1/<robot>``)::
     <root>/state/base/odom           BaseOdometry             drivers/ridgeback -> htmpc
     <root>/state/base/pose           BasePose                 mocap_bridge -> htmpc, planner
     <root>/mocap/bodies/<name>       TrackedBody              mocap_bridge -> planner
+    <root>/state/epoch/<source>      StateEpoch               simplant (on hardware: a driver, mocap) -> planner
     <root>/cmd/arm/joint_velocity    ArmJointVelocityCommand  htmpc -> drivers/ur10
     <root>/cmd/base/twist            BaseTwistCommand         htmpc -> drivers/ridgeback
     <root>/plan/tasks                TaskWindow               planner -> htmpc
@@ -107,6 +108,14 @@ class Keys:
     def state_base_pose(self) -> str:
         """Motion-capture pose of the base in the world frame."""
         return f"{self.root}/state/base/pose"
+
+    def state_epoch(self, source: str) -> str:
+        """The epoch a source of state announces (a restart or discontinuity starts a new one)."""
+        return f"{self.root}/state/epoch/{check_name(source, 'source')}"
+
+    @property
+    def all_state_epochs(self) -> str:
+        return f"{self.root}/state/epoch/*"
 
     def mocap_body(self, name: str) -> str:
         """A tracked body (person, object) by its motion-capture name."""

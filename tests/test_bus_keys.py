@@ -14,6 +14,7 @@ LAYOUT = {
     KEYS.state_arm_joints: "htmpc/@v1/mm1/state/arm/joints",
     KEYS.state_base_odom: "htmpc/@v1/mm1/state/base/odom",
     KEYS.state_base_pose: "htmpc/@v1/mm1/state/base/pose",
+    KEYS.state_epoch("simplant"): "htmpc/@v1/mm1/state/epoch/simplant",
     KEYS.mocap_body("person1"): "htmpc/@v1/mm1/mocap/bodies/person1",
     KEYS.cmd_arm_joint_velocity: "htmpc/@v1/mm1/cmd/arm/joint_velocity",
     KEYS.cmd_base_twist: "htmpc/@v1/mm1/cmd/base/twist",
@@ -54,6 +55,7 @@ def test_everything_matches_all_data_but_no_liveliness_token() -> None:
         (KEYS.all_alive, KEYS.alive("drivers-ur10"), "drivers-ur10"),
         (KEYS.all_status, KEYS.status("planner"), "planner"),
         (KEYS.all_bodies, KEYS.mocap_body("cup_2"), "cup_2"),
+        (KEYS.all_state_epochs, KEYS.state_epoch("simplant"), "simplant"),
     ],
 )
 def test_wildcards_and_name_in(wildcard: str, key: str, name: str) -> None:

@@ -27,6 +27,7 @@ from htmpc_stack.messages import (
     PlantBaseState,
     PlantStepAck,
     PlantStepRequest,
+    StateEpoch,
     Task,
     TaskReference,
     TaskWindow,
@@ -76,10 +77,12 @@ EXAMPLES: list[Message] = [
     PlantStepRequest(**STAMP, duration_ns=10_000_000),
     PlantStepAck(**STAMP, request_seq=41),
     PlantBaseState(stamp_ns=5, seq=0, x=1.0, y=-2.0, yaw=0.5, vx=0.2, vy=0.0, wz=0.1),
+    StateEpoch(**STAMP, source="simplant", epoch="e0123456789ab", since_ns=5, reason="started"),
 ]
 EXTRA_EXAMPLES: list[Message] = [
     BaseOdometry(**STAMP, vx=0.0, vy=0.0, wz=0.0, x=1.0, y=2.0, yaw=0.5),
     PlanProgress(**STAMP, l_o=6, n_tasks=6, task_id=None, held_s=0.0),
+    PlanProgress(**STAMP, l_o=1, n_tasks=6, task_id="ee1", held_s=0.0, stopped="restarted", restarts=1),
     TaskWindow(**STAMP, l_o=0, tasks=()),
 ]
 

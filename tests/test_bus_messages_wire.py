@@ -30,6 +30,7 @@ from htmpc_stack.messages import (
     PlantBaseState,
     PlantStepAck,
     PlantStepRequest,
+    StateEpoch,
     Task,
     TaskReference,
     TaskWindow,
@@ -74,6 +75,8 @@ def samples() -> dict[str, Message]:
         "window_empty": TaskWindow(**STAMP, l_o=0, tasks=()),
         "progress": PlanProgress(**STAMP, l_o=3, n_tasks=6, task_id="ee1", held_s=0.25, elapsed_s=12.75),
         "progress_done": PlanProgress(**STAMP, l_o=6, n_tasks=6, task_id=None, held_s=0.0),
+        "progress_stopped": PlanProgress(**STAMP, l_o=2, n_tasks=6, task_id="base2", held_s=0.0, elapsed_s=7.5,
+                                         stopped="simplant restarted: mission stopped", restarts=1),
         "ctrl_status": ControllerStatus(
             **STAMP,
             solve_time_ms=63.2,
@@ -88,6 +91,8 @@ def samples() -> dict[str, Message]:
                                   dropped_messages=0),
         "step_request": PlantStepRequest(**STAMP, duration_ns=10_000_000, commands_stamp_ns=5),
         "step_ack": PlantStepAck(**STAMP, request_seq=41),
+        "state_epoch": StateEpoch(**STAMP, source="simplant", epoch="e0123456789ab", since_ns=1_700_000_000_000_000_000,
+                                  reason="plant started: the simulated world is at its initial state"),
         "plant_base": PlantBaseState(stamp_ns=5, seq=0, x=1.0, y=-2.0, yaw=0.5, vx=0.2, vy=0.0, wz=0.1),
     }
 

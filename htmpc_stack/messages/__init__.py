@@ -61,7 +61,14 @@ from htmpc_stack.messages.schema import (
     Struct,
     spec,
 )
-from htmpc_stack.messages.state import TRANSMIT_STAMP, ArmJointState, BaseOdometry, BasePose, TrackedBody
+from htmpc_stack.messages.state import (
+    TRANSMIT_STAMP,
+    ArmJointState,
+    BaseOdometry,
+    BasePose,
+    StateEpoch,
+    TrackedBody,
+)
 from htmpc_stack.messages.status import ControllerStatus, NodeState, NodeStatus
 
 __all__ = [
@@ -115,6 +122,7 @@ __all__ = [
     "PlantStepRequest",
     "TaskReference",
     "Spec",
+    "StateEpoch",
     "Str",
     "Struct",
     "Task",

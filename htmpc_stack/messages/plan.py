@@ -95,6 +95,10 @@ class PlanProgress(Message):
     task_id: str | None = spec(Opt(NAME), "id of the active task, or null once the plan is done")
     held_s: float = spec(DURATION, "time the active task has been within tolerance [s]")
     elapsed_s: float = spec(DURATION, "time since the plan started; its duration once done [s]", default=0.0)
+    stopped: str | None = spec(Opt(Str()), "why the planner stopped the mission (its window is then empty: the "
+                                           "controller brakes), or null while it runs", default=None)
+    restarts: int = spec(COUNT, "state restarts announced during the mission (StateEpoch); each one stopped it "
+                                "or re-anchored its window at the new state", default=0)
 
     @property
     def done(self) -> bool:

@@ -16,7 +16,7 @@ from htmpc_stack.messages.fields import (
     QUATERNION_NORM_TOL,
 )
 from htmpc_stack.messages.message import STAMP, Message
-from htmpc_stack.messages.schema import Array, Float, MessageError, Opt, spec
+from htmpc_stack.messages.schema import Array, Float, MessageError, Opt, Str, spec
 
 TRANSMIT_STAMP = ("when the motion-capture bridge sent this frame [ns, stack clock], 0 = unknown; stamp_ns is "
                   "its capture time (in lockstep: the simulated time of the plant state that released it)")
@@ -76,3 +76,19 @@ class TrackedBody(Message):
         norm = math.hypot(*self.quaternion)
         if abs(norm - 1.0) > QUATERNION_NORM_TOL:
             raise MessageError("quaternion", f"norm {norm:.6g} is not 1 (±{QUATERNION_NORM_TOL})")
+
+
+@dataclass(frozen=True, kw_only=True)
+class StateEpoch(Message):
+    """A source of state announces the epoch its readings belong to: a new epoch means they restarted.
+
+    The plant announces one when it starts (the simulated world is back at its initial state); on hardware
+    a driver or the motion-capture bridge would announce one on a discontinuity (a controller rebooted,
+    odometry re-zeroed, the capture re-calibrated). Sent at start and repeated, so late joiners learn it.
+    """
+
+    source: str = spec(NAME, "who announces it (a node name, e.g. simplant)")
+    epoch: str = spec(NAME, "identifier of this epoch, new at each start or discontinuity of the source")
+    since_ns: int = spec(STAMP, "stack-clock time from which the source's readings belong to this epoch [ns]; "
+                                "readings stamped earlier are from before it")
+    reason: str = spec(Str(), "what happened, for people")
