@@ -6,7 +6,8 @@ each tick; lockstep: each new simulated instant once). The logic is :class:`plan
 Run as ``python -m planner.node --profile profiles/sim.yaml``; the ``mission`` setting names the file.
 
 Inputs:   state/base/pose (BasePose), state/arm/joints (ArmJointState), state/base/odom (BaseOdometry):
-          the EE position by the robot's forward kinematics, the base velocity rotated to the world.
+          the EE position by the robot's forward kinematics, the base velocity rotated to the world;
+          state/epoch/* (StateEpoch): the epoch of each source of state, whose change is a restart.
 Outputs:  plan/tasks (TaskWindow: mission tasks l_o .. l_o + L - 1) and plan/progress (PlanProgress),
           every loop tick (``rate_hz``, 20 Hz).
 
@@ -18,6 +19,11 @@ the window and progress stamped t (the lockstep controller waits for that window
 any state input is older than ``state_timeout_s`` the window is not advanced and the node reports
 ``degraded``; the last window keeps being published. After the last task the window keeps it (the
 controller goes on holding it) and the progress reports the plan done.
+
+A restart of a source of state (a new ``StateEpoch``: the plant restarted and reset the world) stops the
+mission (``on_plant_restart: stop``, the default: an empty window, so the controller brakes, and the reason in
+the log and in ``plan/progress``) or re-anchors the window at the new state and carries on
+(``on_plant_restart: resume``); see :mod:`planner.logic`.
 """
 
 from __future__ import annotations
@@ -29,13 +35,13 @@ from pathlib import Path
 
 from htmpc.model import RobotModel
 from htmpc_stack.launch import node_main
-from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, PlanProgress, TaskWindow
+from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, PlanProgress, StateEpoch, TaskWindow
 from htmpc_stack.node import Latest, Node, NodeConfig
 from htmpc_stack.runtime import Input, InstantGate, Now, state_instant
 from htmpc_stack.runtime.lockstep import POLL_S
 from mm_description.errors import ConfigError
-from mm_description.validate import boolean, positive
-from planner.logic import PlannerInputs, PlannerLogic, task_message
+from mm_description.validate import boolean, choice, positive
+from planner.logic import RESTART_POLICIES, PlannerInputs, PlannerLogic, RestartPolicy, task_message
 from planner.mission_file import load_mission
 
 __all__ = ["MISSIONS_DIR", "PlannerNode", "PlannerNodeConfig", "main", "task_message"]
@@ -54,6 +60,9 @@ class PlannerNodeConfig(NodeConfig):
             (relative to the working directory); default: the delivery to three people, one round.
         state_timeout_s: state older than this pauses the mission [s] (real time only).
         lockstep: follow the simulated time of a lockstep stack (see the module docstring).
+        on_plant_restart: what a restart of a source of state (the plant) does to a running mission: ``stop``
+            (default: the world the mission was planned in is gone, so an operator decides; the robot brakes)
+            or ``resume`` (re-anchor the window's tasks at the new state and carry on).
     """
 
     name: str = "planner"
@@ -61,10 +70,12 @@ class PlannerNodeConfig(NodeConfig):
     mission: str = "delivery"
     state_timeout_s: float = 0.5
     lockstep: bool = False
+    on_plant_restart: RestartPolicy = "stop"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         boolean("lockstep", self.lockstep)
+        choice("on_plant_restart", self.on_plant_restart, RESTART_POLICIES)
         positive("state_timeout_s", self.state_timeout_s, unit="s")
         if not isinstance(self.mission, str) or not self.mission:
             raise ConfigError(f"mission {self.mission!r}: expected a mission name or a file path")
@@ -76,11 +87,17 @@ class PlannerNodeConfig(NodeConfig):
         return MISSIONS_DIR / f"{self.mission}.yaml"
 
 
+def _epochs(inbox: Latest[StateEpoch]) -> tuple[StateEpoch, ...]:
+    """The newest epoch of each source of state."""
+    return tuple(inbox.by_key().values())
+
+
 class _RealTimeFeed:
     """Real time: the newest state at every tick, on the wall clock."""
 
-    def __init__(self, pose: Latest[BasePose], arm: Latest[ArmJointState], odom: Latest[BaseOdometry]) -> None:
-        self._pose, self._arm, self._odom = pose, arm, odom
+    def __init__(self, pose: Latest[BasePose], arm: Latest[ArmJointState], odom: Latest[BaseOdometry],
+                 epochs: Latest[StateEpoch]) -> None:
+        self._pose, self._arm, self._odom, self._epochs = pose, arm, odom, epochs
 
     def now_ns(self) -> int:
         return time.time_ns()
@@ -89,7 +106,9 @@ class _RealTimeFeed:
         """Arrivals wake nothing: the tick is paced."""
 
     def next(self) -> tuple[PlannerInputs, Now] | None:
-        return PlannerInputs(self._pose.snapshot(), self._arm.snapshot(), self._odom.snapshot()), Now(
+        # The epochs before the state: a restart announced before its new state arrived is seen with it at the latest.
+        epochs = _epochs(self._epochs)
+        return PlannerInputs(self._pose.snapshot(), self._arm.snapshot(), self._odom.snapshot(), epochs), Now(
             time.monotonic(), time.time_ns())
 
 
@@ -98,8 +117,8 @@ class _LockstepFeed:
     transmitted at t, once, on simulated time."""
 
     def __init__(self, pose: Latest[BasePose], arm: Latest[ArmJointState], odom: Latest[BaseOdometry],
-                 gate: InstantGate) -> None:
-        self._pose, self._arm, self._odom, self._gate = pose, arm, odom, gate
+                 epochs: Latest[StateEpoch], gate: InstantGate) -> None:
+        self._pose, self._arm, self._odom, self._epochs, self._gate = pose, arm, odom, epochs, gate
         self._instant_ns: int | None = None  # the simulated instant served last [ns]
 
     def now_ns(self) -> int:
@@ -120,7 +139,7 @@ class _LockstepFeed:
             return None
         self._instant_ns = complete()
         inputs = PlannerInputs(Input.current(self._pose.get()), Input.current(self._arm.get()),
-                               Input.current(self._odom.get()))
+                               Input.current(self._odom.get()), _epochs(self._epochs))
         return inputs, Now(0.0, self.now_ns())
 
 
@@ -138,22 +157,23 @@ class PlannerNode(Node):
         self._pose = self.subscribe(keys.state_base_pose, BasePose, self._on_input)
         self._arm = self.subscribe(keys.state_arm_joints, ArmJointState, self._on_input)
         self._odom = self.subscribe(keys.state_base_odom, BaseOdometry, self._on_input)
+        self._epochs = self.subscribe(keys.all_state_epochs, StateEpoch)
         self._window_out = self.publisher(keys.plan_tasks, TaskWindow)
         self._progress_out = self.publisher(keys.plan_progress, PlanProgress)
-        pose, arm, odom = self._pose, self._arm, self._odom
+        pose, arm, odom, epochs = self._pose, self._arm, self._odom, self._epochs
         epoch_ns = self.runner.select(realtime=time.time_ns, lockstep=lambda: 0)
         self.logic = PlannerLogic(mission, RobotModel(), epoch_ns=epoch_ns, state_timeout_s=config.state_timeout_s,
-                                  log=self.log)
+                                  on_restart=config.on_plant_restart, log=self.log)
 
         def realtime() -> _RealTimeFeed | _LockstepFeed:
-            return _RealTimeFeed(pose, arm, odom)
+            return _RealTimeFeed(pose, arm, odom, epochs)
 
         def lockstep() -> _RealTimeFeed | _LockstepFeed:
-            return _LockstepFeed(pose, arm, odom, InstantGate(lambda: self.stopping))
+            return _LockstepFeed(pose, arm, odom, epochs, InstantGate(lambda: self.stopping))
 
         self._feed = self.runner.select(realtime=realtime, lockstep=lockstep)
-        self.log.info("mission %r from %s: %d tasks, window L=%d", mission.name, config.mission_path(),
-                      len(mission), mission.window_size)
+        self.log.info("mission %r from %s: %d tasks, window L=%d; on a plant restart: %s", mission.name,
+                      config.mission_path(), len(mission), mission.window_size, config.on_plant_restart)
 
     def degraded(self) -> bool:
         """A state input is missing or stale."""
@@ -172,7 +192,7 @@ class PlannerNode(Node):
             self._window_out.publish(l_o=output.window.l_o, tasks=output.window.tasks)
         p = output.progress
         self._progress_out.publish(l_o=p.l_o, n_tasks=p.n_tasks, task_id=p.task_id, held_s=p.held_s,
-                                   elapsed_s=p.elapsed_s)
+                                   elapsed_s=p.elapsed_s, stopped=p.stopped, restarts=p.restarts)
 
     def _on_input(self, message: object) -> None:
         if self._feed is not None:

@@ -5,7 +5,8 @@ current task T_lo and, once its completion criterion has held for its hold time,
 the task that enters the window, anchored at that measurement (a base line starts where the base is).
 At most one task completes per update. After the last task completes, the window keeps it so the
 controller goes on holding it. ``replan`` swaps in a mission whose targets moved and re-anchors the
-changed tasks that are active; ``retarget`` does so for one moved EE target by an architecture's rule.
+changed tasks that are active; ``retarget`` does so for one moved EE target by an architecture's rule;
+``reanchor`` re-anchors every active task at a new state (after a plant restart reset the world).
 """
 
 from __future__ import annotations
@@ -140,6 +141,16 @@ class WindowTracker:
             log.info("mission %r replanned at t=%.3f s: tasks %s changed", mission.name, m.t,
                      [mission.tasks[i].name for i in changed])
         return changed
+
+    def reanchor(self, m: Measurement) -> tuple[int, ...]:
+        """Re-activate every active task at ``m`` (a base line restarts from the measured base position at
+        ``m.t``) and restart the current task's hold timer: the state jumped (a plant restart reset the world),
+        so the anchors and the time held no longer describe it. Returns the indices of the tasks re-anchored."""
+        self._check_time(m)
+        self._active = [self._mission.tasks[a.index].activate(a.index, m) for a in self._active]
+        self._inside_since = None
+        log.info("mission %r re-anchored at t=%.3f s: window %s", self._mission.name, m.t, self._names())
+        return tuple(a.index for a in self._active)
 
     def retarget(self, architecture: Architecture, ee_name: str, position: Sequence[float],
                  m: Measurement) -> tuple[int, ...]:

@@ -24,6 +24,29 @@ MAX_CATCH_UP_S = 0.25
 dropped: a process that was stopped or frozen resumes where it was instead of replaying seconds."""
 
 
+EPOCH_BURST_S = 2.0
+"""How long after start the plant announces its epoch at every tick, so that a planner learns of a restart
+before it acts on the new state; afterwards once every :data:`EPOCH_PERIOD_S` [s]."""
+EPOCH_PERIOD_S = 1.0
+"""Period of the epoch announcement after the burst, for nodes that join late [s]."""
+
+
+class EpochAnnouncements:
+    """When the plant announces its epoch (``StateEpoch``): every tick during the first ``EPOCH_BURST_S`` after
+    ``start_s``, then every ``EPOCH_PERIOD_S`` [s, monotonic]."""
+
+    def __init__(self, start_s: float) -> None:
+        self._start_s = start_s
+        self._next_s = start_s
+
+    def due(self, now_s: float) -> bool:
+        """Whether to announce at ``now_s`` [s, monotonic]."""
+        if now_s - self._start_s >= EPOCH_BURST_S and now_s < self._next_s:
+            return False
+        self._next_s = now_s + EPOCH_PERIOD_S
+        return True
+
+
 class HeldCommand(Generic[M]):
     """The newest command of one plant key, held for ``timeout_s`` [s] of plant time, then None.
 

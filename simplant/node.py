@@ -7,7 +7,10 @@ the motion-capture bridge talk to it, over the plant keys (see :mod:`htmpc_stack
   base frame, turned into world rates with the current yaw), each held for ``command_timeout_s`` of
   plant time and then zero, like the hardware's own command timeouts; in lockstep ``plant/step/request``.
 - out, every tick: ``plant/state/arm`` (ArmJointState), ``plant/state/base`` (PlantBaseState); at
-  ``bodies_rate_hz``: ``plant/bodies/<name>`` (TrackedBody) for the people and objects; in lockstep
+  ``bodies_rate_hz``: ``plant/bodies/<name>`` (TrackedBody) for the people and objects; on the stack key
+  ``state/epoch/<name>`` (StateEpoch) its epoch, new at each start: every tick for the first
+  ``EPOCH_BURST_S``, then once a second, so a planner learns that a restarted plant reset the world
+  (before the new state reaches it through the drivers) and that its readings start at ``since_ns``; in lockstep
   ``plant/step/ack`` after the state of the stepped time. A lockstep driver sends one request, waits
   for its ack, then sends the next; it may repeat an unacknowledged request (same seq and stamp), which
   is acknowledged again but stepped once. A request with ``commands_stamp_ns`` waits until both plant
@@ -29,6 +32,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import secrets
 import sys
 import time
 from collections.abc import Callable
@@ -47,6 +51,7 @@ from htmpc_stack.messages import (
     PlantBaseState,
     PlantStepAck,
     PlantStepRequest,
+    StateEpoch,
     TrackedBody,
 )
 from htmpc_stack.node import Node, NodeConfig, Publisher
@@ -55,7 +60,15 @@ from mm_description.errors import ConfigError
 from mm_description.validate import boolean, positive
 from simplant.config import PlantConfig
 from simplant.errors import PlantError
-from simplant.logic import COMMAND_WAIT_S, MAX_CATCH_UP_S, HeldCommand, RealTimeSteps, StepRequests, plant_command
+from simplant.logic import (
+    COMMAND_WAIT_S,
+    MAX_CATCH_UP_S,
+    EpochAnnouncements,
+    HeldCommand,
+    RealTimeSteps,
+    StepRequests,
+    plant_command,
+)
 from simplant.plant import Plant
 from simplant.robot_model import BASE_BODY
 
@@ -194,10 +207,15 @@ class SimplantNode(Node):
             return _LockstepStepping(self, config, self.log)
 
         self._stepping = self.runner.select(realtime=realtime, lockstep=lockstep)
+        self._epoch_out = self.publisher(keys.state_epoch(config.name), StateEpoch, express=True)
+        self._epoch: dict[str, Any] = {
+            "source": config.name, "epoch": f"e{secrets.token_hex(6)}", "since_ns": self.now_ns(),
+            "reason": "plant started: the simulated world is at its initial state"}
+        self._announcements = EpochAnnouncements(time.monotonic())
         self._viewer = self._open_viewer() if config.viewer else None
         mode = "lockstep" if isinstance(self._stepping, _LockstepStepping) else (
             f"real time, {config.steps_per_tick} steps per tick")
-        self.log.info("plant ready: %g s timestep, %s", config.timestep_s, mode)
+        self.log.info("plant ready: %g s timestep, %s; epoch %s", config.timestep_s, mode, self._epoch["epoch"])
 
     @property
     def plant(self) -> Plant:
@@ -230,10 +248,12 @@ class SimplantNode(Node):
             return
         stepping.wait()  # lockstep: a request (or the commands it waits for) ends the wait at once
         steps, request = stepping.due()
+        now_s = time.monotonic()
+        if self._announcements.due(now_s):
+            self._epoch_out.publish(**self._epoch)  # before the state, so that it never trails it
         if steps:
             self._advance(steps)
         self._publish_state()
-        now_s = time.monotonic()
         if now_s >= self._bodies_due_s:
             self._publish_bodies()
             self._bodies_due_s = max(self._bodies_due_s + self._bodies_period_s, now_s)

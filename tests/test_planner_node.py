@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from pathlib import Path
 
@@ -14,11 +15,12 @@ from htmpc.model import RobotModel
 from htmpc.node.convert import tasks_from_window
 from htmpc.params import RobotLimits
 from htmpc_stack.keys import Keys
-from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, NodeStatus, PlanProgress, TaskWindow
+from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, NodeStatus, PlanProgress, StateEpoch, TaskWindow
 from htmpc_stack.runtime import FakeClock, Input, Now
 from htmpc_stack.zconfig import peer_config
+from mm_description.errors import ConfigError
 from planner.architectures import HierarchicalTaskArchitecture
-from planner.logic import PlannerInputs, PlannerLogic, PlannerOutput, task_message
+from planner.logic import PlannerInputs, PlannerLogic, PlannerOutput, RestartPolicy, task_message
 from planner.mission import BaseLine, EETarget, Measurement
 from planner.mission_file import MissionFileError, load_mission, parse_mission
 from planner.node import MISSIONS_DIR, PlannerNode, PlannerNodeConfig, main
@@ -137,11 +139,13 @@ def three_task_mission(tmp_path: Path) -> Path:
 class Planner:
     """The planner's logic on a fake clock, fed a scripted state at 20 Hz."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, on_restart: RestartPolicy = "stop") -> None:
         self.clock = FakeClock()
-        self.logic = PlannerLogic(load_mission(path), ROBOT, epoch_ns=self.clock.wall_ns(), state_timeout_s=0.5)
+        self.logic = PlannerLogic(load_mission(path), ROBOT, epoch_ns=self.clock.wall_ns(), state_timeout_s=0.5,
+                                  on_restart=on_restart)
         self.pose = (0.0, 0.0, 0.0)
         self.paused_at: float | None = None
+        self.epochs: tuple[StateEpoch, ...] = ()
         self.outputs: list[tuple[float, PlannerOutput]] = []  # (monotonic time [s], output)
 
     def inputs(self) -> PlannerInputs:
@@ -151,7 +155,14 @@ class Planner:
         return PlannerInputs(
             Input(BasePose(stamp_ns=stamp, seq=0, x=x, y=y, yaw=yaw), age, 1),
             Input(ArmJointState(stamp_ns=stamp, seq=0, q=ARM_HOME, qd=(0.0,) * 6), age, 1),
-            Input(BaseOdometry(stamp_ns=stamp, seq=0, vx=0.0, vy=0.0, wz=0.0, x=None, y=None, yaw=None), age, 1))
+            Input(BaseOdometry(stamp_ns=stamp, seq=0, vx=0.0, vy=0.0, wz=0.0, x=None, y=None, yaw=None), age, 1),
+            self.epochs)
+
+    def announce(self, epoch: str, since_ns: int | None = None) -> None:
+        """The plant announces ``epoch``, begun at ``since_ns`` [ns] (default: now)."""
+        since = self.clock.wall_ns() if since_ns is None else since_ns
+        self.epochs = (StateEpoch(stamp_ns=self.clock.wall_ns(), seq=0, source="simplant", epoch=epoch,
+                                  since_ns=since, reason="plant started: the simulated world is at its initial state"),)
 
     def run(self, seconds: float) -> PlannerOutput:
         for _ in range(round(seconds / TICK_S)):
@@ -199,6 +210,83 @@ def test_without_state_the_mission_waits_and_progress_names_the_first_task(tmp_p
     out = planner.logic.tick(PlannerInputs(Input(), Input(), Input()), Now.of(planner.clock))
     assert out.window is None and (out.progress.l_o, out.progress.task_id) == (0, "to_a")
     assert planner.logic.degraded()
+
+
+def started_mid_line(tmp_path: Path, on_restart: RestartPolicy) -> Planner:
+    """A planner whose plant announced epoch ``e1`` at the start, its base 0.4 m along the first line."""
+    planner = Planner(three_task_mission(tmp_path), on_restart)
+    planner.announce("e1", since_ns=planner.clock.wall_ns() - 10**9)
+    planner.run(TICK_S)
+    planner.pose = (0.4, 0.0, 0.0)
+    out = planner.run(0.5)
+    assert planner.ids() == ["to_a", "serve_a"] and out.progress.restarts == 0 and out.progress.stopped is None
+    return planner
+
+
+def test_a_plant_restart_stops_the_mission_with_an_empty_window_and_says_why(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    planner = started_mid_line(tmp_path, "stop")
+    planner.announce("e1")  # the same epoch again (the plant repeats it): nothing happens
+    assert planner.run(0.2).progress.stopped is None and planner.ids() == ["to_a", "serve_a"]
+    caplog.set_level(logging.WARNING)
+    planner.announce("e2")  # the plant restarted ...
+    planner.pose = (0.0, 0.0, 0.0)  # ... and the world with it: the base is back at the origin
+    out = planner.run(TICK_S)
+    assert out.window is not None and out.window.tasks == () and out.window.l_o == 0  # the controller brakes
+    p = out.progress
+    assert p.restarts == 1 and (p.l_o, p.task_id) == (0, "to_a")
+    assert p.stopped is not None and "simplant restarted (plant started" in p.stopped
+    assert "mission stopped at task 'to_a' (1/3)" in p.stopped and "on_plant_restart: stop" in p.stopped
+    assert p.stopped in caplog.text and "brakes" in caplog.text
+    planner.pose = (1.0, 0.0, 0.0)  # even a state that would complete tasks advances nothing
+    later = planner.run(2.0)
+    assert planner.ids() == [] and later.progress.l_o == 0 and later.progress.stopped == p.stopped
+    assert later.progress.elapsed_s == p.elapsed_s  # frozen at the stop
+    PlanProgress(stamp_ns=0, seq=0, **vars(later.progress))  # a valid message
+
+
+def test_a_plant_restart_with_resume_holds_still_then_reanchors_the_window_at_the_new_state(tmp_path: Path) -> None:
+    planner = started_mid_line(tmp_path, "resume")
+    first_line = planner.outputs[-1][1].window.tasks[0].reference  # type: ignore[union-attr]
+    planner.announce("e2", since_ns=planner.clock.wall_ns() + 200_000_000)  # the new plant's state: 0.2 s away
+    waiting = planner.run(0.15)
+    assert waiting.window is not None and waiting.window.tasks == () and waiting.progress.restarts == 1
+    assert waiting.progress.stopped is None and waiting.progress.task_id == "to_a"
+    planner.pose = (0.0, 0.0, 0.0)  # the new plant's state: the base back at the origin
+    resumed_at_ns = planner.clock.wall_ns() + 50_000_000  # the first tick at or after since_ns
+    out = planner.run(0.15)
+    assert planner.ids() == ["to_a", "serve_a"] and out.progress.restarts == 1 and out.progress.stopped is None
+    line = out.window.tasks[0].reference  # type: ignore[union-attr]
+    assert line.points == ((0.0, 0.0), (1.0, 0.0)) and line.t_s == pytest.approx((0.0, 2.0))
+    assert line.start_ns > first_line.start_ns and abs(line.start_ns - resumed_at_ns) <= TICK_S * 1e9
+    planner.pose = (0.8, 0.0, 0.0)  # and the mission carries on
+    planner.run(0.1)
+    assert planner.ids() == ["serve_a", "home"]
+
+
+def test_an_epoch_first_seen_is_a_restart_only_if_it_began_after_the_mission_started(tmp_path: Path) -> None:
+    late = Planner(three_task_mission(tmp_path))
+    late.run(0.5)  # the mission runs before any announcement came in
+    late.announce("e1", since_ns=late.clock.wall_ns() - 10**10)  # the plant's epoch, from before the start
+    assert late.run(0.1).progress.stopped is None and late.ids() == ["to_a", "serve_a"]
+    missed = Planner(three_task_mission(tmp_path))
+    missed.run(0.5)
+    missed.announce("e2")  # began after the start: the plant restarted before its first epoch was heard
+    out = missed.run(TICK_S).progress
+    assert out.restarts == 1 and out.stopped is not None
+    before = Planner(three_task_mission(tmp_path))
+    before.announce("e1")
+    before.logic.tick(PlannerInputs(Input(), Input(), Input(), before.epochs), Now.of(before.clock))
+    before.announce("e2")  # a restart before the mission started: it starts from the new state
+    assert before.run(0.1).progress.restarts == 0 and before.ids() == ["to_a", "serve_a"]
+
+
+def test_the_restart_setting_is_a_choice_and_stop_is_the_default() -> None:
+    assert PlannerNodeConfig(session=peer_config()).on_plant_restart == "stop"
+    assert PlannerNodeConfig(session=peer_config(), on_plant_restart="resume").on_plant_restart == "resume"
+    with pytest.raises(ConfigError, match="on_plant_restart 'pause': expected one of 'stop', 'resume'"):
+        PlannerNodeConfig(session=peer_config(), on_plant_restart="pause")  # type: ignore[arg-type]
 
 
 # --- the node over Zenoh: real time --------------------------------------------------------------------

@@ -128,3 +128,17 @@ def test_measurements_must_not_go_back_in_time(ht_window):
     ht_window.update(_m(2.0))
     with pytest.raises(InputError, match="before"):
         ht_window.update(_m(1.0))
+
+
+def test_reanchor_restarts_the_active_tasks_at_the_new_state_and_the_hold(ht_window):
+    ht_window.update(_m(1.0, base=(0.0, 1.0, 0.0)))  # base task done; the EE task is the head
+    ht_window.update(_m(2.0, ee=EE_1, base=(0.0, 1.0, 0.0)))  # inside its tolerance, holding
+    assert ht_window.update(_m(2.5, ee=EE_1, base=(0.0, 1.0, 0.0))).hold_elapsed == pytest.approx(0.5)
+    reanchored = ht_window.reanchor(_m(3.0))  # a plant restart: the robot is back at the origin
+    assert reanchored == (1, 2) and ht_window.head == 1
+    line = ht_window.active[1].task.reference  # the next base line now starts at the origin, at t = 3 s
+    np.testing.assert_allclose(line.sample(np.array([3.0]))[0], [0.0, 0.0], atol=1e-9)
+    status = ht_window.update(_m(3.1, ee=EE_1))
+    assert status.hold_elapsed == pytest.approx(0.0) and not status.advanced  # the hold starts again
+    with pytest.raises(InputError, match="before the previous one"):
+        ht_window.reanchor(_m(2.0))

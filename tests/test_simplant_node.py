@@ -17,11 +17,21 @@ from htmpc_stack.messages import (
     PlantBaseState,
     PlantStepAck,
     PlantStepRequest,
+    StateEpoch,
     TrackedBody,
 )
 from htmpc_stack.profile import ProfileError, load_profile, node_config
 from simplant import CHAIR_NAMES, PERSON_NAMES
-from simplant.logic import COMMAND_WAIT_S, HeldCommand, RealTimeSteps, StepRequests, plant_command
+from simplant.logic import (
+    COMMAND_WAIT_S,
+    EPOCH_BURST_S,
+    EPOCH_PERIOD_S,
+    EpochAnnouncements,
+    HeldCommand,
+    RealTimeSteps,
+    StepRequests,
+    plant_command,
+)
 from simplant.node import SimplantConfig, SimplantNode
 
 KEYS = Keys("mm1")
@@ -264,3 +274,28 @@ def test_a_step_request_waits_for_the_commands_of_its_instant_then_goes_on_after
     stuck = request(1, commands_stamp_ns=20 * STEP_NS)
     assert requests.due(stuck, -1, 60.0) == (0, None)
     assert requests.due(stuck, -1, 60.0 + COMMAND_WAIT_S)[1] is stuck  # served with the commands held
+
+
+def test_the_plant_announces_its_epoch_at_every_tick_at_first_then_once_a_period() -> None:
+    announcements = EpochAnnouncements(start_s=10.0)
+    ticks = [10.0 + 0.004 * k for k in range(round(6.0 / 0.004))]  # 6 s of 250 Hz ticks
+    due = [t for t in ticks if announcements.due(t)]
+    burst = [t for t in due if t < 10.0 + EPOCH_BURST_S]
+    assert len(burst) == round(EPOCH_BURST_S / 0.004)  # every tick of the burst
+    later = [t for t in due if t >= 10.0 + EPOCH_BURST_S]
+    assert np.diff([burst[-1], *later]) == pytest.approx(EPOCH_PERIOD_S, abs=0.004)
+    assert len(later) == 4
+
+
+def test_a_started_plant_announces_its_epoch_on_a_stack_key(
+    router: str, observer: zenoh.Session
+) -> None:
+    node = plant_node(router, lockstep=True, rate_hz=500.0)
+    with (
+        collecting(observer, KEYS.all_state_epochs, StateEpoch) as epochs,
+        collecting(observer, KEYS.plant_state_arm, ArmJointState) as states,
+        running(node),
+    ):
+        wait_until(lambda: epochs and states, "the plant's epoch and state")
+    assert {(e.source, e.since_ns) for e in epochs} == {("simplant", 0)}  # lockstep: simulated time from 0
+    assert len({e.epoch for e in epochs}) == 1 and "plant started" in epochs[0].reason
