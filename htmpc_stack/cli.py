@@ -21,7 +21,15 @@ from types import FrameType
 from typing import Any
 
 from htmpc_stack.keys import Keys
-from htmpc_stack.messages import ControllerStatus, MessageError, NodeStatus, PlanProgress, TaskWindow, decode
+from htmpc_stack.messages import (
+    ControllerStatus,
+    MessageError,
+    NodeStatus,
+    PlanProgress,
+    StateEpoch,
+    TaskWindow,
+    decode,
+)
 from htmpc_stack.profile import load_profile
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted, Supervisor
 from mm_description.errors import ConfigError
@@ -31,7 +39,8 @@ log = logging.getLogger("htmpc-stack")
 
 
 class MissionMonitor:
-    """Follows plan/progress, ctrl/status and node status during a mission (supervisor's session)."""
+    """Follows plan/progress, ctrl/status, node status and the state epochs during a mission (supervisor's
+    session); restarts and the planner's decisions are collected in :attr:`events`."""
 
     def __init__(self, supervisor: Supervisor) -> None:
         keys = Keys(supervisor.profile.robot)
@@ -44,6 +53,11 @@ class MissionMonitor:
         self.controller: ControllerStatus | None = None
         self.nodes: dict[str, NodeStatus] = {}
         self.rejected = 0
+        self.epochs: dict[str, str] = {}
+        """The epoch of each source of state."""
+        self.events: list[str] = []
+        """Restarts of sources of state and what the planner did about them, in order, for people."""
+        self._resuming = False
         self._lock = threading.Lock()
         session = supervisor.session
         self._subs = [
@@ -51,6 +65,7 @@ class MissionMonitor:
             session.declare_subscriber(keys.plan_tasks, self._on(TaskWindow, self._window)),
             session.declare_subscriber(keys.ctrl_status, self._on(ControllerStatus, self._status)),
             session.declare_subscriber(keys.all_status, self._on(NodeStatus, self._node)),
+            session.declare_subscriber(keys.all_state_epochs, self._on(StateEpoch, self._epoch)),
         ]
 
     def _on(self, cls, handler):
@@ -67,11 +82,20 @@ class MissionMonitor:
     def _progress(self, msg: PlanProgress) -> None:
         if self.started_at is None:
             self.started_at = time.monotonic()
+        before = self.progress
+        if msg.stopped is not None and (before is None or before.stopped is None):
+            self.events.append(f"planner: {msg.stopped}")
+        elif msg.stopped is None and before is not None and msg.restarts > before.restarts:
+            self.events.append("planner: holding still until the new state arrives, then resuming from it")
+            self._resuming = True
         self.progress = msg
         if msg.done and self.finished_at is None:
             self.finished_at = time.monotonic()
 
     def _window(self, msg: TaskWindow) -> None:
+        if self._resuming and msg.tasks:
+            self._resuming = False
+            self.events.append(f"planner: mission resumed at {msg.tasks[0].id}, window re-anchored at the new state")
         for i, task in enumerate(msg.tasks):
             self.tasks[task.id] = (task.kind, task.tolerance_m, msg.l_o + i)
 
@@ -82,6 +106,22 @@ class MissionMonitor:
 
     def _node(self, msg: NodeStatus) -> None:
         self.nodes[msg.node] = msg
+
+    def _epoch(self, msg: StateEpoch) -> None:
+        known = self.epochs.get(msg.source)
+        self.epochs[msg.source] = msg.epoch
+        if known is not None and known != msg.epoch:
+            self.events.append(f"{msg.source} restarted: {msg.reason} (epoch {msg.epoch})")
+
+    @property
+    def stopped(self) -> str | None:
+        """Why the planner stopped the mission, or None."""
+        return None if self.progress is None else self.progress.stopped
+
+    def new_events(self, seen: int) -> list[str]:
+        """The events after the first ``seen``."""
+        with self._lock:
+            return self.events[seen:]
 
     @property
     def done(self) -> bool:
@@ -111,6 +151,8 @@ class MissionMonitor:
                 "finished": self.done,
                 "tasks_done": done_before,
                 "tasks_total": self.progress.n_tasks if self.progress else None,
+                "stopped": self.stopped,
+                "events": list(self.events),
                 # The planner's own account, on the stack clock: simulated time in lockstep.
                 "mission_time_s": self.progress.elapsed_s if self.progress else None,
                 "wall_time_s": wall,
@@ -136,6 +178,10 @@ def format_summary(summary: dict) -> list[str]:
     lines = [f"mission {'completed' if summary['finished'] else 'NOT completed'}: "
              f"{summary['tasks_done']}/{'?' if total is None else total} tasks in "
              f"{summary['mission_time_s'] or 0.0:.1f} s of stack time ({summary['wall_time_s'] or 0.0:.1f} s wall)"]
+    stopped = summary.get("stopped")
+    if stopped:
+        lines.append(f"  stopped by the planner: {stopped}")
+    lines.extend(f"  event: {event}" for event in summary.get("events", ()) if event != f"planner: {stopped}")
     if summary["tasks"]:
         lines.append(f"  {'task':<24} {'kind':<5} {'last error':>11} {'tolerance':>10}")
         for task_id, t in summary["tasks"].items():
@@ -216,14 +262,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
     monitor = MissionMonitor(supervisor)
     print("stack up; running the delivery mission", file=info, flush=True)
     last_report = 0.0
+    events_seen = 0
 
     def finished() -> bool:
-        nonlocal last_report
+        nonlocal last_report, events_seen
+        for event in monitor.new_events(events_seen):
+            print(f"  {event}", file=info, flush=True)
+            events_seen += 1
         if time.monotonic() - last_report > 5.0 and monitor.progress is not None:
             last_report = time.monotonic()
             p = monitor.progress
             print(f"  task {p.l_o}/{p.n_tasks} ({p.task_id})", file=info, flush=True)
-        return monitor.done or stop.is_set()
+        return monitor.done or monitor.stopped is not None or stop.is_set()
 
     try:
         ok = supervisor.run_until(finished, timeout_s=args.timeout)

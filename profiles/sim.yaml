@@ -36,4 +36,6 @@ processes:
       realtime_priority: 20       # SCHED_FIFO control thread where allowed, else a warning
   planner:
     module: planner.node
-    settings: {mission: delivery}   # planner/missions/delivery.yaml
+    settings:
+      mission: delivery         # planner/missions/delivery.yaml
+      on_plant_restart: stop    # a plant restart (the world reset) stops the mission; resume: re-anchor, go on
