@@ -243,10 +243,12 @@ class PlannerLogic:
                           "(base at x=%.3f m, y=%.3f m)", self._current_task(), restart.source, base[0], base[1])
 
     def _current_task(self) -> str:
+        """The current task for people: "task 'to_a' (1/3)", "(done)" once the mission is."""
         window = self._window
-        if window is None or self._finished_at is not None:
-            return "the end of the mission"
-        return f"task {window.active[0].spec.name!r} ({window.head + 1}/{len(self.mission)})"
+        if window is None:
+            return "the start"
+        where = "done" if self._finished_at is not None else f"{window.head + 1}/{len(self.mission)}"
+        return f"task {window.active[0].spec.name!r} ({where})"
 
     def _progress(self, t: float) -> ProgressFields:
         window, n = self._window, len(self.mission)

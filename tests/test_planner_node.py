@@ -282,6 +282,25 @@ def test_an_epoch_first_seen_is_a_restart_only_if_it_began_after_the_mission_sta
     assert before.run(0.1).progress.restarts == 0 and before.ids() == ["to_a", "serve_a"]
 
 
+@pytest.mark.parametrize("policy", ["stop", "resume"])
+def test_a_plant_restart_after_the_mission_is_done_keeps_it_done(tmp_path: Path, policy: RestartPolicy) -> None:
+    planner = Planner(three_task_mission(tmp_path), policy)
+    planner.announce("e1", since_ns=planner.clock.wall_ns() - 10**9)
+    for pose, seconds in (((0.0, 0.0, 0.0), TICK_S), ((1.0, 0.0, 0.0), 1.0), ((0.1, 0.0, 0.0), 0.1)):
+        planner.pose = pose
+        done = planner.run(seconds).progress
+    assert (done.l_o, done.task_id) == (3, None)
+    planner.announce("e2")
+    planner.pose = (0.0, 0.0, 0.0)
+    out = planner.run(0.2)
+    assert (out.progress.l_o, out.progress.task_id, out.progress.restarts) == (3, None, 1)
+    PlanProgress(stamp_ns=0, seq=0, **vars(out.progress))  # a valid message
+    if policy == "stop":  # the controller stops holding the last task: it meant a world that is gone
+        assert planner.ids() == [] and "mission stopped at task 'home' (done)" in str(out.progress.stopped)
+    else:  # the last task is held again, anchored at the new state
+        assert planner.ids() == ["home"] and out.progress.stopped is None
+
+
 def test_the_restart_setting_is_a_choice_and_stop_is_the_default() -> None:
     assert PlannerNodeConfig(session=peer_config()).on_plant_restart == "stop"
     assert PlannerNodeConfig(session=peer_config(), on_plant_restart="resume").on_plant_restart == "resume"
