@@ -5,10 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+from drivers.logic import MAX_COMMAND_AGE_S
 from htmpc_stack.node import NodeConfig
 from htmpc_stack.registry import BackendRegistry
 from mm_description.errors import ConfigError
-from mm_description.validate import boolean, number
+from mm_description.validate import boolean, number, positive
 
 LOCKSTEP_BACKEND = "sim"
 """The only backend that can run in lockstep: simulated time exists only in the simulated plant."""
@@ -26,6 +27,9 @@ class DriverConfig(NodeConfig):
     the driver then forwards each command and each reading as it arrives, limits by the time between
     command stamps, and applies no wall-clock watchdog (simulated time stands still between steps; the
     plant holds zero after its own ``command_timeout_s`` of plant time). Only the ``sim`` backend.
+    max_command_age_s: a command stamped more than this before or after the driver's clock is not executed
+    [s] (the watchdog then ramps to zero as for a missing command); the clock is the stack clock (wall time)
+    in real time and the newest plant stamp the driver has seen in lockstep.
     """
 
     BACKENDS: ClassVar[BackendRegistry]
@@ -33,12 +37,14 @@ class DriverConfig(NodeConfig):
     backend: str
     watchdog_s: float = 0.2
     lockstep: bool = False
+    max_command_age_s: float = MAX_COMMAND_AGE_S
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.BACKENDS.check(self.backend)
         number("watchdog_s", self.watchdog_s, lo=1.0 / self.rate_hz, unit="s")  # at least one period
         boolean("lockstep", self.lockstep)
+        positive("max_command_age_s", self.max_command_age_s, unit="s")
         if self.lockstep and self.backend != LOCKSTEP_BACKEND:
             raise ConfigError(
                 f"lockstep: only the {LOCKSTEP_BACKEND!r} backend runs on simulated time, not {self.backend!r}"

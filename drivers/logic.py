@@ -10,13 +10,20 @@ between its stamp and the previous command's, sent with the command's own stamps
 (:meth:`DriverLogic.reading`): published if the stamp decimator picks them (lockstep: every one); a
 backend silent for ``BACKEND_SILENT_S`` is reported. Shutdown: :meth:`DriverLogic.stop_ramp` (real time)
 or :meth:`DriverLogic.zero_once` (lockstep).
+
+Command stamps (:class:`drivers.stamp_check.StampCheck`): a command stamped more than ``max_command_age_s``
+before or after the driver's clock is never executed (counted, logged sparingly); in real time the tick
+then decelerates as for a missing command. The clock is the stack clock (wall time) in real time; in
+lockstep, where stamps are simulated time, the newest plant stamp the driver has seen (no check before the
+first reading). Position limits (:class:`drivers.position_guard.PositionGuard`, for a driver given
+``position_bounds``): the command is clipped so that no axis is driven beyond its bound, before the limiter.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
@@ -26,6 +33,8 @@ from numpy.typing import NDArray
 from drivers.decimator import StampDecimator
 from drivers.errors import DriverError
 from drivers.limiter import VelocityLimiter
+from drivers.position_guard import PositionBounds, PositionGuard
+from drivers.stamp_check import StampCheck
 from drivers.watchdog import CommandWatchdog
 from htmpc_stack.messages import Message
 from htmpc_stack.runtime import Input
@@ -41,6 +50,8 @@ BACKEND_SILENT_S = 1.0
 MAX_TICK_GAP_PERIODS = 2.0
 """The limiter's time step (measured since the previous send; in lockstep, between command stamps) is capped
 at this many periods."""
+MAX_COMMAND_AGE_S = 0.5
+"""Default bound on a command's stamp, before or after the driver's clock [s]."""
 
 
 @dataclass(frozen=True)
@@ -64,16 +75,22 @@ class DriverLogic(Generic[C]):
 
     ``command_velocity`` turns a (valid) command into the velocity vector it asks for; ``start_s`` [s,
     monotonic] is when the driver started (its first send and its silence watch count from it).
+    ``max_command_age_s`` [s] bounds a command's stamp both ways; ``position_bounds`` (optional) are the
+    axes' position limits, enforced with the positions of the readings.
     """
 
     def __init__(self, limits: AxisLimits, *, rate_hz: float, watchdog_s: float, what: str,
                  command_velocity: Callable[[C], NDArray[np.float64]], backend: str, start_s: float,
+                 max_command_age_s: float = MAX_COMMAND_AGE_S, position_bounds: PositionBounds | None = None,
                  log: logging.Logger | None = None) -> None:
         self.limiter = VelocityLimiter(limits)
         self.watchdog = CommandWatchdog(watchdog_s, what=what)
+        self._log = log or logging.getLogger(__name__)
+        self.stamps = StampCheck(max_command_age_s, what, self._log)
+        self.positions = (None if position_bounds is None
+                          else PositionGuard(position_bounds, limits.max_acceleration, self._log))
         self.period_s = 1.0 / rate_hz
         self._command_velocity = command_velocity
-        self._log = log or logging.getLogger(__name__)
         self._last_send_s = start_s
         self._forwarded: C | None = None  # lockstep: the command forwarded last
         self._decimator = StampDecimator(round(NS_PER_S / rate_hz))
@@ -81,14 +98,17 @@ class DriverLogic(Generic[C]):
         self._watch = SourceWatch(f"the {backend} backend", BACKEND_SILENT_S, start_s, self._log)
 
     # Commands. -------------------------------------------------------------------------------------
-    def tick(self, command: Input[C], now_s: float) -> Send:
-        """Real time, each tick at ``now_s`` [s]: the fresh command limited over the time since the previous
-        send, or a deceleration."""
+    def tick(self, command: Input[C], now_s: float, now_ns: int | None = None) -> Send:
+        """Real time, each tick at ``now_s`` [s, monotonic]: the fresh command limited over the time since the
+        previous send, or a deceleration. ``now_ns`` [ns, stack clock]: a command stamped more than
+        ``max_command_age_s`` from it is not executed (None: no stamp check)."""
         dt_s = min(now_s - self._last_send_s, MAX_TICK_GAP_PERIODS * self.period_s)
         self._last_send_s = now_s
-        if command.message is not None and self.watchdog.fresh(command.age_s):
-            velocity = self.limiter.limit(self._command_velocity(command.message), dt_s)
-            return Send(velocity, source_stamp_ns=source_stamp_ns(command.message))
+        message = command.message
+        if (message is not None and self.watchdog.fresh(command.age_s)
+                and (now_ns is None or self.stamps.accepts(message.stamp_ns, message.seq, now_ns, "the stack clock"))):
+            velocity = self.limiter.limit(self._guarded(self._command_velocity(message)), dt_s)
+            return Send(velocity, source_stamp_ns=source_stamp_ns(message))
         return Send(self.limiter.decelerate(dt_s))
 
     def forward(self, command: C) -> Send | None:
@@ -96,10 +116,14 @@ class DriverLogic(Generic[C]):
         command already forwarded or one the limiter rejects (logged)."""
         if command is self._forwarded:
             return None
+        if self._last_stamp_ns and not self.stamps.accepts(command.stamp_ns, command.seq, self._last_stamp_ns,
+                                                           "the newest plant state"):
+            return None
         dt_s = self._stamp_step_s(command.stamp_ns)
         try:
             # No simulated time between the two stamps: the output cannot change.
-            velocity = self.limiter.limit(self._command_velocity(command), dt_s) if dt_s > 0.0 else self.limiter.output
+            velocity = (self.limiter.limit(self._guarded(self._command_velocity(command)), dt_s) if dt_s > 0.0
+                        else self.limiter.output)
         except DriverError as error:
             self._log.warning("command %d not forwarded: %s", command.seq, error)
             return None
@@ -132,10 +156,14 @@ class DriverLogic(Generic[C]):
         return Send(np.zeros(self.limiter.limits.size), stamp_ns=stamp_ns)
 
     # Readings. -------------------------------------------------------------------------------------
-    def reading(self, stamp_ns: int, now_s: float, *, every: bool = False) -> bool:
+    def reading(self, stamp_ns: int, now_s: float, *, every: bool = False,
+                positions: Sequence[float] | None = None) -> bool:
         """A reading stamped ``stamp_ns`` [ns] arrived at ``now_s`` [s]: True to publish it (``every``: each one,
-        as in lockstep; else if the stamp decimator picks it)."""
+        as in lockstep; else if the stamp decimator picks it). ``positions``: the axes' measured positions, for
+        the position limits."""
         self._last_stamp_ns = stamp_ns
+        if positions is not None and self.positions is not None:
+            self.positions.observe(positions)
         self._watch.arrived(now_s, "reading")
         return every or self._decimator.pick(stamp_ns)
 
@@ -155,6 +183,18 @@ class DriverLogic(Generic[C]):
     def degraded(self) -> bool:
         """Degraded while the backend is silent."""
         return self._watch.silent
+
+    @property
+    def rejected_commands(self) -> int:
+        """Commands not executed because of their stamps (too old, or ahead of the driver's clock)."""
+        return self.stamps.rejected
+
+    def _guarded(self, velocity: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``velocity`` with the motion beyond the position bounds removed (no bounds: unchanged)."""
+        vec = np.asarray(velocity, dtype=np.float64)
+        if self.positions is None or vec.shape != (self.limiter.limits.size,):
+            return velocity  # a malformed one is the limiter's to refuse
+        return self.positions.clip(vec)
 
     def _stamp_step_s(self, stamp_ns: int) -> float:
         """Lockstep limiter step [s]: simulated time since the previous forwarded command (first: one period),

@@ -21,8 +21,11 @@ it). The wall-clock watchdog does not apply: simulated time only advances when t
 plant, and the plant holds zero after its own ``command_timeout_s`` of plant time. On shutdown the
 driver commands zero once, with no ramp: time does not advance.
 
-Malformed commands never get here: the bus layer rejects and counts them on decoding. Readings that
-fail validation (implausible values) are counted and not published.
+Malformed commands never get here: the bus layer rejects and counts them on decoding. Commands stamped
+more than ``max_command_age_s`` from the driver's clock (real time: the stack clock; lockstep: the newest
+plant stamp) are not executed (:class:`drivers.stamp_check.StampCheck`). A driver given ``position_bounds``
+holds back motion beyond them, using the positions of its readings (:meth:`VelocityDriver.reading_positions`).
+Readings that fail validation (implausible values) are counted and not published.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from __future__ import annotations
 import threading
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Generic, TypeVar
 
 import numpy as np
@@ -40,6 +43,7 @@ from drivers.backend import StampedReading, VelocityBackend
 from drivers.config import DriverConfig
 from drivers.limiter import VelocityLimiter
 from drivers.logic import BACKEND_SILENT_S, MAX_TICK_GAP_PERIODS, DriverLogic, Send
+from drivers.position_guard import PositionBounds
 from drivers.watchdog import CommandWatchdog
 from htmpc_stack.messages import Message, MessageError
 from htmpc_stack.node import Node
@@ -70,7 +74,7 @@ class _RealTimeCommands:
     def tick(self, now_s: float) -> None:
         d = self._driver
         with d._command_lock:
-            d._send(d.logic.tick(d.commands.snapshot(), now_s))
+            d._send(d.logic.tick(d.commands.snapshot(), now_s, d.now_ns()))
 
     def shutdown(self) -> None:
         """Decelerate within the limits, one send per nominal period, then command zero."""
@@ -147,6 +151,7 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         config: DriverConfig,
         *,
         limits: AxisLimits,
+        position_bounds: PositionBounds | None = None,
         command_key: str,
         command_type: type[C],
         make_backend: Callable[[Node], VelocityBackend[R]],
@@ -155,7 +160,8 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         self.logic: DriverLogic[C] = DriverLogic(
             limits, rate_hz=config.rate_hz, watchdog_s=config.watchdog_s,
             what=f"{command_type.__name__} on {command_key}", command_velocity=self.command_velocity,
-            backend=config.backend, start_s=time.monotonic(), log=self.log)
+            backend=config.backend, start_s=time.monotonic(), max_command_age_s=config.max_command_age_s,
+            position_bounds=position_bounds, log=self.log)
         self._started = False  # loop thread only: the first tick has enabled forwarding on arrival
         # The command path (limiter, backend.send): the loop thread, and in lockstep the command hook.
         self._command_lock = threading.Lock()
@@ -189,6 +195,10 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
     @abstractmethod
     def command_velocity(self, command: C) -> NDArray[np.float64]:
         """The velocity vector a (valid) command asks for, in the backend's axis order and units."""
+
+    def reading_positions(self, reading: R) -> Sequence[float] | None:
+        """The axes' measured positions in ``reading``, for the position limits (default: none measured)."""
+        return None
 
     @abstractmethod
     def publish_reading(self, reading: R) -> None:
@@ -245,7 +255,8 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
             with self._reading_lock:
                 if not self._publishing:
                     return
-                if self.logic.reading(reading.stamp_ns, time.monotonic(), every=self._commands_path.every_reading):
+                if self.logic.reading(reading.stamp_ns, time.monotonic(), every=self._commands_path.every_reading,
+                                      positions=self.reading_positions(reading)):
                     self._publish(reading)
         except Exception:  # the backend's thread lives on; the reading is not published
             self.log.exception("reading stamped %d not published", reading.stamp_ns)
@@ -257,7 +268,7 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
             if reading is None:
                 self.logic.check_silence(now_s)
                 return
-            self.logic.reading(reading.stamp_ns, now_s, every=True)
+            self.logic.reading(reading.stamp_ns, now_s, every=True, positions=self.reading_positions(reading))
             self._publish(reading)
 
     def _publish(self, reading: R) -> None:

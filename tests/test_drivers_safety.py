@@ -14,7 +14,7 @@ from drivers.logic import DriverLogic
 from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.limits import RIDGEBACK_LIMITS
 from drivers.ur10.config import UR10Config
-from drivers.ur10.limits import UR10_LIMITS
+from drivers.ur10.limits import UR10_LIMITS, UR10_POSITION_BOUNDS
 from drivers.watchdog import CommandWatchdog
 from htmpc.params import ARM, BASE, RobotLimits
 from htmpc_stack.messages import ArmJointVelocityCommand
@@ -277,3 +277,123 @@ def test_logic_picks_readings_by_their_stamps_and_reports_a_silent_backend() -> 
     assert not logic.degraded()
     logic.reading_rejected(ValueError("implausible"))
     assert logic.rejected_readings == 1
+
+
+# --- command stamps (issue item 7) and joint position limits (item 8), on given times ----------------------
+NOW_NS = 1_700_000_000 * 1_000_000_000  # the stack clock of these tests [ns]
+STAMP_1970_NS = 1_000_000_000  # 1 s after the epoch [ns]
+STAMP_2255_NS = (2255 - 1970) * 31_557_600 * 1_000_000_000  # [ns]
+
+
+def test_logic_refuses_commands_stamped_far_from_the_stack_clock_and_ramps_to_zero(caplog) -> None:
+    logic = arm_logic()
+    period, a_max = 1.0 / 125.0, UR10_LIMITS.max_acceleration[0]
+    assert logic.stamps.max_age_ns == 500 * MS  # the default bound, each way
+    t = 0.0
+    for stamp in (STAMP_1970_NS, STAMP_2255_NS, NOW_NS - 501 * MS, NOW_NS + 501 * MS):
+        for _ in range(3):  # the same command at three ticks: refused each time, counted once
+            t += period
+            sent = logic.tick(Input(arm_command(1.0, stamp), age_s=0.0, received=1), now_s=t, now_ns=NOW_NS)
+            assert not np.any(sent.velocity) and sent.source_stamp_ns == 0
+    assert logic.rejected_commands == 4
+    assert "stamped" in caplog.text and "not executed" in caplog.text
+    # Within the bound both ways: executed.
+    for stamp in (NOW_NS - 400 * MS, NOW_NS + 400 * MS):
+        t += period
+        sent = logic.tick(Input(arm_command(1.0, stamp), age_s=0.0, received=1), now_s=t, now_ns=NOW_NS)
+        assert sent.velocity[0] > 0.0
+    # A bad stamp while moving: decelerated within the limits, as for a missing command.
+    moving = sent.velocity[0]
+    t += period
+    sent = logic.tick(Input(arm_command(1.0, STAMP_2255_NS), age_s=0.0, received=1), now_s=t, now_ns=NOW_NS)
+    assert sent.velocity[0] == pytest.approx(moving - a_max * period)
+    assert logic.rejected_commands == 5
+
+
+def test_logic_lockstep_refuses_commands_stamped_far_from_the_newest_plant_state() -> None:
+    logic = arm_logic()
+    start = 5_000 * MS
+    assert logic.forward(arm_command(0.5, STAMP_2255_NS)) is not None  # no plant state seen yet: nothing to compare
+    logic = arm_logic()
+    logic.reading(start, now_s=0.0, every=True)
+    assert logic.forward(arm_command(0.5, STAMP_2255_NS)) is None
+    assert logic.forward(arm_command(0.5, start - 600 * MS)) is None
+    assert logic.rejected_commands == 2
+    sent = logic.forward(arm_command(0.5, start + 10 * MS))  # the next instant: forwarded
+    assert sent is not None and sent.stamp_ns == start + 10 * MS and sent.velocity[0] > 0.0
+
+
+def test_the_command_stamp_bound_is_a_driver_setting() -> None:
+    assert UR10Config(name="ur10", backend="sim").max_command_age_s == 0.5
+    assert RidgebackConfig(name="ridgeback", backend="sim", max_command_age_s=2.0).max_command_age_s == 2.0
+    for bad in (0.0, -1.0, math.inf, "0.5", True):
+        with pytest.raises(ConfigError, match="max_command_age_s"):
+            UR10Config(name="ur10", backend="sim", max_command_age_s=bad)  # type: ignore[arg-type]
+
+
+def guarded_arm_logic() -> DriverLogic[ArmJointVelocityCommand]:
+    return DriverLogic(UR10_LIMITS, rate_hz=125.0, watchdog_s=0.2, what="arm commands",
+                       command_velocity=lambda c: np.asarray(c.qd), backend="sim", start_s=0.0,
+                       position_bounds=UR10_POSITION_BOUNDS)
+
+
+def test_the_driver_position_bounds_are_the_controllers_planning_box() -> None:
+    limits = RobotLimits()
+    assert UR10_POSITION_BOUNDS.lower == tuple(limits.q_lower[ARM]) and UR10_POSITION_BOUNDS.upper == tuple(
+        limits.q_upper[ARM])
+    assert UR10_POSITION_BOUNDS.lower[0] == 0.0  # the shoulder pan plans in [0, pi]
+
+
+def test_logic_brakes_a_joint_driven_toward_its_bound_within_the_acceleration_bound() -> None:
+    """A constant command toward the shoulder pan's lower bound (0 rad): the joint stops before it; every step
+    of the output stays within the acceleration bound; the other joints keep their command."""
+    logic = guarded_arm_logic()
+    period, a_max = 1.0 / 125.0, np.asarray(UR10_LIMITS.max_acceleration)
+    q = np.array([0.8, -0.8, 1.5, -0.8, 1.5, 1.3])
+    previous = np.zeros(6)
+    command = ArmJointVelocityCommand(stamp_ns=0, seq=0, qd=(-2.0, 0.3, 0.0, 0.0, 0.0, 0.0), source_stamp_ns=0)
+    lowest = q[0]
+    for k in range(1, 400):
+        logic.reading(k, now_s=k * period, every=True, positions=q)  # the reading: one period old at the tick
+        sent = logic.tick(Input(command, age_s=0.0, received=1), now_s=k * period)
+        assert np.all(np.abs(sent.velocity - previous) <= a_max * period * (1 + 1e-9))
+        q = q + sent.velocity * period
+        previous = sent.velocity
+        lowest = min(lowest, q[0])
+    assert -0.01 < lowest and abs(q[0]) < 0.01 and abs(previous[0]) < 1e-6  # stopped at the bound
+    assert previous[1] == pytest.approx(0.3)  # joint 2 was far from its bounds: it moves as commanded
+    assert logic.positions is not None and logic.positions.clips >= 1
+
+
+def test_logic_stops_motion_further_out_and_allows_motion_back_in() -> None:
+    logic = guarded_arm_logic()
+    period, a_max = 1.0 / 125.0, UR10_LIMITS.max_acceleration[0]
+    outside = (-0.3, -0.8, 1.5, -0.8, 1.5, 1.3)  # the shoulder pan 0.3 rad below its bound
+    logic.reading(1, now_s=0.0, every=True, positions=outside)
+    sent = logic.tick(Input(arm_command(-1.0), age_s=0.0, received=1), now_s=period)
+    assert not np.any(sent.velocity)  # further out: nothing
+    sent = logic.tick(Input(arm_command(1.0), age_s=0.0, received=1), now_s=2 * period)
+    assert sent.velocity[0] == pytest.approx(a_max * period)  # back in: as commanded, within the limits
+    # Already moving outward when the joint is found beyond the bound: decelerated, not stopped in one step.
+    logic = guarded_arm_logic()
+    logic.reading(1, now_s=0.0, every=True, positions=(1.5, -0.8, 1.5, -0.8, 1.5, 1.3))
+    for k in range(1, 200):
+        sent = logic.tick(Input(arm_command(-1.0), age_s=0.0, received=1), now_s=k * period)
+    assert sent.velocity[0] == pytest.approx(-1.0)
+    logic.reading(2, now_s=0.0, every=True, positions=outside)
+    sent = logic.tick(Input(arm_command(-1.0), age_s=0.0, received=1), now_s=200 * period)
+    assert sent.velocity[0] == pytest.approx(-1.0 + a_max * period)
+    # In lockstep the same.
+    logic = guarded_arm_logic()
+    logic.reading(5_000 * MS, now_s=0.0, every=True, positions=outside)
+    out = logic.forward(arm_command(-1.0, 5_000 * MS))
+    assert out is not None and not np.any(out.velocity)
+
+
+def test_logic_without_positions_or_bounds_clips_nothing() -> None:
+    logic = guarded_arm_logic()  # no reading yet: nothing known, nothing clipped
+    assert logic.tick(Input(arm_command(1.0), age_s=0.0, received=1), now_s=0.008).velocity[0] > 0.0
+    plain = arm_logic()
+    plain.reading(1, now_s=0.0, every=True, positions=(-5.0,) * 6)  # no bounds: positions ignored
+    assert plain.positions is None
+    assert plain.tick(Input(arm_command(-1.0), age_s=0.0, received=1), now_s=0.008).velocity[0] < 0.0

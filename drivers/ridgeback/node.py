@@ -20,6 +20,8 @@ class RidgebackDriver(VelocityDriver[BaseTwistCommand, BaseReading]):
     """Executes ``cmd/base/twist`` (base frame) within the Ridgeback limits; publishes ``state/base/odom``.
 
     The odometry carries the twist only (its pose fields are null): the base pose comes from motion capture.
+    No position limits here: the base's bounds (x, y, yaw) are the controller's world-frame workspace, and the
+    driver knows neither the pose nor the world frame (mocap does), only the body-frame twist.
     """
 
     def __init__(self, config: RidgebackConfig) -> None:
