@@ -30,12 +30,15 @@ from htmpc.sqp import LevelResult, LevelSolver, LexBound, Timings
 from htmpc.stmpc import LevelProblem, SymbolicModel, constants_vector, horizon_sqrt_weights
 from htmpc.tasks import TASK_TYPES, TrackingTask, task_type
 from htmpc.validation import as_finite_array
+from mm_description.limits import PLAUSIBLE_ANGLE_RAD, PLAUSIBLE_COORDINATE_M
 from mm_description.task_kinds import BASE, BASE_POSE, EE
 
 log = logging.getLogger(__name__)
 
-POSITION_SLACK = 0.5
-"""Measured positions may exceed the position bounds by this much [m | rad] before being rejected."""
+PLAUSIBLE_Q = np.array([PLAUSIBLE_COORDINATE_M, PLAUSIBLE_COORDINATE_M, *([PLAUSIBLE_ANGLE_RAD] * (NQ - 2))])
+"""|q| of a measured state the controller plans from [m, m, rad...]: the message plausibility bounds. A
+finite state outside the position bounds but within these is planned from: the relaxed barriers are
+defined there (their quadratic branch), so the plan leads back into the bounds; beyond them it is garbage."""
 
 WARM_UP_OFFSETS: dict[str, tuple[float, ...]] = {EE.name: (0.05, 0.0, 0.05), BASE.name: (0.1, 0.0),
                                                  BASE_POSE.name: (0.1, 0.0, 0.0)}
@@ -94,7 +97,8 @@ class HTMPC:
         codegen: compile the CasADi functions to C (cached) or interpret them.
 
     ``step(t, x, tasks)`` solves one control step for the measured state ``x`` = [q, v] (18) and the
-    task window ``tasks`` (highest priority first) and returns the plan and a status.
+    task window ``tasks`` (highest priority first) and returns the plan and a status. A state outside the
+    position bounds (within :data:`PLAUSIBLE_Q`) is planned from: the soft bounds lead the plan back in.
     """
 
     KINDS = TASK_TYPES
@@ -175,9 +179,14 @@ class HTMPC:
         x = as_finite_array(x, (NX,), "measured state x")
         lim = self.config.limits
         q = x[:NQ]
-        if np.any(q < lim.q_lower - POSITION_SLACK) or np.any(q > lim.q_upper + POSITION_SLACK):
-            bad = np.flatnonzero((q < lim.q_lower - POSITION_SLACK) | (q > lim.q_upper + POSITION_SLACK))
-            raise InputError(f"measured state: positions {bad.tolist()} are far outside the bounds: {q[bad]}")
+        if np.any(np.abs(q) > PLAUSIBLE_Q):
+            bad = np.flatnonzero(np.abs(q) > PLAUSIBLE_Q)
+            raise InputError(f"measured state: positions {bad.tolist()} are implausible: {q[bad]} "
+                             f"(|q| <= {PLAUSIBLE_Q[bad]})")
+        outside = np.flatnonzero((q < lim.q_lower) | (q > lim.q_upper))
+        if outside.size:
+            log.debug("HTMPC: positions %s outside the bounds %s..%s: planning back", outside.tolist(),
+                      lim.q_lower[outside], lim.q_upper[outside])
         if not tasks:
             raise InputError("the task window is empty; give at least one task")
         for task in tasks:

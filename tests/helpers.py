@@ -14,7 +14,7 @@ import zenoh
 
 from htmpc.params import Q_HOME
 from htmpc_stack.keys import Keys
-from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, decode
+from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, TaskWindow, decode
 from htmpc_stack.node import Node
 from htmpc_stack.zconfig import SessionConfig, peer_config
 
@@ -110,13 +110,14 @@ class Inbox:
 
 class ScriptedState:
     """Publishes the base pose, arm joints and odometry at 100 Hz until paused, and ``window`` (an encoded
-    TaskWindow) if set, as the planner does; set the fields to move."""
+    TaskWindow, sent as it is, or a TaskWindow, sent stamped now) if set, as the planner does; set the fields
+    to move."""
 
     def __init__(self, session: zenoh.Session) -> None:
         self.pose = (0.0, 0.0, 0.0)
         self.q = ARM_HOME
         self.twist = (0.0, 0.0, 0.0)
-        self.window: bytes | None = None
+        self.window: bytes | TaskWindow | None = None
         self.paused = threading.Event()
         self._session = session
         self._stop = threading.Event()
@@ -143,6 +144,9 @@ class ScriptedState:
                               ArmJointState(stamp_ns=stamp, seq=seq, q=self.q, qd=(0.0,) * 6).encode())
             self._session.put(KEYS.state_base_odom, BaseOdometry(stamp_ns=stamp, seq=seq, vx=vx, vy=vy, wz=wz,
                                                                  x=None, y=None, yaw=None).encode())
-            if self.window is not None and seq % 10 == 0:
-                self._session.put(KEYS.plan_tasks, self.window)
+            window = self.window
+            if window is not None and seq % 10 == 0:
+                if isinstance(window, TaskWindow):  # as the planner publishes it: stamped now
+                    window = TaskWindow(stamp_ns=stamp, seq=seq, l_o=window.l_o, tasks=window.tasks).encode()
+                self._session.put(KEYS.plan_tasks, window)
             seq += 1

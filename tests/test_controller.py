@@ -128,6 +128,39 @@ def test_nan_state_is_rejected(htmpc_default):
         htmpc_default.step(0.0, x[:10], [task])
 
 
+def test_implausible_positions_are_rejected(htmpc_default):
+    x = np.concatenate([Q_HOME, np.zeros(NQ)])
+    task = EEPositionTask(ConstantReference(EE_HOME))
+    for index, value in ((0, 150.0), (4, 20.0)):  # beyond the message bounds: 100 m, 4 pi rad
+        bad = x.copy()
+        bad[index] = value
+        with pytest.raises(InputError, match="implausible"):
+            htmpc_default.step(0.0, bad, [task])
+
+
+def test_a_joint_past_its_bound_is_planned_back_inside():
+    """Item 8: a state with the shoulder pan 0.3 rad below its bound (0 rad) and the wrist 0.2 rad above pi
+    is planned from (the relaxed barriers are defined there); following the plans brings both back inside
+    within a few control steps, and every step is a fresh solve (no fallback)."""
+    controller = HTMPC()
+    limits = controller.config.limits
+    q = Q_HOME.copy()
+    q[3], q[8] = -0.3, np.pi + 0.2
+    x = np.concatenate([q, np.zeros(NQ)])
+    task = EEPositionTask(ConstantReference(controller.robot.ee_position(Q_HOME)))
+    t, inside_at = 0.0, None
+    for k in range(10):
+        result = controller.step(t, x, [task])
+        assert result.status.fallback is None, result.status.message
+        if k == 1:  # the plan moves them toward the range
+            v = result.plan.velocity_command(t + 0.05, limits)
+            assert v[3] > 0.0 and v[8] < 0.0, v
+        x, t = result.plan.states[1].copy(), t + controller.config.dt  # the robot follows the plan
+        if inside_at is None and limits.q_lower[3] <= x[3] and x[8] <= limits.q_upper[8]:
+            inside_at = k
+    assert inside_at is not None and inside_at <= 8, x[:NQ]
+
+
 def test_wrong_reference_is_rejected(htmpc_default):
     with pytest.raises(ConfigError, match="dim"):
         EEPositionTask(ConstantReference([1.0, 2.0]))

@@ -93,12 +93,19 @@ class Script:
     def resume(self) -> None:
         self.paused_at, self._frozen = None, None
 
+    def current_window(self) -> TaskWindow | None:
+        """The window as the planner publishes it: stamped now (its content is what the test set)."""
+        if self.window is None or self.window.stamp_ns != 0:
+            return self.window
+        return TaskWindow(stamp_ns=self.clock.wall_ns(), seq=self.window.seq, l_o=self.window.l_o,
+                          tasks=self.window.tasks)
+
     def inputs(self) -> ControlInputs:
         if self._frozen is not None and self.paused_at is not None:
             age = self.clock.monotonic_s() - self.paused_at
             f = self._frozen
             return ControlInputs(Input(f.pose.message, age, self._count), Input(f.arm.message, age, self._count),
-                                 Input(f.odom.message, age, self._count), self.window)
+                                 Input(f.odom.message, age, self._count), self.current_window())
         self._count += 1
         stamp, seq = self.clock.wall_ns(), self._count
         x, y, yaw = self.pose
@@ -107,7 +114,7 @@ class Script:
             Input(BasePose(stamp_ns=stamp, seq=seq, x=x, y=y, yaw=yaw), 0.0, seq),
             Input(ArmJointState(stamp_ns=stamp, seq=seq, q=self.q, qd=(0.0,) * 6), 0.0, seq),
             Input(BaseOdometry(stamp_ns=stamp, seq=seq, vx=vx, vy=vy, wz=wz, x=None, y=None, yaw=None), 0.0, seq),
-            self.window)
+            self.current_window())
 
 
 class Run:
@@ -322,17 +329,68 @@ def test_unusable_windows_and_states_are_rejected_and_counted(controller: HTMPC)
     assert logic.rejected_inputs == 1
     assert "rejected task window" in (run.last_status.last_fallback or "")
     assert run.last_status.window_ids == ("ee_up", "base_x")
-    # A state outside the controller's bounds: a base 50 m away.
-    run.script.pose = (50.0, 0.0, 0.0)
-    outside_ns = run.clock.wall_ns()
-    run.for_s(0.3)
+    # A state the controller cannot plan from: a non-finite state never reaches it from a valid message, so
+    # the controller is made to refuse it here (an InputError from its step).
+    real_step = logic.controller.step
+
+    def refuse(*_args: object, **_kwargs: object) -> object:
+        raise InputError("measured state: positions [3] are implausible")
+
+    logic.controller.step = refuse  # type: ignore[method-assign]
+    try:
+        refused_ns = run.clock.wall_ns()
+        run.for_s(0.3)
+    finally:
+        logic.controller.step = real_step  # type: ignore[method-assign]
     assert logic.rejected_inputs >= 2 and "rejected input" in (run.last_status.last_fallback or "")
-    late = outside_ns + round(0.15 * 1e9)  # the plan of the step before expires within a control period
+    late = refused_ns + round(0.15 * 1e9)  # the plan of the step before expires within a control period
     assert run.since(late) and not any(moving(c) for c in run.since(late))
-    run.script.pose = (0.0, 0.0, 0.0)
     back_ns = run.clock.wall_ns()
     run.for_s(0.3)
     assert any(moving(c) for c in run.since(back_ns)) and run.last_status.window_ids == ("ee_up", "base_x")
+
+
+def test_a_window_stamped_far_from_the_clock_is_not_followed(controller: HTMPC) -> None:
+    run = make_run(controller)
+    logic = run.logic
+    run.script.window = task_window(ee_up_tasks(run.script.pose))
+    run.for_s(0.3)
+    assert run.last_status.window_ids == ("ee_up", "base_x")
+    other = ee_up_tasks(run.script.pose, lift_m=-0.1, base_x_m=-1.0)
+    renamed = tuple(Task(id=f"{t.id}_2", kind=t.kind, reference=t.reference, tolerance_m=t.tolerance_m,
+                         hold_s=t.hold_s) for t in other)
+    for stamp_ns in (1_000_000_000, (2255 - 1970) * 31_557_600 * 10**9, -10**9, 10**9):
+        if abs(stamp_ns) == 10**9:  # one second before or after the clock now
+            stamp_ns += run.clock.wall_ns()
+        run.script.window = task_window(renamed, l_o=1, stamp_ns=stamp_ns)
+        run.for_s(0.2)
+        assert run.last_status.window_ids == ("ee_up", "base_x")  # the previous window is kept
+        assert "stamped" in (run.last_status.last_fallback or "")
+    assert logic.rejected_inputs == 4  # each refused message counted once, not at every tick
+    run.script.window = task_window(renamed, l_o=1)  # the same content stamped now: followed
+    run.for_s(0.2)
+    assert run.last_status.window_ids == ("ee_up_2", "base_x_2")
+
+
+def test_a_joint_past_its_bound_is_planned_back_inside_and_the_node_recovers(controller: HTMPC) -> None:
+    """Item 8: the shoulder pan 0.3 rad below its bound (0 rad), as a driver fault could leave it: the node
+    does not refuse the state; its commands drive the joint back inside and it is not degraded."""
+    run = make_run(controller)
+    logic = run.logic
+    q = list(ARM_HOME)
+    q[0] = -0.3
+    run.script.q = tuple(q)
+    run.script.window = task_window(ee_up_tasks(run.script.pose))
+    run.for_s(0.1)
+    for _ in range(80):  # the arm follows its commands (a perfect servo), 0.8 s
+        run.for_s(TICK_S)
+        qd = run.commands[-1][1].qd
+        run.script.q = tuple(qi + TICK_S * vi for qi, vi in zip(run.script.q, qd, strict=True))
+    assert run.script.q[0] > 0.0, run.script.q  # back inside within a few control steps
+    assert logic.rejected_inputs == 0
+    logic.degraded()  # the status period of the excursion (a fallback there would show)
+    run.for_s(0.3)
+    assert not logic.degraded()
 
 
 def test_an_empty_window_brakes_and_a_missing_state_waits(controller: HTMPC) -> None:
@@ -398,7 +456,8 @@ def test_a_failing_control_thread_stops_the_node_at_zero(controller: HTMPC) -> N
     config = HTMPCNodeConfig(session=peer_config())
     logic = ControlLogic(controller, config.control_settings(), epoch_ns=clock.wall_ns())
     script = Script(clock)
-    script.window = task_window(ee_up_tasks(script.pose))
+    # The engine runs on the system clock: the window is stamped on it (the state on the fake clock: unchecked).
+    script.window = task_window(ee_up_tasks(script.pose), stamp_ns=time.time_ns())
     out = Recorder()
     lock = threading.Lock()
 
@@ -441,7 +500,7 @@ def test_the_node_on_the_bus_keeps_its_rates_drops_bad_payloads_and_stops_at_zer
     ]
     node = HTMPCNode(HTMPCNodeConfig(session=fast_peer(router), status_period_s=0.2), controller)
     with ScriptedState(observer) as state, running(node):
-        state.window = task_window(ee_up_tasks(state.pose)).encode()
+        state.window = task_window(ee_up_tasks(state.pose))
         wait_until(lambda: any(s.window_ids for s in statuses.messages()), "a solved step", timeout_s=20.0)
         start = time.monotonic()
         time.sleep(2.5)
@@ -476,7 +535,7 @@ def test_the_entry_point_runs_with_empty_settings_and_stops_at_zero(
         process = subprocess.Popen([sys.executable, "-m", "htmpc.node", "--profile", str(profile)], cwd=REPO)
         try:
             wait_until(lambda: twists.messages(), "commands from the process", timeout_s=60.0)
-            state.window = task_window(ee_up_tasks(state.pose)).encode()
+            state.window = task_window(ee_up_tasks(state.pose))
             wait_until(lambda: any(not is_zero(tw) for tw in twists.messages()), "a motion command")
             process.send_signal(signal.SIGTERM)
             assert process.wait(timeout=10.0) == 0

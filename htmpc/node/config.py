@@ -41,6 +41,8 @@ class HTMPCNodeConfig(NodeConfig):
             arm's and odometry's velocities. Positions are always measured; without a current plan the
             measured velocities are used.
         lockstep: drive the lockstep plant in simulated time (see :mod:`htmpc.node.lockstep_control`).
+        max_window_age_s: a new task window stamped more than this before or after the node's clock (wall
+            time; simulated time in lockstep) is not followed; the previous window is kept [s].
         lockstep_wait_s: lockstep: wall time to wait for the inputs of an instant before going on with
             the newest ones, with a warning (a peer that died) [s].
     """
@@ -57,11 +59,12 @@ class HTMPCNodeConfig(NodeConfig):
     velocity_state: str = "commanded"
     lockstep: bool = False
     lockstep_wait_s: float = 5.0
+    max_window_age_s: float = 0.5
 
     def __post_init__(self) -> None:
         super().__post_init__()
         positive("control_rate_hz", self.control_rate_hz, unit="Hz")
-        for name in ("state_timeout_s", "plan_timeout_s", "state_wait_s", "lockstep_wait_s"):
+        for name in ("state_timeout_s", "plan_timeout_s", "state_wait_s", "lockstep_wait_s", "max_window_age_s"):
             positive(name, getattr(self, name), unit="s")
         if self.realtime_priority is not None:
             integer("realtime_priority", self.realtime_priority, lo=1, hi=99)
@@ -98,7 +101,7 @@ class HTMPCNodeConfig(NodeConfig):
     def control_settings(self) -> ControlSettings:
         """What the node's logic needs of these settings."""
         return ControlSettings(state_timeout_s=self.state_timeout_s, plan_timeout_s=self.plan_timeout_s,
-                               velocity_state=self.velocity_state,
+                               velocity_state=self.velocity_state, max_window_age_s=self.max_window_age_s,
                                instants_per_control_step=self.instants_per_control_step)
 
     @property

@@ -71,7 +71,7 @@ class LockstepControl:
             self._log.info("lockstep: simulated time starts at t = %.3f s", instant_ns / NS_PER_S)
         self._instant_ns = instant_ns
         inputs = self._current()
-        x = self.logic.observe(inputs)
+        x = self.logic.observe(inputs, instant_ns)
         if self._instants % self.config.instants_per_control_step == 0:
             output = self.logic.control_step(inputs, instant_ns)
             if output.command is not None:

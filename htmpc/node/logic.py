@@ -9,9 +9,13 @@ loop goes on: :meth:`ControlLogic.begin_step` (read the plan and window), :meth:
 (only the controller), :meth:`ControlLogic.finish_step` (adopt the plan); :meth:`ControlLogic.control_step`
 does the three in line.
 
-Safety: missing or stale state (older than ``state_timeout_s``), a state the controller rejects and a
-plan older than ``plan_timeout_s`` command zero and report ``degraded``; no window or an empty one brakes
-to rest within the acceleration bounds. After :meth:`ControlLogic.close` only zero is commanded.
+Safety: missing or stale state (older than ``state_timeout_s``), a state the controller rejects (NaN,
+implausible) and a plan older than ``plan_timeout_s`` command zero and report ``degraded``; no window or an
+empty one brakes to rest within the acceleration bounds. A state outside the position bounds is planned
+from (the plan leads back in; logged once per excursion), so the node recovers once the state is usable.
+A new task window stamped more than ``max_window_age_s`` before or after the node's clock (simulated time in
+lockstep) is not followed: the previous window is kept. After :meth:`ControlLogic.close` only zero is
+commanded.
 """
 
 from __future__ import annotations
@@ -46,11 +50,13 @@ class ControlSettings:
 
     state_timeout_s: a state input older than this stops the robot [s]. plan_timeout_s: a plan older than
     this is no longer followed [s]. velocity_state: ``commanded`` or ``measured``, the velocities each plan
-    starts from. instants_per_control_step: command ticks per control step.
+    starts from. instants_per_control_step: command ticks per control step. max_window_age_s: a new task
+    window stamped more than this before or after the node's clock is not followed [s].
     """
 
     state_timeout_s: float = 0.2
     plan_timeout_s: float = 0.5
+    max_window_age_s: float = 0.5
     velocity_state: str = "commanded"
     instants_per_control_step: int = 10
 
@@ -137,6 +143,8 @@ class ControlLogic:
         self._reset = True
         self._window: tuple[int, tuple[Task, ...]] | None = None
         self._rejected_window: tuple[int, tuple[Task, ...]] | None = None
+        self._stamp_rejected: tuple[int, int] | None = None  # (stamp, seq) of the window refused last for its stamp
+        self._outside: tuple[int, ...] = ()  # joints of the newest state outside the position bounds
         self._tasks: list[TrackingTask] = []
         self._state_seen = False
         self._fallbacks = 0
@@ -179,13 +187,15 @@ class ControlLogic:
     # The command loop. ------------------------------------------------------------------------------
     def tick(self, inputs: ControlInputs, now: Now) -> VelocityCommand | None:
         """One command tick: the newest plan's command at ``now`` or zero; None once closing (send nothing)."""
-        x = self.observe(inputs)
+        x = self.observe(inputs, now.stamp_ns)
         return self.command(now.stamp_ns, x)
 
-    def observe(self, inputs: ControlInputs) -> np.ndarray | None:
-        """Measure the state (None, and a state fault, if an input is missing or stale) and adopt a new window."""
+    def observe(self, inputs: ControlInputs, now_ns: int | None = None) -> np.ndarray | None:
+        """Measure the state (None, and a state fault, if an input is missing or stale) and adopt a new window;
+        ``now_ns`` [ns, stack clock]: a new window stamped more than ``max_window_age_s`` from it is refused
+        (None: no stamp check)."""
         x = self._measure(inputs)
-        self._read_window(inputs.window)
+        self._read_window(inputs.window, now_ns)
         return x
 
     def command(self, now_ns: int, x: np.ndarray | None) -> VelocityCommand | None:
@@ -225,6 +235,7 @@ class ControlLogic:
                 self._fallback(self._faults.current or "no fresh state for the control step")
             return self._report(0.0, (), ())
         x, source_ns = snapshot
+        self._note_bounds(x)
         t = self.time_s(now_ns)
         if not tasks:
             cfg = self.controller.config
@@ -299,12 +310,24 @@ class ControlLogic:
         self._state_seen = True
         return state_vector(pose, arm, odom)
 
-    def _read_window(self, message: TaskWindow | None) -> None:
-        """Adopt a new task window; one the controller cannot use is rejected and the previous one kept."""
+    def _read_window(self, message: TaskWindow | None, now_ns: int | None = None) -> None:
+        """Adopt a new task window; one the controller cannot use, or stamped too far from ``now_ns``, is
+        rejected and the previous one kept."""
         if message is None:
             return
         content = (message.l_o, message.tasks)
         if content == self._window or content == self._rejected_window:
+            return
+        if now_ns is not None and abs(message.stamp_ns - now_ns) > self.config.max_window_age_s * 1e9:
+            if self._stamp_rejected != (message.stamp_ns, message.seq):  # each message counted once
+                self._stamp_rejected = (message.stamp_ns, message.seq)
+                self._rejected_inputs += 1
+                offset_s = (message.stamp_ns - now_ns) * 1e-9
+                self._fallback(f"rejected task window l_o={message.l_o}: stamped {abs(offset_s):.3f} s "
+                               f"{'before' if offset_s < 0 else 'after'} the clock (bound "
+                               f"{self.config.max_window_age_s} s); keeping the previous window")
+                if self._rejected_inputs & (self._rejected_inputs - 1) == 0:  # the 1st, 2nd, 4th, ...
+                    self._log.warning("%s (%d inputs rejected so far)", self._last_fallback, self._rejected_inputs)
             return
         try:
             tasks = tasks_from_window(message, self.epoch_ns, self._limits)
@@ -315,6 +338,17 @@ class ControlLogic:
             return
         self._window, self._tasks = content, tasks
         self._log.info("task window l_o=%d: %s", message.l_o, [task.id for task in message.tasks])
+
+    def _note_bounds(self, x: np.ndarray) -> None:
+        """Log once per excursion when the state leaves (and re-enters) the position bounds it is planned from."""
+        q = x[:NQ]
+        outside = tuple(np.flatnonzero((q < self._limits.q_lower) | (q > self._limits.q_upper)).tolist())
+        if outside and outside != self._outside:
+            self._log.warning("state outside the position bounds at joints %s (%s): planning back inside",
+                              list(outside), q[list(outside)])
+        elif self._outside and not outside:
+            self._log.info("state back inside the position bounds")
+        self._outside = outside
 
     def _commanded_velocity(self, t: float, measured: np.ndarray) -> np.ndarray:
         """The current plan's velocity command at ``t`` [s] (model frame), or ``measured`` without a current plan."""
