@@ -1,5 +1,12 @@
 """Base class of every stack process: session, liveliness, status, typed pub/sub; its runner drives the loop.
 
+Publishers: each :class:`Publisher` attaches its publisher id (the session id and a random suffix) to every
+sample as a Zenoh attachment; the wire format of the messages is unchanged. :class:`Latest` tracks the ids
+per key and reports a key fed by two publishers that alternate (a stray or hostile second publisher): a
+warning, at most one line per second per key, and the count in :attr:`Node.publisher_switches`, which makes
+the node's NodeStatus ``degraded`` while it grows. A publisher that replaces another (a restarted node)
+is not a second one: only a switch back to an id seen within ``PUBLISHER_FORGET_S`` counts.
+
 Threads: Zenoh runs subscription callbacks on its own threads. :class:`Latest` decodes and
 validates there (never raising) and hands the newest message to the loop thread under a lock;
 everything else, :meth:`Node.step`, the publishers and :meth:`Node.on_shutdown`, runs on the thread
@@ -10,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import math
+import secrets
 import signal
 import threading
 import time
@@ -31,6 +39,10 @@ MAX_RATE_HZ = 10_000.0
 """Fastest loop a node may request [Hz]."""
 REJECT_LOG_PERIOD_S = 1.0
 """At most one log line per subscription per this period about rejected payloads [s]."""
+PUBLISHER_FORGET_S = 2.0
+"""A publisher id not seen on a key for this long is forgotten (its node stopped or was restarted) [s]."""
+ANONYMOUS_PUBLISHER = "anonymous"
+"""The publisher id of a sample without one (a plain ``session.put``, a tool outside the stack)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -80,6 +92,10 @@ class Latest(Generic[M]):
         self._received = 0
         self._rejected = 0
         self._logged_at = -math.inf
+        self._seen: dict[str, dict[str, float]] = {}  # key -> publisher id -> last arrival [s, monotonic]
+        self._current: dict[str, str] = {}  # key -> publisher id of the newest message
+        self._switches = 0
+        self._switch_logged_at: dict[str, float] = {}
 
     def get(self) -> M | None:
         """The newest valid message, or None before the first."""
@@ -113,6 +129,20 @@ class Latest(Generic[M]):
         with self._lock:
             return self._rejected
 
+    @property
+    def publisher_switches(self) -> int:
+        """Valid messages that came from a publisher other than the previous message's on the same key while
+        that one is still publishing (two publishers alternating), since start."""
+        with self._lock:
+            return self._switches
+
+    def publishers(self, key: str | None = None) -> tuple[str, ...]:
+        """The publisher ids seen on ``key`` (default: this subscription's key) within PUBLISHER_FORGET_S."""
+        now = time.monotonic()
+        with self._lock:
+            seen = self._seen.get(self.key if key is None else key, {})
+            return tuple(pid for pid, at in seen.items() if now - at <= PUBLISHER_FORGET_S)
+
     def on_sample(self, sample: zenoh.Sample) -> None:
         """Zenoh callback: decode, validate and store the sample; count and log rejects; never raise."""
         if sample.kind != zenoh.SampleKind.PUT:
@@ -120,16 +150,41 @@ class Latest(Generic[M]):
         key = str(sample.key_expr)
         try:
             message = decode(sample.payload.to_bytes(), self.msg_type)
+            attachment = sample.attachment
+            publisher = ANONYMOUS_PUBLISHER if attachment is None else attachment.to_bytes().decode(errors="replace")
         except Exception as error:  # whatever fails, the payload is dropped and Zenoh's thread lives on
             self._reject(key, error)
             return
+        now = time.monotonic()
         with self._lock:
             self._latest = message
             self._by_key[key] = message
-            self._received_at = time.monotonic()
+            self._received_at = now
             self._received += 1
+            report = self._track_publisher(key, publisher, now)
+        if report is not None:
+            self._log.warning("%s", report)
         if self._on_message is not None:
             self._on_message(message)
+
+    def _track_publisher(self, key: str, publisher: str, now: float) -> str | None:
+        """Note the publisher of a message on ``key`` (lock held); a log line to write if it is a switch back
+        between two live publishers, at most one per REJECT_LOG_PERIOD_S per key."""
+        seen = self._seen.setdefault(key, {})
+        for pid in [pid for pid, at in seen.items() if now - at > PUBLISHER_FORGET_S]:
+            del seen[pid]
+        previous = self._current.get(key)
+        returning = publisher in seen
+        seen[publisher] = now
+        self._current[key] = publisher
+        if previous is None or previous == publisher or not returning:
+            return None  # the same publisher, the first one, or one that replaces the previous (a restart)
+        self._switches += 1
+        if now - self._switch_logged_at.get(key, -math.inf) < REJECT_LOG_PERIOD_S:
+            return None
+        self._switch_logged_at[key] = now
+        return (f"{len(seen)} publishers on {key} (ids {', '.join(sorted(seen))}): messages alternate between "
+                f"them ({self._switches} switches so far); a key of the stack has one publisher")
 
     def _reject(self, key: str, error: Exception) -> None:
         now = time.monotonic()
@@ -151,7 +206,8 @@ class Latest(Generic[M]):
 class Publisher(Generic[M]):
     """Publishes messages of one type on one key, stamping and numbering them.
 
-    Thread-safe: ``seq`` assignment and sending happen under a lock, so two threads may publish.
+    Thread-safe: ``seq`` assignment and sending happen under a lock, so two threads may publish. Each sample
+    carries :attr:`id` as its Zenoh attachment (see the module docstring).
     """
 
     def __init__(
@@ -169,6 +225,9 @@ class Publisher(Generic[M]):
         self._clock_ns = clock_ns
         self._seq = 0
         self._lock = threading.Lock()
+        self.id = f"{session.zid()}-{secrets.token_hex(4)}"
+        """This publisher's id: its session's Zenoh id and a random suffix, unique per publisher."""
+        self._attachment = self.id.encode()
         encoding = zenoh.Encoding.APPLICATION_JSON.with_schema(msg_type.__name__)
         congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
         self._publisher = session.declare_publisher(key, encoding=encoding, express=express,
@@ -184,7 +243,7 @@ class Publisher(Generic[M]):
         with self._lock:
             stamp = self._clock_ns() if stamp_ns is None else stamp_ns
             message = self.msg_type(stamp_ns=stamp, seq=self._seq, **fields)
-            self._publisher.put(message.encode())
+            self._publisher.put(message.encode(), attachment=self._attachment)
             self._seq += 1
         return message
 
@@ -236,8 +295,8 @@ class Node:
     def degraded(self) -> bool:
         """True reports the node ``degraded`` in the NodeStatus about to be published (e.g. stale inputs).
 
-        Called on the loop thread once per status period; deadline misses and dropped messages in the
-        period report ``degraded`` regardless.
+        Called on the loop thread once per status period; deadline misses, dropped messages and publisher
+        switches (a key with two publishers) in the period report ``degraded`` regardless.
         """
         return False
 
@@ -275,6 +334,11 @@ class Node:
     def dropped_messages(self) -> int:
         """Received payloads rejected by decoding or validation, since start."""
         return sum(inbox.rejected for inbox in self._inboxes)
+
+    @property
+    def publisher_switches(self) -> int:
+        """Messages, over all subscriptions, from a second live publisher of their key (see :class:`Latest`)."""
+        return sum(inbox.publisher_switches for inbox in self._inboxes)
 
     # Lifecycle.
     def run(self, *, handle_signals: bool = True) -> None:
@@ -359,8 +423,8 @@ class Node:
         if self._signalled is not None:
             self.log.info("%s received, stopping", self._signalled.name)
 
-    def _faults(self) -> tuple[int, int]:
-        return self.deadline_misses, self.dropped_messages
+    def _faults(self) -> tuple[int, int, int]:
+        return self.deadline_misses, self.dropped_messages, self.publisher_switches
 
     def _publish_status(self, state: NodeState, *, rate_hz: float) -> None:
         self._status.publish(

@@ -335,3 +335,83 @@ def test_a_frozen_node_loses_its_token_after_the_lease(router: str, observer: ze
         finally:
             process.kill()
             process.wait()
+
+
+# --- publisher ids (issue item 7: a key with two publishers is reported) -------------------------------------
+class _Bytes:
+    def __init__(self, data: bytes) -> None:
+        self._data = data
+
+    def to_bytes(self) -> bytes:
+        return self._data
+
+
+class _Sample:
+    """What :meth:`Latest.on_sample` reads of a Zenoh sample."""
+
+    kind = zenoh.SampleKind.PUT
+
+    def __init__(self, key: str, payload: bytes, publisher: str | None) -> None:
+        self.key_expr = key
+        self.payload = _Bytes(payload)
+        self.attachment = None if publisher is None else _Bytes(publisher.encode())
+
+
+def test_latest_reports_two_alternating_publishers_but_not_a_replaced_one(caplog, monkeypatch) -> None:
+    import logging
+
+    from htmpc_stack import node as node_module
+    from htmpc_stack.node import ANONYMOUS_PUBLISHER, PUBLISHER_FORGET_S, Latest
+
+    now = [100.0]
+    monkeypatch.setattr(node_module.time, "monotonic", lambda: now[0])
+    inbox = Latest(KEYS.plan_tasks, BasePose, logging.getLogger("test.latest"))
+    pose = BasePose(stamp_ns=1, seq=0, x=0.0, y=0.0, yaw=0.0).encode()
+
+    def arrive(publisher: str | None, dt_s: float = 0.05) -> None:
+        now[0] += dt_s
+        inbox.on_sample(_Sample(KEYS.plan_tasks, pose, publisher))  # type: ignore[arg-type]
+
+    for _ in range(5):
+        arrive("planner-1")
+    arrive("planner-2")  # a new id that takes over (a restarted planner): not a second publisher
+    arrive("planner-2")
+    assert inbox.publisher_switches == 0 and set(inbox.publishers()) == {"planner-1", "planner-2"}
+    now[0] += PUBLISHER_FORGET_S + 0.1  # planner-1 is gone for good
+    arrive("planner-2")
+    assert inbox.publishers() == ("planner-2",)
+    # A second publisher (a plain put, no id) interleaving with the planner: every switch back counts.
+    for _ in range(10):
+        arrive(None)
+        arrive("planner-2")
+    assert inbox.publisher_switches == 19  # the first anonymous sample is a takeover; each one after a switch
+    assert set(inbox.publishers()) == {ANONYMOUS_PUBLISHER, "planner-2"}
+    reports = [r for r in caplog.records if "publishers on" in r.getMessage()]
+    assert len(reports) == 1  # 1 s of switches: one line
+    assert KEYS.plan_tasks in reports[0].getMessage() and "planner-2" in reports[0].getMessage()
+    assert inbox.received == 28 and inbox.get() is not None  # the messages themselves are still delivered
+
+
+def test_each_publisher_attaches_its_id_and_a_node_counts_a_second_one(router: str, observer: zenoh.Session) -> None:
+    source = Node(node_config(router, "source"))
+    sink = Node(node_config(router, "sink"))
+    try:
+        first = source.publisher(KEYS.state_base_pose, BasePose)
+        second = source.publisher(KEYS.state_base_pose, BasePose)
+        assert first.id != second.id and first.id.startswith(str(source._session.zid()))
+        inbox = sink.subscribe(KEYS.state_base_pose, BasePose)
+        wait_until(lambda: inbox.received, "link", retry=lambda: first.publish(x=0.0, y=0.0, yaw=0.0))
+        for _ in range(5):
+            first.publish(x=0.0, y=0.0, yaw=0.0)
+            time.sleep(0.01)
+        assert sink.publisher_switches == 0 and inbox.publishers() == (first.id,)
+        for _ in range(5):
+            second.publish(x=1.0, y=0.0, yaw=0.0)
+            time.sleep(0.01)
+            first.publish(x=0.0, y=0.0, yaw=0.0)
+            time.sleep(0.01)
+        wait_until(lambda: sink.publisher_switches >= 5, "the switches to be counted")
+        assert set(inbox.publishers()) == {first.id, second.id}
+    finally:
+        sink.close()
+        source.close()
