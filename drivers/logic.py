@@ -113,7 +113,8 @@ class DriverLogic(Generic[C]):
 
     def forward(self, command: C) -> Send | None:
         """Lockstep: ``command`` limited over the stamp step since the previous one, with its stamps; None for a
-        command already forwarded or one the limiter rejects (logged)."""
+        command already forwarded, one stamped more than ``max_command_age_s`` from the newest plant state
+        (counted) or one the limiter rejects (logged)."""
         if command is self._forwarded:
             return None
         if self._last_stamp_ns and not self.stamps.accepts(command.stamp_ns, command.seq, self._last_stamp_ns,
