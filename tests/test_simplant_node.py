@@ -211,7 +211,7 @@ def test_settings_are_checked_with_the_valid_alternatives(tmp_path) -> None:  # 
         "robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[simplant]]\n"
         "processes:\n  simplant: {module: simplant.node, settings: {lockstep: true, viewr: true}}\n"
     )
-    with pytest.raises(ProfileError, match=r"unknown \['viewr'\]; valid: .*'viewer'"):
+    with pytest.raises(ProfileError, match=r"unknown settings \['viewr'\]; valid: .*'viewer'"):
         node_config(load_profile(profile), "simplant", SimplantConfig)
     assert math.isclose(SimplantConfig(name="simplant").steps_per_tick * 0.002 * 250.0, 1.0)
 
