@@ -15,7 +15,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("mm_description", "htmpc", "planner", "experiments", "drivers", "mocap_bridge", "simplant", "recordings",
-            "htmpc_stack")
+            "htmpc_stack", "protocols", "emulators")
 LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
 
 
@@ -56,6 +56,8 @@ def test_contracts_hold_on_the_source_tree(clean_tree: Path) -> None:
         ("htmpc_stack/keys.py", "import htmpc.controller", "The bus plumbing knows messages"),
         ("drivers/logic.py", "import htmpc_stack.node", "Node logic (inputs in, outputs out, time passed in)"),
         ("htmpc/node/logic.py", "import zenoh", "Node logic (inputs in, outputs out, time passed in)"),
+        ("protocols/rtde/protocol.py", "import htmpc_stack.keys", "Wire protocols are pure codecs"),
+        ("emulators/ur/__init__.py", "import drivers.ur10", "Hardware emulators stand in for the hardware"),
     ],
 )
 def test_a_forbidden_import_breaks_its_contract(tmp_path: Path, module: str, forbidden_import: str,

@@ -13,7 +13,7 @@ from mm_description.errors import ConfigError, InputError, StackError
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("mm_description", "htmpc", "htmpc_stack", "simplant", "planner", "drivers", "mocap_bridge", "recordings",
-            "experiments")
+            "experiments", "protocols", "emulators")
 
 KNOWN_DUPLICATES: dict[str, set[str]] = {}
 """Class names defined twice with different meanings (none: a new duplicate fails the test)."""
@@ -26,6 +26,7 @@ EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "drivers.errors.DriverError": (StackError, ValueError),
     "mocap_bridge.errors.MocapError": (StackError, ValueError),
     "simplant.errors.PlantError": (StackError, ValueError),
+    "protocols.rtde.errors.RTDEProtocolError": (InputError,),
 }
 """Where the stack's own errors sit, keeping the ValueError or RuntimeError their callers catch."""
 

@@ -1,0 +1,1 @@
+"""Emulators of the robot's hardware controllers, for tests and the bench (no driver, controller or planner)."""

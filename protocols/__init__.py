@@ -1,0 +1,5 @@
+"""Wire protocols spoken by real hardware, as pure codecs (no sockets, no threads, no project node).
+
+Both a driver backend and an emulator of the same hardware import them, so neither hardware face needs
+the other: ``protocols.rtde`` is Universal Robots' Real-Time Data Exchange.
+"""

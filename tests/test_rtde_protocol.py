@@ -1,0 +1,268 @@
+"""The RTDE codec (protocols.rtde) byte for byte against the public specification, both ways, and on bad input."""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import pytest
+
+from mm_description.errors import InputError
+from protocols.rtde import (
+    IN_USE,
+    INPUTS,
+    NOT_FOUND,
+    OUTPUTS,
+    ControllerVersion,
+    DataPackage,
+    FieldType,
+    GetControllerVersion,
+    MessageLevel,
+    PackageType,
+    PacketReader,
+    Pause,
+    PauseReply,
+    ProtocolVersionReply,
+    Recipe,
+    RequestProtocolVersion,
+    RTDEProtocolError,
+    Sender,
+    SetupInputs,
+    SetupInputsReply,
+    SetupOutputs,
+    SetupOutputsReply,
+    Start,
+    StartReply,
+    TextMessage,
+    decode,
+    encode,
+)
+from protocols.rtde.fields import EXTERNAL_REGISTERS
+
+C, R = Sender.CLIENT, Sender.CONTROLLER
+
+
+def header(size: int, letter: str) -> bytes:
+    return struct.pack(">HB", size, ord(letter))
+
+
+def roundtrip(packet: object, sender: Sender, expected: bytes, version: int = 2) -> None:
+    data = encode(packet, version)  # type: ignore[arg-type]
+    assert data == expected, data.hex()
+    assert decode(data, sender, version) == packet
+
+
+def test_package_type_codes_are_the_ascii_letters() -> None:
+    assert {t.name: t.value for t in PackageType} == {
+        "REQUEST_PROTOCOL_VERSION": 86, "GET_URCONTROL_VERSION": 118, "TEXT_MESSAGE": 77, "DATA_PACKAGE": 85,
+        "CONTROL_PACKAGE_SETUP_OUTPUTS": 79, "CONTROL_PACKAGE_SETUP_INPUTS": 73, "CONTROL_PACKAGE_START": 83,
+        "CONTROL_PACKAGE_PAUSE": 80}
+
+
+def test_request_protocol_version_both_ways() -> None:
+    roundtrip(RequestProtocolVersion(2), C, b"\x00\x05V\x00\x02")  # uint16 version, big-endian
+    roundtrip(ProtocolVersionReply(True), R, b"\x00\x04V\x01")  # uint8 accepted
+    roundtrip(ProtocolVersionReply(False), R, b"\x00\x04V\x00")
+
+
+def test_get_urcontrol_version_both_ways() -> None:
+    roundtrip(GetControllerVersion(), C, b"\x00\x03v")
+    roundtrip(ControllerVersion(5, 11, 1, 108318), R,
+              header(19, "v") + struct.pack(">IIII", 5, 11, 1, 108318))
+
+
+def test_text_message_v2_layout() -> None:
+    msg = TextMessage("hello", "emu", MessageLevel.WARNING)
+    expected = header(3 + 1 + 5 + 1 + 3 + 1, "M") + b"\x05hello\x03emu\x02"
+    roundtrip(msg, R, expected)
+    roundtrip(msg, C, expected)  # a client sends the same layout
+
+
+def test_text_message_v1_layout_has_level_first_and_no_source() -> None:
+    roundtrip(TextMessage("boot", "", MessageLevel.ERROR), R, header(8, "M") + b"\x01boot", version=1)
+
+
+def test_setup_outputs_v2_request_carries_the_frequency() -> None:
+    expected = header(3 + 8 + len(b"timestamp,actual_q"), "O") + struct.pack(">d", 125.0) + b"timestamp,actual_q"
+    roundtrip(SetupOutputs(("timestamp", "actual_q"), 125.0), C, expected)
+
+
+def test_setup_outputs_v1_request_has_no_frequency() -> None:
+    roundtrip(SetupOutputs(("timestamp",)), C, header(12, "O") + b"timestamp", version=1)
+
+
+def test_setup_outputs_reply_v2_has_a_recipe_id_v1_none() -> None:
+    roundtrip(SetupOutputsReply(1, ("DOUBLE", "VECTOR6D")), R, header(19, "O") + b"\x01DOUBLE,VECTOR6D")
+    roundtrip(SetupOutputsReply(None, ("DOUBLE", NOT_FOUND)), R, header(19, "O") + b"DOUBLE,NOT_FOUND", version=1)
+
+
+def test_setup_inputs_both_ways() -> None:
+    roundtrip(SetupInputs(("input_int_register_24",)), C, header(24, "I") + b"input_int_register_24")
+    roundtrip(SetupInputsReply(3, ("INT32", IN_USE)), R, header(16, "I") + b"\x03INT32,IN_USE")
+    assert not SetupInputsReply(3, ("INT32", IN_USE)).ok
+
+
+def test_trailing_comma_of_ur_rtde_is_accepted() -> None:
+    assert decode(header(7, "I") + b"a,b,", C) == SetupInputs(("a", "b"))
+
+
+def test_start_and_pause_both_ways() -> None:
+    roundtrip(Start(), C, b"\x00\x03S")
+    roundtrip(StartReply(True), R, b"\x00\x04S\x01")
+    roundtrip(Pause(), C, b"\x00\x03P")
+    roundtrip(PauseReply(False), R, b"\x00\x04P\x00")
+
+
+def test_data_package_v2_leads_with_the_recipe_id_v1_does_not() -> None:
+    recipe = Recipe(7, ("timestamp", "robot_mode"), (FieldType.DOUBLE, FieldType.INT32))
+    package = recipe.pack({"timestamp": 2.5, "robot_mode": 7})
+    body = struct.pack(">di", 2.5, 7)
+    roundtrip(package, R, header(3 + 1 + 12, "U") + b"\x07" + body)
+    assert recipe.unpack(decode(encode(package), R)) == {"timestamp": 2.5, "robot_mode": 7}
+    v1 = Recipe(None, recipe.names, recipe.types)
+    roundtrip(v1.pack({"timestamp": 2.5, "robot_mode": 7}), C, header(15, "U") + body, version=1)
+
+
+def test_every_field_type_packs_big_endian() -> None:
+    names = tuple(t.value.lower() for t in FieldType)
+    recipe = Recipe(1, names, tuple(FieldType))
+    values = {"bool": True, "uint8": 255, "uint32": 2**32 - 1, "int32": -2**31, "uint64": 2**64 - 1,
+              "double": math.pi, "vector3d": (1.0, -2.0, 3.5), "vector6d": (0.1, 0.2, 0.3, 0.4, 0.5, 0.6),
+              "vector6int32": (-1, 2, -3, 4, -5, 6), "vector6uint32": (1, 2, 3, 4, 5, 2**32 - 1)}
+    package = recipe.pack(values)
+    expected = struct.pack(">?BIiQd3d6d6i6I", True, 255, 2**32 - 1, -2**31, 2**64 - 1, math.pi, 1.0, -2.0, 3.5,
+                           0.1, 0.2, 0.3, 0.4, 0.5, 0.6, -1, 2, -3, 4, -5, 6, 1, 2, 3, 4, 5, 2**32 - 1)
+    assert package.payload == expected
+    assert [t.size for t in FieldType] == [1, 1, 4, 4, 8, 8, 24, 48, 24, 24]
+    assert recipe.unpack(package) == values
+
+
+def test_field_tables_hold_the_names_the_stack_needs() -> None:
+    assert OUTPUTS["timestamp"] is FieldType.DOUBLE
+    for name in ("actual_q", "actual_qd", "target_q"):
+        assert OUTPUTS[name] is FieldType.VECTOR6D
+    assert OUTPUTS["robot_mode"] is OUTPUTS["safety_mode"] is FieldType.INT32
+    assert OUTPUTS["runtime_state"] is FieldType.UINT32
+    assert OUTPUTS["joint_mode"] is FieldType.VECTOR6INT32
+    assert OUTPUTS["actual_digital_output_bits"] is FieldType.UINT64
+    assert INPUTS["speed_slider_fraction"] is FieldType.DOUBLE and INPUTS["speed_slider_mask"] is FieldType.UINT32
+    assert INPUTS["standard_digital_output"] is FieldType.UINT8
+    for n in range(48):
+        for direction, table in (("input", INPUTS), ("output", OUTPUTS)):
+            assert table[f"{direction}_int_register_{n}"] is FieldType.INT32
+            assert table[f"{direction}_double_register_{n}"] is FieldType.DOUBLE
+        assert OUTPUTS[f"input_int_register_{n}"] is FieldType.INT32  # inputs can be read back
+    assert "output_int_register_48" not in OUTPUTS and "actual_q" not in INPUTS
+    assert list(EXTERNAL_REGISTERS) == list(range(24, 48))
+
+
+def test_recipe_from_reply_names_the_refused_fields() -> None:
+    reply = SetupOutputsReply(1, ("DOUBLE", NOT_FOUND))
+    with pytest.raises(RTDEProtocolError, match=r"bogus \(NOT_FOUND\)"):
+        Recipe.from_reply(("timestamp", "bogus"), reply)
+    assert Recipe.from_reply(("timestamp",), SetupOutputsReply(1, ("DOUBLE",))).types == (FieldType.DOUBLE,)
+
+
+def test_recipe_rejects_wrong_sizes_and_ids() -> None:
+    recipe = Recipe(2, ("actual_q",), (FieldType.VECTOR6D,))
+    with pytest.raises(RTDEProtocolError, match="needs 6 values"):
+        recipe.pack({"actual_q": (1.0, 2.0)})
+    with pytest.raises(RTDEProtocolError, match="no value"):
+        recipe.pack({})
+    with pytest.raises(RTDEProtocolError, match="expected 48"):
+        recipe.unpack(DataPackage(2, b"\x00" * 47))
+    with pytest.raises(RTDEProtocolError, match="recipe id 3"):
+        recipe.unpack(DataPackage(3, b"\x00" * 48))
+    with pytest.raises(RTDEProtocolError, match="uint8"):
+        Recipe(256, ("timestamp",), (FieldType.DOUBLE,))
+    with pytest.raises(RTDEProtocolError, match="cannot pack"):
+        Recipe(1, ("robot_mode",), (FieldType.INT32,)).pack({"robot_mode": 2**40})
+
+
+# -- robustness ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("data, match", [
+    (b"", "cannot hold"),
+    (b"\x00\x05", "cannot hold"),
+    (b"\x00\x02V", "less than the header"),
+    (b"\x00\x06V\x00\x02", "announces 6 bytes but 5"),
+    (b"\x00\x03X", "unknown RTDE package type 88"),
+    (b"\x00\x04V\x00", "expected 2"),  # truncated version request
+    (b"\x00\x06V\x00\x02\x00", "expected 2"),  # oversize version request
+    (b"\x00\x04v\x00", "unexpected payload"),
+    (b"\x00\x03O", "before its frequency"),
+    (b"\x00\x0bO" + struct.pack(">d", 125.0), "empty field list"),
+    (b"\x00\x05I\xff\xfe", "not ASCII"),
+    (b"\x00\x04S\x01", "unexpected payload"),
+    (b"\x00\x03U", "no recipe id"),
+])
+def test_malformed_client_packets_raise_a_clear_error(data: bytes, match: str) -> None:
+    with pytest.raises(RTDEProtocolError, match=match):
+        decode(data, C)
+
+
+@pytest.mark.parametrize("data, match", [
+    (b"\x00\x03S", "expected 1"),
+    (b"\x00\x05P\x01\x01", "expected 1"),
+    (header(18, "v") + b"\x00" * 15, "expected 16"),
+    (b"\x00\x03O", "no recipe id"),
+    (b"\x00\x06M\x05hi", "truncated"),
+    (b"\x00\x08M\x01h\x00\x03\x09", "after its source"),
+    (b"\x00\x06M\x00\x00\x09", "level 9"),
+])
+def test_malformed_controller_packets_raise_a_clear_error(data: bytes, match: str) -> None:
+    with pytest.raises(RTDEProtocolError, match=match):
+        decode(data, R)
+
+
+def test_errors_are_input_errors() -> None:
+    assert issubclass(RTDEProtocolError, InputError)
+
+
+def test_oversize_and_invalid_encodings_are_refused() -> None:
+    with pytest.raises(RTDEProtocolError, match="exceeds"):
+        encode(SetupInputs(tuple("x" * 100 for _ in range(700))))
+    with pytest.raises(RTDEProtocolError, match="at most 255"):
+        encode(TextMessage("x" * 256))
+    with pytest.raises(RTDEProtocolError, match="needs a frequency"):
+        encode(SetupOutputs(("timestamp",)))
+    with pytest.raises(RTDEProtocolError, match="invalid field name"):
+        encode(SetupInputs(("a,b",)))
+    with pytest.raises(RTDEProtocolError, match="protocol version 3"):
+        encode(Start(), 3)
+
+
+def test_reader_splits_a_stream_at_any_chunking() -> None:
+    stream = encode(RequestProtocolVersion(2)) + encode(GetControllerVersion()) + encode(
+        SetupOutputs(("timestamp",), 500.0)) + encode(Start())
+    for step in (1, 2, 3, 7, len(stream)):
+        reader = PacketReader()
+        frames = []
+        for i in range(0, len(stream), step):
+            frames += reader.feed(stream[i:i + step])
+        assert [chr(k) for k, _ in frames] == ["V", "v", "O", "S"]
+        assert reader.pending == 0
+
+
+def test_reader_rejects_garbage_and_oversize_frames() -> None:
+    with pytest.raises(RTDEProtocolError, match="out of sync"):
+        PacketReader().feed(b"\x00\x00garbage")
+    with pytest.raises(RTDEProtocolError, match="out of sync"):
+        PacketReader(max_size=2048).feed(b"\x10\x00I" + b"a" * 10)
+    reader = PacketReader()
+    assert reader.feed(b"\x00\x10") == [] and reader.pending == 2  # truncated: waits, does not crash
+
+
+def test_random_garbage_never_crashes_the_decoder() -> None:
+    import random
+
+    rng = random.Random(0)
+    for _ in range(3000):
+        data = bytes(rng.randrange(256) for _ in range(rng.randrange(0, 24)))
+        for sender in (C, R):
+            for version in (1, 2):
+                try:
+                    decode(data, sender, version)
+                except RTDEProtocolError:
+                    pass
