@@ -1,0 +1,294 @@
+"""The emulated UR controller's state: modes, program, registers, I/O, joints and injectable faults.
+
+One :class:`URController` is shared by the RTDE sessions, the Dashboard server and the control tick;
+every method takes its lock, so it is safe from any thread. It has no sockets and no clock: time
+advances only through :meth:`URController.tick` (controller time, ``timestamp`` on RTDE), so tests
+drive it tick by tick.
+
+What it models: robot mode (power off → idle → running), safety mode (normal, protective stop,
+emergency stop), the program's runtime state (stopped, playing, paused), the speed slider, the digital
+outputs, the 48 int and double registers each way and the 128 bit registers, ``IN_USE`` ownership of
+input fields per client, and the joints through a :class:`JointSource`. The running program (the
+URScript the driver will upload) is not emulated yet: its commanded joint speeds arrive through
+:meth:`command_joint_speeds` and its output registers through :meth:`set_output_register`. Every other
+output field the RTDE guide lists is reported as zero of its type.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from emulators.ur.errors import EmulatorError
+from emulators.ur.joint_source import N_JOINTS, JointSource
+from emulators.ur.modes import JointMode, RobotMode, RobotStatusBits, RuntimeState, SafetyMode, SafetyStatusBits
+from protocols.rtde.fields import INPUTS, OUTPUTS
+from protocols.rtde.protocol import Value
+from protocols.rtde.types import IN_USE, FieldType
+
+PROTECTIVE_STOP_UNLOCK_DELAY_S = 5.0
+"""PolyScope refuses ``unlock protective stop`` until this long after the stop [s]."""
+
+_SAFETY_BITS: dict[SafetyMode, SafetyStatusBits] = {
+    SafetyMode.NORMAL: SafetyStatusBits.NORMAL_MODE,
+    SafetyMode.REDUCED: SafetyStatusBits.REDUCED_MODE,
+    SafetyMode.PROTECTIVE_STOP: SafetyStatusBits.PROTECTIVE_STOPPED | SafetyStatusBits.STOPPED_DUE_TO_SAFETY,
+    SafetyMode.SAFEGUARD_STOP: SafetyStatusBits.SAFEGUARD_STOPPED | SafetyStatusBits.STOPPED_DUE_TO_SAFETY,
+    SafetyMode.ROBOT_EMERGENCY_STOP: (SafetyStatusBits.ROBOT_EMERGENCY_STOPPED | SafetyStatusBits.EMERGENCY_STOPPED
+                                      | SafetyStatusBits.STOPPED_DUE_TO_SAFETY),
+    SafetyMode.SYSTEM_EMERGENCY_STOP: (SafetyStatusBits.SYSTEM_EMERGENCY_STOPPED | SafetyStatusBits.EMERGENCY_STOPPED
+                                       | SafetyStatusBits.STOPPED_DUE_TO_SAFETY),
+}
+
+_DIGITAL_OUTPUT_BANKS = (  # (mask field, value field, bit offset in actual_digital_output_bits)
+    ("standard_digital_output_mask", "standard_digital_output", 0),
+    ("configurable_digital_output_mask", "configurable_digital_output", 8),
+    ("tool_digital_output_mask", "tool_digital_output", 16),
+)
+
+
+def zero_of(kind: FieldType) -> Value:
+    """The value a field that is not modelled reports: zero of its type."""
+    if kind.is_vector:
+        return (0.0,) * kind.count if kind.code.endswith("d") else (0,) * kind.count
+    if kind is FieldType.BOOL:
+        return False
+    return 0.0 if kind is FieldType.DOUBLE else 0
+
+
+def _scalar(value: Value) -> int | float:
+    if isinstance(value, tuple):
+        raise EmulatorError(f"expected a scalar field value, got {value!r}")
+    return value
+
+
+class URController:
+    """The emulated controller. ``program_name`` is what ``programState`` and ``get loaded program`` print."""
+
+    def __init__(self, joints: JointSource, *, program_name: str = "htmpc_rtde.urp",
+                 robot_mode: RobotMode = RobotMode.POWER_OFF,
+                 unlock_delay_s: float = PROTECTIVE_STOP_UNLOCK_DELAY_S) -> None:
+        self._lock = threading.RLock()
+        self._joints = joints
+        self.program_name = program_name
+        self.unlock_delay_s = unlock_delay_s
+        self._robot_mode = robot_mode
+        self._safety_mode = SafetyMode.NORMAL
+        self._runtime = RuntimeState.STOPPED
+        self._time_s = 0.0
+        self._protective_stop_at_s = -math.inf
+        self._qd_command = np.zeros(N_JOINTS)
+        self._speed_fraction = 1.0
+        self._digital_outputs = 0
+        self._inputs: dict[str, Value] = {name: zero_of(kind) for name, kind in INPUTS.items()}
+        self._outputs: dict[str, Value] = {name: zero_of(kind) for name, kind in OUTPUTS.items()
+                                           if name.startswith("output_")}
+        self._owners: dict[str, int] = {}
+        self._sample = joints.sample()
+
+    # -- time ------------------------------------------------------------------------------------------------
+
+    @property
+    def time_s(self) -> float:
+        """Controller time since start [s] (RTDE ``timestamp``)."""
+        with self._lock:
+            return self._time_s
+
+    def tick(self, dt_s: float) -> None:
+        """Advance one control period of ``dt_s`` [s]: the joints move if the program may move them."""
+        with self._lock:
+            command = self._qd_command * self._speed_fraction if self._motion_allowed() else np.zeros(N_JOINTS)
+            self._sample = self._joints.advance(dt_s, command)
+            self._time_s += dt_s
+
+    def _motion_allowed(self) -> bool:
+        return (self._robot_mode is RobotMode.RUNNING and self._runtime is RuntimeState.PLAYING
+                and self._safety_mode in (SafetyMode.NORMAL, SafetyMode.REDUCED))
+
+    # -- the program's side (the URScript program, not emulated yet, acts through these) ---------------------
+
+    def command_joint_speeds(self, qd: Sequence[float]) -> None:
+        """Joint speeds [rad/s] the running program commands (``speedj``); applied only while it may move."""
+        array = np.asarray(qd, dtype=float)
+        if array.shape != (N_JOINTS,) or not np.all(np.isfinite(array)):
+            raise EmulatorError(f"joint speeds must be 6 finite values, got {qd!r}")
+        with self._lock:
+            self._qd_command = array.copy()
+
+    def set_output_register(self, name: str, value: Value) -> None:
+        """Write an output register (``output_int_register_N``, ``output_double_register_N``, bit registers)."""
+        if name not in self._outputs:
+            raise EmulatorError(f"{name!r} is not an output register")
+        with self._lock:
+            self._outputs[name] = value
+
+    def input_value(self, name: str) -> Value:
+        """Current value of an input field (what the program would read with ``read_input_*``)."""
+        with self._lock:
+            return self._inputs[name]
+
+    # -- RTDE side -------------------------------------------------------------------------------------------
+
+    def claim_inputs(self, client: int, names: Iterable[str]) -> list[str | None]:
+        """Claim input fields for ``client``: per name None (granted) or ``IN_USE`` (another client holds it).
+
+        Unknown names are the caller's business (NOT_FOUND). Nothing is claimed unless all are free.
+        """
+        with self._lock:
+            names = list(names)
+            verdicts: list[str | None] = [IN_USE if self._owners.get(n, client) != client else None for n in names]
+            if all(v is None for v in verdicts):
+                for name in names:
+                    self._owners[name] = client
+            return verdicts
+
+    def release_inputs(self, client: int) -> None:
+        with self._lock:
+            self._owners = {name: owner for name, owner in self._owners.items() if owner != client}
+
+    def write_inputs(self, values: dict[str, Value]) -> None:
+        """Apply one input data package: registers are stored, masks applied to the slider and the outputs."""
+        with self._lock:
+            self._inputs.update(values)
+            if "speed_slider_fraction" in values and int(_scalar(self._inputs["speed_slider_mask"])) & 1:
+                fraction = float(_scalar(values["speed_slider_fraction"]))
+                if math.isfinite(fraction):
+                    self._speed_fraction = min(max(fraction, 0.0), 1.0)
+            for mask_name, value_name, offset in _DIGITAL_OUTPUT_BANKS:
+                if value_name in values:
+                    mask = int(_scalar(self._inputs[mask_name])) << offset
+                    bits = int(_scalar(values[value_name])) << offset
+                    self._digital_outputs = (self._digital_outputs & ~mask) | (bits & mask)
+
+    def values(self, names: Iterable[str]) -> dict[str, Value]:
+        """Output field values for ``names`` (known output names only), all from one instant."""
+        with self._lock:
+            s = self._sample
+            running = self._robot_mode is RobotMode.RUNNING
+            scaling = self._speed_fraction if self._motion_allowed() else 0.0
+            modelled: dict[str, Value] = {
+                "timestamp": self._time_s,
+                "actual_q": s.actual_q, "actual_qd": s.actual_qd, "target_q": s.target_q, "target_qd": s.target_qd,
+                "robot_mode": int(self._robot_mode),
+                "safety_mode": int(self._safety_mode), "safety_status": int(self._safety_mode),
+                "runtime_state": int(self._runtime),
+                "joint_mode": (int(JointMode.RUNNING if running else JointMode.IDLE
+                                   if self._robot_mode is RobotMode.IDLE else JointMode.POWER_OFF),) * N_JOINTS,
+                "robot_status_bits": int(self._status_bits()),
+                "safety_status_bits": int(_SAFETY_BITS.get(self._safety_mode, SafetyStatusBits(0))),
+                "speed_scaling": scaling, "target_speed_fraction": self._speed_fraction,
+                "actual_digital_output_bits": self._digital_outputs,
+                "actual_configurable_digital_output_bits": (self._digital_outputs >> 8) & 0xFF,
+            }
+            out: dict[str, Value] = {}
+            for name in names:
+                if name in modelled:
+                    out[name] = modelled[name]
+                elif name in self._outputs:
+                    out[name] = self._outputs[name]
+                elif name.startswith("input_") and name in self._inputs:
+                    out[name] = self._inputs[name]
+                else:
+                    out[name] = zero_of(OUTPUTS[name])
+            return out
+
+    def _status_bits(self) -> RobotStatusBits:
+        bits = RobotStatusBits(0)
+        if self._robot_mode in (RobotMode.POWER_ON, RobotMode.IDLE, RobotMode.RUNNING, RobotMode.BACKDRIVE):
+            bits |= RobotStatusBits.POWER_ON
+        if self._runtime is RuntimeState.PLAYING:
+            bits |= RobotStatusBits.PROGRAM_RUNNING
+        return bits
+
+    # -- Dashboard side --------------------------------------------------------------------------------------
+
+    @property
+    def robot_mode(self) -> RobotMode:
+        with self._lock:
+            return self._robot_mode
+
+    @property
+    def safety_mode(self) -> SafetyMode:
+        with self._lock:
+            return self._safety_mode
+
+    @property
+    def runtime_state(self) -> RuntimeState:
+        with self._lock:
+            return self._runtime
+
+    def power_on(self) -> None:
+        with self._lock:
+            if self._safety_ok() and self._robot_mode is RobotMode.POWER_OFF:
+                self._robot_mode = RobotMode.IDLE
+
+    def power_off(self) -> None:
+        with self._lock:
+            self._robot_mode = RobotMode.POWER_OFF
+            self._runtime = RuntimeState.STOPPED
+
+    def brake_release(self) -> None:
+        with self._lock:
+            if self._safety_ok() and self._robot_mode in (RobotMode.POWER_OFF, RobotMode.IDLE):
+                self._robot_mode = RobotMode.RUNNING
+
+    def play(self) -> bool:
+        """Start (or resume) the loaded program; False if the robot cannot run it now."""
+        with self._lock:
+            if self._robot_mode is not RobotMode.RUNNING or not self._safety_ok():
+                return False
+            self._runtime = RuntimeState.PLAYING
+            return True
+
+    def pause(self) -> bool:
+        with self._lock:
+            if self._runtime is not RuntimeState.PLAYING:
+                return False
+            self._runtime = RuntimeState.PAUSED
+            return True
+
+    def stop(self) -> None:
+        with self._lock:
+            self._runtime = RuntimeState.STOPPED
+            self._qd_command[:] = 0.0
+
+    def unlock_protective_stop(self) -> bool:
+        """Clear a protective stop; False while within ``unlock_delay_s`` of it (PolyScope's 5 s rule)."""
+        with self._lock:
+            if self._safety_mode is not SafetyMode.PROTECTIVE_STOP:
+                return True
+            if self._time_s - self._protective_stop_at_s < self.unlock_delay_s:
+                return False
+            self._safety_mode = SafetyMode.NORMAL
+            return True
+
+    def _safety_ok(self) -> bool:
+        return self._safety_mode in (SafetyMode.NORMAL, SafetyMode.REDUCED)
+
+    # -- injectable faults -----------------------------------------------------------------------------------
+
+    def protective_stop(self) -> None:
+        """Protective stop: motion stops, the program pauses; ``unlock protective stop`` clears it after 5 s."""
+        with self._lock:
+            self._safety_mode = SafetyMode.PROTECTIVE_STOP
+            self._protective_stop_at_s = self._time_s
+            if self._runtime is RuntimeState.PLAYING:
+                self._runtime = RuntimeState.PAUSED
+            self._qd_command[:] = 0.0
+
+    def emergency_stop(self) -> None:
+        """Robot emergency stop: the arm powers off and the program stops."""
+        with self._lock:
+            self._safety_mode = SafetyMode.ROBOT_EMERGENCY_STOP
+            self._robot_mode = RobotMode.POWER_OFF
+            self._runtime = RuntimeState.STOPPED
+            self._qd_command[:] = 0.0
+
+    def release_emergency_stop(self) -> None:
+        """The e-stop button is released: safety back to normal, the arm still powered off."""
+        with self._lock:
+            if self._safety_mode in (SafetyMode.ROBOT_EMERGENCY_STOP, SafetyMode.SYSTEM_EMERGENCY_STOP):
+                self._safety_mode = SafetyMode.NORMAL

@@ -1,0 +1,214 @@
+"""The emulator's TCP servers: RTDE (one :class:`RTDESession` per client) and the Dashboard (line based).
+
+Each accepted connection gets a reader thread; writes to a connection go through its lock, since the
+control tick writes data packages while the reader writes replies. A client that cannot take a data
+package within :data:`SEND_TIMEOUT_S` is dropped, so a stalled client never stalls the tick.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import logging
+import socket
+import threading
+from collections.abc import Callable
+
+from emulators.ur.controller import URController
+from emulators.ur.dashboard import GREETING, reply
+from emulators.ur.rtde_session import RTDESession
+from protocols.rtde.errors import RTDEProtocolError
+from protocols.rtde.protocol import ControllerVersion, MessageLevel
+
+log = logging.getLogger(__name__)
+
+SEND_TIMEOUT_S = 1.0
+_client_ids = itertools.count(1)
+
+
+class Connection:
+    """A socket with a send lock; ``close`` is idempotent and safe from any thread."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self._lock = threading.Lock()
+        self.closed = threading.Event()
+        sock.settimeout(SEND_TIMEOUT_S)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+    def send(self, data: bytes) -> bool:
+        if not data or self.closed.is_set():
+            return not self.closed.is_set()
+        with self._lock:
+            try:
+                self.sock.sendall(data)
+                return True
+            except OSError:
+                self.close()
+                return False
+
+    def close(self) -> None:
+        if self.closed.is_set():
+            return
+        self.closed.set()
+        with contextlib.suppress(OSError):
+            self.sock.shutdown(socket.SHUT_RDWR)
+        with contextlib.suppress(OSError):
+            self.sock.close()
+
+
+class TCPServer:
+    """Accepts connections on ``host:port`` and runs ``serve(connection)`` on a thread per client."""
+
+    def __init__(self, name: str, host: str, port: int, serve: Callable[[Connection], None]) -> None:
+        self.name = name
+        self._serve = serve
+        self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._listener.bind((host, port))
+        self._listener.listen(8)
+        self._listener.settimeout(0.2)
+        self.port: int = self._listener.getsockname()[1]
+        self._stop = threading.Event()
+        self.connections: list[Connection] = []
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._accept, name=f"{name}-accept", daemon=True)
+        self._threads: list[threading.Thread] = []
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _accept(self) -> None:
+        while not self._stop.is_set():
+            try:
+                sock, _ = self._listener.accept()
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            connection = Connection(sock)
+            with self._lock:
+                self.connections = [c for c in self.connections if not c.closed.is_set()] + [connection]
+            thread = threading.Thread(target=self._run, args=(connection,), name=f"{self.name}-client", daemon=True)
+            self._threads = [t for t in self._threads if t.is_alive()] + [thread]
+            thread.start()
+
+    def _run(self, connection: Connection) -> None:
+        try:
+            self._serve(connection)
+        except Exception:  # a client must never take the server down
+            log.exception("%s: client handler failed", self.name)
+        finally:
+            connection.close()
+
+    def disconnect_all(self) -> None:
+        with self._lock:
+            connections = list(self.connections)
+        for connection in connections:
+            connection.close()
+
+    def close(self) -> None:
+        self._stop.set()
+        with contextlib.suppress(OSError):
+            self._listener.close()
+        self.disconnect_all()
+        self._thread.join(timeout=2.0)
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+
+
+def _recv(connection: Connection) -> bytes | None:
+    """Next chunk from the client; b"" on a read timeout, None once the connection is gone."""
+    try:
+        chunk = connection.sock.recv(4096)
+    except TimeoutError:
+        return b""
+    except OSError:
+        return None
+    return chunk or None
+
+
+class RTDEServer:
+    """RTDE on TCP: sessions by connection, data packages pushed by :meth:`send_due` on each control tick."""
+
+    def __init__(self, controller: URController, host: str, port: int, *, rate_hz: float,
+                 version: ControllerVersion) -> None:
+        self._controller = controller
+        self._rate_hz = rate_hz
+        self._version = version
+        self._sessions: dict[Connection, RTDESession] = {}
+        self._lock = threading.Lock()
+        self.server = TCPServer("rtde", host, port, self._serve)
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    def sessions(self) -> list[RTDESession]:
+        with self._lock:
+            return list(self._sessions.values())
+
+    def _serve(self, connection: Connection) -> None:
+        session = RTDESession(self._controller, next(_client_ids), rate_hz=self._rate_hz, version=self._version)
+        with self._lock:
+            self._sessions[connection] = session
+        try:
+            while not connection.closed.is_set():
+                chunk = _recv(connection)
+                if chunk is None:
+                    return
+                if not chunk:
+                    continue
+                try:
+                    out = session.receive(chunk)
+                except RTDEProtocolError as error:
+                    log.warning("rtde client %d: %s; closing", session.client_id, error)
+                    connection.send(session.text(str(error), MessageLevel.EXCEPTION))
+                    return
+                connection.send(out)
+        finally:
+            with self._lock:
+                self._sessions.pop(connection, None)
+            session.close()
+
+    def send_due(self, tick: int) -> None:
+        with self._lock:
+            pairs = list(self._sessions.items())
+        for connection, session in pairs:
+            connection.send(session.due(tick))
+
+    def broadcast_text(self, message: str, level: MessageLevel) -> None:
+        with self._lock:
+            pairs = list(self._sessions.items())
+        for connection, session in pairs:
+            connection.send(session.text(message, level))
+
+
+class DashboardServer:
+    """The Dashboard on TCP: greeting on connect, one reply line per command line."""
+
+    def __init__(self, controller: URController, host: str, port: int, *, series: str) -> None:
+        self._controller = controller
+        self._series = series
+        self.server = TCPServer("dashboard", host, port, self._serve)
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    def _serve(self, connection: Connection) -> None:
+        connection.send((GREETING + "\n").encode())
+        buffer = b""
+        while not connection.closed.is_set():
+            chunk = _recv(connection)
+            if chunk is None:
+                return
+            buffer += chunk
+            while b"\n" in buffer:
+                raw, buffer = buffer.split(b"\n", 1)
+                answer = reply(self._controller, raw.decode("utf-8", "replace").rstrip("\r"), series=self._series)
+                connection.send((answer.text + "\n").encode())
+                if answer.close:
+                    return
+            if len(buffer) > 4096:  # no newline in 4 kB: not a Dashboard client
+                return
