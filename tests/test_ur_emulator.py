@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import socket
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -444,3 +445,48 @@ def test_decode_of_a_whole_reply_matches_the_stream_reader() -> None:
     s = session(controller())
     data = s.receive(encode(RequestProtocolVersion(2)))
     assert decode(data, Sender.CONTROLLER) == ProtocolVersionReply(True)
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+@pytest.mark.slow
+def test_the_emulator_runs_as_a_process_and_stops_on_sigterm() -> None:
+    import os
+    import subprocess
+    import sys
+    import time
+
+    rtde_port, dash_port = _free_port(), _free_port()
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    proc = subprocess.Popen([sys.executable, "-m", "emulators.ur", "--rtde-port", str(rtde_port), "--dashboard-port",
+                             str(dash_port), "--series", "e-series"], env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 30.0
+        while True:
+            try:
+                dash = socket.create_connection(("127.0.0.1", dash_port), timeout=5.0)
+                break
+            except OSError:
+                assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+                assert time.monotonic() < deadline, "emulator did not open its Dashboard port"
+                time.sleep(0.1)
+        with dash:
+            assert dash.makefile().readline().strip() == GREETING
+        client = Client(rtde_port)
+        client.send(RequestProtocolVersion(2))
+        assert client.next() == ProtocolVersionReply(True)
+        client.send(GetControllerVersion())
+        assert client.next() == ControllerVersion(5, 11, 1, 108318)
+        client.send(SetupOutputs(("timestamp",), 500.0))
+        client.next()
+        client.send(Start())
+        assert client.next() == StartReply(True)
+        assert isinstance(client.next(), DataPackage)  # the tick thread pushes data
+        client.close()
+    finally:
+        proc.terminate()
+        assert proc.wait(timeout=20) == 0

@@ -60,10 +60,10 @@ class UrRtde:
             self.proc.wait()
 
 
-@pytest.fixture(scope="module")
-def emulator() -> Iterator[UREmulator]:
+@pytest.fixture(scope="module", params=["e-series", "cb3"])
+def emulator(request: pytest.FixtureRequest) -> Iterator[UREmulator]:
     joints = FirstOrderJointModel(Q_TEST, tau_s=0.0)
-    config = EmulatorConfig(rtde_port=RTDE_PORT, dashboard_port=0, series="e-series", q0=Q_TEST)
+    config = EmulatorConfig(rtde_port=RTDE_PORT, dashboard_port=0, series=request.param, q0=Q_TEST)
     deadline = time.monotonic() + 5.0
     while True:
         try:
@@ -109,6 +109,9 @@ def test_receive_interface_reads_the_emulators_joints(emulator: UREmulator, ur: 
     np.testing.assert_allclose(ur("receive", "getTargetQ"), Q_TEST, rtol=0, atol=1e-9)
     assert ur("receive", "getTimestamp") > 0.0
     assert ur("receive", "getSafetyMode") == 1  # NORMAL
+    # ur_rtde picks its rate from the controller version: 500 Hz on e-Series, 125 Hz on CB3; either is
+    # served on every control tick of the emulator's matching rate.
+    assert [sub.every_n_ticks for s in emulator.rtde.sessions() for sub in s.outputs] == [1]  # type: ignore[union-attr]
 
 
 def test_receive_interface_follows_the_joints_as_they_move(emulator: UREmulator, ur: UrRtde) -> None:
@@ -146,7 +149,8 @@ def test_dashboard_client_gets_polyscopes_replies(emulator: UREmulator, ur: UrRt
     ur("dashboard", "play")  # ur_rtde raises unless the reply is "Starting program"
     assert ur("dashboard", "programState") == "PLAYING htmpc_rtde.urp"
     assert ur("dashboard", "running") is True
-    assert ur("dashboard", "polyscopeVersion") == "5.11.1.108318"
+    expected_version = "5.11.1.108318" if emulator.config.series == "e-series" else "3.15.7.106331"
+    assert ur("dashboard", "polyscopeVersion") == expected_version
     assert ur("dashboard", "safetymode") == "Safetymode: NORMAL"
     assert ur("dashboard", "safetystatus") == "Safetystatus: NORMAL"
     assert eventually(lambda: ur("receive", "getRobotMode") == 7)  # RUNNING, on RTDE too
