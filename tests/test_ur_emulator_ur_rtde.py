@@ -138,7 +138,7 @@ def test_io_interface_writes_inputs_that_come_back_on_the_outputs(emulator: UREm
     ctrl.set_output_register("output_int_register_12", 77)
     ctrl.set_output_register("output_double_register_13", -2.5)
     assert eventually(lambda: ur("receive", "getOutputIntRegister", 12) == 77)
-    assert ur("receive", "getOutputDoubleRegister", 13) == -2.5
+    assert eventually(lambda: ur("receive", "getOutputDoubleRegister", 13) == -2.5)
 
 
 def test_dashboard_client_gets_polyscopes_replies(emulator: UREmulator, ur: UrRtde) -> None:
@@ -154,7 +154,7 @@ def test_dashboard_client_gets_polyscopes_replies(emulator: UREmulator, ur: UrRt
     assert ur("dashboard", "safetymode") == "Safetymode: NORMAL"
     assert ur("dashboard", "safetystatus") == "Safetystatus: NORMAL"
     assert eventually(lambda: ur("receive", "getRobotMode") == 7)  # RUNNING, on RTDE too
-    assert ur("receive", "getRuntimeState") == 2  # PLAYING
+    assert eventually(lambda: ur("receive", "getRuntimeState") == 2)  # PLAYING, once the next data package is in
     ur("dashboard", "stop")  # raises unless "Stopped"
     ur("dashboard", "closeSafetyPopup")
 
