@@ -57,6 +57,13 @@ class VelocityBackend(ABC, Generic[R]):
     def close(self) -> None:
         """Release the connection; the default has none to release."""
 
+    def fault(self) -> str | None:
+        """Why the hardware does not execute commands now (in its own words where it gave any), or None.
+
+        The driver reports the node ``degraded`` while there is one; the default backend has no faults.
+        """
+        return None
+
     def on_reading(self, listener: Callable[[R], None]) -> None:
         """Register the driver's ``listener`` for announced readings; readings announced before are dropped."""
         self._reading_listener = listener

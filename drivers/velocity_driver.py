@@ -168,6 +168,7 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         # The reading path (bookkeeping, publication): the backend's thread and the loop thread.
         self._reading_lock = threading.Lock()
         self._publishing = False
+        self._reported_fault: str | None = None  # the backend's fault at the last status (loop thread)
 
         def realtime() -> _RealTimeCommands | _LockstepCommands:
             return _RealTimeCommands(self)
@@ -229,9 +230,16 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
             self._publish_newest_reading(now_s)
 
     def degraded(self) -> bool:
-        """Degraded while the backend is silent."""
+        """Degraded while the backend is silent or reports a fault (logged when it changes)."""
+        fault = self.backend.fault() if hasattr(self, "backend") else None
+        if fault != self._reported_fault:
+            if fault is not None:
+                self.log.error("backend fault: %s", fault)
+            else:
+                self.log.warning("backend fault cleared: %s", self._reported_fault)
+            self._reported_fault = fault
         with self._reading_lock:
-            return self.logic.degraded()
+            return self.logic.degraded() or fault is not None
 
     def on_shutdown(self) -> None:
         """Stop the robot (real time: ramp to rest, then zero; lockstep: zero once), then close the backend."""

@@ -20,5 +20,8 @@ class ArmReading:
 ArmBackend = VelocityBackend[ArmReading]
 """A UR10 backend: ``send`` takes the 6 joint velocities [rad/s]."""
 
-ARM_BACKENDS = BackendRegistry("UR10 backend", {"sim": "drivers.ur10.sim_backend:SimArmBackend"})
+ARM_BACKENDS = BackendRegistry(
+    "UR10 backend",
+    {"sim": "drivers.ur10.sim_backend:SimArmBackend", "rtde": "drivers.ur10.rtde_backend:RTDEArmBackend"},
+)
 """Backends by the profile's ``backend`` setting; each is built as ``cls(node, config)``."""

@@ -8,6 +8,18 @@ from typing import ClassVar
 from drivers.config import DriverConfig
 from drivers.ur10.backend import ARM_BACKENDS
 from htmpc_stack.registry import BackendRegistry
+from mm_description.errors import ConfigError
+from mm_description.validate import boolean, choice, integer, number, positive
+
+PROGRAM_MODES = ("send", "running")
+"""``program``: the driver sends its URScript program on the secondary interface, or it already runs."""
+
+FIRST_EXTERNAL_REGISTER = 24
+LAST_EXTERNAL_REGISTER = 47
+"""The RTDE input/output registers reserved for external clients (the rest belong to fieldbuses)."""
+
+REGISTERS_USED = 7
+"""Input double registers the ``rtde`` backend writes from ``register``: six joint speeds and the acceleration."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -16,8 +28,47 @@ class UR10Config(DriverConfig):
 
     rate_hz: command forwarding and joint state publication rate [Hz] in real time (125, the CB3 RTDE rate);
     in lockstep, commands and joint states are forwarded as they arrive (see :class:`DriverConfig`).
+
+    Settings of the ``rtde`` backend (the others ignore them):
+    host: the UR controller's address. rtde_port: RTDE (30004). secondary_port: the secondary interface,
+    where URScript is sent (30002). program: ``send`` (the driver sends its URScript program on start and
+    again when it resumes after a fault) or ``running`` (the program is already running on the pendant).
+    program_watchdog_s: the program stops the arm (``stopj``) when the command counter has not changed for
+    this long [s]; at least two driver periods. rtde_rate_hz: the controller's output rate [Hz] (125 CB3,
+    500 e-Series). register: first input register of the recipe (double registers ``register`` ..
+    ``register + 6``: six joint speeds and the acceleration; int register ``register``: the counter; output
+    int register ``register``: the program's echo of it); within the external clients' 24-47.
+    resume_after_fault: after a fault (protective or emergency stop, program stopped, connection lost) the
+    driver commands again once the robot is ready (running, safety normal, program playing); false: it
+    stays stopped until restarted. connect_timeout_s: TCP connect and handshake timeout [s];
+    reconnect_period_s: time between reconnection attempts [s].
     """
 
     BACKENDS: ClassVar[BackendRegistry] = ARM_BACKENDS
 
     rate_hz: float = 125.0
+    host: str = "127.0.0.1"
+    rtde_port: int = 30004
+    secondary_port: int = 30002
+    program: str = "send"
+    program_watchdog_s: float = 0.1
+    rtde_rate_hz: float = 125.0
+    register: int = FIRST_EXTERNAL_REGISTER
+    resume_after_fault: bool = False
+    connect_timeout_s: float = 2.0
+    reconnect_period_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.host, str) or not self.host.strip():
+            raise ConfigError(f"host {self.host!r}: expected the controller's address, e.g. '127.0.0.1'")
+        integer("rtde_port", self.rtde_port, lo=1, hi=65535)
+        integer("secondary_port", self.secondary_port, lo=1, hi=65535)
+        choice("program", self.program, PROGRAM_MODES)
+        number("program_watchdog_s", self.program_watchdog_s, lo=2.0 / self.rate_hz, hi=10.0, unit="s")
+        number("rtde_rate_hz", self.rtde_rate_hz, lo=1.0, hi=500.0, unit="Hz")
+        integer("register", self.register, lo=FIRST_EXTERNAL_REGISTER,
+                hi=LAST_EXTERNAL_REGISTER - REGISTERS_USED + 1)
+        boolean("resume_after_fault", self.resume_after_fault)
+        positive("connect_timeout_s", self.connect_timeout_s, unit="s")
+        positive("reconnect_period_s", self.reconnect_period_s, unit="s")

@@ -1,0 +1,484 @@
+"""UR10 backend ``rtde``: a UR controller over RTDE (TCP 30004), driving the arm through a URScript program.
+
+The client (built on :mod:`protocols.rtde`) negotiates protocol version 2 (falling back to 1), asks for the
+controller's version, subscribes to the output recipe :data:`OUTPUT_FIELDS` (plus the program's echo of
+the command counter) at ``rtde_rate_hz`` and declares the input recipe: six joint speeds and the
+acceleration on input double registers ``register`` .. ``register + 6`` and the counter on input int
+register ``register``. A refused field (``NOT_FOUND``, ``IN_USE``) is a :class:`DriverError` naming it.
+
+The program (:mod:`drivers.ur10.urscript`) is sent over the secondary interface (30002) once the robot is
+ready (``program: send``), or is already running on the pendant (``program: running``). Each ``send``
+writes one input data package with the counter incremented; the program calls ``speedj`` while the counter
+changes and ``stopj`` when it has stalled for ``program_watchdog_s``.
+
+A receive thread reads the data packages and announces each one as an :class:`ArmReading` as it arrives,
+stamped with the controller's timestamp mapped to the stack clock (:class:`ClockMapping`; offset and jitter
+logged every :data:`CLOCK_REPORT_S` and available as :attr:`RTDEArmBackend.clock`).
+
+Faults: the connection lost, a protective or emergency stop (``safety_mode``), the arm not running
+(``robot_mode``), the program not playing (``runtime_state``) and a text message of level error or
+exception. On a fault the backend stops commanding (no more input packages: the program's counter
+watchdog stops the arm if the robot has not already), logs the fault and reports it through
+:meth:`fault` in the robot's own words when it sent any. Nothing is announced while disconnected, so no
+stale state is published. The backend reconnects on its own; it commands again only if
+``resume_after_fault`` allows it, once the robot is ready (running, safety normal) and the program plays
+(re-sent first with ``program: send``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import socket
+import threading
+import time
+from collections import deque
+from typing import TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drivers.errors import DriverError
+from drivers.ur10.backend import ArmBackend, ArmReading
+from drivers.ur10.clock_mapping import ClockMapping
+from drivers.ur10.config import UR10Config
+from drivers.ur10.limits import UR10_LIMITS
+from drivers.ur10.urscript import speedj_program
+from htmpc_stack.node import Node
+from protocols.rtde import (
+    ControllerVersion,
+    DataPackage,
+    GetControllerVersion,
+    MessageLevel,
+    PacketReader,
+    ProtocolVersionReply,
+    Recipe,
+    RequestProtocolVersion,
+    RTDEProtocolError,
+    Sender,
+    SetupInputs,
+    SetupInputsReply,
+    SetupOutputs,
+    SetupOutputsReply,
+    Start,
+    StartReply,
+    TextMessage,
+    decode_payload,
+    encode,
+)
+from protocols.rtde.protocol import Packet, Value
+
+OUTPUT_FIELDS = ("timestamp", "actual_q", "actual_qd", "robot_mode", "safety_mode", "runtime_state")
+"""What the backend reads every controller period (the counter echo is added to these)."""
+
+ROBOT_MODE_RUNNING = 7
+SAFETY_MODES_OK = {1: "NORMAL", 2: "REDUCED"}
+SAFETY_MODE_NAMES = {3: "PROTECTIVE_STOP", 4: "RECOVERY", 5: "SAFEGUARD_STOP", 6: "SYSTEM_EMERGENCY_STOP",
+                     7: "ROBOT_EMERGENCY_STOP", 8: "VIOLATION", 9: "FAULT"}
+ROBOT_MODE_NAMES = {-1: "NO_CONTROLLER", 0: "DISCONNECTED", 1: "CONFIRM_SAFETY", 2: "BOOTING", 3: "POWER_OFF",
+                    4: "POWER_ON", 5: "IDLE", 6: "BACKDRIVE", 7: "RUNNING", 8: "UPDATING_FIRMWARE"}
+RUNTIME_PLAYING = 2
+RUNTIME_NAMES = {0: "STOPPING", 1: "STOPPED", 2: "PLAYING", 3: "PAUSING", 4: "PAUSED", 5: "RESUMING"}
+"""The RTDE guide's codes of ``robot_mode``, ``safety_mode`` and ``runtime_state``."""
+
+SPEEDJ_ACCEL_RAD_S2 = max(UR10_LIMITS.max_acceleration)
+"""speedj's acceleration (leading axis): the commands are already limited per joint by the driver."""
+STOP_ACCEL_RAD_S2 = min(UR10_LIMITS.max_acceleration)
+"""stopj's deceleration (leading axis): every joint stops within its own acceleration bound."""
+
+CONTROLLER_PERIOD_S = {3: 1.0 / 125.0, 5: 1.0 / 500.0}
+"""The control period by controller major version (3: CB3, 5: e-Series) [s]: the program's step."""
+
+CLOCK_WINDOW_S = 2.0
+"""Packages over which the clock offset is the least delay [s]."""
+CLOCK_REPORT_S = 10.0
+"""How often the clock mapping's offset and jitter are logged [s]."""
+SCRIPT_RETRY_S = 2.0
+"""With ``program: send``: the program is sent again if it does not play this long after it was sent [s]."""
+RECV_TIMEOUT_S = 0.2
+
+P = TypeVar("P")
+
+
+class RTDEConnection:
+    """One RTDE session, set up: the socket, the protocol version, both recipes and the controller's version."""
+
+    def __init__(self, sock: socket.socket, version: int, controller: ControllerVersion, outputs: Recipe,
+                 inputs: Recipe, reader: PacketReader, pending: list[Packet]) -> None:
+        self.sock = sock
+        self.version = version
+        self.controller = controller
+        self.outputs = outputs
+        self.inputs = inputs
+        self.reader = reader
+        self.pending = pending
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.sock.shutdown(socket.SHUT_RDWR)
+        with contextlib.suppress(OSError):
+            self.sock.close()
+
+
+def connect(host: str, port: int, *, outputs: tuple[str, ...], inputs: tuple[str, ...], frequency_hz: float,
+            timeout_s: float, log: logging.Logger) -> RTDEConnection:
+    """Connect and set up both recipes, then start; a refusal is a :class:`DriverError` that says why."""
+    where = f"UR controller at {host}:{port}"
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout_s)
+    except OSError as error:
+        raise DriverError(f"{where}: cannot connect ({error})") from None
+    try:
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        session = _Handshake(sock, where, log)
+        version = 2
+        reply = session.ask(RequestProtocolVersion(2), ProtocolVersionReply, version=1)
+        if not reply.accepted:
+            version = 1
+            if not session.ask(RequestProtocolVersion(1), ProtocolVersionReply, version=1).accepted:
+                raise DriverError(f"{where}: refuses RTDE protocol versions 2 and 1")
+        session.version = version
+        controller = session.ask(GetControllerVersion(), ControllerVersion)
+        out_reply = session.ask(SetupOutputs(outputs, frequency_hz if version == 2 else None), SetupOutputsReply)
+        in_reply = session.ask(SetupInputs(inputs), SetupInputsReply)
+        try:
+            out_recipe = Recipe.from_reply(outputs, out_reply)
+        except RTDEProtocolError as error:
+            raise DriverError(f"{where}: output recipe refused: {error} (NOT_FOUND: the controller has no such "
+                              f"field; check its software version {_version(controller)})") from None
+        try:
+            in_recipe = Recipe.from_reply(inputs, in_reply)
+        except RTDEProtocolError as error:
+            raise DriverError(f"{where}: input recipe refused: {error} (IN_USE: another RTDE client or a fieldbus "
+                              "writes these registers; NOT_FOUND: no such field)") from None
+        if not session.ask(Start(), StartReply).accepted:
+            raise DriverError(f"{where}: refused to start the data synchronisation")
+    except BaseException:
+        with contextlib.suppress(OSError):
+            sock.close()
+        raise
+    sock.settimeout(RECV_TIMEOUT_S)
+    log.info("%s: RTDE protocol %d, controller %s, outputs at %.0f Hz", where, version, _version(controller),
+             frequency_hz)
+    return RTDEConnection(sock, version, controller, out_recipe, in_recipe, session.reader, session.pending)
+
+
+class _Handshake:
+    """Request/reply during set-up; text messages in between are logged, data packages kept for later."""
+
+    def __init__(self, sock: socket.socket, where: str, log: logging.Logger) -> None:
+        self.sock = sock
+        self.where = where
+        self.log = log
+        self.version = 1
+        self.reader = PacketReader()
+        self.pending: list[Packet] = []
+        self.frames: deque[tuple[int, bytes]] = deque()
+
+    def ask(self, request: Packet, reply_type: type[P], *, version: int | None = None) -> P:
+        v = self.version if version is None else version
+        try:
+            self.sock.sendall(encode(request, v))
+            while True:
+                while not self.frames:
+                    chunk = self.sock.recv(65536)
+                    if not chunk:
+                        raise DriverError(f"{self.where}: closed the connection during set-up")
+                    self.frames.extend(self.reader.feed(chunk))
+                kind, payload = self.frames.popleft()
+                packet = decode_payload(kind, payload, Sender.CONTROLLER, v)
+                if isinstance(packet, reply_type):
+                    self.pending.extend(decode_payload(k, p, Sender.CONTROLLER, v) for k, p in self.frames)
+                    self.frames.clear()
+                    return packet
+                if isinstance(packet, TextMessage):
+                    self.log.log(_log_level(packet.level), "%s says: %s", self.where, packet.message)
+                    if packet.level <= MessageLevel.ERROR:
+                        raise DriverError(f"{self.where}: {packet.message}")
+                elif isinstance(packet, DataPackage):
+                    self.pending.append(packet)
+                else:
+                    raise DriverError(f"{self.where}: expected {reply_type.__name__}, got {type(packet).__name__}")
+        except TimeoutError:
+            raise DriverError(f"{self.where}: no {reply_type.__name__} within the connect timeout") from None
+        except RTDEProtocolError as error:
+            raise DriverError(f"{self.where}: {error}") from None
+        except OSError as error:
+            raise DriverError(f"{self.where}: {error}") from None
+
+
+def _version(v: ControllerVersion) -> str:
+    return f"{v.major}.{v.minor}.{v.bugfix}.{v.build}"
+
+
+def _log_level(level: MessageLevel) -> int:
+    return {MessageLevel.EXCEPTION: logging.ERROR, MessageLevel.ERROR: logging.ERROR,
+            MessageLevel.WARNING: logging.WARNING}.get(level, logging.INFO)
+
+
+def send_script(host: str, port: int, program: str, timeout_s: float) -> None:
+    """Send a URScript program on the secondary interface; the controller runs it in place of the current one."""
+    with socket.create_connection((host, port), timeout=timeout_s) as sock:
+        sock.sendall(program.encode("utf-8"))
+        with contextlib.suppress(OSError):
+            sock.shutdown(socket.SHUT_WR)
+
+
+class RTDEArmBackend(ArmBackend):
+    """The UR10 on a UR controller over RTDE; see the module docstring. Readings are announced as they arrive."""
+
+    announces_readings = True
+
+    def __init__(self, node: Node, config: UR10Config) -> None:
+        self._log = node.log
+        self._config = config
+        reg = config.register
+        self.speed_fields = tuple(f"input_double_register_{reg + i}" for i in range(6))
+        self.accel_field = f"input_double_register_{reg + 6}"
+        self.counter_field = f"input_int_register_{reg}"
+        self.echo_field = f"output_int_register_{reg}"
+        self.output_fields = (*OUTPUT_FIELDS, self.echo_field)
+        self.input_fields = (*self.speed_fields, self.accel_field, self.counter_field)
+        self.clock = ClockMapping(max(1, round(CLOCK_WINDOW_S * config.rtde_rate_hz)))
+        self._lock = threading.Lock()  # the connection, the counter and the command state
+        self._stop = threading.Event()
+        self._counter = 0
+        self._commanding = False
+        self._may_start = True  # False after a fault unless resume_after_fault
+        self._fault: str | None = None
+        self._fault_words: list[str] = []  # error texts the robot sent since the fault
+        self._fault_state: str | None = None  # why the robot is not ready now, while faulted
+        self._script_sent_s: float | None = None
+        self.echo: int | None = None
+        """The counter the program last acted on (its watchdog echo); None before the first package."""
+        self.sent_packages = 0
+        self._last_clock_report_s = time.monotonic()
+        self._conn: RTDEConnection | None = self._connect()  # the first connection: a refusal stops the start
+        self._thread = threading.Thread(target=self._run, name="ur10-rtde-receive", daemon=True)
+        self._thread.start()
+
+    # -- the driver's interface ------------------------------------------------------------------------------
+
+    def send(self, velocity: NDArray[np.float64], *, stamp_ns: int | None = None, source_stamp_ns: int = 0) -> None:
+        """Write the joint speeds [rad/s] with the next counter value; nothing while not commanding (fault)."""
+        with self._lock:
+            conn = self._conn
+            if conn is None or not self._commanding:
+                return
+            self._counter = (self._counter + 1) & 0x7FFFFFFF
+            values: dict[str, Value] = {name: float(v) for name, v in zip(self.speed_fields, velocity, strict=True)}
+            values[self.accel_field] = SPEEDJ_ACCEL_RAD_S2
+            values[self.counter_field] = self._counter
+            data = encode(conn.inputs.pack(values), conn.version)
+            try:
+                conn.sock.sendall(data)
+                self.sent_packages += 1
+            except OSError as error:  # the receive thread sees the connection go and reports it
+                self._log.warning("RTDE send failed: %s", error)
+
+    def read(self) -> ArmReading | None:
+        return None  # readings are announced as they arrive
+
+    def fault(self) -> str | None:
+        """The current fault, in the robot's words where it gave any; None while commanding or about to."""
+        with self._lock:
+            if self._fault is None:
+                return None
+            parts = [self._fault]
+            if self._fault_state is not None and self._fault_state not in self._fault:
+                parts.append(f"robot state: {self._fault_state}")
+            parts += [f"robot: {w}" for w in self._fault_words if w not in self._fault]
+            return "; ".join(parts)
+
+    @property
+    def commanding(self) -> bool:
+        with self._lock:
+            return self._commanding
+
+    @property
+    def counter(self) -> int:
+        with self._lock:
+            return self._counter
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        with self._lock:
+            conn, self._conn = self._conn, None
+            self._commanding = False
+        if conn is not None:
+            conn.close()
+
+    # -- connection ------------------------------------------------------------------------------------------
+
+    def _connect(self) -> RTDEConnection:
+        c = self._config
+        conn = connect(c.host, c.rtde_port, outputs=self.output_fields, inputs=self.input_fields,
+                       frequency_hz=c.rtde_rate_hz, timeout_s=c.connect_timeout_s, log=self._log)
+        self.clock.reset()  # the controller may have rebooted: its clock starts again
+        self._write_zero(conn)
+        return conn
+
+    def _write_zero(self, conn: RTDEConnection) -> None:
+        """Zero speeds and the current counter: the registers never hold a stale command for a new program."""
+        values: dict[str, Value] = dict.fromkeys(self.speed_fields, 0.0)
+        values[self.accel_field] = SPEEDJ_ACCEL_RAD_S2
+        values[self.counter_field] = self._counter
+        conn.sock.sendall(encode(conn.inputs.pack(values), conn.version))
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            conn = self._conn
+            if conn is None:
+                self._reconnect()
+                continue
+            for packet in conn.pending:
+                self._handle(conn, packet)
+            conn.pending = []
+            try:
+                chunk = conn.sock.recv(65536)
+            except TimeoutError:
+                continue
+            except OSError as error:
+                self._lost(conn, str(error))
+                continue
+            if not chunk:
+                self._lost(conn, "closed by the controller")
+                continue
+            try:
+                for kind, payload in conn.reader.feed(chunk):
+                    self._handle(conn, decode_payload(kind, payload, Sender.CONTROLLER, conn.version))
+            except RTDEProtocolError as error:
+                self._lost(conn, f"protocol error: {error}")
+            except Exception:  # the thread lives on; the connection is dropped and made again
+                self._log.exception("RTDE receive failed")
+                self._lost(conn, "receive failed")
+
+    def _reconnect(self) -> None:
+        if self._stop.wait(self._config.reconnect_period_s):
+            return
+        try:
+            conn = self._connect()
+        except (DriverError, OSError) as error:
+            self._log.debug("reconnect failed: %s", error)
+            return
+        with self._lock:
+            self._conn = conn
+        self._log.warning("reconnected to the UR controller; commanding %s", "once the robot is ready"
+                          if self._config.resume_after_fault else "not resumed (resume_after_fault: false)")
+
+    def _lost(self, conn: RTDEConnection, why: str) -> None:
+        conn.close()
+        with self._lock:
+            if self._conn is conn:
+                self._conn = None
+        self._set_fault(f"connection to the UR controller lost ({why})")
+
+    # -- packets ---------------------------------------------------------------------------------------------
+
+    def _handle(self, conn: RTDEConnection, packet: Packet) -> None:
+        if isinstance(packet, DataPackage):
+            self._on_data(conn, conn.outputs.unpack(packet), time.time_ns())
+        elif isinstance(packet, TextMessage):
+            self._on_text(packet)
+
+    def _on_text(self, message: TextMessage) -> None:
+        self._log.log(_log_level(message.level), "UR controller says (%s): %s", message.source or "RTDE",
+                      message.message)
+        if message.level > MessageLevel.ERROR:
+            return
+        with self._lock:
+            self._fault_words = [*self._fault_words[-3:], message.message]
+        self._set_fault(message.message)
+
+    def _on_data(self, conn: RTDEConnection, values: dict[str, Value], arrival_ns: int) -> None:
+        stamp_ns = self.clock.stamp(_scalar(values["timestamp"]), arrival_ns)
+        self.echo = int(_scalar(values[self.echo_field]))
+        robot_mode = int(_scalar(values["robot_mode"]))
+        safety_mode = int(_scalar(values["safety_mode"]))
+        runtime = int(_scalar(values["runtime_state"]))
+        problem = _not_ready(robot_mode, safety_mode, runtime)
+        ready = _not_ready(robot_mode, safety_mode, RUNTIME_PLAYING) is None  # the program aside
+        with self._lock:
+            commanding, may_start, sent_s = self._commanding, self._may_start, self._script_sent_s
+            self._fault_state = problem
+        if commanding and problem is not None:
+            self._set_fault(problem)
+        elif not commanding and may_start and ready:
+            if self._config.program == "send" and (
+                    sent_s is None or (problem is not None and time.monotonic() - sent_s > SCRIPT_RETRY_S)):
+                self._send_program(conn)
+            elif problem is None:
+                self._start_commanding()
+        self._report_clock()
+        self.announce(ArmReading(stamp_ns=stamp_ns, q=_vector(values["actual_q"]), qd=_vector(values["actual_qd"])))
+
+    def _start_commanding(self) -> None:
+        with self._lock:
+            self._commanding = True
+            was = self._fault
+            self._fault = None
+            self._fault_words = []
+            self._fault_state = None
+        self._log.warning("commanding the UR10%s", f" again after: {was}" if was else "")
+
+    def _send_program(self, conn: RTDEConnection) -> None:
+        now = time.monotonic()
+        c = self._config
+        program = speedj_program(speed_register=c.register, counter_register=c.register,
+                                 watchdog_s=c.program_watchdog_s, stop_accel_rad_s2=STOP_ACCEL_RAD_S2,
+                                 step_s=CONTROLLER_PERIOD_S.get(conn.controller.major, 1.0 / 125.0))
+        self._script_sent_s = now
+        try:
+            with self._lock:
+                self._write_zero(conn)
+            send_script(c.host, c.secondary_port, program, c.connect_timeout_s)
+        except OSError as error:
+            self._log.error("cannot send the URScript program to %s:%d: %s", c.host, c.secondary_port, error)
+            return
+        self._log.info("sent the URScript program htmpc_speedj to %s:%d", c.host, c.secondary_port)
+
+    def _set_fault(self, why: str) -> None:
+        with self._lock:
+            was_commanding = self._commanding
+            self._commanding = False
+            if self._fault is None or was_commanding:
+                self._fault = why
+            if was_commanding:
+                self._may_start = self._config.resume_after_fault
+                self._script_sent_s = None
+        if was_commanding:
+            self._log.error("UR10 stopped commanding: %s", why)
+
+    def _report_clock(self) -> None:
+        now = time.monotonic()
+        if now - self._last_clock_report_s < CLOCK_REPORT_S:
+            return
+        self._last_clock_report_s = now
+        offset, jitter = self.clock.offset_ns, self.clock.jitter_ns
+        if offset is not None and jitter is not None:
+            self._log.info("controller clock: offset %.3f ms, jitter %.3f ms over %.0f s",
+                           offset / 1e6, jitter / 1e6, CLOCK_WINDOW_S)
+
+
+def _not_ready(robot_mode: int, safety_mode: int, runtime: int) -> str | None:
+    """Why the robot cannot execute commands now, in its own state names; None if it can."""
+    if safety_mode not in SAFETY_MODES_OK:
+        return f"safety mode {SAFETY_MODE_NAMES.get(safety_mode, safety_mode)}"
+    if robot_mode != ROBOT_MODE_RUNNING:
+        return f"robot mode {ROBOT_MODE_NAMES.get(robot_mode, robot_mode)}"
+    if runtime != RUNTIME_PLAYING:
+        return f"program {RUNTIME_NAMES.get(runtime, runtime)}"
+    return None
+
+
+def _scalar(value: Value) -> float:
+    if isinstance(value, tuple):
+        raise RTDEProtocolError(f"expected a scalar field, got {value!r}")
+    return float(value)
+
+
+def _vector(value: Value) -> tuple[float, ...]:
+    if not isinstance(value, tuple):
+        raise RTDEProtocolError(f"expected a vector field, got {value!r}")
+    return tuple(float(v) for v in value)
