@@ -361,7 +361,7 @@ class Client:
 
 @pytest.fixture
 def emulator() -> UREmulator:
-    emu = UREmulator(EmulatorConfig(rtde_port=0, dashboard_port=0, q0=Q0)).start(clock=False)
+    emu = UREmulator(EmulatorConfig(rtde_port=0, dashboard_port=0, secondary_port=0, q0=Q0)).start(clock=False)
     yield emu  # type: ignore[misc]
     emu.close()
 
@@ -460,10 +460,11 @@ def test_the_emulator_runs_as_a_process_and_stops_on_sigterm() -> None:
     import sys
     import time
 
-    rtde_port, dash_port = _free_port(), _free_port()
+    rtde_port, dash_port, secondary_port = _free_port(), _free_port(), _free_port()
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     proc = subprocess.Popen([sys.executable, "-m", "emulators.ur", "--rtde-port", str(rtde_port), "--dashboard-port",
-                             str(dash_port), "--series", "e-series"], env=env, stderr=subprocess.PIPE, text=True)
+                             str(dash_port), "--secondary-port", str(secondary_port), "--series", "e-series"],
+                            env=env, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 30.0
         while True:

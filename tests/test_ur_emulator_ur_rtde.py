@@ -63,7 +63,8 @@ class UrRtde:
 @pytest.fixture(scope="module", params=["e-series", "cb3"])
 def emulator(request: pytest.FixtureRequest) -> Iterator[UREmulator]:
     joints = FirstOrderJointModel(Q_TEST, tau_s=0.0)
-    config = EmulatorConfig(rtde_port=RTDE_PORT, dashboard_port=0, series=request.param, q0=Q_TEST)
+    config = EmulatorConfig(rtde_port=RTDE_PORT, dashboard_port=0, secondary_port=0, series=request.param,
+                            q0=Q_TEST)
     deadline = time.monotonic() + 5.0
     while True:
         try:

@@ -27,6 +27,7 @@ class EmulatorConfig:
     host: str = "127.0.0.1"
     rtde_port: int = 30004
     dashboard_port: int = 29999
+    secondary_port: int = 30002
     series: str = "cb3"
     rate_hz: float | None = None
     q0: tuple[float, ...] = field(default_factory=lambda: tuple(float(q) for q in Q_HOME[ARM]))
@@ -38,6 +39,7 @@ class EmulatorConfig:
         choice("host", self.host, ("127.0.0.1", "localhost"))
         integer("rtde_port", self.rtde_port, lo=0, hi=65535)
         integer("dashboard_port", self.dashboard_port, lo=0, hi=65535)
+        integer("secondary_port", self.secondary_port, lo=0, hi=65535)
         choice("series", self.series, SERIES)
         if self.rate_hz is not None:
             number("rate_hz", self.rate_hz, lo=1.0, hi=1000.0, unit="Hz")

@@ -8,9 +8,11 @@ drive it tick by tick.
 What it models: robot mode (power off → idle → running), safety mode (normal, protective stop,
 emergency stop), the program's runtime state (stopped, playing, paused), the speed slider, the digital
 outputs, the 48 int and double registers each way and the 128 bit registers, ``IN_USE`` ownership of
-input fields per client, and the joints through a :class:`JointSource`. The running program (the
-URScript the driver will upload) is not emulated yet: its commanded joint speeds arrive through
-:meth:`command_joint_speeds` and its output registers through :meth:`set_output_register`. Every other
+input fields per client, and the joints through a :class:`JointSource`. The running program: the driver's
+``htmpc_speedj`` URScript (sent on the secondary interface, :meth:`run_program`, or loaded on the pendant,
+:meth:`load_program` then ``play``) runs its register semantics in the tick
+(:class:`~emulators.ur.speedj_program.SpeedjProgram`). Without it, commanded joint speeds arrive through
+:meth:`command_joint_speeds` and output registers through :meth:`set_output_register`. Every other
 output field the RTDE guide lists is reported as zero of its type.
 """
 
@@ -25,6 +27,7 @@ import numpy as np
 from emulators.ur.errors import EmulatorError
 from emulators.ur.joint_source import N_JOINTS, JointSource
 from emulators.ur.modes import JointMode, RobotMode, RobotStatusBits, RuntimeState, SafetyMode, SafetyStatusBits
+from emulators.ur.speedj_program import SpeedjParameters, SpeedjProgram
 from protocols.rtde.fields import INPUTS, OUTPUTS
 from protocols.rtde.protocol import Value
 from protocols.rtde.types import IN_USE, FieldType
@@ -87,6 +90,8 @@ class URController:
         self._outputs: dict[str, Value] = {name: zero_of(kind) for name, kind in OUTPUTS.items()
                                            if name.startswith("output_")}
         self._owners: dict[str, int] = {}
+        self._program_params: SpeedjParameters | None = None
+        self._program: SpeedjProgram | None = None
         self._sample = joints.sample()
 
     # -- time ------------------------------------------------------------------------------------------------
@@ -100,6 +105,9 @@ class URController:
     def tick(self, dt_s: float) -> None:
         """Advance one control period of ``dt_s`` [s]: the joints move if the program may move them."""
         with self._lock:
+            if self._program is not None and self._motion_allowed():
+                self._qd_command = self._program.step(dt_s, self._inputs)
+                self._outputs[self._program.echo_field] = self._program.echo
             command = self._qd_command * self._speed_fraction if self._motion_allowed() else np.zeros(N_JOINTS)
             self._sample = self._joints.advance(dt_s, command)
             self._time_s += dt_s
@@ -108,7 +116,38 @@ class URController:
         return (self._robot_mode is RobotMode.RUNNING and self._runtime is RuntimeState.PLAYING
                 and self._safety_mode in (SafetyMode.NORMAL, SafetyMode.REDUCED))
 
-    # -- the program's side (the URScript program, not emulated yet, acts through these) ---------------------
+    # -- the program ---------------------------------------------------------------------------------------
+
+    def run_program(self, params: SpeedjParameters) -> str | None:
+        """Start the htmpc_speedj program sent over the secondary interface, replacing any running program.
+
+        None if it runs; otherwise why the controller cannot run it now (robot not running, safety stop).
+        """
+        with self._lock:
+            if not self._safety_ok():
+                return f"cannot start program htmpc_speedj: safety mode {self._safety_mode.name}"
+            if self._robot_mode is not RobotMode.RUNNING:
+                return f"cannot start program htmpc_speedj: robot mode {self._robot_mode.name}"
+            self._program_params = params
+            self._program = SpeedjProgram(params, self._inputs)
+            self._runtime = RuntimeState.PLAYING
+            return None
+
+    def load_program(self, params: SpeedjParameters) -> None:
+        """Load the htmpc_speedj program on the pendant (it runs on ``play``), as for ``program: running``."""
+        with self._lock:
+            self._program_params = params
+            self._program = None
+            self._runtime = RuntimeState.STOPPED
+            self._qd_command[:] = 0.0
+
+    @property
+    def program(self) -> SpeedjProgram | None:
+        """The htmpc_speedj program's state while it has been started (None: none, or another program)."""
+        with self._lock:
+            return self._program
+
+    # -- without the program, tests act through these ----------------------------------------------------------
 
     def command_joint_speeds(self, qd: Sequence[float]) -> None:
         """Joint speeds [rad/s] the running program commands (``speedj``); applied only while it may move."""
@@ -229,6 +268,7 @@ class URController:
         with self._lock:
             self._robot_mode = RobotMode.POWER_OFF
             self._runtime = RuntimeState.STOPPED
+            self._halt_program()
 
     def brake_release(self) -> None:
         with self._lock:
@@ -240,6 +280,11 @@ class URController:
         with self._lock:
             if self._robot_mode is not RobotMode.RUNNING or not self._safety_ok():
                 return False
+            if self._program_params is not None and (self._program is None
+                                                     or self._runtime is RuntimeState.STOPPED):
+                self._program = SpeedjProgram(self._program_params, self._inputs)  # from its start
+            elif self._program is not None:
+                self._program.halt()  # resumed from a pause: the arm is at rest
             self._runtime = RuntimeState.PLAYING
             return True
 
@@ -248,12 +293,14 @@ class URController:
             if self._runtime is not RuntimeState.PLAYING:
                 return False
             self._runtime = RuntimeState.PAUSED
+            self._halt_program()
             return True
 
     def stop(self) -> None:
         with self._lock:
             self._runtime = RuntimeState.STOPPED
             self._qd_command[:] = 0.0
+            self._halt_program()
 
     def unlock_protective_stop(self) -> bool:
         """Clear a protective stop; False while within ``unlock_delay_s`` of it (PolyScope's 5 s rule)."""
@@ -264,6 +311,10 @@ class URController:
                 return False
             self._safety_mode = SafetyMode.NORMAL
             return True
+
+    def _halt_program(self) -> None:
+        if self._program is not None:
+            self._program.halt()
 
     def _safety_ok(self) -> bool:
         return self._safety_mode in (SafetyMode.NORMAL, SafetyMode.REDUCED)
@@ -278,6 +329,7 @@ class URController:
             if self._runtime is RuntimeState.PLAYING:
                 self._runtime = RuntimeState.PAUSED
             self._qd_command[:] = 0.0
+            self._halt_program()
 
     def emergency_stop(self) -> None:
         """Robot emergency stop: the arm powers off and the program stops."""
@@ -286,6 +338,7 @@ class URController:
             self._robot_mode = RobotMode.POWER_OFF
             self._runtime = RuntimeState.STOPPED
             self._qd_command[:] = 0.0
+            self._halt_program()
 
     def release_emergency_stop(self) -> None:
         """The e-stop button is released: safety back to normal, the arm still powered off."""

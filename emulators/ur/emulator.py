@@ -1,14 +1,18 @@
 """The UR controller emulator: the controller state, its control tick and its RTDE and Dashboard servers.
 
-``UREmulator(config).start()`` binds both ports on 127.0.0.1 and runs the control tick at the
-configured rate (125 Hz CB3, 500 Hz e-Series): each tick advances the joint source and pushes the due
-data packages to every started RTDE client. ``start(clock=False)`` runs no tick thread: a test then
+``UREmulator(config).start()`` binds its ports on 127.0.0.1 (RTDE, Dashboard, secondary) and runs the
+control tick at the configured rate (125 Hz CB3, 500 Hz e-Series): each tick advances the joint source
+and pushes the due data packages to every started RTDE client. ``start(clock=False)`` runs no tick thread: a test then
 calls :meth:`UREmulator.step` to advance exactly one tick at a time.
 
 Faults are injected by method call: :meth:`protective_stop`, :meth:`emergency_stop` (and
 :meth:`release_emergency_stop`), :meth:`disconnect_clients` (every RTDE and Dashboard connection is
 closed, as when the controller reboots or the cable is pulled) and :meth:`drop_data_packages` (the next
 n ticks send no data, as a loaded network loses them).
+
+URScript sent on the secondary port is run if it is the driver's ``htmpc_speedj`` program
+(:mod:`emulators.ur.speedj_program`; its register semantics then run in the tick) and the robot can run
+it; anything else is refused with an RTDE text message of level error to every RTDE client.
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ from emulators.ur.config import EmulatorConfig
 from emulators.ur.controller import URController
 from emulators.ur.errors import EmulatorError
 from emulators.ur.joint_source import FirstOrderJointModel, JointSource
-from emulators.ur.servers import DashboardServer, RTDEServer
+from emulators.ur.servers import DashboardServer, RTDEServer, SecondaryServer
+from emulators.ur.speedj_program import ScriptRefused, parse_program
 from protocols.rtde.protocol import MessageLevel
 
 log = logging.getLogger(__name__)
@@ -41,6 +46,9 @@ class UREmulator:
         self._thread: threading.Thread | None = None
         self.rtde: RTDEServer | None = None
         self.dashboard: DashboardServer | None = None
+        self.secondary: SecondaryServer | None = None
+        self.scripts_refused: list[str] = []
+        """Why each refused script was refused (the RTDE error text), oldest first."""
 
     # -- life cycle ------------------------------------------------------------------------------------------
 
@@ -52,23 +60,27 @@ class UREmulator:
                                version=c.controller_version)
         try:
             self.dashboard = DashboardServer(self.controller, c.host, c.dashboard_port, series=c.series)
+            self.secondary = SecondaryServer(c.host, c.secondary_port, self.run_script)
         except OSError:
             self.rtde.server.close()
+            if self.dashboard is not None:
+                self.dashboard.server.close()
             raise
         self.rtde.server.start()
         self.dashboard.server.start()
+        self.secondary.server.start()
         if clock:
             self._thread = threading.Thread(target=self._run, name="ur-emulator-tick", daemon=True)
             self._thread.start()
-        log.info("UR emulator (%s) on RTDE %d, Dashboard %d, %.0f Hz", c.series, self.rtde_port,
-                 self.dashboard_port, c.control_rate_hz)
+        log.info("UR emulator (%s) on RTDE %d, Dashboard %d, secondary %d, %.0f Hz", c.series, self.rtde_port,
+                 self.dashboard_port, self.secondary_port, c.control_rate_hz)
         return self
 
     def close(self) -> None:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
-        for server in (self.rtde, self.dashboard):
+        for server in (self.rtde, self.dashboard, self.secondary):
             if server is not None:
                 server.server.close()
 
@@ -89,6 +101,33 @@ class UREmulator:
         if self.dashboard is None:
             raise EmulatorError("emulator not started")
         return self.dashboard.port
+
+    @property
+    def secondary_port(self) -> int:
+        if self.secondary is None:
+            raise EmulatorError("emulator not started")
+        return self.secondary.port
+
+    # -- URScript --------------------------------------------------------------------------------------------
+
+    def run_script(self, text: str) -> bool:
+        """A script from the secondary interface: run it if it is the htmpc_speedj program and the robot can."""
+        try:
+            params = parse_program(text)
+        except ScriptRefused as error:
+            return self._refuse(str(error))
+        why = self.controller.run_program(params)
+        if why is not None:
+            return self._refuse(why)
+        log.info("running htmpc_speedj: %s", params)
+        self._broadcast("Program htmpc_speedj started", MessageLevel.INFO)
+        return True
+
+    def _refuse(self, why: str) -> bool:
+        log.warning("URScript refused: %s", why)
+        self.scripts_refused.append(why)
+        self._broadcast(why, MessageLevel.ERROR)
+        return False
 
     # -- the control tick ------------------------------------------------------------------------------------
 

@@ -1,4 +1,5 @@
-"""The emulator's TCP servers: RTDE (one :class:`RTDESession` per client) and the Dashboard (line based).
+"""The emulator's TCP servers: RTDE (one :class:`RTDESession` per client), the Dashboard (line based) and the
+secondary interface (URScript in).
 
 Each accepted connection gets a reader thread; writes to a connection go through its lock, since the
 control tick writes data packages while the reader writes replies. A client that cannot take a data
@@ -212,3 +213,58 @@ class DashboardServer:
                     return
             if len(buffer) > 4096:  # no newline in 4 kB: not a Dashboard client
                 return
+
+
+class SecondaryServer:
+    """The secondary interface (30002): URScript in. Each received script goes to ``on_script(text)``.
+
+    A script is complete at its closing ``end`` line (a ``def``), at the first newline (a single statement),
+    or when the client closes the connection. A real controller also streams its state to the client; the
+    emulator sends nothing back on this port (its verdicts go out as RTDE text messages).
+    """
+
+    def __init__(self, host: str, port: int, on_script: Callable[[str], object], *,
+                 max_bytes: int = 64 * 1024) -> None:
+        self._on_script = on_script
+        self._max_bytes = max_bytes
+        self.server = TCPServer("secondary", host, port, self._serve)
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    def _serve(self, connection: Connection) -> None:
+        buffer = b""
+        while not connection.closed.is_set():
+            chunk = _recv(connection)
+            if chunk is None:
+                break
+            buffer += chunk
+            while True:
+                script, buffer = _split_script(buffer)
+                if script is None:
+                    break
+                self._on_script(script)
+            if len(buffer) > self._max_bytes:
+                self._on_script(buffer.decode("utf-8", "replace"))  # refused: too long for a program
+                return
+        if buffer.strip():
+            self._on_script(buffer.decode("utf-8", "replace"))
+
+
+def _split_script(buffer: bytes) -> tuple[str | None, bytes]:
+    """The first complete script in ``buffer`` and the rest, or (None, buffer) if none is complete yet."""
+    text = buffer.decode("utf-8", "replace")
+    stripped = text.lstrip()
+    if not stripped:
+        return None, buffer
+    if not stripped.startswith("def ") and not stripped.startswith("sec "):
+        if "\n" not in stripped:
+            return None, buffer
+        line, rest = stripped.split("\n", 1)
+        return line, rest.encode("utf-8")
+    lines = stripped.split("\n")
+    for i, line in enumerate(lines[1:], start=1):
+        if line.rstrip() == "end" and i + 1 < len(lines):  # the closing end line, newline included
+            return "\n".join(lines[:i + 1]) + "\n", "\n".join(lines[i + 1:]).encode("utf-8")
+    return None, buffer
