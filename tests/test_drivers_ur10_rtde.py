@@ -1,0 +1,334 @@
+"""The UR10 ``rtde`` backend against the UR controller emulator, and the emulator's htmpc_speedj program.
+
+The emulator runs without its clock (``start(clock=False)``): a data package leaves only when the test steps
+a control tick, and each command is waited for in the emulator's input registers before the next tick, so
+the arm's motion is the same tick for tick on a loaded machine. Waits on the backend's threads poll with a
+generous timeout; no test asserts a duration.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+import time
+from collections.abc import Callable, Iterator
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from drivers.errors import DriverError
+from drivers.ur10.backend import ARM_BACKENDS, ArmReading
+from drivers.ur10.clock_mapping import ClockMapping
+from drivers.ur10.config import UR10Config
+from drivers.ur10.rtde_backend import (
+    OUTPUT_FIELDS,
+    SPEEDJ_ACCEL_RAD_S2,
+    STOP_ACCEL_RAD_S2,
+    RTDEArmBackend,
+    connect,
+    send_script,
+)
+from drivers.ur10.urscript import PROGRAM_MARKER, speedj_program
+from emulators.ur.config import EmulatorConfig
+from emulators.ur.emulator import UREmulator
+from emulators.ur.joint_source import FirstOrderJointModel
+from emulators.ur.modes import RuntimeState
+from emulators.ur.speedj_program import PROGRAM_MARKER as EMULATOR_MARKER
+from emulators.ur.speedj_program import ScriptRefused, SpeedjParameters, parse_program
+from mm_description.errors import ConfigError
+from protocols.rtde import PacketReader, Sender, SetupInputs, SetupInputsReply, decode_payload, encode
+
+Q0 = (1.0, -1.5, 1.2, -0.5, 0.3, 0.1)
+DT_S = 1.0 / 125.0
+WAIT_S = 30.0
+LOG = logging.getLogger("test_drivers_ur10_rtde")
+
+
+def wait_for(predicate: Callable[[], Any], what: str, timeout_s: float = WAIT_S) -> Any:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = predicate()
+        if value:
+            return value
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.002)
+
+
+@pytest.fixture
+def emulator() -> Iterator[UREmulator]:
+    config = EmulatorConfig(rtde_port=0, dashboard_port=0, secondary_port=0, q0=Q0, unlock_delay_s=0.0)
+    emu = UREmulator(config, FirstOrderJointModel(Q0, tau_s=0.0)).start(clock=False)
+    emu.controller.power_on()
+    emu.controller.brake_release()
+    try:
+        yield emu
+    finally:
+        emu.close()
+
+
+class Arm:
+    """The backend under test with its announced readings."""
+
+    def __init__(self, emu: UREmulator, **settings: Any) -> None:
+        self.emu = emu
+        self.config = UR10Config(name="ur10", backend="rtde", rtde_port=emu.rtde_port,
+                                 secondary_port=emu.secondary_port, connect_timeout_s=10.0, **settings)
+        self.backend = RTDEArmBackend(SimpleNamespace(log=LOG), self.config)  # type: ignore[arg-type]
+        self.readings: list[ArmReading] = []
+        self.backend.on_reading(self.readings.append)
+
+    def tick(self, n: int = 1) -> None:
+        """Step the emulator ``n`` ticks, each time waiting until the backend has the new package."""
+        for _ in range(n):
+            before = len(self.readings)
+            self.emu.step()
+            wait_for(lambda b=before: len(self.readings) > b, "the data package")  # type: ignore[misc]
+
+    def command(self, qd: tuple[float, ...], ticks: int) -> None:
+        """Send ``qd`` before each of ``ticks`` ticks, as the driver does, each applied before the tick."""
+        counter = self.emu.controller.input_value(self.backend.counter_field)
+        for _ in range(ticks):
+            self.backend.send(np.array(qd))
+            counter = self.backend.counter
+            wait_for(lambda c=counter: self.emu.controller.input_value(self.backend.counter_field) == c,
+                     "the command in the registers")
+            self.tick()
+        del counter
+
+    def until_commanding(self) -> None:
+        for _ in range(200):
+            if self.backend.commanding:
+                return
+            self.tick()
+            time.sleep(0.005)  # the program goes over the secondary port meanwhile
+        raise AssertionError(f"backend never started commanding: {self.backend.fault()}")
+
+    def close(self) -> None:
+        self.backend.close()
+
+
+@pytest.fixture
+def arm(emulator: UREmulator) -> Iterator[Arm]:
+    a = Arm(emulator)
+    try:
+        yield a
+    finally:
+        a.close()
+
+
+# -- the program: file, fields, recognition --------------------------------------------------------------------
+
+
+def _program(**overrides: Any) -> str:
+    fields: dict[str, Any] = {"speed_register": 24, "counter_register": 24, "watchdog_s": 0.1,
+                              "stop_accel_rad_s2": 2.16, "step_s": 0.008}
+    return speedj_program(**{**fields, **overrides})
+
+
+def test_the_program_file_is_filled_and_the_emulator_recognises_it() -> None:
+    text = _program(speed_register=30, counter_register=31, watchdog_s=0.25)
+    assert "{{" not in text and PROGRAM_MARKER == EMULATOR_MARKER and PROGRAM_MARKER in text
+    assert "speedj(qd, accel, STEP_S)" in text and "stopj(STOP_ACCEL)" in text
+    assert parse_program(text) == SpeedjParameters(30, 31, 0.25, 2.16, 0.008)
+
+
+@pytest.mark.parametrize("script", [
+    "movej([0, 0, 0, 0, 0, 0])\n",
+    "def other():\n  speedj([0.1, 0, 0, 0, 0, 0], 1.0, 0.008)\nend\n",
+    "def htmpc_speedj():\n  " + EMULATOR_MARKER + "\n  SPEED_REG = {{SPEED_REG}}\nend\n",
+])
+def test_the_emulator_refuses_any_other_script(script: str) -> None:
+    with pytest.raises(ScriptRefused):
+        parse_program(script)
+
+
+def test_a_refused_script_is_reported_over_rtde_as_an_error(emulator: UREmulator) -> None:
+    reader, sock = PacketReader(), socket.create_connection(("127.0.0.1", emulator.rtde_port), timeout=10.0)
+    try:
+        wait_for(lambda: emulator.rtde is not None and emulator.rtde.sessions(), "the RTDE session")
+        send_script("127.0.0.1", emulator.secondary_port, "movej([0, 0, 0, 0, 0, 0])\n", 10.0)
+        wait_for(lambda: emulator.scripts_refused, "the refusal")
+        frames: list[tuple[int, bytes]] = []
+        while not frames:
+            frames = reader.feed(sock.recv(4096))
+        message = decode_payload(*frames[0], Sender.CONTROLLER, 1)
+        assert "not a URScript program" in message.message and message.level <= 1  # type: ignore[union-attr]
+        assert emulator.controller.runtime_state is RuntimeState.STOPPED
+    finally:
+        sock.close()
+
+
+# -- settings ----------------------------------------------------------------------------------------------------
+
+
+def test_rtde_settings_are_checked_and_the_backend_is_registered() -> None:
+    config = UR10Config(name="ur10", backend="rtde")
+    assert (config.host, config.rtde_port, config.secondary_port, config.program) == ("127.0.0.1", 30004, 30002,
+                                                                                      "send")
+    assert ARM_BACKENDS.load("rtde") is RTDEArmBackend
+    for bad in ({"program": "upload"}, {"register": 23}, {"register": 42}, {"program_watchdog_s": 0.01},
+                {"rtde_rate_hz": 0.0}, {"resume_after_fault": "yes"}, {"host": ""}):
+        with pytest.raises(ConfigError):
+            UR10Config(name="ur10", backend="rtde", **bad)
+
+
+# -- against the emulator ----------------------------------------------------------------------------------------
+
+
+def test_a_joint_speed_step_is_executed_at_the_commanded_speed(arm: Arm) -> None:
+    arm.until_commanding()
+    program = arm.emu.controller.program
+    assert program is not None and program.params.watchdog_s == arm.config.program_watchdog_s
+    q_start = np.array(arm.readings[-1].q)
+    qd = (0.2, 0.0, -0.1, 0.0, 0.0, 0.3)
+    arm.command(qd, ticks=50)
+    last = arm.readings[-1]
+    np.testing.assert_allclose(last.qd, qd, atol=1e-9)  # the speedj ramp (3.2 rad/s^2) is over after 12 ticks
+    ramp_s = max(abs(v) for v in qd) / SPEEDJ_ACCEL_RAD_S2
+    expected = q_start + np.array(qd) * (50 * DT_S - ramp_s / 2)
+    np.testing.assert_allclose(last.q, expected, atol=2 * 0.3 * DT_S)
+    assert arm.backend.echo == arm.backend.counter  # the program acted on the last command
+    stamps = [r.stamp_ns for r in arm.readings]
+    assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
+    assert arm.backend.clock.offset_ns is not None and arm.backend.clock.jitter_ns is not None
+    assert arm.backend.fault() is None
+
+
+def test_the_counter_watchdog_stops_the_arm_when_the_driver_stops_sending(arm: Arm) -> None:
+    arm.until_commanding()
+    qd = (0.0, 0.5, 0.0, 0.0, 0.0, 0.0)
+    arm.command(qd, ticks=30)
+    assert arm.readings[-1].qd[1] == pytest.approx(0.5)
+    watchdog_ticks = round(arm.config.program_watchdog_s / DT_S)
+    arm.tick(watchdog_ticks - 1)  # no command: the arm holds its speed until the watchdog time
+    assert arm.readings[-1].qd[1] == pytest.approx(0.5)
+    arm.tick(40)
+    speeds = [r.qd[1] for r in arm.readings[-42:]]
+    assert speeds[-1] == 0.0
+    steps = np.diff(speeds)
+    assert np.all(steps <= 1e-12) and np.min(steps) >= -STOP_ACCEL_RAD_S2 * DT_S - 1e-9  # within the bound
+    program = arm.emu.controller.program
+    assert program is not None and program.stopping and program.watchdog_stops == 1
+
+
+def test_a_protective_stop_stops_commanding_and_is_reported_in_the_robots_words(arm: Arm) -> None:
+    arm.until_commanding()
+    arm.command((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=5)
+    arm.emu.protective_stop()
+    arm.tick()
+    fault = wait_for(lambda: (f := arm.backend.fault()) and "emulated fault" in f and "PROTECTIVE_STOP" in f and f,
+                     "the robot's words")
+    assert "Protective stop: emulated fault" in fault and "PROTECTIVE_STOP" in fault
+    assert not arm.backend.commanding
+    sent = arm.backend.sent_packages
+    arm.backend.send(np.full(6, 0.1))
+    assert arm.backend.sent_packages == sent  # no command goes out
+    # Cleared on the robot: resume_after_fault is false, so the driver does not command again.
+    assert arm.emu.controller.unlock_protective_stop()
+    assert arm.emu.controller.play()
+    arm.tick(20)
+    assert not arm.backend.commanding and arm.backend.fault() is not None
+    assert arm.backend.sent_packages == sent
+
+
+def test_after_a_protective_stop_the_driver_resumes_once_the_robot_is_ready_if_allowed(emulator: UREmulator) -> None:
+    arm = Arm(emulator, resume_after_fault=True)
+    try:
+        arm.until_commanding()
+        emulator.protective_stop()
+        arm.tick(3)
+        wait_for(lambda: not arm.backend.commanding, "the fault")
+        arm.tick(10)
+        assert not arm.backend.commanding  # still in a protective stop: not ready
+        assert emulator.controller.unlock_protective_stop()
+        arm.until_commanding()  # the program is sent again and plays
+        assert emulator.controller.runtime_state is RuntimeState.PLAYING
+        arm.command((0.0, 0.0, 0.0, 0.0, 0.2, 0.0), ticks=20)
+        assert arm.readings[-1].qd[4] == pytest.approx(0.2)
+    finally:
+        arm.close()
+
+
+def test_reconnect_after_a_dropped_connection(emulator: UREmulator) -> None:
+    arm = Arm(emulator, resume_after_fault=True, reconnect_period_s=0.05)
+    try:
+        arm.until_commanding()
+        arm.command((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=5)
+        emulator.disconnect_clients()
+        wait_for(lambda: (f := arm.backend.fault()) and "connection" in f, "the lost connection")
+        assert not arm.backend.commanding
+        count = len(arm.readings)
+        emulator.drop_data_packages(0)
+        # Nothing stale is announced while disconnected; after the reconnection readings flow again.
+        wait_for(lambda: emulator.rtde is not None and any(s.started for s in emulator.rtde.sessions()),
+                 "the reconnection")
+        assert len(arm.readings) == count
+        arm.until_commanding()
+        arm.command((0.0, -0.2, 0.0, 0.0, 0.0, 0.0), ticks=20)
+        assert arm.readings[-1].qd[1] == pytest.approx(-0.2)
+        assert arm.backend.fault() is None
+    finally:
+        arm.close()
+
+
+def test_program_running_on_the_pendant_is_not_sent(emulator: UREmulator) -> None:
+    emulator.controller.load_program(SpeedjParameters(24, 24, 0.1, 2.16, 0.008))
+    arm = Arm(emulator, program="running")
+    try:
+        arm.tick(5)
+        assert not arm.backend.commanding  # loaded, not playing
+        assert emulator.controller.play()
+        arm.until_commanding()
+        arm.command((0.0, 0.0, 0.3, 0.0, 0.0, 0.0), ticks=20)
+        assert arm.readings[-1].qd[2] == pytest.approx(0.3)
+        assert emulator.scripts_refused == []
+    finally:
+        arm.close()
+
+
+def test_input_fields_in_use_are_a_clear_error(emulator: UREmulator) -> None:
+    other = socket.create_connection(("127.0.0.1", emulator.rtde_port), timeout=10.0)
+    try:
+        other.sendall(encode(SetupInputs(("input_double_register_27",)), 1))
+        reader: PacketReader = PacketReader()
+        frames: list[tuple[int, bytes]] = []
+        while not frames:
+            frames = reader.feed(other.recv(4096))
+        assert isinstance(decode_payload(*frames[0], Sender.CONTROLLER, 1), SetupInputsReply)
+        with pytest.raises(DriverError, match=r"input_double_register_27 \(IN_USE\)"):
+            Arm(emulator)
+    finally:
+        other.close()
+
+
+def test_output_fields_not_found_are_a_clear_error(emulator: UREmulator) -> None:
+    with pytest.raises(DriverError, match=r"no_such_field \(NOT_FOUND\)"):
+        connect("127.0.0.1", emulator.rtde_port, outputs=(*OUTPUT_FIELDS, "no_such_field"),
+                inputs=("input_int_register_24",), frequency_hz=125.0, timeout_s=10.0, log=LOG)
+
+
+def test_no_controller_is_a_clear_error() -> None:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    with pytest.raises(DriverError, match="cannot connect"):
+        connect("127.0.0.1", port, outputs=OUTPUT_FIELDS, inputs=("input_int_register_24",), frequency_hz=125.0,
+                timeout_s=2.0, log=LOG)
+
+
+# -- the clock mapping -------------------------------------------------------------------------------------------
+
+
+def test_clock_mapping_takes_the_least_delay_as_offset_and_reports_the_spread() -> None:
+    mapping = ClockMapping(window=4)
+    delays_ns = [3_000_000, 1_000_000, 2_000_000, 5_000_000, 4_000_000, 6_000_000, 7_000_000]
+    base_ns = 1_700_000_000_000_000_000
+    stamps = [mapping.stamp(i * DT_S, base_ns + round(i * DT_S * 1e9) + d) for i, d in enumerate(delays_ns)]
+    # After the 1 ms package has left the 4-package window (index 5), the least delay is 4 ms.
+    assert mapping.offset_ns == base_ns + 4_000_000 and mapping.jitter_ns == 3_000_000
+    assert stamps[1] == base_ns + round(DT_S * 1e9) + 1_000_000
+    assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
+    mapping.reset()
+    assert mapping.offset_ns is None
