@@ -12,6 +12,7 @@ import logging
 import socket
 import time
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from types import SimpleNamespace
 from typing import Any
 
@@ -56,9 +57,10 @@ def wait_for(predicate: Callable[[], Any], what: str, timeout_s: float = WAIT_S)
         time.sleep(0.002)
 
 
-@pytest.fixture
-def emulator() -> Iterator[UREmulator]:
-    config = EmulatorConfig(rtde_port=0, dashboard_port=0, secondary_port=0, q0=Q0, unlock_delay_s=0.0)
+@contextmanager
+def running_emulator(**settings: Any) -> Iterator[UREmulator]:
+    """An emulator without its clock, the arm powered and its brakes released, no program running."""
+    config = EmulatorConfig(rtde_port=0, dashboard_port=0, secondary_port=0, q0=Q0, unlock_delay_s=0.0, **settings)
     emu = UREmulator(config, FirstOrderJointModel(Q0, tau_s=0.0)).start(clock=False)
     emu.controller.power_on()
     emu.controller.brake_release()
@@ -66,6 +68,12 @@ def emulator() -> Iterator[UREmulator]:
         yield emu
     finally:
         emu.close()
+
+
+@pytest.fixture
+def emulator() -> Iterator[UREmulator]:
+    with running_emulator() as emu:
+        yield emu
 
 
 class Arm:
@@ -271,6 +279,45 @@ def test_reconnect_after_a_dropped_connection(emulator: UREmulator) -> None:
         assert arm.backend.fault() is None
     finally:
         arm.close()
+
+
+def test_an_emergency_stop_and_a_stopped_program_are_faults(arm: Arm) -> None:
+    arm.until_commanding()
+    arm.emu.controller.stop()  # the operator stops the program on the pendant
+    arm.tick()
+    wait_for(lambda: (f := arm.backend.fault()) and "program STOPPED" in f, "the stopped program")
+    assert not arm.backend.commanding
+    arm.emu.emergency_stop()
+    arm.tick()
+    fault = wait_for(lambda: (f := arm.backend.fault()) and "emergency stop" in f and f, "the e-stop words")
+    assert "ROBOT_EMERGENCY_STOP" in fault and "program STOPPED" in fault  # the first fault, then the robot's
+
+
+def test_a_controller_with_protocol_1_only_is_spoken_to_in_protocol_1() -> None:
+    with running_emulator(max_protocol=1) as emu:
+        arm = Arm(emu)
+        try:
+            assert arm.backend.protocol_version == 1  # version 2 refused: the client fell back
+            arm.until_commanding()
+            arm.command((0.1, 0.1, 0.0, 0.0, 0.0, 0.0), ticks=20)
+            assert arm.readings[-1].qd[:2] == pytest.approx((0.1, 0.1))
+        finally:
+            arm.close()
+
+
+def test_an_e_series_controller_at_500_hz() -> None:
+    with running_emulator(series="e-series") as emu:
+        arm = Arm(emu, rtde_rate_hz=500.0)
+        try:
+            arm.until_commanding()
+            program = emu.controller.program
+            assert program is not None and program.params.step_s == pytest.approx(0.002)
+            arm.command((0.0, 0.0, 0.0, 0.4, 0.0, 0.0), ticks=100)
+            assert arm.readings[-1].qd[3] == pytest.approx(0.4)
+            steps = np.diff([r.stamp_ns for r in arm.readings[-50:]])
+            assert np.all(steps > 0)
+        finally:
+            arm.close()
 
 
 def test_program_running_on_the_pendant_is_not_sent(emulator: UREmulator) -> None:

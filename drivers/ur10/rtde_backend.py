@@ -291,6 +291,12 @@ class RTDEArmBackend(ArmBackend):
             return "; ".join(parts)
 
     @property
+    def protocol_version(self) -> int | None:
+        """The RTDE protocol version of the current connection (None while disconnected)."""
+        with self._lock:
+            return self._conn.version if self._conn is not None else None
+
+    @property
     def commanding(self) -> bool:
         with self._lock:
             return self._commanding

@@ -22,7 +22,10 @@ CONTROLLER_VERSIONS = {
 
 @dataclass(frozen=True, kw_only=True)
 class EmulatorConfig:
-    """``rate_hz`` None means the series' RTDE rate (125 Hz CB3, 500 Hz e-Series); a port of 0 picks a free one."""
+    """``rate_hz`` None means the series' RTDE rate (125 Hz CB3, 500 Hz e-Series); a port of 0 picks a free one.
+
+    ``max_protocol``: the highest RTDE protocol version accepted (1 emulates firmware without protocol 2).
+    """
 
     host: str = "127.0.0.1"
     rtde_port: int = 30004
@@ -34,6 +37,7 @@ class EmulatorConfig:
     tau_s: float = 0.02
     program_name: str = "htmpc_rtde.urp"
     unlock_delay_s: float = 5.0
+    max_protocol: int = 2
 
     def __post_init__(self) -> None:
         choice("host", self.host, ("127.0.0.1", "localhost"))
@@ -46,6 +50,7 @@ class EmulatorConfig:
         object.__setattr__(self, "q0", finite_vector("q0", self.q0, 6, unit="rad"))
         non_negative("tau_s", self.tau_s, unit="s")
         non_negative("unlock_delay_s", self.unlock_delay_s, unit="s")
+        integer("max_protocol", self.max_protocol, lo=1, hi=2)
 
     @property
     def control_rate_hz(self) -> float:

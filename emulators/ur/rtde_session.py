@@ -68,11 +68,12 @@ class RTDESession:
     """The state of one client connection: protocol version, recipes, started or paused."""
 
     def __init__(self, controller: URController, client_id: int, *, rate_hz: float,
-                 version: ControllerVersion, source: str = "RTDE") -> None:
+                 version: ControllerVersion, source: str = "RTDE", max_protocol: int = 2) -> None:
         self._controller = controller
         self.client_id = client_id
         self._rate_hz = rate_hz
         self._version = version
+        self._max_protocol = max_protocol  # 1: a controller that speaks only protocol 1 (old firmware)
         self._source = source
         self.protocol_version = 1
         self.started = False
@@ -116,7 +117,7 @@ class RTDESession:
     def _handle(self, packet: Packet) -> Packet | None:
         match packet:
             case RequestProtocolVersion(version):
-                accepted = version in (1, 2)
+                accepted = version in (1, 2) and version <= self._max_protocol
                 reply = ProtocolVersionReply(accepted)
                 if accepted:
                     # The reply is encoded after the switch; its layout is the same in both versions.

@@ -133,10 +133,11 @@ class RTDEServer:
     """RTDE on TCP: sessions by connection, data packages pushed by :meth:`send_due` on each control tick."""
 
     def __init__(self, controller: URController, host: str, port: int, *, rate_hz: float,
-                 version: ControllerVersion) -> None:
+                 version: ControllerVersion, max_protocol: int = 2) -> None:
         self._controller = controller
         self._rate_hz = rate_hz
         self._version = version
+        self._max_protocol = max_protocol
         self._sessions: dict[Connection, RTDESession] = {}
         self._lock = threading.Lock()
         self.server = TCPServer("rtde", host, port, self._serve)
@@ -150,7 +151,8 @@ class RTDEServer:
             return list(self._sessions.values())
 
     def _serve(self, connection: Connection) -> None:
-        session = RTDESession(self._controller, next(_client_ids), rate_hz=self._rate_hz, version=self._version)
+        session = RTDESession(self._controller, next(_client_ids), rate_hz=self._rate_hz, version=self._version,
+                              max_protocol=self._max_protocol)
         with self._lock:
             self._sessions[connection] = session
         try:
