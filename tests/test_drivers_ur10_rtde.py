@@ -268,10 +268,8 @@ def test_reconnect_after_a_dropped_connection(emulator: UREmulator) -> None:
         wait_for(lambda: (f := arm.backend.fault()) and "connection" in f, "the lost connection")
         assert not arm.backend.commanding
         count = len(arm.readings)
-        emulator.drop_data_packages(0)
         # Nothing stale is announced while disconnected; after the reconnection readings flow again.
-        wait_for(lambda: emulator.rtde is not None and any(s.started for s in emulator.rtde.sessions()),
-                 "the reconnection")
+        wait_for(lambda: arm.backend.protocol_version is not None, "the reconnection")  # set up and started
         assert len(arm.readings) == count
         arm.until_commanding()
         arm.command((0.0, -0.2, 0.0, 0.0, 0.0, 0.0), ticks=20)
