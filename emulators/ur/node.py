@@ -1,0 +1,86 @@
+"""The UR controller emulator as a stack process on simplant's arm: ``python -m emulators.ur.node --profile FILE``.
+
+A :class:`~htmpc_stack.node.Node` whose tick is the emulator's control tick (``start(clock=False)`` and one
+:meth:`UREmulator.step` per tick at ``rate_hz``), with the joints of simplant's arm
+(:class:`PlantJointSource`). With ``power_on`` the arm is powered and its brakes released at start, as an
+operator does on the pendant; the driver (backend ``rtde``) then sends its program and drives the arm.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+from emulators.ur.config import DEFAULT_RATE_HZ, SERIES, EmulatorConfig
+from emulators.ur.emulator import UREmulator
+from emulators.ur.plant_joints import PlantJointSource
+from htmpc_stack.launch import node_main
+from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand
+from htmpc_stack.node import Node, NodeConfig
+from mm_description.errors import ConfigError
+from mm_description.validate import boolean, choice
+
+
+@dataclass(frozen=True, kw_only=True)
+class URControllerNodeConfig(NodeConfig):
+    """series: ``cb3`` or ``e-series``; rate_hz: the control tick [Hz] (None: the series' RTDE rate); ports as
+    on a controller (a port of 0 picks a free one); power_on: power the arm and release its brakes at start;
+    unlock_delay_s: how long after a protective stop it may be unlocked [s]."""
+
+    rate_hz: float = 0.0  # 0: the series' rate
+    series: str = "cb3"
+    rtde_port: int = 30004
+    dashboard_port: int = 29999
+    secondary_port: int = 30002
+    power_on: bool = True
+    unlock_delay_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        choice("series", self.series, SERIES)
+        if self.rate_hz == 0.0:
+            object.__setattr__(self, "rate_hz", DEFAULT_RATE_HZ[self.series])
+        super().__post_init__()
+        boolean("power_on", self.power_on)
+        try:
+            self.emulator_config()
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
+
+    def emulator_config(self) -> EmulatorConfig:
+        return EmulatorConfig(rtde_port=self.rtde_port, dashboard_port=self.dashboard_port,
+                              secondary_port=self.secondary_port, series=self.series, rate_hz=self.rate_hz,
+                              unlock_delay_s=self.unlock_delay_s)
+
+
+class URControllerNode(Node):
+    """The emulated UR controller, ticked by the node's runner, moving simplant's arm."""
+
+    def __init__(self, config: URControllerNodeConfig) -> None:
+        super().__init__(config)
+        emulator_config = config.emulator_config()
+        command = self.publisher(self.keys.plant_cmd_arm, ArmJointVelocityCommand, express=True)
+        state = self.subscribe(self.keys.plant_state_arm, ArmJointState)
+        self.emulator = UREmulator(emulator_config, PlantJointSource(command, state, emulator_config.q0))
+        try:
+            self.emulator.start(clock=False)
+        except BaseException:
+            self.close()
+            raise
+        if config.power_on:
+            self.emulator.controller.power_on()
+            self.emulator.controller.brake_release()
+
+    def step(self) -> None:
+        self.emulator.step()
+
+    def on_shutdown(self) -> None:
+        self.emulator.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return node_main("Emulated UR controller on simplant's arm", "ur_emulator", URControllerNodeConfig,
+                     URControllerNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
