@@ -359,7 +359,7 @@ def test_an_unknown_backend_is_a_clear_configuration_error(tmp_path: Path) -> No
     profile = tmp_path / "profile.yaml"
     profile.write_text(
         "robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[ur10]]\n"
-        "processes:\n  ur10: {module: drivers.ur10, settings: {backend: rtde}}\n"
+        "processes:\n  ur10: {module: drivers.ur10, settings: {backend: ros2_control}}\n"
     )
     result = subprocess.run(
         [sys.executable, "-m", "drivers.ur10", "--profile", str(profile)],
@@ -369,4 +369,4 @@ def test_an_unknown_backend_is_a_clear_configuration_error(tmp_path: Path) -> No
         timeout=30,
     )
     assert result.returncode == 2
-    assert "unknown UR10 backend 'rtde'; known: sim" in result.stderr
+    assert "unknown UR10 backend 'ros2_control'; known: rtde, sim" in result.stderr
