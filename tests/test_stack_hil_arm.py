@@ -74,6 +74,9 @@ def test_a_joint_velocity_command_moves_simplants_arm_through_rtde_and_urscript(
                         cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
                 if name == "simplant":
                     wait_until(lambda: plant, "simplant's arm state", timeout_s=120.0)
+                if name == "ur_emulator":  # its ports are bound before its loop runs (the supervisor gates on it)
+                    wait_until(lambda: "running at" in (tmp_path / "ur_emulator.log").read_text(),
+                               "the emulator's ports", timeout_s=120.0)
             wait_until(lambda: arm, "state/arm/joints from the rtde driver", timeout_s=120.0)
             wait_until(lambda: "commanding the UR10" in (tmp_path / "ur10.log").read_text(), "the program running",
                        timeout_s=60.0)
