@@ -333,6 +333,23 @@ def test_program_running_on_the_pendant_is_not_sent(emulator: UREmulator) -> Non
         arm.close()
 
 
+def test_a_pendant_program_that_does_not_echo_the_counter_is_a_fault(emulator: UREmulator) -> None:
+    arm = Arm(emulator, program="running")
+    try:
+        assert emulator.controller.play()  # some other program plays: nothing reads the registers
+        arm.until_commanding()
+        deadline = time.monotonic() + WAIT_S
+        while arm.backend.commanding:
+            assert time.monotonic() < deadline, "the missing echo was not noticed"
+            arm.command((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=1)
+            time.sleep(0.01)
+        fault = arm.backend.fault()
+        assert fault is not None and "does not echo the command counter" in fault
+        assert arm.readings[-1].qd == (0.0,) * 6  # never moved
+    finally:
+        arm.close()
+
+
 def test_input_fields_in_use_are_a_clear_error(emulator: UREmulator) -> None:
     other = socket.create_connection(("127.0.0.1", emulator.rtde_port), timeout=10.0)
     try:

@@ -96,6 +96,9 @@ CLOCK_REPORT_S = 10.0
 SCRIPT_RETRY_S = 2.0
 """With ``program: send``: the program is sent again if it does not play this long after it was sent [s]."""
 RECV_TIMEOUT_S = 0.2
+ECHO_TIMEOUT_S = 1.0
+"""While commanding, the program's echo of the counter must move (or match it) within this long [s], else the
+program playing is not htmpc_speedj (another program, or it hangs): a fault."""
 
 P = TypeVar("P")
 
@@ -249,6 +252,8 @@ class RTDEArmBackend(ArmBackend):
         self._fault_words: list[str] = []  # error texts the robot sent since the fault
         self._fault_state: str | None = None  # why the robot is not ready now, while faulted
         self._script_sent_s: float | None = None
+        self._echo_ok_s = 0.0  # when the program's echo last moved or matched the counter [s, monotonic]
+        self._last_echo: int | None = None
         self.echo: int | None = None
         """The counter the program last acted on (its watchdog echo); None before the first package."""
         self.sent_packages = 0
@@ -404,6 +409,14 @@ class RTDEArmBackend(ArmBackend):
         safety_mode = int(_scalar(values["safety_mode"]))
         runtime = int(_scalar(values["runtime_state"]))
         problem = _not_ready(robot_mode, safety_mode, runtime)
+        now_s = time.monotonic()
+        with self._lock:
+            if self.echo == self._counter or self.echo != self._last_echo:  # caught up, or following a period late
+                self._echo_ok_s = now_s
+            self._last_echo = self.echo
+            if problem is None and self._commanding and now_s - self._echo_ok_s > ECHO_TIMEOUT_S:
+                problem = (f"the program does not echo the command counter on {self.echo_field} "
+                           f"(echo {self.echo}, sent {self._counter}): htmpc_speedj is not running")
         ready = _not_ready(robot_mode, safety_mode, RUNTIME_PLAYING) is None  # the program aside
         with self._lock:
             commanding, may_start, sent_s = self._commanding, self._may_start, self._script_sent_s
@@ -422,6 +435,7 @@ class RTDEArmBackend(ArmBackend):
     def _start_commanding(self) -> None:
         with self._lock:
             self._commanding = True
+            self._echo_ok_s = time.monotonic()
             was = self._fault
             self._fault = None
             self._fault_words = []
