@@ -241,6 +241,14 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         with self._reading_lock:
             return self.logic.degraded() or fault is not None
 
+    def status_detail(self) -> str | None:
+        """The backend's fault in the device's words (as :meth:`degraded` last saw it), or its silence."""
+        if self._reported_fault is not None:
+            return self._reported_fault
+        with self._reading_lock:
+            silent = self.logic.degraded()
+        return f"no reading from the {self.config.backend} backend" if silent else None
+
     def on_shutdown(self) -> None:
         """Stop the robot (real time: ramp to rest, then zero; lockstep: zero once), then close the backend."""
         if not hasattr(self, "backend"):

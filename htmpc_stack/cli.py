@@ -52,6 +52,7 @@ class MissionMonitor:
         """Each task seen in a window: (kind, tolerance [m], plan index)."""
         self.controller: ControllerStatus | None = None
         self.nodes: dict[str, NodeStatus] = {}
+        self.details: dict[str, str] = {}  # each node's last NodeStatus detail
         self.rejected = 0
         self.epochs: dict[str, str] = {}
         """The epoch of each source of state."""
@@ -106,6 +107,8 @@ class MissionMonitor:
 
     def _node(self, msg: NodeStatus) -> None:
         self.nodes[msg.node] = msg
+        if msg.detail is not None:
+            self.details[msg.node] = msg.detail
 
     def _epoch(self, msg: StateEpoch) -> None:
         known = self.epochs.get(msg.source)
@@ -169,6 +172,8 @@ class MissionMonitor:
                 "deadline_misses": misses,
                 "node_deadline_misses": {n: s.deadline_misses for n, s in sorted(self.nodes.items())},
                 "node_dropped_messages": {n: s.dropped_messages for n, s in sorted(self.nodes.items())},
+                # Each node's last reason for being degraded (a device fault in its own words), if it gave one.
+                "node_last_detail": dict(sorted(self.details.items())),
             }
 
 
@@ -206,6 +211,10 @@ def format_summary(summary: dict) -> list[str]:
     lines.append("  deadline misses (ticks that overran their period since start; NodeStatus of each node, "
                  "ControllerStatus for htmpc's control thread):")
     lines.append(f"    {', '.join(parts) if parts else 'no status received'}")
+    details = summary.get("node_last_detail", {})
+    if details:
+        lines.append("  last reason each node gave for being degraded:")
+        lines.extend(f"    {node}: {detail}" for node, detail in details.items())
     return lines
 
 

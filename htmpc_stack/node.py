@@ -29,7 +29,7 @@ from typing import Any, ClassVar, Generic
 import zenoh
 
 from htmpc_stack.keys import Keys, check_name
-from htmpc_stack.messages import M, MessageError, NodeState, NodeStatus, decode
+from htmpc_stack.messages import M, MessageError, NodeState, NodeStatus, clip_detail, decode
 from htmpc_stack.runtime import Input, Runner, runner_for
 from htmpc_stack.zconfig import SessionConfig, open_session, peer_config
 from mm_description.errors import ConfigError
@@ -304,6 +304,14 @@ class Node:
         """
         return False
 
+    def status_detail(self) -> str | None:
+        """Why the node is degraded, in words, for the NodeStatus about to be published; None: nothing to say.
+
+        Called on the loop thread right after :meth:`degraded`. A driver returns its device's fault here in the
+        device's own words; the shell adds the period's deadline misses, drops and publisher switches.
+        """
+        return None
+
     # Declarations.
     def subscribe(self, key: str, msg_type: type[M],
                   on_message: Callable[[M], None] | None = None) -> Latest[M]:
@@ -415,8 +423,10 @@ class Node:
             tick_start = time.monotonic()
             if tick_start >= status_due:
                 faults = self._faults()
-                state: NodeState = "running" if faults == window_faults and not self.degraded() else "degraded"
-                self._publish_status(state, rate_hz=window_ticks / (tick_start - window_start))
+                degraded = self.degraded()
+                state: NodeState = "running" if faults == window_faults and not degraded else "degraded"
+                detail = _status_detail(self.status_detail() if degraded else None, window_faults, faults)
+                self._publish_status(state, rate_hz=window_ticks / (tick_start - window_start), detail=detail)
                 window_start, window_ticks, window_faults = tick_start, 0, faults
                 status_due = tick_start + self.config.status_period_s
             self.step()
@@ -430,11 +440,24 @@ class Node:
     def _faults(self) -> tuple[int, int, int]:
         return self.deadline_misses, self.dropped_messages, self.publisher_switches
 
-    def _publish_status(self, state: NodeState, *, rate_hz: float) -> None:
+    def _publish_status(self, state: NodeState, *, rate_hz: float, detail: str | None = None) -> None:
         self._status.publish(
             node=self.config.name,
             state=state,
             rate_hz=rate_hz,
             deadline_misses=self.deadline_misses,
             dropped_messages=self.dropped_messages,
+            detail=None if detail is None else clip_detail(detail),
         )
+
+
+FAULT_COUNTERS = ("deadline misses", "dropped messages", "publisher switches")
+"""The names of :meth:`Node._faults`'s counters, in its order, for the status detail."""
+
+
+def _status_detail(own: str | None, before: tuple[int, ...], after: tuple[int, ...]) -> str | None:
+    """The NodeStatus detail: the node's own words, then the counters that grew over the period."""
+    parts = [own] if own else []
+    parts += [f"{now - was} {name}" for name, was, now in zip(FAULT_COUNTERS, before, after, strict=True)
+              if now > was]
+    return "; ".join(parts) or None

@@ -317,3 +317,24 @@ def test_bad_payloads_raise_message_error(payload: bytes, expected_type: type[Me
 def test_schema_rejects_what_the_decoder_rejects(name: str) -> None:
     payload, expected_type, _ = BAD_PAYLOADS[name]
     assert schema_errors(json.loads(payload), expected_type.json_schema()) != []
+
+
+def test_a_node_status_detail_is_one_printable_line_clipped_to_its_bound() -> None:
+    from htmpc_stack.messages.status import DETAIL_MAX_CHARS, clip_detail
+
+    assert clip_detail("Protective stop:\nC153A0") == "Protective stop: C153A0"
+    long = clip_detail("x" * (DETAIL_MAX_CHARS + 50))
+    assert len(long) == DETAIL_MAX_CHARS and long.endswith("\u2026")
+    NodeStatus(**STAMP, node="ur10", state="degraded", rate_hz=1.0, deadline_misses=0, dropped_messages=0,
+               detail=long)  # valid once clipped
+    with pytest.raises(MessageError, match="detail"):
+        NodeStatus(**STAMP, node="ur10", state="degraded", rate_hz=1.0, deadline_misses=0, dropped_messages=0,
+                   detail="two\nlines")
+
+
+def test_the_status_detail_joins_the_nodes_words_and_the_counters_that_grew() -> None:
+    from htmpc_stack.node import _status_detail
+
+    assert _status_detail(None, (1, 0, 0), (1, 0, 0)) is None
+    assert _status_detail("safety mode PROTECTIVE_STOP", (1, 0, 0), (1, 0, 0)) == "safety mode PROTECTIVE_STOP"
+    assert _status_detail("no reading", (1, 2, 0), (4, 2, 1)) == "no reading; 3 deadline misses; 1 publisher switches"

@@ -89,6 +89,8 @@ def samples() -> dict[str, Message]:
         ),
         "node_status": NodeStatus(**STAMP, node="htmpc", state="degraded", rate_hz=9.98, deadline_misses=2,
                                   dropped_messages=0),
+        "node_status_detail": NodeStatus(**STAMP, node="ur10", state="degraded", rate_hz=125.0, deadline_misses=0,
+                                         dropped_messages=0, detail="safety mode PROTECTIVE_STOP; robot: C153A0"),
         "step_request": PlantStepRequest(**STAMP, duration_ns=10_000_000, commands_stamp_ns=5),
         "step_ack": PlantStepAck(**STAMP, request_seq=41),
         "state_epoch": StateEpoch(**STAMP, source="simplant", epoch="e0123456789ab", since_ns=1_700_000_000_000_000_000,

@@ -134,13 +134,17 @@ def test_the_driver_process_commands_the_emulated_arm_and_its_watchdog_stops_a_f
     assert "sent the URScript program htmpc_speedj" in log.read_text()
 
 
-def test_a_protective_stop_makes_the_driver_degraded_and_is_logged_in_the_robots_words(
+def test_a_protective_stop_makes_the_driver_degraded_and_is_reported_in_the_robots_words(
         rig: tuple[UREmulator, subprocess.Popen[bytes], object, Path]) -> None:
     emu, _, session, log = rig
     with collecting(session, KEYS.status("ur10"), NodeStatus) as statuses:  # type: ignore[arg-type]
         wait_until(lambda: emu.controller.runtime_state is RuntimeState.PLAYING, "the program", timeout_s=60.0)
         wait_until(lambda: statuses and statuses[-1].state == "running", "a running driver", timeout_s=60.0)
+        assert statuses[-1].detail is None
         emu.protective_stop()
-        wait_until(lambda: statuses[-1].state == "degraded", "the driver degraded", timeout_s=30.0)
+        wait_until(lambda: statuses[-1].state == "degraded" and statuses[-1].detail is not None,
+                   "the driver degraded, saying why", timeout_s=30.0)
+    detail = statuses[-1].detail
+    assert detail is not None and "PROTECTIVE_STOP" in detail, detail  # the robot's state on the status key
     wait_until(lambda: "Protective stop: emulated fault" in log.read_text(), "the robot's words in the log",
                timeout_s=10.0)

@@ -69,7 +69,7 @@ from htmpc_stack.messages.state import (
     StateEpoch,
     TrackedBody,
 )
-from htmpc_stack.messages.status import ControllerStatus, NodeState, NodeStatus
+from htmpc_stack.messages.status import ControllerStatus, NodeState, NodeStatus, clip_detail
 
 __all__ = [
     "ANGLE",
@@ -115,6 +115,7 @@ __all__ = [
     "Nested",
     "NodeState",
     "NodeStatus",
+    "clip_detail",
     "Opt",
     "PlanProgress",
     "PlantBaseState",

@@ -11,6 +11,16 @@ from htmpc_stack.messages.schema import Array, Float, MessageError, Opt, Str, sp
 
 NodeState = Literal["starting", "running", "degraded", "stopping"]
 
+DETAIL_MAX_CHARS = 500
+DETAIL_PATTERN = rf"[^\x00-\x1f]{{0,{DETAIL_MAX_CHARS}}}"
+"""NodeStatus.detail: one line of printable text; a node clips longer text (:func:`clip_detail`)."""
+
+
+def clip_detail(text: str) -> str:
+    """``text`` as a valid NodeStatus detail: control characters replaced by spaces, clipped with an ellipsis."""
+    line = "".join(" " if ord(ch) < 0x20 else ch for ch in text)
+    return line if len(line) <= DETAIL_MAX_CHARS else line[: DETAIL_MAX_CHARS - 1] + "\u2026"
+
 
 @dataclass(frozen=True, kw_only=True)
 class ControllerStatus(Message):
@@ -42,3 +52,8 @@ class NodeStatus(Message):
     rate_hz: float = spec(Float(0.0, 1e5), "measured loop rate over the last status period [Hz]")
     deadline_misses: int = spec(COUNT, "loop ticks whose work overran the period since start")
     dropped_messages: int = spec(COUNT, "received payloads rejected by decoding or validation since start")
+    detail: str | None = spec(
+        Opt(Str(pattern=DETAIL_PATTERN)),
+        "why the node is degraded, in words (a hardware fault in the device's own words); null when nothing is wrong",
+        default=None,
+    )
