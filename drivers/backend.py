@@ -64,6 +64,13 @@ class VelocityBackend(ABC, Generic[R]):
         """
         return None
 
+    @property
+    def executing(self) -> bool:
+        """True while :meth:`send` reaches the hardware's motion; False while the backend drops commands (a
+        fault, waiting for the robot to be ready). The driver then holds its limiter at rest, so that commanding
+        resumes from rest within the acceleration bounds, never with a step. The default always executes."""
+        return True
+
     def on_reading(self, listener: Callable[[R], None]) -> None:
         """Register the driver's ``listener`` for announced readings; readings announced before are dropped."""
         self._reading_listener = listener

@@ -59,6 +59,10 @@ class VelocityLimiter:
         """True once the output is exactly zero."""
         return not np.any(self._output)
 
+    def reset(self) -> None:
+        """Put the output at rest without a ramp: the hardware has stopped on its own (a fault, a stop)."""
+        self._output = np.zeros_like(self._output)
+
     def limit(self, command: ArrayLike, dt_s: float) -> NDArray[np.float64]:
         """Scale ``command`` into the velocity bounds, then step toward it within the acceleration bounds.
 

@@ -111,6 +111,14 @@ class DriverLogic(Generic[C]):
             return Send(velocity, source_stamp_ns=source_stamp_ns(message))
         return Send(self.limiter.decelerate(dt_s))
 
+    def hold(self, now_s: float) -> Send:
+        """Real time, a tick at ``now_s`` [s, monotonic] while the backend does not execute commands (a fault):
+        the limiter is put at rest (the hardware stopped on its own) and zero is sent, so that commanding
+        resumes from rest within the acceleration bounds."""
+        self._last_send_s = now_s
+        self.limiter.reset()
+        return Send(self.limiter.output)
+
     def forward(self, command: C) -> Send | None:
         """Lockstep: ``command`` limited over the stamp step since the previous one, with its stamps; None for a
         command already forwarded, one stamped more than ``max_command_age_s`` from the newest plant state

@@ -74,7 +74,10 @@ class _RealTimeCommands:
     def tick(self, now_s: float) -> None:
         d = self._driver
         with d._command_lock:
-            d._send(d.logic.tick(d.commands.snapshot(), now_s, d.now_ns()))
+            if d.backend.executing:
+                d._send(d.logic.tick(d.commands.snapshot(), now_s, d.now_ns()))
+            else:  # the hardware stopped on its own: resume from rest
+                d._send(d.logic.hold(now_s))
 
     def shutdown(self) -> None:
         """Decelerate within the limits, one send per nominal period, then command zero."""

@@ -233,6 +233,25 @@ def test_logic_limits_fresh_commands_over_the_tick_step_and_decelerates_when_sta
     assert not np.any(arm_logic().tick(Input(), now_s=period).velocity)
 
 
+def test_logic_held_while_the_backend_does_not_execute_resumes_from_rest_within_the_bound() -> None:
+    logic = arm_logic()
+    a_max, period = UR10_LIMITS.max_acceleration[0], 1.0 / 125.0
+    command = arm_command(1.0)
+    t = 0.0
+    for _ in range(100):  # at speed
+        t += period
+        sent = logic.tick(Input(command, age_s=0.0, received=1), now_s=t)
+    assert sent.velocity[0] == pytest.approx(1.0)
+    # The hardware faulted and stopped on its own: the limiter is held at rest while the controller keeps asking.
+    for _ in range(10):
+        t += period
+        assert not np.any(logic.hold(t).velocity)
+    # Commanding again: from rest, one acceleration step per tick, never the 1 rad/s it had before the fault.
+    t += period
+    sent = logic.tick(Input(command, age_s=0.0, received=1), now_s=t)
+    assert sent.velocity[0] == pytest.approx(a_max * period)
+
+
 def test_logic_stop_ramp_reaches_rest_within_the_limits_then_zero() -> None:
     logic = arm_logic()
     for k in range(1, 80):

@@ -307,6 +307,11 @@ class RTDEArmBackend(ArmBackend):
             return self._commanding
 
     @property
+    def executing(self) -> bool:
+        """Sends reach the arm only while commanding (see :class:`VelocityBackend`)."""
+        return self.commanding
+
+    @property
     def counter(self) -> int:
         with self._lock:
             return self._counter
