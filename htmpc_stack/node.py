@@ -308,7 +308,7 @@ class Node:
         """Why the node is degraded, in words, for the NodeStatus about to be published; None: nothing to say.
 
         Called on the loop thread right after :meth:`degraded`. A driver returns its device's fault here in the
-        device's own words; the shell adds the period's deadline misses, drops and publisher switches.
+        device's own words; the shell adds the period's publisher switches (a key with two publishers).
         """
         return None
 
@@ -451,13 +451,11 @@ class Node:
         )
 
 
-FAULT_COUNTERS = ("deadline misses", "dropped messages", "publisher switches")
-"""The names of :meth:`Node._faults`'s counters, in its order, for the status detail."""
-
-
-def _status_detail(own: str | None, before: tuple[int, ...], after: tuple[int, ...]) -> str | None:
-    """The NodeStatus detail: the node's own words, then the counters that grew over the period."""
+def _status_detail(own: str | None, before: tuple[int, int, int], after: tuple[int, int, int]) -> str | None:
+    """The NodeStatus detail: the node's own words, then publisher switches if there were any in the period
+    (deadline misses and drops have their own fields)."""
     parts = [own] if own else []
-    parts += [f"{now - was} {name}" for name, was, now in zip(FAULT_COUNTERS, before, after, strict=True)
-              if now > was]
+    switches = after[2] - before[2]
+    if switches > 0:
+        parts.append(f"{switches} message{'s' if switches > 1 else ''} from a second publisher of a key")
     return "; ".join(parts) or None

@@ -332,9 +332,9 @@ def test_a_node_status_detail_is_one_printable_line_clipped_to_its_bound() -> No
                    detail="two\nlines")
 
 
-def test_the_status_detail_joins_the_nodes_words_and_the_counters_that_grew() -> None:
+def test_the_status_detail_is_the_nodes_words_and_any_publisher_switches() -> None:
     from htmpc_stack.node import _status_detail
 
-    assert _status_detail(None, (1, 0, 0), (1, 0, 0)) is None
+    assert _status_detail(None, (1, 0, 0), (5, 3, 0)) is None  # misses and drops have their own fields
     assert _status_detail("safety mode PROTECTIVE_STOP", (1, 0, 0), (1, 0, 0)) == "safety mode PROTECTIVE_STOP"
-    assert _status_detail("no reading", (1, 2, 0), (4, 2, 1)) == "no reading; 3 deadline misses; 1 publisher switches"
+    assert _status_detail("no reading", (1, 2, 0), (4, 2, 1)) == "no reading; 1 message from a second publisher of a key"
