@@ -337,4 +337,5 @@ def test_the_status_detail_is_the_nodes_words_and_any_publisher_switches() -> No
 
     assert _status_detail(None, (1, 0, 0), (5, 3, 0)) is None  # misses and drops have their own fields
     assert _status_detail("safety mode PROTECTIVE_STOP", (1, 0, 0), (1, 0, 0)) == "safety mode PROTECTIVE_STOP"
-    assert _status_detail("no reading", (1, 2, 0), (4, 2, 1)) == "no reading; 1 message from a second publisher of a key"
+    switched = _status_detail("no reading", (1, 2, 0), (4, 2, 1))
+    assert switched == "no reading; 1 message from a second publisher of a key"
