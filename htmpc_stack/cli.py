@@ -4,6 +4,8 @@
     htmpc-stack demo [--profile profiles/sim.yaml]  the delivery mission end to end, then a summary
     htmpc-stack bench [--duration 120] [--control-rate 50] [--json]
                                                     state-to-command latency, overhead, deadline misses
+    htmpc-stack bench-driver [--duration 30] [--steps N] [--json]
+                                                    UR10 driver: rtde backend beside sim, command -> motion
 """
 
 from __future__ import annotations
@@ -309,6 +311,33 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0  # a measurement: missing a target is reported, not an error
 
 
+def cmd_bench_driver(args: argparse.Namespace) -> int:
+    from htmpc_stack.driver_bench import format_report, run_driver_bench
+
+    stop = threading.Event()
+    _install_stop_handler(stop)
+    try:
+        result = run_driver_bench(args.duration, args.steps, Path(args.log_dir), args.startup_timeout, stop)
+    except StartupInterrupted:
+        raise  # main() reports it with the signal's exit status
+    except (RuntimeError, ValueError) as exc:
+        print(f"htmpc-stack bench-driver: {exc}", file=sys.stderr)
+        return 1
+    print(json.dumps(result, indent=2) if args.json else format_report(result))
+    return 0
+
+
+def _count(text: str) -> int:
+    """An argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text} is not a whole number >= 1")
+    return value
+
+
 def _number(low: float, *, inclusive: bool, unit: str):
     """An argparse type: a finite float above ``low`` (or equal to it if ``inclusive``)."""
     bound = f">= {low:g}" if inclusive else f"> {low:g}"
@@ -355,6 +384,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                    help="seconds each group may take to come alive (180; the first run compiles)")
     p.set_defaults(func=cmd_bench)
+    driver_help = ("measure the UR10 driver's rtde backend (through the UR emulator) beside its sim backend: "
+                   "command -> joint motion and reading -> bus latency")
+    p = sub.add_parser("bench-driver", help=driver_help, description=driver_help)
+    p.add_argument("--duration", type=SECONDS, default=30.0, help="measurement time per backend [s] (30)")
+    p.add_argument("--steps", type=_count, default=None,
+                   help="speed steps per backend, spread over --duration (default: one per second)")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--log-dir", default="results/bench-driver-logs",
+                   help="per-process logs, one folder per backend (results/bench-driver-logs)")
+    p.add_argument("--startup-timeout", type=SECONDS, default=60.0,
+                   help="seconds each group may take to come alive (60)")
+    p.set_defaults(func=cmd_bench_driver)
     return parser
 
 
