@@ -143,6 +143,22 @@ def test_the_report_puts_the_backends_side_by_side() -> None:
     assert "rtde" not in alone.splitlines()[1]
 
 
+def test_the_command_line_takes_duration_steps_json_and_log_dir(capsys: pytest.CaptureFixture[str]) -> None:
+    from htmpc_stack.cli import build_parser, main
+
+    args = build_parser().parse_args(["bench-driver", "--duration", "12", "--steps", "4", "--json",
+                                      "--log-dir", "/tmp/x"])
+    assert (args.duration, args.steps, args.json, args.log_dir) == (12.0, 4, True, "/tmp/x")
+    defaults = build_parser().parse_args(["bench-driver"])
+    assert (defaults.duration, defaults.steps, defaults.json) == (30.0, None, False)
+    for bad in (["--steps", "0"], ["--steps", "1.5"], ["--duration", "-1"]):
+        with pytest.raises(SystemExit) as exc:
+            build_parser().parse_args(["bench-driver", *bad])
+        assert exc.value.code == 2
+    assert main(["bench-driver", "--duration", "1", "--steps", "10"]) == 1  # refused before anything starts
+    assert "at least 0.3 s" in capsys.readouterr().err
+
+
 @pytest.mark.slow
 @pytest.mark.realtime
 def test_a_short_run_of_both_backends_reports_positive_finite_figures(tmp_path: Path) -> None:
