@@ -1,4 +1,4 @@
-"""The one exception type of the driver library."""
+"""The driver library's exception type, and its subclass for a device that does not answer."""
 
 from mm_description.errors import StackError
 
@@ -8,4 +8,12 @@ class DriverError(StackError, ValueError):
 
     A command that raises it is never forwarded: the driver keeps its previous output. An invalid
     driver setting raises :class:`~mm_description.errors.ConfigError` instead.
+    """
+
+
+class UnreachableError(DriverError):
+    """The device did not answer: no connection, a timeout or a connection closed by the other side.
+
+    Unlike a refusal (the device answered no), this may pass once the device is up: a backend retries it at
+    start-up until its start-up time is over, then raises :class:`~mm_description.errors.DeviceError`.
     """

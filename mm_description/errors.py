@@ -1,4 +1,4 @@
-"""The project's error hierarchy: one base class, a typed configuration error and a typed input error.
+"""The project's error hierarchy: one base class, typed configuration, input and device errors.
 
 Every failure the project diagnoses raises a subclass of :class:`StackError`, so a process can tell a
 diagnosed failure (reported in one sentence) from a bug (reported with its traceback). The packages
@@ -22,3 +22,12 @@ class InputError(StackError, ValueError):
 
 class DescriptionError(StackError):
     """The robot description cannot be loaded (e.g. the UR10 URDF is not installed)."""
+
+
+class DeviceError(StackError):
+    """A device could not be reached or started: a controller that does not answer within its start-up time,
+    or a robot that does not become ready.
+
+    Not a configuration error: the same settings may work once the device is on. A process that cannot start
+    for this reason exits with its own status (see :func:`htmpc_stack.launch.node_main`).
+    """
