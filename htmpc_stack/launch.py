@@ -9,6 +9,13 @@ from collections.abc import Callable
 from typing import Any
 
 from htmpc_stack.profile import ProfileError, load_profile, node_config
+from mm_description.errors import StackError
+
+EXIT_CONFIG = 2
+"""Exit status for a bad profile or configuration (the same settings will fail again)."""
+EXIT_START = 3
+"""Exit status for a start-up failure that is not a configuration error, e.g. a
+:class:`~mm_description.errors.DeviceError` (a device that could not be reached or started)."""
 
 
 def configure_logging(name: str, level: str) -> None:
@@ -27,8 +34,11 @@ def node_main(
 
     With ``--check``, only load and check the configuration (and the files it names: the node config's
     ``preflight()``) and exit: the supervisor checks every process this way before it starts any.
-    Exit status: 0 after a clean shutdown (or a passed check), 2 for a bad profile or configuration
-    (message on stderr).
+    Exit status: 0 after a clean shutdown (or a passed check), 2 (:data:`EXIT_CONFIG`) for a bad profile
+    or configuration (``<name>: configuration error: <msg>`` on stderr; a ``ValueError``, which includes
+    :class:`~mm_description.errors.ConfigError`), 3 (:data:`EXIT_START`) when the node could not start for
+    another diagnosed reason, any other :class:`~mm_description.errors.StackError` such as a
+    :class:`~mm_description.errors.DeviceError` (``<name>: start-up failed: <msg>`` on stderr).
     """
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--profile", required=True, help="profile YAML file (e.g. profiles/sim.yaml)")
@@ -45,7 +55,7 @@ def node_main(
                 preflight()
         except (ProfileError, ValueError) as exc:
             print(f"{args.name}: configuration error: {exc}", file=sys.stderr)
-            return 2
+            return EXIT_CONFIG
         return 0
     configure_logging(args.name, args.log_level)
     try:
@@ -53,6 +63,9 @@ def node_main(
         node = make_node(config)
     except (ProfileError, ValueError) as exc:
         print(f"{args.name}: configuration error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_CONFIG
+    except StackError as exc:
+        print(f"{args.name}: start-up failed: {exc}", file=sys.stderr)
+        return EXIT_START
     node.run()
     return 0
