@@ -82,7 +82,8 @@ class Arm:
     def __init__(self, emu: UREmulator, **settings: Any) -> None:
         self.emu = emu
         self.config = UR10Config(name="ur10", backend="rtde", rtde_port=emu.rtde_port,
-                                 secondary_port=emu.secondary_port, connect_timeout_s=10.0, **settings)
+                                 secondary_port=emu.secondary_port, dashboard_port=emu.dashboard_port,
+                                 connect_timeout_s=10.0, **settings)
         self.backend = RTDEArmBackend(SimpleNamespace(log=LOG), self.config)  # type: ignore[arg-type]
         self.readings: list[ArmReading] = []
         self.backend.on_reading(self.readings.append)

@@ -41,8 +41,8 @@ processes:
   ur10:
     module: drivers.ur10
     hardware: true
-    settings: {{backend: rtde, rtde_port: {rtde}, secondary_port: {secondary}, program_watchdog_s: 0.1,
-               status_period_s: 0.2}}
+    settings: {{backend: rtde, rtde_port: {rtde}, secondary_port: {secondary}, dashboard_port: {dashboard},
+               program_watchdog_s: 0.1, status_period_s: 0.2}}
 """
 
 
@@ -78,7 +78,7 @@ def rig(tmp_path: Path) -> Iterator[tuple[UREmulator, subprocess.Popen[bytes], o
     endpoint = loopback_endpoint(free_port())
     profile = tmp_path / "profile.yaml"
     profile.write_text(PROFILE.format(router=endpoint, lease_ms=LEASE_MS, rtde=emu.rtde_port,
-                                      secondary=emu.secondary_port))
+                                      secondary=emu.secondary_port, dashboard=emu.dashboard_port))
     router = open_session(router_config([endpoint], lease_ms=LEASE_MS, scouting_delay_ms=0))
     session = open_session(peer_config([endpoint], lease_ms=LEASE_MS, scouting_delay_ms=0))
     log = tmp_path / "ur10.log"

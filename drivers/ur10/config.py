@@ -40,8 +40,20 @@ class UR10Config(DriverConfig):
     int register ``register``: the program's echo of it); within the external clients' 24-47.
     resume_after_fault: after a fault (protective or emergency stop, program stopped, connection lost) the
     driver commands again once the robot is ready (running, safety normal, program playing); false: it
-    stays stopped until restarted. connect_timeout_s: TCP connect and handshake timeout [s];
-    reconnect_period_s: time between reconnection attempts [s].
+    stays stopped until restarted. connect_timeout_s: TCP connect and handshake timeout [s] (also each
+    Dashboard reply's); reconnect_period_s: time between reconnection attempts [s], at start-up too.
+    echo_timeout_s: while commanding, the program's echo of the command counter must move (or match it)
+    within this long [s], else the program playing is not htmpc_speedj (a fault); at least
+    ``program_watchdog_s``, as the program itself tolerates a stall that long.
+    dashboard_port: the Dashboard server (29999). use_dashboard: at start, read and log the robot mode,
+    safety status and program state over the Dashboard (it only reads unless ``auto_power_on``); false:
+    the Dashboard is not used (the RTDE state alone tells when the robot is ready). auto_power_on (needs
+    ``use_dashboard``): at start, a powered-off or idle arm is powered on and its brakes released over the
+    Dashboard; false: the driver logs what to do on the pendant and waits for the robot to be running.
+    Neither ever unlocks a protective stop or closes a safety popup. startup_timeout_s: how long the start
+    may take [s]: the controller answering (RTDE, and the Dashboard if used; retried every
+    ``reconnect_period_s``) and, with ``auto_power_on``, the arm reaching RUNNING; past it the driver
+    fails to start (:class:`~mm_description.errors.DeviceError`).
     """
 
     BACKENDS: ClassVar[BackendRegistry] = ARM_BACKENDS
@@ -57,6 +69,11 @@ class UR10Config(DriverConfig):
     resume_after_fault: bool = False
     connect_timeout_s: float = 2.0
     reconnect_period_s: float = 1.0
+    echo_timeout_s: float = 1.0
+    dashboard_port: int = 29999
+    use_dashboard: bool = True
+    auto_power_on: bool = False
+    startup_timeout_s: float = 30.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -72,3 +89,11 @@ class UR10Config(DriverConfig):
         boolean("resume_after_fault", self.resume_after_fault)
         positive("connect_timeout_s", self.connect_timeout_s, unit="s")
         positive("reconnect_period_s", self.reconnect_period_s, unit="s")
+        number("echo_timeout_s", self.echo_timeout_s, lo=self.program_watchdog_s, hi=60.0, unit="s")
+        integer("dashboard_port", self.dashboard_port, lo=1, hi=65535)
+        boolean("use_dashboard", self.use_dashboard)
+        boolean("auto_power_on", self.auto_power_on)
+        if self.auto_power_on and not self.use_dashboard:
+            raise ConfigError("auto_power_on: true needs use_dashboard: true (the arm is powered on over the "
+                              "Dashboard)")
+        positive("startup_timeout_s", self.startup_timeout_s, unit="s")

@@ -6,6 +6,16 @@ the command counter) at ``rtde_rate_hz`` and declares the input recipe: six join
 acceleration on input double registers ``register`` .. ``register + 6`` and the counter on input int
 register ``register``. A refused field (``NOT_FOUND``, ``IN_USE``) is a :class:`DriverError` naming it.
 
+Start-up (in the constructor, bounded by ``startup_timeout_s``): with ``use_dashboard`` the backend first
+connects to the Dashboard (:mod:`drivers.ur10.dashboard`) and logs the robot mode, safety status and program
+state; with ``auto_power_on`` a powered-off or idle arm is powered on and its brakes released, and the
+start waits for RUNNING; without it, an arm that is not running is left as it is, with a warning saying what
+to do on the pendant (the backend commands once the robot is ready). A protective stop or a safety popup is
+never cleared. Then the RTDE session is set up. A controller that does not answer (no connection, a
+timeout, the connection closed) is tried again every ``reconnect_period_s`` (each failure logged with its
+count) until ``startup_timeout_s``, then the start fails with a :class:`DeviceError`; a refusal (a recipe
+field ``NOT_FOUND`` or ``IN_USE``) fails it at once.
+
 The program (:mod:`drivers.ur10.urscript`) is sent over the secondary interface (30002) once the robot is
 ready (``program: send``), or is already running on the pendant (``program: running``). Each ``send``
 writes one input data package with the counter incremented; the program calls ``speedj`` while the counter
@@ -33,18 +43,21 @@ import socket
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from drivers.errors import DriverError
+from drivers.errors import DriverError, UnreachableError
 from drivers.ur10.backend import ArmBackend, ArmReading
 from drivers.ur10.clock_mapping import ClockMapping
 from drivers.ur10.config import UR10Config
+from drivers.ur10.dashboard import SAFETY_OK, DashboardClient
 from drivers.ur10.limits import UR10_LIMITS
 from drivers.ur10.urscript import speedj_program
 from htmpc_stack.node import Node
+from mm_description.errors import DeviceError
 from protocols.rtde import (
     ControllerVersion,
     DataPackage,
@@ -96,9 +109,10 @@ CLOCK_REPORT_S = 10.0
 SCRIPT_RETRY_S = 2.0
 """With ``program: send``: the program is sent again if it does not play this long after it was sent [s]."""
 RECV_TIMEOUT_S = 0.2
-ECHO_TIMEOUT_S = 1.0
-"""While commanding, the program's echo of the counter must move (or match it) within this long [s], else the
-program playing is not htmpc_speedj (another program, or it hangs): a fault."""
+DASHBOARD_POLL_S = 0.1
+"""How often the start-up asks the Dashboard for the robot mode while the arm powers up [s]."""
+WAIT_MODES = ("NO_CONTROLLER", "DISCONNECTED", "BOOTING", "POWER_ON")
+"""Robot modes the arm passes through on its own while it boots or powers up: ``auto_power_on`` waits them out."""
 
 P = TypeVar("P")
 
@@ -130,7 +144,7 @@ def connect(host: str, port: int, *, outputs: tuple[str, ...], inputs: tuple[str
     try:
         sock = socket.create_connection((host, port), timeout=timeout_s)
     except OSError as error:
-        raise DriverError(f"{where}: cannot connect ({error})") from None
+        raise UnreachableError(f"{where}: cannot connect ({error})") from None
     try:
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         session = _Handshake(sock, where, log)
@@ -186,7 +200,7 @@ class _Handshake:
                 while not self.frames:
                     chunk = self.sock.recv(65536)
                     if not chunk:
-                        raise DriverError(f"{self.where}: closed the connection during set-up")
+                        raise UnreachableError(f"{self.where}: closed the connection during set-up")
                     self.frames.extend(self.reader.feed(chunk))
                 kind, payload = self.frames.popleft()
                 packet = decode_payload(kind, payload, Sender.CONTROLLER, v)
@@ -203,11 +217,11 @@ class _Handshake:
                 else:
                     raise DriverError(f"{self.where}: expected {reply_type.__name__}, got {type(packet).__name__}")
         except TimeoutError:
-            raise DriverError(f"{self.where}: no {reply_type.__name__} within the connect timeout") from None
+            raise UnreachableError(f"{self.where}: no {reply_type.__name__} within the connect timeout") from None
         except RTDEProtocolError as error:
             raise DriverError(f"{self.where}: {error}") from None
         except OSError as error:
-            raise DriverError(f"{self.where}: {error}") from None
+            raise UnreachableError(f"{self.where}: {error}") from None
 
 
 def _version(v: ControllerVersion) -> str:
@@ -258,7 +272,7 @@ class RTDEArmBackend(ArmBackend):
         """The counter the program last acted on (its watchdog echo); None before the first package."""
         self.sent_packages = 0
         self._last_clock_report_s = time.monotonic()
-        self._conn: RTDEConnection | None = self._connect()  # the first connection: a refusal stops the start
+        self._conn: RTDEConnection | None = self._start_up()  # the first connection: a refusal stops the start
         self._thread = threading.Thread(target=self._run, name="ur10-rtde-receive", daemon=True)
         self._thread.start()
 
@@ -319,6 +333,100 @@ class RTDEArmBackend(ArmBackend):
             self._commanding = False
         if conn is not None:
             conn.close()
+
+    # -- start-up --------------------------------------------------------------------------------------------
+
+    def _start_up(self) -> RTDEConnection:
+        """The Dashboard's look at the robot (and its power-up if allowed), then the RTDE session."""
+        c = self._config
+        deadline = time.monotonic() + c.startup_timeout_s
+        if c.use_dashboard:
+            dashboard = self._until_reachable(
+                deadline, f"the UR Dashboard at {c.host}:{c.dashboard_port}",
+                lambda: DashboardClient(c.host, c.dashboard_port, timeout_s=c.connect_timeout_s))
+            try:
+                self._prepare_robot(dashboard, deadline)
+            finally:
+                dashboard.close()
+        return self._until_reachable(deadline, f"the UR controller's RTDE at {c.host}:{c.rtde_port}", self._connect)
+
+    def _until_reachable(self, deadline: float, what: str, attempt: Callable[[], P]) -> P:
+        """``attempt()`` again every ``reconnect_period_s`` while the device does not answer, until ``deadline``."""
+        c = self._config
+        count = 0
+        while True:
+            count += 1
+            try:
+                return attempt()
+            except (UnreachableError, OSError) as error:
+                left = deadline - time.monotonic()
+                if left <= 0.0:
+                    raise DeviceError(f"{what} not reachable within startup_timeout_s {c.startup_timeout_s:g} s "
+                                      f"({count} attempts): {error}") from None
+                self._log.warning("start-up: %s not reachable (attempt %d): %s; trying again in %.1f s", what,
+                                  count, error, min(c.reconnect_period_s, left))
+                time.sleep(min(c.reconnect_period_s, left))
+
+    def _prepare_robot(self, dashboard: DashboardClient, deadline: float) -> None:
+        """Log the robot's state; with ``auto_power_on`` power the arm up to RUNNING, else say what to do."""
+        c = self._config
+        try:
+            mode, safety, program = dashboard.robot_mode(), dashboard.safety_status(), dashboard.program_state()
+            self._log.info("UR Dashboard: robot mode %s, safety status %s, program %s%s", mode, safety,
+                           program.state, f" ({program.program})" if program.program else "")
+            if c.program == "running" and not program.playing:
+                self._log.warning("program: running, but the pendant's program is %s: load and play the program "
+                                  "with htmpc_speedj on the pendant; the driver waits for it", program.state)
+            if mode == "RUNNING":
+                if safety not in SAFETY_OK:
+                    self._log.warning("safety status %s: clear it on the pendant (the driver never unlocks a "
+                                      "protective stop or closes a popup itself); the driver waits", safety)
+                return
+            if safety not in SAFETY_OK:
+                self._log.warning("the arm is %s with safety status %s: clear the stop on the pendant, then power "
+                                  "the arm on and release its brakes (the driver never unlocks a protective stop "
+                                  "or closes a popup itself); the driver waits and commands once the robot is "
+                                  "RUNNING", mode, safety)
+                return
+            if not c.auto_power_on:
+                self._log.warning("the arm is %s: power it on and release its brakes on the pendant (or set "
+                                  "auto_power_on: true); the driver waits and commands once the robot is RUNNING",
+                                  mode)
+                return
+            self._power_up(dashboard, mode, deadline)
+        except DriverError as error:  # no reply, or a reply saying no: the robot did not start
+            raise DeviceError(f"start-up over the Dashboard failed: {error}") from None
+
+    def _power_up(self, dashboard: DashboardClient, mode: str, deadline: float) -> None:
+        """Power on and release the brakes as the robot mode asks, until RUNNING or ``deadline``."""
+        start = time.monotonic()
+        acted: set[str] = set()
+        last = ""
+        while True:
+            if mode != last:
+                self._log.info("start-up: robot mode %s", mode)
+                last = mode
+            if mode == "RUNNING":
+                self._log.warning("the arm is powered on, brakes released (%.1f s)", time.monotonic() - start)
+                return
+            if mode == "POWER_OFF" and mode not in acted:
+                self._log.warning("auto_power_on: powering the arm on")
+                dashboard.power_on()
+                acted.add(mode)
+            elif mode == "IDLE" and mode not in acted:
+                self._log.warning("auto_power_on: releasing the brakes")
+                dashboard.brake_release()
+                acted.add(mode)
+            elif mode not in WAIT_MODES and mode not in ("POWER_OFF", "IDLE"):
+                self._log.warning("the arm is %s: the driver does not power it on from there; resolve it on the "
+                                  "pendant; the driver waits and commands once the robot is RUNNING", mode)
+                return
+            if time.monotonic() > deadline:
+                raise DeviceError(f"auto_power_on: the arm is not RUNNING within startup_timeout_s "
+                                  f"{self._config.startup_timeout_s:g} s (robot mode {mode}, safety status "
+                                  f"{dashboard.safety_status()}): check the pendant")
+            time.sleep(DASHBOARD_POLL_S)
+            mode = dashboard.robot_mode()
 
     # -- connection ------------------------------------------------------------------------------------------
 
@@ -414,7 +522,7 @@ class RTDEArmBackend(ArmBackend):
             if self.echo == self._counter or self.echo != self._last_echo:  # caught up, or following a period late
                 self._echo_ok_s = now_s
             self._last_echo = self.echo
-            if problem is None and self._commanding and now_s - self._echo_ok_s > ECHO_TIMEOUT_S:
+            if problem is None and self._commanding and now_s - self._echo_ok_s > self._config.echo_timeout_s:
                 problem = (f"the program does not echo the command counter on {self.echo_field} "
                            f"(echo {self.echo}, sent {self._counter}): htmpc_speedj is not running")
         ready = _not_ready(robot_mode, safety_mode, RUNTIME_PLAYING) is None  # the program aside
