@@ -176,7 +176,7 @@ class DashboardClient:
             self._sock.sendall(command.encode("ascii") + b"\n")
         except OSError as error:
             raise UnreachableError(f"{self.where}: cannot send {command!r} ({error})") from None
-        return self._line(f"a reply to {command!r}")
+        return self._line(f"the reply to {command!r}")
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
@@ -197,7 +197,7 @@ class DashboardClient:
             try:
                 chunk = self._sock.recv(4096)
             except TimeoutError:
-                raise UnreachableError(f"{self.where}: no {what} within the timeout") from None
+                raise UnreachableError(f"{self.where}: nothing within the timeout while waiting for {what}") from None
             except OSError as error:
                 raise UnreachableError(f"{self.where}: {error} while waiting for {what}") from None
             if not chunk:

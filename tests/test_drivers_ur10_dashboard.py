@@ -1,0 +1,235 @@
+"""The UR10 driver's Dashboard client: PolyScope's replies parsed, and the client against the UR emulator's
+Dashboard server and against servers that misbehave (wrong greeting, silence, a closed connection).
+
+Every server a test starts is closed by it; waits are socket timeouts, no test asserts a duration.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+import pytest
+
+from drivers.errors import DriverError, UnreachableError
+from drivers.ur10.dashboard import (
+    ACTIONS,
+    GREETING,
+    DashboardClient,
+    ProgramState,
+    check_action,
+    check_greeting,
+    not_understood,
+    parse_program_state,
+    parse_robot_mode,
+    parse_safety,
+)
+from emulators.ur.config import EmulatorConfig
+from emulators.ur.dashboard import GREETING as EMULATOR_GREETING
+from emulators.ur.dashboard import UNLOCK_TOO_EARLY
+from emulators.ur.emulator import UREmulator
+
+# -- parsing -----------------------------------------------------------------------------------------------------
+
+
+def test_robot_mode_replies_are_parsed_and_anything_else_is_refused() -> None:
+    assert parse_robot_mode("Robotmode: RUNNING") == "RUNNING"
+    assert parse_robot_mode("Robotmode: POWER_OFF\r") == "POWER_OFF"
+    for bad in ("Robotmode: FLYING", "Safetymode: NORMAL", "could not understand: 'robotmode'", ""):
+        with pytest.raises(DriverError, match="unexpected reply to 'robotmode'"):
+            parse_robot_mode(bad)
+
+
+def test_safety_replies_are_parsed_for_either_query() -> None:
+    assert parse_safety("safetystatus", "Safetystatus: NORMAL") == "NORMAL"
+    assert parse_safety("safetystatus", "Safetystatus: PROTECTIVE_STOP") == "PROTECTIVE_STOP"
+    assert parse_safety("safetymode", "Safetymode: ROBOT_EMERGENCY_STOP") == "ROBOT_EMERGENCY_STOP"
+    with pytest.raises(DriverError, match="unexpected reply to 'safetystatus'"):
+        parse_safety("safetystatus", "Safetymode: NORMAL")  # the other query's reply
+    with pytest.raises(DriverError, match="unexpected reply"):
+        parse_safety("safetymode", "Safetymode: CALM")
+    with pytest.raises(DriverError, match="not a safety query"):
+        parse_safety("robotmode", "Robotmode: RUNNING")
+    assert not_understood("could not understand: 'safetystatus'")
+    assert not not_understood("Safetystatus: NORMAL")
+
+
+def test_program_state_replies_are_parsed() -> None:
+    assert parse_program_state("PLAYING htmpc_rtde.urp") == ProgramState("PLAYING", "htmpc_rtde.urp")
+    assert parse_program_state("PLAYING htmpc_rtde.urp").playing
+    assert parse_program_state("STOPPED <unnamed>") == ProgramState("STOPPED", "<unnamed>")
+    assert parse_program_state("PAUSED") == ProgramState("PAUSED", "")
+    assert not parse_program_state("PAUSED x.urp").playing
+    for bad in ("RUNNING x.urp", "Program running: true", ""):
+        with pytest.raises(DriverError, match="unexpected reply to 'programState'"):
+            parse_program_state(bad)
+
+
+@pytest.mark.parametrize(("command", "done"), [
+    ("power on", "Powering on"), ("brake release", "Brake releasing"), ("play", "Starting program"),
+    ("stop", "Stopped"), ("unlock protective stop", "Protective stop releasing"),
+    ("close safety popup", "closing safety popup"),
+])
+def test_each_action_accepts_polyscopes_reply_only(command: str, done: str) -> None:
+    check_action(command, done)
+    check_action(command, done + "\r")
+    for bad in (f"could not understand: '{command}'", "Failed to execute: " + command, "", done.upper() + "!"):
+        with pytest.raises(DriverError, match=f"'{command}' not done"):
+            check_action(command, bad)
+
+
+def test_action_failures_quote_the_robot_and_unknown_actions_are_refused() -> None:
+    with pytest.raises(DriverError, match="Cannot unlock protective stop until 5s"):
+        check_action("unlock protective stop", UNLOCK_TOO_EARLY)
+    with pytest.raises(DriverError, match="Failed to execute: play"):
+        check_action("play", "Failed to execute: play")
+    with pytest.raises(DriverError, match="not an action"):
+        check_action("power off", "Powering off")
+    assert set(ACTIONS) == {"power on", "brake release", "play", "stop", "unlock protective stop",
+                            "close safety popup"}
+
+
+def test_the_greeting_is_the_dashboards() -> None:
+    assert GREETING == EMULATOR_GREETING
+    check_greeting(GREETING)
+    with pytest.raises(DriverError, match="unexpected greeting"):
+        check_greeting("RTDE")
+
+
+# -- against the emulator ----------------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def emulator() -> Iterator[UREmulator]:
+    emu = UREmulator(EmulatorConfig(rtde_port=0, dashboard_port=0, secondary_port=0,
+                                    unlock_delay_s=0.0)).start(clock=False)
+    try:
+        yield emu
+    finally:
+        emu.close()
+
+
+def test_the_client_powers_the_emulated_arm_up_plays_and_stops(emulator: UREmulator) -> None:
+    with DashboardClient("127.0.0.1", emulator.dashboard_port, timeout_s=10.0) as dash:
+        assert dash.robot_mode() == "POWER_OFF"
+        assert dash.safety_status() == "NORMAL"
+        assert dash.program_state() == ProgramState("STOPPED", "htmpc_rtde.urp")
+        with pytest.raises(DriverError, match=r"'play' not done: 'Failed to execute: play'"):
+            dash.play()  # powered off
+        dash.power_on()
+        assert dash.robot_mode() == "IDLE"
+        dash.brake_release()
+        assert dash.robot_mode() == "RUNNING"
+        dash.play()
+        assert dash.program_state().playing
+        dash.stop()
+        assert dash.program_state().state == "STOPPED"
+
+
+def test_the_client_unlocks_a_protective_stop_and_closes_the_popup_when_asked(emulator: UREmulator) -> None:
+    emulator.controller.power_on()
+    emulator.controller.brake_release()
+    emulator.protective_stop()
+    with DashboardClient("127.0.0.1", emulator.dashboard_port, timeout_s=10.0) as dash:
+        assert dash.safety_status() == "PROTECTIVE_STOP"
+        dash.close_safety_popup()
+        dash.unlock_protective_stop()
+        assert dash.safety_status() == "NORMAL"
+
+
+def test_a_closed_dashboard_connection_is_unreachable(emulator: UREmulator) -> None:
+    with DashboardClient("127.0.0.1", emulator.dashboard_port, timeout_s=10.0) as dash:
+        assert dash.robot_mode() == "POWER_OFF"
+        emulator.disconnect_clients()
+        with pytest.raises(UnreachableError, match="UR Dashboard at 127.0.0.1"):
+            dash.robot_mode()
+
+
+# -- servers that misbehave --------------------------------------------------------------------------------------
+
+
+@contextmanager
+def fake_server(serve: Callable[[socket.socket], None]) -> Iterator[int]:
+    """A one-connection TCP server on 127.0.0.1 running ``serve(connection)`` on a thread; yields its port."""
+    listener = socket.create_server(("127.0.0.1", 0))
+    done = threading.Event()
+
+    def run() -> None:
+        try:
+            connection, _ = listener.accept()
+        except OSError:
+            return
+        with connection:
+            serve(connection)
+            done.wait(10.0)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    try:
+        yield listener.getsockname()[1]
+    finally:
+        done.set()
+        listener.close()
+        thread.join(timeout=10.0)
+
+
+def test_a_server_with_another_greeting_is_refused() -> None:
+    with fake_server(lambda c: c.sendall(b"Hello from something else\n")) as port, \
+            pytest.raises(DriverError, match="unexpected greeting 'Hello from something else'") as info:
+        DashboardClient("127.0.0.1", port, timeout_s=10.0)
+    assert not isinstance(info.value, UnreachableError)  # a wrong port is not retried
+
+
+def test_a_silent_server_times_out() -> None:
+    with fake_server(lambda c: c.sendall((GREETING + "\n").encode())) as port:
+        with DashboardClient("127.0.0.1", port, timeout_s=0.3) as dash, \
+                pytest.raises(UnreachableError, match="nothing within the timeout while waiting for the reply to"):
+            dash.robot_mode()
+
+
+def test_a_server_that_hangs_up_is_unreachable() -> None:
+    def serve(connection: socket.socket) -> None:
+        connection.sendall((GREETING + "\n").encode())
+        connection.recv(100)
+        connection.shutdown(socket.SHUT_RDWR)
+
+    with fake_server(serve) as port:
+        with DashboardClient("127.0.0.1", port, timeout_s=10.0) as dash, \
+                pytest.raises(UnreachableError, match="closed the connection while waiting for the reply to 'safe"):
+            dash.safety_status()
+
+
+def test_an_unexpected_reply_from_a_server_names_it() -> None:
+    def serve(connection: socket.socket) -> None:
+        connection.sendall((GREETING + "\n").encode())
+        connection.recv(100)
+        connection.sendall(b"Robotmode: DANCING\n")
+
+    with fake_server(serve) as port:
+        with DashboardClient("127.0.0.1", port, timeout_s=10.0) as dash, \
+                pytest.raises(DriverError, match=r"127.0.0.1:\d+: unexpected reply to 'robotmode': 'Robotmode: DANC"):
+            dash.robot_mode()
+
+
+def test_safetystatus_falls_back_to_safetymode_on_an_older_polyscope() -> None:
+    def serve(connection: socket.socket) -> None:
+        connection.sendall((GREETING + "\n").encode())
+        asked = b""
+        for answer in (b"could not understand: 'safetystatus'\n", b"Safetymode: NORMAL\n"):
+            while asked.count(b"\n") < 1:
+                asked += connection.recv(100)
+            _, asked = asked.split(b"\n", 1)
+            connection.sendall(answer)
+
+    with fake_server(serve) as port, DashboardClient("127.0.0.1", port, timeout_s=10.0) as dash:
+        assert dash.safety_status() == "NORMAL"
+
+
+def test_nothing_listening_is_unreachable() -> None:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    with pytest.raises(UnreachableError, match="cannot connect"):
+        DashboardClient("127.0.0.1", port, timeout_s=2.0)
