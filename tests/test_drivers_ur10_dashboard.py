@@ -6,14 +6,17 @@ Every server a test starts is closed by it; waits are socket timeouts, no test a
 
 from __future__ import annotations
 
+import logging
 import socket
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from types import SimpleNamespace
 
 import pytest
 
 from drivers.errors import DriverError, UnreachableError
+from drivers.ur10.config import UR10Config
 from drivers.ur10.dashboard import (
     ACTIONS,
     GREETING,
@@ -26,10 +29,14 @@ from drivers.ur10.dashboard import (
     parse_robot_mode,
     parse_safety,
 )
+from drivers.ur10.rtde_backend import RTDEArmBackend
 from emulators.ur.config import EmulatorConfig
 from emulators.ur.dashboard import GREETING as EMULATOR_GREETING
 from emulators.ur.dashboard import UNLOCK_TOO_EARLY
 from emulators.ur.emulator import UREmulator
+from mm_description.errors import DeviceError
+
+LOG = logging.getLogger("test_drivers_ur10_dashboard")
 
 # -- parsing -----------------------------------------------------------------------------------------------------
 
@@ -233,3 +240,44 @@ def test_nothing_listening_is_unreachable() -> None:
         port = probe.getsockname()[1]
     with pytest.raises(UnreachableError, match="cannot connect"):
         DashboardClient("127.0.0.1", port, timeout_s=2.0)
+
+
+# -- the rtde backend's start-up over a Dashboard that does not bring the arm up ---------------------------------
+
+
+def answering(replies: dict[str, str]) -> Callable[[socket.socket], None]:
+    """A Dashboard that answers each command from ``replies`` until the client hangs up."""
+
+    def serve(connection: socket.socket) -> None:
+        connection.sendall((GREETING + "\n").encode())
+        buffer = b""
+        while True:
+            try:
+                chunk = connection.recv(4096)
+            except OSError:
+                return
+            if not chunk:
+                return
+            buffer += chunk
+            while b"\n" in buffer:
+                line, buffer = buffer.split(b"\n", 1)
+                command = line.decode().strip()
+                connection.sendall((replies.get(command, f"could not understand: '{command}'") + "\n").encode())
+
+    return serve
+
+
+POWERED_OFF = {"robotmode": "Robotmode: POWER_OFF", "safetystatus": "Safetystatus: NORMAL",
+               "programState": "STOPPED htmpc_rtde.urp"}
+
+
+@pytest.mark.parametrize(("power_on_reply", "message"), [
+    ("Powering on", r"not RUNNING within startup_timeout_s 0.5 s \(robot mode POWER_OFF, safety status NORMAL\)"),
+    ("Failed to execute: power on", r"start-up over the Dashboard failed: .*'power on' not done: 'Failed to"),
+])
+def test_auto_power_on_without_the_arm_coming_up_is_a_device_error(power_on_reply: str, message: str) -> None:
+    with fake_server(answering({**POWERED_OFF, "power on": power_on_reply})) as port:
+        config = UR10Config(name="ur10", backend="rtde", rtde_port=1, dashboard_port=port, auto_power_on=True,
+                            startup_timeout_s=0.5)
+        with pytest.raises(DeviceError, match=message):
+            RTDEArmBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import socket
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -35,10 +36,10 @@ from drivers.ur10.urscript import PROGRAM_MARKER, speedj_program
 from emulators.ur.config import EmulatorConfig
 from emulators.ur.emulator import UREmulator
 from emulators.ur.joint_source import FirstOrderJointModel
-from emulators.ur.modes import RuntimeState
+from emulators.ur.modes import RobotMode, RuntimeState
 from emulators.ur.speedj_program import PROGRAM_MARKER as EMULATOR_MARKER
 from emulators.ur.speedj_program import ScriptRefused, SpeedjParameters, parse_program
-from mm_description.errors import ConfigError
+from mm_description.errors import ConfigError, DeviceError
 from protocols.rtde import PacketReader, Sender, SetupInputs, SetupInputsReply, decode_payload, encode
 
 Q0 = (1.0, -1.5, 1.2, -0.5, 0.3, 0.1)
@@ -81,9 +82,10 @@ class Arm:
 
     def __init__(self, emu: UREmulator, **settings: Any) -> None:
         self.emu = emu
-        self.config = UR10Config(name="ur10", backend="rtde", rtde_port=emu.rtde_port,
-                                 secondary_port=emu.secondary_port, dashboard_port=emu.dashboard_port,
-                                 connect_timeout_s=10.0, **settings)
+        c = emu.config  # fixed ports are known before the emulator has started
+        ports = {"rtde_port": c.rtde_port or emu.rtde_port, "secondary_port": c.secondary_port or emu.secondary_port,
+                 "dashboard_port": c.dashboard_port or emu.dashboard_port}
+        self.config = UR10Config(name="ur10", backend="rtde", connect_timeout_s=10.0, **{**ports, **settings})
         self.backend = RTDEArmBackend(SimpleNamespace(log=LOG), self.config)  # type: ignore[arg-type]
         self.readings: list[ArmReading] = []
         self.backend.on_reading(self.readings.append)
@@ -177,8 +179,12 @@ def test_rtde_settings_are_checked_and_the_backend_is_registered() -> None:
     assert (config.host, config.rtde_port, config.secondary_port, config.program) == ("127.0.0.1", 30004, 30002,
                                                                                       "send")
     assert ARM_BACKENDS.load("rtde") is RTDEArmBackend
+    assert (config.dashboard_port, config.use_dashboard, config.auto_power_on, config.startup_timeout_s,
+            config.echo_timeout_s) == (29999, True, False, 30.0, 1.0)
     for bad in ({"program": "upload"}, {"register": 23}, {"register": 42}, {"program_watchdog_s": 0.01},
-                {"rtde_rate_hz": 0.0}, {"resume_after_fault": "yes"}, {"host": ""}):
+                {"rtde_rate_hz": 0.0}, {"resume_after_fault": "yes"}, {"host": ""}, {"echo_timeout_s": 0.05},
+                {"dashboard_port": 0}, {"use_dashboard": 1}, {"auto_power_on": "true"}, {"startup_timeout_s": 0.0},
+                {"auto_power_on": True, "use_dashboard": False}):
         with pytest.raises(ConfigError):
             UR10Config(name="ur10", backend="rtde", **bad)
 
@@ -379,6 +385,123 @@ def test_no_controller_is_a_clear_error() -> None:
     with pytest.raises(DriverError, match="cannot connect"):
         connect("127.0.0.1", port, outputs=OUTPUT_FIELDS, inputs=("input_int_register_24",), frequency_hz=125.0,
                 timeout_s=2.0, log=LOG)
+
+
+# -- start-up: the Dashboard, power-up, retries -------------------------------------------------------------------
+
+
+@contextmanager
+def powered_off_emulator(**settings: Any) -> Iterator[UREmulator]:
+    """An emulator without its clock, the arm powered off, as a controller after boot."""
+    config = EmulatorConfig(rtde_port=0, dashboard_port=0, secondary_port=0, q0=Q0, unlock_delay_s=0.0, **settings)
+    emu = UREmulator(config, FirstOrderJointModel(Q0, tau_s=0.0)).start(clock=False)
+    try:
+        yield emu
+    finally:
+        emu.close()
+
+
+def test_auto_power_on_brings_a_powered_off_arm_to_running_and_then_commands(
+        caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.INFO, logger=LOG.name)
+    with powered_off_emulator() as emu:
+        arm = Arm(emu, auto_power_on=True)
+        try:
+            assert emu.controller.robot_mode is RobotMode.RUNNING  # before the constructor returned
+            assert "robot mode POWER_OFF, safety status NORMAL, program STOPPED" in caplog.text
+            assert "powering the arm on" in caplog.text and "releasing the brakes" in caplog.text
+            arm.until_commanding()
+            q_start = arm.readings[-1].q[0]
+            arm.command((0.2, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=30)
+            assert arm.readings[-1].qd[0] == pytest.approx(0.2) and arm.readings[-1].q[0] > q_start
+        finally:
+            arm.close()
+
+
+def test_without_auto_power_on_a_powered_off_arm_is_left_off_until_the_pendant_powers_it(
+        caplog: pytest.LogCaptureFixture) -> None:
+    with powered_off_emulator() as emu:
+        arm = Arm(emu)
+        try:
+            assert "POWER_OFF: power it on and release its brakes on the pendant" in caplog.text
+            arm.tick(50)
+            assert emu.controller.robot_mode is RobotMode.POWER_OFF
+            assert not arm.backend.commanding and arm.backend.sent_packages == 0 and emu.controller.program is None
+            emu.controller.power_on()  # on the pendant
+            emu.controller.brake_release()
+            arm.until_commanding()
+            arm.command((0.0, 0.3, 0.0, 0.0, 0.0, 0.0), ticks=30)
+            assert arm.readings[-1].qd[1] == pytest.approx(0.3)
+        finally:
+            arm.close()
+
+
+def test_a_protective_stop_at_start_is_never_unlocked(caplog: pytest.LogCaptureFixture) -> None:
+    with running_emulator() as emu:
+        emu.protective_stop()
+        arm = Arm(emu, auto_power_on=True)
+        try:
+            assert "safety status PROTECTIVE_STOP: clear it on the pendant" in caplog.text
+            arm.tick(20)
+            assert emu.controller.safety_mode.name == "PROTECTIVE_STOP" and not arm.backend.commanding
+        finally:
+            arm.close()
+
+
+def _free_ports(n: int) -> list[int]:
+    probes = [socket.socket() for _ in range(n)]
+    try:
+        for probe in probes:
+            probe.bind(("127.0.0.1", 0))
+        return [probe.getsockname()[1] for probe in probes]
+    finally:
+        for probe in probes:
+            probe.close()
+
+
+def test_the_start_is_retried_until_the_controller_answers(caplog: pytest.LogCaptureFixture) -> None:
+    rtde, dashboard, secondary = _free_ports(3)
+    config = EmulatorConfig(rtde_port=rtde, dashboard_port=dashboard, secondary_port=secondary, q0=Q0)
+    emu = UREmulator(config, FirstOrderJointModel(Q0, tau_s=0.0))
+    failed: list[BaseException] = []
+
+    def boot() -> None:  # the controller comes up a second after the driver
+        time.sleep(1.0)
+        try:
+            emu.start(clock=False)
+            emu.controller.power_on()
+            emu.controller.brake_release()
+        except BaseException as error:
+            failed.append(error)
+
+    booting = threading.Thread(target=boot, daemon=True)
+    booting.start()
+    arm: Arm | None = None
+    try:
+        arm = Arm(emu, reconnect_period_s=0.2, startup_timeout_s=60.0)
+        assert not failed, failed
+        assert "not reachable (attempt 1)" in caplog.text
+        arm.until_commanding()
+        arm.command((0.0, 0.0, 0.0, 0.0, 0.0, 0.2), ticks=30)
+        assert arm.readings[-1].qd[5] == pytest.approx(0.2)
+    finally:
+        if arm is not None:
+            arm.close()
+        booting.join(timeout=30.0)
+        emu.close()
+
+
+@pytest.mark.parametrize(("use_dashboard", "what"), [(True, "the UR Dashboard"), (False, "the UR controller's RTDE")])
+def test_a_controller_unreachable_until_the_startup_timeout_is_a_device_error(
+        use_dashboard: bool, what: str, caplog: pytest.LogCaptureFixture) -> None:
+    rtde, dashboard = _free_ports(2)
+    config = UR10Config(name="ur10", backend="rtde", rtde_port=rtde, dashboard_port=dashboard,
+                        use_dashboard=use_dashboard, reconnect_period_s=0.1, startup_timeout_s=0.5)
+    with pytest.raises(DeviceError, match=f"{what} at 127.0.0.1:\\d+ not reachable within startup_timeout_s "
+                                          "0.5 s") as info:
+        RTDEArmBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
+    assert "cannot connect" in str(info.value)
+    assert "(attempt 1)" in caplog.text and "(attempt 2)" in caplog.text
 
 
 # -- the clock mapping -------------------------------------------------------------------------------------------
