@@ -144,3 +144,26 @@ def test_a_protective_stop_makes_the_driver_degraded_and_is_logged_in_the_robots
         wait_until(lambda: statuses[-1].state == "degraded", "the driver degraded", timeout_s=30.0)
     wait_until(lambda: "Protective stop: emulated fault" in log.read_text(), "the robot's words in the log",
                timeout_s=10.0)
+
+
+@pytest.mark.parametrize(("extra", "status", "words"), [
+    ("startup_timeout_s: 0.5, reconnect_period_s: 0.1", 3, "ur10: start-up failed: the UR Dashboard at 127.0.0.1:"),
+    ("startup_timeout_s: 0.5, echo_timeout_s: 0.01", 2, "ur10: configuration error:"),
+])
+def test_an_unreachable_controller_fails_the_start_with_status_3_a_bad_setting_with_2(
+        tmp_path: Path, extra: str, status: int, words: str) -> None:
+    profile = tmp_path / "profile.yaml"
+    profile.write_text(f"""\
+robot: mm1
+router: {loopback_endpoint(free_port())}
+lease_ms: {LEASE_MS}
+groups: [[ur10]]
+processes:
+  ur10:
+    module: drivers.ur10
+    settings: {{backend: rtde, rtde_port: {free_port()}, dashboard_port: {free_port()}, {extra}}}
+""")
+    result = subprocess.run([sys.executable, "-m", "drivers.ur10", "--profile", str(profile), "--name", "ur10"],
+                            cwd=REPO, capture_output=True, text=True, timeout=120.0)
+    assert result.returncode == status, result.stderr
+    assert words in result.stderr

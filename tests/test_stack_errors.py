@@ -24,6 +24,8 @@ EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "htmpc_stack.supervisor.StartupError": (StackError, RuntimeError),
     "planner.mission_file.MissionFileError": (ConfigError,),
     "drivers.errors.DriverError": (StackError, ValueError),
+    "drivers.errors.UnreachableError": (StackError, ValueError),
+    "mm_description.errors.DeviceError": (StackError,),
     "mocap_bridge.errors.MocapError": (StackError, ValueError),
     "simplant.errors.PlantError": (StackError, ValueError),
     "protocols.rtde.errors.RTDEProtocolError": (InputError,),
@@ -62,6 +64,12 @@ def test_error_bases(qualified: str) -> None:
     module, name = qualified.rsplit(".", 1)
     cls = getattr(importlib.import_module(module), name)
     assert all(issubclass(cls, base) for base in EXPECTED_BASES[qualified])
+
+
+def test_a_device_error_is_not_a_configuration_error() -> None:
+    from mm_description.errors import DeviceError
+
+    assert not issubclass(DeviceError, ValueError)  # launch: exit status 3 (start-up failed), not 2
 
 
 def test_the_zconfig_policy_error_is_the_shared_config_error() -> None:

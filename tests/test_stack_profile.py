@@ -7,9 +7,10 @@ from pathlib import Path
 
 import pytest
 
+from htmpc_stack.launch import EXIT_CONFIG, EXIT_START, node_main
 from htmpc_stack.node import NodeConfig
 from htmpc_stack.profile import ProfileError, load_profile, node_config
-from mm_description.errors import ConfigError, StackError
+from mm_description.errors import ConfigError, DeviceError, StackError
 
 PROFILES = Path(__file__).resolve().parent.parent / "profiles"
 
@@ -80,3 +81,21 @@ def test_profile_errors_are_configuration_errors(tmp_path):
     with pytest.raises(ConfigError, match=r"processes.n.settings: rate_hz 0: expected a number in \(0, 10000\) \[Hz\]"):
         node_config(load_profile(path), "n", ExampleConfig)
     assert issubclass(ProfileError, ConfigError) and issubclass(ProfileError, StackError)
+
+
+@pytest.mark.parametrize(("error", "status", "words"), [
+    (DeviceError("UR controller not reachable"), EXIT_START, "n: start-up failed: UR controller not reachable"),
+    (ConfigError("rate_hz 0: bad"), EXIT_CONFIG, "n: configuration error: rate_hz 0: bad"),
+    (ValueError("input recipe refused"), EXIT_CONFIG, "n: configuration error: input recipe refused"),
+])
+def test_launch_tells_a_start_up_failure_from_a_configuration_error(tmp_path, capsys, error, status, words):
+    path = tmp_path / "p.yaml"
+    path.write_text("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[n]]\n"
+                    "processes: {n: {module: x, settings: {}}}\n")
+
+    def make_node(config):
+        raise error
+
+    assert node_main("example", "n", ExampleConfig, make_node, ["--profile", str(path)]) == status
+    assert words in capsys.readouterr().err
+    assert (EXIT_CONFIG, EXIT_START) == (2, 3)
