@@ -178,7 +178,7 @@ def ratios(rtde: dict[str, Any], sim: dict[str, Any]) -> dict[str, dict[str, flo
 # ------------------------------------------------------------------------------------------------
 # On the bus.
 
-class Recorder:
+class StepRecorder:
     """Records ``state/arm/joints`` (the stepped joint's qd, receipt, stamp) and the one-way delays of it and of
     ``plant/state/arm`` once started; :attr:`moving` is set by the first sample showing a step's motion at all.
     Callbacks run on Zenoh's threads: each takes its receipt time first and appends under a lock."""
@@ -326,7 +326,7 @@ def run_backend(backend: str, duration_s: float, steps: int, log_dir: Path, star
                   f"{BACKEND_PROFILES[backend].name} on {profile.router} (logs in {log_dir / backend})")
         supervisor.start()
         keys = Keys(profile.robot)
-        recorder = Recorder(supervisor.session, keys, JOINT, SPEED_RAD_S)
+        recorder = StepRecorder(supervisor.session, keys, JOINT, SPEED_RAD_S)
         commander = Commander(supervisor.session, keys, JOINT, SPEED_RAD_S, hold_s)
         try:
             _wait(supervisor, lambda: recorder.seen.is_set() or stop.is_set(), READY_TIMEOUT_S,
