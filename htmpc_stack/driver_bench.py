@@ -83,7 +83,7 @@ class Step:
 
 
 @dataclass(frozen=True)
-class JointSample:
+class BenchedJointSample:
     """A ``state/arm/joints`` sample as the bench saw it: receipt [ns], stamp [ns], qd of the stepped joint."""
 
     received_ns: int
@@ -96,7 +96,7 @@ class StepResponse:
     """A step and the first sample that shows its motion (None: missed)."""
 
     step: Step
-    sample: JointSample | None
+    sample: BenchedJointSample | None
 
     @property
     def latency_ms(self) -> float | None:
@@ -123,7 +123,7 @@ def shows_motion(qd: float, step: Step, fraction: float = MOTION_FRACTION) -> bo
     return (qd - step.before) * math.copysign(1.0, delta) > fraction * abs(delta)
 
 
-def step_responses(steps: Iterable[Step], samples: Iterable[JointSample],
+def step_responses(steps: Iterable[Step], samples: Iterable[BenchedJointSample],
                    fraction: float = MOTION_FRACTION) -> list[StepResponse]:
     """Match each step to the first sample received after its publication (and before the next step's)
     that shows its motion (:func:`shows_motion`); samples are taken in receipt order. Sorted by step."""
@@ -144,7 +144,7 @@ def step_responses(steps: Iterable[Step], samples: Iterable[JointSample],
     return out
 
 
-def backend_figures(steps: Sequence[Step], samples: Sequence[JointSample], state_ms: Iterable[float],
+def backend_figures(steps: Sequence[Step], samples: Sequence[BenchedJointSample], state_ms: Iterable[float],
                     plant_ms: Iterable[float], fraction: float = MOTION_FRACTION) -> dict[str, Any]:
     """One backend's figures: command -> motion (receipt and stamp), missed steps, reading -> bus, baseline."""
     responses = step_responses(steps, samples, fraction)
@@ -184,7 +184,7 @@ class StepRecorder:
     Callbacks run on Zenoh's threads: each takes its receipt time first and appends under a lock."""
 
     def __init__(self, session: zenoh.Session, keys: Keys, joint: int, speed: float) -> None:
-        self.samples: list[JointSample] = []
+        self.samples: list[BenchedJointSample] = []
         self.state_ms: list[float] = []
         self.plant_ms: list[float] = []
         self.seen = threading.Event()
@@ -220,7 +220,7 @@ class StepRecorder:
             self.moving.set()
         with self._lock:
             if self._recording:
-                self.samples.append(JointSample(received_ns, message.stamp_ns, qd))
+                self.samples.append(BenchedJointSample(received_ns, message.stamp_ns, qd))
                 self.state_ms.append((received_ns - message.stamp_ns) / NS_PER_MS)
 
     def _on_plant(self, sample: zenoh.Sample) -> None:

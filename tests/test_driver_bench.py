@@ -14,7 +14,7 @@ from htmpc_stack.bench import stats
 from htmpc_stack.driver_bench import (
     FIGURES,
     KEEP,
-    JointSample,
+    BenchedJointSample,
     Step,
     StepResponse,
     backend_figures,
@@ -32,9 +32,9 @@ REPO = Path(__file__).resolve().parents[1]
 MS = 1_000_000  # [ns]
 
 
-def samples_every_8_ms(start_ms: int, end_ms: int, qd_at, delay_ms: float = 1.0) -> list[JointSample]:
+def samples_every_8_ms(start_ms: int, end_ms: int, qd_at, delay_ms: float = 1.0) -> list[BenchedJointSample]:
     """Samples stamped every 8 ms, received ``delay_ms`` later, with the stepped joint's qd from ``qd_at(t_ms)``."""
-    return [JointSample(int((t + delay_ms) * MS), t * MS, qd_at(t)) for t in range(start_ms, end_ms, 8)]
+    return [BenchedJointSample(int((t + delay_ms) * MS), t * MS, qd_at(t)) for t in range(start_ms, end_ms, 8)]
 
 
 def test_the_levels_step_from_rest_and_return_every_four() -> None:
@@ -73,8 +73,8 @@ def test_each_step_is_matched_to_the_first_sample_received_after_it_that_moves()
 def test_a_sample_received_before_the_step_or_after_the_next_does_not_count() -> None:
     steps = [Step(100 * MS, 0.0, 0.2), Step(200 * MS, 0.2, 0.0)]
     # already moving before the first step's publication, then never again until well after the second step
-    samples = [JointSample(90 * MS, 89 * MS, 0.2), JointSample(150 * MS, 149 * MS, 0.0),
-               JointSample(250 * MS, 249 * MS, 0.2)]
+    samples = [BenchedJointSample(90 * MS, 89 * MS, 0.2), BenchedJointSample(150 * MS, 149 * MS, 0.0),
+               BenchedJointSample(250 * MS, 249 * MS, 0.2)]
     responses = step_responses(steps, samples)
     assert responses == [StepResponse(steps[0], None), StepResponse(steps[1], None)]
     assert responses[0].latency_ms is None and responses[0].measured_ms is None
@@ -85,12 +85,12 @@ def test_a_sample_received_before_the_step_or_after_the_next_does_not_count() ->
 
 def test_a_sample_received_at_the_publication_itself_is_not_a_response() -> None:
     step = Step(100 * MS, 0.0, 0.2)
-    assert step_responses([step], [JointSample(100 * MS, 99 * MS, 0.2)]) == [StepResponse(step, None)]
+    assert step_responses([step], [BenchedJointSample(100 * MS, 99 * MS, 0.2)]) == [StepResponse(step, None)]
 
 
 def test_backend_figures_count_missed_steps_and_leave_them_out_of_the_latencies() -> None:
     steps = [Step(100 * MS, 0.0, 0.2), Step(200 * MS, 0.2, 0.0), Step(300 * MS, 0.0, -0.2)]
-    samples = [JointSample(130 * MS, 128 * MS, 0.2), JointSample(240 * MS, 236 * MS, 0.0)]  # the third is missed
+    samples = [BenchedJointSample(130 * MS, 128 * MS, 0.2), BenchedJointSample(240 * MS, 236 * MS, 0.0)]  # the third is missed
     figures = backend_figures(steps, samples, state_ms=[1.0, 2.0, 3.0], plant_ms=[0.5])
     assert figures["steps"] == 3 and figures["missed_steps"] == 1
     assert figures["command_to_motion_ms"] == stats([30.0, 40.0])
