@@ -310,7 +310,7 @@ def backend_profile(backend: str, target: Path) -> Profile:
     if backend == "rtde":
         rtde, secondary, dashboard = free_port(), free_port(), free_port()
         settings = {"ur_emulator": {"rtde_port": rtde, "secondary_port": secondary, "dashboard_port": dashboard},
-                    "ur10": {"rtde_port": rtde, "secondary_port": secondary}}
+                    "ur10": {"rtde_port": rtde, "secondary_port": secondary, "dashboard_port": dashboard}}
     return derive_profile(source, target, router=loopback_endpoint(free_port()), settings=settings,
                           drop=tuple(n for n in names if n not in KEEP[backend]))
 

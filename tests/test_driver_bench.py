@@ -90,7 +90,8 @@ def test_a_sample_received_at_the_publication_itself_is_not_a_response() -> None
 
 def test_backend_figures_count_missed_steps_and_leave_them_out_of_the_latencies() -> None:
     steps = [Step(100 * MS, 0.0, 0.2), Step(200 * MS, 0.2, 0.0), Step(300 * MS, 0.0, -0.2)]
-    samples = [BenchedJointSample(130 * MS, 128 * MS, 0.2), BenchedJointSample(240 * MS, 236 * MS, 0.0)]  # the third is missed
+    # The third step is missed.
+    samples = [BenchedJointSample(130 * MS, 128 * MS, 0.2), BenchedJointSample(240 * MS, 236 * MS, 0.0)]
     figures = backend_figures(steps, samples, state_ms=[1.0, 2.0, 3.0], plant_ms=[0.5])
     assert figures["steps"] == 3 and figures["missed_steps"] == 1
     assert figures["command_to_motion_ms"] == stats([30.0, 40.0])
@@ -120,7 +121,8 @@ def test_each_backend_runs_only_the_arms_processes_on_free_ports(tmp_path: Path)
     assert [n for g in rtde.groups for n in g] == list(KEEP["rtde"])
     emulator, driver = rtde.processes["ur_emulator"].settings, rtde.processes["ur10"].settings
     assert driver["backend"] == "rtde"
-    assert (driver["rtde_port"], driver["secondary_port"]) == (emulator["rtde_port"], emulator["secondary_port"])
+    ports = ("rtde_port", "secondary_port", "dashboard_port")
+    assert [driver[p] for p in ports] == [emulator[p] for p in ports]  # the driver dials the emulator
     assert not {emulator["rtde_port"], emulator["secondary_port"], emulator["dashboard_port"]} & {30004, 30002, 29999}
     assert rtde.router != "tcp/127.0.0.1:7447" and sim.router != "tcp/127.0.0.1:7447"
 
