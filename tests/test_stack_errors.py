@@ -27,6 +27,7 @@ EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "mocap_bridge.errors.MocapError": (StackError, ValueError),
     "simplant.errors.PlantError": (StackError, ValueError),
     "protocols.rtde.errors.RTDEProtocolError": (InputError,),
+    "protocols.puma.errors.PumaProtocolError": (InputError,),
 }
 """Where the stack's own errors sit, keeping the ValueError or RuntimeError their callers catch."""
 

@@ -1,0 +1,10 @@
+"""The Puma (Jaguar-compatible) motor drivers' CAN protocol of the Ridgeback base, as a pure codec.
+
+``ids``: the 29-bit arbitration id's fields, every API id and the wheels' device numbers;
+``encoding``: 16.16 and 8.8 fixed point; ``messages``: typed frames and ``decode``; ``units``: wheel
+rad/s <-> motor RPM. Both the Ridgeback ``can`` driver backend and the Puma emulator import it.
+"""
+
+from protocols.puma.errors import PumaProtocolError
+
+__all__ = ["PumaProtocolError"]
