@@ -28,6 +28,7 @@ EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "simplant.errors.PlantError": (StackError, ValueError),
     "protocols.rtde.errors.RTDEProtocolError": (InputError,),
     "protocols.puma.errors.PumaProtocolError": (InputError,),
+    "protocols.slcan.errors.SlcanError": (InputError,),
 }
 """Where the stack's own errors sit, keeping the ValueError or RuntimeError their callers catch."""
 

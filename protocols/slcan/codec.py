@@ -1,0 +1,216 @@
+"""The SLCAN (Lawicel CANUSB) ASCII protocol, as python-can's ``slcan`` interface speaks it.
+
+Every message is one ASCII line ended by a carriage return ``\\r``. Facts from python-can 4.6
+``can/interfaces/slcan.py`` (what the host sends and what it waits for):
+
+- frames, upper-case hex, no timestamp: extended ``T%08X%d<data hex>``, standard ``t%03X%d<data hex>``,
+  remote ``R%08X%d`` / ``r%03X%d`` (CAN FD ``D d B b`` exist; this codec refuses them: classic CAN only);
+- on open: ``C`` (close), then ``S0``..``S9`` (10k, 20k, 50k, 100k, 125k, 250k, 500k, 750k, 1M, 83.3k
+  bit/s; 1 Mbit/s is ``S8``) or ``s<BTR0BTR1>`` (4 hex digits), then the data-bitrate code (``Y2``/``Y5``,
+  or an *empty line* for classic CAN), then ``O`` (open) or ``L`` (listen only); on shutdown ``C``;
+  ``V`` (version, reply ``V<hw 2 digits><sw 2 digits>``) and ``N`` (serial number, reply ``N<serial>``);
+- the host reads the device's output up to a ``\\r`` (OK) or a ``\\a`` (BEL, error) byte; a reply that is
+  not a frame, ``V`` or ``N`` is ignored by it.
+
+Lawicel facts (the CANUSB manual): ``F`` returns the status flags ``F%02X``; a transmitted frame is
+acknowledged ``Z\\r`` (extended) or ``z\\r`` (standard); ``Z0``/``Z1`` switch the receive timestamps off/on.
+
+The :class:`SlcanDecoder` is streaming: bytes in, items out, one per line; a malformed line becomes a
+:class:`SlcanLineError` item (never an exception) and decoding resumes at the next ``\\r``.
+"""
+
+from __future__ import annotations
+
+import string
+from dataclasses import dataclass
+from typing import Final
+
+from protocols.slcan.errors import SlcanError
+
+CR: Final = b"\r"
+"""Line terminator, and the device's OK reply."""
+BEL: Final = b"\a"
+"""The device's error reply."""
+MAX_LINE: Final = 64
+"""Longest line accepted (a classic extended frame is 26 characters); longer is garbage."""
+STANDARD_ID_MAX: Final = 0x7FF
+EXTENDED_ID_MAX: Final = 0x1FFF_FFFF
+
+BITRATE_CODES: Final = {"0": 10_000, "1": 20_000, "2": 50_000, "3": 100_000, "4": 125_000, "5": 250_000,
+                        "6": 500_000, "7": 750_000, "8": 1_000_000, "9": 83_300}
+"""``S<n>`` -> bit/s (python-can's table)."""
+
+COMMAND_CODES: Final = frozenset("OLCSsVvNFZYXMmWUQAP")
+"""Lawicel command letters this codec parses (the adapter decides which it supports)."""
+
+_HEX: Final = frozenset(string.hexdigits)
+
+
+@dataclass(frozen=True)
+class SlcanFrame:
+    """A classic CAN frame: a data frame, or a remote frame (``is_remote``: no data, only a length)."""
+
+    arbitration_id: int
+    data: bytes = b""
+    is_extended: bool = True
+    is_remote: bool = False
+    dlc: int | None = None
+    """A remote frame's requested length (None becomes 0); None for a data frame (its length is ``len(data)``)."""
+
+    def __post_init__(self) -> None:
+        limit = EXTENDED_ID_MAX if self.is_extended else STANDARD_ID_MAX
+        if isinstance(self.arbitration_id, bool) or not isinstance(self.arbitration_id, int) \
+                or not 0 <= self.arbitration_id <= limit:
+            raise SlcanError(f"a {'29' if self.is_extended else '11'}-bit id must be in 0..0x{limit:X}, "
+                             f"got {self.arbitration_id!r}")
+        object.__setattr__(self, "data", bytes(self.data))
+        if len(self.data) > 8:
+            raise SlcanError(f"a classic CAN frame carries at most 8 bytes, got {len(self.data)}")
+        if self.is_remote and self.data:
+            raise SlcanError("a remote frame carries no data")
+        if self.dlc is not None and not (self.is_remote and 0 <= self.dlc <= 8):
+            raise SlcanError(f"dlc is a remote frame's length in 0..8, got {self.dlc!r}")
+        if self.is_remote and self.dlc is None:
+            object.__setattr__(self, "dlc", 0)
+
+    @property
+    def length(self) -> int:
+        """The DLC on the wire."""
+        return (self.dlc or 0) if self.is_remote else len(self.data)
+
+
+@dataclass(frozen=True)
+class SlcanCommand:
+    """A command line: its letter and the rest of the line (``code`` "" = an empty line)."""
+
+    code: str
+    argument: str = ""
+
+
+@dataclass(frozen=True)
+class SlcanLineError:
+    """A line that could not be decoded (the stream goes on at the next line)."""
+
+    line: bytes
+    reason: str
+
+
+SlcanItem = SlcanFrame | SlcanCommand | SlcanLineError
+
+
+def encode_frame(frame: SlcanFrame) -> bytes:
+    """The line of a frame, with its ``\\r`` (byte-exact with what python-can sends)."""
+    if frame.is_extended:
+        head = f"{'R' if frame.is_remote else 'T'}{frame.arbitration_id:08X}{frame.length:d}"
+    else:
+        head = f"{'r' if frame.is_remote else 't'}{frame.arbitration_id:03X}{frame.length:d}"
+    return (head + frame.data.hex().upper()).encode("ascii") + CR
+
+
+def encode_command(code: str, argument: str = "") -> bytes:
+    """The line of a command (a host's ``O``, ``S8``, ... or a device's ``V0101``, ``F00`` reply)."""
+    if code and code not in COMMAND_CODES:
+        raise SlcanError(f"unknown SLCAN command {code!r}")
+    line = code + argument
+    if any(c in "\r\a" for c in line) or not line.isascii():
+        raise SlcanError(f"an SLCAN command is one line of ASCII, got {line!r}")
+    return line.encode("ascii") + CR
+
+
+def _hex(text: str, what: str) -> int:
+    if not text or not set(text) <= _HEX:
+        raise SlcanError(f"{what} is not hexadecimal: {text!r}")
+    return int(text, 16)
+
+
+def _parse_frame(text: str) -> SlcanFrame:
+    kind = text[0]
+    extended = kind in "TR"
+    remote = kind in "Rr"
+    width = 8 if extended else 3
+    if len(text) < 1 + width + 1:
+        raise SlcanError(f"a {kind} frame needs {width} id digits and a length: {text!r}")
+    arbitration_id = _hex(text[1:1 + width], "the id")
+    dlc_text = text[1 + width]
+    if dlc_text not in "012345678":
+        raise SlcanError(f"the length must be a digit 0..8, got {dlc_text!r}")
+    dlc = int(dlc_text)
+    rest = text[2 + width:]
+    if remote:
+        if rest:
+            raise SlcanError(f"a remote frame carries no data: {text!r}")
+        return SlcanFrame(arbitration_id, b"", extended, True, dlc)
+    if len(rest) != 2 * dlc:
+        raise SlcanError(f"length {dlc} needs {2 * dlc} hex digits, got {len(rest)}: {text!r}")
+    if rest and not set(rest) <= _HEX:
+        raise SlcanError(f"the data is not hexadecimal: {rest!r}")
+    return SlcanFrame(arbitration_id, bytes.fromhex(rest), extended, False)
+
+
+def parse_line(line: bytes) -> SlcanFrame | SlcanCommand:
+    """One line without its ``\\r`` as a frame or a command; SlcanError when it is neither."""
+    try:
+        text = bytes(line).decode("ascii")
+    except UnicodeDecodeError as exc:
+        raise SlcanError(f"an SLCAN line is ASCII: {bytes(line)!r}") from exc
+    if len(text) > MAX_LINE:
+        raise SlcanError(f"an SLCAN line is at most {MAX_LINE} characters, got {len(text)}")
+    if not text:
+        return SlcanCommand("")
+    if not text.isprintable():
+        raise SlcanError(f"an SLCAN line is printable ASCII: {text!r}")
+    code = text[0]
+    if code in "TtRr":
+        return _parse_frame(text)
+    if code in "DdBbx":
+        raise SlcanError(f"CAN FD and CANDapter frames ({code!r}) are not supported: {text!r}")
+    if code not in COMMAND_CODES:
+        raise SlcanError(f"unknown SLCAN command {code!r}: {text!r}")
+    argument = text[1:]
+    if code == "S" and argument not in BITRATE_CODES:
+        raise SlcanError(f"S takes one bit-rate digit 0..9, got {argument!r}")
+    if code == "s" and (len(argument) != 4 or not set(argument) <= _HEX):
+        raise SlcanError(f"s takes 4 hex digits (BTR0 BTR1), got {argument!r}")
+    return SlcanCommand(code, argument)
+
+
+class SlcanDecoder:
+    """Streaming decoder: :meth:`feed` bytes as they arrive, get the complete lines' items.
+
+    A line ends at ``\\r``; a ``\\n`` (from a terminal) is ignored. Garbage yields one
+    :class:`SlcanLineError` per line; a line longer than :data:`MAX_LINE` is reported once and skipped up
+    to its ``\\r``. The decoder never raises on its input.
+    """
+
+    def __init__(self) -> None:
+        self._buffer = bytearray()
+        self._overlong = False
+
+    def feed(self, data: bytes) -> list[SlcanItem]:
+        items: list[SlcanItem] = []
+        for byte in bytes(data).replace(b"\n", b""):
+            if byte == CR[0]:
+                if self._overlong:
+                    self._overlong = False
+                else:
+                    items.append(self._decode(bytes(self._buffer)))
+                self._buffer.clear()
+            elif not self._overlong:
+                self._buffer.append(byte)
+                if len(self._buffer) > MAX_LINE:
+                    items.append(SlcanLineError(bytes(self._buffer), f"line longer than {MAX_LINE} characters"))
+                    self._buffer.clear()
+                    self._overlong = True
+        return items
+
+    @property
+    def pending(self) -> bytes:
+        """Bytes of an incomplete line."""
+        return bytes(self._buffer)
+
+    @staticmethod
+    def _decode(line: bytes) -> SlcanItem:
+        try:
+            return parse_line(line)
+        except SlcanError as exc:
+            return SlcanLineError(line, str(exc))
