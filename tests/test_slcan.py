@@ -14,12 +14,12 @@ import pytest
 
 from emulators.can_bus import SlcanBusServer, VirtualCanBus
 from mm_description.errors import InputError
+from protocols.can_frame import CanFrame, CanFrameError
 from protocols.puma import messages
 from protocols.slcan.adapter import SlcanAdapter
 from protocols.slcan.codec import (
     SlcanCommand,
     SlcanDecoder,
-    SlcanFrame,
     SlcanLineError,
     encode_command,
     encode_frame,
@@ -33,21 +33,21 @@ TIMEOUT_S = 10.0
 
 # --- codec -----------------------------------------------------------------------------------------------------
 def test_extended_frame_bytes() -> None:
-    frame = SlcanFrame(0x02020485, bytes([0, 0, 1, 0]))
+    frame = CanFrame(0x02020485, bytes([0, 0, 1, 0]))
     assert encode_frame(frame) == b"T020204854" + b"00000100" + b"\r"
     assert parse_line(b"T02020485400000100") == frame
 
 
 @pytest.mark.parametrize(("frame", "line"), [
-    (SlcanFrame(0x02020485, bytes([0, 0, 1, 0])), b"T02020485400000100\r"),
-    (SlcanFrame(0x02021545, b""), b"T020215450\r"),
-    (SlcanFrame(0x1FFFFFFF, bytes(range(8))), b"T1FFFFFFF80001020304050607\r"),
-    (SlcanFrame(0x123, b"\xab\xcd", is_extended=False), b"t1232ABCD\r"),
-    (SlcanFrame(0x7FF, b"", is_extended=False), b"t7FF0\r"),
-    (SlcanFrame(0x140, b"", is_remote=True, dlc=4), b"R000001404\r"),
-    (SlcanFrame(0x12, b"", is_extended=False, is_remote=True), b"r0120\r"),
+    (CanFrame(0x02020485, bytes([0, 0, 1, 0])), b"T02020485400000100\r"),
+    (CanFrame(0x02021545, b""), b"T020215450\r"),
+    (CanFrame(0x1FFFFFFF, bytes(range(8))), b"T1FFFFFFF80001020304050607\r"),
+    (CanFrame(0x123, b"\xab\xcd", is_extended=False), b"t1232ABCD\r"),
+    (CanFrame(0x7FF, b"", is_extended=False), b"t7FF0\r"),
+    (CanFrame(0x140, b"", is_remote=True, dlc=4), b"R000001404\r"),
+    (CanFrame(0x12, b"", is_extended=False, is_remote=True), b"r0120\r"),
 ])
-def test_frames_byte_exact_and_round_trip(frame: SlcanFrame, line: bytes) -> None:
+def test_frames_byte_exact_and_round_trip(frame: CanFrame, line: bytes) -> None:
     assert encode_frame(frame) == line
     assert parse_line(line[:-1]) == frame
 
@@ -56,7 +56,7 @@ def test_python_can_format_strings_agree() -> None:
     # the format strings of python-can 4.6 slcanBus.send
     for arbitration_id, data in ((0x02020485, b"\x00\x00\x01\x00"), (0x5, b""), (0x1ABCDEF0, b"\xff" * 8)):
         expected = f"T{arbitration_id:08X}{len(data):d}" + data.hex().upper()
-        assert encode_frame(SlcanFrame(arbitration_id, data)) == expected.encode() + b"\r"
+        assert encode_frame(CanFrame(arbitration_id, data)) == expected.encode() + b"\r"
 
 
 @pytest.mark.parametrize(("line", "command"), [
@@ -78,13 +78,13 @@ def test_malformed_lines_are_refused(line: bytes) -> None:
 
 
 def test_frame_validation() -> None:
-    with pytest.raises(SlcanError):
-        SlcanFrame(0x800, b"", is_extended=False)
-    with pytest.raises(SlcanError):
-        SlcanFrame(1, b"\x00" * 9)
-    with pytest.raises(SlcanError):
-        SlcanFrame(1, b"\x00", is_remote=True)
-    assert issubclass(SlcanError, InputError)
+    with pytest.raises(CanFrameError):
+        CanFrame(0x800, b"", is_extended=False)
+    with pytest.raises(CanFrameError):
+        CanFrame(1, b"\x00" * 9)
+    with pytest.raises(CanFrameError):
+        CanFrame(1, b"\x00", is_remote=True)
+    assert issubclass(SlcanError, InputError) and issubclass(CanFrameError, InputError)
 
 
 def test_decoder_streams_and_resyncs_after_garbage() -> None:
@@ -93,10 +93,10 @@ def test_decoder_streams_and_resyncs_after_garbage() -> None:
     items = [item for byte in stream for item in decoder.feed(bytes([byte]))]  # byte by byte
     assert items[0] == SlcanCommand("O")
     assert isinstance(items[1], SlcanLineError) and items[1].line == b"hello world"
-    assert items[2] == SlcanFrame(0x02020485, bytes([0, 0, 1, 0]))
+    assert items[2] == CanFrame(0x02020485, bytes([0, 0, 1, 0]))
     assert isinstance(items[3], SlcanLineError)
     assert items[4] == SlcanCommand("S", "8")
-    assert items[5] == SlcanFrame(0x123, b"\xab\xcd", is_extended=False)
+    assert items[5] == CanFrame(0x123, b"\xab\xcd", is_extended=False)
     assert len(items) == 6 and decoder.pending == b""
     assert SlcanDecoder().feed(stream) == items  # the same in one chunk
 
@@ -116,10 +116,10 @@ def test_adapter_answers_python_cans_open_sequence() -> None:
     assert replies == [b"\a", b"\r", b"\r", b"\r", b"V1013\r", b"NA123\r", b"F00\r"]
     assert adapter.is_open and adapter.bitrate == 1_000_000 and not adapter.listen_only
     assert adapter.handle(SlcanCommand("S", "4")).reply == b"\a"  # not while open
-    frame = SlcanFrame(0x02020485, b"\x00\x00\x01\x00")
+    frame = CanFrame(0x02020485, b"\x00\x00\x01\x00")
     response = adapter.handle(frame)
     assert response.reply == b"Z\r" and response.transmit == frame
-    assert adapter.handle(SlcanFrame(0x12, b"", is_extended=False)).reply == b"z\r"
+    assert adapter.handle(CanFrame(0x12, b"", is_extended=False)).reply == b"z\r"
     assert adapter.deliver(frame) == b"T02020485400000100\r"
     assert adapter.handle(SlcanLineError(b"?", "garbage")).reply == b"\a"
     assert adapter.handle(SlcanCommand("C")).reply == b"\r" and not adapter.is_open
@@ -130,7 +130,7 @@ def test_adapter_answers_python_cans_open_sequence() -> None:
 def test_adapter_listen_only_and_bus_off() -> None:
     adapter = SlcanAdapter()
     assert adapter.handle(SlcanCommand("L")).reply == b"\r" and adapter.listen_only
-    frame = SlcanFrame(1, b"\x01")
+    frame = CanFrame(1, b"\x01")
     assert adapter.handle(frame).transmit is None and adapter.deliver(frame)
     adapter.bus_off = True
     assert adapter.deliver(frame) == b"" and adapter.handle(SlcanCommand("F")).reply == b"FA0\r"
@@ -139,12 +139,12 @@ def test_adapter_listen_only_and_bus_off() -> None:
 # --- the bus ---------------------------------------------------------------------------------------------------
 def test_virtual_bus_delivery_rules() -> None:
     bus = VirtualCanBus()
-    a: list[SlcanFrame] = []
-    b: list[SlcanFrame] = []
+    a: list[CanFrame] = []
+    b: list[CanFrame] = []
     heard: list[tuple[int, bytes, bool]] = []
     node_a, _ = bus.attach(a.append), bus.attach(b.append)
     bus.add_listener(lambda *args: heard.append(args))
-    frame = SlcanFrame(0x02020485, b"\x01")
+    frame = CanFrame(0x02020485, b"\x01")
     assert bus.publish(frame, node_a)
     assert a == [] and b == [frame] and heard == [(0x02020485, b"\x01", True)]
     assert bus.send(0x140, b"")  # in-process: every node, no listener
@@ -161,7 +161,7 @@ def test_virtual_bus_delivery_rules() -> None:
 
 def test_listener_failure_does_not_stop_the_bus() -> None:
     bus = VirtualCanBus()
-    got: list[SlcanFrame] = []
+    got: list[CanFrame] = []
     node = bus.attach(lambda f: None)
     bus.attach(got.append)
 
@@ -169,7 +169,7 @@ def test_listener_failure_does_not_stop_the_bus() -> None:
         raise RuntimeError("listener bug")
 
     bus.add_listener(broken)
-    assert bus.publish(SlcanFrame(1, b""), node) and len(got) == 1
+    assert bus.publish(CanFrame(1, b""), node) and len(got) == 1
 
 
 # --- the TCP server --------------------------------------------------------------------------------------------

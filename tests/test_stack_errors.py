@@ -29,6 +29,7 @@ EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "protocols.rtde.errors.RTDEProtocolError": (InputError,),
     "protocols.puma.errors.PumaProtocolError": (InputError,),
     "protocols.slcan.errors.SlcanError": (InputError,),
+    "protocols.can_frame.CanFrameError": (InputError,),
 }
 """Where the stack's own errors sit, keeping the ValueError or RuntimeError their callers catch."""
 

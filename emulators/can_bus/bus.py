@@ -26,13 +26,13 @@ from collections.abc import Callable
 from itertools import count
 
 from mm_description.errors import InputError
-from protocols.slcan.codec import SlcanFrame
+from protocols.can_frame import CanFrame
 
 log = logging.getLogger(__name__)
 
 Listener = Callable[[int, bytes, bool], None]
 """``listener(arbitration_id, data, is_extended)``."""
-NodeSink = Callable[[SlcanFrame], None]
+NodeSink = Callable[[CanFrame], None]
 """A node's receive callback (it must not block for long: a TCP client writes with a timeout)."""
 
 
@@ -111,9 +111,9 @@ class VirtualCanBus:
     # Traffic.
     def send(self, arbitration_id: int, data: bytes, is_extended: bool = True) -> bool:
         """Put a data frame on the bus from in-process (to every node); False if it was lost."""
-        return self.publish(SlcanFrame(arbitration_id, bytes(data), is_extended), None)
+        return self.publish(CanFrame(arbitration_id, bytes(data), is_extended), None)
 
-    def publish(self, frame: SlcanFrame, source: int | None) -> bool:
+    def publish(self, frame: CanFrame, source: int | None) -> bool:
         """Deliver ``frame`` from node ``source`` (None = in-process) to every other node and, when it comes
         from a node and is a data frame, to the listeners. False if it was lost."""
         with self._lock:

@@ -24,8 +24,9 @@ import threading
 from types import TracebackType
 
 from emulators.can_bus.bus import Listener, VirtualCanBus
+from protocols.can_frame import CanFrame
 from protocols.slcan.adapter import SlcanAdapter
-from protocols.slcan.codec import SlcanDecoder, SlcanFrame, SlcanLineError
+from protocols.slcan.codec import SlcanDecoder, SlcanLineError
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +55,7 @@ class _Client:
             except OSError:  # a client that does not read, or is gone, leaves the bus
                 self.alive = False
 
-    def receive(self, frame: SlcanFrame) -> None:
+    def receive(self, frame: CanFrame) -> None:
         with self.server.bus_lock:
             line = self.adapter.deliver(frame)
         self.write(line)

@@ -33,12 +33,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Final
 
+from protocols.can_frame import CanFrame
 from protocols.slcan.codec import (
     BEL,
     BITRATE_CODES,
     CR,
     SlcanCommand,
-    SlcanFrame,
     SlcanItem,
     SlcanLineError,
     encode_command,
@@ -55,7 +55,7 @@ class AdapterResponse:
     """What the adapter answers one line with: bytes for the host, and a frame for the bus (or None)."""
 
     reply: bytes
-    transmit: SlcanFrame | None = None
+    transmit: CanFrame | None = None
 
 
 class SlcanAdapter:
@@ -83,7 +83,7 @@ class SlcanAdapter:
         """Answer one decoded line from the host."""
         if isinstance(item, SlcanLineError):
             return AdapterResponse(BEL)
-        if isinstance(item, SlcanFrame):
+        if isinstance(item, CanFrame):
             if not self.is_open or self.listen_only or self.bus_off:
                 return AdapterResponse(BEL)
             return AdapterResponse(b"Z\r" if item.is_extended else b"z\r", item)
@@ -118,7 +118,7 @@ class SlcanAdapter:
             return CR
         return BEL
 
-    def deliver(self, frame: SlcanFrame) -> bytes:
+    def deliver(self, frame: CanFrame) -> bytes:
         """The line for a frame seen on the bus (b"" while the channel is closed or the bus is off)."""
         if not self.is_open or self.bus_off:
             return b""

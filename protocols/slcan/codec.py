@@ -25,6 +25,7 @@ import string
 from dataclasses import dataclass
 from typing import Final
 
+from protocols.can_frame import CanFrame, CanFrameError
 from protocols.slcan.errors import SlcanError
 
 CR: Final = b"\r"
@@ -33,8 +34,6 @@ BEL: Final = b"\a"
 """The device's error reply."""
 MAX_LINE: Final = 64
 """Longest line accepted (a classic extended frame is 26 characters); longer is garbage."""
-STANDARD_ID_MAX: Final = 0x7FF
-EXTENDED_ID_MAX: Final = 0x1FFF_FFFF
 
 BITRATE_CODES: Final = {"0": 10_000, "1": 20_000, "2": 50_000, "3": 100_000, "4": 125_000, "5": 250_000,
                         "6": 500_000, "7": 750_000, "8": 1_000_000, "9": 83_300}
@@ -44,39 +43,6 @@ COMMAND_CODES: Final = frozenset("OLCSsVvNFZYXMmWUQAP")
 """Lawicel command letters this codec parses (the adapter decides which it supports)."""
 
 _HEX: Final = frozenset(string.hexdigits)
-
-
-@dataclass(frozen=True)
-class SlcanFrame:
-    """A classic CAN frame: a data frame, or a remote frame (``is_remote``: no data, only a length)."""
-
-    arbitration_id: int
-    data: bytes = b""
-    is_extended: bool = True
-    is_remote: bool = False
-    dlc: int | None = None
-    """A remote frame's requested length (None becomes 0); None for a data frame (its length is ``len(data)``)."""
-
-    def __post_init__(self) -> None:
-        limit = EXTENDED_ID_MAX if self.is_extended else STANDARD_ID_MAX
-        if isinstance(self.arbitration_id, bool) or not isinstance(self.arbitration_id, int) \
-                or not 0 <= self.arbitration_id <= limit:
-            raise SlcanError(f"a {'29' if self.is_extended else '11'}-bit id must be in 0..0x{limit:X}, "
-                             f"got {self.arbitration_id!r}")
-        object.__setattr__(self, "data", bytes(self.data))
-        if len(self.data) > 8:
-            raise SlcanError(f"a classic CAN frame carries at most 8 bytes, got {len(self.data)}")
-        if self.is_remote and self.data:
-            raise SlcanError("a remote frame carries no data")
-        if self.dlc is not None and not (self.is_remote and 0 <= self.dlc <= 8):
-            raise SlcanError(f"dlc is a remote frame's length in 0..8, got {self.dlc!r}")
-        if self.is_remote and self.dlc is None:
-            object.__setattr__(self, "dlc", 0)
-
-    @property
-    def length(self) -> int:
-        """The DLC on the wire."""
-        return (self.dlc or 0) if self.is_remote else len(self.data)
 
 
 @dataclass(frozen=True)
@@ -95,10 +61,10 @@ class SlcanLineError:
     reason: str
 
 
-SlcanItem = SlcanFrame | SlcanCommand | SlcanLineError
+SlcanItem = CanFrame | SlcanCommand | SlcanLineError
 
 
-def encode_frame(frame: SlcanFrame) -> bytes:
+def encode_frame(frame: CanFrame) -> bytes:
     """The line of a frame, with its ``\\r`` (byte-exact with what python-can sends)."""
     if frame.is_extended:
         head = f"{'R' if frame.is_remote else 'T'}{frame.arbitration_id:08X}{frame.length:d}"
@@ -123,7 +89,7 @@ def _hex(text: str, what: str) -> int:
     return int(text, 16)
 
 
-def _parse_frame(text: str) -> SlcanFrame:
+def _parse_frame(text: str) -> CanFrame:
     kind = text[0]
     extended = kind in "TR"
     remote = kind in "Rr"
@@ -139,15 +105,22 @@ def _parse_frame(text: str) -> SlcanFrame:
     if remote:
         if rest:
             raise SlcanError(f"a remote frame carries no data: {text!r}")
-        return SlcanFrame(arbitration_id, b"", extended, True, dlc)
+        return _frame(arbitration_id, b"", extended, True, dlc)
     if len(rest) != 2 * dlc:
         raise SlcanError(f"length {dlc} needs {2 * dlc} hex digits, got {len(rest)}: {text!r}")
     if rest and not set(rest) <= _HEX:
         raise SlcanError(f"the data is not hexadecimal: {rest!r}")
-    return SlcanFrame(arbitration_id, bytes.fromhex(rest), extended, False)
+    return _frame(arbitration_id, bytes.fromhex(rest), extended, False, None)
 
 
-def parse_line(line: bytes) -> SlcanFrame | SlcanCommand:
+def _frame(arbitration_id: int, data: bytes, extended: bool, remote: bool, dlc: int | None) -> CanFrame:
+    try:
+        return CanFrame(arbitration_id, data, extended, remote, dlc)
+    except CanFrameError as exc:
+        raise SlcanError(str(exc)) from exc
+
+
+def parse_line(line: bytes) -> CanFrame | SlcanCommand:
     """One line without its ``\\r`` as a frame or a command; SlcanError when it is neither."""
     try:
         text = bytes(line).decode("ascii")
