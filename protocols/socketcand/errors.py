@@ -1,0 +1,9 @@
+"""The error a socketcand element raises when it does not follow the protocol."""
+
+from __future__ import annotations
+
+from mm_description.errors import InputError
+
+
+class SocketcandError(InputError):
+    """An element that is not valid socketcand: no ``< ... >``, an unknown frame layout, a bad hex digit."""
