@@ -239,3 +239,19 @@ def test_unrepresentable_gain_round_trips_to_the_same_bytes() -> None:
     frame = messages.SpeedI(3, 0.01).to_frame()  # the real driver's default I gain
     decoded = messages.decode(*frame)
     assert decoded.to_frame() == frame and abs(decoded.value - 0.01) < 2 ** -16  # type: ignore[union-attr]
+
+
+def test_configuration_sequence_of_the_real_driver() -> None:
+    from protocols.puma import sequence
+
+    steps = sequence.configuration_steps(5)
+    sent = [message.to_frame() for message, _ in steps]
+    assert sent[0] == (0x02021605, b"\x01")                    # clear the power flag
+    assert sent[2] == (0x02020585, bytes([3]))                 # speed reference: quadrature encoder
+    assert sent[3] == (0x02021C45, (1024).to_bytes(2, "little"))
+    assert sent[4] == sent[5] == (0x02020405, b"")             # speed enable, no data
+    assert [s[0] for s in sent[6:]] == [0x020204C5, 0x02020505, 0x02020545]
+    for message, request in steps:
+        assert request.to_frame()[1] == b"" and request.device == 5
+        assert isinstance(messages.decode(*message.to_frame()), type(message))
+    assert [r.to_frame() for r in sequence.periodic_requests(3)] == [(0x02021603, b""), (0x02020483, b"")]

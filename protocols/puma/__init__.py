@@ -2,7 +2,8 @@
 
 ``ids``: the 29-bit arbitration id's fields, every API id and the wheels' device numbers;
 ``encoding``: 16.16 and 8.8 fixed point; ``messages``: typed frames and ``decode``; ``units``: wheel
-rad/s <-> motor RPM. Both the Ridgeback ``can`` driver backend and the Puma emulator import it.
+rad/s <-> motor RPM; ``sequence``: what the real host driver sends (configuration, periodic
+requests). Both the Ridgeback ``can`` driver backend and the Puma emulator import it.
 """
 
 from protocols.puma.errors import PumaProtocolError
