@@ -9,7 +9,8 @@ would reach python-can as a malformed error frame).
 
 python-can reads each ``< ok >`` with a single ``recv`` and fails if a frame is glued to it, so a client
 receives the bus's frames only from :data:`RAWMODE_GRACE_S` after its ``< ok >`` to ``< rawmode >``
-(like a node joining a bus, it misses what was sent before).
+(like a node joining a bus, it misses what was sent before; 0.2 s leaves a loaded machine time to read
+the ``< ok >``).
 
 Bus off, unlike SLCAN, is expressed: on going off every raw-mode client receives
 ``< error 00000040 ... >`` (Linux CAN_ERR_BUSOFF: python-can yields an error frame with arbitration id
@@ -42,7 +43,7 @@ from protocols.socketcand.codec import (
 
 log = logging.getLogger(__name__)
 
-RAWMODE_GRACE_S: Final = 0.05
+RAWMODE_GRACE_S: Final = 0.2
 
 
 class _SocketcandClient(TcpClient):
