@@ -242,13 +242,11 @@ def test_raw_clients_exchange_frames_and_listener(server: SlcanBusServer) -> Non
 
 # --- python-can's real slcan interface -------------------------------------------------------------------------
 @pytest.fixture
-def python_can_slcan(monkeypatch: pytest.MonkeyPatch) -> Any:
-    """python-can's slcan module, with pyserial, or the socket:// shim when pyserial is not installed."""
+def python_can_slcan() -> Any:
+    """python-can, whose slcan interface opens ``socket://`` channels with pyserial (a project dependency)."""
     import can
     slcan = importlib.import_module("can.interfaces.slcan")
-    if slcan.serial is None:
-        from tests import serial_socket_shim
-        monkeypatch.setattr(slcan, "serial", serial_socket_shim)
+    assert slcan.serial is not None, "pyserial is missing: install the project's dependencies (constraints.txt)"
     return can
 
 
