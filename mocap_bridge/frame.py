@@ -23,10 +23,13 @@ class BodyPose:
 class MocapFrame:
     """What the motion-capture system saw at ``stamp_ns`` [ns, stack clock].
 
-    base: the robot base's planar pose (x [m], y [m], yaw [rad] in [-pi, pi]) in the world frame;
-    bodies: the other tracked bodies (people, objects) by name.
+    base: the robot base's planar pose (x [m], y [m], yaw [rad] in [-pi, pi]) in the world frame, or None
+    while the capture system does not track it (the bridge then withholds the pose and reports it);
+    bodies: the other tracked bodies (people, objects) by name; lost: the names of configured bodies the
+    system does not track in this frame (the base's name included when ``base`` is None).
     """
 
     stamp_ns: int
-    base: tuple[float, float, float]
+    base: tuple[float, float, float] | None
     bodies: Mapping[str, BodyPose]
+    lost: tuple[str, ...] = ()

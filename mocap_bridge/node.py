@@ -66,9 +66,13 @@ class MocapBridge(Node):
         self._publish_checked(frame, self.now_ns())
 
     def degraded(self) -> bool:
-        """Degraded while the backend is silent."""
+        """Degraded while the backend is silent or a configured body is not tracked."""
         with self._lock:
             return self.logic.degraded()
+
+    def status_detail(self) -> str | None:
+        with self._lock:
+            return self.logic.detail()
 
     def on_shutdown(self) -> None:
         if hasattr(self, "backend"):
@@ -85,9 +89,10 @@ class MocapBridge(Node):
                 self.logic.rejected(error)
 
     def _publish(self, fields: FrameFields) -> None:
-        x, y, yaw = fields.base
         stamps = {"stamp_ns": fields.stamp_ns, "transmit_stamp_ns": fields.transmit_stamp_ns}
-        self._pose.publish(**stamps, x=x, y=y, yaw=yaw)
+        if fields.base is not None:  # withheld while the base is not tracked: the controller sees it stale
+            x, y, yaw = fields.base
+            self._pose.publish(**stamps, x=x, y=y, yaw=yaw)
         for name, pose in fields.bodies.items():
             if name not in self._bodies:
                 self._bodies[name] = self.publisher(self.keys.mocap_body(name), TrackedBody)

@@ -34,12 +34,14 @@ class PoseNoise:
 
     def apply(self, frame: MocapFrame) -> MocapFrame:
         """``frame`` with noise drawn for each pose, from that pose's stream."""
-        x, y, yaw = frame.base
         dx, dy = self._rng.normal(0.0, self.position_std_m, 2)
         dyaw = self._rng.normal(0.0, self.orientation_std_rad)
         bodies = {name: self._body(name, pose) for name, pose in frame.bodies.items()}
-        base = (float(x + dx), float(y + dy), math.remainder(yaw + dyaw, 2 * math.pi))
-        return MocapFrame(stamp_ns=frame.stamp_ns, base=base, bodies=bodies)
+        base = None
+        if frame.base is not None:
+            x, y, yaw = frame.base
+            base = (float(x + dx), float(y + dy), math.remainder(yaw + dyaw, 2 * math.pi))
+        return MocapFrame(stamp_ns=frame.stamp_ns, base=base, bodies=bodies, lost=frame.lost)
 
     def _body(self, name: str, pose: BodyPose) -> BodyPose:
         rng = self._body_rngs.get(name)

@@ -193,3 +193,20 @@ def test_the_same_seed_and_instants_give_the_same_noisy_frames() -> None:
         return [capture.lockstep_frame(plant_base(k * 10 * MS), ()).base for k in range(10)]
 
     assert run() == run() and len(set(run())) == 10
+
+
+def test_bridge_logic_withholds_an_untracked_base_and_reports_the_lost_bodies(caplog: pytest.LogCaptureFixture) -> None:
+    logic = MocapLogic("natnet", start_s=0.0)
+    person = BodyPose((1.0, 2.0, 1.2), (0.0, 0.0, 0.0, 1.0))
+    fields = logic.frame(MocapFrame(stamp_ns=1, base=(0.5, 0.0, 0.1), bodies={"red": person}), 2, now_s=0.01)
+    assert fields.base == (0.5, 0.0, 0.1) and not logic.degraded() and logic.detail() is None
+    with caplog.at_level("WARNING"):
+        fields = logic.frame(MocapFrame(stamp_ns=3, base=None, bodies={}, lost=("red", "base")), 4, now_s=0.02)
+    assert fields.base is None and fields.bodies == {}
+    assert logic.degraded() and logic.detail() == "not tracked: base, red" and logic.frames_without_base == 1
+    assert "tracking lost: base, red (the base pose is withheld)" in caplog.text
+    with caplog.at_level("WARNING"):
+        logic.frame(MocapFrame(stamp_ns=5, base=(0.5, 0.0, 0.1), bodies={"red": person}), 6, now_s=0.03)
+    assert not logic.degraded() and "tracking back: base, red" in caplog.text
+    noisy = PoseNoise(0.01, 0.01, seed=1).apply(MocapFrame(stamp_ns=7, base=None, bodies={}, lost=("base",)))
+    assert noisy.base is None and noisy.lost == ("base",)
