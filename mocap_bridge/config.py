@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from htmpc_stack.node import NodeConfig
 from mm_description.errors import ConfigError
-from mm_description.validate import boolean, integer, non_negative
+from mm_description.validate import boolean, integer, non_negative, positive
 from mocap_bridge.backend import MOCAP_BACKENDS
 
 LOCKSTEP_BACKENDS = ("sim",)
@@ -17,7 +17,11 @@ LOCKSTEP_BACKENDS = ("sim",)
 class MocapConfig(NodeConfig):
     """Bridge settings; ``settings: {backend: sim}`` suffices.
 
-    rate_hz: frame rate [Hz]. backend: name in :data:`MOCAP_BACKENDS` (required). The ``sim`` backend
+    rate_hz: frame rate [Hz]. backend: name in :data:`MOCAP_BACKENDS` (required).
+    Capture-system backends (``natnet``, ``vrpn``): base_body: the rigid body that is the robot's base (its
+    planar pose goes on ``state/base/pose``); bodies: the other rigid bodies published on ``mocap/bodies/<name>``
+    (empty: every body the system streams); stale_after_s: a body not updated for this long counts as lost [s].
+    The ``sim`` backend
     also takes: position_noise_std_m [m], orientation_noise_std_rad [rad], latency_s (capture to
     publication) [s], all 0 by default, and seed for the noise. lockstep (``sim`` only; with simplant in
     lockstep): publish exactly one frame per plant instant as its state arrives, stamped in simulated time,
@@ -31,6 +35,9 @@ class MocapConfig(NodeConfig):
     latency_s: float = 0.0
     seed: int = 0
     lockstep: bool = False
+    base_body: str = "base"
+    bodies: tuple[str, ...] = ()
+    stale_after_s: float = 0.1
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -40,6 +47,12 @@ class MocapConfig(NodeConfig):
         non_negative("latency_s", self.latency_s, unit="s")
         integer("seed", self.seed, lo=0)
         boolean("lockstep", self.lockstep)
+        for name in (self.base_body, *self.bodies):
+            if not isinstance(name, str) or not name.strip():
+                raise ConfigError(f"rigid body name {name!r}: expected the name the capture system streams")
+        if self.base_body in self.bodies:
+            raise ConfigError(f"bodies: {self.base_body!r} is the base_body; list only the other bodies")
+        positive("stale_after_s", self.stale_after_s, unit="s")
         if self.lockstep and self.backend not in LOCKSTEP_BACKENDS:
             names = ", ".join(LOCKSTEP_BACKENDS)
             raise ConfigError(f"lockstep: only the {names} backend runs on simulated time, not {self.backend!r}")

@@ -1,0 +1,1 @@
+"""Motion-capture system emulators (OptiTrack NatNet, VRPN) serving rigid bodies on loopback."""
