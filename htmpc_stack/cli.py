@@ -6,6 +6,9 @@
                                                     state-to-command latency, overhead, deadline misses
     htmpc-stack bench-driver [--duration 30] [--steps N] [--json]
                                                     UR10 driver: rtde backend beside sim, command -> motion
+    htmpc-stack check --profile P                   ask every configured device what it is; move nothing
+
+A profile is a file, or a bare name found in profiles/ (``--profile hil`` is ``profiles/hil.yaml``).
 """
 
 from __future__ import annotations
@@ -36,8 +39,21 @@ from htmpc_stack.profile import load_profile
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted, Supervisor
 from mm_description.errors import ConfigError
 
-DEFAULT_PROFILE = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"
+PROFILES_DIR = Path(__file__).resolve().parent.parent / "profiles"
+DEFAULT_PROFILE = PROFILES_DIR / "sim.yaml"
 log = logging.getLogger("htmpc-stack")
+
+
+def profile_path(text: str) -> str:
+    """An argparse type: a profile file, or a bare name (no directory, no suffix) of one in ``profiles/``."""
+    path = Path(text)
+    if not path.exists() and path.parent == Path(".") and not path.suffix:
+        named = PROFILES_DIR / f"{text}.yaml"
+        if named.exists():
+            return str(named)
+        known = ", ".join(sorted(p.stem for p in PROFILES_DIR.glob("*.yaml")))
+        raise argparse.ArgumentTypeError(f"no profile file {text!r} and no profiles/{text}.yaml (known: {known})")
+    return text
 
 
 class MissionMonitor:
@@ -336,6 +352,17 @@ def cmd_bench_driver(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_check(args: argparse.Namespace) -> int:
+    from htmpc_stack.check import format_results, run_check
+
+    profile = load_profile(args.profile)
+    print(f"checking the devices of {profile.path} (logs in {args.log_dir})...", flush=True)
+    results = run_check(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
+    for line in format_results(results):
+        print(line)
+    return 0 if all(r.ok for r in results) else 1
+
+
 def _count(text: str) -> int:
     """An argparse type: a whole number >= 1."""
     try:
@@ -375,7 +402,8 @@ def build_parser() -> argparse.ArgumentParser:
         ("demo", cmd_demo, "run the delivery mission headless end to end and print a summary (exit 0 on success)"),
     ):
         p = sub.add_parser(name, help=help_text, description=help_text)
-        p.add_argument("--profile", default=str(DEFAULT_PROFILE), help=f"profile YAML ({DEFAULT_PROFILE.name})")
+        p.add_argument("--profile", type=profile_path, default=str(DEFAULT_PROFILE),
+                       help=f"profile YAML, or a name in profiles/ ({DEFAULT_PROFILE.stem})")
         p.add_argument("--log-dir", default="results/stack-logs", help="per-process logs (results/stack-logs)")
         p.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                        help="seconds each group may take to come alive (180; the first run compiles)")
@@ -405,6 +433,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--startup-timeout", type=SECONDS, default=60.0,
                    help="seconds each group may take to come alive (60)")
     p.set_defaults(func=cmd_bench_driver)
+    check_help = "connect to every configured device and print what it found, moving nothing (exit 1 if one is missing)"
+    p = sub.add_parser("check", help=check_help, description=check_help)
+    p.add_argument("--profile", type=profile_path, required=True, help="profile YAML, or a name in profiles/")
+    p.add_argument("--log-dir", default="results/check-logs", help="logs of what it starts (results/check-logs)")
+    p.add_argument("--startup-timeout", type=SECONDS, default=120.0,
+                   help="seconds each group before the devices may take to come alive (120)")
+    p.set_defaults(func=cmd_check)
     return parser
 
 

@@ -29,6 +29,7 @@ def node_main(
     config_cls: type,
     make_node: Callable[[Any], Any],
     argv: list[str] | None = None,
+    probe: Callable[[Any], list[str]] | None = None,
 ) -> int:
     """Parse the common options, load the node's typed configuration from the profile, run the node.
 
@@ -39,14 +40,35 @@ def node_main(
     :class:`~mm_description.errors.ConfigError`), 3 (:data:`EXIT_START`) when the node could not start for
     another diagnosed reason, any other :class:`~mm_description.errors.StackError` such as a
     :class:`~mm_description.errors.DeviceError` (``<name>: start-up failed: <msg>`` on stderr).
+
+    With ``--probe`` (``htmpc-stack check``), call ``probe(config)``: it connects to the node's device, moves
+    nothing and returns what it found, printed one line each on stdout (exit 0); a device that is missing
+    raises a :class:`~mm_description.errors.StackError` (exit 3). A node without a device prints so (exit 0).
     """
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--profile", required=True, help="profile YAML file (e.g. profiles/sim.yaml)")
     parser.add_argument("--name", default=default_name, help=f"process name in the profile ({default_name})")
     parser.add_argument("--log-level", default="info", help="debug, info, warning or error (info)")
     parser.add_argument("--check", action="store_true", help="check the configuration and exit (0: valid)")
+    parser.add_argument("--probe", action="store_true",
+                        help="connect to the configured device, print what it found, move nothing (0: it answered)")
     args = parser.parse_args(argv)
     config: Any
+    if args.probe:
+        configure_logging(args.name, args.log_level)
+        try:
+            config = node_config(load_profile(args.profile), args.name, config_cls)
+        except (ProfileError, ValueError) as exc:
+            print(f"{args.name}: configuration error: {exc}", file=sys.stderr)
+            return EXIT_CONFIG
+        try:
+            found = probe(config) if probe is not None else [f"{args.name}: no device to probe"]
+        except (StackError, OSError) as exc:  # the device is missing, refused, or answered nonsense
+            print(f"{args.name}: {exc}", file=sys.stderr)
+            return EXIT_START
+        for line in found:
+            print(line)
+        return 0
     if args.check:
         try:
             config = node_config(load_profile(args.profile), args.name, config_cls)

@@ -43,7 +43,15 @@ class UR10Driver(VelocityDriver[ArmJointVelocityCommand, ArmReading]):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_main("UR10 arm driver", "ur10", UR10Config, UR10Driver, argv)
+    return node_main("UR10 arm driver", "ur10", UR10Config, UR10Driver, argv, probe=probe)
+
+
+def probe(config: UR10Config) -> list[str]:
+    """``--probe``: the ``rtde`` backend asks the controller what it is; the ``sim`` backend has no device."""
+    if config.backend == "rtde":
+        from drivers.ur10.rtde_backend import probe as probe_controller
+        return probe_controller(config)
+    return [f"{config.name}: backend {config.backend}: the simulated arm, no device to probe"]
 
 
 if __name__ == "__main__":

@@ -148,13 +148,7 @@ def connect(host: str, port: int, *, outputs: tuple[str, ...], inputs: tuple[str
     try:
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         session = _Handshake(sock, where, log)
-        version = 2
-        reply = session.ask(RequestProtocolVersion(2), ProtocolVersionReply, version=1)
-        if not reply.accepted:
-            version = 1
-            if not session.ask(RequestProtocolVersion(1), ProtocolVersionReply, version=1).accepted:
-                raise DriverError(f"{where}: refuses RTDE protocol versions 2 and 1")
-        session.version = version
+        version = session.negotiate()
         controller = session.ask(GetControllerVersion(), ControllerVersion)
         out_reply = session.ask(SetupOutputs(outputs, frequency_hz if version == 2 else None), SetupOutputsReply)
         in_reply = session.ask(SetupInputs(inputs), SetupInputsReply)
@@ -192,10 +186,20 @@ class _Handshake:
         self.pending: list[Packet] = []
         self.frames: deque[tuple[int, bytes]] = deque()
 
-    def ask(self, request: Packet, reply_type: type[P], *, version: int | None = None) -> P:
+    def negotiate(self) -> int:
+        """Protocol version 2, else 1 (set on the session and returned); neither is a :class:`DriverError`."""
+        for version in (2, 1):
+            if self.ask(RequestProtocolVersion(version), ProtocolVersionReply, version=1).accepted:
+                self.version = version
+                return version
+        raise DriverError(f"{self.where}: refuses RTDE protocol versions 2 and 1")
+
+    def ask(self, request: Packet | None, reply_type: type[P], *, version: int | None = None) -> P:
+        """Send ``request`` (None: nothing) and wait for the first packet of ``reply_type``."""
         v = self.version if version is None else version
         try:
-            self.sock.sendall(encode(request, v))
+            if request is not None:
+                self.sock.sendall(encode(request, v))
             while True:
                 while not self.frames:
                     chunk = self.sock.recv(65536)
@@ -222,6 +226,53 @@ class _Handshake:
             raise DriverError(f"{self.where}: {error}") from None
         except OSError as error:
             raise UnreachableError(f"{self.where}: {error}") from None
+
+
+PROBE_FIELDS = ("timestamp", "robot_mode", "safety_mode", "runtime_state")
+"""What :func:`probe` reads once over RTDE."""
+
+
+def probe(config: UR10Config) -> list[str]:
+    """``htmpc-stack check``: what the UR controller says about itself, over the Dashboard (if ``use_dashboard``)
+    and RTDE (an output recipe only: no input registers are taken, so it works beside a running driver).
+    Nothing is commanded. An unreachable or refusing controller raises :class:`DriverError`."""
+    c, log = config, logging.getLogger(__name__)
+    lines = []
+    if c.use_dashboard:
+        with DashboardClient(c.host, c.dashboard_port, timeout_s=c.connect_timeout_s) as dashboard:
+            program = dashboard.program_state()
+            lines.append(f"Dashboard {c.host}:{c.dashboard_port}: {dashboard.ask('PolyscopeVersion')}, robot mode "
+                         f"{dashboard.robot_mode()}, safety {dashboard.safety_status()}, program {program.state} "
+                         f"{program.program}".rstrip())
+    where = f"UR controller at {c.host}:{c.rtde_port}"
+    try:
+        sock = socket.create_connection((c.host, c.rtde_port), timeout=c.connect_timeout_s)
+    except OSError as error:
+        raise UnreachableError(f"{where}: cannot connect ({error})") from None
+    with sock:
+        session = _Handshake(sock, where, log)
+        version = session.negotiate()
+        controller = session.ask(GetControllerVersion(), ControllerVersion)
+        reply = session.ask(SetupOutputs(PROBE_FIELDS, c.rtde_rate_hz if version == 2 else None), SetupOutputsReply)
+        try:
+            recipe = Recipe.from_reply(PROBE_FIELDS, reply)
+        except RTDEProtocolError as error:
+            raise DriverError(f"{where}: output recipe refused: {error}") from None
+        if not session.ask(Start(), StartReply).accepted:
+            raise DriverError(f"{where}: refused to start the data synchronisation")
+        package = next((p for p in session.pending if isinstance(p, DataPackage)), None)
+        values = recipe.unpack(package if package is not None else session.ask(None, DataPackage))
+    modes = _not_ready(int(_scalar(values["robot_mode"])), int(_scalar(values["safety_mode"])),
+                       int(_scalar(values["runtime_state"])))
+    runtime = int(_scalar(values["runtime_state"]))
+    if modes is None:
+        state = "ready, the program plays"
+    elif modes.startswith("program") and c.program == "send":
+        state = f"ready for the driver's program ({RUNTIME_NAMES.get(runtime, runtime)} now)"
+    else:
+        state = f"not ready: {modes}"
+    lines.append(f"RTDE {c.host}:{c.rtde_port}: protocol {version}, controller {_version(controller)}, {state}")
+    return lines
 
 
 def _version(v: ControllerVersion) -> str:
