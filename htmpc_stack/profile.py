@@ -121,6 +121,22 @@ def _checked(doc: YamlDoc, path: tuple[Key, ...], check: Callable[..., T], value
         raise ProfileError(f"{doc.where_key(*path)}: {exc}") from exc
 
 
+PLACEHOLDER = re.compile(r"<[^<>]+>")
+"""A setting written ``<what to fill in>`` (e.g. ``host: <UR10 controller address>``) is a placeholder: a profile
+with one is refused, naming each one, until it is filled (``profiles/hardware.yaml``)."""
+
+
+def _placeholders(value: object, path: tuple[Key, ...] = ("processes",)) -> list[tuple[tuple[Key, ...], str]]:
+    """Every placeholder string under ``value`` with its path, in file order."""
+    if isinstance(value, str):
+        return [(path, value)] if PLACEHOLDER.fullmatch(value.strip()) else []
+    if isinstance(value, dict):
+        return [found for key, item in value.items() for found in _placeholders(item, (*path, key))]
+    if isinstance(value, list):
+        return [found for i, item in enumerate(value) for found in _placeholders(item, (*path, i))]
+    return []
+
+
 MIN_LEASE_MS = 500
 """Shortest liveliness lease a profile may set [ms]: below it, a loaded machine loses tokens of live
 processes (every stall longer than the lease reads as a frozen process)."""
@@ -177,6 +193,10 @@ def load_profile(path: str | Path) -> Profile:
             hardware=_checked(doc, (*at, "hardware"), boolean, spec.get("hardware", False)), restart=policy,
             nice=_checked(doc, (*at, "nice"), integer, spec.get("nice", 0), lo=-20, hi=19),
         )
+    unfilled = [f"{doc.where(*path)}: {value}" for path, value in _placeholders(raw.get("processes") or {})]
+    if unfilled:
+        raise ProfileError(f"{path}: {len(unfilled)} placeholder{'s' if len(unfilled) > 1 else ''} to fill in "
+                           "with the robot's own values:\n  " + "\n  ".join(unfilled))
     raw_groups = _require(doc, raw, (), "groups", list)
     for i, group in enumerate(raw_groups):
         if not isinstance(group, list) or not all(isinstance(n, str) for n in group):
