@@ -220,6 +220,8 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
 
     def step(self) -> None:
         now_s = time.monotonic()
+        if self.backend.fault() != self._reported_fault:  # the controller must hear of it now, not in a period
+            self.request_status()
         if not self._started:
             self._started = True
             with self._reading_lock:

@@ -267,6 +267,7 @@ class Node:
         self.keys = Keys(config.robot)
         self.log = logging.getLogger(f"{__name__}.{config.name}")
         self._stop = threading.Event()
+        self._status_requested = threading.Event()
         self._signalled: signal.Signals | None = None  # set by handlers, which must not take locks
         self._closed = False
         # The one real-time/lockstep decision: a configuration with ``lockstep: true`` runs its ticks back
@@ -303,6 +304,11 @@ class Node:
         switches (a key with two publishers) in the period report ``degraded`` regardless.
         """
         return False
+
+    def request_status(self) -> None:
+        """Publish the NodeStatus at the next tick instead of at the end of the period (e.g. a device fault
+        that the controller must see now); safe from any thread."""
+        self._status_requested.set()
 
     def status_detail(self) -> str | None:
         """Why the node is degraded, in words, for the NodeStatus about to be published; None: nothing to say.
@@ -418,17 +424,24 @@ class Node:
         window_ticks = 0
         window_faults = self._faults()
 
+        last_rate_hz = 0.0
+
         def tick() -> None:
-            nonlocal window_start, status_due, window_ticks, window_faults
+            nonlocal window_start, status_due, window_ticks, window_faults, last_rate_hz
             tick_start = time.monotonic()
-            if tick_start >= status_due:
+            periodic = tick_start >= status_due
+            if periodic or self._status_requested.is_set():
+                self._status_requested.clear()
                 faults = self._faults()
                 degraded = self.degraded()
                 state: NodeState = "running" if faults == window_faults and not degraded else "degraded"
                 detail = _status_detail(self.status_detail() if degraded else None, window_faults, faults)
-                self._publish_status(state, rate_hz=window_ticks / (tick_start - window_start), detail=detail)
-                window_start, window_ticks, window_faults = tick_start, 0, faults
-                status_due = tick_start + self.config.status_period_s
+                if periodic:  # a requested status between two periods reports the last period's rate
+                    last_rate_hz = window_ticks / (tick_start - window_start)
+                self._publish_status(state, rate_hz=last_rate_hz, detail=detail)
+                if periodic:
+                    window_start, window_ticks, window_faults = tick_start, 0, faults
+                    status_due = tick_start + self.config.status_period_s
             self.step()
             window_ticks += 1
 

@@ -17,6 +17,10 @@ ends with the supervisor even if it is SIGKILLed. A run id (``HTMPC_RUN_ID`` in 
 environment, a chunk of their token keys) keeps another stack's tokens from passing our gates, and a
 router port that is taken (by an old stack or anything else) is refused before anything starts.
 Ctrl-C works at any moment of the start-up.
+
+Device faults: the supervisor follows the NodeStatus of its ``hardware: true`` processes and reports each
+device fault they name (``detail``: a protective stop, a silent wheel driver, in the device's words) and its
+end in :attr:`Supervisor.reports` and its log; the controller, following the same statuses, stops the robot.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ from typing import IO, Any
 import zenoh
 
 from htmpc_stack.keys import ANY_STACK_ALIVE, PREFIX, RUN_ID_ENV, Keys, new_run_id
+from htmpc_stack.messages import MessageError, NodeStatus, decode
 from htmpc_stack.profile import ProcessSpec, Profile
 from htmpc_stack.zconfig import open_session, peer_config
 from mm_description.errors import StackError
@@ -219,6 +224,8 @@ class Supervisor:
         self._alive_changed = threading.Condition(self._lock)
         self._session: zenoh.Session | None = None
         self._liveliness_sub: zenoh.Subscriber | None = None
+        self._status_subs: list[zenoh.Subscriber] = []
+        self._device_faults: dict[str, str | None] = {}  # hardware process -> its device fault now
         self._logs: dict[str, IO[bytes]] = {}
         self._interrupted: signal.Signals | None = None  # set by signal handlers: no locks there
         self._child_setup = _child_setup(os.getpid())
@@ -291,6 +298,23 @@ class Supervisor:
                                                      lease_ms=self.profile.lease_ms))
             self._liveliness_sub = self._session.liveliness().declare_subscriber(
                 self.keys.run_alive(self.run_id), self._on_liveliness, history=True)
+            self._status_subs = [self._session.declare_subscriber(self.keys.status(name), self._on_status)
+                                 for name, proc in self.processes.items() if proc.spec.hardware]
+
+    def _on_status(self, sample: zenoh.Sample) -> None:
+        """A hardware process's NodeStatus (Zenoh's thread): report each new device fault and its end."""
+        try:
+            status = decode(sample.payload.to_bytes(), NodeStatus)
+        except MessageError:
+            return
+        detail = status.detail if status.state == "degraded" else None
+        with self._lock:
+            before = self._device_faults.get(status.node)
+            self._device_faults[status.node] = detail
+        if detail is not None and detail != before:
+            self._report(f"{status.node} reports a device fault: {detail}", logging.ERROR)
+        elif detail is None and before is not None:
+            self._report(f"{status.node}: device fault cleared ({before})")
 
     @property
     def session(self) -> zenoh.Session:
@@ -496,6 +520,9 @@ class Supervisor:
         if self._liveliness_sub is not None:
             self._liveliness_sub.undeclare()
             self._liveliness_sub = None
+        for sub in self._status_subs:
+            sub.undeclare()
+        self._status_subs = []
         if self._session is not None:
             self._session.close()
             self._session = None

@@ -85,6 +85,7 @@ class Script:
         self.paused_at: float | None = None
         self._frozen: ControlInputs | None = None
         self._count = 0
+        self.device_faults: dict[str, str] = {}
 
     def pause(self) -> None:
         self._frozen = self.inputs()
@@ -114,7 +115,7 @@ class Script:
             Input(BasePose(stamp_ns=stamp, seq=seq, x=x, y=y, yaw=yaw), 0.0, seq),
             Input(ArmJointState(stamp_ns=stamp, seq=seq, q=self.q, qd=(0.0,) * 6), 0.0, seq),
             Input(BaseOdometry(stamp_ns=stamp, seq=seq, vx=vx, vy=vy, wz=wz, x=None, y=None, yaw=None), 0.0, seq),
-            self.current_window())
+            self.current_window(), dict(self.device_faults))
 
 
 class Run:
@@ -313,6 +314,25 @@ def test_stale_state_commands_zero_and_reports_degraded(controller: HTMPC) -> No
     logic.degraded()  # the status period that saw the fault
     run.for_s(0.3)
     assert not logic.degraded()  # running again
+
+
+def test_a_device_fault_of_one_driver_stops_the_whole_robot_and_is_the_fallback_reason(controller: HTMPC) -> None:
+    run = make_run(controller)
+    logic = run.logic
+    run.script.window = task_window(ee_up_tasks(run.script.pose))
+    run.for_s(0.5)
+    assert any(moving(c) and any(c.twist) for c in run.since(0))  # arm and base both asked to move
+    run.script.device_faults = {"ur10": "Protective stop: C153A0; robot state: safety mode PROTECTIVE_STOP"}
+    faulted_ns = run.clock.wall_ns()
+    run.for_s(0.5)
+    assert run.since(faulted_ns) and not any(moving(c) or any(c.twist) for c in run.since(faulted_ns))
+    held = run.last_status
+    assert held.last_fallback == "device: ur10: Protective stop: C153A0; robot state: safety mode PROTECTIVE_STOP"
+    assert logic.degraded()
+    run.script.device_faults = {}
+    cleared_ns = run.clock.wall_ns()
+    run.for_s(0.5)
+    assert any(moving(c) for c in run.since(cleared_ns))  # the fault cleared: the controller plans again
 
 
 def test_unusable_windows_and_states_are_rejected_and_counted(controller: HTMPC) -> None:

@@ -8,6 +8,7 @@ from htmpc.config import HTMPCConfig
 from htmpc.controller import HTMPC
 from htmpc.node.logic import ControlSettings
 from htmpc.params import RobotLimits
+from htmpc_stack.keys import check_name
 from htmpc_stack.node import NodeConfig
 from mm_description.errors import ConfigError
 from mm_description.validate import boolean, choice, integer, positive
@@ -45,6 +46,9 @@ class HTMPCNodeConfig(NodeConfig):
             time; simulated time in lockstep) is not followed; the previous window is kept [s].
         lockstep_wait_s: lockstep: wall time to wait for the inputs of an instant before going on with
             the newest ones, with a warning (a peer that died) [s].
+        device_nodes: the hardware drivers whose NodeStatus the node follows in real time: while one reports a
+            device fault (``degraded`` with a detail: a protective stop, a silent wheel driver) or is stopping,
+            the whole robot is commanded zero and the fault is the step's fallback reason.
     """
 
     name: str = "htmpc"
@@ -60,6 +64,7 @@ class HTMPCNodeConfig(NodeConfig):
     lockstep: bool = False
     lockstep_wait_s: float = 5.0
     max_window_age_s: float = 0.5
+    device_nodes: tuple[str, ...] = ("ur10", "ridgeback")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -70,6 +75,11 @@ class HTMPCNodeConfig(NodeConfig):
             integer("realtime_priority", self.realtime_priority, lo=1, hi=99)
         choice("velocity_state", self.velocity_state, ("commanded", "measured"))
         boolean("lockstep", self.lockstep)
+        for device in self.device_nodes:
+            try:
+                check_name(device, "device node")
+            except ValueError as exc:
+                raise ConfigError(f"device_nodes: {exc}") from None
         if self.lockstep:
             ratio = self.rate_hz / self.control_rate_hz
             step_ns = NS_PER_S / self.rate_hz

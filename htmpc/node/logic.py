@@ -10,7 +10,8 @@ loop goes on: :meth:`ControlLogic.begin_step` (read the plan and window), :meth:
 does the three in line.
 
 Safety: missing or stale state (older than ``state_timeout_s``), a state the controller rejects (NaN,
-implausible) and a plan older than ``plan_timeout_s`` command zero and report ``degraded``; no window or an
+implausible), a plan older than ``plan_timeout_s`` and a hardware driver reporting a device fault (one part
+of the robot stopped on its own: the rest stops too) command zero and report ``degraded``; no window or an
 empty one brakes to rest within the acceleration bounds. A state outside the position bounds is planned
 from (the plan leads back in; logged once per excursion), so the node recovers once the state is usable.
 A new task window stamped more than ``max_window_age_s`` before or after the node's clock (simulated time in
@@ -22,7 +23,8 @@ from __future__ import annotations
 
 import logging
 import re
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -63,12 +65,14 @@ class ControlSettings:
 
 @dataclass(frozen=True)
 class ControlInputs:
-    """The newest state messages and task window at one call."""
+    """The newest state messages and task window at one call, and the hardware drivers that report a device
+    fault now (driver name -> the fault in the device's words, from their NodeStatus)."""
 
     pose: Input[BasePose]
     arm: Input[ArmJointState]
     odom: Input[BaseOdometry]
     window: TaskWindow | None = None
+    device_faults: Mapping[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -196,7 +200,9 @@ class ControlLogic:
         (None: no stamp check)."""
         x = self._measure(inputs)
         self._read_window(inputs.window, now_ns)
-        return x
+        faults = "; ".join(f"{name}: {fault}" for name, fault in sorted(inputs.device_faults.items()))
+        self._faults.set("device", faults or None, logging.ERROR)
+        return None if faults else x
 
     def command(self, now_ns: int, x: np.ndarray | None) -> VelocityCommand | None:
         """The velocity command of the newest plan at ``now_ns`` for the state ``x``, or zero; None once closing."""
@@ -290,6 +296,8 @@ class ControlLogic:
         """The state x (18) and the newest input stamp [ns] if every input is present and fresh."""
         pose, arm, odom = inputs.pose.message, inputs.arm.message, inputs.odom.message
         if pose is None or arm is None or odom is None or not all(self._fresh(inputs).values()):
+            return None
+        if inputs.device_faults:  # a driver's device does not execute commands: the whole robot stops
             return None
         return state_vector(pose, arm, odom), max(pose.stamp_ns, arm.stamp_ns, odom.stamp_ns)
 

@@ -34,6 +34,7 @@ from htmpc_stack.messages import (
     BasePose,
     BaseTwistCommand,
     ControllerStatus,
+    NodeStatus,
     PlantStepRequest,
     TaskWindow,
 )
@@ -78,6 +79,7 @@ class HTMPCNode(Node):
         self._arm = self.subscribe(keys.state_arm_joints, ArmJointState, self._on_arm_state)
         self._odom = self.subscribe(keys.state_base_odom, BaseOdometry, self._on_input)
         self._window_in = self.subscribe(keys.plan_tasks, TaskWindow, self._on_input)
+        self._devices = {name: self.subscribe(keys.status(name), NodeStatus) for name in config.device_nodes}
         self._arm_cmd = self.publisher(keys.cmd_arm_joint_velocity, ArmJointVelocityCommand, express=True)
         self._base_cmd = self.publisher(keys.cmd_base_twist, BaseTwistCommand, express=True)
         self._status_out = self.publisher(keys.ctrl_status, ControllerStatus)
@@ -131,7 +133,22 @@ class HTMPCNode(Node):
 
     # ----------------------------------------------------------------------------------------------
     def _inputs(self) -> ControlInputs:
-        return ControlInputs(self._pose.snapshot(), self._arm.snapshot(), self._odom.snapshot(), self._window_in.get())
+        return ControlInputs(self._pose.snapshot(), self._arm.snapshot(), self._odom.snapshot(), self._window_in.get(),
+                             device_faults=self._device_faults())
+
+    def _device_faults(self) -> dict[str, str]:
+        """The hardware drivers whose newest NodeStatus reports a device fault (degraded, with words) or that
+        are stopping: name -> why."""
+        faults = {}
+        for name, inbox in self._devices.items():
+            status = inbox.get()
+            if status is None:
+                continue
+            if status.state == "stopping":
+                faults[name] = "the driver is stopping"
+            elif status.state == "degraded" and status.detail is not None:
+                faults[name] = status.detail
+        return faults
 
     def _on_arm_state(self, message: ArmJointState) -> None:
         if self._engine is not None:
