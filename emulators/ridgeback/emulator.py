@@ -1,0 +1,263 @@
+"""The Ridgeback base emulator: four Puma drivers on one emulated CAN bus, served over TCP, and the control tick.
+
+``RidgebackEmulator(config, wheels).start()`` puts four :class:`PumaDevice` (FL 5, FR 4, RL 2, RR 3,
+``ids.WHEEL_DEVICE_NUMBER``) on one :class:`VirtualCanBus`, serves that bus on 127.0.0.1 as SLCAN
+(:class:`SlcanBusServer`, python-can ``interface="slcan", channel="socket://127.0.0.1:PORT"``) and/or
+socketcand (:class:`SocketcandBusServer`), and runs the control tick at ``rate_hz``. Each frame a client
+sends reaches every device (on the client's thread); the replies go back on the bus to every client.
+
+The control tick (:meth:`RidgebackEmulator.step`): each device's commanded motor RPM becomes the wheel's
+speed command [rad/s] (``units.motor_rpm_to_wheel``: the gear ratio 34.97 and ``WHEEL_DIRECTION``), the
+wheel source advances one tick, and each device's status speed and position are set from the measured
+wheel (``units.wheel_to_motor_rpm``, motor revolutions = direction x gear x wheel rad / 2 pi). Time is the
+emulator's tick time (``tick_count / rate_hz``): the set-point watchdog counts control ticks, so a test that
+calls ``step`` is deterministic. ``start(clock=False)`` runs no tick thread (tests, the node).
+
+Faults by method call, as the UR emulator: :meth:`silence`, :meth:`fault`, :meth:`bus_off`,
+:meth:`drop_frames`, :meth:`clear`.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+import numpy as np
+
+from emulators.can_bus import SlcanBusServer, SocketcandBusServer, VirtualCanBus
+from emulators.ridgeback.config import RidgebackEmulatorConfig
+from emulators.ridgeback.errors import RidgebackEmulatorError
+from emulators.ridgeback.puma_device import PumaDevice
+from emulators.ridgeback.wheel_source import FirstOrderWheelModel, WheelSample, WheelSource
+from mm_description.mecanum import Wheel
+from protocols.puma import ids
+from protocols.puma.units import WHEEL_DIRECTION, motor_rpm_to_wheel, wheel_rad_to_motor_revs, wheel_to_motor_rpm
+
+log = logging.getLogger(__name__)
+
+
+def wheel_of(name: str | int | Wheel) -> Wheel:
+    """A wheel from its name (``FL``, ``fr``...), its index in the wheel order or the Wheel itself."""
+    if isinstance(name, Wheel):
+        return name
+    if isinstance(name, str):
+        try:
+            return Wheel[name.strip().upper()]
+        except KeyError:
+            raise RidgebackEmulatorError(f"a wheel is one of FL, FR, RL, RR, got {name!r}") from None
+    if isinstance(name, int) and not isinstance(name, bool) and 0 <= name < len(Wheel):
+        return Wheel(name)
+    raise RidgebackEmulatorError(f"a wheel is one of FL, FR, RL, RR, got {name!r}")
+
+
+class RidgebackEmulator:
+    """Four emulated Puma drivers on one CAN bus (see the module docstring)."""
+
+    def __init__(self, config: RidgebackEmulatorConfig | None = None, wheels: WheelSource | None = None) -> None:
+        self.config = config or RidgebackEmulatorConfig()
+        c = self.config
+        self.wheels = wheels if wheels is not None else FirstOrderWheelModel(c.tau_s)
+        self.dt_s = 1.0 / c.rate_hz
+        self.bus = VirtualCanBus()
+        self.devices: dict[Wheel, PumaDevice] = {
+            wheel: PumaDevice(number, setpoint_timeout_s=c.setpoint_timeout_s, bus_voltage_v=c.bus_voltage_v,
+                              temperature_c=c.temperature_c, free_speed_rpm=c.free_speed_rpm)
+            for wheel, number in ids.WHEEL_DEVICE_NUMBER.items()}
+        self.tick_count = 0
+        self.frames_received = 0
+        """Data frames the clients put on the bus (every one reaches every device)."""
+        self.replies_sent = 0
+        self.replies_lost = 0
+        """Replies the bus did not deliver (bus off, drop rate)."""
+        self.last_sample: WheelSample = self.wheels.sample()
+        self.last_command = np.zeros(len(Wheel))
+        """The wheel speed commands [rad/s] of the last tick (FL, FR, RL, RR)."""
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.slcan: SlcanBusServer | None = None
+        self.socketcand: SocketcandBusServer | None = None
+        self._started = False
+
+    # -- life cycle ------------------------------------------------------------------------------------------
+
+    def start(self, *, clock: bool = True) -> RidgebackEmulator:
+        """Serve the bus on the configured ports; with ``clock`` run the control tick on a thread."""
+        if self._started:
+            raise RidgebackEmulatorError("emulator already started")
+        self._started = True
+        c = self.config
+        self.bus.add_listener(self._on_frame)
+        try:
+            if c.slcan_port is not None:
+                self.slcan = SlcanBusServer(c.host, c.slcan_port, bus=self.bus)
+            if c.socketcand_port is not None:
+                self.socketcand = SocketcandBusServer(c.host, c.socketcand_port, bus=self.bus,
+                                                      can_channel=c.can_channel)
+        except OSError:
+            self.close()
+            raise
+        if clock:
+            self._thread = threading.Thread(target=self._run, name="ridgeback-emulator-tick", daemon=True)
+            self._thread.start()
+        log.info("Ridgeback emulator: SLCAN %s, socketcand %s, %.0f Hz, set-point watchdog %.3f s",
+                 self.slcan.port if self.slcan else "off", self.socketcand.port if self.socketcand else "off",
+                 c.rate_hz, c.setpoint_timeout_s)
+        return self
+
+    def close(self) -> None:
+        """Stop the tick thread and both servers (idempotent)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        for server in (self.slcan, self.socketcand):
+            if server is not None:
+                server.close()
+        self.bus.remove_listener(self._on_frame)
+
+    def __enter__(self) -> RidgebackEmulator:
+        return self if self._started else self.start()
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+    @property
+    def slcan_port(self) -> int:
+        if self.slcan is None:
+            raise RidgebackEmulatorError("no SLCAN server (not started, or slcan_port None)")
+        return self.slcan.port
+
+    @property
+    def slcan_channel(self) -> str:
+        """python-can's channel for the SLCAN server: ``socket://127.0.0.1:PORT``."""
+        return f"socket://127.0.0.1:{self.slcan_port}"
+
+    @property
+    def socketcand_port(self) -> int:
+        if self.socketcand is None:
+            raise RidgebackEmulatorError("no socketcand server (not started, or socketcand_port None)")
+        return self.socketcand.port
+
+    @property
+    def time_s(self) -> float:
+        """Emulator time [s]: control ticks x period."""
+        return self.tick_count * self.dt_s
+
+    def device(self, wheel: str | int | Wheel) -> PumaDevice:
+        return self.devices[wheel_of(wheel)]
+
+    # -- the bus ---------------------------------------------------------------------------------------------
+
+    def _on_frame(self, arbitration_id: int, data: bytes, is_extended: bool) -> None:
+        if not is_extended:
+            return
+        with self._lock:
+            self.frames_received += 1
+            now = self.time_s
+            replies = [frame for device in self.devices.values()
+                       for frame in device.handle_frame(arbitration_id, data, now)]
+        for reply_id, reply_data in replies:
+            if self.bus.send(reply_id, reply_data):
+                self.replies_sent += 1
+            else:
+                self.replies_lost += 1
+
+    def handle(self, arbitration_id: int, data: bytes = b"") -> list[tuple[int, bytes]]:
+        """A frame as if a client had sent it, in-process: the replies (also put on the bus)."""
+        replies: list[tuple[int, bytes]] = []
+        with self._lock:
+            self.frames_received += 1
+            for device in self.devices.values():
+                replies += device.handle_frame(arbitration_id, data, self.time_s)
+        for reply in replies:
+            self.bus.send(*reply)
+        return replies
+
+    # -- the control tick ------------------------------------------------------------------------------------
+
+    def step(self, ticks: int = 1) -> WheelSample:
+        """Advance ``ticks`` control periods; the wheels after the last one."""
+        for _ in range(ticks):
+            with self._lock:
+                self.tick_count += 1
+                now = self.time_s
+                command = np.array([motor_rpm_to_wheel(wheel, self.devices[wheel].commanded_motor_rpm(now))
+                                    for wheel in Wheel])
+                self.last_command = command
+                sample = self.wheels.advance(self.dt_s, command)
+                for wheel in Wheel:
+                    revs = WHEEL_DIRECTION[wheel] * wheel_rad_to_motor_revs(sample.positions[wheel])
+                    self.devices[wheel].set_measured(wheel_to_motor_rpm(wheel, sample.speeds[wheel]), revs)
+                self.last_sample = sample
+        return self.last_sample
+
+    def _run(self) -> None:
+        next_due = time.monotonic()
+        while not self._stop.is_set():
+            self.step()
+            next_due += self.dt_s
+            now = time.monotonic()
+            if next_due < now - 10 * self.dt_s:  # far behind (a loaded machine): skip, do not burst
+                next_due = now
+            self._stop.wait(max(0.0, next_due - now))
+
+    # -- faults ----------------------------------------------------------------------------------------------
+
+    def silence(self, wheel: str | int | Wheel, silent: bool = True) -> None:
+        """The wheel's driver answers nothing and ignores everything (its motor then stops by its watchdog)."""
+        with self._lock:
+            self.device(wheel).set_silent(silent)
+        log.warning("fault: %s driver %s", wheel_of(wheel).name, "silent" if silent else "answering")
+
+    def fault(self, wheel: str | int | Wheel, code: int) -> None:
+        """The wheel's driver reports fault ``code`` (``ids.Fault`` bits) and its motor stops."""
+        with self._lock:
+            self.device(wheel).set_fault(code)
+        log.warning("fault: %s driver fault code 0x%02X", wheel_of(wheel).name, code)
+
+    def bus_off(self, off: bool = True) -> None:
+        """Take the whole bus off (nothing is delivered either way) or back on."""
+        self.bus.set_bus_off(off)
+        log.warning("fault: CAN bus %s", "off" if off else "on")
+
+    def drop_frames(self, rate: float) -> None:
+        """Lose each frame on the bus with probability ``rate`` (seeded)."""
+        self.bus.drop_rate = rate
+
+    def clear(self) -> None:
+        """Every device answering and fault-free, the bus on, no frame loss."""
+        with self._lock:
+            for device in self.devices.values():
+                device.clear_faults()
+        self.bus.set_bus_off(False)
+        self.bus.drop_rate = 0.0
+        log.info("faults cleared")
+
+    def apply_control(self, line: str) -> str:
+        """A fault command in words (the standalone emulator's stdin): ``silence FL``, ``answer FL``,
+        ``fault FL 4``, ``bus-off``, ``bus-on``, ``drop 0.1``, ``clear``; returns what was done."""
+        words = line.split()
+        try:
+            match [w.lower() for w in words]:
+                case ["silence", wheel]:
+                    self.silence(wheel)
+                case ["answer", wheel]:
+                    self.silence(wheel, False)
+                case ["fault", wheel, code]:
+                    self.fault(wheel, int(code, 0))
+                case ["bus-off"]:
+                    self.bus_off(True)
+                case ["bus-on"]:
+                    self.bus_off(False)
+                case ["drop", rate]:
+                    self.drop_frames(float(rate))
+                case ["clear"]:
+                    self.clear()
+                case _:
+                    raise RidgebackEmulatorError(
+                        f"unknown control {line.strip()!r}: silence W | answer W | fault W CODE | bus-off | "
+                        "bus-on | drop RATE | clear (W: FL FR RL RR)")
+        except ValueError as error:
+            return f"error: {error}"
+        return "ok: " + " ".join(words)

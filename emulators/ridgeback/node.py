@@ -1,0 +1,79 @@
+"""The Ridgeback emulator as a stack process on simplant's base: ``python -m emulators.ridgeback.node --profile FILE``.
+
+A :class:`~htmpc_stack.node.Node` whose tick is the emulator's control tick (``start(clock=False)`` and one
+:meth:`RidgebackEmulator.step` per tick at ``rate_hz``), with the wheels of simplant's base
+(:class:`PlantWheelSource`: the drivers' commanded wheel speeds go out as a twist on ``plant/cmd/base``,
+``plant/state/base`` comes back as wheel speeds). The Ridgeback driver (``backend: can``) talks CAN to it
+over the SLCAN (and/or socketcand) port. Faults: ``node.emulator``'s methods, as the UR emulator's.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+from emulators.ridgeback.config import DEFAULT_RATE_HZ, DEFAULT_SLCAN_PORT, RidgebackEmulatorConfig
+from emulators.ridgeback.emulator import RidgebackEmulator
+from emulators.ridgeback.puma_device import DEFAULT_SETPOINT_TIMEOUT_S
+from emulators.ridgeback.wheel_source import PlantWheelSource
+from htmpc_stack.launch import node_main
+from htmpc_stack.messages import BaseTwistCommand, PlantBaseState
+from htmpc_stack.node import Node, NodeConfig
+from mm_description.errors import ConfigError
+
+
+@dataclass(frozen=True, kw_only=True)
+class RidgebackEmulatorNodeConfig(NodeConfig):
+    """rate_hz: the control tick [Hz] (100); slcan_port / socketcand_port: the bus's TCP servers on 127.0.0.1
+    (0: a free port, null: none; at least one); can_channel: the socketcand channel name; setpoint_timeout_s:
+    each driver's set-point watchdog [s] (0.2, at least two ticks)."""
+
+    rate_hz: float = DEFAULT_RATE_HZ
+    slcan_port: int | None = DEFAULT_SLCAN_PORT
+    socketcand_port: int | None = None
+    can_channel: str = "can0"
+    setpoint_timeout_s: float = DEFAULT_SETPOINT_TIMEOUT_S
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.slcan_port is None and self.socketcand_port is None:
+            raise ConfigError("slcan_port and socketcand_port are both null: the bus would have no server")
+        try:
+            self.emulator_config()
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
+
+    def emulator_config(self) -> RidgebackEmulatorConfig:
+        return RidgebackEmulatorConfig(slcan_port=self.slcan_port, socketcand_port=self.socketcand_port,
+                                       can_channel=self.can_channel, rate_hz=self.rate_hz,
+                                       setpoint_timeout_s=self.setpoint_timeout_s)
+
+
+class RidgebackEmulatorNode(Node):
+    """The emulated Puma drivers, ticked by the node's runner, moving simplant's base."""
+
+    def __init__(self, config: RidgebackEmulatorNodeConfig) -> None:
+        super().__init__(config)
+        command = self.publisher(self.keys.plant_cmd_base, BaseTwistCommand, express=True)
+        state = self.subscribe(self.keys.plant_state_base, PlantBaseState)
+        self.emulator = RidgebackEmulator(config.emulator_config(), PlantWheelSource(command, state))
+        try:
+            self.emulator.start(clock=False)
+        except BaseException:
+            self.close()
+            raise
+
+    def step(self) -> None:
+        self.emulator.step()
+
+    def on_shutdown(self) -> None:
+        self.emulator.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return node_main("Emulated Ridgeback Puma motor drivers (CAN) on simplant's base", "ridgeback_emulator",
+                     RidgebackEmulatorNodeConfig, RidgebackEmulatorNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
