@@ -58,6 +58,7 @@ def test_contracts_hold_on_the_source_tree(clean_tree: Path) -> None:
         ("htmpc/node/logic.py", "import zenoh", "Node logic (inputs in, outputs out, time passed in)"),
         ("protocols/rtde/protocol.py", "import htmpc_stack.keys", "Wire protocols are pure codecs"),
         ("emulators/ur/__init__.py", "import drivers.ur10", "Hardware emulators stand in for the hardware"),
+        ("emulators/ridgeback/node.py", "import drivers.ridgeback", "Hardware emulators stand in for the hardware"),
     ],
 )
 def test_a_forbidden_import_breaks_its_contract(tmp_path: Path, module: str, forbidden_import: str,
