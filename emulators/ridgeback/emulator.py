@@ -171,7 +171,10 @@ class RidgebackEmulator:
             for device in self.devices.values():
                 replies += device.handle_frame(arbitration_id, data, self.time_s)
         for reply in replies:
-            self.bus.send(*reply)
+            if self.bus.send(*reply):
+                self.replies_sent += 1
+            else:
+                self.replies_lost += 1
         return replies
 
     # -- the control tick ------------------------------------------------------------------------------------
