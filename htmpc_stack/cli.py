@@ -7,6 +7,7 @@
     htmpc-stack bench-driver [--duration 30] [--steps N] [--json]
                                                     UR10 driver: rtde backend beside sim, command -> motion
     htmpc-stack check --profile P                   ask every configured device what it is; move nothing
+    htmpc-stack inject --profile P EMULATOR FAULT    inject a fault into a running emulator
 
 A profile is a file, or a bare name found in profiles/ (``--profile hil`` is ``profiles/hil.yaml``).
 """
@@ -363,6 +364,40 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0 if all(r.ok for r in results) else 1
 
 
+def _matching(publisher: Any) -> bool:
+    """Whether a subscriber matches ``publisher`` (zenoh 1.10 returns a MatchingStatus, its stub says bool)."""
+    status = publisher.matching_status
+    return bool(getattr(status, "matching", status))
+
+
+def cmd_inject(args: argparse.Namespace) -> int:
+    """Publish one EmulatorControl to the emulator process ``args.emulator`` of the running stack."""
+    from htmpc_stack.messages import EmulatorControl
+    from htmpc_stack.zconfig import open_session, peer_config
+
+    profile = load_profile(args.profile)
+    command = " ".join(args.command)
+    message = EmulatorControl(stamp_ns=time.time_ns(), seq=0, command=command)  # validated before it is sent
+    key = Keys(profile.robot).emulator_control(args.emulator)
+    session = open_session(peer_config(connect=(profile.router,), listen=(), lease_ms=profile.lease_ms))
+    try:
+        publisher = session.declare_publisher(key)
+        deadline = time.monotonic() + args.timeout
+        while not _matching(publisher):
+            if time.monotonic() > deadline:
+                print(f"htmpc-stack inject: no emulator {args.emulator!r} listens on {key} (is the stack up, "
+                      f"on {profile.router}?)", file=sys.stderr)
+                return 1
+            time.sleep(0.05)
+        publisher.put(message.encode())
+        time.sleep(0.2)  # let the sample leave before the session closes
+        publisher.undeclare()
+    finally:
+        session.close()
+    print(f"sent {command!r} to {args.emulator} (its log says what it did)")
+    return 0
+
+
 def _count(text: str) -> int:
     """An argparse type: a whole number >= 1."""
     try:
@@ -440,6 +475,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--startup-timeout", type=SECONDS, default=120.0,
                    help="seconds each group before the devices may take to come alive (120)")
     p.set_defaults(func=cmd_check)
+    inject_help = "inject a fault into a running hardware emulator (e.g. ur_emulator protective-stop)"
+    p = sub.add_parser("inject", help=inject_help, description=inject_help)
+    p.add_argument("--profile", type=profile_path, required=True, help="the running stack's profile")
+    p.add_argument("--timeout", type=SECONDS, default=10.0, help="wait this long for the emulator [s] (10)")
+    p.add_argument("emulator", help="the emulator's process name in the profile (ur_emulator, ridgeback_emulator)")
+    p.add_argument("command", nargs="+", help="the fault in words; each emulator lists what it understands")
+    p.set_defaults(func=cmd_inject)
     return parser
 
 

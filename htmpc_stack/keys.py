@@ -20,6 +20,7 @@ attributes. Layout (``<root>`` = ``htmpc/@v1/<robot>``)::
     <root>/plant/bodies/<name>       TrackedBody              simplant -> sim backend of mocap_bridge
     <root>/plant/cmd/arm             ArmJointVelocityCommand  sim backend of drivers/ur10 -> simplant
     <root>/plant/cmd/base            BaseTwistCommand         sim backend of drivers/ridgeback -> simplant
+    <root>/emulator/<name>/control   EmulatorControl          htmpc-stack inject, tests -> a hardware emulator
     <root>/status/<node>             NodeStatus               every node, ~1 Hz
     <root>/@alive/<node>[/<run>]     liveliness token         every node, while it runs
 
@@ -177,6 +178,10 @@ class Keys:
     def plant_cmd_base(self) -> str:
         """Base-frame twist the simulated Ridgeback executes."""
         return f"{self.root}/plant/cmd/base"
+
+    def emulator_control(self, name: str) -> str:
+        """Fault injection into the hardware emulator process ``name`` (a command in words)."""
+        return f"{self.root}/emulator/{check_name(name, 'emulator')}/control"
 
     # Node graph.
     def status(self, node: str) -> str:

@@ -20,6 +20,7 @@ from htmpc_stack.messages import (
     BasePose,
     BaseTwistCommand,
     ControllerStatus,
+    EmulatorControl,
     Message,
     MessageError,
     NodeStatus,
@@ -78,6 +79,7 @@ EXAMPLES: list[Message] = [
     PlantStepAck(**STAMP, request_seq=41),
     PlantBaseState(stamp_ns=5, seq=0, x=1.0, y=-2.0, yaw=0.5, vx=0.2, vy=0.0, wz=0.1),
     StateEpoch(**STAMP, source="simplant", epoch="e0123456789ab", since_ns=5, reason="started"),
+    EmulatorControl(**STAMP, command="fault FL 4"),
 ]
 EXTRA_EXAMPLES: list[Message] = [
     BaseOdometry(**STAMP, vx=0.0, vy=0.0, wz=0.0, x=1.0, y=2.0, yaw=0.5),
@@ -96,7 +98,7 @@ def test_every_message_type_has_an_example() -> None:
 def test_round_trip(message: Message) -> None:
     payload = message.encode()
     assert payload.startswith(b'{"type":"' + type(message).__name__.encode() + b'",')
-    assert b" " not in payload.replace(b"QP infeasible: braking", b"")  # compact
+    assert b" " not in payload.replace(b"QP infeasible: braking", b"").replace(b"fault FL 4", b"")  # compact
     assert decode(payload, type(message)) == message
     assert decode(memoryview(payload), Message) == message
     assert decode(payload, Message).encode() == payload

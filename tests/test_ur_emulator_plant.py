@@ -16,7 +16,7 @@ from helpers import collecting, fast_peer, running, wait_until
 
 from emulators.ur.node import URControllerNode, URControllerNodeConfig
 from htmpc_stack.keys import Keys
-from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand
+from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand, EmulatorControl
 from htmpc_stack.preflight import check_profile
 from htmpc_stack.profile import load_profile
 from mm_description.errors import ConfigError
@@ -49,6 +49,22 @@ def test_the_emulator_node_moves_the_plant_arm_and_reports_its_state(router: str
         controller.stop()
         wait_until(lambda: commands[-1].qd == (0.0,) * 6, "zero after stop", timeout_s=30.0)
         publisher.undeclare()
+
+
+@pytest.mark.realtime
+def test_a_fault_sent_on_the_control_key_reaches_the_emulated_controller(router: str, observer: object) -> None:
+    config = URControllerNodeConfig(name="ur_emulator", session=fast_peer(router), rtde_port=0, dashboard_port=0,
+                                    secondary_port=0)
+    node = URControllerNode(config)
+    controller = node.emulator.controller
+    with running(node):
+        publisher = observer.declare_publisher(KEYS.emulator_control("ur_emulator"))  # type: ignore[attr-defined]
+        wait_until(lambda: publisher.matching_status.matching, "the emulator's control subscription", timeout_s=30.0)
+        publisher.put(EmulatorControl(stamp_ns=time.time_ns(), seq=0, command="no-such-fault").encode())
+        publisher.put(EmulatorControl(stamp_ns=time.time_ns(), seq=1, command="protective-stop").encode())
+        wait_until(lambda: controller.safety_mode.name == "PROTECTIVE_STOP", "the protective stop", timeout_s=30.0)
+        publisher.undeclare()
+    assert node.emulator.apply_control("drop x").startswith("error: unknown control")  # the list of faults
 
 
 def test_emulator_node_settings_are_checked() -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
+from emulators.control import ControlQueue
 from emulators.ridgeback.config import DEFAULT_RATE_HZ, DEFAULT_SLCAN_PORT, RidgebackEmulatorConfig
 from emulators.ridgeback.emulator import RidgebackEmulator
 from emulators.ridgeback.puma_device import DEFAULT_SETPOINT_TIMEOUT_S
@@ -62,8 +63,10 @@ class RidgebackEmulatorNode(Node):
         except BaseException:
             self.close()
             raise
+        self._controls = ControlQueue(self)
 
     def step(self) -> None:
+        self._controls.apply_pending(self.emulator.apply_control)
         self.emulator.step()
 
     def on_shutdown(self) -> None:

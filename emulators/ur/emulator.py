@@ -179,6 +179,26 @@ class UREmulator:
         with self._lock:
             self._drop_ticks = ticks
 
+    def apply_control(self, line: str) -> str:
+        """A fault command in words (``htmpc-stack inject``): ``protective-stop``, ``estop``, ``release-estop``,
+        ``disconnect``, ``drop TICKS``; returns what was done (``error: ...`` for a command it does not know).
+        A protective stop is unlocked as on a real robot: over the Dashboard (``unlock protective stop``)."""
+        match line.lower().split():
+            case ["protective-stop"]:
+                self.protective_stop()
+            case ["estop"]:
+                self.emergency_stop()
+            case ["release-estop"]:
+                self.release_emergency_stop()
+            case ["disconnect"]:
+                self.disconnect_clients()
+            case ["drop", ticks] if ticks.isdigit():
+                self.drop_data_packages(int(ticks))
+            case _:
+                return (f"error: unknown control {line.strip()!r}: protective-stop | estop | release-estop | "
+                        "disconnect | drop TICKS")
+        return "ok: " + " ".join(line.split())
+
     def _broadcast(self, message: str, level: MessageLevel) -> None:
         if self.rtde is not None:
             self.rtde.broadcast_text(message, level)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 
+from emulators.control import ControlQueue
 from emulators.ur.config import DEFAULT_RATE_HZ, SERIES, EmulatorConfig
 from emulators.ur.emulator import UREmulator
 from emulators.ur.plant_joints import PlantJointSource
@@ -69,8 +70,10 @@ class URControllerNode(Node):
         if config.power_on:
             self.emulator.controller.power_on()
             self.emulator.controller.brake_release()
+        self._controls = ControlQueue(self)
 
     def step(self) -> None:
+        self._controls.apply_pending(self.emulator.apply_control)
         self.emulator.step()
 
     def on_shutdown(self) -> None:

@@ -47,7 +47,7 @@ from htmpc_stack.messages.message import (
     schema_json,
 )
 from htmpc_stack.messages.plan import TASK_POINT_DIM, PlanProgress, Task, TaskKind, TaskReference, TaskWindow
-from htmpc_stack.messages.plant import PlantBaseState, PlantStepAck, PlantStepRequest
+from htmpc_stack.messages.plant import EmulatorControl, PlantBaseState, PlantStepAck, PlantStepRequest
 from htmpc_stack.messages.schema import (
     INT64_MAX,
     Array,
@@ -115,6 +115,7 @@ __all__ = [
     "Nested",
     "NodeState",
     "NodeStatus",
+    "EmulatorControl",
     "clip_detail",
     "Opt",
     "PlanProgress",

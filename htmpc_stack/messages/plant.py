@@ -1,4 +1,5 @@
-"""The simulated plant's own messages: lockstep stepping and the true base state for the sim backends."""
+"""The simulated plant's own messages: lockstep stepping, the true base state for the sim backends, and the
+fault injection of the hardware emulators."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from dataclasses import dataclass
 
 from htmpc_stack.messages.fields import BASE_SPEED, BASE_YAW_RATE, COORDINATE
 from htmpc_stack.messages.message import COUNT, STAMP, Message
-from htmpc_stack.messages.schema import Float, Int, spec
+from htmpc_stack.messages.schema import Float, Int, Str, spec
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -40,3 +41,11 @@ class PlantBaseState(Message):
     vx: float = spec(BASE_SPEED, "forward velocity in the base frame [m/s]")
     vy: float = spec(BASE_SPEED, "leftward velocity in the base frame [m/s]")
     wz: float = spec(BASE_YAW_RATE, "yaw rate [rad/s]")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EmulatorControl(Message):
+    """A fault to inject into a hardware emulator, in words (each emulator lists what it understands, e.g. the
+    UR controller's ``protective-stop``, the Ridgeback's ``silence FL``, the motion capture's ``lose base``)."""
+
+    command: str = spec(Str(pattern=r"[ -~]{1,120}"), "the command, one line of printable ASCII")
