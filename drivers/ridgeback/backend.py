@@ -21,5 +21,6 @@ class BaseReading:
 BaseBackend = VelocityBackend[BaseReading]
 """A Ridgeback backend: ``send`` takes the base-frame twist (vx [m/s], vy [m/s], wz [rad/s])."""
 
-BASE_BACKENDS = BackendRegistry("Ridgeback backend", {"sim": "drivers.ridgeback.sim_backend:SimBaseBackend"})
+BASE_BACKENDS = BackendRegistry("Ridgeback backend", {"sim": "drivers.ridgeback.sim_backend:SimBaseBackend",
+                                                     "can": "drivers.ridgeback.can_backend:CanBaseBackend"})
 """Backends by the profile's ``backend`` setting; each is built as ``cls(node, config)``."""

@@ -2,12 +2,25 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import ClassVar
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, ClassVar, Final
 
 from drivers.config import DriverConfig
 from drivers.ridgeback.backend import BASE_BACKENDS
 from htmpc_stack.registry import BackendRegistry
+from mm_description.errors import ConfigError
+from mm_description.validate import boolean, finite_vector, integer, number, positive
+
+CAN_BACKEND: Final = "can"
+"""The backend whose settings the ``can_*`` and Puma settings are (the ``sim`` backend ignores them)."""
+DEFAULT_SPEED_GAINS: Final = (0.1, 0.01, 0.0)
+"""The real Puma node's speed-loop gains P, I, D (``protocols.puma.sequence.DEFAULT_GAINS``)."""
+MAX_GAIN: Final = 32767.0
+"""A gain travels as 16.16: it must stay below 32768 to be sent unclipped."""
+RESERVED_CAN_OPTIONS: Final = frozenset({"interface", "channel", "bitrate"})
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -16,8 +29,73 @@ class RidgebackConfig(DriverConfig):
 
     rate_hz: command forwarding and odometry publication rate [Hz] in real time (50, the Ridgeback's control
     rate); in lockstep, commands and odometry are forwarded as they arrive (see :class:`DriverConfig`).
+
+    Settings of the ``can`` backend (the four Puma motor drivers on CAN through python-can; the ``sim``
+    backend ignores them; docs/RIDGEBACK_CAN.md):
+    can_interface: python-can's interface (``socketcan`` on the robot, where the MCU's SLCAN-over-UDP bridge
+    appears as ``can0``; ``slcan`` or ``socketcand`` against an emulated bus); one of python-can's
+    ``can.interfaces.VALID_INTERFACES``. can_channel: the interface's channel (``can0``; ``socket://HOST:PORT``
+    for ``slcan`` over TCP). can_bitrate: the bus bit rate [bit/s] (1000000, the Ridgeback's 1 Mbit/s; an
+    interface that cannot set it, such as ``socketcan``, ignores it). can_options: further keyword arguments of
+    ``can.Bus`` (e.g. ``{host: 127.0.0.1, port: 29536}`` for ``socketcand``, ``{sleep_after_open: 0}`` for
+    ``slcan``); empty by default; not ``interface``, ``channel`` or ``bitrate``.
+    status_rate_hz: the backend's cycle [Hz] (50): each cycle it requests every wheel's speed, position, fault
+    and power status (and, while configuring, sends the next configuration step); at most 100 Hz (the bus
+    load: about 36 frames per cycle at 1 Mbit/s). wheel_timeout_s: a wheel driver that has not answered for
+    this long is a fault [s] (0.2); at least two cycles. speed_gains: the drivers' speed-loop gains P, I, D
+    written at configuration ([0.1, 0.01, 0.0], the real Puma node's defaults); each in [0, 32767].
+    encoder_counts: encoder lines per motor revolution written at configuration (1024). startup_timeout_s:
+    how long the start may take [s] (30): the bus opening (retried every ``reconnect_period_s``) and the four
+    drivers answering and verifying their configuration; past it the driver fails to start
+    (:class:`~mm_description.errors.DeviceError` naming the wheels that did not). resume_after_fault: after a
+    fault (a wheel's fault status, a silent wheel, a driver restart, an error frame, the bus lost) the driver
+    re-configures the four drivers and commands again once all four answer without a fault (false, the
+    default: it stays stopped until restarted). reconnect_period_s: time between attempts to open the bus [s]
+    (1), at start-up and after the bus was lost.
     """
 
     BACKENDS: ClassVar[BackendRegistry] = BASE_BACKENDS
 
     rate_hz: float = 50.0
+    can_interface: str = "socketcan"
+    can_channel: str = "can0"
+    can_bitrate: int = 1_000_000
+    can_options: Mapping[str, Any] = field(default_factory=dict)
+    status_rate_hz: float = 50.0
+    wheel_timeout_s: float = 0.2
+    speed_gains: tuple[float, float, float] = DEFAULT_SPEED_GAINS
+    encoder_counts: int = 1024
+    startup_timeout_s: float = 30.0
+    resume_after_fault: bool = False
+    reconnect_period_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.can_interface, str) or not self.can_interface:
+            raise ConfigError(f"can_interface {self.can_interface!r}: expected a python-can interface name")
+        if self.backend == CAN_BACKEND:  # python-can is loaded only for the backend that uses it
+            from can.interfaces import VALID_INTERFACES
+
+            if self.can_interface not in VALID_INTERFACES:
+                raise ConfigError(f"can_interface {self.can_interface!r}: expected one of python-can's "
+                                  f"{', '.join(sorted(VALID_INTERFACES))}")
+        if not isinstance(self.can_channel, str) or not self.can_channel.strip():
+            raise ConfigError(f"can_channel {self.can_channel!r}: expected the interface's channel, e.g. 'can0'")
+        integer("can_bitrate", self.can_bitrate, lo=10_000, hi=1_000_000, unit="bit/s")
+        if not isinstance(self.can_options, Mapping) or not all(isinstance(k, str) for k in self.can_options):
+            raise ConfigError(f"can_options {self.can_options!r}: expected a mapping of can.Bus keyword arguments")
+        reserved = sorted(RESERVED_CAN_OPTIONS & set(self.can_options))
+        if reserved:
+            raise ConfigError(f"can_options: {', '.join(reserved)} are settings of their own "
+                              "(can_interface, can_channel, can_bitrate)")
+        object.__setattr__(self, "can_options", MappingProxyType(dict(self.can_options)))
+        number("status_rate_hz", self.status_rate_hz, lo=1.0, hi=100.0, unit="Hz")
+        number("wheel_timeout_s", self.wheel_timeout_s, lo=2.0 / self.status_rate_hz, hi=10.0, unit="s")
+        gains = finite_vector("speed_gains", self.speed_gains, 3)
+        if not all(0.0 <= g <= MAX_GAIN for g in gains) or not all(math.isfinite(g) for g in gains):
+            raise ConfigError(f"speed_gains {list(self.speed_gains)!r}: expected P, I, D each in [0, {MAX_GAIN:g}]")
+        object.__setattr__(self, "speed_gains", gains)
+        integer("encoder_counts", self.encoder_counts, lo=1, hi=65535)
+        positive("startup_timeout_s", self.startup_timeout_s, unit="s")
+        boolean("resume_after_fault", self.resume_after_fault)
+        positive("reconnect_period_s", self.reconnect_period_s, unit="s")
