@@ -24,8 +24,9 @@ all four are configured and each has reported a fault status of zero.
 Commands: :meth:`send` turns the base twist into the four wheel speeds (``mm_description.mecanum``, the
 description's wheel radius and lever), each into its motor's RPM (``protocols.puma.units``, the gear
 ratio and :data:`~protocols.puma.units.WHEEL_DIRECTION`) and sends four ``SpeedSet`` frames (FL, FR, RL,
-RR), only while :attr:`executing`. The Puma drivers hold the last set-point: if :meth:`send` has not been
-called for :data:`COMMAND_HOLD_S` while commanding, the cycle thread sets all four to zero.
+RR), only while :attr:`executing`. The Puma drivers hold the last set-point: the backend sets all four to
+zero before it starts commanding, and if :meth:`send` has not been called for :data:`COMMAND_HOLD_S` while
+commanding, the cycle thread sets all four to zero.
 
 Readings: when all four drivers have reported a speed since the last reading, the forward kinematics of
 the four wheel speeds is announced as a :class:`BaseReading`, stamped with the stack clock (wall time,
@@ -352,6 +353,7 @@ class CanBaseBackend(BaseBackend):
             return
         frames: list[tuple[int, bytes]] = []
         fault: str | None = None
+        start = False
         with self._lock:
             state = self._state
             if state is State.FAULTED and self._may_resume and not self._problems(now) \
@@ -364,10 +366,8 @@ class CanBaseBackend(BaseBackend):
                     if not w.configured:
                         sent, request = w.steps[w.step]
                         frames += [sent.to_frame(), request.to_frame()]
-                if state is State.CONFIGURING and all(w.configured for w in self._wheels) and all(
-                        w.fault_s > self._fault_since_s and w.fault_bits == 0 for w in self._wheels):
-                    self._start_commanding()
-                    state = self._state
+                start = state is State.CONFIGURING and all(w.configured for w in self._wheels) and all(
+                    w.fault_s > self._fault_since_s and w.fault_bits == 0 for w in self._wheels)
             for w in self._wheels:
                 if w.configured or state is State.FAULTED:  # a faulted driver is asked, to see it recover
                     frames += [Request.of(m, w.device).to_frame()
@@ -383,6 +383,10 @@ class CanBaseBackend(BaseBackend):
         if fault is not None:
             self._set_fault(fault)
             return
+        if start and self._send_frames([SpeedSet(w.device, 0.0).to_frame() for w in self._wheels]):
+            with self._lock:  # zero set-points first: a driver may hold one from before the configuration
+                if self._state is State.CONFIGURING:
+                    self._start_commanding()
         if hold:
             self._log.warning("no command for %.1f s: the four drivers are set to zero", COMMAND_HOLD_S)
             frames = [SpeedSet(w.device, 0.0).to_frame() for w in self._wheels] + frames
@@ -407,7 +411,7 @@ class CanBaseBackend(BaseBackend):
         self._state = State.COMMANDING
         self._fault = None
         self._last_send_s = time.monotonic()
-        self._held = False
+        self._held = True  # the set-points are zero until the first command
         self._log.warning("commanding the Ridgeback%s", f" again after: {was}" if was else "")
 
     def _reopen(self, now: float) -> None:

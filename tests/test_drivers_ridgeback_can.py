@@ -1,0 +1,497 @@
+"""The Ridgeback ``can`` backend against a scripted Puma responder on the emulated CAN bus.
+
+The responder (:class:`ScriptedPumaResponder`, in this file: not an emulator, only the answers the
+backend needs) listens on an :class:`~emulators.can_bus.VirtualCanBus` and answers every request of the four
+drivers from protocols.puma messages, recording what it receives. The backend reaches the bus through
+python-can's real ``slcan`` interface over :class:`~emulators.can_bus.SlcanBusServer` (and ``socketcand``
+over :class:`~emulators.can_bus.SocketcandBusServer` where an error frame is needed). Waits poll with a
+generous timeout; no test asserts a duration.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from drivers.ridgeback.backend import BASE_BACKENDS, BaseReading
+from drivers.ridgeback.can_backend import CanBaseBackend, State, fault_bit_names
+from drivers.ridgeback.config import RidgebackConfig
+from emulators.can_bus import SlcanBusServer, SocketcandBusServer, VirtualCanBus
+from mm_description.errors import ConfigError, DeviceError
+from mm_description.geometry import WHEEL_LEVER_M, WHEEL_RADIUS_M
+from mm_description.mecanum import WHEEL_ORDER, Wheel, twist_from_wheel_speeds, wheel_speeds_from_twist
+from protocols.puma import ids
+from protocols.puma.messages import (
+    EncoderLines,
+    PositionReference,
+    Request,
+    SpeedD,
+    SpeedEnable,
+    SpeedI,
+    SpeedP,
+    SpeedReference,
+    SpeedSet,
+    StatusControlMode,
+    StatusFault,
+    StatusPosition,
+    StatusPower,
+    StatusSpeed,
+    decode,
+)
+from protocols.puma.sequence import configuration_steps
+from protocols.puma.units import GEAR_RATIO, WHEEL_DIRECTION, motor_rpm_to_wheel, wheel_to_motor_rpm
+
+WAIT_S = 30.0
+LOG = logging.getLogger("test_drivers_ridgeback_can")
+DEVICES = tuple(ids.WHEEL_DEVICE_NUMBER[w] for w in WHEEL_ORDER)  # FL 5, FR 4, RL 2, RR 3
+
+
+def wait_for(predicate: Callable[[], Any], what: str, timeout_s: float = WAIT_S) -> Any:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = predicate()
+        if value:
+            return value
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.005)
+
+
+class ScriptedPumaResponder:
+    """Four Puma drivers as far as the backend needs: they store what is written, answer every request with
+    it (or with the scripted status), clear the power flag when it is written and enter speed mode on
+    SpeedEnable. ``silent`` devices answer nothing; everything received is recorded per device."""
+
+    def __init__(self, bus: VirtualCanBus) -> None:
+        self.bus = bus
+        self.lock = threading.Lock()
+        self.received: dict[int, list[tuple[int, bytes]]] = {d: [] for d in DEVICES}
+        self.values: dict[int, dict[int, bytes]] = {d: {} for d in DEVICES}
+        self.power = dict.fromkeys(DEVICES, 1)
+        self.mode = dict.fromkeys(DEVICES, int(ids.ControlMode.VOLTAGE))
+        self.fault_bits = dict.fromkeys(DEVICES, 0)
+        self.speed_rpm: dict[int, float | None] = dict.fromkeys(DEVICES, None)  # None: report the set-point
+        self.position_revs = dict.fromkeys(DEVICES, 0.0)
+        self.next_positions: dict[int, float] | None = None  # applied at a cycle's first (FL) position request
+        self.setpoints: list[SpeedSet] = []
+        self.silent: set[int] = set()
+        bus.add_listener(self._on_frame)
+
+    def close(self) -> None:
+        self.bus.remove_listener(self._on_frame)
+
+    def _on_frame(self, arbitration_id: int, data: bytes, is_extended: bool) -> None:
+        device = arbitration_id & ids.DEVICE_NUMBER_MASK
+        if not is_extended or device not in self.received:
+            return
+        message = decode(arbitration_id, data)
+        with self.lock:
+            self.received[device].append((arbitration_id, bytes(data)))
+            if device in self.silent:
+                return
+            reply = self._handle(device, message)
+        if reply is not None:
+            self.bus.send(*reply)
+
+    def _handle(self, device: int, message: Any) -> tuple[int, bytes] | None:
+        if isinstance(message, Request):
+            return self._answer(device, message)
+        if isinstance(message, SpeedEnable):
+            self.mode[device] = int(ids.ControlMode.SPEED)
+        elif isinstance(message, StatusPower):
+            self.power[device] = 0
+        elif isinstance(message, SpeedSet):
+            self.setpoints.append(message)
+            self.values[device][message.API] = message.to_frame()[1]
+        else:
+            self.values[device][message.API] = message.to_frame()[1]
+        return None
+
+    def _answer(self, device: int, request: Request) -> tuple[int, bytes]:
+        api = request.api
+        if api == StatusPower.API:
+            return StatusPower(device, self.power[device]).to_frame()
+        if api == StatusControlMode.API:
+            return StatusControlMode(device, self.mode[device]).to_frame()
+        if api == StatusFault.API:
+            return StatusFault(device, self.fault_bits[device]).to_frame()
+        if api == StatusPosition.API:
+            if device == DEVICES[0] and self.next_positions is not None:
+                self.position_revs.update(self.next_positions)
+                self.next_positions = None
+            return StatusPosition(device, self.position_revs[device]).to_frame()
+        if api == StatusSpeed.API:
+            speed = self.speed_rpm[device]
+            if speed is None:
+                stored = self.values[device].get(SpeedSet.API)
+                return request.arbitration_id, stored if stored is not None else SpeedSet(device, 0.0).to_frame()[1]
+            return StatusSpeed(device, speed).to_frame()
+        stored = self.values[device].get(api)
+        data = stored if stored is not None else bytes(4)
+        return request.arbitration_id, data
+
+    # -- for the tests --------------------------------------------------------------------------------------
+
+    def frames(self, device: int) -> list[tuple[int, bytes]]:
+        with self.lock:
+            return list(self.received[device])
+
+    def count(self, device: int, api: int) -> int:
+        with self.lock:
+            return sum(1 for i, d in self.received[device] if i == api | device and not d)
+
+    def setpoints_since(self, index: int) -> list[SpeedSet]:
+        with self.lock:
+            return list(self.setpoints[index:])
+
+    def reboot(self, device: int) -> None:
+        with self.lock:
+            self.power[device] = 1
+            self.mode[device] = int(ids.ControlMode.VOLTAGE)
+            self.values[device].clear()
+
+
+class Base:
+    """The backend under test with its announced readings."""
+
+    def __init__(self, backend: CanBaseBackend) -> None:
+        self.backend = backend
+        self.readings: list[BaseReading] = []
+        backend.on_reading(self.readings.append)
+
+    def until_executing(self) -> None:
+        wait_for(lambda: self.backend.executing, f"commanding (fault: {self.backend.fault()})")
+
+    def until_faulted(self) -> str:
+        wait_for(lambda: self.backend.fault() is not None and not self.backend.executing, "the fault")
+        fault = self.backend.fault()
+        assert fault is not None
+        return fault
+
+
+def until_commanding(base: Base, pumas: ScriptedPumaResponder) -> None:
+    """Commanding, and the four zero set-points the backend sends before it commands have arrived."""
+    base.until_executing()
+    wait_for(lambda: len(pumas.setpoints_since(0)) >= 4, "the zero set-points at start")
+    assert all(s.value == 0.0 for s in pumas.setpoints_since(0)[:4])
+
+
+def slcan_config(server: SlcanBusServer, **settings: Any) -> RidgebackConfig:
+    settings.setdefault("startup_timeout_s", WAIT_S)
+    return RidgebackConfig(name="ridgeback", backend="can", can_interface="slcan", can_channel=server.channel,
+                           can_options={"sleep_after_open": 0.0}, **settings)
+
+
+@contextmanager
+def slcan_base(**settings: Any) -> Iterator[tuple[Base, ScriptedPumaResponder, SlcanBusServer]]:
+    """A bus served as SLCAN, the responder on it and the backend over python-can's slcan interface."""
+    server = SlcanBusServer()
+    pumas = ScriptedPumaResponder(server.bus)
+    backend: CanBaseBackend | None = None
+    try:
+        backend = CanBaseBackend(SimpleNamespace(log=LOG), slcan_config(server, **settings))  # type: ignore[arg-type]
+        yield Base(backend), pumas, server
+    finally:
+        if backend is not None:
+            backend.close()
+        pumas.close()
+        server.close()
+
+
+def collapse(pairs: list[tuple[tuple[int, bytes], tuple[int, bytes]]]) -> list[tuple[Any, int]]:
+    """Runs of equal consecutive items as (item, run length)."""
+    runs: list[tuple[Any, int]] = []
+    for item in pairs:
+        if runs and runs[-1][0] == item:
+            runs[-1] = (item, runs[-1][1] + 1)
+        else:
+            runs.append((item, 1))
+    return runs
+
+
+def configuration_pairs(frames: list[tuple[int, bytes]]) -> list[tuple[tuple[int, bytes], tuple[int, bytes]]]:
+    """The (write, request) pairs the backend sent a device before its first status request."""
+    status = {StatusSpeed.API, StatusPosition.API, StatusFault.API}
+    end = next((i for i, (a, d) in enumerate(frames) if a & ~ids.DEVICE_NUMBER_MASK in status and not d),
+               len(frames))
+    head = frames[:end]
+    assert len(head) % 2 == 0, head
+    return [(head[i], head[i + 1]) for i in range(0, len(head), 2)]
+
+
+def expected_runs(device: int, gains: tuple[float, float, float] = (0.1, 0.01, 0.0),
+                  counts: int = 1024) -> list[tuple[tuple[int, bytes], tuple[int, bytes]]]:
+    steps = [(sent.to_frame(), request.to_frame()) for sent, request in configuration_steps(device, gains, counts)]
+    return [steps[0], steps[1], steps[2], steps[3], steps[4], steps[6], steps[7], steps[8]]  # 5 and 6 are equal
+
+
+def assert_configured_in_order(frames: list[tuple[int, bytes]], device: int, **kw: Any) -> None:
+    runs = collapse(configuration_pairs(frames))
+    assert [item for item, _ in runs] == expected_runs(device, **kw)
+    assert runs[4][1] >= 2  # closed loop, then the control mode: SpeedEnable and the mode request twice
+
+
+# -- settings ------------------------------------------------------------------------------------------------------
+
+
+def test_can_settings_defaults_validation_and_registry() -> None:
+    c = RidgebackConfig(name="ridgeback", backend="can")
+    assert (c.can_interface, c.can_channel, c.can_bitrate, c.status_rate_hz, c.wheel_timeout_s) == (
+        "socketcan", "can0", 1_000_000, 50.0, 0.2)
+    assert (c.speed_gains, c.encoder_counts, c.startup_timeout_s, c.resume_after_fault, c.reconnect_period_s) == (
+        (0.1, 0.01, 0.0), 1024, 30.0, False, 1.0)
+    assert dict(c.can_options) == {}
+    assert BASE_BACKENDS.load("can") is CanBaseBackend
+    from_yaml: Any = [1, 2, 3]  # a YAML list
+    assert RidgebackConfig(name="ridgeback", backend="can", speed_gains=from_yaml).speed_gains == (1.0, 2.0, 3.0)
+    RidgebackConfig(name="ridgeback", backend="sim", can_interface="not-python-can")  # the sim backend ignores it
+    with pytest.raises(ConfigError, match="socketcand.*virtual|slcan.*socketcan"):
+        RidgebackConfig(name="ridgeback", backend="can", can_interface="pcan-usb")
+    for bad in ({"can_interface": ""}, {"can_channel": ""}, {"can_bitrate": 0}, {"can_bitrate": 1e6},
+                {"status_rate_hz": 0.0}, {"status_rate_hz": 500.0}, {"wheel_timeout_s": 0.01},
+                {"speed_gains": (0.1, 0.01)}, {"speed_gains": (0.1, -0.01, 0.0)}, {"speed_gains": (0.1, 0.0, 1e6)},
+                {"speed_gains": (0.1, math.nan, 0.0)}, {"encoder_counts": 0}, {"encoder_counts": 1024.0},
+                {"startup_timeout_s": 0.0}, {"resume_after_fault": "false"}, {"reconnect_period_s": 0.0},
+                {"can_options": {"bitrate": 500000}}, {"can_options": ["host"]}):
+        with pytest.raises(ConfigError):
+            RidgebackConfig(name="ridgeback", backend="can", **bad)
+
+
+def test_fault_bits_are_named_from_the_protocol() -> None:
+    assert fault_bit_names(int(ids.Fault.CURRENT | ids.Fault.BUS_VOLTAGE)) == "CURRENT, BUS_VOLTAGE"
+    assert fault_bit_names(0x80) == "0x80"
+
+
+# -- start-up -------------------------------------------------------------------------------------------------------
+
+
+def test_start_up_configures_each_driver_in_order_byte_exact_over_slcan() -> None:
+    with slcan_base(speed_gains=(0.25, 0.015, 0.001), encoder_counts=2048) as (base, pumas, _):
+        base.until_executing()
+        for device in DEVICES:
+            wait_for(lambda d=device: pumas.count(d, StatusFault.API), "a status request")  # type: ignore[misc]
+            assert_configured_in_order(pumas.frames(device), device, gains=(0.25, 0.015, 0.001), counts=2048)
+        # then each cycle: speed, position, fault and power requests of every driver
+        wait_for(lambda: all(pumas.count(d, api) >= 3 for d in DEVICES
+                             for api in (StatusSpeed.API, StatusPosition.API, StatusFault.API)), "status requests")
+        assert base.backend.state is State.COMMANDING and base.backend.fault() is None
+
+
+def test_no_driver_answering_fails_the_start_naming_every_wheel() -> None:
+    server = SlcanBusServer()
+    try:
+        config = slcan_config(server, startup_timeout_s=0.5)
+        with pytest.raises(DeviceError) as error:
+            CanBaseBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
+        text = str(error.value)
+        for wheel, device in (("FL", 5), ("FR", 4), ("RL", 2), ("RR", 3)):
+            assert f"{wheel} (device {device}) did not answer (at step 1 (power flag))" in text
+    finally:
+        server.close()
+
+
+def test_one_silent_driver_at_start_is_named() -> None:
+    server = SlcanBusServer()
+    pumas = ScriptedPumaResponder(server.bus)
+    pumas.silent.add(ids.WHEEL_DEVICE_NUMBER[Wheel.RR])
+    try:
+        config = slcan_config(server, startup_timeout_s=1.0)
+        with pytest.raises(DeviceError, match=r"RR \(device 3\) did not answer") as error:
+            CanBaseBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
+        assert "FL" not in str(error.value)
+    finally:
+        pumas.close()
+        server.close()
+
+
+def test_an_unreachable_bus_is_retried_then_fails_the_start() -> None:
+    server = SlcanBusServer()
+    channel = server.channel
+    server.close()  # nothing listens there any more
+    config = RidgebackConfig(name="ridgeback", backend="can", can_interface="slcan", can_channel=channel,
+                             can_options={"sleep_after_open": 0.0}, startup_timeout_s=0.3, reconnect_period_s=0.1)
+    with pytest.raises(DeviceError, match="cannot be opened within startup_timeout_s"):
+        CanBaseBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
+
+
+# -- commands and readings -----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("twist", "wheel_signs"), [
+    ((0.5, 0.0, 0.0), (1, 1, 1, 1)),     # forward: all four wheels the same speed
+    ((0.0, 0.4, 0.0), (-1, 1, 1, -1)),   # to the left: FL and RR backward, FR and RL forward
+    ((0.0, 0.0, 0.6), (-1, 1, -1, 1)),   # counter-clockwise: the left wheels backward, the right forward
+])
+def test_a_twist_step_sends_the_four_speed_set_points_over_slcan(twist: tuple[float, float, float],
+                                                                 wheel_signs: tuple[int, ...]) -> None:
+    with slcan_base() as (base, pumas, _):
+        until_commanding(base, pumas)
+        before = len(pumas.setpoints_since(0))
+        base.backend.send(np.array(twist))
+        sent = wait_for(lambda: pumas.setpoints_since(before)[:4] if len(pumas.setpoints_since(before)) >= 4
+                        else None, "the four set-points")
+        assert [s.device for s in sent] == list(DEVICES)
+        speeds = wheel_speeds_from_twist(twist, radius=WHEEL_RADIUS_M, lever=WHEEL_LEVER_M)
+        assert np.allclose(np.abs(speeds), np.abs(speeds[0]))  # the textbook pattern: one magnitude
+        assert tuple(int(np.sign(s)) for s in speeds) == wheel_signs
+        for setpoint, wheel, speed in zip(sent, WHEEL_ORDER, speeds, strict=True):
+            rpm = WHEEL_DIRECTION[wheel] * speed * GEAR_RATIO * 60.0 / (2.0 * math.pi)
+            assert setpoint.to_frame() == SpeedSet(ids.WHEEL_DEVICE_NUMBER[wheel], rpm).to_frame()  # byte exact
+            assert setpoint.value == pytest.approx(wheel_to_motor_rpm(wheel, speed), abs=2.0 ** -16)
+            assert np.sign(setpoint.value) == WHEEL_DIRECTION[wheel] * wheel_signs[wheel]
+
+
+def test_the_speed_replies_are_announced_as_the_forward_kinematics() -> None:
+    rpm = {5: 812.25, 4: -790.5, 2: 801.0, 3: -777.75}  # exact in 16.16
+    with slcan_base() as (base, pumas, _):
+        base.until_executing()
+        with pumas.lock:
+            pumas.speed_rpm.update(rpm)
+        wheel_speeds = [motor_rpm_to_wheel(w, rpm[ids.WHEEL_DEVICE_NUMBER[w]]) for w in WHEEL_ORDER]
+        expected = twist_from_wheel_speeds(wheel_speeds, radius=WHEEL_RADIUS_M, lever=WHEEL_LEVER_M)
+        before = time.time_ns()
+
+        def latest() -> BaseReading | None:  # a cycle may mix old and new speeds: the next ones are all new
+            r = base.readings[-1] if base.readings else None
+            return r if r is not None and r.stamp_ns > before and abs(r.vx - expected[0]) < 1e-6 else None
+
+        reading = wait_for(latest, "a reading of the new speeds")
+        assert np.allclose([reading.vx, reading.vy, reading.wz], expected, atol=1e-9, rtol=0.0)
+        assert reading.vx > 0.0 and reading.stamp_ns <= time.time_ns()
+
+
+def test_odometry_integrates_the_wheel_positions() -> None:
+    with slcan_base() as (base, pumas, _):
+        base.until_executing()
+        wait_for(lambda: base.readings, "a reading")
+        with pumas.lock:  # one wheel revolution forward, each motor in its own direction, in one cycle
+            pumas.next_positions = {ids.WHEEL_DEVICE_NUMBER[w]: WHEEL_DIRECTION[w] * GEAR_RATIO for w in WHEEL_ORDER}
+        wait_for(lambda: base.backend.odometry[0] > 2.0 * math.pi * WHEEL_RADIUS_M * 0.999, "the odometry")
+        x, y, yaw = base.backend.odometry
+        assert x == pytest.approx(2.0 * math.pi * WHEEL_RADIUS_M, abs=1e-4)
+        assert abs(y) < 1e-6 and abs(yaw) < 1e-6
+
+
+def test_frames_of_other_devices_and_undecodable_frames_are_counted_not_fatal() -> None:
+    with slcan_base() as (base, _, server):
+        base.until_executing()
+        server.send(StatusSpeed(7, 1.0).arbitration_id, StatusSpeed(7, 1.0).to_frame()[1])  # another device
+        server.send(0x123, b"\x01", is_extended=False)  # a standard id
+        server.send(StatusSpeed.API | 5, b"\x01\x02\x03")  # a driver's id, a wrong length
+        wait_for(lambda: base.backend.undecodable_frames >= 1 and base.backend.ignored_frames >= 2, "the counts")
+        assert base.backend.executing and base.backend.fault() is None
+
+
+# -- faults ----------------------------------------------------------------------------------------------------------
+
+
+def test_a_fault_status_stops_all_four_and_names_the_wheel() -> None:
+    with slcan_base() as (base, pumas, _):
+        until_commanding(base, pumas)
+        base.backend.send(np.array([0.3, 0.0, 0.0]))
+        wait_for(lambda: len(pumas.setpoints_since(4)) >= 4, "the set-points")
+        before = len(pumas.setpoints_since(0))
+        with pumas.lock:
+            pumas.fault_bits[2] = int(ids.Fault.CURRENT | ids.Fault.TEMPERATURE)
+        fault = base.until_faulted()
+        assert "RL (device 2) fault status 0x03: CURRENT, TEMPERATURE" in fault
+        zeros = wait_for(lambda: pumas.setpoints_since(before) if len(pumas.setpoints_since(before)) >= 4 else None,
+                         "the zero set-points")
+        assert sorted(s.device for s in zeros) == sorted(DEVICES) and all(s.value == 0.0 for s in zeros)
+        base.backend.send(np.array([0.3, 0.0, 0.0]))  # dropped while faulted
+        status = pumas.count(5, StatusFault.API)
+        wait_for(lambda: pumas.count(5, StatusFault.API) > status + 5, "more status cycles")
+        assert all(s.value == 0.0 for s in pumas.setpoints_since(before)) and not base.backend.executing
+
+
+def test_a_silent_driver_stops_the_others_and_is_named() -> None:
+    with slcan_base() as (base, pumas, _):
+        until_commanding(base, pumas)
+        before = len(pumas.setpoints_since(0))
+        with pumas.lock:
+            pumas.silent.add(4)
+        fault = base.until_faulted()
+        assert "FR (device 4) silent for" in fault and "wheel_timeout_s 0.2" in fault
+        zeros = wait_for(lambda: pumas.setpoints_since(before) if len(pumas.setpoints_since(before)) >= 3 else None,
+                         "the zero set-points")
+        assert {s.device for s in zeros} == {5, 2, 3} and all(s.value == 0.0 for s in zeros)
+
+
+def test_bus_off_error_frame_over_socketcand_stops_the_base() -> None:
+    bus = VirtualCanBus()
+    server = SocketcandBusServer(bus=bus)
+    pumas = ScriptedPumaResponder(bus)
+    backend: CanBaseBackend | None = None
+    try:
+        config = RidgebackConfig(name="ridgeback", backend="can", can_interface="socketcand", can_channel="can0",
+                                 can_options={"host": "127.0.0.1", "port": server.port}, startup_timeout_s=WAIT_S,
+                                 resume_after_fault=True)
+        backend = CanBaseBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
+        base = Base(backend)
+        base.until_executing()
+        server.set_bus_off(True)
+        fault = base.until_faulted()
+        assert "CAN error frame 0x40 (bus off)" in fault
+        server.set_bus_off(False)  # restarted: the drivers answer again, the backend configures and resumes
+        base.until_executing()
+        assert backend.fault() is None
+    finally:
+        if backend is not None:
+            backend.close()
+        pumas.close()
+        server.close()
+
+
+def test_resume_after_fault_reconfigures_and_commands_again() -> None:
+    with slcan_base(resume_after_fault=True) as (base, pumas, _):
+        base.until_executing()
+        with pumas.lock:
+            pumas.fault_bits[5] = int(ids.Fault.GATE_DRIVE)
+        assert "FL (device 5) fault status 0x08: GATE_DRIVE" in base.until_faulted()
+        configured_once = len(pumas.frames(5))
+        with pumas.lock:
+            pumas.fault_bits[5] = 0
+        base.until_executing()
+        again = pumas.frames(5)[configured_once:]
+        power_write = StatusPower(5, 1).to_frame()
+        assert power_write in again  # the configuration was sent again
+        first = again.index(power_write)
+        assert again[first:first + 2] == [power_write, Request.of(StatusPower, 5).to_frame()]
+        before = len(pumas.setpoints_since(0))
+        base.backend.send(np.array([0.2, 0.0, 0.0]))
+        wait_for(lambda: len(pumas.setpoints_since(before)) >= 4, "set-points after the recovery")
+
+
+def test_without_resume_after_fault_the_base_stays_stopped() -> None:
+    with slcan_base(resume_after_fault=False) as (base, pumas, _):
+        base.until_executing()
+        with pumas.lock:
+            pumas.fault_bits[3] = int(ids.Fault.BUS_VOLTAGE)
+        assert "RR (device 3) fault status 0x04: BUS_VOLTAGE" in base.until_faulted()
+        with pumas.lock:
+            pumas.fault_bits[3] = 0
+        status = pumas.count(3, StatusFault.API)
+        wait_for(lambda: pumas.count(3, StatusFault.API) > status + 10, "more status cycles")
+        assert not base.backend.executing and base.backend.fault() is not None
+        assert StatusPower(3, 1).to_frame() not in pumas.frames(3)[-40:]  # not configured again
+
+
+def test_a_restarted_driver_is_a_fault_then_reconfigured() -> None:
+    with slcan_base(resume_after_fault=True) as (base, pumas, _):
+        base.until_executing()
+        pumas.reboot(2)
+        assert "RL (device 2) power flag set" in base.until_faulted()
+        base.until_executing()
+        with pumas.lock:
+            assert pumas.power[2] == 0 and pumas.mode[2] == ids.ControlMode.SPEED
+            assert pumas.values[2][SpeedP.API] == SpeedP(2, 0.1).to_frame()[1]
+            assert {SpeedI.API, SpeedD.API, EncoderLines.API, SpeedReference.API, PositionReference.API} <= set(
+                pumas.values[2])
