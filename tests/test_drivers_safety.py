@@ -142,8 +142,8 @@ def test_driver_configs_need_only_the_backend() -> None:
     assert (base.rate_hz, base.watchdog_s, base.lockstep) == (50.0, 0.2, False)
     with pytest.raises(TypeError, match="backend"):
         UR10Config(name="ur10")  # type: ignore[call-arg]
-    with pytest.raises(ConfigError, match="unknown Ridgeback backend 'can'; known: sim"):
-        RidgebackConfig(name="ridgeback", backend="can")
+    with pytest.raises(ConfigError, match="unknown Ridgeback backend 'ethercat'; known: can, sim"):
+        RidgebackConfig(name="ridgeback", backend="ethercat")
     with pytest.raises(ConfigError, match=r"^watchdog_s 0.001: expected a finite number >= 0.008 \[s\]$"):
         UR10Config(name="ur10", backend="sim", watchdog_s=0.001)  # less than one period
     for bad in ({"watchdog_s": "0.2"}, {"watchdog_s": math.inf}, {"lockstep": "false"}, {"rate_hz": True}):
