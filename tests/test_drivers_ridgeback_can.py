@@ -51,6 +51,7 @@ from protocols.puma.sequence import configuration_steps
 from protocols.puma.units import GEAR_RATIO, WHEEL_DIRECTION, motor_rpm_to_wheel, wheel_to_motor_rpm
 
 WAIT_S = 30.0
+WHEEL_TIMEOUT_S = 1.0  # generous: a loaded machine may delay a reply by a cycle or two
 LOG = logging.getLogger("test_drivers_ridgeback_can")
 DEVICES = tuple(ids.WHEEL_DEVICE_NUMBER[w] for w in WHEEL_ORDER)  # FL 5, FR 4, RL 2, RR 3
 
@@ -186,6 +187,7 @@ def until_commanding(base: Base, pumas: ScriptedPumaResponder) -> None:
 
 def slcan_config(server: SlcanBusServer, **settings: Any) -> RidgebackConfig:
     settings.setdefault("startup_timeout_s", WAIT_S)
+    settings.setdefault("wheel_timeout_s", WHEEL_TIMEOUT_S)
     return RidgebackConfig(name="ridgeback", backend="can", can_interface="slcan", can_channel=server.channel,
                            can_options={"sleep_after_open": 0.0}, **settings)
 
@@ -413,13 +415,13 @@ def test_a_fault_status_stops_all_four_and_names_the_wheel() -> None:
 
 
 def test_a_silent_driver_stops_the_others_and_is_named() -> None:
-    with slcan_base() as (base, pumas, _):
+    with slcan_base(wheel_timeout_s=0.5) as (base, pumas, _):
         until_commanding(base, pumas)
         before = len(pumas.setpoints_since(0))
         with pumas.lock:
             pumas.silent.add(4)
         fault = base.until_faulted()
-        assert "FR (device 4) silent for" in fault and "wheel_timeout_s 0.2" in fault
+        assert "FR (device 4) silent for" in fault and "wheel_timeout_s 0.5: no answer" in fault
         zeros = wait_for(lambda: pumas.setpoints_since(before) if len(pumas.setpoints_since(before)) >= 3 else None,
                          "the zero set-points")
         assert {s.device for s in zeros} == {5, 2, 3} and all(s.value == 0.0 for s in zeros)
@@ -433,7 +435,7 @@ def test_bus_off_error_frame_over_socketcand_stops_the_base() -> None:
     try:
         config = RidgebackConfig(name="ridgeback", backend="can", can_interface="socketcand", can_channel="can0",
                                  can_options={"host": "127.0.0.1", "port": server.port}, startup_timeout_s=WAIT_S,
-                                 resume_after_fault=True)
+                                 resume_after_fault=True, wheel_timeout_s=WHEEL_TIMEOUT_S)
         backend = CanBaseBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
         base = Base(backend)
         base.until_executing()
@@ -495,3 +497,31 @@ def test_a_restarted_driver_is_a_fault_then_reconfigured() -> None:
             assert pumas.values[2][SpeedP.API] == SpeedP(2, 0.1).to_frame()[1]
             assert {SpeedI.API, SpeedD.API, EncoderLines.API, SpeedReference.API, PositionReference.API} <= set(
                 pumas.values[2])
+
+
+def test_a_lost_bus_stops_the_base_and_is_reopened() -> None:
+    server = SlcanBusServer()
+    port = server.port
+    pumas = ScriptedPumaResponder(server.bus)
+    backend: CanBaseBackend | None = None
+    again: SlcanBusServer | None = None
+    try:
+        config = slcan_config(server, resume_after_fault=True, reconnect_period_s=0.1)
+        backend = CanBaseBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
+        base = Base(backend)
+        base.until_executing()
+        pumas.close()
+        server.close()  # the adapter is gone: python-can's recv or send fails
+        fault = base.until_faulted()
+        assert "CAN bus slcan socket://127.0.0.1:" in fault and "lost" in fault
+        again = SlcanBusServer(port=port)
+        pumas = ScriptedPumaResponder(again.bus)
+        base.until_executing()
+        assert backend.fault() is None
+    finally:
+        if backend is not None:
+            backend.close()
+        pumas.close()
+        server.close()
+        if again is not None:
+            again.close()

@@ -37,15 +37,15 @@ angle increments through the forward kinematics give the body displacement, inte
 :data:`ODOMETRY_LOG_S` (the BaseReading carries the twist only). It restarts from the current wheel
 positions after a re-configuration (a restarted driver counts from zero again).
 
-Faults: a driver's fault status non-zero (its bits named by :class:`protocols.puma.ids.Fault`), a driver
-silent for ``wheel_timeout_s``, a driver's power flag set (it restarted and lost its configuration), an
-error frame (named by its Linux CAN error class: bus off 0x40, ...; a bare "controller restarted" 0x100
-is logged only) and an exception from python-can (the bus is down: it is shut down and re-opened every
-``reconnect_period_s``). On a fault the backend sends a zero set-point to every driver still answering,
-then no more set-points; :attr:`executing` is False and :meth:`fault` says which wheel (FL/FR/RL/RR and
-its device number) and why, in the protocol's words. With ``resume_after_fault`` it re-configures the four
-drivers once all four answer, none reports a fault and the bus is not off, then commands again; without it,
-it stays stopped (still reading) until restarted.
+Faults: a driver's fault status non-zero (its bits named by :class:`protocols.puma.ids.Fault`), a driver that
+has not answered a request sent ``wheel_timeout_s`` ago, a driver's power flag set (it restarted and lost its
+configuration), an error frame (named by its Linux CAN error class: bus off 0x40, ...; a bare "controller
+restarted" 0x100 is logged only) and an exception from python-can (the bus is down: it is shut down and
+re-opened every ``reconnect_period_s``). On a fault the backend sends a zero set-point to every driver still
+answering, then no more set-points; :attr:`executing` is False and :meth:`fault` says which wheel (FL/FR/RL/RR
+and its device number) and why, in the protocol's words. With ``resume_after_fault`` it re-configures the four
+drivers once all four answer, none reports a fault and the bus is not off, then commands again; without it, it
+stays stopped (still reading) until restarted.
 """
 
 from __future__ import annotations
@@ -128,6 +128,8 @@ class WheelStatus:
     """The configuration step being verified; ``len(steps)`` once configured."""
     last_reply_s: float = -math.inf
     """Monotonic time of the driver's last frame [s]."""
+    awaiting_s: float | None = None
+    """Monotonic time of the oldest request sent since the driver's last frame [s]; None: none pending."""
     speed_rpm: float | None = None
     speed_fresh: bool = False
     position_revs: float | None = None
@@ -373,10 +375,15 @@ class CanBaseBackend(BaseBackend):
                     frames += [Request.of(m, w.device).to_frame()
                                for m in (StatusSpeed, StatusPosition, StatusFault, StatusPower)]
             if state is not State.FAULTED and not self._starting:
+                # silent: no answer to a request sent wheel_timeout_s ago (a late cycle is not the driver's silence)
                 timeout = self._config.wheel_timeout_s
-                silent = [self._silent(w, now) for w in self._wheels if now - w.last_reply_s > timeout]
+                silent = [self._silent(w, now) for w in self._wheels
+                          if w.awaiting_s is not None and now - w.awaiting_s > timeout]
                 if silent:
                     fault = "; ".join(silent)
+            for w in self._wheels:
+                if w.awaiting_s is None:
+                    w.awaiting_s = now  # every driver is sent a request or a configuration step each cycle
             hold = state is State.COMMANDING and not self._held and now - self._last_send_s > COMMAND_HOLD_S
             if hold:
                 self._held = True
@@ -395,7 +402,8 @@ class CanBaseBackend(BaseBackend):
     def _silent(self, w: WheelStatus, now: float) -> str:
         if w.last_reply_s == -math.inf:
             return f"{w.name} does not answer"
-        return f"{w.name} silent for {now - w.last_reply_s:.2f} s (wheel_timeout_s {self._config.wheel_timeout_s:g})"
+        return (f"{w.name} silent for {now - w.last_reply_s:.2f} s (wheel_timeout_s {self._config.wheel_timeout_s:g}: "
+                "no answer to the requests)")
 
     def _reset_configuration(self) -> None:
         """Configure every driver again (under the lock)."""
@@ -481,6 +489,7 @@ class CanBaseBackend(BaseBackend):
         with self._lock:
             self._bus_off = False  # a frame arrived: the bus carries traffic
             w.last_reply_s = now
+            w.awaiting_s = None
             w.last_reply[msg.arbitration_id] = data
             if (self._state is State.CONFIGURING or self._starting) and not w.configured \
                     and (msg.arbitration_id, data) == w.expected_reply():

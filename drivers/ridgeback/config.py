@@ -41,9 +41,9 @@ class RidgebackConfig(DriverConfig):
     ``slcan``); empty by default; not ``interface``, ``channel`` or ``bitrate``.
     status_rate_hz: the backend's cycle [Hz] (50): each cycle it requests every wheel's speed, position, fault
     and power status (and, while configuring, sends the next configuration step); at most 100 Hz (the bus
-    load: about 36 frames per cycle at 1 Mbit/s). wheel_timeout_s: a wheel driver that has not answered for
-    this long is a fault [s] (0.2); at least two cycles. speed_gains: the drivers' speed-loop gains P, I, D
-    written at configuration ([0.1, 0.01, 0.0], the real Puma node's defaults); each in [0, 32767].
+    load: about 36 frames per cycle at 1 Mbit/s). wheel_timeout_s: a wheel driver that has not answered a
+    request sent this long ago is a fault [s] (0.2); at least two cycles. speed_gains: the drivers' speed-loop
+    gains P, I, D written at configuration ([0.1, 0.01, 0.0], the real Puma node's defaults); each in [0, 32767].
     encoder_counts: encoder lines per motor revolution written at configuration (1024). startup_timeout_s:
     how long the start may take [s] (30): the bus opening (retried every ``reconnect_period_s``) and the four
     drivers answering and verifying their configuration; past it the driver fails to start
