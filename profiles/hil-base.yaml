@@ -36,6 +36,7 @@ processes:
       can_interface: slcan
       can_channel: socket://127.0.0.1:29537
       can_bitrate: 1000000
+      can_options: {sleep_after_open: 0}   # python-can's slcan waits 2 s after opening a serial adapter; not here
   mocap:
     module: mocap_bridge
     settings: {backend: sim}
