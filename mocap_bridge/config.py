@@ -21,6 +21,8 @@ class MocapConfig(NodeConfig):
     Capture-system backends (``natnet``, ``vrpn``): base_body: the rigid body that is the robot's base (its
     planar pose goes on ``state/base/pose``); bodies: the other rigid bodies published on ``mocap/bodies/<name>``
     (empty: every body the system streams); stale_after_s: a body not updated for this long counts as lost [s].
+    The ``vrpn`` backend also takes: vrpn_host (``127.0.0.1``), the VRPN server's address, and vrpn_port (3883,
+    VRPN's default), its TCP port; the trackers it subscribes to are base_body and bodies, by name.
     The ``sim`` backend
     also takes: position_noise_std_m [m], orientation_noise_std_rad [rad], latency_s (capture to
     publication) [s], all 0 by default, and seed for the noise. lockstep (``sim`` only; with simplant in
@@ -38,6 +40,8 @@ class MocapConfig(NodeConfig):
     base_body: str = "base"
     bodies: tuple[str, ...] = ()
     stale_after_s: float = 0.1
+    vrpn_host: str = "127.0.0.1"
+    vrpn_port: int = 3883
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -53,6 +57,9 @@ class MocapConfig(NodeConfig):
         if self.base_body in self.bodies:
             raise ConfigError(f"bodies: {self.base_body!r} is the base_body; list only the other bodies")
         positive("stale_after_s", self.stale_after_s, unit="s")
+        if not isinstance(self.vrpn_host, str) or not self.vrpn_host.strip() or " " in self.vrpn_host:
+            raise ConfigError(f"vrpn_host {self.vrpn_host!r}: expected a host name or IP address")
+        integer("vrpn_port", self.vrpn_port, lo=1, hi=65535)
         if self.lockstep and self.backend not in LOCKSTEP_BACKENDS:
             names = ", ".join(LOCKSTEP_BACKENDS)
             raise ConfigError(f"lockstep: only the {names} backend runs on simulated time, not {self.backend!r}")
