@@ -11,10 +11,10 @@ from protocols.vrpn import (
     SENDER_DESCRIPTION,
     TYPE_DESCRIPTION,
     Cookie,
-    Message,
     NameTable,
     TrackerPose,
     VrpnDecoder,
+    VrpnMessage,
     VrpnProtocolError,
     decode_cookie,
     decode_description,
@@ -48,13 +48,13 @@ def test_a_minor_version_difference_is_accepted_a_major_one_is_not() -> None:
 
 
 def test_header_length_counts_the_padded_header_and_the_unpadded_body() -> None:
-    wire = encode_message(Message(sender=3, type=7, seconds=1_700_000_000, microseconds=250_000,
+    wire = encode_message(VrpnMessage(sender=3, type=7, seconds=1_700_000_000, microseconds=250_000,
                                   payload=b"abcde", sequence=9))
     assert wire[:24] == struct.pack(">IIIiiI", 24 + 5, 1_700_000_000, 250_000, 3, 7, 9)
     assert wire[24:] == b"abcde\0\0\0"
     assert len(wire) == 32
     assert [padded(n) for n in (0, 1, 8, 9, 64)] == [0, 8, 8, 16, 64]
-    assert len(encode_message(Message(0, 1, 0, 0))) == 24  # an empty body: the header alone
+    assert len(encode_message(VrpnMessage(0, 1, 0, 0))) == 24  # an empty body: the header alone
 
 
 def test_descriptions_carry_the_id_in_the_sender_field_and_the_name_with_its_nul() -> None:
@@ -66,7 +66,7 @@ def test_descriptions_carry_the_id_in_the_sender_field_and_the_name_with_its_nul
     kind = encode_description(TYPE_DESCRIPTION, 6, "vrpn_Tracker Pos_Quat")
     assert kind.type == -2 and decode_description(kind.payload) == "vrpn_Tracker Pos_Quat"
     table = NameTable()
-    assert table.learn(sender) and table.learn(kind) and not table.learn(Message(4, 6, 0, 0))
+    assert table.learn(sender) and table.learn(kind) and not table.learn(VrpnMessage(4, 6, 0, 0))
     assert table.senders == {4: "base"} and table.types == {6: "vrpn_Tracker Pos_Quat"}
     for bad in (b"", struct.pack(">i", 50) + b"base\0", struct.pack(">i", 0) + b"x", struct.pack(">i", 3) + b"a\0b"):
         with pytest.raises(VrpnProtocolError):
@@ -99,8 +99,8 @@ def test_udp_lob_is_host_space_port_nul_terminated() -> None:
 
 def test_decoder_takes_the_cookie_then_messages_in_any_chunks() -> None:
     messages = [encode_description(SENDER_DESCRIPTION, 1, "base", 5_000_000),
-                Message(1, 6, 5, 1, encode_pos_quat(TrackerPose(0, (1, 2, 3), (0, 0, 0, 1))), 2),
-                Message(0, 4, 5, 2)]
+                VrpnMessage(1, 6, 5, 1, encode_pos_quat(TrackerPose(0, (1, 2, 3), (0, 0, 0, 1))), 2),
+                VrpnMessage(0, 4, 5, 2)]
     stream = encode_cookie() + b"".join(encode_message(m) for m in messages)
     for chunk in (1, 7, 24, len(stream)):
         decoder = VrpnDecoder()
@@ -127,9 +127,9 @@ def test_decoder_rejects_garbage_with_a_protocol_error(garbage: bytes) -> None:
 def test_a_truncated_message_waits_for_the_rest_and_is_an_input_error() -> None:
     from mm_description.errors import InputError
 
-    wire = encode_message(Message(1, 2, 0, 0, b"12345678"))
+    wire = encode_message(VrpnMessage(1, 2, 0, 0, b"12345678"))
     decoder = VrpnDecoder(cookie=False)
     assert decoder.feed(wire[:-3]) == []
     assert decoder.pending == len(wire) - 3
-    assert decoder.feed(wire[-3:]) == [Message(1, 2, 0, 0, b"12345678")]
+    assert decoder.feed(wire[-3:]) == [VrpnMessage(1, 2, 0, 0, b"12345678")]
     assert issubclass(VrpnProtocolError, InputError)

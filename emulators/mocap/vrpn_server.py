@@ -41,10 +41,10 @@ from protocols.vrpn import (
     POS_QUAT,
     SENDER_DESCRIPTION,
     TYPE_DESCRIPTION,
-    Message,
     NameTable,
     TrackerPose,
     VrpnDecoder,
+    VrpnMessage,
     VrpnProtocolError,
     decode_lob,
     encode_cookie,
@@ -76,9 +76,9 @@ class _Peer:
         self.ready = False
         self.sequence = 0
 
-    def frame(self, message: Message) -> bytes:
+    def frame(self, message: VrpnMessage) -> bytes:
         self.sequence = (self.sequence + 1) & 0xFFFFFFFF
-        return encode_message(Message(message.sender, message.type, message.seconds, message.microseconds,
+        return encode_message(VrpnMessage(message.sender, message.type, message.seconds, message.microseconds,
                                       message.payload, self.sequence))
 
 
@@ -312,7 +312,7 @@ class VrpnServer:
                 name = peer.names.senders.get(message.sender)
                 if name is not None:
                     out += self._describe_new(name, exclude=peer)
-                    out += peer.frame(Message(self._senders[name], self._types[PONG], *self._now()))
+                    out += peer.frame(VrpnMessage(self._senders[name], self._types[PONG], *self._now()))
         self._write(peer, bytes(out))
 
     # Sending.
@@ -357,7 +357,7 @@ class VrpnServer:
                 continue
             self._describe_new(body.name)
             pose = TrackerPose(SENSOR, body.position, body.quaternion)
-            reports.append(Message(self._senders[body.name], self._types[POS_QUAT], seconds, microseconds,
+            reports.append(VrpnMessage(self._senders[body.name], self._types[POS_QUAT], seconds, microseconds,
                                    encode_pos_quat(pose)))
         for peer in list(self._peers.values()):
             if peer.ready and reports:

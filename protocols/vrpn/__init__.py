@@ -27,10 +27,10 @@ from protocols.vrpn.wire import (
     TYPE_DESCRIPTION,
     UDP_DESCRIPTION,
     Cookie,
-    Message,
     NameTable,
     TrackerPose,
     VrpnDecoder,
+    VrpnMessage,
     decode_cookie,
     decode_description,
     decode_lob,
@@ -44,9 +44,12 @@ from protocols.vrpn.wire import (
     stamp,
 )
 
-__all__ = ["ALIGN", "CONNECTION_TYPES", "CONTROL_SENDER", "COOKIE_SIZE", "DEFAULT_PORT", "DISCONNECT_MESSAGE", "HEADER_SIZE",
-           "LOG_DESCRIPTION", "MAGIC", "MAX_MESSAGE", "NAME_LENGTH", "PING", "PONG", "POS_QUAT", "SENDER_DESCRIPTION", "SYSTEM_TYPES",
-           "TYPE_DESCRIPTION", "UDP_DESCRIPTION", "Cookie", "Message", "NameTable", "TrackerPose",
-           "VrpnDecoder", "VrpnProtocolError", "decode_cookie", "decode_description", "decode_lob",
-           "decode_pos_quat", "encode_cookie", "encode_description", "encode_lob", "encode_message",
-           "encode_pos_quat", "padded", "stamp"]
+__all__ = [
+    "ALIGN", "CONNECTION_TYPES", "CONTROL_SENDER", "COOKIE_SIZE", "DEFAULT_PORT", "DISCONNECT_MESSAGE",
+    "HEADER_SIZE", "LOG_DESCRIPTION", "MAGIC", "MAX_MESSAGE", "NAME_LENGTH", "PING", "PONG", "POS_QUAT",
+    "SENDER_DESCRIPTION", "SYSTEM_TYPES", "TYPE_DESCRIPTION", "UDP_DESCRIPTION", "Cookie", "NameTable",
+    "TrackerPose", "VrpnDecoder", "VrpnMessage", "VrpnProtocolError", "decode_cookie", "decode_description",
+    "decode_lob",
+    "decode_pos_quat", "encode_cookie", "encode_description", "encode_lob", "encode_message", "encode_pos_quat",
+    "padded", "stamp",
+]

@@ -103,7 +103,7 @@ def decode_cookie(data: bytes) -> Cookie:
 
 
 @dataclass(frozen=True)
-class Message:
+class VrpnMessage:
     """One framed message: ``sender`` and ``type`` are the sending side's ids (negative types: system messages),
     ``seconds`` and ``microseconds`` the sender's wall clock when it was made, ``payload`` the unpadded body."""
 
@@ -128,7 +128,7 @@ def stamp(time_ns: int) -> tuple[int, int]:
     return seconds, nanoseconds // 1000
 
 
-def encode_message(message: Message) -> bytes:
+def encode_message(message: VrpnMessage) -> bytes:
     """``message`` framed: the 24-byte header, the body, NULs up to a multiple of 8."""
     length = HEADER_SIZE + len(message.payload)
     if length > MAX_MESSAGE:
@@ -143,14 +143,14 @@ def encode_message(message: Message) -> bytes:
     return header + message.payload + b"\0" * (padded(len(message.payload)) - len(message.payload))
 
 
-def encode_description(kind: int, which: int, name: str, time_ns: int = 0) -> Message:
+def encode_description(kind: int, which: int, name: str, time_ns: int = 0) -> VrpnMessage:
     """The description (``kind``: SENDER_DESCRIPTION or TYPE_DESCRIPTION) of our sender or type ``which``."""
     if kind not in (SENDER_DESCRIPTION, TYPE_DESCRIPTION):
         raise VrpnProtocolError(f"description kind {kind}: expected {SENDER_DESCRIPTION} or {TYPE_DESCRIPTION}")
     raw = name.encode() + b"\0"
     if len(raw) > NAME_LENGTH or len(raw) == 1 or b"\0" in raw[:-1]:
         raise VrpnProtocolError(f"name {name!r}: expected 1 to {NAME_LENGTH - 1} bytes without NUL")
-    return Message(which, kind, *stamp(time_ns), _INT32.pack(len(raw)) + raw)
+    return VrpnMessage(which, kind, *stamp(time_ns), _INT32.pack(len(raw)) + raw)
 
 
 def decode_description(payload: bytes) -> str:
@@ -227,7 +227,7 @@ class NameTable:
         self.senders: dict[int, str] = {}
         self.types: dict[int, str] = {}
 
-    def learn(self, message: Message) -> bool:
+    def learn(self, message: VrpnMessage) -> bool:
         """Record ``message`` if it is a description (True), else leave it (False)."""
         if message.type == SENDER_DESCRIPTION:
             self.senders[message.sender] = decode_description(message.payload)
@@ -250,10 +250,10 @@ class VrpnDecoder:
         self.cookie: Cookie | None = None
         self._awaiting_cookie = cookie
 
-    def feed(self, data: bytes) -> list[Message]:
+    def feed(self, data: bytes) -> list[VrpnMessage]:
         """The messages ``data`` completes, in order (the cookie, once complete, is in :attr:`cookie`)."""
         self._buffer += data
-        messages: list[Message] = []
+        messages: list[VrpnMessage] = []
         if self._awaiting_cookie:
             if len(self._buffer) < COOKIE_SIZE:
                 if not b"vrpn: ver. ".startswith(bytes(self._buffer[:11])):
@@ -275,7 +275,7 @@ class VrpnDecoder:
                 break
             payload = bytes(self._buffer[HEADER_SIZE:HEADER_SIZE + body])
             del self._buffer[:end]
-            messages.append(Message(sender, kind, seconds, microseconds, payload, sequence))
+            messages.append(VrpnMessage(sender, kind, seconds, microseconds, payload, sequence))
         return messages
 
     @property
