@@ -34,6 +34,7 @@ EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "protocols.can_frame.CanFrameError": (InputError,),
     "protocols.socketcand.errors.SocketcandError": (InputError,),
     "emulators.ridgeback.errors.RidgebackEmulatorError": (StackError, ValueError),
+    "protocols.vrpn.errors.VrpnProtocolError": (InputError,),
 }
 """Where the stack's own errors sit, keeping the ValueError or RuntimeError their callers catch."""
 
