@@ -5,7 +5,7 @@ Its own client, on :mod:`protocols.vrpn`: a thread connects directly over TCP to
 learns the server's sender and type names from its descriptions and keeps the newest ``vrpn_Tracker Pos_Quat``
 report (sensor 0) of each tracker it wants: ``base_body`` and ``bodies`` (empty: every tracker the server
 reports). Each report is stamped on the stack clock: its server time plus the least-delay offset
-(:class:`mocap_bridge.server_clock.ServerClock`), reset on every connection.
+(:class:`htmpc_stack.runtime.clock_mapping.ClockMapping`), reset on every connection.
 
 :meth:`VrpnMocapBackend.read` returns a frame when a report arrived since the last read: the base's planar pose
 (x, y and the yaw of its z-up quaternion) and the other bodies; a tracker not reported for ``stale_after_s`` (or
@@ -23,10 +23,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from htmpc_stack.node import Node
+from htmpc_stack.runtime.clock_mapping import ClockMapping
 from mocap_bridge.backend import MocapBackend
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.frame import BodyPose, MocapFrame
-from mocap_bridge.server_clock import ServerClock
 from protocols.vrpn import (
     POS_QUAT,
     NameTable,
@@ -45,6 +45,10 @@ RECEIVE_POLL_S = 0.2
 JOIN_TIMEOUT_S = 5.0
 SENSOR = 0
 """Vicon Tracker and Motive serve each rigid body as sensor 0 of a tracker named after it."""
+
+
+CLOCK_WINDOW = 200
+"""Reports over which the server clock's offset is the least delay (2 s of one body at 100 Hz)."""
 
 
 @dataclass(frozen=True)
@@ -75,7 +79,7 @@ class VrpnMocapBackend(MocapBackend):
         self._reports: dict[str, _Report] = {}
         self._fresh = False
         self._last_stamp_ns: int | None = None
-        self._clock = ServerClock()
+        self._clock = ClockMapping(CLOCK_WINDOW, strictly_increasing=False)  # one server time per frame
         self._stop = threading.Event()
         self._sock: socket.socket | None = None
         self.connections = 0

@@ -22,7 +22,6 @@ import pytest
 
 from drivers.errors import DriverError
 from drivers.ur10.backend import ARM_BACKENDS, ArmReading
-from drivers.ur10.clock_mapping import ClockMapping
 from drivers.ur10.config import UR10Config
 from drivers.ur10.rtde_backend import (
     OUTPUT_FIELDS,
@@ -39,6 +38,7 @@ from emulators.ur.joint_source import FirstOrderJointModel
 from emulators.ur.modes import RobotMode, RuntimeState
 from emulators.ur.speedj_program import PROGRAM_MARKER as EMULATOR_MARKER
 from emulators.ur.speedj_program import ScriptRefused, SpeedjParameters, parse_program
+from htmpc_stack.runtime.clock_mapping import ClockMapping
 from mm_description.errors import ConfigError, DeviceError
 from protocols.rtde import PacketReader, Sender, SetupInputs, SetupInputsReply, decode_payload, encode
 
@@ -511,7 +511,8 @@ def test_clock_mapping_takes_the_least_delay_as_offset_and_reports_the_spread() 
     mapping = ClockMapping(window=4)
     delays_ns = [3_000_000, 1_000_000, 2_000_000, 5_000_000, 4_000_000, 6_000_000, 7_000_000]
     base_ns = 1_700_000_000_000_000_000
-    stamps = [mapping.stamp(i * DT_S, base_ns + round(i * DT_S * 1e9) + d) for i, d in enumerate(delays_ns)]
+    sent_ns = [round(i * DT_S * 1e9) for i in range(len(delays_ns))]
+    stamps = [mapping.stamp(t, base_ns + t + d) for t, d in zip(sent_ns, delays_ns, strict=True)]
     # After the 1 ms package has left the 4-package window (index 5), the least delay is 4 ms.
     assert mapping.offset_ns == base_ns + 4_000_000 and mapping.jitter_ns == 3_000_000
     assert stamps[1] == base_ns + round(DT_S * 1e9) + 1_000_000

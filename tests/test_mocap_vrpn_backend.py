@@ -11,11 +11,11 @@ import pytest
 
 from emulators.mocap.source import RigidBodySample, StaticBodySource
 from emulators.mocap.vrpn_server import VrpnServer
+from htmpc_stack.runtime.clock_mapping import ClockMapping
 from mm_description.errors import ConfigError
 from mocap_bridge.backend import MOCAP_BACKENDS
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.frame import MocapFrame
-from mocap_bridge.server_clock import ServerClock
 from mocap_bridge.vrpn_backend import VrpnMocapBackend, planar
 from protocols.vrpn import TrackerPose
 
@@ -130,8 +130,8 @@ def test_planar_yaw_of_a_z_up_quaternion() -> None:
         assert planar(pose) == pytest.approx((1.0, 2.0, yaw))
 
 
-def test_server_clock_offset_is_the_least_delay_over_the_window() -> None:
-    clock = ServerClock(window=3)
+def test_the_server_clock_offset_is_the_least_delay_over_the_window_and_stamps_never_go_back() -> None:
+    clock = ClockMapping(window=3, strictly_increasing=False)
     assert clock.offset_ns is None
     assert clock.stamp(1000, 1500) == 1500  # delay 500
     assert clock.stamp(2000, 2200) == 2200  # delay 200: the least so far

@@ -51,12 +51,12 @@ from numpy.typing import NDArray
 
 from drivers.errors import DriverError, UnreachableError
 from drivers.ur10.backend import ArmBackend, ArmReading
-from drivers.ur10.clock_mapping import ClockMapping
 from drivers.ur10.config import UR10Config
 from drivers.ur10.dashboard import SAFETY_OK, DashboardClient
 from drivers.ur10.limits import UR10_LIMITS
 from drivers.ur10.urscript import speedj_program
 from htmpc_stack.node import Node
+from htmpc_stack.runtime.clock_mapping import ClockMapping
 from mm_description.errors import DeviceError
 from protocols.rtde import (
     ControllerVersion,
@@ -567,7 +567,7 @@ class RTDEArmBackend(ArmBackend):
         self._set_fault(message.message)
 
     def _on_data(self, conn: RTDEConnection, values: dict[str, Value], arrival_ns: int) -> None:
-        stamp_ns = self.clock.stamp(_scalar(values["timestamp"]), arrival_ns)
+        stamp_ns = self.clock.stamp(round(_scalar(values["timestamp"]) * 1e9), arrival_ns)
         self.echo = int(_scalar(values[self.echo_field]))
         robot_mode = int(_scalar(values["robot_mode"]))
         safety_mode = int(_scalar(values["safety_mode"]))
