@@ -9,6 +9,7 @@ operator does on the pendant; the driver (backend ``rtde``) then sends its progr
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import dataclass
 
 from emulators.control import ControlQueue
@@ -53,6 +54,10 @@ class URControllerNodeConfig(NodeConfig):
                               unlock_delay_s=self.unlock_delay_s)
 
 
+MAX_CATCH_UP_TICKS = 50
+"""Most control ticks run at once after a stall (0.4 s at 125 Hz)."""
+
+
 class URControllerNode(Node):
     """The emulated UR controller, ticked by the node's runner, moving simplant's arm."""
 
@@ -71,10 +76,22 @@ class URControllerNode(Node):
             self.emulator.controller.power_on()
             self.emulator.controller.brake_release()
         self._controls = ControlQueue(self)
+        self._start_s: float | None = None
 
     def step(self) -> None:
+        """The control ticks due by the wall clock since the first: a real controller's clock never falls
+        behind, so after a stall of this process the missed ticks are run at once (at most
+        :data:`MAX_CATCH_UP_TICKS`), keeping ``timestamp`` on RTDE in step with real time."""
         self._controls.apply_pending(self.emulator.apply_control)
-        self.emulator.step()
+        now = time.monotonic()
+        if self._start_s is None:
+            self._start_s = now - self.emulator.dt_s * self.emulator.tick_count
+        due = int((now - self._start_s) / self.emulator.dt_s) + 1 - self.emulator.tick_count
+        if due > MAX_CATCH_UP_TICKS:  # a long stall: the time beyond the cap is lost, not burst out
+            self._start_s += (due - MAX_CATCH_UP_TICKS) * self.emulator.dt_s
+            due = MAX_CATCH_UP_TICKS
+        if due > 0:
+            self.emulator.step(due)
 
     def on_shutdown(self) -> None:
         self.emulator.close()
