@@ -34,5 +34,8 @@ class MocapBackend(ABC):
         """Release the connection (in lockstep, stop calling the sink); the default has none to release."""
 
 
-MOCAP_BACKENDS = BackendRegistry("motion-capture backend", {"sim": "mocap_bridge.sim_backend:SimMocapBackend"})
+MOCAP_BACKENDS = BackendRegistry("motion-capture backend", {
+    "sim": "mocap_bridge.sim_backend:SimMocapBackend",
+    "natnet": "mocap_bridge.natnet_backend:NatNetMocapBackend",
+})
 """Backends by the profile's ``backend`` setting; each is built as ``cls(node, config)``."""

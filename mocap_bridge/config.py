@@ -6,11 +6,16 @@ from dataclasses import dataclass
 
 from htmpc_stack.node import NodeConfig
 from mm_description.errors import ConfigError
-from mm_description.validate import boolean, integer, non_negative, positive
+from mm_description.validate import boolean, choice, integer, non_negative, positive
 from mocap_bridge.backend import MOCAP_BACKENDS
+from protocols.natnet import NatNetProtocolError
+from protocols.natnet.axes import UP_AXES
+from protocols.natnet.packets import parse_version
 
 LOCKSTEP_BACKENDS = ("sim",)
 """The backends that run on the plant's simulated time, so can run in lockstep."""
+NATNET_HOSTS = ("127.0.0.1",)
+"""Where the ``natnet`` backend may look for Motive: loopback only (unicast; never multicast)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -21,6 +26,10 @@ class MocapConfig(NodeConfig):
     Capture-system backends (``natnet``, ``vrpn``): base_body: the rigid body that is the robot's base (its
     planar pose goes on ``state/base/pose``); bodies: the other rigid bodies published on ``mocap/bodies/<name>``
     (empty: every body the system streams); stale_after_s: a body not updated for this long counts as lost [s].
+    The ``natnet`` backend (OptiTrack Motive, unicast on loopback only) also takes: natnet_host (127.0.0.1),
+    natnet_command_port (Motive's command port, 1510), natnet_version (the bitstream asked for: 3.0, 3.1, 4.0,
+    4.1 (default) or ``server``, whatever Motive streams) and up_axis (Motive's streaming up axis, ``y`` by
+    default as in Motive, or ``z``; poses are converted once to the stack's z-up world).
     The ``sim`` backend
     also takes: position_noise_std_m [m], orientation_noise_std_rad [rad], latency_s (capture to
     publication) [s], all 0 by default, and seed for the noise. lockstep (``sim`` only; with simplant in
@@ -38,6 +47,10 @@ class MocapConfig(NodeConfig):
     base_body: str = "base"
     bodies: tuple[str, ...] = ()
     stale_after_s: float = 0.1
+    natnet_host: str = "127.0.0.1"
+    natnet_command_port: int = 1510
+    natnet_version: str = "4.1"
+    up_axis: str = "y"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -53,6 +66,14 @@ class MocapConfig(NodeConfig):
         if self.base_body in self.bodies:
             raise ConfigError(f"bodies: {self.base_body!r} is the base_body; list only the other bodies")
         positive("stale_after_s", self.stale_after_s, unit="s")
+        choice("natnet_host", self.natnet_host, NATNET_HOSTS)
+        integer("natnet_command_port", self.natnet_command_port, lo=1, hi=65535)
+        if self.natnet_version != "server":
+            try:
+                parse_version(self.natnet_version)
+            except (NatNetProtocolError, AttributeError) as error:
+                raise ConfigError(f"natnet_version: {error} (or 'server': the version Motive streams)") from None
+        choice("up_axis", self.up_axis, UP_AXES)
         if self.lockstep and self.backend not in LOCKSTEP_BACKENDS:
             names = ", ".join(LOCKSTEP_BACKENDS)
             raise ConfigError(f"lockstep: only the {names} backend runs on simulated time, not {self.backend!r}")
