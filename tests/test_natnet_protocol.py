@@ -1,0 +1,215 @@
+"""The NatNet codec, byte for byte, and against the installed ``natnet`` client's parsers (independent check)."""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import pytest
+from natnet.data_descriptions import DataDescriptions
+from natnet.data_frame import DataFrame
+from natnet.packet_buffer import PacketBuffer
+from natnet.server_info import ServerInfo as TheirServerInfo
+from natnet.version import Version as TheirVersion
+
+from protocols.natnet import NatNetProtocolError
+from protocols.natnet.axes import capture_to_world, world_to_capture
+from protocols.natnet.packets import (
+    ConnectRequest,
+    FrameOfData,
+    MarkerDescription,
+    MessageId,
+    RigidBodyData,
+    RigidBodyDescription,
+    Sender,
+    ServerInfo,
+    decode_connect,
+    decode_frame,
+    decode_model_definitions,
+    decode_packet,
+    decode_response,
+    decode_server_info,
+    decode_string,
+    encode_connect,
+    encode_empty,
+    encode_frame,
+    encode_message_string,
+    encode_model_definitions,
+    encode_packet,
+    encode_request,
+    encode_response,
+    encode_server_info,
+    parse_version,
+)
+
+VERSIONS = [(3, 0, 0, 0), (3, 1, 0, 0), (4, 0, 0, 0), (4, 1, 0, 0)]
+BODY = RigidBodyData(7, (1.0, -2.5, 0.25), (0.0, 0.0, 0.6, 0.8), 0.001, 1)
+FRAME = FrameOfData(42, (BODY, RigidBodyData(8, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0), 0.0, 0)),
+                    timestamp_s=12.5, camera_mid_exposure_ticks=1000, data_received_ticks=1100, transmit_ticks=1500,
+                    timecode=3, timecode_sub=4, params=0)
+
+
+def f32(v: float) -> float:
+    return struct.unpack("<f", struct.pack("<f", v))[0]
+
+
+def test_header_and_empty_requests() -> None:
+    assert encode_empty(MessageId.KEEPALIVE) == b"\x0a\x00\x00\x00"
+    assert encode_empty(MessageId.REQUEST_MODELDEF) == b"\x04\x00\x00\x00"
+    assert encode_empty(MessageId.REQUEST_FRAMEOFDATA) == b"\x06\x00\x00\x00"
+    assert decode_packet(b"\x09\x00\x00\x00") == (MessageId.DISCONNECT, b"")
+    assert encode_packet(3, b"ab") == b"\x03\x00\x02\x00ab"
+
+
+def test_strings_requests_and_responses() -> None:
+    assert encode_message_string("hello") == b"\x08\x00\x06\x00hello\x00"
+    assert encode_request("Bitstream,3.1") == b"\x02\x00\x0e\x00Bitstream,3.1\x00"
+    assert decode_string(b"TimelinePlay\x00") == "TimelinePlay"
+    assert encode_response(0) == b"\x03\x00\x04\x00\x00\x00\x00\x00"
+    assert decode_response(b"\xff\xff\xff\xff") == -1
+    assert decode_response(b"ok\x00") == "ok"
+
+
+def test_connect_layout_as_the_sdk_sends_it() -> None:
+    packet = encode_connect(ConnectRequest(Sender("Ping"), False, (4, 1, 0, 0)))
+    assert packet[:4] == b"\x00\x00\x0e\x01"  # 270-byte payload
+    payload = packet[4:]
+    assert payload[:5] == b"Ping\x00" and payload[5:256] == bytes(251)
+    assert payload[256:264] == bytes(8) and payload[264] == 0 and payload[265:269] == b"\x04\x01\x00\x00"
+    assert payload[269] == 0
+    assert decode_connect(payload).bitstream_version == (4, 1, 0, 0)
+    assert decode_connect(b"Ping\x00").bitstream_version == (0, 0, 0, 0)  # older clients
+    assert decode_connect(b"").sender.name == ""  # libmotioncapture's bare header
+
+
+def test_server_info_layout_and_their_parser() -> None:
+    info = ServerInfo(Sender("Motive", (3, 1, 0, 0), (4, 1, 0, 0)), 10_000_000, 1511, False)
+    packet = encode_server_info(info)
+    assert packet[:4] == struct.pack("<HH", 1, 279)
+    payload = packet[4:]
+    assert payload[:7] == b"Motive\x00" and payload[256:264] == b"\x03\x01\x00\x00\x04\x01\x00\x00"
+    assert payload[264:] == struct.pack("<QH?4B", 10_000_000, 1511, False, 0, 0, 0, 0)
+    assert decode_server_info(payload) == info
+    buffer = PacketBuffer(packet)
+    buffer.pointer = 4
+    theirs = TheirServerInfo.read_from_buffer(buffer, None)
+    assert theirs.application_name == "Motive" and theirs.nat_net_protocol_version == TheirVersion(4, 1, 0, 0)
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_rigid_body_in_a_frame_byte_for_byte(version: tuple[int, int, int, int]) -> None:
+    payload = decode_packet(encode_frame(FrameOfData(1, (BODY,)), version))[1]
+    sized = version >= (4, 1, 0, 0)
+    head = struct.pack("<i", 1) + (struct.pack("<ii", 0, 0) if sized else struct.pack("<i", 0)) * 2
+    body = struct.pack("<i3f4ffh", 7, 1.0, -2.5, 0.25, 0.0, 0.0, 0.6, 0.8, 0.001, 1)
+    assert payload.startswith(head + struct.pack("<i", 1) + (struct.pack("<i", 38) if sized else b"") + body)
+    suffix = struct.pack("<IIdQQQhi", 0, 0, 0.0, 0, 0, 0, 0, 0)
+    empty = struct.pack("<ii", 0, 0) if sized else struct.pack("<i", 0)
+    n_empty = 5 if sized else 4  # skeletons, (assets), labeled markers, force plates, devices
+    assert payload == head + struct.pack("<i", 1) + (struct.pack("<i", 38) if sized else b"") + body \
+        + empty * n_empty + suffix
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_frame_round_trip_and_their_parser(version: tuple[int, int, int, int]) -> None:
+    frame = FrameOfData(FRAME.frame_number, FRAME.rigid_bodies, FRAME.timestamp_s, 1000, 1100, 1500, 3, 4, 0,
+                        marker_sets=(("all", ((1.0, 2.0, 3.0),)),), unlabeled_markers=((0.5, 0.5, 0.5),),
+                        skeletons=((1, (BODY,)),))
+    packet = encode_frame(frame, version)
+    decoded = decode_frame(decode_packet(packet)[1], version)
+    assert decoded.frame_number == 42 and decoded.transmit_ticks == 1500 and decoded.timestamp_s == 12.5
+    assert decoded.rigid_bodies[0].position == (1.0, -2.5, 0.25)
+    assert decoded.rigid_bodies[0].quaternion == (0.0, 0.0, f32(0.6), f32(0.8))
+    assert decoded.rigid_bodies[0].tracked and not decoded.rigid_bodies[1].tracked
+    assert decoded.marker_sets == frame.marker_sets and decoded.skeletons[0][0] == 1
+    buffer = PacketBuffer(packet)
+    buffer.pointer = 4
+    theirs = DataFrame.read_from_buffer(buffer, TheirVersion(*version))
+    assert buffer.pointer == len(packet) - 4  # all but the end-of-data tag, which that client does not read
+    assert theirs.prefix.frame_number == 42
+    body = theirs.rigid_bodies[0]
+    assert body.id_num == 7 and body.tracking_valid and not theirs.rigid_bodies[1].tracking_valid
+    assert all(abs(a - b) < 1e-6 for a, b in zip(body.pos, BODY.position, strict=True))
+    assert all(abs(a - b) < 1e-6 for a, b in zip(body.rot, BODY.quaternion, strict=True))
+    assert theirs.suffix.stamp_transmit == 1500 and theirs.suffix.timestamp == 12.5
+    assert theirs.skeletons[0].rigid_bodies[0].id_num == 7
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_model_definitions_and_their_parser(version: tuple[int, int, int, int]) -> None:
+    bodies = [RigidBodyDescription("base", 1), RigidBodyDescription("person", 2, 1, (0.5, 0.0, 0.0),
+                                                                     (MarkerDescription((0.0, 0.1, 0.0), 3, "m1"),))]
+    packet = encode_model_definitions(bodies, version)
+    payload = decode_packet(packet)[1]
+    base = b"base\x00" + struct.pack("<ii3fi", 1, -1, 0.0, 0.0, 0.0, 0)
+    sized = version >= (4, 1, 0, 0)
+    assert payload.startswith(struct.pack("<ii", 2, 1) + (struct.pack("<i", len(base)) if sized else b"") + base)
+    decoded = decode_model_definitions(payload, version)
+    names = [m.name for m in decoded.rigid_bodies[1].markers]
+    assert [b.name for b in decoded.rigid_bodies] == ["base", "person"] and names == (["m1"] if version[0] >= 4
+                                                                                       else [""])
+    buffer = PacketBuffer(packet)
+    buffer.pointer = 4
+    theirs = DataDescriptions.read_from_buffer(buffer, TheirVersion(*version))
+    assert [(b.name, b.id_num) for b in theirs.rigid_bodies] == [("base", 1), ("person", 2)]
+    assert theirs.rigid_bodies[1].parent_id == 1 and theirs.rigid_bodies[1].pos == (0.5, 0.0, 0.0)
+
+
+def test_versions() -> None:
+    assert parse_version("4.1") == (4, 1, 0, 0)
+    for bad in ("2.9", "4.2", "x", "5"):
+        with pytest.raises(NatNetProtocolError):
+            parse_version(bad)
+    with pytest.raises(NatNetProtocolError, match="not supported"):
+        encode_frame(FRAME, (2, 9, 0, 0))
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_truncated_frames_are_protocol_errors(version: tuple[int, int, int, int]) -> None:
+    payload = decode_packet(encode_frame(FRAME, version))[1]
+    for cut in range(len(payload) - 4):  # the end-of-data tag is optional
+        with pytest.raises(NatNetProtocolError):
+            decode_frame(payload[:cut], version)
+
+
+def test_garbage_is_a_protocol_error_never_a_crash() -> None:
+    for data in (b"", b"\x07", b"\x07\x00\x10\x00abc", b"\x07\x00\x00\x00extra"):
+        with pytest.raises(NatNetProtocolError):
+            decode_packet(data)
+    with pytest.raises(NatNetProtocolError, match="count"):
+        decode_frame(struct.pack("<ii", 1, 10**6), (3, 1, 0, 0))
+    with pytest.raises(NatNetProtocolError, match="announce"):
+        decode_frame(struct.pack("<iii", 1, 0, 99) + bytes(200), (4, 1, 0, 0))
+    with pytest.raises(NatNetProtocolError, match="NUL"):
+        decode_model_definitions(struct.pack("<ii", 1, 1) + b"noterminator", (3, 1, 0, 0))
+    with pytest.raises(NatNetProtocolError, match="not supported"):
+        decode_model_definitions(struct.pack("<ii", 1, 5) + bytes(40), (3, 1, 0, 0))
+    with pytest.raises(NatNetProtocolError, match="UTF-8"):
+        decode_model_definitions(struct.pack("<ii", 1, 1) + b"\xff\x00" + bytes(24), (3, 1, 0, 0))
+    with pytest.raises(NatNetProtocolError):
+        decode_server_info(b"Motive\x00")
+    with pytest.raises(NatNetProtocolError):
+        encode_packet(7, bytes(70000))
+
+
+def test_y_up_convention_and_round_trip() -> None:
+    position, quaternion = world_to_capture((1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0), "y")
+    assert position == (1.0, 3.0, -2.0)  # x_m = x, y_m = z (up), z_m = -y
+    h = math.sqrt(0.5)
+    assert quaternion == pytest.approx((-h, 0.0, 0.0, h))
+    yaw = 0.9  # a yaw about world z is a rotation about Motive's y
+    _, q = world_to_capture((0.0, 0.0, 0.0), (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)), "y")
+    q_about_y = (0.0, math.sin(yaw / 2), 0.0, math.cos(yaw / 2))
+    expected = _multiply(q_about_y, (-h, 0.0, 0.0, h))
+    assert q == pytest.approx(expected)
+    pose = ((0.3, -1.2, 0.8), (0.1, -0.2, 0.3, math.sqrt(1 - 0.14)))
+    for axis in ("y", "z"):
+        back = capture_to_world(*world_to_capture(*pose, axis), axis)
+        assert back[0] == pytest.approx(pose[0]) and back[1] == pytest.approx(pose[1])
+
+
+def _multiply(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, ...]:
+    x1, y1, z1, w1 = a
+    x2, y2, z2, w2 = b
+    return (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
