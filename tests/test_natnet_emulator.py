@@ -1,0 +1,225 @@
+"""The emulated Motive NatNet server: connect, model definitions, frames, dropout, tracking loss, version
+negotiation; read by an independent client (the ``natnet`` package's NatNetClient, unicast) and over a raw socket."""
+
+from __future__ import annotations
+
+import math
+import random
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from natnet import NatNetClient
+from natnet.version import Version as TheirVersion
+
+from emulators.mocap.natnet_server import NatNetServer
+from emulators.mocap.plant_source import TrajectoryBodySource, TrajectoryFileError
+from emulators.mocap.source import RigidBodySample, StaticBodySource
+from protocols.natnet.axes import capture_to_world
+from protocols.natnet.packets import (
+    ConnectRequest,
+    MessageId,
+    Sender,
+    decode_frame,
+    decode_model_definitions,
+    decode_packet,
+    decode_response,
+    decode_server_info,
+    decode_string,
+    encode_connect,
+    encode_empty,
+    encode_message_string,
+    encode_request,
+)
+
+YAW = 0.8
+SCENE = [RigidBodySample("base", 1, (1.25, -0.5, 0.3), (0.0, 0.0, math.sin(YAW / 2), math.cos(YAW / 2))),
+         RigidBodySample("person", 2, (3.0, 2.0, 1.7), (0.0, 0.0, 0.0, 1.0))]
+
+
+@pytest.fixture
+def server() -> Iterator[NatNetServer]:
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, rate_hz=100.0) as running:
+        yield running
+
+
+class RawClient:
+    """A bare unicast NatNet client on a socket of its own (the test's side of the conversation)."""
+
+    def __init__(self, server: NatNetServer) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(10.0)
+        self.address = ("127.0.0.1", server.command_port)
+
+    def send(self, packet: bytes) -> None:
+        self.sock.sendto(packet, self.address)
+
+    def receive(self, message_id: int, limit: int = 1000) -> bytes:
+        for _ in range(limit):
+            got, payload = decode_packet(self.sock.recv(65535))
+            if got == message_id:
+                return payload
+        raise AssertionError(f"no message {message_id} in {limit} packets")
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@pytest.fixture
+def raw(server: NatNetServer) -> Iterator[RawClient]:
+    client = RawClient(server)
+    yield client
+    client.close()
+
+
+def connect(raw: RawClient, version: tuple[int, int, int, int] = (0, 0, 0, 0)) -> tuple[int, int, int, int]:
+    raw.send(encode_connect(ConnectRequest(Sender("test"), False, version)))
+    return decode_server_info(raw.receive(MessageId.SERVERINFO)).sender.natnet_version
+
+
+def test_connect_model_definitions_and_frames(server: NatNetServer, raw: RawClient) -> None:
+    version = connect(raw)
+    assert version == (4, 1, 0, 0)
+    raw.send(encode_empty(MessageId.REQUEST_MODELDEF))
+    definitions = decode_model_definitions(raw.receive(MessageId.MODELDEF), version)
+    assert [(b.name, b.body_id, b.parent_id) for b in definitions.rigid_bodies] == [("base", 1, -1), ("person", 2, -1)]
+    numbers = [decode_frame(raw.receive(MessageId.FRAMEOFDATA), version).frame_number for _ in range(5)]
+    assert numbers == sorted(numbers) and len(set(numbers)) == 5
+    frame = decode_frame(raw.receive(MessageId.FRAMEOFDATA), version)
+    for body, sample in zip(frame.rigid_bodies, SCENE, strict=True):
+        position, quaternion = capture_to_world(body.position, body.quaternion, "y")
+        assert body.tracked and position == pytest.approx(sample.position, abs=1e-6)
+        assert quaternion == pytest.approx(sample.quaternion, abs=1e-6)
+    assert frame.transmit_ticks >= frame.camera_mid_exposure_ticks > 0
+    assert list(server.clients) == [raw.sock.getsockname()]
+
+
+def test_version_negotiation_by_connect_and_bitstream(server: NatNetServer, raw: RawClient) -> None:
+    assert connect(raw, (3, 1, 0, 0)) == (3, 1, 0, 0)
+    decode_frame(raw.receive(MessageId.FRAMEOFDATA), (3, 1, 0, 0))
+    assert connect(raw, (4, 2, 0, 0)) == (4, 1, 0, 0)  # unsupported: the server's version
+    raw.send(encode_request("Bitstream,3.0"))
+    assert decode_response(raw.receive(MessageId.RESPONSE)) == 0
+    assert server.clients[raw.sock.getsockname()] == (3, 0, 0, 0)
+    raw.send(encode_request("Bitstream,9.9"))
+    assert decode_response(raw.receive(MessageId.RESPONSE)) == -1
+
+
+def test_message_string_keepalive_unknown_and_garbage(server: NatNetServer, raw: RawClient) -> None:
+    connect(raw)
+    raw.send(encode_message_string("hello"))
+    assert decode_string(raw.receive(MessageId.MESSAGESTRING)) == "hello"
+    raw.send(b"\x07\x00\x99\x00garbage")
+    raw.send(encode_empty(MessageId.KEEPALIVE))
+    raw.send(encode_empty(55))
+    raw.receive(MessageId.UNRECOGNIZED_REQUEST)
+    assert server.rejected_packets == 1
+    raw.send(encode_empty(MessageId.REQUEST_FRAMEOFDATA))
+    raw.receive(MessageId.FRAMEOFDATA)
+    raw.send(encode_empty(MessageId.DISCONNECT))
+    deadline = time.monotonic() + 10.0
+    while server.clients and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not server.clients
+
+
+def test_tracking_loss_by_method_and_setting(server: NatNetServer, raw: RawClient) -> None:
+    version = connect(raw)
+    server.set_tracking_lost("person")
+    for _ in range(200):
+        frame = decode_frame(raw.receive(MessageId.FRAMEOFDATA), version)
+        if not frame.rigid_bodies[1].tracked:
+            break
+    assert frame.rigid_bodies[0].tracked and frame.rigid_bodies[1].params == 0
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, lost=["base"]) as other:
+        client = RawClient(other)
+        try:
+            connect(client)
+            frame = decode_frame(client.receive(MessageId.FRAMEOFDATA), (4, 1, 0, 0))
+            assert not frame.rigid_bodies[0].tracked and frame.rigid_bodies[1].tracked
+        finally:
+            client.close()
+
+
+def test_dropout_is_seeded() -> None:
+    """Each captured frame draws once from random.Random(seed): the frames missing are exactly those drawn < p."""
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, rate_hz=200.0, dropout=0.5,
+                      seed=3) as lossy:
+        client = RawClient(lossy)
+        try:
+            connect(client)
+            numbers = [decode_frame(client.receive(MessageId.FRAMEOFDATA), (4, 1, 0, 0)).frame_number
+                       for _ in range(30)]
+        finally:
+            client.close()
+    draws = random.Random(3)
+    expected_dropped = [n for n in range(numbers[-1] + 1) if draws.random() < 0.5]
+    window = range(numbers[0], numbers[-1] + 1)
+    assert [n for n in window if n not in numbers] == [n for n in expected_dropped if n in window]
+    assert lossy.frames_dropped > 0
+
+
+def test_the_natnet_package_client_reads_the_emulator_unicast(server: NatNetServer) -> None:
+    client = NatNetClient("127.0.0.1", "127.0.0.1", command_port=server.command_port, use_multicast=False)
+    frames: list = []
+    definitions: list = []
+    got = threading.Event()
+    client.on_data_frame_received_event.handlers.append(lambda f: (frames.append(f), got.set()))
+    client.on_data_description_received_event.handlers.append(definitions.append)
+    client.connect(timeout=10.0)
+    try:
+        assert client.protocol_version == TheirVersion(4, 1, 0, 0)
+        assert client.server_info.application_name == "Motive"
+        client.request_modeldef()
+        client.run_async()
+        deadline = time.monotonic() + 10.0
+        while not (frames and definitions) and time.monotonic() < deadline:
+            time.sleep(0.02)
+    finally:
+        client.shutdown()
+    names = {d.id_num: d.name for d in definitions[0].rigid_bodies}
+    assert names == {1: "base", 2: "person"}
+    for body in frames[-1].rigid_bodies:
+        sample = SCENE[body.id_num - 1]
+        position, quaternion = capture_to_world(body.pos, body.rot, "y")
+        assert body.tracking_valid
+        assert position == pytest.approx(sample.position, abs=1e-6)
+        assert quaternion == pytest.approx(sample.quaternion, abs=1e-6)
+
+
+def test_trajectory_source_csv_and_yaml(tmp_path: Path) -> None:
+    csv_file = tmp_path / "walk.csv"
+    csv_file.write_text("t,name,x,y,z,qx,qy,qz,qw\n0,person,0,0,1.7,0,0,0,1\n1,person,1,0,1.7,0,0,0,1\n"
+                        "0,base,5,5,0,0,0,0,1\n")
+    source = TrajectoryBodySource(csv_file)
+    assert source.bodies() == [("person", 1), ("base", 2)]
+    assert source.pose("person", 0.5)[0] == pytest.approx((0.5, 0.0, 1.7))
+    assert source.pose("person", 9.0)[0] == (1.0, 0.0, 1.7)
+    yaml_file = tmp_path / "walk.yaml"
+    yaml_file.write_text("- {t: 0, name: base, x: 1, y: 2, z: 0, qx: 0, qy: 0, qz: 0, qw: 1}\n")
+    with NatNetServer(TrajectoryBodySource(yaml_file), command_port=0, data_port=0) as served:
+        client = RawClient(served)
+        try:
+            version = connect(client)
+            frame = decode_frame(client.receive(MessageId.FRAMEOFDATA), version)
+        finally:
+            client.close()
+    assert capture_to_world(frame.rigid_bodies[0].position, (0, 0, 0, 1), "y")[0] == pytest.approx((1, 2, 0))
+
+
+@pytest.mark.parametrize(("name", "text", "where"), [
+    ("a.csv", "t,name,x\n", "a.csv:1"),
+    ("b.csv", "t,name,x,y,z,qx,qy,qz,qw\n0,p,0,0,0,0,0,0,1\n1,p,0,0\n", "b.csv:3"),
+    ("c.csv", "t,name,x,y,z,qx,qy,qz,qw\n0,p,0,0,0,0,0,0,2\n", "c.csv:2"),
+    ("d.csv", "t,name,x,y,z,qx,qy,qz,qw\n0,p,zero,0,0,0,0,0,1\n", "d.csv:2"),
+    ("e.yaml", "- {t: 0, name: p, x: 0, y: 0, z: 0, qx: 0, qy: 0, qz: 0, qw: 1}\n- {t: 1, name: p}\n", "e.yaml:2"),
+    ("f.yaml", "- [unclosed\n", "f.yaml"),
+])
+def test_broken_trajectory_files_name_file_and_line(tmp_path: Path, name: str, text: str, where: str) -> None:
+    (tmp_path / name).write_text(text)
+    with pytest.raises(TrajectoryFileError, match=where.replace(".", r"\.")):
+        TrajectoryBodySource(tmp_path / name)
