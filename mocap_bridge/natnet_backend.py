@@ -42,7 +42,7 @@ from protocols.natnet.packets import (
     ConnectRequest,
     FrameOfData,
     MessageId,
-    Sender,
+    NatNetSender,
     Version,
     check_version,
     decode_frame,
@@ -142,7 +142,7 @@ class NatNetMocapBackend(MocapBackend):
                                   RECONNECT_AFTER_S)
                 self.version = None
             if self.version is None and now_s - last_connect_s >= RECONNECT_PERIOD_S:
-                self._send(encode_connect(ConnectRequest(Sender("htmpc mocap_bridge"), False, self._wanted)))
+                self._send(encode_connect(ConnectRequest(NatNetSender("htmpc mocap_bridge"), False, self._wanted)))
                 last_connect_s = now_s
             elif self.version is not None and now_s - last_keepalive_s >= KEEPALIVE_PERIOD_S:
                 self._send(encode_empty(MessageId.KEEPALIVE))

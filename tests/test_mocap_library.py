@@ -136,8 +136,8 @@ def test_noise_and_config_reject_bad_values() -> None:
     for bad in bad_values:
         with pytest.raises(ConfigError, match=f"^{next(iter(bad))} .*: expected "):
             MocapConfig(name="mocap", **{"backend": "sim", **bad})
-    with pytest.raises(ValueError, match="natnet"):
-        MocapConfig(name="mocap", backend="natnet")
+    with pytest.raises(ValueError, match="vicon"):  # not a registered backend (natnet is, since the NatNet backend)
+        MocapConfig(name="mocap", backend="vicon")
     assert issubclass(MocapError, StackError) and issubclass(MocapError, ValueError)
 
 

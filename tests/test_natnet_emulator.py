@@ -22,7 +22,7 @@ from protocols.natnet.axes import capture_to_world
 from protocols.natnet.packets import (
     ConnectRequest,
     MessageId,
-    Sender,
+    NatNetSender,
     decode_frame,
     decode_model_definitions,
     decode_packet,
@@ -77,7 +77,7 @@ def raw(server: NatNetServer) -> Iterator[RawClient]:
 
 
 def connect(raw: RawClient, version: tuple[int, int, int, int] = (0, 0, 0, 0)) -> tuple[int, int, int, int]:
-    raw.send(encode_connect(ConnectRequest(Sender("test"), False, version)))
+    raw.send(encode_connect(ConnectRequest(NatNetSender("test"), False, version)))
     return decode_server_info(raw.receive(MessageId.SERVERINFO)).sender.natnet_version
 
 

@@ -19,9 +19,9 @@ from protocols.natnet.packets import (
     FrameOfData,
     MarkerDescription,
     MessageId,
+    NatNetSender,
     RigidBodyData,
     RigidBodyDescription,
-    Sender,
     ServerInfo,
     decode_connect,
     decode_frame,
@@ -71,7 +71,7 @@ def test_strings_requests_and_responses() -> None:
 
 
 def test_connect_layout_as_the_sdk_sends_it() -> None:
-    packet = encode_connect(ConnectRequest(Sender("Ping"), False, (4, 1, 0, 0)))
+    packet = encode_connect(ConnectRequest(NatNetSender("Ping"), False, (4, 1, 0, 0)))
     assert packet[:4] == b"\x00\x00\x0e\x01"  # 270-byte payload
     payload = packet[4:]
     assert payload[:5] == b"Ping\x00" and payload[5:256] == bytes(251)
@@ -83,7 +83,7 @@ def test_connect_layout_as_the_sdk_sends_it() -> None:
 
 
 def test_server_info_layout_and_their_parser() -> None:
-    info = ServerInfo(Sender("Motive", (3, 1, 0, 0), (4, 1, 0, 0)), 10_000_000, 1511, False)
+    info = ServerInfo(NatNetSender("Motive", (3, 1, 0, 0), (4, 1, 0, 0)), 10_000_000, 1511, False)
     packet = encode_server_info(info)
     assert packet[:4] == struct.pack("<HH", 1, 279)
     payload = packet[4:]

@@ -34,6 +34,7 @@ EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "protocols.can_frame.CanFrameError": (InputError,),
     "protocols.socketcand.errors.SocketcandError": (InputError,),
     "protocols.natnet.errors.NatNetProtocolError": (InputError,),
+    "emulators.mocap.plant_source.TrajectoryFileError": (ConfigError,),
 }
 """Where the stack's own errors sit, keeping the ValueError or RuntimeError their callers catch."""
 

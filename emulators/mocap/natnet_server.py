@@ -46,9 +46,9 @@ from protocols.natnet.packets import (
     ConnectRequest,
     FrameOfData,
     MessageId,
+    NatNetSender,
     RigidBodyData,
     RigidBodyDescription,
-    Sender,
     ServerInfo,
     Version,
     check_version,
@@ -109,7 +109,7 @@ class NatNetServer:
         self.dropout = float(dropout)
         self.up_axis = up_axis
         self._rng = random.Random(seed)
-        self._sender = Sender(app_name, app_version, self.version)
+        self._sender = NatNetSender(app_name, app_version, self.version)
         self.clock_frequency_hz = int(clock_frequency_hz)
         self.client_timeout_s = float(client_timeout_s)
         self._clock_ns = clock_ns
@@ -256,7 +256,7 @@ class NatNetServer:
         return self._server_info(version)
 
     def _server_info(self, version: Version) -> bytes:
-        sender = Sender(self._sender.name, self._sender.app_version, version)
+        sender = NatNetSender(self._sender.name, self._sender.app_version, version)
         return encode_server_info(ServerInfo(sender, self.clock_frequency_hz, self.data_port, False))
 
     def _request(self, command: str, address: Address) -> int:

@@ -207,7 +207,7 @@ def decode_packet(data: bytes) -> tuple[int, bytes]:
 # -- CONNECT / SERVERINFO -----------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class Sender:
+class NatNetSender:
     """``sSender``: the application's name, its version and its NatNet version."""
 
     name: str
@@ -220,11 +220,11 @@ class Sender:
                 + _version_bytes(self.natnet_version, "NatNet version"))
 
     @staticmethod
-    def read(reader: _Reader) -> Sender:
+    def read(reader: _Reader) -> NatNetSender:
         name = reader.fixed_string(MAX_NAME, "application name")
         app = reader.unpack("4B", "application version")
         natnet = reader.unpack("4B", "NatNet version")
-        return Sender(name, app, natnet)
+        return NatNetSender(name, app, natnet)
 
 
 SENDER_SIZE = MAX_NAME + 8
@@ -234,7 +234,7 @@ SENDER_SIZE = MAX_NAME + 8
 class ConnectRequest:
     """A client's CONNECT: ``bitstream_version`` the version it asks for (NO_VERSION: the server's)."""
 
-    sender: Sender = Sender("Ping")
+    sender: NatNetSender = NatNetSender("Ping")
     subscribed_data_only: bool = False
     bitstream_version: Version = NO_VERSION
 
@@ -250,9 +250,9 @@ def decode_connect(payload: bytes) -> ConnectRequest:
     """A CONNECT payload: the full SDK 4.x layout, a bare sender block, "Ping\\0" or nothing."""
     if len(payload) < SENDER_SIZE:  # NatNet 2.x/3.x style: at most a name
         name = payload.split(b"\0", 1)[0]
-        return ConnectRequest(Sender(_decode_text(name, "CONNECT", "name")))
+        return ConnectRequest(NatNetSender(_decode_text(name, "CONNECT", "name")))
     reader = _Reader(payload, "CONNECT")
-    sender = Sender.read(reader)
+    sender = NatNetSender.read(reader)
     if reader.remaining() < 5:
         return ConnectRequest(sender)
     (subscribed,) = reader.unpack("B", "subscribedDataOnly")
@@ -264,7 +264,7 @@ def decode_connect(payload: bytes) -> ConnectRequest:
 class ServerInfo:
     """SERVERINFO (``sSender_Server``): who the server is, the version it streams to this client, its clock."""
 
-    sender: Sender
+    sender: NatNetSender
     clock_frequency_hz: int = 10_000_000
     data_port: int = DATA_PORT
     multicast: bool = False
@@ -280,7 +280,7 @@ def encode_server_info(info: ServerInfo) -> bytes:
 
 def decode_server_info(payload: bytes) -> ServerInfo:
     reader = _Reader(payload, "SERVERINFO")
-    sender = Sender.read(reader)
+    sender = NatNetSender.read(reader)
     if sender.natnet_version[0] < 3 and reader.remaining() == 0:
         return ServerInfo(sender, clock_frequency_hz=0)
     frequency, port, multicast, *group = reader.unpack("QH?4B", "server connection info")
