@@ -18,6 +18,7 @@ from natnet.version import Version as TheirVersion
 from emulators.mocap.natnet_server import NatNetServer
 from emulators.mocap.plant_source import TrajectoryBodySource, TrajectoryFileError
 from emulators.mocap.source import RigidBodySample, StaticBodySource
+from mm_description.errors import ConfigError
 from protocols.natnet.axes import capture_to_world
 from protocols.natnet.packets import (
     ConnectRequest,
@@ -223,3 +224,16 @@ def test_broken_trajectory_files_name_file_and_line(tmp_path: Path, name: str, t
     (tmp_path / name).write_text(text)
     with pytest.raises(TrajectoryFileError, match=where.replace(".", r"\.")):
         TrajectoryBodySource(tmp_path / name)
+
+
+def test_node_settings() -> None:
+    from emulators.mocap.node import MocapEmulatorConfig
+
+    config = MocapEmulatorConfig(name="mocap_emulator")
+    assert (config.protocols, config.natnet_command_port, config.rate_hz, config.up_axis) == (("natnet",), 1510,
+                                                                                               120.0, "y")
+    for bad in ({"protocols": ()}, {"protocols": ("vicon",)}, {"protocols": ("natnet", "natnet")},
+                {"natnet_version": "2.9"}, {"up_axis": "x"}, {"dropout": 1.0}, {"natnet_command_port": 70000},
+                {"latency_s": -0.1}, {"base_body": ""}):
+        with pytest.raises(ConfigError):
+            MocapEmulatorConfig(name="mocap_emulator", **bad)
