@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,17 +37,20 @@ class PlantBodySource:
         self._base_name = base_name
         self._height = float(marker_height_m)
         self._ids: dict[str, int] = {base_name: BASE_ID}
+        self._ids_lock = threading.Lock()  # a server's command thread lists the bodies while its data thread captures
         self._number = 0
 
     def bodies(self) -> Sequence[tuple[str, int]]:
         for body in self._bodies.by_key().values():
             self._id(body.name)
-        return list(self._ids.items())
+        with self._ids_lock:
+            return list(self._ids.items())
 
     def _id(self, name: str) -> int:
-        if name not in self._ids:
-            self._ids[name] = max(self._ids.values()) + 1
-        return self._ids[name]
+        with self._ids_lock:
+            if name not in self._ids:
+                self._ids[name] = max(self._ids.values()) + 1
+            return self._ids[name]
 
     def capture(self, now_ns: int) -> CaptureFrame | None:
         base = self._base.get()
