@@ -34,6 +34,9 @@ class MocapBackend(ABC):
         """Release the connection (in lockstep, stop calling the sink); the default has none to release."""
 
 
-MOCAP_BACKENDS = BackendRegistry("motion-capture backend", {"sim": "mocap_bridge.sim_backend:SimMocapBackend",
-                                                             "vrpn": "mocap_bridge.vrpn_backend:VrpnMocapBackend"})
+MOCAP_BACKENDS = BackendRegistry("motion-capture backend", {
+    "sim": "mocap_bridge.sim_backend:SimMocapBackend",
+    "natnet": "mocap_bridge.natnet_backend:NatNetMocapBackend",
+    "vrpn": "mocap_bridge.vrpn_backend:VrpnMocapBackend",
+})
 """Backends by the profile's ``backend`` setting; each is built as ``cls(node, config)``."""

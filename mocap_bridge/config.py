@@ -2,16 +2,35 @@
 
 from __future__ import annotations
 
+import ipaddress
 from dataclasses import dataclass
 
 from htmpc_stack.node import NodeConfig
 from mm_description.errors import ConfigError
-from mm_description.validate import boolean, integer, non_negative, positive
+from mm_description.validate import boolean, choice, integer, non_negative, positive
 from mocap_bridge.backend import MOCAP_BACKENDS
+from protocols.natnet import NatNetProtocolError
+from protocols.natnet.axes import UP_AXES
+from protocols.natnet.packets import parse_version
 
 LOCKSTEP_BACKENDS = ("sim",)
 """The backends that run on the plant's simulated time, so can run in lockstep."""
 
+
+
+def unicast_host(name: str, host: object) -> str:
+    """A capture server's host name or unicast IP address; a multicast or broadcast address is refused (the
+    bridge talks to one server, unicast)."""
+    if not isinstance(host, str) or not host.strip() or any(c.isspace() for c in host):
+        raise ConfigError(f"{name} {host!r}: expected the capture server's host name or IP address")
+    try:
+        address = ipaddress.ip_address(host)
+    except ValueError:
+        return host  # a host name
+    if address.is_multicast or host == "255.255.255.255":
+        raise ConfigError(f"{name} {host}: a multicast or broadcast address; the bridge connects unicast to one "
+                          "server (give the server's own address)")
+    return host
 
 @dataclass(frozen=True, kw_only=True)
 class MocapConfig(NodeConfig):
@@ -23,6 +42,10 @@ class MocapConfig(NodeConfig):
     (empty: every body the system streams); stale_after_s: a body not updated for this long counts as lost [s].
     The ``vrpn`` backend also takes: vrpn_host (``127.0.0.1``), the VRPN server's address, and vrpn_port (3883,
     VRPN's default), its TCP port; the trackers it subscribes to are base_body and bodies, by name.
+    The ``natnet`` backend (OptiTrack Motive, unicast, never multicast) also takes: natnet_host (127.0.0.1),
+    natnet_command_port (Motive's command port, 1510), natnet_version (the bitstream asked for: 3.0, 3.1, 4.0,
+    4.1 (default) or ``server``, whatever Motive streams) and up_axis (Motive's streaming up axis, ``y`` by
+    default as in Motive, or ``z``; poses are converted once to the stack's z-up world).
     The ``sim`` backend
     also takes: position_noise_std_m [m], orientation_noise_std_rad [rad], latency_s (capture to
     publication) [s], all 0 by default, and seed for the noise. lockstep (``sim`` only; with simplant in
@@ -42,6 +65,10 @@ class MocapConfig(NodeConfig):
     stale_after_s: float = 0.1
     vrpn_host: str = "127.0.0.1"
     vrpn_port: int = 3883
+    natnet_host: str = "127.0.0.1"
+    natnet_command_port: int = 1510
+    natnet_version: str = "4.1"
+    up_axis: str = "y"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -57,9 +84,16 @@ class MocapConfig(NodeConfig):
         if self.base_body in self.bodies:
             raise ConfigError(f"bodies: {self.base_body!r} is the base_body; list only the other bodies")
         positive("stale_after_s", self.stale_after_s, unit="s")
-        if not isinstance(self.vrpn_host, str) or not self.vrpn_host.strip() or " " in self.vrpn_host:
-            raise ConfigError(f"vrpn_host {self.vrpn_host!r}: expected a host name or IP address")
+        unicast_host("vrpn_host", self.vrpn_host)
+        unicast_host("natnet_host", self.natnet_host)
         integer("vrpn_port", self.vrpn_port, lo=1, hi=65535)
+        integer("natnet_command_port", self.natnet_command_port, lo=1, hi=65535)
+        if self.natnet_version != "server":
+            try:
+                parse_version(self.natnet_version)
+            except (NatNetProtocolError, AttributeError) as error:
+                raise ConfigError(f"natnet_version: {error} (or 'server': the version Motive streams)") from None
+        choice("up_axis", self.up_axis, UP_AXES)
         if self.lockstep and self.backend not in LOCKSTEP_BACKENDS:
             names = ", ".join(LOCKSTEP_BACKENDS)
             raise ConfigError(f"lockstep: only the {names} backend runs on simulated time, not {self.backend!r}")

@@ -136,8 +136,8 @@ def test_noise_and_config_reject_bad_values() -> None:
     for bad in bad_values:
         with pytest.raises(ConfigError, match=f"^{next(iter(bad))} .*: expected "):
             MocapConfig(name="mocap", **{"backend": "sim", **bad})
-    with pytest.raises(ValueError, match="natnet"):
-        MocapConfig(name="mocap", backend="natnet")
+    with pytest.raises(ValueError, match="vicon"):  # not a registered backend (natnet is, since the NatNet backend)
+        MocapConfig(name="mocap", backend="vicon")
     assert issubclass(MocapError, StackError) and issubclass(MocapError, ValueError)
 
 
@@ -210,3 +210,13 @@ def test_bridge_logic_withholds_an_untracked_base_and_reports_the_lost_bodies(ca
     assert not logic.degraded() and "tracking back: base, red" in caplog.text
     noisy = PoseNoise(0.01, 0.01, seed=1).apply(MocapFrame(stamp_ns=7, base=None, bodies={}, lost=("base",)))
     assert noisy.base is None and noisy.lost == ("base",)
+
+
+def test_capture_servers_are_unicast_hosts_of_any_address_never_multicast() -> None:
+    config = MocapConfig(name="mocap", backend="natnet", natnet_host="192.168.1.20", vrpn_host="vicon-pc")
+    assert (config.natnet_host, config.vrpn_host) == ("192.168.1.20", "vicon-pc")  # the lab's own servers
+    for setting in ("natnet_host", "vrpn_host"):
+        with pytest.raises(ConfigError, match="multicast"):
+            MocapConfig(name="mocap", backend="natnet", **{setting: "239.255.42.99"})
+        with pytest.raises(ConfigError, match="host name or IP"):
+            MocapConfig(name="mocap", backend="natnet", **{setting: "two words"})

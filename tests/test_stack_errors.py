@@ -35,6 +35,8 @@ EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "protocols.socketcand.errors.SocketcandError": (InputError,),
     "emulators.ridgeback.errors.RidgebackEmulatorError": (StackError, ValueError),
     "protocols.vrpn.errors.VrpnProtocolError": (InputError,),
+    "protocols.natnet.errors.NatNetProtocolError": (InputError,),
+    "emulators.mocap.plant_source.TrajectoryFileError": (ConfigError,),
 }
 """Where the stack's own errors sit, keeping the ValueError or RuntimeError their callers catch."""
 
