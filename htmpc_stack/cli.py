@@ -36,7 +36,7 @@ from htmpc_stack.messages import (
     TaskWindow,
     decode,
 )
-from htmpc_stack.profile import load_profile
+from htmpc_stack.profile import Profile, load_profile
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted, Supervisor
 from mm_description.errors import ConfigError
 
@@ -196,12 +196,23 @@ class MissionMonitor:
             }
 
 
+def profile_backends(profile: Profile) -> dict[str, str]:
+    """The ``backend`` setting of each process that has one (the drivers and the motion-capture bridge)."""
+    return {name: str(profile.process(name).settings["backend"]) for group in profile.groups for name in group
+            if "backend" in profile.process(name).settings}
+
+
 def format_summary(summary: dict) -> list[str]:
     """The demo's summary for people, one string per line."""
     total = summary["tasks_total"]
     lines = [f"mission {'completed' if summary['finished'] else 'NOT completed'}: "
              f"{summary['tasks_done']}/{'?' if total is None else total} tasks in "
              f"{summary['mission_time_s'] or 0.0:.1f} s of stack time ({summary['wall_time_s'] or 0.0:.1f} s wall)"]
+    backends = summary.get("backends")
+    if backends:
+        lines.append("  backends: " + ", ".join(f"{name} {backend}" for name, backend in backends.items()))
+    reports = [r for r in summary.get("supervisor_reports", ()) if "device fault" in r]
+    lines.extend(f"  supervisor: {report}" for report in reports)
     stopped = summary.get("stopped")
     if stopped:
         lines.append(f"  stopped by the planner: {stopped}")
@@ -310,6 +321,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         monitor.close()
         supervisor.stop()
     summary["supervisor_reports"] = supervisor.reports
+    summary["backends"] = profile_backends(profile)
     success = ok and summary["finished"] and supervisor.failure is None
     if args.json:
         print(json.dumps(summary, indent=2))

@@ -115,3 +115,27 @@ def test_a_profile_with_placeholders_names_each_one_with_its_line(tmp_path):
     path.write_text(path.read_text().replace("<UR10 controller address>", "192.168.1.10")
                     .replace("<second bus>", "can1"))
     assert load_profile(path).process("ur10").settings["host"] == "192.168.1.10"
+
+
+HARDWARE = Path(__file__).resolve().parents[1] / "profiles" / "hardware.yaml"
+FILLED = {"<UR10 controller IP address>": "192.168.1.10", "<125.0 for a CB3, 500.0 for an e-Series>": "125.0",
+          "<the Puma bus's SocketCAN interface, e.g. can0>": "can0", "<the Motive PC's IP address>": "192.168.1.20",
+          "<y or z, as Motive streams>": "y", "<the name of the rigid body on the robot's base>": "ridgeback"}
+
+
+def test_the_hardware_profile_names_every_address_to_fill_and_checks_once_filled(tmp_path):
+    with pytest.raises(ProfileError) as error:
+        load_profile(HARDWARE)
+    assert f"{len(FILLED)} placeholders" in str(error.value)
+    assert all(placeholder in str(error.value) for placeholder in FILLED)
+    text = HARDWARE.read_text()
+    for placeholder, value in FILLED.items():
+        text = text.replace(placeholder, value)
+    filled = tmp_path / "hardware.yaml"
+    filled.write_text(text)
+    profile = load_profile(filled)
+    assert [n for g in profile.groups for n in g] == ["router", "ur10", "ridgeback", "mocap", "htmpc", "planner"]
+    assert {n: profile.process(n).settings["backend"] for n in ("ur10", "ridgeback", "mocap")} == {
+        "ur10": "rtde", "ridgeback": "can", "mocap": "natnet"}
+    from htmpc_stack.preflight import check_profile
+    assert check_profile(str(filled)) == []  # every process's settings are valid (nothing is contacted)

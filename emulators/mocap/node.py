@@ -14,6 +14,7 @@ import sys
 from dataclasses import dataclass
 from typing import Any
 
+from emulators.control import ControlQueue
 from emulators.mocap.natnet_server import NatNetServer
 from emulators.mocap.plant_source import PlantBodySource
 from htmpc_stack.launch import node_main
@@ -109,9 +110,25 @@ class MocapEmulatorNode(Node):
             self.on_shutdown()
             self.close()
             raise
+        self._controls = ControlQueue(self)
 
     def step(self) -> None:
-        """The servers stream on their own threads."""
+        """The servers stream on their own threads; the tick applies the fault commands sent to the node."""
+        self._controls.apply_pending(self.apply_control)
+
+    def apply_control(self, line: str) -> str:
+        """A fault in words (``htmpc-stack inject``): ``lose NAME`` (the capture system stops tracking the rigid
+        body ``NAME``: NatNet streams it flagged untracked, VRPN stops reporting it) or ``regain NAME``."""
+        match line.split():
+            case ["lose" | "regain" as verb, name]:
+                for server in self.servers:
+                    if hasattr(server, "set_tracking_lost"):
+                        server.set_tracking_lost(name, verb == "lose")
+                    else:
+                        (server.lose if verb == "lose" else server.regain)(name)
+                return f"ok: {verb} {name}"
+            case _:
+                return f"error: unknown control {line.strip()!r}: lose NAME | regain NAME"
 
     def on_shutdown(self) -> None:
         for server in reversed(self.servers):
