@@ -94,3 +94,34 @@ def test_check_on_the_hil_arm_profile_starts_the_emulator_and_finds_the_controll
     assert f"RTDE 127.0.0.1:{rtde}: protocol 2" in done.stdout
     # Nothing after the devices' group ran: no controller, no planner, no driver loop.
     assert not (tmp_path / "logs" / "htmpc.log").exists() and not (tmp_path / "logs" / "ur10.log").exists()
+
+
+MOCAP_PROFILE = """\
+robot: mm1
+router: tcp/127.0.0.1:{router}
+groups: [[mocap]]
+processes:
+  mocap:
+    module: mocap_bridge
+    hardware: true
+    settings: {{backend: natnet, natnet_command_port: {port}, base_body: base}}
+"""
+
+
+def test_the_mocap_probe_lists_the_bodies_tracked_and_fails_without_the_base(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from emulators.mocap.natnet_server import NatNetServer
+    from emulators.mocap.source import RigidBodySample, StaticBodySource
+    from mocap_bridge.node import main as mocap_main
+
+    scene = StaticBodySource([RigidBodySample("base", 1, (1.5, -0.5, 0.0), (0.0, 0.0, 0.0, 1.0)),
+                              RigidBodySample("red", 2, (3.0, 1.0, 1.2), (0.0, 0.0, 0.0, 1.0))])
+    with NatNetServer(scene, command_port=0, data_port=0, rate_hz=50.0) as server:
+        path = tmp_path / "mocap.yaml"
+        path.write_text(MOCAP_PROFILE.format(router=free_port(), port=server.command_port))
+        assert mocap_main(["--profile", str(path), "--probe"]) == 0
+        out = capsys.readouterr().out
+        assert "natnet: base 'base' at x 1.500 m, y -0.500 m" in out and "bodies tracked: red" in out
+        server.set_tracking_lost("base")
+        assert mocap_main(["--profile", str(path), "--probe"]) == EXIT_START
+        assert "no frame tracking the base body 'base'" in capsys.readouterr().err

@@ -13,9 +13,9 @@ from typing import Protocol
 
 @dataclass(frozen=True)
 class RigidBodySample:
-    """One rigid body in one capture frame: ``name``, a numeric ``body_id`` (NatNet's streaming id, VRPN's sensor
-    index), world-frame ``position`` [m] and ``quaternion`` (x, y, z, w); ``tracked`` False while the system has
-    lost it (the protocols send it flagged, or not at all)."""
+    """One rigid body in one capture frame: ``name``, a numeric ``body_id`` (NatNet's streaming id; VRPN reports
+    each body as sensor 0 of the tracker named after it), world-frame ``position`` [m] and ``quaternion`` (x, y,
+    z, w); ``tracked`` False while the system has lost it (the protocols send it flagged, or not at all)."""
 
     name: str
     body_id: int
