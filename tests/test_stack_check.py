@@ -9,7 +9,10 @@ from pathlib import Path
 import pytest
 from helpers import free_port
 
+from drivers.ridgeback.node import main as ridgeback_main
 from drivers.ur10.node import main as ur10_main
+from emulators.ridgeback.config import RidgebackEmulatorConfig
+from emulators.ridgeback.emulator import RidgebackEmulator
 from emulators.ur.config import EmulatorConfig
 from emulators.ur.emulator import UREmulator
 from emulators.ur.joint_source import FirstOrderJointModel
@@ -80,6 +83,60 @@ def test_a_node_without_a_device_says_so() -> None:
     assert done.returncode == 0 and "no device to probe" in done.stdout
 
 
+RIDGEBACK_PROFILE = """\
+robot: mm1
+router: tcp/127.0.0.1:{router}
+groups: [[ridgeback]]
+processes:
+  ridgeback:
+    module: drivers.ridgeback
+    hardware: true
+    settings: {{backend: can, can_interface: slcan, can_channel: "socket://127.0.0.1:{port}",
+               can_options: {{sleep_after_open: 0}}}}
+"""
+
+
+def _ridgeback_profile(tmp_path: Path, port: int) -> Path:
+    path = tmp_path / "ridgeback.yaml"
+    path.write_text(RIDGEBACK_PROFILE.format(router=free_port(), port=port))
+    return path
+
+
+def test_the_ridgeback_probe_finds_the_four_puma_drivers_and_configures_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with RidgebackEmulator(RidgebackEmulatorConfig(slcan_port=0)) as emu:
+        assert ridgeback_main(["--profile", str(_ridgeback_profile(tmp_path, emu.slcan_port)), "--probe"]) == 0
+        out = capsys.readouterr().out
+        assert "the four Puma drivers answer" in out
+        for wheel, device in (("FL", 5), ("FR", 4), ("RL", 2), ("RR", 3)):
+            assert f"{wheel} device {device}: answering, fault 0x00, power flag 1" in out, out
+        assert "bus 48.0 V" in out
+        for device in emu.devices.values():  # asked only: not configured, no set-point, nothing moves
+            assert device.power_flag == 1 and device.counters.setpoints == 0 and device.encoder_lines == 0
+
+
+def test_the_ridgeback_probe_names_a_silent_wheel_driver_and_exits_3(tmp_path: Path,
+                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    with RidgebackEmulator(RidgebackEmulatorConfig(slcan_port=0)) as emu:
+        emu.silence("RL")
+        assert ridgeback_main(["--profile", str(_ridgeback_profile(tmp_path, emu.slcan_port)), "--probe"]) \
+            == EXIT_START
+    err = capsys.readouterr().err
+    assert "no answer within" in err and "RL (device 2)" in err, err
+    assert "FL device 5: answering" in err  # the others are named as answering
+
+
+def test_the_ridgeback_probe_of_a_closed_port_exits_3(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert ridgeback_main(["--profile", str(_ridgeback_profile(tmp_path, free_port())), "--probe"]) == EXIT_START
+    assert "cannot be opened" in capsys.readouterr().err
+
+
+def test_the_simulated_base_has_no_device_to_probe() -> None:
+    done = subprocess.run([sys.executable, "-m", "drivers.ridgeback", "--profile", str(REPO / "profiles" / "sim.yaml"),
+                           "--probe"], cwd=REPO, capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 0 and "no device to probe" in done.stdout
+
+
 @pytest.mark.slow
 def test_check_on_the_hil_arm_profile_starts_the_emulator_and_finds_the_controller(tmp_path: Path) -> None:
     rtde, secondary, dashboard = free_port(), free_port(), free_port()
@@ -94,3 +151,20 @@ def test_check_on_the_hil_arm_profile_starts_the_emulator_and_finds_the_controll
     assert f"RTDE 127.0.0.1:{rtde}: protocol 2" in done.stdout
     # Nothing after the devices' group ran: no controller, no planner, no driver loop.
     assert not (tmp_path / "logs" / "htmpc.log").exists() and not (tmp_path / "logs" / "ur10.log").exists()
+
+
+@pytest.mark.slow
+def test_check_on_the_hil_base_profile_starts_the_emulator_and_finds_the_four_wheel_drivers(tmp_path: Path) -> None:
+    port = free_port()
+    profile = derive_profile(REPO / "profiles" / "hil-base.yaml", tmp_path / "hil-base.yaml",
+                             router=loopback_endpoint(free_port()),
+                             settings={"ridgeback_emulator": {"slcan_port": port},
+                                       "ridgeback": {"can_channel": f"socket://127.0.0.1:{port}"}})
+    done = subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "check", "--profile", str(profile.path),
+                           "--log-dir", str(tmp_path / "logs")], cwd=REPO, capture_output=True, text=True,
+                          timeout=240, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "ridgeback: ok" in done.stdout and "1/1 devices answered" in done.stdout
+    assert f"CAN bus slcan socket://127.0.0.1:{port}: the four Puma drivers answer" in done.stdout
+    assert "RR device 3: answering, fault 0x00" in done.stdout
+    assert not (tmp_path / "logs" / "htmpc.log").exists() and not (tmp_path / "logs" / "ridgeback.log").exists()
