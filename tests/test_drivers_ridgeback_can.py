@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -425,6 +426,57 @@ def test_a_silent_driver_stops_the_others_and_is_named() -> None:
         zeros = wait_for(lambda: pumas.setpoints_since(before) if len(pumas.setpoints_since(before)) >= 3 else None,
                          "the zero set-points")
         assert {s.device for s in zeros} == {5, 2, 3} and all(s.value == 0.0 for s in zeros)
+
+
+def stall_after_the_next_requests(backend: CanBaseBackend, stall_s: float) -> threading.Event:
+    """The whole process stalls (as under SIGSTOP) for ``stall_s`` right after the cycle thread's next requests
+    went out: the cycle thread keeps the interpreter, no other thread runs, the replies wait unread."""
+    send = backend._send_frames
+    armed, done = threading.Event(), threading.Event()
+    armed.set()
+
+    def stalling(frames: list[tuple[int, bytes]]) -> bool:
+        sent = send(frames)
+        if armed.is_set() and threading.current_thread().name == "ridgeback-can-cycle" \
+                and any(not data for _, data in frames):
+            armed.clear()
+            interval = sys.getswitchinterval()
+            sys.setswitchinterval(10.0)
+            try:
+                end = time.monotonic() + stall_s
+                while time.monotonic() < end:
+                    pass
+            finally:
+                sys.setswitchinterval(interval)
+            done.set()
+        return sent
+
+    backend._send_frames = stalling  # type: ignore[method-assign]
+    return done
+
+
+def test_a_stalled_process_is_not_taken_for_silent_drivers() -> None:
+    """The requests went out, then the process stalled (a SIGSTOP, a long pause): the first cycle after it
+    must not call the drivers silent (it did: the driver stopped the base after SIGSTOP/SIGCONT in
+    tests/test_drivers_ridgeback_can_process.py, about one run in three)."""
+    with slcan_base(wheel_timeout_s=0.2) as (base, pumas, _):
+        until_commanding(base, pumas)
+        stalled = stall_after_the_next_requests(base.backend, 1.0)
+        wait_for(stalled.is_set, "the stall")
+        before = pumas.count(5, StatusSpeed.API)
+        wait_for(lambda: pumas.count(5, StatusSpeed.API) > before + 10, "cycles after the stall")
+        assert base.backend.fault() is None and base.backend.executing
+        assert base.backend.stalls == 1
+
+
+def test_a_driver_silent_across_a_stall_is_still_found() -> None:
+    with slcan_base(wheel_timeout_s=0.2) as (base, pumas, _):
+        until_commanding(base, pumas)
+        with pumas.lock:
+            pumas.silent.add(3)
+        stall_after_the_next_requests(base.backend, 1.0)
+        fault = base.until_faulted()
+        assert fault.startswith("RR (device 3) silent for"), fault
 
 
 def test_bus_off_error_frame_over_socketcand_stops_the_base() -> None:

@@ -202,6 +202,9 @@ class CanBaseBackend(BaseBackend):
         self._odometry_positions: list[float] | None = None
         self._last_odometry_log_s = time.monotonic()
         self._next_open_s = -math.inf
+        self._last_cycle_s: float | None = None
+        self.stalls = 0
+        """Cycles that came more than ``wheel_timeout_s`` after the previous one (the process stalled)."""
         self.undecodable_frames = 0
         """Frames with a driver's id that protocols.puma cannot decode."""
         self.ignored_frames = 0
@@ -357,6 +360,17 @@ class CanBaseBackend(BaseBackend):
         fault: str | None = None
         start = False
         with self._lock:
+            # A cycle more than wheel_timeout_s after the previous one: this process did not run (frozen, a
+            # stall); the replies to the last requests may wait unread in the socket. The silence is judged
+            # from now, not from the requests sent before the stall.
+            stall_s = now - self._last_cycle_s if self._last_cycle_s is not None else 0.0
+            stalled = stall_s > self._config.wheel_timeout_s
+            self._last_cycle_s = now
+            if stalled:
+                self.stalls += 1
+                for w in self._wheels:
+                    if w.awaiting_s is not None:
+                        w.awaiting_s = now
             state = self._state
             if state is State.FAULTED and self._may_resume and not self._problems(now) \
                     and all(w.fault_s > self._fault_since_s for w in self._wheels):
@@ -374,7 +388,7 @@ class CanBaseBackend(BaseBackend):
                 if w.configured or state is State.FAULTED:  # a faulted driver is asked, to see it recover
                     frames += [Request.of(m, w.device).to_frame()
                                for m in (StatusSpeed, StatusPosition, StatusFault, StatusPower)]
-            if state is not State.FAULTED and not self._starting:
+            if state is not State.FAULTED and not self._starting and not stalled:
                 # silent: no answer to a request sent wheel_timeout_s ago (a late cycle is not the driver's silence)
                 timeout = self._config.wheel_timeout_s
                 silent = [self._silent(w, now) for w in self._wheels
@@ -387,6 +401,9 @@ class CanBaseBackend(BaseBackend):
             hold = state is State.COMMANDING and not self._held and now - self._last_send_s > COMMAND_HOLD_S
             if hold:
                 self._held = True
+        if stalled:
+            self._log.warning("the CAN cycle came %.2f s after the previous one (this process stalled): the "
+                              "drivers' silence is judged from now", stall_s)
         if fault is not None:
             self._set_fault(fault)
             return
