@@ -185,6 +185,7 @@ def rig(tmp_path: Path) -> Iterator[Rig]:
     statuses: dict[str, int] = {}
     try:
         wait_until(lambda: "ready" in out or emulator.poll() is not None, "the emulator's port", timeout_s=60.0)
+        assert "ready" in out, (out, (tmp_path / "emulator.log").read_text())
         channel = next(line.split()[1] for line in out if line.startswith("slcan "))
         endpoint = loopback_endpoint(free_port())
         profile = tmp_path / "profile.yaml"
