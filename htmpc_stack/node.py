@@ -322,6 +322,11 @@ class Node:
         self._inboxes.append(inbox)
         return inbox
 
+    def subscribe_raw(self, key: str, handler: Callable[[zenoh.Sample], None]) -> None:
+        """Receive every sample on ``key`` (wildcards allowed) undecoded: ``handler`` runs on Zenoh's thread,
+        must be cheap and must not raise (the recorder queues the payload). Undeclared at :meth:`close`."""
+        self._subscribers.append(self._session.declare_subscriber(key, handler))
+
     def publisher(self, key: str, msg_type: type[M], *, express: bool = False) -> Publisher[M]:
         """A publisher of ``msg_type`` on ``key``; ``express`` sends without batching (commands).
 
