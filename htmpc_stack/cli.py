@@ -4,6 +4,7 @@
     htmpc-stack demo [--profile profiles/sim.yaml]  the delivery mission end to end, then a summary
     htmpc-stack bench [--duration 120] [--control-rate 50] [--json]
                                                     state-to-command latency, overhead, deadline misses
+    htmpc-stack info FILE.mcap                      channels, counts, time range, metadata, truncated?
     htmpc-stack bench-driver [--duration 30] [--steps N] [--json]
                                                     UR10 driver: rtde backend beside sim, command -> motion
 """
@@ -14,6 +15,7 @@ import argparse
 import json
 import logging
 import math
+import os
 import signal
 import sys
 import threading
@@ -21,6 +23,8 @@ import time
 from pathlib import Path
 from types import FrameType
 from typing import Any
+
+import yaml
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
@@ -32,12 +36,58 @@ from htmpc_stack.messages import (
     TaskWindow,
     decode,
 )
-from htmpc_stack.profile import load_profile
+from htmpc_stack.profile import Profile, ProfileError, load_profile
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted, Supervisor
 from mm_description.errors import ConfigError
 
 DEFAULT_PROFILE = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"
 log = logging.getLogger("htmpc-stack")
+
+
+RECORDER = "recorder"
+RECORDER_MODULE = "recordings.recorder"
+RECORD_DIR_ENV = "HTMPC_RECORD_DIR"
+"""Overrides the recorder's folder (its ``dir`` setting, default ``results/recordings``)."""
+DEFAULT_RECORD_DIR = "results/recordings"
+
+
+def recording_profile(profile: Profile, work_dir: Path, *, record: bool) -> Profile:
+    """The profile to run: with a ``recorder`` process (``recordings.recorder``) in its own group right after the
+    router's group (first if there is no router), so it records from the start; without any recorder if not
+    ``record``. Unchanged if it already is so; otherwise written to ``work_dir/<stem>.run.yaml`` and loaded."""
+    recorders = {n for n, p in profile.processes.items() if p.module == RECORDER_MODULE}
+    if record == bool(recorders):
+        return profile
+    raw = yaml.safe_load(profile.path.read_text(encoding="utf-8"))
+    groups = [list(group) for group in raw["groups"]]
+    if record:
+        if RECORDER in raw["processes"]:
+            raise ProfileError(f"{profile.path}: a process is called {RECORDER!r} but does not run {RECORDER_MODULE}; "
+                               "rename it or pass --no-record")
+        raw["processes"][RECORDER] = {"module": RECORDER_MODULE, "settings": {}}
+        router = next((i for i, g in enumerate(groups)
+                       if any(profile.processes[n].module == "htmpc_stack.router" for n in g)), -1)
+        groups.insert(router + 1, [RECORDER])
+    else:
+        for name in recorders:
+            del raw["processes"][name]
+        groups = [[n for n in g if n not in recorders] for g in groups]
+        groups = [g for g in groups if g]
+    raw["groups"] = groups
+    work_dir.mkdir(parents=True, exist_ok=True)
+    target = work_dir / f"{profile.path.stem}.run.yaml"
+    target.write_text(f"# {profile.path} as run by htmpc-stack ({'with' if record else 'without'} the recorder)\n"
+                      + yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
+    return load_profile(target)
+
+
+def recording_files(profile: Profile, run_id: str) -> list[Path]:
+    """The MCAP files the recorder of ``profile`` wrote for run ``run_id`` (none without a recorder)."""
+    for spec in profile.processes.values():
+        if spec.module == RECORDER_MODULE:
+            folder = Path(os.environ.get(RECORD_DIR_ENV) or spec.settings.get("dir") or DEFAULT_RECORD_DIR)
+            return sorted(folder.glob(f"{run_id}-*.mcap"), key=lambda p: int(p.stem.rpartition("-")[2]))
+    return []
 
 
 class MissionMonitor:
@@ -245,7 +295,7 @@ def _install_stop_handler(stop: threading.Event) -> None:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    profile = load_profile(args.profile)
+    profile = recording_profile(load_profile(args.profile), Path(args.log_dir), record=not args.no_record)
     supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
     stop = StopFlag().install()
     print(f"starting the stack from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...", flush=True)
@@ -256,6 +306,8 @@ def cmd_up(args: argparse.Namespace) -> int:
     finally:
         print("stopping (reverse order)...", flush=True)
         supervisor.stop()
+    for path in recording_files(profile, supervisor.run_id):
+        print(f"recording: {path}", flush=True)
     if supervisor.failure:
         print(f"htmpc-stack: {supervisor.failure}", file=sys.stderr)
         return 1
@@ -263,7 +315,7 @@ def cmd_up(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    profile = load_profile(args.profile)
+    profile = recording_profile(load_profile(args.profile), Path(args.log_dir), record=not args.no_record)
     supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
     stop = StopFlag().install()
     info = sys.stderr if args.json else sys.stdout  # with --json, stdout holds the summary only
@@ -293,6 +345,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         monitor.close()
         supervisor.stop()
     summary["supervisor_reports"] = supervisor.reports
+    summary["recordings"] = [str(path) for path in recording_files(profile, supervisor.run_id)]
     success = ok and summary["finished"] and supervisor.failure is None
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -301,6 +354,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
             print(line)
         for line in supervisor.reports:
             print(f"  supervisor: {line}")
+        for path in summary["recordings"]:
+            print(f"  recording: {path} (htmpc-stack info {path}; Foxglove: open local file)")
     return 0 if success else 1
 
 
@@ -333,6 +388,24 @@ def cmd_bench_driver(args: argparse.Namespace) -> int:
         print(f"htmpc-stack bench-driver: {exc}", file=sys.stderr)
         return 1
     print(json.dumps(result, indent=2) if args.json else format_report(result))
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from recordings.errors import RecordingError
+    from recordings.reader import describe, read_recording
+
+    try:
+        recording = read_recording(args.file)
+    except RecordingError as exc:
+        print(f"htmpc-stack info: {exc}", file=sys.stderr)
+        partial = exc.partial
+        if partial is not None:
+            for line in describe(partial):  # type: ignore[arg-type]
+                print(line)
+        return 1
+    for line in describe(recording):
+        print(line)
     return 0
 
 
@@ -379,6 +452,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--log-dir", default="results/stack-logs", help="per-process logs (results/stack-logs)")
         p.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                        help="seconds each group may take to come alive (180; the first run compiles)")
+        p.add_argument("--no-record", action="store_true",
+                       help=f"run without the MCAP recorder (default: record into ${RECORD_DIR_ENV} or "
+                            f"{DEFAULT_RECORD_DIR})")
         p.set_defaults(func=func)
         if name == "demo":
             p.add_argument("--timeout", type=SECONDS, default=600.0, help="mission time limit [s] (600)")
@@ -393,6 +469,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                    help="seconds each group may take to come alive (180; the first run compiles)")
     p.set_defaults(func=cmd_bench)
+    info_help = "describe an MCAP recording: channels, counts, time range, metadata, whether it is truncated"
+    p = sub.add_parser("info", help=info_help, description=info_help)
+    p.add_argument("file", help="an .mcap file")
+    p.set_defaults(func=cmd_info)
     driver_help = ("measure the UR10 driver's rtde backend (through the UR emulator) beside its sim backend: "
                    "command -> joint motion and reading -> bus latency")
     p = sub.add_parser("bench-driver", help=driver_help, description=driver_help)

@@ -148,7 +148,7 @@ def _indexed(recording: Recording, topics: set[str] | None, start_ns: int | None
             metadata = {record.name: dict(record.metadata) for record in reader.iter_metadata()}
             messages = []
             for schema, channel, message in reader.iter_messages(
-                    topics=None if topics is None else sorted(topics), start_time=start_ns, end_time=end_ns,
+                    topics=None if topics is None else sorted(topics), starting_at=start_ns, ending_before=end_ns,
                     log_time_order=False):
                 messages.append(_recorded(channel.topic, "" if schema is None else schema.name, message))
     except Exception:  # whatever fails (CRC, decompression, a damaged index): stream it and locate the damage

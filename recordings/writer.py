@@ -110,9 +110,10 @@ class RecordingWriter:
 
     def write(self, channel_id: int, data: bytes, *, log_time_ns: int, publish_time_ns: int,
               sequence: int = 0) -> None:
-        """Add one message; closes the chunk if it is full and rotates the file if it is due."""
+        """Add one message (to the next file if a rotation is due); closes the chunk when it is full."""
         if self._closed:
             raise RecordingError(f"{self.path}: the recording is closed")
+        self._maybe_rotate()
         writer = self._current()
         file_id = self._file_ids.get(channel_id)
         if file_id is None:
@@ -123,7 +124,6 @@ class RecordingWriter:
                            sequence=sequence & 0xFFFFFFFF)
         self.messages += 1
         self._file_messages += 1
-        self._maybe_rotate()
 
     def maybe_flush(self) -> bool:
         """Close and flush the chunk if its first message is ``flush_interval_s`` old; rotate if due.
