@@ -48,7 +48,7 @@ from htmpc_stack.messages import (
     MessageError,
     decode,
 )
-from htmpc_stack.profile import derive_profile
+from htmpc_stack.profile import derive_profile, recording_files, recording_profile
 from htmpc_stack.supervisor import Supervisor
 from htmpc_stack.zconfig import loopback_endpoint
 
@@ -249,14 +249,18 @@ class Recorder:
 
 
 def run_bench(duration_s: float, control_rate_hz: float, log_dir: Path, startup_timeout_s: float,
-              stop: threading.Event | None = None) -> dict[str, Any]:
-    """Start the simulated stack, measure for ``duration_s`` [s] once the controller solves, stop it."""
+              stop: threading.Event | None = None, *, record: bool = False) -> dict[str, Any]:
+    """Start the simulated stack, measure for ``duration_s`` [s] once the controller solves, stop it.
+
+    ``record`` adds the MCAP recorder (:func:`~htmpc_stack.profile.recording_profile`); its files are listed
+    under ``recordings``."""
     stop = stop or threading.Event()
     with tempfile.TemporaryDirectory(prefix="htmpc-bench-") as tmp:
         profile = derive_profile(
             SIM_PROFILE, Path(tmp) / "bench.yaml", router=loopback_endpoint(free_port()),
             settings={"htmpc": {"control_rate_hz": control_rate_hz}, "planner": {"mission": BENCH_MISSION}},
         )
+        profile = recording_profile(profile, Path(tmp), record=record)
         supervisor = Supervisor(profile, log_dir, startup_timeout_s=startup_timeout_s)
         _progress(f"starting the stack from {SIM_PROFILE.name} on {profile.router} (logs in {log_dir})")
         supervisor.start()
@@ -292,6 +296,8 @@ def run_bench(duration_s: float, control_rate_hz: float, log_dir: Path, startup_
     result = recorder.report(elapsed, control_rate_hz)
     result["deadline_baseline"] = empty_loop
     result["supervisor_reports"] = supervisor.reports
+    result["recorder"] = record
+    result["recordings"] = [str(path) for path in recording_files(profile, supervisor.run_id)]
     return result
 
 

@@ -15,7 +15,6 @@ import argparse
 import json
 import logging
 import math
-import os
 import signal
 import sys
 import threading
@@ -23,8 +22,6 @@ import time
 from pathlib import Path
 from types import FrameType
 from typing import Any
-
-import yaml
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
@@ -36,58 +33,12 @@ from htmpc_stack.messages import (
     TaskWindow,
     decode,
 )
-from htmpc_stack.profile import Profile, ProfileError, load_profile
+from htmpc_stack.profile import DEFAULT_RECORD_DIR, RECORD_DIR_ENV, load_profile, recording_files, recording_profile
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted, Supervisor
 from mm_description.errors import ConfigError
 
 DEFAULT_PROFILE = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"
 log = logging.getLogger("htmpc-stack")
-
-
-RECORDER = "recorder"
-RECORDER_MODULE = "recordings.recorder"
-RECORD_DIR_ENV = "HTMPC_RECORD_DIR"
-"""Overrides the recorder's folder (its ``dir`` setting, default ``results/recordings``)."""
-DEFAULT_RECORD_DIR = "results/recordings"
-
-
-def recording_profile(profile: Profile, work_dir: Path, *, record: bool) -> Profile:
-    """The profile to run: with a ``recorder`` process (``recordings.recorder``) in its own group right after the
-    router's group (first if there is no router), so it records from the start; without any recorder if not
-    ``record``. Unchanged if it already is so; otherwise written to ``work_dir/<stem>.run.yaml`` and loaded."""
-    recorders = {n for n, p in profile.processes.items() if p.module == RECORDER_MODULE}
-    if record == bool(recorders):
-        return profile
-    raw = yaml.safe_load(profile.path.read_text(encoding="utf-8"))
-    groups = [list(group) for group in raw["groups"]]
-    if record:
-        if RECORDER in raw["processes"]:
-            raise ProfileError(f"{profile.path}: a process is called {RECORDER!r} but does not run {RECORDER_MODULE}; "
-                               "rename it or pass --no-record")
-        raw["processes"][RECORDER] = {"module": RECORDER_MODULE, "settings": {}}
-        router = next((i for i, g in enumerate(groups)
-                       if any(profile.processes[n].module == "htmpc_stack.router" for n in g)), -1)
-        groups.insert(router + 1, [RECORDER])
-    else:
-        for name in recorders:
-            del raw["processes"][name]
-        groups = [[n for n in g if n not in recorders] for g in groups]
-        groups = [g for g in groups if g]
-    raw["groups"] = groups
-    work_dir.mkdir(parents=True, exist_ok=True)
-    target = work_dir / f"{profile.path.stem}.run.yaml"
-    target.write_text(f"# {profile.path} as run by htmpc-stack ({'with' if record else 'without'} the recorder)\n"
-                      + yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
-    return load_profile(target)
-
-
-def recording_files(profile: Profile, run_id: str) -> list[Path]:
-    """The MCAP files the recorder of ``profile`` wrote for run ``run_id`` (none without a recorder)."""
-    for spec in profile.processes.values():
-        if spec.module == RECORDER_MODULE:
-            folder = Path(os.environ.get(RECORD_DIR_ENV) or spec.settings.get("dir") or DEFAULT_RECORD_DIR)
-            return sorted(folder.glob(f"{run_id}-*.mcap"), key=lambda p: int(p.stem.rpartition("-")[2]))
-    return []
 
 
 class MissionMonitor:
@@ -364,15 +315,34 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     stop = threading.Event()
     _install_stop_handler(stop)
+    runs = (False, True) if args.record else (False,)
+    results: dict[str, Any] = {}
     try:
-        result = run_bench(args.duration, args.control_rate, Path(args.log_dir), args.startup_timeout, stop)
+        for record in runs:  # --record: the same bench without, then with the recorder, one after the other
+            log_dir = Path(args.log_dir) / ("with-recorder" if record else "without-recorder") if args.record \
+                else Path(args.log_dir)
+            results["with_recorder" if record else "without_recorder"] = run_bench(
+                args.duration, args.control_rate, log_dir, args.startup_timeout, stop, record=record)
+            if stop.is_set():
+                break
     except StartupInterrupted:
         raise  # main() reports it with the signal's exit status
     except RuntimeError as exc:
         print(f"htmpc-stack bench: {exc}", file=sys.stderr)
         return 1
-    print(json.dumps(result, indent=2) if args.json else format_report(result))
-    return 0  # a measurement: missing a target is reported, not an error
+    if not args.record:
+        result = results["without_recorder"]
+        print(json.dumps(result, indent=2) if args.json else format_report(result))
+        return 0  # a measurement: missing a target is reported, not an error
+    if args.json:
+        print(json.dumps(results, indent=2))
+        return 0
+    for name, result in results.items():
+        print(f"=== {name.replace('_', ' ')} ===")
+        print(format_report(result))
+        for path in result.get("recordings", ()):
+            print(f"  recording: {path}")
+    return 0
 
 
 def cmd_bench_driver(args: argparse.Namespace) -> int:
@@ -465,6 +435,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--control-rate", type=_number(0.0, inclusive=False, unit="[Hz]"), default=50.0,
                    help="HTMPC control_rate_hz [Hz] (50)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--record", action="store_true",
+                   help="run the bench twice, without and then with the MCAP recorder, and report both "
+                        "(deadline misses with and without recording)")
     p.add_argument("--log-dir", default="results/bench-logs", help="per-process logs (results/bench-logs)")
     p.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                    help="seconds each group may take to come alive (180; the first run compiles)")

@@ -21,6 +21,7 @@ Each node reads its ``settings`` into its own frozen configuration dataclass wit
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 import typing
 from collections.abc import Callable
@@ -245,3 +246,49 @@ def derive_profile(source: str | Path, target: str | Path, *, router: str | None
         raw["processes"][name]["restart"] = policy
     Path(target).write_text(yaml.safe_dump(raw, sort_keys=False))
     return load_profile(target)
+
+
+RECORDER = "recorder"
+RECORDER_MODULE = "recordings.recorder"
+RECORD_DIR_ENV = "HTMPC_RECORD_DIR"
+"""Overrides the recorder's folder (its ``dir`` setting, default ``results/recordings``)."""
+DEFAULT_RECORD_DIR = "results/recordings"
+
+
+def recording_profile(profile: Profile, work_dir: Path, *, record: bool) -> Profile:
+    """The profile to run: with a ``recorder`` process (``recordings.recorder``) in its own group right after the
+    router's group (first if there is no router), so it records from the start; without any recorder if not
+    ``record``. Unchanged if it already is so; otherwise written to ``work_dir/<stem>.run.yaml`` and loaded."""
+    recorders = {n for n, p in profile.processes.items() if p.module == RECORDER_MODULE}
+    if record == bool(recorders):
+        return profile
+    raw = yaml.safe_load(profile.path.read_text(encoding="utf-8"))
+    groups = [list(group) for group in raw["groups"]]
+    if record:
+        if RECORDER in raw["processes"]:
+            raise ProfileError(f"{profile.path}: a process is called {RECORDER!r} but does not run {RECORDER_MODULE}; "
+                               "rename it or pass --no-record")
+        raw["processes"][RECORDER] = {"module": RECORDER_MODULE, "settings": {}}
+        router = next((i for i, g in enumerate(groups)
+                       if any(profile.processes[n].module == "htmpc_stack.router" for n in g)), -1)
+        groups.insert(router + 1, [RECORDER])
+    else:
+        for name in recorders:
+            del raw["processes"][name]
+        groups = [[n for n in g if n not in recorders] for g in groups]
+        groups = [g for g in groups if g]
+    raw["groups"] = groups
+    work_dir.mkdir(parents=True, exist_ok=True)
+    target = work_dir / f"{profile.path.stem}.run.yaml"
+    target.write_text(f"# {profile.path} as run by htmpc-stack ({'with' if record else 'without'} the recorder)\n"
+                      + yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
+    return load_profile(target)
+
+
+def recording_files(profile: Profile, run_id: str) -> list[Path]:
+    """The MCAP files the recorder of ``profile`` wrote for run ``run_id`` (none without a recorder)."""
+    for spec in profile.processes.values():
+        if spec.module == RECORDER_MODULE:
+            folder = Path(os.environ.get(RECORD_DIR_ENV) or spec.settings.get("dir") or DEFAULT_RECORD_DIR)
+            return sorted(folder.glob(f"{run_id}-*.mcap"), key=lambda p: int(p.stem.rpartition("-")[2]))
+    return []

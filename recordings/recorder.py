@@ -129,7 +129,7 @@ def project_info() -> dict[str, str]:
     return info
 
 
-class Recorder(Node):
+class McapRecorder(Node):
     """The recorder node (see the module docstring)."""
 
     def __init__(self, config: RecorderConfig, profile_path: Path | None = None) -> None:
@@ -305,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     known, _ = pre.parse_known_args(sys.argv[1:] if argv is None else argv)
     profile_path = Path(known.profile) if known.profile else None
     return node_main("Record every message of the robot's key space into MCAP files.", "recorder", RecorderConfig,
-                     lambda config: Recorder(config, profile_path), argv)
+                     lambda config: McapRecorder(config, profile_path), argv)
 
 
 if __name__ == "__main__":

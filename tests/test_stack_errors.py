@@ -33,6 +33,7 @@ EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "protocols.slcan.errors.SlcanError": (InputError,),
     "protocols.can_frame.CanFrameError": (InputError,),
     "protocols.socketcand.errors.SocketcandError": (InputError,),
+    "recordings.errors.RecordingError": (InputError,),
 }
 """Where the stack's own errors sit, keeping the ValueError or RuntimeError their callers catch."""
 
