@@ -260,7 +260,7 @@ def run_bench(duration_s: float, control_rate_hz: float, log_dir: Path, startup_
             SIM_PROFILE, Path(tmp) / "bench.yaml", router=loopback_endpoint(free_port()),
             settings={"htmpc": {"control_rate_hz": control_rate_hz}, "planner": {"mission": BENCH_MISSION}},
         )
-        profile = recording_profile(profile, Path(tmp), record=record)
+        profile = recording_profile(profile, record=record)
         supervisor = Supervisor(profile, log_dir, startup_timeout_s=startup_timeout_s)
         _progress(f"starting the stack from {SIM_PROFILE.name} on {profile.router} (logs in {log_dir})")
         supervisor.start()

@@ -246,7 +246,7 @@ def _install_stop_handler(stop: threading.Event) -> None:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    profile = recording_profile(load_profile(args.profile), Path(args.log_dir), record=not args.no_record)
+    profile = recording_profile(load_profile(args.profile), record=not args.no_record)
     supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
     stop = StopFlag().install()
     print(f"starting the stack from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...", flush=True)
@@ -266,7 +266,7 @@ def cmd_up(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    profile = recording_profile(load_profile(args.profile), Path(args.log_dir), record=not args.no_record)
+    profile = recording_profile(load_profile(args.profile), record=not args.no_record)
     supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
     stop = StopFlag().install()
     info = sys.stderr if args.json else sys.stdout  # with --json, stdout holds the summary only

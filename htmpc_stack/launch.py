@@ -29,6 +29,8 @@ def node_main(
     config_cls: type,
     make_node: Callable[[Any], Any],
     argv: list[str] | None = None,
+    *,
+    missing_ok: bool = False,
 ) -> int:
     """Parse the common options, load the node's typed configuration from the profile, run the node.
 
@@ -39,6 +41,7 @@ def node_main(
     :class:`~mm_description.errors.ConfigError`), 3 (:data:`EXIT_START`) when the node could not start for
     another diagnosed reason, any other :class:`~mm_description.errors.StackError` such as a
     :class:`~mm_description.errors.DeviceError` (``<name>: start-up failed: <msg>`` on stderr).
+    ``missing_ok``: a process the profile does not declare runs with its configuration's defaults.
     """
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--profile", required=True, help="profile YAML file (e.g. profiles/sim.yaml)")
@@ -49,7 +52,7 @@ def node_main(
     config: Any
     if args.check:
         try:
-            config = node_config(load_profile(args.profile), args.name, config_cls)
+            config = node_config(load_profile(args.profile), args.name, config_cls, missing_ok=missing_ok)
             preflight = getattr(config, "preflight", None)
             if preflight is not None:
                 preflight()
@@ -59,7 +62,7 @@ def node_main(
         return 0
     configure_logging(args.name, args.log_level)
     try:
-        config = node_config(load_profile(args.profile), args.name, config_cls)
+        config = node_config(load_profile(args.profile), args.name, config_cls, missing_ok=missing_ok)
         node = make_node(config)
     except (ProfileError, ValueError) as exc:
         print(f"{args.name}: configuration error: {exc}", file=sys.stderr)

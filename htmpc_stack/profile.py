@@ -196,13 +196,14 @@ def load_profile(path: str | Path) -> Profile:
     return Profile(path, robot, router, lease_ms, groups, processes, doc)
 
 
-def node_config(profile: Profile, name: str, cls: type[T], **overrides: Any) -> T:
+def node_config(profile: Profile, name: str, cls: type[T], *, missing_ok: bool = False, **overrides: Any) -> T:
     """Build ``cls`` (a frozen dataclass extending NodeConfig) from the profile's settings of ``name``.
 
     ``name``, ``robot`` and ``session`` come from the profile; ``overrides`` win over the file. An error
-    names the file and the line of the setting it is about (the first setting its message names).
+    names the file and the line of the setting it is about (the first setting its message names). With
+    ``missing_ok``, a process the file does not declare gets the defaults (the recorder the CLI adds).
     """
-    spec = profile.process(name)
+    spec = ProcessSpec(name, "") if missing_ok and name not in profile.processes else profile.process(name)
     at: tuple[Key, ...] = ("processes", name, "settings")
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     settings = {**spec.settings, **overrides}
@@ -255,34 +256,30 @@ RECORD_DIR_ENV = "HTMPC_RECORD_DIR"
 DEFAULT_RECORD_DIR = "results/recordings"
 
 
-def recording_profile(profile: Profile, work_dir: Path, *, record: bool) -> Profile:
+def recording_profile(profile: Profile, *, record: bool) -> Profile:
     """The profile to run: with a ``recorder`` process (``recordings.recorder``) in its own group right after the
     router's group (first if there is no router), so it records from the start; without any recorder if not
-    ``record``. Unchanged if it already is so; otherwise written to ``work_dir/<stem>.run.yaml`` and loaded."""
+    ``record``. The file stays the user's: a recorder it does not declare runs with its default settings
+    (:func:`node_config` ``missing_ok``), so errors still name the user's file and line."""
     recorders = {n for n, p in profile.processes.items() if p.module == RECORDER_MODULE}
     if record == bool(recorders):
         return profile
-    raw = yaml.safe_load(profile.path.read_text(encoding="utf-8"))
-    groups = [list(group) for group in raw["groups"]]
+    groups = [list(group) for group in profile.groups]
+    processes = dict(profile.processes)
     if record:
-        if RECORDER in raw["processes"]:
-            raise ProfileError(f"{profile.path}: a process is called {RECORDER!r} but does not run {RECORDER_MODULE}; "
-                               "rename it or pass --no-record")
-        raw["processes"][RECORDER] = {"module": RECORDER_MODULE, "settings": {}}
+        if RECORDER in processes:
+            raise ProfileError(f"{profile.where_key('processes', RECORDER)}: a process is called {RECORDER!r} but "
+                               f"does not run {RECORDER_MODULE}; rename it or pass --no-record")
+        processes[RECORDER] = ProcessSpec(RECORDER, RECORDER_MODULE)
         router = next((i for i, g in enumerate(groups)
-                       if any(profile.processes[n].module == "htmpc_stack.router" for n in g)), -1)
+                       if any(processes[n].module == "htmpc_stack.router" for n in g)), -1)
         groups.insert(router + 1, [RECORDER])
     else:
         for name in recorders:
-            del raw["processes"][name]
+            del processes[name]
         groups = [[n for n in g if n not in recorders] for g in groups]
         groups = [g for g in groups if g]
-    raw["groups"] = groups
-    work_dir.mkdir(parents=True, exist_ok=True)
-    target = work_dir / f"{profile.path.stem}.run.yaml"
-    target.write_text(f"# {profile.path} as run by htmpc-stack ({'with' if record else 'without'} the recorder)\n"
-                      + yaml.safe_dump(raw, sort_keys=False), encoding="utf-8")
-    return load_profile(target)
+    return dataclasses.replace(profile, groups=tuple(tuple(g) for g in groups), processes=processes)
 
 
 def recording_files(profile: Profile, run_id: str) -> list[Path]:

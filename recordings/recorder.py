@@ -26,6 +26,7 @@ variable ``HTMPC_RECORD_DIR`` overrides both), ``rotate_mb`` / ``rotate_s`` (0: 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.metadata
 import json
 import logging
@@ -94,9 +95,11 @@ class RecorderConfig(NodeConfig):
         return Path(os.environ.get(RECORD_DIR_ENV) or self.dir)
 
 
-def run_metadata(profile_path: Path | None, run: str, robot: str, started_ns: int) -> dict[str, dict[str, str]]:
-    """The MCAP metadata records: ``profile`` (path, YAML text), ``settings`` (each process's, as JSON),
-    ``project`` (version, git commit if known) and ``run`` (id, robot, start time)."""
+def run_metadata(profile_path: Path | None, run: str, robot: str, started_ns: int,
+                 own: RecorderConfig | None = None) -> dict[str, dict[str, str]]:
+    """The MCAP metadata records: ``profile`` (path, YAML text), ``settings`` (each process's, as JSON; the
+    recorder's own as in effect, defaults included), ``project`` (version, git commit if known) and ``run`` (id,
+    robot, start time)."""
     metadata: dict[str, dict[str, str]] = {
         "run": {"run_id": run, "robot": robot, "start_time_ns": str(started_ns),
                 "start_time": datetime.fromtimestamp(started_ns / 1e9, UTC).isoformat()},
@@ -107,6 +110,10 @@ def run_metadata(profile_path: Path | None, run: str, robot: str, started_ns: in
         profile = load_profile(profile_path)
         metadata["settings"] = {name: json.dumps(spec.settings, sort_keys=True, default=str)
                                 for name, spec in profile.processes.items()}
+    if own is not None:
+        effective = {f.name: getattr(own, f.name) for f in dataclasses.fields(own)
+                     if f.name not in ("name", "robot", "session")}
+        metadata.setdefault("settings", {})[own.name] = json.dumps(effective, sort_keys=True, default=str)
     return metadata
 
 
@@ -140,7 +147,7 @@ class McapRecorder(Node):
             config.directory, run=self.run_id, chunk_size=config.chunk_kb * 1024,
             flush_interval_s=config.flush_interval_s, rotate_bytes=rotate_bytes,
             rotate_s=config.rotate_s if config.rotate_s > 0 else None,
-            metadata=run_metadata(profile_path, self.run_id, config.robot, started_ns))
+            metadata=run_metadata(profile_path, self.run_id, config.robot, started_ns, own=config))
         print(f"recorder: recording to {self.writer.path}", flush=True)
         self._queue: queue.SimpleQueue[tuple[str, bytes, int] | None] = queue.SimpleQueue()
         self._accepting = True
@@ -305,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
     known, _ = pre.parse_known_args(sys.argv[1:] if argv is None else argv)
     profile_path = Path(known.profile) if known.profile else None
     return node_main("Record every message of the robot's key space into MCAP files.", "recorder", RecorderConfig,
-                     lambda config: McapRecorder(config, profile_path), argv)
+                     lambda config: McapRecorder(config, profile_path), argv, missing_ok=True)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import textwrap
 from pathlib import Path
@@ -20,16 +21,16 @@ SIM = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"
 
 
 def test_up_and_demo_run_the_sim_profile_with_a_recorder_right_after_the_router(tmp_path):
-    profile = recording_profile(load_profile(SIM), tmp_path, record=True)
+    profile = recording_profile(load_profile(SIM), record=True)
     assert profile.groups[:3] == (("router",), ("recorder",), ("simplant",))
     assert profile.process("recorder").module == "recordings.recorder"
-    assert profile.path == tmp_path / "sim.run.yaml"
+    assert profile.path == SIM  # the user's file: errors name its lines; the recorder runs on its defaults
     assert {n: p.settings for n, p in profile.processes.items() if n != "recorder"} == {
         n: p.settings for n, p in load_profile(SIM).processes.items()}
-    assert recording_profile(profile, tmp_path / "again", record=True) is profile  # already recorded
-    bare = recording_profile(profile, tmp_path / "bare", record=False)  # --no-record
+    assert recording_profile(profile, record=True) is profile  # already recorded
+    bare = recording_profile(profile, record=False)  # --no-record
     assert "recorder" not in bare.processes and bare.groups == load_profile(SIM).groups
-    assert recording_profile(load_profile(SIM), tmp_path, record=False) == load_profile(SIM)
+    assert recording_profile(load_profile(SIM), record=False) == load_profile(SIM)
 
 
 def test_a_process_already_called_recorder_is_an_error(tmp_path):
@@ -43,7 +44,7 @@ def test_a_process_already_called_recorder_is_an_error(tmp_path):
           recorder: {{module: something.else}}
         """))
     with pytest.raises(ProfileError, match="called 'recorder'"):
-        recording_profile(load_profile(path), tmp_path, record=True)
+        recording_profile(load_profile(path), record=True)
 
 
 def test_the_supervisor_runs_the_recorder_first_and_its_file_has_the_run(tmp_path, monkeypatch):
@@ -59,7 +60,7 @@ def test_the_supervisor_runs_the_recorder_first_and_its_file_has_the_run(tmp_pat
           router: {{module: htmpc_stack.router}}
           a: {{module: supervised_dummy}}
         """))
-    profile = recording_profile(load_profile(path), tmp_path / "logs", record=True)
+    profile = recording_profile(load_profile(path), record=True)
     sup = Supervisor(profile, tmp_path / "logs", startup_timeout_s=60)
     sup.start()
     try:
@@ -73,6 +74,8 @@ def test_the_supervisor_runs_the_recorder_first_and_its_file_has_the_run(tmp_pat
     recording = read_recording(files[0])
     assert recording.truncated is None
     assert recording.metadata["run"]["run_id"] == sup.run_id
+    assert recording.metadata["profile"]["path"] == str(path.resolve())
+    assert json.loads(recording.metadata["settings"]["recorder"])["flush_interval_s"] == 1.0  # its defaults
     assert recording.counts()["htmpc/@v1/testbot/status/recorder"] >= 1
     statuses = [m for m in recording.messages if m.topic == status_a]
     # From a's start (its first status or, if that put raced a's discovery of the recorder, the next one) to its
