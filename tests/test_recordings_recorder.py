@@ -9,6 +9,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import types
 from pathlib import Path
 
 import pytest
@@ -125,3 +126,65 @@ def test_a_sigkilled_recorder_leaves_a_file_readable_up_to_its_last_flush(record
     poses = [m for m in recording.messages if m.topic == KEYS.state_base_pose]
     assert [m.sequence for m in poses] == list(range(500))
     assert recording.metadata["run"]["run_id"] == RUN
+
+
+class FakeLiveView:
+    """Stands in for ``recordings.live_view.LiveView`` (written separately): records the calls."""
+
+    instances: list[FakeLiveView] = []
+
+    def __init__(self, *, host: str, port: int) -> None:
+        self.host, self.port = host, port
+        self.channels: dict[str, tuple[str, str, bytes]] = {}
+        self.logged: list[tuple[str, bytes, int]] = []
+        self.closed = False
+        FakeLiveView.instances.append(self)
+
+    def add_channel(self, topic: str, schema_name: str, schema_encoding: str, schema: bytes) -> None:
+        self.channels[topic] = (schema_name, schema_encoding, schema)
+
+    def log(self, topic: str, payload: bytes, log_time_ns: int) -> None:
+        self.logged.append((topic, payload, log_time_ns))
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_live_view_gets_every_channel_and_message_when_asked_for(router, observer, tmp_path, monkeypatch):
+    from helpers import fast_peer, running
+
+    from recordings.recorder import McapRecorder, RecorderConfig
+
+    module = types.ModuleType("recordings.live_view")
+    module.LiveView = FakeLiveView  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "recordings.live_view", module)
+    monkeypatch.setenv("HTMPC_RECORD_DIR", str(tmp_path))
+    config = RecorderConfig(name="recorder", session=fast_peer(router), live_view=True, live_view_port=18765,
+                            flush_interval_s=0.2)
+    node = McapRecorder(config)
+    with running(node):
+        pose = BasePose(stamp_ns=time.time_ns(), seq=0, x=0.0, y=0.0, yaw=0.0).encode()
+        wait_until(lambda: FakeLiveView.instances and any(t == KEYS.state_base_pose
+                                                           for t, _, _ in FakeLiveView.instances[0].logged),
+                   "a pose in the live view", timeout_s=30.0, retry=lambda: observer.put(KEYS.state_base_pose, pose))
+    (live,) = FakeLiveView.instances
+    assert (live.host, live.port) == ("127.0.0.1", 18765) and live.closed
+    assert live.channels[KEYS.state_base_pose][:2] == ("BasePose", "jsonschema")
+    assert live.channels["/foxglove/tf"][0] == "foxglove.FrameTransform"
+    assert any(t == "/foxglove/tf" for t, _, _ in live.logged)
+    assert read_recording(node.writer.path).counts()[KEYS.state_base_pose] >= 1
+
+
+def test_the_recorder_does_not_import_the_live_view_unless_asked(router, tmp_path, monkeypatch):
+    from helpers import fast_peer
+
+    from recordings.recorder import McapRecorder, RecorderConfig
+
+    monkeypatch.setitem(sys.modules, "recordings.live_view", None)  # importing it would fail
+    monkeypatch.setenv("HTMPC_RECORD_DIR", str(tmp_path))
+    node = McapRecorder(RecorderConfig(name="recorder", session=fast_peer(router)))
+    try:
+        assert node._live_view() is None and not node._live_failed  # an import attempt would have failed
+    finally:
+        node.close()
+    assert read_recording(node.writer.path).truncated is None
