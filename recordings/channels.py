@@ -1,7 +1,7 @@
 """What goes into a recording: one MCAP channel per stack key, and the Foxglove well-known channels.
 
 Stack channels (the contract with replay, compare and the live view): topic = the full Zenoh key (e.g.
-``htmpc/@v1/mm1/state/arm/joints``), message encoding ``json``, schema name = the message type name
+``Keys('mm1').state_arm_joints``), message encoding ``json``, schema name = the message type name
 (``ArmJointState``), schema encoding ``jsonschema``, schema data = :func:`~htmpc_stack.messages.schema_json`;
 message data = the payload bytes exactly as received. :func:`stack_channel` describes one.
 

@@ -2,7 +2,7 @@
 
 ``python -m recordings.recorder --profile FILE [--name recorder]``: a :class:`~htmpc_stack.node.Node` (its
 liveliness token gates the supervisor's next group, so the recording covers the run from the start; its
-NodeStatus reports what it wrote). It subscribes to ``Keys(robot).everything`` (``htmpc/@v1/<robot>/**``: all
+NodeStatus reports what it wrote). It subscribes to ``Keys(robot).everything`` (``<root>/**``: all
 data, not the liveliness tokens) undecoded; the Zenoh callback only queues (key, payload, receive time) and a
 writer thread writes them (:class:`~recordings.writer.RecordingWriter`), so reception never waits for the disk.
 The queue is unbounded: nothing is dropped; its depth is reported (``max_queue`` in the status detail).

@@ -8,6 +8,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from htmpc_stack.keys import Keys
 from htmpc_stack.messages import BasePose
 from recordings.channels import payload_header, stack_channel
 from recordings.writer import RecordingWriter
@@ -19,7 +20,7 @@ def main(argv: list[str] | None = None) -> int:
     payloads = [BasePose(stamp_ns=10**18 + i, seq=i, x=0.001 * i, y=0.0, yaw=0.0).encode() for i in range(n)]
     with tempfile.TemporaryDirectory(prefix="htmpc-writer-bench-") as tmp:
         writer = RecordingWriter(tmp, run="bench")
-        channel = writer.add_channel(stack_channel("htmpc/@v1/mm1/state/base/pose", "BasePose"))
+        channel = writer.add_channel(stack_channel(Keys("mm1").state_base_pose, "BasePose"))
         began = time.perf_counter()
         for i, payload in enumerate(payloads):
             header = payload_header(payload)

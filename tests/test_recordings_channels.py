@@ -39,7 +39,7 @@ T = 1_700_000_001_250_000_000
 def test_a_stack_channel_is_the_key_with_the_type_schema():
     spec = stack_channel(KEYS.state_base_pose, "BasePose")
     assert (spec.topic, spec.schema_name, spec.schema_encoding, spec.message_encoding) == (
-        "htmpc/@v1/mm1/state/base/pose", "BasePose", "jsonschema", "json")
+        KEYS.state_base_pose, "BasePose", "jsonschema", "json")
     assert spec.schema == schema_json(BasePose)
     with pytest.raises(KeyError):
         stack_channel(KEYS.state_base_pose, "NoSuchType")

@@ -12,6 +12,7 @@ from helpers import free_port, wait_until
 from test_recordings_writer import write_run
 
 from htmpc_stack.cli import main
+from htmpc_stack.keys import Keys
 from htmpc_stack.profile import ProfileError, load_profile, recording_files, recording_profile
 from htmpc_stack.supervisor import Supervisor
 from recordings.reader import read_recording
@@ -66,7 +67,7 @@ def test_the_supervisor_runs_the_recorder_first_and_its_file_has_the_run(tmp_pat
     try:
         files = recording_files(profile, sup.run_id)
         assert [f.name for f in files] == [f"{sup.run_id}-0.mcap"]
-        status_a = "htmpc/@v1/testbot/status/a"
+        status_a = Keys("testbot").status("a")
         wait_until(lambda: read_recording(files[0]).counts().get(status_a, 0) >= 2, "a's status in the recording",
                    timeout_s=60.0)
     finally:
@@ -76,7 +77,7 @@ def test_the_supervisor_runs_the_recorder_first_and_its_file_has_the_run(tmp_pat
     assert recording.metadata["run"]["run_id"] == sup.run_id
     assert recording.metadata["profile"]["path"] == str(path.resolve())
     assert json.loads(recording.metadata["settings"]["recorder"])["flush_interval_s"] == 1.0  # its defaults
-    assert recording.counts()["htmpc/@v1/testbot/status/recorder"] >= 1
+    assert recording.counts()[Keys("testbot").status("recorder")] >= 1
     statuses = [m for m in recording.messages if m.topic == status_a]
     # From a's start (its first status or, if that put raced a's discovery of the recorder, the next one) to its
     # end: the recorder stops after the groups started after it.
@@ -92,7 +93,7 @@ def test_info_describes_a_file_says_truncated_and_reports_corruption(tmp_path, c
     (path,) = writer.close()
     assert main(["info", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "finished" in out and "htmpc/@v1/mm1/state/base/pose" in out and "BasePose" in out
+    assert "finished" in out and Keys("mm1").state_base_pose in out and "BasePose" in out
     assert "2000 messages" in out and "metadata run:" in out and "run_id: rtest" in out
     assert main(["info", str(cut)]) == 0
     assert "TRUNCATED" in capsys.readouterr().out

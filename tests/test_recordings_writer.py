@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
+from htmpc_stack.keys import Keys
 from htmpc_stack.messages import SCHEMA_ENCODING, ArmJointState, BasePose, schema_json
 from recordings.channels import stack_channel, untyped_channel
 from recordings.errors import RecordingError
@@ -17,8 +18,9 @@ from recordings.reader import iter_messages, read_recording
 from recordings.writer import RecordingWriter
 
 T0 = 1_700_000_000_000_000_000
-POSE_KEY = "htmpc/@v1/mm1/state/base/pose"
-ARM_KEY = "htmpc/@v1/mm1/state/arm/joints"
+POSE_KEY = Keys("mm1").state_base_pose
+ARM_KEY = Keys("mm1").state_arm_joints
+UNTYPED_KEY = f"{Keys('mm1').root}/x"
 JS_DIR = Path(__file__).parent / "mcap_js"
 
 
@@ -137,12 +139,12 @@ def test_rotation_by_size_and_by_time_numbers_the_files_and_each_is_complete(tmp
     assert seqs == list(range(3000))
     clock = FakeClock()
     writer = RecordingWriter(tmp_path / "time", run="rt", rotate_s=10.0, clock=clock)
-    channel = writer.add_channel(untyped_channel("htmpc/@v1/mm1/x"))
+    channel = writer.add_channel(untyped_channel(UNTYPED_KEY))
     for i in range(30):
         clock.t = float(i)
         writer.write(channel, b"not json", log_time_ns=T0 + i, publish_time_ns=T0 + i)
     assert [len(read_recording(p).messages) for p in writer.close()] == [10, 10, 10]
-    assert read_recording(tmp_path / "time" / "rt-0.mcap").channels["htmpc/@v1/mm1/x"].schema_name == ""
+    assert read_recording(tmp_path / "time" / "rt-0.mcap").channels[UNTYPED_KEY].schema_name == ""
 
 
 def test_a_recording_is_never_overwritten(tmp_path):
