@@ -117,3 +117,45 @@ def test_other_keys_and_types_convert_to_nothing_and_foxglove_topics_never_clash
     assert decoded(KEYS.status("x"), status) == {}
     assert decoded(KEYS.state_base_pose, status) == {}  # a wrong type on a converted key: not drawn
     assert not KEYS.root.startswith(FOXGLOVE_PREFIX)
+
+
+def conforms(value, schema, path="") -> list[str]:
+    """A small JSON Schema check (type, properties, required, items, const/oneOf of enums): the problems."""
+    kind = schema.get("type")
+    if "oneOf" in schema and all("const" in option for option in schema["oneOf"]):
+        return [] if value in [o["const"] for o in schema["oneOf"]] else [f"{path}: {value!r} not allowed"]
+    if kind == "object":
+        if not isinstance(value, dict):
+            return [f"{path}: not an object"]
+        problems = [f"{path}.{k}: unknown field" for k in value if k not in schema.get("properties", {})]
+        problems += [f"{path}.{k}: missing" for k in schema.get("required", []) if k not in value]
+        for key, item in value.items():
+            if key in schema.get("properties", {}):
+                problems += conforms(item, schema["properties"][key], f"{path}.{key}")
+        return problems
+    if kind == "array":
+        if not isinstance(value, list):
+            return [f"{path}: not an array"]
+        return [p for i, item in enumerate(value) for p in conforms(item, schema.get("items", {}), f"{path}[{i}]")]
+    expected = {"number": (int, float), "integer": int, "string": str, "boolean": bool}.get(kind)
+    if expected is not None and (not isinstance(value, expected) or isinstance(value, bool) != (kind == "boolean")):
+        return [f"{path}: expected {kind}, got {value!r}"]
+    return []
+
+
+def test_every_conversion_conforms_to_its_published_schema():
+    tasks = (Task(id="hand_over", kind="ee", tolerance_m=0.02, hold_s=1.0,
+                  reference=TaskReference(start_ns=T, t_s=(0.0, 1.0), points=((1.0, 2.0, 1.0), (1.2, 2.0, 1.1)))),)
+    samples = [
+        (KEYS.state_base_pose, BasePose(stamp_ns=T, seq=0, x=1.0, y=-2.0, yaw=0.3)),
+        (KEYS.state_arm_joints, ArmJointState(stamp_ns=T, seq=0, q=(0.1,) * 6, qd=(0.0,) * 6)),
+        (KEYS.plan_tasks, TaskWindow(stamp_ns=T, seq=0, l_o=0, tasks=tasks)),
+        (KEYS.mocap_body("person_1"), TrackedBody(stamp_ns=T, seq=0, name="person_1", position=(1.0, 2.0, 1.7),
+                                                  quaternion=(0.0, 0.0, 0.0, 1.0))),
+    ]
+    converted = 0
+    for key, msg in samples:
+        for spec, data in foxglove_messages(key, msg, KEYS):
+            assert conforms(json.loads(data), json.loads(spec.schema)) == [], spec.topic
+            converted += 1
+    assert converted == 5
