@@ -30,6 +30,8 @@ def node_main(
     make_node: Callable[[Any], Any],
     argv: list[str] | None = None,
     probe: Callable[[Any], list[str]] | None = None,
+    *,
+    missing_ok: bool = False,
 ) -> int:
     """Parse the common options, load the node's typed configuration from the profile, run the node.
 
@@ -44,6 +46,8 @@ def node_main(
     With ``--probe`` (``htmpc-stack check``), call ``probe(config)``: it connects to the node's device, moves
     nothing and returns what it found, printed one line each on stdout (exit 0); a device that is missing
     raises a :class:`~mm_description.errors.StackError` (exit 3). A node without a device prints so (exit 0).
+
+    ``missing_ok``: a process the profile does not declare runs with its configuration's defaults.
     """
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--profile", required=True, help="profile YAML file (e.g. profiles/sim.yaml)")
@@ -57,7 +61,7 @@ def node_main(
     if args.probe:
         configure_logging(args.name, args.log_level)
         try:
-            config = node_config(load_profile(args.profile), args.name, config_cls)
+            config = node_config(load_profile(args.profile), args.name, config_cls, missing_ok=missing_ok)
         except (ProfileError, ValueError) as exc:
             print(f"{args.name}: configuration error: {exc}", file=sys.stderr)
             return EXIT_CONFIG
@@ -71,7 +75,7 @@ def node_main(
         return 0
     if args.check:
         try:
-            config = node_config(load_profile(args.profile), args.name, config_cls)
+            config = node_config(load_profile(args.profile), args.name, config_cls, missing_ok=missing_ok)
             preflight = getattr(config, "preflight", None)
             if preflight is not None:
                 preflight()
@@ -81,7 +85,7 @@ def node_main(
         return 0
     configure_logging(args.name, args.log_level)
     try:
-        config = node_config(load_profile(args.profile), args.name, config_cls)
+        config = node_config(load_profile(args.profile), args.name, config_cls, missing_ok=missing_ok)
         node = make_node(config)
     except (ProfileError, ValueError) as exc:
         print(f"{args.name}: configuration error: {exc}", file=sys.stderr)

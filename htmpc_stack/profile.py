@@ -21,6 +21,7 @@ Each node reads its ``settings`` into its own frozen configuration dataclass wit
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 import typing
 from collections.abc import Callable
@@ -215,13 +216,14 @@ def load_profile(path: str | Path) -> Profile:
     return Profile(path, robot, router, lease_ms, groups, processes, doc)
 
 
-def node_config(profile: Profile, name: str, cls: type[T], **overrides: Any) -> T:
+def node_config(profile: Profile, name: str, cls: type[T], *, missing_ok: bool = False, **overrides: Any) -> T:
     """Build ``cls`` (a frozen dataclass extending NodeConfig) from the profile's settings of ``name``.
 
     ``name``, ``robot`` and ``session`` come from the profile; ``overrides`` win over the file. An error
-    names the file and the line of the setting it is about (the first setting its message names).
+    names the file and the line of the setting it is about (the first setting its message names). With
+    ``missing_ok``, a process the file does not declare gets the defaults (the recorder the CLI adds).
     """
-    spec = profile.process(name)
+    spec = ProcessSpec(name, "") if missing_ok and name not in profile.processes else profile.process(name)
     at: tuple[Key, ...] = ("processes", name, "settings")
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     settings = {**spec.settings, **overrides}
@@ -265,3 +267,45 @@ def derive_profile(source: str | Path, target: str | Path, *, router: str | None
         raw["processes"][name]["restart"] = policy
     Path(target).write_text(yaml.safe_dump(raw, sort_keys=False))
     return load_profile(target)
+
+
+RECORDER = "recorder"
+RECORDER_MODULE = "recordings.recorder"
+RECORD_DIR_ENV = "HTMPC_RECORD_DIR"
+"""Overrides the recorder's folder (its ``dir`` setting, default ``results/recordings``)."""
+DEFAULT_RECORD_DIR = "results/recordings"
+
+
+def recording_profile(profile: Profile, *, record: bool) -> Profile:
+    """The profile to run: with a ``recorder`` process (``recordings.recorder``) in its own group right after the
+    router's group (first if there is no router), so it records from the start; without any recorder if not
+    ``record``. The file stays the user's: a recorder it does not declare runs with its default settings
+    (:func:`node_config` ``missing_ok``), so errors still name the user's file and line."""
+    recorders = {n for n, p in profile.processes.items() if p.module == RECORDER_MODULE}
+    if record == bool(recorders):
+        return profile
+    groups = [list(group) for group in profile.groups]
+    processes = dict(profile.processes)
+    if record:
+        if RECORDER in processes:
+            raise ProfileError(f"{profile.where_key('processes', RECORDER)}: a process is called {RECORDER!r} but "
+                               f"does not run {RECORDER_MODULE}; rename it or pass --no-record")
+        processes[RECORDER] = ProcessSpec(RECORDER, RECORDER_MODULE)
+        router = next((i for i, g in enumerate(groups)
+                       if any(processes[n].module == "htmpc_stack.router" for n in g)), -1)
+        groups.insert(router + 1, [RECORDER])
+    else:
+        for name in recorders:
+            del processes[name]
+        groups = [[n for n in g if n not in recorders] for g in groups]
+        groups = [g for g in groups if g]
+    return dataclasses.replace(profile, groups=tuple(tuple(g) for g in groups), processes=processes)
+
+
+def recording_files(profile: Profile, run_id: str) -> list[Path]:
+    """The MCAP files the recorder of ``profile`` wrote for run ``run_id`` (none without a recorder)."""
+    for spec in profile.processes.values():
+        if spec.module == RECORDER_MODULE:
+            folder = Path(os.environ.get(RECORD_DIR_ENV) or spec.settings.get("dir") or DEFAULT_RECORD_DIR)
+            return sorted(folder.glob(f"{run_id}-*.mcap"), key=lambda p: int(p.stem.rpartition("-")[2]))
+    return []

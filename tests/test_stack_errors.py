@@ -37,6 +37,7 @@ EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "protocols.vrpn.errors.VrpnProtocolError": (InputError,),
     "protocols.natnet.errors.NatNetProtocolError": (InputError,),
     "emulators.mocap.plant_source.TrajectoryFileError": (ConfigError,),
+    "recordings.errors.RecordingError": (InputError,),
 }
 """Where the stack's own errors sit, keeping the ValueError or RuntimeError their callers catch."""
 
