@@ -6,6 +6,11 @@
                                                     state-to-command latency, overhead, deadline misses
     htmpc-stack bench-driver [--duration 30] [--steps N] [--json]
                                                     UR10 driver: rtde backend beside sim, command -> motion
+    htmpc-stack replay FILE [--speed X] [--start S] [--end S] [--topics a,b] [--loop] [--only state/,mocap/]
+                                                    a recording's messages back on the bus (docs/REPLAY.md)
+    htmpc-stack compare A B [--tol FIELD=VALUE ...] [--topics a,b]
+                                                    two recordings, key by key, matched by stamp
+    htmpc-stack plot FILE [--out DIR]               a recording's errors, path, solve times, misses as PNGs
 """
 
 from __future__ import annotations
@@ -336,6 +341,24 @@ def cmd_bench_driver(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from recordings.replay_cli import run_replay_command  # noqa: PLC0415  (keep --help fast)
+
+    return run_replay_command(args)
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from recordings.replay_cli import run_compare_command  # noqa: PLC0415
+
+    return run_compare_command(args)
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from recordings.replay_cli import run_plot_command  # noqa: PLC0415
+
+    return run_plot_command(args)
+
+
 def _count(text: str) -> int:
     """An argparse type: a whole number >= 1."""
     try:
@@ -405,6 +428,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--startup-timeout", type=SECONDS, default=60.0,
                    help="seconds each group may take to come alive (60)")
     p.set_defaults(func=cmd_bench_driver)
+    from recordings.replay_cli import add_recording_commands  # noqa: PLC0415  (argument definitions only)
+
+    add_recording_commands(sub, replay=cmd_replay, compare=cmd_compare, plot=cmd_plot)
     return parser
 
 
