@@ -45,7 +45,7 @@ class Tolerance:
     def matches(self, key: str, path: str) -> bool:
         if self.key is not None and not (key == self.key or key.endswith(f"/{self.key}")):
             return False
-        return (fnmatch.fnmatchcase(path, self.pattern) or path.startswith(f"{self.pattern}[")
+        return (path == self.pattern or fnmatch.fnmatchcase(path, self.pattern) or path.startswith(f"{self.pattern}[")
                 or path.startswith(f"{self.pattern}."))
 
 
@@ -259,7 +259,7 @@ def _compare_pair(diff: KeyDiff, key: str, a: Any, b: Any, tolerances: Sequence[
                     lb = vb[1] if isinstance(vb, tuple) else vb
                     f.example = f"{what}{la!r} vs {lb!r}"
             continue
-        d = abs(float(va) - float(vb))
+        d = abs(float(va) - float(vb))  # type: ignore[arg-type]  # both numeric, checked above
         f.pairs += 1
         f.sum_sq += d * d
         f.max_abs = max(f.max_abs, d)

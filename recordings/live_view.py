@@ -1,6 +1,7 @@
 """A live view for the Foxglove app: the foxglove-sdk WebSocket server on loopback, fed message by message.
 
-``LiveView(host="127.0.0.1", port=8765)`` starts the server (protocol ``foxglove.websocket.v1``);
+``LiveView(host="127.0.0.1", port=8765)`` starts the server (WebSocket subprotocol ``foxglove.sdk.v1`` in
+foxglove-sdk 0.30, the successor of ``foxglove.websocket.v1``, which this server refuses);
 :meth:`LiveView.add_channel` advertises a channel with its schema (the stack's channels: ``json`` messages
 with a ``jsonschema``; Foxglove's well-known channels likewise), :meth:`LiveView.log` sends one payload
 as is, :meth:`LiveView.close` stops the server. The recorder (when its ``live_view`` setting is on) and

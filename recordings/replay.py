@@ -27,7 +27,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import zenoh
 
@@ -109,8 +109,8 @@ class ReplayResult:
     """Lockstep: replayed messages that waited for a step request of the live stack."""
 
 
-class Sink(Protocol):
-    def __call__(self, message: RecordedMessage) -> None: ...
+Sink = Callable[[RecordedMessage], None]
+"""Where a replay sends its messages (:class:`BusSink`, a test's list)."""
 
 
 def robots_of(topics: Iterable[str]) -> set[str]:
@@ -185,7 +185,8 @@ def message_instant(data: bytes) -> int | None:
     return value if isinstance(value, int) else None
 
 
-def step_barriers(plan: ReplayPlan, messages: Iterable[RecordedMessage]) -> Iterator[tuple[RecordedMessage, int | None]]:
+def step_barriers(plan: ReplayPlan,
+                  messages: Iterable[RecordedMessage]) -> Iterator[tuple[RecordedMessage, int | None]]:
     """Each message with the step instant [ns] the live stack must have requested before it is published
     (None: no wait): the smaller of the newest step request recorded before it and the newest recorded step
     instant earlier than its own instant (see the module docstring)."""
@@ -340,7 +341,8 @@ class BusSink:
         lost); the keys still without one."""
         deadline = time.monotonic() + timeout_s
         while True:
-            missing = [t for t, p in self._publishers.items() if not p.matching_status.matching]
+            # MatchingStatus.matching at run time (zenoh 1.10's stub says bool)
+            missing = [t for t, p in self._publishers.items() if not getattr(p.matching_status, "matching", False)]
             if not missing or time.monotonic() >= deadline:
                 return missing
             time.sleep(0.02)

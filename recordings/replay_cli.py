@@ -81,7 +81,8 @@ def add_recording_commands(sub: Any, *, replay: Callable[..., int], compare: Cal
                         "recording has them)")
     p.add_argument("--lockstep-wait", type=_seconds, default=60.0,
                    help="seconds to wait for one step request of the live stack (60)")
-    p.add_argument("--router", default=DEFAULT_ROUTER_ENDPOINT, help=f"router to connect to ({DEFAULT_ROUTER_ENDPOINT})")
+    p.add_argument("--router", default=DEFAULT_ROUTER_ENDPOINT,
+                   help=f"router to connect to ({DEFAULT_ROUTER_ENDPOINT})")
     p.add_argument("--robot", default=None, help="robot whose keys to replay (default: the recording's)")
     p.add_argument("--wait-subscribers", type=_seconds, default=5.0,
                    help="seconds to wait for a subscriber on each replayed key before starting (5)")
@@ -120,7 +121,7 @@ def run_replay_command(args: argparse.Namespace) -> int:
         run_replay,
         time_progress,
     )
-    from recordings.source import RecordingUnreadableError, iter_recorded  # noqa: PLC0415
+    from recordings.source import RecordedMessage, RecordingUnreadableError  # noqa: PLC0415
 
     try:
         options = ReplayOptions(speed=args.speed, start_s=args.start, end_s=args.end, topics=args.topics,
@@ -147,7 +148,7 @@ def run_replay_command(args: argparse.Namespace) -> int:
         missing = sink.wait_for_subscribers(args.wait_subscribers)
         if missing:
             log.warning("no subscriber yet on %s; replaying anyway", ", ".join(missing))
-        send: Callable[[Any], None] = sink
+        send: Callable[[RecordedMessage], None] = sink
         if args.live_view:
             from recordings.live_view import LiveView  # noqa: PLC0415
 
@@ -157,7 +158,7 @@ def run_replay_command(args: argparse.Namespace) -> int:
             print(f"live view on ws://127.0.0.1:{live.port}", file=sys.stderr, flush=True)
             view = live
 
-            def send(message: Any) -> None:
+            def send(message: RecordedMessage) -> None:
                 sink(message)
                 view.log(message.topic, message.data, time.time_ns())
 

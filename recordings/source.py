@@ -143,10 +143,8 @@ def read_summary(path: str | Path, *, include_foxglove: bool = False) -> Recordi
     with _open(path) as stream:
         try:
             summary = make_reader(stream).get_summary()
-        except (EndOfFile, McapError, ValueError, KeyError):  # no readable summary: a linear pass below
+        except (EndOfFile, McapError, ValueError, KeyError, OSError):  # no readable summary: a linear pass below
             summary = None
-        except (McapError, ValueError, KeyError, OSError) as exc:
-            raise _broken(path, exc) from None
     if summary is not None and summary.statistics is not None and summary.chunk_indexes:
         for channel_id, channel in summary.channels.items():
             if channel.topic.startswith(FOXGLOVE_PREFIX) and not include_foxglove:

@@ -16,6 +16,7 @@ from mcap.writer import Writer
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
     ENCODING,
+    MESSAGE_TYPES,
     SCHEMA_ENCODING,
     ArmJointState,
     ArmJointVelocityCommand,
@@ -52,7 +53,6 @@ def write_recording(path: Path, entries: Iterable[tuple[str, Message | bytes, in
                 name, data, stamp = (schema_names or {}).get(key, "ArmJointState"), message, 0
             if key not in channels:
                 if name not in schemas:
-                    from htmpc_stack.messages import MESSAGE_TYPES
                     schemas[name] = writer.register_schema(name, SCHEMA_ENCODING, schema_json(MESSAGE_TYPES[name]))
                 channels[key] = writer.register_channel(key, ENCODING, schemas[name])
             writer.add_message(channels[key], log_time=log_time, data=data, publish_time=stamp, sequence=seq)
@@ -92,8 +92,9 @@ def window(stamp_ns: int, seq: int = 0) -> TaskWindow:
 
 def controller_status(stamp_ns: int, seq: int = 0, errors: tuple[float, ...] = (0.5, 1.0),
                       misses: int = 0) -> ControllerStatus:
-    return ControllerStatus(stamp_ns=stamp_ns, seq=seq, solve_time_ms=5.0 + seq % 3, window_ids=("base_forward", "reach"),
-                            task_errors_m=errors, fallback_count=0, last_fallback=None, deadline_misses=misses)
+    return ControllerStatus(stamp_ns=stamp_ns, seq=seq, solve_time_ms=5.0 + seq % 3,
+                            window_ids=("base_forward", "reach"), task_errors_m=errors, fallback_count=0,
+                            last_fallback=None, deadline_misses=misses)
 
 
 def node_status(stamp_ns: int, node: str, seq: int = 0, misses: int = 0) -> NodeStatus:
@@ -114,8 +115,8 @@ def mission_recording(path: Path, n: int = 20, *, period_ns: int = 10_000_000, p
         entries.append((KEYS.cmd_base_twist, twist(t, i, vx=0.2), t + 4000))
         if i % 5 == 0:
             entries.append((KEYS.plan_tasks, window(t, i // 5), t + 5000))
-            entries.append((KEYS.ctrl_status, controller_status(t, i // 5, errors=(1.0 - 0.04 * i, 1.0), misses=i // 10),
-                            t + 6000))
+            status = controller_status(t, i // 5, errors=(1.0 - 0.04 * i, 1.0), misses=i // 10)
+            entries.append((KEYS.ctrl_status, status, t + 6000))
             entries.append((KEYS.status("htmpc"), node_status(t, "htmpc", i // 5, misses=i // 10), t + 7000))
             entries.append((KEYS.status("ur10"), node_status(t, "ur10", i // 5), t + 8000))
     if drop_key is not None:
