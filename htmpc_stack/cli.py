@@ -4,6 +4,7 @@
     htmpc-stack demo [--profile profiles/sim.yaml]  the delivery mission end to end, then a summary
     htmpc-stack bench [--duration 120] [--control-rate 50] [--json]
                                                     state-to-command latency, overhead, deadline misses
+    htmpc-stack info FILE.mcap                      channels, counts, time range, metadata, truncated?
     htmpc-stack bench-driver [--duration 30] [--steps N] [--json]
                                                     UR10 driver: rtde backend beside sim, command -> motion
     htmpc-stack replay FILE [--speed X] [--start S] [--end S] [--topics a,b] [--loop] [--only state/,mocap/]
@@ -37,7 +38,7 @@ from htmpc_stack.messages import (
     TaskWindow,
     decode,
 )
-from htmpc_stack.profile import load_profile
+from htmpc_stack.profile import DEFAULT_RECORD_DIR, RECORD_DIR_ENV, load_profile, recording_files, recording_profile
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted, Supervisor
 from mm_description.errors import ConfigError
 
@@ -250,7 +251,7 @@ def _install_stop_handler(stop: threading.Event) -> None:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    profile = load_profile(args.profile)
+    profile = recording_profile(load_profile(args.profile), Path(args.log_dir), record=not args.no_record)
     supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
     stop = StopFlag().install()
     print(f"starting the stack from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...", flush=True)
@@ -261,6 +262,8 @@ def cmd_up(args: argparse.Namespace) -> int:
     finally:
         print("stopping (reverse order)...", flush=True)
         supervisor.stop()
+    for path in recording_files(profile, supervisor.run_id):
+        print(f"recording: {path}", flush=True)
     if supervisor.failure:
         print(f"htmpc-stack: {supervisor.failure}", file=sys.stderr)
         return 1
@@ -268,7 +271,7 @@ def cmd_up(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    profile = load_profile(args.profile)
+    profile = recording_profile(load_profile(args.profile), Path(args.log_dir), record=not args.no_record)
     supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
     stop = StopFlag().install()
     info = sys.stderr if args.json else sys.stdout  # with --json, stdout holds the summary only
@@ -298,6 +301,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         monitor.close()
         supervisor.stop()
     summary["supervisor_reports"] = supervisor.reports
+    summary["recordings"] = [str(path) for path in recording_files(profile, supervisor.run_id)]
     success = ok and summary["finished"] and supervisor.failure is None
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -306,6 +310,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
             print(line)
         for line in supervisor.reports:
             print(f"  supervisor: {line}")
+        for path in summary["recordings"]:
+            print(f"  recording: {path} (htmpc-stack info {path}; Foxglove: open local file)")
     return 0 if success else 1
 
 
@@ -314,15 +320,34 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     stop = threading.Event()
     _install_stop_handler(stop)
+    runs = (False, True) if args.record else (False,)
+    results: dict[str, Any] = {}
     try:
-        result = run_bench(args.duration, args.control_rate, Path(args.log_dir), args.startup_timeout, stop)
+        for record in runs:  # --record: the same bench without, then with the recorder, one after the other
+            log_dir = Path(args.log_dir) / ("with-recorder" if record else "without-recorder") if args.record \
+                else Path(args.log_dir)
+            results["with_recorder" if record else "without_recorder"] = run_bench(
+                args.duration, args.control_rate, log_dir, args.startup_timeout, stop, record=record)
+            if stop.is_set():
+                break
     except StartupInterrupted:
         raise  # main() reports it with the signal's exit status
     except RuntimeError as exc:
         print(f"htmpc-stack bench: {exc}", file=sys.stderr)
         return 1
-    print(json.dumps(result, indent=2) if args.json else format_report(result))
-    return 0  # a measurement: missing a target is reported, not an error
+    if not args.record:
+        result = results["without_recorder"]
+        print(json.dumps(result, indent=2) if args.json else format_report(result))
+        return 0  # a measurement: missing a target is reported, not an error
+    if args.json:
+        print(json.dumps(results, indent=2))
+        return 0
+    for name, result in results.items():
+        print(f"=== {name.replace('_', ' ')} ===")
+        print(format_report(result))
+        for path in result.get("recordings", ()):
+            print(f"  recording: {path}")
+    return 0
 
 
 def cmd_bench_driver(args: argparse.Namespace) -> int:
@@ -357,6 +382,24 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from recordings.replay_cli import run_plot_command  # noqa: PLC0415
 
     return run_plot_command(args)
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from recordings.errors import RecordingError
+    from recordings.reader import describe, read_recording
+
+    try:
+        recording = read_recording(args.file)
+    except RecordingError as exc:
+        print(f"htmpc-stack info: {exc}", file=sys.stderr)
+        partial = exc.partial
+        if partial is not None:
+            for line in describe(partial):  # type: ignore[arg-type]
+                print(line)
+        return 1
+    for line in describe(recording):
+        print(line)
+    return 0
 
 
 def _count(text: str) -> int:
@@ -402,6 +445,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--log-dir", default="results/stack-logs", help="per-process logs (results/stack-logs)")
         p.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                        help="seconds each group may take to come alive (180; the first run compiles)")
+        p.add_argument("--no-record", action="store_true",
+                       help=f"run without the MCAP recorder (default: record into ${RECORD_DIR_ENV} or "
+                            f"{DEFAULT_RECORD_DIR})")
         p.set_defaults(func=func)
         if name == "demo":
             p.add_argument("--timeout", type=SECONDS, default=600.0, help="mission time limit [s] (600)")
@@ -412,10 +458,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--control-rate", type=_number(0.0, inclusive=False, unit="[Hz]"), default=50.0,
                    help="HTMPC control_rate_hz [Hz] (50)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--record", action="store_true",
+                   help="run the bench twice, without and then with the MCAP recorder, and report both "
+                        "(deadline misses with and without recording)")
     p.add_argument("--log-dir", default="results/bench-logs", help="per-process logs (results/bench-logs)")
     p.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                    help="seconds each group may take to come alive (180; the first run compiles)")
     p.set_defaults(func=cmd_bench)
+    info_help = "describe an MCAP recording: channels, counts, time range, metadata, whether it is truncated"
+    p = sub.add_parser("info", help=info_help, description=info_help)
+    p.add_argument("file", help="an .mcap file")
+    p.set_defaults(func=cmd_info)
     driver_help = ("measure the UR10 driver's rtde backend (through the UR emulator) beside its sim backend: "
                    "command -> joint motion and reading -> bus latency")
     p = sub.add_parser("bench-driver", help=driver_help, description=driver_help)

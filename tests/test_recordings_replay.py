@@ -93,7 +93,7 @@ def test_clear_errors(tmp_path):
         plan_replay(missing, ReplayOptions())
     broken = tmp_path / "broken.mcap"
     broken.write_bytes(b"this is not an mcap file at all")
-    with pytest.raises(RecordingUnreadableError, match="not a readable MCAP"):
+    with pytest.raises(RecordingUnreadableError, match="not a readable recording"):
         plan_replay(broken, ReplayOptions())
     path = mission_recording(tmp_path / "r.mcap", n=3)
     with pytest.raises(RecordingUnreadableError, match="unknown topic htmpc/@v1/mm1/state/nothing"):
@@ -118,7 +118,7 @@ def test_cli_errors_exit_non_zero(tmp_path, capsys):
     broken = tmp_path / "broken.mcap"
     broken.write_bytes(b"\x89MCAP0\r\n garbage")
     assert main(["replay", str(broken), "--router", "tcp/127.0.0.1:1"]) == 2
-    assert "not a readable MCAP recording" in capsys.readouterr().err
+    assert "not a readable recording" in capsys.readouterr().err
     assert main(["replay", str(tmp_path / "missing.mcap")]) == 2
     assert "no such recording" in capsys.readouterr().err
     path = mission_recording(tmp_path / "r.mcap", n=3)
