@@ -10,9 +10,9 @@ pair that differs counts as a mismatch of that field.
 
 The comparison fails (:attr:`Comparison.ok` False) if a key is in one recording only, if a message has no
 match (unmatched counts; with ``overlap`` only those stamped inside the stamp range both recordings cover
-on that key), if a field's largest difference exceeds its tolerance, or on any non-numeric mismatch. The
-tolerance of a field is :data:`DEFAULT_TOLERANCE` unless a ``--tol PATTERN=VALUE`` matches it: ``PATTERN``
-is an fnmatch pattern of the field path, where a bare name also covers its elements (``qd`` covers
+on that key; with ``stamps`` only the messages stamped in that range are compared at all), if a field's
+largest difference exceeds its tolerance, or on any non-numeric mismatch. The tolerance of a field is
+:data:`DEFAULT_TOLERANCE` unless a ``--tol PATTERN=VALUE`` matches it: ``PATTERN`` is an fnmatch pattern of the field path, where a bare name also covers its elements (``qd`` covers
 ``qd[0]`` ... ``qd[5]``), optionally preceded by a key (full or relative to the robot root) and ``:``
 (``cmd/base/twist:vx=1e-6``). The last matching ``--tol`` wins.
 """
@@ -62,6 +62,20 @@ def parse_tolerances(items: Iterable[str]) -> list[Tolerance]:
             raise ValueError(f"--tol {item!r}: expected FIELD=VALUE with VALUE >= 0 (inf ignores the field)")
         key, colon, pattern = target.rpartition(":")
         result.append(Tolerance(key.strip("/") if colon else None, pattern, value))
+    return result
+
+
+def parse_stamp_range(text: str | None) -> tuple[int | None, int | None] | None:
+    """``FROM:TO`` [ns] (either side may be empty) as a range; None for None; ValueError names a bad one."""
+    if text is None:
+        return None
+    lo, sep, hi = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        result = (int(lo) if lo.strip() else None, int(hi) if hi.strip() else None)
+    except ValueError:
+        raise ValueError(f"--stamps {text!r}: expected FROM:TO in ns, e.g. 0:5000000000 or :5000000000") from None
     return result
 
 
@@ -162,8 +176,9 @@ class Comparison:
         }
 
 
-def _by_stamp(path: str | Path, topics: Sequence[str]) -> dict[str, dict[tuple[int, int], Any]]:
-    """Per key, the decoded JSON of each message by (stamp_ns, occurrence of that stamp)."""
+def _by_stamp(path: str | Path, topics: Sequence[str],
+              stamps: tuple[int | None, int | None] | None = None) -> dict[str, dict[tuple[int, int], Any]]:
+    """Per key, the decoded JSON of each message by (stamp_ns, occurrence of that stamp), within ``stamps``."""
     out: dict[str, dict[tuple[int, int], Any]] = defaultdict(dict)
     seen: dict[tuple[str, int], int] = defaultdict(int)
     for m in iter_recorded(path, topics):
@@ -174,6 +189,9 @@ def _by_stamp(path: str | Path, topics: Sequence[str]) -> dict[str, dict[tuple[i
             stamp = None
         if not isinstance(stamp, int):
             raise RecordingUnreadableError(f"{path}: a message on {m.topic} is not a stack message with a stamp_ns")
+        if stamps is not None and ((stamps[0] is not None and stamp < stamps[0])
+                                   or (stamps[1] is not None and stamp > stamps[1])):
+            continue
         k = seen[(m.topic, stamp)]
         seen[(m.topic, stamp)] += 1
         out[m.topic][(stamp, k)] = obj
@@ -195,9 +213,11 @@ def _resolve(topics: Sequence[str] | None, available: Iterable[str]) -> list[str
 
 
 def compare_recordings(a: str | Path, b: str | Path, *, tolerances: Sequence[Tolerance] = (),
-                       topics: Sequence[str] | None = None, overlap: bool = False) -> Comparison:
+                       topics: Sequence[str] | None = None, overlap: bool = False,
+                       stamps: tuple[int | None, int | None] | None = None) -> Comparison:
     """Compare recordings ``a`` and ``b`` (see the module docstring). ``topics``: keys (full, or relative to
     the robot root) to compare; a key named there but in neither recording is reported missing in both.
+    ``stamps``: only messages stamped within (from, to) [ns], inclusive, None for an open side.
     Raises RecordingUnreadableError for an unreadable file."""
     sa, sb = read_summary(a), read_summary(b)
     wanted = _resolve(topics, [*sa.channels, *sb.channels])
@@ -208,7 +228,7 @@ def compare_recordings(a: str | Path, b: str | Path, *, tolerances: Sequence[Tol
         for key in sorted(set(wanted) - keys_a - keys_b):
             result.keys[key] = KeyDiff(key, missing_in="A and B")
     common = sorted(keys_a & keys_b)
-    data_a, data_b = _by_stamp(a, common), _by_stamp(b, common)
+    data_a, data_b = _by_stamp(a, common, stamps), _by_stamp(b, common, stamps)
     for key in sorted(keys_a - keys_b):
         result.keys[key] = KeyDiff(key, in_a=sa.counts.get(key, 0), missing_in="B")
     for key in sorted(keys_b - keys_a):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -101,6 +102,8 @@ def add_recording_commands(sub: Any, *, replay: Callable[..., int], compare: Cal
                    help="comma-separated keys to compare (full, or relative to the robot root); default all")
     p.add_argument("--overlap", action="store_true",
                    help="per key, compare only the stamps both recordings cover (edges are not missing)")
+    p.add_argument("--stamps", default=None, metavar="FROM:TO",
+                   help="compare only messages stamped FROM..TO [ns], inclusive; either side may be empty")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")
     p.set_defaults(func=compare)
 
@@ -112,36 +115,39 @@ def add_recording_commands(sub: Any, *, replay: Callable[..., int], compare: Cal
 
 
 def run_replay_command(args: argparse.Namespace) -> int:
-    from recordings.replay import (  # noqa: PLC0415
-        BusSink,
-        ReplayOptions,
-        ReplayStalledError,
-        StepGate,
-        plan_replay,
-        run_replay,
-        time_progress,
-    )
-    from recordings.source import RecordedMessage, RecordingUnreadableError  # noqa: PLC0415
+    from recordings.replay import ReplayOptions, StepGate, plan_replay  # noqa: PLC0415
+    from recordings.source import RecordingUnreadableError  # noqa: PLC0415
 
     try:
         options = ReplayOptions(speed=args.speed, start_s=args.start, end_s=args.end, topics=args.topics,
                                 only=args.only, robot=args.robot, lockstep=args.lockstep,
                                 loops=None if args.loop else 1, lockstep_wait_s=args.lockstep_wait)
         plan = plan_replay(args.file, options)
-        config = peer_config([args.router])
+        peer_config([args.router])  # the endpoint's policy checks, before anything opens
     except (RecordingUnreadableError, ValueError, ConfigError) as exc:
         print(f"htmpc-stack replay: error: {exc}", file=sys.stderr)
         return 2
     gate = StepGate() if plan.lockstep else None
-    live = None
     stopped = [False]
+    previous: dict[int, Any] = {}
     try:
-        import signal  # noqa: PLC0415
-
         for signum in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(signum, lambda *_: stopped.__setitem__(0, True))
-    except ValueError:  # not the main thread (tests)
+            previous[signum] = signal.signal(signum, lambda *_: stopped.__setitem__(0, True))
+    except ValueError:  # not the main thread: no handlers
         pass
+    try:
+        return _replay(args, plan, options, gate, stopped)
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, signal.SIG_DFL if handler is None else handler)
+
+
+def _replay(args: argparse.Namespace, plan: Any, options: Any, gate: Any, stopped: list[bool]) -> int:
+    from recordings.replay import BusSink, ReplayStalledError, run_replay, time_progress  # noqa: PLC0415
+    from recordings.source import RecordedMessage, RecordingUnreadableError  # noqa: PLC0415
+
+    config = peer_config([args.router])
+    live = None
     sink = BusSink(config, {t: plan.summary.channels[t].schema_name for t in plan.topics}, robot=plan.robot,
                    gate=gate)
     try:
@@ -184,12 +190,19 @@ def run_replay_command(args: argparse.Namespace) -> int:
 def run_compare_command(args: argparse.Namespace) -> int:
     import json  # noqa: PLC0415
 
-    from recordings.compare import compare_recordings, format_table, parse_tolerances  # noqa: PLC0415
+    from recordings.compare import (  # noqa: PLC0415
+        compare_recordings,
+        format_table,
+        parse_stamp_range,
+        parse_tolerances,
+    )
     from recordings.source import RecordingUnreadableError  # noqa: PLC0415
 
     try:
         tolerances = parse_tolerances(args.tol)
-        report = compare_recordings(args.a, args.b, tolerances=tolerances, topics=args.topics, overlap=args.overlap)
+        stamps = parse_stamp_range(args.stamps)
+        report = compare_recordings(args.a, args.b, tolerances=tolerances, topics=args.topics, overlap=args.overlap,
+                                    stamps=stamps)
     except (RecordingUnreadableError, ValueError) as exc:
         print(f"htmpc-stack compare: error: {exc}", file=sys.stderr)
         return 2
