@@ -12,8 +12,9 @@ The comparison fails (:attr:`Comparison.ok` False) if a key is in one recording 
 match (unmatched counts; with ``overlap`` only those stamped inside the stamp range both recordings cover
 on that key; with ``stamps`` only the messages stamped in that range are compared at all), if a field's
 largest difference exceeds its tolerance, or on any non-numeric mismatch. The tolerance of a field is
-:data:`DEFAULT_TOLERANCE` unless a ``--tol PATTERN=VALUE`` matches it: ``PATTERN`` is an fnmatch pattern of the field path, where a bare name also covers its elements (``qd`` covers
-``qd[0]`` ... ``qd[5]``), optionally preceded by a key (full or relative to the robot root) and ``:``
+:data:`DEFAULT_TOLERANCE` unless a ``--tol PATTERN=VALUE`` matches it: ``PATTERN`` is an fnmatch pattern
+of the field path, where a bare name also covers its elements (``qd`` covers ``qd[0]`` ... ``qd[5]``),
+optionally preceded by a key (full or relative to the robot root) and ``:``
 (``cmd/base/twist:vx=1e-6``). The last matching ``--tol`` wins.
 """
 
