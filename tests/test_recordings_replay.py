@@ -215,3 +215,18 @@ def test_replay_publishes_on_the_bus_as_its_own_publisher(tmp_path, router, obse
         sub.undeclare()
     assert [(t, d) for t, d, _ in received] == expected
     assert {a for _, _, a in received} == {REPLAY_PUBLISHER_ID}
+
+
+def test_replay_feeds_the_live_view_too(tmp_path, router, observer, capsys):
+    path = mission_recording(tmp_path / "r.mcap", n=3)
+    received: list[str] = []
+    sub = observer.declare_subscriber(KEYS.state_arm_joints, lambda s: received.append(str(s.key_expr)))
+    try:
+        status = main(["replay", str(path), "--router", router, "--speed", "max", "--topics", "state/arm/joints",
+                       "--live-view", "--live-view-port", "0"])
+        err = capsys.readouterr().err
+        assert status == 0, err
+        assert "live view on ws://127.0.0.1:" in err and "replayed 3 messages" in err
+        wait_until(lambda: len(received) == 3, "the replayed messages", timeout_s=30)
+    finally:
+        sub.undeclare()
