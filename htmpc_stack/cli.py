@@ -9,6 +9,11 @@
                                                     UR10 driver: rtde backend beside sim, command -> motion
     htmpc-stack check --profile P                   ask every configured device what it is; move nothing
     htmpc-stack inject --profile P EMULATOR FAULT    inject a fault into a running emulator
+    htmpc-stack replay FILE [--speed X] [--start S] [--end S] [--topics a,b] [--loop] [--only state/,mocap/]
+                                                    a recording's messages back on the bus (docs/REPLAY.md)
+    htmpc-stack compare A B [--tol FIELD=VALUE ...] [--topics a,b]
+                                                    two recordings, key by key, matched by stamp
+    htmpc-stack plot FILE [--out DIR]               a recording's errors, path, solve times, misses as PNGs
 
 A profile is a file, or a bare name found in profiles/ (``--profile hil`` is ``profiles/hil.yaml``).
 """
@@ -442,6 +447,24 @@ def cmd_inject(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from recordings.replay_cli import run_replay_command  # noqa: PLC0415  (keep --help fast)
+
+    return run_replay_command(args)
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from recordings.replay_cli import run_compare_command  # noqa: PLC0415
+
+    return run_compare_command(args)
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from recordings.replay_cli import run_plot_command  # noqa: PLC0415
+
+    return run_plot_command(args)
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     from recordings.errors import RecordingError
     from recordings.reader import describe, read_recording
@@ -554,6 +577,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("emulator", help="the emulator's process name in the profile (ur_emulator, ridgeback_emulator)")
     p.add_argument("command", nargs="+", help="the fault in words; each emulator lists what it understands")
     p.set_defaults(func=cmd_inject)
+    from recordings.replay_cli import add_recording_commands  # noqa: PLC0415  (argument definitions only)
+
+    add_recording_commands(sub, replay=cmd_replay, compare=cmd_compare, plot=cmd_plot)
     return parser
 
 
