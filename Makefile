@@ -22,7 +22,13 @@ demo: $(STAMP)
 sim: $(STAMP)
 	$(BIN)/htmpc sim --out results/sim
 
-test: $(STAMP)
+# The second, independent MCAP reader of the recording tests (@mcap/core, from the npm registry's lock file).
+JS_READER := tests/mcap_js/node_modules/.package-lock.json
+$(JS_READER): tests/mcap_js/package.json tests/mcap_js/package-lock.json
+	@if command -v npm >/dev/null; then npm ci --prefix tests/mcap_js --no-audit --no-fund --loglevel=error; \
+	else echo "npm not found: the TypeScript MCAP reader test is skipped"; fi
+
+test: $(STAMP) $(JS_READER)
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
