@@ -37,6 +37,7 @@ processes:
       can_channel: socket://127.0.0.1:29537
       can_bitrate: 1000000
       can_options: {sleep_after_open: 0}   # python-can's slcan waits 2 s after opening a serial adapter; not here
+      wheel_timeout_s: 0.5    # the robot's 0.2 s is too tight for emulators on a shared machine (their stalls)
   mocap:
     module: mocap_bridge
     settings: {backend: sim}

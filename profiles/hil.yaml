@@ -50,6 +50,7 @@ processes:
       can_channel: socket://127.0.0.1:29537   # on the robot: can0
       can_bitrate: 1000000
       can_options: {sleep_after_open: 0}
+      wheel_timeout_s: 0.5    # the robot's 0.2 s is too tight for emulators on a shared machine (their stalls)
   mocap:
     module: mocap_bridge
     hardware: true          # a device process: probed by htmpc-stack check, never restarted

@@ -114,7 +114,7 @@ Sink = Callable[[RecordedMessage], None]
 
 
 def robots_of(topics: Iterable[str]) -> set[str]:
-    """The robots whose key spaces the topics belong to (``htmpc/@v1/<robot>/...``)."""
+    """The robots whose key spaces the topics belong to (``<PREFIX>/<robot>/...``, see htmpc_stack.keys)."""
     return {t.split("/")[2] for t in topics if t.startswith(f"{PREFIX}/") and t.count("/") >= 3}
 
 

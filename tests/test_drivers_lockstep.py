@@ -170,7 +170,8 @@ def test_readings_are_published_on_arrival_not_at_the_next_tick(router: str, obs
     """
     rng = random.Random(5)
     plant = ScriptedPlant(observer, ARM)
-    with collecting(observer, ARM.state_key, ARM.state_type) as published, running(ARM.make(router, False)):
+    with collecting(observer, ARM.state_key, ARM.state_type) as published, running(ARM.make(router, False)), \
+            collecting(observer, KEYS.plant_state_arm, ArmJointState) as raw:
         plant.link_up(published)
         stamps = []
         for _ in range(100):
@@ -180,8 +181,12 @@ def test_readings_are_published_on_arrival_not_at_the_next_tick(router: str, obs
         wait_until(lambda: len(stamps_after_warm_up(published)) >= len(stamps), "every reading")
         got = [got for got in list(published) if got.message.stamp_ns != WARM_UP_NS]
     assert [item.message.stamp_ns for item in got] == stamps
+    # Against the same run's baseline, the plant's own messages as this test receives them (the machine's load
+    # shows in both): forwarding at the 125 Hz tick would add a median of about 4 ms to it.
     delays_ms = [(item.wall_ns - item.message.stamp_ns) / MS for item in got]
-    assert statistics.median(delays_ms) < 3.0, statistics.quantiles(delays_ms, n=10)
+    baseline_ms = [(item.wall_ns - item.message.stamp_ns) / MS for item in raw if item.message.stamp_ns in set(stamps)]
+    added_ms = statistics.median(delays_ms) - statistics.median(baseline_ms)
+    assert added_ms < 3.0, (statistics.quantiles(delays_ms, n=10), statistics.quantiles(baseline_ms, n=10))
 
 
 # Lockstep.
@@ -261,7 +266,10 @@ def test_lockstep_base_commands_keep_their_stamps_and_shutdown_zero_follows_the_
         time.sleep(0.1)
     stop = sent[-1].message
     assert isinstance(stop, BaseTwistCommand)
-    assert len(sent) == count + 1
+    # After the step: one zero at the plant's newest stamp. Before it, at most late copies of the first command
+    # (the retry above may have put it again; each is forwarded with its own stamp, 100 ms).
+    late = [got.message for got in sent[count:-1]]
+    assert all(isinstance(m, BaseTwistCommand) and m.stamp_ns == 100 * MS for m in late), late
     assert (stop.stamp_ns, stop.vx, stop.vy, stop.wz) == (120 * MS, 0.0, 0.0, 0.0)
 
 

@@ -96,7 +96,7 @@ def test_clear_errors(tmp_path):
     with pytest.raises(RecordingUnreadableError, match="not a readable recording"):
         plan_replay(broken, ReplayOptions())
     path = mission_recording(tmp_path / "r.mcap", n=3)
-    with pytest.raises(RecordingUnreadableError, match="unknown topic htmpc/@v1/mm1/state/nothing"):
+    with pytest.raises(RecordingUnreadableError, match=f"unknown topic {KEYS.root}/state/nothing"):
         plan_replay(path, ReplayOptions(topics=("state/nothing",)))
     with pytest.raises(RecordingUnreadableError, match="no keys under plant/"):
         plan_replay(path, ReplayOptions(only=("plant/",)))

@@ -16,12 +16,13 @@ import json
 from pathlib import Path
 
 import pytest
+import yaml
 from helpers import free_port
 
 from htmpc_stack.cli import MissionMonitor, main
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import PlanProgress, decode
-from htmpc_stack.profile import Profile, derive_profile, recording_files, recording_profile
+from htmpc_stack.profile import Profile, derive_profile, load_profile, recording_files, recording_profile
 from htmpc_stack.supervisor import Supervisor
 from recordings.compare import compare_recordings
 from recordings.source import iter_recorded, read_summary
@@ -40,9 +41,15 @@ def _profile(tmp_path: Path, tag: str, *, drop: tuple[str, ...] = ()) -> tuple[P
     router = f"tcp/127.0.0.1:{free_port()}"
     base = derive_profile(REPO / "profiles" / "lockstep.yaml", tmp_path / f"{tag}.yaml", router=router,
                           settings={"planner": {"mission": str(SHORT_MISSION)}}, drop=drop)
-    with_recorder = recording_profile(base, tmp_path / f"work-{tag}", record=True)
-    profile = derive_profile(with_recorder.path, tmp_path / f"{tag}-recorded.yaml",
-                             settings={"recorder": {"dir": str(tmp_path / f"rec-{tag}"), "foxglove": False}})
+    # The recorder declared in the file, with its own folder and without the Foxglove channels.
+    raw = yaml.safe_load(base.path.read_text())
+    raw["processes"]["recorder"] = {"module": "recordings.recorder",
+                                    "settings": {"dir": str(tmp_path / f"rec-{tag}"), "foxglove": False}}
+    raw["groups"].insert(1, ["recorder"])
+    path = tmp_path / f"{tag}-recorded.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    profile = load_profile(path)
+    assert recording_profile(profile, record=True) is profile  # what up/demo run: this recorder, no other
     return profile, router
 
 
