@@ -12,6 +12,10 @@ attributes. Layout (``<root>`` = ``htmpc/@v1/<robot>``)::
     <root>/cmd/base/twist            BaseTwistCommand         htmpc -> drivers/ridgeback
     <root>/plan/tasks                TaskWindow               planner -> htmpc
     <root>/plan/progress             PlanProgress             planner -> everyone
+    <root>/plan/instruction          Instruction              htmpc-stack say -> planner
+    <root>/plan/announcement         PlanAnnouncement         planner -> htmpc-stack say, everyone
+    <root>/plan/command              PlanCommand              htmpc-stack plan, say (Ctrl-C) -> planner
+    <root>/plan/event                PlanEvent                htmpc-stack event (an operator, a sensor) -> planner
     <root>/ctrl/status               ControllerStatus         htmpc -> planner
     <root>/plant/step/request        PlantStepRequest         htmpc (lockstep) -> simplant
     <root>/plant/step/ack            PlantStepAck             simplant -> whoever steps it
@@ -140,6 +144,26 @@ class Keys:
     @property
     def plan_progress(self) -> str:
         return f"{self.root}/plan/progress"
+
+    @property
+    def plan_instruction(self) -> str:
+        """An instruction in words for the planner to plan and run (``htmpc-stack say``)."""
+        return f"{self.root}/plan/instruction"
+
+    @property
+    def plan_announcement(self) -> str:
+        """The planner's answer to an instruction: the plan it accepted, or why it refused."""
+        return f"{self.root}/plan/announcement"
+
+    @property
+    def plan_command(self) -> str:
+        """Pause, resume or abort the running plan."""
+        return f"{self.root}/plan/command"
+
+    @property
+    def plan_event(self) -> str:
+        """A named event (\"ball taken\") that ends an EE task held until it."""
+        return f"{self.root}/plan/event"
 
     @property
     def ctrl_status(self) -> str:

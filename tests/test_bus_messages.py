@@ -21,9 +21,13 @@ from htmpc_stack.messages import (
     BaseTwistCommand,
     ControllerStatus,
     EmulatorControl,
+    Instruction,
     Message,
     MessageError,
     NodeStatus,
+    PlanAnnouncement,
+    PlanCommand,
+    PlanEvent,
     PlanProgress,
     PlantBaseState,
     PlantStepAck,
@@ -80,8 +84,19 @@ EXAMPLES: list[Message] = [
     PlantBaseState(stamp_ns=5, seq=0, x=1.0, y=-2.0, yaw=0.5, vx=0.2, vy=0.0, wz=0.1),
     StateEpoch(**STAMP, source="simplant", epoch="e0123456789ab", since_ns=5, reason="started"),
     EmulatorControl(**STAMP, command="fault FL 4"),
+    Instruction(**STAMP, plan_id="p1a2b3c", text="deliver to Yellow, Red, then Blue", backend="grammar",
+                architecture="ht"),
+    PlanAnnouncement(**STAMP, plan_id="p1a2b3c", instruction="deliver to Yellow, Red, then Blue",
+                     accepted="accepted", plan=("1. deliver to Yellow",), tasks=("0 base base_to_yellow",)),
+    PlanCommand(**STAMP, command="pause"),
+    PlanEvent(**STAMP, name="ball taken"),
 ]
 EXTRA_EXAMPLES: list[Message] = [
+    PlanAnnouncement(**STAMP, plan_id="p1a2b3c", instruction="dance", accepted="refused", plan=(), tasks=(),
+                     error="no rule for 'dance'"),
+    PlanProgress(**STAMP, l_o=0, n_tasks=0, task_id=None, held_s=0.0, phase="idle"),
+    PlanProgress(**STAMP, l_o=1, n_tasks=6, task_id="yellow", held_s=2.0, phase="running", plan_id="p1a2b3c",
+                 waiting_for="ball taken"),
     BaseOdometry(**STAMP, vx=0.0, vy=0.0, wz=0.0, x=1.0, y=2.0, yaw=0.5),
     PlanProgress(**STAMP, l_o=6, n_tasks=6, task_id=None, held_s=0.0),
     PlanProgress(**STAMP, l_o=1, n_tasks=6, task_id="ee1", held_s=0.0, stopped="restarted", restarts=1),
@@ -98,7 +113,7 @@ def test_every_message_type_has_an_example() -> None:
 def test_round_trip(message: Message) -> None:
     payload = message.encode()
     assert payload.startswith(b'{"type":"' + type(message).__name__.encode() + b'",')
-    assert b" " not in payload.replace(b"QP infeasible: braking", b"").replace(b"fault FL 4", b"")  # compact
+    assert payload == json.dumps(json.loads(payload), separators=(",", ":"), ensure_ascii=False).encode()  # compact
     assert decode(payload, type(message)) == message
     assert decode(memoryview(payload), Message) == message
     assert decode(payload, Message).encode() == payload

@@ -46,7 +46,21 @@ from htmpc_stack.messages.message import (
     decode,
     schema_json,
 )
-from htmpc_stack.messages.plan import TASK_POINT_DIM, PlanProgress, Task, TaskKind, TaskReference, TaskWindow
+from htmpc_stack.messages.plan import (
+    ARCHITECTURES,
+    PLAN_COMMANDS,
+    TASK_POINT_DIM,
+    Instruction,
+    PlanAnnouncement,
+    PlanCommand,
+    PlanEvent,
+    PlanPhase,
+    PlanProgress,
+    Task,
+    TaskKind,
+    TaskReference,
+    TaskWindow,
+)
 from htmpc_stack.messages.plant import EmulatorControl, PlantBaseState, PlantStepAck, PlantStepRequest
 from htmpc_stack.messages.schema import (
     INT64_MAX,
@@ -73,6 +87,7 @@ from htmpc_stack.messages.status import ControllerStatus, NodeState, NodeStatus,
 
 __all__ = [
     "ANGLE",
+    "ARCHITECTURES",
     "ANGLE_BOUND_RAD",
     "ARM_DOF",
     "BASE_SPEED",
@@ -94,6 +109,7 @@ __all__ = [
     "MAX_WINDOW_TASKS",
     "MESSAGE_TYPES",
     "NAME",
+    "PLAN_COMMANDS",
     "QUATERNION_NORM_TOL",
     "SCHEMA_ENCODING",
     "SOURCE_STAMP",
@@ -118,6 +134,11 @@ __all__ = [
     "EmulatorControl",
     "clip_detail",
     "Opt",
+    "Instruction",
+    "PlanAnnouncement",
+    "PlanCommand",
+    "PlanEvent",
+    "PlanPhase",
     "PlanProgress",
     "PlantBaseState",
     "PlantStepAck",

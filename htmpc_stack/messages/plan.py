@@ -1,10 +1,11 @@
-"""The plan on the bus: task references, the task window the controller sees and the planner's progress."""
+"""The plan on the bus: task references, the task window the controller sees, the planner's progress, and the
+instructions, commands and events an operator sends the planner (with its announcement of what it will do)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import get_args
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -86,6 +87,19 @@ class TaskWindow(Message):
                 raise MessageError(f"tasks[{i}].id", f"{task_id!r} is already used by tasks[{ids.index(task_id)}]")
 
 
+PlanPhase = Literal["idle", "running", "paused", "done", "stopped"]
+"""Where a plan stands (:attr:`PlanProgress.phase`)."""
+ARCHITECTURES = ("ht", "st")
+"""The task architectures an instruction may ask for: hierarchical-task (window L = 2) or single-task (L = 1)."""
+PLAN_COMMANDS = ("pause", "resume", "abort")
+EVENT_NAME = Str(pattern=r"[^\x00-\x1f]{1,100}")
+"""A named event, in words ("ball taken")."""
+TEXT = Str(pattern=r"[^\x00-\x1f]{1,1000}")
+"""An instruction in words, one line."""
+LINE = Str(pattern=r"[^\x00-\x1f]{0,400}")
+MAX_LINES = 200
+
+
 @dataclass(frozen=True, kw_only=True)
 class PlanProgress(Message):
     """Where the planner is in its task sequence."""
@@ -99,6 +113,12 @@ class PlanProgress(Message):
                                            "controller brakes), or null while it runs", default=None)
     restarts: int = spec(COUNT, "state restarts announced during the mission (StateEpoch); each one stopped it "
                                 "or re-anchored its window at the new state", default=0)
+    phase: PlanPhase = spec(Str(choices=get_args(PlanPhase)),
+                            "idle (no plan: waiting for an instruction), running, paused (empty window: the "
+                            "controller brakes), done or stopped", default="running")
+    plan_id: str | None = spec(Opt(NAME), "the instruction's plan_id, or null for a mission file", default=None)
+    waiting_for: str | None = spec(Opt(EVENT_NAME), "the event the active task is held until (PlanEvent), or null",
+                                   default=None)
 
     @property
     def done(self) -> bool:
@@ -110,3 +130,45 @@ class PlanProgress(Message):
             raise MessageError("l_o", f"{self.l_o} is past the last of {self.n_tasks} tasks")
         if (self.task_id is None) != self.done:
             raise MessageError("task_id", "must be null exactly when the plan is done (l_o == n_tasks)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Instruction(Message):
+    """An instruction in words for the planner: plan it, announce the plan (PlanAnnouncement), run it."""
+
+    plan_id: str = spec(NAME, "chosen by the sender, unique per instruction; the announcement and the progress "
+                              "of its plan carry it")
+    text: str = spec(TEXT, "the instruction, e.g. 'deliver to Yellow, Red, then Blue'")
+    backend: str = spec(NAME, "the planner's language backend that reads it, e.g. 'grammar'")
+    architecture: str = spec(Str(choices=ARCHITECTURES), "task architecture: 'ht' (HT-Arch, L = 2) or 'st' (L = 1)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanAnnouncement(Message):
+    """The planner's answer to an Instruction: the plan it accepted and now runs, or why it refused."""
+
+    plan_id: str = spec(NAME, "the instruction's plan_id")
+    instruction: str = spec(TEXT, "the instruction's text")
+    accepted: str = spec(Str(choices=("accepted", "refused")), "'accepted' (the plan runs) or 'refused'")
+    plan: tuple[str, ...] = spec(Array(LINE, 0, MAX_LINES), "the plan for people, one line each (empty if refused)")
+    tasks: tuple[str, ...] = spec(Array(LINE, 0, MAX_LINES), "the controller tasks, one line each (empty if refused)")
+    error: str | None = spec(Opt(Str(pattern=r"[^\x00-\x1f]{1,1000}")), "why it was refused, or null", default=None)
+
+    def _check(self) -> None:
+        if (self.error is None) != (self.accepted == "accepted"):
+            raise MessageError("error", "must be null exactly when the instruction was accepted")
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanCommand(Message):
+    """Pause (empty window: the controller brakes), resume (re-anchored at the state then) or abort the plan."""
+
+    command: str = spec(Str(choices=PLAN_COMMANDS), "'pause', 'resume' or 'abort'")
+    plan_id: str | None = spec(Opt(NAME), "the plan it is meant for; null: whichever runs", default=None)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanEvent(Message):
+    """A named event ("ball taken"): ends an active EE task held until an event of that name."""
+
+    name: str = spec(EVENT_NAME, "the event, in words")
