@@ -157,6 +157,10 @@ class PlannerLogic:
                                   tuple(task_message(a, self.epoch_ns) for a in self._window.active))
         return PlannerOutput(window, self._progress(t))
 
+    def notify_event(self, name: str) -> bool:
+        """The named event arrived (a task held until it can complete): True if an active task awaits it."""
+        return self._window is not None and self._window.notify_event(name)
+
     @property
     def stopped(self) -> str | None:
         """Why the mission was stopped, or None while it runs."""

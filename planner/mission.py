@@ -47,14 +47,19 @@ class Completion:
         yaw_tolerance: bound on the wrapped heading error [rad] (pose tasks); None: not checked.
         stop_speed: bound on |(v_x, v_y, ω)| of the base [m/s, m/s, rad/s], the authors' "stopped" test;
             None: not checked.
+        event: held until the named event arrives: the checks are not satisfied before the window has been
+            told of the event (:meth:`planner.window.WindowTracker.notify_event`); None: no event awaited.
     """
 
     tolerance: float
     hold_time: float = 0.0
     yaw_tolerance: float | None = None
     stop_speed: float | None = None
+    event: str | None = None
 
     def __post_init__(self) -> None:
+        if self.event is not None and not (isinstance(self.event, str) and self.event.strip()):
+            raise ConfigError(f"Completion.event must be None or a non-empty name, got {self.event!r}")
         if not (np.isfinite(self.tolerance) and self.tolerance > 0):
             raise ConfigError(f"Completion.tolerance must be a finite number > 0 m, got {self.tolerance}")
         if not (np.isfinite(self.hold_time) and self.hold_time >= 0):
@@ -120,9 +125,12 @@ class ActiveTask:
         """Position error to the goal [m]."""
         return float(np.linalg.norm(self.spec.measured_point(m) - self.goal))
 
-    def satisfied(self, m: Measurement) -> bool:
-        """Every check of the completion criterion holds at ``m`` (the hold time is the window's job)."""
+    def satisfied(self, m: Measurement, events: frozenset[str] | set[str] = frozenset()) -> bool:
+        """Every check of the completion criterion holds at ``m`` (the hold time is the window's job);
+        a task awaiting an event is not satisfied until that event is among ``events`` (those arrived)."""
         c = self.spec.completion
+        if c.event is not None and c.event not in events:
+            return False
         if not self.error(m) < c.tolerance:
             return False
         if c.yaw_tolerance is not None and self.goal_yaw is not None:

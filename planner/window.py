@@ -7,6 +7,11 @@ At most one task completes per update. After the last task completes, the window
 controller goes on holding it. ``replan`` swaps in a mission whose targets moved and re-anchors the
 changed tasks that are active; ``retarget`` does so for one moved EE target by an architecture's rule;
 ``reanchor`` re-anchors every active task at a new state (after a plant restart reset the world).
+
+Events: a task whose completion names an event (``Completion.event``) is not satisfied until
+``notify_event`` reports that event while the task is in the window; the event is used up when that task
+completes (a later task awaiting the same name needs the event again). An event no active task awaits is
+ignored (``notify_event`` returns False).
 """
 
 from __future__ import annotations
@@ -66,6 +71,7 @@ class WindowTracker:
         self._completed = 0
         self._inside_since: float | None = None
         self._last_t = measurement.t
+        self._events: set[str] = set()
         size = min(mission.window_size, len(mission))
         self._active: list[ActiveTask] = [mission.tasks[i].activate(i, measurement) for i in range(size)]
         log.info("mission %r started: window %s", mission.name, self._names())
@@ -100,7 +106,7 @@ class WindowTracker:
         self._check_time(m)
         head = self._active[0]
         advanced = False
-        if not self.finished and head.satisfied(m):
+        if not self.finished and head.satisfied(m, self._events):
             if self._inside_since is None:
                 self._inside_since = m.t
             if m.t - self._inside_since >= head.spec.completion.hold_time - TIME_EPSILON:
@@ -111,6 +117,23 @@ class WindowTracker:
         hold = 0.0 if self._inside_since is None else m.t - self._inside_since
         return WindowStatus(m.t, self.head, self._completed, len(self._mission), advanced, self.finished,
                             self._active[0].error(m), hold, self._names())
+
+    @property
+    def awaited_events(self) -> tuple[str, ...]:
+        """Names of the events the active tasks wait for and have not been told of, in window order."""
+        if self.finished:
+            return ()
+        names = (a.spec.completion.event for a in self._active)
+        return tuple(dict.fromkeys(n for n in names if n is not None and n not in self._events))
+
+    def notify_event(self, name: str) -> bool:
+        """The event ``name`` arrived: recorded if an active task awaits it (True), else ignored (False)."""
+        if self.finished or name not in {a.spec.completion.event for a in self._active}:
+            return False
+        if name not in self._events:
+            log.info("event %r arrived for mission %r", name, self._mission.name)
+        self._events.add(name)
+        return True
 
     def replan(self, mission: Mission, m: Measurement) -> tuple[int, ...]:
         """Swap in ``mission`` (same tasks, some targets moved); return the indices of the changed tasks.
@@ -161,6 +184,8 @@ class WindowTracker:
     # ----------------------------------------------------------------------------------------------
     def _advance(self, m: Measurement) -> None:
         done = self._active[0]
+        if done.spec.completion.event is not None:
+            self._events.discard(done.spec.completion.event)
         self._completed += 1
         self._inside_since = None
         log.info("task %r completed at t=%.3f s (%d/%d)", done.spec.name, m.t, self._completed, len(self._mission))

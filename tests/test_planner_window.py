@@ -142,3 +142,36 @@ def test_reanchor_restarts_the_active_tasks_at_the_new_state_and_the_hold(ht_win
     assert status.hold_elapsed == pytest.approx(0.0) and not status.advanced  # the hold starts again
     with pytest.raises(InputError, match="before the previous one"):
         ht_window.reanchor(_m(2.0))
+
+
+def _event_mission():
+    from planner.mission import Completion, EETarget, Mission
+
+    return Mission((EETarget("hold", Completion(0.05, 0.0, event="ball taken"), (1.0, 0.0, 0.8)),
+                    EETarget("after", Completion(0.05), (1.0, 0.5, 0.8))), 2, "events")
+
+
+def test_a_task_held_until_an_event_completes_only_once_the_event_arrives():
+    window = WindowTracker(_event_mission(), _m(0.0, ee=(1.0, 0.0, 0.8)))
+    assert window.awaited_events == ("ball taken",)
+    assert not window.update(_m(1.0, ee=(1.0, 0.0, 0.8))).advanced  # within tolerance, no event yet
+    assert not window.notify_event("door open")  # nobody waits for it: ignored
+    assert window.notify_event("ball taken")
+    assert window.awaited_events == ()
+    status = window.update(_m(2.0, ee=(1.0, 0.0, 0.8)))
+    assert status.advanced and status.window == ("after",)
+    assert not window.notify_event("ball taken")  # used up by the task that awaited it
+
+
+def test_an_event_does_not_complete_a_task_out_of_its_tolerance():
+    window = WindowTracker(_event_mission(), _m(0.0, ee=(0.0, 0.0, 0.8)))
+    window.notify_event("ball taken")
+    assert not window.update(_m(1.0, ee=(0.0, 0.0, 0.8))).advanced
+    assert window.update(_m(2.0, ee=(1.0, 0.0, 0.8))).advanced
+
+
+def test_completion_event_must_be_a_name():
+    from planner.mission import Completion
+
+    with pytest.raises(ConfigError, match="event"):
+        Completion(0.05, event="  ")
