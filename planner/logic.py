@@ -16,13 +16,28 @@ the log and counted in the progress, and ``on_restart`` decides: ``stop`` ends t
 so the controller brakes, and the reason in the progress' ``stopped``); ``resume`` publishes an empty window
 until every state input is stamped in the new epoch (``since_ns``), then re-anchors the window's tasks at
 that state (a base line restarts where the base now is) and carries on.
+
+Task manager (``docs/PLANNER.md``, "The planner as a task manager"): the logic may start with no mission
+(``mission=None``: idle, an empty window) and takes a new one with :meth:`PlannerLogic.start` whenever it is
+idle (no mission, the last one done, or stopped); planning an instruction happens outside (the node's worker),
+so a :class:`MissionOrder` arrives ready. :meth:`PlannerLogic.command`: ``pause`` publishes an empty window
+(the controller brakes; the hold timer restarts) until ``resume``, which re-anchors the window's tasks at the
+state then (a base line restarts where the base stands); ``abort`` stops the mission (an empty window, the
+reason in the progress). :meth:`PlannerLogic.notify_event` ends the wait of an active task held until an event.
+Moved bodies: ``PlannerInputs.bodies`` carries the tracked bodies; when a body bound to tasks that are pending
+or active (:class:`Binding`) has moved more than ``body_threshold_m`` from where those tasks were last planned,
+their EE targets move by the same horizontal offset and the architecture's rule replans them and their base
+tasks (:meth:`planner.window.WindowTracker.retarget`) without stopping.
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal, cast, get_args
+
+import numpy as np
 
 from htmpc.errors import ConfigError
 from htmpc.model import RobotModel
@@ -32,14 +47,17 @@ from htmpc_stack.messages import (
     ArmJointState,
     BaseOdometry,
     BasePose,
+    PlanPhase,
     StateEpoch,
     Task,
     TaskKind,
     TaskReference,
+    TrackedBody,
 )
 from htmpc_stack.runtime import Input, Now
 from htmpc_stack.state_estimate import state_vector
 from planner import window as task_window
+from planner.architectures import Architecture
 from planner.mission import ActiveTask, Measurement, Mission
 
 NS_PER_S = 1_000_000_000
@@ -49,6 +67,46 @@ REASON_CHARS = 200
 RestartPolicy = Literal["stop", "resume"]
 """What the planner does when a source of state restarts (see the module docstring)."""
 RESTART_POLICIES: tuple[RestartPolicy, ...] = get_args(RestartPolicy)
+BODY_THRESHOLD_M = 0.05
+"""A bound body that moves farther than this (horizontally) from where its tasks were planned replans them [m]."""
+
+
+@dataclass(frozen=True)
+class Binding:
+    """An EE task that serves a tracked body (a person): it moves with the body.
+
+    Attributes:
+        task: the EE task's name.
+        body: the body's motion-capture name.
+        ee_world: the EE target in the world when the body was at ``body_xy`` [m].
+        body_xy: the body's (x, y) the target was planned for [m].
+    """
+
+    task: str
+    body: str
+    ee_world: tuple[float, float, float]
+    body_xy: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class MissionOrder:
+    """A mission to run, ready: from a mission file (no ``plan_id``) or planned from an instruction.
+
+    Attributes:
+        mission: the tasks and the window size L.
+        plan_id: the instruction's id (in the progress), or None for a mission file.
+        architecture: the replanning rule of moved targets; None: targets never move.
+        bindings: the EE tasks that move with a tracked body.
+        locate: the hand-over point (x, y) [m] of a body at (x, y) [m] (the scene's rule), or None if the body
+            carries no entity; without it a bound target moves by the body's horizontal offset.
+    """
+
+    mission: Mission
+    plan_id: str | None = None
+    architecture: Architecture | None = None
+    bindings: tuple[Binding, ...] = field(default_factory=tuple)
+    locate: Callable[[str, tuple[float, float]], tuple[float, float] | None] | None = field(default=None,
+                                                                                        compare=False)
 
 
 def task_message(active: ActiveTask, epoch_ns: int) -> Task:
@@ -76,6 +134,8 @@ class PlannerInputs:
     odom: Input[BaseOdometry]
     epochs: tuple[StateEpoch, ...] = ()
     """The newest epoch announced by each source of state."""
+    bodies: tuple[TrackedBody, ...] = ()
+    """The newest pose of each tracked body (people, objects), if the node follows them."""
 
 
 @dataclass(frozen=True)
@@ -97,6 +157,9 @@ class ProgressFields:
     elapsed_s: float
     stopped: str | None = None
     restarts: int = 0
+    phase: PlanPhase = "running"
+    plan_id: str | None = None
+    waiting_for: str | None = None
 
 
 @dataclass(frozen=True)
@@ -110,14 +173,24 @@ class PlannerOutput:
 class PlannerLogic:
     """Runs ``mission`` on the measured state (see the module docstring); ``epoch_ns`` [ns, stack clock] is
     mission time 0 (the start in real time, 0 in lockstep); ``on_restart`` says what a restart of a source of
-    state does to the mission."""
+    state does to the mission. ``mission`` None (or a :class:`MissionOrder` with no mission) starts idle."""
 
-    def __init__(self, mission: Mission, robot: RobotModel, *, epoch_ns: int, state_timeout_s: float,
-                 on_restart: RestartPolicy = "stop", log: logging.Logger | None = None) -> None:
+    def __init__(self, mission: Mission | MissionOrder | None, robot: RobotModel, *, epoch_ns: int,
+                 state_timeout_s: float, on_restart: RestartPolicy = "stop", log: logging.Logger | None = None,
+                 body_threshold_m: float = BODY_THRESHOLD_M) -> None:
         if on_restart not in RESTART_POLICIES:
             raise ConfigError(f"on_restart {on_restart!r}: expected one of {', '.join(map(repr, RESTART_POLICIES))}")
         self.on_restart = on_restart
-        self.mission = mission
+        order = MissionOrder(mission) if isinstance(mission, Mission) else mission
+        self.order: MissionOrder | None = order
+        self.mission: Mission | None = None if order is None else order.mission
+        self.body_threshold_m = body_threshold_m
+        self._paused = False
+        self._resume_pending = False  # resume: re-anchor at the next measurement
+        self._bodies_xy: dict[str, tuple[float, float]] = {}  # each bound body where its tasks were planned
+        self._retargets = 0
+        if order is not None:
+            self._bind(order)
         self.epoch_ns = epoch_ns
         self.state_timeout_s = state_timeout_s
         self._robot = robot
@@ -145,20 +218,95 @@ class PlannerLogic:
         for announced in inputs.epochs:
             self._watch_epoch(announced)
         m = self._measure(inputs, t)
-        if m is not None and self._stopped is None:
+        if m is not None and self._stopped is None and self.mission is not None:
             if self._resume_after is not None:
                 self._resume(inputs, m)
+            elif self._paused:
+                pass  # the controller brakes on the empty window; nothing advances
             else:
+                if self._resume_pending and self._window is not None:
+                    self._window.reanchor(m)
+                    self._held_s = 0.0
+                    self._log.info("plan resumed at %s: window re-anchored at the state now", self._current_task())
+                self._resume_pending = False
+                self._watch_bodies(inputs.bodies, m)
                 self._advance(m, now.stamp_ns)
         window = None
-        if self._window is not None:
-            holding = self._stopped is not None or self._resume_after is not None
+        if self.mission is None:
+            window = WindowFields(0, ())  # idle: hold still (published, so a lockstep controller can step)
+        elif self._window is not None:
+            holding = self._stopped is not None or self._resume_after is not None or self._paused
             window = WindowFields(self._window.head, () if holding else
                                   tuple(task_message(a, self.epoch_ns) for a in self._window.active))
         return PlannerOutput(window, self._progress(t))
 
+    # --- the task manager's inputs (called between ticks, by the node's loop) ------------------------
+    @property
+    def idle(self) -> bool:
+        """No mission, or the last one is done or stopped: a new one may start."""
+        return self.mission is None or self._stopped is not None or self._finished_at is not None
+
+    @property
+    def phase(self) -> PlanPhase:
+        if self.mission is None:
+            return "idle"
+        if self._stopped is not None:
+            return "stopped"
+        if self._finished_at is not None:
+            return "done"
+        return "paused" if self._paused else "running"
+
+    def start(self, order: MissionOrder) -> str | None:
+        """Run ``order`` from the next complete state if idle; else return why not (it is refused)."""
+        if not self.idle:
+            running = self.order.plan_id if self.order is not None and self.order.plan_id else "from its file"
+            return (f"busy: mission {running} is {self.phase} at {self._current_task()}; abort it first "
+                    f"(htmpc-stack plan abort)")
+        self.order, self.mission = order, order.mission
+        self._window = None
+        self._held_s = 0.0
+        self._finished_at = None
+        self._stopped = None
+        self._resume_after = None
+        self._paused = self._resume_pending = False
+        self._bodies_xy = {}
+        self._bind(order)
+        self._log.info("mission %r (%s): %d tasks, window L=%d", order.mission.name, order.plan_id or "file",
+                       len(order.mission), order.mission.window_size)
+        return None
+
+    def command(self, command: str) -> str:
+        """``pause``, ``resume`` or ``abort`` the running mission; returns what it did, for the log."""
+        if self.mission is None or self._stopped is not None or self._finished_at is not None:
+            return f"{command}: no mission runs ({self.phase}); nothing to do"
+        task = self._current_task()
+        if command == "pause":
+            if self._paused:
+                return f"pause: already paused at {task}"
+            self._paused = True
+            self._held_s = 0.0
+            return f"paused at {task}: empty window, the controller brakes"
+        if command == "resume":
+            if not self._paused:
+                return f"resume: not paused (at {task})"
+            self._paused, self._resume_pending = False, True
+            return f"resumed at {task}: the window is re-anchored at the state now"
+        if command == "abort":
+            self._stopped = f"aborted by the operator (plan/command abort) at {task}"[:REASON_CHARS]
+            self._stopped_at = self._last_t
+            self._paused = self._resume_pending = False
+            return f"{self._stopped}: empty window, the controller brakes"
+        raise ConfigError(f"plan command {command!r}: expected pause, resume or abort")
+
+    @property
+    def retargets(self) -> int:
+        """How many times moved bodies replanned the mission's targets."""
+        return self._retargets
+
     def notify_event(self, name: str) -> bool:
         """The named event arrived (a task held until it can complete): True if an active task awaits it."""
+        if self._stopped is not None:
+            return False
         return self._window is not None and self._window.notify_event(name)
 
     @property
@@ -189,6 +337,8 @@ class PlannerLogic:
 
     def _advance(self, m: Measurement, stamp_ns: int) -> None:
         """Start the mission at the first measurement (at ``stamp_ns`` [ns]), then check and advance its window."""
+        if self.mission is None:
+            return
         if self._window is None:
             self._window, self._started_at = task_window.WindowTracker(self.mission, m), m.t
             self._started_ns = stamp_ns
@@ -197,9 +347,52 @@ class PlannerLogic:
             return
         status = self._window.update(m)
         self._held_s = status.hold_elapsed
-        if status.finished:
+        if status.finished and self.mission is not None:
             self._finished_at = m.t
             self._log.info("mission %r done in %.2f s", self.mission.name, m.t - self._started_at)
+
+    def _bind(self, order: MissionOrder) -> None:
+        for binding in order.bindings:
+            self._bodies_xy.setdefault(binding.body, binding.body_xy)
+
+    def _watch_bodies(self, bodies: Sequence[TrackedBody], m: Measurement) -> None:
+        """Replan the pending and active EE tasks of each bound body that moved beyond the threshold."""
+        order, window = self.order, self._window
+        if order is None or window is None or window.finished or order.architecture is None or not bodies:
+            return
+        pending = {spec.name for spec in order.mission.tasks[window.head:]}
+        for body in bodies:
+            planned = self._bodies_xy.get(body.name)
+            if planned is None:
+                continue
+            xy = (float(body.position[0]), float(body.position[1]))
+            if float(np.hypot(xy[0] - planned[0], xy[1] - planned[1])) <= self.body_threshold_m:
+                continue
+            moved = [b for b in order.bindings if b.body == body.name and b.task in pending]
+            self._bodies_xy[body.name] = xy
+            if not moved:
+                continue
+            mission = window.mission
+            located = None if order.locate is None else order.locate(body.name, xy)
+            for b in moved:
+                if located is not None:
+                    target = (located[0], located[1], b.ee_world[2])
+                else:
+                    target = (b.ee_world[0] + xy[0] - b.body_xy[0], b.ee_world[1] + xy[1] - b.body_xy[1],
+                              b.ee_world[2])
+                mission = order.architecture.retarget(mission, b.task, target)
+            for i in range(window.head):  # a completed task (the base task that brought the robot here) stays
+                if mission.tasks[i] != window.mission.tasks[i]:
+                    mission = mission.with_task(i, window.mission.tasks[i])
+            changed = window.replan(mission, m)
+            self.mission = mission
+            self.order = replace(order, mission=mission)
+            order = self.order
+            self._retargets += 1
+            self._log.info("%s moved to x=%.3f m, y=%.3f m (%.3f m from where its tasks were planned): "
+                           "replanned %s without stopping", body.name, xy[0], xy[1],
+                           float(np.hypot(xy[0] - planned[0], xy[1] - planned[1])),
+                           [mission.tasks[i].name for i in changed])
 
     def _watch_epoch(self, announced: StateEpoch) -> None:
         """Take note of a source's epoch; a restart during the mission stops it or prepares its resumption."""
@@ -251,18 +444,26 @@ class PlannerLogic:
         window = self._window
         if window is None:
             return "the start"
-        where = "done" if self._finished_at is not None else f"{window.head + 1}/{len(self.mission)}"
+        n = 0 if self.mission is None else len(self.mission)
+        where = "done" if self._finished_at is not None else f"{window.head + 1}/{n}"
         return f"task {window.active[0].spec.name!r} ({where})"
 
     def _progress(self, t: float) -> ProgressFields:
+        plan_id = None if self.order is None else self.order.plan_id
+        if self.mission is None:
+            return ProgressFields(l_o=0, n_tasks=0, task_id=None, held_s=0.0, elapsed_s=0.0, restarts=self._restarts,
+                                  phase="idle")
         window, n = self._window, len(self.mission)
         end = self._stopped_at if self._stopped is not None else t
+        waiting = None
         if window is None:
             l_o, task_id, elapsed = 0, self.mission.tasks[0].name, 0.0
         elif self._finished_at is not None:
             l_o, task_id, elapsed = n, None, self._finished_at - self._started_at
         else:
             l_o, task_id, elapsed = window.head, window.active[0].spec.name, end - self._started_at
+            event = window.active[0].spec.completion.event
+            waiting = event if event is not None and event in window.awaited_events else None
         return ProgressFields(l_o=l_o, n_tasks=n, task_id=task_id, held_s=min(self._held_s, DURATION_BOUND_S),
                               elapsed_s=min(elapsed, DURATION_BOUND_S), stopped=self._stopped,
-                              restarts=self._restarts)
+                              restarts=self._restarts, phase=self.phase, plan_id=plan_id, waiting_for=waiting)

@@ -3,13 +3,19 @@
 This module is the shell: the bus side, and the feed its runner selects (real time: the newest state at
 each tick; lockstep: each new simulated instant once). The logic is :class:`planner.logic.PlannerLogic`.
 
-Run as ``python -m planner.node --profile profiles/sim.yaml``; the ``mission`` setting names the file.
+Run as ``python -m planner.node --profile profiles/sim.yaml``; the ``mission`` setting names the file
+(``none``: start idle, waiting for an instruction), ``instruction`` an instruction in words to plan and run at
+start instead (in the ``scene``, with ``backend`` and ``architecture``).
 
 Inputs:   state/base/pose (BasePose), state/arm/joints (ArmJointState), state/base/odom (BaseOdometry):
           the EE position by the robot's forward kinematics, the base velocity rotated to the world;
           state/epoch/* (StateEpoch): the epoch of each source of state, whose change is a restart.
-Outputs:  plan/tasks (TaskWindow: mission tasks l_o .. l_o + L - 1) and plan/progress (PlanProgress),
-          every loop tick (``rate_hz``, 20 Hz).
+          plan/instruction (Instruction): planned on a worker thread, run when the planner is idle;
+          plan/command (PlanCommand: pause, resume, abort); plan/event (PlanEvent: ends a task held until it);
+          mocap/bodies/* (TrackedBody): moves the scene's entities, and replans the tasks of a moved person.
+Outputs:  plan/tasks (TaskWindow: mission tasks l_o .. l_o + L - 1; empty while idle or paused) and
+          plan/progress (PlanProgress), every loop tick (``rate_hz``, 20 Hz); plan/announcement
+          (PlanAnnouncement) once per instruction: the plan accepted, or why it was refused.
 
 The mission starts (its first L tasks are anchored, a base line starting where the base is) at the first
 complete state; a task completes once its criterion has held for its hold time (planner.window). With
@@ -28,26 +34,62 @@ the log and in ``plan/progress``) or re-anchors the window at the new state and 
 
 from __future__ import annotations
 
+import queue
 import sys
+import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from htmpc.model import RobotModel
 from htmpc_stack.launch import node_main
-from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, PlanProgress, StateEpoch, TaskWindow
+from htmpc_stack.messages import (
+    ARCHITECTURES,
+    ArmJointState,
+    BaseOdometry,
+    BasePose,
+    Instruction,
+    PlanAnnouncement,
+    PlanCommand,
+    PlanEvent,
+    PlanProgress,
+    StateEpoch,
+    TaskWindow,
+    TrackedBody,
+)
 from htmpc_stack.node import Latest, Node, NodeConfig
 from htmpc_stack.runtime import Input, InstantGate, Now, state_instant
 from htmpc_stack.runtime.lockstep import POLL_S
 from mm_description.errors import ConfigError
 from mm_description.validate import boolean, choice, positive
-from planner.logic import RESTART_POLICIES, PlannerInputs, PlannerLogic, RestartPolicy, task_message
+from planner.logic import (
+    BODY_THRESHOLD_M,
+    RESTART_POLICIES,
+    MissionOrder,
+    PlannerInputs,
+    PlannerLogic,
+    RestartPolicy,
+    task_message,
+)
 from planner.mission_file import load_mission
+from planner.tasking import PlannedOrder, order_from_instruction
 
 __all__ = ["MISSIONS_DIR", "PlannerNode", "PlannerNodeConfig", "main", "task_message"]
 
 MISSIONS_DIR = Path(__file__).resolve().parent / "missions"
 """Where a mission given by name is found: ``<name>.yaml``."""
+SCENES_DIR = Path(__file__).resolve().parent / "scenes"
+"""Where a scene given by name is found: ``<name>.yaml``."""
+NO_MISSION = "none"
+"""The ``mission`` setting that starts the planner idle, waiting for an instruction."""
+
+
+def _named_file(value: str, folder: Path) -> Path:
+    if "/" in value or value.endswith((".yaml", ".yml")):
+        return Path(value)
+    return folder / f"{value}.yaml"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -63,6 +105,11 @@ class PlannerNodeConfig(NodeConfig):
         on_plant_restart: what a restart of a source of state (the plant) does to a running mission: ``stop``
             (default: the world the mission was planned in is gone, so an operator decides; the robot brakes)
             or ``resume`` (re-anchor the window's tasks at the new state and carry on).
+        scene: the people, places and objects instructions name: a name in ``planner/scenes`` or a path.
+        instruction: an instruction in words planned at start and run instead of the mission file; None: none.
+        backend: the language backend of ``instruction`` (instructions on the bus name their own).
+        architecture: ``ht`` or ``st``, of ``instruction``.
+        body_threshold_m: a person bound to pending tasks who moves farther than this replans them [m].
     """
 
     name: str = "planner"
@@ -71,24 +118,51 @@ class PlannerNodeConfig(NodeConfig):
     state_timeout_s: float = 0.5
     lockstep: bool = False
     on_plant_restart: RestartPolicy = "stop"
+    scene: str = "delivery"
+    instruction: str | None = None
+    backend: str = "grammar"
+    architecture: str = "ht"
+    body_threshold_m: float = BODY_THRESHOLD_M
 
     def __post_init__(self) -> None:
         super().__post_init__()
         boolean("lockstep", self.lockstep)
         choice("on_plant_restart", self.on_plant_restart, RESTART_POLICIES)
+        choice("architecture", self.architecture, ARCHITECTURES)
         positive("state_timeout_s", self.state_timeout_s, unit="s")
+        positive("body_threshold_m", self.body_threshold_m, unit="m")
         if not isinstance(self.mission, str) or not self.mission:
-            raise ConfigError(f"mission {self.mission!r}: expected a mission name or a file path")
+            raise ConfigError(f"mission {self.mission!r}: expected a mission name, a file path or {NO_MISSION!r}")
+        if not isinstance(self.scene, str) or not self.scene:
+            raise ConfigError(f"scene {self.scene!r}: expected a scene name or a file path")
+        if self.instruction is not None and not (isinstance(self.instruction, str) and self.instruction.strip()):
+            raise ConfigError(f"instruction {self.instruction!r}: expected an instruction in words, or leave it out")
 
-    def mission_path(self) -> Path:
-        """The mission file: a bare name is looked up in :data:`MISSIONS_DIR`."""
-        if "/" in self.mission or self.mission.endswith((".yaml", ".yml")):
-            return Path(self.mission)
-        return MISSIONS_DIR / f"{self.mission}.yaml"
+    def mission_path(self) -> Path | None:
+        """The mission file (a bare name is looked up in :data:`MISSIONS_DIR`), or None for ``mission: none``."""
+        return None if self.mission == NO_MISSION else _named_file(self.mission, MISSIONS_DIR)
+
+    def scene_path(self) -> Path:
+        return _named_file(self.scene, SCENES_DIR)
+
+    def initial(self) -> tuple[Any, PlannedOrder | MissionOrder | None]:
+        """The scene and what runs at start: the instruction planned, the mission file, or nothing."""
+        from planner.language import load_scene  # noqa: PLC0415  (lark)
+
+        scene = load_scene(self.scene_path())
+        if self.instruction is not None:
+            try:
+                planned = order_from_instruction(self.instruction, scene, backend=self.backend,
+                                                 architecture=self.architecture, plan_id="start")
+            except ValueError as exc:  # the instruction cannot be planned: a configuration error
+                raise ConfigError(f"instruction {self.instruction!r}: {exc}") from exc
+            return scene, planned
+        path = self.mission_path()
+        return scene, None if path is None else MissionOrder(load_mission(path))
 
     def preflight(self) -> None:
-        """Load and check the mission file (against the robot's workspace) before anything starts."""
-        load_mission(self.mission_path())
+        """Load and check the scene and the mission file, or plan the instruction, before anything starts."""
+        self.initial()
 
 
 def _epochs(inbox: Latest[StateEpoch]) -> tuple[StateEpoch, ...]:
@@ -153,8 +227,14 @@ class PlannerNode(Node):
     waits_for_instants = True  # in lockstep, each tick serves one simulated instant
 
     def __init__(self, config: PlannerNodeConfig) -> None:
-        mission = load_mission(config.mission_path())
+        self.scene, initial = config.initial()
+        order = initial.order if isinstance(initial, PlannedOrder) else initial
         self._feed: _RealTimeFeed | _LockstepFeed | None = None
+        self._scene_lock = threading.Lock()
+        self._instructions: queue.Queue[Instruction | None] = queue.Queue()
+        self._planned: deque[tuple[Instruction, PlannedOrder | str]] = deque()
+        self._commands: deque[PlanCommand] = deque()
+        self._events: deque[PlanEvent] = deque()
         super().__init__(config)
         self.config: PlannerNodeConfig = config
         keys = self.keys
@@ -162,12 +242,20 @@ class PlannerNode(Node):
         self._arm = self.subscribe(keys.state_arm_joints, ArmJointState, self._on_input)
         self._odom = self.subscribe(keys.state_base_odom, BaseOdometry, self._on_input)
         self._epochs = self.subscribe(keys.all_state_epochs, StateEpoch)
+        self._bodies = self.subscribe(keys.all_bodies, TrackedBody)
+        self.subscribe(keys.plan_instruction, Instruction, self._instructions.put)
+        self.subscribe(keys.plan_command, PlanCommand, self._commands.append)
+        self.subscribe(keys.plan_event, PlanEvent, self._events.append)
         self._window_out = self.publisher(keys.plan_tasks, TaskWindow)
         self._progress_out = self.publisher(keys.plan_progress, PlanProgress)
+        self._announce_out = self.publisher(keys.plan_announcement, PlanAnnouncement)
         pose, arm, odom, epochs = self._pose, self._arm, self._odom, self._epochs
         epoch_ns = self.runner.select(realtime=time.time_ns, lockstep=lambda: 0)
-        self.logic = PlannerLogic(mission, RobotModel(), epoch_ns=epoch_ns, state_timeout_s=config.state_timeout_s,
-                                  on_restart=config.on_plant_restart, log=self.log)
+        self.logic = PlannerLogic(order, RobotModel(), epoch_ns=epoch_ns, state_timeout_s=config.state_timeout_s,
+                                  on_restart=config.on_plant_restart, log=self.log,
+                                  body_threshold_m=config.body_threshold_m)
+        self._worker = threading.Thread(target=self._plan_instructions, name="planner-instructions", daemon=True)
+        self._worker.start()
 
         def realtime() -> _RealTimeFeed | _LockstepFeed:
             return _RealTimeFeed(pose, arm, odom, epochs)
@@ -176,8 +264,17 @@ class PlannerNode(Node):
             return _LockstepFeed(pose, arm, odom, epochs, InstantGate(lambda: self.stopping))
 
         self._feed = self.runner.select(realtime=realtime, lockstep=lockstep)
-        self.log.info("mission %r from %s: %d tasks, window L=%d; on a plant restart: %s", mission.name,
-                      config.mission_path(), len(mission), mission.window_size, config.on_plant_restart)
+        if isinstance(initial, PlannedOrder):
+            self.log.info("instruction %r planned at start: %d tasks, window L=%d\n  %s", config.instruction,
+                          len(initial.order.mission), initial.order.mission.window_size,
+                          "\n  ".join(initial.plan_lines))
+        elif order is not None:
+            self.log.info("mission %r from %s: %d tasks, window L=%d; on a plant restart: %s", order.mission.name,
+                          config.mission_path(), len(order.mission), order.mission.window_size,
+                          config.on_plant_restart)
+        else:
+            self.log.info("no mission (mission: %s): idle, waiting for an instruction on %s", NO_MISSION,
+                          keys.plan_instruction)
 
     def degraded(self) -> bool:
         """A state input is missing or stale."""
@@ -188,15 +285,86 @@ class PlannerNode(Node):
         return time.time_ns() if self._feed is None else self._feed.now_ns()
 
     def step(self) -> None:
+        self._take_operator_input()
         fed = None if self._feed is None else self._feed.next()
         if fed is None:
             return
-        output = self.logic.tick(*fed)
+        inputs, now = fed
+        bodies = tuple(self._bodies.by_key().values())
+        if bodies:
+            self._move_scene(bodies)
+            inputs = PlannerInputs(inputs.pose, inputs.arm, inputs.odom, inputs.epochs, bodies)
+        output = self.logic.tick(inputs, now)
         if output.window is not None:
             self._window_out.publish(l_o=output.window.l_o, tasks=output.window.tasks)
         p = output.progress
         self._progress_out.publish(l_o=p.l_o, n_tasks=p.n_tasks, task_id=p.task_id, held_s=p.held_s,
-                                   elapsed_s=p.elapsed_s, stopped=p.stopped, restarts=p.restarts)
+                                   elapsed_s=p.elapsed_s, stopped=p.stopped, restarts=p.restarts, phase=p.phase,
+                                   plan_id=p.plan_id, waiting_for=p.waiting_for)
+
+    def on_shutdown(self) -> None:
+        self._instructions.put(None)  # ends the worker
+        super().on_shutdown()
+
+    # --- instructions, commands, events --------------------------------------------------------------
+    def _plan_instructions(self) -> None:
+        """Worker thread: plan each instruction outside the loop (a language model may take seconds)."""
+        while True:
+            instruction = self._instructions.get()
+            if instruction is None:
+                return
+            with self._scene_lock:
+                scene = self.scene
+                try:
+                    result: PlannedOrder | str = order_from_instruction(
+                        instruction.text, scene, backend=instruction.backend, architecture=instruction.architecture,
+                        plan_id=instruction.plan_id)
+                except Exception as exc:  # noqa: BLE001  (any failure to plan is a refusal, said in words)
+                    result = f"{type(exc).__name__}: {exc}" if not str(exc) else str(exc)
+            self._planned.append((instruction, result))
+
+    def _take_operator_input(self) -> None:
+        """On the loop thread: start planned instructions (or refuse them), apply commands and events."""
+        while self._planned:
+            instruction, result = self._planned.popleft()
+            refusal = result if isinstance(result, str) else self.logic.start(result.order)
+            if refusal is None and isinstance(result, PlannedOrder):
+                self.log.info("instruction %r (%s) accepted:\n  %s", instruction.text, instruction.plan_id,
+                              "\n  ".join(result.plan_lines))
+                self._announce_out.publish(plan_id=instruction.plan_id, instruction=instruction.text,
+                                           accepted="accepted", plan=result.plan_lines, tasks=result.task_lines)
+            else:
+                reason = (refusal or "refused")[:1000]
+                self.log.warning("instruction %r (%s) refused: %s", instruction.text, instruction.plan_id, reason)
+                self._announce_out.publish(plan_id=instruction.plan_id, instruction=instruction.text,
+                                           accepted="refused", plan=(), tasks=(), error=reason)
+        while self._commands:
+            command = self._commands.popleft()
+            running = self.logic.order.plan_id if self.logic.order is not None else None
+            if command.plan_id is not None and command.plan_id != running:
+                self.log.warning("plan command %s for plan %s ignored: plan %s runs", command.command,
+                                 command.plan_id, running)
+                continue
+            self.log.info("plan command: %s", self.logic.command(command.command))
+        while self._events:
+            event = self._events.popleft()
+            if self.logic.notify_event(event.name):
+                self.log.info("event %r: the task held until it may complete", event.name)
+            else:
+                self.log.warning("event %r ignored: no active task awaits it", event.name)
+
+    def _move_scene(self, bodies: tuple[TrackedBody, ...]) -> None:
+        """Keep the scene's entities where their bodies are (for the next instruction)."""
+        if not self._scene_lock.acquire(blocking=False):
+            return  # the worker is planning on the scene: next tick
+        try:
+            for body in bodies:
+                try:
+                    self.scene.update(body.name, body.position)
+                except ValueError as exc:
+                    self.log.debug("body %s: %s", body.name, exc)
+        finally:
+            self._scene_lock.release()
 
     def _on_input(self, message: object) -> None:
         if self._feed is not None:

@@ -1,0 +1,175 @@
+"""The planner as a task manager, on a fake clock: instructions (as ready orders), pause/resume/abort, a task
+held until an event, and targets that follow a moved person (docs/PLANNER.md, "The planner as a task manager")."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from helpers import ARM_HOME
+
+from htmpc.model import RobotModel
+from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, TrackedBody
+from htmpc_stack.runtime import FakeClock, Input, Now
+from planner.architectures import EEWaypoint, HierarchicalTaskArchitecture
+from planner.logic import Binding, MissionOrder, PlannerInputs, PlannerLogic, PlannerOutput
+from planner.mission import Completion, EETarget, Mission
+
+ROBOT = RobotModel()
+TICK_S = 0.05
+EE_OFFSET = ROBOT.ee_position(np.array([0.0, 0.0, 0.0, *ARM_HOME]))
+"""Where the home arm puts the EE with the base at the origin, yaw 0 [m]."""
+ARCH = HierarchicalTaskArchitecture(base_tolerance=10.0, ee_hold_time=0.2)
+"""Base tasks that complete at the first update that checks them (the tests move the EE by placing the base)."""
+RED, BLUE = (2.0, 1.0, float(EE_OFFSET[2])), (-2.0, 1.5, float(EE_OFFSET[2]))
+
+
+def order(plan_id: str = "p1", *, event: str | None = None) -> MissionOrder:
+    mission = ARCH.mission([EEWaypoint(RED, name="red"), EEWaypoint(BLUE, name="blue")])
+    if event is not None:
+        red = mission.tasks[1]
+        assert isinstance(red, EETarget)
+        mission = mission.with_task(1, replace(red, completion=replace(red.completion, event=event)))
+    body = (RED[0] + 0.35, RED[1])
+    return MissionOrder(mission, plan_id=plan_id, architecture=ARCH,
+                        bindings=(Binding("red", "person_1", RED, body),))
+
+
+class Robot:
+    """The planner's logic on a fake clock; the EE goes where :meth:`reach` puts the base."""
+
+    def __init__(self, start: MissionOrder | Mission | None) -> None:
+        self.clock = FakeClock()
+        self.logic = PlannerLogic(start, ROBOT, epoch_ns=self.clock.wall_ns(), state_timeout_s=0.5)
+        self.pose = (0.0, 0.0, 0.0)
+        self.bodies: tuple[TrackedBody, ...] = ()
+        self.last: PlannerOutput | None = None
+
+    def reach(self, ee: tuple[float, ...]) -> None:
+        self.pose = (ee[0] - float(EE_OFFSET[0]), ee[1] - float(EE_OFFSET[1]), 0.0)
+
+    def body(self, name: str, x: float, y: float) -> None:
+        self.bodies = (TrackedBody(stamp_ns=self.clock.wall_ns(), seq=0, name=name, position=(x, y, 0.0),
+                                   quaternion=(0.0, 0.0, 0.0, 1.0)),)
+
+    def run(self, seconds: float) -> PlannerOutput:
+        for _ in range(max(1, round(seconds / TICK_S))):
+            stamp = self.clock.wall_ns()
+            x, y, yaw = self.pose
+            inputs = PlannerInputs(
+                Input(BasePose(stamp_ns=stamp, seq=0, x=x, y=y, yaw=yaw), 0.0, 1),
+                Input(ArmJointState(stamp_ns=stamp, seq=0, q=ARM_HOME, qd=(0.0,) * 6), 0.0, 1),
+                Input(BaseOdometry(stamp_ns=stamp, seq=0, vx=0.0, vy=0.0, wz=0.0, x=None, y=None, yaw=None), 0.0, 1),
+                (), self.bodies)
+            self.last = self.logic.tick(inputs, Now.of(self.clock))
+            self.clock.advance(TICK_S)
+        assert self.last is not None
+        return self.last
+
+    def ids(self) -> list[str]:
+        assert self.last is not None and self.last.window is not None
+        return [t.id for t in self.last.window.tasks]
+
+    def target(self, task_id: str) -> tuple[float, ...]:
+        assert self.last is not None and self.last.window is not None
+        return next(t.reference.points[-1] for t in self.last.window.tasks if t.id == task_id)
+
+
+def test_idle_until_an_order_then_it_runs_to_the_end_and_a_second_order_follows() -> None:
+    robot = Robot(None)
+    out = robot.run(0.2)
+    assert out.window is not None and out.window.tasks == () and out.progress.phase == "idle"
+    assert (out.progress.l_o, out.progress.n_tasks, out.progress.task_id) == (0, 0, None)
+    assert robot.logic.start(order("p1")) is None
+    out = robot.run(TICK_S)
+    assert robot.ids() == ["base_to_red", "red"] and out.progress.plan_id == "p1" and out.progress.phase == "running"
+    refusal = robot.logic.start(order("p2"))
+    assert refusal is not None and refusal.startswith("busy: mission p1 is running")
+    robot.reach(RED)
+    robot.run(0.5)
+    assert robot.ids() == ["blue"]  # red served; the base task to blue completed at once
+    robot.reach(BLUE)
+    out = robot.run(0.5)
+    assert out.progress.phase == "done" and out.progress.l_o == out.progress.n_tasks == 4
+    assert robot.logic.start(order("p2")) is None  # done: idle again
+    out = robot.run(TICK_S)
+    assert out.progress.plan_id == "p2" and out.progress.l_o == 0 and robot.ids() == ["base_to_red", "red"]
+
+
+def test_pause_holds_an_empty_window_and_resume_reanchors_at_the_state_then() -> None:
+    robot = Robot(order())
+    robot.run(TICK_S)
+    robot.pose = (0.5, 0.0, 0.0)
+    robot.run(0.2)
+    assert robot.ids() == ["red", "base_to_blue"]
+    assert "paused" in robot.logic.command("pause")
+    robot.reach(RED)  # even at the target, nothing completes while paused
+    out = robot.run(1.0)
+    assert out.window is not None and out.window.tasks == () and out.window.l_o == 1
+    assert out.progress.phase == "paused" and out.progress.l_o == 1
+    assert "resumed" in robot.logic.command("resume")
+    robot.pose = (1.0, 0.5, 0.0)
+    out = robot.run(TICK_S)
+    assert out.progress.phase == "running" and robot.ids() == ["red", "base_to_blue"]
+    line = out.window.tasks[1].reference  # type: ignore[union-attr]
+    assert line.points[0] == pytest.approx((1.0, 0.5))  # re-anchored where the base stands now
+    robot.reach(RED)
+    robot.run(0.5)
+    assert robot.ids() == ["blue"]
+    assert "not paused" in robot.logic.command("resume")
+
+
+def test_abort_stops_with_an_empty_window_and_the_reason_then_accepts_a_new_order() -> None:
+    robot = Robot(order())
+    robot.run(0.2)
+    said = robot.logic.command("abort")
+    out = robot.run(0.2)
+    assert "aborted by the operator" in said and out.progress.phase == "stopped"
+    assert out.window is not None and out.window.tasks == ()
+    assert out.progress.stopped is not None and "aborted by the operator" in out.progress.stopped
+    assert "nothing to do" in robot.logic.command("pause")
+    assert robot.logic.start(order("p2")) is None
+    out = robot.run(TICK_S)
+    assert out.progress.phase == "running" and out.progress.stopped is None and robot.ids() == ["base_to_red", "red"]
+
+
+def test_a_task_held_until_an_event_waits_for_it_with_the_next_base_task_in_the_window() -> None:
+    robot = Robot(order(event="ball taken"))
+    robot.run(TICK_S)
+    robot.reach(RED)
+    out = robot.run(3.0)  # far beyond its hold time: the EE task waits for the event
+    assert robot.ids() == ["red", "base_to_blue"]  # HT-Arch L = 2: the base task after it is in the window
+    assert out.progress.task_id == "red" and out.progress.waiting_for == "ball taken"
+    assert not robot.logic.notify_event("ball dropped")
+    assert robot.logic.notify_event("ball taken")
+    out = robot.run(0.5)
+    assert out.progress.task_id == "blue" and out.progress.waiting_for is None and robot.ids() == ["blue"]
+
+
+def test_a_person_who_moves_beyond_the_threshold_has_their_tasks_replanned_without_stopping() -> None:
+    robot = Robot(order())
+    robot.run(TICK_S)
+    body_x, body_y = RED[0] + 0.35, RED[1]
+    robot.body("person_1", body_x + 0.03, body_y)  # within 0.05 m: nothing changes
+    robot.run(0.2)
+    assert robot.target("red") == pytest.approx(RED) and robot.logic.retargets == 0
+    assert robot.ids() == ["red", "base_to_blue"]  # the base task to red is done
+    robot.body("person_1", body_x + 0.3, body_y - 0.4)
+    out = robot.run(TICK_S)
+    moved = (RED[0] + 0.3, RED[1] - 0.4, RED[2])
+    assert robot.target("red") == pytest.approx(moved) and robot.logic.retargets == 1
+    assert robot.logic.mission is not None and robot.logic.mission.tasks[0] == order().mission.tasks[0]  # done
+    assert out.progress.phase == "running" and out.progress.l_o == 1
+    robot.body("person_2", 0.0, 0.0)  # a body no task follows
+    robot.run(0.2)
+    assert robot.logic.retargets == 1
+    robot.reach(RED)
+    robot.run(0.5)
+    assert robot.ids() == ["red", "base_to_blue"]  # not at the old position
+    robot.reach(moved)
+    robot.run(0.5)
+    assert robot.ids() == ["blue"]  # served at the new position
+    robot.body("person_1", body_x, body_y)  # back, but its tasks are done: nothing to replan
+    robot.run(0.2)
+    assert robot.logic.retargets == 1 and robot.target("blue") == pytest.approx(BLUE)
