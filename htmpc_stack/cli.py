@@ -14,6 +14,11 @@
     htmpc-stack compare A B [--tol FIELD=VALUE ...] [--topics a,b]
                                                     two recordings, key by key, matched by stamp
     htmpc-stack plot FILE [--out DIR]               a recording's errors, path, solve times, misses as PNGs
+    htmpc-stack say "deliver to Yellow, Red, then Blue" --profile P
+                                                    an instruction to the running planner: its plan, then its
+                                                    progress until done (exit 0) or refused/stopped (1)
+    htmpc-stack event "ball taken" --profile P       a named event: ends a task held until it
+    htmpc-stack plan pause|resume|abort --profile P  pause (the robot brakes), resume or abort the running plan
 
 A profile is a file, or a bare name found in profiles/ (``--profile hil`` is ``profiles/hil.yaml``).
 """
@@ -34,9 +39,15 @@ from typing import Any
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
+    PLAN_COMMANDS,
     ControllerStatus,
+    Instruction,
+    Message,
     MessageError,
     NodeStatus,
+    PlanAnnouncement,
+    PlanCommand,
+    PlanEvent,
     PlanProgress,
     StateEpoch,
     TaskWindow,
@@ -447,6 +458,152 @@ def cmd_inject(args: argparse.Namespace) -> int:
     return 0
 
 
+def _send(session: Any, key: str, message: Message, what: str, timeout_s: float) -> bool:
+    """Publish ``message`` on ``key`` once a subscriber (the planner) matches; False if none did in time."""
+    publisher = session.declare_publisher(key)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not _matching(publisher):
+            if time.monotonic() > deadline:
+                print(f"htmpc-stack: no planner listens on {key} (is the stack up?); {what} not sent", file=sys.stderr)
+                return False
+            time.sleep(0.05)
+        publisher.put(message.encode())
+        time.sleep(0.2)  # let the sample leave before the publisher goes
+        return True
+    finally:
+        publisher.undeclare()
+
+
+def _operator_session(profile: Profile) -> Any:
+    from htmpc_stack.zconfig import open_session, peer_config
+
+    return open_session(peer_config(connect=(profile.router,), listen=(), lease_ms=profile.lease_ms))
+
+
+def cmd_event(args: argparse.Namespace) -> int:
+    """Publish one PlanEvent (``htmpc-stack event "ball taken"``)."""
+    profile = load_profile(args.profile)
+    message = PlanEvent(stamp_ns=time.time_ns(), seq=0, name=" ".join(args.name))
+    session = _operator_session(profile)
+    try:
+        if not _send(session, Keys(profile.robot).plan_event, message, f"event {message.name!r}", args.timeout):
+            return 1
+    finally:
+        session.close()
+    print(f"sent event {message.name!r} (the planner's log says whether a task awaited it)")
+    return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """Publish one PlanCommand: pause, resume or abort the running plan."""
+    profile = load_profile(args.profile)
+    message = PlanCommand(stamp_ns=time.time_ns(), seq=0, command=args.action)
+    session = _operator_session(profile)
+    try:
+        if not _send(session, Keys(profile.robot).plan_command, message, f"plan {args.action}", args.timeout):
+            return 1
+    finally:
+        session.close()
+    print(f"sent plan {args.action}")
+    return 0
+
+
+def say_live(args: argparse.Namespace, out: Any = None) -> int:
+    """``htmpc-stack say TEXT``: send the instruction to the running stack's planner, print its announcement,
+    follow its progress until done (0) or refused, stopped, timed out (1); Ctrl-C aborts the plan (130)."""
+    import secrets
+
+    out = out or sys.stdout
+    profile = load_profile(args.profile)
+    keys = Keys(profile.robot)
+    text = " ".join(args.text) if isinstance(args.text, list) else args.text
+    plan_id = f"p{secrets.token_hex(6)}"
+    instruction = Instruction(stamp_ns=time.time_ns(), seq=0, plan_id=plan_id, text=text,
+                              backend=getattr(args, "backend", None) or "grammar",
+                              architecture=getattr(args, "architecture", None) or "ht")
+    lock = threading.Lock()
+    got: dict[str, Any] = {"announcement": None, "progress": None}
+
+    def on_announcement(sample: Any) -> None:
+        try:
+            msg = decode(bytes(sample.payload), PlanAnnouncement)
+        except MessageError:
+            return
+        if msg.plan_id == plan_id:
+            with lock:
+                got["announcement"] = msg
+
+    def on_progress(sample: Any) -> None:
+        try:
+            msg = decode(bytes(sample.payload), PlanProgress)
+        except MessageError:
+            return
+        if msg.plan_id == plan_id:
+            with lock:
+                got["progress"] = msg
+
+    stop = StopFlag().install()
+    session = _operator_session(profile)
+    subs = [session.declare_subscriber(keys.plan_announcement, on_announcement),
+            session.declare_subscriber(keys.plan_progress, on_progress)]
+    timeout_s = float(getattr(args, "timeout", 600.0))
+    try:
+        if not _send(session, keys.plan_instruction, instruction, "the instruction", min(timeout_s, 30.0)):
+            return 1
+        deadline = time.monotonic() + timeout_s
+        announcement: PlanAnnouncement | None = None
+        while announcement is None:
+            with lock:
+                announcement = got["announcement"]
+            if stop.is_set() or time.monotonic() > deadline:
+                print("htmpc-stack say: no answer from the planner", file=sys.stderr)
+                return 130 if stop.is_set() else 1
+            time.sleep(0.02)
+        if announcement.accepted != "accepted":
+            print(f"refused: {announcement.error}", file=out, flush=True)
+            return 1
+        print(f"accepted ({plan_id}): {text}", file=out)
+        print("plan:", file=out)
+        for line in announcement.plan:
+            print(f"  {line}", file=out)
+        print("tasks:", file=out)
+        for line in announcement.tasks:
+            print(f"  {line}", file=out)
+        out.flush()
+        shown: tuple[Any, ...] = ()
+        while True:
+            if stop.is_set():
+                abort = PlanCommand(stamp_ns=time.time_ns(), seq=0, command="abort", plan_id=plan_id)
+                _send(session, keys.plan_command, abort, "abort", 5.0)
+                print("interrupted: sent plan abort", file=out, flush=True)
+                return 130
+            with lock:
+                p: PlanProgress | None = got["progress"]
+            if p is not None:
+                now = (p.l_o, p.phase, p.waiting_for)
+                if now != shown:
+                    shown = now
+                    waiting = f", waiting for event {p.waiting_for!r}" if p.waiting_for else ""
+                    task = p.task_id or "-"
+                    print(f"  [{p.elapsed_s:7.1f} s] {p.phase}: task {min(p.l_o + 1, p.n_tasks)}/{p.n_tasks} "
+                          f"{task}{waiting}", file=out, flush=True)
+                if p.phase == "done":
+                    print(f"done: {p.n_tasks} tasks in {p.elapsed_s:.1f} s", file=out, flush=True)
+                    return 0
+                if p.phase == "stopped":
+                    print(f"stopped: {p.stopped}", file=out, flush=True)
+                    return 1
+            if time.monotonic() > deadline:
+                print(f"htmpc-stack say: not done within {timeout_s:g} s", file=sys.stderr)
+                return 1
+            time.sleep(0.05)
+    finally:
+        for sub in subs:
+            sub.undeclare()
+        session.close()
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     from recordings.replay_cli import run_replay_command  # noqa: PLC0415  (keep --help fast)
 
@@ -577,6 +734,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("emulator", help="the emulator's process name in the profile (ur_emulator, ridgeback_emulator)")
     p.add_argument("command", nargs="+", help="the fault in words; each emulator lists what it understands")
     p.set_defaults(func=cmd_inject)
+    event_help = "send a named event to the running planner (ends a task held until it, e.g. \"ball taken\")"
+    p = sub.add_parser("event", help=event_help, description=event_help)
+    p.add_argument("name", nargs="+", help="the event, in words")
+    p.add_argument("--profile", type=profile_path, required=True, help="the running stack's profile")
+    p.add_argument("--timeout", type=SECONDS, default=10.0, help="wait this long for the planner [s] (10)")
+    p.set_defaults(func=cmd_event)
+    plan_help = "pause (the robot brakes), resume (from where it stands) or abort the running plan"
+    p = sub.add_parser("plan", help=plan_help, description=plan_help)
+    p.add_argument("action", choices=PLAN_COMMANDS)
+    p.add_argument("--profile", type=profile_path, required=True, help="the running stack's profile")
+    p.add_argument("--timeout", type=SECONDS, default=10.0, help="wait this long for the planner [s] (10)")
+    p.set_defaults(func=cmd_plan)
     from recordings.replay_cli import add_recording_commands  # noqa: PLC0415  (argument definitions only)
 
     add_recording_commands(sub, replay=cmd_replay, compare=cmd_compare, plot=cmd_plot)

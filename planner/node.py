@@ -147,8 +147,10 @@ class PlannerNodeConfig(NodeConfig):
 
     def initial(self) -> tuple[Any, PlannedOrder | MissionOrder | None]:
         """The scene and what runs at start: the instruction planned, the mission file, or nothing."""
-        from planner.language import load_scene  # noqa: PLC0415  (lark)
+        from planner.language.scene import load_scene  # noqa: PLC0415  (lark)
 
+        path = self.mission_path()
+        mission = None if path is None or self.instruction is not None else load_mission(path)
         scene = load_scene(self.scene_path())
         if self.instruction is not None:
             try:
@@ -157,8 +159,7 @@ class PlannerNodeConfig(NodeConfig):
             except ValueError as exc:  # the instruction cannot be planned: a configuration error
                 raise ConfigError(f"instruction {self.instruction!r}: {exc}") from exc
             return scene, planned
-        path = self.mission_path()
-        return scene, None if path is None else MissionOrder(load_mission(path))
+        return scene, None if mission is None else MissionOrder(mission)
 
     def preflight(self) -> None:
         """Load and check the scene and the mission file, or plan the instruction, before anything starts."""

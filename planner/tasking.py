@@ -91,7 +91,8 @@ def order_from_instruction(text: str, scene: Any, *, backend: str, architecture:
     planner raises for an instruction it cannot plan (an InstructionError, a LanguageModelError).
 
     ``planner`` stands in for :func:`planner.language.plan_instruction` (tests)."""
-    from planner.language import plan_instruction, render_plan, render_tasks  # noqa: PLC0415  (lark, openai)
+    from planner.language.expand import plan_instruction, render_tasks  # noqa: PLC0415  (lark, openai)
+    from planner.language.plan import render_plan  # noqa: PLC0415
 
     snapshot = copy.deepcopy(scene)
     planned = (planner or plan_instruction)(text, snapshot, backend=backend, architecture=architecture)

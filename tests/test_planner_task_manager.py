@@ -14,7 +14,7 @@ from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, TrackedB
 from htmpc_stack.runtime import FakeClock, Input, Now
 from planner.architectures import EEWaypoint, HierarchicalTaskArchitecture
 from planner.logic import Binding, MissionOrder, PlannerInputs, PlannerLogic, PlannerOutput
-from planner.mission import Completion, EETarget, Mission
+from planner.mission import EETarget, Mission
 
 ROBOT = RobotModel()
 TICK_S = 0.05
