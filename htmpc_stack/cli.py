@@ -280,6 +280,8 @@ class StopFlag:
         self.signum: int | None = None
 
     def install(self) -> StopFlag:
+        if threading.current_thread() is not threading.main_thread():
+            return self  # signals reach the main thread only (a test running a command on another thread)
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, self._handler)
         return self

@@ -85,26 +85,22 @@ def scene_locator(scene: Any) -> Callable[[str, tuple[float, float]], tuple[floa
     return locate
 
 
-def order_from_instruction(text: str, scene: Any, *, backend: str, architecture: str, plan_id: str | None,
-                           planner: Callable[..., Any] | None = None) -> PlannedOrder:
+def order_from_instruction(text: str, scene: Any, *, backend: str, architecture: str,
+                           plan_id: str | None) -> PlannedOrder:
     """Plan ``text`` in ``scene`` (a copy: the caller's scene may move meanwhile); raises what the language
-    planner raises for an instruction it cannot plan (an InstructionError, a LanguageModelError).
-
-    ``planner`` stands in for :func:`planner.language.plan_instruction` (tests)."""
+    planner raises for an instruction it cannot plan (an InstructionError, a LanguageModelError)."""
     from planner.language.expand import plan_instruction, render_tasks  # noqa: PLC0415  (lark, openai)
     from planner.language.plan import render_plan  # noqa: PLC0415
 
     snapshot = copy.deepcopy(scene)
-    planned = (planner or plan_instruction)(text, snapshot, backend=backend, architecture=architecture)
+    planned = plan_instruction(text, snapshot, backend=backend, architecture=cast(Any, architecture))
     mission: Mission = planned.mission
     arch = getattr(planned, "architecture", None)
     if arch is None or isinstance(arch, str):
         arch = default_architecture(architecture)
     order = MissionOrder(mission, plan_id=plan_id, architecture=arch, bindings=bind_bodies(mission, snapshot),
                          locate=scene_locator(snapshot))
-    plan_text = render_plan(planned.plan) if planner is None else str(getattr(planned, "plan", ""))
-    task_text = render_tasks(mission) if planner is None else "\n".join(t.name for t in mission.tasks)
-    return PlannedOrder(order, tuple(_lines(plan_text)), tuple(_lines(task_text)))
+    return PlannedOrder(order, tuple(_lines(render_plan(planned.plan))), tuple(_lines(render_tasks(mission))))
 
 
 def _lines(text: str) -> list[str]:
