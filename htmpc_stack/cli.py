@@ -483,6 +483,13 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_say(args: argparse.Namespace) -> int:
+    # The planner is imported here only, when `say` runs (pyproject: the one import htmpc_stack makes of it).
+    from planner.language.cli import say_main  # noqa: PLC0415
+
+    return say_main(args.say_args)
+
+
 def _count(text: str) -> int:
     """An argparse type: a whole number >= 1."""
     try:
@@ -577,6 +584,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("emulator", help="the emulator's process name in the profile (ur_emulator, ridgeback_emulator)")
     p.add_argument("command", nargs="+", help="the fault in words; each emulator lists what it understands")
     p.set_defaults(func=cmd_inject)
+    say_help = "plan a verbal instruction (--dry-run: print the plan and the task sequence); say --help for more"
+    # Its options are planner.language.cli.add_say_arguments, parsed when it runs (no prefix: every word is its).
+    p = sub.add_parser("say", help=say_help, description=say_help, add_help=False, prefix_chars="\0")
+    p.add_argument("say_args", nargs="*", help="the instruction and the options of say")
+    p.set_defaults(func=cmd_say)
     from recordings.replay_cli import add_recording_commands  # noqa: PLC0415  (argument definitions only)
 
     add_recording_commands(sub, replay=cmd_replay, compare=cmd_compare, plot=cmd_plot)
