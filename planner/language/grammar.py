@@ -32,7 +32,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from lark import Lark, Token, Transformer, UnexpectedInput, v_args
+from lark import Lark, Token, Transformer, UnexpectedEOF, UnexpectedInput, v_args
 
 from planner.language.errors import InstructionError
 from planner.language.plan import (
@@ -95,7 +95,7 @@ item: _art? (WORD | "of")+
 phrase: _art? (WORD | NUMBER | NUMWORD | "of")+
 _art: "the" | "a" | "an" | "some" | "my"
 
-height: "at"? ("a" "height" "of")? NUMBER length_unit "high"?
+height: ("at" | "to")? ("a" "height" "of")? NUMBER length_unit "high"?
 ?length_unit: metres | centimetres
 metres: "m" | "meter" | "meters" | "metre" | "metres"
 centimetres: "cm" | "centimeter" | "centimeters" | "centimetre" | "centimetres"
@@ -314,7 +314,9 @@ def parse_steps(text: str) -> tuple[list[_Step], int]:
 
 
 def _not_understood(text: str, words: str, exc: UnexpectedInput) -> str:
-    position = getattr(exc, "pos_in_stream", None) or 0
+    if isinstance(exc, UnexpectedEOF):
+        return f"cannot plan {text!r}: it ends too early (after {words!r}); say what, where and when"
+    position = max(getattr(exc, "pos_in_stream", None) or 0, 0)
     token = getattr(exc, "token", None)
     rest = words[position:].split()
     word = str(token) if token is not None and str(token) else (rest[0] if rest else "")
