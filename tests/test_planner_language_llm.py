@@ -1,0 +1,184 @@
+"""The language-model backend against a fake OpenAI-compatible server on 127.0.0.1 (started here): scripted
+answers to /v1/chat/completions, a server that is down, one that is too slow."""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+
+import pytest
+
+from planner.language import InstructionPlan, LanguageModelError, load_scene, plan_instruction
+from planner.language.cli import say_dry_run
+from planner.language.llm import SCHEMA_NAME, LLMBackend, LLMSettings, system_prompt
+from planner.language.plan import PLAN_SCHEMA, DeliverTo, HoldAtHeight
+
+VALID = {"rounds": 1, "steps": [
+    {"action": "deliver_to", "person": "Red", "height_m": None, "item": None},
+    {"action": "hold_at_height", "target": "blue", "height_m": 1.2, "until_event": "ball taken", "duration_s": None}]}
+UNKNOWN_PERSON = {"rounds": 1, "steps": [{"action": "deliver_to", "person": "Purple", "height_m": None, "item": None}]}
+
+
+class FakeServer:
+    """A chat-completions endpoint answering from a script: each entry is a plan (dict), raw text (str), or
+    ("tool", plan) for an answer given as a tool call; ``delay_s`` before each answer."""
+
+    def __init__(self, script: list[Any], delay_s: float = 0.0) -> None:
+        self.script = list(script)
+        self.delay_s = delay_s
+        self.requests: list[dict[str, Any]] = []
+        fake = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def do_POST(self) -> None:  # noqa: N802  (http.server's name)
+                body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+                fake.requests.append({"path": self.path, "body": body})
+                time.sleep(fake.delay_s)
+                entry = fake.script.pop(0) if fake.script else "no more answers"
+                message: dict[str, Any] = {"role": "assistant", "content": None}
+                if isinstance(entry, tuple):
+                    message["tool_calls"] = [{"id": "call_1", "type": "function",
+                                              "function": {"name": "plan", "arguments": json.dumps(entry[1])}}]
+                else:
+                    message["content"] = entry if isinstance(entry, str) else json.dumps(entry)
+                answer = json.dumps({"id": "fake", "object": "chat.completion", "created": 0, "model": "fake",
+                                     "choices": [{"index": 0, "message": message, "finish_reason": "stop"}]}).encode()
+                try:
+                    self.send_response(200)
+                    self.send_header("Content-Type", "application/json")
+                    self.send_header("Content-Length", str(len(answer)))
+                    self.end_headers()
+                    self.wfile.write(answer)
+                except OSError:
+                    pass  # the client gave up (timeout)
+
+            def log_message(self, *args: Any) -> None:
+                pass
+
+        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.server.daemon_threads = True
+        self.url = f"http://127.0.0.1:{self.server.server_address[1]}/v1"
+        self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
+
+    def __enter__(self) -> FakeServer:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene()
+
+
+def _backend(url: str, timeout_s: float = 5.0) -> LLMBackend:
+    return LLMBackend(LLMSettings(base_url=url, model="fake", timeout_s=timeout_s))
+
+
+@pytest.fixture
+def serve() -> Iterator[Any]:
+    servers: list[FakeServer] = []
+
+    def start(script: list[Any], delay_s: float = 0.0) -> FakeServer:
+        server = FakeServer(script, delay_s).__enter__()
+        servers.append(server)
+        return server
+
+    yield start
+    for server in servers:
+        server.__exit__()
+
+
+def test_a_valid_answer_is_the_plan(serve, scene):
+    server = serve([VALID])
+    planned = plan_instruction("give Red the cup, then hold it up for Blue", scene, backend=_backend(server.url))
+    assert planned.plan == InstructionPlan((DeliverTo("Red"), HoldAtHeight("Blue", 1.2, "ball taken")))
+    assert planned.mission.tasks[3].completion.event == "ball taken"
+    (request,) = server.requests
+    body = request["body"]
+    assert request["path"] == "/v1/chat/completions" and body["model"] == "fake"
+    assert body["response_format"] == {"type": "json_schema",
+                                       "json_schema": {"name": SCHEMA_NAME, "schema": PLAN_SCHEMA, "strict": True}}
+    system, user = body["messages"]
+    assert system["role"] == "system" and "Red" in system["content"] and "chair 3" in system["content"]
+    assert user == {"role": "user", "content": "give Red the cup, then hold it up for Blue"}
+
+
+def test_an_invalid_answer_is_repaired_by_the_retry(serve, scene):
+    server = serve([UNKNOWN_PERSON, VALID])
+    plan = _backend(server.url).plan("deliver to Red, then hold for Blue", scene)
+    assert plan.steps[0] == DeliverTo("Red")
+    retry = server.requests[1]["body"]["messages"]
+    assert [m["role"] for m in retry] == ["system", "user", "assistant", "user"]
+    assert "Purple" in retry[2]["content"]
+    assert "steps[0].person" in retry[3]["content"] and "not in the scene" in retry[3]["content"]
+
+
+def test_an_answer_as_a_tool_call_is_taken(serve, scene):
+    server = serve([("tool", VALID)])
+    assert _backend(server.url).plan("deliver to Red", scene).steps[0] == DeliverTo("Red")
+
+
+def test_still_invalid_after_the_retry_is_a_clear_error(serve, scene):
+    server = serve(["Sure! Here is your plan: deliver to Red.", UNKNOWN_PERSON])
+    with pytest.raises(LanguageModelError) as caught:
+        plan_instruction("deliver to Red", scene, backend=_backend(server.url))
+    message = str(caught.value)
+    assert "no valid plan" in message and "after one retry" in message and "purple" in message.lower()
+    assert "nothing planned" in message and len(server.requests) == 2
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_a_server_that_is_down_is_a_clear_error_at_once(scene):
+    url = f"http://127.0.0.1:{_free_port()}/v1"
+    start = time.monotonic()
+    with pytest.raises(LanguageModelError, match="cannot reach the language model at .*is the server running"):
+        _backend(url).plan("deliver to Red", scene)
+    assert time.monotonic() - start < 3.0
+
+
+def test_a_slow_server_times_out(serve, scene):
+    server = serve([VALID], delay_s=2.0)
+    start = time.monotonic()
+    with pytest.raises(LanguageModelError, match=r"did not answer within 0.3 s \(timeout\)"):
+        _backend(server.url, timeout_s=0.3).plan("deliver to Red", scene)
+    assert time.monotonic() - start < 1.5
+
+
+def test_say_dry_run_with_the_llm_backend(serve, capsys):
+    from planner.language.scene import DEFAULT_SCENE
+
+    server = serve([VALID])
+    assert say_dry_run("deliver to Red, then hold for Blue", DEFAULT_SCENE, "llm", "ht", llm_url=server.url) == 0
+    assert "2. hold at Blue at 1.2 m until event 'ball taken'" in capsys.readouterr().out
+    down = f"http://127.0.0.1:{_free_port()}/v1"
+    assert say_dry_run("deliver to Red", DEFAULT_SCENE, "llm", "ht", llm_url=down) == 1
+    assert "cannot reach the language model" in capsys.readouterr().err
+
+
+def test_system_prompt_lists_the_names_by_kind(scene):
+    prompt = system_prompt(scene)
+    assert "- person: Red (also: red person, person 1, person_1); Blue" in prompt
+    assert "- place: table" in prompt and "ball taken" in prompt
+
+
+def test_settings_are_checked():
+    from mm_description.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="base URL"):
+        LLMSettings(base_url="127.0.0.1:8080")
+    with pytest.raises(ConfigError, match="timeout"):
+        LLMSettings(timeout_s=0)
