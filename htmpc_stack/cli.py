@@ -519,11 +519,10 @@ def say_live(args: argparse.Namespace, out: Any = None) -> int:
     out = out or sys.stdout
     profile = load_profile(args.profile)
     keys = Keys(profile.robot)
-    text = " ".join(args.text) if isinstance(args.text, list) else args.text
+    text = args.instruction
     plan_id = f"p{secrets.token_hex(6)}"
     instruction = Instruction(stamp_ns=time.time_ns(), seq=0, plan_id=plan_id, text=text,
-                              backend=getattr(args, "backend", None) or "grammar",
-                              architecture=getattr(args, "architecture", None) or "ht")
+                              backend=args.backend or "grammar", architecture=args.arch or "ht")
     lock = threading.Lock()
     got: dict[str, Any] = {"announcement": None, "progress": None}
 
@@ -642,6 +641,29 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_say(args: argparse.Namespace) -> int:
+    """``say``: the dry run (planner.language.cli) or, without --dry-run, the live path (:func:`say_live`)."""
+    # The planner is imported here only, when `say` runs (pyproject: the one import htmpc_stack makes of it).
+    from planner.language.cli import add_say_arguments, say_dry_run  # noqa: PLC0415
+
+    parser = argparse.ArgumentParser(
+        prog="htmpc-stack say",
+        description="plan a verbal instruction: --dry-run prints the plan and the task sequence and starts nothing; "
+                    "without it the instruction goes to the running stack's planner (its scene and its LLM settings "
+                    "apply), which announces the plan and runs it; say follows it until done (exit 0), refused or "
+                    "stopped (1); Ctrl-C aborts the plan")
+    add_say_arguments(parser)
+    parser.add_argument("--profile", type=profile_path, default=str(DEFAULT_PROFILE),
+                        help=f"the running stack's profile (live path; {DEFAULT_PROFILE.stem})")
+    parser.add_argument("--timeout", type=SECONDS, default=600.0,
+                        help="give up if the plan is not done within this many seconds (live path; 600)")
+    say = parser.parse_args(args.say_args)
+    if say.dry_run:
+        return say_dry_run(say.instruction, say.scene, say.backend, say.arch, llm_url=say.llm_url,
+                           llm_model=say.llm_model, llm_timeout=say.llm_timeout)
+    return say_live(say)
+
+
 def _count(text: str) -> int:
     """An argparse type: a whole number >= 1."""
     try:
@@ -748,6 +770,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", type=profile_path, required=True, help="the running stack's profile")
     p.add_argument("--timeout", type=SECONDS, default=10.0, help="wait this long for the planner [s] (10)")
     p.set_defaults(func=cmd_plan)
+    say_help = "plan a verbal instruction (--dry-run: print the plan and the task sequence); say --help for more"
+    # Its options are planner.language.cli.add_say_arguments, parsed when it runs (no prefix: every word is its).
+    p = sub.add_parser("say", help=say_help, description=say_help, add_help=False, prefix_chars="\0")
+    p.add_argument("say_args", nargs="*", help="the instruction and the options of say")
+    p.set_defaults(func=cmd_say)
     from recordings.replay_cli import add_recording_commands  # noqa: PLC0415  (argument definitions only)
 
     add_recording_commands(sub, replay=cmd_replay, compare=cmd_compare, plot=cmd_plot)

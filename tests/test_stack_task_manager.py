@@ -85,7 +85,7 @@ def start_stack(tmp_path: Path, planner_settings: dict) -> tuple[Profile, Superv
 
 
 def say(profile: Profile, text: str, out: io.StringIO) -> int:
-    args = argparse.Namespace(text=[text], profile=str(profile.path), backend="grammar", architecture="ht",
+    args = argparse.Namespace(instruction=text, profile=str(profile.path), backend="grammar", arch="ht",
                               timeout=240.0)
     return say_live(args, out)
 
