@@ -2,6 +2,7 @@
 
     htmpc-stack up   --profile profiles/sim.yaml    start every group, run until Ctrl-C
     htmpc-stack demo [--profile profiles/sim.yaml]  the delivery mission end to end, then a summary
+    htmpc-stack demo --say "deliver to Yellow, Red, then Blue"   an instruction instead of the mission file
     htmpc-stack bench [--duration 120] [--control-rate 50] [--json]
                                                     state-to-command latency, overhead, deadline misses
     htmpc-stack info FILE.mcap                      channels, counts, time range, metadata, truncated?
@@ -57,6 +58,7 @@ from htmpc_stack.profile import (
     DEFAULT_RECORD_DIR,
     RECORD_DIR_ENV,
     Profile,
+    derive_profile,
     load_profile,
     recording_files,
     recording_profile,
@@ -171,7 +173,8 @@ class MissionMonitor:
 
     @property
     def done(self) -> bool:
-        return self.progress is not None and self.progress.done
+        """The plan is done (an idle planner, with no plan, is not)."""
+        return self.progress is not None and self.progress.done and self.progress.phase != "idle"
 
     def close(self) -> None:
         for sub in self._subs:
@@ -318,16 +321,55 @@ def cmd_up(args: argparse.Namespace) -> int:
     return 0
 
 
+SAY_PROFILE = "demo-say-profile.yaml"
+"""The profile ``demo --say`` runs: the user's, with the planner's ``instruction`` set, in the log folder."""
+
+
+def say_profile(profile: Profile, text: str, log_dir: Path, *, backend: str, architecture: str) -> Profile:
+    """``profile`` with its planner planning ``text`` at start instead of running its mission file. Every process
+    reads its settings from the profile file, so the copy is written to ``log_dir`` (:data:`SAY_PROFILE`)."""
+    planner = next((n for n, p in profile.processes.items() if p.module == "planner.node"), None)
+    if planner is None:
+        raise ConfigError(f"{profile.path}: no planner process (module planner.node) to give the instruction to")
+    log_dir.mkdir(parents=True, exist_ok=True)
+    return derive_profile(profile.path, log_dir / SAY_PROFILE, settings={
+        planner: {"instruction": text, "backend": backend, "architecture": architecture}})
+
+
+def _print_say_plan(profile: Profile, text: str, backend: str, architecture: str, out: Any) -> int:
+    """Plan ``text`` here first, in the planner's scene, and print it: an instruction that cannot be planned
+    fails before anything starts (exit 1)."""
+    from planner.language.cli import say_dry_run  # noqa: PLC0415  (planner.language, only for --say)
+
+    planner = next(p for p in profile.processes.values() if p.module == "planner.node")
+    scene = str(planner.settings.get("scene", "delivery"))
+    if "/" not in scene and not scene.endswith((".yaml", ".yml")):
+        scene = str(Path(__file__).resolve().parent.parent / "planner" / "scenes" / f"{scene}.yaml")
+    stdout = sys.stdout
+    sys.stdout = out
+    try:
+        return say_dry_run(text, scene, backend, architecture)
+    finally:
+        sys.stdout = stdout
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
-    profile = recording_profile(load_profile(args.profile), record=not args.no_record)
+    info = sys.stderr if args.json else sys.stdout  # with --json, stdout holds the summary only
+    profile = load_profile(args.profile)
+    what = "the delivery mission"
+    if args.say is not None:
+        profile = say_profile(profile, args.say, Path(args.log_dir), backend=args.backend, architecture=args.arch)
+        if _print_say_plan(profile, args.say, args.backend, args.arch, info) != 0:
+            return 1
+        what = f"the instruction {args.say!r}"
+    profile = recording_profile(profile, record=not args.no_record)
     supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
     stop = StopFlag().install()
-    info = sys.stderr if args.json else sys.stdout  # with --json, stdout holds the summary only
     print(f"starting the stack from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...",
           file=info, flush=True)
     supervisor.start()
     monitor = MissionMonitor(supervisor)
-    print("stack up; running the delivery mission", file=info, flush=True)
+    print(f"stack up; running {what}", file=info, flush=True)
     last_report = 0.0
     events_seen = 0
 
@@ -715,6 +757,11 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "demo":
             p.add_argument("--timeout", type=SECONDS, default=600.0, help="mission time limit [s] (600)")
             p.add_argument("--json", action="store_true", help="print the summary as JSON")
+            p.add_argument("--say", metavar="INSTRUCTION", default=None,
+                           help="run this instruction (planned in the planner's scene) instead of the mission file")
+            p.add_argument("--backend", choices=("grammar", "llm"), default="grammar",
+                           help="--say: the language backend (grammar)")
+            p.add_argument("--arch", choices=("ht", "st"), default="ht", help="--say: the task architecture (ht)")
     bench_help = "measure state-to-command latency, overhead beyond the solve and deadline misses (sim stack)"
     p = sub.add_parser("bench", help=bench_help, description=bench_help)
     p.add_argument("--duration", type=SECONDS, default=120.0, help="measurement time once the controller solves [s]")

@@ -3,20 +3,42 @@ held until an event, and targets that follow a moved person (docs/PLANNER.md, "T
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import ARM_HOME
+import zenoh
+from helpers import ARM_HOME, Inbox, ScriptedState, fast_peer, running, wait_until
 
 from htmpc.model import RobotModel
-from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, TrackedBody
+from htmpc_stack.cli import SAY_PROFILE, say_profile
+from htmpc_stack.keys import Keys
+from htmpc_stack.messages import (
+    ArmJointState,
+    BaseOdometry,
+    BasePose,
+    Instruction,
+    PlanAnnouncement,
+    PlanCommand,
+    PlanProgress,
+    TaskWindow,
+    TrackedBody,
+)
+from htmpc_stack.profile import load_profile, node_config
 from htmpc_stack.runtime import FakeClock, Input, Now
+from htmpc_stack.zconfig import peer_config
+from mm_description.errors import ConfigError
 from planner.architectures import EEWaypoint, HierarchicalTaskArchitecture
 from planner.logic import Binding, MissionOrder, PlannerInputs, PlannerLogic, PlannerOutput
 from planner.mission import EETarget, Mission
+from planner.node import SCENES_DIR, PlannerNode, PlannerNodeConfig
+from planner.tasking import PlannedOrder
 
 ROBOT = RobotModel()
+KEYS = Keys("mm1")
+REPO = Path(__file__).resolve().parent.parent
 TICK_S = 0.05
 EE_OFFSET = ROBOT.ee_position(np.array([0.0, 0.0, 0.0, *ARM_HOME]))
 """Where the home arm puts the EE with the base at the origin, yaw 0 [m]."""
@@ -173,3 +195,80 @@ def test_a_person_who_moves_beyond_the_threshold_has_their_tasks_replanned_witho
     robot.body("person_1", body_x, body_y)  # back, but its tasks are done: nothing to replan
     robot.run(0.2)
     assert robot.logic.retargets == 1 and robot.target("blue") == pytest.approx(BLUE)
+
+
+# --- the node's settings, the demo's profile ----------------------------------------------------------
+def test_the_node_starts_idle_from_a_mission_file_or_from_an_instruction() -> None:
+    idle = PlannerNodeConfig(session=peer_config(), mission="none")
+    assert idle.mission_path() is None and idle.initial()[1] is None
+    assert PlannerNodeConfig(session=peer_config()).scene_path() == SCENES_DIR / "delivery.yaml"
+    said = PlannerNodeConfig(session=peer_config(), instruction="deliver to Yellow, Red, then Blue")
+    scene, planned = said.initial()
+    assert isinstance(planned, PlannedOrder) and planned.order.plan_id == "start"
+    assert [t.name for t in planned.order.mission.tasks][1::2] == ["deliver_yellow", "deliver_red", "deliver_blue"]
+    assert {b.body for b in planned.order.bindings} == {"person_1", "person_2", "person_3"}
+    assert planned.plan_lines[0] == "1. deliver to Yellow" and scene.entity("Red").body == "person_1"
+    with pytest.raises(ConfigError, match="instruction 'dance with Green'"):
+        PlannerNodeConfig(session=peer_config(), instruction="dance with Green").initial()
+    with pytest.raises(ConfigError, match="architecture"):
+        PlannerNodeConfig(session=peer_config(), architecture="xx")
+
+
+def test_demo_say_runs_the_profile_with_the_planner_given_the_instruction(tmp_path: Path) -> None:
+    profile = say_profile(load_profile(REPO / "profiles" / "lockstep.yaml"), "deliver to Blue", tmp_path,
+                          backend="grammar", architecture="st")
+    assert profile.path == tmp_path / SAY_PROFILE
+    settings = profile.process("planner").settings
+    assert settings == {"mission": "delivery", "lockstep": True, "instruction": "deliver to Blue",
+                        "backend": "grammar", "architecture": "st"}
+    config = node_config(profile, "planner", PlannerNodeConfig)
+    planned = config.initial()[1]
+    assert isinstance(planned, PlannedOrder) and planned.order.mission.window_size == 1
+
+
+# --- the node over Zenoh: real time ----------------------------------------------------------------------
+@pytest.mark.realtime
+def test_the_node_plans_instructions_announces_them_and_obeys_commands(router: str, observer: zenoh.Session) -> None:
+    announcements = Inbox(observer, KEYS.plan_announcement, PlanAnnouncement)
+    windows = Inbox(observer, KEYS.plan_tasks, TaskWindow)
+    progress = Inbox(observer, KEYS.plan_progress, PlanProgress)
+    node = PlannerNode(PlannerNodeConfig(mission="none", session=fast_peer(router)))
+
+    def say(plan_id: str, text: str) -> PlanAnnouncement:
+        message = Instruction(stamp_ns=time.time_ns(), seq=0, plan_id=plan_id, text=text, backend="grammar",
+                              architecture="ht")
+        observer.put(KEYS.plan_instruction, message.encode())
+        wait_until(lambda: any(a.plan_id == plan_id for a in announcements.messages()), f"the answer to {plan_id}")
+        return next(a for a in announcements.messages() if a.plan_id == plan_id)
+
+    def command(name: str) -> None:
+        observer.put(KEYS.plan_command, PlanCommand(stamp_ns=time.time_ns(), seq=0, command=name).encode())
+
+    def last_progress() -> PlanProgress:
+        return progress.last()  # type: ignore[return-value]
+
+    with ScriptedState(observer), running(node):
+        wait_until(lambda: progress.last() is not None and last_progress().phase == "idle", "an idle planner")
+        assert windows.last() is not None and windows.last().tasks == ()  # type: ignore[union-attr]
+        refused = say("p1", "dance with Green")
+        assert refused.accepted == "refused" and refused.error and refused.plan == ()
+        accepted = say("p2", "deliver to Red, then Blue")
+        assert accepted.accepted == "accepted" and accepted.plan[0] == "1. deliver to Red"
+        assert any("deliver_red" in line for line in accepted.tasks)
+        wait_until(lambda: last_progress().plan_id == "p2", "the plan's progress")
+        wait_until(lambda: [t.id for t in windows.last().tasks] == ["base_to_deliver_red", "deliver_red"],
+                   "the plan's window")
+        busy = say("p3", "deliver to Yellow")
+        assert busy.accepted == "refused" and busy.error is not None and busy.error.startswith("busy: mission p2")
+        command("pause")
+        wait_until(lambda: last_progress().phase == "paused" and windows.last().tasks == (), "a paused plan")
+        command("resume")
+        wait_until(lambda: last_progress().phase == "running" and len(windows.last().tasks) == 2, "resumed")
+        command("abort")
+        wait_until(lambda: last_progress().phase == "stopped" and windows.last().tasks == (), "an aborted plan")
+        assert "aborted by the operator" in str(last_progress().stopped)
+        again = say("p4", "deliver to Yellow")
+        assert again.accepted == "accepted"
+        wait_until(lambda: last_progress().plan_id == "p4" and last_progress().phase == "running", "the next plan")
+    for inbox in (announcements, windows, progress):
+        inbox.close()
