@@ -104,7 +104,7 @@ class Scene:
 
     entities: tuple[SceneEntity, ...]
     name: str = "scene"
-    _index: dict[str, list[str]] = field(default_factory=dict, init=False, repr=False)
+    _index: dict[str, list[str]] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.entities = tuple(self.entities)
