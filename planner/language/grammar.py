@@ -316,25 +316,25 @@ def parse_steps(text: str) -> tuple[list[_Step], int]:
 def _not_understood(text: str, words: str, exc: UnexpectedInput) -> str:
     if isinstance(exc, UnexpectedEOF):
         return f"cannot plan {text!r}: it ends too early (after {words!r}); say what, where and when"
-    position = max(getattr(exc, "pos_in_stream", None) or 0, 0)
-    token = getattr(exc, "token", None)
-    rest = words[position:].split()
-    word = str(token) if token is not None and str(token) else (rest[0] if rest else "")
-    if not word or getattr(token, "type", "") == "$END":
+    position = min(max(getattr(exc, "pos_in_stream", None) or 0, 0), len(words))
+    start = words.rfind(" ", 0, position) + 1  # the word the parser stopped in, whole
+    rest = words[start:].split()
+    word = rest[0] if rest else ""
+    if not word:
         return f"cannot plan {text!r}: it ends too early (after {words!r}); say what, where and when"
+    before = words[:start].split()
+    step_start = not before or before[-1] in (",", "then", "and", "next", "finally", "lastly", "afterwards")
     hint = ""
-    before = words[:position].split()
-    if before and (before[-1] in ("once", "twice", "thrice", "times", "rounds", "round")):
+    if before and before[-1] in ("once", "twice", "thrice", "times", "rounds", "round"):
         hint = "; rounds are for the whole instruction: say them at its start or its end"
-    close = sorted((edit_distance(word, v), v) for v in VERBS)
-    if hint:
-        pass
-    elif close and close[0][0] <= 2 and word not in VERBS and position == 0:
-        hint = f"; did you mean {close[0][1]!r}?"
-    elif position == 0:
-        hint = ("; a step starts with deliver/bring/take/hand, pick up/collect/fetch, go/drive/move, "
-                "hold/keep or wait")
-    return f"cannot plan {text!r}: {word!r} is not understood there (at {words[position:position + 30]!r}){hint}"
+    elif step_start:
+        close = sorted((edit_distance(word, v), v) for v in VERBS)
+        if close[0][0] <= 2 and word not in VERBS:
+            hint = f"; did you mean {close[0][1]!r}?"
+        else:
+            hint = ("; a step starts with deliver/bring/take/hand, pick up/collect/fetch, go/drive/move, "
+                    "hold/keep or wait")
+    return f"cannot plan {text!r}: {word!r} is not understood there (at {words[start:start + 30]!r}){hint}"
 
 
 # --------------------------------------------------------------------------------------------------
