@@ -56,6 +56,7 @@ from htmpc_stack.messages import (
 )
 from htmpc_stack.runtime import Input, Now
 from htmpc_stack.state_estimate import state_vector
+from mm_description.errors import InputError
 from planner import window as task_window
 from planner.architectures import Architecture
 from planner.mission import ActiveTask, Measurement, Mission
@@ -374,17 +375,22 @@ class PlannerLogic:
                 continue
             mission = window.mission
             located = None if order.locate is None else order.locate(body.name, xy)
-            for b in moved:
-                if located is not None:
-                    target = (located[0], located[1], b.ee_world[2])
-                else:
-                    target = (b.ee_world[0] + xy[0] - b.body_xy[0], b.ee_world[1] + xy[1] - b.body_xy[1],
-                              b.ee_world[2])
-                mission = order.architecture.retarget(mission, b.task, target)
-            for i in range(window.head):  # a completed task (the base task that brought the robot here) stays
-                if mission.tasks[i] != window.mission.tasks[i]:
-                    mission = mission.with_task(i, window.mission.tasks[i])
-            changed = window.replan(mission, m)
+            try:
+                for b in moved:
+                    if located is not None:
+                        target = (located[0], located[1], b.ee_world[2])
+                    else:
+                        target = (b.ee_world[0] + xy[0] - b.body_xy[0], b.ee_world[1] + xy[1] - b.body_xy[1],
+                                  b.ee_world[2])
+                    mission = order.architecture.retarget(mission, b.task, target)
+                for i in range(window.head):  # a completed task (the base task that brought the robot here) stays
+                    if mission.tasks[i] != window.mission.tasks[i]:
+                        mission = mission.with_task(i, window.mission.tasks[i])
+                changed = window.replan(mission, m)
+            except (ConfigError, InputError) as exc:  # e.g. no stand-off point short of where the person went
+                self._log.warning("%s moved to x=%.3f m, y=%.3f m but its tasks cannot follow (%s): they keep "
+                                  "their targets", body.name, xy[0], xy[1], exc)
+                continue
             self.mission = mission
             self.order = replace(order, mission=mission)
             order = self.order

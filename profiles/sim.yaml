@@ -37,5 +37,7 @@ processes:
   planner:
     module: planner.node
     settings:
-      mission: delivery         # planner/missions/delivery.yaml
+      mission: delivery         # planner/missions/delivery.yaml; none: idle until `htmpc-stack say`
+      # scene: delivery         # planner/scenes/delivery.yaml: the people and places instructions name
+      # instruction: "deliver to Yellow, Red, then Blue"   # planned and run at start instead of the mission
       on_plant_restart: stop    # a plant restart (the world reset) stops the mission; resume: re-anchor, go on

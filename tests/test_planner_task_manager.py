@@ -272,3 +272,16 @@ def test_the_node_plans_instructions_announces_them_and_obeys_commands(router: s
         wait_until(lambda: last_progress().plan_id == "p4" and last_progress().phase == "running", "the next plan")
     for inbox in (announcements, windows, progress):
         inbox.close()
+
+
+def test_a_person_who_moves_where_the_base_cannot_serve_them_keeps_their_targets(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    robot = Robot(order())
+    robot.run(0.2)
+    body_x, body_y = RED[0] + 0.35, RED[1]
+    robot.body("person_1", body_x - 1.7, body_y - 0.8)  # the target would be 0.36 m from the origin: no stand-off
+    with caplog.at_level("WARNING"):
+        out = robot.run(0.2)
+    assert "cannot follow" in caplog.text and robot.logic.retargets == 0
+    assert out.progress.phase == "running" and robot.target("red") == pytest.approx(RED)

@@ -194,7 +194,7 @@ def test_a_task_held_until_an_event_holds_the_ee_while_the_base_moves_on_then_th
               if "wait_ball_taken" in s.window_ids]
     # The EE is on target when the hold starts. Then the controller lets it give way slowly to the base task's
     # pull (its lexicographic tolerance, HTMPCConfig.lex_tolerance = 0.01, admits a little loss of the higher
-    # level at every step): measured in lockstep, it drifts ~2 mm per 0.1 s and levels off near 0.045 m, past
+    # level at every step): measured in lockstep, it drifts ~2 mm per 0.1 s and levels off near 0.043 m, past
     # the task's 0.02 m tolerance (docs/PLANNER.md, "Holding until an event"). Bounded, not within tolerance.
     assert len(errors) > 10 and errors[0] < 0.02 and max(errors) < 0.06, errors
     goal = np.array(HierarchicalTaskArchitecture().base_target((2.5, -1.0, 0.8)))
