@@ -2,6 +2,7 @@
 
     htmpc-stack up   --profile profiles/sim.yaml    start every group, run until Ctrl-C
     htmpc-stack demo [--profile profiles/sim.yaml]  the delivery mission end to end, then a summary
+    htmpc-stack demo --say "deliver to Yellow, Red, then Blue"   an instruction instead of the mission file
     htmpc-stack bench [--duration 120] [--control-rate 50] [--json]
                                                     state-to-command latency, overhead, deadline misses
     htmpc-stack info FILE.mcap                      channels, counts, time range, metadata, truncated?
@@ -14,6 +15,11 @@
     htmpc-stack compare A B [--tol FIELD=VALUE ...] [--topics a,b]
                                                     two recordings, key by key, matched by stamp
     htmpc-stack plot FILE [--out DIR]               a recording's errors, path, solve times, misses as PNGs
+    htmpc-stack say "deliver to Yellow, Red, then Blue" --profile P
+                                                    an instruction to the running planner: its plan, then its
+                                                    progress until done (exit 0) or refused/stopped (1)
+    htmpc-stack event "ball taken" --profile P       a named event: ends a task held until it
+    htmpc-stack plan pause|resume|abort --profile P  pause (the robot brakes), resume or abort the running plan
 
 A profile is a file, or a bare name found in profiles/ (``--profile hil`` is ``profiles/hil.yaml``).
 """
@@ -34,9 +40,15 @@ from typing import Any
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
+    PLAN_COMMANDS,
     ControllerStatus,
+    Instruction,
+    Message,
     MessageError,
     NodeStatus,
+    PlanAnnouncement,
+    PlanCommand,
+    PlanEvent,
     PlanProgress,
     StateEpoch,
     TaskWindow,
@@ -46,6 +58,7 @@ from htmpc_stack.profile import (
     DEFAULT_RECORD_DIR,
     RECORD_DIR_ENV,
     Profile,
+    derive_profile,
     load_profile,
     recording_files,
     recording_profile,
@@ -160,7 +173,8 @@ class MissionMonitor:
 
     @property
     def done(self) -> bool:
-        return self.progress is not None and self.progress.done
+        """The plan is done (an idle planner, with no plan, is not)."""
+        return self.progress is not None and self.progress.done and self.progress.phase != "idle"
 
     def close(self) -> None:
         for sub in self._subs:
@@ -269,6 +283,8 @@ class StopFlag:
         self.signum: int | None = None
 
     def install(self) -> StopFlag:
+        if threading.current_thread() is not threading.main_thread():
+            return self  # signals reach the main thread only (a test running a command on another thread)
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, self._handler)
         return self
@@ -305,16 +321,55 @@ def cmd_up(args: argparse.Namespace) -> int:
     return 0
 
 
+SAY_PROFILE = "demo-say-profile.yaml"
+"""The profile ``demo --say`` runs: the user's, with the planner's ``instruction`` set, in the log folder."""
+
+
+def say_profile(profile: Profile, text: str, log_dir: Path, *, backend: str, architecture: str) -> Profile:
+    """``profile`` with its planner planning ``text`` at start instead of running its mission file. Every process
+    reads its settings from the profile file, so the copy is written to ``log_dir`` (:data:`SAY_PROFILE`)."""
+    planner = next((n for n, p in profile.processes.items() if p.module == "planner.node"), None)
+    if planner is None:
+        raise ConfigError(f"{profile.path}: no planner process (module planner.node) to give the instruction to")
+    log_dir.mkdir(parents=True, exist_ok=True)
+    return derive_profile(profile.path, log_dir / SAY_PROFILE, settings={
+        planner: {"instruction": text, "backend": backend, "architecture": architecture}})
+
+
+def _print_say_plan(profile: Profile, text: str, backend: str, architecture: str, out: Any) -> int:
+    """Plan ``text`` here first, in the planner's scene, and print it: an instruction that cannot be planned
+    fails before anything starts (exit 1)."""
+    from planner.language.cli import say_dry_run  # noqa: PLC0415  (planner.language, only for --say)
+
+    planner = next(p for p in profile.processes.values() if p.module == "planner.node")
+    scene = str(planner.settings.get("scene", "delivery"))
+    if "/" not in scene and not scene.endswith((".yaml", ".yml")):
+        scene = str(Path(__file__).resolve().parent.parent / "planner" / "scenes" / f"{scene}.yaml")
+    stdout = sys.stdout
+    sys.stdout = out
+    try:
+        return say_dry_run(text, scene, backend, architecture)
+    finally:
+        sys.stdout = stdout
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
-    profile = recording_profile(load_profile(args.profile), record=not args.no_record)
+    info = sys.stderr if args.json else sys.stdout  # with --json, stdout holds the summary only
+    profile = load_profile(args.profile)
+    what = "the delivery mission"
+    if args.say is not None:
+        profile = say_profile(profile, args.say, Path(args.log_dir), backend=args.backend, architecture=args.arch)
+        if _print_say_plan(profile, args.say, args.backend, args.arch, info) != 0:
+            return 1
+        what = f"the instruction {args.say!r}"
+    profile = recording_profile(profile, record=not args.no_record)
     supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
     stop = StopFlag().install()
-    info = sys.stderr if args.json else sys.stdout  # with --json, stdout holds the summary only
     print(f"starting the stack from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...",
           file=info, flush=True)
     supervisor.start()
     monitor = MissionMonitor(supervisor)
-    print("stack up; running the delivery mission", file=info, flush=True)
+    print(f"stack up; running {what}", file=info, flush=True)
     last_report = 0.0
     events_seen = 0
 
@@ -447,6 +502,151 @@ def cmd_inject(args: argparse.Namespace) -> int:
     return 0
 
 
+def _send(session: Any, key: str, message: Message, what: str, timeout_s: float) -> bool:
+    """Publish ``message`` on ``key`` once a subscriber (the planner) matches; False if none did in time."""
+    publisher = session.declare_publisher(key)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not _matching(publisher):
+            if time.monotonic() > deadline:
+                print(f"htmpc-stack: no planner listens on {key} (is the stack up?); {what} not sent", file=sys.stderr)
+                return False
+            time.sleep(0.05)
+        publisher.put(message.encode())
+        time.sleep(0.2)  # let the sample leave before the publisher goes
+        return True
+    finally:
+        publisher.undeclare()
+
+
+def _operator_session(profile: Profile) -> Any:
+    from htmpc_stack.zconfig import open_session, peer_config
+
+    return open_session(peer_config(connect=(profile.router,), listen=(), lease_ms=profile.lease_ms))
+
+
+def cmd_event(args: argparse.Namespace) -> int:
+    """Publish one PlanEvent (``htmpc-stack event "ball taken"``)."""
+    profile = load_profile(args.profile)
+    message = PlanEvent(stamp_ns=time.time_ns(), seq=0, name=" ".join(args.name))
+    session = _operator_session(profile)
+    try:
+        if not _send(session, Keys(profile.robot).plan_event, message, f"event {message.name!r}", args.timeout):
+            return 1
+    finally:
+        session.close()
+    print(f"sent event {message.name!r} (the planner's log says whether a task awaited it)")
+    return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """Publish one PlanCommand: pause, resume or abort the running plan."""
+    profile = load_profile(args.profile)
+    message = PlanCommand(stamp_ns=time.time_ns(), seq=0, command=args.action)
+    session = _operator_session(profile)
+    try:
+        if not _send(session, Keys(profile.robot).plan_command, message, f"plan {args.action}", args.timeout):
+            return 1
+    finally:
+        session.close()
+    print(f"sent plan {args.action}")
+    return 0
+
+
+def say_live(args: argparse.Namespace, out: Any = None) -> int:
+    """``htmpc-stack say TEXT``: send the instruction to the running stack's planner, print its announcement,
+    follow its progress until done (0) or refused, stopped, timed out (1); Ctrl-C aborts the plan (130)."""
+    import secrets
+
+    out = out or sys.stdout
+    profile = load_profile(args.profile)
+    keys = Keys(profile.robot)
+    text = args.instruction
+    plan_id = f"p{secrets.token_hex(6)}"
+    instruction = Instruction(stamp_ns=time.time_ns(), seq=0, plan_id=plan_id, text=text,
+                              backend=args.backend or "grammar", architecture=args.arch or "ht")
+    lock = threading.Lock()
+    got: dict[str, Any] = {"announcement": None, "progress": None}
+
+    def on_announcement(sample: Any) -> None:
+        try:
+            msg = decode(bytes(sample.payload), PlanAnnouncement)
+        except MessageError:
+            return
+        if msg.plan_id == plan_id:
+            with lock:
+                got["announcement"] = msg
+
+    def on_progress(sample: Any) -> None:
+        try:
+            msg = decode(bytes(sample.payload), PlanProgress)
+        except MessageError:
+            return
+        if msg.plan_id == plan_id:
+            with lock:
+                got["progress"] = msg
+
+    stop = StopFlag().install()
+    session = _operator_session(profile)
+    subs = [session.declare_subscriber(keys.plan_announcement, on_announcement),
+            session.declare_subscriber(keys.plan_progress, on_progress)]
+    timeout_s = float(getattr(args, "timeout", 600.0))
+    try:
+        if not _send(session, keys.plan_instruction, instruction, "the instruction", min(timeout_s, 30.0)):
+            return 1
+        deadline = time.monotonic() + timeout_s
+        announcement: PlanAnnouncement | None = None
+        while announcement is None:
+            with lock:
+                announcement = got["announcement"]
+            if stop.is_set() or time.monotonic() > deadline:
+                print("htmpc-stack say: no answer from the planner", file=sys.stderr)
+                return 130 if stop.is_set() else 1
+            time.sleep(0.02)
+        if announcement.accepted != "accepted":
+            print(f"refused: {announcement.error}", file=out, flush=True)
+            return 1
+        print(f"accepted ({plan_id}): {text}", file=out)
+        print("plan:", file=out)
+        for line in announcement.plan:
+            print(f"  {line}", file=out)
+        print("tasks:", file=out)
+        for line in announcement.tasks:
+            print(f"  {line}", file=out)
+        out.flush()
+        shown: tuple[Any, ...] = ()
+        while True:
+            if stop.is_set():
+                abort = PlanCommand(stamp_ns=time.time_ns(), seq=0, command="abort", plan_id=plan_id)
+                _send(session, keys.plan_command, abort, "abort", 5.0)
+                print("interrupted: sent plan abort", file=out, flush=True)
+                return 130
+            with lock:
+                p: PlanProgress | None = got["progress"]
+            if p is not None:
+                now = (p.l_o, p.phase, p.waiting_for)
+                if now != shown:
+                    shown = now
+                    waiting = f", waiting for event {p.waiting_for!r}" if p.waiting_for else ""
+                    task = p.task_id or "-"
+                    print(f"  [{p.elapsed_s:7.1f} s] {p.phase}: task {min(p.l_o + 1, p.n_tasks)}/{p.n_tasks} "
+                          f"{task}{waiting}", file=out, flush=True)
+                if p.phase == "done":
+                    print(f"done: {p.n_tasks} tasks in {p.elapsed_s:.1f} s", file=out, flush=True)
+                    return 0
+                if p.phase == "stopped":
+                    print(f"stopped: {p.stopped}", file=out, flush=True)
+                    return 1
+            if time.monotonic() > deadline:
+                print(f"htmpc-stack say: not done within {timeout_s:g} s", file=sys.stderr)
+                return 1
+            time.sleep(0.05)
+    finally:
+        for sub in subs:
+            sub.undeclare()
+        session.close()
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     from recordings.replay_cli import run_replay_command  # noqa: PLC0415  (keep --help fast)
 
@@ -481,6 +681,29 @@ def cmd_info(args: argparse.Namespace) -> int:
     for line in describe(recording):
         print(line)
     return 0
+
+
+def cmd_say(args: argparse.Namespace) -> int:
+    """``say``: the dry run (planner.language.cli) or, without --dry-run, the live path (:func:`say_live`)."""
+    # The planner is imported here only, when `say` runs (pyproject: the one import htmpc_stack makes of it).
+    from planner.language.cli import add_say_arguments, say_dry_run  # noqa: PLC0415
+
+    parser = argparse.ArgumentParser(
+        prog="htmpc-stack say",
+        description="plan a verbal instruction: --dry-run prints the plan and the task sequence and starts nothing; "
+                    "without it the instruction goes to the running stack's planner (its scene and its LLM settings "
+                    "apply), which announces the plan and runs it; say follows it until done (exit 0), refused or "
+                    "stopped (1); Ctrl-C aborts the plan")
+    add_say_arguments(parser)
+    parser.add_argument("--profile", type=profile_path, default=str(DEFAULT_PROFILE),
+                        help=f"the running stack's profile (live path; {DEFAULT_PROFILE.stem})")
+    parser.add_argument("--timeout", type=SECONDS, default=600.0,
+                        help="give up if the plan is not done within this many seconds (live path; 600)")
+    say = parser.parse_args(args.say_args)
+    if say.dry_run:
+        return say_dry_run(say.instruction, say.scene, say.backend, say.arch, llm_url=say.llm_url,
+                           llm_model=say.llm_model, llm_timeout=say.llm_timeout)
+    return say_live(say)
 
 
 def _count(text: str) -> int:
@@ -534,6 +757,11 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "demo":
             p.add_argument("--timeout", type=SECONDS, default=600.0, help="mission time limit [s] (600)")
             p.add_argument("--json", action="store_true", help="print the summary as JSON")
+            p.add_argument("--say", metavar="INSTRUCTION", default=None,
+                           help="run this instruction (planned in the planner's scene) instead of the mission file")
+            p.add_argument("--backend", choices=("grammar", "llm"), default="grammar",
+                           help="--say: the language backend (grammar)")
+            p.add_argument("--arch", choices=("ht", "st"), default="ht", help="--say: the task architecture (ht)")
     bench_help = "measure state-to-command latency, overhead beyond the solve and deadline misses (sim stack)"
     p = sub.add_parser("bench", help=bench_help, description=bench_help)
     p.add_argument("--duration", type=SECONDS, default=120.0, help="measurement time once the controller solves [s]")
@@ -577,6 +805,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("emulator", help="the emulator's process name in the profile (ur_emulator, ridgeback_emulator)")
     p.add_argument("command", nargs="+", help="the fault in words; each emulator lists what it understands")
     p.set_defaults(func=cmd_inject)
+    event_help = "send a named event to the running planner (ends a task held until it, e.g. \"ball taken\")"
+    p = sub.add_parser("event", help=event_help, description=event_help)
+    p.add_argument("name", nargs="+", help="the event, in words")
+    p.add_argument("--profile", type=profile_path, required=True, help="the running stack's profile")
+    p.add_argument("--timeout", type=SECONDS, default=10.0, help="wait this long for the planner [s] (10)")
+    p.set_defaults(func=cmd_event)
+    plan_help = "pause (the robot brakes), resume (from where it stands) or abort the running plan"
+    p = sub.add_parser("plan", help=plan_help, description=plan_help)
+    p.add_argument("action", choices=PLAN_COMMANDS)
+    p.add_argument("--profile", type=profile_path, required=True, help="the running stack's profile")
+    p.add_argument("--timeout", type=SECONDS, default=10.0, help="wait this long for the planner [s] (10)")
+    p.set_defaults(func=cmd_plan)
+    say_help = "plan a verbal instruction (--dry-run: print the plan and the task sequence); say --help for more"
+    # Its options are planner.language.cli.add_say_arguments, parsed when it runs (no prefix: every word is its).
+    p = sub.add_parser("say", help=say_help, description=say_help, add_help=False, prefix_chars="\0")
+    p.add_argument("say_args", nargs="*", help="the instruction and the options of say")
+    p.set_defaults(func=cmd_say)
     from recordings.replay_cli import add_recording_commands  # noqa: PLC0415  (argument definitions only)
 
     add_recording_commands(sub, replay=cmd_replay, compare=cmd_compare, plot=cmd_plot)
