@@ -25,13 +25,38 @@ class LineSearchParams:
             raise ConfigError(f"LineSearchParams out of range: {self}")
 
 
+QPBackend = Literal["clarabel", "daqp"]
+QP_BACKENDS: tuple[QPBackend, ...] = ("clarabel", "daqp")
+
+
 @dataclass(frozen=True)
 class QPSettings:
-    """Settings of the QP backend (Clarabel interior point by default)."""
+    """Settings of the QP backend (Clarabel interior point by default).
 
-    backend: Literal["clarabel"] = "clarabel"
+    Attributes:
+        backend: ``clarabel`` (sparse interior point) or ``daqp`` (dense dual active set, warm-started from
+            the previous step's active set; needs the ``daqp`` package).
+        condense: eliminate the states with the (constant, exact) dynamics rows and solve the QP in the
+            inputs only (90 variables instead of 288); see :class:`htmpc.qp.CondensedSolver`.
+        tolerance: the backend's feasibility / optimality tolerance.
+        max_iter: Clarabel's iteration limit (DAQP's active-set iteration limit is ``100 max_iter``).
+    """
+
+    backend: QPBackend = "clarabel"
+    condense: bool = False
     tolerance: float = 1e-6
     max_iter: int = 100
+
+    def __post_init__(self) -> None:
+        if self.backend not in QP_BACKENDS:
+            raise ConfigError(f"unknown QP backend {self.backend!r}; known: {list(QP_BACKENDS)}")
+        if not (self.tolerance > 0 and self.max_iter >= 1):
+            raise ConfigError(f"QPSettings out of range: {self}")
+
+    @property
+    def label(self) -> str:
+        """``backend`` with ``+condensed`` when condensing, e.g. ``daqp+condensed``."""
+        return self.backend + ("+condensed" if self.condense else "")
 
 
 @dataclass(frozen=True)

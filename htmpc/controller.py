@@ -169,6 +169,8 @@ class HTMPC:
         self._previous = None
         self._u_prev = np.zeros(NU)
         self._counters.consecutive_failures = 0
+        for level in self._levels.values():
+            level.qp_solver.reset()  # no warm start carried over: a run after reset depends on its data only
 
     @property
     def fallback_count(self) -> int:
