@@ -55,7 +55,7 @@ def cmd_experiments(args: argparse.Namespace) -> int:
     from experiments.runner import run_all, run_experiment  # noqa: PLC0415
 
     options = ExperimentOptions(seed=args.seed, tests=args.tests, out=Path(args.out), plant=args.plant,
-                                duration=args.duration)
+                                duration=args.duration, jobs=args.jobs)
     if args.name == "all":
         copies = (COMMITTED_REPORT,) if args.out == DEFAULT_EXPERIMENTS_OUT else ()
         summaries = run_all(options, lambda n: htmpc_cli.progress_bar(f"experiments {n}"), copies)
@@ -89,6 +89,8 @@ def add_experiments_command(subparsers: Any) -> None:
                      help="plant: exact model, or 1 mm noise + one-period actuation delay, or both (both)")
     exp.add_argument("--duration", type=float, default=16.0,
                      help="square-wave test length [s], the step at half of it (16; shorter for smoke tests)")
+    exp.add_argument("--jobs", type=htmpc_cli.number(1, integer=True), default=2, metavar="N",
+                     help="worker processes for the square-wave tests (2; 1 runs them in this process)")
     exp.add_argument("--out", default=DEFAULT_EXPERIMENTS_OUT, help="output folder (results)")
     exp.add_argument("--json", action="store_true", help="print the summary as JSON")
     exp.set_defaults(func=cmd_experiments)

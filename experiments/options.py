@@ -24,6 +24,8 @@ class ExperimentOptions:
     out: output folder; each experiment writes into ``out / <name>``.
     plant: ``"ideal"``, ``"realistic"`` or ``"both"`` (see :mod:`experiments.plant`).
     duration: square-wave test length [s] (the paper: 16; shorter only for smoke tests).
+    jobs: worker processes of the experiments made of many independent closed-loop runs (the square-wave
+        tests); 1 runs them in this process. The results do not depend on it.
     """
 
     seed: int = 0
@@ -31,8 +33,11 @@ class ExperimentOptions:
     out: Path = Path("results")
     plant: str = "both"
     duration: float = 16.0
+    jobs: int = 2
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.jobs, int) and self.jobs >= 1):
+            raise ConfigError(f"jobs must be an integer >= 1, got {self.jobs!r}")
         if self.tests < 1:
             raise ConfigError(f"tests must be >= 1, got {self.tests}")
         if not self.duration > 0:

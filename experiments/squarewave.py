@@ -9,13 +9,16 @@ heat map of Part 2 over the peak direction, and one error-vs-time example (the T
 from __future__ import annotations
 
 import logging
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
 from experiments import figures
 from experiments.metrics import EE_HOME_XY, mean_std, peak_direction, random_peaks
 from experiments.options import ExperimentOptions, Progress
-from experiments.square_wave_run import METHODS, SquareWaveCase, SquareWaveRun, run_method
+from experiments.plant import PlantOptions
+from experiments.square_wave_run import METHODS, Method, SquareWaveCase, SquareWaveRun, run_method
 from htmpc.controller import HTMPC
 from htmpc.htidkc import HTIDKC
 from htmpc.sim import TABLE_I_PEAK
@@ -52,33 +55,77 @@ def _plant_summary(runs: dict[str, list[SquareWaveRun]]) -> dict:
     }
 
 
-def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
-    """Run every test with every method on every plant option; write figures; return the summary."""
-    out = options.folder(NAME)
-    peaks = random_peaks(np.random.default_rng(options.seed), options.tests)
+Job = tuple[Method, SquareWaveCase, PlantOptions, int]
+"""One closed-loop run: (method, test, plant, noise seed)."""
+
+_controllers: tuple[HTMPC, HTIDKC] | None = None
+"""The controllers of this process (a pool worker builds them once and reuses them for all its runs)."""
+
+
+def _new_controllers() -> tuple[HTMPC, HTIDKC]:
     htmpc, htidkc = HTMPC(), HTIDKC()
     htmpc.prepare(("ee", "base"))
+    return htmpc, htidkc
+
+
+def _init_worker() -> None:
+    global _controllers
+    _controllers = _new_controllers()
+
+
+def _run_job(job: Job) -> SquareWaveRun:
+    """A pool worker's run (each run resets the controller, so it depends on its job only)."""
+    global _controllers
+    if _controllers is None:
+        _controllers = _new_controllers()
+    method, case, plant, seed = job
+    return run_method(method, *_controllers, case, plant, seed)
+
+
+def run_jobs(jobs: list[Job], workers: int, progress: Progress | None = None) -> list[SquareWaveRun]:
+    """Every job's run, in the order of ``jobs``: in this process for ``workers`` 1, else in a pool of that
+    many processes (each run resets its controller and seeds its noise, so the results are the same)."""
+    results: list[SquareWaveRun | None] = [None] * len(jobs)
+    if workers <= 1 or len(jobs) <= 1:
+        htmpc, htidkc = _new_controllers()
+        for i, (method, case, plant, seed) in enumerate(jobs):
+            results[i] = run_method(method, htmpc, htidkc, case, plant, seed)
+            if progress is not None:
+                progress(i + 1, len(jobs))
+    else:
+        context = multiprocessing.get_context("spawn")  # no fork of a process with CasADi/BLAS state and threads
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context,
+                                 initializer=_init_worker) as pool:
+            futures = {pool.submit(_run_job, job): i for i, job in enumerate(jobs)}
+            for done, future in enumerate(as_completed(futures), start=1):
+                results[futures[future]] = future.result()
+                if progress is not None:
+                    progress(done, len(jobs))
+    return [r for r in results if r is not None]
+
+
+def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
+    """Run every test with every method on every plant option (in ``options.jobs`` processes); write figures;
+    return the summary."""
+    out = options.folder(NAME)
+    peaks = random_peaks(np.random.default_rng(options.seed), options.tests)
     plants = options.plants
-    total = len(plants) * (len(peaks) + 1) * len(METHODS)
-    done = 0
     summary: dict = {"seed": options.seed, "tests": options.tests, "duration_s": options.duration,
                      "peaks": peaks.tolist(), "paper": PAPER, "plants": {}, "figures": []}
+    example_case = SquareWaveCase(tuple(TABLE_I_PEAK), options.duration)
+    jobs: list[Job] = []
     for plant in plants:
-        runs: dict[str, list[SquareWaveRun]] = {m: [] for m in METHODS}
         for i, peak in enumerate(peaks):
             case = SquareWaveCase(tuple(peak), options.duration)
+            jobs += [(method, case, plant, options.noise_seed(i)) for method in METHODS]
+        jobs += [(method, example_case, plant, options.noise_seed(options.tests)) for method in METHODS]
+    all_runs = iter(run_jobs(jobs, options.jobs, progress))
+    for plant in plants:
+        runs: dict[str, list[SquareWaveRun]] = {m: [] for m in METHODS}
+        for _ in peaks:
             for method in METHODS:
-                runs[method].append(run_method(method, htmpc, htidkc, case, plant, options.noise_seed(i)))
-                done += 1
-                if progress is not None:
-                    progress(done, total)
-        example_case = SquareWaveCase(tuple(TABLE_I_PEAK), options.duration)
-        example: dict[str, SquareWaveRun] = {}
-        for method in METHODS:
-            example[method] = run_method(method, htmpc, htidkc, example_case, plant, options.noise_seed(options.tests))
-            done += 1
-            if progress is not None:
-                progress(done, total)
+                runs[method].append(next(all_runs))
+        example: dict[str, SquareWaveRun] = {method: next(all_runs) for method in METHODS}
         plant_summary = _plant_summary(runs)
         plant_summary["description"] = plant.describe()
         plant_summary["table_i_example"] = {m: r.summary() for m, r in example.items()}

@@ -157,7 +157,7 @@ class HTMPC:
             self.step(0.0, np.concatenate([q, np.zeros(NQ)]), tasks)
         finally:
             self._counters = counters
-            self.reset()
+            self._forget_plan()  # the QP solvers keep their set-up
 
     def level_problem(self, kinds: Sequence[str]) -> LevelProblem:
         """The STMPC problem solved at level ``len(kinds)`` for a window starting with ``kinds``."""
@@ -165,12 +165,17 @@ class HTMPC:
         return self._levels[tuple(kinds)].problem
 
     def reset(self) -> None:
-        """Forget the previous plan and applied input (e.g. after the robot was stopped externally)."""
+        """Forget the previous plan and applied input (e.g. after the robot was stopped externally), and what
+        the QP solvers kept from earlier solves: a run after a reset depends on its own data only (Clarabel
+        redoes its set-up, tens of ms, in the next step)."""
+        self._forget_plan()
+        for level in self._levels.values():
+            level.qp_solver.reset()
+
+    def _forget_plan(self) -> None:
         self._previous = None
         self._u_prev = np.zeros(NU)
         self._counters.consecutive_failures = 0
-        for level in self._levels.values():
-            level.qp_solver.reset()  # no warm start carried over: a run after reset depends on its data only
 
     @property
     def fallback_count(self) -> int:

@@ -225,6 +225,9 @@ class _LevelQP:
         self._solver: QPSolver = make_qp_solver(p_pattern, a_pattern, n_eq, settings)
         self._zeros = np.zeros(n_vars)
 
+    def reset(self) -> None:
+        self._solver.reset()
+
     def solve(self, p_diag: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
         """Solution y and the interior-point iteration count; raises :class:`SolverError`."""
         result = self._solver.solve(p_diag, self._zeros, a[self._rows, self._cols], b)
@@ -256,6 +259,11 @@ class CascadedQP:
         self.constraint_regularisation = constraint_regularisation
         self.settings = settings
         self._solvers: dict[tuple, _LevelQP] = {}
+
+    def reset(self) -> None:
+        """Every cached solver forgets its earlier solves."""
+        for solver in self._solvers.values():
+            solver.reset()
 
     def _solver(self, key: tuple, mask: Callable[[], np.ndarray], n_eq: int) -> _LevelQP:
         """The cached solver of a level structure; ``mask`` builds its constraint mask on first use."""
@@ -377,8 +385,10 @@ class HTIDKC:
         """Cascade levels solved in the last step (for inspection and tests)."""
 
     def reset(self) -> None:
-        """Forget the previous command; the next step takes the measured velocity as q̇_prev."""
+        """Forget the previous command; the next step takes the measured velocity as q̇_prev. The QP solvers
+        forget their earlier solves too (a run after a reset depends on its own data only)."""
         self._qdot_prev = None
+        self.cascade.reset()
 
     # ----------------------------------------------------------------------------------------------
     def _check_inputs(self, t: float, x: object, tasks: Sequence[TrackingTask]) -> np.ndarray:

@@ -53,8 +53,9 @@ class QPSolver(ABC):
     def solve(self, p_nz: np.ndarray, q: np.ndarray, a_nz: np.ndarray, b: np.ndarray) -> QPResult:
         """Solve for the given nonzero values; raise :class:`SolverError` unless solved."""
 
-    def reset(self) -> None:  # noqa: B027  (a no-op for backends without a warm start)
-        """Forget any warm start (the next solve depends on its data only)."""
+    def reset(self) -> None:  # noqa: B027  (a no-op for backends that keep nothing between solves)
+        """Forget what earlier solves left behind (warm start, data scaling), so that the next solve, and so
+        a closed-loop run after it, depends on its own data only."""
 
 
 def _matrix(pattern: Pattern, values: np.ndarray) -> sp.csc_matrix:
@@ -85,6 +86,10 @@ class ClarabelSolver(QPSolver):
             cones.append(clarabel.NonnegativeConeT(self.n_ineq))
         self._cones = cones
         self._solver: clarabel.DefaultSolver | None = None
+
+    def reset(self) -> None:
+        # update() keeps the equilibration computed from the first problem's data: rebuild at the next solve.
+        self._solver = None
 
     def solve(self, p_nz: np.ndarray, q: np.ndarray, a_nz: np.ndarray, b: np.ndarray) -> QPResult:
         if self._solver is None:

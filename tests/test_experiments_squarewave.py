@@ -8,6 +8,7 @@ import pytest
 
 from experiments.options import ExperimentOptions
 from experiments.runner import run_experiment
+from htmpc.errors import ConfigError
 
 METHODS = {"HTMPC", "HTIDKC", "HTMPC_WPT", "HTMPC_EEW10"}
 
@@ -46,3 +47,28 @@ def test_same_seed_same_numbers(reduced, tmp_path):
     assert again["peaks"] == first["peaks"]
     for plant in ("ideal", "realistic"):
         assert _without_timing(again["plants"][plant]["tests"]) == _without_timing(first["plants"][plant]["tests"])
+
+
+def _without_timings(plant: dict) -> dict:
+    """A plant's summary without its wall-clock figures."""
+    out = {k: v for k, v in plant.items() if k not in ("tests", "methods", "table_i_example")}
+    out["tests"] = _without_timing(plant["tests"])
+    out["methods"] = {m: {k: v for k, v in s.items() if k != "solve_time_ms_median"}
+                      for m, s in plant["methods"].items()}
+    out["table_i_example"] = {m: {k: v for k, v in s.items() if k != "solve_time_ms_median"}
+                              for m, s in plant["table_i_example"].items()}
+    return out
+
+
+def test_a_process_pool_gives_the_numbers_of_the_sequential_run(reduced, tmp_path):
+    _, pooled, options = reduced
+    assert options.jobs == 2  # the default: the fixture ran in a pool of two processes
+    sequential = run_experiment("squarewave", ExperimentOptions(seed=options.seed, tests=2, out=tmp_path, plant="both",
+                                                                duration=2.0, jobs=1))
+    for plant in ("ideal", "realistic"):
+        assert _without_timings(sequential["plants"][plant]) == _without_timings(pooled["plants"][plant])
+
+
+def test_jobs_must_be_a_positive_integer():
+    with pytest.raises(ConfigError):
+        ExperimentOptions(jobs=0)
