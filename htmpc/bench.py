@@ -1,5 +1,6 @@
 """Controller benchmark: per-step compute time of HTMPC in closed loop, beside IPOPT on the same problems.
 
+Every available QP backend runs side by side in the same closed loop (see :func:`run_benchmark`).
 The closed loop is the 16 s square-wave test (N 10, dt 0.1, EE hold above the base square wave, soft
 bounds and self-collision on). At every ``ipopt_every``-th step the same two-level lexicographic
 sequence is also solved to convergence by IPOPT through CasADi, warm-started like the SQP, with the
@@ -11,14 +12,16 @@ from __future__ import annotations
 
 import platform
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from htmpc.config import HTMPCConfig
+from htmpc.config import HTMPCConfig, QPSettings
 from htmpc.controller import HTMPC
+from htmpc.qp import daqp_available
 from htmpc.sim import DoubleIntegratorPlant, SimConfig, home_state, square_wave_tasks
 from htmpc.sqp import LexBound
 from htmpc.stmpc import LevelProblem
@@ -60,81 +63,152 @@ def _stats(values: np.ndarray) -> dict[str, float]:
             "mean": float(np.mean(values))}
 
 
+def available_backends() -> list[QPSettings]:
+    """The QP backends of the benchmark: Clarabel (the reference) and, when ``daqp`` is installed, DAQP,
+    each on the full QP and on the condensed one."""
+    variants = [QPSettings(), QPSettings(condense=True)]
+    if daqp_available():
+        variants += [QPSettings(backend="daqp", condense=True), QPSettings(backend="daqp")]
+    return variants
+
+
+PHASES = ("linearise", "qp", "line_search", "total")
+
+
 def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
-                  progress: Callable[[int, int], None] | None = None) -> dict:
-    """Closed-loop timing of HTMPC and the IPOPT comparison; returns a JSON-ready dict."""
+                  progress: Callable[[int, int], None] | None = None,
+                  backends: Sequence[QPSettings] | None = None) -> dict:
+    """Closed-loop timing of HTMPC with every QP backend side by side, and the IPOPT comparison.
+
+    One controller per backend steps from the same measured state at every control step (in an order that
+    rotates, so that none always finds the caches warm); the first backend's plan drives the plant. Returns a
+    JSON-ready dict; the top-level ``htmpc_step_ms`` and ``ipopt`` are the first backend's.
+    """
     cfg = config or HTMPCConfig()
-    controller = HTMPC(cfg)
-    tasks = square_wave_tasks(controller)
+    variants = list(backends) if backends else available_backends()
+    labels = [v.label for v in variants]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"backends listed twice: {labels}")
+    controllers = {v.label: HTMPC(replace(cfg, qp=v)) for v in variants}
+    reference = controllers[labels[0]]
+    tasks = square_wave_tasks(reference)
     kinds = tuple(t.kind for t in tasks)
     t0 = time.perf_counter()
-    controller.prepare(kinds)
+    reference.prepare(kinds)
     prepare_s = time.perf_counter() - t0
-    ipopt = [IpoptLevel(controller.level_problem(kinds[: l + 1]), cfg) for l in range(len(kinds))]
+    for controller in controllers.values():
+        controller.prepare(kinds)
+    ipopt = [IpoptLevel(reference.level_problem(kinds[: l + 1]), cfg) for l in range(len(kinds))]
 
     sim = SimConfig()
-    plant = DoubleIntegratorPlant(home_state(controller))
+    plant = DoubleIntegratorPlant(home_state(reference))
     n_steps = int(round(sim.duration / sim.control_period))
     n_sub = int(round(sim.control_period / sim.command_period))
-    phases: list[list[float]] = []
+    phases: dict[str, list[list[float]]] = {label: [] for label in labels}
+    cpu: dict[str, list[float]] = {label: [] for label in labels}
     ipopt_times: list[float] = []
-    sqp_times: list[float] = []
-    gaps: list[list[tuple[float, float]]] = [[] for _ in kinds]
+    compared: list[int] = []
+    gaps: dict[str, list[list[tuple[float, float]]]] = {label: [[] for _ in kinds] for label in labels}
+    merit_diff: dict[str, list[float]] = {label: [] for label in labels}
+    z_diff: dict[str, list[float]] = {label: [] for label in labels}
+    fallbacks = dict.fromkeys(labels, 0)
     ipopt_fail = 0
     for step in range(n_steps):
         t = step * sim.control_period
         x = plant.x.copy()
-        z_ws, u_prev = controller.warm_start(x, t), controller.u_prev
-        result = controller.step(t, x, tasks)
-        tm = result.status.timings
-        phases.append([tm.linearise, tm.qp, tm.line_search, tm.total])
-        if ipopt_every and step % ipopt_every == 0 and result.status.fallback is None:
-            refs, weights = controller.task_parameters(t, tasks)
+        z_ws, u_prev = reference.warm_start(x, t), reference.u_prev
+        results = {}
+        for k in range(len(labels)):
+            label = labels[(step + k) % len(labels)]
+            c0 = time.thread_time()
+            results[label] = controllers[label].step(t, x, tasks)
+            cpu[label].append(time.thread_time() - c0)
+        ref_levels = reference.last_levels
+        for label in labels:
+            status = results[label].status
+            tm = status.timings
+            phases[label].append([tm.linearise, tm.qp, tm.line_search, tm.total])
+            fallbacks[label] += status.fallback is not None
+            levels = controllers[label].last_levels
+            if status.fallback is None and results[labels[0]].status.fallback is None:
+                merit_diff[label].append(max(abs(a.merit - b.merit) / max(abs(b.merit), 1e-9)
+                                             for a, b in zip(levels, ref_levels, strict=True)))
+                z_diff[label].append(max(float(np.max(np.abs(a.z - b.z))) for a, b in zip(levels, ref_levels,
+                                                                                           strict=True)))
+        if ipopt_every and step % ipopt_every == 0 and results[labels[0]].status.fallback is None:
+            refs, weights = reference.task_parameters(t, tasks)
             bounds: list[LexBound] = []
             z, elapsed = z_ws, 0.0
-            saved_u_prev = controller.u_prev
-            controller._u_prev = u_prev  # the parameters of this step, not the next one
+            saved_u_prev = reference.u_prev
+            reference._u_prev = u_prev  # the parameters of this step, not the next one
             for level, level_ipopt in enumerate(ipopt, start=1):
-                p = controller.level_parameters(level_ipopt.problem, refs[:level], weights[:level], bounds)
+                p = reference.level_parameters(level_ipopt.problem, refs[:level], weights[:level], bounds)
                 z, merit, errors, dt_ipopt, ok = level_ipopt.solve(z, p, x, bounds)
                 elapsed += dt_ipopt
                 ipopt_fail += not ok
-                sqp_merit = controller.last_levels[level - 1].merit
-                gaps[level - 1].append((sqp_merit - merit, (sqp_merit - merit) / max(abs(merit), 1e-9)))
+                for label in labels:
+                    if results[label].status.fallback is None:
+                        sqp_merit = controllers[label].last_levels[level - 1].merit
+                        gaps[label][level - 1].append((sqp_merit - merit,
+                                                       (sqp_merit - merit) / max(abs(merit), 1e-9)))
                 e_star = errors[level - 1]
                 w = weights[level - 1]
                 bounds.append(LexBound(e_star, 0.5 * float(np.sum((w * e_star.ravel()) ** 2)), w))
-            controller._u_prev = saved_u_prev
+            reference._u_prev = saved_u_prev
             ipopt_times.append(elapsed)
-            sqp_times.append(tm.total)
+            compared.append(step)
         for j in range(n_sub):
-            plant.apply(result.plan.velocity_command(t + (j + 1) * sim.command_period, cfg.limits),
+            plant.apply(results[labels[0]].plan.velocity_command(t + (j + 1) * sim.command_period, cfg.limits),
                         sim.command_period)
         if progress is not None:
             progress(step + 1, n_steps)
 
-    ms = np.array(phases) * 1e3
-    ipopt_ms, sqp_ms = np.array(ipopt_times) * 1e3, np.array(sqp_times) * 1e3
+    ipopt_ms = np.array(ipopt_times) * 1e3
+    per_backend: dict[str, dict] = {}
+    for label in labels:
+        ms = np.array(phases[label]) * 1e3
+        same = ms[compared, 3]
+        per_backend[label] = {
+            "htmpc_step_ms": {phase: _stats(ms[:, i]) for i, phase in enumerate(PHASES)},
+            "step_cpu_ms": _stats(np.array(cpu[label]) * 1e3),
+            "fallbacks": fallbacks[label],
+            "speedup_vs_reference_median": float(np.median(np.array(phases[labels[0]])[:, 3]) * 1e3
+                                                 / np.median(ms[:, 3])),
+            "ipopt_time_ratio_median": float(np.median(ipopt_ms / same)) if compared else float("nan"),
+            "cost_gap_per_level": [
+                {"level": i + 1, "absolute": _stats(np.array(g)[:, 0]), "relative": _stats(np.array(g)[:, 1])}
+                for i, g in enumerate(gaps[label]) if g
+            ],
+            "agreement_with_reference": {
+                "merit_relative_max": float(np.max(merit_diff[label])) if merit_diff[label] else float("nan"),
+                "merit_relative_median": float(np.median(merit_diff[label])) if merit_diff[label] else float("nan"),
+                "z_max_abs": float(np.max(z_diff[label])) if z_diff[label] else float("nan"),
+            },
+        }
+    first = per_backend[labels[0]]
+    fastest = min(labels, key=lambda label: per_backend[label]["htmpc_step_ms"]["total"]["median"])
     return {
         "scenario": "square wave 16 s, peak (0.5278, -1.9324), N 10, dt 0.1, tasks [ee, base], "
                     "soft bounds + jerk + self-collision, MAX_ITER 1",
         "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
         "lex_form": cfg.lex_form, "lex_tolerance": cfg.lex_tolerance,
         "steps": n_steps, "prepare_s": prepare_s,
-        "htmpc_step_ms": {phase: _stats(ms[:, i]) for i, phase in
-                          enumerate(("linearise", "qp", "line_search", "total"))},
-        "targets_ms": {"median": 3.0, "p99": 6.0},
+        "reference_backend": labels[0], "fastest_backend": fastest,
+        "htmpc_step_ms": first["htmpc_step_ms"],
+        "targets_ms": {"median": 1.0, "p99": 2.0},
+        "cpu_note": "step_cpu_ms: the thread's CPU time per step (whole controller step), which leaves out the time "
+                    "the process waited for a core; on a loaded machine the wall-clock figures are above it",
+        "backends": per_backend,
         "ipopt": {
             "compared_steps": len(ipopt_times),
             "failures": ipopt_fail,
             "ipopt_step_ms": _stats(ipopt_ms),
-            "htmpc_step_ms_same_steps": _stats(sqp_ms),
-            "time_ratio_median": float(np.median(ipopt_ms / sqp_ms)),
-            "cost_gap_per_level": [
-                {"level": i + 1, "absolute": _stats(np.array(g)[:, 0]), "relative": _stats(np.array(g)[:, 1])}
-                for i, g in enumerate(gaps)
-            ],
+            "htmpc_step_ms_same_steps": _stats(np.array(phases[labels[0]])[compared, 3] * 1e3),
+            "time_ratio_median": first["ipopt_time_ratio_median"],
+            "cost_gap_per_level": first["cost_gap_per_level"],
             "cost_gap_note": "merit of the one-iteration SQP minus IPOPT's converged merit at the same step "
-                             "(tracking + effort + barriers of that level); relative to |IPOPT merit|",
+                             "(tracking + effort + barriers of that level); relative to |IPOPT merit|. IPOPT solves "
+                             "the reference backend's problems; the other backends' differ from them by their "
+                             "warm starts only (QP-tolerance level).",
         },
     }

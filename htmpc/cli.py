@@ -103,22 +103,54 @@ def cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _qp_settings(label: str):
+    """``clarabel``, ``daqp``, optionally with ``+condensed``, as QP settings."""
+    from htmpc.config import QP_BACKENDS, QPSettings  # noqa: PLC0415
+
+    backend, _, rest = label.partition("+")
+    if backend not in QP_BACKENDS or rest not in ("", "condensed"):
+        raise argparse.ArgumentTypeError(f"{label!r}: give a backend of {list(QP_BACKENDS)}, optionally +condensed")
+    return QPSettings(backend=backend, condense=rest == "condensed")  # type: ignore[arg-type]
+
+
+def format_bench(report: dict) -> str:
+    """The benchmark's table for people: every backend side by side, ratios to the first one and to IPOPT."""
+    targets, ipopt = report["targets_ms"], report["ipopt"]
+    ref = report["reference_backend"]
+    lines = [f"HTMPC per two-level step over {report['steps']} steps (target with the fastest backend: median <= "
+             f"{targets['median']:g} ms, p99 <= {targets['p99']:g} ms); IPOPT to convergence on "
+             f"{ipopt['compared_steps']} of the steps: median {ipopt['ipopt_step_ms']['median']:.1f} ms"]
+    header = f"  {'backend':<20}" + "".join(f"{phase + ' med/p99':>22}" for phase in ("linearise", "qp", "line_search",
+                                                                                   "total"))
+    lines += [header + f"{'cpu med/p99':>18}{'x ' + ref:>14}{'x IPOPT':>10}{'gap L1 %':>10}{'gap L2 %':>10}"
+                       f"{'vs ' + ref:>22}"]
+    for label, b in report["backends"].items():
+        h = b["htmpc_step_ms"]
+        cells = "".join(f"{h[phase]['median']:>12.3f} /{h[phase]['p99']:>7.3f}" for phase in
+                        ("linearise", "qp", "line_search", "total"))
+        gaps = "".join(f"{100 * g['relative']['median']:>10.4f}" for g in b["cost_gap_per_level"])
+        agree = b["agreement_with_reference"]
+        cpu = b["step_cpu_ms"]
+        lines.append(f"  {label:<20}{cells}{cpu['median']:>10.3f} /{cpu['p99']:>6.3f}"
+                     f"{b['speedup_vs_reference_median']:>13.2f}x"
+                     f"{b['ipopt_time_ratio_median']:>9.1f}x{gaps}"
+                     f"   merit {agree['merit_relative_max']:.1e} z {agree['z_max_abs']:.1e}"
+                     + (f"  ({b['fallbacks']} fallbacks)" if b["fallbacks"] else ""))
+    fastest = report["backends"][report["fastest_backend"]]["htmpc_step_ms"]["total"]
+    lines.append(f"fastest: {report['fastest_backend']}, median {fastest['median']:.3f} ms, p99 {fastest['p99']:.3f} ms"
+                 f" (x {ref}: the first backend's median time over this one's; x IPOPT: IPOPT's over this one's on the"
+                 " compared steps; gap: median of (SQP - IPOPT merit) / |IPOPT merit| per level; vs {ref}: largest"
+                 " relative merit and absolute iterate differences; cpu: the step's CPU time, without waits for a core)"
+                 .replace("{ref}", ref))
+    return "\n".join(lines)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from htmpc.bench import run_benchmark  # noqa: PLC0415
 
-    report = run_benchmark(_config(args), ipopt_every=args.ipopt_every, progress=progress_bar("htmpc bench"))
-    if args.json:
-        print(json.dumps(report, indent=2))
-    else:
-        h, i = report["htmpc_step_ms"], report["ipopt"]
-        print(f"HTMPC per step over {report['steps']} steps (target median <= 3 ms, p99 <= 6 ms):")
-        for phase in ("linearise", "qp", "line_search", "total"):
-            print(f"  {phase:<12} median {h[phase]['median']:6.2f} ms   p99 {h[phase]['p99']:6.2f} ms")
-        print(f"IPOPT to convergence on {i['compared_steps']} of the steps: median {i['ipopt_step_ms']['median']:.1f}"
-              f" ms, {i['time_ratio_median']:.1f}x the one-iteration SQP")
-        for g in i["cost_gap_per_level"]:
-            print(f"  level {g['level']} cost gap (SQP - IPOPT): median {g['absolute']['median']:.2e}"
-                  f" ({100 * g['relative']['median']:.2f} % relative)")
+    report = run_benchmark(_config(args), ipopt_every=args.ipopt_every, progress=progress_bar("htmpc bench"),
+                           backends=args.backends)
+    print(json.dumps(report, indent=2) if args.json else format_bench(report))
     return 0
 
 
@@ -161,6 +193,9 @@ def build_parser(extra_commands: Sequence[Command] = ()) -> argparse.ArgumentPar
     _add_controller_options(bench)
     bench.add_argument("--ipopt-every", type=number(1, integer=True), default=4, metavar="K",
                        help="IPOPT comparison every K steps (4)")
+    bench.add_argument("--backends", type=lambda text: [_qp_settings(b) for b in text.split(",")], default=None,
+                       metavar="B,B,...", help="QP backends side by side, the first one the reference: clarabel, "
+                       "daqp, each optionally +condensed (default: every available one, clarabel first)")
     bench.add_argument("--json", action="store_true", help="print the full report as JSON")
     bench.set_defaults(func=cmd_bench, weighted_sum=False)
     for add in extra_commands:
