@@ -164,6 +164,7 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
             progress(step + 1, n_steps)
 
     ipopt_ms = np.array(ipopt_times) * 1e3
+    nan_stats = {"median": float("nan"), "p99": float("nan"), "mean": float("nan")}
     per_backend: dict[str, dict] = {}
     for label in labels:
         ms = np.array(phases[label]) * 1e3
@@ -202,8 +203,9 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
         "ipopt": {
             "compared_steps": len(ipopt_times),
             "failures": ipopt_fail,
-            "ipopt_step_ms": _stats(ipopt_ms),
-            "htmpc_step_ms_same_steps": _stats(np.array(phases[labels[0]])[compared, 3] * 1e3),
+            "ipopt_step_ms": _stats(ipopt_ms) if compared else nan_stats,
+            "htmpc_step_ms_same_steps": _stats(np.array(phases[labels[0]])[compared, 3] * 1e3) if compared
+            else nan_stats,
             "time_ratio_median": first["ipopt_time_ratio_median"],
             "cost_gap_per_level": first["cost_gap_per_level"],
             "cost_gap_note": "merit of the one-iteration SQP minus IPOPT's converged merit at the same step "
