@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from htmpc.config import HTMPCConfig
-from htmpc.errors import StackError
+from htmpc.errors import ConfigError, StackError
 
 
 def progress_bar(label: str):
@@ -105,12 +105,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 def _qp_settings(label: str):
     """``clarabel``, ``daqp``, optionally with ``+condensed``, as QP settings."""
-    from htmpc.config import QP_BACKENDS, QPSettings  # noqa: PLC0415
+    from htmpc.config import QPSettings  # noqa: PLC0415
 
-    backend, _, rest = label.partition("+")
-    if backend not in QP_BACKENDS or rest not in ("", "condensed"):
-        raise argparse.ArgumentTypeError(f"{label!r}: give a backend of {list(QP_BACKENDS)}, optionally +condensed")
-    return QPSettings(backend=backend, condense=rest == "condensed")  # type: ignore[arg-type]
+    try:
+        return QPSettings.from_label(label)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def format_bench(report: dict) -> str:

@@ -58,6 +58,15 @@ class QPSettings:
         """``backend`` with ``+condensed`` when condensing, e.g. ``daqp+condensed``."""
         return self.backend + ("+condensed" if self.condense else "")
 
+    @classmethod
+    def from_label(cls, label: str) -> QPSettings:
+        """The settings of a :attr:`label`: ``clarabel``, ``daqp``, either with ``+condensed``."""
+        backend, _, rest = str(label).partition("+")
+        if backend not in QP_BACKENDS or rest not in ("", "condensed"):
+            raise ConfigError(f"QP backend {label!r} unknown; give one of {list(QP_BACKENDS)}, optionally "
+                              "with +condensed (e.g. daqp+condensed)")
+        return cls(backend=backend, condense=rest == "condensed")  # type: ignore[arg-type]
+
 
 @dataclass(frozen=True)
 class HTMPCConfig:

@@ -229,11 +229,15 @@ def test_settings_have_defaults_and_are_checked() -> None:
     assert config.prepare == (("ee",), ("base", "ee"))
     assert config.controller_config().limits.v_max[0:2].tolist() == [config.base_speed_limit_m_s] * 2
     defaults = HTMPCNodeConfig(session=peer_config())
+    assert defaults.controller_config().qp.label == "clarabel"
+    chosen = HTMPCNodeConfig(session=peer_config(), qp_backend="daqp+condensed").controller_config().qp
+    assert (chosen.backend, chosen.condense) == ("daqp", True)
     assert (defaults.name, defaults.rate_hz, defaults.control_rate_hz) == ("htmpc", 100.0, 10.0)
     for bad, match in [({"control_rate_hz": 0.0}, "control_rate_hz"), ({"control_rate_hz": 200.0}, "exceeds"),
                        ({"plan_timeout_s": 0.05}, "control period"), ({"prepare": [["ee", "arm"]]}, "prepare"),
                        ({"base_speed_limit_m_s": -0.5}, "base_speed_limit_m_s"), ({"lockstep": "false"}, "lockstep"),
-                       ({"realtime_priority": 1.5}, "realtime_priority"), ({"velocity_state": "fast"}, "commanded")]:
+                       ({"realtime_priority": 1.5}, "realtime_priority"), ({"velocity_state": "fast"}, "commanded"),
+                       ({"qp_backend": "osqp"}, "QP backend")]:
         with pytest.raises(ConfigError, match=match):
             HTMPCNodeConfig(session=peer_config(), **bad)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from htmpc.config import HTMPCConfig
+from htmpc.config import HTMPCConfig, QPSettings
 from htmpc.controller import HTMPC
 from htmpc.node.logic import ControlSettings
 from htmpc.params import RobotLimits
@@ -46,6 +46,9 @@ class HTMPCNodeConfig(NodeConfig):
             time; simulated time in lockstep) is not followed; the previous window is kept [s].
         lockstep_wait_s: lockstep: wall time to wait for the inputs of an instant before going on with
             the newest ones, with a warning (a peer that died) [s].
+        qp_backend: the controller's QP solver: ``clarabel`` (default), ``daqp``, either with ``+condensed``
+            (the states eliminated, the QP in the inputs); ``daqp+condensed`` is the fastest (``htmpc bench``)
+            and needs the ``daqp`` package.
         device_nodes: the hardware drivers whose NodeStatus the node follows in real time: while one reports a
             device fault (``degraded`` with a detail: a protective stop, a silent wheel driver) or is stopping,
             the whole robot is commanded zero and the fault is the step's fallback reason.
@@ -65,9 +68,11 @@ class HTMPCNodeConfig(NodeConfig):
     lockstep_wait_s: float = 5.0
     max_window_age_s: float = 0.5
     device_nodes: tuple[str, ...] = ("ur10", "ridgeback")
+    qp_backend: str = "clarabel"
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        QPSettings.from_label(self.qp_backend)  # raises ConfigError naming the choices
         positive("control_rate_hz", self.control_rate_hz, unit="Hz")
         for name in ("state_timeout_s", "plan_timeout_s", "state_wait_s", "lockstep_wait_s", "max_window_age_s"):
             positive(name, getattr(self, name), unit="s")
@@ -106,7 +111,7 @@ class HTMPCNodeConfig(NodeConfig):
         limits = RobotLimits()
         if self.base_speed_limit_m_s is not None:
             limits = limits.with_base_speed(self.base_speed_limit_m_s)
-        return HTMPCConfig(limits=limits)
+        return HTMPCConfig(limits=limits, qp=QPSettings.from_label(self.qp_backend))
 
     def control_settings(self) -> ControlSettings:
         """What the node's logic needs of these settings."""
