@@ -31,7 +31,7 @@ QP_BACKENDS: tuple[QPBackend, ...] = ("clarabel", "daqp")
 
 @dataclass(frozen=True)
 class QPSettings:
-    """Settings of the QP backend (Clarabel interior point by default).
+    """Settings of a QP backend (Clarabel interior point unless told; :class:`HTMPCConfig` picks DAQP condensed).
 
     Attributes:
         backend: ``clarabel`` (sparse interior point) or ``daqp`` (dense dual active set, warm-started from
@@ -90,7 +90,9 @@ class HTMPCConfig:
     max_iter: int = 1
     hessian_regularisation: float = 1e-6
     line_search: LineSearchParams = field(default_factory=LineSearchParams)
-    qp: QPSettings = field(default_factory=QPSettings)
+    qp: QPSettings = field(default_factory=lambda: QPSettings(backend="daqp", condense=True))
+    """QP backend: DAQP on the condensed QP, the fastest in ``htmpc bench`` with the same steps as Clarabel
+    (``QPSettings()``, still available; the HTIDKC baseline keeps it)."""
     limits: RobotLimits = field(default_factory=RobotLimits)
     effort: EffortWeights = field(default_factory=EffortWeights)
     soft: SoftConstraintParams = field(default_factory=SoftConstraintParams)

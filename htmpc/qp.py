@@ -4,12 +4,18 @@ The SQP builds, once per level structure, a solver for QPs of fixed sparsity
 
     min 1/2 dz' P dz + q' dz   s.t.  A dz + s = b,  s in {0}^n_eq x R+^n_ineq
 
-and then only passes new nonzero values. Clarabel (interior point, sparse LDL) is the default; its
-solver object is kept and updated with ``update()`` instead of being rebuilt every step. DAQP (dense dual
-active set) keeps one workspace per structure too, and each solve starts from the previous solve's active
-set. :class:`CondensedSolver` is a transformation in front of either: it eliminates the variables fixed by
-the (constant) equality rows, here the states by the exact dynamics, and hands the backend a dense QP in
-the remaining ones, the inputs.
+and then only passes new nonzero values. Clarabel (interior point, sparse LDL) keeps its solver object and
+``update()``s it instead of rebuilding it every step. DAQP (dense dual active set) keeps one workspace per
+structure too, and each solve starts from the previous solve's active set. :class:`CondensedSolver` is a
+transformation in front of either: it eliminates the variables fixed by the (constant) equality rows, here
+the states by the exact dynamics, and hands the backend a dense QP in the remaining ones, the inputs
+(90 variables instead of 288).
+
+The controller uses DAQP on the condensed QP (``HTMPCConfig.qp``): in ``htmpc bench`` it gives Clarabel's
+steps (same merits to ~1e-5, tests/test_qp_backends.py) in about half the time per control step; DAQP on
+the full QP is slower than Clarabel (its 198 equality rows enter its working set one by one), and
+condensing does not pay with Clarabel (the dense 90 x 90 Hessian costs its sparse factorisation more than
+the 288-variable banded one). ``QPSettings()`` (Clarabel, full) is still the reference and HTIDKC's solver.
 """
 
 from __future__ import annotations

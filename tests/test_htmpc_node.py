@@ -17,6 +17,7 @@ import pytest
 import zenoh
 from helpers import ARM_HOME, LEASE_MS, Inbox, ScriptedState, fast_peer, running, wait_until
 
+from htmpc.config import HTMPCConfig
 from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError, InputError
 from htmpc.model import RobotModel
@@ -229,9 +230,9 @@ def test_settings_have_defaults_and_are_checked() -> None:
     assert config.prepare == (("ee",), ("base", "ee"))
     assert config.controller_config().limits.v_max[0:2].tolist() == [config.base_speed_limit_m_s] * 2
     defaults = HTMPCNodeConfig(session=peer_config())
-    assert defaults.controller_config().qp.label == "clarabel"
-    chosen = HTMPCNodeConfig(session=peer_config(), qp_backend="daqp+condensed").controller_config().qp
-    assert (chosen.backend, chosen.condense) == ("daqp", True)
+    assert defaults.controller_config().qp == HTMPCConfig().qp
+    chosen = HTMPCNodeConfig(session=peer_config(), qp_backend="clarabel").controller_config().qp
+    assert (chosen.backend, chosen.condense) == ("clarabel", False)
     assert (defaults.name, defaults.rate_hz, defaults.control_rate_hz) == ("htmpc", 100.0, 10.0)
     for bad, match in [({"control_rate_hz": 0.0}, "control_rate_hz"), ({"control_rate_hz": 200.0}, "exceeds"),
                        ({"plan_timeout_s": 0.05}, "control period"), ({"prepare": [["ee", "arm"]]}, "prepare"),

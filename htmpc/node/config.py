@@ -46,9 +46,8 @@ class HTMPCNodeConfig(NodeConfig):
             time; simulated time in lockstep) is not followed; the previous window is kept [s].
         lockstep_wait_s: lockstep: wall time to wait for the inputs of an instant before going on with
             the newest ones, with a warning (a peer that died) [s].
-        qp_backend: the controller's QP solver: ``clarabel`` (default), ``daqp``, either with ``+condensed``
-            (the states eliminated, the QP in the inputs); ``daqp+condensed`` is the fastest (``htmpc bench``)
-            and needs the ``daqp`` package.
+        qp_backend: the controller's QP solver: ``clarabel``, ``daqp``, either with ``+condensed`` (the
+            states eliminated, the QP in the inputs); ``daqp+condensed`` (default) is the fastest (``htmpc bench``).
         device_nodes: the hardware drivers whose NodeStatus the node follows in real time: while one reports a
             device fault (``degraded`` with a detail: a protective stop, a silent wheel driver) or is stopping,
             the whole robot is commanded zero and the fault is the step's fallback reason.
@@ -68,7 +67,7 @@ class HTMPCNodeConfig(NodeConfig):
     lockstep_wait_s: float = 5.0
     max_window_age_s: float = 0.5
     device_nodes: tuple[str, ...] = ("ur10", "ridgeback")
-    qp_backend: str = "clarabel"
+    qp_backend: str = "daqp+condensed"
 
     def __post_init__(self) -> None:
         super().__post_init__()
