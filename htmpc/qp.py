@@ -59,6 +59,11 @@ class QPSolver(ABC):
     def solve(self, p_nz: np.ndarray, q: np.ndarray, a_nz: np.ndarray, b: np.ndarray) -> QPResult:
         """Solve for the given nonzero values; raise :class:`SolverError` unless solved."""
 
+    @property
+    def ready(self) -> bool:
+        """Whether the one-off set-up (done by the first solve) is done."""
+        return True
+
     def reset(self) -> None:  # noqa: B027  (a no-op for backends that keep nothing between solves)
         """Forget what earlier solves left behind (warm start, data scaling), so that the next solve, and so
         a closed-loop run after it, depends on its own data only."""
@@ -92,6 +97,10 @@ class ClarabelSolver(QPSolver):
             cones.append(clarabel.NonnegativeConeT(self.n_ineq))
         self._cones = cones
         self._solver: clarabel.DefaultSolver | None = None
+
+    @property
+    def ready(self) -> bool:
+        return self._solver is not None
 
     def reset(self) -> None:
         # update() keeps the equilibration computed from the first problem's data: rebuild at the next solve.
@@ -169,6 +178,10 @@ class DAQPSolver(QPSolver):
         self._sense[:n_eq] = _DAQP_EQUALITY
         self._zero_f = np.zeros(n)
         self._model: object | None = None
+
+    @property
+    def ready(self) -> bool:
+        return self._model is not None or self._m == 0
 
     def reset(self) -> None:
         self._model = None
@@ -264,6 +277,10 @@ class CondensedSolver(QPSolver):
         self._g = np.zeros((mi, nu))
         self._x = np.zeros(nz)
         self._inner = _dense_backend(nu, mi, settings)
+
+    @property
+    def ready(self) -> bool:
+        return self._eq_values is not None and self._inner.ready
 
     def reset(self) -> None:
         self._inner.reset()
@@ -366,6 +383,10 @@ class _DenseClarabel:
         a_rows = np.tile(np.arange(m), n)
         a_colptr = np.arange(n + 1) * m
         self._solver = ClarabelSolver((self._p_rows, p_colptr, (n, n)), (a_rows, a_colptr, (m, n)), 0, settings)
+
+    @property
+    def ready(self) -> bool:
+        return self._solver.ready
 
     def reset(self) -> None:
         self._solver.reset()

@@ -233,7 +233,7 @@ def test_warm_up_sets_up_the_qp_solvers_and_leaves_the_controller_reset():
     ht = HTMPC()
     ht.warm_up(("ee", "base"))
     levels = [ht._levels[key] for key in (("ee",), ("ee", "base"))]
-    assert all(level.qp_solver._solver is not None for level in levels)  # built: no set-up in the first step
+    assert all(level.qp_solver.ready for level in levels)  # built: no set-up in the first step
     assert ht._previous is None and not ht.u_prev.any() and ht.fallback_count == 0
     # The first real step is the one a fresh controller computes (warm-up leaves no trace in the plan).
     fresh = HTMPC()
@@ -241,5 +241,6 @@ def test_warm_up_sets_up_the_qp_solvers_and_leaves_the_controller_reset():
              BasePositionTask(ConstantReference([0.5, 0.2]))]
     x = np.concatenate([Q_HOME, np.zeros(NQ)])
     warmed, cold = ht.step(0.0, x, tasks), fresh.step(0.0, x, tasks)
-    # Equal to the QP tolerance: Clarabel scales each problem by the data it was built with.
+    # Equal to the QP tolerance: Clarabel scales each problem by the data it was built with (DAQP starts from
+    # the warm-up's active set).
     np.testing.assert_allclose(warmed.plan.inputs, cold.plan.inputs, atol=1e-4)

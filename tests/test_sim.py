@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from htmpc.config import HTMPCConfig, QPSettings
 from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError
 from htmpc.htidkc import HTIDKC
@@ -35,7 +36,7 @@ NOISY: dict[str, Any] = {"duration": 1.0, "noise_std": 1e-3, "delay_steps": 1, "
 
 @pytest.fixture(scope="module")
 def htmpc() -> HTMPC:
-    return HTMPC()
+    return HTMPC(HTMPCConfig(qp=QPSettings()))  # Clarabel, the QP solver of the former loops' numbers
 
 
 @pytest.fixture(scope="module")
