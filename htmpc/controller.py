@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from htmpc.blas import limit_openblas_threads
 from htmpc.codegen import BufferedFunction, CodegenSettings, compile_functions
 from htmpc.config import HTMPCConfig
 from htmpc.errors import InputError, SolverError
@@ -96,6 +97,8 @@ class HTMPC:
         robot: robot model; built from the UR10 URDF by default.
         codegen: compile the CasADi functions to C (cached) or interpret them.
 
+    Constructing one sets the process's OpenBLAS to one thread (:mod:`htmpc.blas`).
+
     ``step(t, x, tasks)`` solves one control step for the measured state ``x`` = [q, v] (18) and the
     task window ``tasks`` (highest priority first) and returns the plan and a status. A state outside the
     position bounds (within :data:`PLAUSIBLE_Q`) is planned from: the soft bounds lead the plan back in.
@@ -110,6 +113,7 @@ class HTMPC:
         self.robot = robot or RobotModel(self.config.limits)
         self.codegen = codegen or CodegenSettings()
         self.layout = Layout(self.config.horizon)
+        limit_openblas_threads(1)  # its matrices are small: BLAS threads cost more than they save (htmpc.blas)
         kin = Kinematics(self.robot)
         self._kin = kin
         points = {kind: cls.point(kin) for kind, cls in self.KINDS.items()}
