@@ -25,13 +25,47 @@ class LineSearchParams:
             raise ConfigError(f"LineSearchParams out of range: {self}")
 
 
+QPBackend = Literal["clarabel", "daqp"]
+QP_BACKENDS: tuple[QPBackend, ...] = ("clarabel", "daqp")
+
+
 @dataclass(frozen=True)
 class QPSettings:
-    """Settings of the QP backend (Clarabel interior point by default)."""
+    """Settings of a QP backend (Clarabel interior point unless told; :class:`HTMPCConfig` picks DAQP condensed).
 
-    backend: Literal["clarabel"] = "clarabel"
+    Attributes:
+        backend: ``clarabel`` (sparse interior point) or ``daqp`` (dense dual active set, warm-started from
+            the previous step's active set; needs the ``daqp`` package).
+        condense: eliminate the states with the (constant, exact) dynamics rows and solve the QP in the
+            inputs only (90 variables instead of 288); see :class:`htmpc.qp.CondensedSolver`.
+        tolerance: the backend's feasibility / optimality tolerance.
+        max_iter: Clarabel's iteration limit (DAQP's active-set iteration limit is ``100 max_iter``).
+    """
+
+    backend: QPBackend = "clarabel"
+    condense: bool = False
     tolerance: float = 1e-6
     max_iter: int = 100
+
+    def __post_init__(self) -> None:
+        if self.backend not in QP_BACKENDS:
+            raise ConfigError(f"unknown QP backend {self.backend!r}; known: {list(QP_BACKENDS)}")
+        if not (self.tolerance > 0 and self.max_iter >= 1):
+            raise ConfigError(f"QPSettings out of range: {self}")
+
+    @property
+    def label(self) -> str:
+        """``backend`` with ``+condensed`` when condensing, e.g. ``daqp+condensed``."""
+        return self.backend + ("+condensed" if self.condense else "")
+
+    @classmethod
+    def from_label(cls, label: str) -> QPSettings:
+        """The settings of a :attr:`label`: ``clarabel``, ``daqp``, either with ``+condensed``."""
+        backend, _, rest = str(label).partition("+")
+        if backend not in QP_BACKENDS or rest not in ("", "condensed"):
+            raise ConfigError(f"QP backend {label!r} unknown; give one of {list(QP_BACKENDS)}, optionally "
+                              "with +condensed (e.g. daqp+condensed)")
+        return cls(backend=backend, condense=rest == "condensed")  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -56,7 +90,9 @@ class HTMPCConfig:
     max_iter: int = 1
     hessian_regularisation: float = 1e-6
     line_search: LineSearchParams = field(default_factory=LineSearchParams)
-    qp: QPSettings = field(default_factory=QPSettings)
+    qp: QPSettings = field(default_factory=lambda: QPSettings(backend="daqp", condense=True))
+    """QP backend: DAQP on the condensed QP, the fastest in ``htmpc bench`` with the same steps as Clarabel
+    (``QPSettings()``, still available; the HTIDKC baseline keeps it)."""
     limits: RobotLimits = field(default_factory=RobotLimits)
     effort: EffortWeights = field(default_factory=EffortWeights)
     soft: SoftConstraintParams = field(default_factory=SoftConstraintParams)

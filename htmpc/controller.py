@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from htmpc.blas import limit_openblas_threads
 from htmpc.codegen import BufferedFunction, CodegenSettings, compile_functions
 from htmpc.config import HTMPCConfig
 from htmpc.errors import InputError, SolverError
@@ -96,6 +97,8 @@ class HTMPC:
         robot: robot model; built from the UR10 URDF by default.
         codegen: compile the CasADi functions to C (cached) or interpret them.
 
+    Constructing one sets the process's OpenBLAS to one thread (:mod:`htmpc.blas`).
+
     ``step(t, x, tasks)`` solves one control step for the measured state ``x`` = [q, v] (18) and the
     task window ``tasks`` (highest priority first) and returns the plan and a status. A state outside the
     position bounds (within :data:`PLAUSIBLE_Q`) is planned from: the soft bounds lead the plan back in.
@@ -110,6 +113,7 @@ class HTMPC:
         self.robot = robot or RobotModel(self.config.limits)
         self.codegen = codegen or CodegenSettings()
         self.layout = Layout(self.config.horizon)
+        limit_openblas_threads(1)  # its matrices are small: BLAS threads cost more than they save (htmpc.blas)
         kin = Kinematics(self.robot)
         self._kin = kin
         points = {kind: cls.point(kin) for kind, cls in self.KINDS.items()}
@@ -157,7 +161,7 @@ class HTMPC:
             self.step(0.0, np.concatenate([q, np.zeros(NQ)]), tasks)
         finally:
             self._counters = counters
-            self.reset()
+            self._forget_plan()  # the QP solvers keep their set-up
 
     def level_problem(self, kinds: Sequence[str]) -> LevelProblem:
         """The STMPC problem solved at level ``len(kinds)`` for a window starting with ``kinds``."""
@@ -165,7 +169,14 @@ class HTMPC:
         return self._levels[tuple(kinds)].problem
 
     def reset(self) -> None:
-        """Forget the previous plan and applied input (e.g. after the robot was stopped externally)."""
+        """Forget the previous plan and applied input (e.g. after the robot was stopped externally), and what
+        the QP solvers kept from earlier solves: a run after a reset depends on its own data only (Clarabel
+        redoes its set-up, tens of ms, in the next step)."""
+        self._forget_plan()
+        for level in self._levels.values():
+            level.qp_solver.reset()
+
+    def _forget_plan(self) -> None:
         self._previous = None
         self._u_prev = np.zeros(NU)
         self._counters.consecutive_failures = 0
