@@ -11,6 +11,7 @@ for Sequential Mobile Manipulation Tasks", and GitHub utiasDSL/mobile_manipulati
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -76,3 +77,11 @@ class SoftConstraintParams:
     self_collision: bool = True
     """False sets the collision barrier weight to zero (the compiled functions are shared)."""
     jerk_bounds: bool = True
+    jerk_barrier: Literal["per_step", "rate"] = "per_step"
+    """How the jerk bound enters its barrier: ``per_step`` h = j_max dt - du_k (the authors' code,
+    REFERENCE.md "HTMPC settings": the bound on the input change per step), or ``rate``
+    h = j_max - du_k / dt. Same feasible set; the per-step barrier's quadratic branch is 1/dt^2 (100x) softer."""
+
+    def __post_init__(self) -> None:
+        if self.jerk_barrier not in ("per_step", "rate"):
+            raise ConfigError(f"SoftConstraintParams.jerk_barrier must be 'per_step' or 'rate', got {self.jerk_barrier!r}")

@@ -9,8 +9,9 @@ levels above. For SQP it exposes, at an iterate z:
 * ``merit``: the level's objective and the residuals e_i of every task i <= l, for the line search.
 
 Lexicographic constraints (i < l), linearised at z:
-  box  (proposed):  -|e*_i,kp| <= e_i,kp + J_i,kp dz <= |e*_i,kp|, k = 1..N
-  cost (baseline):   J_i + grad J_i . dz <= J_i*
+  box        (proposed):            -|e*_i,kp| <= e_i,kp + J_i,kp dz <= |e*_i,kp|, k = 1..N
+  cost_stage (baseline, authors'):   J_i,k + grad J_i,k . dz <= J*_i,k, one row per stage k = 1..N
+  cost_total (baseline, paper eq.):  J_i + grad J_i . dz <= J_i*, one row on the task's total cost
 Their tolerance delta enters only the line-search acceptance test (see sqp.py), not these rows.
 """
 
@@ -133,7 +134,7 @@ class LevelProblem:
         refs = [ca.SX.sym(f"r{i}", d * (n + 1)) for i, d in enumerate(dims)]
         sqrt_w = [ca.SX.sym(f"w{i}", d * (n + 1)) for i, d in enumerate(dims)]
         n_lex = 0 if weighted_sum else len(kinds) - 1
-        lex_sizes = [(d * n if lex_form == "box" else 1) for d in dims[:n_lex]]
+        lex_sizes = [{"box": d * n, "cost_stage": n, "cost_total": 1}[lex_form] for d in dims[:n_lex]]
         lex_par = [ca.SX.sym(f"lex{i}", s) for i, s in enumerate(lex_sizes)]
         consts = ca.SX.sym("c", N_CONSTANTS)
         c = _unpack_constants(consts)
@@ -165,8 +166,12 @@ class LevelProblem:
         for k in range(n):
             bound_h += [c["a_max"] - u[k], u[k] + c["a_max"]]
             if config.soft.jerk_bounds:
-                jerk = du[k] / config.dt
-                bound_h += [c["j_max"] - jerk, jerk + c["j_max"]]
+                if config.soft.jerk_barrier == "per_step":  # the authors': h = j_max dt - du_k
+                    limit = c["j_max"] * config.dt
+                    bound_h += [limit - du[k], du[k] + limit]
+                else:
+                    jerk = du[k] / config.dt
+                    bound_h += [c["j_max"] - jerk, jerk + c["j_max"]]
         groups = [(ca.vertcat(*bound_h), c["bounds_mu"], c["bounds_zeta"])]
         if sym.distances is not None:
             col_h = ca.vertcat(*[sym.distances(q[k]) - c["collision_margin"] for k in range(1, n + 1)])
@@ -197,6 +202,14 @@ class LevelProblem:
                 bound = lex_par[i]
                 a_rows += [jac, -jac]
                 b_rows += [bound - e_future, bound + e_future]
+            elif lex_form == "cost_stage":
+                # One row per stage k = 1..N (the authors' form): J_i,k + grad J_i,k . dz <= J*_i,k, with
+                # J_i,k = 1/2 |sqrt(W_k) e_i,k|^2 (W_N = P). Stage 0 is fixed by x_0 and gets no row.
+                d = dims[i]
+                stage = ca.vertcat(*[0.5 * ca.sumsqr(sqrt_w[i][k * d : (k + 1) * d] * e_i[k * d : (k + 1) * d])
+                                     for k in range(1, n + 1)])
+                a_rows.append(ca.jacobian(stage, z))
+                b_rows.append(lex_par[i] - stage)
             else:
                 cost_i = 0.5 * ca.sumsqr(sqrt_w[i] * e_i)
                 a_rows.append(ca.jacobian(cost_i, z))
