@@ -8,8 +8,13 @@ from typing import Literal
 from htmpc.errors import ConfigError
 from htmpc.params import EffortWeights, RobotLimits, SoftConstraintParams
 
-LexForm = Literal["box", "cost"]
-"""Lexicographic constraint: ``box`` |e_k,p| <= |e*_k,p| (proposed) or ``cost`` J_i <= J_i* (baseline)."""
+LexForm = Literal["box", "cost_stage", "cost_total"]
+"""Lexicographic constraint: ``box`` |e_k,p| <= |e*_k,p| (proposed); the cost-value baseline either per stage,
+``cost_stage`` J_i,k <= J*_i,k for every k (the authors' code, REFERENCE.md "Random square-wave tests"), or on
+the total, ``cost_total`` J_i <= J_i* (the paper's equation)."""
+LEX_FORMS: tuple[str, ...] = ("box", "cost_stage", "cost_total")
+DEFAULT_TASK_WEIGHTS = (1.0, 10.0)
+"""(Q, P) of a tracking task unless it says otherwise (the defaults of :class:`htmpc.tasks.TrackingTask`)."""
 
 
 @dataclass(frozen=True)
@@ -43,7 +48,7 @@ class HTMPCConfig:
         dt: discretisation step [s].
         lex_form: lexicographic constraint formulation.
         lex_tolerance: delta_i, allowed violation of each higher level's lexicographic constraint in
-            the line-search acceptance test [m for ``box``, cost units for ``cost``]; one value for
+            the line-search acceptance test [m for ``box``, cost units for the cost forms]; one value for
             every level, or one per level (highest priority first; the last applies to deeper levels).
         max_iter: SQP iterations per task per control step (MAX_ITER).
         hessian_regularisation: added to the Gauss-Newton Hessian diagonal.
@@ -64,6 +69,20 @@ class HTMPCConfig:
     """Baseline: one MPC minimising the sum of all tasks' costs instead of the hierarchy."""
     max_fallback_steps: int = 5
     """Consecutive failed steps served from the shifted previous plan before commanding a stop."""
+    task_weights: tuple[tuple[str, float, float], ...] = ()
+    """(kind, Q, P) per task kind: the weights a task of that kind gets when it carries the task defaults
+    (Q 1, P 10; :class:`htmpc.tasks.TrackingTask`). A task's own weights are scaled by the same factors
+    (Q / 1, P / 10), so a task tuned relative to the defaults (e.g. EE x10) keeps its ratio. Kinds not
+    listed keep their task's weights. Set by a parameter set (:mod:`htmpc.paramsets`)."""
+    params_name: str = "published"
+    """Which parameter set this configuration came from (for summaries and reports)."""
+
+    def task_weight_scale(self, kind: str) -> tuple[float, float]:
+        """(Q, P) factors applied to the weights of a task of ``kind``."""
+        for name, stage, terminal in self.task_weights:
+            if name == kind:
+                return stage / DEFAULT_TASK_WEIGHTS[0], terminal / DEFAULT_TASK_WEIGHTS[1]
+        return 1.0, 1.0
 
     def tolerance(self, level: int) -> float:
         """delta of the lexicographic constraint contributed by ``level`` (1-based)."""
@@ -76,8 +95,8 @@ class HTMPCConfig:
             raise ConfigError(f"horizon must be an integer >= 1, got {self.horizon!r}")
         if not self.dt > 0:
             raise ConfigError(f"dt must be > 0 s, got {self.dt}")
-        if self.lex_form not in ("box", "cost"):
-            raise ConfigError(f"lex_form must be 'box' or 'cost', got {self.lex_form!r}")
+        if self.lex_form not in LEX_FORMS:
+            raise ConfigError(f"lex_form must be one of {list(LEX_FORMS)}, got {self.lex_form!r}")
         tolerances = self.lex_tolerance if isinstance(self.lex_tolerance, tuple) else (self.lex_tolerance,)
         if not tolerances or not all(isinstance(d, int | float) and d >= 0 for d in tolerances):
             raise ConfigError(f"lex_tolerance must be a number >= 0 or a non-empty tuple of them, got "
@@ -86,5 +105,9 @@ class HTMPCConfig:
             raise ConfigError(f"max_iter must be an integer >= 1, got {self.max_iter!r}")
         if not self.hessian_regularisation >= 0:
             raise ConfigError("hessian_regularisation must be >= 0")
+        for entry in self.task_weights:
+            if not (len(entry) == 3 and isinstance(entry[0], str) and all(
+                    isinstance(w, int | float) and w >= 0 for w in entry[1:])):
+                raise ConfigError(f"task_weights: expected (kind, Q >= 0, P >= 0) entries, got {entry!r}")
         if self.max_fallback_steps < 0:
             raise ConfigError("max_fallback_steps must be >= 0")

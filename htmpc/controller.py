@@ -257,7 +257,9 @@ class HTMPC:
             r = task.horizon_reference(t, self.config.dt, n)
             r = as_finite_array(r, (n + 1, task.dim), f"reference of task {task.name!r}")
             refs.append(r.ravel())
-            weights.append(horizon_sqrt_weights(np.asarray(task.stage_weight), np.asarray(task.terminal_weight), n))
+            scale_q, scale_p = self.config.task_weight_scale(task.kind)
+            weights.append(horizon_sqrt_weights(scale_q * np.asarray(task.stage_weight),
+                                                scale_p * np.asarray(task.terminal_weight), n))
         return refs, weights
 
     @property
@@ -276,7 +278,12 @@ class HTMPC:
         for sl, w in zip(layout.sqrt_weights, weights, strict=True):
             p[sl] = w
         for sl, bound in zip(layout.lex, bounds, strict=True):
-            p[sl] = np.abs(bound.errors[1:]).ravel() if problem.lex_form == "box" else bound.cost
+            if problem.lex_form == "box":
+                p[sl] = np.abs(bound.errors[1:]).ravel()
+            elif problem.lex_form == "cost_stage":
+                p[sl] = bound.stage_costs
+            else:
+                p[sl] = bound.cost
         p[layout.constants] = self._constants
         return p
 

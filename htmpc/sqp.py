@@ -3,8 +3,9 @@
 A trial step t dz is accepted when it decreases the level's merit sufficiently (Armijo,
 merit(z + t dz) <= merit(z) + alpha t grad.dz) and keeps every higher level's lexicographic constraint
 within its tolerance delta (the only place delta enters):
-  box:  max_{k>=1, p} |e_i,kp(z + t dz)| - |e*_i,kp| <= delta
-  cost: J_i(z + t dz) - J_i* <= delta
+  box:        max_{k>=1, p} |e_i,kp(z + t dz)| - |e*_i,kp| <= delta
+  cost_stage: max_{k>=1} J_i,k(z + t dz) - J*_i,k <= delta   (the authors' per-stage form)
+  cost_total: J_i(z + t dz) - J_i* <= delta
 If no step of the backtracking sequence is accepted, the iterate is kept (t = 0). Trial points are
 re-predicted from x_0 and their inputs, so every iterate satisfies the dynamics exactly (the QP
 solver's equality residual, ~1e-6 per iteration, would otherwise accumulate).
@@ -33,6 +34,17 @@ class LexBound:
     errors: np.ndarray
     cost: float
     sqrt_weights: np.ndarray
+
+    @property
+    def stage_costs(self) -> np.ndarray:
+        """J*_i,k = 1/2 |sqrt(W_k) e*_i,k|^2 for k = 1..N (the per-stage cost bounds)."""
+        return stage_costs(self.errors, self.sqrt_weights)
+
+
+def stage_costs(errors: np.ndarray, sqrt_weights: np.ndarray) -> np.ndarray:
+    """1/2 |sqrt(W_k) e_k|^2 for k = 1..N of residuals ``errors`` (N+1, s) and k-major ``sqrt_weights``."""
+    weighted = sqrt_weights.reshape(errors.shape) * errors
+    return 0.5 * np.sum(weighted[1:] ** 2, axis=1)
 
 
 @dataclass
@@ -105,6 +117,8 @@ class LevelSolver:
         for level, (e, bound) in enumerate(zip(errors, bounds, strict=False), start=1):
             if self.problem.lex_form == "box":
                 violation = float(np.max(np.abs(e[1:]) - np.abs(bound.errors[1:])))
+            elif self.problem.lex_form == "cost_stage":
+                violation = float(np.max(stage_costs(e, bound.sqrt_weights) - bound.stage_costs))
             else:
                 violation = 0.5 * float(np.sum((bound.sqrt_weights * e.ravel()) ** 2)) - bound.cost
             worst = max(worst, violation - self.config.tolerance(level))
