@@ -119,7 +119,7 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
         "scenario": "square wave 16 s, peak (0.5278, -1.9324), N 10, dt 0.1, tasks [ee, base], "
                     "soft bounds + jerk + self-collision, MAX_ITER 1",
         "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
-        "lex_form": cfg.lex_form, "lex_tolerance": cfg.lex_tolerance,
+        "params": cfg.params_name, "lex_form": cfg.lex_form, "lex_tolerance": cfg.lex_tolerance,
         "steps": n_steps, "prepare_s": prepare_s,
         "htmpc_step_ms": {phase: _stats(ms[:, i]) for i, phase in
                           enumerate(("linearise", "qp", "line_search", "total"))},

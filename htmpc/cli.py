@@ -15,8 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from htmpc.config import HTMPCConfig
+from htmpc.config import LEX_FORMS, HTMPCConfig
 from htmpc.errors import StackError
+from htmpc.paramsets import DEFAULT_PARAMS, available_params, load_params
 
 
 def progress_bar(label: str):
@@ -54,16 +55,26 @@ def number(low: float | None = None, *, strict: bool = False, integer: bool = Fa
 
 
 def _config(args: argparse.Namespace) -> HTMPCConfig:
-    return HTMPCConfig(lex_form=args.lex_form, lex_tolerance=args.delta, max_iter=args.max_iter,
-                       weighted_sum=getattr(args, "weighted_sum", False))
+    """The parameter set named by ``--params``, with the options given on the command line."""
+    overrides: dict[str, Any] = {"weighted_sum": getattr(args, "weighted_sum", False)}
+    for option, field in (("lex_form", "lex_form"), ("delta", "lex_tolerance"), ("max_iter", "max_iter")):
+        if getattr(args, option) is not None:
+            overrides[field] = getattr(args, option)
+    return load_params(args.params).config(**overrides)
 
 
 def _add_controller_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--lex-form", choices=("box", "cost"), default="box",
-                   help="lexicographic constraint: box |e| <= |e*| (proposed) or cost J <= J* (baseline)")
-    p.add_argument("--delta", type=number(0.0), default=0.01,
-                   help="lexicographic tolerance in the line search [m for box, cost units for cost] (0.01)")
-    p.add_argument("--max-iter", type=int, default=1, help="SQP iterations per task per step (MAX_ITER, 1)")
+    p.add_argument("--params", default=DEFAULT_PARAMS, metavar="NAME|PATH",
+                   help=f"parameter set: {', '.join(available_params())} or a TOML file ({DEFAULT_PARAMS})")
+    p.add_argument("--lex-form", choices=LEX_FORMS, default=None,
+                   help="lexicographic constraint: box |e| <= |e*| (proposed), cost_stage J_k <= J*_k per stage "
+                        "(baseline, the authors' code) or cost_total J <= J* (the paper's equation); "
+                        "default: the parameter set's (box)")
+    p.add_argument("--delta", type=number(0.0), default=None,
+                   help="lexicographic tolerance in the line search [m for box, cost units for the cost forms]; "
+                        "default: the parameter set's (0.01)")
+    p.add_argument("--max-iter", type=int, default=None,
+                   help="SQP iterations per task per step (MAX_ITER); default: the parameter set's (1)")
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
@@ -71,14 +82,16 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from htmpc.plotting import plot_run  # noqa: PLC0415
     from htmpc.sim import SimConfig, home_state, simulate, square_wave_tasks  # noqa: PLC0415
 
-    controller = HTMPC(_config(args))
+    config = _config(args)
+    controller = HTMPC(config)
     tasks = square_wave_tasks(controller, peak=np.array(args.peak), preview=not args.waypoints)
     sim_cfg = SimConfig(duration=args.duration, noise_std=args.noise, delay_steps=args.delay, seed=args.seed)
     sys.stderr.write("preparing the controller (first run compiles and caches its C code)...\n")
     controller.prepare([t.kind for t in tasks])
     result = simulate(controller, tasks, home_state(controller), sim_cfg, progress=progress_bar("htmpc sim"))
-    summary = {"scenario": {"peak": list(args.peak), "duration_s": args.duration, "lex_form": args.lex_form,
-                            "delta": args.delta, "max_iter": args.max_iter, "noise_std": args.noise,
+    summary = {"scenario": {"peak": list(args.peak), "duration_s": args.duration, "params": config.params_name,
+                            "lex_form": config.lex_form, "delta": config.lex_tolerance,
+                            "max_iter": config.max_iter, "noise_std": args.noise,
                             "delay_steps": args.delay, "weighted_sum": args.weighted_sum,
                             "waypoints": args.waypoints},
                **result.summary()}

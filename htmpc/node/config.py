@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from htmpc.config import HTMPCConfig
 from htmpc.controller import HTMPC
 from htmpc.node.logic import ControlSettings
-from htmpc.params import RobotLimits
+from htmpc.paramsets import load_params
 from htmpc_stack.keys import check_name
 from htmpc_stack.node import NodeConfig
 from mm_description.errors import ConfigError
@@ -46,6 +46,8 @@ class HTMPCNodeConfig(NodeConfig):
             time; simulated time in lockstep) is not followed; the previous window is kept [s].
         lockstep_wait_s: lockstep: wall time to wait for the inputs of an instant before going on with
             the newest ones, with a warning (a peer that died) [s].
+        params: the controller's parameter set, a name (``published``, the authors' paper-era snapshot;
+            ``july-2023``, their earlier weights) or a TOML file (:func:`htmpc.paramsets.load_params`).
         device_nodes: the hardware drivers whose NodeStatus the node follows in real time: while one reports a
             device fault (``degraded`` with a detail: a protective stop, a silent wheel driver) or is stopping,
             the whole robot is commanded zero and the fault is the step's fallback reason.
@@ -65,6 +67,7 @@ class HTMPCNodeConfig(NodeConfig):
     lockstep_wait_s: float = 5.0
     max_window_age_s: float = 0.5
     device_nodes: tuple[str, ...] = ("ur10", "ridgeback")
+    params: str = "published"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -100,13 +103,14 @@ class HTMPCNodeConfig(NodeConfig):
             for j, kind in enumerate(kinds):
                 choice(f"prepare[{i}][{j}]", kind, sorted(HTMPC.KINDS))
         object.__setattr__(self, "prepare", prepare)
+        load_params(self.params)  # a wrong name or file fails at start-up, with the known sets
 
     def controller_config(self) -> HTMPCConfig:
-        """The controller's parameters: the authors' defaults with this node's base speed bound."""
-        limits = RobotLimits()
-        if self.base_speed_limit_m_s is not None:
-            limits = limits.with_base_speed(self.base_speed_limit_m_s)
-        return HTMPCConfig(limits=limits)
+        """The controller's parameters: the parameter set ``params`` with this node's base speed bound."""
+        config = load_params(self.params).config()
+        if self.base_speed_limit_m_s is None:
+            return config
+        return replace(config, limits=config.limits.with_base_speed(self.base_speed_limit_m_s))
 
     def control_settings(self) -> ControlSettings:
         """What the node's logic needs of these settings."""
