@@ -72,7 +72,7 @@ def _closest(run: MissionRun, point: np.ndarray) -> float:
 def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
     """Both architectures for each EE1 height (ideal plant)."""
     out = options.folder(NAME)
-    controller = delivery_controller()
+    controller = delivery_controller(options.config())
     rows, paths = [], []
     total = 2 * len(PATH_TEST_EE1_HEIGHTS)
     for i, height in enumerate(PATH_TEST_EE1_HEIGHTS):

@@ -12,7 +12,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from experiments.plant import PLANT_CHOICES
 from htmpc import cli as htmpc_cli
+from htmpc.paramsets import DEFAULT_PARAMS, available_params
 
 EXPERIMENT_NAMES = ("lexcst", "squarewave", "arch-path", "delivery", "timing", "all")
 DEFAULT_EXPERIMENTS_OUT = "results"
@@ -55,7 +57,7 @@ def cmd_experiments(args: argparse.Namespace) -> int:
     from experiments.runner import run_all, run_experiment  # noqa: PLC0415
 
     options = ExperimentOptions(seed=args.seed, tests=args.tests, out=Path(args.out), plant=args.plant,
-                                duration=args.duration)
+                                duration=args.duration, params=args.params, solve_delay_s=args.solve_delay)
     if args.name == "all":
         copies = (COMMITTED_REPORT,) if args.out == DEFAULT_EXPERIMENTS_OUT else ()
         summaries = run_all(options, lambda n: htmpc_cli.progress_bar(f"experiments {n}"), copies)
@@ -85,8 +87,16 @@ def add_experiments_command(subparsers: Any) -> None:
     exp.add_argument("name", choices=EXPERIMENT_NAMES, help="experiment to run")
     exp.add_argument("--seed", type=int, default=0, help="seed of the random tests and of the noise (0)")
     exp.add_argument("--tests", type=int, default=25, metavar="K", help="random square-wave tests (25)")
-    exp.add_argument("--plant", choices=("ideal", "realistic", "both"), default="both",
-                     help="plant: exact model, or 1 mm noise + one-period actuation delay, or both (both)")
+    exp.add_argument("--plant", choices=PLANT_CHOICES, default="both",
+                     help="plant: exact model (ideal), 1 mm noise + one-period actuation delay (realistic), the "
+                          "authors' loop (authors: plan applied after its solve time, accelerations integrated "
+                          "at 100 Hz, velocity plant), both = ideal + realistic, all = the three (both)")
+    exp.add_argument("--solve-delay", type=htmpc_cli.number(0.0), default=None, metavar="S",
+                     help="authors plant: apply each plan S seconds after its measurement (default: its measured "
+                          "solve time; the paper's average is 0.063)")
+    exp.add_argument("--params", default=DEFAULT_PARAMS, metavar="NAME|PATH",
+                     help=f"controller parameter set: {', '.join(available_params())} or a TOML file "
+                          f"({DEFAULT_PARAMS})")
     exp.add_argument("--duration", type=float, default=16.0,
                      help="square-wave test length [s], the step at half of it (16; shorter for smoke tests)")
     exp.add_argument("--out", default=DEFAULT_EXPERIMENTS_OUT, help="output folder (results)")

@@ -9,6 +9,7 @@ ST-Arch one at a time with the arm and base decoupled (:mod:`experiments.mission
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 
 import numpy as np
 
@@ -18,7 +19,6 @@ from experiments.options import ExperimentOptions, Progress
 from experiments.square_wave_run import TUNED_EE_WEIGHTS
 from htmpc.config import HTMPCConfig
 from htmpc.controller import HTMPC
-from htmpc.params import RobotLimits
 from planner import HierarchicalTaskArchitecture, SingleTaskArchitecture
 from planner.scenarios import DELIVERY_CHAIRS, DELIVERY_EE_TARGETS, delivery_headings, delivery_waypoints
 
@@ -34,9 +34,11 @@ PAPER_SPEEDUP = 2.3
 """ST-Arch time / HT-Arch time in the paper."""
 
 
-def delivery_controller() -> HTMPC:
-    """The authors' HTMPC with the demo's base speed bound, prepared for both architectures' windows."""
-    controller = HTMPC(HTMPCConfig(limits=RobotLimits().with_base_speed(DEMO_BASE_SPEED)))
+def delivery_controller(config: HTMPCConfig | None = None) -> HTMPC:
+    """HTMPC of ``config`` (default: the authors' published set) with the demo's base speed bound, prepared for
+    both architectures' windows."""
+    base = config or HTMPCConfig()
+    controller = HTMPC(replace(base, limits=base.limits.with_base_speed(DEMO_BASE_SPEED)))
     for kinds in (("base", "ee"), ("ee", "base"), ("ee",), ("base_pose",), ("base_pose", "ee")):
         controller.prepare(kinds)
     return controller
@@ -53,7 +55,7 @@ def _mission_summary(run: MissionRun) -> dict:
 def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
     """Both architectures on the delivery mission (ideal plant)."""
     out = options.folder(NAME)
-    controller = delivery_controller()
+    controller = delivery_controller(options.config())
     waypoints = delivery_waypoints(ROUNDS)
     missions = {
         "HT-Arch": (HierarchicalTaskArchitecture().mission(waypoints), False),

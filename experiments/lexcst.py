@@ -16,8 +16,9 @@ import numpy as np
 from experiments import figures
 from experiments.options import ExperimentOptions, Progress
 from experiments.square_wave_run import SquareWaveCase, SquareWaveRun, run_htmpc
-from htmpc.config import HTMPCConfig, LexForm
+from htmpc.config import LexForm
 from htmpc.controller import HTMPC
+from htmpc.paramsets import available_params, load_params
 from htmpc.sim import TABLE_I_PEAK
 
 log = logging.getLogger(__name__)
@@ -47,8 +48,8 @@ class Variant:
 
 
 TABLE_I = (
-    Variant("cost_low", "cost", 0.00018, "low"),
-    Variant("cost_high", "cost", 0.018, "high"),
+    Variant("cost_low", "cost_stage", 0.00018, "low"),
+    Variant("cost_high", "cost_stage", 0.018, "high"),
     Variant("box_low", "box", 0.001, "low"),
     Variant("box_high", "box", 0.01, "high"),
     Variant("box_zero", "box", 0.0, "zero"),
@@ -57,9 +58,15 @@ SENSITIVITY = (
     Variant("box_high_eew10", "box", 0.01, "high", (10.0, 100.0)),
     Variant("box_low_eew10", "box", 0.001, "low", (10.0, 100.0)),
     Variant("box_3mm", "box", 0.003, "mid"),
-    Variant("cost_high_eew10", "cost", 0.18, "high", (10.0, 100.0)),
+    Variant("cost_high_eew10", "cost_stage", 0.18, "high", (10.0, 100.0)),
 )
 """Beyond Table I: EE weights x10 (a cost-form δ scaled x10 with them), and an intermediate box δ."""
+COST_TOTAL = (
+    Variant("cost_total_low", "cost_total", 0.00018, "low"),
+    Variant("cost_total_high", "cost_total", 0.018, "high"),
+)
+"""The cost-value form on the total J (the paper's equation) at Table I's tolerances, beside the authors'
+per-stage form (``cost_low``, ``cost_high``)."""
 PAPER_TABLE_I_MM = {"cost_low": (3.24, 0.56), "cost_high": (6.25, 2.73), "box_low": (3.07, 0.73),
                     "box_high": (3.42, 1.55)}
 """EE tracking error (avg, std) [mm] of the paper's Table I."""
@@ -89,34 +96,71 @@ def _variant_summary(variant: Variant, run: SquareWaveRun) -> dict:
     }
 
 
-def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
-    """Every variant on the Table I case, on each plant option."""
-    out = options.folder(NAME)
+def table_i_fit(table_i: dict) -> dict:
+    """How close Table I is to the paper: the mean relative error over its eight numbers (EE avg and std of
+    the four rows), each row's relative EE-mean error, whether every EE mean is within 30 %, and whether
+    the cost form's Part 2 orders as Fig. 6 (higher δ, lower Part 2) and the box form's too."""
+    errors, mean_errors = [], {}
+    for key, (avg, std) in PAPER_TABLE_I_MM.items():
+        ours = table_i[key]["ee_error_mm"]
+        mean_errors[key] = abs(ours["mean"] - avg) / avg
+        errors += [mean_errors[key], abs(ours["std"] - std) / std]
+    return {
+        "mean_relative_error": float(np.mean(errors)), "ee_mean_relative_error": mean_errors,
+        "ee_means_within_30pct": bool(all(e <= 0.3 for e in mean_errors.values())),
+        "part2_order_cost": bool(table_i["cost_high"]["part2"] < table_i["cost_low"]["part2"]),
+        "part2_order_box": bool(table_i["box_high"]["part2"] < table_i["box_low"]["part2"]),
+    }
+
+
+def _run_set(options: ExperimentOptions, params: str, out, progress: Progress | None, done: list[int],
+             total: int, figures_too: bool) -> tuple[dict, list[str]]:
+    """Every variant on the Table I case, on each plant option, with the parameter set ``params``."""
+    param_set = load_params(params)
     case = SquareWaveCase(tuple(TABLE_I_PEAK), options.duration)
-    variants = TABLE_I + SENSITIVITY
+    variants = TABLE_I + COST_TOTAL + SENSITIVITY
     controllers: dict[tuple[str, float], HTMPC] = {}
-    total, done = len(options.plants) * len(variants), 0
-    summary: dict = {"case": {"peak": list(case.peak), "duration_s": case.duration},
-                     "paper_table_i_mm": {k: list(v) for k, v in PAPER_TABLE_I_MM.items()},
-                     "settling_band": SETTLING_BAND, "plants": {}, "figures": []}
+    plants: dict = {}
+    written: list[str] = []
     for plant in options.plants:
         runs: dict[str, SquareWaveRun] = {}
         for variant in variants:
             key = (variant.form, variant.delta)
             if key not in controllers:
-                controllers[key] = HTMPC(HTMPCConfig(lex_form=variant.form, lex_tolerance=variant.delta))
+                controllers[key] = HTMPC(param_set.config(lex_form=variant.form, lex_tolerance=variant.delta))
                 controllers[key].prepare(("ee", "base"))
             runs[variant.key] = run_htmpc(controllers[key], case, plant, options.noise_seed(0),
                                           ee_weights=variant.ee_weights, label=variant.key)
-            done += 1
+            done[0] += 1
             if progress is not None:
-                progress(done, total)
-        summary["plants"][plant.name] = {
+                progress(done[0], total)
+        table = {v.key: _variant_summary(v, runs[v.key]) for v in TABLE_I}
+        plants[plant.name] = {
             "description": plant.describe(),
-            "table_i": {v.key: _variant_summary(v, runs[v.key]) for v in TABLE_I},
+            "table_i": table,
+            "cost_total": {v.key: _variant_summary(v, runs[v.key]) for v in COST_TOTAL},
             "sensitivity": {v.key: _variant_summary(v, runs[v.key]) for v in SENSITIVITY},
+            "fit": table_i_fit(table),
         }
-        summary["figures"].append(_convergence(runs, out / f"base_error_convergence_{plant.name}.png", plant.name))
+        if figures_too:
+            written.append(_convergence(runs, out / f"base_error_convergence_{plant.name}.png", plant.name))
+    return plants, written
+
+
+def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
+    """Table I (and the extra variants) on each plant option with the experiment's parameter set, and again
+    with every other shipped set (``by_params``) for the comparison of the sets."""
+    out = options.folder(NAME)
+    others = [name for name in available_params() if name != options.param_set.name]
+    n_variants = len(TABLE_I + COST_TOTAL + SENSITIVITY)
+    total, done = (1 + len(others)) * len(options.plants) * n_variants, [0]
+    summary: dict = {"case": {"peak": list(TABLE_I_PEAK), "duration_s": options.duration},
+                     "paper_table_i_mm": {k: list(v) for k, v in PAPER_TABLE_I_MM.items()},
+                     "settling_band": SETTLING_BAND, "params": options.param_set.name, "plants": {},
+                     "figures": [], "by_params": {}}
+    summary["plants"], summary["figures"] = _run_set(options, options.params, out, progress, done, total, True)
+    for name in others:
+        summary["by_params"][name] = {"plants": _run_set(options, name, out, progress, done, total, False)[0]}
     return summary
 
 

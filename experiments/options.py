@@ -5,9 +5,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from experiments.plant import PlantOptions, plants_named
+from htmpc.config import HTMPCConfig
 from htmpc.errors import ConfigError
+from htmpc.paramsets import DEFAULT_PARAMS, ParamSet, load_params
 
 Progress = Callable[[int, int], None]
 """progress(done, total): called after each unit of work (a closed-loop run)."""
@@ -24,6 +27,8 @@ class ExperimentOptions:
     out: output folder; each experiment writes into ``out / <name>``.
     plant: ``"ideal"``, ``"realistic"`` or ``"both"`` (see :mod:`experiments.plant`).
     duration: square-wave test length [s] (the paper: 16; shorter only for smoke tests).
+    params: the controller's parameter set, a name or a file (:func:`htmpc.paramsets.load_params`).
+    solve_delay_s: the authors' loop's fixed solve time [s]; None: each step's measured one.
     """
 
     seed: int = 0
@@ -31,17 +36,29 @@ class ExperimentOptions:
     out: Path = Path("results")
     plant: str = "both"
     duration: float = 16.0
+    params: str = DEFAULT_PARAMS
+    solve_delay_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.tests < 1:
             raise ConfigError(f"tests must be >= 1, got {self.tests}")
         if not self.duration > 0:
             raise ConfigError(f"duration must be > 0 s, got {self.duration}")
-        plants_named(self.plant)  # validates the name
+        plants_named(self.plant, self.solve_delay_s)  # validates the name
+        object.__setattr__(self, "_param_set", load_params(self.params))
 
     @property
     def plants(self) -> list[PlantOptions]:
-        return plants_named(self.plant)
+        return plants_named(self.plant, self.solve_delay_s)
+
+    @property
+    def param_set(self) -> ParamSet:
+        """The parameter set every controller of the experiment is built from."""
+        return self._param_set  # type: ignore[attr-defined, no-any-return]
+
+    def config(self, **overrides: Any) -> HTMPCConfig:
+        """The parameter set's controller configuration with ``overrides`` (e.g. ``lex_form``)."""
+        return self.param_set.config(**overrides)
 
     def folder(self, name: str) -> Path:
         """The experiment's output folder (created)."""

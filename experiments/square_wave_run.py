@@ -12,13 +12,13 @@ from typing import Literal
 import numpy as np
 
 from experiments.metrics import NormalisedError, normalised_base_error
-from experiments.plant import COMMAND_PERIOD, PlantOptions
+from experiments.plant import COMMAND_PERIOD, AuthorsHTMPCLoop, PlantOptions
 from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError
 from htmpc.htidkc import HTIDKC
 from htmpc.htidkc_sim import simulate_htidkc
 from htmpc.model import RobotModel
-from htmpc.sim import SimResult, home_state, simulate, square_wave_tasks
+from htmpc.sim import SimResult, closed_loop, home_state, simulate, square_wave_tasks
 from htmpc.tasks import TrackingTask
 
 Method = Literal["HTMPC", "HTMPC_WPT", "HTIDKC", "HTMPC_EEW10"]
@@ -122,7 +122,10 @@ def run_htmpc(controller: HTMPC, case: SquareWaveCase, plant: PlantOptions, seed
         tasks[0] = replace(tasks[0], stage_weight=ee_weights[0], terminal_weight=ee_weights[1])
     controller.reset()
     cfg = plant.sim_config(case.duration, controller.config.dt, seed)
-    result = simulate(controller, tasks, home_state(controller), cfg)
+    if plant.authors_loop:
+        result = closed_loop(AuthorsHTMPCLoop(controller, plant.solve_delay_s), tasks, home_state(controller), cfg)
+    else:
+        result = simulate(controller, tasks, home_state(controller), cfg)
     method = label or ("HTMPC" if preview else "HTMPC_WPT")
     return _finish(method, plant, case, result, tasks, controller.robot)
 

@@ -56,7 +56,7 @@ def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
     """Run every test with every method on every plant option; write figures; return the summary."""
     out = options.folder(NAME)
     peaks = random_peaks(np.random.default_rng(options.seed), options.tests)
-    htmpc, htidkc = HTMPC(), HTIDKC()
+    htmpc, htidkc = HTMPC(options.config()), HTIDKC()
     htmpc.prepare(("ee", "base"))
     plants = options.plants
     total = len(plants) * (len(peaks) + 1) * len(METHODS)

@@ -34,7 +34,7 @@ def _stats(ms: np.ndarray) -> dict[str, float]:
 def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
     """Time the three controllers over one square-wave run each."""
     out = options.folder(NAME)
-    htmpc, htidkc = HTMPC(), HTIDKC()
+    htmpc, htidkc = HTMPC(options.config()), HTIDKC()
     htmpc.prepare(("ee", "base"))
     htmpc.prepare(("base",))
     tasks = square_wave_tasks(htmpc, TABLE_I_PEAK, options.duration / 2)
