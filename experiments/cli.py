@@ -57,7 +57,8 @@ def cmd_experiments(args: argparse.Namespace) -> int:
     from experiments.runner import run_all, run_experiment  # noqa: PLC0415
 
     options = ExperimentOptions(seed=args.seed, tests=args.tests, out=Path(args.out), plant=args.plant,
-                                duration=args.duration, params=args.params, solve_delay_s=args.solve_delay)
+                                duration=args.duration, params=args.params, solve_delay_s=args.solve_delay,
+                                second_seed=None if args.second_seed < 0 else args.second_seed)
     if args.name == "all":
         copies = (COMMITTED_REPORT,) if args.out == DEFAULT_EXPERIMENTS_OUT else ()
         summaries = run_all(options, lambda n: htmpc_cli.progress_bar(f"experiments {n}"), copies)
@@ -94,6 +95,9 @@ def add_experiments_command(subparsers: Any) -> None:
     exp.add_argument("--solve-delay", type=htmpc_cli.number(0.0), default=None, metavar="S",
                      help="authors plant: apply each plan S seconds after its measurement (default: its measured "
                           "solve time; the paper's average is 0.063)")
+    exp.add_argument("--second-seed", type=int, default=-1, metavar="S",
+                     help="squarewave: also run the tests of seed S (HTMPC, HTIDKC, HTMPC_EEW10) for the fairness "
+                          "check (a negative S: not run; default -1)")
     exp.add_argument("--params", default=DEFAULT_PARAMS, metavar="NAME|PATH",
                      help=f"controller parameter set: {', '.join(available_params())} or a TOML file "
                           f"({DEFAULT_PARAMS})")

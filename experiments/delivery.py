@@ -19,6 +19,7 @@ from experiments.options import ExperimentOptions, Progress
 from experiments.square_wave_run import TUNED_EE_WEIGHTS
 from htmpc.config import HTMPCConfig
 from htmpc.controller import HTMPC
+from htmpc.paramsets import available_params, load_params
 from planner import HierarchicalTaskArchitecture, SingleTaskArchitecture
 from planner.scenarios import DELIVERY_CHAIRS, DELIVERY_EE_TARGETS, delivery_headings, delivery_waypoints
 
@@ -53,9 +54,29 @@ def _mission_summary(run: MissionRun) -> dict:
 
 
 def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
-    """Both architectures on the delivery mission (ideal plant)."""
+    """Both architectures on the delivery mission (ideal plant) with the experiment's parameter set, and
+    again with every other shipped set (``by_params``: times and speed-ups)."""
+    others = [name for name in available_params() if name != options.param_set.name]
+    total = (1 + len(others)) * 4
+    done = [0]
+
+    def step() -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(done[0], total)
+
+    summary = _run_set(options, options.config(), step, figures_too=True)
+    summary["params"] = options.param_set.name
+    summary["by_params"] = {}
+    for name in others:
+        other = _run_set(options, load_params(name).config(), step, figures_too=False)
+        summary["by_params"][name] = {k: other[k] for k in ("architectures", "speedup", "speedup_tuned")}
+    return summary
+
+
+def _run_set(options: ExperimentOptions, config: HTMPCConfig, step, figures_too: bool) -> dict:
     out = options.folder(NAME)
-    controller = delivery_controller(options.config())
+    controller = delivery_controller(config)
     waypoints = delivery_waypoints(ROUNDS)
     missions = {
         "HT-Arch": (HierarchicalTaskArchitecture().mission(waypoints), False),
@@ -65,11 +86,10 @@ def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
                 for weights, label in ((None, ""), (TUNED_EE_WEIGHTS, " EEW10"))
                 for name, (mission, decoupled) in missions.items()]
     runs: dict[str, MissionRun] = {}
-    for i, (name, mission, decoupled, weights, label) in enumerate(variants):
+    for name, mission, decoupled, weights, label in variants:
         runs[name + label] = run_mission(controller, mission, decoupled, TIME_LIMIT, weights)
-        log.info("delivery %s%s: %s s", name, label, runs[name + label].finished_at)
-        if progress is not None:
-            progress(i + 1, len(variants))
+        log.info("delivery %s%s (%s): %s s", name, label, config.params_name, runs[name + label].finished_at)
+        step()
 
     def speedup(label: str) -> float | None:
         ht, st = runs["HT-Arch" + label].finished_at, runs["ST-Arch" + label].finished_at
@@ -80,7 +100,8 @@ def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
         "paper_speedup": PAPER_SPEEDUP, "tuned_ee_weights": list(TUNED_EE_WEIGHTS),
         "architectures": {name: _mission_summary(r) for name, r in runs.items()},
         "speedup": speedup(""), "speedup_tuned": speedup(" EEW10"),
-        "figures": [_paths({k: v for k, v in runs.items() if "EEW10" not in k}, out / "delivery_paths.png")],
+        "figures": ([_paths({k: v for k, v in runs.items() if "EEW10" not in k}, out / "delivery_paths.png")]
+                    if figures_too else []),
     }
 
 

@@ -44,7 +44,7 @@ def run_experiment(name: str, options: ExperimentOptions, progress: Progress | N
     summary["options"] = {"seed": options.seed, "tests": options.tests, "plant": options.plant,
                           "duration_s": options.duration, "params": options.param_set.name,
                           "solve_delay_s": options.solve_delay_s}
-    summary["params"] = options.param_set.describe()
+    summary["param_set"] = options.param_set.describe()
     path = options.folder(name) / "summary.json"
     path.write_text(json.dumps(summary, indent=2, default=_json_default))
     log.info("%s: wrote %s (%.1f s)", name, path, summary["wall_time_s"])

@@ -15,7 +15,7 @@ import numpy as np
 from experiments import figures
 from experiments.metrics import EE_HOME_XY, mean_std, peak_direction, random_peaks
 from experiments.options import ExperimentOptions, Progress
-from experiments.square_wave_run import METHODS, SquareWaveCase, SquareWaveRun, run_method
+from experiments.square_wave_run import METHODS, Method, SquareWaveCase, SquareWaveRun, run_method
 from htmpc.controller import HTMPC
 from htmpc.htidkc import HTIDKC
 from htmpc.sim import TABLE_I_PEAK
@@ -37,19 +37,57 @@ def _method_stats(runs: list[SquareWaveRun]) -> dict:
     }
 
 
+FAIRNESS = {"min_part2_lead": 0.42, "max_ee_ratio": 1.5}
+"""The fairness check of Fig. 8: HTMPC's Part 2 lead over HTIDKC at least the paper's 42 % while its mean EE
+error is at most 1.5x HTIDKC's (the paper's protocol tunes both to a similar top task)."""
+SECOND_SEED_METHODS: tuple[Method, ...] = ("HTMPC", "HTIDKC", "HTMPC_EEW10")
+
+
+def fairness(stats: dict) -> dict:
+    """Per HTMPC variant: Part 2 lead over HTIDKC, EE error ratio to HTIDKC's, and whether both meet
+    :data:`FAIRNESS`."""
+    ref = stats["HTIDKC"]
+    out = {}
+    for method in ("HTMPC", "HTMPC_EEW10"):
+        if method not in stats:
+            continue
+        lead = 1.0 - stats[method]["part2"]["mean"] / ref["part2"]["mean"]
+        ratio = stats[method]["ee_error_mm"]["mean"] / ref["ee_error_mm"]["mean"]
+        out[method] = {"part2_lead": lead, "ee_ratio": ratio, "ee_error_mm": stats[method]["ee_error_mm"]["mean"],
+                       "htidkc_ee_error_mm": ref["ee_error_mm"]["mean"],
+                       "meets": bool(lead >= FAIRNESS["min_part2_lead"] and ratio <= FAIRNESS["max_ee_ratio"])}
+    return out
+
+
 def _plant_summary(runs: dict[str, list[SquareWaveRun]]) -> dict:
     stats = {m: _method_stats(rs) for m, rs in runs.items()}
     p2 = {m: s["part2"]["mean"] for m, s in stats.items()}
     wins = sum(a.metric.part2 < b.metric.part2 for a, b in zip(runs["HTMPC"], runs["HTIDKC"], strict=True))
-    return {
+    out = {
         "methods": stats,
         "part2_improvement_over_htidkc": 1.0 - p2["HTMPC"] / p2["HTIDKC"],
-        "part2_improvement_over_wpt": 1.0 - p2["HTMPC"] / p2["HTMPC_WPT"],
         "tuned_part2_improvement_over_htidkc": 1.0 - p2["HTMPC_EEW10"] / p2["HTIDKC"],
         "part1_ratio_htidkc_to_htmpc": stats["HTIDKC"]["part1"]["mean"] / stats["HTMPC"]["part1"]["mean"],
         "tests_htmpc_beats_htidkc_part2": int(wins),
-        "tests": [r.summary() for m in METHODS for r in runs[m]],
+        "fairness": fairness(stats),
+        "tests": [r.summary() for m in runs for r in runs[m]],
     }
+    if "HTMPC_WPT" in p2:
+        out["part2_improvement_over_wpt"] = 1.0 - p2["HTMPC"] / p2["HTMPC_WPT"]
+    return out
+
+
+def _run_tests(options: ExperimentOptions, seed: int, methods: tuple[Method, ...], plant, htmpc: HTMPC,
+               htidkc: HTIDKC, tick) -> dict[str, list[SquareWaveRun]]:
+    """Every test of ``seed`` with ``methods`` on ``plant``; noise seeds 1000 seed + test."""
+    peaks = random_peaks(np.random.default_rng(seed), options.tests)
+    runs: dict[str, list[SquareWaveRun]] = {m: [] for m in methods}
+    for i, peak in enumerate(peaks):
+        case = SquareWaveCase(tuple(peak), options.duration)
+        for method in methods:
+            runs[method].append(run_method(method, htmpc, htidkc, case, plant, 1000 * seed + i))
+            tick()
+    return runs
 
 
 def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
@@ -59,26 +97,29 @@ def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
     htmpc, htidkc = HTMPC(options.config()), HTIDKC()
     htmpc.prepare(("ee", "base"))
     plants = options.plants
-    total = len(plants) * (len(peaks) + 1) * len(METHODS)
+    second = options.second_seed
+    total = len(plants) * ((len(peaks) + 1) * len(METHODS)
+                           + (0 if second is None else len(peaks) * len(SECOND_SEED_METHODS)))
     done = 0
+
+    def tick() -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total)
+
     summary: dict = {"seed": options.seed, "tests": options.tests, "duration_s": options.duration,
-                     "peaks": peaks.tolist(), "paper": PAPER, "plants": {}, "figures": []}
+                     "peaks": peaks.tolist(), "paper": PAPER, "params": options.param_set.name,
+                     "fairness_targets": FAIRNESS, "plants": {}, "figures": [],
+                     "second_seed": None if second is None else {"seed": second, "methods": list(SECOND_SEED_METHODS),
+                                                                 "plants": {}}}
     for plant in plants:
-        runs: dict[str, list[SquareWaveRun]] = {m: [] for m in METHODS}
-        for i, peak in enumerate(peaks):
-            case = SquareWaveCase(tuple(peak), options.duration)
-            for method in METHODS:
-                runs[method].append(run_method(method, htmpc, htidkc, case, plant, options.noise_seed(i)))
-                done += 1
-                if progress is not None:
-                    progress(done, total)
+        runs = _run_tests(options, options.seed, METHODS, plant, htmpc, htidkc, tick)
         example_case = SquareWaveCase(tuple(TABLE_I_PEAK), options.duration)
         example: dict[str, SquareWaveRun] = {}
         for method in METHODS:
             example[method] = run_method(method, htmpc, htidkc, example_case, plant, options.noise_seed(options.tests))
-            done += 1
-            if progress is not None:
-                progress(done, total)
+            tick()
         plant_summary = _plant_summary(runs)
         plant_summary["description"] = plant.describe()
         plant_summary["table_i_example"] = {m: r.summary() for m, r in example.items()}
@@ -90,6 +131,9 @@ def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
         ]
         log.info("squarewave %s: Part 2 improvement over HTIDKC %.1f %%", plant.name,
                  100 * plant_summary["part2_improvement_over_htidkc"])
+        if second is not None:
+            runs2 = _run_tests(options, second, SECOND_SEED_METHODS, plant, htmpc, htidkc, tick)
+            summary["second_seed"]["plants"][plant.name] = _plant_summary(runs2)
     return summary
 
 

@@ -84,4 +84,5 @@ class SoftConstraintParams:
 
     def __post_init__(self) -> None:
         if self.jerk_barrier not in ("per_step", "rate"):
-            raise ConfigError(f"SoftConstraintParams.jerk_barrier must be 'per_step' or 'rate', got {self.jerk_barrier!r}")
+            raise ConfigError(f"SoftConstraintParams.jerk_barrier must be 'per_step' or 'rate', "
+                              f"got {self.jerk_barrier!r}")
