@@ -1,0 +1,100 @@
+"""The lexicographic forms box, cost_stage (the authors' per-stage rows) and cost_total: QP rows, line search."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from htmpc.config import HTMPCConfig
+from htmpc.controller import HTMPC
+from htmpc.errors import ConfigError
+from htmpc.sim import SimConfig, home_state, simulate, square_wave_tasks
+from htmpc.sqp import LevelSolver, LexBound, stage_costs
+
+
+def _capture_level2(monkeypatch, form: str) -> tuple[HTMPC, dict]:
+    """Run 2 s of the Table I square wave with ``form`` and keep level 2's last linearisation point and step."""
+    ht = HTMPC(HTMPCConfig(lex_form=form, lex_tolerance=0.018 if form != "box" else 0.01))
+    seen: dict = {}
+    original = LevelSolver.solve
+
+    def solve(self, z0, p, bounds, level):
+        if level == 2:
+            data = self.qp_fn.evaluate(z0, p)
+            p_nz, q, a_nz, b = (np.array(d, copy=True) for d in data)
+            dz = self.qp_solver.solve(p_nz, q, a_nz, b).x
+            seen.update(z=z0.copy(), p=p.copy(), dz=dz, bounds=list(bounds), solver=self)
+        return original(self, z0, p, bounds, level)
+
+    monkeypatch.setattr(LevelSolver, "solve", solve)
+    tasks = square_wave_tasks(ht)
+    simulate(ht, tasks, home_state(ht), SimConfig(duration=2.0))
+    return ht, seen
+
+
+def _stage_costs_at(solver: LevelSolver, z: np.ndarray, p: np.ndarray, sqrt_w: np.ndarray) -> np.ndarray:
+    _, errors = solver._evaluate_merit(z, p)
+    return stage_costs(errors[0], sqrt_w)
+
+
+@pytest.mark.parametrize("form", ["cost_stage", "cost_total"])
+def test_cost_rows_hold_in_the_qp_solution(monkeypatch, form):
+    ht, seen = _capture_level2(monkeypatch, form)
+    solver, z, p, dz = seen["solver"], seen["z"], seen["p"], seen["dz"]
+    bound: LexBound = seen["bounds"][0]
+    n = ht.config.horizon
+    problem = solver.problem
+    assert problem.n_ineq == (n if form == "cost_stage" else 1)  # one row per stage, or one on the total
+    # The linearised rows, rebuilt independently by central differences of the stage costs along dz.
+    eps = 1e-6
+    j0 = _stage_costs_at(solver, z, p, bound.sqrt_weights)
+    slope = (_stage_costs_at(solver, z + eps * dz, p, bound.sqrt_weights)
+             - _stage_costs_at(solver, z - eps * dz, p, bound.sqrt_weights)) / (2 * eps)
+    if form == "cost_stage":
+        assert np.all(j0 + slope <= bound.stage_costs + 1e-7)
+        assert np.any(slope != 0.0)
+    else:
+        assert j0.sum() + slope.sum() + 0.5 * float(np.sum((bound.sqrt_weights[:3] * bound.errors[0]) ** 2)) \
+            <= bound.cost + 1e-7
+
+
+def test_box_rows_hold_in_the_qp_solution(monkeypatch):
+    ht, seen = _capture_level2(monkeypatch, "box")
+    solver, z, p, dz = seen["solver"], seen["z"], seen["p"], seen["dz"]
+    bound: LexBound = seen["bounds"][0]
+    assert solver.problem.n_ineq == 2 * 3 * ht.config.horizon
+    eps = 1e-6
+    e_plus = solver._evaluate_merit(z + eps * dz, p)[1][0]
+    e_minus = solver._evaluate_merit(z - eps * dz, p)[1][0]
+    e0 = solver._evaluate_merit(z, p)[1][0]
+    linear = e0 + (e_plus - e_minus) / (2 * eps)
+    assert np.all(np.abs(linear[1:]) <= np.abs(bound.errors[1:]) + 1e-7)
+
+
+def test_line_search_takes_the_max_over_stages_for_cost_stage():
+    """A trial that lowers the total cost but raises one stage is refused per stage, accepted on the total."""
+    ht = HTMPC(HTMPCConfig(lex_form="cost_stage", lex_tolerance=0.0))
+    ht_total = HTMPC(HTMPCConfig(lex_form="cost_total", lex_tolerance=0.0))
+    n = ht.config.horizon
+    e_star = np.full((n + 1, 3), 0.01)
+    sqrt_w = np.ones((n + 1) * 3)
+    bound = LexBound(e_star, 0.5 * float(np.sum(e_star**2)), sqrt_w)
+    trial = e_star * 0.5
+    trial[4] = 0.012  # one stage above its bound, the total well below
+    for controller, expect_ok in ((ht, False), (ht_total, True)):
+        controller.prepare(("ee", "base"))
+        solver = controller._levels[("ee", "base")]
+        violation = solver._lex_violation([trial, np.zeros((n + 1, 2))], [bound])
+        assert (violation <= 0.0) is expect_ok
+
+
+def test_stage_costs_and_bounds():
+    e = np.array([[1.0, 0.0], [0.0, 2.0], [1.0, 1.0]])
+    w = np.sqrt(np.array([1.0, 1.0, 1.0, 1.0, 10.0, 10.0]))
+    np.testing.assert_allclose(stage_costs(e, w), [2.0, 10.0])  # k = 1..N; stage 0 has no row
+    assert LexBound(e, 0.0, w).stage_costs.shape == (2,)
+
+
+def test_unknown_form_is_refused():
+    with pytest.raises(ConfigError, match="cost_stage"):
+        HTMPCConfig(lex_form="cost")  # type: ignore[arg-type]
