@@ -29,8 +29,8 @@ class ExperimentOptions:
     duration: square-wave test length [s] (the paper: 16; shorter only for smoke tests).
     params: the controller's parameter set, a name or a file (:func:`htmpc.paramsets.load_params`).
     solve_delay_s: the authors' loop's fixed solve time [s]; None: each step's measured one.
-    second_seed: the square-wave tests again with this seed (HTMPC, HTIDKC, HTMPC_EEW10) for the fairness
-        check; None: not run.
+    second_seed: the square-wave tests again with this seed (HTMPC, HTIDKC, HTMPC_EEW10, on the first plant
+        option) for the fairness check; None: not run.
     """
 
     seed: int = 0

@@ -98,8 +98,8 @@ def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
     htmpc.prepare(("ee", "base"))
     plants = options.plants
     second = options.second_seed
-    total = len(plants) * ((len(peaks) + 1) * len(METHODS)
-                           + (0 if second is None else len(peaks) * len(SECOND_SEED_METHODS)))
+    total = (len(plants) * (len(peaks) + 1) * len(METHODS)
+             + (0 if second is None else len(peaks) * len(SECOND_SEED_METHODS)))
     done = 0
 
     def tick() -> None:
@@ -131,7 +131,7 @@ def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
         ]
         log.info("squarewave %s: Part 2 improvement over HTIDKC %.1f %%", plant.name,
                  100 * plant_summary["part2_improvement_over_htidkc"])
-        if second is not None:
+        if second is not None and plant is plants[0]:  # the second seed on the first plant only (run time)
             runs2 = _run_tests(options, second, SECOND_SEED_METHODS, plant, htmpc, htidkc, tick)
             summary["second_seed"]["plants"][plant.name] = _plant_summary(runs2)
     return summary
