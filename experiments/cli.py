@@ -16,7 +16,7 @@ from experiments.plant import PLANT_CHOICES
 from htmpc import cli as htmpc_cli
 from htmpc.paramsets import DEFAULT_PARAMS, available_params
 
-EXPERIMENT_NAMES = ("lexcst", "squarewave", "arch-path", "delivery", "timing", "all")
+EXPERIMENT_NAMES = ("lexcst", "squarewave", "arch-path", "delivery", "timing", "all", "report")
 DEFAULT_EXPERIMENTS_OUT = "results"
 COMMITTED_REPORT = Path("docs/REPORT.md")
 """With the default --out, ``experiments all`` also writes the report here (to be committed)."""
@@ -54,11 +54,16 @@ def _print_experiment(name: str, summary: dict) -> None:
 
 def cmd_experiments(args: argparse.Namespace) -> int:
     from experiments.options import ExperimentOptions  # noqa: PLC0415  (keep --help fast)
-    from experiments.runner import run_all, run_experiment  # noqa: PLC0415
+    from experiments.runner import load_summaries, run_all, run_experiment, write_reports  # noqa: PLC0415
 
     options = ExperimentOptions(seed=args.seed, tests=args.tests, out=Path(args.out), plant=args.plant,
                                 duration=args.duration, params=args.params, solve_delay_s=args.solve_delay,
                                 second_seed=None if args.second_seed < 0 else args.second_seed)
+    if args.name == "report":  # re-render REPORT.md from the summaries of an earlier run (same options)
+        copies = (COMMITTED_REPORT,) if args.out == DEFAULT_EXPERIMENTS_OUT else ()
+        write_reports(load_summaries(Path(args.out)), options, copies)
+        print(f"wrote {Path(args.out) / 'REPORT.md'}" + (f" and {COMMITTED_REPORT}" if copies else ""))
+        return 0
     if args.name == "all":
         copies = (COMMITTED_REPORT,) if args.out == DEFAULT_EXPERIMENTS_OUT else ()
         summaries = run_all(options, lambda n: htmpc_cli.progress_bar(f"experiments {n}"), copies)
@@ -84,7 +89,8 @@ def add_experiments_command(subparsers: Any) -> None:
         description="lexcst: Table I lexicographic constraints; squarewave: the random square-wave "
                     "tests, HTMPC vs HTIDKC vs HTMPC_WPT; arch-path: HT-Arch vs ST-Arch base paths; "
                     "delivery: three people, four rounds, execution time; timing: compute time per "
-                    "step; all: every one and REPORT.md (also docs/REPORT.md with the default --out).")
+                    "step; all: every one and REPORT.md (also docs/REPORT.md with the default --out); report: "
+                    "REPORT.md again from the summaries under --out (give the options of that run).")
     exp.add_argument("name", choices=EXPERIMENT_NAMES, help="experiment to run")
     exp.add_argument("--seed", type=int, default=0, help="seed of the random tests and of the noise (0)")
     exp.add_argument("--tests", type=int, default=25, metavar="K", help="random square-wave tests (25)")

@@ -86,6 +86,18 @@ def _lexcst(s: dict) -> list[str]:
                          f"| {'yes' if fit['ee_means_within_30pct'] else 'no'} | "
                          f"{'yes' if fit['part2_order_cost'] else 'no'} / "
                          f"{'yes' if fit['part2_order_box'] else 'no'} |")
+    best = min(((name, plant, p["fit"]) for name, plants in sets.items() for plant, p in plants.items()),
+               key=lambda x: x[2]["mean_relative_error"])
+    within = [k for k, e in best[2]["ee_mean_relative_error"].items() if e <= 0.3]
+    off = {k: e for k, e in best[2]["ee_mean_relative_error"].items() if e > 0.3}
+    lines += ["", f"Closest configuration: parameter set **{best[0]}**, {best[1]} plant, mean relative error "
+              f"{_pct(best[2]['mean_relative_error'])}; EE means within 30 % of the paper: "
+              f"{', '.join(within) or 'none'}"
+              + ("; not within: " + ", ".join(f"{k} ({_pct(e)} off)" for k, e in off.items()) if off else "")
+              + ". For comparison, the audit of the authors' own code (a patched copy, july-2023 weights, "
+              "per-stage cost form; REFERENCE.md) gave EE avg / std 4.05 / 4.09 (box high), 2.67 / 1.61 (box low), "
+              "6.10 / 3.46 (cost high) and 0.66 / 0.12 mm (cost low): their code does not reach the paper's cost "
+              "(low) figure either, so the gap there is not ours to close by reimplementation."]
     lines.append("")
     for name, plants in sets.items():
         for plant, p in plants.items():
@@ -125,7 +137,7 @@ def _squarewave(s: dict) -> list[str]:
                 f"({', '.join(s['second_seed']['methods'])})" if s.get("second_seed") else "")
              + ". HTMPC at 10 Hz (100 Hz "
              "command interpolation), HTIDKC at 50 Hz with the REFERENCE gains and regularisation (untuned), "
-             "HTMPC_WPT the square wave as two waypoints. HTMPC_EEW10 is HTMPC with EE weights x10, "
+             "HTMPC_WPT the square wave as two waypoints. HTMPC_EEW10 is HTMPC with EE weights x10 of the set's, "
              "our method tuned by the paper's protocol (its EE error close to HTIDKC's); it is reported "
              "beside the defaults, not instead of them.", ""]
     for plant, p in s["plants"].items():
@@ -238,7 +250,8 @@ def _delivery(s: dict) -> list[str]:
                          f"{t('ST-Arch EEW10')} | {r(b['speedup_tuned'])} | {done} |")
     if s["speedup"] is not None and s["speedup"] < SPEEDUP_TARGET:
         lines += ["", "Why the default falls short: an EE task completes only after its error has stayed "
-                  "below 2 cm for 1 s. With the published EE weight (1) and δ = 0.01 HTMPC lets the base task "
+                  "below 2 cm for 1 s. With the set's EE weight (published 1, july-2023 2) and δ = 0.01 HTMPC "
+                  "lets the base task "
                   "below pull the EE off by one to two centimetres (section 1), so each delivery waits several "
                   "seconds for the EE to settle and HT-Arch loses most of its head start. With the EE weight "
                   "x10 the EE settles at once and the base's early departure pays off. ST-Arch gains little "

@@ -55,6 +55,21 @@ def run_all(options: ExperimentOptions, progress_for: Callable[[str], Progress |
             report_copies: tuple[Path, ...] = ()) -> dict[str, dict]:
     """Every experiment, then ``options.out / REPORT.md`` (and the same text at each of ``report_copies``)."""
     summaries = {name: run_experiment(name, options, progress_for(name)) for name in EXPERIMENTS}
+    write_reports(summaries, options, report_copies)
+    return summaries
+
+
+def load_summaries(out: Path) -> dict[str, dict]:
+    """The summaries an earlier run wrote under ``out`` (every experiment that has one)."""
+    found = {name: json.loads((Path(out) / name / "summary.json").read_text()) for name in EXPERIMENTS
+             if (Path(out) / name / "summary.json").is_file()}
+    if not found:
+        raise ConfigError(f"no experiment summaries under {out}; run `htmpc experiments all` first")
+    return found
+
+
+def write_reports(summaries: dict[str, dict], options: ExperimentOptions, report_copies: tuple[Path, ...] = ()) -> None:
+    """``options.out / REPORT.md`` from ``summaries``, and a copy with its figures at each of ``report_copies``."""
     out = Path(options.out)
     (out / "REPORT.md").write_text(write_report(summaries, options, ""))
     log.info("wrote %s", out / "REPORT.md")
@@ -67,4 +82,3 @@ def run_all(options: ExperimentOptions, progress_for: Callable[[str], Progress |
             shutil.copyfile(png, target)
         path.write_text(write_report(summaries, options, "report-figures/"))
         log.info("wrote %s with its figures in %s", path, figures)
-    return summaries
