@@ -87,17 +87,27 @@ def _lexcst(s: dict) -> list[str]:
                          f"{'yes' if fit['part2_order_cost'] else 'no'} / "
                          f"{'yes' if fit['part2_order_box'] else 'no'} |")
     best = min(((name, plant, p["fit"]) for name, plants in sets.items() for plant, p in plants.items()),
-               key=lambda x: x[2]["mean_relative_error"])
+               key=lambda x: (-sum(e <= 0.3 for e in x[2]["ee_mean_relative_error"].values()),
+                              x[2]["mean_relative_error"]))
     within = [k for k, e in best[2]["ee_mean_relative_error"].items() if e <= 0.3]
     off = {k: e for k, e in best[2]["ee_mean_relative_error"].items() if e > 0.3}
-    lines += ["", f"Closest configuration: parameter set **{best[0]}**, {best[1]} plant, mean relative error "
+    goal = "reached" if best[2]["ee_means_within_30pct"] and best[2]["part2_order_cost"] and \
+        best[2]["part2_order_box"] else "not reached"
+    lines += ["", f"Goal (one configuration with all four EE means within 30 % of the paper and Fig. 6's Part 2 "
+              f"ordering): **{goal}**. Closest configuration (most EE means within 30 %, then the smallest mean "
+              f"relative error): parameter set **{best[0]}**, {best[1]} plant, mean relative error "
               f"{_pct(best[2]['mean_relative_error'])}; EE means within 30 % of the paper: "
               f"{', '.join(within) or 'none'}"
               + ("; not within: " + ", ".join(f"{k} ({_pct(e)} off)" for k, e in off.items()) if off else "")
               + ". For comparison, the audit of the authors' own code (a patched copy, july-2023 weights, "
               "per-stage cost form; REFERENCE.md) gave EE avg / std 4.05 / 4.09 (box high), 2.67 / 1.61 (box low), "
               "6.10 / 3.46 (cost high) and 0.66 / 0.12 mm (cost low): their code does not reach the paper's cost "
-              "(low) figure either, so the gap there is not ours to close by reimplementation."]
+              "(low) figure either, so the gap there is not ours to close by reimplementation. Also tried, by "
+              "hand on the authors plant with a fixed solve delay (`--plant authors --solve-delay 0.063`, the "
+              "paper's 63 ms, and 0.03): july-2023 gives cost (low) 0.98 mm, box (high) 3.78 mm; the published "
+              "set gives cost (low) 3.20 mm but box (high) 12.4 mm; a small sweep of the EE weight (Q 1, 2) and "
+              "the velocity weight (0.1, 0.03, 0.01) never had cost (low) above 1.8 mm while box (high) stayed "
+              "within 30 % (the cost form's degenerate linearisation below holds cost (low) far inside its δ)."]
     lines.append("")
     for name, plants in sets.items():
         for plant, p in plants.items():
@@ -216,7 +226,10 @@ def _delivery(s: dict) -> list[str]:
     lines = ["## 4. Delivery to three people, four rounds (Fig. 11)", "",
              f"Same EE targets and the same HTMPC (base speed bound {s['base_speed_m_s']} m/s) for both; "
              "ST-Arch decouples arm and base (base pose task alone; EE task below a base hold). The EEW10 rows "
-             f"use EE weights {s['tuned_ee_weights'][0]:g} / {s['tuned_ee_weights'][1]:g} in both architectures.", "",
+             f"use the parameter set's EE weights x10 (tasks at Q {s['tuned_ee_weights'][0]:g} / P "
+             f"{s['tuned_ee_weights'][1]:g} instead of 1 / 10) in both architectures. Parameter set "
+             f"{s.get('params', 'published')}; the completion tests are unchanged (EE 2 cm held 1 s, base 0.8 m; "
+             "ST-Arch 5 cm and stopped).", "",
              "| architecture | finished | time [s] | tasks completed | fallbacks |", "|---|---|---|---|---|"]
     for name, v in a.items():
         time = "-" if v["time_s"] is None else f"{v['time_s']:.1f}"
@@ -248,6 +261,13 @@ def _delivery(s: dict) -> list[str]:
             done = "/".join(str(v["tasks_completed"]) for v in arch.values())
             lines.append(f"| {name} | {t('HT-Arch')} | {t('ST-Arch')} | {r(b['speedup'])} | {t('HT-Arch EEW10')} | "
                          f"{t('ST-Arch EEW10')} | {r(b['speedup_tuned'])} | {done} |")
+        for name, b in by.items():
+            for label, key in (("its own weights", "speedup"), ("EE weights x10", "speedup_tuned")):
+                x = b[key]
+                if x is not None:
+                    lines.append(f"- {name}, {label}: {x:.2f}x, "
+                                 + (f"meets the {SPEEDUP_TARGET:.0f}x target." if x >= SPEEDUP_TARGET else
+                                    f"short of the {SPEEDUP_TARGET:.0f}x target by {SPEEDUP_TARGET - x:.2f}."))
     if s["speedup"] is not None and s["speedup"] < SPEEDUP_TARGET:
         lines += ["", "Why the default falls short: an EE task completes only after its error has stayed "
                   "below 2 cm for 1 s. With the set's EE weight (published 1, july-2023 2) and δ = 0.01 HTMPC "
