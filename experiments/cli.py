@@ -12,9 +12,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from experiments.plant import PLANT_CHOICES
 from htmpc import cli as htmpc_cli
+from htmpc.paramsets import DEFAULT_PARAMS, available_params
 
-EXPERIMENT_NAMES = ("lexcst", "squarewave", "arch-path", "delivery", "timing", "all")
+EXPERIMENT_NAMES = ("lexcst", "squarewave", "arch-path", "delivery", "timing", "all", "report")
 DEFAULT_EXPERIMENTS_OUT = "results"
 COMMITTED_REPORT = Path("docs/REPORT.md")
 """With the default --out, ``experiments all`` also writes the report here (to be committed)."""
@@ -52,10 +54,17 @@ def _print_experiment(name: str, summary: dict) -> None:
 
 def cmd_experiments(args: argparse.Namespace) -> int:
     from experiments.options import ExperimentOptions  # noqa: PLC0415  (keep --help fast)
-    from experiments.runner import run_all, run_experiment  # noqa: PLC0415
+    from experiments.runner import load_summaries, run_all, run_experiment, write_reports  # noqa: PLC0415
 
     options = ExperimentOptions(seed=args.seed, tests=args.tests, out=Path(args.out), plant=args.plant,
-                                duration=args.duration, jobs=args.jobs)
+                                duration=args.duration, jobs=args.jobs, params=args.params,
+                                solve_delay_s=args.solve_delay,
+                                second_seed=None if args.second_seed < 0 else args.second_seed)
+    if args.name == "report":  # re-render REPORT.md from the summaries of an earlier run (same options)
+        copies = (COMMITTED_REPORT,) if args.out == DEFAULT_EXPERIMENTS_OUT else ()
+        write_reports(load_summaries(Path(args.out)), options, copies)
+        print(f"wrote {Path(args.out) / 'REPORT.md'}" + (f" and {COMMITTED_REPORT}" if copies else ""))
+        return 0
     if args.name == "all":
         copies = (COMMITTED_REPORT,) if args.out == DEFAULT_EXPERIMENTS_OUT else ()
         summaries = run_all(options, lambda n: htmpc_cli.progress_bar(f"experiments {n}"), copies)
@@ -81,12 +90,24 @@ def add_experiments_command(subparsers: Any) -> None:
         description="lexcst: Table I lexicographic constraints; squarewave: the random square-wave "
                     "tests, HTMPC vs HTIDKC vs HTMPC_WPT; arch-path: HT-Arch vs ST-Arch base paths; "
                     "delivery: three people, four rounds, execution time; timing: compute time per "
-                    "step; all: every one and REPORT.md (also docs/REPORT.md with the default --out).")
+                    "step; all: every one and REPORT.md (also docs/REPORT.md with the default --out); report: "
+                    "REPORT.md again from the summaries under --out (give the options of that run).")
     exp.add_argument("name", choices=EXPERIMENT_NAMES, help="experiment to run")
     exp.add_argument("--seed", type=int, default=0, help="seed of the random tests and of the noise (0)")
     exp.add_argument("--tests", type=int, default=25, metavar="K", help="random square-wave tests (25)")
-    exp.add_argument("--plant", choices=("ideal", "realistic", "both"), default="both",
-                     help="plant: exact model, or 1 mm noise + one-period actuation delay, or both (both)")
+    exp.add_argument("--plant", choices=PLANT_CHOICES, default="both",
+                     help="plant: exact model (ideal), 1 mm noise + one-period actuation delay (realistic), the "
+                          "authors' loop (authors: plan applied after its solve time, accelerations integrated "
+                          "at 100 Hz, velocity plant), both = ideal + realistic, all = the three (both)")
+    exp.add_argument("--solve-delay", type=htmpc_cli.number(0.0), default=None, metavar="S",
+                     help="authors plant: apply each plan S seconds after its measurement (default: its measured "
+                          "solve time; the paper's average is 0.063)")
+    exp.add_argument("--second-seed", type=int, default=-1, metavar="S",
+                     help="squarewave: also run the tests of seed S (HTMPC, HTIDKC, HTMPC_EEW10) for the fairness "
+                          "check (a negative S: not run; default -1)")
+    exp.add_argument("--params", default=DEFAULT_PARAMS, metavar="NAME|PATH",
+                     help=f"controller parameter set: {', '.join(available_params())} or a TOML file "
+                          f"({DEFAULT_PARAMS})")
     exp.add_argument("--duration", type=float, default=16.0,
                      help="square-wave test length [s], the step at half of it (16; shorter for smoke tests)")
     exp.add_argument("--jobs", type=htmpc_cli.number(1, integer=True), default=2, metavar="N",

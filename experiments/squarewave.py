@@ -19,6 +19,7 @@ from experiments.metrics import EE_HOME_XY, mean_std, peak_direction, random_pea
 from experiments.options import ExperimentOptions, Progress
 from experiments.plant import PlantOptions
 from experiments.square_wave_run import METHODS, Method, SquareWaveCase, SquareWaveRun, run_method
+from htmpc.config import HTMPCConfig
 from htmpc.controller import HTMPC
 from htmpc.htidkc import HTIDKC
 from htmpc.sim import TABLE_I_PEAK
@@ -40,19 +41,44 @@ def _method_stats(runs: list[SquareWaveRun]) -> dict:
     }
 
 
+FAIRNESS = {"min_part2_lead": 0.42, "max_ee_ratio": 1.5}
+"""The fairness check of Fig. 8: HTMPC's Part 2 lead over HTIDKC at least the paper's 42 % while its mean EE
+error is at most 1.5x HTIDKC's (the paper's protocol tunes both to a similar top task)."""
+SECOND_SEED_METHODS: tuple[Method, ...] = ("HTMPC", "HTIDKC", "HTMPC_EEW10")
+
+
+def fairness(stats: dict) -> dict:
+    """Per HTMPC variant: Part 2 lead over HTIDKC, EE error ratio to HTIDKC's, and whether both meet
+    :data:`FAIRNESS`."""
+    ref = stats["HTIDKC"]
+    out = {}
+    for method in ("HTMPC", "HTMPC_EEW10"):
+        if method not in stats:
+            continue
+        lead = 1.0 - stats[method]["part2"]["mean"] / ref["part2"]["mean"]
+        ratio = stats[method]["ee_error_mm"]["mean"] / ref["ee_error_mm"]["mean"]
+        out[method] = {"part2_lead": lead, "ee_ratio": ratio, "ee_error_mm": stats[method]["ee_error_mm"]["mean"],
+                       "htidkc_ee_error_mm": ref["ee_error_mm"]["mean"],
+                       "meets": bool(lead >= FAIRNESS["min_part2_lead"] and ratio <= FAIRNESS["max_ee_ratio"])}
+    return out
+
+
 def _plant_summary(runs: dict[str, list[SquareWaveRun]]) -> dict:
     stats = {m: _method_stats(rs) for m, rs in runs.items()}
     p2 = {m: s["part2"]["mean"] for m, s in stats.items()}
     wins = sum(a.metric.part2 < b.metric.part2 for a, b in zip(runs["HTMPC"], runs["HTIDKC"], strict=True))
-    return {
+    out = {
         "methods": stats,
         "part2_improvement_over_htidkc": 1.0 - p2["HTMPC"] / p2["HTIDKC"],
-        "part2_improvement_over_wpt": 1.0 - p2["HTMPC"] / p2["HTMPC_WPT"],
         "tuned_part2_improvement_over_htidkc": 1.0 - p2["HTMPC_EEW10"] / p2["HTIDKC"],
         "part1_ratio_htidkc_to_htmpc": stats["HTIDKC"]["part1"]["mean"] / stats["HTMPC"]["part1"]["mean"],
         "tests_htmpc_beats_htidkc_part2": int(wins),
-        "tests": [r.summary() for m in METHODS for r in runs[m]],
+        "fairness": fairness(stats),
+        "tests": [r.summary() for m in runs for r in runs[m]],
     }
+    if "HTMPC_WPT" in p2:
+        out["part2_improvement_over_wpt"] = 1.0 - p2["HTMPC"] / p2["HTMPC_WPT"]
+    return out
 
 
 Job = tuple[Method, SquareWaveCase, PlantOptions, int]
@@ -62,32 +88,33 @@ _controllers: tuple[HTMPC, HTIDKC] | None = None
 """The controllers of this process (a pool worker builds them once and reuses them for all its runs)."""
 
 
-def _new_controllers() -> tuple[HTMPC, HTIDKC]:
-    htmpc, htidkc = HTMPC(), HTIDKC()
+def _new_controllers(config: HTMPCConfig) -> tuple[HTMPC, HTIDKC]:
+    htmpc, htidkc = HTMPC(config), HTIDKC()
     htmpc.prepare(("ee", "base"))
     return htmpc, htidkc
 
 
-def _init_worker() -> None:
+def _init_worker(config: HTMPCConfig) -> None:
     global _controllers
-    _controllers = _new_controllers()
+    _controllers = _new_controllers(config)
 
 
 def _run_job(job: Job) -> SquareWaveRun:
     """A pool worker's run (each run resets the controller, so it depends on its job only)."""
-    global _controllers
     if _controllers is None:
-        _controllers = _new_controllers()
+        raise RuntimeError("a square-wave worker ran a job before its initializer built the controllers")
     method, case, plant, seed = job
     return run_method(method, *_controllers, case, plant, seed)
 
 
-def run_jobs(jobs: list[Job], workers: int, progress: Progress | None = None) -> list[SquareWaveRun]:
-    """Every job's run, in the order of ``jobs``: in this process for ``workers`` 1, else in a pool of that
-    many processes (each run resets its controller and seeds its noise, so the results are the same)."""
+def run_jobs(jobs: list[Job], workers: int, config: HTMPCConfig,
+             progress: Progress | None = None) -> list[SquareWaveRun]:
+    """Every job's run with the controller ``config``, in the order of ``jobs``: in this process for ``workers``
+    1, else in a pool of that many processes (each run resets its controller and seeds its noise, so the results
+    are the same)."""
     results: list[SquareWaveRun | None] = [None] * len(jobs)
     if workers <= 1 or len(jobs) <= 1:
-        htmpc, htidkc = _new_controllers()
+        htmpc, htidkc = _new_controllers(config)
         for i, (method, case, plant, seed) in enumerate(jobs):
             results[i] = run_method(method, htmpc, htidkc, case, plant, seed)
             if progress is not None:
@@ -95,7 +122,7 @@ def run_jobs(jobs: list[Job], workers: int, progress: Progress | None = None) ->
     else:
         context = multiprocessing.get_context("spawn")  # no fork of a process with CasADi/BLAS state and threads
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context,
-                                 initializer=_init_worker) as pool:
+                                 initializer=_init_worker, initargs=(config,)) as pool:
             futures = {pool.submit(_run_job, job): i for i, job in enumerate(jobs)}
             for done, future in enumerate(as_completed(futures), start=1):
                 results[futures[future]] = future.result()
@@ -104,28 +131,46 @@ def run_jobs(jobs: list[Job], workers: int, progress: Progress | None = None) ->
     return [r for r in results if r is not None]
 
 
+def _test_jobs(options: ExperimentOptions, seed: int, methods: tuple[Method, ...], plant: PlantOptions) -> list[Job]:
+    """Every test of ``seed`` with ``methods`` on ``plant`` (tests outer, methods inner); noise seeds 1000 seed +
+    test."""
+    peaks = random_peaks(np.random.default_rng(seed), options.tests)
+    return [(method, SquareWaveCase(tuple(peak), options.duration), plant, 1000 * seed + i)
+            for i, peak in enumerate(peaks) for method in methods]
+
+
+def _collect(results, tests: int, methods: tuple[Method, ...]) -> dict[str, list[SquareWaveRun]]:
+    """The next ``tests`` x ``methods`` runs of ``results``, by method (the order of :func:`_test_jobs`)."""
+    runs: dict[str, list[SquareWaveRun]] = {m: [] for m in methods}
+    for _ in range(tests):
+        for method in methods:
+            runs[method].append(next(results))
+    return runs
+
+
 def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
-    """Run every test with every method on every plant option (in ``options.jobs`` processes); write figures;
-    return the summary."""
+    """Run every test with every method on every plant option (in ``options.jobs`` processes), and the second
+    seed's tests on the first plant; write figures; return the summary."""
     out = options.folder(NAME)
     peaks = random_peaks(np.random.default_rng(options.seed), options.tests)
     plants = options.plants
+    second = options.second_seed
     summary: dict = {"seed": options.seed, "tests": options.tests, "duration_s": options.duration,
-                     "peaks": peaks.tolist(), "paper": PAPER, "plants": {}, "figures": []}
+                     "peaks": peaks.tolist(), "paper": PAPER, "params": options.param_set.name,
+                     "fairness_targets": FAIRNESS, "plants": {}, "figures": [],
+                     "second_seed": None if second is None else {"seed": second, "methods": list(SECOND_SEED_METHODS),
+                                                                 "plants": {}}}
     example_case = SquareWaveCase(tuple(TABLE_I_PEAK), options.duration)
     jobs: list[Job] = []
     for plant in plants:
-        for i, peak in enumerate(peaks):
-            case = SquareWaveCase(tuple(peak), options.duration)
-            jobs += [(method, case, plant, options.noise_seed(i)) for method in METHODS]
+        jobs += _test_jobs(options, options.seed, METHODS, plant)
         jobs += [(method, example_case, plant, options.noise_seed(options.tests)) for method in METHODS]
-    all_runs = iter(run_jobs(jobs, options.jobs, progress))
+        if second is not None and plant is plants[0]:  # the second seed on the first plant only (run time)
+            jobs += _test_jobs(options, second, SECOND_SEED_METHODS, plant)
+    results = iter(run_jobs(jobs, options.jobs, options.config(), progress))
     for plant in plants:
-        runs: dict[str, list[SquareWaveRun]] = {m: [] for m in METHODS}
-        for _ in peaks:
-            for method in METHODS:
-                runs[method].append(next(all_runs))
-        example: dict[str, SquareWaveRun] = {method: next(all_runs) for method in METHODS}
+        runs = _collect(results, options.tests, METHODS)
+        example: dict[str, SquareWaveRun] = {method: next(results) for method in METHODS}
         plant_summary = _plant_summary(runs)
         plant_summary["description"] = plant.describe()
         plant_summary["table_i_example"] = {m: r.summary() for m, r in example.items()}
@@ -137,6 +182,9 @@ def run(options: ExperimentOptions, progress: Progress | None = None) -> dict:
         ]
         log.info("squarewave %s: Part 2 improvement over HTIDKC %.1f %%", plant.name,
                  100 * plant_summary["part2_improvement_over_htidkc"])
+        if second is not None and plant is plants[0]:
+            summary["second_seed"]["plants"][plant.name] = _plant_summary(
+                _collect(results, options.tests, SECOND_SEED_METHODS))
     return summary
 
 
