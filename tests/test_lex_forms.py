@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from htmpc.config import HTMPCConfig
+from htmpc.config import HTMPCConfig, QPSettings
 from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError
 from htmpc.sim import SimConfig, home_state, simulate, square_wave_tasks
@@ -14,7 +14,9 @@ from htmpc.sqp import LevelSolver, LexBound, stage_costs
 
 def _capture_level2(monkeypatch, form: str) -> tuple[HTMPC, dict]:
     """Run 2 s of the Table I square wave with ``form`` and keep level 2's last linearisation point and step."""
-    ht = HTMPC(HTMPCConfig(lex_form=form, lex_tolerance=0.018 if form != "box" else 0.01))
+    # Clarabel (interior point, 1e-6 feasibility): the rows are checked to 1e-7 below, tighter than DAQP's
+    # active-set tolerance in its least-distance form (tests/test_qp_backends.py compares the two).
+    ht = HTMPC(HTMPCConfig(lex_form=form, lex_tolerance=0.018 if form != "box" else 0.01, qp=QPSettings()))
     seen: dict = {}
     original = LevelSolver.solve
 
