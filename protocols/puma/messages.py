@@ -20,11 +20,13 @@ value (:attr:`saturated` tells), a NaN/Inf value or a bad device number raises P
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar, Final
 
 from protocols.puma import ids
 from protocols.puma.encoding import (
+    Encoded,
     decode_fixed8_8,
     decode_fixed16_16,
     decode_uint,
@@ -62,9 +64,16 @@ class _Frame:
         return self.arbitration_id, self._data()
 
 
+_FIXED_ENCODERS: dict[str, Callable[[float], Encoded]] = {"16.16": encode_fixed16_16, "8.8": encode_fixed8_8}
+"""The fixed-point formats of the Puma protocol: speed and position 16.16, current, voltage, temperature 8.8."""
+
+
 @dataclass(frozen=True)
-class _Fixed16(_Frame):
+class _Fixed(_Frame):
+    """A frame carrying one fixed-point value; the subclass names the encoding (16.16 or 8.8)."""
+
     value: float
+    _format: ClassVar[str]  # a key of _FIXED_ENCODERS
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -73,29 +82,21 @@ class _Fixed16(_Frame):
 
     @property
     def saturated(self) -> bool:
-        """Whether the value is beyond the 16.16 range and is sent clipped."""
-        return encode_fixed16_16(self.value).saturated
+        """Whether the value is beyond the encoding's range and is sent clipped."""
+        return _FIXED_ENCODERS[self._format](self.value).saturated
 
     def _data(self) -> bytes:
-        return encode_fixed16_16(self.value).data
+        return _FIXED_ENCODERS[self._format](self.value).data
 
 
 @dataclass(frozen=True)
-class _Fixed8(_Frame):
-    value: float
+class _Fixed16(_Fixed):
+    _format = "16.16"
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if isinstance(self.value, bool) or not isinstance(self.value, int | float) or not math.isfinite(self.value):
-            raise PumaProtocolError(f"{type(self).__name__} value must be a finite number, got {self.value!r}")
 
-    @property
-    def saturated(self) -> bool:
-        """Whether the value is beyond the 8.8 range and is sent clipped."""
-        return encode_fixed8_8(self.value).saturated
-
-    def _data(self) -> bytes:
-        return encode_fixed8_8(self.value).data
+@dataclass(frozen=True)
+class _Fixed8(_Fixed):
+    _format = "8.8"
 
 
 @dataclass(frozen=True)
