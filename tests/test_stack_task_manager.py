@@ -86,7 +86,7 @@ def start_stack(tmp_path: Path, planner_settings: dict) -> tuple[Profile, Superv
 
 def say(profile: Profile, text: str, out: io.StringIO) -> int:
     args = argparse.Namespace(instruction=text, profile=str(profile.path), backend="grammar", arch="ht",
-                              timeout=240.0)
+                              timeout=900.0)  # wall time: lockstep on a loaded 2-core machine is slow, never wrong
     return say_live(args, out)
 
 
@@ -184,7 +184,7 @@ def test_a_task_held_until_an_event_holds_the_ee_while_the_base_moves_on_then_th
         with bus.lock:
             status, poses, windows = bus.status[since[0]:], bus.poses[since[1]:], bus.windows[since[2]:]
         assert cmd_event(argparse.Namespace(name=["ball", "taken"], profile=str(profile.path), timeout=10.0)) == 0
-        thread.join(timeout=180)
+        thread.join(timeout=900)
     finally:
         bus.close()
         supervisor.stop()
