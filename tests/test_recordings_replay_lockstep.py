@@ -24,7 +24,7 @@ from htmpc_stack.keys import Keys
 from htmpc_stack.messages import PlanProgress, decode
 from htmpc_stack.profile import Profile, derive_profile, load_profile, recording_files, recording_profile
 from htmpc_stack.supervisor import Supervisor
-from recordings.compare import compare_recordings
+from recordings.compare import compare_recordings, parse_tolerances
 from recordings.source import iter_recorded, read_summary
 
 pytestmark = pytest.mark.slow
@@ -101,7 +101,10 @@ def test_replayed_sources_give_a_fresh_controller_the_same_commands(tmp_path, mo
     # 3. The commands, stamp by stamp, up to the mission's end (the instant before it: its window may be the
     # last message replayed), within 1e-9.
     stamps = (None, done_ns - INSTANT_NS)
-    report = compare_recordings(original, replayed, topics=COMMANDS, stamps=stamps)
+    # source_stamp_ns is provenance (the newest state sample when the plan was made): on a loaded machine it may be
+    # the previous instant's with the same state values, so it is allowed one instant; the commands are not.
+    report = compare_recordings(original, replayed, topics=COMMANDS, stamps=stamps,
+                                tolerances=parse_tolerances([f"source_stamp_ns={INSTANT_NS}"]))
     assert report.ok, json.dumps(report.to_json(), indent=2)
     arm = report.keys[keys.cmd_arm_joint_velocity]
     assert arm.matched > 100 and arm.unmatched_a == arm.unmatched_b == 0
