@@ -61,6 +61,15 @@ def finish(process: subprocess.Popen[str], timeout_s: float) -> tuple[int, str]:
     return process.returncode, out
 
 
+def wait_for_exit(process: subprocess.Popen[str], timeout_s: float) -> int:
+    """The exit status, for a process whose output another thread reads (``communicate`` would race it)."""
+    try:
+        return process.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        process.send_signal(signal.SIGINT)
+        return process.wait(timeout=60)
+
+
 def test_the_delivery_completes_on_rtde_puma_can_and_natnet_against_the_emulators(tmp_path: Path) -> None:
     profile = hil_profile(tmp_path)
     status, out = finish(demo(profile, tmp_path, "--json", "--timeout", "240"), timeout_s=600)
@@ -105,7 +114,7 @@ def test_a_fault_in_an_emulator_during_the_mission_stops_the_robot_and_is_named(
                         and not any((c.vx, c.vy, c.wz) != (0.0, 0.0, 0.0) for c in tail_base))
 
             wait_until(stopped, "zero commands to the arm and the base", timeout_s=60.0)
-        status, _ = finish(process, timeout_s=180)
+        status = wait_for_exit(process, timeout_s=180)
     finally:
         if process.poll() is None:
             process.kill()
