@@ -246,7 +246,7 @@ class HTMPC:
                 results.extend([result] * (len(tasks) if cfg.weighted_sum else 1))
                 e_star = result.errors[level - 1]
                 bounds.append(LexBound(e_star, 0.5 * float(np.sum((weights[level - 1] * e_star.ravel()) ** 2)),
-                                       weights[level - 1]))
+                                       weights[level - 1], cfg.tolerance(level) * tasks[level - 1].lex_scale))
         except SolverError as exc:
             return self._fallback(t, x, tasks, timings, f"level {exc.level}: {exc}")
 

@@ -29,11 +29,13 @@ from htmpc.stmpc import LevelProblem
 
 @dataclass(frozen=True)
 class LexBound:
-    """What level i leaves for the levels below: its optimal errors e*_i (N+1, s) and cost J*_i."""
+    """What level i leaves for the levels below: its optimal errors e*_i (N+1, s) and cost J*_i, and the
+    tolerance delta_i the line search allows beyond them (None: the configuration's for that level)."""
 
     errors: np.ndarray
     cost: float
     sqrt_weights: np.ndarray
+    tolerance: float | None = None
 
     @property
     def stage_costs(self) -> np.ndarray:
@@ -121,7 +123,8 @@ class LevelSolver:
                 violation = float(np.max(stage_costs(e, bound.sqrt_weights) - bound.stage_costs))
             else:
                 violation = 0.5 * float(np.sum((bound.sqrt_weights * e.ravel()) ** 2)) - bound.cost
-            worst = max(worst, violation - self.config.tolerance(level))
+            delta = self.config.tolerance(level) if bound.tolerance is None else bound.tolerance
+            worst = max(worst, violation - delta)
         return worst
 
     def solve(self, z0: np.ndarray, p: np.ndarray, bounds: list[LexBound], level: int) -> LevelResult:

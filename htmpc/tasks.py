@@ -37,6 +37,9 @@ class TrackingTask(ABC):
         terminal_weight: P, diagonal terminal weight [1/m^2].
         preview: sample the reference along the horizon (True) or hold r(t) (waypoint baseline).
         name: label used in status and logs (default: the kind's wire name).
+        lex_scale: factor on the controller's lexicographic tolerance delta for the constraint this task
+            imposes on the tasks below it (1: the controller's delta; smaller: the task gives way less to
+            them, e.g. an EE held at a person while the base moves on; 0: not at all).
 
     A subclass sets ``spec``; ``kind``, ``dim`` and ``coordinates`` follow from it.
     """
@@ -46,6 +49,7 @@ class TrackingTask(ABC):
     terminal_weight: float | np.ndarray = 10.0
     preview: bool = True
     name: str = field(default="")
+    lex_scale: float = 1.0
 
     spec: ClassVar[TaskKindSpec]
     """The task's kind (:mod:`mm_description.task_kinds`)."""
@@ -69,6 +73,8 @@ class TrackingTask(ABC):
         dim = self.dim
         if not self.name:
             object.__setattr__(self, "name", self.kind)
+        if not (np.isfinite(self.lex_scale) and self.lex_scale >= 0):
+            raise ConfigError(f"{type(self).__name__}.lex_scale must be a finite number >= 0, got {self.lex_scale}")
         if self.reference.dim != dim:
             raise ConfigError(f"{type(self).__name__}: reference has dim {self.reference.dim}, task needs {dim}")
         for attr in ("stage_weight", "terminal_weight"):

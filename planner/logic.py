@@ -123,7 +123,7 @@ def task_message(active: ActiveTask, epoch_ns: int) -> Task:
         raise ConfigError(f"task {active.spec.name!r}: a {type(ref).__name__} cannot be sent as a task reference")
     completion = active.spec.completion
     return Task(id=active.spec.name, kind=cast(TaskKind, active.task.kind), reference=reference,
-                tolerance_m=completion.tolerance, hold_s=completion.hold_time)
+                tolerance_m=completion.tolerance, hold_s=completion.hold_time, lex_scale=active.task.lex_scale)
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,14 @@ def _finite_tuple(value: object, size: int, name: str) -> tuple[float, ...]:
     return tuple(float(v) for v in arr)
 
 
+HELD_LEX_SCALE = 0.1
+"""Factor on the controller's lexicographic tolerance for an EE task held until an event
+(:attr:`htmpc.tasks.TrackingTask.lex_scale`). With the controller's delta (0.01 m) a held EE gives way to the
+base task below it by up to delta at every step and settles about 0.043 m off target, past its 0.02 m
+tolerance, while the base moves on; at a tenth it stays within about 0.011 m and the base still advances
+(measured in process on the delivery scene: docs/PLANNER.md, "Holding until an event")."""
+
+
 @dataclass(frozen=True)
 class Completion:
     """When a task is complete: within ``tolerance`` (and the optional checks) for ``hold_time``.
@@ -191,7 +199,9 @@ class EETarget(TaskSpec):
 
     def activate(self, index: int, m: Measurement) -> ActiveTask:
         goal = self.world_position(m.base_pose)
-        return ActiveTask(index, self, EEPositionTask(ConstantReference(goal), name=self.name), goal, m.t)
+        scale = HELD_LEX_SCALE if self.completion.event is not None else 1.0
+        task = EEPositionTask(ConstantReference(goal), name=self.name, lex_scale=scale)
+        return ActiveTask(index, self, task, goal, m.t)
 
 
 @dataclass(frozen=True)

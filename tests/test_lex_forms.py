@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -100,3 +102,30 @@ def test_stage_costs_and_bounds():
 def test_unknown_form_is_refused():
     with pytest.raises(ConfigError, match="cost_stage"):
         HTMPCConfig(lex_form="cost")  # type: ignore[arg-type]
+
+
+def test_a_task_with_a_smaller_lex_scale_gives_way_less_to_the_tasks_below_it():
+    """The square wave's EE task (level 1) gives way to the base's pull by up to delta per step; the same task
+    with lex_scale 0.1 (what the planner gives an EE held until an event) keeps the EE closer, and the base
+    still moves toward its peak."""
+    outcomes = {}
+    for scale in (1.0, 0.1):
+        ht = HTMPC(HTMPCConfig())
+        ee, base = square_wave_tasks(ht)
+        result = simulate(ht, [replace(ee, lex_scale=scale), base], home_state(ht), SimConfig(duration=4.0))
+        outcomes[scale] = (float(np.max(result.errors[:, 0])), float(result.errors[-1, 1]),
+                           float(result.errors[0, 1]))
+    (ee_wide, _, _), (ee_tight, base_end, base_start) = outcomes[1.0], outcomes[0.1]
+    assert ee_tight < 0.5 * ee_wide, outcomes
+    assert base_end < base_start - 0.1, outcomes  # the base still advanced toward the wave's peak
+
+
+def test_the_line_search_allows_a_bound_its_own_tolerance():
+    solver = LevelSolver.__new__(LevelSolver)
+    solver.problem = type("P", (), {"lex_form": "box"})()
+    solver.config = HTMPCConfig(lex_tolerance=0.01)
+    errors = [np.array([[0.0], [0.015]])]  # one stage past the bound 0.01 by 0.005
+    bound = LexBound(np.array([[0.0], [0.01]]), 0.0, np.ones(2))
+    assert solver._lex_violation(errors, [bound]) == pytest.approx(-0.005)  # within the config's delta 0.01
+    tight = LexBound(bound.errors, 0.0, np.ones(2), tolerance=0.001)
+    assert solver._lex_violation(errors, [tight]) == pytest.approx(0.004)  # beyond its own delta 0.001

@@ -21,7 +21,7 @@ from htmpc_stack.zconfig import peer_config
 from mm_description.errors import ConfigError
 from planner.architectures import HierarchicalTaskArchitecture
 from planner.logic import PlannerInputs, PlannerLogic, PlannerOutput, RestartPolicy, task_message
-from planner.mission import BaseLine, EETarget, Measurement
+from planner.mission import HELD_LEX_SCALE, BaseLine, Completion, EETarget, Measurement, Mission
 from planner.mission_file import MissionFileError, load_mission, parse_mission
 from planner.node import MISSIONS_DIR, PlannerNode, PlannerNodeConfig, main
 from planner.scenarios import DELIVERY_EE_TARGETS
@@ -115,6 +115,17 @@ def test_task_messages_carry_the_reference_on_the_stack_clock() -> None:
     times = np.array([0.0, 2.0, 3.0, 4.0, 5.0])  # planner clock [s]
     np.testing.assert_allclose(base.reference.sample(times - 0.5), tracker.active[0].task.reference.sample(times))
     np.testing.assert_allclose(ee.reference.at(0.0), [1.5, 0.0, 0.8])
+
+
+
+def test_an_ee_task_held_until_an_event_gives_way_less_and_the_controller_is_told() -> None:
+    held = EETarget("held", Completion(0.02, event="ball taken"), position=(1.5, 0.0, 0.8))
+    plain = EETarget("plain", Completion(0.02, hold_time=0.5), position=(1.5, 0.0, 0.8))
+    tracker = WindowTracker(Mission((held, plain), 2, "m"), Measurement(0.0, np.zeros(3), np.zeros(3)))
+    tasks = tuple(task_message(active, 0) for active in tracker.active)
+    assert [t.lex_scale for t in tasks] == [HELD_LEX_SCALE, 1.0]
+    converted = tasks_from_window(TaskWindow(stamp_ns=0, seq=0, l_o=0, tasks=tasks), 0, RobotLimits())
+    assert [t.lex_scale for t in converted] == [HELD_LEX_SCALE, 1.0]
 
 
 # --- the logic, deterministic ------------------------------------------------------------------------

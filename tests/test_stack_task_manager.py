@@ -27,6 +27,7 @@ from htmpc_stack.messages import BasePose, ControllerStatus, MessageError, PlanP
 from htmpc_stack.profile import Profile, derive_profile
 from htmpc_stack.supervisor import Supervisor
 from planner.architectures import HierarchicalTaskArchitecture
+from planner.mission import HELD_LEX_SCALE
 
 pytestmark = pytest.mark.slow
 
@@ -152,8 +153,6 @@ def test_an_instruction_runs_in_its_order_and_serves_a_moved_person_where_they_a
     assert supervisor.failure is None, supervisor.reports
 
 
-@pytest.mark.xfail(strict=False, reason="open (issue 14): with the DAQP-condensed controller and the authors' barrier "
-                   "merged, the last EE task after the held one does not complete in this scenario; before them it did")
 def test_a_task_held_until_an_event_holds_the_ee_while_the_base_moves_on_then_the_event_continues(
     tmp_path: Path,
 ) -> None:
@@ -192,13 +191,12 @@ def test_a_task_held_until_an_event_holds_the_ee_while_the_base_moves_on_then_th
         supervisor.stop()
     assert result.get("rc") == 0, (out.getvalue(), supervisor.reports)
     assert windows and all([t.id for t in w.tasks] == ["wait_ball_taken", "base_to_deliver_blue"] for w in windows)
+    assert all([t.lex_scale for t in w.tasks] == [HELD_LEX_SCALE, 1.0] for w in windows)
     errors = [s.task_errors_m[s.window_ids.index("wait_ball_taken")] for s in status
               if "wait_ball_taken" in s.window_ids]
-    # The EE is on target when the hold starts. Then the controller lets it give way slowly to the base task's
-    # pull (its lexicographic tolerance, HTMPCConfig.lex_tolerance = 0.01, admits a little loss of the higher
-    # level at every step): measured in lockstep, it drifts ~2 mm per 0.1 s and levels off near 0.043 m, past
-    # the task's 0.02 m tolerance (docs/PLANNER.md, "Holding until an event"). Bounded, not within tolerance.
-    assert len(errors) > 10 and errors[0] < 0.02 and max(errors) < 0.06, errors
+    # The EE stays within the task's 0.02 m tolerance the whole time it is held, while the base task below it
+    # pulls (the held task gives way at a tenth of the controller's lexicographic tolerance, HELD_LEX_SCALE).
+    assert len(errors) > 10 and max(errors) < 0.02, errors
     goal = np.array(HierarchicalTaskArchitecture().base_target((2.5, -1.0, 0.8)))
     start, end = (np.array([p.x, p.y]) for p in (poses[0], poses[-1]))
     assert np.linalg.norm(end - goal) < np.linalg.norm(start - goal) - 0.01, (start, end)  # the base moved on

@@ -66,5 +66,5 @@ def tasks_from_window(window: bus.TaskWindow, epoch_ns: int, limits: RobotLimits
     for task in window.tasks:
         _check_workspace(task, limits)
         reference = reference_from_message(task.reference, epoch_ns)
-        tasks.append(task_type(task.kind)(reference, name=task.id))
+        tasks.append(task_type(task.kind)(reference, name=task.id, lex_scale=task.lex_scale))
     return tasks

@@ -62,6 +62,9 @@ class Task(Struct):
     reference: TaskReference = spec(Nested(TaskReference), "position reference of the controlled point")
     tolerance_m: float = spec(Float(0.0, 10.0), "completion tolerance on the position error [m]")
     hold_s: float = spec(DURATION, "time the error must stay within tolerance to complete [s]")
+    lex_scale: float = spec(Float(0.0, 1.0), "factor on the controller's lexicographic tolerance for what this task "
+                                             "gives way to the tasks below it (1: the controller's; an EE held "
+                                             "until an event gets less)", default=1.0)
 
     def _check(self) -> None:
         if self.reference.dim != TASK_POINT_DIM[self.kind]:
