@@ -98,7 +98,7 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
     prepare_s = time.perf_counter() - t0
     for controller in controllers.values():
         controller.prepare(kinds)
-    ipopt = [IpoptLevel(reference.level_problem(kinds[: l + 1]), cfg) for l in range(len(kinds))]
+    ipopt = [IpoptLevel(reference.symbolic_problem(kinds[: l + 1]), cfg) for l in range(len(kinds))]
 
     sim = SimConfig()
     plant = DoubleIntegratorPlant(home_state(reference))

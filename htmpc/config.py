@@ -42,7 +42,9 @@ class QPSettings:
         backend: ``clarabel`` (sparse interior point) or ``daqp`` (dense dual active set, warm-started from
             the previous step's active set; needs the ``daqp`` package).
         condense: eliminate the states with the (constant, exact) dynamics rows and solve the QP in the
-            inputs only (90 variables instead of 288); see :class:`htmpc.qp.CondensedSolver`.
+            inputs only (90 variables instead of 288). The controller generates the condensed QP in its
+            compiled level functions (:class:`htmpc.stmpc.LevelProblem`, ``condensed``); a QP built
+            elsewhere is condensed at solve time by :class:`htmpc.qp.CondensedSolver`.
         tolerance: the backend's feasibility / optimality tolerance.
         max_iter: Clarabel's iteration limit (DAQP's active-set iteration limit is ``100 max_iter``).
     """

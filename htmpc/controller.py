@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -123,6 +123,7 @@ class HTMPC:
         self._u_prev = np.zeros(NU)
         self._counters = _Counters()
         self._constants = constants_vector(self.config)
+        self._weight_cache: dict[tuple[str, bytes, bytes], np.ndarray] = {}
         self.last_levels: list[LevelResult] = []
         """SQP results of every level solved in the last step (for inspection and tests)."""
 
@@ -134,12 +135,15 @@ class HTMPC:
         if not missing:
             return
         problems = [
-            LevelProblem(self._symbolic, self.config, k, self.config.lex_form, self.config.weighted_sum)
+            LevelProblem(self._symbolic, self.config, k, self.config.lex_form, self.config.weighted_sum,
+                         condensed=self.config.qp.condense)
             for k in missing
         ]
         functions = compile_functions([f for p in problems for f in (p.qp, p.merit)], self.codegen)
         for i, (key, problem) in enumerate(zip(missing, problems, strict=True)):
-            qp_solver = make_qp_solver(problem.p_pattern, problem.a_pattern, problem.n_eq, self.config.qp)
+            # A condensed level's functions give the QP in the inputs already: the backend solves it as it is.
+            qp_solver = make_qp_solver(problem.p_pattern, problem.a_pattern, problem.n_eq,
+                                       replace(self.config.qp, condense=False))
             self._levels[key] = LevelSolver(
                 problem, BufferedFunction(functions[2 * i]), BufferedFunction(functions[2 * i + 1]),
                 qp_solver, self.config,
@@ -167,6 +171,12 @@ class HTMPC:
         """The STMPC problem solved at level ``len(kinds)`` for a window starting with ``kinds``."""
         self.prepare(kinds)
         return self._levels[tuple(kinds)].problem
+
+    def symbolic_problem(self, kinds: Sequence[str]) -> LevelProblem:
+        """The same level problem as :meth:`level_problem`, in SX and the full (uncondensed) form, not compiled:
+        for a general NLP solver (the benchmark's IPOPT reference)."""
+        return LevelProblem(self._symbolic, self.config, tuple(kinds), self.config.lex_form, self.config.weighted_sum,
+                            expression="SX")
 
     def reset(self) -> None:
         """Forget the previous plan and applied input (e.g. after the robot was stopped externally), and what
@@ -268,10 +278,21 @@ class HTMPC:
             r = task.horizon_reference(t, self.config.dt, n)
             r = as_finite_array(r, (n + 1, task.dim), f"reference of task {task.name!r}")
             refs.append(r.ravel())
-            scale_q, scale_p = self.config.task_weight_scale(task.kind)
-            weights.append(horizon_sqrt_weights(scale_q * np.asarray(task.stage_weight),
-                                                scale_p * np.asarray(task.terminal_weight), n))
+            weights.append(self._horizon_weights(task))
         return refs, weights
+
+    def _horizon_weights(self, task: TrackingTask) -> np.ndarray:
+        """sqrt weights of ``task`` over the horizon (kept per kind and weights: the same every step)."""
+        stage, terminal = np.asarray(task.stage_weight, dtype=float), np.asarray(task.terminal_weight, dtype=float)
+        key = (task.kind, stage.tobytes(), terminal.tobytes())
+        weights = self._weight_cache.get(key)
+        if weights is None:
+            scale_q, scale_p = self.config.task_weight_scale(task.kind)
+            weights = horizon_sqrt_weights(scale_q * stage, scale_p * terminal, self.config.horizon)
+            weights.setflags(write=False)
+            if len(self._weight_cache) < 64:  # a handful of weightings in practice; never grows without bound
+                self._weight_cache[key] = weights
+        return weights
 
     @property
     def u_prev(self) -> np.ndarray:

@@ -9,7 +9,10 @@ and then only passes new nonzero values. Clarabel (interior point, sparse LDL) k
 structure too, and each solve starts from the previous solve's active set. :class:`CondensedSolver` is a
 transformation in front of either: it eliminates the variables fixed by the (constant) equality rows, here
 the states by the exact dynamics, and hands the backend a dense QP in the remaining ones, the inputs
-(90 variables instead of 288).
+(90 variables instead of 288). The controller does not need it: its condensed levels' compiled functions
+give the QP in the inputs directly (dz = S du, :func:`htmpc.stmpc.input_map`), which saves the condensing's
+dozen numpy calls per level; ``CondensedSolver`` stays for QPs built elsewhere and as the check of that
+generated form (tests/test_qp_backends.py).
 
 The controller uses DAQP on the condensed QP (``HTMPCConfig.qp``): in ``htmpc bench`` it gives Clarabel's
 steps (same merits to ~1e-5, tests/test_qp_backends.py) in about half the time per control step; DAQP on

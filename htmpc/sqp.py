@@ -107,7 +107,10 @@ class LevelSolver:
         return z
 
     def _evaluate_merit(self, z: np.ndarray, p: np.ndarray) -> tuple[float, list[np.ndarray]]:
-        out = self.merit_fn.evaluate(z, p)
+        return self._merit_of(self.merit_fn.evaluate(z, p))
+
+    def _merit_of(self, out: list[np.ndarray]) -> tuple[float, list[np.ndarray]]:
+        """Merit and residuals from outputs [merit, e_1, ..., e_l] of the merit function."""
         n1 = self.problem.layout.horizon + 1
         errors = [out[1 + i].reshape(n1, d).copy() for i, d in enumerate(self._dims)]
         return float(out[0][0]), errors
@@ -133,15 +136,15 @@ class LevelSolver:
         timings = Timings()
         z = z0.copy()
         x0 = z0[:NX].copy()
-        t0 = time.perf_counter()
-        merit, errors = self._evaluate_merit(z, p)
-        timings.line_search += time.perf_counter() - t0
         steps, qp_iters = [], []
-        for _ in range(cfg.max_iter):
+        merit, errors = np.nan, list[np.ndarray]()  # set by the first iteration (max_iter >= 1)
+        for iteration in range(cfg.max_iter):
             t0 = time.perf_counter()
-            p_nz, q, a_nz, b = self.qp_fn.evaluate(z, p)
-            if not (np.all(np.isfinite(p_nz)) and np.all(np.isfinite(q)) and np.all(np.isfinite(a_nz))
-                    and np.all(np.isfinite(b))):
+            out = self.qp_fn.evaluate(z, p)
+            p_nz, q, a_nz, b = out[:4]
+            if iteration == 0:  # later iterates are accepted trial points, whose merit is known
+                merit, errors = self._merit_of(out[4:])
+            if not np.isfinite(p_nz.sum() + q.sum() + a_nz.sum() + b.sum()):  # NaN or Inf anywhere
                 raise SolverError("non-finite QP data (linearisation)", status="nonfinite", level=level)
             t1 = time.perf_counter()
             try:
@@ -150,8 +153,8 @@ class LevelSolver:
                 exc.level = level
                 raise
             t2 = time.perf_counter()
-            dz = result.x
-            slope = float(q @ dz)
+            slope = float(q @ result.x)
+            dz = self.problem.full_step(result.x)
             accepted = 0.0
             step = 1.0
             for _ in range(ls.max_backtracks + 1):

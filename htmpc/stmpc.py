@@ -5,8 +5,16 @@ to the (linear, exact) dynamics, the fixed initial state and the lexicographic c
 levels above. For SQP it exposes, at an iterate z:
 
 * ``qp``: every datum of the Gauss-Newton QP in the step dz, as nonzero vectors of fixed sparsity
-  (P upper triangle, q, A, b in Clarabel's form ``A dz + s = b``, s in {0}^m_eq x R+^m_in);
+  (P upper triangle, q, A, b in Clarabel's form ``A dz + s = b``, s in {0}^m_eq x R+^m_in), and the
+  merit and residuals at z (as ``merit``), so that a step's first point costs one call;
 * ``merit``: the level's objective and the residuals e_i of every task i <= l, for the line search.
+
+The functions are built on CasADi MX with the tracked points and collision distances as calls of their SX
+functions (one copy of the kinematics in the generated code, called per stage) rather than inlined 11 times:
+the inlined SX code was ~900 kB per level and ran from memory, not cache, in the control loop (26 us hot,
+110 us alternating with the other levels' functions; MX: 78 / 85 us). A ``condensed`` level gives the QP in
+the inputs alone: with dz = S du (S = [T; I], the states' exact response to the inputs, constant) the QP
+data are S'PS, S'q and A_in S, with no equality rows.
 
 Lexicographic constraints (i < l), linearised at z:
   box        (proposed):            -|e*_i,kp| <= e_i,kp + J_i,kp dz <= |e*_i,kp|, k = 1..N
@@ -18,6 +26,7 @@ Their tolerance delta enters only the line-search acceptance test (see sqp.py), 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
@@ -25,7 +34,7 @@ import scipy.sparse as sp
 
 from htmpc.barrier import relaxed_log_barrier
 from htmpc.config import HTMPCConfig, LexForm
-from htmpc.layout import Layout, discrete_dynamics
+from htmpc.layout import Layout, discrete_dynamics, rollout
 from htmpc.model.collision import CollisionModel
 from htmpc.model.kinematics import Kinematics
 from htmpc.params import NQ, NU, NX
@@ -115,28 +124,33 @@ class LevelProblem:
         lex_form: lexicographic constraint formulation for the levels above.
         weighted_sum: instead, optimise the sum of all the tasks' costs with no lexicographic
             constraints (the single-MPC baseline).
+        condensed: give the QP in the inputs alone (see the module docstring).
+        expression: the CasADi expression type: MX (the kinematics called per stage; compact compiled code)
+            or SX (everything inlined; what an NLP solver pointed at the problem evaluates fastest).
 
     Besides the functions, the symbolic problem is kept (``z``, ``p``, ``merit_expr``, ``a_eq``) so
     that a general NLP solver can be pointed at exactly the same problem.
     """
 
     def __init__(self, sym: SymbolicModel, config: HTMPCConfig, kinds: tuple[str, ...], lex_form: LexForm,
-                 weighted_sum: bool = False):
+                 weighted_sum: bool = False, condensed: bool = False, expression: Literal["MX", "SX"] = "MX"):
+        xt: Any = ca.MX if expression == "MX" else ca.SX  # the stubs type SX and MX apart
         self.kinds = kinds
+        self.condensed = condensed
         self.lex_form = lex_form
         self.weighted_sum = weighted_sum
         n = config.horizon
         self.layout = lay = Layout(n)
         dims = [sym.dims[k] for k in kinds]
 
-        z = ca.SX.sym("z", lay.nz)
-        u_prev = ca.SX.sym("u_prev", NU)
-        refs = [ca.SX.sym(f"r{i}", d * (n + 1)) for i, d in enumerate(dims)]
-        sqrt_w = [ca.SX.sym(f"w{i}", d * (n + 1)) for i, d in enumerate(dims)]
+        z = xt.sym("z", lay.nz)
+        u_prev = xt.sym("u_prev", NU)
+        refs = [xt.sym(f"r{i}", d * (n + 1)) for i, d in enumerate(dims)]
+        sqrt_w = [xt.sym(f"w{i}", d * (n + 1)) for i, d in enumerate(dims)]
         n_lex = 0 if weighted_sum else len(kinds) - 1
         lex_sizes = [{"box": d * n, "cost_stage": n, "cost_total": 1}[lex_form] for d in dims[:n_lex]]
-        lex_par = [ca.SX.sym(f"lex{i}", s) for i, s in enumerate(lex_sizes)]
-        consts = ca.SX.sym("c", N_CONSTANTS)
+        lex_par = [xt.sym(f"lex{i}", s) for i, s in enumerate(lex_sizes)]
+        consts = xt.sym("c", N_CONSTANTS)
         c = _unpack_constants(consts)
         params = ca.vertcat(u_prev, *refs, *sqrt_w, *lex_par, consts)
         self.params = self._param_layout(dims, lex_sizes)
@@ -188,12 +202,12 @@ class LevelProblem:
             merit += ca.sum1(value)
             hess += ca.mtimes(scaled.T, scaled)
             grad += ca.mtimes(jac_h.T, d1)
-        hess += c["hessian_regularisation"] * ca.SX.eye(lay.nz)
+        hess += c["hessian_regularisation"] * xt.eye(lay.nz)
         p_upper = ca.triu(hess)
 
         # Constraints: fixed initial state and dynamics (constant), then lexicographic rows.
         a_eq, b_eq = self._dynamics_rows(lay, config.dt)
-        a_rows, b_rows = [ca.SX(a_eq)], [ca.SX(b_eq)]
+        a_rows, b_rows = [xt(ca.DM(a_eq))], [xt(ca.DM(b_eq))]
         for i in range(n_lex):
             e_i = errors[i]
             if lex_form == "box":
@@ -214,9 +228,19 @@ class LevelProblem:
                 cost_i = 0.5 * ca.sumsqr(sqrt_w[i] * e_i)
                 a_rows.append(ca.jacobian(cost_i, z))
                 b_rows.append(lex_par[i] - cost_i)
-        a_mat = ca.vertcat(*a_rows)
-        b_vec = ca.densify(ca.vertcat(*b_rows))
-        self.n_eq = a_eq.shape[0]
+        if condensed:
+            # dz = S du (the step keeps the dynamics and x_0): the QP in the inputs alone, S constant.
+            s_mat = ca.DM(input_map(lay, config.dt))
+            p_upper = ca.triu(ca.mtimes(s_mat.T, ca.mtimes(hess, s_mat)))
+            grad = ca.mtimes(s_mat.T, grad)
+            a_in = ca.vertcat(*a_rows[1:]) if n_lex else xt(0, lay.nz)
+            a_mat = ca.mtimes(a_in, s_mat)
+            b_vec = ca.densify(ca.vertcat(*b_rows[1:])) if n_lex else xt(0, 1)
+            self.n_eq = 0
+        else:
+            a_mat = ca.vertcat(*a_rows)
+            b_vec = ca.densify(ca.vertcat(*b_rows))
+            self.n_eq = a_eq.shape[0]
         self.n_ineq = a_mat.shape[0] - self.n_eq
 
         self.z, self.p, self.merit_expr, self.errors = z, params, merit, errors
@@ -224,16 +248,25 @@ class LevelProblem:
         self.p_pattern = _csc(p_upper.sparsity())
         self.a_pattern = _csc(a_mat.sparsity())
         self.qp = ca.Function(
-            f"qp_{'sum_' if weighted_sum else ''}{'_'.join(kinds)}",
+            f"qp{'c' if condensed else ''}_{'sum_' if weighted_sum else ''}{'_'.join(kinds)}",
             [z, params],
-            [_nonzeros(p_upper), ca.densify(grad), _nonzeros(a_mat), b_vec],
+            [_nonzeros(p_upper), ca.densify(grad), _nonzeros(a_mat), b_vec, merit, *errors],
             ["z", "p"],
-            ["P", "q", "A", "b"],
+            ["P", "q", "A", "b", "merit"] + [f"e{i}" for i in range(len(kinds))],
         )
         self.merit = ca.Function(
             f"merit_{'sum_' if weighted_sum else ''}{'_'.join(kinds)}", [z, params], [merit, *errors], ["z", "p"],
             ["merit"] + [f"e{i}" for i in range(len(kinds))],
         )
+
+    def full_step(self, step: np.ndarray) -> np.ndarray:
+        """The step in z of a QP solution: itself, or for a condensed QP (a step in the inputs) the inputs'
+        step with zero states (the line search re-predicts the states from x_0 and the inputs)."""
+        if not self.condensed:
+            return step
+        dz = np.zeros(self.layout.nz)
+        dz[self.layout.n_states :] = step
+        return dz
 
     @staticmethod
     def _dynamics_rows(lay: Layout, dt: float) -> tuple[sp.csc_matrix, np.ndarray]:
@@ -268,10 +301,22 @@ class LevelProblem:
         return ParamLayout(slice(0, NU), tuple(refs), tuple(weights), tuple(lex), constants, constants.stop)
 
 
+def input_map(lay: Layout, dt: float) -> sp.csc_matrix:
+    """S with dz = S du for a step that keeps x_0 and the dynamics: [T; I], T the states' response to the
+    inputs (x_k = sum_{j<k} A^(k-1-j) B u_j), built by rolling out each unit input; exact zeros are left out."""
+    nu = NU * lay.horizon
+    columns = np.empty((lay.n_states, nu))
+    for c in range(nu):
+        unit = np.zeros(nu)
+        unit[c] = 1.0
+        columns[:, c] = rollout(np.zeros(NX), unit.reshape(lay.horizon, NU), dt).ravel()
+    return sp.csc_matrix(np.vstack([columns, np.eye(nu)]))
+
+
 def horizon_sqrt_weights(stage: np.ndarray, terminal: np.ndarray, horizon: int) -> np.ndarray:
     """sqrt of Q for k < N and of P at k = N, stacked k-major, shape ((N+1) dim,)."""
     w = np.vstack([np.tile(stage, (horizon, 1)), terminal[None, :]])
     return np.sqrt(w).ravel()
 
 
-__all__ = ["LevelProblem", "ParamLayout", "SymbolicModel", "constants_vector", "horizon_sqrt_weights"]
+__all__ = ["LevelProblem", "ParamLayout", "SymbolicModel", "constants_vector", "horizon_sqrt_weights", "input_map"]

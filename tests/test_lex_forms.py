@@ -25,7 +25,7 @@ def _capture_level2(monkeypatch, form: str) -> tuple[HTMPC, dict]:
     def solve(self, z0, p, bounds, level):
         if level == 2:
             data = self.qp_fn.evaluate(z0, p)
-            p_nz, q, a_nz, b = (np.array(d, copy=True) for d in data)
+            p_nz, q, a_nz, b = (np.array(d, copy=True) for d in data[:4])
             dz = self.qp_solver.solve(p_nz, q, a_nz, b).x
             seen.update(z=z0.copy(), p=p.copy(), dz=dz, bounds=list(bounds), solver=self)
         return original(self, z0, p, bounds, level)

@@ -13,6 +13,8 @@ from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError
 from htmpc.qp import QPResult, QPSolver, daqp_available, make_qp_solver
 from htmpc.sim import DoubleIntegratorPlant, home_state, square_wave_tasks
+from htmpc.sqp import LevelSolver
+from htmpc.stmpc import input_map
 
 needs_daqp = pytest.mark.skipif(not daqp_available(), reason="the daqp package is not installed")
 TOL = QPSettings().tolerance
@@ -52,8 +54,9 @@ def _objective_and_violation(solver: QPSolver, qp: tuple[np.ndarray, ...], x: np
 
 @pytest.fixture(scope="module")
 def bench_qps():
-    """The QPs of both levels along the first 3 s of the benchmark's closed loop (Clarabel driving)."""
-    controller = HTMPC()
+    """The full QPs (states and inputs) of both levels along the first 3 s of the benchmark's closed loop
+    (Clarabel driving)."""
+    controller = HTMPC(HTMPCConfig(qp=QPSettings()))
     tasks = square_wave_tasks(controller)
     kinds = tuple(t.kind for t in tasks)
     controller.prepare(kinds)
@@ -123,6 +126,50 @@ def test_daqp_controller_reset_forgets_the_active_set():
     controller.step(0.1, x, tasks)
     controller.reset()
     np.testing.assert_array_equal(controller.step(0.0, x, tasks).plan.inputs, first)
+
+
+def test_the_generated_condensed_qp_is_the_full_qp_in_the_inputs(monkeypatch):
+    """A condensed level's QP data equal the full QP's with the states eliminated (dz = S du), to rounding."""
+    full, condensed = HTMPC(HTMPCConfig(qp=QPSettings())), HTMPC(HTMPCConfig(qp=QPSettings(condense=True)))
+    tasks = square_wave_tasks(full)
+    kinds = tuple(t.kind for t in tasks)
+    plant = DoubleIntegratorPlant(home_state(full))
+    seen: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    original = LevelSolver.solve
+
+    def solve(self, z0, p, bounds, level):
+        if self.problem.condensed is False:
+            seen[level] = (z0.copy(), p.copy())
+        return original(self, z0, p, bounds, level)
+
+    monkeypatch.setattr(LevelSolver, "solve", solve)
+    for step in range(12):
+        t = 0.1 * step
+        result = full.step(t, plant.x.copy(), tasks)
+        for j in range(10):
+            plant.apply(result.plan.velocity_command(t + 0.01 * (j + 1), full.config.limits), 0.01)
+    condensed.prepare(kinds)
+    s_mat = input_map(full.layout, full.config.dt).toarray()
+    for level, (z, p) in seen.items():
+        big, small = full._levels[kinds[:level]], condensed._levels[kinds[:level]]
+        assert small.problem.condensed and small.problem.n_eq == 0
+        p_nz, q, a_nz, b = (d.copy() for d in big.qp_fn.evaluate(z, p)[:4])
+        pc_nz, qc, ac_nz, bc = (d.copy() for d in small.qp_fn.evaluate(z, p)[:4])
+        upper = _dense(big.problem.p_pattern, p_nz)
+        hess = upper + np.triu(upper, 1).T
+        n_eq = big.problem.n_eq
+        a_in = _dense(big.problem.a_pattern, a_nz)[n_eq:]
+        np.testing.assert_allclose(_dense(small.problem.p_pattern, pc_nz), np.triu(s_mat.T @ hess @ s_mat),
+                                   rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(qc, s_mat.T @ q, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(_dense(small.problem.a_pattern, ac_nz), a_in @ s_mat, rtol=1e-10, atol=1e-12)
+        np.testing.assert_array_equal(bc, b[n_eq:])
+    assert set(seen) == {1, 2}
+
+
+def _dense(pattern, values: np.ndarray) -> np.ndarray:
+    rows, colptr, shape = pattern
+    return sp.csc_matrix((values, rows, colptr), shape=shape).toarray()
 
 
 @pytest.mark.slow
