@@ -13,6 +13,16 @@ listens on the supervisor's session and computes, per plan:
   between a state sample's publication on the bus and the command it causes, beyond the solve (plans
   whose newest input was an arm sample).
 
+Where the overhead goes, from the controller's own stamps in its status (``trigger_received_ns``,
+``step_start_ns``), per plan whose step waited for an arm sample; the three parts add up to the overhead:
+
+* to the controller: its receipt of that sample (Zenoh, the router, decoding and validation) minus the
+  source stamp (the UR10 driver's stamp of the sample, whose own forwarding from the plant is in it);
+* hand-off: the control step's start minus that receipt (the condition variable's wake-up of the control
+  thread, the lock it shares with the command loop);
+* in the step: the first command's stamp minus the step's start minus the solve (the inputs' snapshot and
+  conversion, the plan's first command, its encoding).
+
 Baselines measured in the same run, on the bench's own subscriber: the one-way delay (receipt minus stamp)
 of the plant's raw arm state (``plant/state/arm``: Zenoh through the router) and of the arm joint state the
 controller reads (``state/arm/joints``: plant, then the UR10 driver, which forwards it on its own loop).
@@ -55,20 +65,32 @@ from htmpc_stack.zconfig import loopback_endpoint
 SIM_PROFILE = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"
 BENCH_MISSION = "bench"
 """planner/missions/bench.yaml: the delivery round, then a long hold that keeps the window busy."""
-OVERHEAD_TARGET_MS = 1.0
+OVERHEAD_TARGET_MS = 0.5
 """Target: median overhead beyond the solve [ms]."""
-MISS_TARGET_PERCENT = 1.0
-"""Target: controller deadline misses below this share of control ticks [%]."""
+MISS_MARGIN_POINTS = 0.5
+"""Target: the controller's deadline misses at most this many percentage points above the empty loop's,
+measured in the same run [points]."""
 NS_PER_MS = 1e6
 
 
 @dataclass(frozen=True)
 class PlanTiming:
-    """One plan: its source state stamp [ns], its first command's stamp [ns] and its solve time [ms]."""
+    """One plan: its source state stamp [ns], its first command's stamp [ns] and its solve time [ms]; when
+    its step waited for a sample, that sample's receipt by the controller and the step's start [ns]."""
 
     source_stamp_ns: int
     command_stamp_ns: int
     solve_ms: float
+    trigger_received_ns: int = 0
+    step_start_ns: int = 0
+
+    def parts_ms(self) -> tuple[float, float, float] | None:
+        """(to the controller, hand-off, in the step beyond the solve) [ms], or None if not measured."""
+        if not (self.trigger_received_ns and self.step_start_ns):
+            return None
+        return ((self.trigger_received_ns - self.source_stamp_ns) / NS_PER_MS,
+                (self.step_start_ns - self.trigger_received_ns) / NS_PER_MS,
+                (self.command_stamp_ns - self.step_start_ns) / NS_PER_MS - self.solve_ms)
 
     @property
     def latency_ms(self) -> float:
@@ -81,12 +103,14 @@ class PlanTiming:
         return self.latency_ms - self.solve_ms
 
 
-def plan_timings(commands: Iterable[tuple[int, int]], statuses: Iterable[tuple[int, float]]) -> list[PlanTiming]:
+def plan_timings(commands: Iterable[tuple[int, int]],
+                 statuses: Iterable[tuple[int, float] | tuple[int, float, int, int]]) -> list[PlanTiming]:
     """Join commands and controller statuses by provenance, one :class:`PlanTiming` per solved plan.
 
     Args:
         commands: ``(stamp_ns, source_stamp_ns)`` of every command seen (arm and base, any order).
-        statuses: ``(source_stamp_ns, solve_time_ms)`` of every ControllerStatus seen.
+        statuses: ``(source_stamp_ns, solve_time_ms)`` of every ControllerStatus seen, optionally with its
+            ``trigger_received_ns`` and ``step_start_ns``.
 
     A plan counts once its status reports a solve (``source_stamp_ns`` > 0) and a command carries its
     source; its command stamp is the earliest such command's. Sorted by source stamp.
@@ -95,8 +119,8 @@ def plan_timings(commands: Iterable[tuple[int, int]], statuses: Iterable[tuple[i
     for stamp_ns, source_ns in commands:
         if source_ns > 0 and (source_ns not in first or stamp_ns < first[source_ns]):
             first[source_ns] = stamp_ns
-    solves = {source_ns: solve_ms for source_ns, solve_ms in statuses if source_ns > 0}
-    return [PlanTiming(source_ns, first[source_ns], solves[source_ns]) for source_ns in sorted(solves)
+    solves = {status[0]: status[1:] for status in statuses if status[0] > 0}
+    return [PlanTiming(source_ns, first[source_ns], *solves[source_ns]) for source_ns in sorted(solves)
             if source_ns in first]
 
 
@@ -130,6 +154,12 @@ def miss_figures(statuses: list[tuple[int, int]]) -> dict[str, float | int | Non
     return {"misses": misses, "ticks": ticks, "miss_percent": 100.0 * misses / ticks}
 
 
+def misses_within_margin(percent: float | None, floor: float | None) -> bool:
+    """The controller's miss share ``percent`` is at most :data:`MISS_MARGIN_POINTS` above the empty loop's
+    ``floor`` [%]; False when either is unknown."""
+    return percent is not None and floor is not None and percent <= floor + MISS_MARGIN_POINTS
+
+
 def free_port() -> int:
     """A TCP port free on 127.0.0.1 now."""
     with socket.socket() as probe:
@@ -145,7 +175,7 @@ class Recorder:
 
     def __init__(self, session: zenoh.Session, keys: Keys) -> None:
         self.commands: list[tuple[int, int]] = []
-        self.statuses: list[tuple[int, float]] = []
+        self.statuses: list[tuple[int, float, int, int]] = []
         self.ticks: list[tuple[int, int]] = []
         self.transport_ms: list[float] = []
         self.state_ms: list[float] = []
@@ -198,7 +228,8 @@ class Recorder:
             self.solved.set()
         with self._lock:
             if self._recording:
-                self.statuses.append((message.source_stamp_ns, message.solve_time_ms))
+                self.statuses.append((message.source_stamp_ns, message.solve_time_ms, message.trigger_received_ns,
+                                      message.step_start_ns))
                 self.ticks.append((message.seq, message.deadline_misses))
 
     def _delay(self, into: list[float], receipts: dict[int, int] | None = None) -> Any:
@@ -215,8 +246,10 @@ class Recorder:
                         receipts[message.stamp_ns] = received_ns
         return callback
 
-    def report(self, duration_s: float, control_rate_hz: float) -> dict[str, Any]:
-        """The bench's figures (see the module docstring) and which targets they meet."""
+    def report(self, duration_s: float, control_rate_hz: float,
+               empty_loop: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The bench's figures (see the module docstring) and which targets they meet; ``empty_loop`` is the
+        same run's empty-loop baseline (:mod:`htmpc_stack.timer_baseline`), the misses' reference."""
         with self._lock:
             timings = plan_timings(self.commands, self.statuses)
             misses = miss_figures(self.ticks)
@@ -224,8 +257,10 @@ class Recorder:
             node = node_overheads(timings, self.state_received, self.command_received)
         overhead = stats(t.overhead_ms for t in timings)
         node_overhead = stats(node)
+        parts = [p for p in (t.parts_ms() for t in timings) if p is not None]
         overhead_met = overhead["median"] is not None and overhead["median"] <= OVERHEAD_TARGET_MS
-        miss_met = misses["miss_percent"] is not None and misses["miss_percent"] < MISS_TARGET_PERCENT
+        floor = None if empty_loop is None else empty_loop.get("miss_percent")
+        miss_met = misses_within_margin(misses["miss_percent"], floor)
         return {
             "duration_s": duration_s,
             "control_rate_hz": control_rate_hz,
@@ -234,16 +269,20 @@ class Recorder:
             "solve_ms": stats(t.solve_ms for t in timings),
             "overhead_ms": overhead,
             "node_overhead_ms": node_overhead,
+            "overhead_parts_ms": {"to_controller": stats(p[0] for p in parts), "hand_off": stats(p[1] for p in parts),
+                                  "in_step": stats(p[2] for p in parts)},
             "baseline": {"plant_state_one_way_ms": transport, "arm_state_one_way_ms": state},
             "deadline": misses,
+            "deadline_baseline": empty_loop,
             "targets": {
                 "overhead_median_ms": {"target": f"<= {OVERHEAD_TARGET_MS}", "value": overhead["median"],
                                        "met": overhead_met},
                 "node_overhead_median_ms": {
                     "target": f"<= {OVERHEAD_TARGET_MS}", "value": node_overhead["median"],
                     "met": node_overhead["median"] is not None and node_overhead["median"] <= OVERHEAD_TARGET_MS},
-                "miss_percent": {"target": f"< {MISS_TARGET_PERCENT}", "value": misses["miss_percent"],
-                                 "met": miss_met},
+                "miss_percent": {"target": f"<= empty loop + {MISS_MARGIN_POINTS} points "
+                                           f"({'n/a' if floor is None else f'{floor + MISS_MARGIN_POINTS:.2f}'})",
+                                 "value": misses["miss_percent"], "met": miss_met},
             },
         }
 
@@ -293,8 +332,7 @@ def run_bench(duration_s: float, control_rate_hz: float, log_dir: Path, startup_
             supervisor.stop()
         if supervisor.failure is not None:
             raise RuntimeError(f"the stack failed during the bench: {supervisor.failure}")
-    result = recorder.report(elapsed, control_rate_hz)
-    result["deadline_baseline"] = empty_loop
+    result = recorder.report(elapsed, control_rate_hz, empty_loop)
     result["supervisor_reports"] = supervisor.reports
     result["recorder"] = record
     result["recordings"] = [str(path) for path in recording_files(profile, supervisor.run_id)]
@@ -338,13 +376,18 @@ def format_report(result: dict[str, Any]) -> str:
         row("node overhead (bus-observed)", result["node_overhead_ms"],
             f"from the state's publication; target median <= {OVERHEAD_TARGET_MS} ms: "
             f"{met('node_overhead_median_ms')}"),
+        row("  to the controller", result["overhead_parts_ms"]["to_controller"],
+            "source stamp -> the controller's receipt (transport, decoding)"),
+        row("  hand-off", result["overhead_parts_ms"]["hand_off"], "receipt -> the control step's start"),
+        row("  in the step", result["overhead_parts_ms"]["in_step"],
+            "step start -> first command, beyond the solve"),
         row("baseline: plant state one-way", result["baseline"]["plant_state_one_way_ms"], "Zenoh via the router"),
         row("baseline: arm state one-way", result["baseline"]["arm_state_one_way_ms"], "plant -> UR10 driver -> bus"),
     ]
     percent = deadline["miss_percent"]
     lines.append(f"  deadline misses: {deadline['misses']} / {deadline['ticks']} control ticks "
-                 f"({'n/a' if percent is None else f'{percent:.2f} %'}); target < {MISS_TARGET_PERCENT} %: "
-                 f"{met('miss_percent')}")
+                 f"({'n/a' if percent is None else f'{percent:.2f} %'}); target "
+                 f"{targets['miss_percent']['target']} %: {met('miss_percent')}")
     empty = result.get("deadline_baseline")
     if empty is None:
         lines.append("  baseline: empty loop at the control rate: no result")

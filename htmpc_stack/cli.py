@@ -3,7 +3,7 @@
     htmpc-stack up   --profile profiles/sim.yaml    start every group, run until Ctrl-C
     htmpc-stack demo [--profile profiles/sim.yaml]  the delivery mission end to end, then a summary
     htmpc-stack demo --say "deliver to Yellow, Red, then Blue"   an instruction instead of the mission file
-    htmpc-stack bench [--duration 120] [--control-rate 50] [--json]
+    htmpc-stack bench [--duration 120] [--control-rate 50[,100]] [--record] [--json]
                                                     state-to-command latency, overhead, deadline misses
     htmpc-stack info FILE.mcap                      channels, counts, time range, metadata, truncated?
     htmpc-stack bench-driver [--duration 30] [--steps N] [--json]
@@ -411,14 +411,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     stop = threading.Event()
     _install_stop_handler(stop)
-    runs = (False, True) if args.record else (False,)
+    # One run per rate and, with --record, each without and then with the recorder, one after the other.
+    runs = [(rate, record) for rate in args.control_rate for record in ((False, True) if args.record else (False,))]
     results: dict[str, Any] = {}
     try:
-        for record in runs:  # --record: the same bench without, then with the recorder, one after the other
-            log_dir = Path(args.log_dir) / ("with-recorder" if record else "without-recorder") if args.record \
-                else Path(args.log_dir)
-            results["with_recorder" if record else "without_recorder"] = run_bench(
-                args.duration, args.control_rate, log_dir, args.startup_timeout, stop, record=record)
+        for rate, record in runs:
+            name = f"{rate:g} Hz" + (", with recorder" if record else ", without recorder" if args.record else "")
+            log_dir = Path(args.log_dir)
+            if len(runs) > 1:
+                log_dir = log_dir / name.replace(" ", "-").replace(",", "")
+            results[name] = run_bench(args.duration, rate, log_dir, args.startup_timeout, stop, record=record)
             if stop.is_set():
                 break
     except StartupInterrupted:
@@ -426,15 +428,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
     except RuntimeError as exc:
         print(f"htmpc-stack bench: {exc}", file=sys.stderr)
         return 1
-    if not args.record:
-        result = results["without_recorder"]
+    if len(runs) == 1:
+        (result,) = results.values()
         print(json.dumps(result, indent=2) if args.json else format_report(result))
         return 0  # a measurement: missing a target is reported, not an error
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
     for name, result in results.items():
-        print(f"=== {name.replace('_', ' ')} ===")
+        print(f"=== {name} ===")
         print(format_report(result))
         for path in result.get("recordings", ()):
             print(f"  recording: {path}")
@@ -733,6 +735,19 @@ def _number(low: float, *, inclusive: bool, unit: str):
     return parse
 
 
+def _numbers(low: float, *, unit: str):
+    """An argparse type: comma-separated finite floats above ``low``."""
+    one = _number(low, inclusive=False, unit=unit)
+
+    def parse(text: str) -> tuple[float, ...]:
+        values = tuple(one(part.strip()) for part in text.split(","))
+        if len(set(values)) != len(values):
+            raise argparse.ArgumentTypeError(f"{text!r} lists a value twice")
+        return values
+
+    return parse
+
+
 SECONDS = _number(0.0, inclusive=False, unit="[s]")
 
 
@@ -765,8 +780,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench_help = "measure state-to-command latency, overhead beyond the solve and deadline misses (sim stack)"
     p = sub.add_parser("bench", help=bench_help, description=bench_help)
     p.add_argument("--duration", type=SECONDS, default=120.0, help="measurement time once the controller solves [s]")
-    p.add_argument("--control-rate", type=_number(0.0, inclusive=False, unit="[Hz]"), default=50.0,
-                   help="HTMPC control_rate_hz [Hz] (50)")
+    p.add_argument("--control-rate", type=_numbers(0.0, unit="[Hz]"), default=(50.0,), metavar="HZ[,HZ...]",
+                   help="HTMPC control_rate_hz [Hz], or several, one run each (50; e.g. 50,100)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--record", action="store_true",
                    help="run the bench twice, without and then with the MCAP recorder, and report both "

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from htmpc_stack.bench import PlanTiming, miss_figures, node_overheads, plan_timings, stats
+from htmpc_stack.bench import PlanTiming, miss_figures, misses_within_margin, node_overheads, plan_timings, stats
 
 REPO = Path(__file__).resolve().parents[1]
 MS = 1_000_000  # [ns]
@@ -43,6 +43,21 @@ def test_node_overhead_cancels_the_transport_seen_by_the_bench() -> None:
     assert node_overheads(timings, state_received, command_received) == pytest.approx([0.5, 0.8])
 
 
+def test_the_overhead_parts_add_up_to_the_overhead() -> None:
+    plan = PlanTiming(1_000 * MS, 1_006 * MS, 2.5, trigger_received_ns=1_001 * MS + 200_000,
+                      step_start_ns=1_001 * MS + 500_000)
+    to_controller, hand_off, in_step = plan.parts_ms()  # type: ignore[misc]
+    assert (to_controller, hand_off) == pytest.approx((1.2, 0.3))
+    assert to_controller + hand_off + in_step == pytest.approx(plan.overhead_ms)
+    assert PlanTiming(1, 2, 0.5).parts_ms() is None  # a step that waited for no sample (or lockstep)
+
+
+def test_the_miss_target_is_the_empty_loops_share_plus_half_a_point() -> None:
+    assert misses_within_margin(2.7, 2.3) and misses_within_margin(0.0, 0.0)
+    assert not misses_within_margin(2.9, 2.3)
+    assert not misses_within_margin(None, 1.0) and not misses_within_margin(1.0, None)
+
+
 def test_deadline_misses_over_the_window_count_lost_statuses_as_ticks() -> None:
     # (seq, cumulative deadline_misses); seq 12 lost on the way
     assert miss_figures([(10, 3), (11, 3), (13, 4), (14, 5)]) == {"misses": 2, "ticks": 4, "miss_percent": 50.0}
@@ -68,6 +83,9 @@ def test_a_short_bench_run_reports_finite_figures(tmp_path: Path) -> None:
     assert 0 < result["node_overhead_ms"]["n"] <= result["plans"]
     assert all(math.isfinite(result["node_overhead_ms"][k]) for k in ("median", "p99"))
     assert all(isinstance(t["met"], bool) for t in result["targets"].values())
+    parts = result["overhead_parts_ms"]  # from the controller's stamps: the steps that waited for a sample
+    assert 0 < parts["in_step"]["n"] == parts["hand_off"]["n"] <= result["plans"]
+    assert parts["hand_off"]["median"] >= 0
     assert "measuring for 10 s" in out.stderr
     empty = result["deadline_baseline"]  # the empty loop beside the stack, same rate and time
     assert 450 <= empty["ticks"] <= 510 and 0 <= empty["misses"] <= empty["ticks"]

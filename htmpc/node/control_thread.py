@@ -20,6 +20,7 @@ import os
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from functools import partial
 
 from htmpc.node.config import HTMPCNodeConfig
@@ -53,6 +54,7 @@ class RealTimeControl:
         self._log = log
         self._arrivals = threading.Condition()  # arm arrivals and shutdown wake the control thread
         self._arm_arrival_s = -math.inf  # monotonic arrival of the newest arm joint state, under the condition
+        self._arm_arrival_ns = 0  # the same arrival on the stack clock (for the status), under the condition
         self._closing = False  # under the condition: the control thread then neither waits nor publishes
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
@@ -83,6 +85,7 @@ class RealTimeControl:
         """Zenoh thread: note the arrival and wake a waiting control step; nothing else."""
         with self._arrivals:
             self._arm_arrival_s = self.clock.monotonic_s()
+            self._arm_arrival_ns = self.clock.wall_ns()
             self._arrivals.notify_all()
 
     def on_input(self, _message: object) -> None:
@@ -132,7 +135,8 @@ class RealTimeControl:
                 if self._closing:
                     return
                 wait_s = self._arm_arrival_s - due_s if arrived else max_wait_s  # at least that
-            self._control_step()
+                trigger_ns = self._arm_arrival_ns if arrived else 0
+            self._control_step(trigger_ns)
             skipped = schedule.skip_to(clock.monotonic_s())
             if skipped:
                 with self.lock:
@@ -141,9 +145,12 @@ class RealTimeControl:
                     self._publish_status(report)
             schedule.shift(phase.observe(wait_s))
 
-    def _control_step(self) -> None:
+    def _control_step(self, trigger_ns: int) -> None:
+        """One control step; its status says when its trigger sample arrived and when it began (where the
+        latency beyond the solve goes: ``htmpc-stack bench``)."""
         with self.lock:
-            job = self.logic.begin_step(self._inputs(), self.now_ns())
+            start_ns = self.now_ns()
+            job = self.logic.begin_step(self._inputs(), start_ns)
         if isinstance(job, StatusReport):
             self._publish_status(job)
             return
@@ -152,7 +159,7 @@ class RealTimeControl:
             output = self.logic.finish_step(job, outcome, self.now_ns())
             if output.command is not None:
                 self._publish_command(output.command)
-        self._publish_status(output.status)
+        self._publish_status(replace(output.status, trigger_received_ns=trigger_ns, step_start_ns=start_ns))
 
     def _arm_arrived_since(self, due_s: float) -> bool:
         """An arm joint state arrived at or after ``due_s`` [s, monotonic], or the node is closing; under the

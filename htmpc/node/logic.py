@@ -100,6 +100,8 @@ class StatusReport:
     last_fallback: str | None
     deadline_misses: int
     source_stamp_ns: int = 0
+    trigger_received_ns: int = 0
+    step_start_ns: int = 0
 
     def fields(self) -> dict[str, Any]:
         return asdict(self)

@@ -35,6 +35,11 @@ class ControllerStatus(Message):
     last_fallback: str | None = spec(Opt(Str()), "reason for the last fallback, or null if none yet")
     deadline_misses: int = spec(COUNT, "control ticks that overran their period since start")
     source_stamp_ns: int = spec(STAMP, SOURCE_STAMP, default=0)
+    trigger_received_ns: int = spec(STAMP, "stack-clock time the controller received (and decoded) the state sample "
+                                           "its control step waited for; 0: none (not waited for, or lockstep)",
+                                    default=0)
+    step_start_ns: int = spec(STAMP, "stack-clock time the control step took its inputs; 0: not measured (lockstep)",
+                              default=0)
 
     def _check(self) -> None:
         if len(self.task_errors_m) != len(self.window_ids):
