@@ -72,7 +72,7 @@ def available_backends() -> list[QPSettings]:
     return variants
 
 
-PHASES = ("linearise", "qp", "line_search", "total")
+PHASES = ("linearise", "qp", "line_search", "other", "total")
 
 
 def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
@@ -127,7 +127,7 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
         for label in labels:
             status = results[label].status
             tm = status.timings
-            phases[label].append([tm.linearise, tm.qp, tm.line_search, tm.total])
+            phases[label].append([tm.linearise, tm.qp, tm.line_search, tm.other, tm.total])
             fallbacks[label] += status.fallback is not None
             levels = controllers[label].last_levels
             if status.fallback is None and results[labels[0]].status.fallback is None:
@@ -168,13 +168,13 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
     per_backend: dict[str, dict] = {}
     for label in labels:
         ms = np.array(phases[label]) * 1e3
-        same = ms[compared, 3]
+        same = ms[compared, 4]
         per_backend[label] = {
             "htmpc_step_ms": {phase: _stats(ms[:, i]) for i, phase in enumerate(PHASES)},
             "step_cpu_ms": _stats(np.array(cpu[label]) * 1e3),
             "fallbacks": fallbacks[label],
-            "speedup_vs_reference_median": float(np.median(np.array(phases[labels[0]])[:, 3]) * 1e3
-                                                 / np.median(ms[:, 3])),
+            "speedup_vs_reference_median": float(np.median(np.array(phases[labels[0]])[:, 4]) * 1e3
+                                                 / np.median(ms[:, 4])),
             "ipopt_time_ratio_median": float(np.median(ipopt_ms / same)) if compared else float("nan"),
             "cost_gap_per_level": [
                 {"level": i + 1, "absolute": _stats(np.array(g)[:, 0]), "relative": _stats(np.array(g)[:, 1])}
@@ -204,7 +204,7 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
             "compared_steps": len(ipopt_times),
             "failures": ipopt_fail,
             "ipopt_step_ms": _stats(ipopt_ms) if compared else nan_stats,
-            "htmpc_step_ms_same_steps": _stats(np.array(phases[labels[0]])[compared, 3] * 1e3) if compared
+            "htmpc_step_ms_same_steps": _stats(np.array(phases[labels[0]])[compared, 4] * 1e3) if compared
             else nan_stats,
             "time_ratio_median": first["ipopt_time_ratio_median"],
             "cost_gap_per_level": first["cost_gap_per_level"],

@@ -134,13 +134,13 @@ def format_bench(report: dict) -> str:
              f"{targets['median']:g} ms, p99 <= {targets['p99']:g} ms); IPOPT to convergence on "
              f"{ipopt['compared_steps']} of the steps: median {ipopt['ipopt_step_ms']['median']:.1f} ms"]
     header = f"  {'backend':<20}" + "".join(f"{phase + ' med/p99':>22}" for phase in ("linearise", "qp", "line_search",
-                                                                                   "total"))
+                                                                                   "other", "total"))
     lines += [header + f"{'cpu med/p99':>18}{'x ' + ref:>14}{'x IPOPT':>10}{'gap L1 %':>10}{'gap L2 %':>10}"
                        f"{'vs ' + ref:>22}"]
     for label, b in report["backends"].items():
         h = b["htmpc_step_ms"]
         cells = "".join(f"{h[phase]['median']:>12.3f} /{h[phase]['p99']:>7.3f}" for phase in
-                        ("linearise", "qp", "line_search", "total"))
+                        ("linearise", "qp", "line_search", "other", "total"))
         gaps = "".join(f"{100 * g['relative']['median']:>10.4f}" for g in b["cost_gap_per_level"])
         agree = b["agreement_with_reference"]
         cpu = b["step_cpu_ms"]

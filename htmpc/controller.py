@@ -12,6 +12,7 @@ failures (or with no previous plan) a plan that brakes every joint to rest.
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
@@ -224,7 +225,15 @@ class HTMPC:
         return self.layout.pack(rollout(x, us, self.config.dt), us)
 
     def step(self, t: float, x: object, tasks: Sequence[TrackingTask]) -> StepResult:
-        """One control step at time ``t`` [s] from the measured state ``x`` for the window ``tasks``."""
+        """One control step at time ``t`` [s] from the measured state ``x`` for the window ``tasks``; its
+        status's timings cover the whole call (``Timings.other``: what the SQP phases leave)."""
+        started = time.perf_counter()
+        result = self._step(t, x, tasks)
+        timings = result.status.timings
+        timings.other = max(0.0, time.perf_counter() - started - timings.phases)
+        return result
+
+    def _step(self, t: float, x: object, tasks: Sequence[TrackingTask]) -> StepResult:
         x = self._check_inputs(x, tasks)
         cfg = self.config
         kinds = tuple(task.kind for task in tasks)

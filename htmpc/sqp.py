@@ -51,20 +51,28 @@ def stage_costs(errors: np.ndarray, sqrt_weights: np.ndarray) -> np.ndarray:
 
 @dataclass
 class Timings:
-    """Wall time [s] spent per phase."""
+    """Wall time [s] spent per phase; ``other`` is the rest of a control step (references and weights, warm
+    start, parameters, the plan's rollout, statuses), so that ``total`` is the whole step."""
 
     linearise: float = 0.0
     qp: float = 0.0
     line_search: float = 0.0
+    other: float = 0.0
 
     def add(self, other: Timings) -> None:
         self.linearise += other.linearise
         self.qp += other.qp
         self.line_search += other.line_search
+        self.other += other.other
+
+    @property
+    def phases(self) -> float:
+        """linearise + QP + line search [s]."""
+        return self.linearise + self.qp + self.line_search
 
     @property
     def total(self) -> float:
-        return self.linearise + self.qp + self.line_search
+        return self.phases + self.other
 
 
 @dataclass(frozen=True)
