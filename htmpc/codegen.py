@@ -1,8 +1,9 @@
 """Compile CasADi functions to C once and cache the shared libraries on disk.
 
-The interpreted CasADi virtual machine evaluates the QP data in ~150 us per level; compiled C takes
-~20 us. Libraries are cached by a hash of their C source, so a process pays the compiler only the first
-time a problem structure is seen. Without a C compiler the interpreted functions are used.
+Compiled C evaluates a level's QP data several times faster than CasADi's interpreted virtual machine
+(``-O2``: about 10 % faster than ``-O1`` on the condensed level functions, measured with ``htmpc bench``'s
+trajectory). Libraries are cached by a hash of their C source and flags, so a process pays the compiler only
+the first time a problem structure is seen. Without a C compiler the interpreted functions are used.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ class CodegenSettings:
     enabled: bool = True
     cache_dir: Path = field(default_factory=default_cache_dir)
     compiler: str = "cc"
-    flags: tuple[str, ...] = ("-O1", "-fPIC", "-shared")
+    flags: tuple[str, ...] = ("-O2", "-fPIC", "-shared")
 
 
 def compile_functions(functions: list[ca.Function], settings: CodegenSettings) -> list[ca.Function]:

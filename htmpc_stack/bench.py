@@ -23,6 +23,10 @@ Where the overhead goes, from the controller's own stamps in its status (``trigg
 * in the step: the first command's stamp minus the step's start minus the solve (the inputs' snapshot and
   conversion, the plan's first command, its encoding).
 
+The controller's own share (hand-off + in the step, per plan) is checked against the overhead target too:
+on this 2-core machine one bus hop between two busy processes costs about as much as the target (the
+baselines), and the path from the measurement stamp has two of them and the driver between.
+
 Baselines measured in the same run, on the bench's own subscriber: the one-way delay (receipt minus stamp)
 of the plant's raw arm state (``plant/state/arm``: Zenoh through the router) and of the arm joint state the
 controller reads (``state/arm/joints``: plant, then the UR10 driver, which forwards it on its own loop).
@@ -258,6 +262,7 @@ class Recorder:
         overhead = stats(t.overhead_ms for t in timings)
         node_overhead = stats(node)
         parts = [p for p in (t.parts_ms() for t in timings) if p is not None]
+        own = stats(p[1] + p[2] for p in parts)
         overhead_met = overhead["median"] is not None and overhead["median"] <= OVERHEAD_TARGET_MS
         floor = None if empty_loop is None else empty_loop.get("miss_percent")
         miss_met = misses_within_margin(misses["miss_percent"], floor)
@@ -271,6 +276,7 @@ class Recorder:
             "node_overhead_ms": node_overhead,
             "overhead_parts_ms": {"to_controller": stats(p[0] for p in parts), "hand_off": stats(p[1] for p in parts),
                                   "in_step": stats(p[2] for p in parts)},
+            "controller_own_ms": own,
             "baseline": {"plant_state_one_way_ms": transport, "arm_state_one_way_ms": state},
             "deadline": misses,
             "deadline_baseline": empty_loop,
@@ -280,6 +286,8 @@ class Recorder:
                 "node_overhead_median_ms": {
                     "target": f"<= {OVERHEAD_TARGET_MS}", "value": node_overhead["median"],
                     "met": node_overhead["median"] is not None and node_overhead["median"] <= OVERHEAD_TARGET_MS},
+                "controller_own_median_ms": {"target": f"<= {OVERHEAD_TARGET_MS}", "value": own["median"],
+                                             "met": own["median"] is not None and own["median"] <= OVERHEAD_TARGET_MS},
                 "miss_percent": {"target": f"<= empty loop + {MISS_MARGIN_POINTS} points "
                                            f"({'n/a' if floor is None else f'{floor + MISS_MARGIN_POINTS:.2f}'})",
                                  "value": misses["miss_percent"], "met": miss_met},
@@ -358,7 +366,7 @@ def format_report(result: dict[str, Any]) -> str:
     def row(name: str, figures: dict[str, Any], note: str = "") -> str:
         median, p99 = figures["median"], figures["p99"]
         cells = "      n/a      n/a" if median is None else f"{median:9.3f}{p99:9.3f}"
-        return f"  {name:<34}{cells}{figures['n']:8d}  {note}"
+        return f"  {name:<38}{cells}{figures['n']:8d}  {note}"
 
     targets, deadline = result["targets"], result["deadline"]
 
@@ -368,7 +376,7 @@ def format_report(result: dict[str, Any]) -> str:
     lines = [
         f"htmpc-stack bench: {result['duration_s']:.0f} s at control rate {result['control_rate_hz']:g} Hz, "
         f"{result['plans']} plans",
-        f"  {'[ms]':<34}{'median':>9}{'p99':>9}{'n':>8}",
+        f"  {'[ms]':<38}{'median':>9}{'p99':>9}{'n':>8}",
         row("latency (state -> command)", result["latency_ms"]),
         row("solve", result["solve_ms"]),
         row("overhead (latency - solve)", result["overhead_ms"],
@@ -381,6 +389,8 @@ def format_report(result: dict[str, Any]) -> str:
         row("  hand-off", result["overhead_parts_ms"]["hand_off"], "receipt -> the control step's start"),
         row("  in the step", result["overhead_parts_ms"]["in_step"],
             "step start -> first command, beyond the solve"),
+        row("controller's own (hand-off + in step)", result["controller_own_ms"],
+            f"target median <= {OVERHEAD_TARGET_MS} ms: {met('controller_own_median_ms')}"),
         row("baseline: plant state one-way", result["baseline"]["plant_state_one_way_ms"], "Zenoh via the router"),
         row("baseline: arm state one-way", result["baseline"]["arm_state_one_way_ms"], "plant -> UR10 driver -> bus"),
     ]

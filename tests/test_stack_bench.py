@@ -79,13 +79,14 @@ def test_a_short_bench_run_reports_finite_figures(tmp_path: Path) -> None:
         assert all(math.isfinite(figures[k]) and figures[k] > 0 for k in ("median", "p99")), figures
     assert all(math.isfinite(result["overhead_ms"][k]) for k in ("median", "p99"))
     assert result["deadline"]["ticks"] > 100 and 0 <= result["deadline"]["miss_percent"] <= 100
-    assert set(result["targets"]) == {"overhead_median_ms", "node_overhead_median_ms", "miss_percent"}
+    assert set(result["targets"]) == {"overhead_median_ms", "node_overhead_median_ms", "controller_own_median_ms",
+                                      "miss_percent"}
     assert 0 < result["node_overhead_ms"]["n"] <= result["plans"]
     assert all(math.isfinite(result["node_overhead_ms"][k]) for k in ("median", "p99"))
     assert all(isinstance(t["met"], bool) for t in result["targets"].values())
     parts = result["overhead_parts_ms"]  # from the controller's stamps: the steps that waited for a sample
     assert 0 < parts["in_step"]["n"] == parts["hand_off"]["n"] <= result["plans"]
-    assert parts["hand_off"]["median"] >= 0
+    assert parts["hand_off"]["median"] >= 0 and result["controller_own_ms"]["n"] == parts["in_step"]["n"]
     assert "measuring for 10 s" in out.stderr
     empty = result["deadline_baseline"]  # the empty loop beside the stack, same rate and time
     assert 450 <= empty["ticks"] <= 510 and 0 <= empty["misses"] <= empty["ticks"]
