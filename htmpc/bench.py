@@ -1,6 +1,7 @@
 """Controller benchmark: per-step compute time of HTMPC in closed loop, beside IPOPT on the same problems.
 
-Every available QP backend runs side by side in the same closed loop (see :func:`run_benchmark`).
+Every available QP backend runs side by side in the same closed loop, for the agreement of their steps and
+the cost gap to IPOPT, and then alone in its own closed loop, for its time (see :func:`run_benchmark`).
 The closed loop is the 16 s square-wave test (N 10, dt 0.1, EE hold above the base square wave, soft
 bounds and self-collision on). At every ``ipopt_every``-th step the same two-level lexicographic
 sequence is also solved to convergence by IPOPT through CasADi, warm-started like the SQP, with the
@@ -25,6 +26,7 @@ from htmpc.qp import daqp_available
 from htmpc.sim import DoubleIntegratorPlant, SimConfig, home_state, square_wave_tasks
 from htmpc.sqp import LexBound
 from htmpc.stmpc import LevelProblem
+from htmpc.tasks import TrackingTask
 
 
 class IpoptLevel:
@@ -58,6 +60,28 @@ class IpoptLevel:
         return z, float(out[0]), errors, elapsed, self.solver.stats()["success"]
 
 
+def _timing_pass(controller: HTMPC, tasks: Sequence[TrackingTask], sim: SimConfig,
+                 cfg: HTMPCConfig) -> tuple[np.ndarray, np.ndarray]:
+    """``controller`` alone on the benchmark's closed loop from the home state: per step the phases of
+    :data:`PHASES` and the thread's CPU time [ms]."""
+    controller.reset()
+    plant = DoubleIntegratorPlant(home_state(controller))
+    n_steps = int(round(sim.duration / sim.control_period))
+    n_sub = int(round(sim.control_period / sim.command_period))
+    phases, cpu = [], []
+    for step in range(n_steps):
+        t = step * sim.control_period
+        c0 = time.thread_time()
+        result = controller.step(t, plant.x.copy(), tasks)
+        cpu.append(time.thread_time() - c0)
+        tm = result.status.timings
+        phases.append([tm.linearise, tm.qp, tm.line_search, tm.other, tm.total])
+        for j in range(n_sub):
+            plant.apply(result.plan.velocity_command(t + (j + 1) * sim.command_period, cfg.limits),
+                        sim.command_period)
+    return np.array(phases) * 1e3, np.array(cpu) * 1e3
+
+
 def _stats(values: np.ndarray) -> dict[str, float]:
     return {"median": float(np.median(values)), "p99": float(np.percentile(values, 99)),
             "mean": float(np.mean(values))}
@@ -78,11 +102,14 @@ PHASES = ("linearise", "qp", "line_search", "other", "total")
 def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
                   progress: Callable[[int, int], None] | None = None,
                   backends: Sequence[QPSettings] | None = None) -> dict:
-    """Closed-loop timing of HTMPC with every QP backend side by side, and the IPOPT comparison.
+    """Closed-loop timing of HTMPC with every QP backend, their agreement, and the IPOPT comparison.
 
-    One controller per backend steps from the same measured state at every control step (in an order that
-    rotates, so that none always finds the caches warm); the first backend's plan drives the plant. Returns a
-    JSON-ready dict; the top-level ``htmpc_step_ms`` and ``ipopt`` are the first backend's.
+    Side by side: one controller per backend steps from the same measured state at every control step (in
+    an order that rotates); the first backend's plan drives the plant; the steps' agreement and the cost
+    gaps to IPOPT come from this pass (its times too, as ``htmpc_step_ms_side_by_side``). Then each backend
+    runs alone in its own closed loop, as in a controller process: ``htmpc_step_ms`` and the ratios are
+    from that pass. Returns a JSON-ready dict; the top-level ``htmpc_step_ms`` and ``ipopt`` are the first
+    backend's.
     """
     cfg = config or HTMPCConfig()
     variants = list(backends) if backends else available_backends()
@@ -163,18 +190,22 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
         if progress is not None:
             progress(step + 1, n_steps)
 
+    # The timing: each backend alone in its own closed loop, as in a controller process (side by side, each
+    # controller's code and data are evicted by the others' between its steps, which costs it ~30 %).
+    alone = {label: _timing_pass(controllers[label], tasks, sim, cfg) for label in labels}
     ipopt_ms = np.array(ipopt_times) * 1e3
     nan_stats = {"median": float("nan"), "p99": float("nan"), "mean": float("nan")}
     per_backend: dict[str, dict] = {}
     for label in labels:
-        ms = np.array(phases[label]) * 1e3
+        ms, step_cpu = alone[label]
+        side = np.array(phases[label]) * 1e3
         same = ms[compared, 4]
         per_backend[label] = {
             "htmpc_step_ms": {phase: _stats(ms[:, i]) for i, phase in enumerate(PHASES)},
-            "step_cpu_ms": _stats(np.array(cpu[label]) * 1e3),
+            "htmpc_step_ms_side_by_side": {phase: _stats(side[:, i]) for i, phase in enumerate(PHASES)},
+            "step_cpu_ms": _stats(step_cpu),
             "fallbacks": fallbacks[label],
-            "speedup_vs_reference_median": float(np.median(np.array(phases[labels[0]])[:, 4]) * 1e3
-                                                 / np.median(ms[:, 4])),
+            "speedup_vs_reference_median": float(np.median(alone[labels[0]][0][:, 4]) / np.median(ms[:, 4])),
             "ipopt_time_ratio_median": float(np.median(ipopt_ms / same)) if compared else float("nan"),
             "cost_gap_per_level": [
                 {"level": i + 1, "absolute": _stats(np.array(g)[:, 0]), "relative": _stats(np.array(g)[:, 1])}
@@ -204,8 +235,7 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
             "compared_steps": len(ipopt_times),
             "failures": ipopt_fail,
             "ipopt_step_ms": _stats(ipopt_ms) if compared else nan_stats,
-            "htmpc_step_ms_same_steps": _stats(np.array(phases[labels[0]])[compared, 4] * 1e3) if compared
-            else nan_stats,
+            "htmpc_step_ms_same_steps": _stats(alone[labels[0]][0][compared, 4]) if compared else nan_stats,
             "time_ratio_median": first["ipopt_time_ratio_median"],
             "cost_gap_per_level": first["cost_gap_per_level"],
             "cost_gap_note": "merit of the one-iteration SQP minus IPOPT's converged merit at the same step "
