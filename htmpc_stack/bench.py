@@ -28,7 +28,7 @@ on this 2-core machine one bus hop between two busy processes costs about as muc
 baselines), and the path from the measurement stamp has two of them and the driver between.
 
 Baselines measured in the same run, on the bench's own subscriber: the one-way delay (receipt minus stamp)
-of the plant's raw arm state (``plant/state/arm``: Zenoh through the router) and of the arm joint state the
+of the plant's raw arm state (``plant/state/arm``: one Zenoh hop, peer to peer) and of the arm joint state the
 controller reads (``state/arm/joints``: plant, then the UR10 driver, which forwards it on its own loop).
 Deadline misses: the controller's ``deadline_misses`` over the ControllerStatus messages (one per control
 tick) in the measurement window. Baseline in the same run: an empty loop at the control rate in its own
@@ -391,7 +391,7 @@ def format_report(result: dict[str, Any]) -> str:
             "step start -> first command, beyond the solve"),
         row("controller's own (hand-off + in step)", result["controller_own_ms"],
             f"target median <= {OVERHEAD_TARGET_MS} ms: {met('controller_own_median_ms')}"),
-        row("baseline: plant state one-way", result["baseline"]["plant_state_one_way_ms"], "Zenoh via the router"),
+        row("baseline: plant state one-way", result["baseline"]["plant_state_one_way_ms"], "Zenoh, one hop: plant -> this bench"),
         row("baseline: arm state one-way", result["baseline"]["arm_state_one_way_ms"], "plant -> UR10 driver -> bus"),
     ]
     percent = deadline["miss_percent"]

@@ -479,39 +479,30 @@ def _matching(publisher: Any) -> bool:
 def cmd_inject(args: argparse.Namespace) -> int:
     """Publish one EmulatorControl to the emulator process ``args.emulator`` of the running stack."""
     from htmpc_stack.messages import EmulatorControl
-    from htmpc_stack.zconfig import open_session, peer_config
 
     profile = load_profile(args.profile)
     command = " ".join(args.command)
     message = EmulatorControl(stamp_ns=time.time_ns(), seq=0, command=command)  # validated before it is sent
     key = Keys(profile.robot).emulator_control(args.emulator)
-    session = open_session(peer_config(connect=(profile.router,), listen=(), lease_ms=profile.lease_ms))
+    session = _operator_session(profile)
     try:
-        publisher = session.declare_publisher(key)
-        deadline = time.monotonic() + args.timeout
-        while not _matching(publisher):
-            if time.monotonic() > deadline:
-                print(f"htmpc-stack inject: no emulator {args.emulator!r} listens on {key} (is the stack up, "
-                      f"on {profile.router}?)", file=sys.stderr)
-                return 1
-            time.sleep(0.05)
-        publisher.put(message.encode())
-        time.sleep(0.2)  # let the sample leave before the session closes
-        publisher.undeclare()
+        if not _send(session, key, message, f"{command!r}", args.timeout, listener=f"emulator {args.emulator!r}"):
+            return 1
     finally:
         session.close()
     print(f"sent {command!r} to {args.emulator} (its log says what it did)")
     return 0
 
 
-def _send(session: Any, key: str, message: Message, what: str, timeout_s: float) -> bool:
-    """Publish ``message`` on ``key`` once a subscriber (the planner) matches; False if none did in time."""
+def _send(session: Any, key: str, message: Message, what: str, timeout_s: float, *, listener: str = "planner") -> bool:
+    """Publish ``message`` on ``key`` once a subscriber (the ``listener``) matches; False if none did in time."""
     publisher = session.declare_publisher(key)
     try:
         deadline = time.monotonic() + timeout_s
         while not _matching(publisher):
             if time.monotonic() > deadline:
-                print(f"htmpc-stack: no planner listens on {key} (is the stack up?); {what} not sent", file=sys.stderr)
+                print(f"htmpc-stack: no {listener} listens on {key} (is the stack up?); {what} not sent",
+                      file=sys.stderr)
                 return False
             time.sleep(0.05)
         publisher.put(message.encode())
