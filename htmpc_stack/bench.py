@@ -391,7 +391,8 @@ def format_report(result: dict[str, Any]) -> str:
             "step start -> first command, beyond the solve"),
         row("controller's own (hand-off + in step)", result["controller_own_ms"],
             f"target median <= {OVERHEAD_TARGET_MS} ms: {met('controller_own_median_ms')}"),
-        row("baseline: plant state one-way", result["baseline"]["plant_state_one_way_ms"], "Zenoh, one hop: plant -> this bench"),
+        row("baseline: plant state one-way", result["baseline"]["plant_state_one_way_ms"],
+            "Zenoh, one hop: plant -> this bench"),
         row("baseline: arm state one-way", result["baseline"]["arm_state_one_way_ms"], "plant -> UR10 driver -> bus"),
     ]
     percent = deadline["miss_percent"]
