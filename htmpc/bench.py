@@ -47,7 +47,8 @@ class IpoptLevel:
 
     def solve(self, z0: np.ndarray, p: np.ndarray, x0: np.ndarray, bounds: list[LexBound]):
         rhs = np.concatenate([x0, np.zeros(self.n_eq - x0.size)])
-        box = [np.abs(b.errors[1:]).ravel() + self.config.tolerance(i) for i, b in enumerate(bounds, start=1)]
+        box = [np.abs(b.errors[1:]).ravel() + (self.config.tolerance(i) if b.tolerance is None else b.tolerance)
+               for i, b in enumerate(bounds, start=1)]
         lbg = np.concatenate([rhs, *[-b for b in box]])
         ubg = np.concatenate([rhs, *box])
         t0 = time.perf_counter()

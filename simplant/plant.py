@@ -43,6 +43,9 @@ class Plant:
         self._model = build_model(self._config)
         self._data = mujoco.MjData(self._model)
         self._servo_kp = self._model.actuator_gainprm[:, 0].copy()
+        self._servo_kv = -self._model.actuator_biasprm[:, 2].copy()
+        limited = self._model.actuator_forcelimited.astype(bool)
+        self._servo_force_limit = np.where(limited, self._model.actuator_forcerange[:, 1], np.inf)
         self._ee_site = self._model.site(EE_SITE).id
         scene_bodies = CHAIR_NAMES + PERSON_NAMES if self._config.scene else ()
         self._tracked = {name: self._model.body(name).id for name in (BASE_BODY, *scene_bodies)}
@@ -135,6 +138,7 @@ class Plant:
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
             raise PlantError(f"step count must be an integer >= 1, got {n!r}")
         mujoco.mj_step(self._model, self._data, nstep=int(n))
+        self._limit_setpoints()
         self._measured = None
         self._kinematics_stale = True
         counts = self._divergence_warning_counts()
@@ -143,6 +147,22 @@ class Plant:
             raise PlantError(
                 f"the physics diverged near t = {self.time:.3f} s and MuJoCo reset it; call reset()"
             )
+
+    def _limit_setpoints(self) -> None:
+        """Anti-windup: a servo at its force limit keeps its setpoint where the force just reaches the limit.
+
+        The servo force is kp (s - q) - kv qdot with the setpoint s integrating the commanded velocity. While a
+        force-limited DoF cannot follow (the base held by an obstacle, or turning an arm whose inertia needs more
+        than the drive's force), s would run on ahead, and on release the servo would drive the DoF well past
+        the commanded velocity to catch up (a base held for 3 s at 0.5 m/s reached 4.2 m/s). A motor's velocity
+        loop saturates instead; so s is kept within the band where the force is within its limit, which leaves
+        every servo that is not saturated as it is.
+        """
+        data = self._data
+        kp = self._servo_kp
+        centre = data.qpos + self._servo_kv * data.qvel / kp
+        slack = self._servo_force_limit / kp
+        np.clip(data.act, centre - slack, centre + slack, out=data.act)
 
     def state(self) -> PlantState:
         """The measured state now, with ``config.noise`` if set (drawn once per ``step`` call)."""

@@ -220,3 +220,34 @@ def test_base_cannot_drive_through_a_person(plant: Plant) -> None:
     x, y, _ = plant.base_pose()
     assert 1.7 < y < 1.85 and abs(x) < 1e-3
     assert np.all(np.abs(plant.mj_data.actuator_force[:2]) <= plant.mj_model.actuator_forcerange[:2, 1])
+
+
+def test_a_base_held_back_resumes_at_the_commanded_speed_when_released(plant: Plant) -> None:
+    """No integrator windup: while something holds the base (a force just at its drive's limit), the servo's
+    setpoint does not run ahead, so on release the base speeds up to the command, not past it."""
+    body = plant.mj_model.body(BASE_BODY).id
+    limit = plant.mj_model.actuator_forcerange[0, 1]
+    plant.apply_velocity_command([0.5, 0, 0, 0, 0, 0, 0, 0, 0])
+    plant.mj_data.xfrc_applied[body, 0] = -limit
+    for _ in range(300):  # 3 s held
+        plant.step(5)
+    assert abs(plant.state().v[0]) < 0.02  # held
+    plant.mj_data.xfrc_applied[body, 0] = 0.0
+    speeds = []
+    for _ in range(200):  # 2 s free
+        plant.step(5)
+        speeds.append(plant.state().v[0])
+    assert max(speeds) < 0.5 * 1.05, max(speeds)  # (with the setpoint 1.5 m ahead it reached 4.2 m/s)
+    assert speeds[-1] == pytest.approx(0.5, abs=0.01)
+
+
+def test_the_setpoints_of_servos_within_their_force_limits_are_untouched(plant: Plant) -> None:
+    plant.apply_velocity_command([0.5, -0.3, 0.8, 0.3, -0.3, 0.4, 0.5, -0.5, 1.0])
+    plant.step(10)
+    before = plant.mj_data.act.copy()
+    model = plant.mj_model
+    limit = np.where(model.actuator_forcelimited.astype(bool), model.actuator_forcerange[:, 1], np.inf)
+    force_ok = np.abs(plant.mj_data.actuator_force) < 0.99 * limit
+    assert force_ok.sum() >= 6
+    plant._limit_setpoints()  # a servo inside its limits: its setpoint is where the physics left it
+    np.testing.assert_array_equal(plant.mj_data.act[force_ok], before[force_ok])
