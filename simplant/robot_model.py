@@ -8,7 +8,8 @@ shape. Sites ``tool0`` and ``ee`` (``EE_OFFSET_M`` along tool0 z) sit on the las
 Every DoF has an integrated-velocity servo (MuJoCo ``intvelocity``): the command is a velocity, the
 actuator integrates it into a position setpoint and applies kp (setpoint - q) - kv qdot, clipped to
 the URDF effort limit on the arm. Integrating the command holds position against gravity without
-drift. ``servo_tuning`` sets kp, kv and the base force limits once the model is compiled.
+drift. ``servo_tuning`` sets kp, kv and the base force limits once the model is compiled; the plant keeps
+a saturated servo's setpoint from running ahead (anti-windup, ``Plant._limit_setpoints``).
 """
 
 import mujoco
