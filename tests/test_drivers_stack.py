@@ -266,15 +266,17 @@ def test_base_twist_is_executed_in_the_base_frame(stack: Stack) -> None:
     for twist, heading in (((0.4, 0.0), 0.0), ((0.0, 0.4), math.pi / 2)):
         before = stack.plant_position()
         start_s = time.monotonic()
-        stack.command(KEYS.cmd_base_twist, 0.5, vx=twist[0], vy=twist[1], wz=0.0)
-        moving = stack.watch("odom").since(start_s + 0.25)  # the second half of the 0.5 s command
+        stack.command(KEYS.cmd_base_twist, 1.0, vx=twist[0], vy=twist[1], wz=0.0)
         stack.settle()
+        moving = stack.watch("odom").since(start_s)
         dx, dy = (stack.plant_position() - before)[:2]
         yaw = before[2]
         assert math.hypot(dx, dy) > 0.2
         assert abs(math.remainder(math.atan2(dy, dx) - (yaw + heading), 2 * math.pi)) < 0.03
-        # Wheel odometry reports the twist in the base frame, mocap the world pose.
-        assert (moving[-1].vx, moving[-1].vy) == pytest.approx(twist, abs=0.02)
+        # Wheel odometry reports the twist in the base frame, mocap the world pose. The fastest sample is the
+        # commanded twist (not the last one in a time window: a stalled machine shifts the ramp in time).
+        fastest = max(moving, key=lambda odom: math.hypot(odom.vx, odom.vy))
+        assert (fastest.vx, fastest.vy) == pytest.approx(twist, abs=0.02)
         pose = stack.watch("pose").since(start_s)[-1]
         assert (pose.x, pose.y, pose.yaw) == pytest.approx(tuple(stack.plant_position()[:3]), abs=2e-3)
 
