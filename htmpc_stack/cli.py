@@ -484,12 +484,8 @@ def cmd_inject(args: argparse.Namespace) -> int:
     command = " ".join(args.command)
     message = EmulatorControl(stamp_ns=time.time_ns(), seq=0, command=command)  # validated before it is sent
     key = Keys(profile.robot).emulator_control(args.emulator)
-    session = _operator_session(profile)
-    try:
-        if not _send(session, key, message, f"{command!r}", args.timeout, listener=f"emulator {args.emulator!r}"):
-            return 1
-    finally:
-        session.close()
+    if not _send_once(profile, key, message, f"{command!r}", args.timeout, listener=f"emulator {args.emulator!r}"):
+        return 1
     print(f"sent {command!r} to {args.emulator} (its log says what it did)")
     return 0
 
@@ -518,16 +514,22 @@ def _operator_session(profile: Profile) -> Any:
     return open_session(peer_config(connect=(profile.router,), listen=(), lease_ms=profile.lease_ms))
 
 
+def _send_once(profile: Profile, key: str, message: Message, what: str, timeout_s: float, *,
+               listener: str = "planner") -> bool:
+    """Open an operator session on ``profile``'s stack, :func:`_send` ``message``, close it."""
+    session = _operator_session(profile)
+    try:
+        return _send(session, key, message, what, timeout_s, listener=listener)
+    finally:
+        session.close()
+
+
 def cmd_event(args: argparse.Namespace) -> int:
     """Publish one PlanEvent (``htmpc-stack event "ball taken"``)."""
     profile = load_profile(args.profile)
     message = PlanEvent(stamp_ns=time.time_ns(), seq=0, name=" ".join(args.name))
-    session = _operator_session(profile)
-    try:
-        if not _send(session, Keys(profile.robot).plan_event, message, f"event {message.name!r}", args.timeout):
-            return 1
-    finally:
-        session.close()
+    if not _send_once(profile, Keys(profile.robot).plan_event, message, f"event {message.name!r}", args.timeout):
+        return 1
     print(f"sent event {message.name!r} (the planner's log says whether a task awaited it)")
     return 0
 
@@ -536,12 +538,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     """Publish one PlanCommand: pause, resume or abort the running plan."""
     profile = load_profile(args.profile)
     message = PlanCommand(stamp_ns=time.time_ns(), seq=0, command=args.action)
-    session = _operator_session(profile)
-    try:
-        if not _send(session, Keys(profile.robot).plan_command, message, f"plan {args.action}", args.timeout):
-            return 1
-    finally:
-        session.close()
+    if not _send_once(profile, Keys(profile.robot).plan_command, message, f"plan {args.action}", args.timeout):
+        return 1
     print(f"sent plan {args.action}")
     return 0
 

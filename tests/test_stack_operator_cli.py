@@ -1,4 +1,5 @@
-"""``htmpc-stack inject``: one EmulatorControl to a running emulator, or a clear error when none listens."""
+"""The operator commands ``inject``, ``event`` and ``plan``: one message to the process that listens, or a clear
+error when none does."""
 
 from __future__ import annotations
 
@@ -6,11 +7,11 @@ import argparse
 import threading
 from pathlib import Path
 
-from helpers import free_port
+from helpers import free_port, wait_until
 
-from htmpc_stack.cli import cmd_inject
+from htmpc_stack.cli import cmd_event, cmd_inject, cmd_plan
 from htmpc_stack.keys import Keys
-from htmpc_stack.messages import EmulatorControl, decode
+from htmpc_stack.messages import EmulatorControl, PlanCommand, PlanEvent, decode
 from htmpc_stack.profile import derive_profile
 from htmpc_stack.zconfig import loopback_endpoint, open_session, peer_config
 
@@ -50,3 +51,25 @@ def test_inject_with_no_emulator_listening_says_so_and_fails(tmp_path: Path, cap
     assert cmd_inject(args) == 1
     err = capsys.readouterr().err
     assert "no emulator 'ur_emulator' listens" in err and "not sent" in err
+
+
+def test_event_and_plan_reach_the_planner_that_listens(tmp_path: Path) -> None:
+    endpoint = loopback_endpoint(free_port())
+    profile = _profile(tmp_path, endpoint)
+    keys = Keys(profile.robot)
+    events: list[PlanEvent] = []
+    commands: list[PlanCommand] = []
+    planner = open_session(peer_config(connect=(), listen=(endpoint,)))  # stands in for the planner process
+    try:
+        subs = [planner.declare_subscriber(keys.plan_event, lambda s: events.append(decode(s.payload.to_bytes(),
+                                                                                            PlanEvent))),
+                planner.declare_subscriber(keys.plan_command, lambda s: commands.append(decode(s.payload.to_bytes(),
+                                                                                                PlanCommand)))]
+        assert cmd_event(argparse.Namespace(profile=str(profile.path), name=["ball", "taken"], timeout=20.0)) == 0
+        assert cmd_plan(argparse.Namespace(profile=str(profile.path), action="pause", timeout=20.0)) == 0
+        wait_until(lambda: events and commands, "the event and the command at the planner", timeout_s=10.0)
+        for sub in subs:
+            sub.undeclare()
+    finally:
+        planner.close()
+    assert [e.name for e in events] == ["ball taken"] and [c.command for c in commands] == ["pause"]
