@@ -45,10 +45,10 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import zenoh
@@ -59,6 +59,7 @@ from htmpc_stack.messages import (
     ArmJointVelocityCommand,
     BaseTwistCommand,
     ControllerStatus,
+    Message,
     MessageError,
     decode,
 )
@@ -75,6 +76,7 @@ MISS_MARGIN_POINTS = 0.5
 """Target: the controller's deadline misses at most this many percentage points above the empty loop's,
 measured in the same run [points]."""
 NS_PER_MS = 1e6
+M = TypeVar("M", bound=Message)
 
 
 @dataclass(frozen=True)
@@ -171,13 +173,45 @@ def free_port() -> int:
         return int(probe.getsockname()[1])
 
 
-class Recorder:
-    """Collects what the bench needs from the bus (commands, controller status, state delays), once started.
+class BusListener:
+    """The benches' listening side: subscriptions whose callbacks (on Zenoh's threads) take their receipt time
+    first, decode the sample (dropping what does not decode) and hand ``(message, receipt [ns])`` to a handler;
+    handlers record under :attr:`lock` while :attr:`recording`, which :meth:`start` and :meth:`stop` switch."""
 
-    Callbacks run on Zenoh's threads; each one takes the receipt time first and appends under a lock.
-    """
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.recording = False
+        self._subs: list[Any] = []
+
+    def listen(self, session: zenoh.Session, key: str, msg_type: type[M],
+               handler: Callable[[M, int], None]) -> None:
+        def callback(sample: zenoh.Sample) -> None:
+            received_ns = time.time_ns()
+            try:
+                message = decode(sample.payload.to_bytes(), msg_type)
+            except MessageError:
+                return
+            handler(message, received_ns)
+        self._subs.append(session.declare_subscriber(key, callback))
+
+    def start(self) -> None:
+        with self.lock:
+            self.recording = True
+
+    def stop(self) -> None:
+        with self.lock:
+            self.recording = False
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()
+
+
+class Recorder(BusListener):
+    """Collects what the bench needs from the bus (commands, controller status, state delays), once started."""
 
     def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        super().__init__()
         self.commands: list[tuple[int, int]] = []
         self.statuses: list[tuple[int, float, int, int]] = []
         self.ticks: list[tuple[int, int]] = []
@@ -188,73 +222,43 @@ class Recorder:
         self.command_received: dict[int, int] = {}
         """Receipt time [ns] of the first command derived from each source stamp."""
         self.solved = threading.Event()
-        self._recording = False
-        self._lock = threading.Lock()
-        self._subs = [
-            session.declare_subscriber(keys.cmd_arm_joint_velocity, self._command(ArmJointVelocityCommand)),
-            session.declare_subscriber(keys.cmd_base_twist, self._command(BaseTwistCommand)),
-            session.declare_subscriber(keys.ctrl_status, self._status),
-            session.declare_subscriber(keys.plant_state_arm, self._delay(self.transport_ms)),
-            session.declare_subscriber(keys.state_arm_joints, self._delay(self.state_ms, self.state_received)),
-        ]
+        self.listen(session, keys.cmd_arm_joint_velocity, ArmJointVelocityCommand, self._command)
+        self.listen(session, keys.cmd_base_twist, BaseTwistCommand, self._command)
+        self.listen(session, keys.ctrl_status, ControllerStatus, self._status)
+        self.listen(session, keys.plant_state_arm, ArmJointState, self._plant_state)
+        self.listen(session, keys.state_arm_joints, ArmJointState, self._arm_state)
 
-    def start(self) -> None:
-        with self._lock:
-            self._recording = True
+    def _command(self, message: ArmJointVelocityCommand | BaseTwistCommand, received_ns: int) -> None:
+        with self.lock:
+            if self.recording:
+                self.commands.append((message.stamp_ns, message.source_stamp_ns))
+                self.command_received.setdefault(message.source_stamp_ns, received_ns)
 
-    def stop(self) -> None:
-        with self._lock:
-            self._recording = False
-
-    def close(self) -> None:
-        for sub in self._subs:
-            sub.undeclare()
-
-    def _command(self, cls: type[ArmJointVelocityCommand] | type[BaseTwistCommand]) -> Any:
-        def callback(sample: zenoh.Sample) -> None:
-            received_ns = time.time_ns()
-            try:
-                message = decode(sample.payload.to_bytes(), cls)
-            except MessageError:
-                return
-            with self._lock:
-                if self._recording:
-                    self.commands.append((message.stamp_ns, message.source_stamp_ns))
-                    self.command_received.setdefault(message.source_stamp_ns, received_ns)
-        return callback
-
-    def _status(self, sample: zenoh.Sample) -> None:
-        try:
-            message = decode(sample.payload.to_bytes(), ControllerStatus)
-        except MessageError:
-            return
+    def _status(self, message: ControllerStatus, _received_ns: int) -> None:
         if message.window_ids:
             self.solved.set()
-        with self._lock:
-            if self._recording:
+        with self.lock:
+            if self.recording:
                 self.statuses.append((message.source_stamp_ns, message.solve_time_ms, message.trigger_received_ns,
                                       message.step_start_ns))
                 self.ticks.append((message.seq, message.deadline_misses))
 
-    def _delay(self, into: list[float], receipts: dict[int, int] | None = None) -> Any:
-        def callback(sample: zenoh.Sample) -> None:
-            received_ns = time.time_ns()
-            try:
-                message = decode(sample.payload.to_bytes(), ArmJointState)
-            except MessageError:
-                return
-            with self._lock:
-                if self._recording:
-                    into.append((received_ns - message.stamp_ns) / NS_PER_MS)
-                    if receipts is not None:
-                        receipts[message.stamp_ns] = received_ns
-        return callback
+    def _plant_state(self, message: ArmJointState, received_ns: int) -> None:
+        with self.lock:
+            if self.recording:
+                self.transport_ms.append((received_ns - message.stamp_ns) / NS_PER_MS)
+
+    def _arm_state(self, message: ArmJointState, received_ns: int) -> None:
+        with self.lock:
+            if self.recording:
+                self.state_ms.append((received_ns - message.stamp_ns) / NS_PER_MS)
+                self.state_received[message.stamp_ns] = received_ns
 
     def report(self, duration_s: float, control_rate_hz: float,
                empty_loop: dict[str, Any] | None = None) -> dict[str, Any]:
         """The bench's figures (see the module docstring) and which targets they meet; ``empty_loop`` is the
         same run's empty-loop baseline (:mod:`htmpc_stack.timer_baseline`), the misses' reference."""
-        with self._lock:
+        with self.lock:
             timings = plan_timings(self.commands, self.statuses)
             misses = miss_figures(self.ticks)
             transport, state = stats(self.transport_ms), stats(self.state_ms)

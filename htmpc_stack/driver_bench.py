@@ -38,9 +38,9 @@ from typing import Any
 
 import zenoh
 
-from htmpc_stack.bench import NS_PER_MS, _progress, free_port, stats
+from htmpc_stack.bench import NS_PER_MS, BusListener, _progress, free_port, stats
 from htmpc_stack.keys import Keys
-from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand, MessageError, decode
+from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand
 from htmpc_stack.profile import Profile, derive_profile, load_profile
 from htmpc_stack.supervisor import Supervisor
 from htmpc_stack.zconfig import loopback_endpoint
@@ -178,12 +178,12 @@ def ratios(rtde: dict[str, Any], sim: dict[str, Any]) -> dict[str, dict[str, flo
 # ------------------------------------------------------------------------------------------------
 # On the bus.
 
-class StepRecorder:
+class StepRecorder(BusListener):
     """Records ``state/arm/joints`` (the stepped joint's qd, receipt, stamp) and the one-way delays of it and of
-    ``plant/state/arm`` once started; :attr:`moving` is set by the first sample showing a step's motion at all.
-    Callbacks run on Zenoh's threads: each takes its receipt time first and appends under a lock."""
+    ``plant/state/arm`` once started; :attr:`moving` is set by the first sample showing a step's motion at all."""
 
     def __init__(self, session: zenoh.Session, keys: Keys, joint: int, speed: float) -> None:
+        super().__init__()
         self.samples: list[BenchedJointSample] = []
         self.state_ms: list[float] = []
         self.plant_ms: list[float] = []
@@ -191,50 +191,26 @@ class StepRecorder:
         """Set by the first ``state/arm/joints`` sample."""
         self.moving = threading.Event()
         self._joint, self._threshold = joint, MOTION_FRACTION * speed
-        self._recording = False
-        self._lock = threading.Lock()
-        self._subs = [session.declare_subscriber(keys.state_arm_joints, self._on_state),
-                      session.declare_subscriber(keys.plant_state_arm, self._on_plant)]
+        self.listen(session, keys.state_arm_joints, ArmJointState, self._on_state)
+        self.listen(session, keys.plant_state_arm, ArmJointState, self._on_plant)
 
-    def start(self) -> None:
-        with self._lock:
-            self._recording = True
-
-    def stop(self) -> None:
-        with self._lock:
-            self._recording = False
-
-    def close(self) -> None:
-        for sub in self._subs:
-            sub.undeclare()
-
-    def _on_state(self, sample: zenoh.Sample) -> None:
-        received_ns = time.time_ns()
-        try:
-            message = decode(sample.payload.to_bytes(), ArmJointState)
-        except MessageError:
-            return
+    def _on_state(self, message: ArmJointState, received_ns: int) -> None:
         qd = message.qd[self._joint]
         self.seen.set()
         if abs(qd) > self._threshold:
             self.moving.set()
-        with self._lock:
-            if self._recording:
+        with self.lock:
+            if self.recording:
                 self.samples.append(BenchedJointSample(received_ns, message.stamp_ns, qd))
                 self.state_ms.append((received_ns - message.stamp_ns) / NS_PER_MS)
 
-    def _on_plant(self, sample: zenoh.Sample) -> None:
-        received_ns = time.time_ns()
-        try:
-            message = decode(sample.payload.to_bytes(), ArmJointState)
-        except MessageError:
-            return
-        with self._lock:
-            if self._recording:
+    def _on_plant(self, message: ArmJointState, received_ns: int) -> None:
+        with self.lock:
+            if self.recording:
                 self.plant_ms.append((received_ns - message.stamp_ns) / NS_PER_MS)
 
     def figures(self, steps: Sequence[Step]) -> dict[str, Any]:
-        with self._lock:
+        with self.lock:
             samples, state_ms, plant_ms = list(self.samples), list(self.state_ms), list(self.plant_ms)
         return backend_figures(steps, samples, state_ms, plant_ms)
 
