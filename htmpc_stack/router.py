@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import threading
@@ -20,6 +21,10 @@ from htmpc_stack.profile import ProfileError, load_profile
 from htmpc_stack.zconfig import open_session
 
 log = logging.getLogger(__name__)
+
+CLOSE_TIMEOUT_S = 5.0
+"""Time the router's session gets to close once told to stop; then the process exits regardless [s]. (Seen once
+under load in CI: the router, told to stop with every peer closing at once, was still there 20 s later.)"""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -48,11 +53,24 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     token = session.liveliness().declare_token(Keys(profile.robot).own_alive(args.name))
     log.info("router listening on %s", profile.router)
-    stop.wait()
+    while not stop.wait(1.0):  # a timed wait: the signal handler's event is seen within a second in any case
+        pass
+    log.info("router stopping")
+    watchdog = threading.Timer(CLOSE_TIMEOUT_S, _exit_now)
+    watchdog.daemon = True
+    watchdog.start()
     token.undeclare()
     session.close()
+    watchdog.cancel()
     log.info("router stopped")
     return 0
+
+
+def _exit_now() -> None:
+    """The session did not close in time: leave without it (the peers find the router gone by their lease)."""
+    log.error("router: the session did not close within %.0f s; exiting without it", CLOSE_TIMEOUT_S)
+    logging.shutdown()
+    os._exit(1)
 
 
 if __name__ == "__main__":
