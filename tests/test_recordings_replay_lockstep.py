@@ -98,9 +98,11 @@ def test_replayed_sources_give_a_fresh_controller_the_same_commands(tmp_path, mo
     assert supervisor2.failure is None, supervisor2.reports
     replayed = _one_recording(profile2, supervisor2.run_id)
 
-    # 3. The commands, stamp by stamp, up to the mission's end (the instant before it: its window may be the
-    # last message replayed), within 1e-9.
-    stamps = (None, done_ns - INSTANT_NS)
+    # 3. The commands, stamp by stamp, up to the mission's end, within 1e-9: up to two instants before it (its window
+    # may be the last message replayed, and the fresh controller, stopped with the replay, commands zero at the last
+    # instant it served, which may be the one before the end).
+    last_ns = done_ns - 2 * INSTANT_NS
+    stamps = (None, last_ns)
     # source_stamp_ns is provenance (the newest state sample when the plan was made): on a loaded machine it may be
     # the previous instant's with the same state values, so it is allowed one instant; the commands are not.
     report = compare_recordings(original, replayed, topics=COMMANDS, stamps=stamps,
@@ -112,6 +114,6 @@ def test_replayed_sources_give_a_fresh_controller_the_same_commands(tmp_path, mo
     assert report.keys[keys.cmd_base_twist].matched > 100
     # The command line says the same.
     assert main(["compare", str(original), str(replayed), "--topics", ",".join(COMMANDS),
-                 "--stamps", f":{done_ns - INSTANT_NS}", "--tol", "qd=1e-9"]) == 0
+                 "--stamps", f":{last_ns}", "--tol", "qd=1e-9"]) == 0
     out = capsys.readouterr().out
     assert "SAME within tolerances (2 keys)" in out
