@@ -16,12 +16,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from experiments.mission_run import YAW_WRAP, WindowDriver
-from experiments.plant import IDEAL
+from experiments.mission_run import run_mission
 from htmpc.controller import HTMPC
-from htmpc.sim import home_state, simulate
 from htmpc.tasks import TrackingTask
-from planner import Measurement, WindowTracker
+from planner import WindowTracker
 from planner.language.expand import plan_instruction
 from planner.language.scene import load_scene
 from planner.mission import HELD_LEX_SCALE, BaseLine
@@ -42,35 +40,28 @@ class HeldRun:
 
 def run_held(lex_scale: float, hold_s: float, time_limit_s: float = 60.0) -> HeldRun:
     """One run with the held task's ``lex_scale``; the event ``hold_s`` [s] after the hold starts."""
-    planned = plan_instruction(INSTRUCTION, load_scene())
-    mission = planned.mission
+    mission = plan_instruction(INSTRUCTION, load_scene()).mission
     held_index = next(i for i, t in enumerate(mission.tasks) if t.completion.event == EVENT)
     held_name = mission.tasks[held_index].name
-    standoff = next(t for t in mission.tasks[held_index:] if isinstance(t, BaseLine)).position
+    standoff = np.asarray(next(t for t in mission.tasks[held_index:] if isinstance(t, BaseLine)).position)
     controller = HTMPC()
-    x0 = home_state(controller)
-    window = WindowTracker(mission, Measurement.from_state(0.0, x0, controller.robot))
-    driver = WindowDriver(window, controller, decoupled=False)
     held_since: list[float] = []
     errors: list[float] = []
     distances: list[float] = []
 
-    def tasks(t: float, x: np.ndarray) -> Sequence[TrackingTask]:
-        window_tasks = driver(t, x)
-        head = window.active[0] if not window.finished else None
+    def hold(t: float, x: np.ndarray, window: WindowTracker, tasks: Sequence[TrackingTask]) -> list[TrackingTask]:
+        head = None if window.finished else window.active[0]
         if head is not None and head.index == held_index:
             if not held_since:
                 held_since.append(t)
             errors.append(head.task.error(controller.robot, x[:9], t))
-            distances.append(float(np.linalg.norm(x[0:2] - np.asarray(standoff))))
+            distances.append(float(np.linalg.norm(x[0:2] - standoff)))
             if t - held_since[0] >= hold_s:
                 window.notify_event(EVENT)
-        return [replace(task, lex_scale=lex_scale) if task.name == held_name else task for task in window_tasks]
+        return [replace(task, lex_scale=lex_scale) if task.name == held_name else task for task in tasks]
 
-    controller.reset()
-    config = replace(IDEAL.sim_config(time_limit_s, controller.config.dt, 0), yaw_wrap=YAW_WRAP)
-    simulate(controller, tasks, x0, config, until=driver.done)
-    return HeldRun(lex_scale, max(errors), (distances[0], distances[-1]), driver.finished_at)
+    run = run_mission(controller, mission, decoupled=False, time_limit=time_limit_s, hook=hold)
+    return HeldRun(lex_scale, max(errors), (distances[0], distances[-1]), run.finished_at)
 
 
 def main(argv: list[str] | None = None) -> int:

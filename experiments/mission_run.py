@@ -11,7 +11,7 @@ Two ways to turn the window into the controller's tasks:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -115,13 +115,23 @@ YAW_WRAP = 1.5 * np.pi
 a full circle every round, and the authors' ±2π yaw bound would stop it in the second round."""
 
 
+WindowHook = Callable[[float, np.ndarray, WindowTracker, Sequence[TrackingTask]], Sequence[TrackingTask]]
+"""``(t, x, window, tasks) -> tasks``: sees the window after each update and may change the controller's tasks."""
+
+
 def run_mission(controller: HTMPC, mission: Mission, decoupled: bool, time_limit: float,
-                ee_weights: tuple[float, float] | None = None) -> MissionRun:
-    """Run ``mission`` from the home state until it finishes or ``time_limit`` [s] passes (ideal plant)."""
+                ee_weights: tuple[float, float] | None = None, hook: WindowHook | None = None) -> MissionRun:
+    """Run ``mission`` from the home state until it finishes or ``time_limit`` [s] passes (ideal plant);
+    ``hook`` (e.g. an experiment sending events) runs at every control step."""
     x0 = home_state(controller)
     window = WindowTracker(mission, Measurement.from_state(0.0, x0, controller.robot))
     driver = WindowDriver(window, controller, decoupled, ee_weights)
+
+    def tasks(t: float, x: np.ndarray) -> Sequence[TrackingTask]:
+        chosen = driver(t, x)
+        return chosen if hook is None else hook(t, x, window, chosen)
+
     controller.reset()
     cfg = replace(IDEAL.sim_config(time_limit, controller.config.dt, 0), yaw_wrap=YAW_WRAP)
-    result = simulate(controller, driver, x0, cfg, until=driver.done)
+    result = simulate(controller, tasks, x0, cfg, until=driver.done)
     return MissionRun(mission.name, driver.finished_at, list(driver.completions), result)

@@ -133,7 +133,6 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
     n_steps = int(round(sim.duration / sim.control_period))
     n_sub = int(round(sim.control_period / sim.command_period))
     phases: dict[str, list[list[float]]] = {label: [] for label in labels}
-    cpu: dict[str, list[float]] = {label: [] for label in labels}
     ipopt_times: list[float] = []
     compared: list[int] = []
     gaps: dict[str, list[list[tuple[float, float]]]] = {label: [[] for _ in kinds] for label in labels}
@@ -148,9 +147,7 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
         results = {}
         for k in range(len(labels)):
             label = labels[(step + k) % len(labels)]
-            c0 = time.thread_time()
             results[label] = controllers[label].step(t, x, tasks)
-            cpu[label].append(time.thread_time() - c0)
         ref_levels = reference.last_levels
         for label in labels:
             status = results[label].status

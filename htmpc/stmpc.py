@@ -203,7 +203,6 @@ class LevelProblem:
             hess += ca.mtimes(scaled.T, scaled)
             grad += ca.mtimes(jac_h.T, d1)
         hess += c["hessian_regularisation"] * xt.eye(lay.nz)
-        p_upper = ca.triu(hess)
 
         # Constraints: fixed initial state and dynamics (constant), then lexicographic rows.
         a_eq, b_eq = self._dynamics_rows(lay, config.dt)
@@ -238,6 +237,7 @@ class LevelProblem:
             b_vec = ca.densify(ca.vertcat(*b_rows[1:])) if n_lex else xt(0, 1)
             self.n_eq = 0
         else:
+            p_upper = ca.triu(hess)
             a_mat = ca.vertcat(*a_rows)
             b_vec = ca.densify(ca.vertcat(*b_rows))
             self.n_eq = a_eq.shape[0]

@@ -16,7 +16,7 @@ listens on the supervisor's session and computes, per plan:
 Where the overhead goes, from the controller's own stamps in its status (``trigger_received_ns``,
 ``step_start_ns``), per plan whose step waited for an arm sample; the three parts add up to the overhead:
 
-* to the controller: its receipt of that sample (Zenoh, the router, decoding and validation) minus the
+* to the controller: its receipt of that sample (Zenoh, decoding and validation) minus the
   source stamp (the UR10 driver's stamp of the sample, whose own forwarding from the plant is in it);
 * hand-off: the control step's start minus that receipt (the condition variable's wake-up of the control
   thread, the lock it shares with the command loop);
