@@ -25,7 +25,9 @@ from drivers.ur10.dashboard import (
     check_action,
     check_greeting,
     not_understood,
+    parse_polyscope_version,
     parse_program_state,
+    parse_remote_control,
     parse_robot_mode,
     parse_safety,
 )
@@ -56,11 +58,44 @@ def test_safety_replies_are_parsed_for_either_query() -> None:
     with pytest.raises(DriverError, match="unexpected reply to 'safetystatus'"):
         parse_safety("safetystatus", "Safetymode: NORMAL")  # the other query's reply
     with pytest.raises(DriverError, match="unexpected reply"):
-        parse_safety("safetymode", "Safetymode: CALM")
+        parse_safety("safetymode", "Safetymode: all calm")
     with pytest.raises(DriverError, match="not a safety query"):
         parse_safety("robotmode", "Robotmode: RUNNING")
     assert not_understood("could not understand: 'safetystatus'")
     assert not not_understood("Safetystatus: NORMAL")
+
+
+# Universal_Robots_ROS2_Driver@696e1a7b ur_dashboard_msgs/msg/SafetyStatus.msg:14-22: the e-Series safety
+# statuses after SYSTEM_THREE_POSITION_ENABLING_STOP (13); 21 is not assigned there.
+E_SERIES_SAFETY_STATUSES = {
+    14: "TP_THREE_POSITION_ENABLING_STOP", 15: "IMMI_EMERGENCY_STOP", 16: "IMMI_SAFEGUARD_STOP",
+    17: "PROFISAFE_WAITING_FOR_PARAMETERS", 18: "PROFISAFE_AUTOMATIC_MODE_SAFEGUARD_STOP",
+    19: "PROFISAFE_SAFEGUARD_STOP", 20: "PROFISAFE_EMERGENCY_STOP", 22: "SAFETY_API_SAFEGUARD_STOP",
+    23: "IO_PLANE_STOP",
+}
+
+
+@pytest.mark.parametrize("name", E_SERIES_SAFETY_STATUSES.values())
+def test_the_e_series_safety_statuses_14_to_23_are_named_not_unexpected(name: str) -> None:
+    assert parse_safety("safetystatus", f"Safetystatus: {name}") == name
+
+
+def test_a_safety_status_of_a_newer_polyscope_is_returned_by_its_name() -> None:
+    # A name the driver does not list is a stop it cannot clear either: reported, never taken for NORMAL.
+    assert parse_safety("safetystatus", "Safetystatus: SOME_FUTURE_STOP") == "SOME_FUTURE_STOP"
+    for bad in ("Safetystatus: ", "Safetystatus: normal mode", "Safetystatus: 16"):
+        with pytest.raises(DriverError, match="unexpected reply"):
+            parse_safety("safetystatus", bad)
+
+
+def test_the_polyscope_version_and_remote_control_replies_are_parsed() -> None:
+    assert parse_polyscope_version("URSoftware 5.11.1.108318 (Jan 26 2022)") == (5, 11, 1, 108318)
+    assert parse_polyscope_version("URSoftware 3.15.7.106331 (Sep 08 2021)") == (3, 15, 7, 106331)
+    assert parse_remote_control("true") is True and parse_remote_control("false\r") is False
+    assert parse_remote_control("could not understand: 'is in remote control'") is None  # a CB3
+    for bad, parse in (("URSoftware five", parse_polyscope_version), ("yes", parse_remote_control)):
+        with pytest.raises(DriverError, match="unexpected reply"):
+            parse(bad)
 
 
 def test_program_state_replies_are_parsed() -> None:
@@ -144,6 +179,18 @@ def test_the_client_unlocks_a_protective_stop_and_closes_the_popup_when_asked(em
         dash.close_safety_popup()
         dash.unlock_protective_stop()
         assert dash.safety_status() == "NORMAL"
+
+
+@pytest.mark.parametrize(("series", "remote", "expected"), [("cb3", True, None), ("e-series", True, True),
+                                                            ("e-series", False, False)])
+def test_the_client_asks_for_remote_control_and_falls_back_on_a_cb3(series: str, remote: bool,
+                                                                   expected: bool | None) -> None:
+    config = EmulatorConfig(rtde_port=0, dashboard_port=0, secondary_port=0, series=series, remote_control=remote)
+    with UREmulator(config).start(clock=False) as emu, \
+            DashboardClient("127.0.0.1", emu.dashboard_port, timeout_s=10.0) as dash:
+        assert dash.remote_control() is expected
+        assert dash.safety_status() == "NORMAL"  # a CB3 through safetymode
+        assert dash.polyscope_version()[0] == (3 if series == "cb3" else 5)
 
 
 def test_a_closed_dashboard_connection_is_unreachable(emulator: UREmulator) -> None:
@@ -281,3 +328,15 @@ def test_auto_power_on_without_the_arm_coming_up_is_a_device_error(power_on_repl
                             startup_timeout_s=0.5)
         with pytest.raises(DeviceError, match=message):
             RTDEArmBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
+
+
+def test_an_e_series_safety_stop_at_start_is_named_and_waited_out(caplog: pytest.LogCaptureFixture) -> None:
+    replies = {"robotmode": "Robotmode: RUNNING", "safetystatus": "Safetystatus: IMMI_SAFEGUARD_STOP",
+               "programState": "PAUSED htmpc_rtde.urp", "PolyscopeVersion": "URSoftware 5.11.1.108318 (Jan 26 2022)",
+               "is in remote control": "true"}
+    with fake_server(answering(replies)) as port:
+        config = UR10Config(name="ur10", backend="rtde", rtde_port=1, dashboard_port=port, startup_timeout_s=0.5,
+                            reconnect_period_s=0.1)
+        with pytest.raises(DeviceError, match="the UR controller's RTDE at 127.0.0.1:1 not reachable"):
+            RTDEArmBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
+    assert "safety status IMMI_SAFEGUARD_STOP: clear it on the pendant" in caplog.text

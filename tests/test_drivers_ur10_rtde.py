@@ -35,7 +35,7 @@ from drivers.ur10.urscript import PROGRAM_MARKER, speedj_program
 from emulators.ur.config import EmulatorConfig
 from emulators.ur.emulator import UREmulator
 from emulators.ur.joint_source import FirstOrderJointModel
-from emulators.ur.modes import RobotMode, RuntimeState
+from emulators.ur.modes import RobotMode, RuntimeState, SafetyMode
 from emulators.ur.speedj_program import PROGRAM_MARKER as EMULATOR_MARKER
 from emulators.ur.speedj_program import ScriptRefused, SpeedjParameters, parse_program
 from htmpc_stack.runtime.clock_mapping import ClockMapping
@@ -108,8 +108,9 @@ class Arm:
             self.tick()
         del counter
 
-    def until_commanding(self) -> None:
-        for _ in range(200):
+    def until_commanding(self, timeout_s: float = WAIT_S) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
             if self.backend.commanding:
                 return
             self.tick()
@@ -298,6 +299,23 @@ def test_an_emergency_stop_and_a_stopped_program_are_faults(arm: Arm) -> None:
     assert "ROBOT_EMERGENCY_STOP" in fault and "program STOPPED" in fault  # the first fault, then the robot's
 
 
+@pytest.mark.parametrize(("code", "name"), [(14, "TP_THREE_POSITION_ENABLING_STOP"), (16, "IMMI_SAFEGUARD_STOP"),
+                                            (19, "PROFISAFE_SAFEGUARD_STOP"), (22, "SAFETY_API_SAFEGUARD_STOP"),
+                                            (23, "IO_PLANE_STOP")])
+def test_an_e_series_safety_stop_is_a_named_fault(code: int, name: str) -> None:
+    # The codes and names of Universal_Robots_ROS2_Driver@696e1a7b ur_dashboard_msgs/msg/SafetyStatus.msg:14-22.
+    with running_emulator(series="e-series") as emu:
+        arm = Arm(emu, rtde_rate_hz=500.0)
+        try:
+            arm.until_commanding()
+            emu.safety_stop(SafetyMode(code))
+            arm.tick()
+            fault = wait_for(lambda: arm.backend.fault(), "the fault")
+            assert f"safety mode {name}" in fault and not arm.backend.commanding
+        finally:
+            arm.close()
+
+
 def test_a_controller_with_protocol_1_only_is_spoken_to_in_protocol_1() -> None:
     with running_emulator(max_protocol=1) as emu:
         arm = Arm(emu)
@@ -321,6 +339,47 @@ def test_an_e_series_controller_at_500_hz() -> None:
             assert arm.readings[-1].qd[3] == pytest.approx(0.4)
             steps = np.diff([r.stamp_ns for r in arm.readings[-50:]])
             assert np.all(steps > 0)
+        finally:
+            arm.close()
+
+
+def test_an_e_series_in_local_mode_is_said_on_the_status_and_commanded_once_in_remote() -> None:
+    with running_emulator(series="e-series", remote_control=False) as emu:
+        arm = Arm(emu, rtde_rate_hz=500.0)
+        try:
+            fault = arm.backend.fault()
+            assert fault is not None and "Local mode" in fault and "Remote Control" in fault, fault
+            wait_for(lambda: (arm.tick(), emu.scripts_ignored >= 1)[1], "the program sent and ignored")
+            assert not arm.backend.commanding and emu.controller.program is None
+            assert "Local mode" in (arm.backend.fault() or "")
+            emu.controller.set_remote_control(True)  # on the pendant
+            arm.until_commanding()  # the program, sent again, now runs
+            assert arm.backend.fault() is None
+            arm.command((0.0, 0.1, 0.0, 0.0, 0.0, 0.0), ticks=20)
+            assert arm.readings[-1].qd[1] == pytest.approx(0.1)
+        finally:
+            arm.close()
+
+
+def test_auto_power_on_in_local_mode_waits_saying_why(caplog: pytest.LogCaptureFixture) -> None:
+    with powered_off_emulator(series="e-series", remote_control=False) as emu:
+        arm = Arm(emu, rtde_rate_hz=500.0, auto_power_on=True)  # no DeviceError: "power on" is not tried
+        try:
+            assert emu.controller.robot_mode is RobotMode.POWER_OFF
+            fault = arm.backend.fault()
+            assert fault is not None and "Local mode" in fault
+            assert "Local mode" in caplog.text
+        finally:
+            arm.close()
+
+
+def test_a_cb3_has_no_local_mode_and_its_safety_query_falls_back(caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.INFO, logger=LOG.name)
+    with running_emulator() as emu:
+        arm = Arm(emu)
+        try:
+            assert "safety status NORMAL" in caplog.text and "Local mode" not in caplog.text
+            arm.until_commanding()
         finally:
             arm.close()
 

@@ -12,7 +12,7 @@ import pytest
 
 from emulators.ur.config import EmulatorConfig
 from emulators.ur.controller import URController
-from emulators.ur.dashboard import GREETING, UNLOCK_TOO_EARLY, reply
+from emulators.ur.dashboard import GREETING, LOCAL_MODE_REFUSAL, UNLOCK_TOO_EARLY, reply
 from emulators.ur.emulator import UREmulator
 from emulators.ur.errors import EmulatorError
 from emulators.ur.joint_source import FirstOrderJointModel
@@ -299,6 +299,46 @@ def test_invalid_commands_and_settings_are_refused() -> None:
 
 
 # -- Dashboard ----------------------------------------------------------------------------------------------
+
+
+def test_a_cb3_does_not_understand_the_e_series_queries_and_has_no_local_mode() -> None:
+    ctrl = controller()
+    for command in ("safetystatus", "is in remote control"):
+        assert reply(ctrl, command, series="cb3").text == f"could not understand: '{command}'"
+    assert reply(ctrl, "safetymode", series="cb3").text == "Safetymode: NORMAL"
+    assert reply(ctrl, "power on", series="cb3", remote_session=False).text == "Powering on"
+    with pytest.raises(ConfigError, match="remote_control"):
+        EmulatorConfig(remote_control=False)
+
+
+def test_an_e_series_in_local_mode_refuses_power_brakes_play_and_unlock() -> None:
+    ctrl = controller(remote_control=False)
+
+    def say(line: str, remote_session: bool = True) -> str:
+        return reply(ctrl, line, series="e-series", remote_session=remote_session).text
+
+    assert say("is in remote control") == "false"
+    for command in ("power on", "brake release", "play", "unlock protective stop"):
+        assert say(command) == LOCAL_MODE_REFUSAL
+    assert say("robotmode") == "Robotmode: POWER_OFF" and say("safetystatus") == "Safetystatus: NORMAL"
+    ctrl.set_remote_control(True)
+    assert say("power on", remote_session=False) == LOCAL_MODE_REFUSAL  # opened in Local mode: reconnect
+    assert say("is in remote control") == "true" and say("power on") == "Powering on"
+
+
+def test_e_series_safety_stops_are_named_on_the_dashboard_and_refused_on_a_cb3() -> None:
+    with UREmulator(EmulatorConfig(rtde_port=0, dashboard_port=0, secondary_port=0, series="e-series")) as emu:
+        emu.controller.power_on()
+        emu.controller.brake_release()
+        assert emu.apply_control("safety immi_safeguard_stop") == "ok: safety immi_safeguard_stop"
+        assert reply(emu.controller, "safetystatus", series="e-series").text == "Safetystatus: IMMI_SAFEGUARD_STOP"
+        assert emu.controller.values(["safety_mode"])["safety_mode"] == 16
+        assert emu.apply_control("safety-clear").startswith("ok")
+        assert emu.controller.safety_mode is SafetyMode.NORMAL
+        assert emu.apply_control("safety profisafe_emergency_stop").startswith("ok")
+        assert emu.controller.robot_mode is RobotMode.POWER_OFF
+    with UREmulator(EmulatorConfig(rtde_port=0, dashboard_port=0, secondary_port=0)) as cb3:
+        assert cb3.apply_control("safety io_plane_stop").startswith("error: safety mode IO_PLANE_STOP (23)")
 
 
 def test_dashboard_replies_are_polyscopes() -> None:

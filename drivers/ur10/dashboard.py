@@ -11,12 +11,14 @@ controller is an :class:`UnreachableError` (a start-up retries those).
 from __future__ import annotations
 
 import contextlib
+import re
 import socket
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TypeVar
 
 from drivers.errors import DriverError, UnreachableError
+from drivers.ur10.states import SAFETY_MODE_NAMES, SAFETY_MODES_OK
 
 GREETING = "Connected: Universal Robots Dashboard Server"
 
@@ -24,13 +26,14 @@ ROBOT_MODES = ("NO_CONTROLLER", "DISCONNECTED", "CONFIRM_SAFETY", "BOOTING", "PO
                "BACKDRIVE", "RUNNING", "UPDATING_FIRMWARE")
 """What ``robotmode`` may report (``Robotmode: <mode>``)."""
 
-SAFETY_MODES = ("NORMAL", "REDUCED", "PROTECTIVE_STOP", "RECOVERY", "SAFEGUARD_STOP", "SYSTEM_EMERGENCY_STOP",
-                "ROBOT_EMERGENCY_STOP", "VIOLATION", "FAULT", "VALIDATE_JOINT_ID", "UNDEFINED_SAFETY_MODE",
-                "AUTOMATIC_MODE_SAFEGUARD_STOP", "SYSTEM_THREE_POSITION_ENABLING_STOP")
-"""What ``safetystatus`` (``Safetystatus: <mode>``) and the older ``safetymode`` (``Safetymode: <mode>``) may report."""
+SAFETY_MODES = tuple(SAFETY_MODE_NAMES.values())
+"""What ``safetystatus`` (``Safetystatus: <mode>``) and the older ``safetymode`` (``Safetymode: <mode>``) report
+(:mod:`drivers.ur10.states`); a name not listed (a newer PolyScope's) is returned as it is: a stop, never NORMAL."""
 
-SAFETY_OK = ("NORMAL", "REDUCED")
+SAFETY_OK = tuple(SAFETY_MODES_OK.values())
 """Safety modes in which the arm may move."""
+
+_SAFETY_NAME = re.compile(r"[A-Z][A-Z0-9_]*")
 
 PROGRAM_STATES = ("STOPPED", "PLAYING", "PAUSED")
 """What ``programState`` may report (``<state> <program name>``)."""
@@ -44,6 +47,12 @@ ACTIONS = {
     "close safety popup": "closing safety popup",
 }
 """The commands that act, and PolyScope's reply when it does (anything else says why it did not)."""
+
+REMOTE_CONTROL_QUERY_SINCE = (5, 6)
+"""``is in remote control`` exists from PolyScope 5.6 (e-Series only): Universal_Robots_Client_Library@c5d1e26c
+src/ur/dashboard_client_implementation_g5.cpp:130-132. A CB3 has no Local/Remote mode."""
+
+_POLYSCOPE_VERSION = re.compile(r"URSoftware (\d+)\.(\d+)\.(\d+)\.(\d+)")
 
 MAX_LINE = 4096
 """A reply longer than this without a newline is not the Dashboard's [bytes]."""
@@ -84,11 +93,18 @@ def not_understood(reply: str) -> bool:
 
 
 def parse_safety(command: str, reply: str) -> str:
-    """``Safetystatus: NORMAL`` (to ``safetystatus``) or ``Safetymode: NORMAL`` (to ``safetymode``) -> ``NORMAL``."""
+    """``Safetystatus: NORMAL`` (to ``safetystatus``) or ``Safetymode: NORMAL`` (to ``safetymode``) -> ``NORMAL``.
+
+    Any upper-case name is taken (the e-Series statuses 14-23, or one of a newer PolyScope); anything else is
+    an unexpected reply."""
     prefix = {"safetystatus": "Safetystatus:", "safetymode": "Safetymode:"}.get(command)
     if prefix is None:
         raise DriverError(f"Dashboard: {command!r} is not a safety query (safetystatus, safetymode)")
-    return _field(command, reply, prefix, SAFETY_MODES)
+    text = reply.strip()
+    value = text[len(prefix):].strip() if text.startswith(prefix) else ""
+    if _SAFETY_NAME.fullmatch(value):
+        return value
+    raise DriverError(f"Dashboard: unexpected reply to {command!r}: {reply!r}")
 
 
 def parse_program_state(reply: str) -> ProgramState:
@@ -97,6 +113,26 @@ def parse_program_state(reply: str) -> ProgramState:
     if state not in PROGRAM_STATES:
         raise DriverError(f"Dashboard: unexpected reply to 'programState': {reply!r}")
     return ProgramState(state, program.strip())
+
+
+def parse_polyscope_version(reply: str) -> tuple[int, int, int, int]:
+    """``URSoftware 5.11.1.108318 (Jan 26 2022)`` -> (5, 11, 1, 108318)."""
+    found = _POLYSCOPE_VERSION.search(reply)
+    if found is None:
+        raise DriverError(f"Dashboard: unexpected reply to 'PolyscopeVersion': {reply!r}")
+    major, minor, bugfix, build = (int(g) for g in found.groups())
+    return major, minor, bugfix, build
+
+
+def parse_remote_control(reply: str) -> bool | None:
+    """``true`` / ``false`` to ``is in remote control``; None from a server that does not know the query (a CB3,
+    PolyScope before 5.6)."""
+    text = reply.strip()
+    if text in ("true", "false"):
+        return text == "true"
+    if not_understood(text):
+        return None
+    raise DriverError(f"Dashboard: unexpected reply to 'is in remote control': {reply!r}")
 
 
 def check_action(command: str, reply: str) -> None:
@@ -147,6 +183,15 @@ class DashboardClient:
 
     def program_state(self) -> ProgramState:
         return self._parsed(parse_program_state, "programState")
+
+    def polyscope_version(self) -> tuple[int, int, int, int]:
+        """PolyScope's version: (major, minor, bugfix, build); 3 is a CB3, 5 an e-Series."""
+        return self._parsed(parse_polyscope_version, "PolyscopeVersion")
+
+    def remote_control(self) -> bool | None:
+        """e-Series from 5.6: whether the pendant is in Remote Control (False: Local mode); None where the server
+        does not know the query (a CB3, which has no such mode)."""
+        return self._parsed(parse_remote_control, "is in remote control")
 
     # -- actions ---------------------------------------------------------------------------------------------
 

@@ -52,8 +52,16 @@ from numpy.typing import NDArray
 from drivers.errors import DriverError, UnreachableError
 from drivers.ur10.backend import ArmBackend, ArmReading
 from drivers.ur10.config import UR10Config
-from drivers.ur10.dashboard import SAFETY_OK, DashboardClient
+from drivers.ur10.dashboard import REMOTE_CONTROL_QUERY_SINCE, SAFETY_OK, DashboardClient
 from drivers.ur10.limits import UR10_LIMITS
+from drivers.ur10.states import (
+    ROBOT_MODE_NAMES,
+    ROBOT_MODE_RUNNING,
+    RUNTIME_NAMES,
+    RUNTIME_PLAYING,
+    SAFETY_MODES_OK,
+    safety_mode_name,
+)
 from drivers.ur10.urscript import speedj_program
 from htmpc_stack.node import Node
 from htmpc_stack.runtime.clock_mapping import ClockMapping
@@ -83,16 +91,6 @@ from protocols.rtde.protocol import Packet, Value
 
 OUTPUT_FIELDS = ("timestamp", "actual_q", "actual_qd", "robot_mode", "safety_mode", "runtime_state")
 """What the backend reads every controller period (the counter echo is added to these)."""
-
-ROBOT_MODE_RUNNING = 7
-SAFETY_MODES_OK = {1: "NORMAL", 2: "REDUCED"}
-SAFETY_MODE_NAMES = {3: "PROTECTIVE_STOP", 4: "RECOVERY", 5: "SAFEGUARD_STOP", 6: "SYSTEM_EMERGENCY_STOP",
-                     7: "ROBOT_EMERGENCY_STOP", 8: "VIOLATION", 9: "FAULT"}
-ROBOT_MODE_NAMES = {-1: "NO_CONTROLLER", 0: "DISCONNECTED", 1: "CONFIRM_SAFETY", 2: "BOOTING", 3: "POWER_OFF",
-                    4: "POWER_ON", 5: "IDLE", 6: "BACKDRIVE", 7: "RUNNING", 8: "UPDATING_FIRMWARE"}
-RUNTIME_PLAYING = 2
-RUNTIME_NAMES = {0: "STOPPING", 1: "STOPPED", 2: "PLAYING", 3: "PAUSING", 4: "PAUSED", 5: "RESUMING"}
-"""The RTDE guide's codes of ``robot_mode``, ``safety_mode`` and ``runtime_state``."""
 
 SPEEDJ_ACCEL_RAD_S2 = max(UR10_LIMITS.max_acceleration)
 """speedj's acceleration (leading axis): the commands are already limited per joint by the driver."""
@@ -424,12 +422,18 @@ class RTDEArmBackend(ArmBackend):
                 time.sleep(min(c.reconnect_period_s, left))
 
     def _prepare_robot(self, dashboard: DashboardClient, deadline: float) -> None:
-        """Log the robot's state; with ``auto_power_on`` power the arm up to RUNNING, else say what to do."""
+        """Log the robot's state; with ``auto_power_on`` power the arm up to RUNNING, else say what to do.
+
+        An e-Series (PolyScope 5.6 and later) is asked whether its pendant is in Remote Control: in Local mode
+        the controller ignores URScript on 30002 and the Dashboard refuses power on, brake release and play, so
+        the driver does not try them and says so on its status (a fault until it commands)."""
         c = self._config
         try:
             mode, safety, program = dashboard.robot_mode(), dashboard.safety_status(), dashboard.program_state()
             self._log.info("UR Dashboard: robot mode %s, safety status %s, program %s%s", mode, safety,
                            program.state, f" ({program.program})" if program.program else "")
+            if self._in_local_mode(dashboard, mode):
+                return
             if c.program == "running" and not program.playing:
                 self._log.warning("program: running, but the pendant's program is %s: load and play the program "
                                   "with htmpc_speedj on the pendant; the driver waits for it", program.state)
@@ -452,6 +456,40 @@ class RTDEArmBackend(ArmBackend):
             self._power_up(dashboard, mode, deadline)
         except DriverError as error:  # no reply, or a reply saying no: the robot did not start
             raise DeviceError(f"start-up over the Dashboard failed: {error}") from None
+
+    def _in_local_mode(self, dashboard: DashboardClient, mode: str) -> bool:
+        """True if the pendant is in Local mode and the driver needs Remote Control (logged, and the fault set)."""
+        c = self._config
+        try:
+            version = dashboard.polyscope_version()
+        except DriverError as error:  # PolyScope has it since 1.8: a server that is not quite PolyScope
+            self._log.warning("cannot tell the PolyScope version (%s): Remote Control not checked", error)
+            return False
+        if version[0] < 5:
+            return False  # a CB3: no Local/Remote mode
+        if version[:2] < REMOTE_CONTROL_QUERY_SINCE:
+            self._log.warning("PolyScope %s cannot be asked for Remote Control (from 5.6): if the pendant is in Local "
+                              "mode, the program will not run", ".".join(map(str, version)))
+            return False
+        remote = dashboard.remote_control()
+        self._log.info("UR Dashboard: PolyScope %s, %s", ".".join(map(str, version)),
+                       {True: "Remote Control", False: "Local mode", None: "no Remote Control query"}[remote])
+        if remote is not False:
+            return False
+        refused = []
+        if c.program == "send":
+            refused.append("the program sent on 30002 (program: send)")
+        if c.auto_power_on and mode != "RUNNING":
+            refused.append("power on and brake release (auto_power_on)")
+        if not refused:
+            return False  # program: running, played on the pendant: Local mode is fine
+        why = (f"the pendant is in Local mode: the controller refuses {' and '.join(refused)}; switch it to Remote "
+               "Control on the pendant (the toggle at its top right; enabled under Settings > System > Remote "
+               "Control); the driver waits and commands once the program plays")
+        self._log.error(why)
+        with self._lock:
+            self._fault = why
+        return True
 
     def _power_up(self, dashboard: DashboardClient, mode: str, deadline: float) -> None:
         """Power on and release the brakes as the robot mode asks, until RUNNING or ``deadline``."""
@@ -648,7 +686,7 @@ class RTDEArmBackend(ArmBackend):
 def _not_ready(robot_mode: int, safety_mode: int, runtime: int) -> str | None:
     """Why the robot cannot execute commands now, in its own state names; None if it can."""
     if safety_mode not in SAFETY_MODES_OK:
-        return f"safety mode {SAFETY_MODE_NAMES.get(safety_mode, safety_mode)}"
+        return f"safety mode {safety_mode_name(safety_mode)}"
     if robot_mode != ROBOT_MODE_RUNNING:
         return f"robot mode {ROBOT_MODE_NAMES.get(robot_mode, robot_mode)}"
     if runtime != RUNTIME_PLAYING:

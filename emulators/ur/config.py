@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from mm_description.errors import ConfigError
 from mm_description.joints import ARM, Q_HOME
-from mm_description.validate import choice, finite_vector, integer, non_negative, number
+from mm_description.validate import boolean, choice, finite_vector, integer, non_negative, number
 from protocols.rtde.protocol import ControllerVersion
 
 SERIES = ("cb3", "e-series")
@@ -25,6 +26,7 @@ class EmulatorConfig:
     """``rate_hz`` None means the series' RTDE rate (125 Hz CB3, 500 Hz e-Series); a port of 0 picks a free one.
 
     ``max_protocol``: the highest RTDE protocol version accepted (1 emulates firmware without protocol 2).
+    ``remote_control``: an e-Series pendant starts in Remote Control (False: Local mode); a CB3 has no such mode.
     """
 
     host: str = "127.0.0.1"
@@ -38,6 +40,7 @@ class EmulatorConfig:
     program_name: str = "htmpc_rtde.urp"
     unlock_delay_s: float = 5.0
     max_protocol: int = 2
+    remote_control: bool = True
 
     def __post_init__(self) -> None:
         choice("host", self.host, ("127.0.0.1", "localhost"))
@@ -51,6 +54,9 @@ class EmulatorConfig:
         non_negative("tau_s", self.tau_s, unit="s")
         non_negative("unlock_delay_s", self.unlock_delay_s, unit="s")
         integer("max_protocol", self.max_protocol, lo=1, hi=2)
+        boolean("remote_control", self.remote_control)
+        if not self.remote_control and self.series == "cb3":
+            raise ConfigError("remote_control: false needs series: e-series (a CB3 has no Local/Remote mode)")
 
     @property
     def control_rate_hz(self) -> float:

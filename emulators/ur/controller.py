@@ -73,7 +73,7 @@ class URController:
 
     def __init__(self, joints: JointSource, *, program_name: str = "htmpc_rtde.urp",
                  robot_mode: RobotMode = RobotMode.POWER_OFF,
-                 unlock_delay_s: float = PROTECTIVE_STOP_UNLOCK_DELAY_S) -> None:
+                 unlock_delay_s: float = PROTECTIVE_STOP_UNLOCK_DELAY_S, remote_control: bool = True) -> None:
         self._lock = threading.RLock()
         self._joints = joints
         self.program_name = program_name
@@ -90,6 +90,7 @@ class URController:
         self._outputs: dict[str, Value] = {name: zero_of(kind) for name, kind in OUTPUTS.items()
                                            if name.startswith("output_")}
         self._owners: dict[str, int] = {}
+        self._remote_control = remote_control
         self._program_params: SpeedjParameters | None = None
         self._program: SpeedjProgram | None = None
         self._sample = joints.sample()
@@ -245,6 +246,17 @@ class URController:
     # -- Dashboard side --------------------------------------------------------------------------------------
 
     @property
+    def remote_control(self) -> bool:
+        """e-Series: the pendant is in Remote Control (False: Local; a CB3 has no such mode and is always True)."""
+        with self._lock:
+            return self._remote_control
+
+    def set_remote_control(self, remote: bool) -> None:
+        """The operator switches the pendant between Local (False) and Remote (True) control."""
+        with self._lock:
+            self._remote_control = bool(remote)
+
+    @property
     def robot_mode(self) -> RobotMode:
         with self._lock:
             return self._robot_mode
@@ -323,25 +335,42 @@ class URController:
 
     def protective_stop(self) -> None:
         """Protective stop: motion stops, the program pauses; ``unlock protective stop`` clears it after 5 s."""
-        with self._lock:
-            self._safety_mode = SafetyMode.PROTECTIVE_STOP
-            self._protective_stop_at_s = self._time_s
-            if self._runtime is RuntimeState.PLAYING:
-                self._runtime = RuntimeState.PAUSED
-            self._qd_command[:] = 0.0
-            self._halt_program()
+        self.safety_stop(SafetyMode.PROTECTIVE_STOP)
 
-    def emergency_stop(self) -> None:
-        """Robot emergency stop: the arm powers off and the program stops."""
+    def emergency_stop(self, mode: SafetyMode = SafetyMode.ROBOT_EMERGENCY_STOP) -> None:
+        """An emergency stop (robot, system, IMMI, PROFIsafe): the arm powers off and the program stops."""
         with self._lock:
-            self._safety_mode = SafetyMode.ROBOT_EMERGENCY_STOP
+            self._safety_mode = mode
             self._robot_mode = RobotMode.POWER_OFF
             self._runtime = RuntimeState.STOPPED
             self._qd_command[:] = 0.0
             self._halt_program()
 
+    def safety_stop(self, mode: SafetyMode) -> None:
+        """Enter safety mode ``mode``: an emergency stop (a name with ``EMERGENCY``) as :meth:`emergency_stop`,
+        any other stop as a safeguard stop (motion stops, the program pauses; :meth:`clear_safety_stop` ends it)."""
+        if mode in (SafetyMode.NORMAL, SafetyMode.REDUCED):
+            raise EmulatorError(f"{mode.name} is not a stop")
+        if "EMERGENCY" in mode.name:
+            self.emergency_stop(mode)
+            return
+        with self._lock:
+            self._safety_mode = mode
+            if mode is SafetyMode.PROTECTIVE_STOP:
+                self._protective_stop_at_s = self._time_s
+            if self._runtime is RuntimeState.PLAYING:
+                self._runtime = RuntimeState.PAUSED
+            self._qd_command[:] = 0.0
+            self._halt_program()
+
+    def clear_safety_stop(self) -> None:
+        """The cause of a safeguard stop is gone (a guard closed, the enabling device pressed): safety normal."""
+        with self._lock:
+            if self._safety_mode is not SafetyMode.PROTECTIVE_STOP and "EMERGENCY" not in self._safety_mode.name:
+                self._safety_mode = SafetyMode.NORMAL
+
     def release_emergency_stop(self) -> None:
         """The e-stop button is released: safety back to normal, the arm still powered off."""
         with self._lock:
-            if self._safety_mode in (SafetyMode.ROBOT_EMERGENCY_STOP, SafetyMode.SYSTEM_EMERGENCY_STOP):
+            if "EMERGENCY" in self._safety_mode.name:
                 self._safety_mode = SafetyMode.NORMAL

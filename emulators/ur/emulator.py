@@ -25,6 +25,7 @@ from emulators.ur.config import EmulatorConfig
 from emulators.ur.controller import URController
 from emulators.ur.errors import EmulatorError
 from emulators.ur.joint_source import FirstOrderJointModel, JointSource
+from emulators.ur.modes import E_SERIES_SAFETY_MODES, SafetyMode
 from emulators.ur.servers import DashboardServer, RTDEServer, SecondaryServer
 from emulators.ur.speedj_program import ScriptRefused, parse_program
 from protocols.rtde.protocol import MessageLevel
@@ -37,7 +38,8 @@ class UREmulator:
         self.config = config or EmulatorConfig()
         self.joints = joints if joints is not None else FirstOrderJointModel(self.config.q0, self.config.tau_s)
         self.controller = URController(self.joints, program_name=self.config.program_name,
-                                       unlock_delay_s=self.config.unlock_delay_s)
+                                       unlock_delay_s=self.config.unlock_delay_s,
+                                       remote_control=self.config.remote_control)
         self.dt_s = 1.0 / self.config.control_rate_hz
         self.tick_count = 0
         self._drop_ticks = 0
@@ -49,6 +51,8 @@ class UREmulator:
         self.secondary: SecondaryServer | None = None
         self.scripts_refused: list[str] = []
         """Why each refused script was refused (the RTDE error text), oldest first."""
+        self.scripts_ignored = 0
+        """Scripts sent on a secondary connection opened in Local mode (e-Series), not run."""
 
     # -- life cycle ------------------------------------------------------------------------------------------
 
@@ -60,7 +64,9 @@ class UREmulator:
                                version=c.controller_version, max_protocol=c.max_protocol)
         try:
             self.dashboard = DashboardServer(self.controller, c.host, c.dashboard_port, series=c.series)
-            self.secondary = SecondaryServer(c.host, c.secondary_port, self.run_script)
+            self.secondary = SecondaryServer(c.host, c.secondary_port, self.run_script,
+                                             writable=lambda: self.controller.remote_control,
+                                             on_ignored=self._ignore_script)
         except OSError:
             self.rtde.server.close()
             if self.dashboard is not None:
@@ -123,6 +129,11 @@ class UREmulator:
         self._broadcast("Program htmpc_speedj started", MessageLevel.INFO)
         return True
 
+    def _ignore_script(self, text: str) -> None:
+        """A script on a read-only secondary connection (opened in Local mode): the controller does not run it."""
+        log.warning("URScript ignored: the secondary connection was opened in Local mode (%d bytes)", len(text))
+        self.scripts_ignored += 1
+
     def _refuse(self, why: str) -> bool:
         log.warning("URScript refused: %s", why)
         self.scripts_refused.append(why)
@@ -167,6 +178,13 @@ class UREmulator:
     def release_emergency_stop(self) -> None:
         self.controller.release_emergency_stop()
 
+    def safety_stop(self, mode: SafetyMode) -> None:
+        """Any safety stop by its mode (a CB3 has none of the e-Series' codes 14-23)."""
+        if mode in E_SERIES_SAFETY_MODES and self.config.series != "e-series":
+            raise EmulatorError(f"safety mode {mode.name} ({mode.value}) exists on an e-Series controller only")
+        self.controller.safety_stop(mode)
+        self._broadcast(f"{mode.name.replace('_', ' ').capitalize()}: emulated fault", MessageLevel.ERROR)
+
     def disconnect_clients(self) -> None:
         for server in (self.rtde, self.dashboard):
             if server is not None:
@@ -181,7 +199,9 @@ class UREmulator:
 
     def apply_control(self, line: str) -> str:
         """A fault command in words (``htmpc-stack inject``): ``protective-stop``, ``estop``, ``release-estop``,
-        ``disconnect``, ``drop TICKS``; returns what was done (``error: ...`` for a command it does not know).
+        ``disconnect``, ``drop TICKS``, ``safety MODE`` (any stop by its safety-mode name, e.g.
+        ``safety immi_safeguard_stop``), ``safety-clear``; returns what was done (``error: ...`` for a command it
+        does not know).
         A protective stop is unlocked as on a real robot: over the Dashboard (``unlock protective stop``)."""
         match line.lower().split():
             case ["protective-stop"]:
@@ -194,9 +214,16 @@ class UREmulator:
                 self.disconnect_clients()
             case ["drop", ticks] if ticks.isdigit():
                 self.drop_data_packages(int(ticks))
+            case ["safety", name] if name.upper() in SafetyMode.__members__:
+                try:
+                    self.safety_stop(SafetyMode[name.upper()])
+                except EmulatorError as error:
+                    return f"error: {error}"
+            case ["safety-clear"]:
+                self.controller.clear_safety_stop()
             case _:
                 return (f"error: unknown control {line.strip()!r}: protective-stop | estop | release-estop | "
-                        "disconnect | drop TICKS")
+                        "disconnect | drop TICKS | safety MODE | safety-clear")
         return "ok: " + " ".join(line.split())
 
     def _broadcast(self, message: str, level: MessageLevel) -> None:

@@ -2,7 +2,10 @@
 
 Values from the RTDE guide (``robot_mode``, ``safety_mode``, ``runtime_state``, ``joint_mode``,
 ``robot_status_bits``, ``safety_status_bits``); the Dashboard prints the member names
-(``Robotmode: RUNNING``, ``Safetymode: PROTECTIVE_STOP``).
+(``Robotmode: RUNNING``, ``Safetymode: PROTECTIVE_STOP``). The safety codes 1-13 and the e-Series ones
+14-22 are Universal_Robots_Client_Library@c5d1e26c include/ur_client_library/ur/datatypes.h:52-75
+(``SafetyMode``); 23 (``IO_PLANE_STOP``) is Universal_Robots_ROS2_Driver@696e1a7b
+ur_dashboard_msgs/msg/SafetyStatus.msg:22. Neither assigns 21.
 """
 
 from __future__ import annotations
@@ -37,6 +40,20 @@ class SafetyMode(IntEnum):
     UNDEFINED_SAFETY_MODE = 11
     AUTOMATIC_MODE_SAFEGUARD_STOP = 12
     SYSTEM_THREE_POSITION_ENABLING_STOP = 13
+    TP_THREE_POSITION_ENABLING_STOP = 14
+    IMMI_EMERGENCY_STOP = 15
+    IMMI_SAFEGUARD_STOP = 16
+    PROFISAFE_WAITING_FOR_PARAMETERS = 17
+    PROFISAFE_AUTOMATIC_MODE_SAFEGUARD_STOP = 18
+    PROFISAFE_SAFEGUARD_STOP = 19
+    PROFISAFE_EMERGENCY_STOP = 20
+    SAFETY_API_SAFEGUARD_STOP = 22
+    IO_PLANE_STOP = 23
+
+
+E_SERIES_SAFETY_MODES = frozenset(m for m in SafetyMode if m.value >= SafetyMode.TP_THREE_POSITION_ENABLING_STOP)
+"""Safety modes only an e-Series controller reports (14 and up: the teach pendant's three-position enabling
+device, IMMI, PROFIsafe, the safety API, the IO plane)."""
 
 
 class RuntimeState(IntEnum):

@@ -200,6 +200,7 @@ class DashboardServer:
         return self.server.port
 
     def _serve(self, connection: Connection) -> None:
+        remote_session = self._controller.remote_control  # a connection opened in Local mode stays restricted
         connection.send((GREETING + "\n").encode())
         buffer = b""
         while not connection.closed.is_set():
@@ -209,7 +210,8 @@ class DashboardServer:
             buffer += chunk
             while b"\n" in buffer:
                 raw, buffer = buffer.split(b"\n", 1)
-                answer = reply(self._controller, raw.decode("utf-8", "replace").rstrip("\r"), series=self._series)
+                answer = reply(self._controller, raw.decode("utf-8", "replace").rstrip("\r"), series=self._series,
+                               remote_session=remote_session)
                 connection.send((answer.text + "\n").encode())
                 if answer.close:
                     return
@@ -222,12 +224,18 @@ class SecondaryServer:
 
     A script is complete at its closing ``end`` line (a ``def``), at the first newline (a single statement),
     or when the client closes the connection. A real controller also streams its state to the client; the
-    emulator sends nothing back on this port (its verdicts go out as RTDE text messages).
+    emulator sends nothing back on this port (its verdicts go out as RTDE text messages). A connection opened
+    while ``writable()`` is false (an e-Series in Local mode) is read-only for its lifetime: its scripts go to
+    ``on_ignored(text)`` instead (Universal_Robots_Client_Library@c5d1e26c
+    include/ur_client_library/primary/primary_client.h:132-135).
     """
 
     def __init__(self, host: str, port: int, on_script: Callable[[str], object], *,
-                 max_bytes: int = 64 * 1024) -> None:
+                 writable: Callable[[], bool] = lambda: True,
+                 on_ignored: Callable[[str], object] = lambda _text: None, max_bytes: int = 64 * 1024) -> None:
         self._on_script = on_script
+        self._writable = writable
+        self._on_ignored = on_ignored
         self._max_bytes = max_bytes
         self.server = TCPServer("secondary", host, port, self._serve)
 
@@ -236,6 +244,7 @@ class SecondaryServer:
         return self.server.port
 
     def _serve(self, connection: Connection) -> None:
+        handle = self._on_script if self._writable() else self._on_ignored
         buffer = b""
         while not connection.closed.is_set():
             chunk = _recv(connection)
@@ -246,12 +255,12 @@ class SecondaryServer:
                 script, buffer = _split_script(buffer)
                 if script is None:
                     break
-                self._on_script(script)
+                handle(script)
             if len(buffer) > self._max_bytes:
-                self._on_script(buffer.decode("utf-8", "replace"))  # refused: too long for a program
+                handle(buffer.decode("utf-8", "replace"))  # refused: too long for a program
                 return
         if buffer.strip():
-            self._on_script(buffer.decode("utf-8", "replace"))
+            handle(buffer.decode("utf-8", "replace"))
 
 
 def _split_script(buffer: bytes) -> tuple[str | None, bytes]:
