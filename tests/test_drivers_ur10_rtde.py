@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import socket
+import struct
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -27,6 +28,7 @@ from drivers.ur10.rtde_backend import (
     OUTPUT_FIELDS,
     SPEEDJ_ACCEL_RAD_S2,
     STOP_ACCEL_RAD_S2,
+    PackageSkips,
     RTDEArmBackend,
     connect,
     send_script,
@@ -314,6 +316,108 @@ def test_an_e_series_safety_stop_is_a_named_fault(code: int, name: str) -> None:
             assert f"safety mode {name}" in fault and not arm.backend.commanding
         finally:
             arm.close()
+
+
+def _with_trailing_bytes(package: bytes, extra: bytes) -> bytes:
+    """``package`` with ``extra`` bytes after its payload and its size field (uint16, header included) grown."""
+    return struct.pack(">H", len(package) + len(extra)) + package[2:] + extra
+
+
+def _odd_packages(emu: UREmulator) -> dict[str, bytes]:
+    """Packages as the RTDE guide lays them out (uint16 size incl. the 3-byte header, uint8 type, payload),
+    built here from that layout, not from the project's codec."""
+    session = emu.rtde.sessions()[0]  # type: ignore[union-attr]
+    data_package = session.due(0)  # the driver's output recipe, as the emulator sends it each tick
+    text = b"\x02hi\x03emu\x02"  # protocol 2: uint8 length + message, uint8 length + source, uint8 level
+    return {
+        "unknown type": struct.pack(">HB", 3 + 4, ord("X")) + b"\x00\x01\x02\x03",
+        "text level 7": struct.pack(">HB", 3 + len(text), ord("M")) + text[:-1] + b"\x07",
+        "text with trailing bytes": _with_trailing_bytes(struct.pack(">HB", 3 + len(text), ord("M")) + text, b"\0\0"),
+        "data with trailing bytes": _with_trailing_bytes(data_package, b"\xff" * 5),
+    }
+
+
+@pytest.mark.parametrize("kind", ["unknown type", "text level 7", "text with trailing bytes",
+                                  "data with trailing bytes"])
+def test_an_odd_package_is_logged_and_skipped_never_a_dropped_connection(
+        arm: Arm, kind: str, caplog: pytest.LogCaptureFixture) -> None:
+    # UR's client logs an unknown package type and goes on (RTDE_Python_Client_Library@647788c rtde/rtde.py:274-275),
+    # has no branch for a level outside 0-3 (rtde.py:443-451), and reads with struct.unpack_from, which leaves
+    # trailing bytes unread (rtde/serialize.py:85-94, 211); Universal_Robots_Client_Library@c5d1e26c
+    # src/rtde/rtde_parser.cpp:149-154 logs a package "not parsed completely" and skips it.
+    arm.until_commanding()
+    arm.emu.send_raw(_odd_packages(arm.emu)[kind])
+    wait_for(lambda: getattr(arm.backend, "skipped_packages", 0) or arm.backend.fault(), "the package handled")
+    assert arm.backend.fault() is None, arm.backend.fault()
+    arm.command((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=20)
+    assert arm.readings[-1].qd[0] == pytest.approx(0.1)
+    assert arm.backend.commanding and arm.backend.fault() is None, arm.backend.fault()
+    assert arm.backend.skipped_packages == 1
+    assert "skipped" in caplog.text
+
+
+OUTPUT_TYPES = b"DOUBLE,VECTOR6D,VECTOR6D,INT32,INT32,UINT32,INT32"
+"""The RTDE guide's types of OUTPUT_FIELDS and the counter echo (output_int_register_24), in that order."""
+
+
+@contextmanager
+def scripted_controller(version: tuple[int, int, int, int], before_each_reply: bytes = b"") -> Iterator[int]:
+    """A one-connection RTDE server on 127.0.0.1 answering the set-up in protocol 2, each reply built here from the
+    RTDE guide's layout (RTDE_Python_Client_Library@647788c rtde/serialize.py:37 header >HB, :47 version >IIII,
+    :57 >B success, :176-177 recipe id then the comma-separated types) and preceded by ``before_each_reply``;
+    yields its port. Every request is answered in order; the connection stays open until the test ends."""
+    listener = socket.create_server(("127.0.0.1", 0))
+    done = threading.Event()
+
+    def answer(kind: int) -> bytes:
+        payload = {ord("V"): b"\x01", ord("v"): struct.pack(">IIII", *version), ord("O"): b"\x01" + OUTPUT_TYPES,
+                   ord("I"): b"\x01" + b",".join([b"DOUBLE"] * 7 + [b"INT32"]), ord("S"): b"\x01"}[kind]
+        return before_each_reply + struct.pack(">HB", 3 + len(payload), kind) + payload
+
+    def serve() -> None:
+        try:
+            connection, _ = listener.accept()
+        except OSError:
+            return
+        with connection:
+            connection.settimeout(0.2)
+            buffer = b""
+            while not done.is_set():
+                try:
+                    chunk = connection.recv(4096)
+                except TimeoutError:
+                    continue
+                except OSError:
+                    return
+                if not chunk:
+                    return
+                buffer += chunk
+                while len(buffer) >= 3 and len(buffer) >= struct.unpack_from(">H", buffer)[0]:
+                    size, kind = struct.unpack_from(">HB", buffer)
+                    buffer = buffer[size:]
+                    if kind != ord("U"):
+                        connection.sendall(answer(kind))
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield listener.getsockname()[1]
+    finally:
+        done.set()
+        listener.close()
+        thread.join(timeout=10.0)
+
+
+def test_a_package_not_understood_during_set_up_is_skipped() -> None:
+    unknown = struct.pack(">HB", 3 + 2, ord("X")) + b"\x00\x00"
+    skips = PackageSkips(LOG)
+    inputs = (*(f"input_double_register_{24 + i}" for i in range(7)), "input_int_register_24")
+    with scripted_controller((3, 15, 7, 106331), before_each_reply=unknown) as port:
+        conn = connect("127.0.0.1", port, outputs=(*OUTPUT_FIELDS, "output_int_register_24"), inputs=inputs,
+                       frequency_hz=125.0, timeout_s=10.0, log=LOG, skips=skips)
+        conn.close()
+    assert (conn.version, conn.controller.major) == (2, 3)
+    assert skips.count == 5  # one before each of the five replies (V v O I S)
 
 
 def test_a_controller_with_protocol_1_only_is_spoken_to_in_protocol_1() -> None:

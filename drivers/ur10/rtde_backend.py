@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import socket
 import threading
 import time
@@ -71,6 +72,7 @@ from protocols.rtde import (
     DataPackage,
     GetControllerVersion,
     MessageLevel,
+    PackageType,
     PacketReader,
     ProtocolVersionReply,
     Recipe,
@@ -104,6 +106,8 @@ CLOCK_WINDOW_S = 2.0
 """Packages over which the clock offset is the least delay [s]."""
 CLOCK_REPORT_S = 10.0
 """How often the clock mapping's offset and jitter are logged [s]."""
+SKIP_LOG_PERIOD_S = 1.0
+"""Skipped packages are logged as a warning at most this often [s] (the rest at debug, all counted)."""
 SCRIPT_RETRY_S = 2.0
 """With ``program: send``: the program is sent again if it does not play this long after it was sent [s]."""
 RECV_TIMEOUT_S = 0.2
@@ -115,11 +119,41 @@ WAIT_MODES = ("NO_CONTROLLER", "DISCONNECTED", "BOOTING", "POWER_ON")
 P = TypeVar("P")
 
 
+class PackageSkips:
+    """Packages read whole but not understood: an unknown package type, a text message level outside 0-3, a
+    payload with bytes its layout does not account for. Each is counted and logged (a warning at most every
+    :data:`SKIP_LOG_PERIOD_S`, the rest at debug) and skipped; the stream keeps its framing, so the connection
+    stays. UR's own clients do the same: RTDE_Python_Client_Library@647788c rtde/rtde.py:274-275 logs an
+    unknown command and goes on, rtde.py:443-451 has no branch for another level, and its struct.unpack_from
+    leaves trailing bytes unread (rtde/serialize.py:85-94, 211); Universal_Robots_Client_Library@c5d1e26c
+    src/rtde/rtde_parser.cpp:149-154 logs a package "not parsed completely" and skips it."""
+
+    def __init__(self, log: logging.Logger) -> None:
+        self._log = log
+        self._lock = threading.Lock()
+        self.count = 0
+        self._last_warning_s = -math.inf
+
+    def skip(self, where: str, kind: int, error: RTDEProtocolError) -> None:
+        now = time.monotonic()
+        with self._lock:
+            self.count += 1
+            count = self.count
+            warn = now - self._last_warning_s >= SKIP_LOG_PERIOD_S
+            if warn:
+                self._last_warning_s = now
+        name = chr(kind) if 32 <= kind < 127 else "?"
+        self._log.log(logging.WARNING if warn else logging.DEBUG, "%s: package type %d (%r) skipped: %s (%d skipped "
+                      "so far)", where, kind, name, error, count)
+
+
 class RTDEConnection:
-    """One RTDE session, set up: the socket, the protocol version, both recipes and the controller's version."""
+    """One RTDE session, set up: the socket, the protocol version, both recipes and the controller's version.
+
+    ``pending``: frames (type, payload) that arrived with the last set-up reply, read before the socket."""
 
     def __init__(self, sock: socket.socket, version: int, controller: ControllerVersion, outputs: Recipe,
-                 inputs: Recipe, reader: PacketReader, pending: list[Packet]) -> None:
+                 inputs: Recipe, reader: PacketReader, pending: list[tuple[int, bytes]], skips: PackageSkips) -> None:
         self.sock = sock
         self.version = version
         self.controller = controller
@@ -127,6 +161,7 @@ class RTDEConnection:
         self.inputs = inputs
         self.reader = reader
         self.pending = pending
+        self.skips = skips
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
@@ -136,16 +171,17 @@ class RTDEConnection:
 
 
 def connect(host: str, port: int, *, outputs: tuple[str, ...], inputs: tuple[str, ...], frequency_hz: float,
-            timeout_s: float, log: logging.Logger) -> RTDEConnection:
+            timeout_s: float, log: logging.Logger, skips: PackageSkips | None = None) -> RTDEConnection:
     """Connect and set up both recipes, then start; a refusal is a :class:`DriverError` that says why."""
     where = f"UR controller at {host}:{port}"
+    skips = skips if skips is not None else PackageSkips(log)
     try:
         sock = socket.create_connection((host, port), timeout=timeout_s)
     except OSError as error:
         raise UnreachableError(f"{where}: cannot connect ({error})") from None
     try:
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        session = _Handshake(sock, where, log)
+        session = _Handshake(sock, where, log, skips)
         version = session.negotiate()
         controller = session.ask(GetControllerVersion(), ControllerVersion)
         out_reply = session.ask(SetupOutputs(outputs, frequency_hz if version == 2 else None), SetupOutputsReply)
@@ -169,19 +205,32 @@ def connect(host: str, port: int, *, outputs: tuple[str, ...], inputs: tuple[str
     sock.settimeout(RECV_TIMEOUT_S)
     log.info("%s: RTDE protocol %d, controller %s, outputs at %.0f Hz", where, version, _version(controller),
              frequency_hz)
-    return RTDEConnection(sock, version, controller, out_recipe, in_recipe, session.reader, session.pending)
+    return RTDEConnection(sock, version, controller, out_recipe, in_recipe, session.reader, session.pending, skips)
+
+
+_REPLY_KINDS: dict[type, PackageType] = {
+    ProtocolVersionReply: PackageType.REQUEST_PROTOCOL_VERSION,
+    ControllerVersion: PackageType.GET_URCONTROL_VERSION,
+    SetupOutputsReply: PackageType.CONTROL_PACKAGE_SETUP_OUTPUTS,
+    SetupInputsReply: PackageType.CONTROL_PACKAGE_SETUP_INPUTS,
+    StartReply: PackageType.CONTROL_PACKAGE_START,
+    DataPackage: PackageType.DATA_PACKAGE,
+}
+"""The package type each awaited reply comes as: a malformed one of that type is a refusal, any other skipped."""
 
 
 class _Handshake:
-    """Request/reply during set-up; text messages in between are logged, data packages kept for later."""
+    """Request/reply during set-up; text messages in between are logged, data packages kept for later, packages
+    not understood skipped (:class:`PackageSkips`)."""
 
-    def __init__(self, sock: socket.socket, where: str, log: logging.Logger) -> None:
+    def __init__(self, sock: socket.socket, where: str, log: logging.Logger, skips: PackageSkips) -> None:
         self.sock = sock
         self.where = where
         self.log = log
+        self.skips = skips
         self.version = 1
         self.reader = PacketReader()
-        self.pending: list[Packet] = []
+        self.pending: list[tuple[int, bytes]] = []
         self.frames: deque[tuple[int, bytes]] = deque()
 
     def negotiate(self) -> int:
@@ -205,17 +254,24 @@ class _Handshake:
                         raise UnreachableError(f"{self.where}: closed the connection during set-up")
                     self.frames.extend(self.reader.feed(chunk))
                 kind, payload = self.frames.popleft()
-                packet = decode_payload(kind, payload, Sender.CONTROLLER, v)
+                if kind == PackageType.DATA_PACKAGE and reply_type is not DataPackage:
+                    self.pending.append((kind, payload))  # read by the receive thread, with the recipe
+                    continue
+                try:
+                    packet = decode_payload(kind, payload, Sender.CONTROLLER, v)
+                except RTDEProtocolError as error:
+                    if kind == _REPLY_KINDS.get(reply_type):
+                        raise
+                    self.skips.skip(self.where, kind, error)
+                    continue
                 if isinstance(packet, reply_type):
-                    self.pending.extend(decode_payload(k, p, Sender.CONTROLLER, v) for k, p in self.frames)
+                    self.pending.extend(self.frames)
                     self.frames.clear()
                     return packet
                 if isinstance(packet, TextMessage):
                     self.log.log(_log_level(packet.level), "%s says: %s", self.where, packet.message)
                     if packet.level <= MessageLevel.ERROR:
                         raise DriverError(f"{self.where}: {packet.message}")
-                elif isinstance(packet, DataPackage):
-                    self.pending.append(packet)
                 else:
                     raise DriverError(f"{self.where}: expected {reply_type.__name__}, got {type(packet).__name__}")
         except TimeoutError:
@@ -248,7 +304,7 @@ def probe(config: UR10Config) -> list[str]:
     except OSError as error:
         raise UnreachableError(f"{where}: cannot connect ({error})") from None
     with sock:
-        session = _Handshake(sock, where, log)
+        session = _Handshake(sock, where, log, PackageSkips(log))
         version = session.negotiate()
         controller = session.ask(GetControllerVersion(), ControllerVersion)
         reply = session.ask(SetupOutputs(PROBE_FIELDS, c.rtde_rate_hz if version == 2 else None), SetupOutputsReply)
@@ -258,8 +314,9 @@ def probe(config: UR10Config) -> list[str]:
             raise DriverError(f"{where}: output recipe refused: {error}") from None
         if not session.ask(Start(), StartReply).accepted:
             raise DriverError(f"{where}: refused to start the data synchronisation")
-        package = next((p for p in session.pending if isinstance(p, DataPackage)), None)
-        values = recipe.unpack(package if package is not None else session.ask(None, DataPackage))
+        frame = next((f for f in session.pending if f[0] == PackageType.DATA_PACKAGE), None)
+        package = decode_payload(*frame, Sender.CONTROLLER, version) if frame is not None else None
+        values = recipe.unpack(package if isinstance(package, DataPackage) else session.ask(None, DataPackage))
     modes = _not_ready(int(_scalar(values["robot_mode"])), int(_scalar(values["safety_mode"])),
                        int(_scalar(values["runtime_state"])))
     runtime = int(_scalar(values["runtime_state"]))
@@ -320,6 +377,7 @@ class RTDEArmBackend(ArmBackend):
         self.echo: int | None = None
         """The counter the program last acted on (its watchdog echo); None before the first package."""
         self.sent_packages = 0
+        self._skips = PackageSkips(self._log)
         self._last_clock_report_s = time.monotonic()
         self._conn: RTDEConnection | None = self._start_up()  # the first connection: a refusal stops the start
         self._thread = threading.Thread(target=self._run, name="ur10-rtde-receive", daemon=True)
@@ -357,6 +415,11 @@ class RTDEArmBackend(ArmBackend):
                 parts.append(f"robot state: {self._fault_state}")
             parts += [f"robot: {w}" for w in self._fault_words if w not in self._fault]
             return "; ".join(parts)
+
+    @property
+    def skipped_packages(self) -> int:
+        """Packages received but not understood and skipped (:class:`PackageSkips`), over every connection."""
+        return self._skips.count
 
     @property
     def protocol_version(self) -> int | None:
@@ -527,7 +590,7 @@ class RTDEArmBackend(ArmBackend):
     def _connect(self) -> RTDEConnection:
         c = self._config
         conn = connect(c.host, c.rtde_port, outputs=self.output_fields, inputs=self.input_fields,
-                       frequency_hz=c.rtde_rate_hz, timeout_s=c.connect_timeout_s, log=self._log)
+                       frequency_hz=c.rtde_rate_hz, timeout_s=c.connect_timeout_s, log=self._log, skips=self._skips)
         self.clock.reset()  # the controller may have rebooted: its clock starts again
         self._write_zero(conn)
         return conn
@@ -545,27 +608,36 @@ class RTDEArmBackend(ArmBackend):
             if conn is None:
                 self._reconnect()
                 continue
-            for packet in conn.pending:
-                self._handle(conn, packet)
-            conn.pending = []
+            frames, conn.pending = conn.pending, []
+            if not frames:
+                try:
+                    chunk = conn.sock.recv(65536)
+                except TimeoutError:
+                    continue
+                except OSError as error:
+                    self._lost(conn, str(error))
+                    continue
+                if not chunk:
+                    self._lost(conn, "closed by the controller")
+                    continue
+                try:
+                    frames = conn.reader.feed(chunk)
+                except RTDEProtocolError as error:  # a size field out of range: the stream has lost its framing
+                    self._lost(conn, f"protocol error: {error}")
+                    continue
             try:
-                chunk = conn.sock.recv(65536)
-            except TimeoutError:
-                continue
-            except OSError as error:
-                self._lost(conn, str(error))
-                continue
-            if not chunk:
-                self._lost(conn, "closed by the controller")
-                continue
-            try:
-                for kind, payload in conn.reader.feed(chunk):
-                    self._handle(conn, decode_payload(kind, payload, Sender.CONTROLLER, conn.version))
-            except RTDEProtocolError as error:
-                self._lost(conn, f"protocol error: {error}")
+                for kind, payload in frames:
+                    self._frame(conn, kind, payload)
             except Exception:  # the thread lives on; the connection is dropped and made again
                 self._log.exception("RTDE receive failed")
                 self._lost(conn, "receive failed")
+
+    def _frame(self, conn: RTDEConnection, kind: int, payload: bytes) -> None:
+        """One package: handled, or skipped if it cannot be read (:class:`PackageSkips`)."""
+        try:
+            self._handle(conn, decode_payload(kind, payload, Sender.CONTROLLER, conn.version))
+        except RTDEProtocolError as error:
+            conn.skips.skip(f"UR controller at {self._config.host}:{self._config.rtde_port}", kind, error)
 
     def _reconnect(self) -> None:
         if self._stop.wait(self._config.reconnect_period_s):

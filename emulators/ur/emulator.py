@@ -190,6 +190,12 @@ class UREmulator:
             if server is not None:
                 server.server.disconnect_all()
 
+    def send_raw(self, data: bytes) -> None:
+        """Send ``data`` unchanged to every RTDE client, between two ticks' data packages (a package type, a
+        message level or a layout this controller's clients may not know)."""
+        if self.rtde is not None:
+            self.rtde.broadcast_raw(data)
+
     def drop_data_packages(self, ticks: int) -> None:
         """Send no data package on the next ``ticks`` control ticks."""
         if ticks < 0:

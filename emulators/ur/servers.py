@@ -180,6 +180,13 @@ class RTDEServer:
         for connection, session in pairs:
             connection.send(session.due(tick))
 
+    def broadcast_raw(self, data: bytes) -> None:
+        """Bytes as they are to every client (fault injection: packages a controller of another version sends)."""
+        with self._lock:
+            connections = list(self._sessions)
+        for connection in connections:
+            connection.send(data)
+
     def broadcast_text(self, message: str, level: MessageLevel) -> None:
         with self._lock:
             pairs = list(self._sessions.items())
