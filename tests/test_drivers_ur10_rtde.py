@@ -420,6 +420,25 @@ def test_a_package_not_understood_during_set_up_is_skipped() -> None:
     assert skips.count == 5  # one before each of the five replies (V v O I S)
 
 
+@pytest.mark.parametrize(("version", "rate_hz", "maximum"), [((3, 15, 7, 106331), 126.0, "125"),
+                                                             ((3, 15, 7, 106331), 500.0, "125"),
+                                                             ((5, 11, 1, 108318), 500.5, "500")])
+def test_a_rate_above_the_controllers_maximum_is_refused_naming_both(
+        version: tuple[int, int, int, int], rate_hz: float, maximum: str) -> None:
+    # The maxima: Universal_Robots_Client_Library@c5d1e26c include/ur_client_library/rtde/rtde_client.h:345-346
+    # (CB3 125 Hz, e-Series 500 Hz), chosen by the controller's major version (src/rtde/rtde_client.cpp:306-323).
+    inputs = (*(f"input_double_register_{24 + i}" for i in range(7)), "input_int_register_24")
+    with scripted_controller(version) as port, pytest.raises(DriverError) as info:
+        connect("127.0.0.1", port, outputs=(*OUTPUT_FIELDS, "output_int_register_24"), inputs=inputs,
+                frequency_hz=rate_hz, timeout_s=10.0, log=LOG)
+    assert f"rtde_rate_hz {rate_hz:g} Hz" in str(info.value) and f"maximum {maximum} Hz" in str(info.value)
+
+
+def test_a_cb3_asked_for_500_hz_fails_the_start_at_once() -> None:
+    with running_emulator() as emu, pytest.raises(DriverError, match=r"rtde_rate_hz 500 Hz .* maximum 125 Hz"):
+        Arm(emu, rtde_rate_hz=500.0)
+
+
 def test_a_controller_with_protocol_1_only_is_spoken_to_in_protocol_1() -> None:
     with running_emulator(max_protocol=1) as emu:
         arm = Arm(emu)

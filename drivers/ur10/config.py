@@ -34,10 +34,11 @@ class UR10Config(DriverConfig):
     where URScript is sent (30002). program: ``send`` (the driver sends its URScript program on start and
     again when it resumes after a fault) or ``running`` (the program is already running on the pendant).
     program_watchdog_s: the program stops the arm (``stopj``) when the command counter has not changed for
-    this long [s]; at least two driver periods. rtde_rate_hz: the controller's output rate [Hz] (125 CB3,
-    500 e-Series). register: first input register of the recipe (double registers ``register`` ..
-    ``register + 6``: six joint speeds and the acceleration; int register ``register``: the counter; output
-    int register ``register``: the program's echo of it); within the external clients' 24-47.
+    this long [s]; at least two driver periods. rtde_rate_hz: the controller's output rate [Hz] (at most 125 on
+    a CB3, 500 on an e-Series: a higher rate fails the start once the controller has said its version).
+    register: first input register of the recipe (double registers ``register`` .. ``register + 6``: six
+    joint speeds and the acceleration; int register ``register``: the counter; output int register
+    ``register``: the program's echo of it); within the external clients' 24-47.
     resume_after_fault: after a fault (protective or emergency stop, program stopped, connection lost) the
     driver commands again once the robot is ready (running, safety normal, program playing); false: it
     stays stopped until restarted. connect_timeout_s: TCP connect and handshake timeout [s] (also each

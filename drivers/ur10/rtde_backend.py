@@ -102,6 +102,25 @@ STOP_ACCEL_RAD_S2 = min(UR10_LIMITS.max_acceleration)
 CONTROLLER_PERIOD_S = {3: 1.0 / 125.0, 5: 1.0 / 500.0}
 """The control period by controller major version (3: CB3, 5: e-Series) [s]: the program's step."""
 
+CB3_MAX_RATE_HZ = 125.0
+E_SERIES_MAX_RATE_HZ = 500.0
+"""RTDE's highest output rate: a controller before major version 5 (CB3) 125 Hz, from 5 (e-Series, PolyScope X)
+500 Hz (Universal_Robots_Client_Library@c5d1e26c include/ur_client_library/rtde/rtde_client.h:345-346, chosen by
+the major version in src/rtde/rtde_client.cpp:306-323)."""
+
+
+def max_rate_hz(controller: ControllerVersion) -> float:
+    """The controller's highest RTDE output rate [Hz]."""
+    return CB3_MAX_RATE_HZ if controller.major < 5 else E_SERIES_MAX_RATE_HZ
+
+
+def _check_rate(where: str, frequency_hz: float, controller: ControllerVersion) -> None:
+    limit = max_rate_hz(controller)
+    if frequency_hz > limit:
+        raise DriverError(f"{where}: rtde_rate_hz {frequency_hz:g} Hz exceeds the controller's maximum {limit:g} Hz "
+                          f"(controller {_version(controller)}: CB3 {CB3_MAX_RATE_HZ:g} Hz, e-Series "
+                          f"{E_SERIES_MAX_RATE_HZ:g} Hz)")
+
 CLOCK_WINDOW_S = 2.0
 """Packages over which the clock offset is the least delay [s]."""
 CLOCK_REPORT_S = 10.0
@@ -184,6 +203,7 @@ def connect(host: str, port: int, *, outputs: tuple[str, ...], inputs: tuple[str
         session = _Handshake(sock, where, log, skips)
         version = session.negotiate()
         controller = session.ask(GetControllerVersion(), ControllerVersion)
+        _check_rate(where, frequency_hz, controller)
         out_reply = session.ask(SetupOutputs(outputs, frequency_hz if version == 2 else None), SetupOutputsReply)
         in_reply = session.ask(SetupInputs(inputs), SetupInputsReply)
         try:
@@ -307,6 +327,7 @@ def probe(config: UR10Config) -> list[str]:
         session = _Handshake(sock, where, log, PackageSkips(log))
         version = session.negotiate()
         controller = session.ask(GetControllerVersion(), ControllerVersion)
+        _check_rate(where, c.rtde_rate_hz, controller)
         reply = session.ask(SetupOutputs(PROBE_FIELDS, c.rtde_rate_hz if version == 2 else None), SetupOutputsReply)
         try:
             recipe = Recipe.from_reply(PROBE_FIELDS, reply)
