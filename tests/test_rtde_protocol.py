@@ -119,8 +119,21 @@ def test_data_package_v2_leads_with_the_recipe_id_v1_does_not() -> None:
     body = struct.pack(">di", 2.5, 7)
     roundtrip(package, R, header(3 + 1 + 12, "U") + b"\x07" + body)
     assert recipe.unpack(decode(encode(package), R)) == {"timestamp": 2.5, "robot_mode": 7}
-    v1 = Recipe(None, recipe.names, recipe.types)
-    roundtrip(v1.pack({"timestamp": 2.5, "robot_mode": 7}), C, header(15, "U") + body, version=1)
+    v1 = Recipe(None, recipe.names, recipe.types)  # the controller's output recipe in protocol 1: no id
+    roundtrip(v1.pack({"timestamp": 2.5, "robot_mode": 7}), R, header(15, "U") + body, version=1)
+
+
+def test_protocol_1_input_packages_carry_the_recipe_id_as_urs_clients_send_them() -> None:
+    # Universal_Robots_Client_Library@c5d1e26c src/rtde/data_package.cpp:512-522 writes the recipe id into every
+    # package it serializes (the client's inputs) whatever the protocol, and reads one from the controller's only
+    # in protocol 2 (:480-485); RTDE_Python_Client_Library@647788c rtde/serialize.py:133-134 packs it first too.
+    expected = struct.pack(">HBBi", 3 + 1 + 4, ord("U"), 3, -5)  # size, 'U', recipe id 3, INT32 -5
+    package = Recipe(3, ("input_int_register_24",), (FieldType.INT32,)).pack({"input_int_register_24": -5})
+    assert encode(package, 1) == expected
+    assert decode(expected, C, 1) == DataPackage(3, struct.pack(">i", -5))
+    assert decode(struct.pack(">HBi", 7, ord("U"), 7), R, 1) == DataPackage(None, struct.pack(">i", 7))
+    with pytest.raises(RTDEProtocolError, match="recipe id"):
+        decode(struct.pack(">HB", 3, ord("U")), C, 1)
 
 
 def test_every_field_type_packs_big_endian() -> None:

@@ -132,6 +132,18 @@ def test_protocol_1_data_packages_carry_no_recipe_id() -> None:
     assert data == struct.pack(">HBii", 11, ord("U"), int(RobotMode.POWER_OFF), int(SafetyMode.NORMAL))
 
 
+def test_protocol_1_input_packages_name_their_recipe_by_its_id() -> None:
+    ctrl = controller()
+    s = session(ctrl)
+    first = ask(s, SetupInputs(("input_int_register_30",)), 1)
+    second = ask(s, SetupInputs(("input_double_register_31",)), 1)
+    assert first == [SetupInputsReply(1, ("INT32",))] and second == [SetupInputsReply(2, ("DOUBLE",))]
+    # The recipe id leads the payload, as UR's clients send it (built here from that layout).
+    assert s.receive(struct.pack(">HBBi", 8, ord("U"), 1, 42)) == b""
+    assert s.receive(struct.pack(">HBBd", 12, ord("U"), 2, 0.5)) == b""
+    assert ctrl.input_value("input_int_register_30") == 42 and ctrl.input_value("input_double_register_31") == 0.5
+
+
 def test_start_without_any_recipe_is_refused() -> None:
     s = session(controller())
     ask(s, RequestProtocolVersion(2))

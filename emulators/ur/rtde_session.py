@@ -11,7 +11,8 @@ types are listed in the reply, an unknown name is ``NOT_FOUND``; an input setup 
 ur_rtde does); output and input recipe ids count from 1 separately. Output recipes send at the
 requested frequency, rounded to a whole divisor of the control rate (a frequency above the rate, or not
 positive, is served at the control rate). Data flows after START and stops after PAUSE; an input data
-package is applied whenever its recipe exists (ur_rtde's IO interface writes without START). A data
+package names its recipe by the id leading its payload, in protocol 1 too (as UR's clients send it), and is
+applied whenever that recipe exists (ur_rtde's IO interface writes without START). A data
 package for an unknown recipe or of the wrong size is answered with an error text message and ignored.
 A frame that breaks the stream (bad size, unknown type, malformed control package) raises
 :class:`~protocols.rtde.errors.RTDEProtocolError`: the server then closes the connection.
@@ -177,11 +178,7 @@ class RTDESession:
             self._controller.claim_inputs(self.client_id, recipe.names)
 
     def _input_data(self, package: DataPackage) -> Packet | None:
-        if self.protocol_version == 1:
-            recipe = self.inputs[max(self.inputs)] if self.inputs else None
-            package = DataPackage(recipe.recipe_id if recipe else None, package.payload)
-        else:
-            recipe = self.inputs.get(package.recipe_id or 0)
+        recipe = self.inputs.get(package.recipe_id or 0)  # the id leads a client's package in either protocol
         if recipe is None:
             return TextMessage(f"RTDE: input data for unknown recipe id {package.recipe_id}", self._source,
                                MessageLevel.ERROR)

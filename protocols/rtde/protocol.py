@@ -164,7 +164,12 @@ class TextMessage:
 
 @dataclass(frozen=True)
 class DataPackage:
-    """Field values packed by a recipe; ``recipe_id`` (uint8) leads the payload in protocol 2 only."""
+    """Field values packed by a recipe; ``recipe_id`` (uint8) leads the payload of every client's package (input
+    recipes have an id in either protocol) and of the controller's in protocol 2; the controller's protocol-1
+    packages carry none (its single output recipe has no id). So a package with an id is encoded with it and
+    one without (None) without; :func:`decode_payload` reads the id by sender and version.
+    Universal_Robots_Client_Library@c5d1e26c src/rtde/data_package.cpp:512-522 (the id in every package a client
+    serializes) and :480-485 (read from the controller's only in protocol 2)."""
 
     recipe_id: int | None
     payload: bytes = field(repr=False)
@@ -321,10 +326,10 @@ def _payload(packet: Packet, version: int) -> tuple[PackageType, bytes]:
         case PauseReply(accepted):
             return PackageType.CONTROL_PACKAGE_PAUSE, struct.pack(">B", accepted)
         case DataPackage(recipe_id, payload):
-            if version == 1:
-                return PackageType.DATA_PACKAGE, payload
             if recipe_id is None:
-                raise RTDEProtocolError("protocol 2 data package needs a recipe id")
+                if version == 2:
+                    raise RTDEProtocolError("protocol 2 data package needs a recipe id")
+                return PackageType.DATA_PACKAGE, payload  # the controller's, protocol 1
             return PackageType.DATA_PACKAGE, _recipe_id(recipe_id) + payload
     raise RTDEProtocolError(f"not an RTDE packet: {packet!r}")
 
@@ -415,7 +420,7 @@ def decode_payload(kind: int, payload: bytes, sender: Sender, version: int = 2) 
         case PackageType.TEXT_MESSAGE:
             return _text(payload, version)
         case PackageType.DATA_PACKAGE:
-            if version == 1:
+            if version == 1 and not from_client:
                 return DataPackage(None, bytes(payload))
             if not payload:
                 raise RTDEProtocolError("data package has no recipe id")
