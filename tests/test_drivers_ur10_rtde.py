@@ -33,13 +33,13 @@ from drivers.ur10.rtde_backend import (
     connect,
     send_script,
 )
-from drivers.ur10.urscript import PROGRAM_MARKER, speedj_program
+from drivers.ur10.urscript import speedj_program
 from emulators.ur.config import EmulatorConfig
 from emulators.ur.emulator import UREmulator
 from emulators.ur.joint_source import FirstOrderJointModel
 from emulators.ur.modes import RobotMode, RuntimeState, SafetyMode
-from emulators.ur.speedj_program import PROGRAM_MARKER as EMULATOR_MARKER
-from emulators.ur.speedj_program import ScriptRefused, SpeedjParameters, parse_program
+from emulators.ur.program import compile_script
+from emulators.ur.urscript.errors import CompileError
 from htmpc_stack.runtime.clock_mapping import ClockMapping
 from mm_description.errors import ConfigError, DeviceError
 from protocols.rtde import PacketReader, Sender, SetupInputs, SetupInputsReply, decode_payload, encode
@@ -141,21 +141,23 @@ def _program(**overrides: Any) -> str:
     return speedj_program(**{**fields, **overrides})
 
 
-def test_the_program_file_is_filled_and_the_emulator_recognises_it() -> None:
+def test_the_program_file_is_filled_and_compiles_in_the_emulator() -> None:
     text = _program(speed_register=30, counter_register=31, watchdog_s=0.25)
-    assert "{{" not in text and PROGRAM_MARKER == EMULATOR_MARKER and PROGRAM_MARKER in text
+    assert "{{" not in text
     assert "speedj(qd, accel, STEP_S)" in text and "stopj(STOP_ACCEL)" in text
-    assert parse_program(text) == SpeedjParameters(30, 31, 0.25, 2.16, 0.008)
+    compiled = compile_script(text)
+    assert compiled.program.name == "htmpc_speedj" and set(compiled.threads) == {"registers"}
 
 
-@pytest.mark.parametrize("script", [
-    "movej([0, 0, 0, 0, 0, 0])\n",
-    "def other():\n  speedj([0.1, 0, 0, 0, 0, 0], 1.0, 0.008)\nend\n",
-    "def htmpc_speedj():\n  " + EMULATOR_MARKER + "\n  SPEED_REG = {{SPEED_REG}}\nend\n",
+@pytest.mark.parametrize(("script", "why"), [
+    ("movej([0, 0, 0, 0, 0, 0])\n", "unknown function 'movej'"),
+    ("def htmpc_speedj():\n  SPEED_REG = {{SPEED_REG}}\nend\n", "line 2: unexpected character"),
+    ("def f():\n  x = p[0, 0, 0, 0, 0, 0]\nend\n", "line 2: syntax error"),
+    ("def f():\n  while True:\n    sync()\nend\n", "missing 'end'"),
 ])
-def test_the_emulator_refuses_any_other_script(script: str) -> None:
-    with pytest.raises(ScriptRefused):
-        parse_program(script)
+def test_the_emulator_refuses_a_script_outside_its_urscript_subset(script: str, why: str) -> None:
+    with pytest.raises(CompileError, match=why):
+        compile_script(script)
 
 
 def test_a_refused_script_is_reported_over_rtde_as_an_error(emulator: UREmulator) -> None:
@@ -168,7 +170,7 @@ def test_a_refused_script_is_reported_over_rtde_as_an_error(emulator: UREmulator
         while not frames:
             frames = reader.feed(sock.recv(4096))
         message = decode_payload(*frames[0], Sender.CONTROLLER, 1)
-        assert "not a URScript program" in message.message and message.level <= 1  # type: ignore[union-attr]
+        assert "unknown function 'movej'" in message.message and message.level <= 1  # type: ignore[union-attr]
         assert emulator.controller.runtime_state is RuntimeState.STOPPED
     finally:
         sock.close()
@@ -198,7 +200,7 @@ def test_rtde_settings_are_checked_and_the_backend_is_registered() -> None:
 def test_a_joint_speed_step_is_executed_at_the_commanded_speed(arm: Arm) -> None:
     arm.until_commanding()
     program = arm.emu.controller.program
-    assert program is not None and program.params.watchdog_s == arm.config.program_watchdog_s
+    assert program is not None and program.interpreter.globals["WATCHDOG_S"] == arm.config.program_watchdog_s
     q_start = np.array(arm.readings[-1].q)
     qd = (0.2, 0.0, -0.1, 0.0, 0.0, 0.3)
     arm.command(qd, ticks=50)
@@ -228,7 +230,7 @@ def test_the_counter_watchdog_stops_the_arm_when_the_driver_stops_sending(arm: A
     steps = np.diff(speeds)
     assert np.all(steps <= 1e-12) and np.min(steps) >= -STOP_ACCEL_RAD_S2 * DT_S - 1e-9  # within the bound
     program = arm.emu.controller.program
-    assert program is not None and program.stopping and program.watchdog_stops == 1
+    assert program is not None and program.stopping and program.stops == 1
 
 
 def test_a_protective_stop_stops_commanding_and_is_reported_in_the_robots_words(arm: Arm) -> None:
@@ -457,7 +459,7 @@ def test_an_e_series_controller_at_500_hz() -> None:
         try:
             arm.until_commanding()
             program = emu.controller.program
-            assert program is not None and program.params.step_s == pytest.approx(0.002)
+            assert program is not None and program.interpreter.globals["STEP_S"] == pytest.approx(0.002)
             arm.command((0.0, 0.0, 0.0, 0.4, 0.0, 0.0), ticks=100)
             assert arm.readings[-1].qd[3] == pytest.approx(0.4)
             steps = np.diff([r.stamp_ns for r in arm.readings[-50:]])
@@ -508,7 +510,7 @@ def test_a_cb3_has_no_local_mode_and_its_safety_query_falls_back(caplog: pytest.
 
 
 def test_program_running_on_the_pendant_is_not_sent(emulator: UREmulator) -> None:
-    emulator.controller.load_program(SpeedjParameters(24, 24, 0.1, 2.16, 0.008))
+    emulator.controller.load_program(compile_script(_program()))
     arm = Arm(emulator, program="running")
     try:
         arm.tick(5)

@@ -118,11 +118,11 @@ def test_the_driver_process_commands_the_emulated_arm_and_its_watchdog_stops_a_f
             wait_until(lambda: abs(arm_speed(emu, 0) - 0.3) < 1e-6, "the joint speed step", timeout_s=30.0)
             wait_until(lambda: abs(states[-1].qd[0] - 0.3) < 1e-6, "the published speed", timeout_s=30.0)
             program = emu.controller.program
-            assert program is not None and program.watchdog_stops == 0
+            assert program is not None and program.stops == 0
             os.kill(driver.pid, signal.SIGSTOP)  # the driver freezes: the counter stalls
             try:
                 wait_until(lambda: arm_speed(emu, 0) == 0.0, "the program's watchdog to stop the arm", timeout_s=30.0)
-                assert program.watchdog_stops >= 1
+                assert program.stops >= 1
             finally:
                 os.kill(driver.pid, signal.SIGCONT)
             # Thawed, the driver sends again: the counter moves and the program follows the commands again.

@@ -153,7 +153,14 @@ def test_dashboard_client_gets_polyscopes_replies(emulator: UREmulator, ur: UrRt
     expected_version = "5.11.1.108318" if emulator.config.series == "e-series" else "3.15.7.106331"
     assert ur("dashboard", "polyscopeVersion") == expected_version
     assert ur("dashboard", "safetymode") == "Safetymode: NORMAL"
-    assert ur("dashboard", "safetystatus") == "Safetystatus: NORMAL"
+    if emulator.config.series == "e-series":
+        assert ur("dashboard", "safetystatus") == "Safetystatus: NORMAL"
+        assert ur("dashboard", "isInRemoteControl") is True
+    else:  # a CB3 does not know the e-Series queries
+        assert ur("dashboard", "safetystatus") == "could not understand: 'safetystatus'"
+        # ur_rtde takes anything but "true" for False: on a CB3 "could not understand" reads as Local mode (the
+        # driver's parse_remote_control returns None there, no Local/Remote mode).
+        assert ur("dashboard", "isInRemoteControl") is False
     assert eventually(lambda: ur("receive", "getRobotMode") == 7)  # RUNNING, on RTDE too
     assert eventually(lambda: ur("receive", "getRuntimeState") == 2)  # PLAYING, once the next data package is in
     ur("dashboard", "stop")  # raises unless "Stopped"

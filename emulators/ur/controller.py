@@ -8,10 +8,12 @@ drive it tick by tick.
 What it models: robot mode (power off → idle → running), safety mode (normal, protective stop,
 emergency stop), the program's runtime state (stopped, playing, paused), the speed slider, the digital
 outputs, the 48 int and double registers each way and the 128 bit registers, ``IN_USE`` ownership of
-input fields per client, and the joints through a :class:`JointSource`. The running program: the driver's
-``htmpc_speedj`` URScript (sent on the secondary interface, :meth:`run_program`, or loaded on the pendant,
-:meth:`load_program` then ``play``) runs its register semantics in the tick
-(:class:`~emulators.ur.speedj_program.SpeedjProgram`). Without it, commanded joint speeds arrive through
+input fields per client, and the joints through a :class:`JointSource`. The running program: any URScript
+of the emulator's subset (sent on the secondary interface, :meth:`run_program`, or loaded on the pendant,
+:meth:`load_program` then ``play``), interpreted in the tick (:class:`~emulators.ur.program.URScriptProgram`):
+its register reads and writes, motion commands and RTDE input watchdogs (``rtde_set_watchdog``) act on this
+controller. A program that fails (a runtime error, a runaway thread) is stopped and its error reported
+through ``on_program_event``. Without a program, commanded joint speeds arrive through
 :meth:`command_joint_speeds` and output registers through :meth:`set_output_register`. Every other
 output field the RTDE guide lists is reported as zero of its type.
 """
@@ -20,17 +22,23 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from emulators.ur.errors import EmulatorError
 from emulators.ur.joint_source import N_JOINTS, JointSource
 from emulators.ur.modes import JointMode, RobotMode, RobotStatusBits, RuntimeState, SafetyMode, SafetyStatusBits
-from emulators.ur.speedj_program import SpeedjParameters, SpeedjProgram
+from emulators.ur.program import URScriptProgram
+from emulators.ur.urscript.errors import ScriptRuntimeError
+from emulators.ur.urscript.interpreter import CompiledProgram
 from protocols.rtde.fields import INPUTS, OUTPUTS
 from protocols.rtde.protocol import Value
 from protocols.rtde.types import IN_USE, FieldType
+
+DEFAULT_STEP_S = 1.0 / 125.0
+"""The control period a program's ``get_steptime()`` reports unless the controller is given its own [s]."""
 
 PROTECTIVE_STOP_UNLOCK_DELAY_S = 5.0
 """PolyScope refuses ``unlock protective stop`` until this long after the stop [s]."""
@@ -53,6 +61,17 @@ _DIGITAL_OUTPUT_BANKS = (  # (mask field, value field, bit offset in actual_digi
 )
 
 
+@dataclass
+class InputWatchdog:
+    """``rtde_set_watchdog``: ``action`` when ``name`` has had no input package for ``1 / min_frequency_hz``."""
+
+    name: str
+    min_frequency_hz: float
+    action: str
+    since_s: float
+    fired: bool = False
+
+
 def zero_of(kind: FieldType) -> Value:
     """The value a field that is not modelled reports: zero of its type."""
     if kind.is_vector:
@@ -73,7 +92,8 @@ class URController:
 
     def __init__(self, joints: JointSource, *, program_name: str = "htmpc_rtde.urp",
                  robot_mode: RobotMode = RobotMode.POWER_OFF,
-                 unlock_delay_s: float = PROTECTIVE_STOP_UNLOCK_DELAY_S, remote_control: bool = True) -> None:
+                 unlock_delay_s: float = PROTECTIVE_STOP_UNLOCK_DELAY_S, remote_control: bool = True,
+                 step_s: float = DEFAULT_STEP_S) -> None:
         self._lock = threading.RLock()
         self._joints = joints
         self.program_name = program_name
@@ -91,8 +111,13 @@ class URController:
                                            if name.startswith("output_")}
         self._owners: dict[str, int] = {}
         self._remote_control = remote_control
-        self._program_params: SpeedjParameters | None = None
-        self._program: SpeedjProgram | None = None
+        self.step_s = step_s
+        self._loaded: CompiledProgram | None = None
+        self._program: URScriptProgram | None = None
+        self._watchdogs: dict[str, InputWatchdog] = {}
+        self._input_stamps: dict[str, float] = {}
+        self.on_program_event: Callable[[str, bool], None] = lambda _text, _error: None
+        """Called (under the controller's lock) with what happened to the program and whether it is an error."""
         self._sample = joints.sample()
 
     # -- time ------------------------------------------------------------------------------------------------
@@ -104,14 +129,74 @@ class URController:
             return self._time_s
 
     def tick(self, dt_s: float) -> None:
-        """Advance one control period of ``dt_s`` [s]: the joints move if the program may move them."""
+        """Advance one control period of ``dt_s`` [s]: the program runs one tick and the joints move, if they
+        may; the RTDE input watchdogs are checked."""
         with self._lock:
             if self._program is not None and self._motion_allowed():
-                self._qd_command = self._program.step(dt_s, self._inputs)
-                self._outputs[self._program.echo_field] = self._program.echo
+                self._program_tick(self._program, dt_s)
             command = self._qd_command * self._speed_fraction if self._motion_allowed() else np.zeros(N_JOINTS)
             self._sample = self._joints.advance(dt_s, command)
             self._time_s += dt_s
+            if self._program is not None and self._runtime is RuntimeState.PLAYING:
+                self._check_watchdogs()
+
+    def _program_tick(self, program: URScriptProgram, dt_s: float) -> None:
+        try:
+            self._qd_command = program.tick(dt_s)
+        except ScriptRuntimeError as error:
+            self._end_program(f"Runtime error: {error}", error=True)
+            return
+        if program.finished:
+            self._end_program(f"Program {program.name} ended", error=False)
+
+    def _end_program(self, why: str, *, error: bool) -> None:
+        """The program is over (ended, failed, stopped by a watchdog): runtime STOPPED, the arm at rest."""
+        self._program = None
+        self._watchdogs.clear()  # "all watchdogs are removed on program stop"
+        self._runtime = RuntimeState.STOPPED
+        self._qd_command[:] = 0.0
+        self.on_program_event(why, error)
+
+    def _check_watchdogs(self) -> None:
+        for watchdog in list(self._watchdogs.values()):
+            last_s = max(watchdog.since_s, self._input_stamps.get(watchdog.name, -math.inf))
+            silent_s = self._time_s - last_s
+            if silent_s < 1.0 / watchdog.min_frequency_hz or watchdog.fired:
+                continue
+            why = (f"RTDE input watchdog: {watchdog.name} not updated for {silent_s:.3f} s (at least "
+                   f"{watchdog.min_frequency_hz:g} Hz expected)")
+            if watchdog.action == "ignore":
+                watchdog.fired = True  # said once
+                self.on_program_event(f"{why}: ignored", False)
+            elif watchdog.action == "pause":
+                self._runtime = RuntimeState.PAUSED
+                self._halt_program()
+                self.on_program_event(f"{why}: program paused", True)
+            else:
+                self._end_program(f"{why}: program stopped", error=True)
+                return
+
+    # -- what a running program reaches (emulators.ur.program.ProgramIO) -----------------------------------------
+
+    def read_input(self, name: str) -> Value:
+        with self._lock:
+            return self._inputs[name]
+
+    def write_output(self, name: str, value: Value) -> None:
+        with self._lock:
+            self._outputs[name] = value
+
+    def set_watchdog(self, name: str, min_frequency_hz: float, action: str) -> None:
+        """``rtde_set_watchdog`` of the running program (its time counts from this call)."""
+        if name not in INPUTS:
+            raise EmulatorError(f"rtde_set_watchdog: {name!r} is not an RTDE input")
+        with self._lock:
+            self._watchdogs[name] = InputWatchdog(name, min_frequency_hz, action, self._time_s)
+
+    @property
+    def watchdogs(self) -> list[InputWatchdog]:
+        with self._lock:
+            return list(self._watchdogs.values())
 
     def _motion_allowed(self) -> bool:
         return (self._robot_mode is RobotMode.RUNNING and self._runtime is RuntimeState.PLAYING
@@ -119,32 +204,39 @@ class URController:
 
     # -- the program ---------------------------------------------------------------------------------------
 
-    def run_program(self, params: SpeedjParameters) -> str | None:
-        """Start the htmpc_speedj program sent over the secondary interface, replacing any running program.
+    def run_program(self, compiled: CompiledProgram) -> str | None:
+        """Start a program sent over the secondary interface, replacing any running program.
 
         None if it runs; otherwise why the controller cannot run it now (robot not running, safety stop).
         """
+        name = compiled.program.name
         with self._lock:
             if not self._safety_ok():
-                return f"cannot start program htmpc_speedj: safety mode {self._safety_mode.name}"
+                return f"cannot start program {name}: safety mode {self._safety_mode.name}"
             if self._robot_mode is not RobotMode.RUNNING:
-                return f"cannot start program htmpc_speedj: robot mode {self._robot_mode.name}"
-            self._program_params = params
-            self._program = SpeedjProgram(params, self._inputs)
-            self._runtime = RuntimeState.PLAYING
+                return f"cannot start program {name}: robot mode {self._robot_mode.name}"
+            self._start(compiled)
             return None
 
-    def load_program(self, params: SpeedjParameters) -> None:
-        """Load the htmpc_speedj program on the pendant (it runs on ``play``), as for ``program: running``."""
+    def _start(self, compiled: CompiledProgram) -> None:
+        self._watchdogs.clear()
+        self._program = URScriptProgram(compiled, self, step_s=self.step_s)
+        self._qd_command[:] = 0.0
+        self._runtime = RuntimeState.PLAYING
+
+    def load_program(self, compiled: CompiledProgram | None) -> None:
+        """Load a program on the pendant (it runs on ``play``), as for ``program: running``; None: a program the
+        emulator does not run (it plays, commanding nothing)."""
         with self._lock:
-            self._program_params = params
+            self._loaded = compiled
             self._program = None
+            self._watchdogs.clear()
             self._runtime = RuntimeState.STOPPED
             self._qd_command[:] = 0.0
 
     @property
-    def program(self) -> SpeedjProgram | None:
-        """The htmpc_speedj program's state while it has been started (None: none, or another program)."""
+    def program(self) -> URScriptProgram | None:
+        """The running (or paused) program (None: none, or one the emulator does not run)."""
         with self._lock:
             return self._program
 
@@ -190,9 +282,12 @@ class URController:
             self._owners = {name: owner for name, owner in self._owners.items() if owner != client}
 
     def write_inputs(self, values: dict[str, Value]) -> None:
-        """Apply one input data package: registers are stored, masks applied to the slider and the outputs."""
+        """Apply one input data package: registers are stored (each one's update time noted for the watchdogs),
+        masks applied to the slider and the outputs."""
         with self._lock:
             self._inputs.update(values)
+            for name in values:
+                self._input_stamps[name] = self._time_s
             if "speed_slider_fraction" in values and int(_scalar(self._inputs["speed_slider_mask"])) & 1:
                 fraction = float(_scalar(values["speed_slider_fraction"]))
                 if math.isfinite(fraction):
@@ -279,8 +374,7 @@ class URController:
     def power_off(self) -> None:
         with self._lock:
             self._robot_mode = RobotMode.POWER_OFF
-            self._runtime = RuntimeState.STOPPED
-            self._halt_program()
+            self.stop()
 
     def brake_release(self) -> None:
         with self._lock:
@@ -292,11 +386,12 @@ class URController:
         with self._lock:
             if self._robot_mode is not RobotMode.RUNNING or not self._safety_ok():
                 return False
-            if self._program_params is not None and (self._program is None
-                                                     or self._runtime is RuntimeState.STOPPED):
-                self._program = SpeedjProgram(self._program_params, self._inputs)  # from its start
+            if self._loaded is not None and (self._program is None or self._runtime is RuntimeState.STOPPED):
+                self._start(self._loaded)  # from its start
             elif self._program is not None:
                 self._program.halt()  # resumed from a pause: the arm is at rest
+                for watchdog in self._watchdogs.values():
+                    watchdog.since_s = self._time_s  # (assumed) a pause does not count as silence
             self._runtime = RuntimeState.PLAYING
             return True
 
@@ -312,7 +407,8 @@ class URController:
         with self._lock:
             self._runtime = RuntimeState.STOPPED
             self._qd_command[:] = 0.0
-            self._halt_program()
+            self._program = None
+            self._watchdogs.clear()
 
     def unlock_protective_stop(self) -> bool:
         """Clear a protective stop; False while within ``unlock_delay_s`` of it (PolyScope's 5 s rule)."""
@@ -342,9 +438,7 @@ class URController:
         with self._lock:
             self._safety_mode = mode
             self._robot_mode = RobotMode.POWER_OFF
-            self._runtime = RuntimeState.STOPPED
-            self._qd_command[:] = 0.0
-            self._halt_program()
+            self.stop()
 
     def safety_stop(self, mode: SafetyMode) -> None:
         """Enter safety mode ``mode``: an emergency stop (a name with ``EMERGENCY``) as :meth:`emergency_stop`,

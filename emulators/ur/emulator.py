@@ -10,9 +10,11 @@ Faults are injected by method call: :meth:`protective_stop`, :meth:`emergency_st
 closed, as when the controller reboots or the cable is pulled) and :meth:`drop_data_packages` (the next
 n ticks send no data, as a loaded network loses them).
 
-URScript sent on the secondary port is run if it is the driver's ``htmpc_speedj`` program
-(:mod:`emulators.ur.speedj_program`; its register semantics then run in the tick) and the robot can run
-it; anything else is refused with an RTDE text message of level error to every RTDE client.
+URScript sent on the secondary port is compiled (:func:`~emulators.ur.program.compile_script`) and run in
+the tick if the robot can run it (running, safety normal); a script outside the emulator's URScript subset,
+or one the robot cannot run now, is refused with an RTDE text message of level error to every RTDE client,
+and a program's runtime error or watchdog action is announced the same way. (A real controller reports these
+on its primary interface and the pendant; the emulator has no primary interface.)
 """
 
 from __future__ import annotations
@@ -26,8 +28,9 @@ from emulators.ur.controller import URController
 from emulators.ur.errors import EmulatorError
 from emulators.ur.joint_source import FirstOrderJointModel, JointSource
 from emulators.ur.modes import E_SERIES_SAFETY_MODES, SafetyMode
+from emulators.ur.program import compile_script
 from emulators.ur.servers import DashboardServer, RTDEServer, SecondaryServer
-from emulators.ur.speedj_program import ScriptRefused, parse_program
+from emulators.ur.urscript.errors import CompileError
 from protocols.rtde.protocol import MessageLevel
 
 log = logging.getLogger(__name__)
@@ -37,10 +40,13 @@ class UREmulator:
     def __init__(self, config: EmulatorConfig | None = None, joints: JointSource | None = None) -> None:
         self.config = config or EmulatorConfig()
         self.joints = joints if joints is not None else FirstOrderJointModel(self.config.q0, self.config.tau_s)
+        self.dt_s = 1.0 / self.config.control_rate_hz
         self.controller = URController(self.joints, program_name=self.config.program_name,
                                        unlock_delay_s=self.config.unlock_delay_s,
-                                       remote_control=self.config.remote_control)
-        self.dt_s = 1.0 / self.config.control_rate_hz
+                                       remote_control=self.config.remote_control, step_s=self.dt_s)
+        self.controller.on_program_event = self._program_event
+        self.program_events: list[str] = []
+        """What happened to programs (ended, failed, a watchdog), oldest first."""
         self.tick_count = 0
         self._drop_ticks = 0
         self._lock = threading.Lock()
@@ -117,17 +123,22 @@ class UREmulator:
     # -- URScript --------------------------------------------------------------------------------------------
 
     def run_script(self, text: str) -> bool:
-        """A script from the secondary interface: run it if it is the htmpc_speedj program and the robot can."""
+        """A script from the secondary interface: compiled, then run if the robot can run it now."""
         try:
-            params = parse_program(text)
-        except ScriptRefused as error:
-            return self._refuse(str(error))
-        why = self.controller.run_program(params)
+            compiled = compile_script(text)
+        except CompileError as error:
+            return self._refuse(f"Compile error: {error}")
+        why = self.controller.run_program(compiled)
         if why is not None:
             return self._refuse(why)
-        log.info("running htmpc_speedj: %s", params)
-        self._broadcast("Program htmpc_speedj started", MessageLevel.INFO)
+        log.info("running URScript program %s", compiled.program.name)
+        self._broadcast(f"Program {compiled.program.name} started", MessageLevel.INFO)
         return True
+
+    def _program_event(self, what: str, error: bool) -> None:
+        (log.warning if error else log.info)("program: %s", what)
+        self.program_events.append(what)
+        self._broadcast(what, MessageLevel.ERROR if error else MessageLevel.INFO)
 
     def _ignore_script(self, text: str) -> None:
         """A script on a read-only secondary connection (opened in Local mode): the controller does not run it."""

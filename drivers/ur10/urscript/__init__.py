@@ -13,8 +13,6 @@ from pathlib import Path
 from drivers.errors import DriverError
 
 PROGRAM_FILE = Path(__file__).with_name("htmpc_speedj.script")
-PROGRAM_MARKER = "# HTMPC_PROGRAM htmpc_speedj v1"
-"""The line that identifies the program (the UR emulator recognises it by this line)."""
 
 _FIELD = re.compile(r"\{\{([A-Z_]+)\}\}")
 
