@@ -42,7 +42,15 @@ from emulators.ur.program import compile_script
 from emulators.ur.urscript.errors import CompileError
 from htmpc_stack.runtime.clock_mapping import ClockMapping
 from mm_description.errors import ConfigError, DeviceError
-from protocols.rtde import PacketReader, Sender, SetupInputs, SetupInputsReply, decode_payload, encode
+from protocols.rtde import (
+    ControllerVersion,
+    PacketReader,
+    Sender,
+    SetupInputs,
+    SetupInputsReply,
+    decode_payload,
+    encode,
+)
 
 Q0 = (1.0, -1.5, 1.2, -0.5, 0.3, 0.1)
 DT_S = 1.0 / 125.0
@@ -137,14 +145,15 @@ def arm(emulator: UREmulator) -> Iterator[Arm]:
 
 def _program(**overrides: Any) -> str:
     fields: dict[str, Any] = {"speed_register": 24, "counter_register": 24, "watchdog_s": 0.1,
-                              "stop_accel_rad_s2": 2.16, "step_s": 0.008}
+                              "stop_accel_rad_s2": 4.0, "backstop_s": 1.0}
     return speedj_program(**{**fields, **overrides})
 
 
 def test_the_program_file_is_filled_and_compiles_in_the_emulator() -> None:
     text = _program(speed_register=30, counter_register=31, watchdog_s=0.25)
     assert "{{" not in text
-    assert "speedj(qd, accel, STEP_S)" in text and "stopj(STOP_ACCEL)" in text
+    assert "speedj(qd, accel, STEP_S)" in text and "stopj(STOP_ACCEL)" in text and "get_steptime()" in text
+    assert 'rtde_set_watchdog("input_int_register_31", BACKSTOP_HZ, "stop")' in text
     compiled = compile_script(text)
     assert compiled.program.name == "htmpc_speedj" and set(compiled.threads) == {"registers"}
 
@@ -439,6 +448,60 @@ def test_a_rate_above_the_controllers_maximum_is_refused_naming_both(
 def test_a_cb3_asked_for_500_hz_fails_the_start_at_once() -> None:
     with running_emulator() as emu, pytest.raises(DriverError, match=r"rtde_rate_hz 500 Hz .* maximum 125 Hz"):
         Arm(emu, rtde_rate_hz=500.0)
+
+
+def _ticks_until_it_slows(arm: Arm, joint: int) -> int:
+    """Ticks without a command until the arm's speed on ``joint`` drops."""
+    start = arm.readings[-1].qd[joint]
+    for n in range(1, 2000):
+        arm.tick()
+        if arm.readings[-1].qd[joint] < start - 1e-12:
+            return n
+    raise AssertionError("the arm never slowed down")
+
+
+def test_the_program_takes_its_step_from_the_controller_on_polyscope_x() -> None:
+    # PolyScope X (controller major version 10) runs at 2 ms: the watchdog time must stay program_watchdog_s in
+    # seconds, which only get_steptime() (as external_control.urscript:5 takes it, Universal_Robots_Client_Library
+    # @c5d1e26c) knows; the driver cannot tell the step from a version it has not seen.
+    with running_emulator(series="e-series", controller_version=ControllerVersion(10, 11, 0, 0)) as emu:
+        arm = Arm(emu, rtde_rate_hz=500.0, use_dashboard=False)
+        try:
+            arm.until_commanding()
+            arm.command((0.2, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=100)
+            held = _ticks_until_it_slows(arm, 0)
+            assert abs(held * 0.002 - arm.config.program_watchdog_s) <= 0.004, held  # 0.1 s at 2 ms a tick
+        finally:
+            arm.close()
+
+
+def test_the_watchdog_stops_the_arm_at_the_ros_drivers_stopj_deceleration(arm: Arm) -> None:
+    # 4 rad/s^2 on the leading axis: Universal_Robots_Client_Library@c5d1e26c resources/external_control.urscript:13
+    # (STOPJ_ACCELERATION, used by every stopj of the ROS driver's program), harder than the 2.16 rad/s^2 before.
+    arm.until_commanding()
+    arm.command((0.0, 0.0, 0.0, 0.0, 0.0, 1.0), ticks=60)
+    _ticks_until_it_slows(arm, 5)
+    arm.tick(40)
+    speeds = [r.qd[5] for r in arm.readings[-42:]]
+    assert speeds[-1] == 0.0
+    assert max(-np.diff(speeds)) == pytest.approx(4.0 * DT_S)
+
+
+def test_the_controller_side_rtde_watchdog_on_the_counter_stops_the_program_as_a_backstop(emulator: UREmulator) -> None:
+    arm = Arm(emulator, controller_watchdog_s=0.5)
+    try:
+        arm.until_commanding()
+        arm.command((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=5)
+        (watchdog,) = emulator.controller.watchdogs  # rtde_set_watchdog, armed by the first command
+        assert (watchdog.name, watchdog.min_frequency_hz, watchdog.action) == ("input_int_register_24", 2.0, "stop")
+        arm.tick(round(0.5 / DT_S) - 2)
+        assert emulator.controller.runtime_state is RuntimeState.PLAYING  # the program's own watchdog stopped it
+        arm.tick(4)
+        assert emulator.controller.runtime_state is RuntimeState.STOPPED
+        fault = wait_for(lambda: arm.backend.fault(), "the fault")
+        assert "program STOPPED" in fault and "input_int_register_24 not updated" in fault, fault
+    finally:
+        arm.close()
 
 
 def test_a_controller_with_protocol_1_only_is_spoken_to_in_protocol_1() -> None:

@@ -42,8 +42,10 @@ processes:
     module: drivers.ur10
     hardware: true
     settings: {{backend: rtde, rtde_port: {rtde}, secondary_port: {secondary}, dashboard_port: {dashboard},
-               program_watchdog_s: 0.1, status_period_s: 0.2}}
+               program_watchdog_s: 0.1, status_period_s: 0.2, controller_watchdog_s: 30.0}}
 """
+# controller_watchdog_s: the controller's backstop (rtde_set_watchdog) would stop the program of a driver frozen
+# longer than it; here the program's own watchdog is under test, and a frozen driver is thawed to command again.
 
 
 class Commander:

@@ -30,9 +30,10 @@ SPEEDJ_ACCEL = 5.0
 
 
 def shipped_program(**overrides: float) -> str:
-    """The driver's program as it sends it (register 24, watchdog 0.1 s, stop deceleration 2 rad/s^2)."""
+    """The driver's program as it sends it (register 24, watchdog 0.1 s, stop deceleration 2 rad/s^2, the
+    controller's backstop 10 s: out of the way unless a test asks for it)."""
     fields = {"speed_register": REG, "counter_register": REG, "watchdog_s": WATCHDOG_S,
-              "stop_accel_rad_s2": STOP_ACCEL, "step_s": DT_S, **overrides}
+              "stop_accel_rad_s2": STOP_ACCEL, "backstop_s": 10.0, **overrides}
     return speedj_program(**fields)  # type: ignore[arg-type]
 
 
@@ -123,6 +124,25 @@ def test_without_the_watchdog_branch_the_arm_keeps_moving_when_the_commands_stal
     np.testing.assert_allclose(speeds[-1], QD, atol=1e-12)
     program = emulator.controller.program
     assert program is not None and program.stops == 0
+
+
+def test_without_the_watchdog_branch_the_controllers_rtde_watchdog_still_stops_the_program(
+        emulator: UREmulator) -> None:
+    driver = run(emulator, mutated("if stale_s < WATCHDOG_S:", "if True:", backstop_s=0.5))
+    driver.command(QD, ticks=40)
+    speeds = driver.silent(round(0.5 / DT_S) - 2)
+    np.testing.assert_allclose(speeds[-1], QD, atol=1e-12)  # the program does not stop the arm
+    speeds = driver.silent(3)
+    assert np.all(speeds[-1] == 0.0) and emulator.controller.runtime_state is RuntimeState.STOPPED
+    assert "input_int_register_24 not updated" in emulator.program_events[-1]
+
+
+def test_without_the_backstop_the_program_plays_on_when_the_counter_is_never_updated(emulator: UREmulator) -> None:
+    driver = run(emulator, mutated('rtde_set_watchdog("input_int_register_24", BACKSTOP_HZ, "stop")', "sync()",
+                                   backstop_s=0.5))
+    driver.command(QD, ticks=40)
+    driver.silent(200)
+    assert emulator.controller.runtime_state is RuntimeState.PLAYING and emulator.controller.watchdogs == []
 
 
 def test_a_harder_stop_deceleration_in_the_program_stops_the_arm_sooner(emulator: UREmulator) -> None:

@@ -45,7 +45,10 @@ class UR10Config(DriverConfig):
     Dashboard reply's); reconnect_period_s: time between reconnection attempts [s], at start-up too.
     echo_timeout_s: while commanding, the program's echo of the command counter must move (or match it)
     within this long [s], else the program playing is not htmpc_speedj (a fault); at least
-    ``program_watchdog_s``, as the program itself tolerates a stall that long.
+    ``program_watchdog_s``, as the program itself tolerates a stall that long. controller_watchdog_s: the
+    controller's own RTDE watchdog on the counter register (``rtde_set_watchdog``, action stop), set by the
+    program at the first command: no input package updating the counter for this long [s] stops the program
+    (a backstop behind ``program_watchdog_s``; at least twice it).
     dashboard_port: the Dashboard server (29999). use_dashboard: at start, read and log the robot mode,
     safety status and program state over the Dashboard (it only reads unless ``auto_power_on``); false:
     the Dashboard is not used (the RTDE state alone tells when the robot is ready). auto_power_on (needs
@@ -71,6 +74,7 @@ class UR10Config(DriverConfig):
     connect_timeout_s: float = 2.0
     reconnect_period_s: float = 1.0
     echo_timeout_s: float = 1.0
+    controller_watchdog_s: float = 1.0
     dashboard_port: int = 29999
     use_dashboard: bool = True
     auto_power_on: bool = False
@@ -91,6 +95,8 @@ class UR10Config(DriverConfig):
         positive("connect_timeout_s", self.connect_timeout_s, unit="s")
         positive("reconnect_period_s", self.reconnect_period_s, unit="s")
         number("echo_timeout_s", self.echo_timeout_s, lo=self.program_watchdog_s, hi=60.0, unit="s")
+        number("controller_watchdog_s", self.controller_watchdog_s, lo=2.0 * self.program_watchdog_s, hi=60.0,
+               unit="s")
         integer("dashboard_port", self.dashboard_port, lo=1, hi=65535)
         boolean("use_dashboard", self.use_dashboard)
         boolean("auto_power_on", self.auto_power_on)

@@ -19,7 +19,10 @@ field ``NOT_FOUND`` or ``IN_USE``) fails it at once.
 The program (:mod:`drivers.ur10.urscript`) is sent over the secondary interface (30002) once the robot is
 ready (``program: send``), or is already running on the pendant (``program: running``). Each ``send``
 writes one input data package with the counter incremented; the program calls ``speedj`` while the counter
-changes and ``stopj`` when it has stalled for ``program_watchdog_s``.
+changes and ``stopj`` (:data:`STOP_ACCEL_RAD_S2`) when it has stalled for ``program_watchdog_s``, its step
+the controller's ``get_steptime()``; behind it, the controller's RTDE watchdog on the counter register
+(``rtde_set_watchdog``, armed by the first command) stops the program when no package has updated the counter
+for ``controller_watchdog_s``.
 
 A receive thread reads the data packages and announces each one as an :class:`ArmReading` as it arrives,
 stamped with the controller's timestamp mapped to the stack clock (:class:`ClockMapping`; offset and jitter
@@ -96,11 +99,11 @@ OUTPUT_FIELDS = ("timestamp", "actual_q", "actual_qd", "robot_mode", "safety_mod
 
 SPEEDJ_ACCEL_RAD_S2 = max(UR10_LIMITS.max_acceleration)
 """speedj's acceleration (leading axis): the commands are already limited per joint by the driver."""
-STOP_ACCEL_RAD_S2 = min(UR10_LIMITS.max_acceleration)
-"""stopj's deceleration (leading axis): every joint stops within its own acceleration bound."""
-
-CONTROLLER_PERIOD_S = {3: 1.0 / 125.0, 5: 1.0 / 500.0}
-"""The control period by controller major version (3: CB3, 5: e-Series) [s]: the program's step."""
+STOP_ACCEL_RAD_S2 = 4.0
+"""stopj's deceleration when the counter stalls (leading axis) [rad/s^2]: the ROS driver's, STOPJ_ACCELERATION in
+Universal_Robots_Client_Library@c5d1e26c resources/external_control.urscript:13, used by every stop of its
+program (:193, 253, 269). Harder than the UR10's smallest joint acceleration bound (2.16): a watchdog stop is
+not a planned motion."""
 
 CB3_MAX_RATE_HZ = 125.0
 E_SERIES_MAX_RATE_HZ = 500.0
@@ -742,7 +745,7 @@ class RTDEArmBackend(ArmBackend):
         c = self._config
         program = speedj_program(speed_register=c.register, counter_register=c.register,
                                  watchdog_s=c.program_watchdog_s, stop_accel_rad_s2=STOP_ACCEL_RAD_S2,
-                                 step_s=CONTROLLER_PERIOD_S.get(conn.controller.major, 1.0 / 125.0))
+                                 backstop_s=c.controller_watchdog_s)
         self._script_sent_s = now
         try:
             with self._lock:

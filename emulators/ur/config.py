@@ -27,6 +27,8 @@ class EmulatorConfig:
 
     ``max_protocol``: the highest RTDE protocol version accepted (1 emulates firmware without protocol 2).
     ``remote_control``: an e-Series pendant starts in Remote Control (False: Local mode); a CB3 has no such mode.
+    ``controller_version``: what GET_URCONTROL_VERSION reports (None: the series', :data:`CONTROLLER_VERSIONS`),
+    e.g. a PolyScope X 10.x at the e-Series rate.
     """
 
     host: str = "127.0.0.1"
@@ -41,6 +43,7 @@ class EmulatorConfig:
     unlock_delay_s: float = 5.0
     max_protocol: int = 2
     remote_control: bool = True
+    controller_version: ControllerVersion | None = None
 
     def __post_init__(self) -> None:
         choice("host", self.host, ("127.0.0.1", "localhost"))
@@ -64,5 +67,5 @@ class EmulatorConfig:
         return self.rate_hz if self.rate_hz is not None else DEFAULT_RATE_HZ[self.series]
 
     @property
-    def controller_version(self) -> ControllerVersion:
-        return CONTROLLER_VERSIONS[self.series]
+    def reported_version(self) -> ControllerVersion:
+        return self.controller_version or CONTROLLER_VERSIONS[self.series]

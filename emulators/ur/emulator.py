@@ -67,7 +67,7 @@ class UREmulator:
             raise EmulatorError("emulator already started")
         c = self.config
         self.rtde = RTDEServer(self.controller, c.host, c.rtde_port, rate_hz=c.control_rate_hz,
-                               version=c.controller_version, max_protocol=c.max_protocol)
+                               version=c.reported_version, max_protocol=c.max_protocol)
         try:
             self.dashboard = DashboardServer(self.controller, c.host, c.dashboard_port, series=c.series)
             self.secondary = SecondaryServer(c.host, c.secondary_port, self.run_script,
