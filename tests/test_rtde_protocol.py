@@ -279,3 +279,62 @@ def test_random_garbage_never_crashes_the_decoder() -> None:
                     decode(data, sender, version)
                 except RTDEProtocolError:
                     pass
+
+
+# -- golden vectors: the packages as UR's own Python client builds and reads them ----------------------------
+# RTDE_Python_Client_Library@647788c (BSD-3-Clause; read from the mirror, not vendored): every expected byte string
+# below is built here with struct from the layout that client uses (file:line cited), never from this codec.
+
+
+def ur_package(command: str, payload: bytes) -> bytes:
+    """rtde/rtde.py:284-286: ``struct.pack(">HB", calcsize(">HB") + len(payload), command) + payload``."""
+    return struct.pack(">HB", struct.calcsize(">HB") + len(payload), ord(command)) + payload
+
+
+UR_FORMAT = {"BOOL": "?", "UINT8": "B", "UINT32": "I", "INT32": "i", "UINT64": "Q", "DOUBLE": "d",
+             "VECTOR3D": "ddd", "VECTOR6D": "d" * 6, "VECTOR6INT32": "i" * 6, "VECTOR6UINT32": "I" * 6}
+"""rtde/serialize.py:179-199: each type's struct characters (DataConfig.unpack_recipe builds fmt from them)."""
+
+
+def test_golden_client_packages_are_urs() -> None:
+    assert encode(RequestProtocolVersion(2)) == ur_package("V", struct.pack(">H", 2))  # rtde.py:140-142
+    assert encode(GetControllerVersion()) == ur_package("v", b"")  # rtde.py:118-119
+    names = ["timestamp", "actual_q", "output_int_register_24"]
+    assert encode(SetupOutputs(tuple(names), 500.0)) == ur_package(  # rtde.py:164-166
+        "O", struct.pack(">d", 500.0) + ",".join(names).encode("utf-8"))
+    inputs = ["input_double_register_24", "input_int_register_24"]
+    assert encode(SetupInputs(tuple(inputs))) == ur_package("I", bytearray(",".join(inputs), "utf-8"))  # :148-149
+    assert encode(Start()) == ur_package("S", b"") and encode(Pause()) == ur_package("P", b"")  # :181-182, 191-192
+    # An input package: DataObject.pack puts the recipe id first (serialize.py:133-134), then the values in
+    # order (:135-141), packed with ">B" + the types' characters (:178, 206-208); sent as "U" (rtde.py:208).
+    recipe = Recipe(2, tuple(inputs), (FieldType.DOUBLE, FieldType.INT32))
+    expected = ur_package("U", struct.pack(">B" + UR_FORMAT["DOUBLE"] + UR_FORMAT["INT32"], 2, 0.25, -7))
+    assert encode(recipe.pack({"input_double_register_24": 0.25, "input_int_register_24": -7})) == expected
+    for version in (1, 2):  # the same in protocol 1 (UR's client negotiates 2 only, rtde.py:139-145; URCL both)
+        assert encode(recipe.pack({"input_double_register_24": 0.25, "input_int_register_24": -7}), version) == expected
+    # send_message: ">B%dsB%dsB" % (len(message), len(source)), then level (rtde.py:253-254)
+    message, source = b"hello", b"Python Client"
+    assert encode(TextMessage("hello", "Python Client", MessageLevel.INFO)) == ur_package(
+        "M", struct.pack(f">B{len(message)}sB{len(source)}sB", len(message), message, len(source), source, 3))
+
+
+def test_golden_controller_packages_read_as_urs_client_reads_them() -> None:
+    assert decode(ur_package("V", struct.pack(">B", 1)), R) == ProtocolVersionReply(True)  # ReturnValue: :57
+    assert decode(ur_package("S", struct.pack(">B", 0)), R) == StartReply(False)
+    assert decode(ur_package("v", struct.pack(">IIII", 3, 15, 7, 106331)), R) == ControllerVersion(3, 15, 7, 106331)
+    # DataConfig.unpack_recipe: the id is buf[0], the types buf[1:] split at commas (serialize.py:176-177)
+    types = ["DOUBLE", "VECTOR6D", "INT32", "UINT32"]
+    reply = decode(ur_package("O", bytes([5]) + ",".join(types).encode()), R)
+    assert reply == SetupOutputsReply(5, tuple(types))
+    # A data package: struct.unpack_from(">B" + fmt) with the recipe id first (serialize.py:150, 178, 210-211)
+    q = (0.1, -1.5, 1.2, -0.5, 0.3, 0.1)
+    payload = struct.pack(">B" + "".join(UR_FORMAT[t] for t in types), 5, 12.5, *q, 7, 2)
+    recipe = Recipe.from_reply(("timestamp", "actual_q", "robot_mode", "runtime_state"), reply)  # type: ignore[arg-type]
+    assert recipe.unpack(decode(ur_package("U", payload), R)) == {  # type: ignore[arg-type]
+        "timestamp": 12.5, "actual_q": q, "robot_mode": 7, "runtime_state": 2}
+    # Message (protocol 2): uint8 length, message, uint8 length, source, uint8 level (serialize.py:85-94);
+    # MessageV1: the level, then the message to the end, no source (serialize.py:66-69)
+    v2 = struct.pack(">B4sB3sB", 4, b"boot", 3, b"emu", 1)
+    assert decode(ur_package("M", v2), R) == TextMessage("boot", "emu", MessageLevel.ERROR)
+    v1 = struct.pack(">B", 2) + b"boot"
+    assert decode(ur_package("M", v1), R, 1) == TextMessage("boot", "", MessageLevel.WARNING)

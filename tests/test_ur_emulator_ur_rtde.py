@@ -3,7 +3,10 @@
 ur_rtde runs in a child process (tests/ur_rtde_client.py): its calls hold the GIL while they block, so
 it cannot share a process with the emulator's threads. Its RTDE interfaces always dial port 30004 (the
 Python bindings take no port), so the emulator binds 127.0.0.1:30004; the test is skipped if another
-process holds that port. Nothing here checks a rate against the wall clock.
+process holds that port. Nothing here checks a rate against the wall clock: the rate ur_rtde asks for (500 Hz
+e-Series, 125 Hz CB3, by the controller version) is read on the emulator's session. ur_rtde sends no PAUSE (its
+receive interface's ``disconnect`` closes the socket, ``reconnect`` sets up and starts a new session): pause and
+start again are in tests/test_ur_emulator_rtde_golden.py, a conversation in the layout of UR's own client.
 """
 
 from __future__ import annotations
@@ -112,7 +115,9 @@ def test_receive_interface_reads_the_emulators_joints(emulator: UREmulator, ur: 
     assert ur("receive", "getSafetyMode") == 1  # NORMAL
     # ur_rtde picks its rate from the controller version: 500 Hz on e-Series, 125 Hz on CB3; either is
     # served on every control tick of the emulator's matching rate.
-    assert [sub.every_n_ticks for s in emulator.rtde.sessions() for sub in s.outputs] == [1]  # type: ignore[union-attr]
+    subscriptions = [sub for s in emulator.rtde.sessions() for sub in s.outputs]  # type: ignore[union-attr]
+    assert [sub.every_n_ticks for sub in subscriptions] == [1]
+    assert [sub.requested_hz for sub in subscriptions] == [emulator.config.control_rate_hz]
 
 
 def test_receive_interface_follows_the_joints_as_they_move(emulator: UREmulator, ur: UrRtde) -> None:
@@ -140,6 +145,44 @@ def test_io_interface_writes_inputs_that_come_back_on_the_outputs(emulator: UREm
     ctrl.set_output_register("output_double_register_13", -2.5)
     assert eventually(lambda: ur("receive", "getOutputIntRegister", 12) == 77)
     assert eventually(lambda: ur("receive", "getOutputDoubleRegister", 13) == -2.5)
+
+
+ECHO_PROGRAM = """\
+def echo():
+  while True:
+    write_output_integer_register(12, read_input_integer_register(18))
+    write_output_float_register(13, read_input_float_register(20) + 1.0)
+    sync()
+  end
+end
+"""
+"""A URScript program, run by the emulator's interpreter: ur_rtde's input registers back on its output registers
+(ur_rtde's IO interface writes int 18-22 / double 18-22, its receive interface reads int and double 12-19)."""
+
+
+def test_the_running_program_echoes_ur_rtdes_input_registers(emulator: UREmulator, ur: UrRtde) -> None:
+    emulator.controller.power_on()
+    emulator.controller.brake_release()
+    assert emulator.run_script(ECHO_PROGRAM), emulator.scripts_refused
+    try:
+        assert ur("io", "setInputIntRegister", 18, 31415)
+        assert ur("io", "setInputDoubleRegister", 20, 0.5)
+        assert eventually(lambda: ur("receive", "getOutputIntRegister", 12) == 31415)
+        assert eventually(lambda: ur("receive", "getOutputDoubleRegister", 13) == 1.5)
+        assert ur("io", "setInputIntRegister", 18, -2)
+        assert eventually(lambda: ur("receive", "getOutputIntRegister", 12) == -2)
+    finally:
+        emulator.controller.power_off()  # as the module's later tests expect the arm
+
+
+def test_ur_rtde_disconnects_and_reconnects_its_receive_interface(emulator: UREmulator, ur: UrRtde) -> None:
+    before = ur("receive", "getTimestamp")
+    ur("receive", "disconnect")
+    assert not ur("receive", "isConnected")
+    assert ur("receive", "reconnect")
+    assert eventually(lambda: ur("receive", "getTimestamp") > before)  # a new session, started again
+    subscriptions = [sub for s in emulator.rtde.sessions() for sub in s.outputs]  # type: ignore[union-attr]
+    assert [sub.requested_hz for sub in subscriptions] == [emulator.config.control_rate_hz]
 
 
 def test_dashboard_client_gets_polyscopes_replies(emulator: UREmulator, ur: UrRtde) -> None:

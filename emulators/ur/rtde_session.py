@@ -63,6 +63,8 @@ MAX_RECIPES = 255
 class OutputSubscription:
     recipe: Recipe
     every_n_ticks: int
+    requested_hz: float | None = None
+    """The frequency the client asked for (None in protocol 1: the control rate)."""
 
 
 class RTDESession:
@@ -83,6 +85,8 @@ class RTDESession:
         self.inputs: dict[int, Recipe] = {}
         self._next_input_id = 1
         self.received_text: list[TextMessage] = []
+        self.pauses = 0
+        """PAUSE requests received."""
 
     def receive(self, chunk: bytes) -> bytes:
         """Process bytes from the client; return the bytes to send back (replies in order)."""
@@ -135,6 +139,7 @@ class RTDESession:
                 return StartReply(self.started)
             case Pause():
                 self.started = False
+                self.pauses += 1
                 return PauseReply(True)
             case TextMessage() as message:
                 log.info("client %d says: %s (%s)", self.client_id, message.message, message.source)
@@ -155,7 +160,7 @@ class RTDESession:
         every = 1
         if frequency_hz is not None and 0.0 < frequency_hz < self._rate_hz:
             every = max(1, round(self._rate_hz / frequency_hz))
-        self.outputs.append(OutputSubscription(recipe, every))
+        self.outputs.append(OutputSubscription(recipe, every, frequency_hz))
         return SetupOutputsReply(recipe_id, types)
 
     def _setup_inputs(self, names: tuple[str, ...]) -> SetupInputsReply:
