@@ -351,6 +351,13 @@ def test_e_series_safety_stops_are_named_on_the_dashboard_and_refused_on_a_cb3()
         assert emu.controller.robot_mode is RobotMode.POWER_OFF
     with UREmulator(EmulatorConfig(rtde_port=0, dashboard_port=0, secondary_port=0)) as cb3:
         assert cb3.apply_control("safety io_plane_stop").startswith("error: safety mode IO_PLANE_STOP (23)")
+        assert cb3.apply_control("local").startswith("error: local: a CB3")
+
+
+def test_the_pendants_local_and_remote_control_are_switched_on_the_control_key() -> None:
+    with UREmulator(EmulatorConfig(rtde_port=0, dashboard_port=0, secondary_port=0, series="e-series")) as emu:
+        assert emu.apply_control("local") == "ok: local" and not emu.controller.remote_control
+        assert emu.apply_control("remote") == "ok: remote" and emu.controller.remote_control
 
 
 def test_dashboard_replies_are_polyscopes() -> None:

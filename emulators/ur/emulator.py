@@ -217,7 +217,8 @@ class UREmulator:
     def apply_control(self, line: str) -> str:
         """A fault command in words (``htmpc-stack inject``): ``protective-stop``, ``estop``, ``release-estop``,
         ``disconnect``, ``drop TICKS``, ``safety MODE`` (any stop by its safety-mode name, e.g.
-        ``safety immi_safeguard_stop``), ``safety-clear``; returns what was done (``error: ...`` for a command it
+        ``safety immi_safeguard_stop``), ``safety-clear``, ``local`` / ``remote`` (the pendant's Local or Remote
+        Control, e-Series); returns what was done (``error: ...`` for a command it
         does not know).
         A protective stop is unlocked as on a real robot: over the Dashboard (``unlock protective stop``)."""
         match line.lower().split():
@@ -238,9 +239,13 @@ class UREmulator:
                     return f"error: {error}"
             case ["safety-clear"]:
                 self.controller.clear_safety_stop()
+            case ["local" | "remote" as mode]:
+                if self.config.series != "e-series":
+                    return f"error: {mode}: a CB3 has no Local/Remote Control"
+                self.controller.set_remote_control(mode == "remote")
             case _:
                 return (f"error: unknown control {line.strip()!r}: protective-stop | estop | release-estop | "
-                        "disconnect | drop TICKS | safety MODE | safety-clear")
+                        "disconnect | drop TICKS | safety MODE | safety-clear | local | remote")
         return "ok: " + " ".join(line.split())
 
     def _broadcast(self, message: str, level: MessageLevel) -> None:

@@ -27,7 +27,8 @@ from mm_description.validate import boolean, choice
 class URControllerNodeConfig(NodeConfig):
     """series: ``cb3`` or ``e-series``; rate_hz: the control tick [Hz] (None: the series' RTDE rate); ports as
     on a controller (a port of 0 picks a free one); power_on: power the arm and release its brakes at start;
-    unlock_delay_s: how long after a protective stop it may be unlocked [s]."""
+    unlock_delay_s: how long after a protective stop it may be unlocked [s]; remote_control: an e-Series pendant
+    in Remote Control at start (false: Local mode; ``htmpc-stack inject ur_emulator remote`` switches)."""
 
     rate_hz: float = 0.0  # 0: the series' rate
     series: str = "cb3"
@@ -36,6 +37,7 @@ class URControllerNodeConfig(NodeConfig):
     secondary_port: int = 30002
     power_on: bool = True
     unlock_delay_s: float = 5.0
+    remote_control: bool = True
 
     def __post_init__(self) -> None:
         choice("series", self.series, SERIES)
@@ -43,6 +45,7 @@ class URControllerNodeConfig(NodeConfig):
             object.__setattr__(self, "rate_hz", DEFAULT_RATE_HZ[self.series])
         super().__post_init__()
         boolean("power_on", self.power_on)
+        boolean("remote_control", self.remote_control)
         try:
             self.emulator_config()
         except ValueError as error:
@@ -51,7 +54,7 @@ class URControllerNodeConfig(NodeConfig):
     def emulator_config(self) -> EmulatorConfig:
         return EmulatorConfig(rtde_port=self.rtde_port, dashboard_port=self.dashboard_port,
                               secondary_port=self.secondary_port, series=self.series, rate_hz=self.rate_hz,
-                              unlock_delay_s=self.unlock_delay_s)
+                              unlock_delay_s=self.unlock_delay_s, remote_control=self.remote_control)
 
 
 MAX_CATCH_UP_TICKS = 50
