@@ -31,7 +31,7 @@ from emulators.ur.errors import EmulatorError
 from emulators.ur.joint_source import N_JOINTS, JointSource
 from emulators.ur.modes import JointMode, RobotMode, RobotStatusBits, RuntimeState, SafetyMode, SafetyStatusBits
 from emulators.ur.program import URScriptProgram
-from emulators.ur.urscript.errors import ScriptRuntimeError
+from emulators.ur.urscript.errors import URScriptError
 from emulators.ur.urscript.interpreter import CompiledProgram
 from protocols.rtde.fields import INPUTS, OUTPUTS
 from protocols.rtde.protocol import Value
@@ -143,7 +143,7 @@ class URController:
     def _program_tick(self, program: URScriptProgram, dt_s: float) -> None:
         try:
             self._qd_command = program.tick(dt_s)
-        except ScriptRuntimeError as error:
+        except URScriptError as error:
             self._end_program(f"Runtime error: {error}", error=True)
             return
         if program.finished:

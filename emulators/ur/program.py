@@ -39,7 +39,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from emulators.ur.joint_source import N_JOINTS
-from emulators.ur.urscript.errors import CompileError, ScriptRuntimeError, ScriptValueError
+from emulators.ur.urscript.errors import CompileError, ScriptValueError, URScriptError
 from emulators.ur.urscript.interpreter import Builtin, CompiledProgram, Interpreter, Value, compile_program
 from emulators.ur.urscript.parser import parse
 
@@ -160,7 +160,7 @@ class URScriptProgram:
         if the program fails (it is then finished and at rest)."""
         try:
             self.interpreter.tick()
-        except ScriptRuntimeError:
+        except URScriptError:
             self.motion.halt()
             raise
         if self.finished:

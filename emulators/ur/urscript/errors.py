@@ -18,6 +18,6 @@ class ScriptRuntimeError(URScriptError):
     """The running program failed (an undefined name, a type error, a runaway thread): the controller stops it."""
 
 
-class ScriptValueError(Exception):
+class ScriptValueError(URScriptError):
     """A bad value in an operation or a builtin's arguments; the interpreter reports it as a
     :class:`ScriptRuntimeError` with the statement's line."""

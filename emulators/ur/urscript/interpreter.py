@@ -78,7 +78,7 @@ class ThreadHandle:
 
 
 @dataclass
-class _Frame:
+class _Scope:
     """A function's or thread's locals; ``body`` is the program's body (every assignment global)."""
 
     locals: dict[str, Value] = field(default_factory=dict)
@@ -195,7 +195,7 @@ class Interpreter:
         self._threads: list[_ScriptThread] = []
         self._numbers = 0
         main = ThreadHandle("main", 0)
-        self._threads.append(_ScriptThread(main, self._thread_body(compiled.program.body, _Frame(body=True)), 1))
+        self._threads.append(_ScriptThread(main, self._thread_body(compiled.program.body, _Scope(body=True)), 1))
 
     # -- running -----------------------------------------------------------------------------------------------
 
@@ -223,7 +223,7 @@ class Interpreter:
                 self._end()
                 raise ScriptRuntimeError(f"{self.name}: runaway thread {thread.handle.name!r}: {RUNAWAY_STATEMENTS} "
                                          "statements in one control tick without sync()") from None
-            except ScriptRuntimeError as error:
+            except (ScriptRuntimeError, ScriptValueError) as error:
                 self._end()
                 raise ScriptRuntimeError(f"{self.name}: {error}") from None
         self._threads = [t for t in self._threads if t.handle.alive]
@@ -240,7 +240,7 @@ class Interpreter:
         """The live threads' names (``main`` first)."""
         return [t.handle.name for t in self._threads if t.handle.alive]
 
-    def _thread_body(self, body: n.Block, frame: _Frame) -> Generator[int, None, None]:
+    def _thread_body(self, body: n.Block, frame: _Scope) -> Generator[int, None, None]:
         try:
             yield from self._block(body, frame)
         except (_Break, _Continue):
@@ -250,14 +250,14 @@ class Interpreter:
 
     # -- statements --------------------------------------------------------------------------------------------
 
-    def _block(self, block: n.Block, frame: _Frame) -> Generator[int, None, None]:
+    def _block(self, block: n.Block, frame: _Scope) -> Generator[int, None, None]:
         for statement in block:
             self._statements += 1
             if self._statements > RUNAWAY_STATEMENTS:
                 raise _Runaway
             yield from self._statement(statement, frame)
 
-    def _statement(self, statement: n.Statement, frame: _Frame) -> Generator[int, None, None]:
+    def _statement(self, statement: n.Statement, frame: _Scope) -> Generator[int, None, None]:
         try:
             match statement:
                 case n.Assign(scope=scope, target=target, value=value):
@@ -311,7 +311,7 @@ class Interpreter:
         except ScriptValueError as error:
             raise ScriptRuntimeError(f"line {_line_of(statement)}: {error}") from None
 
-    def _value(self, expr: n.Expr, frame: _Frame) -> Wait:
+    def _value(self, expr: n.Expr, frame: _Scope) -> Wait:
         """An expression's value; a top-level call may block (a builtin's wait, a function using time)."""
         if isinstance(expr, n.Call):
             args = [self._eval(a, frame) for a in expr.args]
@@ -329,7 +329,7 @@ class Interpreter:
         function = self.compiled.functions[call.func]
         if len(args) > len(function.params):
             raise ScriptValueError(f"{call.func}() takes {len(function.params)} arguments, got {len(args)}")
-        frame = _Frame()
+        frame = _Scope()
         names = [p.name for p in function.params]
         for name in kwargs:
             if name not in names:
@@ -340,7 +340,7 @@ class Interpreter:
             elif param.name in kwargs:
                 frame.locals[param.name] = _copy(kwargs[param.name])
             elif param.default is not None:
-                frame.locals[param.name] = self._eval(param.default, _Frame())
+                frame.locals[param.name] = self._eval(param.default, _Scope())
             else:
                 raise ScriptValueError(f"{call.func}(): no value for {param.name!r}")
         frame.declared_local.update(frame.locals)
@@ -354,7 +354,7 @@ class Interpreter:
         self._numbers += 1
         handle = ThreadHandle(run.thread, self._numbers)
         body = self.compiled.threads[run.thread].body
-        self._threads.append(_ScriptThread(handle, self._thread_body(body, _Frame()), self.ticks))
+        self._threads.append(_ScriptThread(handle, self._thread_body(body, _Scope()), self.ticks))
         return handle
 
     def _kill(self, handle: ThreadHandle) -> None:
@@ -363,7 +363,7 @@ class Interpreter:
                 handle.alive = False
                 thread.run.close()
 
-    def _assign(self, scope: str | None, target: n.Name | n.Index, value: Value, frame: _Frame) -> None:
+    def _assign(self, scope: str | None, target: n.Name | n.Index, value: Value, frame: _Scope) -> None:
         if isinstance(target, n.Index):
             base = target.base
             assert isinstance(base, n.Name)  # the parser allows name[index] only
@@ -383,7 +383,7 @@ class Interpreter:
         else:
             frame.locals[name] = _copy(value)
 
-    def _lookup(self, name: str, frame: _Frame, line: int) -> Value:
+    def _lookup(self, name: str, frame: _Scope, line: int) -> Value:
         if name in frame.locals and name not in frame.declared_global:
             return frame.locals[name]
         if name in self.globals:
@@ -392,7 +392,7 @@ class Interpreter:
 
     # -- expressions (no time passes) ---------------------------------------------------------------------------
 
-    def _eval(self, expr: n.Expr, frame: _Frame) -> Value:
+    def _eval(self, expr: n.Expr, frame: _Scope) -> Value:
         match expr:
             case n.Constant(value=value):
                 return value
@@ -420,7 +420,7 @@ class Interpreter:
                 return self._call_in_expression(expr, frame)
         raise ScriptValueError(f"cannot evaluate {expr!r}")  # pragma: no cover
 
-    def _call_in_expression(self, call: n.Call, frame: _Frame) -> Value:
+    def _call_in_expression(self, call: n.Call, frame: _Scope) -> Value:
         """A call inside an expression: it must not use time (the emulator runs expressions at once)."""
         waiting = self._value(call, frame)
         try:
