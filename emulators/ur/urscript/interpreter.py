@@ -416,7 +416,11 @@ class Interpreter:
                 return _truth(self._eval(left, frame)) or _truth(self._eval(right, frame))
             case n.Binary(op=op, left=left, right=right):
                 return _operate(op, self._eval(left, frame), self._eval(right, frame))
-            case n.Call():
+            case n.Call(func=func, args=args, kwargs=kwargs):
+                builtin = self._builtins.get(func)
+                if builtin is not None and not builtin.blocking:  # the common case, without a generator
+                    return builtin.call([self._eval(a, frame) for a in args],
+                                        {k: self._eval(v, frame) for k, v in kwargs})
                 return self._call_in_expression(expr, frame)
         raise ScriptValueError(f"cannot evaluate {expr!r}")  # pragma: no cover
 
