@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import socket
+import struct
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -27,20 +28,29 @@ from drivers.ur10.rtde_backend import (
     OUTPUT_FIELDS,
     SPEEDJ_ACCEL_RAD_S2,
     STOP_ACCEL_RAD_S2,
+    PackageSkips,
     RTDEArmBackend,
     connect,
     send_script,
 )
-from drivers.ur10.urscript import PROGRAM_MARKER, speedj_program
+from drivers.ur10.urscript import speedj_program
 from emulators.ur.config import EmulatorConfig
 from emulators.ur.emulator import UREmulator
 from emulators.ur.joint_source import FirstOrderJointModel
-from emulators.ur.modes import RobotMode, RuntimeState
-from emulators.ur.speedj_program import PROGRAM_MARKER as EMULATOR_MARKER
-from emulators.ur.speedj_program import ScriptRefused, SpeedjParameters, parse_program
+from emulators.ur.modes import RobotMode, RuntimeState, SafetyMode
+from emulators.ur.program import compile_script
+from emulators.ur.urscript.errors import CompileError
 from htmpc_stack.runtime.clock_mapping import ClockMapping
 from mm_description.errors import ConfigError, DeviceError
-from protocols.rtde import PacketReader, Sender, SetupInputs, SetupInputsReply, decode_payload, encode
+from protocols.rtde import (
+    ControllerVersion,
+    PacketReader,
+    Sender,
+    SetupInputs,
+    SetupInputsReply,
+    decode_payload,
+    encode,
+)
 
 Q0 = (1.0, -1.5, 1.2, -0.5, 0.3, 0.1)
 DT_S = 1.0 / 125.0
@@ -108,8 +118,9 @@ class Arm:
             self.tick()
         del counter
 
-    def until_commanding(self) -> None:
-        for _ in range(200):
+    def until_commanding(self, timeout_s: float = WAIT_S) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
             if self.backend.commanding:
                 return
             self.tick()
@@ -134,25 +145,28 @@ def arm(emulator: UREmulator) -> Iterator[Arm]:
 
 def _program(**overrides: Any) -> str:
     fields: dict[str, Any] = {"speed_register": 24, "counter_register": 24, "watchdog_s": 0.1,
-                              "stop_accel_rad_s2": 2.16, "step_s": 0.008}
+                              "stop_accel_rad_s2": 4.0, "backstop_s": 1.0}
     return speedj_program(**{**fields, **overrides})
 
 
-def test_the_program_file_is_filled_and_the_emulator_recognises_it() -> None:
+def test_the_program_file_is_filled_and_compiles_in_the_emulator() -> None:
     text = _program(speed_register=30, counter_register=31, watchdog_s=0.25)
-    assert "{{" not in text and PROGRAM_MARKER == EMULATOR_MARKER and PROGRAM_MARKER in text
-    assert "speedj(qd, accel, STEP_S)" in text and "stopj(STOP_ACCEL)" in text
-    assert parse_program(text) == SpeedjParameters(30, 31, 0.25, 2.16, 0.008)
+    assert "{{" not in text
+    assert "speedj(qd, accel, STEP_S)" in text and "stopj(STOP_ACCEL)" in text and "get_steptime()" in text
+    assert 'rtde_set_watchdog("input_int_register_31", BACKSTOP_HZ, "stop")' in text
+    compiled = compile_script(text)
+    assert compiled.program.name == "htmpc_speedj" and set(compiled.threads) == {"registers"}
 
 
-@pytest.mark.parametrize("script", [
-    "movej([0, 0, 0, 0, 0, 0])\n",
-    "def other():\n  speedj([0.1, 0, 0, 0, 0, 0], 1.0, 0.008)\nend\n",
-    "def htmpc_speedj():\n  " + EMULATOR_MARKER + "\n  SPEED_REG = {{SPEED_REG}}\nend\n",
+@pytest.mark.parametrize(("script", "why"), [
+    ("movej([0, 0, 0, 0, 0, 0])\n", "unknown function 'movej'"),
+    ("def htmpc_speedj():\n  SPEED_REG = {{SPEED_REG}}\nend\n", "line 2: unexpected character"),
+    ("def f():\n  x = p[0, 0, 0, 0, 0, 0]\nend\n", "line 2: syntax error"),
+    ("def f():\n  while True:\n    sync()\nend\n", "missing 'end'"),
 ])
-def test_the_emulator_refuses_any_other_script(script: str) -> None:
-    with pytest.raises(ScriptRefused):
-        parse_program(script)
+def test_the_emulator_refuses_a_script_outside_its_urscript_subset(script: str, why: str) -> None:
+    with pytest.raises(CompileError, match=why):
+        compile_script(script)
 
 
 def test_a_refused_script_is_reported_over_rtde_as_an_error(emulator: UREmulator) -> None:
@@ -165,7 +179,7 @@ def test_a_refused_script_is_reported_over_rtde_as_an_error(emulator: UREmulator
         while not frames:
             frames = reader.feed(sock.recv(4096))
         message = decode_payload(*frames[0], Sender.CONTROLLER, 1)
-        assert "not a URScript program" in message.message and message.level <= 1  # type: ignore[union-attr]
+        assert "unknown function 'movej'" in message.message and message.level <= 1  # type: ignore[union-attr]
         assert emulator.controller.runtime_state is RuntimeState.STOPPED
     finally:
         sock.close()
@@ -195,7 +209,7 @@ def test_rtde_settings_are_checked_and_the_backend_is_registered() -> None:
 def test_a_joint_speed_step_is_executed_at_the_commanded_speed(arm: Arm) -> None:
     arm.until_commanding()
     program = arm.emu.controller.program
-    assert program is not None and program.params.watchdog_s == arm.config.program_watchdog_s
+    assert program is not None and program.interpreter.globals["WATCHDOG_S"] == arm.config.program_watchdog_s
     q_start = np.array(arm.readings[-1].q)
     qd = (0.2, 0.0, -0.1, 0.0, 0.0, 0.3)
     arm.command(qd, ticks=50)
@@ -225,7 +239,7 @@ def test_the_counter_watchdog_stops_the_arm_when_the_driver_stops_sending(arm: A
     steps = np.diff(speeds)
     assert np.all(steps <= 1e-12) and np.min(steps) >= -STOP_ACCEL_RAD_S2 * DT_S - 1e-9  # within the bound
     program = arm.emu.controller.program
-    assert program is not None and program.stopping and program.watchdog_stops == 1
+    assert program is not None and program.stopping and program.stops == 1
 
 
 def test_a_protective_stop_stops_commanding_and_is_reported_in_the_robots_words(arm: Arm) -> None:
@@ -298,6 +312,198 @@ def test_an_emergency_stop_and_a_stopped_program_are_faults(arm: Arm) -> None:
     assert "ROBOT_EMERGENCY_STOP" in fault and "program STOPPED" in fault  # the first fault, then the robot's
 
 
+@pytest.mark.parametrize(("code", "name"), [(14, "TP_THREE_POSITION_ENABLING_STOP"), (16, "IMMI_SAFEGUARD_STOP"),
+                                            (19, "PROFISAFE_SAFEGUARD_STOP"), (22, "SAFETY_API_SAFEGUARD_STOP"),
+                                            (23, "IO_PLANE_STOP")])
+def test_an_e_series_safety_stop_is_a_named_fault(code: int, name: str) -> None:
+    # The codes and names of Universal_Robots_ROS2_Driver@696e1a7b ur_dashboard_msgs/msg/SafetyStatus.msg:14-22.
+    with running_emulator(series="e-series") as emu:
+        arm = Arm(emu, rtde_rate_hz=500.0)
+        try:
+            arm.until_commanding()
+            emu.safety_stop(SafetyMode(code))
+            arm.tick()
+            fault = wait_for(lambda: arm.backend.fault(), "the fault")
+            assert f"safety mode {name}" in fault and not arm.backend.commanding
+        finally:
+            arm.close()
+
+
+def _with_trailing_bytes(package: bytes, extra: bytes) -> bytes:
+    """``package`` with ``extra`` bytes after its payload and its size field (uint16, header included) grown."""
+    return struct.pack(">H", len(package) + len(extra)) + package[2:] + extra
+
+
+def _odd_packages(emu: UREmulator) -> dict[str, bytes]:
+    """Packages as the RTDE guide lays them out (uint16 size incl. the 3-byte header, uint8 type, payload),
+    built here from that layout, not from the project's codec."""
+    session = emu.rtde.sessions()[0]  # type: ignore[union-attr]
+    data_package = session.due(0)  # the driver's output recipe, as the emulator sends it each tick
+    text = b"\x02hi\x03emu\x02"  # protocol 2: uint8 length + message, uint8 length + source, uint8 level
+    return {
+        "unknown type": struct.pack(">HB", 3 + 4, ord("X")) + b"\x00\x01\x02\x03",
+        "text level 7": struct.pack(">HB", 3 + len(text), ord("M")) + text[:-1] + b"\x07",
+        "text with trailing bytes": _with_trailing_bytes(struct.pack(">HB", 3 + len(text), ord("M")) + text, b"\0\0"),
+        "data with trailing bytes": _with_trailing_bytes(data_package, b"\xff" * 5),
+    }
+
+
+@pytest.mark.parametrize("kind", ["unknown type", "text level 7", "text with trailing bytes",
+                                  "data with trailing bytes"])
+def test_an_odd_package_is_logged_and_skipped_never_a_dropped_connection(
+        arm: Arm, kind: str, caplog: pytest.LogCaptureFixture) -> None:
+    # UR's client logs an unknown package type and goes on (RTDE_Python_Client_Library@647788c rtde/rtde.py:274-275),
+    # has no branch for a level outside 0-3 (rtde.py:443-451), and reads with struct.unpack_from, which leaves
+    # trailing bytes unread (rtde/serialize.py:85-94, 211); Universal_Robots_Client_Library@c5d1e26c
+    # src/rtde/rtde_parser.cpp:149-154 logs a package "not parsed completely" and skips it.
+    arm.until_commanding()
+    arm.emu.send_raw(_odd_packages(arm.emu)[kind])
+    wait_for(lambda: getattr(arm.backend, "skipped_packages", 0) or arm.backend.fault(), "the package handled")
+    assert arm.backend.fault() is None, arm.backend.fault()
+    arm.command((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=20)
+    assert arm.readings[-1].qd[0] == pytest.approx(0.1)
+    assert arm.backend.commanding and arm.backend.fault() is None, arm.backend.fault()
+    assert arm.backend.skipped_packages == 1
+    assert "skipped" in caplog.text
+
+
+OUTPUT_TYPES = b"DOUBLE,VECTOR6D,VECTOR6D,INT32,INT32,UINT32,INT32"
+"""The RTDE guide's types of OUTPUT_FIELDS and the counter echo (output_int_register_24), in that order."""
+
+
+@contextmanager
+def scripted_controller(version: tuple[int, int, int, int], before_each_reply: bytes = b"") -> Iterator[int]:
+    """A one-connection RTDE server on 127.0.0.1 answering the set-up in protocol 2, each reply built here from the
+    RTDE guide's layout (RTDE_Python_Client_Library@647788c rtde/serialize.py:37 header >HB, :47 version >IIII,
+    :57 >B success, :176-177 recipe id then the comma-separated types) and preceded by ``before_each_reply``;
+    yields its port. Every request is answered in order; the connection stays open until the test ends."""
+    listener = socket.create_server(("127.0.0.1", 0))
+    done = threading.Event()
+
+    def answer(kind: int) -> bytes:
+        payload = {ord("V"): b"\x01", ord("v"): struct.pack(">IIII", *version), ord("O"): b"\x01" + OUTPUT_TYPES,
+                   ord("I"): b"\x01" + b",".join([b"DOUBLE"] * 7 + [b"INT32"]), ord("S"): b"\x01"}[kind]
+        return before_each_reply + struct.pack(">HB", 3 + len(payload), kind) + payload
+
+    def serve() -> None:
+        try:
+            connection, _ = listener.accept()
+        except OSError:
+            return
+        with connection:
+            connection.settimeout(0.2)
+            buffer = b""
+            while not done.is_set():
+                try:
+                    chunk = connection.recv(4096)
+                except TimeoutError:
+                    continue
+                except OSError:
+                    return
+                if not chunk:
+                    return
+                buffer += chunk
+                while len(buffer) >= 3 and len(buffer) >= struct.unpack_from(">H", buffer)[0]:
+                    size, kind = struct.unpack_from(">HB", buffer)
+                    buffer = buffer[size:]
+                    if kind != ord("U"):
+                        connection.sendall(answer(kind))
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield listener.getsockname()[1]
+    finally:
+        done.set()
+        listener.close()
+        thread.join(timeout=10.0)
+
+
+def test_a_package_not_understood_during_set_up_is_skipped() -> None:
+    unknown = struct.pack(">HB", 3 + 2, ord("X")) + b"\x00\x00"
+    skips = PackageSkips(LOG)
+    inputs = (*(f"input_double_register_{24 + i}" for i in range(7)), "input_int_register_24")
+    with scripted_controller((3, 15, 7, 106331), before_each_reply=unknown) as port:
+        conn = connect("127.0.0.1", port, outputs=(*OUTPUT_FIELDS, "output_int_register_24"), inputs=inputs,
+                       frequency_hz=125.0, timeout_s=10.0, log=LOG, skips=skips)
+        conn.close()
+    assert (conn.version, conn.controller.major) == (2, 3)
+    assert skips.count == 5  # one before each of the five replies (V v O I S)
+
+
+@pytest.mark.parametrize(("version", "rate_hz", "maximum"), [((3, 15, 7, 106331), 126.0, "125"),
+                                                             ((3, 15, 7, 106331), 500.0, "125"),
+                                                             ((5, 11, 1, 108318), 500.5, "500")])
+def test_a_rate_above_the_controllers_maximum_is_refused_naming_both(
+        version: tuple[int, int, int, int], rate_hz: float, maximum: str) -> None:
+    # The maxima: Universal_Robots_Client_Library@c5d1e26c include/ur_client_library/rtde/rtde_client.h:345-346
+    # (CB3 125 Hz, e-Series 500 Hz), chosen by the controller's major version (src/rtde/rtde_client.cpp:306-323).
+    inputs = (*(f"input_double_register_{24 + i}" for i in range(7)), "input_int_register_24")
+    with scripted_controller(version) as port, pytest.raises(DriverError) as info:
+        connect("127.0.0.1", port, outputs=(*OUTPUT_FIELDS, "output_int_register_24"), inputs=inputs,
+                frequency_hz=rate_hz, timeout_s=10.0, log=LOG)
+    assert f"rtde_rate_hz {rate_hz:g} Hz" in str(info.value) and f"maximum {maximum} Hz" in str(info.value)
+
+
+def test_a_cb3_asked_for_500_hz_fails_the_start_at_once() -> None:
+    with running_emulator() as emu, pytest.raises(DriverError, match=r"rtde_rate_hz 500 Hz .* maximum 125 Hz"):
+        Arm(emu, rtde_rate_hz=500.0)
+
+
+def _ticks_until_it_slows(arm: Arm, joint: int) -> int:
+    """Ticks without a command until the arm's speed on ``joint`` drops."""
+    start = arm.readings[-1].qd[joint]
+    for n in range(1, 2000):
+        arm.tick()
+        if arm.readings[-1].qd[joint] < start - 1e-12:
+            return n
+    raise AssertionError("the arm never slowed down")
+
+
+def test_the_program_takes_its_step_from_the_controller_on_polyscope_x() -> None:
+    # PolyScope X (controller major version 10) runs at 2 ms: the watchdog time must stay program_watchdog_s in
+    # seconds, which only get_steptime() (as external_control.urscript:5 takes it, Universal_Robots_Client_Library
+    # @c5d1e26c) knows; the driver cannot tell the step from a version it has not seen.
+    with running_emulator(series="e-series", controller_version=ControllerVersion(10, 11, 0, 0)) as emu:
+        arm = Arm(emu, rtde_rate_hz=500.0, use_dashboard=False)
+        try:
+            arm.until_commanding()
+            arm.command((0.2, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=100)
+            held = _ticks_until_it_slows(arm, 0)
+            assert abs(held * 0.002 - arm.config.program_watchdog_s) <= 0.004, held  # 0.1 s at 2 ms a tick
+        finally:
+            arm.close()
+
+
+def test_the_watchdog_stops_the_arm_at_the_ros_drivers_stopj_deceleration(arm: Arm) -> None:
+    # 4 rad/s^2 on the leading axis: Universal_Robots_Client_Library@c5d1e26c resources/external_control.urscript:13
+    # (STOPJ_ACCELERATION, used by every stopj of the ROS driver's program), harder than the 2.16 rad/s^2 before.
+    arm.until_commanding()
+    arm.command((0.0, 0.0, 0.0, 0.0, 0.0, 1.0), ticks=60)
+    _ticks_until_it_slows(arm, 5)
+    arm.tick(40)
+    speeds = [r.qd[5] for r in arm.readings[-42:]]
+    assert speeds[-1] == 0.0
+    assert max(-np.diff(speeds)) == pytest.approx(4.0 * DT_S)
+
+
+def test_the_controller_side_rtde_watchdog_on_the_counter_stops_the_program_as_a_backstop(emulator: UREmulator) -> None:
+    arm = Arm(emulator, controller_watchdog_s=0.5)
+    try:
+        arm.until_commanding()
+        arm.command((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=5)
+        (watchdog,) = emulator.controller.watchdogs  # rtde_set_watchdog, armed by the first command
+        assert (watchdog.name, watchdog.min_frequency_hz, watchdog.action) == ("input_int_register_24", 2.0, "stop")
+        arm.tick(round(0.5 / DT_S) - 2)
+        assert emulator.controller.runtime_state is RuntimeState.PLAYING  # the program's own watchdog stopped it
+        arm.tick(4)
+        assert emulator.controller.runtime_state is RuntimeState.STOPPED
+        fault = wait_for(lambda: arm.backend.fault(), "the fault")
+        assert "program STOPPED" in fault and "input_int_register_24 not updated" in fault, fault
+    finally:
+        arm.close()
+
+
 def test_a_controller_with_protocol_1_only_is_spoken_to_in_protocol_1() -> None:
     with running_emulator(max_protocol=1) as emu:
         arm = Arm(emu)
@@ -316,7 +522,7 @@ def test_an_e_series_controller_at_500_hz() -> None:
         try:
             arm.until_commanding()
             program = emu.controller.program
-            assert program is not None and program.params.step_s == pytest.approx(0.002)
+            assert program is not None and program.interpreter.globals["STEP_S"] == pytest.approx(0.002)
             arm.command((0.0, 0.0, 0.0, 0.4, 0.0, 0.0), ticks=100)
             assert arm.readings[-1].qd[3] == pytest.approx(0.4)
             steps = np.diff([r.stamp_ns for r in arm.readings[-50:]])
@@ -325,8 +531,49 @@ def test_an_e_series_controller_at_500_hz() -> None:
             arm.close()
 
 
+def test_an_e_series_in_local_mode_is_said_on_the_status_and_commanded_once_in_remote() -> None:
+    with running_emulator(series="e-series", remote_control=False) as emu:
+        arm = Arm(emu, rtde_rate_hz=500.0)
+        try:
+            fault = arm.backend.fault()
+            assert fault is not None and "Local mode" in fault and "Remote Control" in fault, fault
+            wait_for(lambda: (arm.tick(), emu.scripts_ignored >= 1)[1], "the program sent and ignored")
+            assert not arm.backend.commanding and emu.controller.program is None
+            assert "Local mode" in (arm.backend.fault() or "")
+            emu.controller.set_remote_control(True)  # on the pendant
+            arm.until_commanding()  # the program, sent again, now runs
+            assert arm.backend.fault() is None
+            arm.command((0.0, 0.1, 0.0, 0.0, 0.0, 0.0), ticks=20)
+            assert arm.readings[-1].qd[1] == pytest.approx(0.1)
+        finally:
+            arm.close()
+
+
+def test_auto_power_on_in_local_mode_waits_saying_why(caplog: pytest.LogCaptureFixture) -> None:
+    with powered_off_emulator(series="e-series", remote_control=False) as emu:
+        arm = Arm(emu, rtde_rate_hz=500.0, auto_power_on=True)  # no DeviceError: "power on" is not tried
+        try:
+            assert emu.controller.robot_mode is RobotMode.POWER_OFF
+            fault = arm.backend.fault()
+            assert fault is not None and "Local mode" in fault
+            assert "Local mode" in caplog.text
+        finally:
+            arm.close()
+
+
+def test_a_cb3_has_no_local_mode_and_its_safety_query_falls_back(caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level(logging.INFO, logger=LOG.name)
+    with running_emulator() as emu:
+        arm = Arm(emu)
+        try:
+            assert "safety status NORMAL" in caplog.text and "Local mode" not in caplog.text
+            arm.until_commanding()
+        finally:
+            arm.close()
+
+
 def test_program_running_on_the_pendant_is_not_sent(emulator: UREmulator) -> None:
-    emulator.controller.load_program(SpeedjParameters(24, 24, 0.1, 2.16, 0.008))
+    emulator.controller.load_program(compile_script(_program()))
     arm = Arm(emulator, program="running")
     try:
         arm.tick(5)

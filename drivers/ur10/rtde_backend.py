@@ -19,7 +19,10 @@ field ``NOT_FOUND`` or ``IN_USE``) fails it at once.
 The program (:mod:`drivers.ur10.urscript`) is sent over the secondary interface (30002) once the robot is
 ready (``program: send``), or is already running on the pendant (``program: running``). Each ``send``
 writes one input data package with the counter incremented; the program calls ``speedj`` while the counter
-changes and ``stopj`` when it has stalled for ``program_watchdog_s``.
+changes and ``stopj`` (:data:`STOP_ACCEL_RAD_S2`) when it has stalled for ``program_watchdog_s``, its step
+the controller's ``get_steptime()``; behind it, the controller's RTDE watchdog on the counter register
+(``rtde_set_watchdog``, armed by the first command) stops the program when no package has updated the counter
+for ``controller_watchdog_s``.
 
 A receive thread reads the data packages and announces each one as an :class:`ArmReading` as it arrives,
 stamped with the controller's timestamp mapped to the stack clock (:class:`ClockMapping`; offset and jitter
@@ -39,6 +42,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import socket
 import threading
 import time
@@ -52,8 +56,16 @@ from numpy.typing import NDArray
 from drivers.errors import DriverError, UnreachableError
 from drivers.ur10.backend import ArmBackend, ArmReading
 from drivers.ur10.config import UR10Config
-from drivers.ur10.dashboard import SAFETY_OK, DashboardClient
+from drivers.ur10.dashboard import REMOTE_CONTROL_QUERY_SINCE, SAFETY_OK, DashboardClient
 from drivers.ur10.limits import UR10_LIMITS
+from drivers.ur10.states import (
+    ROBOT_MODE_NAMES,
+    ROBOT_MODE_RUNNING,
+    RUNTIME_NAMES,
+    RUNTIME_PLAYING,
+    SAFETY_MODES_OK,
+    safety_mode_name,
+)
 from drivers.ur10.urscript import speedj_program
 from htmpc_stack.node import Node
 from htmpc_stack.runtime.clock_mapping import ClockMapping
@@ -63,6 +75,7 @@ from protocols.rtde import (
     DataPackage,
     GetControllerVersion,
     MessageLevel,
+    PackageType,
     PacketReader,
     ProtocolVersionReply,
     Recipe,
@@ -84,28 +97,39 @@ from protocols.rtde.protocol import Packet, Value
 OUTPUT_FIELDS = ("timestamp", "actual_q", "actual_qd", "robot_mode", "safety_mode", "runtime_state")
 """What the backend reads every controller period (the counter echo is added to these)."""
 
-ROBOT_MODE_RUNNING = 7
-SAFETY_MODES_OK = {1: "NORMAL", 2: "REDUCED"}
-SAFETY_MODE_NAMES = {3: "PROTECTIVE_STOP", 4: "RECOVERY", 5: "SAFEGUARD_STOP", 6: "SYSTEM_EMERGENCY_STOP",
-                     7: "ROBOT_EMERGENCY_STOP", 8: "VIOLATION", 9: "FAULT"}
-ROBOT_MODE_NAMES = {-1: "NO_CONTROLLER", 0: "DISCONNECTED", 1: "CONFIRM_SAFETY", 2: "BOOTING", 3: "POWER_OFF",
-                    4: "POWER_ON", 5: "IDLE", 6: "BACKDRIVE", 7: "RUNNING", 8: "UPDATING_FIRMWARE"}
-RUNTIME_PLAYING = 2
-RUNTIME_NAMES = {0: "STOPPING", 1: "STOPPED", 2: "PLAYING", 3: "PAUSING", 4: "PAUSED", 5: "RESUMING"}
-"""The RTDE guide's codes of ``robot_mode``, ``safety_mode`` and ``runtime_state``."""
-
 SPEEDJ_ACCEL_RAD_S2 = max(UR10_LIMITS.max_acceleration)
 """speedj's acceleration (leading axis): the commands are already limited per joint by the driver."""
-STOP_ACCEL_RAD_S2 = min(UR10_LIMITS.max_acceleration)
-"""stopj's deceleration (leading axis): every joint stops within its own acceleration bound."""
+STOP_ACCEL_RAD_S2 = 4.0
+"""stopj's deceleration when the counter stalls (leading axis) [rad/s^2]: the ROS driver's, STOPJ_ACCELERATION in
+Universal_Robots_Client_Library@c5d1e26c resources/external_control.urscript:13, used by every stop of its
+program (:193, 253, 269). Harder than the UR10's smallest joint acceleration bound (2.16): a watchdog stop is
+not a planned motion."""
 
-CONTROLLER_PERIOD_S = {3: 1.0 / 125.0, 5: 1.0 / 500.0}
-"""The control period by controller major version (3: CB3, 5: e-Series) [s]: the program's step."""
+CB3_MAX_RATE_HZ = 125.0
+E_SERIES_MAX_RATE_HZ = 500.0
+"""RTDE's highest output rate: a controller before major version 5 (CB3) 125 Hz, from 5 (e-Series, PolyScope X)
+500 Hz (Universal_Robots_Client_Library@c5d1e26c include/ur_client_library/rtde/rtde_client.h:345-346, chosen by
+the major version in src/rtde/rtde_client.cpp:306-323)."""
+
+
+def max_rate_hz(controller: ControllerVersion) -> float:
+    """The controller's highest RTDE output rate [Hz]."""
+    return CB3_MAX_RATE_HZ if controller.major < 5 else E_SERIES_MAX_RATE_HZ
+
+
+def _check_rate(where: str, frequency_hz: float, controller: ControllerVersion) -> None:
+    limit = max_rate_hz(controller)
+    if frequency_hz > limit:
+        raise DriverError(f"{where}: rtde_rate_hz {frequency_hz:g} Hz exceeds the controller's maximum {limit:g} Hz "
+                          f"(controller {_version(controller)}: CB3 {CB3_MAX_RATE_HZ:g} Hz, e-Series "
+                          f"{E_SERIES_MAX_RATE_HZ:g} Hz)")
 
 CLOCK_WINDOW_S = 2.0
 """Packages over which the clock offset is the least delay [s]."""
 CLOCK_REPORT_S = 10.0
 """How often the clock mapping's offset and jitter are logged [s]."""
+SKIP_LOG_PERIOD_S = 1.0
+"""Skipped packages are logged as a warning at most this often [s] (the rest at debug, all counted)."""
 SCRIPT_RETRY_S = 2.0
 """With ``program: send``: the program is sent again if it does not play this long after it was sent [s]."""
 RECV_TIMEOUT_S = 0.2
@@ -117,11 +141,41 @@ WAIT_MODES = ("NO_CONTROLLER", "DISCONNECTED", "BOOTING", "POWER_ON")
 P = TypeVar("P")
 
 
+class PackageSkips:
+    """Packages read whole but not understood: an unknown package type, a text message level outside 0-3, a
+    payload with bytes its layout does not account for. Each is counted and logged (a warning at most every
+    :data:`SKIP_LOG_PERIOD_S`, the rest at debug) and skipped; the stream keeps its framing, so the connection
+    stays. UR's own clients do the same: RTDE_Python_Client_Library@647788c rtde/rtde.py:274-275 logs an
+    unknown command and goes on, rtde.py:443-451 has no branch for another level, and its struct.unpack_from
+    leaves trailing bytes unread (rtde/serialize.py:85-94, 211); Universal_Robots_Client_Library@c5d1e26c
+    src/rtde/rtde_parser.cpp:149-154 logs a package "not parsed completely" and skips it."""
+
+    def __init__(self, log: logging.Logger) -> None:
+        self._log = log
+        self._lock = threading.Lock()
+        self.count = 0
+        self._last_warning_s = -math.inf
+
+    def skip(self, where: str, kind: int, error: RTDEProtocolError) -> None:
+        now = time.monotonic()
+        with self._lock:
+            self.count += 1
+            count = self.count
+            warn = now - self._last_warning_s >= SKIP_LOG_PERIOD_S
+            if warn:
+                self._last_warning_s = now
+        name = chr(kind) if 32 <= kind < 127 else "?"
+        self._log.log(logging.WARNING if warn else logging.DEBUG, "%s: package type %d (%r) skipped: %s (%d skipped "
+                      "so far)", where, kind, name, error, count)
+
+
 class RTDEConnection:
-    """One RTDE session, set up: the socket, the protocol version, both recipes and the controller's version."""
+    """One RTDE session, set up: the socket, the protocol version, both recipes and the controller's version.
+
+    ``pending``: frames (type, payload) that arrived with the last set-up reply, read before the socket."""
 
     def __init__(self, sock: socket.socket, version: int, controller: ControllerVersion, outputs: Recipe,
-                 inputs: Recipe, reader: PacketReader, pending: list[Packet]) -> None:
+                 inputs: Recipe, reader: PacketReader, pending: list[tuple[int, bytes]], skips: PackageSkips) -> None:
         self.sock = sock
         self.version = version
         self.controller = controller
@@ -129,6 +183,7 @@ class RTDEConnection:
         self.inputs = inputs
         self.reader = reader
         self.pending = pending
+        self.skips = skips
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
@@ -138,18 +193,20 @@ class RTDEConnection:
 
 
 def connect(host: str, port: int, *, outputs: tuple[str, ...], inputs: tuple[str, ...], frequency_hz: float,
-            timeout_s: float, log: logging.Logger) -> RTDEConnection:
+            timeout_s: float, log: logging.Logger, skips: PackageSkips | None = None) -> RTDEConnection:
     """Connect and set up both recipes, then start; a refusal is a :class:`DriverError` that says why."""
     where = f"UR controller at {host}:{port}"
+    skips = skips if skips is not None else PackageSkips(log)
     try:
         sock = socket.create_connection((host, port), timeout=timeout_s)
     except OSError as error:
         raise UnreachableError(f"{where}: cannot connect ({error})") from None
     try:
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        session = _Handshake(sock, where, log)
+        session = _Handshake(sock, where, log, skips)
         version = session.negotiate()
         controller = session.ask(GetControllerVersion(), ControllerVersion)
+        _check_rate(where, frequency_hz, controller)
         out_reply = session.ask(SetupOutputs(outputs, frequency_hz if version == 2 else None), SetupOutputsReply)
         in_reply = session.ask(SetupInputs(inputs), SetupInputsReply)
         try:
@@ -171,19 +228,32 @@ def connect(host: str, port: int, *, outputs: tuple[str, ...], inputs: tuple[str
     sock.settimeout(RECV_TIMEOUT_S)
     log.info("%s: RTDE protocol %d, controller %s, outputs at %.0f Hz", where, version, _version(controller),
              frequency_hz)
-    return RTDEConnection(sock, version, controller, out_recipe, in_recipe, session.reader, session.pending)
+    return RTDEConnection(sock, version, controller, out_recipe, in_recipe, session.reader, session.pending, skips)
+
+
+_REPLY_KINDS: dict[type, PackageType] = {
+    ProtocolVersionReply: PackageType.REQUEST_PROTOCOL_VERSION,
+    ControllerVersion: PackageType.GET_URCONTROL_VERSION,
+    SetupOutputsReply: PackageType.CONTROL_PACKAGE_SETUP_OUTPUTS,
+    SetupInputsReply: PackageType.CONTROL_PACKAGE_SETUP_INPUTS,
+    StartReply: PackageType.CONTROL_PACKAGE_START,
+    DataPackage: PackageType.DATA_PACKAGE,
+}
+"""The package type each awaited reply comes as: a malformed one of that type is a refusal, any other skipped."""
 
 
 class _Handshake:
-    """Request/reply during set-up; text messages in between are logged, data packages kept for later."""
+    """Request/reply during set-up; text messages in between are logged, data packages kept for later, packages
+    not understood skipped (:class:`PackageSkips`)."""
 
-    def __init__(self, sock: socket.socket, where: str, log: logging.Logger) -> None:
+    def __init__(self, sock: socket.socket, where: str, log: logging.Logger, skips: PackageSkips) -> None:
         self.sock = sock
         self.where = where
         self.log = log
+        self.skips = skips
         self.version = 1
         self.reader = PacketReader()
-        self.pending: list[Packet] = []
+        self.pending: list[tuple[int, bytes]] = []
         self.frames: deque[tuple[int, bytes]] = deque()
 
     def negotiate(self) -> int:
@@ -207,17 +277,24 @@ class _Handshake:
                         raise UnreachableError(f"{self.where}: closed the connection during set-up")
                     self.frames.extend(self.reader.feed(chunk))
                 kind, payload = self.frames.popleft()
-                packet = decode_payload(kind, payload, Sender.CONTROLLER, v)
+                if kind == PackageType.DATA_PACKAGE and reply_type is not DataPackage:
+                    self.pending.append((kind, payload))  # read by the receive thread, with the recipe
+                    continue
+                try:
+                    packet = decode_payload(kind, payload, Sender.CONTROLLER, v)
+                except RTDEProtocolError as error:
+                    if kind == _REPLY_KINDS.get(reply_type):
+                        raise
+                    self.skips.skip(self.where, kind, error)
+                    continue
                 if isinstance(packet, reply_type):
-                    self.pending.extend(decode_payload(k, p, Sender.CONTROLLER, v) for k, p in self.frames)
+                    self.pending.extend(self.frames)
                     self.frames.clear()
                     return packet
                 if isinstance(packet, TextMessage):
                     self.log.log(_log_level(packet.level), "%s says: %s", self.where, packet.message)
                     if packet.level <= MessageLevel.ERROR:
                         raise DriverError(f"{self.where}: {packet.message}")
-                elif isinstance(packet, DataPackage):
-                    self.pending.append(packet)
                 else:
                     raise DriverError(f"{self.where}: expected {reply_type.__name__}, got {type(packet).__name__}")
         except TimeoutError:
@@ -250,9 +327,10 @@ def probe(config: UR10Config) -> list[str]:
     except OSError as error:
         raise UnreachableError(f"{where}: cannot connect ({error})") from None
     with sock:
-        session = _Handshake(sock, where, log)
+        session = _Handshake(sock, where, log, PackageSkips(log))
         version = session.negotiate()
         controller = session.ask(GetControllerVersion(), ControllerVersion)
+        _check_rate(where, c.rtde_rate_hz, controller)
         reply = session.ask(SetupOutputs(PROBE_FIELDS, c.rtde_rate_hz if version == 2 else None), SetupOutputsReply)
         try:
             recipe = Recipe.from_reply(PROBE_FIELDS, reply)
@@ -260,8 +338,9 @@ def probe(config: UR10Config) -> list[str]:
             raise DriverError(f"{where}: output recipe refused: {error}") from None
         if not session.ask(Start(), StartReply).accepted:
             raise DriverError(f"{where}: refused to start the data synchronisation")
-        package = next((p for p in session.pending if isinstance(p, DataPackage)), None)
-        values = recipe.unpack(package if package is not None else session.ask(None, DataPackage))
+        frame = next((f for f in session.pending if f[0] == PackageType.DATA_PACKAGE), None)
+        package = decode_payload(*frame, Sender.CONTROLLER, version) if frame is not None else None
+        values = recipe.unpack(package if isinstance(package, DataPackage) else session.ask(None, DataPackage))
     modes = _not_ready(int(_scalar(values["robot_mode"])), int(_scalar(values["safety_mode"])),
                        int(_scalar(values["runtime_state"])))
     runtime = int(_scalar(values["runtime_state"]))
@@ -322,6 +401,7 @@ class RTDEArmBackend(ArmBackend):
         self.echo: int | None = None
         """The counter the program last acted on (its watchdog echo); None before the first package."""
         self.sent_packages = 0
+        self._skips = PackageSkips(self._log)
         self._last_clock_report_s = time.monotonic()
         self._conn: RTDEConnection | None = self._start_up()  # the first connection: a refusal stops the start
         self._thread = threading.Thread(target=self._run, name="ur10-rtde-receive", daemon=True)
@@ -359,6 +439,11 @@ class RTDEArmBackend(ArmBackend):
                 parts.append(f"robot state: {self._fault_state}")
             parts += [f"robot: {w}" for w in self._fault_words if w not in self._fault]
             return "; ".join(parts)
+
+    @property
+    def skipped_packages(self) -> int:
+        """Packages received but not understood and skipped (:class:`PackageSkips`), over every connection."""
+        return self._skips.count
 
     @property
     def protocol_version(self) -> int | None:
@@ -424,12 +509,18 @@ class RTDEArmBackend(ArmBackend):
                 time.sleep(min(c.reconnect_period_s, left))
 
     def _prepare_robot(self, dashboard: DashboardClient, deadline: float) -> None:
-        """Log the robot's state; with ``auto_power_on`` power the arm up to RUNNING, else say what to do."""
+        """Log the robot's state; with ``auto_power_on`` power the arm up to RUNNING, else say what to do.
+
+        An e-Series (PolyScope 5.6 and later) is asked whether its pendant is in Remote Control: in Local mode
+        the controller ignores URScript on 30002 and the Dashboard refuses power on, brake release and play, so
+        the driver does not try them and says so on its status (a fault until it commands)."""
         c = self._config
         try:
             mode, safety, program = dashboard.robot_mode(), dashboard.safety_status(), dashboard.program_state()
             self._log.info("UR Dashboard: robot mode %s, safety status %s, program %s%s", mode, safety,
                            program.state, f" ({program.program})" if program.program else "")
+            if self._in_local_mode(dashboard, mode):
+                return
             if c.program == "running" and not program.playing:
                 self._log.warning("program: running, but the pendant's program is %s: load and play the program "
                                   "with htmpc_speedj on the pendant; the driver waits for it", program.state)
@@ -452,6 +543,40 @@ class RTDEArmBackend(ArmBackend):
             self._power_up(dashboard, mode, deadline)
         except DriverError as error:  # no reply, or a reply saying no: the robot did not start
             raise DeviceError(f"start-up over the Dashboard failed: {error}") from None
+
+    def _in_local_mode(self, dashboard: DashboardClient, mode: str) -> bool:
+        """True if the pendant is in Local mode and the driver needs Remote Control (logged, and the fault set)."""
+        c = self._config
+        try:
+            version = dashboard.polyscope_version()
+        except DriverError as error:  # PolyScope has it since 1.8: a server that is not quite PolyScope
+            self._log.warning("cannot tell the PolyScope version (%s): Remote Control not checked", error)
+            return False
+        if version[0] < 5:
+            return False  # a CB3: no Local/Remote mode
+        if version[:2] < REMOTE_CONTROL_QUERY_SINCE:
+            self._log.warning("PolyScope %s cannot be asked for Remote Control (from 5.6): if the pendant is in Local "
+                              "mode, the program will not run", ".".join(map(str, version)))
+            return False
+        remote = dashboard.remote_control()
+        self._log.info("UR Dashboard: PolyScope %s, %s", ".".join(map(str, version)),
+                       {True: "Remote Control", False: "Local mode", None: "no Remote Control query"}[remote])
+        if remote is not False:
+            return False
+        refused = []
+        if c.program == "send":
+            refused.append("the program sent on 30002 (program: send)")
+        if c.auto_power_on and mode != "RUNNING":
+            refused.append("power on and brake release (auto_power_on)")
+        if not refused:
+            return False  # program: running, played on the pendant: Local mode is fine
+        why = (f"the pendant is in Local mode: the controller refuses {' and '.join(refused)}; switch it to Remote "
+               "Control on the pendant (the toggle at its top right; enabled under Settings > System > Remote "
+               "Control); the driver waits and commands once the program plays")
+        self._log.error(why)
+        with self._lock:
+            self._fault = why
+        return True
 
     def _power_up(self, dashboard: DashboardClient, mode: str, deadline: float) -> None:
         """Power on and release the brakes as the robot mode asks, until RUNNING or ``deadline``."""
@@ -489,7 +614,7 @@ class RTDEArmBackend(ArmBackend):
     def _connect(self) -> RTDEConnection:
         c = self._config
         conn = connect(c.host, c.rtde_port, outputs=self.output_fields, inputs=self.input_fields,
-                       frequency_hz=c.rtde_rate_hz, timeout_s=c.connect_timeout_s, log=self._log)
+                       frequency_hz=c.rtde_rate_hz, timeout_s=c.connect_timeout_s, log=self._log, skips=self._skips)
         self.clock.reset()  # the controller may have rebooted: its clock starts again
         self._write_zero(conn)
         return conn
@@ -507,27 +632,36 @@ class RTDEArmBackend(ArmBackend):
             if conn is None:
                 self._reconnect()
                 continue
-            for packet in conn.pending:
-                self._handle(conn, packet)
-            conn.pending = []
+            frames, conn.pending = conn.pending, []
+            if not frames:
+                try:
+                    chunk = conn.sock.recv(65536)
+                except TimeoutError:
+                    continue
+                except OSError as error:
+                    self._lost(conn, str(error))
+                    continue
+                if not chunk:
+                    self._lost(conn, "closed by the controller")
+                    continue
+                try:
+                    frames = conn.reader.feed(chunk)
+                except RTDEProtocolError as error:  # a size field out of range: the stream has lost its framing
+                    self._lost(conn, f"protocol error: {error}")
+                    continue
             try:
-                chunk = conn.sock.recv(65536)
-            except TimeoutError:
-                continue
-            except OSError as error:
-                self._lost(conn, str(error))
-                continue
-            if not chunk:
-                self._lost(conn, "closed by the controller")
-                continue
-            try:
-                for kind, payload in conn.reader.feed(chunk):
-                    self._handle(conn, decode_payload(kind, payload, Sender.CONTROLLER, conn.version))
-            except RTDEProtocolError as error:
-                self._lost(conn, f"protocol error: {error}")
+                for kind, payload in frames:
+                    self._frame(conn, kind, payload)
             except Exception:  # the thread lives on; the connection is dropped and made again
                 self._log.exception("RTDE receive failed")
                 self._lost(conn, "receive failed")
+
+    def _frame(self, conn: RTDEConnection, kind: int, payload: bytes) -> None:
+        """One package: handled, or skipped if it cannot be read (:class:`PackageSkips`)."""
+        try:
+            self._handle(conn, decode_payload(kind, payload, Sender.CONTROLLER, conn.version))
+        except RTDEProtocolError as error:
+            conn.skips.skip(f"UR controller at {self._config.host}:{self._config.rtde_port}", kind, error)
 
     def _reconnect(self) -> None:
         if self._stop.wait(self._config.reconnect_period_s):
@@ -611,7 +745,7 @@ class RTDEArmBackend(ArmBackend):
         c = self._config
         program = speedj_program(speed_register=c.register, counter_register=c.register,
                                  watchdog_s=c.program_watchdog_s, stop_accel_rad_s2=STOP_ACCEL_RAD_S2,
-                                 step_s=CONTROLLER_PERIOD_S.get(conn.controller.major, 1.0 / 125.0))
+                                 backstop_s=c.controller_watchdog_s)
         self._script_sent_s = now
         try:
             with self._lock:
@@ -648,7 +782,7 @@ class RTDEArmBackend(ArmBackend):
 def _not_ready(robot_mode: int, safety_mode: int, runtime: int) -> str | None:
     """Why the robot cannot execute commands now, in its own state names; None if it can."""
     if safety_mode not in SAFETY_MODES_OK:
-        return f"safety mode {SAFETY_MODE_NAMES.get(safety_mode, safety_mode)}"
+        return f"safety mode {safety_mode_name(safety_mode)}"
     if robot_mode != ROBOT_MODE_RUNNING:
         return f"robot mode {ROBOT_MODE_NAMES.get(robot_mode, robot_mode)}"
     if runtime != RUNTIME_PLAYING:

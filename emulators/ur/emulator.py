@@ -10,9 +10,11 @@ Faults are injected by method call: :meth:`protective_stop`, :meth:`emergency_st
 closed, as when the controller reboots or the cable is pulled) and :meth:`drop_data_packages` (the next
 n ticks send no data, as a loaded network loses them).
 
-URScript sent on the secondary port is run if it is the driver's ``htmpc_speedj`` program
-(:mod:`emulators.ur.speedj_program`; its register semantics then run in the tick) and the robot can run
-it; anything else is refused with an RTDE text message of level error to every RTDE client.
+URScript sent on the secondary port is compiled (:func:`~emulators.ur.program.compile_script`) and run in
+the tick if the robot can run it (running, safety normal); a script outside the emulator's URScript subset,
+or one the robot cannot run now, is refused with an RTDE text message of level error to every RTDE client,
+and a program's runtime error or watchdog action is announced the same way. (A real controller reports these
+on its primary interface and the pendant; the emulator has no primary interface.)
 """
 
 from __future__ import annotations
@@ -25,8 +27,10 @@ from emulators.ur.config import EmulatorConfig
 from emulators.ur.controller import URController
 from emulators.ur.errors import EmulatorError
 from emulators.ur.joint_source import FirstOrderJointModel, JointSource
+from emulators.ur.modes import E_SERIES_SAFETY_MODES, SafetyMode
+from emulators.ur.program import compile_script
 from emulators.ur.servers import DashboardServer, RTDEServer, SecondaryServer
-from emulators.ur.speedj_program import ScriptRefused, parse_program
+from emulators.ur.urscript.errors import CompileError
 from protocols.rtde.protocol import MessageLevel
 
 log = logging.getLogger(__name__)
@@ -36,9 +40,13 @@ class UREmulator:
     def __init__(self, config: EmulatorConfig | None = None, joints: JointSource | None = None) -> None:
         self.config = config or EmulatorConfig()
         self.joints = joints if joints is not None else FirstOrderJointModel(self.config.q0, self.config.tau_s)
-        self.controller = URController(self.joints, program_name=self.config.program_name,
-                                       unlock_delay_s=self.config.unlock_delay_s)
         self.dt_s = 1.0 / self.config.control_rate_hz
+        self.controller = URController(self.joints, program_name=self.config.program_name,
+                                       unlock_delay_s=self.config.unlock_delay_s,
+                                       remote_control=self.config.remote_control, step_s=self.dt_s)
+        self.controller.on_program_event = self._program_event
+        self.program_events: list[str] = []
+        """What happened to programs (ended, failed, a watchdog), oldest first."""
         self.tick_count = 0
         self._drop_ticks = 0
         self._lock = threading.Lock()
@@ -49,6 +57,8 @@ class UREmulator:
         self.secondary: SecondaryServer | None = None
         self.scripts_refused: list[str] = []
         """Why each refused script was refused (the RTDE error text), oldest first."""
+        self.scripts_ignored = 0
+        """Scripts sent on a secondary connection opened in Local mode (e-Series), not run."""
 
     # -- life cycle ------------------------------------------------------------------------------------------
 
@@ -57,10 +67,12 @@ class UREmulator:
             raise EmulatorError("emulator already started")
         c = self.config
         self.rtde = RTDEServer(self.controller, c.host, c.rtde_port, rate_hz=c.control_rate_hz,
-                               version=c.controller_version, max_protocol=c.max_protocol)
+                               version=c.reported_version, max_protocol=c.max_protocol)
         try:
             self.dashboard = DashboardServer(self.controller, c.host, c.dashboard_port, series=c.series)
-            self.secondary = SecondaryServer(c.host, c.secondary_port, self.run_script)
+            self.secondary = SecondaryServer(c.host, c.secondary_port, self.run_script,
+                                             writable=lambda: self.controller.remote_control,
+                                             on_ignored=self._ignore_script)
         except OSError:
             self.rtde.server.close()
             if self.dashboard is not None:
@@ -111,17 +123,27 @@ class UREmulator:
     # -- URScript --------------------------------------------------------------------------------------------
 
     def run_script(self, text: str) -> bool:
-        """A script from the secondary interface: run it if it is the htmpc_speedj program and the robot can."""
+        """A script from the secondary interface: compiled, then run if the robot can run it now."""
         try:
-            params = parse_program(text)
-        except ScriptRefused as error:
-            return self._refuse(str(error))
-        why = self.controller.run_program(params)
+            compiled = compile_script(text)
+        except CompileError as error:
+            return self._refuse(f"Compile error: {error}")
+        why = self.controller.run_program(compiled)
         if why is not None:
             return self._refuse(why)
-        log.info("running htmpc_speedj: %s", params)
-        self._broadcast("Program htmpc_speedj started", MessageLevel.INFO)
+        log.info("running URScript program %s", compiled.program.name)
+        self._broadcast(f"Program {compiled.program.name} started", MessageLevel.INFO)
         return True
+
+    def _program_event(self, what: str, error: bool) -> None:
+        (log.warning if error else log.info)("program: %s", what)
+        self.program_events.append(what)
+        self._broadcast(what, MessageLevel.ERROR if error else MessageLevel.INFO)
+
+    def _ignore_script(self, text: str) -> None:
+        """A script on a read-only secondary connection (opened in Local mode): the controller does not run it."""
+        log.warning("URScript ignored: the secondary connection was opened in Local mode (%d bytes)", len(text))
+        self.scripts_ignored += 1
 
     def _refuse(self, why: str) -> bool:
         log.warning("URScript refused: %s", why)
@@ -167,10 +189,23 @@ class UREmulator:
     def release_emergency_stop(self) -> None:
         self.controller.release_emergency_stop()
 
+    def safety_stop(self, mode: SafetyMode) -> None:
+        """Any safety stop by its mode (a CB3 has none of the e-Series' codes 14-23)."""
+        if mode in E_SERIES_SAFETY_MODES and self.config.series != "e-series":
+            raise EmulatorError(f"safety mode {mode.name} ({mode.value}) exists on an e-Series controller only")
+        self.controller.safety_stop(mode)
+        self._broadcast(f"{mode.name.replace('_', ' ').capitalize()}: emulated fault", MessageLevel.ERROR)
+
     def disconnect_clients(self) -> None:
         for server in (self.rtde, self.dashboard):
             if server is not None:
                 server.server.disconnect_all()
+
+    def send_raw(self, data: bytes) -> None:
+        """Send ``data`` unchanged to every RTDE client, between two ticks' data packages (a package type, a
+        message level or a layout this controller's clients may not know)."""
+        if self.rtde is not None:
+            self.rtde.broadcast_raw(data)
 
     def drop_data_packages(self, ticks: int) -> None:
         """Send no data package on the next ``ticks`` control ticks."""
@@ -181,7 +216,10 @@ class UREmulator:
 
     def apply_control(self, line: str) -> str:
         """A fault command in words (``htmpc-stack inject``): ``protective-stop``, ``estop``, ``release-estop``,
-        ``disconnect``, ``drop TICKS``; returns what was done (``error: ...`` for a command it does not know).
+        ``disconnect``, ``drop TICKS``, ``safety MODE`` (any stop by its safety-mode name, e.g.
+        ``safety immi_safeguard_stop``), ``safety-clear``, ``local`` / ``remote`` (the pendant's Local or Remote
+        Control, e-Series); returns what was done (``error: ...`` for a command it
+        does not know).
         A protective stop is unlocked as on a real robot: over the Dashboard (``unlock protective stop``)."""
         match line.lower().split():
             case ["protective-stop"]:
@@ -194,9 +232,20 @@ class UREmulator:
                 self.disconnect_clients()
             case ["drop", ticks] if ticks.isdigit():
                 self.drop_data_packages(int(ticks))
+            case ["safety", name] if name.upper() in SafetyMode.__members__:
+                try:
+                    self.safety_stop(SafetyMode[name.upper()])
+                except EmulatorError as error:
+                    return f"error: {error}"
+            case ["safety-clear"]:
+                self.controller.clear_safety_stop()
+            case ["local" | "remote" as mode]:
+                if self.config.series != "e-series":
+                    return f"error: {mode}: a CB3 has no Local/Remote Control"
+                self.controller.set_remote_control(mode == "remote")
             case _:
                 return (f"error: unknown control {line.strip()!r}: protective-stop | estop | release-estop | "
-                        "disconnect | drop TICKS")
+                        "disconnect | drop TICKS | safety MODE | safety-clear | local | remote")
         return "ok: " + " ".join(line.split())
 
     def _broadcast(self, message: str, level: MessageLevel) -> None:

@@ -11,7 +11,8 @@ types are listed in the reply, an unknown name is ``NOT_FOUND``; an input setup 
 ur_rtde does); output and input recipe ids count from 1 separately. Output recipes send at the
 requested frequency, rounded to a whole divisor of the control rate (a frequency above the rate, or not
 positive, is served at the control rate). Data flows after START and stops after PAUSE; an input data
-package is applied whenever its recipe exists (ur_rtde's IO interface writes without START). A data
+package names its recipe by the id leading its payload, in protocol 1 too (as UR's clients send it), and is
+applied whenever that recipe exists (ur_rtde's IO interface writes without START). A data
 package for an unknown recipe or of the wrong size is answered with an error text message and ignored.
 A frame that breaks the stream (bad size, unknown type, malformed control package) raises
 :class:`~protocols.rtde.errors.RTDEProtocolError`: the server then closes the connection.
@@ -62,6 +63,8 @@ MAX_RECIPES = 255
 class OutputSubscription:
     recipe: Recipe
     every_n_ticks: int
+    requested_hz: float | None = None
+    """The frequency the client asked for (None in protocol 1: the control rate)."""
 
 
 class RTDESession:
@@ -82,6 +85,8 @@ class RTDESession:
         self.inputs: dict[int, Recipe] = {}
         self._next_input_id = 1
         self.received_text: list[TextMessage] = []
+        self.pauses = 0
+        """PAUSE requests received."""
 
     def receive(self, chunk: bytes) -> bytes:
         """Process bytes from the client; return the bytes to send back (replies in order)."""
@@ -134,6 +139,7 @@ class RTDESession:
                 return StartReply(self.started)
             case Pause():
                 self.started = False
+                self.pauses += 1
                 return PauseReply(True)
             case TextMessage() as message:
                 log.info("client %d says: %s (%s)", self.client_id, message.message, message.source)
@@ -154,7 +160,7 @@ class RTDESession:
         every = 1
         if frequency_hz is not None and 0.0 < frequency_hz < self._rate_hz:
             every = max(1, round(self._rate_hz / frequency_hz))
-        self.outputs.append(OutputSubscription(recipe, every))
+        self.outputs.append(OutputSubscription(recipe, every, frequency_hz))
         return SetupOutputsReply(recipe_id, types)
 
     def _setup_inputs(self, names: tuple[str, ...]) -> SetupInputsReply:
@@ -177,11 +183,7 @@ class RTDESession:
             self._controller.claim_inputs(self.client_id, recipe.names)
 
     def _input_data(self, package: DataPackage) -> Packet | None:
-        if self.protocol_version == 1:
-            recipe = self.inputs[max(self.inputs)] if self.inputs else None
-            package = DataPackage(recipe.recipe_id if recipe else None, package.payload)
-        else:
-            recipe = self.inputs.get(package.recipe_id or 0)
+        recipe = self.inputs.get(package.recipe_id or 0)  # the id leads a client's package in either protocol
         if recipe is None:
             return TextMessage(f"RTDE: input data for unknown recipe id {package.recipe_id}", self._source,
                                MessageLevel.ERROR)
