@@ -99,6 +99,40 @@ def test_connect_model_definitions_and_frames(server: NatNetServer, raw: RawClie
     assert list(server.clients) == [raw.sock.getsockname()]
 
 
+def _sdk_request(message_id: int, payload: bytes = b"") -> bytes:
+    """A request as the SDK's Python samples build it (send_request, whoenig/NatNetSDKCrossplatform@c9d37e4
+    samples/PythonClient/NatNetClient.py:2155-2200): int16 id, int16 size, the payload, then one NUL byte that
+    the size does not count when there is no payload (REQUEST_MODELDEF, REQUEST_FRAMEOFDATA, KEEPALIVE: size 0);
+    CONNECT: 270 bytes ("Ping" at 0, the bitstream version at 265-268) plus the NUL, size 271."""
+    size = len(payload) + 1 if payload else 0
+    return message_id.to_bytes(2, "little") + size.to_bytes(2, "little") + payload + b"\0"
+
+
+def test_the_sdk_python_samples_requests_get_modeldef_and_keep_the_client() -> None:
+    """Finding 2: zero-size requests followed by one NUL byte are answered, and keep-alives keep the client."""
+    connect_payload = bytearray(270)
+    connect_payload[0:4] = b"Ping"
+    connect_payload[265:269] = bytes((4, 1, 0, 0))
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, rate_hz=50.0,
+                      client_timeout_s=1.0) as served:
+        client = RawClient(served)
+        try:
+            client.send(_sdk_request(MessageId.CONNECT, bytes(connect_payload)))
+            assert decode_server_info(client.receive(MessageId.SERVERINFO)).sender.natnet_version == (4, 1, 0, 0)
+            client.send(_sdk_request(MessageId.REQUEST_MODELDEF))
+            definitions = decode_model_definitions(client.receive(MessageId.MODELDEF), (4, 1, 0, 0))
+            assert [b.name for b in definitions.rigid_bodies] == ["base", "person"]
+            deadline = time.monotonic() + 3.0  # three client timeouts, kept alive every 0.2 s
+            while time.monotonic() < deadline:
+                client.send(_sdk_request(MessageId.KEEPALIVE))
+                client.receive(MessageId.FRAMEOFDATA)
+                time.sleep(0.2)
+            assert list(served.clients) == [client.sock.getsockname()]
+            assert served.rejected_packets == 0
+        finally:
+            client.close()
+
+
 def test_version_negotiation_by_connect_and_bitstream(server: NatNetServer, raw: RawClient) -> None:
     assert connect(raw, (3, 1, 0, 0)) == (3, 1, 0, 0)
     decode_frame(raw.receive(MessageId.FRAMEOFDATA), (3, 1, 0, 0))

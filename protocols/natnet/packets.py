@@ -11,21 +11,34 @@ datagram carries one packet. The payloads:
   [ticks/s], the data port uint16, is-multicast uint8, the multicast group uint8[4]: 279 bytes.
 - REQUEST (2): a NUL-terminated command ("Bitstream,3.1", "TimelinePlay"); RESPONSE (3): an int32 result
   (4 bytes) or a NUL-terminated string.
-- REQUEST_MODELDEF (4), REQUEST_FRAMEOFDATA (6), KEEPALIVE (10), DISCONNECT (9): no payload (clients may
-  send one zero byte, which is ignored).
+- REQUEST_MODELDEF (4), REQUEST_FRAMEOFDATA (6), KEEPALIVE (10), DISCONNECT (9): no payload. The SDK's Python
+  samples send them with a payload size of 0 followed by one NUL byte (SDK 4.3
+  ``samples/PythonClient/NatNetClient.py:2157-2198``); that form is accepted as an empty payload, and a client
+  that announces one NUL byte as its payload (the ``natnet`` package) is accepted too.
 - MODELDEF (5): int32 dataset count; per dataset int32 type (MarkerSet 0, RigidBody 1, Skeleton 2, ForcePlate
-  3, Device 4, Camera 5, Asset 6), (4.1+) int32 size of the dataset [bytes], the dataset. A rigid body
-  description: name (NUL-terminated), int32 id, int32 parent id (-1: none), 3 x f32 offset from the parent
-  [m], int32 marker count, 3 x f32 per marker, int32 active label per marker, (4.0+) a name per marker.
+  3, Device 4, Camera 5, Asset 6), (4.1+) int32 size of that one description [bytes], the description. A rigid
+  body: name (NUL-terminated), int32 id, int32 parent id (-1: none), 3 x f32 offset from the parent [m], int32
+  marker count, 3 x f32 per marker, int32 active label per marker, (4.0+) a name per marker. A force plate
+  (3.0+): int32 id, serial, f32 width and length, 3 x f32 origin, 12 x 12 f32 calibration matrix, 4 x 3 f32
+  corners, int32 plate type, int32 channel data type, channel count and names. A device (3.0+): int32 id,
+  name, serial, int32 device type, int32 channel data type, channel count and names. A camera (the type exists
+  from SDK 4.0): name, 3 x f32 position, 4 x f32 orientation (x, y, z, w). These layouts are read in every
+  version (SDK 4.0 ``PacketClient.cpp`` UnpackForcePlateDescription, UnpackDeviceDescription,
+  UnpackCameraDescription); an asset (4.1+) is skipped by its size.
 - FRAMEOFDATA (7): int32 frame number; marker sets (count; name, count, 3 x f32 each); unlabeled markers
   (count, 3 x f32 each); rigid bodies (count; int32 id, 3 x f32 position, 4 x f32 quaternion x y z w, f32
   mean marker error, int16 params, bit 0 = tracked); skeletons (count; int32 id, count, rigid bodies);
   (4.1+) assets (count; int32 id, rigid bodies, markers); labeled markers (count; int32 id, 3 x f32, f32
   size, int16 params, f32 residual); force plates and devices (count; int32 id, int32 channel count, per
   channel int32 frame count and f32 values); uint32 timecode, uint32 sub-timecode; f64 timestamp [s];
-  uint64 camera mid-exposure, data-received and transmit stamps [high-resolution clock ticks]; int16
-  params (bit 0 recording, bit 1 tracked models changed); int32 end-of-data tag 0. In 4.1 and later every
-  count in the frame is followed by an int32 byte size of the list that follows.
+  uint64 camera mid-exposure, data-received and transmit stamps [high-resolution clock ticks]; (4.1+) uint32
+  precision timestamp seconds and uint32 fractional seconds (an external clock such as PTP; SDK 4.1
+  ``PacketClient.cpp:2874-2884``); int16 params (bit 0 recording, bit 1 tracked models changed, bit 2
+  bitstream version changed); int32 end-of-data tag 0. In 4.1 and later every count in the frame is followed
+  by an int32 byte size of the list that follows. NatNet 4.0 has no precision timestamp: the SDK 4.0
+  ``PacketClient.cpp`` and ``NatNetTypes.h`` have none, the SDK 4.1 ``PacketClient.cpp`` reads it for 4.1
+  and later only (the SDK 4.1 Python sample also reads it for 4.0, against its own comment "Version 4.1 and
+  later"; the C++ sample is followed here).
 - MESSAGESTRING (8): a NUL-terminated string.
 """
 
@@ -47,6 +60,8 @@ TRACKED = 0x01
 """Rigid body params bit 0: tracked in this frame."""
 MODELS_CHANGED = 0x02
 """Frame params bit 1: the list of tracked models changed (clients should ask for the model definitions)."""
+BITSTREAM_CHANGED = 0x04
+"""Frame params bit 2: the bitstream version changed (SDK 4.1 ``PacketClient.cpp:2891``)."""
 
 Version = tuple[int, int, int, int]
 SUPPORTED_VERSIONS: tuple[tuple[int, int], ...] = ((3, 0), (3, 1), (4, 0), (4, 1))
@@ -91,13 +106,24 @@ def check_version(version: Sequence[int]) -> Version:
     return (full[0], full[1], full[2], full[3])
 
 
-def parse_version(text: str) -> Version:
-    """"4.1" or "3.1.0.0" as a supported version; NatNetProtocolError otherwise."""
+def parse_version(text: str, *, supported_only: bool = True) -> Version:
+    """"4.1" or "3.1.0.0" as a supported version; NatNetProtocolError otherwise. With ``supported_only`` False
+    any version 2 to 4 numbers 0-255 is returned (what a newer server may announce)."""
     try:
         parts = [int(p) for p in text.strip().split(".")]
     except ValueError:
         raise NatNetProtocolError(f"NatNet version {text!r}: expected numbers such as 4.1") from None
-    return check_version(parts)
+    if supported_only:
+        return check_version(parts)
+    if len(parts) < 2 or len(parts) > 4 or any(not 0 <= v <= 255 for v in parts):
+        raise NatNetProtocolError(f"NatNet version {text!r}: expected 2 to 4 numbers 0-255")
+    full = (*parts, 0, 0, 0, 0)[:4]
+    return (full[0], full[1], full[2], full[3])
+
+
+def is_supported(version: Sequence[int]) -> bool:
+    """Whether this codec reads and writes ``version``'s (major, minor)."""
+    return tuple(version[:2]) in SUPPORTED_VERSIONS
 
 
 def format_version(version: Sequence[int]) -> str:
@@ -194,10 +220,14 @@ def encode_packet(message_id: int, payload: bytes = b"") -> bytes:
 
 
 def decode_packet(data: bytes) -> tuple[int, bytes]:
-    """(message id, payload) of one datagram; the header's size must match the bytes that follow it."""
+    """(message id, payload) of one datagram; the header's size must match the bytes that follow it, except
+    that a size of 0 followed by exactly one NUL byte (the SDK Python samples' empty requests) is an empty
+    payload."""
     if len(data) < 4:
         raise NatNetProtocolError(f"truncated packet: {len(data)} bytes, a header has 4")
     message_id, size = struct.unpack_from("<HH", data)
+    if size == 0 and bytes(data[4:]) == b"\0":
+        return message_id, b""
     if size != len(data) - 4:
         raise NatNetProtocolError(f"packet (message id {message_id}): the header announces a {size}-byte payload, "
                                   f"{len(data) - 4} bytes follow")
@@ -345,12 +375,56 @@ class RigidBodyDescription:
 
 
 @dataclass(frozen=True)
+class CameraDescription:
+    """A camera: its name, position [m] and orientation (x, y, z, w) in the capture system's frame."""
+
+    name: str
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class ForcePlateDescription:
+    """A force plate: ``calibration`` the 12 x 12 matrix row by row, ``corners`` 4 x 3 values [m]."""
+
+    plate_id: int
+    serial: str
+    width: float = 0.0
+    length: float = 0.0
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    calibration: tuple[float, ...] = (0.0,) * 144
+    corners: tuple[float, ...] = (0.0,) * 12
+    plate_type: int = 0
+    channel_data_type: int = 0
+    channel_names: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class DeviceDescription:
+    """A peripheral device (e.g. an analog input board) and its channels."""
+
+    device_id: int
+    name: str
+    serial: str = ""
+    device_type: int = 0
+    channel_data_type: int = 0
+    channel_names: tuple[str, ...] = ()
+
+
+Description = RigidBodyDescription | CameraDescription | ForcePlateDescription | DeviceDescription
+
+
+@dataclass(frozen=True)
 class ModelDefinitions:
-    """MODELDEF: the rigid bodies; other datasets are read past and counted in ``skipped`` by type."""
+    """MODELDEF: the rigid bodies, marker sets, cameras, force plates and devices; skeletons are read past (their
+    bones are rigid bodies), and other datasets (assets) are skipped by size and counted in ``skipped`` by type."""
 
     rigid_bodies: tuple[RigidBodyDescription, ...]
     marker_sets: tuple[tuple[str, tuple[str, ...]], ...] = ()
     skipped: tuple[int, ...] = ()
+    cameras: tuple[CameraDescription, ...] = ()
+    force_plates: tuple[ForcePlateDescription, ...] = ()
+    devices: tuple[DeviceDescription, ...] = ()
 
 
 def _encode_rigid_body_description(body: RigidBodyDescription, version: Version) -> bytes:
@@ -376,13 +450,72 @@ def _read_rigid_body_description(reader: _Reader, version: Version) -> RigidBody
     return RigidBodyDescription(name, body_id, parent_id, (offset[0], offset[1], offset[2]), markers)
 
 
-def encode_model_definitions(bodies: Sequence[RigidBodyDescription], version: Sequence[int]) -> bytes:
-    """MODELDEF with one rigid-body dataset per body, in ``version``'s layout."""
+def _names(names: Sequence[str], item: str) -> bytes:
+    return _pack("i", len(names), item=item) + b"".join(_cstring(n, item) for n in names)
+
+
+def _read_names(reader: _Reader, item: str) -> tuple[str, ...]:
+    return tuple(reader.cstring(item) for _ in range(reader.count(item, 1)))
+
+
+def _encode_description(description: Description, version: Version) -> tuple[int, bytes]:
+    """(dataset type, bytes) of one description."""
+    if isinstance(description, RigidBodyDescription):
+        return DatasetType.RIGID_BODY, _encode_rigid_body_description(description, version)
+    if isinstance(description, CameraDescription):
+        item = f"camera description {description.name!r}"
+        return DatasetType.CAMERA, (_cstring(description.name, "camera name")
+                                    + _pack("3f4f", *description.position, *description.orientation, item=item))
+    if isinstance(description, ForcePlateDescription):
+        item = f"force plate description {description.plate_id}"
+        if len(description.calibration) != 144 or len(description.corners) != 12:
+            raise NatNetProtocolError(f"{item}: the calibration needs 144 values and the corners 12")
+        return DatasetType.FORCE_PLATE, (
+            _pack("i", description.plate_id, item=item) + _cstring(description.serial, "force plate serial")
+            + _pack("2f3f144f12fii", description.width, description.length, *description.origin,
+                    *description.calibration, *description.corners, description.plate_type,
+                    description.channel_data_type, item=item)
+            + _names(description.channel_names, "force plate channel name"))
+    item = f"device description {description.device_id}"
+    return DatasetType.DEVICE, (
+        _pack("i", description.device_id, item=item) + _cstring(description.name, "device name")
+        + _cstring(description.serial, "device serial")
+        + _pack("ii", description.device_type, description.channel_data_type, item=item)
+        + _names(description.channel_names, "device channel name"))
+
+
+def _read_force_plate_description(reader: _Reader) -> ForcePlateDescription:
+    (plate_id,) = reader.unpack("i", "force plate id")
+    serial = reader.cstring("force plate serial")
+    values = reader.unpack("2f3f144f12fii", "force plate description")
+    return ForcePlateDescription(plate_id, serial, values[0], values[1], (values[2], values[3], values[4]),
+                                 tuple(values[5:149]), tuple(values[149:161]), values[161], values[162],
+                                 _read_names(reader, "force plate channel name"))
+
+
+def _read_device_description(reader: _Reader) -> DeviceDescription:
+    (device_id,) = reader.unpack("i", "device id")
+    name = reader.cstring("device name")
+    serial = reader.cstring("device serial")
+    device_type, channel_data_type = reader.unpack("ii", "device description")
+    return DeviceDescription(device_id, name, serial, device_type, channel_data_type,
+                             _read_names(reader, "device channel name"))
+
+
+def _read_camera_description(reader: _Reader) -> CameraDescription:
+    name = reader.cstring("camera name")
+    x, y, z, qx, qy, qz, qw = reader.unpack("3f4f", "camera description")
+    return CameraDescription(name, (x, y, z), (qx, qy, qz, qw))
+
+
+def encode_model_definitions(descriptions: Sequence[Description], version: Sequence[int]) -> bytes:
+    """MODELDEF with one dataset per description (rigid bodies, cameras, force plates, devices), in order, in
+    ``version``'s layout."""
     v = check_version(version)
-    out = [_pack("i", len(bodies), item="dataset count")]
-    for body in bodies:
-        data = _encode_rigid_body_description(body, v)
-        out.append(_pack("i", DatasetType.RIGID_BODY, item="dataset type"))
+    out = [_pack("i", len(descriptions), item="dataset count")]
+    for description in descriptions:
+        kind, data = _encode_description(description, v)
+        out.append(_pack("i", kind, item="dataset type"))
         if v >= (4, 1, 0, 0):
             out.append(_pack("i", len(data), item="dataset size"))
         out.append(data)
@@ -390,12 +523,16 @@ def encode_model_definitions(bodies: Sequence[RigidBodyDescription], version: Se
 
 
 def decode_model_definitions(payload: bytes, version: Sequence[int]) -> ModelDefinitions:
-    """MODELDEF in ``version``'s layout: rigid bodies, marker sets and skeletons (their bones are rigid bodies);
-    other dataset types are skipped by their size in 4.1, and cannot be read past before 4.1."""
+    """MODELDEF in ``version``'s layout: rigid bodies, marker sets, skeletons (their bones are rigid bodies),
+    cameras, force plates and devices in every version; other dataset types are skipped by their size in 4.1,
+    and cannot be read past before 4.1 (an error)."""
     v = check_version(version)
     reader = _Reader(payload, "MODELDEF")
     bodies: list[RigidBodyDescription] = []
     marker_sets: list[tuple[str, tuple[str, ...]]] = []
+    cameras: list[CameraDescription] = []
+    force_plates: list[ForcePlateDescription] = []
+    devices: list[DeviceDescription] = []
     skipped: list[int] = []
     for _ in range(reader.count("dataset", 4)):
         (kind,) = reader.unpack("i", "dataset type")
@@ -405,13 +542,18 @@ def decode_model_definitions(payload: bytes, version: Sequence[int]) -> ModelDef
             bodies.append(_read_rigid_body_description(reader, v))
         elif kind == DatasetType.MARKER_SET:
             name = reader.cstring("marker set name")
-            marker_sets.append((name, tuple(reader.cstring("marker name")
-                                            for _ in range(reader.count("marker name", 1)))))
+            marker_sets.append((name, _read_names(reader, "marker name")))
         elif kind == DatasetType.SKELETON:
             reader.cstring("skeleton name")
             reader.unpack("i", "skeleton id")
             for _ in range(reader.count("skeleton bone", 25)):
                 _read_rigid_body_description(reader, v)
+        elif kind == DatasetType.CAMERA:
+            cameras.append(_read_camera_description(reader))
+        elif kind == DatasetType.FORCE_PLATE:
+            force_plates.append(_read_force_plate_description(reader))
+        elif kind == DatasetType.DEVICE:
+            devices.append(_read_device_description(reader))
         elif size is not None:
             reader._take(size, f"dataset of type {kind}")
             skipped.append(kind)
@@ -421,7 +563,8 @@ def decode_model_definitions(payload: bytes, version: Sequence[int]) -> ModelDef
         if size is not None and reader.offset - start != size:
             raise NatNetProtocolError(f"MODELDEF: dataset of type {kind} at offset {start} announces {size} bytes, "
                                       f"holds {reader.offset - start}")
-    return ModelDefinitions(tuple(bodies), tuple(marker_sets), tuple(skipped))
+    return ModelDefinitions(tuple(bodies), tuple(marker_sets), tuple(skipped), tuple(cameras), tuple(force_plates),
+                            tuple(devices))
 
 
 # -- frame of data ------------------------------------------------------------------------------------------
@@ -444,7 +587,9 @@ class RigidBodyData:
 @dataclass(frozen=True)
 class FrameOfData:
     """FRAMEOFDATA. Stamps: ``timestamp_s`` the server's software clock [s]; the camera mid-exposure, data
-    received and transmit stamps in ticks of the server's high-resolution clock (SERVERINFO's frequency)."""
+    received and transmit stamps in ticks of the server's high-resolution clock (SERVERINFO's frequency);
+    (4.1+) ``precision_timestamp_s`` and ``precision_timestamp_fraction``, an external precision clock's
+    seconds and fraction (the SDK does not state the fraction's unit; 0 when Motive has no such clock)."""
 
     frame_number: int
     rigid_bodies: tuple[RigidBodyData, ...] = ()
@@ -458,6 +603,8 @@ class FrameOfData:
     marker_sets: tuple[tuple[str, tuple[tuple[float, float, float], ...]], ...] = ()
     unlabeled_markers: tuple[tuple[float, float, float], ...] = ()
     skeletons: tuple[tuple[int, tuple[RigidBodyData, ...]], ...] = field(default=())
+    precision_timestamp_s: int = 0
+    precision_timestamp_fraction: int = 0
 
 
 _RIGID_BODY = "i3f4ffh"
@@ -498,9 +645,13 @@ def encode_frame(frame: FrameOfData, version: Sequence[int]) -> bytes:
     if sizes:
         parts.append(dataset(0, b""))  # assets
     parts += [dataset(0, b""), dataset(0, b""), dataset(0, b"")]  # labeled markers, force plates, devices
-    parts.append(_pack("IIdQQQhi", frame.timecode, frame.timecode_sub, frame.timestamp_s,
+    parts.append(_pack("IIdQQQ", frame.timecode, frame.timecode_sub, frame.timestamp_s,
                        frame.camera_mid_exposure_ticks, frame.data_received_ticks, frame.transmit_ticks,
-                       frame.params, 0, item="frame suffix"))
+                       item="frame suffix"))
+    if sizes:
+        parts.append(_pack("II", frame.precision_timestamp_s, frame.precision_timestamp_fraction,
+                           item="precision timestamp"))
+    parts.append(_pack("hi", frame.params, 0, item="frame params"))
     return encode_packet(MessageId.FRAMEOFDATA, b"".join(parts))
 
 
@@ -559,8 +710,10 @@ def decode_frame(payload: bytes, version: Sequence[int]) -> FrameOfData:
         for _ in range(n):
             channels()
         end(item, size, start)
-    timecode, timecode_sub, timestamp, mid, received, transmit, params = reader.unpack("IIdQQQh", "frame suffix")
+    timecode, timecode_sub, timestamp, mid, received, transmit = reader.unpack("IIdQQQ", "frame suffix")
+    precision = reader.unpack("II", "precision timestamp") if sizes else (0, 0)
+    (params,) = reader.unpack("h", "frame params")
     if reader.remaining() >= 4:
         reader.unpack("i", "end-of-data tag")
     return FrameOfData(number, bodies, timestamp, mid, received, transmit, timecode, timecode_sub, params,
-                       tuple(marker_sets), unlabeled, tuple(skeletons))
+                       tuple(marker_sets), unlabeled, tuple(skeletons), precision[0], precision[1])
