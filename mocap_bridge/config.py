@@ -8,9 +8,9 @@ from dataclasses import dataclass
 from htmpc_stack.node import NodeConfig
 from mm_description.errors import ConfigError
 from mm_description.validate import boolean, choice, integer, non_negative, positive
+from mocap_bridge.axes import UP_AXES
 from mocap_bridge.backend import MOCAP_BACKENDS
 from protocols.natnet import NatNetProtocolError
-from protocols.natnet.axes import UP_AXES
 from protocols.natnet.packets import parse_version
 
 LOCKSTEP_BACKENDS = ("sim",)

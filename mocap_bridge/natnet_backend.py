@@ -11,7 +11,7 @@ Motive has forgotten its unicast clients), and asks for the model definitions ag
 id it does not know or flags "tracked models changed".
 
 Frames: rigid bodies are mapped by NAME. Each pose is converted once from the capture frame (``up_axis``,
-:func:`protocols.natnet.axes.capture_to_world`) to the world frame; ``base_body`` becomes the planar base
+:func:`mocap_bridge.axes.capture_to_world`) to the world frame; ``base_body`` becomes the planar base
 pose (x, y and the yaw of its orientation), the others (``bodies``, or all when empty) tracked bodies. A body
 whose params bit 0 is clear, or which was not updated for ``stale_after_s``, is lost: named in the frame's
 ``lost``, and for the base ``base`` is None, so the bridge withholds the pose. When the stream stops, once
@@ -32,12 +32,12 @@ import time
 from dataclasses import dataclass
 
 from htmpc_stack.node import Node
+from mocap_bridge.axes import capture_to_world
 from mocap_bridge.backend import MocapBackend
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.errors import MocapError
 from mocap_bridge.frame import BodyPose, MocapFrame
 from protocols.natnet import NatNetProtocolError
-from protocols.natnet.axes import capture_to_world
 from protocols.natnet.packets import (
     MODELS_CHANGED,
     NO_VERSION,

@@ -19,7 +19,6 @@ from emulators.mocap.natnet_server import NatNetServer
 from emulators.mocap.plant_source import TrajectoryBodySource, TrajectoryFileError
 from emulators.mocap.source import RigidBodySample, StaticBodySource
 from mm_description.errors import ConfigError
-from protocols.natnet.axes import capture_to_world
 from protocols.natnet.packets import (
     ConnectRequest,
     MessageId,
@@ -82,6 +81,41 @@ def connect(raw: RawClient, version: tuple[int, int, int, int] = (0, 0, 0, 0)) -
     return decode_server_info(raw.receive(MessageId.SERVERINFO)).sender.natnet_version
 
 
+def _world(position: tuple[float, ...], quaternion: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
+    """A Motive y-up pose in the z-up world, by mocap_optitrack's formula (mocap_optitrack@4da94f0
+    src/rigid_body_publisher.cpp:61-68): (x, -z, y) and (qx, -qz, qy, qw)."""
+    (x, y, z), (qx, qy, qz, qw) = position, quaternion
+    return (x, -z, y), (qx, -qz, qy, qw)
+
+
+def _motive_y_up(position: tuple[float, ...], quaternion: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
+    """A world (z-up) pose as Motive streams it y-up: the inverse of mocap_optitrack's conversion
+    (mocap_optitrack@4da94f0 src/rigid_body_publisher.cpp:61-68: world (x, -z, y), (qx, -qz, qy, qw) from
+    Motive), so Motive (x, z, -y) and (qx, qz, -qy, qw) from the world."""
+    (x, y, z), (qx, qy, qz, qw) = position, quaternion
+    return (x, z, -y), (qx, qz, -qy, qw)
+
+
+def test_the_emulator_streams_what_motive_streams_y_up() -> None:
+    """Finding 4: a level body facing the world's +x is at identity in Motive's frame, a yaw is a rotation about
+    Motive's +Y, a tilted body converts by the change of basis; positions are (x, z, -y)."""
+    tilted = (0.1, -0.2, 0.3, math.sqrt(1 - 0.14))
+    scene = [RigidBodySample("level", 1, (1.0, 2.0, 0.5), (0.0, 0.0, 0.0, 1.0)), SCENE[0],
+             RigidBodySample("tilted", 3, (0.0, 0.0, 1.0), tilted)]
+    with NatNetServer(StaticBodySource(scene), command_port=0, data_port=0) as served:
+        client = RawClient(served)
+        try:
+            version = connect(client)
+            frame = decode_frame(client.receive(MessageId.FRAMEOFDATA), version)
+        finally:
+            client.close()
+    level, yawed, tilt = frame.rigid_bodies
+    assert level.quaternion == (0.0, 0.0, 0.0, 1.0) and level.position == (1.0, 0.5, -2.0)
+    assert yawed.quaternion == pytest.approx((0.0, math.sin(YAW / 2), 0.0, math.cos(YAW / 2)), abs=1e-7)
+    expected_position, expected_quaternion = _motive_y_up(scene[2].position, tilted)
+    assert tilt.position == pytest.approx(expected_position) and tilt.quaternion == pytest.approx(expected_quaternion)
+
+
 def test_connect_model_definitions_and_frames(server: NatNetServer, raw: RawClient) -> None:
     version = connect(raw)
     assert version == (4, 1, 0, 0)
@@ -92,7 +126,7 @@ def test_connect_model_definitions_and_frames(server: NatNetServer, raw: RawClie
     assert numbers == sorted(numbers) and len(set(numbers)) == 5
     frame = decode_frame(raw.receive(MessageId.FRAMEOFDATA), version)
     for body, sample in zip(frame.rigid_bodies, SCENE, strict=True):
-        position, quaternion = capture_to_world(body.position, body.quaternion, "y")
+        position, quaternion = _world(body.position, body.quaternion)
         assert body.tracked and position == pytest.approx(sample.position, abs=1e-6)
         assert quaternion == pytest.approx(sample.quaternion, abs=1e-6)
     assert frame.transmit_ticks >= frame.camera_mid_exposure_ticks > 0
@@ -220,7 +254,7 @@ def test_the_natnet_package_client_reads_the_emulator_unicast(server: NatNetServ
     assert names == {1: "base", 2: "person"}
     for body in frames[-1].rigid_bodies:
         sample = SCENE[body.id_num - 1]
-        position, quaternion = capture_to_world(body.pos, body.rot, "y")
+        position, quaternion = _world(body.pos, body.rot)
         assert body.tracking_valid
         assert position == pytest.approx(sample.position, abs=1e-6)
         assert quaternion == pytest.approx(sample.quaternion, abs=1e-6)
@@ -243,7 +277,7 @@ def test_trajectory_source_csv_and_yaml(tmp_path: Path) -> None:
             frame = decode_frame(client.receive(MessageId.FRAMEOFDATA), version)
         finally:
             client.close()
-    assert capture_to_world(frame.rigid_bodies[0].position, (0, 0, 0, 1), "y")[0] == pytest.approx((1, 2, 0))
+    assert _world(frame.rigid_bodies[0].position, (0, 0, 0, 1))[0] == pytest.approx((1, 2, 0))
 
 
 @pytest.mark.parametrize(("name", "text", "where"), [

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import struct
 
 import pytest
@@ -13,7 +12,6 @@ from natnet.server_info import ServerInfo as TheirServerInfo
 from natnet.version import Version as TheirVersion
 
 from protocols.natnet import NatNetProtocolError
-from protocols.natnet.axes import capture_to_world, world_to_capture
 from protocols.natnet.packets import (
     CameraDescription,
     ConnectRequest,
@@ -217,29 +215,6 @@ def test_garbage_is_a_protocol_error_never_a_crash() -> None:
         decode_server_info(b"Motive\x00")
     with pytest.raises(NatNetProtocolError):
         encode_packet(7, bytes(70000))
-
-
-def test_y_up_convention_and_round_trip() -> None:
-    position, quaternion = world_to_capture((1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0), "y")
-    assert position == (1.0, 3.0, -2.0)  # x_m = x, y_m = z (up), z_m = -y
-    h = math.sqrt(0.5)
-    assert quaternion == pytest.approx((-h, 0.0, 0.0, h))
-    yaw = 0.9  # a yaw about world z is a rotation about Motive's y
-    _, q = world_to_capture((0.0, 0.0, 0.0), (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)), "y")
-    q_about_y = (0.0, math.sin(yaw / 2), 0.0, math.cos(yaw / 2))
-    expected = _multiply(q_about_y, (-h, 0.0, 0.0, h))
-    assert q == pytest.approx(expected)
-    pose = ((0.3, -1.2, 0.8), (0.1, -0.2, 0.3, math.sqrt(1 - 0.14)))
-    for axis in ("y", "z"):
-        back = capture_to_world(*world_to_capture(*pose, axis), axis)
-        assert back[0] == pytest.approx(pose[0]) and back[1] == pytest.approx(pose[1])
-
-
-def _multiply(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, ...]:
-    x1, y1, z1, w1 = a
-    x2, y2, z2, w2 = b
-    return (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
 
 
 # -- golden vectors from the NatNet SDK's own decoders ------------------------------------------------------

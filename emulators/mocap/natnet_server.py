@@ -23,8 +23,8 @@ Untracked bodies (the sample's ``tracked`` False, or named in ``lost`` / :meth:`
 with params bit 0 clear, zero position and quaternion and zero error. Stamps: ``timestamp`` seconds since the
 server started; camera mid-exposure = the capture stamp, data received = the same, transmit = the send time,
 in ticks of a 10 MHz clock counting the stack clock (``clock_frequency_hz``), so a client recovers the latency
-as (transmit - mid-exposure) / frequency. Poses are converted once from the world (z up) to ``up_axis``
-(:mod:`protocols.natnet.axes`).
+as (transmit - mid-exposure) / frequency. Poses are converted once from the world (z up) to Motive's ``up_axis``
+(:mod:`emulators.mocap.motive_axes`, the emulator's own statement of Motive's convention).
 """
 
 from __future__ import annotations
@@ -38,9 +38,9 @@ from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
+from emulators.mocap.motive_axes import UP_AXES, world_to_motive
 from emulators.mocap.source import BodySource, CaptureFrame
 from protocols.natnet import NatNetProtocolError
-from protocols.natnet.axes import UP_AXES, world_to_capture
 from protocols.natnet.packets import (
     TRACKED,
     ConnectRequest,
@@ -314,7 +314,7 @@ class NatNetServer:
         bodies = []
         for sample in capture.bodies:
             if sample.tracked and sample.name not in lost:
-                position, quaternion = world_to_capture(sample.position, sample.quaternion, self.up_axis)
+                position, quaternion = world_to_motive(sample.position, sample.quaternion, self.up_axis)
                 bodies.append(RigidBodyData(sample.body_id, position, quaternion, 0.0, TRACKED))
             else:
                 bodies.append(RigidBodyData(sample.body_id, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0), 0.0, 0))

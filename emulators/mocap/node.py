@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from emulators.control import ControlQueue
+from emulators.mocap.motive_axes import UP_AXES
 from emulators.mocap.natnet_server import NatNetServer
 from emulators.mocap.plant_source import PlantBodySource
 from htmpc_stack.launch import node_main
@@ -23,7 +24,6 @@ from htmpc_stack.node import Node, NodeConfig
 from mm_description.errors import ConfigError
 from mm_description.validate import choice, integer, non_negative, number
 from protocols.natnet import NatNetProtocolError
-from protocols.natnet.axes import UP_AXES
 from protocols.natnet.packets import parse_version
 
 PROTOCOLS = ("natnet", "vrpn")
