@@ -13,6 +13,9 @@ from mocap_bridge.backend import MOCAP_BACKENDS
 from protocols.natnet import NatNetProtocolError
 from protocols.natnet.packets import parse_version
 
+DEFAULT_UP_AXIS = {"natnet": "y", "vrpn": "z"}
+"""The up axis a capture-system backend assumes when the profile names none: Motive's NatNet default (y), VRPN
+servers' usual z (Vicon)."""
 LOCKSTEP_BACKENDS = ("sim",)
 """The backends that run on the plant's simulated time, so can run in lockstep."""
 
@@ -40,12 +43,14 @@ class MocapConfig(NodeConfig):
     Capture-system backends (``natnet``, ``vrpn``): base_body: the rigid body that is the robot's base (its
     planar pose goes on ``state/base/pose``); bodies: the other rigid bodies published on ``mocap/bodies/<name>``
     (empty: every body the system streams); stale_after_s: a body not updated for this long counts as lost [s].
+    up_axis: the capture system's up axis, ``y`` or ``z`` (poses are converted once to the stack's z-up world,
+    :mod:`mocap_bridge.axes`); by default ``y`` for ``natnet`` (Motive's default) and ``z`` for ``vrpn`` (Vicon's
+    convention; set ``y`` for Motive's VRPN output in its default Y-up setting).
     The ``vrpn`` backend also takes: vrpn_host (``127.0.0.1``), the VRPN server's address, and vrpn_port (3883,
     VRPN's default), its TCP port; the trackers it subscribes to are base_body and bodies, by name.
     The ``natnet`` backend (OptiTrack Motive, unicast, never multicast) also takes: natnet_host (127.0.0.1),
-    natnet_command_port (Motive's command port, 1510), natnet_version (the bitstream asked for: 3.0, 3.1, 4.0,
-    4.1 (default) or ``server``, whatever Motive streams) and up_axis (Motive's streaming up axis, ``y`` by
-    default as in Motive, or ``z``; poses are converted once to the stack's z-up world).
+    natnet_command_port (Motive's command port, 1510) and natnet_version (the bitstream asked for: 3.0, 3.1, 4.0,
+    4.1 (default) or ``server``, whatever Motive streams; a server on a newer NatNet is asked for 4.1 and down).
     The ``sim`` backend
     also takes: position_noise_std_m [m], orientation_noise_std_rad [rad], latency_s (capture to
     publication) [s], all 0 by default, and seed for the noise. lockstep (``sim`` only; with simplant in
@@ -68,7 +73,7 @@ class MocapConfig(NodeConfig):
     natnet_host: str = "127.0.0.1"
     natnet_command_port: int = 1510
     natnet_version: str = "4.1"
-    up_axis: str = "y"
+    up_axis: str = ""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -93,6 +98,8 @@ class MocapConfig(NodeConfig):
                 parse_version(self.natnet_version)
             except (NatNetProtocolError, AttributeError) as error:
                 raise ConfigError(f"natnet_version: {error} (or 'server': the version Motive streams)") from None
+        if self.up_axis == "":
+            object.__setattr__(self, "up_axis", DEFAULT_UP_AXIS.get(self.backend, "z"))
         choice("up_axis", self.up_axis, UP_AXES)
         if self.lockstep and self.backend not in LOCKSTEP_BACKENDS:
             names = ", ".join(LOCKSTEP_BACKENDS)

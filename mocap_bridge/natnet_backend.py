@@ -3,12 +3,24 @@
 
 One UDP socket on a free port (bound to 127.0.0.1 when Motive is on loopback, as in the tests and the hil
 profile; to every interface for a Motive on the lab network) talks to Motive's command port (``natnet_command_port``):
-it sends CONNECT with the wanted bitstream (``natnet_version``; ``server``: whatever the server streams),
-takes the version from SERVERINFO, asks for the model definitions (rigid body names by id) and receives
-the frames Motive sends to that address. A receive thread does it all; it sends KEEPALIVE every second,
-CONNECT again every second while there is no SERVERINFO or no packet for ``RECONNECT_AFTER_S`` (a restarted
-Motive has forgotten its unicast clients), and asks for the model definitions again when a frame holds an
-id it does not know or flags "tracked models changed".
+it sends CONNECT with the wanted bitstream (``natnet_version``; ``server``: whatever the server streams), settles
+the bitstream (below), asks for the model definitions (rigid body names by id) and receives the frames Motive
+sends to that address (the SDK's PacketClient reads unicast frames on its command socket too,
+whoenig/NatNetSDKCrossplatform@a2eb0c0 ``samples/PacketClient/PacketClient.cpp:478-480``). A receive thread does
+it all; it sends KEEPALIVE every second, CONNECT again every second while there is no SERVERINFO or no packet for
+``RECONNECT_AFTER_S`` (a restarted Motive has forgotten its unicast clients), and asks for the model definitions
+again when a frame holds an id it does not know or flags "tracked models changed" (params bit 1); a body no
+longer in the definitions is dropped at once (a body renamed in Motive is published under its new name).
+
+The bitstream: SERVERINFO names the server's own NatNet version S (the SDK's PacketClient keeps it apart from the
+stream's, PacketClient.cpp:418-430). With ``natnet_version: server`` and S one this bridge decodes (3.0, 3.1, 4.0,
+4.1), S is streamed; with a version W set and S the same, W. Otherwise the bridge asks for a bitstream with the
+REQUEST ``Bitstream,M.m`` (as the SDK's Python sample does, Vortex5Root/NatNetSDK_4.1.0@6764d86
+``natnetsdk/NatNetClient.py:158``): W first when set and not newer than S, then 4.1 and down, each not newer
+than S, until one is answered 0 (a RESPONSE string also counts as success, as in PacketClient.cpp:445-453). A
+request unanswered for ``REQUEST_TIMEOUT_S`` is sent again, ``REQUEST_TRIES`` times in all, then counts as
+refused. When every candidate is refused the bridge logs an error naming S and what it decodes, and connects again
+only after ``NEGOTIATION_RETRY_S``. Frames are not decoded until the bitstream is settled.
 
 Frames: rigid bodies are mapped by NAME. Each pose is converted once from the capture frame (``up_axis``,
 :func:`mocap_bridge.axes.capture_to_world`) to the world frame; ``base_body`` becomes the planar base
@@ -41,19 +53,22 @@ from protocols.natnet import NatNetProtocolError
 from protocols.natnet.packets import (
     MODELS_CHANGED,
     NO_VERSION,
+    SUPPORTED_VERSIONS,
     ConnectRequest,
     FrameOfData,
     MessageId,
     NatNetSender,
     Version,
-    check_version,
     decode_frame,
     decode_model_definitions,
     decode_packet,
+    decode_response,
     decode_server_info,
     encode_connect,
     encode_empty,
+    encode_request,
     format_version,
+    is_supported,
     parse_version,
 )
 
@@ -62,7 +77,14 @@ RECONNECT_PERIOD_S = 1.0
 RECONNECT_AFTER_S = 2.0
 """No packet for this long: CONNECT again (the server may have restarted) [s]."""
 MODELDEF_RETRY_S = 0.5
-
+REQUEST_TIMEOUT_S = 0.5
+"""A Bitstream request unanswered for this long is sent again [s]."""
+REQUEST_TRIES = 3
+NEGOTIATION_RETRY_S = 10.0
+"""After the server refused every bitstream this bridge decodes, CONNECT again after this long [s]."""
+DECODABLE: tuple[Version, ...] = tuple((major, minor, 0, 0)
+                                       for major, minor in sorted(SUPPORTED_VERSIONS, reverse=True))
+"""The bitstreams this bridge decodes, newest first."""
 
 
 def _loopback(host: str) -> bool:
@@ -101,6 +123,14 @@ class NatNetMocapBackend(MocapBackend):
             self._socket.close()
             raise MocapError(f"natnet: cannot open a UDP socket on {local or 'any interface'}: {error}") from None
         self.version: Version | None = None
+        """The bitstream version streamed to this client (None until settled)."""
+        self.server_version: Version | None = None
+        """The server's own NatNet version, from SERVERINFO."""
+        self._candidates: list[Version] = []
+        self._asking: Version | None = None  # the Bitstream request awaiting its RESPONSE
+        self._asked_s = -math.inf
+        self._tries = 0
+        self._connect_after_s = -math.inf  # no CONNECT before this monotonic time (after a failed negotiation)
         self.clock_frequency_hz = 0
         self._names: dict[int, str] = {}
         self._bodies: dict[str, _Body] = {}
@@ -153,8 +183,16 @@ class NatNetMocapBackend(MocapBackend):
             if self.version is not None and now_s - last_packet_s > RECONNECT_AFTER_S:
                 self._log.warning("natnet: nothing from %s:%d for %g s: connecting again", *self._server,
                                   RECONNECT_AFTER_S)
-                self.version = None
-            if self.version is None and now_s - last_connect_s >= RECONNECT_PERIOD_S:
+                self.version = self.server_version = None
+            if self._asking is not None:
+                if now_s - self._asked_s >= REQUEST_TIMEOUT_S:
+                    if self._tries < REQUEST_TRIES:
+                        self._ask(self._asking, self._tries + 1)
+                    else:
+                        self._log.warning("natnet: no answer to Bitstream,%d.%d", *self._asking[:2])
+                        self._ask_next()
+            elif self.version is None and now_s >= self._connect_after_s \
+                    and now_s - last_connect_s >= RECONNECT_PERIOD_S:
                 self._send(encode_connect(ConnectRequest(NatNetSender("htmpc mocap_bridge"), False, self._wanted)))
                 last_connect_s = now_s
             elif self.version is not None and now_s - last_keepalive_s >= KEEPALIVE_PERIOD_S:
@@ -187,21 +225,73 @@ class NatNetMocapBackend(MocapBackend):
         message_id, payload = decode_packet(datagram)
         if message_id == MessageId.SERVERINFO:
             info = decode_server_info(payload)
-            version = check_version(info.sender.natnet_version)
-            if self.version is None:
-                self._log.info("natnet: connected to %s %s, NatNet %s", info.sender.name,
-                               format_version(info.sender.app_version), format_version(version))
-            self.version, self.clock_frequency_hz = version, info.clock_frequency_hz
-            self._ask_model_definitions(force=True)
+            self.clock_frequency_hz = info.clock_frequency_hz
+            if self.version is None and self._asking is None:
+                self._log.info("natnet: %s %s serves NatNet %s", info.sender.name,
+                               format_version(info.sender.app_version), format_version(info.sender.natnet_version))
+                self._negotiate(info.sender.natnet_version)
+        elif message_id == MessageId.RESPONSE and self._asking is not None:
+            result = decode_response(payload)
+            if result == 0 or isinstance(result, str):
+                self._settled(self._asking)
+            else:
+                self._log.warning("natnet: the server refused Bitstream,%d.%d (%s)", *self._asking[:2], result)
+                self._ask_next()
         elif self.version is None:
-            return  # frames before SERVERINFO: the layout is unknown
+            return  # frames before the bitstream is settled: the layout is unknown
         elif message_id == MessageId.MODELDEF:
             definitions = decode_model_definitions(payload, self.version)
             with self._lock:
                 self._names = {body.body_id: body.name for body in definitions.rigid_bodies}
+                for name in [n for n in self._bodies if n not in self._names.values()]:
+                    del self._bodies[name]  # renamed or removed in Motive
             self._log.info("natnet: rigid bodies %s", ", ".join(f"{n} ({i})" for i, n in sorted(self._names.items())))
         elif message_id == MessageId.FRAMEOFDATA:
             self._on_frame(decode_frame(payload, self.version), arrival_ns)
+
+    # -- the bitstream ------------------------------------------------------------------------------------
+    def _negotiate(self, server: Version) -> None:
+        """Settle the bitstream with a server whose own NatNet version is ``server`` (see the module)."""
+        self.server_version = server
+        wanted = self._wanted
+        if wanted == NO_VERSION and is_supported(server):
+            self._settled(server)
+            return
+        if wanted != NO_VERSION and wanted[:2] == server[:2]:
+            self._settled(wanted)
+            return
+        if wanted != NO_VERSION and wanted[:2] > server[:2]:
+            self._log.warning("natnet: natnet_version %s is newer than the server's NatNet %s", format_version(wanted),
+                              format_version(server))
+            if is_supported(server):
+                self._settled(server)
+                return
+        first = [wanted] if wanted != NO_VERSION and wanted[:2] < server[:2] else []
+        self._candidates = first + [v for v in DECODABLE if v[:2] <= server[:2] and v[:2] != wanted[:2]]
+        self._ask_next()
+
+    def _ask_next(self) -> None:
+        if not self._candidates:
+            server = format_version(self.server_version or NO_VERSION)
+            decodable = ", ".join(f"{v[0]}.{v[1]}" for v in reversed(DECODABLE))
+            self._log.error("natnet: %s:%d streams NatNet %s and gave none of the bitstreams this bridge decodes "
+                            "(%s); set Motive's streaming bitstream or natnet_version; connecting again in %g s",
+                            *self._server, server, decodable, NEGOTIATION_RETRY_S)
+            self._asking = self.server_version = None
+            self._connect_after_s = time.monotonic() + NEGOTIATION_RETRY_S
+            return
+        self._ask(self._candidates.pop(0), 1)
+
+    def _ask(self, version: Version, attempt: int) -> None:
+        self._asking, self._tries, self._asked_s = version, attempt, time.monotonic()
+        self._send(encode_request(f"Bitstream,{version[0]}.{version[1]}"))
+
+    def _settled(self, version: Version) -> None:
+        self._asking, self._candidates = None, []
+        self.version = version
+        self._log.info("natnet: streaming NatNet %s (server NatNet %s)", format_version(version),
+                       format_version(self.server_version or version))
+        self._ask_model_definitions(force=True)
 
     def _ask_model_definitions(self, force: bool = False) -> None:
         now_s = time.monotonic()

@@ -4,7 +4,9 @@ Its own client, on :mod:`protocols.vrpn`: a thread connects directly over TCP to
 ``tcp://`` way; VRPN servers accept on their listen port, so no UDP call-back is needed), exchanges cookies,
 learns the server's sender and type names from its descriptions and keeps the newest ``vrpn_Tracker Pos_Quat``
 report (sensor 0) of each tracker it wants: ``base_body`` and ``bodies`` (empty: every tracker the server
-reports). Each report is stamped on the stack clock: its server time plus the least-delay offset
+reports). Each pose is converted once from the server's ``up_axis`` (``z`` by default, Vicon's convention; ``y``
+for Motive's VRPN output in its default setting) to the z-up world (:func:`mocap_bridge.axes.capture_to_world`).
+Each report is stamped on the stack clock: its server time plus the least-delay offset
 (:class:`htmpc_stack.runtime.clock_mapping.ClockMapping`), reset on every connection.
 
 :meth:`VrpnMocapBackend.read` returns a frame when a report arrived since the last read: the base's planar pose
@@ -24,6 +26,7 @@ from dataclasses import dataclass
 
 from htmpc_stack.node import Node
 from htmpc_stack.runtime.clock_mapping import ClockMapping
+from mocap_bridge.axes import capture_to_world
 from mocap_bridge.backend import MocapBackend
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.frame import BodyPose, MocapFrame
@@ -75,6 +78,7 @@ class VrpnMocapBackend(MocapBackend):
         self._base = config.base_body
         self._bodies = config.bodies
         self._stale_ns = round(config.stale_after_s * 1e9)
+        self._up_axis = config.up_axis
         self._lock = threading.Lock()  # the reports, against the receive thread
         self._reports: dict[str, _Report] = {}
         self._fresh = False
@@ -179,6 +183,9 @@ class VrpnMocapBackend(MocapBackend):
                     pose = decode_pos_quat(message.payload)
                     if pose.sensor != SENSOR:
                         continue
+                    if self._up_axis != "z":
+                        pose = TrackerPose(pose.sensor, *capture_to_world(pose.position, pose.quaternion,
+                                                                          self._up_axis))
                     report = _Report(pose, self._clock.stamp(message.time_ns, arrival_ns), arrival_ns)
                     with self._lock:
                         self._reports[name] = report

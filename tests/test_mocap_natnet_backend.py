@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import math
+import socket
 import time
 import types
 from collections.abc import Callable, Iterator
@@ -20,6 +21,15 @@ from mocap_bridge.backend import MOCAP_BACKENDS
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.frame import MocapFrame
 from mocap_bridge.natnet_backend import NatNetMocapBackend
+from protocols.natnet.packets import (
+    MessageId,
+    NatNetSender,
+    ServerInfo,
+    decode_packet,
+    decode_string,
+    encode_response,
+    encode_server_info,
+)
 
 YAW = -2.1
 Q_YAW = (0.0, 0.0, math.sin(YAW / 2), math.cos(YAW / 2))
@@ -80,17 +90,71 @@ def test_only_the_configured_bodies(server: NatNetServer) -> None:
     assert set(frame.bodies) == {"cart"} and frame.lost == ("ghost",)
 
 
+@pytest.mark.parametrize("server_version", ["3.0", "3.1", "4.0", "4.1"])
 @pytest.mark.parametrize("version", ["3.0", "3.1", "4.0", "4.1", "server"])
-def test_every_version_and_z_up(version: str) -> None:
-    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, up_axis="z", version="3.1") as served:
+def test_every_version_and_z_up(server_version: str, version: str) -> None:
+    """Every bitstream the bridge asks for that the server can stream (not newer than its own), with the server's
+    cameras (from 4.0), a force plate and a device in its MODELDEF (finding 3: before, any of them failed the
+    whole MODELDEF before 4.1, so no names and no poses)."""
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, up_axis="z", version=server_version,
+                      force_plates=1, devices=1) as served:
         client = backend(served, up_axis="z", natnet_version=version)
         try:
             frame = next_frame(client, lambda f: f.base is not None)
         finally:
             client.close()
-    assert client.version[:2] == ((3, 1) if version == "server" else tuple(int(v) for v in version.split(".")))
+    expected = server_version if version == "server" or version > server_version else version
+    assert client.version[:2] == tuple(int(v) for v in expected.split("."))
     assert frame.base == pytest.approx((1.25, -0.5, YAW), abs=1e-6)
     assert frame.bodies["person"].quaternion == pytest.approx(TILTED, abs=1e-6)
+
+
+@pytest.mark.parametrize("version", ["4.1", "4.0", "server"])
+def test_a_server_newer_than_the_codec_is_asked_for_a_bitstream_the_bridge_decodes(version: str) -> None:
+    """Finding 6: SERVERINFO names NatNet 4.2 (a newer Motive); the bridge asks ``Bitstream,4.1`` (or the version
+    it is set to) instead of reconnecting forever, then reads the poses."""
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, version="4.2") as served:
+        client = backend(served, natnet_version=version)
+        try:
+            frame = next_frame(client, lambda f: f.base is not None)
+            assert list(served.clients.values()) == [client.version]
+        finally:
+            client.close()
+    assert client.version[:2] == ((4, 1) if version == "server" else tuple(int(v) for v in version.split(".")))
+    assert frame.base == pytest.approx((1.25, -0.5, YAW), abs=1e-6)
+
+
+def test_a_server_that_refuses_every_bitstream_is_not_reconnected_every_second() -> None:
+    """A server on NatNet 5.0 that refuses ``Bitstream,4.1`` ... ``Bitstream,3.0``: the bridge says so and waits
+    NEGOTIATION_RETRY_S before it connects again, instead of sending CONNECT every second."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.2)
+    info = ServerInfo(NatNetSender("Motive", (9, 0, 0, 0), (5, 0, 0, 0)), 10_000_000, 1511, False)
+    config = MocapConfig(name="mocap", backend="natnet", natnet_command_port=sock.getsockname()[1],
+                         natnet_version="server")
+    node = types.SimpleNamespace(log=logging.getLogger("test.natnet"), now_ns=time.time_ns)
+    client = NatNetMocapBackend(node, config)  # type: ignore[arg-type]
+    connects, asked = 0, []
+    try:
+        deadline = time.monotonic() + 4.0
+        while time.monotonic() < deadline:
+            try:
+                datagram, address = sock.recvfrom(65535)
+            except TimeoutError:
+                continue
+            message_id, payload = decode_packet(datagram)
+            if message_id == MessageId.CONNECT:
+                connects += 1
+                sock.sendto(encode_server_info(info), address)
+            elif message_id == MessageId.REQUEST:
+                asked.append(decode_string(payload))
+                sock.sendto(encode_response(-1), address)
+    finally:
+        client.close()
+        sock.close()
+    assert asked[:4] == ["Bitstream,4.1", "Bitstream,4.0", "Bitstream,3.1", "Bitstream,3.0"]
+    assert connects == 1 and not client.connected and client.version is None
 
 
 def test_a_wrong_up_axis_is_visible(server: NatNetServer) -> None:
@@ -101,6 +165,22 @@ def test_a_wrong_up_axis_is_visible(server: NatNetServer) -> None:
     finally:
         client.close()
     assert frame.base[1] == pytest.approx(0.3, abs=1e-6)  # Motive's y is the world's height
+
+
+def test_a_body_renamed_or_added_in_motive_is_published_under_its_new_name(server: NatNetServer) -> None:
+    """Finding 5: the frames' params bit 1 (tracked models changed) makes the bridge ask for MODELDEF again."""
+    client = backend(server)
+    try:
+        next_frame(client, lambda f: "person" in f.bodies)
+        server.rename_body("person", "visitor")
+        frame = next_frame(client, lambda f: "visitor" in f.bodies)
+        assert "person" not in frame.bodies and client.body_names[5] == "visitor"
+        server.add_body("chair", (2.0, 0.0, 0.5))
+        frame = next_frame(client, lambda f: "chair" in f.bodies)
+        assert frame.bodies["chair"].position == pytest.approx((2.0, 0.0, 0.5), abs=1e-6)
+        assert frame.bodies["chair"].quaternion == pytest.approx((0.0, 0.0, 0.0, 1.0), abs=1e-7)
+    finally:
+        client.close()
 
 
 def test_tracking_loss_withholds_the_base(server: NatNetServer) -> None:

@@ -60,6 +60,23 @@ def test_registered_and_configured() -> None:
             MocapConfig(name="mocap", backend="vrpn", **bad)  # type: ignore[arg-type]
 
 
+def test_up_axis_y_for_motive_s_vrpn_output_and_z_by_default() -> None:
+    """Finding 7: ``up_axis: y`` reads a y-up VRPN server (Motive's VRPN output in its default setting) into the
+    z-up world; the vrpn backend's default stays ``z`` (Vicon's convention)."""
+    tilted = (0.1, -0.2, 0.3, math.sqrt(1 - 0.14))
+    bodies = [BODIES[0], RigidBodySample("tilted", 4, (0.5, -1.5, 2.0), tilted)]
+    assert MocapConfig(name="mocap", backend="vrpn").up_axis == "z"
+    with VrpnServer(StaticBodySource(bodies), port=0, up_axis="y") as server:
+        source = backend(server.port, up_axis="y")
+        try:
+            frame = wait_frame(source, lambda f: f.base is not None and "tilted" in f.bodies)
+        finally:
+            source.close()
+    assert frame.base == pytest.approx((1.25, -0.5, YAW), abs=1e-6)
+    assert frame.bodies["tilted"].position == pytest.approx((0.5, -1.5, 2.0), abs=1e-6)
+    assert frame.bodies["tilted"].quaternion == pytest.approx(tilted, abs=1e-6)
+
+
 def test_base_pose_and_named_bodies_on_the_stack_clock() -> None:
     with VrpnServer(StaticBodySource(BODIES), port=0, clock_offset_s=-3600.0) as server:
         source = backend(server.port, bodies=("person",))

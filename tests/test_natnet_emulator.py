@@ -168,14 +168,99 @@ def test_the_sdk_python_samples_requests_get_modeldef_and_keep_the_client() -> N
 
 
 def test_version_negotiation_by_connect_and_bitstream(server: NatNetServer, raw: RawClient) -> None:
-    assert connect(raw, (3, 1, 0, 0)) == (3, 1, 0, 0)
+    """SERVERINFO names the server's own version; the CONNECT's bitstream is streamed when the server can; the
+    Bitstream request changes it (never to one newer than the server) and, alone, answers the one in force."""
+    me = raw.sock.getsockname()
+    assert connect(raw, (3, 1, 0, 0)) == (4, 1, 0, 0) and server.clients[me] == (3, 1, 0, 0)
     decode_frame(raw.receive(MessageId.FRAMEOFDATA), (3, 1, 0, 0))
-    assert connect(raw, (4, 2, 0, 0)) == (4, 1, 0, 0)  # unsupported: the server's version
+    assert connect(raw, (4, 2, 0, 0)) == (4, 1, 0, 0) and server.clients[me] == (4, 1, 0, 0)  # newer: the server's
     raw.send(encode_request("Bitstream,3.0"))
     assert decode_response(raw.receive(MessageId.RESPONSE)) == 0
-    assert server.clients[raw.sock.getsockname()] == (3, 0, 0, 0)
-    raw.send(encode_request("Bitstream,9.9"))
-    assert decode_response(raw.receive(MessageId.RESPONSE)) == -1
+    assert server.clients[me] == (3, 0, 0, 0)
+    raw.send(encode_request("Bitstream"))
+    assert decode_response(raw.receive(MessageId.RESPONSE)) == "Bitstream,3.0.0.0"
+    for bad in ("Bitstream,9.9", "Bitstream,4.2", "Bitstream,x"):
+        raw.send(encode_request(bad))
+        assert decode_response(raw.receive(MessageId.RESPONSE)) == -1
+    raw.send(encode_request("UpAxis"))
+    assert decode_response(raw.receive(MessageId.RESPONSE)) == 1  # Y up (SampleClient3D.cpp:81-82)
+
+
+def test_an_older_motive_cannot_stream_newer_bitstreams() -> None:
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, version="3.1", up_axis="z") as served:
+        client = RawClient(served)
+        try:
+            assert connect(client, (4, 1, 0, 0)) == (3, 1, 0, 0)
+            assert served.clients[client.sock.getsockname()] == (3, 1, 0, 0)
+            client.send(encode_request("Bitstream,4.0"))
+            assert decode_response(client.receive(MessageId.RESPONSE)) == -1
+            client.send(encode_request("UpAxis"))
+            assert decode_response(client.receive(MessageId.RESPONSE)) == 2
+        finally:
+            client.close()
+
+
+def test_a_server_newer_than_the_codec_streams_only_what_a_client_asks_for() -> None:
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, version="4.2") as served:
+        client = RawClient(served)
+        try:
+            assert connect(client) == (4, 2, 0, 0)
+            client.send(encode_empty(MessageId.REQUEST_MODELDEF))
+            client.send(encode_request("Bitstream,4.1"))
+            assert decode_response(client.receive(MessageId.RESPONSE, limit=5)) == 0  # no frames, no MODELDEF before
+            client.send(encode_empty(MessageId.REQUEST_MODELDEF))
+            definitions = decode_model_definitions(client.receive(MessageId.MODELDEF), (4, 1, 0, 0))
+            assert [b.name for b in definitions.rigid_bodies] == ["base", "person"]
+        finally:
+            client.close()
+
+
+@pytest.mark.parametrize("version", [(3, 0, 0, 0), (3, 1, 0, 0), (4, 0, 0, 0), (4, 1, 0, 0)])
+def test_modeldef_holds_cameras_from_4_0_and_the_force_plates_and_devices(version: tuple[int, int, int, int]) -> None:
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, cameras=3, force_plates=1,
+                      devices=2) as served:
+        client = RawClient(served)
+        try:
+            connect(client, version)
+            client.send(encode_empty(MessageId.REQUEST_MODELDEF))
+            definitions = decode_model_definitions(client.receive(MessageId.MODELDEF), version)
+        finally:
+            client.close()
+    assert [b.name for b in definitions.rigid_bodies] == ["base", "person"]
+    assert len(definitions.cameras) == (3 if version >= (4, 0, 0, 0) else 0)
+    assert len(definitions.force_plates) == 1 and len(definitions.devices) == 2
+
+
+def test_rename_and_add_flag_the_tracked_models_changed(server: NatNetServer, raw: RawClient) -> None:
+    """Finding 5: a body renamed or added is described under its new name and frames carry params bit 1."""
+    version = connect(raw)
+    assert decode_frame(raw.receive(MessageId.FRAMEOFDATA), version).params & 0x02 == 0
+    server.rename_body("person", "visitor")
+    for _ in range(200):
+        frame = decode_frame(raw.receive(MessageId.FRAMEOFDATA), version)
+        if frame.params & 0x02:
+            break
+    assert frame.params & 0x02
+    body_id = server.add_body("chair", (1.0, 2.0, 0.0))
+    raw.send(encode_empty(MessageId.REQUEST_MODELDEF))
+    definitions = decode_model_definitions(raw.receive(MessageId.MODELDEF), version)
+    assert [(b.name, b.body_id) for b in definitions.rigid_bodies] == [("base", 1), ("visitor", 2), ("chair", 3)]
+    assert body_id == 3
+    frame = decode_frame(raw.receive(MessageId.FRAMEOFDATA), version)
+    assert [b.body_id for b in frame.rigid_bodies] == [1, 2, 3]
+    assert frame.rigid_bodies[2].position == pytest.approx((1.0, 0.0, -2.0))  # y-up
+    with pytest.raises(ValueError, match="served: base, chair, visitor"):
+        server.rename_body("ghost", "x")
+    with pytest.raises(ValueError, match="already"):
+        server.add_body("base", (0.0, 0.0, 0.0))
+
+
+def test_the_4_1_precision_timestamp_is_the_capture_time(server: NatNetServer, raw: RawClient) -> None:
+    version = connect(raw)
+    before = time.time_ns()
+    frame = decode_frame(raw.receive(MessageId.FRAMEOFDATA), version)
+    stamp_s = frame.precision_timestamp_s + frame.precision_timestamp_fraction / 2**32
+    assert abs(stamp_s - before / 1e9) < 5.0
 
 
 def test_message_string_keepalive_unknown_and_garbage(server: NatNetServer, raw: RawClient) -> None:
@@ -305,3 +390,31 @@ def test_node_settings() -> None:
                 {"latency_s": -0.1}, {"base_body": ""}):
         with pytest.raises(ConfigError):
             MocapEmulatorConfig(name="mocap_emulator", **bad)
+
+
+def test_node_controls_rename_and_add_through_the_inject_path() -> None:
+    """``htmpc-stack inject mocap_emulator 'rename person visitor'`` / ``'add chair 1 2 0'`` reach the server."""
+    import types
+
+    from emulators.mocap.node import MocapEmulatorConfig, MocapEmulatorNode
+
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0) as served:
+        node = types.SimpleNamespace(config=MocapEmulatorConfig(name="mocap_emulator"), natnet=served,
+                                     servers=[served])
+        apply = MocapEmulatorNode.apply_control
+        assert apply(node, "rename person visitor") == "ok: rename person visitor"  # type: ignore[arg-type]
+        assert apply(node, "add chair 1 2 0") == "ok: add chair (id 3)"  # type: ignore[arg-type]
+        assert apply(node, "add chair 1 2 0").startswith("error: a rigid body is already")  # type: ignore[arg-type]
+        assert apply(node, "add stool 1 nan 0").startswith("error: position")  # type: ignore[arg-type]
+        assert apply(node, "rename ghost x").startswith("error: no rigid body 'ghost'")  # type: ignore[arg-type]
+        assert apply(node, "lose visitor") == "ok: lose visitor"  # type: ignore[arg-type]
+        assert "rename OLD NEW" in apply(node, "teleport base")  # type: ignore[arg-type]
+        client = RawClient(served)
+        try:
+            version = connect(client)
+            client.send(encode_empty(MessageId.REQUEST_MODELDEF))
+            names = [b.name for b in decode_model_definitions(client.receive(MessageId.MODELDEF), version).rigid_bodies]
+            frame = decode_frame(client.receive(MessageId.FRAMEOFDATA), version)
+        finally:
+            client.close()
+    assert names == ["base", "visitor", "chair"] and not frame.rigid_bodies[1].tracked

@@ -5,17 +5,31 @@ Sockets: a UDP command socket on ``command_port`` (1510; 0 picks a free one) and
 SERVERINFO with the version it will stream to that client and from then on sends every frame from the data
 socket to that address (unicast, as Motive does for unicast clients). Never multicast.
 
-Version negotiation (as Motive 3.x does for clients depacketizing directly): the CONNECT's connection options
-carry the bitstream version the client wants; a supported one (3.0, 3.1, 4.0, 4.1) is streamed to that client,
-a zero or unsupported one gets the server's ``version``. The REQUEST ``Bitstream,X.Y`` changes a client's
-version later (RESPONSE 0; -1 when unsupported). SERVERINFO names the version in force.
+Versions: ``version`` is the server's own NatNet version (Motive 3.1 streams 4.1), which SERVERINFO always
+names, as the SDK's PacketClient reads it (whoenig/NatNetSDKCrossplatform@a2eb0c0
+``samples/PacketClient/PacketClient.cpp:418-430``: the server's version from SERVERINFO, the stream's the
+client's request, or the server's when it asked for none). A server cannot stream a bitstream newer than its
+own: the CONNECT's ``BitstreamVersion`` is streamed to that client when this codec writes it and it is not newer
+than ``version``, else ``version``; the REQUEST ``Bitstream,X.Y`` changes a client's version later (RESPONSE 0;
+-1 when unsupported, newer than the server, or the client is not connected), and ``Bitstream`` alone answers
+the string ``Bitstream,X.Y.Z.W`` in force (PacketClient.cpp:257-299, 457-473). ``version`` may name a NatNet
+newer than this codec (e.g. "4.2", a newer Motive): clients on it get no frames or MODELDEF until they ask for
+a bitstream the codec writes (this is how a client's negotiation is tested).
 
-Commands answered on the command socket, to the sender: CONNECT (SERVERINFO), REQUEST_MODELDEF (MODELDEF of
-the source's bodies, parent -1, no offset, no markers), REQUEST_FRAMEOFDATA (the newest frame), REQUEST (a
-RESPONSE: 0 for Bitstream/TimelinePlay/TimelineStop/SetPlaybackCurrentFrame/Ping, -1 for anything else),
-MESSAGESTRING (echoed back), KEEPALIVE (nothing; it keeps the client), DISCONNECT (the client is forgotten),
-any other id (UNRECOGNIZED_REQUEST). Bytes that are not a NatNet packet are counted and logged, never fatal.
-A client heard from neither CONNECT nor keep-alive for ``client_timeout_s`` is dropped.
+Commands answered on the command socket, to the sender: CONNECT (SERVERINFO), REQUEST_MODELDEF (MODELDEF: the
+source's bodies, parent -1, no offset, no markers, as named now (:meth:`rename_body`, :meth:`add_body`); from
+4.0, ``cameras`` camera descriptions as Motive sends them; ``force_plates`` and ``devices`` descriptions),
+REQUEST_FRAMEOFDATA (the newest frame), REQUEST (a RESPONSE: Bitstream as above, "UpAxis" the int32 1 for Y up
+or 2 for Z up (SampleClient3D.cpp:698-701), 0 for TimelinePlay/TimelineStop/SetPlaybackCurrentFrame/Ping/
+LiveMode, -1 for anything else), MESSAGESTRING (echoed back), KEEPALIVE (nothing; it keeps the client),
+DISCONNECT (the client is forgotten), any other id (UNRECOGNIZED_REQUEST). The SDK Python samples' empty
+requests (size 0 and one NUL byte) are accepted. Bytes that are not a NatNet packet are counted and logged,
+never fatal. A client heard from neither CONNECT nor any request for ``client_timeout_s`` is dropped.
+
+Tracked models changed: when the served bodies change (a body renamed or added here, or a new body from the
+source), every frame for ``MODELS_CHANGED_S`` carries params bit 1, as Motive flags a changed model list (SDK
+4.1 PacketClient.cpp:2886-2890; how many frames Motive flags is not documented: 1 s is this emulator's
+choice).
 
 Frames: every 1/``rate_hz`` the source is captured; a frame is sent ``latency_s`` later; each frame is
 dropped with probability ``dropout`` (a seeded generator: the same seed drops the same frame numbers).
@@ -23,13 +37,17 @@ Untracked bodies (the sample's ``tracked`` False, or named in ``lost`` / :meth:`
 with params bit 0 clear, zero position and quaternion and zero error. Stamps: ``timestamp`` seconds since the
 server started; camera mid-exposure = the capture stamp, data received = the same, transmit = the send time,
 in ticks of a 10 MHz clock counting the stack clock (``clock_frequency_hz``), so a client recovers the latency
-as (transmit - mid-exposure) / frequency. Poses are converted once from the world (z up) to Motive's ``up_axis``
+as (transmit - mid-exposure) / frequency; (4.1) the precision timestamp is the capture's stack-clock time,
+seconds and the fraction in units of 2^-32 s (an external clock's stamp in Motive; the SDK does not state the
+fraction's unit). Poses are converted once from the world (z up) to Motive's ``up_axis``
 (:mod:`emulators.mocap.motive_axes`, the emulator's own statement of Motive's convention).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+import math
 import random
 import socket
 import threading
@@ -38,12 +56,17 @@ from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-from emulators.mocap.motive_axes import UP_AXES, world_to_motive
-from emulators.mocap.source import BodySource, CaptureFrame
+from emulators.mocap.motive_axes import UP_AXES, UP_AXIS_CODES, world_to_motive
+from emulators.mocap.source import BodySource, CaptureFrame, RigidBodySample
 from protocols.natnet import NatNetProtocolError
 from protocols.natnet.packets import (
+    MODELS_CHANGED,
     TRACKED,
+    CameraDescription,
     ConnectRequest,
+    Description,
+    DeviceDescription,
+    ForcePlateDescription,
     FrameOfData,
     MessageId,
     NatNetSender,
@@ -61,13 +84,19 @@ from protocols.natnet.packets import (
     encode_model_definitions,
     encode_response,
     encode_server_info,
+    encode_string_packet,
     format_version,
+    is_supported,
     parse_version,
 )
 
 Address = tuple[str, int]
 HOSTS = ("127.0.0.1", "localhost")
 KNOWN_COMMANDS = ("TimelinePlay", "TimelineStop", "SetPlaybackCurrentFrame", "Ping", "LiveMode")
+MODELS_CHANGED_S = 1.0
+"""For this long after the served bodies change, frames carry params bit 1 (tracked models changed) [s]."""
+CAMERA_RING_M = 4.0
+"""The emulated cameras stand on a circle of this radius [m], 2.5 m high, looking at the centre."""
 
 
 @dataclass
@@ -83,7 +112,8 @@ class NatNetServer:
                  data_port: int = 1511, rate_hz: float = 120.0, latency_s: float = 0.0, dropout: float = 0.0,
                  seed: int = 0, up_axis: str = "y", version: str | tuple[int, ...] = "4.1",
                  lost: Iterable[str] = (), app_name: str = "Motive", app_version: Version = (3, 1, 0, 0),
-                 clock_frequency_hz: int = 10_000_000, client_timeout_s: float = 10.0,
+                 clock_frequency_hz: int = 10_000_000, client_timeout_s: float = 10.0, cameras: int = 4,
+                 force_plates: int = 0, devices: int = 0,
                  clock_ns: Callable[[], int] = time.time_ns, log: logging.Logger | None = None) -> None:
         if host not in HOSTS:
             raise ValueError(f"host must be 127.0.0.1 (loopback, unicast only), got {host!r}")
@@ -100,7 +130,13 @@ class NatNetServer:
             raise ValueError(f"up_axis must be 'y' or 'z', got {up_axis!r}")
         if clock_frequency_hz <= 0:
             raise ValueError(f"clock_frequency_hz must be > 0, got {clock_frequency_hz!r}")
-        self.version: Version = parse_version(version) if isinstance(version, str) else check_version(version)
+        for name, count in (("cameras", cameras), ("force_plates", force_plates), ("devices", devices)):
+            if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= 64:
+                raise ValueError(f"{name} must be an integer 0-64, got {count!r}")
+        self.version: Version = (parse_version(version, supported_only=False) if isinstance(version, str)
+                                 else check_version(version))
+        if self.version[:2] < (3, 0):
+            raise ValueError(f"version {format_version(self.version)}: the emulator serves NatNet 3.0 and newer")
         self._source = source
         self._host = "127.0.0.1"
         self._ports = (command_port, data_port)
@@ -116,6 +152,11 @@ class NatNetServer:
         self._log = log or logging.getLogger(__name__)
         self._lock = threading.Lock()
         self._lost: set[str] = set(lost)
+        self._renames: dict[str, str] = {}  # a source body's name -> the name served
+        self._added: list[RigidBodySample] = []  # bodies added here (fixed, world frame)
+        self._served: tuple[tuple[int, str], ...] | None = None  # (id, name) of the bodies in the newest frame
+        self._changed_until_s = -1.0  # frames carry "tracked models changed" until this monotonic time
+        self._extra_descriptions = self._fixed_descriptions(cameras, force_plates, devices)
         self._clients: dict[Address, _Client] = {}
         self._newest: tuple[FrameOfData, int] | None = None  # the newest frame sent, its capture stamp
         self._stop = threading.Event()
@@ -189,6 +230,77 @@ class NatNetServer:
             else:
                 self._lost.discard(name)
 
+    def rename_body(self, old: str, new: str) -> None:
+        """Serve the body named ``old`` as ``new`` from now on (its id unchanged), as a rename in Motive."""
+        if not isinstance(new, str) or not new.strip() or any(c.isspace() for c in new):
+            raise ValueError(f"rigid body name {new!r}: expected a non-empty name without spaces")
+        with self._lock:
+            names = {name for _, name in self._bodies()}
+            if old not in names:
+                raise ValueError(f"no rigid body {old!r} (served: {', '.join(sorted(names))})")
+            if new in names:
+                raise ValueError(f"a rigid body is already named {new!r}")
+            for sample in self._added:
+                if sample.name == old:
+                    self._added[self._added.index(sample)] = RigidBodySample(new, sample.body_id, sample.position,
+                                                                             sample.quaternion)
+                    break
+            else:
+                source = next(s for s, served in self._name_map().items() if served == old)
+                self._renames[source] = new
+            self._changed_until_s = time.monotonic() + MODELS_CHANGED_S
+        self._log.info("rigid body %r now served as %r", old, new)
+
+    def add_body(self, name: str, position: tuple[float, float, float],
+                 quaternion: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)) -> int:
+        """Add a fixed rigid body ``name`` at the world pose given (z up) from now on; its id (the next free)."""
+        if not isinstance(name, str) or not name.strip() or any(c.isspace() for c in name):
+            raise ValueError(f"rigid body name {name!r}: expected a non-empty name without spaces")
+        with self._lock:
+            bodies = self._bodies()
+            if name in {n for _, n in bodies}:
+                raise ValueError(f"a rigid body is already named {name!r}")
+            body_id = max((i for i, _ in bodies), default=0) + 1
+            self._added.append(RigidBodySample(name, body_id, position, quaternion))
+            self._changed_until_s = time.monotonic() + MODELS_CHANGED_S
+        self._log.info("rigid body %r added (id %d)", name, body_id)
+        return body_id
+
+    def _name_map(self) -> dict[str, str]:
+        """Source body name -> served name (under the lock)."""
+        return {name: self._renames.get(name, name) for name, _ in self._source.bodies()}
+
+    def _bodies(self) -> list[tuple[int, str]]:
+        """(id, served name) of every body served (under the lock)."""
+        renames = self._renames
+        return ([(body_id, renames.get(name, name)) for name, body_id in self._source.bodies()]
+                + [(sample.body_id, sample.name) for sample in self._added])
+
+    @staticmethod
+    def _fixed_descriptions(cameras: int, force_plates: int, devices: int) -> tuple[Description, ...]:
+        """The cameras (on a circle, 2.5 m up, looking at its centre, in Motive's y-up frame), force plates and
+        devices the emulated system describes after its rigid bodies."""
+        out: list[Description] = []
+        for k in range(cameras):
+            angle = 2.0 * math.pi * k / max(cameras, 1)
+            heading = angle + math.pi  # facing the centre, about Motive's +Y (up)
+            out.append(CameraDescription(f"Prime 13 #{k + 1}", (CAMERA_RING_M * math.cos(angle), 2.5,
+                                                                 -CAMERA_RING_M * math.sin(angle)),
+                                         (0.0, math.sin(heading / 2), 0.0, math.cos(heading / 2))))
+        identity = tuple(float(i == j) for i in range(12) for j in range(12))
+        for k in range(force_plates):
+            out.append(ForcePlateDescription(k + 1, f"FP-{k + 1:04d}", 0.4, 0.6, (0.5 * k, 0.0, 0.0), identity,
+                                             (0.0,) * 12, 1, 0, ("Fx", "Fy", "Fz", "Mx", "My", "Mz")))
+        for k in range(devices):
+            out.append(DeviceDescription(k + 1, f"NI-DAQ {k + 1}", f"SN{k + 1:04d}", 1, 0, ("ai0", "ai1")))
+        return tuple(out)
+
+    def _descriptions(self, version: Version) -> list[Description]:
+        with self._lock:
+            bodies: list[Description] = [RigidBodyDescription(name, body_id) for body_id, name in self._bodies()]
+        extra = [d for d in self._extra_descriptions if version[:2] >= (4, 0) or not isinstance(d, CameraDescription)]
+        return bodies + extra  # camera descriptions exist from NatNet 4.0 (SDK 4.0 NatNetTypes.h Descriptor_Camera)
+
     # -- commands -----------------------------------------------------------------------------------------
     def _serve_commands(self) -> None:
         assert self._command is not None
@@ -229,52 +341,73 @@ class NatNetServer:
             self._log.info("client %s disconnected", address)
             return None
         version = client.version if client is not None else self.version
+        if message_id in (MessageId.REQUEST_MODELDEF, MessageId.REQUEST_FRAMEOFDATA) and not is_supported(version):
+            self._log.warning("client %s is on NatNet %s, which this emulator cannot write: no reply", address,
+                              format_version(version))
+            return None
         if message_id == MessageId.REQUEST_MODELDEF:
-            bodies = [RigidBodyDescription(name, body_id) for name, body_id in self._source.bodies()]
-            return encode_model_definitions(bodies, version)
+            return encode_model_definitions(self._descriptions(version), version)
         if message_id == MessageId.REQUEST_FRAMEOFDATA:
             with self._lock:
                 newest = self._newest
             return encode_frame(self._stamped(newest[0], newest[1]), version) if newest is not None else None
         if message_id == MessageId.REQUEST:
-            return encode_response(self._request(decode_string(payload, "REQUEST"), address))
+            return self._request(decode_string(payload, "REQUEST"), address)
         if message_id == MessageId.MESSAGESTRING:
             return encode_message_string(decode_string(payload, "MESSAGESTRING"))
         return encode_empty(MessageId.UNRECOGNIZED_REQUEST)
 
+    def _streamable(self, version: Version) -> bool:
+        """Whether this server can stream ``version``: one the codec writes, not newer than the server's own."""
+        return is_supported(version) and version[:2] <= self.version[:2]
+
     def _connect(self, request: ConnectRequest, address: Address, now_s: float) -> bytes:
         version = self.version
-        if any(request.bitstream_version):
-            try:
-                version = check_version(request.bitstream_version)
-            except NatNetProtocolError as error:
-                self._log.warning("client %s: %s; streaming %s", address, error, format_version(self.version))
+        wanted = request.bitstream_version
+        if any(wanted):
+            if self._streamable(wanted):
+                version = (wanted[0], wanted[1], wanted[2], wanted[3])
+            else:
+                self._log.warning("client %s asked for NatNet %s; streaming %s", address, format_version(wanted),
+                                  format_version(self.version))
         with self._lock:
             self._clients[address] = _Client(version, now_s)
         self._log.info("client %s connected (%s): streaming NatNet %s", address, request.sender.name or "unnamed",
                        format_version(version))
-        return self._server_info(version)
+        return self._server_info()
 
-    def _server_info(self, version: Version) -> bytes:
-        sender = NatNetSender(self._sender.name, self._sender.app_version, version)
-        return encode_server_info(ServerInfo(sender, self.clock_frequency_hz, self.data_port, False))
+    def _server_info(self) -> bytes:
+        return encode_server_info(ServerInfo(self._sender, self.clock_frequency_hz, self.data_port, False))
 
-    def _request(self, command: str, address: Address) -> int:
-        name, _, argument = command.partition(",")
+    def _request(self, command: str, address: Address) -> bytes:
+        """The RESPONSE to a REQUEST's command string."""
+        name, comma, argument = command.partition(",")
+        if name == "Bitstream" and not comma:
+            with self._lock:
+                client = self._clients.get(address)
+            if client is None:
+                return encode_response(-1)
+            return encode_string_packet(MessageId.RESPONSE, f"Bitstream,{format_version(client.version)}")
         if name == "Bitstream":
             try:
-                version = parse_version(argument)
+                version = parse_version(argument, supported_only=False)
             except NatNetProtocolError as error:
                 self._log.warning("client %s: %s", address, error)
-                return -1
+                return encode_response(-1)
+            if not self._streamable(version):
+                self._log.warning("client %s asked for NatNet %s: not streamable by this NatNet %s server", address,
+                                  format_version(version), format_version(self.version))
+                return encode_response(-1)
             with self._lock:
                 client = self._clients.get(address)
                 if client is None:
-                    return -1
+                    return encode_response(-1)
                 client.version = version
             self._log.info("client %s: bitstream now NatNet %s", address, format_version(version))
-            return 0
-        return 0 if name in KNOWN_COMMANDS else -1
+            return encode_response(0)
+        if name == "UpAxis":
+            return encode_response(UP_AXIS_CODES[self.up_axis])
+        return encode_response(0 if name in KNOWN_COMMANDS else -1)
 
     def _drop_silent_clients(self) -> None:
         deadline = time.monotonic() - self.client_timeout_s
@@ -309,28 +442,38 @@ class NatNetServer:
             self._stop.wait(max(0.0, (wake_ns - time.monotonic_ns()) / 1e9))
 
     def _frame(self, capture: CaptureFrame) -> FrameOfData:
+        now_s = time.monotonic()
         with self._lock:
             lost = set(self._lost)
+            renames = dict(self._renames)
+            samples = (*capture.bodies, *self._added)
+            served = tuple((s.body_id, renames.get(s.name, s.name)) for s in samples)
+            if self._served is not None and served != self._served:
+                self._changed_until_s = now_s + MODELS_CHANGED_S
+            self._served = served
+            changed = now_s < self._changed_until_s
         bodies = []
-        for sample in capture.bodies:
-            if sample.tracked and sample.name not in lost:
+        for sample, (_, name) in zip(samples, served, strict=True):
+            if sample.tracked and name not in lost:
                 position, quaternion = world_to_motive(sample.position, sample.quaternion, self.up_axis)
                 bodies.append(RigidBodyData(sample.body_id, position, quaternion, 0.0, TRACKED))
             else:
                 bodies.append(RigidBodyData(sample.body_id, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0), 0.0, 0))
+        stamp_ns = max(0, capture.stamp_ns)
         return FrameOfData(capture.number, tuple(bodies),
                            timestamp_s=(capture.stamp_ns - self._start_ns) / 1e9,
                            camera_mid_exposure_ticks=self._ticks(capture.stamp_ns),
-                           data_received_ticks=self._ticks(capture.stamp_ns))
+                           data_received_ticks=self._ticks(capture.stamp_ns),
+                           params=MODELS_CHANGED if changed else 0,
+                           precision_timestamp_s=(stamp_ns // 1_000_000_000) & 0xFFFFFFFF,
+                           precision_timestamp_fraction=((stamp_ns % 1_000_000_000) << 32) // 1_000_000_000)
 
     def _ticks(self, stamp_ns: int) -> int:
         return max(0, stamp_ns) * self.clock_frequency_hz // 1_000_000_000
 
     def _stamped(self, frame: FrameOfData, _capture_ns: int) -> FrameOfData:
         """``frame`` with its transmit stamp: now."""
-        return FrameOfData(frame.frame_number, frame.rigid_bodies, frame.timestamp_s, frame.camera_mid_exposure_ticks,
-                           frame.data_received_ticks, self._ticks(self._clock_ns()), frame.timecode,
-                           frame.timecode_sub, frame.params)
+        return dataclasses.replace(frame, transmit_ticks=self._ticks(self._clock_ns()))
 
     def _broadcast(self, frame: FrameOfData, capture_ns: int) -> None:
         with self._lock:
@@ -339,6 +482,8 @@ class NatNetServer:
         stamped = self._stamped(frame, capture_ns)
         encoded: dict[Version, bytes] = {}
         for address, client in clients:
+            if not is_supported(client.version):
+                continue  # a bitstream newer than the codec: the client must ask for another
             if client.version not in encoded:
                 encoded[client.version] = encode_frame(stamped, client.version)
             if self._data is not None:

@@ -10,6 +10,7 @@ threads; the node's tick only reports status. The bridge then runs with ``backen
 from __future__ import annotations
 
 import importlib
+import math
 import sys
 from dataclasses import dataclass
 from typing import Any
@@ -36,7 +37,9 @@ class MocapEmulatorConfig(NodeConfig):
     (3883): ports on 127.0.0.1 (0: a free one); natnet_version: the bitstream streamed to clients that do not
     ask for one (3.0, 3.1, 4.0, 4.1); up_axis: ``y`` (Motive's default) or ``z``; latency_s: capture to send
     [s]; dropout: probability that a frame is not sent; seed: of the dropout; base_body: the base's rigid body
-    name; base_marker_height_m: the z of the base's body [m]; lost: bodies streamed untracked from the start."""
+    name; base_marker_height_m: the z of the base's body [m]; lost: bodies streamed untracked from the start;
+    natnet_cameras: camera descriptions in NatNet 4.x MODELDEF (4); vrpn_up_axis: the VRPN server's up axis,
+    ``z`` (Vicon's, the default) or ``y`` (Motive's VRPN output in its default y-up setting)."""
 
     rate_hz: float = 120.0
     protocols: tuple[str, ...] = ("natnet",)
@@ -51,6 +54,8 @@ class MocapEmulatorConfig(NodeConfig):
     base_body: str = "base"
     base_marker_height_m: float = 0.0
     lost: tuple[str, ...] = ()
+    natnet_cameras: int = 4
+    vrpn_up_axis: str = "z"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -70,6 +75,8 @@ class MocapEmulatorConfig(NodeConfig):
         except (NatNetProtocolError, AttributeError) as error:
             raise ConfigError(f"natnet_version: {error}") from None
         choice("up_axis", self.up_axis, UP_AXES)
+        choice("vrpn_up_axis", self.vrpn_up_axis, UP_AXES)
+        integer("natnet_cameras", self.natnet_cameras, lo=0, hi=64)
         non_negative("latency_s", self.latency_s, unit="s")
         number("dropout", self.dropout, lo=0.0, hi=1.0)
         if self.dropout >= 1.0:
@@ -99,11 +106,12 @@ class MocapEmulatorNode(Node):
                                            data_port=config.natnet_data_port, rate_hz=config.rate_hz,
                                            latency_s=config.latency_s, dropout=config.dropout, seed=config.seed,
                                            up_axis=config.up_axis, version=config.natnet_version, lost=config.lost,
-                                           clock_ns=self.now_ns, log=self.log)
+                                           cameras=config.natnet_cameras, clock_ns=self.now_ns, log=self.log)
                 self.servers.append(self.natnet.start())
             if "vrpn" in config.protocols:
                 vrpn = importlib.import_module("emulators.mocap.vrpn_server")
-                server = vrpn.VrpnServer(self.source, host="127.0.0.1", port=config.vrpn_port, rate_hz=config.rate_hz)
+                server = vrpn.VrpnServer(self.source, host="127.0.0.1", port=config.vrpn_port, rate_hz=config.rate_hz,
+                                         up_axis=config.vrpn_up_axis)
                 server.start()
                 self.servers.append(server)
         except BaseException:
@@ -117,8 +125,11 @@ class MocapEmulatorNode(Node):
         self._controls.apply_pending(self.apply_control)
 
     def apply_control(self, line: str) -> str:
-        """A fault in words (``htmpc-stack inject``): ``lose NAME`` (the capture system stops tracking the rigid
-        body ``NAME``: NatNet streams it flagged untracked, VRPN stops reporting it) or ``regain NAME``."""
+        """A fault or a change in words (``htmpc-stack inject``): ``lose NAME`` (the capture system stops tracking
+        the rigid body ``NAME``: NatNet streams it flagged untracked, VRPN stops reporting it), ``regain NAME``,
+        and on NatNet ``rename OLD NEW`` (a body renamed in Motive) or ``add NAME X Y Z`` (a level body added at
+        world position [m]): MODELDEF changes and frames flag "tracked models changed"."""
+        usage = "lose NAME | regain NAME | rename OLD NEW | add NAME X Y Z"
         match line.split():
             case ["lose" | "regain" as verb, name]:
                 for server in self.servers:
@@ -127,8 +138,23 @@ class MocapEmulatorNode(Node):
                     else:
                         (server.lose if verb == "lose" else server.regain)(name)
                 return f"ok: {verb} {name}"
+            case ["rename", old, new] if "natnet" in self.config.protocols:
+                try:
+                    self.natnet.rename_body(old, new)
+                except ValueError as error:
+                    return f"error: {error}"
+                return f"ok: rename {old} {new}"
+            case ["add", name, x, y, z] if "natnet" in self.config.protocols:
+                try:
+                    position = (float(x), float(y), float(z))
+                    if not all(math.isfinite(v) for v in position):
+                        raise ValueError(f"position {position}: expected finite numbers [m]")
+                    body_id = self.natnet.add_body(name, position)
+                except ValueError as error:
+                    return f"error: {error}"
+                return f"ok: add {name} (id {body_id})"
             case _:
-                return f"error: unknown control {line.strip()!r}: lose NAME | regain NAME"
+                return f"error: unknown control {line.strip()!r}: {usage} (rename and add on NatNet only)"
 
     def on_shutdown(self) -> None:
         for server in reversed(self.servers):

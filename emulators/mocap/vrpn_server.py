@@ -1,9 +1,11 @@
 """A VRPN tracker server standing in for Vicon Tracker's (or Motive's) VRPN output, fed by a :class:`BodySource`.
 
 Like those servers it serves one tracker device per rigid body, the device named after the body, every report
-for sensor 0, in the capture system's world frame: z up (the Vicon convention, the stack's own, so no
-conversion), positions in metres, quaternions (x, y, z, w). VRPN has no "tracked" flag: a body the system has
-lost (``tracked`` False, or :meth:`VrpnServer.lose`) is simply not reported until it is found again.
+for sensor 0, in the capture system's world frame: ``up_axis`` ``z`` (the Vicon convention, the stack's own, so
+no conversion; the default) or ``y`` (Motive's VRPN output in its default Y-up setting, converted as
+:mod:`emulators.mocap.motive_axes` states), positions in metres, quaternions (x, y, z, w). VRPN has no
+"tracked" flag: a body the system has lost (``tracked`` False, or :meth:`VrpnServer.lose`) is simply not
+reported until it is found again.
 
 Clients connect either way VRPN does, on 127.0.0.1 only:
 
@@ -31,8 +33,9 @@ import time
 from types import TracebackType
 from typing import Self
 
+from emulators.mocap.motive_axes import UP_AXES, world_to_motive
 from emulators.mocap.source import BodySource, CaptureFrame
-from mm_description.validate import non_negative, number, positive
+from mm_description.validate import choice, non_negative, number, positive
 from protocols.vrpn import (
     CONNECTION_TYPES,
     CONTROL_SENDER,
@@ -86,8 +89,10 @@ class VrpnServer:
     """The server (see the module docstring); ``port`` 0 picks a free port (read :attr:`port` after :meth:`start`)."""
 
     def __init__(self, source: BodySource, *, host: str = "127.0.0.1", port: int = 3883, rate_hz: float = 100.0,
-                 latency_s: float = 0.0, dropout: float = 0.0, seed: int = 0, clock_offset_s: float = 0.0) -> None:
+                 latency_s: float = 0.0, dropout: float = 0.0, seed: int = 0, clock_offset_s: float = 0.0,
+                 up_axis: str = "z") -> None:
         self._source = source
+        self._up_axis = choice("up_axis", up_axis, UP_AXES)
         self._host = host
         self._port = port
         self._period_ns = round(1e9 / positive("rate_hz", rate_hz, unit="Hz"))
@@ -356,7 +361,7 @@ class VrpnServer:
                 self.reports_dropped += 1
                 continue
             self._describe_new(body.name)
-            pose = TrackerPose(SENSOR, body.position, body.quaternion)
+            pose = TrackerPose(SENSOR, *world_to_motive(body.position, body.quaternion, self._up_axis))
             reports.append(VrpnMessage(self._senders[body.name], self._types[POS_QUAT], seconds, microseconds,
                                    encode_pos_quat(pose)))
         for peer in list(self._peers.values()):
