@@ -6,7 +6,8 @@ from __future__ import annotations
 import math
 import random
 import socket
-import threading
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -317,32 +318,74 @@ def test_dropout_is_seeded() -> None:
     assert lossy.frames_dropped > 0
 
 
-def test_the_natnet_package_client_reads_the_emulator_unicast(server: NatNetServer) -> None:
-    client = NatNetClient("127.0.0.1", "127.0.0.1", command_port=server.command_port, use_multicast=False)
-    frames: list = []
-    definitions: list = []
-    got = threading.Event()
-    client.on_data_frame_received_event.handlers.append(lambda f: (frames.append(f), got.set()))
-    client.on_data_description_received_event.handlers.append(definitions.append)
-    client.connect(timeout=10.0)
-    try:
-        assert client.protocol_version == TheirVersion(4, 1, 0, 0)
-        assert client.server_info.application_name == "Motive"
-        client.request_modeldef()
-        client.run_async()
-        deadline = time.monotonic() + 10.0
-        while not (frames and definitions) and time.monotonic() < deadline:
-            time.sleep(0.02)
-    finally:
-        client.shutdown()
+@pytest.mark.parametrize("version", ["3.0", "3.1", "4.0", "4.1"])
+def test_the_natnet_package_client_connects_reads_modeldef_and_frames_and_is_kept(version: str) -> None:
+    """The ``natnet`` 0.3.0 package (TimSchneider42/python-natnet-client, a port of the SDK's Python sample) against
+    the emulator as a Motive streaming ``version``, unicast: CONNECT ("Ping"), SERVERINFO, MODELDEF (with the
+    cameras from 4.0), frames, and its keep-alives keep it served past three client timeouts (2.25 s)."""
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, rate_hz=100.0, version=version,
+                      client_timeout_s=0.75) as served:
+        client = NatNetClient("127.0.0.1", "127.0.0.1", command_port=served.command_port, use_multicast=False)
+        frames: list = []
+        definitions: list = []
+        client.on_data_frame_received_event.handlers.append(frames.append)
+        client.on_data_description_received_event.handlers.append(definitions.append)
+        client.connect(timeout=10.0)
+        try:
+            assert client.protocol_version == TheirVersion(*(int(v) for v in version.split(".")))
+            assert client.server_info.application_name == "Motive"
+            client.request_modeldef()
+            client.run_async()
+            deadline = time.monotonic() + 10.0
+            while not (frames and definitions) and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert frames and definitions
+            time.sleep(3 * served.client_timeout_s)
+            count = len(frames)
+            deadline = time.monotonic() + 10.0
+            while len(frames) < count + 10 and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert len(frames) >= count + 10  # still streamed to
+            assert len(served.clients) == 1 and served.requests[MessageId.KEEPALIVE] > 0
+        finally:
+            client.shutdown()
+    numbers = [f.prefix.frame_number for f in frames]
+    assert numbers == sorted(numbers) and len(set(numbers)) == len(numbers)
     names = {d.id_num: d.name for d in definitions[0].rigid_bodies}
     assert names == {1: "base", 2: "person"}
+    assert len(definitions[0].cameras) == (4 if version >= "4.0" else 0)
     for body in frames[-1].rigid_bodies:
         sample = SCENE[body.id_num - 1]
         position, quaternion = _world(body.pos, body.rot)
         assert body.tracking_valid
         assert position == pytest.approx(sample.position, abs=1e-6)
         assert quaternion == pytest.approx(sample.quaternion, abs=1e-6)
+
+
+MOTIONCAPTURE = """
+import sys, motioncapture
+mc = motioncapture.connect("optitrack", {"hostname": "127.0.0.1", "interface_ip": "127.0.0.1",
+                                         "port_command": sys.argv[1]})
+print("connected", len(mc.rigidBodies), flush=True)
+"""
+
+
+@pytest.mark.parametrize("version", ["3.0", "3.1", "4.0", "4.1"])
+def test_motioncapture_connects_and_reads_the_modeldef(version: str) -> None:
+    """libmotioncapture 1.1's own NatNet decoder (C++, in a subprocess): a bare CONNECT header, SERVERINFO, a bare
+    REQUEST_MODELDEF and its MODELDEF parse (with the emulator's cameras from 4.0). Its unicast mode then binds the
+    announced data port and waits there for frames, sending no keep-alive; a Motive (and this emulator) sends
+    unicast frames to the address the client CONNECTed from (SDK PacketClient.cpp:478-480), so its frames are not
+    tested."""
+    pytest.importorskip("motioncapture")
+    with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, version=version) as served:
+        result = subprocess.run([sys.executable, "-c", MOTIONCAPTURE, str(served.command_port)], capture_output=True,
+                                text=True, timeout=60)
+        requests = dict(served.requests)
+    assert result.returncode == 0, result.stderr
+    assert "connected 0" in result.stdout
+    assert requests[MessageId.CONNECT] == 1 and requests[MessageId.REQUEST_MODELDEF] == 1
+    assert served.rejected_packets == 0
 
 
 def test_trajectory_source_csv_and_yaml(tmp_path: Path) -> None:

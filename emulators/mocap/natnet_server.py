@@ -45,6 +45,7 @@ fraction's unit). Poses are converted once from the world (z up) to Motive's ``u
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import logging
 import math
@@ -52,7 +53,6 @@ import random
 import socket
 import threading
 import time
-from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -168,11 +168,17 @@ class NatNetServer:
         self.frames_sent = 0
         self.frames_dropped = 0
         self.rejected_packets = 0
+        self.requests: collections.Counter[int] = collections.Counter()
+        """Packets handled, by message id."""
 
     # -- life cycle ---------------------------------------------------------------------------------------
     def start(self) -> NatNetServer:
         command = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         data = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # A client on this host may bind the announced data port too, as libmotioncapture 1.1 does in unicast
+        # (it then waits there in vain: unicast frames go to the address a client CONNECTs from, where the SDK's
+        # PacketClient reads them, a2eb0c0 PacketClient.cpp:478-480). The command port stays exclusive.
+        data.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             command.bind((self._host, self._ports[0]))
             data.bind((self._host, self._ports[1]))
@@ -326,6 +332,7 @@ class NatNetServer:
 
     def _handle(self, datagram: bytes, address: Address) -> bytes | None:
         message_id, payload = decode_packet(datagram)
+        self.requests[message_id] += 1
         now_s = time.monotonic()
         with self._lock:
             client = self._clients.get(address)
@@ -422,7 +429,7 @@ class NatNetServer:
     def _stream(self) -> None:
         period_ns = round(1e9 / self.rate_hz)
         latency_ns = round(self.latency_s * 1e9)
-        pending: deque[tuple[int, FrameOfData, int]] = deque()  # (due, frame, capture stamp)
+        pending: collections.deque[tuple[int, FrameOfData, int]] = collections.deque()  # (due, frame, capture stamp)
         next_ns = time.monotonic_ns()
         while not self._stop.is_set():
             now_mono = time.monotonic_ns()
