@@ -2,8 +2,8 @@
 
 Conventions (REP 103, the base frame): ``vx`` forward [m/s], ``vy`` to the left [m/s], ``wz``
 counter-clockwise seen from above [rad/s]. A wheel speed is the wheel joint's angular speed [rad/s],
-positive when the wheel rolls the robot forward; the motor drivers' own sign (a right-side motor is
-mounted mirrored) is the protocol's business (``protocols.puma.units``), not the kinematics'.
+positive when the wheel rolls the robot forward; the motor drivers' own sign (the left motors are
+mounted mirrored) is the wiring's business (``drivers/ridgeback/wiring.py``), not the kinematics'.
 
 Inverse kinematics (PROTOCOLS.md, "Ridgeback base and Puma motor drivers"; k = WHEEL_LEVER_M,
 r = WHEEL_RADIUS_M)::

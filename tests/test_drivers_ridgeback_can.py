@@ -20,6 +20,7 @@ from contextlib import contextmanager
 from types import SimpleNamespace
 from typing import Any
 
+import clearpath_reference as clearpath
 import numpy as np
 import pytest
 
@@ -28,8 +29,7 @@ from drivers.ridgeback.can_backend import CanBaseBackend, State, fault_bit_names
 from drivers.ridgeback.config import RidgebackConfig
 from emulators.can_bus import SlcanBusServer, SocketcandBusServer, VirtualCanBus
 from mm_description.errors import ConfigError, DeviceError
-from mm_description.geometry import WHEEL_LEVER_M, WHEEL_RADIUS_M
-from mm_description.mecanum import WHEEL_ORDER, Wheel, twist_from_wheel_speeds, wheel_speeds_from_twist
+from mm_description.geometry import WHEEL_RADIUS_M
 from protocols.puma import ids
 from protocols.puma.messages import (
     EncoderLines,
@@ -49,12 +49,11 @@ from protocols.puma.messages import (
     decode,
 )
 from protocols.puma.sequence import configuration_steps
-from protocols.puma.units import GEAR_RATIO, WHEEL_DIRECTION, motor_rpm_to_wheel, wheel_to_motor_rpm
 
 WAIT_S = 30.0
 WHEEL_TIMEOUT_S = 1.0  # generous: a loaded machine may delay a reply by a cycle or two
 LOG = logging.getLogger("test_drivers_ridgeback_can")
-DEVICES = tuple(ids.WHEEL_DEVICE_NUMBER[w] for w in WHEEL_ORDER)  # FL 5, FR 4, RL 2, RR 3
+DEVICES = tuple(clearpath.DEVICE[w] for w in clearpath.WHEELS)  # FL 5, FR 4, RL 2, RR 3
 
 
 def wait_for(predicate: Callable[[], Any], what: str, timeout_s: float = WAIT_S) -> Any:
@@ -304,7 +303,7 @@ def test_no_driver_answering_fails_the_start_naming_every_wheel() -> None:
 def test_one_silent_driver_at_start_is_named() -> None:
     server = SlcanBusServer()
     pumas = ScriptedPumaResponder(server.bus)
-    pumas.silent.add(ids.WHEEL_DEVICE_NUMBER[Wheel.RR])
+    pumas.silent.add(clearpath.DEVICE["RR"])
     try:
         config = slcan_config(server, startup_timeout_s=1.0)
         with pytest.raises(DeviceError, match=r"RR \(device 3\) did not answer") as error:
@@ -328,38 +327,47 @@ def test_an_unreachable_bus_is_retried_then_fails_the_start() -> None:
 # -- commands and readings -----------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("twist", "wheel_signs"), [
-    ((0.5, 0.0, 0.0), (1, 1, 1, 1)),     # forward: all four wheels the same speed
-    ((0.0, 0.4, 0.0), (-1, 1, 1, -1)),   # to the left: FL and RR backward, FR and RL forward
-    ((0.0, 0.0, 0.6), (-1, 1, -1, 1)),   # counter-clockwise: the left wheels backward, the right forward
-])
-def test_a_twist_step_sends_the_four_speed_set_points_over_slcan(twist: tuple[float, float, float],
-                                                                 wheel_signs: tuple[int, ...]) -> None:
+GOLDEN_TWISTS = [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.3, -0.2, 0.4)]
+"""vx = 1 m/s, vy = 1 m/s, wz = 1 rad/s, and a mixed twist."""
+
+
+@pytest.mark.parametrize("twist", GOLDEN_TWISTS)
+def test_a_twist_sends_clearpaths_golden_speed_set_points_over_slcan(twist: tuple[float, float, float]) -> None:
+    """Golden frames: the four SpeedSet frames Clearpath's Ridgeback driver sends for the twist, computed here from
+    its formulas (tests/clearpath_reference.py: mecanum_drive_controller.cpp:266-269, ridgeback_hardware.cpp:53-55
+    and :70, driver.cpp:109-112, :142-150, :199-203), byte for byte."""
     with slcan_base() as (base, pumas, _):
         until_commanding(base, pumas)
         before = len(pumas.setpoints_since(0))
         base.backend.send(np.array(twist))
         sent = wait_for(lambda: pumas.setpoints_since(before)[:4] if len(pumas.setpoints_since(before)) >= 4
                         else None, "the four set-points")
-        assert [s.device for s in sent] == list(DEVICES)
-        speeds = wheel_speeds_from_twist(twist, radius=WHEEL_RADIUS_M, lever=WHEEL_LEVER_M)
-        assert np.allclose(np.abs(speeds), np.abs(speeds[0]))  # the textbook pattern: one magnitude
-        assert tuple(int(np.sign(s)) for s in speeds) == wheel_signs
-        for setpoint, wheel, speed in zip(sent, WHEEL_ORDER, speeds, strict=True):
-            rpm = WHEEL_DIRECTION[wheel] * speed * GEAR_RATIO * 60.0 / (2.0 * math.pi)
-            assert setpoint.to_frame() == SpeedSet(ids.WHEEL_DEVICE_NUMBER[wheel], rpm).to_frame()  # byte exact
-            assert setpoint.value == pytest.approx(wheel_to_motor_rpm(wheel, speed), abs=2.0 ** -16)
-            assert np.sign(setpoint.value) == WHEEL_DIRECTION[wheel] * wheel_signs[wheel]
+        omega = clearpath.wheel_speeds(*twist)
+        expected = {clearpath.DEVICE[w]: clearpath.fixed16_16(clearpath.setpoint_rpm(w, omega[w]))
+                    for w in clearpath.WHEELS}
+        assert {s.device: s.to_frame()[1] for s in sent} == expected
+        assert [s.to_frame()[0] for s in sent] == [0x02020480 | clearpath.DEVICE[w] for w in clearpath.WHEELS]
+        for s in sent:  # the compiled driver rounds its gear ratio to a float: 27 of 2**16 RPM at 1 m/s
+            wheel = next(w for w in clearpath.WHEELS if clearpath.DEVICE[w] == s.device)
+            raw = int.from_bytes(s.to_frame()[1], "little", signed=True)
+            assert abs(raw - clearpath.setpoint_raw_as_compiled(wheel, omega[wheel])) <= 64
+    if twist == (1.0, 0.0, 0.0):  # the issue's numbers: FL (device 5) -4399.72 RPM, FR (device 4) +4399.72
+        values = {clearpath.DEVICE[w]: clearpath.decode_fixed16_16(expected[clearpath.DEVICE[w]])
+                  for w in clearpath.WHEELS}
+        assert values[5] == pytest.approx(-4399.72, abs=0.005) and values[4] == pytest.approx(4399.72, abs=0.005)
+        assert values[2] == pytest.approx(-4399.72, abs=0.005) and values[3] == pytest.approx(4399.72, abs=0.005)
 
 
-def test_the_speed_replies_are_announced_as_the_forward_kinematics() -> None:
-    rpm = {5: 812.25, 4: -790.5, 2: 801.0, 3: -777.75}  # exact in 16.16
+def test_the_speed_replies_read_back_as_clearpaths_conversion_gives_them() -> None:
+    """Status speeds [motor RPM] per device; the expected twist is Clearpath's reading of them (driver.cpp:622-626,
+    odometry.cpp:99-101), not the project's conversion."""
+    rpm = {5: -812.25, 4: 790.5, 2: -801.0, 3: 777.75}  # exact in 16.16; the left motors turn the other way
     with slcan_base() as (base, pumas, _):
         base.until_executing()
         with pumas.lock:
             pumas.speed_rpm.update(rpm)
-        wheel_speeds = [motor_rpm_to_wheel(w, rpm[ids.WHEEL_DEVICE_NUMBER[w]]) for w in WHEEL_ORDER]
-        expected = twist_from_wheel_speeds(wheel_speeds, radius=WHEEL_RADIUS_M, lever=WHEEL_LEVER_M)
+        expected = clearpath.body_twist({w: clearpath.status_speed_rad_s(w, rpm[clearpath.DEVICE[w]])
+                                         for w in clearpath.WHEELS})
         before = time.time_ns()
 
         def latest() -> BaseReading | None:  # a cycle may mix old and new speeds: the next ones are all new
@@ -375,8 +383,10 @@ def test_odometry_integrates_the_wheel_positions() -> None:
     with slcan_base() as (base, pumas, _):
         base.until_executing()
         wait_for(lambda: base.readings, "a reading")
-        with pumas.lock:  # one wheel revolution forward, each motor in its own direction, in one cycle
-            pumas.next_positions = {ids.WHEEL_DEVICE_NUMBER[w]: WHEEL_DIRECTION[w] * GEAR_RATIO for w in WHEEL_ORDER}
+        with pumas.lock:  # one wheel revolution forward in one cycle: Clearpath's joint position + 2 pi
+            # (driver.cpp:616-620: rad = revs * 2 pi / (gear * direction), so revs = gear * direction)
+            pumas.next_positions = {clearpath.DEVICE[w]: clearpath.GEAR_RATIO * clearpath.DIRECTION[w]
+                                    for w in clearpath.WHEELS}
         wait_for(lambda: base.backend.odometry[0] > 2.0 * math.pi * WHEEL_RADIUS_M * 0.999, "the odometry")
         x, y, yaw = base.backend.odometry
         assert x == pytest.approx(2.0 * math.pi * WHEEL_RADIUS_M, abs=1e-4)

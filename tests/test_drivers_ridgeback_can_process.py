@@ -22,18 +22,16 @@ from pathlib import Path
 from typing import IO
 
 import can
+import clearpath_reference as clearpath
 import pytest
 from helpers import collecting, free_port, wait_until
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import BaseOdometry, BaseTwistCommand, NodeStatus
 from htmpc_stack.zconfig import loopback_endpoint, open_session, peer_config, router_config
-from mm_description.geometry import WHEEL_LEVER_M, WHEEL_RADIUS_M
-from mm_description.mecanum import WHEEL_ORDER, Wheel, wheel_speeds_from_twist
-from protocols.puma import ids
+from mm_description.mecanum import Wheel
 from protocols.puma.errors import PumaProtocolError
 from protocols.puma.messages import Request, SpeedSet, StatusSpeed, decode
-from protocols.puma.units import motor_rpm_to_wheel
 
 pytestmark = [pytest.mark.realtime, pytest.mark.slow]
 
@@ -41,7 +39,7 @@ KEYS = Keys("mm1")
 REPO = Path(__file__).resolve().parents[1]
 LEASE_MS = 3000
 """Longer than the helpers' 1 s: the frozen driver's Zenoh session outlives the freeze."""
-DEVICE_WHEEL = {number: wheel for wheel, number in ids.WHEEL_DEVICE_NUMBER.items()}
+DEVICE_WHEEL = {number: Wheel[name] for name, number in clearpath.DEVICE.items()}  # Clearpath's numbering
 PROFILE = """\
 robot: mm1
 router: {router}
@@ -89,8 +87,9 @@ class BusWatch:
             thread.start()
 
     def wheel_speeds(self) -> dict[Wheel, float]:
-        """The wheels' measured speeds [rad/s, positive rolling forward], from the drivers' speed status."""
-        return {w: motor_rpm_to_wheel(w, rpm) for w, rpm in self.speed_rpm.items()}
+        """The wheels' measured speeds [rad/s, positive rolling forward], from the drivers' speed status read as
+        Clearpath's driver reads it (tests/clearpath_reference.py)."""
+        return {w: clearpath.status_speed_rad_s(w.name, rpm) for w, rpm in self.speed_rpm.items()}
 
     def _ask(self) -> None:
         while not self._stop.wait(0.05):  # the speed of each wheel, whatever the driver does
@@ -215,8 +214,8 @@ def rig(tmp_path: Path) -> Iterator[Rig]:
 
 
 def expected_wheels(twist: tuple[float, float, float]) -> dict[Wheel, float]:
-    speeds = wheel_speeds_from_twist(twist, radius=WHEEL_RADIUS_M, lever=WHEEL_LEVER_M)
-    return {w: float(s) for w, s in zip(WHEEL_ORDER, speeds, strict=True)}
+    """Clearpath's wheel speeds of the twist (mecanum_drive_controller.cpp:266-269)."""
+    return {Wheel[name]: speed for name, speed in clearpath.wheel_speeds(*twist).items()}
 
 
 def wheels_at(bus: BusWatch, expected: dict[Wheel, float], tolerance: float = 0.03) -> bool:
@@ -248,7 +247,7 @@ def test_a_twist_step_turns_the_wheels_in_the_mecanum_pattern_and_a_frozen_drive
             for twist, signs in PATTERNS:
                 commander.twist = twist
                 expected = expected_wheels(twist)
-                assert tuple(int(s > 0) - int(s < 0) for s in expected.values()) == signs
+                assert tuple(int(s > 0) - int(s < 0) for s in (expected[w] for w in Wheel)) == signs
                 wait_until(lambda e=expected: wheels_at(bus, e), f"the wheels at {twist}", timeout_s=30.0)  # type: ignore[misc]
                 wait_until(lambda t=twist: all(abs(a - b) < 0.01 for a, b in  # type: ignore[misc]
                                                zip((odom[-1].vx, odom[-1].vy, odom[-1].wz), t, strict=True)),

@@ -48,13 +48,6 @@ def test_id_formula_of_protocols_md() -> None:
         assert (0x02 << 24 | 0x02 << 16 | f.api_class << 10 | f.api_index << 6 | 5) == value | 5
 
 
-def test_wheel_device_numbers_and_order() -> None:
-    assert [ids.WHEEL_DEVICE_NUMBER[w] for w in ids.WHEEL_ORDER] == [5, 4, 2, 3]
-    assert [w.name for w in ids.WHEEL_ORDER] == ["FL", "FR", "RL", "RR"]
-    assert [int(w) for w in ids.WHEEL_ORDER] == [0, 1, 2, 3]
-    assert all(ids.DEVICE_NUMBER_WHEEL[n] is w for w, n in ids.WHEEL_DEVICE_NUMBER.items())
-
-
 @pytest.mark.parametrize("fields", [(0x02, 0x02, 5, 2, 63), (0x1F, 0xFF, 0x3F, 0x0F, 0), (0, 0, 0, 5, 0),
                                     (0x02, 0x02, 7, 1, 4)])
 def test_bit_fields_round_trip(fields: tuple[int, int, int, int, int]) -> None:
@@ -211,28 +204,23 @@ def test_bad_device_numbers_and_request_of_a_command() -> None:
         messages.Request(ids.SPEED_ENABLE, 5)
 
 
-def test_rpm_conversions() -> None:
-    assert units.GEAR_RATIO == 34.97 and units.ENCODER_COUNTS_PER_REV == 1024
-    # one wheel revolution per second = 60 wheel RPM = 60 * 34.97 motor RPM
-    assert units.wheel_rad_s_to_motor_rpm(2 * math.pi) == pytest.approx(60 * 34.97, rel=1e-12)
-    assert units.motor_rpm_to_wheel_rad_s(60 * 34.97) == pytest.approx(2 * math.pi, rel=1e-12)
-    for w in (-12.3, 0.0, 0.5, 7.0):
-        assert units.motor_rpm_to_wheel_rad_s(units.wheel_rad_s_to_motor_rpm(w)) == pytest.approx(w, abs=1e-12)
-        assert units.motor_revs_to_wheel_rad(units.wheel_rad_to_motor_revs(w)) == pytest.approx(w, abs=1e-12)
-    assert units.motor_revs_to_wheel_rad(34.97) == pytest.approx(2 * math.pi)
-    assert units.motor_revs_to_counts(2.0) == 2048
-    with pytest.raises(PumaProtocolError):
-        units.wheel_rad_s_to_motor_rpm(math.nan)
-
-
-def test_mounting_direction_is_applied_per_wheel() -> None:
-    for wheel in ids.WHEEL_ORDER:
-        rpm = units.wheel_to_motor_rpm(wheel, 1.0)
-        assert rpm == pytest.approx(units.WHEEL_DIRECTION[wheel] * units.wheel_rad_s_to_motor_rpm(1.0))
-        assert units.motor_rpm_to_wheel(wheel, rpm) == pytest.approx(1.0)
-        assert units.motor_revs_to_wheel(wheel, units.WHEEL_DIRECTION[wheel] * 34.97) == pytest.approx(2 * math.pi)
-    assert units.WHEEL_DIRECTION[ids.Wheel.FR] == units.WHEEL_DIRECTION[ids.Wheel.RR] == -1
-    assert units.WHEEL_DIRECTION[ids.Wheel.FL] == units.WHEEL_DIRECTION[ids.Wheel.RL] == 1
+def test_rpm_conversions_through_a_signed_gear_ratio() -> None:
+    # one wheel revolution per second = 60 wheel RPM = 60 * ratio motor RPM (driver.cpp:109-112, 616-626)
+    for ratio in (34.97, -34.97, 24.0):
+        assert units.wheel_rad_s_to_motor_rpm(2 * math.pi, ratio) == pytest.approx(60 * ratio, rel=1e-12)
+        assert units.motor_rpm_to_wheel_rad_s(60 * ratio, ratio) == pytest.approx(2 * math.pi, rel=1e-12)
+        assert units.motor_revs_to_wheel_rad(ratio, ratio) == pytest.approx(2 * math.pi)
+        for w in (-12.3, 0.0, 0.5, 7.0):
+            assert units.motor_rpm_to_wheel_rad_s(units.wheel_rad_s_to_motor_rpm(w, ratio), ratio) == pytest.approx(
+                w, abs=1e-12)
+            assert units.motor_revs_to_wheel_rad(units.wheel_rad_to_motor_revs(w, ratio), ratio) == pytest.approx(
+                w, abs=1e-12)
+    # the order of operations of Clearpath's driver: cmd * ((60 * ratio) / (2 pi)), bit for bit
+    assert units.wheel_rad_s_to_motor_rpm(1 / 0.0759, -34.97) == (1 / 0.0759) * ((60 * -34.97) / (2 * math.pi))
+    assert units.motor_revs_to_counts(2.0, 1024) == 2048
+    for bad in ((math.nan, 34.97), (1.0, 0.0), (1.0, math.inf)):
+        with pytest.raises(PumaProtocolError):
+            units.wheel_rad_s_to_motor_rpm(*bad)
 
 
 def test_unrepresentable_gain_round_trips_to_the_same_bytes() -> None:

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import can
+import clearpath_reference as clearpath
 import numpy as np
 import pytest
 from helpers import wait_until
@@ -27,11 +28,10 @@ from mm_description.mecanum import Wheel
 from protocols.puma import ids
 from protocols.puma import messages as m
 from protocols.puma.sequence import configuration_steps, periodic_requests
-from protocols.puma.units import motor_rpm_to_wheel, wheel_to_motor_rpm
 
 REPO = Path(__file__).resolve().parents[1]
-FL = ids.WHEEL_DEVICE_NUMBER[Wheel.FL]  # 5
-FR = ids.WHEEL_DEVICE_NUMBER[Wheel.FR]  # 4
+FL = clearpath.DEVICE["FL"]  # 5
+FR = clearpath.DEVICE["FR"]  # 4
 
 
 def ask(device: PumaDevice, message_type: type, now_s: float = 0.0) -> bytes:
@@ -183,31 +183,60 @@ def test_a_fault_code_is_reported_and_stops_the_motor_until_cleared() -> None:
 
 
 def speed_mode(emulator: RidgebackEmulator, wheel: Wheel, wheel_rad_s: float) -> None:
-    device = ids.WHEEL_DEVICE_NUMBER[wheel]
+    device = clearpath.DEVICE[wheel.name]
     emulator.handle(*m.SpeedEnable(device).to_frame())
-    emulator.handle(*m.SpeedSet(device, wheel_to_motor_rpm(wheel, wheel_rad_s)).to_frame())
+    emulator.handle(*m.SpeedSet(device, clearpath.setpoint_rpm(wheel.name, wheel_rad_s)).to_frame())
 
 
 def test_a_setpoint_moves_the_wheel_through_the_first_order_model_with_direction_and_gear() -> None:
     config = RidgebackEmulatorConfig(slcan_port=None, rate_hz=100.0, setpoint_timeout_s=10.0)
     emulator = RidgebackEmulator(config, FirstOrderWheelModel(tau_s=0.05))
     speed_mode(emulator, Wheel.FL, 2.0)
-    speed_mode(emulator, Wheel.FR, 2.0)  # mirrored motor: a negative RPM set-point
-    assert emulator.device(Wheel.FR).speed_setpoint_rpm < 0 < emulator.device(Wheel.FL).speed_setpoint_rpm
+    speed_mode(emulator, Wheel.FR, 2.0)  # Clearpath: the left motor mirrored, a negative RPM set-point
+    assert emulator.device(Wheel.FL).speed_setpoint_rpm < 0 < emulator.device(Wheel.FR).speed_setpoint_rpm
     emulator.step(5)  # 0.05 s = one time constant
     assert emulator.last_sample.speeds[Wheel.FL] == pytest.approx(2.0 * (1 - math.exp(-1)), rel=1e-6)  # 16.16 set-point
     emulator.step(95)
     sample = emulator.last_sample
     assert sample.speeds[Wheel.FL] == pytest.approx(2.0, rel=1e-6) == sample.speeds[Wheel.FR]
     assert sample.speeds[Wheel.RL] == 0.0 == sample.speeds[Wheel.RR]
-    fr = emulator.device(Wheel.FR)
-    reply = m.decode(*emulator.handle(*m.Request.of(m.StatusSpeed, FR).to_frame())[0])
+    fl = emulator.device(Wheel.FL)
+    reply = m.decode(*emulator.handle(*m.Request.of(m.StatusSpeed, FL).to_frame())[0])
     assert isinstance(reply, m.StatusSpeed)
-    assert motor_rpm_to_wheel(Wheel.FR, reply.value) == pytest.approx(2.0, abs=1e-4)  # 16.16 resolution
-    position = m.decode(*emulator.handle(*m.Request.of(m.StatusPosition, FR).to_frame())[0])
-    assert position.value == pytest.approx(fr.measured_revs, abs=2**-16)
-    assert fr.measured_revs < 0  # the mirrored motor turned backwards
-    assert -fr.measured_revs * 2 * math.pi / 34.97 == pytest.approx(sample.positions[Wheel.FR], rel=1e-4)
+    assert clearpath.status_speed_rad_s("FL", reply.value) == pytest.approx(2.0, abs=1e-4)  # 16.16 resolution
+    position = m.decode(*emulator.handle(*m.Request.of(m.StatusPosition, FL).to_frame())[0])
+    assert position.value == pytest.approx(fl.measured_revs, abs=2**-16)
+    assert fl.measured_revs < 0  # the mirrored motor turned backwards
+    assert clearpath.status_position_rad("FL", fl.measured_revs) == pytest.approx(sample.positions[Wheel.FL], rel=1e-4)
+
+
+@pytest.mark.parametrize("twist", [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.3, -0.2, 0.4)])
+def test_clearpaths_golden_set_points_turn_the_wheels_and_read_back_as_the_twist(
+        twist: tuple[float, float, float]) -> None:
+    """Golden frames computed from Clearpath's formulas (tests/clearpath_reference.py): the SpeedSet frames
+    Clearpath's Ridgeback driver sends for the twist turn each emulated wheel at Clearpath's joint velocity
+    (positive = rolling forward, the URDF's wheel axis), and the status speed and position replies, read with
+    Clearpath's conversion (driver.cpp:616-626, odometry.cpp:99-101), give back the commanded twist."""
+    emulator = RidgebackEmulator(RidgebackEmulatorConfig(slcan_port=None, setpoint_timeout_s=10.0),
+                                 FirstOrderWheelModel(tau_s=0.0))
+    omega = clearpath.wheel_speeds(*twist)
+    for wheel in clearpath.WHEELS:
+        device = clearpath.DEVICE[wheel]
+        emulator.handle(0x02020400 | device)  # SpeedEnable, no data
+        emulator.handle(0x02020480 | device, clearpath.fixed16_16(clearpath.setpoint_rpm(wheel, omega[wheel])))
+    emulator.step(100)  # 1 s
+    for wheel in clearpath.WHEELS:
+        assert emulator.last_sample.speeds[Wheel[wheel]] == pytest.approx(omega[wheel], abs=1e-4)
+    speeds, angles = {}, {}
+    for wheel in clearpath.WHEELS:
+        device = clearpath.DEVICE[wheel]
+        [(speed_id, speed)] = emulator.handle(0x02021540 | device)  # StatusSpeed request
+        [(position_id, position)] = emulator.handle(0x02021500 | device)  # StatusPosition request
+        assert (speed_id, position_id) == (0x02021540 | device, 0x02021500 | device)
+        speeds[wheel] = clearpath.status_speed_rad_s(wheel, clearpath.decode_fixed16_16(speed))
+        angles[wheel] = clearpath.status_position_rad(wheel, clearpath.decode_fixed16_16(position))
+    assert np.allclose(clearpath.body_twist(speeds), twist, atol=1e-4)
+    assert np.allclose(clearpath.body_twist(angles), twist, atol=2e-3)  # the pose after 1 s of the twist
 
 
 def test_the_emulator_watchdog_counts_control_ticks() -> None:
@@ -292,13 +321,13 @@ def test_python_can_slcan_client_configures_a_driver_and_reads_it_back() -> None
                     assert reply.to_frame() == command.to_frame()
                 else:
                     assert reply.to_frame()[1] == bytes([expected])
-            transact(bus, m.SpeedSet(FL, wheel_to_motor_rpm(Wheel.FL, 3.0)))
+            transact(bus, m.SpeedSet(FL, clearpath.setpoint_rpm("FL", 3.0)))
             speed = m.Request.of(m.StatusSpeed, FL)
 
             def turning() -> bool:
                 reply = ask_over(bus, speed)
                 assert isinstance(reply, m.StatusSpeed)
-                return motor_rpm_to_wheel(Wheel.FL, reply.value) == pytest.approx(3.0, abs=1e-3)
+                return clearpath.status_speed_rad_s("FL", reply.value) == pytest.approx(3.0, abs=1e-3)
 
             wait_until(turning, "the FL wheel at 3 rad/s in the status speed", timeout_s=20.0)
             assert ask_over(bus, m.Request.of(m.StatusPower, FL)) == m.StatusPower(FL, 0)
@@ -335,7 +364,7 @@ def test_can_logger_records_the_set_points_and_the_status_replies(tmp_path: Path
             bus = can.Bus(interface="slcan", channel=emulator.slcan_channel, bitrate=1000000)
             wait_until(lambda: emulator.slcan is not None and emulator.slcan.open_channel_count == 2,
                        "the test client's channel open", timeout_s=20.0)
-            transact(bus, m.SpeedEnable(RR := ids.WHEEL_DEVICE_NUMBER[Wheel.RR]))
+            transact(bus, m.SpeedEnable(RR := clearpath.DEVICE["RR"]))
             transact(bus, m.SpeedSet(RR, 1500.0))
             assert ask_over(bus, m.Request.of(m.SpeedSet, RR)) == m.SpeedSet(RR, 1500.0)
             assert isinstance(ask_over(bus, m.Request.of(m.StatusBusVoltage, RR)), m.StatusBusVoltage)

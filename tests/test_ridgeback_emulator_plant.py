@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import can
+import clearpath_reference as clearpath
 import numpy as np
 import pytest
 from helpers import collecting, fast_peer, running, wait_until
@@ -22,10 +23,8 @@ from htmpc_stack.keys import Keys
 from htmpc_stack.messages import BaseTwistCommand, PlantBaseState
 from htmpc_stack.profile import load_profile
 from mm_description.errors import ConfigError
-from mm_description.mecanum import WHEEL_ORDER, wheel_speeds_from_twist
 from protocols.puma import ids
 from protocols.puma import messages as m
-from protocols.puma.units import motor_rpm_to_wheel, wheel_to_motor_rpm
 
 KEYS = Keys("mm1")
 REPO = Path(__file__).resolve().parents[1]
@@ -53,7 +52,7 @@ def test_the_emulator_node_drives_the_plant_base_and_reports_its_wheels(router: 
     assert config.rate_hz == 100.0
     node = RidgebackEmulatorNode(config)
     emulator = node.emulator
-    wheel_speeds = wheel_speeds_from_twist(COMMANDED)
+    wheel_speeds = clearpath.wheel_speeds(*COMMANDED)  # Clearpath's host: set-points of the twist
     with collecting(observer, KEYS.plant_cmd_base, BaseTwistCommand) as commands, running(node):  # type: ignore[arg-type]
         publisher = observer.declare_publisher(KEYS.plant_state_base)  # type: ignore[attr-defined]
         bus = can.Bus(interface="slcan", channel=emulator.slcan_channel, bitrate=1000000)
@@ -62,10 +61,11 @@ def test_the_emulator_node_drives_the_plant_base_and_reports_its_wheels(router: 
                        "the client's channel open", timeout_s=20.0)
 
             def command_wheels() -> None:
-                for wheel in WHEEL_ORDER:
-                    device = ids.WHEEL_DEVICE_NUMBER[wheel]
+                for wheel in clearpath.WHEELS:
+                    device = clearpath.DEVICE[wheel]
+                    rpm = clearpath.setpoint_rpm(wheel, wheel_speeds[wheel])
                     for message in (m.SpeedEnable(device) if emulator.device(wheel).mode != ids.ControlMode.SPEED
-                                    else None, m.SpeedSet(device, wheel_to_motor_rpm(wheel, wheel_speeds[wheel]))):
+                                    else None, m.SpeedSet(device, rpm)):
                         if message is not None:
                             arbitration_id, data = message.to_frame()
                             bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=True))
@@ -81,9 +81,9 @@ def test_the_emulator_node_drives_the_plant_base_and_reports_its_wheels(router: 
                 command_wheels()  # keep the watchdog fed
                 publisher.put(PlantBaseState(stamp_ns=time.time_ns(), seq=0, x=0.0, y=0.0, yaw=0.0, vx=PLANT[0],
                                              vy=PLANT[1], wz=PLANT[2]).encode())
-                rpm = status_speed(bus, ids.WHEEL_DEVICE_NUMBER[WHEEL_ORDER[1]])
-                expected = wheel_speeds_from_twist(PLANT)[1]
-                return rpm is not None and abs(motor_rpm_to_wheel(WHEEL_ORDER[1], rpm) - expected) < 1e-3
+                rpm = status_speed(bus, clearpath.DEVICE["FR"])
+                expected = clearpath.wheel_speeds(*PLANT)["FR"]
+                return rpm is not None and abs(clearpath.status_speed_rad_s("FR", rpm) - expected) < 1e-3
 
             wait_until(plant_reported, "the plant's twist as the FR status speed", timeout_s=30.0)
             # the set-points stop: the watchdog zeroes every wheel, and the plant is commanded to rest

@@ -21,12 +21,12 @@ A driver that has not verified its last step by ``startup_timeout_s`` fails the 
 :class:`DeviceError` naming the wheel, its device number and the step it was at. The backend commands once
 all four are configured and each has reported a fault status of zero.
 
-Commands: :meth:`send` turns the base twist into the four wheel speeds (``mm_description.mecanum``, the
-description's wheel radius and lever), each into its motor's RPM (``protocols.puma.units``, the gear
-ratio and :data:`~protocols.puma.units.WHEEL_DIRECTION`) and sends four ``SpeedSet`` frames (FL, FR, RL,
-RR), only while :attr:`executing`. The Puma drivers hold the last set-point: the backend sets all four to
-zero before it starts commanding, and if :meth:`send` has not been called for :data:`COMMAND_HOLD_S` while
-commanding, the cycle thread sets all four to zero.
+Commands: :meth:`send` turns the base twist into the four wheel speeds (``mm_description.mecanum``, the description's
+wheel radius and lever), each into its motor's RPM (:mod:`drivers.ridgeback.wiring`: the gear ratio times the motor
+direction, FL -1, FR +1, RL -1, RR +1, as Clearpath's driver does) and sends four ``SpeedSet`` frames (FL, FR, RL,
+RR), only while :attr:`executing`. The Puma drivers hold the last set-point: the backend sets all four to zero before
+it starts commanding, and if :meth:`send` has not been called for :data:`COMMAND_HOLD_S` while commanding, the cycle
+thread sets all four to zero.
 
 Readings: when all four drivers have reported a speed since the last reading, the forward kinematics of
 the four wheel speeds is announced as a :class:`BaseReading`, stamped with the stack clock (wall time,
@@ -64,6 +64,7 @@ from numpy.typing import NDArray
 
 from drivers.ridgeback.backend import BaseBackend, BaseReading
 from drivers.ridgeback.config import RidgebackConfig
+from drivers.ridgeback.wiring import DEVICE_NUMBER, motor_revs_to_wheel, motor_rpm_to_wheel, wheel_to_motor_rpm
 from htmpc_stack.node import Node
 from mm_description.errors import DeviceError
 from mm_description.geometry import WHEEL_LEVER_M, WHEEL_RADIUS_M
@@ -82,7 +83,6 @@ from protocols.puma.messages import (
     decode,
 )
 from protocols.puma.sequence import configuration_steps
-from protocols.puma.units import motor_revs_to_wheel, motor_rpm_to_wheel, wheel_to_motor_rpm
 
 COMMAND_HOLD_S: Final = 0.5
 """While commanding, no :meth:`~CanBaseBackend.send` for this long [s] sets the four drivers to zero."""
@@ -186,8 +186,8 @@ class CanBaseBackend(BaseBackend):
         self._lock = threading.Lock()  # the state, the wheels and the bus reference
         self._send_lock = threading.Lock()  # one frame at a time on the bus
         self._stop = threading.Event()
-        self._wheels = [WheelStatus(w, ids.WHEEL_DEVICE_NUMBER[w],
-                                    configuration_steps(ids.WHEEL_DEVICE_NUMBER[w], config.speed_gains,
+        self._wheels = [WheelStatus(w, DEVICE_NUMBER[w],
+                                    configuration_steps(DEVICE_NUMBER[w], config.speed_gains,
                                                         config.encoder_counts)) for w in WHEEL_ORDER]
         self._by_device = {w.device: w for w in self._wheels}
         self._state = State.CONFIGURING
@@ -233,7 +233,7 @@ class CanBaseBackend(BaseBackend):
     def send(self, velocity: NDArray[np.float64], *, stamp_ns: int | None = None, source_stamp_ns: int = 0) -> None:
         """Set the four drivers' speeds for the base twist (vx, vy, wz); nothing while not executing."""
         wheel_speeds = wheel_speeds_from_twist(velocity, radius=WHEEL_RADIUS_M, lever=WHEEL_LEVER_M)
-        frames = [SpeedSet(ids.WHEEL_DEVICE_NUMBER[w], wheel_to_motor_rpm(w, float(s)))
+        frames = [SpeedSet(DEVICE_NUMBER[w], wheel_to_motor_rpm(w, float(s)))
                   for w, s in zip(WHEEL_ORDER, wheel_speeds, strict=True)]
         with self._lock:
             if self._state is not State.COMMANDING:

@@ -17,9 +17,9 @@ import can
 
 from drivers.ridgeback.can_backend import fault_bit_names
 from drivers.ridgeback.config import RidgebackConfig
+from drivers.ridgeback.wiring import DEVICE_NUMBER
 from mm_description.errors import DeviceError
 from mm_description.mecanum import WHEEL_ORDER, Wheel
-from protocols.puma import ids
 from protocols.puma.errors import PumaProtocolError
 from protocols.puma.messages import Request, StatusBusVoltage, StatusFault, StatusPower, StatusSpeed, decode
 
@@ -57,7 +57,7 @@ def probe(config: RidgebackConfig, wait_s: float = PROBE_WAIT_S) -> list[str]:
         bus = can.Bus(interface=c.can_interface, channel=c.can_channel, bitrate=c.can_bitrate, **c.can_options)
     except (can.CanError, OSError, ValueError) as error:
         raise DeviceError(f"the {where} cannot be opened: {error}") from None
-    devices = {ids.WHEEL_DEVICE_NUMBER[w]: w for w in WHEEL_ORDER}
+    devices = {DEVICE_NUMBER[w]: w for w in WHEEL_ORDER}
     answers: dict[int, dict[type, float]] = {d: {} for d in devices}
     try:
         deadline = time.monotonic() + wait_s

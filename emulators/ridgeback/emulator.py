@@ -1,15 +1,15 @@
 """The Ridgeback base emulator: four Puma drivers on one emulated CAN bus, served over TCP, and the control tick.
 
 ``RidgebackEmulator(config, wheels).start()`` puts four :class:`PumaDevice` (FL 5, FR 4, RL 2, RR 3,
-``ids.WHEEL_DEVICE_NUMBER``) on one :class:`VirtualCanBus`, serves that bus on 127.0.0.1 as SLCAN
+:data:`~emulators.ridgeback.wiring.DEVICE_NUMBER`) on one :class:`VirtualCanBus`, serves that bus on 127.0.0.1 as SLCAN
 (:class:`SlcanBusServer`, python-can ``interface="slcan", channel="socket://127.0.0.1:PORT"``) and/or
 socketcand (:class:`SocketcandBusServer`), and runs the control tick at ``rate_hz``. Each frame a client
 sends reaches every device (on the client's thread); the replies go back on the bus to every client.
 
 The control tick (:meth:`RidgebackEmulator.step`): each device's commanded motor RPM becomes the wheel's
-speed command [rad/s] (``units.motor_rpm_to_wheel``: the gear ratio 34.97 and ``WHEEL_DIRECTION``), the
-wheel source advances one tick, and each device's status speed and position are set from the measured
-wheel (``units.wheel_to_motor_rpm``, motor revolutions = direction x gear x wheel rad / 2 pi). Time is the
+speed command [rad/s] through the emulator's own statement of the wiring (:mod:`emulators.ridgeback.wiring`,
+from Clearpath's sources: the gearbox 34.97, the left motors mounted mirrored), the wheel source advances one
+tick, and each device's status speed and position are set from the measured wheel the same way. Time is the
 emulator's tick time (``tick_count / rate_hz``): the set-point watchdog counts control ticks, so a test that
 calls ``step`` is deterministic. ``start(clock=False)`` runs no tick thread (tests, the node).
 
@@ -30,9 +30,8 @@ from emulators.ridgeback.config import RidgebackEmulatorConfig
 from emulators.ridgeback.errors import RidgebackEmulatorError
 from emulators.ridgeback.puma_device import PumaDevice
 from emulators.ridgeback.wheel_source import FirstOrderWheelModel, WheelSample, WheelSource
+from emulators.ridgeback.wiring import DEVICE_NUMBER, motor_revs, motor_rpm, wheel_rad_s
 from mm_description.mecanum import Wheel
-from protocols.puma import ids
-from protocols.puma.units import WHEEL_DIRECTION, motor_rpm_to_wheel, wheel_rad_to_motor_revs, wheel_to_motor_rpm
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +62,7 @@ class RidgebackEmulator:
         self.devices: dict[Wheel, PumaDevice] = {
             wheel: PumaDevice(number, setpoint_timeout_s=c.setpoint_timeout_s, bus_voltage_v=c.bus_voltage_v,
                               temperature_c=c.temperature_c, free_speed_rpm=c.free_speed_rpm)
-            for wheel, number in ids.WHEEL_DEVICE_NUMBER.items()}
+            for wheel, number in DEVICE_NUMBER.items()}
         self.tick_count = 0
         self.frames_received = 0
         """Data frames the clients put on the bus (every one reaches every device)."""
@@ -185,13 +184,13 @@ class RidgebackEmulator:
             with self._lock:
                 self.tick_count += 1
                 now = self.time_s
-                command = np.array([motor_rpm_to_wheel(wheel, self.devices[wheel].commanded_motor_rpm(now))
+                command = np.array([wheel_rad_s(wheel, self.devices[wheel].commanded_motor_rpm(now))
                                     for wheel in Wheel])
                 self.last_command = command
                 sample = self.wheels.advance(self.dt_s, command)
                 for wheel in Wheel:
-                    revs = WHEEL_DIRECTION[wheel] * wheel_rad_to_motor_revs(sample.positions[wheel])
-                    self.devices[wheel].set_measured(wheel_to_motor_rpm(wheel, sample.speeds[wheel]), revs)
+                    self.devices[wheel].set_measured(motor_rpm(wheel, sample.speeds[wheel]),
+                                                     motor_revs(wheel, sample.positions[wheel]))
                 self.last_sample = sample
         return self.last_sample
 

@@ -38,10 +38,10 @@ import math
 from dataclasses import dataclass
 
 from emulators.ridgeback.errors import RidgebackEmulatorError
+from emulators.ridgeback.wiring import ENCODER_LINES
 from protocols.puma import ids
 from protocols.puma import messages as m
 from protocols.puma.errors import PumaProtocolError
-from protocols.puma.units import ENCODER_COUNTS_PER_REV
 
 DEFAULT_SETPOINT_TIMEOUT_S = 0.2
 """The set-point watchdog (an emulator decision: five periods of the real host's 25 Hz cycle)."""
@@ -300,4 +300,4 @@ class PumaDevice:
     @property
     def encoder_counts(self) -> float:
         """The motor position in encoder counts (the configured lines, else the Ridgeback's 1024)."""
-        return self.measured_revs * (self.encoder_lines or ENCODER_COUNTS_PER_REV)
+        return self.measured_revs * (self.encoder_lines or ENCODER_LINES)

@@ -11,7 +11,8 @@ An id is five bit fields (facts from ``puma_motor_driver/include/puma_motor_driv
 
 The API constants below are ids with device number 0: OR (``|``) a device number in, or use
 :func:`with_device`. The numbers PROTOCOLS.md lists (speed set 0x02020480, ...) are checked by
-tests/test_puma_protocol.py.
+tests/test_puma_protocol.py. Which device drives which wheel is not the protocol's: the driver and the emulator
+each state it (``drivers/ridgeback/wiring.py``, ``emulators/ridgeback/wiring.py``).
 
 Facts taken from the Clearpath sources (never their code):
 
@@ -25,18 +26,14 @@ Facts taken from the Clearpath sources (never their code):
   *request* is also the id with no data (src/driver.cpp only sends data-less frames on the ids of
   :data:`DATALESS_COMMANDS` as commands), and the reply carries the data.
 - src/multi_puma_node.cpp: the heartbeat call is commented out (the real driver sends no heartbeat).
-- PROTOCOLS.md: wheel device numbers front-left 5, front-right 4, rear-left 2, rear-right 3.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
-from types import MappingProxyType
 from typing import Final
 
-from mm_description.mecanum import WHEEL_ORDER as WHEEL_ORDER  # re-exported: the one wheel order
-from mm_description.mecanum import Wheel as Wheel
 from protocols.puma.errors import PumaProtocolError
 
 ID_MASK: Final = 0x1FFF_FFFF
@@ -236,8 +233,3 @@ SYSTEM_RESUME: Final = _system(SystemApi.RESUME)
 
 DATALESS_COMMANDS: Final = frozenset({VOLTAGE_ENABLE, VOLTAGE_DISABLE, SPEED_ENABLE, SPEED_DISABLE})
 """Motor APIs whose data-less frame is a command (enter/leave a control mode), not a request."""
-
-WHEEL_DEVICE_NUMBER: Final = MappingProxyType({Wheel.FL: 5, Wheel.FR: 4, Wheel.RL: 2, Wheel.RR: 3})
-"""The Puma device number of each wheel (PROTOCOLS.md)."""
-DEVICE_NUMBER_WHEEL: Final = MappingProxyType({number: wheel for wheel, number in WHEEL_DEVICE_NUMBER.items()})
-"""The wheel of each Puma device number."""

@@ -46,16 +46,17 @@ from protocols.puma.messages import (
     StatusControlMode,
     StatusPower,
 )
-from protocols.puma.units import ENCODER_COUNTS_PER_REV
 
 DEFAULT_GAINS: Final = (0.1, 0.01, 0.0)
 """The real node's default speed-loop gains (P, I, D)."""
 DEFAULT_FREQUENCY_HZ: Final = 25.0
 """The real node's default cycle rate."""
+DEFAULT_ENCODER_COUNTS: Final = 1024
+"""The real node's default encoder counts per motor revolution (``multi_puma_node.cpp:34``)."""
 
 
 def configuration_steps(device: int, gains: tuple[float, float, float] = DEFAULT_GAINS,
-                        encoder_counts: int = ENCODER_COUNTS_PER_REV) -> list[tuple[PumaMessage, Request]]:
+                        encoder_counts: int = DEFAULT_ENCODER_COUNTS) -> list[tuple[PumaMessage, Request]]:
     """The speed-mode configuration of one driver: (what the host sends, the request that verifies it)."""
     p, i, d = gains
     return [
