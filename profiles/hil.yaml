@@ -46,10 +46,9 @@ processes:
     hardware: true
     settings:
       backend: can
-      can_interface: slcan                    # on the robot: socketcan
+      can_interface: slcan_tcp                # on the robot: socketcan (SLCAN over TCP, read in chunks, stamped)
       can_channel: socket://127.0.0.1:29537   # on the robot: can0
       can_bitrate: 1000000
-      can_options: {sleep_after_open: 0}
       wheel_timeout_s: 0.5    # the robot's 0.2 s is too tight for emulators on a shared machine (their stalls)
   mocap:
     module: mocap_bridge

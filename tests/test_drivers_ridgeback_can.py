@@ -30,6 +30,7 @@ from drivers.ridgeback.config import RidgebackConfig
 from emulators.can_bus import SlcanBusServer, SocketcandBusServer, VirtualCanBus
 from mm_description.errors import ConfigError, DeviceError
 from mm_description.geometry import WHEEL_RADIUS_M
+from mm_description.mecanum import WHEEL_ORDER
 from protocols.puma import ids
 from protocols.puma.messages import (
     EncoderLines,
@@ -81,12 +82,33 @@ class ScriptedPumaResponder:
         self.fault_bits = dict.fromkeys(DEVICES, 0)
         self.speed_rpm: dict[int, float | None] = dict.fromkeys(DEVICES, None)  # None: report the set-point
         self.position_revs = dict.fromkeys(DEVICES, 0.0)
-        self.next_positions: dict[int, float] | None = None  # applied at a cycle's first (FL) position request
+        self.position_steps: tuple[dict[int, float], int] | None = None
+        """(increments [revs] by device, count): added at each of the next ``count`` cycles' FL position request."""
         self.setpoints: list[SpeedSet] = []
+        self.setpoint_times: list[float] = []
         self.silent: set[int] = set()
+        self._stop = threading.Event()
+        self._streamer: threading.Thread | None = None
         bus.add_listener(self._on_frame)
 
+    def stream(self, rate_hz: float) -> None:
+        """From now on each device also sends its speed, position and fault status unrequested at ``rate_hz``
+        (as the firmware Clearpath's driver relies on)."""
+        def run() -> None:
+            while not self._stop.wait(1.0 / rate_hz):
+                with self.lock:
+                    frames = [self._answer(d, Request.of(v, d)) for d in DEVICES if d not in self.silent
+                              for v in (StatusSpeed, StatusPosition, StatusFault)]
+                for frame in frames:
+                    self.bus.send(*frame)
+
+        self._streamer = threading.Thread(target=run, daemon=True)
+        self._streamer.start()
+
     def close(self) -> None:
+        self._stop.set()
+        if self._streamer is not None:
+            self._streamer.join(timeout=2.0)
         self.bus.remove_listener(self._on_frame)
 
     def _on_frame(self, arbitration_id: int, data: bytes, is_extended: bool) -> None:
@@ -111,6 +133,7 @@ class ScriptedPumaResponder:
             self.power[device] = 0
         elif isinstance(message, SpeedSet):
             self.setpoints.append(message)
+            self.setpoint_times.append(time.monotonic())
             self.values[device][message.API] = message.to_frame()[1]
         else:
             self.values[device][message.API] = message.to_frame()[1]
@@ -125,10 +148,12 @@ class ScriptedPumaResponder:
         if api == StatusFault.API:
             return StatusFault(device, self.fault_bits[device]).to_frame()
         if api == StatusPosition.API:
-            if device == DEVICES[0] and self.next_positions is not None:
-                self.position_revs.update(self.next_positions)
-                self.next_positions = None
-            return StatusPosition(device, self.position_revs[device]).to_frame()
+            if device == DEVICES[0] and self.position_steps is not None:
+                increments, count = self.position_steps
+                for d, step in increments.items():
+                    self.position_revs[d] += step
+                self.position_steps = (increments, count - 1) if count > 1 else None
+            return StatusPosition(device, self.wrapped(device)).to_frame()
         if api == StatusSpeed.API:
             speed = self.speed_rpm[device]
             if speed is None:
@@ -149,9 +174,25 @@ class ScriptedPumaResponder:
         with self.lock:
             return sum(1 for i, d in self.received[device] if i == api | device and not d)
 
+    def requests_per_s(self, window_s: float) -> dict[str, float]:
+        """The requests each second of the four drivers over ``window_s`` from now, by value (StatusSpeed, ...)."""
+        names = {StatusSpeed.API: "StatusSpeed", StatusPosition.API: "StatusPosition", StatusFault.API: "StatusFault",
+                 StatusPower.API: "StatusPower"}
+        before = {api: sum(self.count(d, api) for d in DEVICES) for api in names}
+        setpoints = len(self.setpoints_since(0))
+        time.sleep(window_s)  # a rate: the window is the measurement
+        rates = {name: (sum(self.count(d, api) for d in DEVICES) - before[api]) / window_s
+                 for api, name in names.items()}
+        rates["SpeedSet"] = (len(self.setpoints_since(0)) - setpoints) / window_s
+        return rates
+
     def setpoints_since(self, index: int) -> list[SpeedSet]:
         with self.lock:
             return list(self.setpoints[index:])
+
+    def wrapped(self, device: int) -> float:
+        """The position as a driver reports it (16.16: wrapped into [-32768, 32768) revolutions)."""
+        return (self.position_revs[device] + 32768.0) % 65536.0 - 32768.0
 
     def reboot(self, device: int) -> None:
         with self.lock:
@@ -247,10 +288,14 @@ def assert_configured_in_order(frames: list[tuple[int, bytes]], device: int, **k
 def test_can_settings_defaults_validation_and_registry() -> None:
     c = RidgebackConfig(name="ridgeback", backend="can")
     assert (c.can_interface, c.can_channel, c.can_bitrate, c.status_rate_hz, c.wheel_timeout_s) == (
-        "socketcan", "can0", 1_000_000, 50.0, 0.2)
+        "socketcan", "can0", 1_000_000, 25.0, 0.2)
     assert (c.speed_gains, c.encoder_counts, c.startup_timeout_s, c.resume_after_fault, c.reconnect_period_s) == (
         (0.1, 0.01, 0.0), 1024, 30.0, False, 1.0)
     assert dict(c.can_options) == {}
+    # the r100 values: gear 34.97 (ridgeback_hardware.cpp:50), radius 0.0759, k 0.5945 (control.yaml:17-18)
+    assert (c.feedback, c.on_power_reset, c.gear_ratio, c.wheel_radius_m, c.wheel_lever_m) == (
+        "auto", "reconfigure", clearpath.GEAR_RATIO, clearpath.WHEEL_RADIUS_M, pytest.approx(clearpath.K_M, abs=1e-12))
+    assert RidgebackConfig(name="ridgeback", backend="can", can_interface="slcan_tcp").can_interface == "slcan_tcp"
     assert BASE_BACKENDS.load("can") is CanBaseBackend
     from_yaml: Any = [1, 2, 3]  # a YAML list
     assert RidgebackConfig(name="ridgeback", backend="can", speed_gains=from_yaml).speed_gains == (1.0, 2.0, 3.0)
@@ -262,7 +307,9 @@ def test_can_settings_defaults_validation_and_registry() -> None:
                 {"speed_gains": (0.1, 0.01)}, {"speed_gains": (0.1, -0.01, 0.0)}, {"speed_gains": (0.1, 0.0, 1e6)},
                 {"speed_gains": (0.1, math.nan, 0.0)}, {"encoder_counts": 0}, {"encoder_counts": 1024.0},
                 {"startup_timeout_s": 0.0}, {"resume_after_fault": "false"}, {"reconnect_period_s": 0.0},
-                {"can_options": {"bitrate": 500000}}, {"can_options": ["host"]}):
+                {"can_options": {"bitrate": 500000}}, {"can_options": ["host"]}, {"feedback": "sometimes"},
+                {"on_power_reset": "ignore"}, {"gear_ratio": 0.0}, {"gear_ratio": math.inf}, {"wheel_lever_m": -0.59},
+                {"wheel_radius_m": 0.0}):
         with pytest.raises(ConfigError):
             RidgebackConfig(name="ridgeback", backend="can", **bad)
 
@@ -358,6 +405,105 @@ def test_a_twist_sends_clearpaths_golden_speed_set_points_over_slcan(twist: tupl
         assert values[2] == pytest.approx(-4399.72, abs=0.005) and values[3] == pytest.approx(4399.72, abs=0.005)
 
 
+@pytest.mark.parametrize(("settings", "k", "gear"), [({"wheel_lever_m": 0.59}, 0.59, clearpath.GEAR_RATIO),
+                                                    ({"gear_ratio": 24.0}, clearpath.K_M, 24.0)])
+def test_the_lever_and_the_gear_ratio_are_settings(settings: dict[str, float], k: float, gear: float) -> None:
+    """k 0.59 (the ROS 2 r100 control.yaml:24) and another gear ratio give Clearpath's frames for those values."""
+    with slcan_base(**settings) as (base, pumas, _):
+        until_commanding(base, pumas)
+        before = len(pumas.setpoints_since(0))
+        base.backend.send(np.array([0.2, -0.1, 0.5]))
+        sent = wait_for(lambda: pumas.setpoints_since(before)[:4] if len(pumas.setpoints_since(before)) >= 4
+                        else None, "the four set-points")
+        omega = clearpath.wheel_speeds(0.2, -0.1, 0.5, k=k)
+        assert {s.device: s.to_frame()[1] for s in sent} == {
+            clearpath.DEVICE[w]: clearpath.fixed16_16(clearpath.setpoint_rpm(w, omega[w], gear))
+            for w in clearpath.WHEELS}
+
+
+def test_against_polling_firmware_everything_is_requested_at_25_hz_and_set_points_go_at_most_once_a_cycle() -> None:
+    with slcan_base() as (base, pumas, _):
+        until_commanding(base, pumas)
+        stop = threading.Event()
+        commander = threading.Thread(target=lambda: [base.backend.send(np.array([0.2, 0.0, 0.0]))
+                                                     for _ in iter(lambda: stop.wait(0.02), True)], daemon=True)
+        commander.start()  # the driver's 50 Hz tick
+        try:
+            rates = pumas.requests_per_s(3.0)
+        finally:
+            stop.set()
+            commander.join()
+    LOG.warning("requests/s against a polling firmware: %s", rates)
+    for name in ("StatusSpeed", "StatusPosition", "StatusFault", "StatusPower"):
+        assert 4 * 25 * 0.6 <= rates[name] <= 4 * 25 * 1.1, rates  # each wheel's, each 25 Hz cycle
+    assert rates["SpeedSet"] <= 4 * 25 * 1.1, rates  # four set-points at most once a 25 Hz cycle, not 50 Hz
+
+
+def test_against_streaming_firmware_only_the_power_flag_is_requested_as_clearpaths_driver_does() -> None:
+    with slcan_base() as (base, pumas, _):
+        pumas.stream(50.0)
+        until_commanding(base, pumas)
+        wait_for(lambda: all(all(base.backend.logic.streamed(w).values()) for w in WHEEL_ORDER), "auto to settle")
+        rates = pumas.requests_per_s(2.0)
+        readings = len(base.readings)
+        wait_for(lambda: len(base.readings) > readings + 10, "readings of the streamed speeds")
+    LOG.warning("requests/s against a streaming firmware: %s", rates)
+    assert rates["StatusSpeed"] == rates["StatusPosition"] == rates["StatusFault"] == 0.0, rates
+    assert 4 * 25 * 0.6 <= rates["StatusPower"] <= 4 * 25 * 1.1, rates  # ridgeback_hardware.cpp:129-135
+
+
+@pytest.mark.parametrize("mode", ["streamed", "polled"])
+def test_the_feedback_setting_forces_either_way(mode: str) -> None:
+    with slcan_base(feedback=mode) as (base, pumas, _):
+        pumas.stream(50.0)
+        until_commanding(base, pumas)
+        rates = pumas.requests_per_s(1.0)
+    if mode == "streamed":
+        assert rates["StatusSpeed"] == rates["StatusPosition"] == rates["StatusFault"] == 0.0, rates
+    else:
+        assert min(rates["StatusSpeed"], rates["StatusPosition"], rates["StatusFault"]) >= 4 * 25 * 0.6, rates
+    assert rates["StatusPower"] >= 4 * 25 * 0.6, rates
+
+
+def test_odometry_follows_the_16_16_wrap() -> None:
+    """The status position is an int32 of 1/65536 revolution: +32768 revolutions wrap to -32768 (driver.h:354-357).
+    Crossing it forward must not read as 65536 revolutions backwards."""
+    with slcan_base() as (base, pumas, _):
+        with pumas.lock:  # each motor 0.5 revolutions short of the wrap, each in its own direction
+            pumas.position_revs.update({clearpath.DEVICE[w]: clearpath.DIRECTION[w] * (32768 - 0.5)
+                                        for w in clearpath.WHEELS})
+        base.until_executing()
+        wait_for(lambda: base.readings, "a reading")
+        with pumas.lock:  # then one revolution forward over 20 cycles: across the wrap
+            pumas.position_steps = ({clearpath.DEVICE[w]: clearpath.DIRECTION[w] / 20 for w in clearpath.WHEELS}, 20)
+        wait_for(lambda: pumas.position_steps is None, "the wheels' turn")
+        with pumas.lock:
+            assert all(abs(v) > 32000 and v * clearpath.DIRECTION[w] < 0  # wrapped: the sign flipped
+                       for w, v in ((w, pumas.wrapped(clearpath.DEVICE[w])) for w in clearpath.WHEELS))
+        one_revolution_m = 2.0 * math.pi * WHEEL_RADIUS_M / clearpath.GEAR_RATIO
+        wait_for(lambda: base.backend.odometry[0] > one_revolution_m * 0.999, "the odometry")
+        x, y, yaw = base.backend.odometry
+        assert x == pytest.approx(one_revolution_m, rel=1e-3) and abs(y) < 1e-4 and abs(yaw) < 1e-6
+
+
+def test_a_restarted_driver_reconfigures_all_four_and_commanding_carries_on_as_clearpaths_driver() -> None:
+    """ridgeback_hardware.cpp:136-154: a power flag set on one driver reconfigures every driver, no fault."""
+    with slcan_base() as (base, pumas, _):
+        until_commanding(base, pumas)
+        marks = {d: len(pumas.frames(d)) for d in DEVICES}
+        pumas.reboot(2)
+        wait_for(lambda: base.backend.counters.power_resets >= 1, "the restart seen")
+        for d in DEVICES:  # every driver configured again (its gains written and read back again)
+            wait_for(lambda d=d: SpeedP(d, 0.1).to_frame() in pumas.frames(d)[marks[d]:], f"device {d} again")  # type: ignore[misc]
+        base.until_executing()
+        assert base.backend.fault() is None and base.backend.state is State.COMMANDING
+        with pumas.lock:
+            assert pumas.power[2] == 0 and pumas.mode[2] == ids.ControlMode.SPEED
+        before = len(pumas.setpoints_since(0))
+        base.backend.send(np.array([0.2, 0.0, 0.0]))
+        wait_for(lambda: any(s.value != 0.0 for s in pumas.setpoints_since(before)), "commanding again")
+
+
 def test_the_speed_replies_read_back_as_clearpaths_conversion_gives_them() -> None:
     """Status speeds [motor RPM] per device; the expected twist is Clearpath's reading of them (driver.cpp:622-626,
     odometry.cpp:99-101), not the project's conversion."""
@@ -383,14 +529,17 @@ def test_odometry_integrates_the_wheel_positions() -> None:
     with slcan_base() as (base, pumas, _):
         base.until_executing()
         wait_for(lambda: base.readings, "a reading")
-        with pumas.lock:  # one wheel revolution forward in one cycle: Clearpath's joint position + 2 pi
+        with pumas.lock:  # one wheel revolution forward over 40 cycles: Clearpath's joint position + 2 pi
             # (driver.cpp:616-620: rad = revs * 2 pi / (gear * direction), so revs = gear * direction)
-            pumas.next_positions = {clearpath.DEVICE[w]: clearpath.GEAR_RATIO * clearpath.DIRECTION[w]
-                                    for w in clearpath.WHEELS}
-        wait_for(lambda: base.backend.odometry[0] > 2.0 * math.pi * WHEEL_RADIUS_M * 0.999, "the odometry")
+            pumas.position_steps = ({clearpath.DEVICE[w]: clearpath.GEAR_RATIO * clearpath.DIRECTION[w] / 40
+                                     for w in clearpath.WHEELS}, 40)
+        wait_for(lambda: pumas.position_steps is None, "the wheels' turn")
+        wait_for(lambda: base.backend.odometry[0] > 2.0 * math.pi * WHEEL_RADIUS_M * 0.9999, "the odometry")
         x, y, yaw = base.backend.odometry
         assert x == pytest.approx(2.0 * math.pi * WHEEL_RADIUS_M, abs=1e-4)
-        assert abs(y) < 1e-6 and abs(yaw) < 1e-6
+        # the responder moves all four at FL's request but their replies arrive over a few ms: matched in time by
+        # interpolation, the wheels look a little apart mid-step (a small sideways drift), never at the end
+        assert abs(y) < 1e-3 and abs(yaw) < 1e-6
 
 
 def test_frames_of_other_devices_and_undecodable_frames_are_counted_not_fatal() -> None:
@@ -399,7 +548,8 @@ def test_frames_of_other_devices_and_undecodable_frames_are_counted_not_fatal() 
         server.send(StatusSpeed(7, 1.0).arbitration_id, StatusSpeed(7, 1.0).to_frame()[1])  # another device
         server.send(0x123, b"\x01", is_extended=False)  # a standard id
         server.send(StatusSpeed.API | 5, b"\x01\x02\x03")  # a driver's id, a wrong length
-        wait_for(lambda: base.backend.undecodable_frames >= 1 and base.backend.ignored_frames >= 2, "the counts")
+        wait_for(lambda: base.backend.counters.undecodable_frames >= 1 and base.backend.counters.ignored_frames >= 2,
+                 "the counts")
         assert base.backend.executing and base.backend.fault() is None
 
 
@@ -476,7 +626,7 @@ def test_a_stalled_process_is_not_taken_for_silent_drivers() -> None:
         before = pumas.count(5, StatusSpeed.API)
         wait_for(lambda: pumas.count(5, StatusSpeed.API) > before + 10, "cycles after the stall")
         assert base.backend.fault() is None and base.backend.executing
-        assert base.backend.stalls == 1
+        assert base.backend.counters.stalls == 1
 
 
 def test_a_driver_silent_across_a_stall_is_still_found() -> None:
@@ -548,8 +698,8 @@ def test_without_resume_after_fault_the_base_stays_stopped() -> None:
         assert StatusPower(3, 1).to_frame() not in pumas.frames(3)[-40:]  # not configured again
 
 
-def test_a_restarted_driver_is_a_fault_then_reconfigured() -> None:
-    with slcan_base(resume_after_fault=True) as (base, pumas, _):
+def test_with_on_power_reset_fault_a_restarted_driver_is_a_fault_then_reconfigured() -> None:
+    with slcan_base(resume_after_fault=True, on_power_reset="fault") as (base, pumas, _):
         base.until_executing()
         pumas.reboot(2)
         assert "RL (device 2) power flag set" in base.until_faulted()

@@ -32,6 +32,7 @@ from protocols.puma.sequence import configuration_steps, periodic_requests
 REPO = Path(__file__).resolve().parents[1]
 FL = clearpath.DEVICE["FL"]  # 5
 FR = clearpath.DEVICE["FR"]  # 4
+DEVICES = tuple(clearpath.DEVICE[w] for w in clearpath.WHEELS)
 
 
 def ask(device: PumaDevice, message_type: type, now_s: float = 0.0) -> bytes:
@@ -239,6 +240,66 @@ def test_clearpaths_golden_set_points_turn_the_wheels_and_read_back_as_the_twist
     assert np.allclose(clearpath.body_twist(angles), twist, atol=2e-3)  # the pose after 1 s of the twist
 
 
+def streamed_frames(emulator: RidgebackEmulator, ticks: int) -> list[tuple[int, bytes]]:
+    """What the emulator puts on the bus unrequested over ``ticks`` control ticks (seen as one more node)."""
+    seen: list[tuple[int, bytes]] = []
+    node = emulator.bus.attach(lambda frame: seen.append((frame.arbitration_id, frame.data)))
+    try:
+        emulator.step(ticks)
+    finally:
+        emulator.bus.detach(node)
+    return seen
+
+
+def test_the_streaming_firmware_sends_speed_position_and_current_unrequested() -> None:
+    """The firmware Clearpath's driver relies on (ridgeback_hardware.cpp:87-98 reads speed, position and current it
+    never requests): each driver sends them at stream_rate_hz and its fault status at status_stream_rate_hz."""
+    config = RidgebackEmulatorConfig(slcan_port=None, rate_hz=100.0, setpoint_timeout_s=10.0, feedback="streamed",
+                                     stream_rate_hz=50.0, status_stream_rate_hz=10.0)
+    emulator = RidgebackEmulator(config, FirstOrderWheelModel(tau_s=0.0))
+    speed_mode(emulator, Wheel.FR, 2.0)
+    seen = streamed_frames(emulator, 100)  # 1 s
+    for device in DEVICES:
+        counts = {api: sum(1 for i, _ in seen if i == api | device) for api in
+                  (m.StatusSpeed.API, m.StatusPosition.API, m.StatusCurrent.API, m.StatusFault.API)}
+        assert counts == {m.StatusSpeed.API: 50, m.StatusPosition.API: 50, m.StatusCurrent.API: 50,
+                          m.StatusFault.API: 10}, (device, counts)
+    fr_speeds = [clearpath.status_speed_rad_s("FR", clearpath.decode_fixed16_16(d)) for i, d in seen
+                 if i == m.StatusSpeed.API | FR]
+    assert fr_speeds[-1] == pytest.approx(2.0, abs=1e-4)
+    polled = RidgebackEmulator(RidgebackEmulatorConfig(slcan_port=None, feedback="polled"),
+                               FirstOrderWheelModel(tau_s=0.0))
+    assert streamed_frames(polled, 100) == []  # a polled firmware answers requests only
+    assert RidgebackEmulatorConfig().feedback == "streamed"
+    with pytest.raises(ConfigError):
+        RidgebackEmulatorConfig(feedback="sometimes")
+    with pytest.raises(ConfigError):
+        RidgebackEmulatorConfig(stream_rate_hz=0.0)
+
+
+def test_a_power_reset_loses_the_configuration_and_sets_the_power_flag() -> None:
+    emulator = RidgebackEmulator(RidgebackEmulatorConfig(slcan_port=None), FirstOrderWheelModel(tau_s=0.0))
+    speed_mode(emulator, Wheel.RL, 1.0)
+    emulator.handle(*m.StatusPower(clearpath.DEVICE["RL"], 1).to_frame())  # the host clears the flag
+    assert emulator.apply_control("power-reset RL") == "ok: power-reset RL"
+    device = emulator.device(Wheel.RL)
+    assert device.power_flag == 1 and device.mode == ids.ControlMode.VOLTAGE and not device.enabled
+    emulator.step()
+    assert emulator.last_sample.speeds[Wheel.RL] == 0.0
+
+
+def test_the_position_wraps_as_the_16_16_counter() -> None:
+    """The firmware's position is an int32 of 1/65536 revolution: past +32768 revolutions it reads -32768 + ..."""
+    emulator = RidgebackEmulator(RidgebackEmulatorConfig(slcan_port=None, setpoint_timeout_s=100.0),
+                                 FirstOrderWheelModel(tau_s=0.0))
+    speed_mode(emulator, Wheel.FR, 90.0)  # 90 rad/s: 30 052 motor RPM, 501 revolutions a second
+    emulator.step(8000)  # 80 s: 40 073 revolutions
+    [(_, data)] = emulator.handle(*m.Request.of(m.StatusPosition, FR).to_frame())
+    revs = clearpath.decode_fixed16_16(data)
+    turned = 90.0 * 80.0 * clearpath.GEAR_RATIO / (2 * math.pi)
+    assert revs == pytest.approx(turned - 65536.0, abs=0.5)
+
+
 def test_the_emulator_watchdog_counts_control_ticks() -> None:
     config = RidgebackEmulatorConfig(slcan_port=None, rate_hz=100.0, setpoint_timeout_s=0.2)
     emulator = RidgebackEmulator(config, FirstOrderWheelModel(tau_s=0.0))
@@ -306,7 +367,7 @@ def ask_over(bus: can.BusABC, request: m.Request) -> m.PumaMessage:
 
 @pytest.mark.realtime
 def test_python_can_slcan_client_configures_a_driver_and_reads_it_back() -> None:
-    config = RidgebackEmulatorConfig(slcan_port=0, socketcand_port=0, setpoint_timeout_s=5.0)
+    config = RidgebackEmulatorConfig(slcan_port=0, socketcand_port=0, setpoint_timeout_s=5.0, feedback="polled")
     with RidgebackEmulator(config).start(clock=True) as emulator:
         bus = can.Bus(interface="slcan", channel=emulator.slcan_channel, bitrate=1000000)
         try:

@@ -21,6 +21,7 @@ from protocols.slcan.codec import (
     SlcanCommand,
     SlcanDecoder,
     SlcanLineError,
+    StampedFrame,
     encode_command,
     encode_frame,
     parse_line,
@@ -108,6 +109,19 @@ def test_decoder_overlong_line_is_one_error_then_resync() -> None:
     assert decoder.feed(b"T0202") == [] and decoder.pending == b"T0202"
 
 
+def test_receive_timestamps_are_four_hex_digits_of_milliseconds_modulo_a_minute() -> None:
+    frame = CanFrame(0x02021545, b"\x00\x00\x01\x00")
+    assert encode_frame(frame, 0xEA5F) == b"T02021545400000100EA5F\r"
+    assert parse_line(b"T02021545400000100EA5F") == StampedFrame(frame, 59999)
+    assert parse_line(b"T0202160500001") == StampedFrame(CanFrame(0x02021605), 1)  # a request, stamped
+    assert parse_line(b"R0000014040010") == StampedFrame(CanFrame(0x140, is_remote=True, dlc=4), 16)
+    for bad in (60000, -1, 1.5, True):
+        with pytest.raises(SlcanError):
+            encode_frame(frame, bad)  # type: ignore[arg-type]
+    with pytest.raises(SlcanError, match="0xEA5F"):
+        parse_line(b"T02021545400000100EA60")
+
+
 # --- adapter ---------------------------------------------------------------------------------------------------
 def test_adapter_answers_python_cans_open_sequence() -> None:
     adapter = SlcanAdapter(hardware_version=10, software_version=13, serial_number="A123")
@@ -125,6 +139,16 @@ def test_adapter_answers_python_cans_open_sequence() -> None:
     assert adapter.handle(SlcanCommand("C")).reply == b"\r" and not adapter.is_open
     assert adapter.handle(frame) == type(response)(b"\a", None)  # closed: refused
     assert adapter.deliver(frame) == b""
+
+
+def test_adapter_stamps_what_it_delivers_once_asked_to() -> None:
+    adapter = SlcanAdapter()
+    frame = CanFrame(0x02021545, b"\x01")
+    assert [adapter.handle(SlcanCommand(c, a)).reply for c, a in (("O", ""), ("Z", "1"))] == [b"\r", b"\r"]
+    assert adapter.timestamps and adapter.deliver(frame, 1234) == b"T020215451" + b"01" + b"04D2\r"
+    assert adapter.handle(SlcanCommand("Z", "0")).reply == b"\r" and adapter.deliver(frame, 1234) == b"T02021545101\r"
+    assert adapter.handle(SlcanCommand("Z", "2")).reply == b"\a"
+    assert adapter.handle(StampedFrame(frame, 5)).reply == b"\a"  # a host's frame is never stamped
 
 
 def test_adapter_listen_only_and_bus_off() -> None:

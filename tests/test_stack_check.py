@@ -196,6 +196,6 @@ def test_check_on_the_hil_base_profile_starts_the_emulator_and_finds_the_four_wh
                           timeout=240, check=False)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "ridgeback: ok" in done.stdout and "1/1 devices answered" in done.stdout
-    assert f"CAN bus slcan socket://127.0.0.1:{port}: the four Puma drivers answer" in done.stdout
+    assert f"CAN bus slcan_tcp socket://127.0.0.1:{port}: the four Puma drivers answer" in done.stdout
     assert "RR device 3: answering, fault 0x00" in done.stdout
     assert not (tmp_path / "logs" / "htmpc.log").exists() and not (tmp_path / "logs" / "ridgeback.log").exists()

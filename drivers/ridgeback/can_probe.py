@@ -15,7 +15,7 @@ from typing import Final
 
 import can
 
-from drivers.ridgeback.can_backend import fault_bit_names
+from drivers.ridgeback.can_backend import fault_bit_names, open_bus
 from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.wiring import DEVICE_NUMBER
 from mm_description.errors import DeviceError
@@ -54,7 +54,7 @@ def probe(config: RidgebackConfig, wait_s: float = PROBE_WAIT_S) -> list[str]:
     c = config
     where = f"CAN bus {c.can_interface} {c.can_channel}"
     try:
-        bus = can.Bus(interface=c.can_interface, channel=c.can_channel, bitrate=c.can_bitrate, **c.can_options)
+        bus = open_bus(c)
     except (can.CanError, OSError, ValueError) as error:
         raise DeviceError(f"the {where} cannot be opened: {error}") from None
     devices = {DEVICE_NUMBER[w]: w for w in WHEEL_ORDER}

@@ -9,6 +9,8 @@ resynchronises at the next ``\\r`` (the connection survives it).
 
 Every data or remote frame a client transmits (channel open) reaches every other client whose channel
 is open, and data frames reach the in-process listeners; :meth:`send` reaches every open client.
+A client that asks for timestamps (``Z1``) gets each frame stamped with the emulated adapter's millisecond
+counter at its delivery (the monotonic clock modulo 60 000), as a Lawicel adapter stamps a frame off the bus.
 Bus off (:meth:`set_bus_off`): SLCAN cannot express an error frame, so clients see silence (their own
 transmissions are answered ``\\a``, which python-can ignores; ``F`` reports the bus error).
 :attr:`drop_rate` loses frames at random (seeded). Threads and close: :mod:`emulators.can_bus.tcp`.
@@ -18,13 +20,19 @@ from __future__ import annotations
 
 import logging
 import socket
+import time
 
 from emulators.can_bus.tcp import TcpBusServer, TcpClient
 from protocols.can_frame import CanFrame
 from protocols.slcan.adapter import SlcanAdapter
-from protocols.slcan.codec import SlcanDecoder, SlcanLineError
+from protocols.slcan.codec import TIMESTAMP_MODULO_MS, SlcanDecoder, SlcanLineError
 
 log = logging.getLogger(__name__)
+
+
+def adapter_millis() -> int:
+    """The emulated adapter's receive timestamp: a millisecond counter (the monotonic clock) modulo 60 000."""
+    return int(time.monotonic() * 1000.0) % TIMESTAMP_MODULO_MS
 
 
 class _SlcanClient(TcpClient):
@@ -40,7 +48,7 @@ class _SlcanClient(TcpClient):
 
     def receive(self, frame: CanFrame) -> None:
         with self.state_lock:
-            line = self.adapter.deliver(frame)
+            line = self.adapter.deliver(frame, adapter_millis())
         self.write(line)
 
     def on_bus_off(self, off: bool) -> None:

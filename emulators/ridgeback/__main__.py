@@ -2,9 +2,10 @@
 
 Prints one line per server once it listens (``slcan socket://127.0.0.1:PORT``, ``socketcand 127.0.0.1 PORT``)
 and ``ready``. Faults at start from the options (``--silence FL``, ``--fault FR=0x04``, ``--bus-off``); at run
-time one control per line on stdin (``silence FL``, ``answer FL``, ``fault FL 4``, ``bus-off``, ``bus-on``,
-``drop 0.1``, ``clear``), each answered ``ok: ...`` or ``error: ...`` on stdout. With stdin at end of file
-(``< /dev/null``) the emulator keeps running (``--exit-on-eof`` stops it).
+time one control per line on stdin (``silence FL``, ``answer FL``, ``fault FL 4``, ``power-reset FL``,
+``bus-off``, ``bus-on``, ``drop 0.1``, ``clear``), each answered ``ok: ...`` or ``error: ...`` on stdout. With stdin
+at end of file (``< /dev/null``) the emulator keeps running (``--exit-on-eof`` stops it). ``--feedback polled`` makes
+the firmware answer requests only (default ``streamed``).
 """
 
 from __future__ import annotations
@@ -15,7 +16,13 @@ import signal
 import sys
 import threading
 
-from emulators.ridgeback.config import DEFAULT_RATE_HZ, RidgebackEmulatorConfig
+from emulators.ridgeback.config import (
+    DEFAULT_RATE_HZ,
+    DEFAULT_STATUS_STREAM_RATE_HZ,
+    DEFAULT_STREAM_RATE_HZ,
+    FIRMWARE_FEEDBACK,
+    RidgebackEmulatorConfig,
+)
 from emulators.ridgeback.emulator import RidgebackEmulator
 from emulators.ridgeback.puma_device import DEFAULT_SETPOINT_TIMEOUT_S
 
@@ -34,6 +41,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rate-hz", type=float, default=DEFAULT_RATE_HZ, help="control tick")
     parser.add_argument("--setpoint-timeout-s", type=float, default=DEFAULT_SETPOINT_TIMEOUT_S)
     parser.add_argument("--tau-s", type=float, default=0.05, help="first-order wheel lag")
+    parser.add_argument("--feedback", choices=FIRMWARE_FEEDBACK, default="streamed",
+                        help="the firmware: stream speed, position, current and fault unrequested, or only answer")
+    parser.add_argument("--stream-rate-hz", type=float, default=DEFAULT_STREAM_RATE_HZ)
+    parser.add_argument("--status-stream-rate-hz", type=float, default=DEFAULT_STATUS_STREAM_RATE_HZ)
     parser.add_argument("--silence", action="append", default=[], metavar="WHEEL", help="a silent driver (repeatable)")
     parser.add_argument("--fault", action="append", default=[], metavar="WHEEL=CODE",
                         help="a driver reporting fault CODE, its motor stopped (repeatable)")
@@ -43,7 +54,9 @@ def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     config = RidgebackEmulatorConfig(slcan_port=args.slcan_port, socketcand_port=args.socketcand_port,
                                      can_channel=args.can_channel, rate_hz=args.rate_hz,
-                                     setpoint_timeout_s=args.setpoint_timeout_s, tau_s=args.tau_s)
+                                     setpoint_timeout_s=args.setpoint_timeout_s, tau_s=args.tau_s,
+                                     feedback=args.feedback, stream_rate_hz=args.stream_rate_hz,
+                                     status_stream_rate_hz=args.status_stream_rate_hz)
     emulator = RidgebackEmulator(config)
     for wheel in args.silence:
         emulator.silence(wheel)

@@ -13,7 +13,11 @@ tick, and each device's status speed and position are set from the measured whee
 emulator's tick time (``tick_count / rate_hz``): the set-point watchdog counts control ticks, so a test that
 calls ``step`` is deterministic. ``start(clock=False)`` runs no tick thread (tests, the node).
 
-Faults by method call, as the UR emulator: :meth:`silence`, :meth:`fault`, :meth:`bus_off`,
+With ``feedback: streamed`` (the default) each driver also sends its speed, position and current every
+``rate_hz / stream_rate_hz`` ticks and its fault status every ``rate_hz / status_stream_rate_hz`` ticks,
+unrequested (:meth:`PumaDevice.feedback_frames`, :meth:`PumaDevice.status_frames`); with ``polled`` it only answers.
+
+Faults by method call, as the UR emulator: :meth:`silence`, :meth:`fault`, :meth:`power_reset`, :meth:`bus_off`,
 :meth:`drop_frames`, :meth:`clear`.
 """
 
@@ -69,6 +73,10 @@ class RidgebackEmulator:
         self.replies_sent = 0
         self.replies_lost = 0
         """Replies the bus did not deliver (bus off, drop rate)."""
+        self.streamed_frames = 0
+        """Frames a streaming firmware sent unrequested."""
+        self._stream_every = max(1, round(c.rate_hz / c.stream_rate_hz))
+        self._status_every = max(1, round(c.rate_hz / c.status_stream_rate_hz))
         self.last_sample: WheelSample = self.wheels.sample()
         self.last_command = np.zeros(len(Wheel))
         """The wheel speed commands [rad/s] of the last tick (FL, FR, RL, RR)."""
@@ -179,8 +187,10 @@ class RidgebackEmulator:
     # -- the control tick ------------------------------------------------------------------------------------
 
     def step(self, ticks: int = 1) -> WheelSample:
-        """Advance ``ticks`` control periods; the wheels after the last one."""
+        """Advance ``ticks`` control periods; the wheels after the last one. A streaming firmware's frames go on
+        the bus at the end of their tick (every ``rate_hz / stream_rate_hz`` ticks, ``/ status_stream_rate_hz``)."""
         for _ in range(ticks):
+            streamed: list[tuple[int, bytes]] = []
             with self._lock:
                 self.tick_count += 1
                 now = self.time_s
@@ -192,6 +202,16 @@ class RidgebackEmulator:
                     self.devices[wheel].set_measured(motor_rpm(wheel, sample.speeds[wheel]),
                                                      motor_revs(wheel, sample.positions[wheel]))
                 self.last_sample = sample
+                if self.config.feedback == "streamed":
+                    if self.tick_count % self._stream_every == 0:
+                        streamed += [f for d in self.devices.values() for f in d.feedback_frames()]
+                    if self.tick_count % self._status_every == 0:
+                        streamed += [f for d in self.devices.values() for f in d.status_frames()]
+            for frame in streamed:
+                if self.bus.send(*frame):
+                    self.streamed_frames += 1
+                else:
+                    self.replies_lost += 1
         return self.last_sample
 
     def _run(self) -> None:
@@ -218,6 +238,12 @@ class RidgebackEmulator:
             self.device(wheel).set_fault(code)
         log.warning("fault: %s driver fault code 0x%02X", wheel_of(wheel).name, code)
 
+    def power_reset(self, wheel: str | int | Wheel) -> None:
+        """The wheel's driver restarts (a brown-out): power flag set, configuration lost, motor stopped."""
+        with self._lock:
+            self.device(wheel).power_reset()
+        log.warning("fault: %s driver power reset", wheel_of(wheel).name)
+
     def bus_off(self, off: bool = True) -> None:
         """Take the whole bus off (nothing is delivered either way) or back on."""
         self.bus.set_bus_off(off)
@@ -237,8 +263,9 @@ class RidgebackEmulator:
         log.info("faults cleared")
 
     def apply_control(self, line: str) -> str:
-        """A fault command in words (the standalone emulator's stdin): ``silence FL``, ``answer FL``,
-        ``fault FL 4``, ``bus-off``, ``bus-on``, ``drop 0.1``, ``clear``; returns what was done."""
+        """A fault command in words (the standalone emulator's stdin, ``htmpc-stack inject``): ``silence FL``,
+        ``answer FL``, ``fault FL 4``, ``power-reset FL``, ``bus-off``, ``bus-on``, ``drop 0.1``, ``clear``; returns
+        what was done."""
         words = line.split()
         try:
             match [w.lower() for w in words]:
@@ -248,6 +275,8 @@ class RidgebackEmulator:
                     self.silence(wheel, False)
                 case ["fault", wheel, code]:
                     self.fault(wheel, int(code, 0))
+                case ["power-reset", wheel]:
+                    self.power_reset(wheel)
                 case ["bus-off"]:
                     self.bus_off(True)
                 case ["bus-on"]:
@@ -258,8 +287,8 @@ class RidgebackEmulator:
                     self.clear()
                 case _:
                     raise RidgebackEmulatorError(
-                        f"unknown control {line.strip()!r}: silence W | answer W | fault W CODE | bus-off | "
-                        "bus-on | drop RATE | clear (W: FL FR RL RR)")
+                        f"unknown control {line.strip()!r}: silence W | answer W | fault W CODE | power-reset W | "
+                        "bus-off | bus-on | drop RATE | clear (W: FL FR RL RR)")
         except ValueError as error:
             return f"error: {error}"
         return "ok: " + " ".join(words)

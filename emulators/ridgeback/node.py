@@ -13,7 +13,13 @@ import sys
 from dataclasses import dataclass
 
 from emulators.control import ControlQueue
-from emulators.ridgeback.config import DEFAULT_RATE_HZ, DEFAULT_SLCAN_PORT, RidgebackEmulatorConfig
+from emulators.ridgeback.config import (
+    DEFAULT_RATE_HZ,
+    DEFAULT_SLCAN_PORT,
+    DEFAULT_STATUS_STREAM_RATE_HZ,
+    DEFAULT_STREAM_RATE_HZ,
+    RidgebackEmulatorConfig,
+)
 from emulators.ridgeback.emulator import RidgebackEmulator
 from emulators.ridgeback.puma_device import DEFAULT_SETPOINT_TIMEOUT_S
 from emulators.ridgeback.wheel_source import PlantWheelSource
@@ -27,13 +33,18 @@ from mm_description.errors import ConfigError
 class RidgebackEmulatorNodeConfig(NodeConfig):
     """rate_hz: the control tick [Hz] (100); slcan_port / socketcand_port: the bus's TCP servers on 127.0.0.1
     (0: a free port, null: none; at least one); can_channel: the socketcand channel name; setpoint_timeout_s:
-    each driver's set-point watchdog [s] (0.2, at least two ticks)."""
+    each driver's set-point watchdog [s] (0.2, at least two ticks); feedback: the firmware's, ``streamed`` (the
+    default: speed, position and current sent unrequested at stream_rate_hz [Hz] (50), the fault status at
+    status_stream_rate_hz [Hz] (10)) or ``polled`` (answers to requests only)."""
 
     rate_hz: float = DEFAULT_RATE_HZ
     slcan_port: int | None = DEFAULT_SLCAN_PORT
     socketcand_port: int | None = None
     can_channel: str = "can0"
     setpoint_timeout_s: float = DEFAULT_SETPOINT_TIMEOUT_S
+    feedback: str = "streamed"
+    stream_rate_hz: float = DEFAULT_STREAM_RATE_HZ
+    status_stream_rate_hz: float = DEFAULT_STATUS_STREAM_RATE_HZ
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -47,7 +58,9 @@ class RidgebackEmulatorNodeConfig(NodeConfig):
     def emulator_config(self) -> RidgebackEmulatorConfig:
         return RidgebackEmulatorConfig(slcan_port=self.slcan_port, socketcand_port=self.socketcand_port,
                                        can_channel=self.can_channel, rate_hz=self.rate_hz,
-                                       setpoint_timeout_s=self.setpoint_timeout_s)
+                                       setpoint_timeout_s=self.setpoint_timeout_s, feedback=self.feedback,
+                                       stream_rate_hz=self.stream_rate_hz,
+                                       status_stream_rate_hz=self.status_stream_rate_hz)
 
 
 class RidgebackEmulatorNode(Node):

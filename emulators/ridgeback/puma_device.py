@@ -29,7 +29,14 @@ Decisions (no fact available locally; docs/RIDGEBACK_EMULATOR.md lists them):
 - voltage mode drives the motor at ``duty * free_speed_rpm``; speed disable / voltage disable leave the
   motor unpowered (commanded 0); current and output voltage are plausible, not a motor model;
 - injected faults: *silent* (nothing is answered, nothing is taken in), a *fault code* (the ``Fault`` bits,
-  reported by STATUS_FAULT; the motor stops while it is set), cleared by :meth:`clear_faults`.
+  reported by STATUS_FAULT; the motor stops while it is set), cleared by :meth:`clear_faults`; a *power reset*
+  (:meth:`power_reset`: the power-up state, as a brown-out would leave it);
+- the streaming firmware (the emulator's ``feedback: streamed``): :meth:`feedback_frames` (speed, position,
+  current) and :meth:`status_frames` (fault) are what the driver sends unrequested, on the status ids, as
+  Clearpath's driver reads them (``ridgeback_hardware.cpp:87-98``; ``puma_motor_driver`` ``driver.cpp:64-107``
+  takes any status frame with data, requested or not); the emulator's tick decides when;
+- the position counter is an int32 of 1/65536 revolution (``driver.h:354-357``): past +32768 revolutions it wraps
+  to -32768, as an integer counter does (the codec would clip it).
 """
 
 from __future__ import annotations
@@ -53,6 +60,8 @@ DEFAULT_FREE_SPEED_RPM = 5000.0
 IDLE_CURRENT_A = 0.3
 CURRENT_PER_RPM_ERROR_A = 0.01
 MAX_CURRENT_A = 20.0
+POSITION_SPAN_REVS = 65536.0
+"""The span of the 16.16 position counter [revolutions]."""
 ACK_API = ids.build_id(ids.DeviceType.MOTOR, ids.Manufacturer.LUMINARY_MICRO, ids.ApiClass.ACK, 0)
 """The ACK frame's id without device number (0x02022000): the emulator's answer to an enumerate."""
 
@@ -150,9 +159,25 @@ class PumaDevice:
         return 0.0
 
     def set_measured(self, motor_rpm: float, motor_revs: float) -> None:
-        """What the motor did: its speed [RPM] and position [revolutions] (reported by the status)."""
+        """What the motor did: its speed [RPM] and position [revolutions] (reported by the status; the position
+        wrapped into the 16.16 counter's [-32768, 32768))."""
         self.measured_rpm = float(motor_rpm)
-        self.measured_revs = float(motor_revs)
+        self.measured_revs = (float(motor_revs) + POSITION_SPAN_REVS / 2) % POSITION_SPAN_REVS - POSITION_SPAN_REVS / 2
+
+    def power_reset(self) -> None:
+        """The driver restarts (a brown-out): the power-up state, power flag set, configuration lost; injected faults
+        stay."""
+        self._power_up()
+
+    def feedback_frames(self) -> list[Frame]:
+        """What a streaming firmware sends unrequested each stream period: speed, position, current (none if silent)."""
+        if self.silent:
+            return []
+        return [self._value(t).to_frame() for t in (m.StatusSpeed, m.StatusPosition, m.StatusCurrent)]
+
+    def status_frames(self) -> list[Frame]:
+        """What a streaming firmware sends unrequested each status period: the fault status (none if silent)."""
+        return [] if self.silent else [self._value(m.StatusFault).to_frame()]
 
     @property
     def duty_cycle(self) -> float:

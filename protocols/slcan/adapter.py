@@ -16,7 +16,8 @@ Behaviour (Lawicel CANUSB manual, and what python-can 4.6 ``slcan.py`` sends and
 ``N``       ``N<serial>\\r``
 ``F``       ``F<flags:02X>\\r`` when open (bit 7 bus error and bit 5 error passive while the bus is
             off), ``\\a`` when closed
-``Z0``      timestamps off: ``\\r`` (``Z1``, timestamps on, is not supported: ``\\a``)
+``Z0``/``Z1`` timestamps off / on: ``\\r``; with them on, each delivered frame carries the 4-digit
+            millisecond timestamp its caller gives (:meth:`SlcanAdapter.deliver`)
 empty line  ``\\r`` (python-can writes the empty data-bitrate code of classic CAN)
 frame       open and not listen-only and the bus not off: ``Z\\r`` (extended) / ``z\\r`` (standard) and
             the frame goes to the bus; otherwise ``\\a`` and it is dropped
@@ -41,6 +42,7 @@ from protocols.slcan.codec import (
     SlcanCommand,
     SlcanItem,
     SlcanLineError,
+    StampedFrame,
     encode_command,
     encode_frame,
 )
@@ -73,6 +75,8 @@ class SlcanAdapter:
         self.listen_only = False
         self.bitrate: int | None = None
         self.bus_off = False
+        self.timestamps = False
+        """``Z1``: each delivered frame carries its receive timestamp."""
 
     @property
     def status_flags(self) -> int:
@@ -81,7 +85,7 @@ class SlcanAdapter:
 
     def handle(self, item: SlcanItem) -> AdapterResponse:
         """Answer one decoded line from the host."""
-        if isinstance(item, SlcanLineError):
+        if isinstance(item, SlcanLineError | StampedFrame):  # a host's frame never carries a timestamp
             return AdapterResponse(BEL)
         if isinstance(item, CanFrame):
             if not self.is_open or self.listen_only or self.bus_off:
@@ -114,12 +118,15 @@ class SlcanAdapter:
             return encode_command("N", self.serial_number)
         if code == "F" and not argument:
             return encode_command("F", f"{self.status_flags:02X}") if self.is_open else BEL
-        if code == "Z" and argument == "0":
+        if code == "Z" and argument in ("0", "1"):
+            self.timestamps = argument == "1"
             return CR
         return BEL
 
-    def deliver(self, frame: CanFrame) -> bytes:
-        """The line for a frame seen on the bus (b"" while the channel is closed or the bus is off)."""
+    def deliver(self, frame: CanFrame, timestamp_ms: int | None = None) -> bytes:
+        """The line for a frame seen on the bus (b"" while the channel is closed or the bus is off); with
+        timestamps on (``Z1``), stamped with ``timestamp_ms`` (the adapter's millisecond counter modulo 60 000, which
+        the caller keeps: this state machine reads no clock)."""
         if not self.is_open or self.bus_off:
             return b""
-        return encode_frame(frame)
+        return encode_frame(frame, timestamp_ms if self.timestamps else None)

@@ -14,6 +14,9 @@ Every message is one ASCII line ended by a carriage return ``\\r``. Facts from p
 
 Lawicel facts (the CANUSB manual): ``F`` returns the status flags ``F%02X``; a transmitted frame is
 acknowledged ``Z\\r`` (extended) or ``z\\r`` (standard); ``Z0``/``Z1`` switch the receive timestamps off/on.
+With timestamps on, the adapter appends four upper-case hex digits to each frame it delivers: a 16-bit counter of
+milliseconds that rolls over at 60 000 (0x0000..0xEA5F; the EasySYNC USB2-F-7x01 guide, a Lawicel-compatible
+adapter, section 4.1.5 "Enable Time Stamp (Z)"). A frame line of the host never carries one.
 
 The :class:`SlcanDecoder` is streaming: bytes in, items out, one per line; a malformed line becomes a
 :class:`SlcanLineError` item (never an exception) and decoding resumes at the next ``\\r``.
@@ -61,16 +64,35 @@ class SlcanLineError:
     reason: str
 
 
-SlcanItem = CanFrame | SlcanCommand | SlcanLineError
+TIMESTAMP_MODULO_MS: Final = 60_000
+"""An adapter's receive timestamp counts milliseconds and rolls over at this (0..59999)."""
 
 
-def encode_frame(frame: CanFrame) -> bytes:
-    """The line of a frame, with its ``\\r`` (byte-exact with what python-can sends)."""
+@dataclass(frozen=True)
+class StampedFrame:
+    """A frame an adapter delivered with its receive timestamp (``Z1``): milliseconds, 0..59999, rolling over."""
+
+    frame: CanFrame
+    timestamp_ms: int
+
+
+SlcanItem = CanFrame | StampedFrame | SlcanCommand | SlcanLineError
+
+
+def encode_frame(frame: CanFrame, timestamp_ms: int | None = None) -> bytes:
+    """The line of a frame, with its ``\\r`` (byte-exact with what python-can sends); with ``timestamp_ms`` (an
+    adapter's delivery, timestamps on) the four hex digits of the timestamp follow the data."""
     if frame.is_extended:
         head = f"{'R' if frame.is_remote else 'T'}{frame.arbitration_id:08X}{frame.length:d}"
     else:
         head = f"{'r' if frame.is_remote else 't'}{frame.arbitration_id:03X}{frame.length:d}"
-    return (head + frame.data.hex().upper()).encode("ascii") + CR
+    stamp = ""
+    if timestamp_ms is not None:
+        if isinstance(timestamp_ms, bool) or not isinstance(timestamp_ms, int) \
+                or not 0 <= timestamp_ms < TIMESTAMP_MODULO_MS:
+            raise SlcanError(f"a timestamp is an integer in 0..{TIMESTAMP_MODULO_MS - 1} ms, got {timestamp_ms!r}")
+        stamp = f"{timestamp_ms:04X}"
+    return (head + frame.data.hex().upper() + stamp).encode("ascii") + CR
 
 
 def encode_command(code: str, argument: str = "") -> bytes:
@@ -89,7 +111,7 @@ def _hex(text: str, what: str) -> int:
     return int(text, 16)
 
 
-def _parse_frame(text: str) -> CanFrame:
+def _parse_frame(text: str) -> CanFrame | StampedFrame:
     kind = text[0]
     extended = kind in "TR"
     remote = kind in "Rr"
@@ -102,15 +124,20 @@ def _parse_frame(text: str) -> CanFrame:
         raise SlcanError(f"the length must be a digit 0..8, got {dlc_text!r}")
     dlc = int(dlc_text)
     rest = text[2 + width:]
-    if remote:
-        if rest:
-            raise SlcanError(f"a remote frame carries no data: {text!r}")
-        return _frame(arbitration_id, b"", extended, True, dlc)
-    if len(rest) != 2 * dlc:
-        raise SlcanError(f"length {dlc} needs {2 * dlc} hex digits, got {len(rest)}: {text!r}")
+    size = 0 if remote else 2 * dlc
+    if len(rest) not in (size, size + 4):
+        what = "a remote frame carries no data" if remote else f"length {dlc} needs {size} hex digits"
+        raise SlcanError(f"{what} (and at most a 4-digit timestamp), got {len(rest)}: {text!r}")
     if rest and not set(rest) <= _HEX:
         raise SlcanError(f"the data is not hexadecimal: {rest!r}")
-    return _frame(arbitration_id, bytes.fromhex(rest), extended, False, None)
+    frame = _frame(arbitration_id, b"" if remote else bytes.fromhex(rest[:size]), extended, remote,
+                   dlc if remote else None)
+    if len(rest) == size:
+        return frame
+    timestamp_ms = int(rest[size:], 16)
+    if timestamp_ms >= TIMESTAMP_MODULO_MS:
+        raise SlcanError(f"a timestamp is at most {TIMESTAMP_MODULO_MS - 1} ms (0xEA5F), got 0x{rest[size:]}: {text!r}")
+    return StampedFrame(frame, timestamp_ms)
 
 
 def _frame(arbitration_id: int, data: bytes, extended: bool, remote: bool, dlc: int | None) -> CanFrame:
@@ -120,8 +147,9 @@ def _frame(arbitration_id: int, data: bytes, extended: bool, remote: bool, dlc: 
         raise SlcanError(str(exc)) from exc
 
 
-def parse_line(line: bytes) -> CanFrame | SlcanCommand:
-    """One line without its ``\\r`` as a frame or a command; SlcanError when it is neither."""
+def parse_line(line: bytes) -> CanFrame | StampedFrame | SlcanCommand:
+    """One line without its ``\\r`` as a frame (stamped if it carries a timestamp) or a command; SlcanError when it
+    is neither."""
     try:
         text = bytes(line).decode("ascii")
     except UnicodeDecodeError as exc:
@@ -161,19 +189,26 @@ class SlcanDecoder:
 
     def feed(self, data: bytes) -> list[SlcanItem]:
         items: list[SlcanItem] = []
-        for byte in bytes(data).replace(b"\n", b""):
-            if byte == CR[0]:
-                if self._overlong:
-                    self._overlong = False
-                else:
-                    items.append(self._decode(bytes(self._buffer)))
+        *lines, rest = bytes(data).replace(b"\n", b"").split(CR)
+        for line in lines:  # each complete line (the chunk's pieces between \r)
+            if self._overlong:  # the end of an overlong line, already reported
+                self._overlong = False
                 self._buffer.clear()
-            elif not self._overlong:
-                self._buffer.append(byte)
-                if len(self._buffer) > MAX_LINE:
-                    items.append(SlcanLineError(bytes(self._buffer), f"line longer than {MAX_LINE} characters"))
-                    self._buffer.clear()
-                    self._overlong = True
+                continue
+            if self._buffer:
+                line = bytes(self._buffer) + line
+                self._buffer.clear()
+            if len(line) > MAX_LINE:
+                items.append(SlcanLineError(line[:MAX_LINE + 1], f"line longer than {MAX_LINE} characters"))
+                continue
+            items.append(self._decode(line))
+        if not self._overlong:
+            self._buffer += rest
+            if len(self._buffer) > MAX_LINE:
+                overlong = bytes(self._buffer[:MAX_LINE + 1])
+                items.append(SlcanLineError(overlong, f"line longer than {MAX_LINE} characters"))
+                self._buffer.clear()
+                self._overlong = True
         return items
 
     @property
