@@ -7,7 +7,8 @@
                                                     state-to-command latency, overhead, deadline misses
     htmpc-stack info FILE.mcap                      channels, counts, time range, metadata, truncated?
     htmpc-stack bench-driver [--duration 30] [--steps N] [--json]
-                                                    UR10 driver: rtde backend beside sim, command -> motion
+                                                    UR10 driver: rtde backend beside sim, command -> motion;
+                                                    Ridgeback: CAN frames/s and bus load beside Clearpath's
     htmpc-stack check --profile P                   ask every configured device what it is; move nothing
     htmpc-stack inject --profile P EMULATOR FAULT    inject a fault into a running emulator
     htmpc-stack replay FILE [--speed X] [--start S] [--end S] [--topics a,b] [--loop] [--only state/,mocap/]
@@ -784,7 +785,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", help="an .mcap file")
     p.set_defaults(func=cmd_info)
     driver_help = ("measure the UR10 driver's rtde backend (through the UR emulator) beside its sim backend: "
-                   "command -> joint motion and reading -> bus latency")
+                   "command -> joint motion and reading -> bus latency; then the Ridgeback's CAN frames/s and bus "
+                   "load against a streaming and a polling firmware, beside Clearpath's own driver's")
     p = sub.add_parser("bench-driver", help=driver_help, description=driver_help)
     p.add_argument("--duration", type=SECONDS, default=30.0, help="measurement time per backend [s] (30)")
     p.add_argument("--steps", type=_count, default=None,

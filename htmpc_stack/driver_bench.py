@@ -22,6 +22,9 @@ so the joint returns to where it started every four steps). It measures, per bac
 * baseline in the same run: the one-way delay (receipt minus stamp) of the plant's raw ``plant/state/arm``.
 
 Median, p99 and count per backend side by side, and the ratio rtde/sim.
+
+Then the Ridgeback's ``can`` backend on its bus (:mod:`htmpc_stack.bus_load`): frames/s by kind and the bus load
+against each firmware of the emulator, beside Clearpath's own driver's rate.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from typing import Any
 import zenoh
 
 from htmpc_stack.bench import NS_PER_MS, BusListener, _progress, free_port, stats
+from htmpc_stack.bus_load import format_bus_report, run_bus_bench
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand
 from htmpc_stack.profile import Profile, derive_profile, load_profile
@@ -348,8 +352,10 @@ def _wait(supervisor: Supervisor, predicate: Callable[[], bool], timeout_s: floa
 
 
 def run_driver_bench(duration_s: float, steps: int | None, log_dir: Path, startup_timeout_s: float,
-                     stop: threading.Event | None = None, backends: Sequence[str] = BACKENDS) -> dict[str, Any]:
-    """Each backend in turn for ``duration_s`` [s] with ``steps`` steps (default: one per :data:`HOLD_S`)."""
+                     stop: threading.Event | None = None, backends: Sequence[str] = BACKENDS,
+                     ridgeback: bool = True) -> dict[str, Any]:
+    """Each backend in turn for ``duration_s`` [s] with ``steps`` steps (default: one per :data:`HOLD_S`), then
+    (``ridgeback``) the Ridgeback's bus for ``duration_s`` per firmware."""
     stop = stop or threading.Event()
     steps = steps if steps is not None else max(1, round(duration_s / HOLD_S))
     if duration_s / steps < MIN_HOLD_S:
@@ -363,6 +369,8 @@ def run_driver_bench(duration_s: float, steps: int | None, log_dir: Path, startu
         result["backends"][backend] = run_backend(backend, duration_s, steps, log_dir, startup_timeout_s, stop)
     measured = result["backends"]
     result["ratio_rtde_sim"] = ratios(measured["rtde"], measured["sim"]) if {"rtde", "sim"} <= set(measured) else None
+    if ridgeback and not stop.is_set():
+        result["ridgeback"] = run_bus_bench(duration_s, log_dir, startup_timeout_s, stop)
     return result
 
 
@@ -406,5 +414,7 @@ def format_report(result: dict[str, Any]) -> str:
         lines.extend(f"  {n} supervisor: {line}" for line in b["supervisor_reports"])
     lines.append("  command -> motion: first publication of a step's command -> receipt (bus) or stamp of the first "
                  "state/arm/joints sample showing it; reading -> bus: receipt - stamp of state/arm/joints")
+    if result.get("ridgeback"):
+        lines.extend(format_bus_report(result["ridgeback"]))
     return "\n".join(lines)
 

@@ -167,7 +167,7 @@ def test_a_short_run_of_both_backends_reports_positive_finite_figures(tmp_path: 
     out = subprocess.run(
         [sys.executable, "-m", "htmpc_stack.cli", "bench-driver", "--duration", "6", "--steps", "6", "--json",
          "--log-dir", str(tmp_path / "logs")],
-        cwd=REPO, capture_output=True, text=True, timeout=120, check=True,
+        cwd=REPO, capture_output=True, text=True, timeout=300, check=True,
     )
     result = json.loads(out.stdout)
     assert set(result["backends"]) == {"sim", "rtde"}
@@ -182,3 +182,6 @@ def test_a_short_run_of_both_backends_reports_positive_finite_figures(tmp_path: 
     for figure, r in result["ratio_rtde_sim"].items():
         assert all(math.isfinite(r[k]) and r[k] > 0 for k in ("median", "p99")), (figure, r)
     assert "rtde: the joint moves; measuring 6 steps" in out.stderr
+    ridgeback = result["ridgeback"]  # then the Ridgeback's bus, against both firmwares
+    assert set(ridgeback["firmwares"]) == {"streamed", "polled"} and ridgeback["clearpath"]["frames_per_s"] == 300
+    assert ridgeback["firmwares"]["streamed"]["within_target"], ridgeback
