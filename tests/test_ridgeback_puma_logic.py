@@ -159,16 +159,22 @@ def test_frames_read_late_are_aged_from_their_arrival() -> None:
     assert max(x.stamp_ns for x in moving) / 1e9 <= r.now - 0.14  # type: ignore[attr-defined]  # the arrival
 
 
-def test_frames_read_later_than_the_timeout_for_longer_than_the_timeout_are_a_fault() -> None:
+def test_frames_read_later_than_the_timeout_for_long_are_a_fault() -> None:
     r = rig()
     r.until_commanding()
-    for k in range(20):  # every frame read 0.3 s after its arrival (a growing backlog: this process falls behind)
+    for _ in range(40):  # 1.6 s of frames read 0.3 s after their arrival: logged, not yet a fault
+        r.now += PERIOD_S
+        r.logic.cycle(r.now)
+        for device in DEVICES:
+            r.deliver(m.StatusPower(device, 0).to_frame(), r.now - 0.3, now=r.now)
+    assert r.logic.fault(r.now) is None and r.logic.counters.late_episodes == 1
+    for k in range(20):  # beyond 2 s (LAG_FAULT_S): the receive side does not keep up
         r.now += PERIOD_S
         r.logic.cycle(r.now)
         for device in DEVICES:
             r.deliver(m.StatusPower(device, 0).to_frame(), r.now - 0.3 - 0.001 * k, now=r.now)
     fault = r.logic.fault(r.now) or ""
-    assert fault.startswith("the CAN frames are read 0.3"), fault
+    assert fault.startswith("the CAN frames are read 0.3") and "does not keep up" in fault, fault
     # a stall's backlog that drains at once is not a fault
     r = rig()
     r.until_commanding()
@@ -230,7 +236,7 @@ def test_auto_stops_requesting_what_arrives_unrequested_and_asks_again_when_it_s
     actions = r.cycle()
     apis = {i & ~ids.DEVICE_NUMBER_MASK for i, d in actions.frames if not d}
     assert m.StatusSpeed.API not in apis and {m.StatusPosition.API, m.StatusFault.API, m.StatusPower.API} <= apis
-    for _ in range(10):  # the stream stops: the speed is requested again
+    for _ in range(30):  # the stream stops (for more than a second): the speed is requested again
         actions = r.cycle()
     apis = {i & ~ids.DEVICE_NUMBER_MASK for i, d in actions.frames if not d}
     assert m.StatusSpeed.API in apis and not any(r.logic.streamed(w.wheel)["StatusSpeed"] for w in r.logic.wheels)

@@ -34,9 +34,11 @@ Decisions:
   The horizon is the newest arrival processed, or the time the receive side found nothing left to read: a frame
   that waits unread never makes its wheel look silent, and a late reply does not make it look alive after the
   fact. The age the fault states is the time since the wheel's last frame arrived.
-- Frames read more than ``wheel_timeout_s`` after their arrival, for longer than ``wheel_timeout_s``, are a fault
-  (this process no longer keeps up with the bus, so a silent wheel could not be told in time); a backlog that
-  drains at once (after a stall) is not.
+- Frames read more than ``wheel_timeout_s`` after their arrival are logged (once an episode, with its worst delay
+  when it ends; ``counters.late_episodes``): meanwhile a silent wheel is named that much later. Frames read that late
+  for longer than :data:`LAG_FAULT_S` (or four timeouts) are a fault: the receive side no longer keeps up with the
+  bus. A loaded machine's transient stall (its backlog drains at once), or a delay before the frame was stamped
+  that the adapter side adds, is not.
 - A cycle more than ``wheel_timeout_s`` after the previous one means this process stalled: the silence is then
   measured again from that cycle (interfaces that stamp frames when read would otherwise make every wheel look
   silent).
@@ -96,6 +98,12 @@ MAX_PENDING: Final = 4
 """Requests of one value counted as awaiting a reply (a lost reply is forgotten after this many)."""
 ANSWER_SLACK_S: Final = 0.01
 """A frame stamped up to this much before a request still answers it (adapter stamps have 1 ms resolution)."""
+LAG_FAULT_S: Final = 2.0
+"""Frames read later than ``wheel_timeout_s`` after their arrival for this long [s] (at least four timeouts) are a
+fault."""
+STREAM_LOST_MIN_S: Final = 1.0
+"""A streamed value is requested again only after missing at least this long [s] (a loaded emulator or firmware
+pauses its stream for tenths of a second)."""
 MAX_ARRIVAL_AGE_S: Final = 30.0
 """A frame stamped further in the past than this (or in the future) is taken as arrived when read."""
 
@@ -177,7 +185,7 @@ class ValueFeed:
         """True (once) when a streamed value has stopped arriving: it is to be requested again."""
         if not self.streamed:
             return False
-        wait_s = STREAM_LOST_PERIODS * max(self.interval_s or period_s, period_s)
+        wait_s = max(STREAM_LOST_PERIODS * max(self.interval_s or period_s, period_s), STREAM_LOST_MIN_S)
         if horizon_s - self.last_arrival_s <= wait_s:
             return False
         self.streamed, self.pending, self.interval_s = False, 0, None
@@ -256,6 +264,8 @@ class Counters:
     """Drivers found restarted (power flag set) while configured."""
     max_lag_s: float = 0.0
     """The largest delay between a frame's arrival and its processing [s]."""
+    late_episodes: int = 0
+    """Times the frames were read more than ``wheel_timeout_s`` after their arrival."""
 
 
 class PumaBaseLogic:
@@ -281,6 +291,8 @@ class PumaBaseLogic:
         self._horizon_s = now_s
         self._last_cycle_s: float | None = None
         self._lag_since_s: float | None = None
+        self._episode_lag_s = 0.0
+        self._lag_fault_s = max(LAG_FAULT_S, 4.0 * self._timeout_s)
         self._last_command_s = -math.inf
         self._held = False
         self._last_setpoints_s = -math.inf
@@ -361,7 +373,7 @@ class PumaBaseLogic:
     def idle(self, now_s: float) -> None:
         """The receive side found nothing left to read at ``now_s``: everything that arrived before is processed."""
         self._horizon_s = max(self._horizon_s, now_s)
-        self._lag_since_s = None
+        self._end_lag_episode(now_s)
 
     def frame(self, arbitration_id: int, data: bytes, *, arrival_s: float, stamp_ns: int, now_s: float,
               is_extended: bool = True, is_remote: bool = False, is_error: bool = False) -> Actions:
@@ -568,15 +580,26 @@ class PumaBaseLogic:
     def _check_lag(self, lag_s: float, now_s: float, actions: Actions) -> None:
         self.counters.max_lag_s = max(self.counters.max_lag_s, lag_s)
         if lag_s <= self._timeout_s:
-            self._lag_since_s = None
+            self._end_lag_episode(now_s)
             return
         if self._lag_since_s is None:
             self._lag_since_s = now_s
-        elif now_s - self._lag_since_s > self._timeout_s and self.state is not State.FAULTED:
-            late_s = now_s - self._lag_since_s
-            self._set_fault(f"the CAN frames are read {lag_s:.2f} s after they arrived, for {late_s:.2f} s (this "
-                            f"process does not keep up with the bus; wheel_timeout_s {self._timeout_s:g})",
+            self.counters.late_episodes += 1
+        self._episode_lag_s = max(self._episode_lag_s, lag_s)
+        late_s = now_s - self._lag_since_s
+        if late_s > self._lag_fault_s and self.state is not State.FAULTED:
+            self._set_fault(f"the CAN frames are read {lag_s:.2f} s after they arrived, for {late_s:.2f} s (the "
+                            f"receive side does not keep up with the bus; wheel_timeout_s {self._timeout_s:g})",
                             now_s, actions=actions)
+
+    def _end_lag_episode(self, now_s: float) -> None:
+        if self._lag_since_s is None:
+            return
+        self._log.warning("the CAN frames were read up to %.2f s after they arrived, for %.2f s (wheel_timeout_s %g: "
+                          "a silent wheel is named that much later)", self._episode_lag_s, now_s - self._lag_since_s,
+                          self._timeout_s)
+        self._lag_since_s = None
+        self._episode_lag_s = 0.0
 
     def _on_error_frame(self, error_id: int, now_s: float, actions: Actions) -> None:
         words = error_frame_words(error_id)
