@@ -159,30 +159,31 @@ def test_frames_read_late_are_aged_from_their_arrival() -> None:
     assert max(x.stamp_ns for x in moving) / 1e9 <= r.now - 0.14  # type: ignore[attr-defined]  # the arrival
 
 
-def test_frames_read_later_than_the_timeout_for_long_are_a_fault() -> None:
+def test_frames_read_later_than_the_timeout_are_logged_and_the_silence_waits_for_them(
+        caplog: pytest.LogCaptureFixture) -> None:
+    """The whole process starved for a while: every frame read 0.3 s after its arrival (more than wheel_timeout_s
+    0.2). No wheel is taken for silent, nothing faults; the episode is logged with its worst delay once it ends. A
+    wheel that is silent meanwhile is named once the frames up to its request + timeout are read."""
     r = rig()
     r.until_commanding()
-    for _ in range(40):  # 1.6 s of frames read 0.3 s after their arrival: logged, not yet a fault
+    with caplog.at_level(logging.WARNING, logger=LOG.name):
+        for k in range(40):
+            r.now += PERIOD_S
+            r.logic.cycle(r.now)
+            for device in DEVICES:
+                r.deliver(m.StatusPower(device, 0).to_frame(), r.now - 0.3 - 0.001 * (k % 3), now=r.now)
+        assert r.logic.fault(r.now) is None and r.logic.counters.late_episodes == 1
+        r.logic.idle(r.now)  # caught up
+    assert any("read up to 0.30 s after they arrived" in rec.getMessage() for rec in caplog.records)
+    assert r.logic.counters.max_lag_s == pytest.approx(0.302, abs=0.001)
+    for _ in range(20):  # FR silent while the frames come 0.3 s late: named, late by the lag, with its true age
         r.now += PERIOD_S
         r.logic.cycle(r.now)
         for device in DEVICES:
-            r.deliver(m.StatusPower(device, 0).to_frame(), r.now - 0.3, now=r.now)
-    assert r.logic.fault(r.now) is None and r.logic.counters.late_episodes == 1
-    for k in range(20):  # beyond 2 s (LAG_FAULT_S): the receive side does not keep up
-        r.now += PERIOD_S
-        r.logic.cycle(r.now)
-        for device in DEVICES:
-            r.deliver(m.StatusPower(device, 0).to_frame(), r.now - 0.3 - 0.001 * k, now=r.now)
+            if device != 4:
+                r.deliver(m.StatusPower(device, 0).to_frame(), r.now - 0.3, now=r.now)
     fault = r.logic.fault(r.now) or ""
-    assert fault.startswith("the CAN frames are read 0.3") and "does not keep up" in fault, fault
-    # a stall's backlog that drains at once is not a fault
-    r = rig()
-    r.until_commanding()
-    for device in DEVICES:
-        r.deliver(m.StatusPower(device, 0).to_frame(), r.now - 1.0, now=r.now)
-    r.logic.idle(r.now)
-    r.cycle()
-    assert r.logic.fault(r.now) is None
+    assert fault.startswith("FR (device 4) silent for"), fault
 
 
 def test_the_four_wheels_samples_are_matched_in_time() -> None:

@@ -18,7 +18,7 @@ Start-up (in the constructor, bounded by ``startup_timeout_s``): the bus is open
 by ``startup_timeout_s`` fails the start with a :class:`DeviceError` naming the wheel, its device number and the
 step it was at. The backend commands once all four are configured and each has reported a fault status of zero.
 
-Faults (the logic's): a driver's fault status, a silent driver, frames read too late, a power flag set with
+Faults (the logic's): a driver's fault status, a silent driver, a power flag set with
 ``on_power_reset: fault``, an error frame, and an exception from python-can (the bus is down: it is shut down and
 re-opened every ``reconnect_period_s``). On a fault the backend sends a zero set-point to every driver still
 answering, then no more set-points; :attr:`executing` is False and :meth:`fault` says which wheel and why. With

@@ -68,8 +68,8 @@ class RidgebackConfig(DriverConfig):
     ``control.yaml:24`` rounds it to 0.59). startup_timeout_s: how long the start may take [s] (30): the bus
     opening (retried every ``reconnect_period_s``) and the four drivers answering and verifying their configuration;
     past it the driver fails to start (:class:`~mm_description.errors.DeviceError` naming the wheels that did not).
-    resume_after_fault: after a fault (a wheel's fault status, a silent wheel, an error frame, the bus lost, frames
-    read too late, a restart with ``on_power_reset: fault``) the driver re-configures the four drivers and commands
+    resume_after_fault: after a fault (a wheel's fault status, a silent wheel, an error frame, the bus lost, a restart
+    with ``on_power_reset: fault``) the driver re-configures the four drivers and commands
     again once all four answer without a fault (false, the default: it stays stopped until restarted).
     reconnect_period_s: time between attempts to open the bus [s] (1), at start-up and after the bus was lost.
     """

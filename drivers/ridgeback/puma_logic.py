@@ -35,10 +35,10 @@ Decisions:
   that waits unread never makes its wheel look silent, and a late reply does not make it look alive after the
   fact. The age the fault states is the time since the wheel's last frame arrived.
 - Frames read more than ``wheel_timeout_s`` after their arrival are logged (once an episode, with its worst delay
-  when it ends; ``counters.late_episodes``): meanwhile a silent wheel is named that much later. Frames read that late
-  for longer than :data:`LAG_FAULT_S` (or four timeouts) are a fault: the receive side no longer keeps up with the
-  bus. A loaded machine's transient stall (its backlog drains at once), or a delay before the frame was stamped
-  that the adapter side adds, is not.
+  when it ends; ``counters.late_episodes``, ``counters.max_lag_s``): meanwhile a silent wheel is named that much
+  later. It is not a fault: on a loaded 2-core machine the whole process (and every other node) is starved for a
+  second at times, and stopping the base then stopped missions that would otherwise complete; the backlog that made
+  the silence seconds late (python-can's byte-wise ``slcan`` reader) is gone with ``slcan_tcp``.
 - A cycle more than ``wheel_timeout_s`` after the previous one means this process stalled: the silence is then
   measured again from that cycle (interfaces that stamp frames when read would otherwise make every wheel look
   silent).
@@ -98,9 +98,6 @@ MAX_PENDING: Final = 4
 """Requests of one value counted as awaiting a reply (a lost reply is forgotten after this many)."""
 ANSWER_SLACK_S: Final = 0.01
 """A frame stamped up to this much before a request still answers it (adapter stamps have 1 ms resolution)."""
-LAG_FAULT_S: Final = 2.0
-"""Frames read later than ``wheel_timeout_s`` after their arrival for this long [s] (at least four timeouts) are a
-fault."""
 STREAM_LOST_MIN_S: Final = 1.0
 """A streamed value is requested again only after missing at least this long [s] (a loaded emulator or firmware
 pauses its stream for tenths of a second)."""
@@ -292,7 +289,6 @@ class PumaBaseLogic:
         self._last_cycle_s: float | None = None
         self._lag_since_s: float | None = None
         self._episode_lag_s = 0.0
-        self._lag_fault_s = max(LAG_FAULT_S, 4.0 * self._timeout_s)
         self._last_command_s = -math.inf
         self._held = False
         self._last_setpoints_s = -math.inf
@@ -383,7 +379,7 @@ class PumaBaseLogic:
         arrival_s = min(arrival_s, now_s)
         self._horizon_s = max(self._horizon_s, arrival_s)
         actions = Actions()
-        self._check_lag(now_s - arrival_s, now_s, actions)
+        self._check_lag(now_s - arrival_s, now_s)
         if is_error:
             self._on_error_frame(arbitration_id, now_s, actions)
             return actions
@@ -577,7 +573,7 @@ class PumaBaseLogic:
 
     # -- faults ----------------------------------------------------------------------------------------------
 
-    def _check_lag(self, lag_s: float, now_s: float, actions: Actions) -> None:
+    def _check_lag(self, lag_s: float, now_s: float) -> None:
         self.counters.max_lag_s = max(self.counters.max_lag_s, lag_s)
         if lag_s <= self._timeout_s:
             self._end_lag_episode(now_s)
@@ -586,11 +582,6 @@ class PumaBaseLogic:
             self._lag_since_s = now_s
             self.counters.late_episodes += 1
         self._episode_lag_s = max(self._episode_lag_s, lag_s)
-        late_s = now_s - self._lag_since_s
-        if late_s > self._lag_fault_s and self.state is not State.FAULTED:
-            self._set_fault(f"the CAN frames are read {lag_s:.2f} s after they arrived, for {late_s:.2f} s (the "
-                            f"receive side does not keep up with the bus; wheel_timeout_s {self._timeout_s:g})",
-                            now_s, actions=actions)
 
     def _end_lag_episode(self, now_s: float) -> None:
         if self._lag_since_s is None:
