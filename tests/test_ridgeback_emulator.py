@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import can
+import clearpath_reference as clearpath
 import numpy as np
 import pytest
 from helpers import wait_until
@@ -27,11 +28,11 @@ from mm_description.mecanum import Wheel
 from protocols.puma import ids
 from protocols.puma import messages as m
 from protocols.puma.sequence import configuration_steps, periodic_requests
-from protocols.puma.units import motor_rpm_to_wheel, wheel_to_motor_rpm
 
 REPO = Path(__file__).resolve().parents[1]
-FL = ids.WHEEL_DEVICE_NUMBER[Wheel.FL]  # 5
-FR = ids.WHEEL_DEVICE_NUMBER[Wheel.FR]  # 4
+FL = clearpath.DEVICE["FL"]  # 5
+FR = clearpath.DEVICE["FR"]  # 4
+DEVICES = tuple(clearpath.DEVICE[w] for w in clearpath.WHEELS)
 
 
 def ask(device: PumaDevice, message_type: type, now_s: float = 0.0) -> bytes:
@@ -183,31 +184,120 @@ def test_a_fault_code_is_reported_and_stops_the_motor_until_cleared() -> None:
 
 
 def speed_mode(emulator: RidgebackEmulator, wheel: Wheel, wheel_rad_s: float) -> None:
-    device = ids.WHEEL_DEVICE_NUMBER[wheel]
+    device = clearpath.DEVICE[wheel.name]
     emulator.handle(*m.SpeedEnable(device).to_frame())
-    emulator.handle(*m.SpeedSet(device, wheel_to_motor_rpm(wheel, wheel_rad_s)).to_frame())
+    emulator.handle(*m.SpeedSet(device, clearpath.setpoint_rpm(wheel.name, wheel_rad_s)).to_frame())
 
 
 def test_a_setpoint_moves_the_wheel_through_the_first_order_model_with_direction_and_gear() -> None:
     config = RidgebackEmulatorConfig(slcan_port=None, rate_hz=100.0, setpoint_timeout_s=10.0)
     emulator = RidgebackEmulator(config, FirstOrderWheelModel(tau_s=0.05))
     speed_mode(emulator, Wheel.FL, 2.0)
-    speed_mode(emulator, Wheel.FR, 2.0)  # mirrored motor: a negative RPM set-point
-    assert emulator.device(Wheel.FR).speed_setpoint_rpm < 0 < emulator.device(Wheel.FL).speed_setpoint_rpm
+    speed_mode(emulator, Wheel.FR, 2.0)  # Clearpath: the left motor mirrored, a negative RPM set-point
+    assert emulator.device(Wheel.FL).speed_setpoint_rpm < 0 < emulator.device(Wheel.FR).speed_setpoint_rpm
     emulator.step(5)  # 0.05 s = one time constant
     assert emulator.last_sample.speeds[Wheel.FL] == pytest.approx(2.0 * (1 - math.exp(-1)), rel=1e-6)  # 16.16 set-point
     emulator.step(95)
     sample = emulator.last_sample
     assert sample.speeds[Wheel.FL] == pytest.approx(2.0, rel=1e-6) == sample.speeds[Wheel.FR]
     assert sample.speeds[Wheel.RL] == 0.0 == sample.speeds[Wheel.RR]
-    fr = emulator.device(Wheel.FR)
-    reply = m.decode(*emulator.handle(*m.Request.of(m.StatusSpeed, FR).to_frame())[0])
+    fl = emulator.device(Wheel.FL)
+    reply = m.decode(*emulator.handle(*m.Request.of(m.StatusSpeed, FL).to_frame())[0])
     assert isinstance(reply, m.StatusSpeed)
-    assert motor_rpm_to_wheel(Wheel.FR, reply.value) == pytest.approx(2.0, abs=1e-4)  # 16.16 resolution
-    position = m.decode(*emulator.handle(*m.Request.of(m.StatusPosition, FR).to_frame())[0])
-    assert position.value == pytest.approx(fr.measured_revs, abs=2**-16)
-    assert fr.measured_revs < 0  # the mirrored motor turned backwards
-    assert -fr.measured_revs * 2 * math.pi / 34.97 == pytest.approx(sample.positions[Wheel.FR], rel=1e-4)
+    assert clearpath.status_speed_rad_s("FL", reply.value) == pytest.approx(2.0, abs=1e-4)  # 16.16 resolution
+    position = m.decode(*emulator.handle(*m.Request.of(m.StatusPosition, FL).to_frame())[0])
+    assert position.value == pytest.approx(fl.measured_revs, abs=2**-16)
+    assert fl.measured_revs < 0  # the mirrored motor turned backwards
+    assert clearpath.status_position_rad("FL", fl.measured_revs) == pytest.approx(sample.positions[Wheel.FL], rel=1e-4)
+
+
+@pytest.mark.parametrize("twist", [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.3, -0.2, 0.4)])
+def test_clearpaths_golden_set_points_turn_the_wheels_and_read_back_as_the_twist(
+        twist: tuple[float, float, float]) -> None:
+    """Golden frames computed from Clearpath's formulas (tests/clearpath_reference.py): the SpeedSet frames
+    Clearpath's Ridgeback driver sends for the twist turn each emulated wheel at Clearpath's joint velocity
+    (positive = rolling forward, the URDF's wheel axis), and the status speed and position replies, read with
+    Clearpath's conversion (driver.cpp:616-626, odometry.cpp:99-101), give back the commanded twist."""
+    emulator = RidgebackEmulator(RidgebackEmulatorConfig(slcan_port=None, setpoint_timeout_s=10.0),
+                                 FirstOrderWheelModel(tau_s=0.0))
+    omega = clearpath.wheel_speeds(*twist)
+    for wheel in clearpath.WHEELS:
+        device = clearpath.DEVICE[wheel]
+        emulator.handle(0x02020400 | device)  # SpeedEnable, no data
+        emulator.handle(0x02020480 | device, clearpath.fixed16_16(clearpath.setpoint_rpm(wheel, omega[wheel])))
+    emulator.step(100)  # 1 s
+    for wheel in clearpath.WHEELS:
+        assert emulator.last_sample.speeds[Wheel[wheel]] == pytest.approx(omega[wheel], abs=1e-4)
+    speeds, angles = {}, {}
+    for wheel in clearpath.WHEELS:
+        device = clearpath.DEVICE[wheel]
+        [(speed_id, speed)] = emulator.handle(0x02021540 | device)  # StatusSpeed request
+        [(position_id, position)] = emulator.handle(0x02021500 | device)  # StatusPosition request
+        assert (speed_id, position_id) == (0x02021540 | device, 0x02021500 | device)
+        speeds[wheel] = clearpath.status_speed_rad_s(wheel, clearpath.decode_fixed16_16(speed))
+        angles[wheel] = clearpath.status_position_rad(wheel, clearpath.decode_fixed16_16(position))
+    assert np.allclose(clearpath.body_twist(speeds), twist, atol=1e-4)
+    assert np.allclose(clearpath.body_twist(angles), twist, atol=2e-3)  # the pose after 1 s of the twist
+
+
+def streamed_frames(emulator: RidgebackEmulator, ticks: int) -> list[tuple[int, bytes]]:
+    """What the emulator puts on the bus unrequested over ``ticks`` control ticks (seen as one more node)."""
+    seen: list[tuple[int, bytes]] = []
+    node = emulator.bus.attach(lambda frame: seen.append((frame.arbitration_id, frame.data)))
+    try:
+        emulator.step(ticks)
+    finally:
+        emulator.bus.detach(node)
+    return seen
+
+
+def test_the_streaming_firmware_sends_speed_position_and_current_unrequested() -> None:
+    """The firmware Clearpath's driver relies on (ridgeback_hardware.cpp:87-98 reads speed, position and current it
+    never requests): each driver sends them at stream_rate_hz and its fault status at status_stream_rate_hz."""
+    config = RidgebackEmulatorConfig(slcan_port=None, rate_hz=100.0, setpoint_timeout_s=10.0, feedback="streamed",
+                                     stream_rate_hz=50.0, status_stream_rate_hz=10.0)
+    emulator = RidgebackEmulator(config, FirstOrderWheelModel(tau_s=0.0))
+    speed_mode(emulator, Wheel.FR, 2.0)
+    seen = streamed_frames(emulator, 100)  # 1 s
+    for device in DEVICES:
+        counts = {api: sum(1 for i, _ in seen if i == api | device) for api in
+                  (m.StatusSpeed.API, m.StatusPosition.API, m.StatusCurrent.API, m.StatusFault.API)}
+        assert counts == {m.StatusSpeed.API: 50, m.StatusPosition.API: 50, m.StatusCurrent.API: 50,
+                          m.StatusFault.API: 10}, (device, counts)
+    fr_speeds = [clearpath.status_speed_rad_s("FR", clearpath.decode_fixed16_16(d)) for i, d in seen
+                 if i == m.StatusSpeed.API | FR]
+    assert fr_speeds[-1] == pytest.approx(2.0, abs=1e-4)
+    polled = RidgebackEmulator(RidgebackEmulatorConfig(slcan_port=None, feedback="polled"),
+                               FirstOrderWheelModel(tau_s=0.0))
+    assert streamed_frames(polled, 100) == []  # a polled firmware answers requests only
+    assert RidgebackEmulatorConfig().feedback == "streamed"
+    with pytest.raises(ConfigError):
+        RidgebackEmulatorConfig(feedback="sometimes")
+    with pytest.raises(ConfigError):
+        RidgebackEmulatorConfig(stream_rate_hz=0.0)
+
+
+def test_a_power_reset_loses_the_configuration_and_sets_the_power_flag() -> None:
+    emulator = RidgebackEmulator(RidgebackEmulatorConfig(slcan_port=None), FirstOrderWheelModel(tau_s=0.0))
+    speed_mode(emulator, Wheel.RL, 1.0)
+    emulator.handle(*m.StatusPower(clearpath.DEVICE["RL"], 1).to_frame())  # the host clears the flag
+    assert emulator.apply_control("power-reset RL") == "ok: power-reset RL"
+    device = emulator.device(Wheel.RL)
+    assert device.power_flag == 1 and device.mode == ids.ControlMode.VOLTAGE and not device.enabled
+    emulator.step()
+    assert emulator.last_sample.speeds[Wheel.RL] == 0.0
+
+
+def test_the_position_wraps_as_the_16_16_counter() -> None:
+    """The firmware's position is an int32 of 1/65536 revolution: past +32768 revolutions it reads -32768 + ..."""
+    emulator = RidgebackEmulator(RidgebackEmulatorConfig(slcan_port=None, setpoint_timeout_s=100.0),
+                                 FirstOrderWheelModel(tau_s=0.0))
+    speed_mode(emulator, Wheel.FR, 90.0)  # 90 rad/s: 30 052 motor RPM, 501 revolutions a second
+    emulator.step(8000)  # 80 s: 40 073 revolutions
+    [(_, data)] = emulator.handle(*m.Request.of(m.StatusPosition, FR).to_frame())
+    revs = clearpath.decode_fixed16_16(data)
+    turned = 90.0 * 80.0 * clearpath.GEAR_RATIO / (2 * math.pi)
+    assert revs == pytest.approx(turned - 65536.0, abs=0.5)
 
 
 def test_the_emulator_watchdog_counts_control_ticks() -> None:
@@ -277,7 +367,7 @@ def ask_over(bus: can.BusABC, request: m.Request) -> m.PumaMessage:
 
 @pytest.mark.realtime
 def test_python_can_slcan_client_configures_a_driver_and_reads_it_back() -> None:
-    config = RidgebackEmulatorConfig(slcan_port=0, socketcand_port=0, setpoint_timeout_s=5.0)
+    config = RidgebackEmulatorConfig(slcan_port=0, socketcand_port=0, setpoint_timeout_s=5.0, feedback="polled")
     with RidgebackEmulator(config).start(clock=True) as emulator:
         bus = can.Bus(interface="slcan", channel=emulator.slcan_channel, bitrate=1000000)
         try:
@@ -292,13 +382,13 @@ def test_python_can_slcan_client_configures_a_driver_and_reads_it_back() -> None
                     assert reply.to_frame() == command.to_frame()
                 else:
                     assert reply.to_frame()[1] == bytes([expected])
-            transact(bus, m.SpeedSet(FL, wheel_to_motor_rpm(Wheel.FL, 3.0)))
+            transact(bus, m.SpeedSet(FL, clearpath.setpoint_rpm("FL", 3.0)))
             speed = m.Request.of(m.StatusSpeed, FL)
 
             def turning() -> bool:
                 reply = ask_over(bus, speed)
                 assert isinstance(reply, m.StatusSpeed)
-                return motor_rpm_to_wheel(Wheel.FL, reply.value) == pytest.approx(3.0, abs=1e-3)
+                return clearpath.status_speed_rad_s("FL", reply.value) == pytest.approx(3.0, abs=1e-3)
 
             wait_until(turning, "the FL wheel at 3 rad/s in the status speed", timeout_s=20.0)
             assert ask_over(bus, m.Request.of(m.StatusPower, FL)) == m.StatusPower(FL, 0)
@@ -335,7 +425,7 @@ def test_can_logger_records_the_set_points_and_the_status_replies(tmp_path: Path
             bus = can.Bus(interface="slcan", channel=emulator.slcan_channel, bitrate=1000000)
             wait_until(lambda: emulator.slcan is not None and emulator.slcan.open_channel_count == 2,
                        "the test client's channel open", timeout_s=20.0)
-            transact(bus, m.SpeedEnable(RR := ids.WHEEL_DEVICE_NUMBER[Wheel.RR]))
+            transact(bus, m.SpeedEnable(RR := clearpath.DEVICE["RR"]))
             transact(bus, m.SpeedSet(RR, 1500.0))
             assert ask_over(bus, m.Request.of(m.SpeedSet, RR)) == m.SpeedSet(RR, 1500.0)
             assert isinstance(ask_over(bus, m.Request.of(m.StatusBusVoltage, RR)), m.StatusBusVoltage)

@@ -1,19 +1,23 @@
 """The Ridgeback base emulator: four Puma drivers on one emulated CAN bus, served over TCP, and the control tick.
 
 ``RidgebackEmulator(config, wheels).start()`` puts four :class:`PumaDevice` (FL 5, FR 4, RL 2, RR 3,
-``ids.WHEEL_DEVICE_NUMBER``) on one :class:`VirtualCanBus`, serves that bus on 127.0.0.1 as SLCAN
+:data:`~emulators.ridgeback.wiring.DEVICE_NUMBER`) on one :class:`VirtualCanBus`, serves that bus on 127.0.0.1 as SLCAN
 (:class:`SlcanBusServer`, python-can ``interface="slcan", channel="socket://127.0.0.1:PORT"``) and/or
 socketcand (:class:`SocketcandBusServer`), and runs the control tick at ``rate_hz``. Each frame a client
 sends reaches every device (on the client's thread); the replies go back on the bus to every client.
 
 The control tick (:meth:`RidgebackEmulator.step`): each device's commanded motor RPM becomes the wheel's
-speed command [rad/s] (``units.motor_rpm_to_wheel``: the gear ratio 34.97 and ``WHEEL_DIRECTION``), the
-wheel source advances one tick, and each device's status speed and position are set from the measured
-wheel (``units.wheel_to_motor_rpm``, motor revolutions = direction x gear x wheel rad / 2 pi). Time is the
+speed command [rad/s] through the emulator's own statement of the wiring (:mod:`emulators.ridgeback.wiring`,
+from Clearpath's sources: the gearbox 34.97, the left motors mounted mirrored), the wheel source advances one
+tick, and each device's status speed and position are set from the measured wheel the same way. Time is the
 emulator's tick time (``tick_count / rate_hz``): the set-point watchdog counts control ticks, so a test that
 calls ``step`` is deterministic. ``start(clock=False)`` runs no tick thread (tests, the node).
 
-Faults by method call, as the UR emulator: :meth:`silence`, :meth:`fault`, :meth:`bus_off`,
+With ``feedback: streamed`` (the default) each driver also sends its speed, position and current every
+``rate_hz / stream_rate_hz`` ticks and its fault status every ``rate_hz / status_stream_rate_hz`` ticks,
+unrequested (:meth:`PumaDevice.feedback_frames`, :meth:`PumaDevice.status_frames`); with ``polled`` it only answers.
+
+Faults by method call, as the UR emulator: :meth:`silence`, :meth:`fault`, :meth:`power_reset`, :meth:`bus_off`,
 :meth:`drop_frames`, :meth:`clear`.
 """
 
@@ -30,9 +34,8 @@ from emulators.ridgeback.config import RidgebackEmulatorConfig
 from emulators.ridgeback.errors import RidgebackEmulatorError
 from emulators.ridgeback.puma_device import PumaDevice
 from emulators.ridgeback.wheel_source import FirstOrderWheelModel, WheelSample, WheelSource
+from emulators.ridgeback.wiring import DEVICE_NUMBER, motor_revs, motor_rpm, wheel_rad_s
 from mm_description.mecanum import Wheel
-from protocols.puma import ids
-from protocols.puma.units import WHEEL_DIRECTION, motor_rpm_to_wheel, wheel_rad_to_motor_revs, wheel_to_motor_rpm
 
 log = logging.getLogger(__name__)
 
@@ -63,13 +66,17 @@ class RidgebackEmulator:
         self.devices: dict[Wheel, PumaDevice] = {
             wheel: PumaDevice(number, setpoint_timeout_s=c.setpoint_timeout_s, bus_voltage_v=c.bus_voltage_v,
                               temperature_c=c.temperature_c, free_speed_rpm=c.free_speed_rpm)
-            for wheel, number in ids.WHEEL_DEVICE_NUMBER.items()}
+            for wheel, number in DEVICE_NUMBER.items()}
         self.tick_count = 0
         self.frames_received = 0
         """Data frames the clients put on the bus (every one reaches every device)."""
         self.replies_sent = 0
         self.replies_lost = 0
         """Replies the bus did not deliver (bus off, drop rate)."""
+        self.streamed_frames = 0
+        """Frames a streaming firmware sent unrequested."""
+        self._stream_every = max(1, round(c.rate_hz / c.stream_rate_hz))
+        self._status_every = max(1, round(c.rate_hz / c.status_stream_rate_hz))
         self.last_sample: WheelSample = self.wheels.sample()
         self.last_command = np.zeros(len(Wheel))
         """The wheel speed commands [rad/s] of the last tick (FL, FR, RL, RR)."""
@@ -180,19 +187,31 @@ class RidgebackEmulator:
     # -- the control tick ------------------------------------------------------------------------------------
 
     def step(self, ticks: int = 1) -> WheelSample:
-        """Advance ``ticks`` control periods; the wheels after the last one."""
+        """Advance ``ticks`` control periods; the wheels after the last one. A streaming firmware's frames go on
+        the bus at the end of their tick (every ``rate_hz / stream_rate_hz`` ticks, ``/ status_stream_rate_hz``)."""
         for _ in range(ticks):
+            streamed: list[tuple[int, bytes]] = []
             with self._lock:
                 self.tick_count += 1
                 now = self.time_s
-                command = np.array([motor_rpm_to_wheel(wheel, self.devices[wheel].commanded_motor_rpm(now))
+                command = np.array([wheel_rad_s(wheel, self.devices[wheel].commanded_motor_rpm(now))
                                     for wheel in Wheel])
                 self.last_command = command
                 sample = self.wheels.advance(self.dt_s, command)
                 for wheel in Wheel:
-                    revs = WHEEL_DIRECTION[wheel] * wheel_rad_to_motor_revs(sample.positions[wheel])
-                    self.devices[wheel].set_measured(wheel_to_motor_rpm(wheel, sample.speeds[wheel]), revs)
+                    self.devices[wheel].set_measured(motor_rpm(wheel, sample.speeds[wheel]),
+                                                     motor_revs(wheel, sample.positions[wheel]))
                 self.last_sample = sample
+                if self.config.feedback == "streamed":
+                    if self.tick_count % self._stream_every == 0:
+                        streamed += [f for d in self.devices.values() for f in d.feedback_frames()]
+                    if self.tick_count % self._status_every == 0:
+                        streamed += [f for d in self.devices.values() for f in d.status_frames()]
+            for frame in streamed:
+                if self.bus.send(*frame):
+                    self.streamed_frames += 1
+                else:
+                    self.replies_lost += 1
         return self.last_sample
 
     def _run(self) -> None:
@@ -219,6 +238,12 @@ class RidgebackEmulator:
             self.device(wheel).set_fault(code)
         log.warning("fault: %s driver fault code 0x%02X", wheel_of(wheel).name, code)
 
+    def power_reset(self, wheel: str | int | Wheel) -> None:
+        """The wheel's driver restarts (a brown-out): power flag set, configuration lost, motor stopped."""
+        with self._lock:
+            self.device(wheel).power_reset()
+        log.warning("fault: %s driver power reset", wheel_of(wheel).name)
+
     def bus_off(self, off: bool = True) -> None:
         """Take the whole bus off (nothing is delivered either way) or back on."""
         self.bus.set_bus_off(off)
@@ -238,8 +263,9 @@ class RidgebackEmulator:
         log.info("faults cleared")
 
     def apply_control(self, line: str) -> str:
-        """A fault command in words (the standalone emulator's stdin): ``silence FL``, ``answer FL``,
-        ``fault FL 4``, ``bus-off``, ``bus-on``, ``drop 0.1``, ``clear``; returns what was done."""
+        """A fault command in words (the standalone emulator's stdin, ``htmpc-stack inject``): ``silence FL``,
+        ``answer FL``, ``fault FL 4``, ``power-reset FL``, ``bus-off``, ``bus-on``, ``drop 0.1``, ``clear``; returns
+        what was done."""
         words = line.split()
         try:
             match [w.lower() for w in words]:
@@ -249,6 +275,8 @@ class RidgebackEmulator:
                     self.silence(wheel, False)
                 case ["fault", wheel, code]:
                     self.fault(wheel, int(code, 0))
+                case ["power-reset", wheel]:
+                    self.power_reset(wheel)
                 case ["bus-off"]:
                     self.bus_off(True)
                 case ["bus-on"]:
@@ -259,8 +287,8 @@ class RidgebackEmulator:
                     self.clear()
                 case _:
                     raise RidgebackEmulatorError(
-                        f"unknown control {line.strip()!r}: silence W | answer W | fault W CODE | bus-off | "
-                        "bus-on | drop RATE | clear (W: FL FR RL RR)")
+                        f"unknown control {line.strip()!r}: silence W | answer W | fault W CODE | power-reset W | "
+                        "bus-off | bus-on | drop RATE | clear (W: FL FR RL RR)")
         except ValueError as error:
             return f"error: {error}"
         return "ok: " + " ".join(words)
