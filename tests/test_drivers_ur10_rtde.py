@@ -155,7 +155,7 @@ def test_the_program_file_is_filled_and_compiles_in_the_emulator() -> None:
     assert "speedj(qd, accel, STEP_S)" in text and "stopj(STOP_ACCEL)" in text and "get_steptime()" in text
     assert 'rtde_set_watchdog("input_int_register_31", BACKSTOP_HZ, "stop")' in text
     compiled = compile_script(text)
-    assert compiled.program.name == "htmpc_speedj" and set(compiled.threads) == {"registers"}
+    assert compiled.program.name == "htmpc_speedj" and set(compiled.threads) == set()  # one loop, no thread
 
 
 @pytest.mark.parametrize(("script", "why"), [

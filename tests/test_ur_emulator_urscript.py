@@ -1,6 +1,6 @@
 """The emulated controller runs the driver's URScript program through its interpreter, not a re-implementation:
-each test changes the shipped program's text (a gain, the watchdog branch, the stop deceleration, the echo, a
-``sync()``) and the emulated arm behaves differently.
+each test changes the shipped program's text (a gain, the watchdog branch, the stop deceleration, the echo, the
+motion that uses the loop's time) and the emulated arm behaves differently.
 
 Tick by tick on the emulator's public interface (``run_script``, ``write_inputs``, ``step``), no sockets and
 no clock; the joints follow the commanded speeds exactly (``tau_s=0``).
@@ -166,15 +166,19 @@ def test_a_program_that_does_not_echo_leaves_the_echo_register_alone(emulator: U
     assert driver.echo == 0 and driver.counter == 10
 
 
-def test_a_thread_without_sync_is_a_runaway_thread_and_the_program_stops(emulator: UREmulator) -> None:
-    text = shipped_program()
-    lines = text.splitlines()
-    sync_lines = [i for i, line in enumerate(lines) if line.strip() == "sync()"]
-    thread_sync = sync_lines[0]  # the register thread's (before the main loop's)
-    driver = run(emulator, "\n".join(lines[:thread_sync] + lines[thread_sync + 1:]) + "\n")
+def test_a_loop_that_uses_no_time_is_a_runaway_thread_and_the_program_stops(emulator: UREmulator) -> None:
+    text = mutated("speedj(qd, accel, STEP_S)", "textmsg(qd)").replace("stopj(STOP_ACCEL)", "textmsg(0)")
+    driver = run(emulator, text)  # nothing in the loop uses time
     driver.command(QD, ticks=3)
     assert emulator.controller.runtime_state is RuntimeState.STOPPED and emulator.controller.program is None
-    assert any("runaway thread 'registers'" in e for e in emulator.program_events), emulator.program_events
+    assert any("runaway thread" in e for e in emulator.program_events), emulator.program_events
+
+
+def test_a_new_command_moves_the_arm_in_the_period_it_arrives(emulator: UREmulator) -> None:
+    driver = run(emulator, shipped_program())
+    driver.silent(2)  # the program has started and read the counter
+    speeds = driver.command(QD, ticks=1)  # the tick after the registers were written
+    assert speeds[0][0] == pytest.approx(SPEEDJ_ACCEL * DT_S)  # speedj's first step toward QD[0] at its acceleration
 
 
 def test_a_script_the_subset_does_not_have_is_refused_and_nothing_runs(emulator: UREmulator) -> None:
