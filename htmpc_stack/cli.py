@@ -1,7 +1,9 @@
 """``htmpc-stack``: run the distributed stack from a profile.
 
     htmpc-stack up   --profile profiles/sim.yaml    start every group, run until Ctrl-C
+    htmpc-stack up   --profile P --host robot       several machines: this machine's share (docs/DEPLOYMENT.md)
     htmpc-stack demo [--profile profiles/sim.yaml]  the delivery mission end to end, then a summary
+    htmpc-stack demo --profile P --host operator    several machines: this one's share, then the mission's summary
     htmpc-stack demo --say "deliver to Yellow, Red, then Blue"   an instruction instead of the mission file
     htmpc-stack bench [--duration 120] [--control-rate 50[,100]] [--record] [--json]
                                                     state-to-command latency, overhead, deadline misses
@@ -22,7 +24,9 @@
     htmpc-stack event "ball taken" --profile P       a named event: ends a task held until it
     htmpc-stack plan pause|resume|abort --profile P  pause (the robot brakes), resume or abort the running plan
 
-A profile is a file, or a bare name found in profiles/ (``--profile hil`` is ``profiles/hil.yaml``).
+A profile is a file, or a bare name found in profiles/ (``--profile hil`` is ``profiles/hil.yaml``). With a
+profile of several ``hosts:``, every command that joins the bus says which machine it runs on (``--host NAME``,
+or the environment variable ``HTMPC_HOST``).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ import argparse
 import json
 import logging
 import math
+import os
 import signal
 import sys
 import threading
@@ -69,7 +74,14 @@ from mm_description.errors import ConfigError
 
 PROFILES_DIR = Path(__file__).resolve().parent.parent / "profiles"
 DEFAULT_PROFILE = PROFILES_DIR / "sim.yaml"
+HOST_ENV = "HTMPC_HOST"
+"""The machine a command runs on, for a profile of several hosts, when ``--host`` is not given."""
 log = logging.getLogger("htmpc-stack")
+
+
+def add_host_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--host", default=os.environ.get(HOST_ENV) or None,
+                        help=f"with a profile of several hosts: the one this machine is (default ${HOST_ENV})")
 
 
 def profile_path(text: str) -> str:
@@ -100,6 +112,8 @@ class MissionMonitor:
         self.nodes: dict[str, NodeStatus] = {}
         self.details: dict[str, str] = {}  # each node's last NodeStatus detail
         self.rejected = 0
+        self.state_delays_ms: list[float] = []
+        """Per control step that waited for a state sample: its arrival at the controller minus its stamp [ms]."""
         self.epochs: dict[str, str] = {}
         """The epoch of each source of state."""
         self.events: list[str] = []
@@ -148,6 +162,8 @@ class MissionMonitor:
 
     def _status(self, msg: ControllerStatus) -> None:
         self.controller = msg
+        if msg.trigger_received_ns and msg.source_stamp_ns:
+            self.state_delays_ms.append((msg.trigger_received_ns - msg.source_stamp_ns) / 1e6)
         for task_id, err in zip(msg.window_ids, msg.task_errors_m, strict=False):
             self.task_errors[task_id] = err  # the last error seen while the task was in the window
 
@@ -214,6 +230,9 @@ class MissionMonitor:
                     "fallbacks": ctrl.fallback_count, "last_fallback": ctrl.last_fallback,
                     "deadline_misses": ctrl.deadline_misses, "last_solve_ms": ctrl.solve_time_ms,
                 },
+                # The age of the state sample each control step waited for, on its arrival at the controller: the
+                # transport from the robot (across machines, plus their clocks' offset).
+                "state_delay_ms": _median_p99(self.state_delays_ms),
                 # Ticks that overran their period since start: "loop" from each node's NodeStatus (its
                 # main loop; htmpc's is the command loop), "control_thread" from ControllerStatus.
                 "deadline_misses": misses,
@@ -222,6 +241,16 @@ class MissionMonitor:
                 # Each node's last reason for being degraded (a device fault in its own words), if it gave one.
                 "node_last_detail": dict(sorted(self.details.items())),
             }
+
+
+def _median_p99(values: list[float]) -> dict[str, float | int | None]:
+    """Median, 99th percentile (nearest rank) and count of ``values``; None figures if empty."""
+    ordered = sorted(values)
+    if not ordered:
+        return {"median": None, "p99": None, "n": 0}
+    n = len(ordered)
+    median = ordered[n // 2] if n % 2 else 0.5 * (ordered[n // 2 - 1] + ordered[n // 2])
+    return {"median": median, "p99": ordered[min(n - 1, math.ceil(0.99 * n) - 1)], "n": n}
 
 
 def profile_backends(profile: Profile) -> dict[str, str]:
@@ -257,6 +286,10 @@ def format_summary(summary: dict) -> list[str]:
     if ctrl is not None:
         last = f" (last: {ctrl['last_fallback']})" if ctrl["last_fallback"] else ""
         lines.append(f"  controller: {ctrl['fallbacks']} fallbacks{last}, last solve {ctrl['last_solve_ms']:.1f} ms")
+    delay = summary.get("state_delay_ms") or {}
+    if delay.get("n"):
+        lines.append(f"  state delay to the controller (arrival - stamp): median {delay['median']:.1f} ms, p99 "
+                     f"{delay['p99']:.1f} ms over {delay['n']} control steps")
     parts = []
     for node, m in summary["deadline_misses"].items():
         if "loop" not in m:
@@ -302,13 +335,20 @@ def _install_stop_handler(stop: threading.Event) -> None:
         signal.signal(signum, lambda *_: stop.set())
 
 
+def _share(supervisor: Supervisor) -> str:
+    """``the stack`` or ``host NAME's share of the stack``, for people."""
+    return "the stack" if supervisor.host is None else f"host {supervisor.host}'s share of the stack"
+
+
 def cmd_up(args: argparse.Namespace) -> int:
     profile = recording_profile(load_profile(args.profile), record=not args.no_record)
-    supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
+    supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout, host=args.host)
     stop = StopFlag().install()
-    print(f"starting the stack from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...", flush=True)
+    print(f"starting {_share(supervisor)} from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...",
+          flush=True)
     supervisor.start()
-    print(f"stack up ({', '.join(supervisor.processes)}); logs in {args.log_dir}; Ctrl-C stops it", flush=True)
+    print(f"{'stack' if supervisor.host is None else supervisor.host} up ({', '.join(supervisor.processes)}); logs in "
+          f"{args.log_dir}; Ctrl-C stops it", flush=True)
     try:
         supervisor.run_until(stop.is_set)
     finally:
@@ -364,9 +404,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
             return 1
         what = f"the instruction {args.say!r}"
     profile = recording_profile(profile, record=not args.no_record)
-    supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
+    supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout, host=args.host,
+                            await_all_groups=True)
     stop = StopFlag().install()
-    print(f"starting the stack from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...",
+    print(f"starting {_share(supervisor)} from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...",
           file=info, flush=True)
     supervisor.start()
     monitor = MissionMonitor(supervisor)
@@ -485,7 +526,8 @@ def cmd_inject(args: argparse.Namespace) -> int:
     command = " ".join(args.command)
     message = EmulatorControl(stamp_ns=time.time_ns(), seq=0, command=command)  # validated before it is sent
     key = Keys(profile.robot).emulator_control(args.emulator)
-    if not _send_once(profile, key, message, f"{command!r}", args.timeout, listener=f"emulator {args.emulator!r}"):
+    if not _send_once(profile, key, message, f"{command!r}", args.timeout, listener=f"emulator {args.emulator!r}",
+                      host=args.host):
         return 1
     print(f"sent {command!r} to {args.emulator} (its log says what it did)")
     return 0
@@ -509,16 +551,25 @@ def _send(session: Any, key: str, message: Message, what: str, timeout_s: float,
         publisher.undeclare()
 
 
-def _operator_session(profile: Profile) -> Any:
-    from htmpc_stack.zconfig import open_session, peer_config
+def _operator_session(profile: Profile, host: str | None) -> Any:
+    """The operator's session on ``host`` (None: the one machine): a client of its router in client mode, with the
+    operator's certificate when security is on. ConfigError if its router does not answer."""
+    import zenoh  # noqa: PLC0415
 
-    return open_session(peer_config(connect=(profile.router,), listen=(), lease_ms=profile.lease_ms))
+    from htmpc_stack.zconfig import open_session  # noqa: PLC0415
+
+    config = profile.tool_session(host)
+    try:
+        return open_session(config)
+    except zenoh.ZError as exc:
+        raise ConfigError(f"cannot reach the stack's router at {', '.join(config.connect)} (is the stack up on this "
+                          f"machine?): {exc}") from exc
 
 
 def _send_once(profile: Profile, key: str, message: Message, what: str, timeout_s: float, *,
-               listener: str = "planner") -> bool:
-    """Open an operator session on ``profile``'s stack, :func:`_send` ``message``, close it."""
-    session = _operator_session(profile)
+               listener: str = "planner", host: str | None = None) -> bool:
+    """Open an operator session on ``profile``'s stack (on ``host``), :func:`_send` ``message``, close it."""
+    session = _operator_session(profile, profile.check_host(host))
     try:
         return _send(session, key, message, what, timeout_s, listener=listener)
     finally:
@@ -529,7 +580,8 @@ def cmd_event(args: argparse.Namespace) -> int:
     """Publish one PlanEvent (``htmpc-stack event "ball taken"``)."""
     profile = load_profile(args.profile)
     message = PlanEvent(stamp_ns=time.time_ns(), seq=0, name=" ".join(args.name))
-    if not _send_once(profile, Keys(profile.robot).plan_event, message, f"event {message.name!r}", args.timeout):
+    if not _send_once(profile, Keys(profile.robot).plan_event, message, f"event {message.name!r}", args.timeout,
+                      host=args.host):
         return 1
     print(f"sent event {message.name!r} (the planner's log says whether a task awaited it)")
     return 0
@@ -539,7 +591,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     """Publish one PlanCommand: pause, resume or abort the running plan."""
     profile = load_profile(args.profile)
     message = PlanCommand(stamp_ns=time.time_ns(), seq=0, command=args.action)
-    if not _send_once(profile, Keys(profile.robot).plan_command, message, f"plan {args.action}", args.timeout):
+    if not _send_once(profile, Keys(profile.robot).plan_command, message, f"plan {args.action}", args.timeout,
+                      host=args.host):
         return 1
     print(f"sent plan {args.action}")
     return 0
@@ -579,7 +632,7 @@ def say_live(args: argparse.Namespace, out: Any = None) -> int:
                 got["progress"] = msg
 
     stop = StopFlag().install()
-    session = _operator_session(profile)
+    session = _operator_session(profile, profile.check_host(getattr(args, "host", None)))
     subs = [session.declare_subscriber(keys.plan_announcement, on_announcement),
             session.declare_subscriber(keys.plan_progress, on_progress)]
     timeout_s = float(getattr(args, "timeout", 600.0))
@@ -691,6 +744,7 @@ def cmd_say(args: argparse.Namespace) -> int:
                         help=f"the running stack's profile (live path; {DEFAULT_PROFILE.stem})")
     parser.add_argument("--timeout", type=SECONDS, default=600.0,
                         help="give up if the plan is not done within this many seconds (live path; 600)")
+    add_host_argument(parser)
     say = parser.parse_args(args.say_args)
     if say.dry_run:
         return say_dry_run(say.instruction, say.scene, say.backend, say.arch, llm_url=say.llm_url,
@@ -758,6 +812,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--no-record", action="store_true",
                        help=f"run without the MCAP recorder (default: record into ${RECORD_DIR_ENV} or "
                             f"{DEFAULT_RECORD_DIR})")
+        add_host_argument(p)
         p.set_defaults(func=func)
         if name == "demo":
             p.add_argument("--timeout", type=SECONDS, default=600.0, help="mission time limit [s] (600)")
@@ -810,18 +865,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=SECONDS, default=10.0, help="wait this long for the emulator [s] (10)")
     p.add_argument("emulator", help="the emulator's process name in the profile (ur_emulator, ridgeback_emulator)")
     p.add_argument("command", nargs="+", help="the fault in words; each emulator lists what it understands")
+    add_host_argument(p)
     p.set_defaults(func=cmd_inject)
     event_help = "send a named event to the running planner (ends a task held until it, e.g. \"ball taken\")"
     p = sub.add_parser("event", help=event_help, description=event_help)
     p.add_argument("name", nargs="+", help="the event, in words")
     p.add_argument("--profile", type=profile_path, required=True, help="the running stack's profile")
     p.add_argument("--timeout", type=SECONDS, default=10.0, help="wait this long for the planner [s] (10)")
+    add_host_argument(p)
     p.set_defaults(func=cmd_event)
     plan_help = "pause (the robot brakes), resume (from where it stands) or abort the running plan"
     p = sub.add_parser("plan", help=plan_help, description=plan_help)
     p.add_argument("action", choices=PLAN_COMMANDS)
     p.add_argument("--profile", type=profile_path, required=True, help="the running stack's profile")
     p.add_argument("--timeout", type=SECONDS, default=10.0, help="wait this long for the planner [s] (10)")
+    add_host_argument(p)
     p.set_defaults(func=cmd_plan)
     say_help = "plan a verbal instruction (--dry-run: print the plan and the task sequence); say --help for more"
     # Its options are planner.language.cli.add_say_arguments, parsed when it runs (no prefix: every word is its).

@@ -48,19 +48,22 @@ def check_process(profile_path: str, name: str, module: str) -> Finding:
     return Finding(name, status, err.getvalue().strip() if status else "")
 
 
-def check_profile(profile_path: str) -> list[Finding]:
-    """Every process of the profile, checked; the findings of those that failed."""
+def check_profile(profile_path: str, host: str | None = None) -> list[Finding]:
+    """Every process of the profile (of ``host`` only, with several hosts), checked; the findings of those that
+    failed."""
     profile = load_profile(profile_path)
-    return [finding for group in profile.groups for name in group
+    profile.check_host(host)
+    return [finding for group in profile.groups for name in group if profile.host_of(name) == host
             if (finding := check_process(profile_path, name, profile.process(name).module)).status]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Check a profile, its node settings and the files they name.")
     parser.add_argument("--profile", required=True, help="profile YAML file")
+    parser.add_argument("--host", default=None, help="with several hosts: check this host's processes only")
     args = parser.parse_args(argv)
     try:
-        failed = check_profile(args.profile)
+        failed = check_profile(args.profile, args.host)
     except ProfileError as exc:
         print(f"profile: {exc}", file=sys.stderr)
         return 2

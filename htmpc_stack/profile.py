@@ -13,6 +13,12 @@ A profile is YAML::
         restart: {max_restarts: 3, backoff_s: 1.0}
         nice: 0                       # scheduling priority (-20..19; below 0 needs privileges)
         settings: {backend: sim, state_rate_hz: 125}   # the node's own typed configuration
+        role: plant                   # its certificate, when security: is on (default: from its module)
+
+Across machines, ``hosts:`` replaces ``router:`` and says which machine runs which process, and ``security:``
+turns on TLS with mutual authentication and access control (:mod:`htmpc_stack.deployment`; docs/DEPLOYMENT.md).
+With either, every process is a Zenoh client of its own machine's router; without them, the one-machine
+topology of peers of one loopback router.
 
 Each node reads its ``settings`` into its own frozen configuration dataclass with
 :func:`node_config`; unknown keys and wrong values are errors that name the profile and the field.
@@ -31,9 +37,26 @@ from typing import Any, TypeVar
 
 import yaml
 
+from htmpc_stack.deployment import (
+    ROUTER_MODULE,
+    HostSpec,
+    Security,
+    declared_addresses,
+    link_endpoints,
+    parse_hosts,
+    parse_security,
+    router_role,
+)
 from htmpc_stack.keys import check_name
 from htmpc_stack.yaml_doc import Key, YamlDoc, dotted, load_yaml
-from htmpc_stack.zconfig import SessionConfig, check_endpoint, peer_config, router_config
+from htmpc_stack.zconfig import (
+    SessionConfig,
+    check_endpoint,
+    client_config,
+    parse_endpoint,
+    peer_config,
+    router_config,
+)
 from mm_description.errors import ConfigError
 from mm_description.validate import boolean, integer, non_negative
 
@@ -67,6 +90,9 @@ class ProcessSpec:
     restart: RestartPolicy = field(default_factory=RestartPolicy)
     nice: int = 0
     """Scheduling niceness of the process (-20 highest priority .. 19); below 0 needs privileges."""
+    role: str | None = None
+    """Its certificate's role when ``security:`` is on; None: the role of its module
+    (:func:`htmpc_stack.security.acl.role_of`)."""
 
 
 @dataclass(frozen=True)
@@ -75,12 +101,17 @@ class Profile:
 
     path: Path
     robot: str
-    router: str
+    router: str | None
+    """The one router's endpoint on one machine; None with ``hosts:`` (each host's router: :attr:`hosts`)."""
     lease_ms: int
     groups: tuple[tuple[str, ...], ...]
     processes: dict[str, ProcessSpec]
     doc: YamlDoc | None = field(default=None, compare=False, repr=False)
     """The file as parsed, for the line of a setting in error messages."""
+    hosts: dict[str, HostSpec] = field(default_factory=dict)
+    """The machines and what each runs (empty: one machine)."""
+    security: Security | None = None
+    """TLS and access control (None: an open bus)."""
 
     def where(self, *path: Key) -> str:
         """``file:line: key.path`` of a value of this profile (without a line if unknown)."""
@@ -90,12 +121,104 @@ class Profile:
         """``file:line: parent.path`` for a message that names the last key itself."""
         return self.doc.where_key(*path) if self.doc is not None else f"{self.path}: {dotted(path[:-1])}"
 
-    def session(self) -> SessionConfig:
-        """Session of a node: a peer connected to the profile's router."""
-        return peer_config(connect=(self.router,), lease_ms=self.lease_ms)
+    @property
+    def client_mode(self) -> bool:
+        """Processes are clients of their machine's router (with ``hosts:`` or ``security:``), not peers."""
+        return bool(self.hosts) or self.security is not None
 
-    def router_session(self) -> SessionConfig:
-        return router_config(listen=(self.router,), lease_ms=self.lease_ms)
+    @property
+    def declared_hosts(self) -> tuple[str, ...]:
+        """The machines' non-loopback addresses the profile declares: the only ones a session may dial."""
+        return declared_addresses(self.hosts)
+
+    def host_of(self, name: str) -> str | None:
+        """The host that runs process ``name`` (None on one machine)."""
+        self.process(name)
+        return next((h.name for h in self.hosts.values() if name in h.processes), None)
+
+    def host(self, name: str) -> HostSpec:
+        if name not in self.hosts:
+            known = f"hosts: {sorted(self.hosts)}" if self.hosts else "it has no hosts: section (one machine)"
+            raise ProfileError(f"{self.path}: no host {name!r}; {known}")
+        return self.hosts[name]
+
+    def check_host(self, host: str | None) -> str | None:
+        """``host`` if it suits the profile: a name of :attr:`hosts` with ``hosts:``, None without."""
+        if self.hosts and host is None:
+            raise ProfileError(f"{self.path}: runs on several hosts ({', '.join(self.hosts)}): say which this "
+                               "machine is (--host NAME)")
+        if host is not None:
+            self.host(host)
+        return host
+
+    def router_endpoint(self, host: str | None = None) -> str:
+        """Where the sessions of ``host`` (None: the one machine) connect: its router's loopback endpoint."""
+        if self.check_host(host) is None:
+            assert self.router is not None  # load_profile: router: without hosts:
+            return self.router
+        return self.host(host).local_endpoint  # type: ignore[arg-type]
+
+    def role(self, name: str) -> str:
+        """The certificate role of process ``name``: its ``role:``, else the role of its module."""
+        spec = self.process(name)
+        if spec.module == ROUTER_MODULE:
+            return router_role(self.host_of(name))
+        from htmpc_stack.security.acl import role_of  # noqa: PLC0415  (only with security:)
+
+        return role_of(spec)
+
+    def _client(self, host: str | None, role: str, lease_ms: int | None) -> SessionConfig:
+        tls = None if self.security is None else self.security.files(role)
+        return client_config((self.router_endpoint(host),), lease_ms=lease_ms or self.lease_ms,
+                             declared_hosts=self.declared_hosts, tls=tls)
+
+    def session(self, name: str | None = None) -> SessionConfig:
+        """Session of process ``name``: a peer of the profile's router on one open machine; otherwise a client of
+        its own host's router, with its role's certificate when ``security:`` is on."""
+        if not self.client_mode:
+            return peer_config(connect=(self.router_endpoint(),), lease_ms=self.lease_ms)
+        if name is None:
+            raise ProfileError(f"{self.path}: a session of this profile belongs to a process (hosts: or security:)")
+        return self._client(self.host_of(name), self.role(name), None)
+
+    def tool_session(self, host: str | None = None, *, role: str = "operator", lease_ms: int | None = None,
+                     scouting_delay_ms: int | None = None) -> SessionConfig:
+        """Session of a tool on ``host`` (the supervisor, the CLI, a bench): routed through the router (no
+        listener of its own); a client of the host's router with ``role``'s certificate in client mode."""
+        if not self.client_mode:
+            return peer_config(connect=(self.router_endpoint(host),), listen=(), lease_ms=lease_ms or self.lease_ms,
+                               scouting_delay_ms=scouting_delay_ms)
+        return self._client(host, role, lease_ms)
+
+    def router_session(self, name: str = "router") -> SessionConfig:
+        """Session of the router process ``name``: its host's listen endpoints and the routers it connects to;
+        with ``security:``, its certificate and the access control rules."""
+        host = self.host_of(name)
+        listen: tuple[str, ...]
+        connect: tuple[str, ...]
+        if host is None:
+            assert self.router is not None
+            listen, connect = (self.router,), ()
+        else:
+            listen, connect = self.hosts[host].router, link_endpoints(self.hosts, host)
+        if self.security is None:
+            return router_config(listen, connect=connect, lease_ms=self.lease_ms, declared_hosts=self.declared_hosts)
+        from htmpc_stack.security.acl import access_control  # noqa: PLC0415  (only with security:)
+
+        return router_config(listen, connect=connect, lease_ms=self.lease_ms, declared_hosts=self.declared_hosts,
+                             tls=self.security.files(router_role(host)), access_control=access_control(self.robot))
+
+    def routers(self, host: str | None = None) -> list[str]:
+        """The router processes (module ``htmpc_stack.router``) of ``host`` (None: of every host)."""
+        return [n for n, p in self.processes.items() if p.module == ROUTER_MODULE
+                and (host is None or self.host_of(n) == host)]
+
+    def listen_endpoints(self, host: str | None = None) -> tuple[str, ...]:
+        """The endpoints ``host``'s router listens on (None: the one machine's router)."""
+        if self.check_host(host) is None:
+            assert self.router is not None
+            return (self.router,)
+        return self.host(host).router  # type: ignore[arg-type]
 
     def process(self, name: str) -> ProcessSpec:
         if name not in self.processes:
@@ -127,7 +250,7 @@ PLACEHOLDER = re.compile(r"<[^<>]+>")
 with one is refused, naming each one, until it is filled (``profiles/hardware.yaml``)."""
 
 
-def _placeholders(value: object, path: tuple[Key, ...] = ("processes",)) -> list[tuple[tuple[Key, ...], str]]:
+def _placeholders(value: object, path: tuple[Key, ...]) -> list[tuple[tuple[Key, ...], str]]:
     """Every placeholder string under ``value`` with its path, in file order."""
     if isinstance(value, str):
         return [(path, value)] if PLACEHOLDER.fullmatch(value.strip()) else []
@@ -150,29 +273,47 @@ def load_profile(path: str | Path) -> Profile:
     raw = doc.data
     if not isinstance(raw, dict):
         raise ProfileError(f"{doc.where()}: expected a mapping at the top level (robot, router, groups, processes)")
-    unknown = sorted(set(raw) - {"robot", "router", "lease_ms", "groups", "processes"})
+    unknown = sorted(set(raw) - {"robot", "router", "lease_ms", "groups", "processes", "hosts", "security"})
     if unknown:
         raise ProfileError(f"{doc.where(unknown[0])}: unknown keys {unknown}; "
-                           "valid: robot, router, lease_ms, groups, processes")
+                           "valid: robot, router, lease_ms, groups, processes, hosts, security")
     robot = _require(doc, raw, (), "robot", str)
     try:
         check_name(robot, "robot")
     except ValueError as exc:
         raise ProfileError(f"{doc.where('robot')}: {exc}") from exc
-    try:
-        router = check_endpoint(_require(doc, raw, (), "router", str), listen=True)
-    except ValueError as exc:
-        raise ProfileError(f"{doc.where('router')}: {exc}") from exc
+    unfilled = [f"{doc.where(*path)}: {value}" for section in ("processes", "hosts", "security", "router")
+                for path, value in _placeholders(raw.get(section) or {}, (section,))]
+    if unfilled:
+        raise ProfileError(f"{path}: {len(unfilled)} placeholder{'s' if len(unfilled) > 1 else ''} to fill in "
+                           "with the robot's own values:\n  " + "\n  ".join(unfilled))
+    security = parse_security(doc, raw["security"], ProfileError) if "security" in raw else None
+    router: str | None = None
+    if "hosts" in raw:
+        if "router" in raw:
+            raise ProfileError(f"{doc.where('router')}: with hosts:, each host's router has its own endpoints "
+                               "(hosts.<host>.router); remove router:")
+    else:
+        try:
+            router = check_endpoint(_require(doc, raw, (), "router", str), listen=True)
+        except ValueError as exc:
+            raise ProfileError(f"{doc.where('router')}: {exc}") from exc
+        proto = "tls" if security is not None else "tcp"
+        if parse_endpoint(router).proto != proto:
+            raise ProfileError(f"{doc.where('router')}: {router!r}: "
+                               f"{'security: is on: every link is TLS' if security else 'no security:'}; "
+                               f"expected {proto}/<host>:<port>")
     lease_ms = _checked(doc, ("lease_ms",), integer, raw.get("lease_ms", 2000), lo=MIN_LEASE_MS, unit="ms")
     processes: dict[str, ProcessSpec] = {}
     for name, spec in _require(doc, raw, (), "processes", dict).items():
         at: tuple[Key, ...] = ("processes", name)
         if not isinstance(spec, dict):
-            raise ProfileError(f"{doc.where(*at)}: expected a mapping (module, settings, hardware, restart, nice)")
-        extra = sorted(set(spec) - {"module", "settings", "hardware", "restart", "nice"})
+            raise ProfileError(f"{doc.where(*at)}: expected a mapping (module, settings, hardware, restart, nice, "
+                               "role)")
+        extra = sorted(set(spec) - {"module", "settings", "hardware", "restart", "nice", "role"})
         if extra:
             raise ProfileError(f"{doc.where(*at, extra[0])}: unknown keys {extra}; "
-                               "valid: module, settings, hardware, restart, nice")
+                               "valid: module, settings, hardware, restart, nice, role")
         restart = spec.get("restart", {}) or {}
         if not isinstance(restart, dict):
             raise ProfileError(f"{doc.where(*at, 'restart')}: expected a mapping {{max_restarts, backoff_s}}, "
@@ -193,11 +334,8 @@ def load_profile(path: str | Path) -> Profile:
             name=name, module=_require(doc, spec, at, "module", str), settings=dict(settings),
             hardware=_checked(doc, (*at, "hardware"), boolean, spec.get("hardware", False)), restart=policy,
             nice=_checked(doc, (*at, "nice"), integer, spec.get("nice", 0), lo=-20, hi=19),
+            role=_role(doc, at, spec.get("role")),
         )
-    unfilled = [f"{doc.where(*path)}: {value}" for path, value in _placeholders(raw.get("processes") or {})]
-    if unfilled:
-        raise ProfileError(f"{path}: {len(unfilled)} placeholder{'s' if len(unfilled) > 1 else ''} to fill in "
-                           "with the robot's own values:\n  " + "\n  ".join(unfilled))
     raw_groups = _require(doc, raw, (), "groups", list)
     for i, group in enumerate(raw_groups):
         if not isinstance(group, list) or not all(isinstance(n, str) for n in group):
@@ -213,7 +351,27 @@ def load_profile(path: str | Path) -> Profile:
     if len(listed) != len(set(listed)):
         twice = sorted({n for n in listed if listed.count(n) > 1})
         raise ProfileError(f"{doc.where('groups')}: {twice} appear in more than one group")
-    return Profile(path, robot, router, lease_ms, groups, processes, doc)
+    hosts = (parse_hosts(doc, raw["hosts"], processes, tls=security is not None, error=ProfileError)
+             if "hosts" in raw else {})
+    profile = Profile(path, robot, router, lease_ms, groups, processes, doc, hosts, security)
+    if security is not None:
+        for name in processes:  # every process has a role, before anything asks for its certificate
+            try:
+                profile.role(name)
+            except ValueError as exc:
+                raise ProfileError(f"{doc.where_key('processes', name, 'module')}: {exc}") from exc
+    return profile
+
+
+def _role(doc: YamlDoc, at: tuple[Key, ...], value: object) -> str | None:
+    """A process's ``role:`` (its certificate when security is on), checked against the roles there are."""
+    if value is None:
+        return None
+    from htmpc_stack.security.certs import ROLES  # noqa: PLC0415
+
+    if value not in ROLES:
+        raise ProfileError(f"{doc.where(*at, 'role')}: role {value!r}: expected one of {', '.join(ROLES)}")
+    return str(value)
 
 
 def node_config(profile: Profile, name: str, cls: type[T], *, missing_ok: bool = False, **overrides: Any) -> T:
@@ -236,7 +394,7 @@ def node_config(profile: Profile, name: str, cls: type[T], *, missing_ok: bool =
         if isinstance(value, list) and "tuple" in str(hints.get(key, "")):
             settings[key] = tuple(value)
     try:
-        return cls(name=name, robot=profile.robot, session=profile.session(), **settings)  # type: ignore[call-arg]
+        return cls(name=name, robot=profile.robot, session=profile.session(name), **settings)  # type: ignore[call-arg]
     except (TypeError, ValueError) as exc:
         named = _SETTING_NAMED.match(str(exc))
         where = (profile.where_key(*at, named.group(1)) if named and named.group(1) in settings
@@ -250,15 +408,26 @@ _SETTING_NAMED = re.compile(r"^([A-Za-z_]\w*)")
 
 def derive_profile(source: str | Path, target: str | Path, *, router: str | None = None,
                    settings: dict[str, dict[str, Any]] | None = None,
-                   restart: dict[str, dict[str, Any]] | None = None, drop: tuple[str, ...] = ()) -> Profile:
+                   restart: dict[str, dict[str, Any]] | None = None, drop: tuple[str, ...] = (),
+                   hosts: dict[str, Any] | None = None, security: dict[str, Any] | None = None) -> Profile:
     """Write a copy of the profile ``source`` to ``target`` with another router endpoint, merged
-    per-process ``settings`` / ``restart`` overrides and the processes in ``drop`` left out (for tests
-    and benchmarks), and load it."""
+    per-process ``settings`` / ``restart`` overrides, the processes in ``drop`` left out, and another
+    ``hosts:`` or ``security:`` section (for tests and benchmarks), and load it."""
     raw = yaml.safe_load(Path(source).read_text())
     if router is not None:
         raw["router"] = router
+    if hosts is not None:
+        raw["hosts"] = hosts
+    if security is not None:
+        raw["security"] = security
     raw["groups"] = [[n for n in group if n not in drop] for group in raw["groups"]]
     raw["groups"] = [group for group in raw["groups"] if group]
+    if raw.get("hosts"):  # a dropped process runs on no host: it is not defined either
+        for name in drop:
+            raw["processes"].pop(name, None)
+        for host in raw["hosts"].values():
+            if isinstance(host, dict) and isinstance(host.get("processes"), list):
+                host["processes"] = [n for n in host["processes"] if n not in drop]
     for name, values in (settings or {}).items():
         if name not in raw.get("processes", {}):
             raise ProfileError(f"{source}: no process {name!r} to override; known: {sorted(raw['processes'])}")
@@ -286,6 +455,10 @@ def recording_profile(profile: Profile, *, record: bool) -> Profile:
         return profile
     groups = [list(group) for group in profile.groups]
     processes = dict(profile.processes)
+    if record and profile.client_mode:
+        raise ProfileError(f"{profile.where('processes')}: with hosts: or security:, the recorder is declared in the "
+                           f"profile (a process running {RECORDER_MODULE}, on one host); declare it or pass "
+                           "--no-record")
     if record:
         if RECORDER in processes:
             raise ProfileError(f"{profile.where_key('processes', RECORDER)}: a process is called {RECORDER!r} but "
@@ -299,7 +472,9 @@ def recording_profile(profile: Profile, *, record: bool) -> Profile:
             del processes[name]
         groups = [[n for n in g if n not in recorders] for g in groups]
         groups = [g for g in groups if g]
-    return dataclasses.replace(profile, groups=tuple(tuple(g) for g in groups), processes=processes)
+    hosts = {name: dataclasses.replace(host, processes=tuple(n for n in host.processes if n in processes))
+             for name, host in profile.hosts.items()}
+    return dataclasses.replace(profile, groups=tuple(tuple(g) for g in groups), processes=processes, hosts=hosts)
 
 
 def recording_files(profile: Profile, run_id: str) -> list[Path]:

@@ -21,6 +21,13 @@ Ctrl-C works at any moment of the start-up.
 Device faults: the supervisor follows the NodeStatus of its ``hardware: true`` processes and reports each
 device fault they name (``detail``: a protective stop, a silent wheel driver, in the device's words) and its
 end in :attr:`Supervisor.reports` and its log; the controller, following the same statuses, stops the robot.
+
+Several machines (a profile with ``hosts:``, docs/DEPLOYMENT.md): ``Supervisor(profile, ..., host=NAME)`` runs
+that host's share only, its router first. It still walks every group in order: a group's processes on the other
+hosts are awaited by their liveliness tokens (whatever their run id: each host's supervisor has its own), so a
+host's controller starts only once the robot's drivers answer, across the network. It follows the NodeStatus of
+every hardware process of the profile and reports a process of another host whose token goes (that host, or the
+link to it, is down) and comes back.
 """
 
 from __future__ import annotations
@@ -44,10 +51,11 @@ from typing import IO, Any
 
 import zenoh
 
+from htmpc_stack.deployment import ROUTER_MODULE
 from htmpc_stack.keys import ANY_STACK_ALIVE, PREFIX, RUN_ID_ENV, Keys, new_run_id
 from htmpc_stack.messages import MessageError, NodeStatus, decode
-from htmpc_stack.profile import ProcessSpec, Profile
-from htmpc_stack.zconfig import open_session, peer_config
+from htmpc_stack.profile import RECORDER_MODULE, ProcessSpec, Profile
+from htmpc_stack.zconfig import SessionConfig, open_session, parse_endpoint
 from mm_description.errors import StackError
 
 log = logging.getLogger(__name__)
@@ -76,8 +84,6 @@ progress = logging.getLogger(PROGRESS_LOGGER)
 
 PROGRESS_LINE = re.compile(r"\bcompiling\b")
 """Log lines of a starting process relayed as progress: the controller's first build (``htmpc.codegen``)."""
-
-ROUTER_MODULE = "htmpc_stack.router"
 
 PREFLIGHT_TIMEOUT_S = 120.0
 """Longest the profile check may take (it imports every node's modules once) [s]."""
@@ -156,26 +162,24 @@ def _child_setup(parent_pid: int) -> Callable[[], None] | None:
     return setup
 
 
-def _endpoint_address(endpoint: str) -> tuple[str, int]:
-    host, _, port = endpoint.removeprefix("tcp/").rpartition(":")
-    return host.strip("[]"), int(port)
-
-
 def port_in_use(endpoint: str) -> OSError | None:
-    """None if a listener could bind ``endpoint`` (``tcp/<host>:<port>``) now, else the bind error."""
-    host, port = _endpoint_address(endpoint)
+    """None if a listener could bind ``endpoint`` (``tcp/`` or ``tls/<host>:<port>``) now, else the bind error."""
+    parts = parse_endpoint(endpoint)
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
         probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as Zenoh's listener: TIME_WAIT is no obstacle
         try:
-            probe.bind((host, port))
+            probe.bind((parts.host, parts.port))
         except OSError as exc:
             return exc
     return None
 
 
-def stack_on(endpoint: str, lease_ms: int, wait_s: float = 2.0) -> list[str]:
-    """The liveliness tokens that answer on the Zenoh router at ``endpoint`` (any robot, any run)."""
-    session = open_session(peer_config(connect=(endpoint,), listen=(), lease_ms=lease_ms, scouting_delay_ms=0))
+def stack_on(config: SessionConfig, wait_s: float = 2.0) -> list[str]:
+    """The liveliness tokens that answer on the Zenoh router ``config`` connects to (any robot, any run)."""
+    try:
+        session = open_session(config)
+    except zenoh.ZError:  # a client finds no router there (or the router refuses its credentials)
+        return []
     try:
         deadline = time.monotonic() + wait_s
         while True:
@@ -199,11 +203,16 @@ class Supervisor:
         stop_timeout_s: per escalation step at shutdown (SIGINT, then SIGTERM, then SIGKILL) [s].
         progress_period_s: while a group is starting, say every this often what it still waits for [s].
         preflight: check the whole profile (:meth:`check_profile`) before starting anything.
+        host: with a profile of several ``hosts:``, the one whose share this supervisor runs (required there).
+        await_all_groups: on several hosts, wait at start-up for every group of the profile, not only up to the
+            last group with a process of this host (``demo --host``: "stack up" means the whole stack).
     """
 
     def __init__(self, profile: Profile, log_dir: Path, startup_timeout_s: float = 120.0,
-                 stop_timeout_s: float = 5.0, progress_period_s: float = 15.0, preflight: bool = True) -> None:
+                 stop_timeout_s: float = 5.0, progress_period_s: float = 15.0, preflight: bool = True, *,
+                 host: str | None = None, await_all_groups: bool = False) -> None:
         self.profile = profile
+        self.host = profile.check_host(host)
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.startup_timeout_s = startup_timeout_s
@@ -215,8 +224,13 @@ class Supervisor:
         """Carried by the liveliness tokens of this run's processes (``@alive/<name>/<run_id>``)."""
         self.processes: dict[str, ManagedProcess] = {
             name: ManagedProcess(profile.process(name), self.log_dir / f"{name}.log")
-            for group in profile.groups for name in group
+            for group in profile.groups for name in group if profile.host_of(name) == self.host
         }
+        """This host's processes (every process on one machine)."""
+        self.groups: tuple[tuple[str, ...], ...] = self._gated_groups(await_all_groups)
+        """The groups the start-up walks: the profile's, up to the last with a process of this host (or all)."""
+        self.remote_alive: dict[str, set[str]] = {}
+        """Each process of another host that answers now: the keys of its liveliness tokens (any run)."""
         self.failure: str | None = None
         """Set when the stack lost a process it may not restart; the caller should stop."""
         self.reports: list[str] = []
@@ -228,7 +242,20 @@ class Supervisor:
         self._device_faults: dict[str, str | None] = {}  # hardware process -> its device fault now
         self._logs: dict[str, IO[bytes]] = {}
         self._interrupted: signal.Signals | None = None  # set by signal handlers: no locks there
+        self._started = False
         self._child_setup = _child_setup(os.getpid())
+
+    def _gated_groups(self, await_all: bool) -> tuple[tuple[str, ...], ...]:
+        groups = self.profile.groups
+        if await_all or self.host is None:
+            return groups
+        last = max((i for i, g in enumerate(groups) if any(n in self.processes for n in g)), default=-1)
+        return groups[:last + 1]
+
+    def _remote(self, group: tuple[str, ...]) -> list[str]:
+        """The processes of ``group`` on other hosts that the start-up waits for (a recorder is optional: each
+        host may run without it)."""
+        return [n for n in group if n not in self.processes and self.profile.process(n).module != RECORDER_MODULE]
 
     # ----------------------------------------------------------------------------------------------
     def _report(self, message: str, level: int = logging.WARNING) -> None:
@@ -269,8 +296,8 @@ class Supervisor:
     def _write_run_file(self) -> None:
         """``run.json`` in the log folder: the run id, our PID and each process's PID (= its process group)."""
         doc: dict[str, Any] = {
-            "run_id": self.run_id, "supervisor_pid": os.getpid(), "router": self.profile.router,
-            "profile": str(self.profile.path),
+            "run_id": self.run_id, "supervisor_pid": os.getpid(), "host": self.host,
+            "router": self.profile.router_endpoint(self.host), "profile": str(self.profile.path),
             "processes": {n: p.pid for n, p in self.processes.items() if p.pid is not None},
         }
         tmp = self.log_dir / "run.json.tmp"
@@ -278,9 +305,11 @@ class Supervisor:
         tmp.replace(self.log_dir / "run.json")
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
         try:
-            name = self.keys.node_of_run(str(sample.key_expr), self.run_id)
+            name = self.keys.node_of_run(key, self.run_id)
         except ValueError:
+            self._on_remote_liveliness(key, sample.kind == zenoh.SampleKind.PUT)
             return
         if name not in self.processes:
             return
@@ -290,16 +319,42 @@ class Supervisor:
             was_alive, proc.alive = proc.alive, alive
             self._alive_changed.notify_all()
         if was_alive and not alive and not proc.stopping and proc.exited() is None:
-            self._report(f"{name} lost its liveliness token but its process still runs (frozen?)")
+            routers = [p for p in self.processes.values() if p.spec.module == ROUTER_MODULE and p.spec.name != name]
+            why = " (this host's router is down)" if any(not p.running for p in routers) else " (frozen?)"
+            self._report(f"{name} lost its liveliness token but its process still runs{why}")
+
+    def _on_remote_liveliness(self, key: str, alive: bool) -> None:
+        """A token of any run (several hosts): follow the processes of the other hosts."""
+        head = f"{self.keys.root}/@alive/"
+        if not key.startswith(head):
+            return
+        name = key[len(head):].split("/", 1)[0]
+        if name in self.processes or name not in self.profile.processes:
+            return
+        with self._lock:
+            keys = self.remote_alive.setdefault(name, set())
+            was = bool(keys)
+            (keys.add if alive else keys.discard)(key)
+            now = bool(keys)
+            self._alive_changed.notify_all()
+        if was and not now:
+            host = self.profile.host_of(name)
+            self._report(f"{name} (host {host}) lost its liveliness token: {host} or the link to it is down, or the "
+                         "process ended")
+        elif now and not was and self._started:
+            self._report(f"{name} (host {self.profile.host_of(name)}) answers again", logging.INFO)
 
     def _open_session(self) -> None:
         if self._session is None:
-            self._session = open_session(peer_config(connect=(self.profile.router,), listen=(),
-                                                     lease_ms=self.profile.lease_ms))
+            self._session = open_session(self.profile.tool_session(self.host))
+            # Several hosts: every token of the robot (any run), for the other hosts' processes; else this run's.
+            selector = f"{self.keys.root}/@alive/**" if self.host is not None else self.keys.run_alive(self.run_id)
             self._liveliness_sub = self._session.liveliness().declare_subscriber(
-                self.keys.run_alive(self.run_id), self._on_liveliness, history=True)
+                selector, self._on_liveliness, history=True)
+            hardware = [name for group in self.profile.groups for name in group
+                        if self.profile.process(name).hardware and (self.host is not None or name in self.processes)]
             self._status_subs = [self._session.declare_subscriber(self.keys.status(name), self._on_status)
-                                 for name, proc in self.processes.items() if proc.spec.hardware]
+                                 for name in hardware]
 
     def _on_status(self, sample: zenoh.Sample) -> None:
         """A hardware process's NodeStatus (Zenoh's thread): report each new device fault and its end."""
@@ -318,7 +373,8 @@ class Supervisor:
 
     @property
     def session(self) -> zenoh.Session:
-        """The supervisor's own Zenoh session (a peer of the profile's router)."""
+        """The supervisor's own Zenoh session (a peer of the profile's router; a client of its host's router in
+        client mode, with the operator's certificate when security is on)."""
         self._open_session()
         assert self._session is not None
         return self._session
@@ -330,6 +386,8 @@ class Supervisor:
         progress.info("checking the profile, the node settings and the files they name...")
         try:
             command = [sys.executable, "-m", "htmpc_stack.preflight", "--profile", str(self.profile.path)]
+            if self.host is not None:
+                command += ["--host", self.host]
             result = subprocess.run(command, capture_output=True, text=True, timeout=PREFLIGHT_TIMEOUT_S,
                                     stdin=subprocess.DEVNULL)
         except subprocess.TimeoutExpired as exc:
@@ -341,23 +399,25 @@ class Supervisor:
     def check_router_port(self) -> None:
         """Refuse to start a router on a taken port: raise :class:`StartupError` saying who holds it.
 
-        Only for a profile that runs its own router (a process of module ``htmpc_stack.router``).
+        Only for a profile that runs its own router (a process of module ``htmpc_stack.router``) on this host;
+        each endpoint it listens on is checked.
         """
         routers = [p.spec.name for p in self.processes.values() if p.spec.module == ROUTER_MODULE]
         if not routers:
             return
-        error = port_in_use(self.profile.router)
-        if error is None:
-            return
-        tokens = stack_on(self.profile.router, self.profile.lease_ms)
-        if tokens:
-            names = ", ".join(key.removeprefix(f"{PREFIX}/") for key in tokens[:12])
-            raise StartupError(routers[0], f"another stack answers on {self.profile.router} (alive: {names}); stop "
-                                           "it first (Ctrl-C in its terminal) or give this profile another router "
-                                           "port; nothing was started")
-        raise StartupError(routers[0], f"{self.profile.router} is already in use ({error.strerror}) by a program "
-                                       "that is not an htmpc stack; free the port or give this profile another "
-                                       "router port; nothing was started")
+        for endpoint in self.profile.listen_endpoints(self.host):
+            error = port_in_use(endpoint)
+            if error is None:
+                continue
+            tokens = stack_on(self.profile.tool_session(self.host, scouting_delay_ms=0))
+            if tokens:
+                names = ", ".join(key.removeprefix(f"{PREFIX}/") for key in tokens[:12])
+                raise StartupError(routers[0], f"another stack answers on {endpoint} (alive: {names}); stop it "
+                                               "first (Ctrl-C in its terminal) or give this profile another router "
+                                               "port; nothing was started")
+            raise StartupError(routers[0], f"{endpoint} is already in use ({error.strerror}) by a program that is not "
+                                           "an htmpc stack; free the port or give this profile another router port; "
+                                           "nothing was started")
 
     def start(self, *, handle_signals: bool = True) -> None:
         """Start every group in order, each gated on the liveliness of the previous one.
@@ -376,15 +436,24 @@ class Supervisor:
                 self.check_profile()
                 self._check_interrupted(("the profile check",))
             self.check_router_port()
-            for group in self.profile.groups:
+            for group in self.groups:
                 self._check_interrupted(group)
                 began = time.monotonic()
-                progress.info("starting %s...", ", ".join(group))
-                for name in group:
+                own = [n for n in group if n in self.processes]
+                remote = self._remote(group)
+                if own:
+                    progress.info("starting %s...", ", ".join(own))
+                if remote:
+                    progress.info("waiting for %s on %s...", ", ".join(remote),
+                                  ", ".join(sorted({str(self.profile.host_of(n)) for n in remote})))
+                for name in own:
                     self._spawn(self.processes[name])
+                if self._session is None and self.profile.client_mode:
+                    self._wait_for_router(group)
                 self._open_session()
                 self._wait_alive(group)
                 progress.info("%s up (%.1f s)", ", ".join(group), time.monotonic() - began)
+            self._started = True
         except BaseException:
             self.stop()
             raise
@@ -411,31 +480,59 @@ class Supervisor:
         began = time.monotonic()
         deadline = began + self.startup_timeout_s
         next_note = began + self.progress_period_s
+        own = [n for n in group if n in self.processes]
+        remote = self._remote(group)
         while True:
             with self._lock:
-                exited = [(n, code) for n in group if (code := self.processes[n].exited()) is not None]
-                waiting = [n for n in group if not self.processes[n].alive]
+                exited = [(n, code) for n in own if (code := self.processes[n].exited()) is not None]
+                waiting = [n for n in own if not self.processes[n].alive]
+                absent = [n for n in remote if not self.remote_alive.get(n)]
             if exited:
                 name, code = exited[0]
                 proc = self.processes[name]
                 raise StartupError(name, f"exited with code {code} during start-up; its output ends:\n"
                                          f"{tail(proc.log_path, offset=proc.log_offset)}")
-            if not waiting:
+            if not waiting and not absent:
                 return
             self._check_interrupted(group)
             self._relay_progress(waiting)
             now = time.monotonic()
             if now >= deadline:
+                if not waiting:
+                    host = self.profile.host_of(absent[0])
+                    raise StartupError(absent[0], f"(host {host}) not alive after {self.startup_timeout_s:.0f} s: is "
+                                                  f"htmpc-stack up --host {host} running there, and its router linked "
+                                                  "to this one? (its own log says more)")
                 proc = self.processes[waiting[0]]
                 raise StartupError(waiting[0], f"not alive after {self.startup_timeout_s:.0f} s; its output ends:\n"
                                                f"{tail(proc.log_path, offset=proc.log_offset)}")
             if now >= next_note:
                 next_note += self.progress_period_s
-                last = tail(self.processes[waiting[0]].log_path, 1, self.processes[waiting[0]].log_offset)
-                progress.info("  still waiting for %s (%.0f s); %s's last output: %s",
-                              ", ".join(waiting), now - began, waiting[0], last)
+                if waiting:
+                    last = tail(self.processes[waiting[0]].log_path, 1, self.processes[waiting[0]].log_offset)
+                    progress.info("  still waiting for %s (%.0f s); %s's last output: %s",
+                                  ", ".join(waiting + absent), now - began, waiting[0], last)
+                else:
+                    progress.info("  still waiting for %s on the other hosts (%.0f s)", ", ".join(absent),
+                                  now - began)
             with self._lock:
                 self._alive_changed.wait(min(deadline - now, 0.2))
+
+    def _wait_for_router(self, group: tuple[str, ...]) -> None:
+        """Client mode: wait until this host's router accepts connections (a client's session, unlike a peer's,
+        does not open before its router listens) or a process of ``group`` exits (then :meth:`_wait_alive` says
+        why)."""
+        parts = parse_endpoint(self.profile.router_endpoint(self.host))
+        deadline = time.monotonic() + self.startup_timeout_s
+        while time.monotonic() < deadline:
+            self._check_interrupted(group)
+            if any(self.processes[n].exited() is not None for n in group if n in self.processes):
+                return
+            try:
+                socket.create_connection((parts.host, parts.port), timeout=1.0).close()
+                return
+            except OSError:
+                time.sleep(0.1)
 
     def _relay_progress(self, names: list[str]) -> None:
         """Relay the new progress lines (:data:`PROGRESS_LINE`) of the processes still starting."""
@@ -494,7 +591,7 @@ class Supervisor:
         in their process groups (e.g. a compiler the controller had started) is killed.
         """
         for group in reversed(self.profile.groups):
-            procs = [self.processes[n] for n in group if self.processes[n].running]
+            procs = [self.processes[n] for n in group if n in self.processes and self.processes[n].running]
             if not procs:
                 continue
             for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
