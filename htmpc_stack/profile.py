@@ -179,7 +179,7 @@ class Profile:
             return peer_config(connect=(self.router_endpoint(),), lease_ms=self.lease_ms)
         if name is None:
             raise ProfileError(f"{self.path}: a session of this profile belongs to a process (hosts: or security:)")
-        return self._client(self.host_of(name), self.role(name), None)
+        return self._client(self.host_of(name), self.role(name) if self.security is not None else "", None)
 
     def tool_session(self, host: str | None = None, *, role: str = "operator", lease_ms: int | None = None,
                      scouting_delay_ms: int | None = None) -> SessionConfig:

@@ -243,6 +243,7 @@ class Supervisor:
         self._logs: dict[str, IO[bytes]] = {}
         self._interrupted: signal.Signals | None = None  # set by signal handlers: no locks there
         self._started = False
+        self._stopping = False
         self._child_setup = _child_setup(os.getpid())
 
     def _gated_groups(self, await_all: bool) -> tuple[tuple[str, ...], ...]:
@@ -337,6 +338,8 @@ class Supervisor:
             (keys.add if alive else keys.discard)(key)
             now = bool(keys)
             self._alive_changed.notify_all()
+        if self._stopping:
+            return
         if was and not now:
             host = self.profile.host_of(name)
             self._report(f"{name} (host {host}) lost its liveliness token: {host} or the link to it is down, or the "
@@ -590,6 +593,7 @@ class Supervisor:
         Only processes that were started and still run are waited for; at the end, whatever is left
         in their process groups (e.g. a compiler the controller had started) is killed.
         """
+        self._stopping = True
         for group in reversed(self.profile.groups):
             procs = [self.processes[n] for n in group if n in self.processes and self.processes[n].running]
             if not procs:

@@ -1,0 +1,204 @@
+"""The stack across three machines: network namespaces of a :class:`~htmpc_stack.netns.Lab` (robot, compute,
+operator on one switch), each running its share of ``profiles/hil-hosts.yaml`` as a user would
+(``htmpc-stack up --host robot``, ``up --host compute``, ``demo --host operator``).
+
+The split: simplant, the UR and Ridgeback emulators and the two drivers on the robot (the drivers next to their
+devices, their watchdogs local); the controller, the planner and the recorder on the compute workstation; the
+Motive emulator, the motion-capture bridge and the operator's CLI on the operator's machine (the motion-capture
+PC). Faults across the machines are asserted on the plant's own state, tapped on the robot (``tests/bus_tap.py``):
+
+* the robot's cable pulled mid-mission: the robot stops within the drivers' watchdog and its stop ramp; the
+  cable back in does not move it (the drivers hold, ``after_command_loss: hold``) until the operator's
+  ``htmpc-stack plan resume``; then the mission completes 6/6, its summary naming what happened;
+* the compute link through a relay adding 50 ms each way and short stalls: the mission goes on, and the demo's
+  summary reports the state delay the controller saw, its deadline misses and the tracking errors; then the compute
+  router killed: the robot stops (the drivers hold), the compute supervisor restarts the router, its clients
+  reconnect, the robot stays held until the operator resumes; the mission completes.
+
+Few stack runs (each costs about a minute of the machine), each combining its scenarios. Where ``ip netns`` or
+root is missing the tests are skipped with the reason; under ``CI`` they fail instead.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from delay_relay import Schedule
+from lab_stack import PYTHON, REPO, TESTS, LabStack, lab_or_skip, largest, moving, speed, still_since, wait_for
+
+from drivers.config import DriverConfig
+from htmpc_stack.profile import Profile, derive_profile
+from mm_description.limits import ARM_JOINT_LIMITS, BASE_TWIST_LIMITS
+
+pytestmark = [pytest.mark.realtime, pytest.mark.slow]
+
+HIL_HOSTS = REPO / "profiles" / "hil-hosts.yaml"
+ROBOT_KEYS = ("plant/state/base", "plant/state/arm", "cmd/arm/joint_velocity", "cmd/base/twist", "status/ur10",
+              "status/ridgeback", "plan/progress")
+AT_REST = 0.01
+"""Below this every plant speed counts as rest [m/s, rad/s]: the contact solver's residue, far from any motion."""
+MOVING = 0.05
+"""Above this the robot is moving [m/s, rad/s]."""
+STOP_SLACK_S = 1.0
+"""Scheduling slack on the stop bound: on this shared 2-core machine processes stall for tens to hundreds of ms."""
+
+
+def watchdog_s(profile: Profile, driver: str) -> float:
+    default = next(f.default for f in dataclasses.fields(DriverConfig) if f.name == "watchdog_s")
+    return float(profile.process(driver).settings.get("watchdog_s", default))  # type: ignore[arg-type]
+
+
+def stop_bound_s(profile: Profile, before_cut: list[dict[str, Any]]) -> float:
+    """The longest the robot may take to rest after its commands stop: the drivers' watchdog, then their stop
+    ramp within the acceleration bounds from the fastest motion seen just before, plus :data:`STOP_SLACK_S`."""
+    import numpy as np  # noqa: PLC0415
+
+    base = [r["msg"] for r in before_cut if "vx" in r["msg"]]
+    arm = [r["msg"] for r in before_cut if "qd" in r["msg"]]
+    ramp = max([BASE_TWIST_LIMITS.stop_time_s(np.array([m["vx"], m["vy"], m["wz"]])) for m in base]
+               + [ARM_JOINT_LIMITS.stop_time_s(np.array(m["qd"])) for m in arm] + [0.0])
+    return max(watchdog_s(profile, "ur10"), watchdog_s(profile, "ridgeback")) + ramp + STOP_SLACK_S
+
+
+def plant(tap: Any, since_ns: int = 0) -> list[dict[str, Any]]:
+    return tap.records("plant/state/base", since_ns) + tap.records("plant/state/arm", since_ns)
+
+
+def progress_at(tap: Any, task: int) -> bool:
+    records = tap.records("plan/progress")
+    return bool(records) and records[-1]["msg"]["l_o"] >= task
+
+
+def assert_stops_and_holds(stack: LabStack, tap: Any, fault_ns: int, ready: Any) -> int:
+    """After a fault at ``fault_ns`` that stops the controller's commands: the plant at rest within the stop bound;
+    once ``ready()`` (the fault over) and the controller's non-zero commands reach the robot again, the plant still
+    at rest and the drivers degraded (their hold). Returns when the drivers are seen holding."""
+    before = plant(tap, fault_ns - 500_000_000)
+    before = [r for r in before if r["t_ns"] < fault_ns]
+    assert moving(before, MOVING), "the robot was not moving when the fault came"
+    bound = stop_bound_s(stack.profile, before)
+    wait_for(lambda: all(still_since(tap.records(k, fault_ns), AT_REST) is not None
+                         for k in ("plant/state/base", "plant/state/arm")),
+             "the plant at rest after the fault", 30.0)
+    rested = max(still_since(tap.records(k, fault_ns), AT_REST) or 0 for k in ("plant/state/base", "plant/state/arm"))
+    took = (rested - fault_ns) / 1e9
+    assert took <= bound, f"the robot took {took:.2f} s to rest (bound {bound:.2f} s: watchdog + stop ramp + slack)"
+    wait_for(ready, "the end of the fault", 60.0)
+    back = time.time_ns()
+
+    def commanded() -> bool:  # the controller wants to move, and its commands reach the drivers again
+        commands = tap.records("cmd/base/twist", back) + tap.records("cmd/arm/joint_velocity", back)
+        return sum(speed(r) > 1e-3 for r in commands) >= 100  # a second of the controller's commands, at 100 Hz
+
+    wait_for(commanded, "the controller's non-zero commands reaching the robot again", 90.0)
+    held = plant(tap, back)
+    assert not moving(held, AT_REST), (f"the robot moved ({largest(held):.3f}) when its commands came back, before "
+                                       "the operator resumed")
+    statuses = [r["msg"] for k in ("status/ur10", "status/ridgeback") for r in tap.records(k, back)]
+    assert {s["node"] for s in statuses if s["state"] == "degraded"} == {"ur10", "ridgeback"}, statuses[-4:]
+    return back
+
+
+def resume_and_finish(stack: LabStack, tap: Any, demo: Any) -> dict[str, Any]:
+    resumed = time.time_ns()
+    result = stack.cli("operator", "plan", "resume")
+    assert result.returncode == 0, result.stdout + result.stderr
+    wait_for(lambda: moving(plant(tap, resumed), MOVING), "the robot moving after the operator's resume", 60.0)
+    status = stack.wait_exit(demo, 400.0)
+    summary = stack.summary()
+    assert status == 0, stack.output("demo-operator")[-3000:]
+    assert summary["finished"] and summary["tasks_done"] == summary["tasks_total"] == 6, summary
+    return summary
+
+
+def test_the_delivery_across_three_hosts_stops_when_the_robot_is_cut_off_and_holds_until_resumed(
+        tmp_path: Path) -> None:
+    lab = lab_or_skip()
+    profile = derive_profile(HIL_HOSTS, tmp_path / "hil-hosts.yaml")
+    stack = LabStack(lab, profile, tmp_path)
+    try:
+        stack.up("robot")
+        stack.up("compute")
+        demo = stack.demo("operator", "--timeout", "400")
+        tap = stack.tap("robot", "robot", ROBOT_KEYS)
+        wait_for(lambda: progress_at(tap, 2) and moving(plant(tap, time.time_ns() - 300_000_000), MOVING),
+                 "the mission on its second leg, the robot moving", 300.0,
+                 failed=lambda: demo.poll() is not None and stack.output("demo-operator"))
+        cut = time.time_ns()
+        lab.cut("robot")
+
+        def parted() -> bool:  # the robot's supervisor sees the compute host's processes go (the lease ran out)
+            return "htmpc (host compute) lost its liveliness token" in stack.output("up-robot")
+
+        def restored() -> bool:
+            if parted():
+                lab.restore("robot")
+                return True
+            return False
+
+        assert_stops_and_holds(stack, tap, cut, restored)
+        summary = resume_and_finish(stack, tap, demo)
+        reports = summary["supervisor_reports"]
+        assert any("(host robot) lost its liveliness token" in r for r in reports), reports
+        faults = ("ur10 reports a device fault", "ridgeback reports a device fault")
+        assert any(r.startswith(faults) for r in reports), reports
+        assert list((tmp_path / "recordings").glob("*.mcap")), "the recorder on the compute host wrote nothing"
+    finally:
+        stack.close()
+        lab.close()
+
+
+def test_a_slow_stalling_compute_link_is_reported_and_a_compute_router_restart_holds_the_robot_until_resumed(
+        tmp_path: Path) -> None:
+    lab = lab_or_skip()
+    raw = yaml.safe_load(HIL_HOSTS.read_text())
+    relay = "tcp/127.0.0.1:7450"  # on the compute machine's loopback, forwarding to the robot's router
+    raw["hosts"]["compute"]["connect"] = [{"host": "robot", "via": relay}]
+    profile = derive_profile(HIL_HOSTS, tmp_path / "hil-hosts.yaml", hosts=raw["hosts"])
+    stack = LabStack(lab, profile, tmp_path)
+    try:
+        stack.start("compute", "relay", [PYTHON, str(TESTS / "delay_relay.py"), "--listen", "127.0.0.1:7450",
+                                         "--target", f"{lab.address('robot')}:7447", "--delay-ms", "50",
+                                         "--stall-ms", "80", "--stall-every-s", "3"])
+        wait_for(lambda: "listening" in stack.output("relay"), "the relay", 30.0)
+        stack.up("robot")
+        stack.up("compute", "--no-record")
+        demo = stack.demo("operator", "--timeout", "400")
+        tap = stack.tap("robot", "robot", ROBOT_KEYS)
+        wait_for(lambda: progress_at(tap, 3) and moving(plant(tap, time.time_ns() - 300_000_000), MOVING),
+                 "the mission half done over the slow link, the robot moving", 300.0,
+                 failed=lambda: demo.poll() is not None and stack.output("demo-operator"))
+        killed = time.time_ns()
+        os.kill(stack.pid_of("compute", "router_compute"), signal.SIGKILL)
+
+        def restarted() -> bool:
+            return "router_compute exited with code -9; restart 1/" in stack.output("up-compute")
+
+        assert_stops_and_holds(stack, tap, killed, restarted)
+        summary = resume_and_finish(stack, tap, demo)
+        delay = summary["state_delay_ms"]
+        assert delay["n"] > 100 and delay["median"] >= 50.0, delay  # the relay's 50 ms, as the controller saw it
+        assert "control_thread" in summary["deadline_misses"]["htmpc"], summary["deadline_misses"]
+        assert len(summary["tasks"]) == 6 and set(summary["task_errors_m"]) == set(summary["tasks"])  # tracking
+    finally:
+        stack.close()
+        lab.close()
+    relayed = stack.output("relay").strip().splitlines()[-1]
+    assert '"stalls": ' in relayed and '"stalls": 0' not in relayed, relayed
+
+
+def test_the_relay_delays_every_chunk_and_stalls_at_the_end_of_each_period() -> None:
+    schedule = Schedule(delay_s=0.05, stall_s=0.1, every_s=1.0, t0=100.0)
+    assert schedule.release_at(100.0) == pytest.approx(100.05)
+    assert schedule.release_at(100.84) == pytest.approx(100.89)  # due before the stall: delayed only
+    assert schedule.release_at(100.86) == pytest.approx(101.0)  # due within it: after it
+    assert schedule.release_at(101.2) == pytest.approx(101.25)
+    assert schedule.stalls_seen == {0}
+    assert Schedule(delay_s=0.05).release_at(7.0) == pytest.approx(7.05)  # no stalls configured
