@@ -63,9 +63,9 @@ from htmpc_stack.messages import (
     MessageError,
     decode,
 )
-from htmpc_stack.profile import derive_profile, recording_files, recording_profile
+from htmpc_stack.profile import Profile, derive_profile, recording_files, recording_profile
 from htmpc_stack.supervisor import Supervisor
-from htmpc_stack.zconfig import loopback_endpoint
+from htmpc_stack.zconfig import loopback_endpoint, open_session
 
 SIM_PROFILE = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"
 BENCH_MISSION = "bench"
@@ -299,23 +299,35 @@ class Recorder(BusListener):
         }
 
 
+def bench_settings(control_rate_hz: float) -> dict[str, dict[str, Any]]:
+    """The settings the bench gives the controller and the planner: the rate, the :data:`BENCH_MISSION`."""
+    return {"htmpc": {"control_rate_hz": control_rate_hz}, "planner": {"mission": BENCH_MISSION}}
+
+
 def run_bench(duration_s: float, control_rate_hz: float, log_dir: Path, startup_timeout_s: float,
-              stop: threading.Event | None = None, *, record: bool = False) -> dict[str, Any]:
+              stop: threading.Event | None = None, *, record: bool = False, profile: Profile | None = None,
+              host: str | None = None) -> dict[str, Any]:
     """Start the simulated stack, measure for ``duration_s`` [s] once the controller solves, stop it.
 
     ``record`` adds the MCAP recorder (:func:`~htmpc_stack.profile.recording_profile`); its files are listed
-    under ``recordings``."""
+    under ``recordings``. ``profile``: run this one (with :func:`bench_settings`) instead of ``profiles/sim.yaml``
+    on a free loopback port; with ``host``, only that host's share of it (the others' started on their machines:
+    :mod:`htmpc_stack.hosts_bench`)."""
     stop = stop or threading.Event()
     with tempfile.TemporaryDirectory(prefix="htmpc-bench-") as tmp:
-        profile = derive_profile(
-            SIM_PROFILE, Path(tmp) / "bench.yaml", router=loopback_endpoint(free_port()),
-            settings={"htmpc": {"control_rate_hz": control_rate_hz}, "planner": {"mission": BENCH_MISSION}},
-        )
+        if profile is None:
+            profile = derive_profile(SIM_PROFILE, Path(tmp) / "bench.yaml", router=loopback_endpoint(free_port()),
+                                     settings=bench_settings(control_rate_hz))
+        else:
+            profile = derive_profile(profile.path, Path(tmp) / "bench.yaml", settings=bench_settings(control_rate_hz))
         profile = recording_profile(profile, record=record)
-        supervisor = Supervisor(profile, log_dir, startup_timeout_s=startup_timeout_s)
-        _progress(f"starting the stack from {SIM_PROFILE.name} on {profile.router} (logs in {log_dir})")
+        supervisor = Supervisor(profile, log_dir, startup_timeout_s=startup_timeout_s, host=host)
+        where = profile.router_endpoint(host) + ("" if host is None else f", host {host}")
+        _progress(f"starting the stack from {profile.path.name} on {where} (logs in {log_dir})")
         supervisor.start()
-        recorder = Recorder(supervisor.session, Keys(profile.robot))
+        # A session of its own, with the recorder's certificate when security is on (it only listens).
+        session = open_session(profile.tool_session(host, role="recorder")) if profile.client_mode else None
+        recorder = Recorder(session or supervisor.session, Keys(profile.robot))
         try:
             if not supervisor.run_until(lambda: recorder.solved.is_set() or stop.is_set(), timeout_s=60.0):
                 raise RuntimeError(f"the controller solved no task window within 60 s: {supervisor.reports}")
@@ -341,6 +353,8 @@ def run_bench(duration_s: float, control_rate_hz: float, log_dir: Path, startup_
             empty_loop = _baseline_result(baseline)
         finally:
             recorder.close()
+            if session is not None:
+                session.close()
             supervisor.stop()
         if supervisor.failure is not None:
             raise RuntimeError(f"the stack failed during the bench: {supervisor.failure}")

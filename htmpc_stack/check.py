@@ -9,7 +9,8 @@ planner, no driver loop). Then each device process's entry point runs with ``--p
 connects to its device with its own settings, prints what it found (controller version and robot mode,
 wheel drivers answering, bodies tracked) and exits 0, or 3 naming what is missing. Nothing is commanded.
 
-The exit status is 0 only if every device answered.
+The exit status is 0 only if every device answered. With a profile of several ``hosts:``, ``--host NAME``
+checks the devices of that machine, starting only that machine's processes before them (its router first).
 """
 
 from __future__ import annotations
@@ -40,13 +41,16 @@ class ProbeResult:
         return self.status == 0
 
 
-def split_profile(profile: Profile) -> tuple[Profile, tuple[str, ...]]:
+def split_profile(profile: Profile, host: str | None = None) -> tuple[Profile, tuple[str, ...]]:
     """The profile cut before its first group with a device process (what :func:`run_check` starts), and
-    the device processes in start order."""
-    devices = tuple(name for group in profile.groups for name in group if profile.process(name).hardware)
+    the device processes in start order; with ``host``, that host's processes only."""
+    devices = tuple(name for group in profile.groups for name in group
+                    if profile.process(name).hardware and profile.host_of(name) == host)
     first = next((i for i, group in enumerate(profile.groups) if any(n in devices for n in group)),
                  len(profile.groups))
-    return dataclasses.replace(profile, groups=profile.groups[:first]), devices
+    groups = tuple(own for group in profile.groups[:first]
+                   if (own := tuple(n for n in group if profile.host_of(n) == host)))
+    return dataclasses.replace(profile, groups=groups), devices
 
 
 def probe(profile: Profile, name: str, timeout_s: float = PROBE_TIMEOUT_S) -> ProbeResult:
@@ -62,12 +66,14 @@ def probe(profile: Profile, name: str, timeout_s: float = PROBE_TIMEOUT_S) -> Pr
     return ProbeResult(name, done.returncode, tuple(line for line in lines if line.strip()))
 
 
-def run_check(profile: Profile, log_dir: Path, startup_timeout_s: float = 120.0) -> list[ProbeResult]:
-    """Start what stands before the devices, probe every device process, stop; the results in order."""
-    before, devices = split_profile(profile)
+def run_check(profile: Profile, log_dir: Path, startup_timeout_s: float = 120.0,
+              host: str | None = None) -> list[ProbeResult]:
+    """Start what stands before the devices (of ``host``), probe every device process, stop; the results in order."""
+    before, devices = split_profile(profile, profile.check_host(host))
     if not devices:
         return []
-    supervisor = Supervisor(before, log_dir, startup_timeout_s=startup_timeout_s) if before.groups else None
+    supervisor = (Supervisor(before, log_dir, startup_timeout_s=startup_timeout_s, host=host) if before.groups
+                  else None)
     try:
         if supervisor is not None:
             supervisor.start()

@@ -7,6 +7,8 @@
     htmpc-stack demo --say "deliver to Yellow, Red, then Blue"   an instruction instead of the mission file
     htmpc-stack bench [--duration 120] [--control-rate 50[,100]] [--record] [--json]
                                                     state-to-command latency, overhead, deadline misses
+    htmpc-stack bench --hosts [--duration 30]       the same on one host and across two (network namespaces),
+                                                    open and with TLS and access control
     htmpc-stack info FILE.mcap                      channels, counts, time range, metadata, truncated?
     htmpc-stack bench-driver [--duration 30] [--steps N] [--json]
                                                     UR10 driver: rtde backend beside sim, command -> motion;
@@ -453,6 +455,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     stop = threading.Event()
     _install_stop_handler(stop)
+    if args.hosts:
+        return _bench_hosts(args, stop)
+    profile = None
+    if args.profile is not None:
+        profile = load_profile(args.profile)
+        profile.check_host(args.host)
     # One run per rate and, with --record, each without and then with the recorder, one after the other.
     runs = [(rate, record) for rate in args.control_rate for record in ((False, True) if args.record else (False,))]
     results: dict[str, Any] = {}
@@ -462,7 +470,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
             log_dir = Path(args.log_dir)
             if len(runs) > 1:
                 log_dir = log_dir / name.replace(" ", "-").replace(",", "")
-            results[name] = run_bench(args.duration, rate, log_dir, args.startup_timeout, stop, record=record)
+            results[name] = run_bench(args.duration, rate, log_dir, args.startup_timeout, stop, record=record,
+                                      profile=profile, host=args.host)
             if stop.is_set():
                 break
     except StartupInterrupted:
@@ -482,6 +491,25 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(format_report(result))
         for path in result.get("recordings", ()):
             print(f"  recording: {path}")
+    return 0
+
+
+def _bench_hosts(args: argparse.Namespace, stop: threading.Event) -> int:
+    from htmpc_stack.hosts_bench import format_hosts_report, run_hosts_bench
+
+    if args.profile is not None or args.record or len(args.control_rate) > 1:
+        print("htmpc-stack bench --hosts: runs its own profiles at one control rate, without the recorder "
+              "(no --profile, --record or several rates)", file=sys.stderr)
+        return 2
+    try:
+        results = run_hosts_bench(args.duration, args.control_rate[0], Path(args.log_dir), args.startup_timeout,
+                                  stop)
+    except StartupInterrupted:
+        raise
+    except RuntimeError as exc:
+        print(f"htmpc-stack bench --hosts: {exc}", file=sys.stderr)
+        return 1
+    print(json.dumps(results, indent=2) if args.json else format_hosts_report(results))
     return 0
 
 
@@ -506,7 +534,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     profile = load_profile(args.profile)
     print(f"checking the devices of {profile.path} (logs in {args.log_dir})...", flush=True)
-    results = run_check(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout)
+    results = run_check(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout, host=args.host)
     for line in format_results(results):
         print(line)
     return 0 if all(r.ok for r in results) else 1
@@ -834,6 +862,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-dir", default="results/bench-logs", help="per-process logs (results/bench-logs)")
     p.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                    help="seconds each group may take to come alive (180; the first run compiles)")
+    p.add_argument("--hosts", action="store_true",
+                   help="one host and two hosts (network namespaces: needs root), open and with TLS and access "
+                        "control, one run each (docs/DEPLOYMENT.md); --duration is per run")
+    p.add_argument("--profile", type=profile_path, default=None,
+                   help="measure on this profile (its controller and planner get the bench's settings) instead of "
+                        "sim; with several hosts, --host is the one that runs the controller")
+    add_host_argument(p)
     p.set_defaults(func=cmd_bench)
     info_help = "describe an MCAP recording: channels, counts, time range, metadata, whether it is truncated"
     p = sub.add_parser("info", help=info_help, description=info_help)
@@ -858,6 +893,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-dir", default="results/check-logs", help="logs of what it starts (results/check-logs)")
     p.add_argument("--startup-timeout", type=SECONDS, default=120.0,
                    help="seconds each group before the devices may take to come alive (120)")
+    add_host_argument(p)
     p.set_defaults(func=cmd_check)
     inject_help = "inject a fault into a running hardware emulator (e.g. ur_emulator protective-stop)"
     p = sub.add_parser("inject", help=inject_help, description=inject_help)

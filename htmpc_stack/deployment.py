@@ -27,17 +27,20 @@ links; endpoints are ``tls/`` when ``security:`` is on and ``tcp/`` when it is o
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from htmpc_stack.keys import check_name
 from htmpc_stack.yaml_doc import Key, YamlDoc
 from htmpc_stack.zconfig import TlsFiles, check_endpoint, parse_endpoint
 from mm_description.errors import ConfigError
 
 ROUTER_MODULE = "htmpc_stack.router"
+
+HOST_NAME = re.compile(r"[a-z][a-z0-9-]{0,62}")
+"""A host name: it goes into its router's certificate name, ``router-<host>``."""
 
 CA_FILE = "ca.pem"
 """The certificate authority every session trusts, in ``security.certs``."""
@@ -125,10 +128,9 @@ def parse_hosts(doc: YamlDoc, raw: object, processes: dict[str, Any], *, tls: bo
     hosts: dict[str, HostSpec] = {}
     for name, spec in raw.items():
         at: tuple[Key, ...] = ("hosts", name)
-        try:
-            check_name(name, "host")
-        except ValueError as exc:
-            raise error(f"{doc.where_key(*at)}: {exc}") from exc
+        if not isinstance(name, str) or HOST_NAME.fullmatch(name) is None:
+            raise error(f"{doc.where_key(*at)}: invalid host name {name!r}: expected 1-63 lowercase letters, digits "
+                        "or '-', starting with a letter (it names the host's router certificate, router-<host>)")
         if not isinstance(spec, dict):
             raise error(f"{doc.where(*at)}: expected a mapping (router, connect, processes)")
         unknown = sorted(set(spec) - {"router", "connect", "processes"})
@@ -197,11 +199,11 @@ def _check_addresses(doc: YamlDoc, hosts: dict[str, HostSpec], *, tls: bool, err
                 raise error(f"{where}: {endpoint!r}: a router needs a fixed port (other machines dial it)")
             if not parts.loopback:
                 if parts.host in owner and owner[parts.host] != host.name:
-                    raise error(f"{where}: {endpoint!r}: {parts.host} is host {owner[parts.host]!r}'s address, not "
-                                f"{host.name!r}'s")
+                    raise error(f"{where}: {endpoint!r}: {parts.host} is host {owner[parts.host]}'s address, not "
+                                f"{host.name}'s")
                 owner[parts.host] = host.name
         if not any(parse_endpoint(e).loopback for e in host.router):
-            raise error(f"{doc.where('hosts', host.name, 'router')}: host {host.name!r}'s router needs a loopback "
+            raise error(f"{doc.where('hosts', host.name, 'router')}: host {host.name}'s router needs a loopback "
                         f"endpoint ({proto}/127.0.0.1:<port>): its own processes connect there")
     return tuple(owner)
 
@@ -241,7 +243,7 @@ def _check_links(doc: YamlDoc, hosts: dict[str, HostSpec], declared: tuple[str, 
             target = hosts[link.host]
             if link.via is None:
                 if not target.lan_endpoints:
-                    raise error(f"{where}: host {link.host!r}'s router listens on loopback only; give it a LAN "
+                    raise error(f"{where}: host {link.host}'s router listens on loopback only; give it a LAN "
                                 f"endpoint, or connect via a relay or tunnel endpoint")
                 continue
             try:
@@ -253,7 +255,7 @@ def _check_links(doc: YamlDoc, hosts: dict[str, HostSpec], declared: tuple[str, 
                 raise error(f"{where}: via {link.via!r}: expected the bus's protocol, "
                             f"{parse_endpoint(target.router[0]).proto}")
             if not parts.loopback and link.via not in target.lan_endpoints:
-                raise error(f"{where}: via {link.via!r} is not one of host {link.host!r}'s endpoints "
+                raise error(f"{where}: via {link.via!r} is not one of host {link.host}'s endpoints "
                             f"({', '.join(target.lan_endpoints) or 'none'}) nor a relay on loopback")
     reached = _reachable(hosts)
     unreached = sorted(set(hosts) - reached)

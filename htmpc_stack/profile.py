@@ -250,14 +250,16 @@ PLACEHOLDER = re.compile(r"<[^<>]+>")
 with one is refused, naming each one, until it is filled (``profiles/hardware.yaml``)."""
 
 
-def _placeholders(value: object, path: tuple[Key, ...]) -> list[tuple[tuple[Key, ...], str]]:
-    """Every placeholder string under ``value`` with its path, in file order."""
+def _placeholders(value: object, path: tuple[Key, ...], *, within: bool = False) -> list[tuple[tuple[Key, ...], str]]:
+    """Every placeholder string under ``value`` with its path, in file order: a whole ``<...>`` string, or with
+    ``within`` one that holds a placeholder (an endpoint ``tls/<the robot's address>:7447``)."""
     if isinstance(value, str):
-        return [(path, value)] if PLACEHOLDER.fullmatch(value.strip()) else []
+        found = PLACEHOLDER.search(value) if within else PLACEHOLDER.fullmatch(value.strip())
+        return [(path, value)] if found else []
     if isinstance(value, dict):
-        return [found for key, item in value.items() for found in _placeholders(item, (*path, key))]
+        return [found for key, item in value.items() for found in _placeholders(item, (*path, key), within=within)]
     if isinstance(value, list):
-        return [found for i, item in enumerate(value) for found in _placeholders(item, (*path, i))]
+        return [found for i, item in enumerate(value) for found in _placeholders(item, (*path, i), within=within)]
     return []
 
 
@@ -282,8 +284,8 @@ def load_profile(path: str | Path) -> Profile:
         check_name(robot, "robot")
     except ValueError as exc:
         raise ProfileError(f"{doc.where('robot')}: {exc}") from exc
-    unfilled = [f"{doc.where(*path)}: {value}" for section in ("processes", "hosts", "security", "router")
-                for path, value in _placeholders(raw.get(section) or {}, (section,))]
+    unfilled = [f"{doc.where(*path)}: {value}" for section in ("router", "hosts", "security", "processes")
+                for path, value in _placeholders(raw.get(section) or {}, (section,), within=section != "processes")]
     if unfilled:
         raise ProfileError(f"{path}: {len(unfilled)} placeholder{'s' if len(unfilled) > 1 else ''} to fill in "
                            "with the robot's own values:\n  " + "\n  ".join(unfilled))
@@ -409,17 +411,18 @@ _SETTING_NAMED = re.compile(r"^([A-Za-z_]\w*)")
 def derive_profile(source: str | Path, target: str | Path, *, router: str | None = None,
                    settings: dict[str, dict[str, Any]] | None = None,
                    restart: dict[str, dict[str, Any]] | None = None, drop: tuple[str, ...] = (),
-                   hosts: dict[str, Any] | None = None, security: dict[str, Any] | None = None) -> Profile:
+                   hosts: dict[str, Any] | None = None, tls_certs: str | Path | None = None) -> Profile:
     """Write a copy of the profile ``source`` to ``target`` with another router endpoint, merged
-    per-process ``settings`` / ``restart`` overrides, the processes in ``drop`` left out, and another
-    ``hosts:`` or ``security:`` section (for tests and benchmarks), and load it."""
+    per-process ``settings`` / ``restart`` overrides, the processes in ``drop`` left out, another ``hosts:``
+    section, and with ``tls_certs`` (a folder made by ``htmpc-stack certs``) security on: every endpoint
+    ``tls/`` (for tests and benchmarks), and load it."""
     raw = yaml.safe_load(Path(source).read_text())
     if router is not None:
         raw["router"] = router
     if hosts is not None:
         raw["hosts"] = hosts
-    if security is not None:
-        raw["security"] = security
+    if tls_certs is not None:
+        raw = _with_tls(raw, Path(tls_certs))
     raw["groups"] = [[n for n in group if n not in drop] for group in raw["groups"]]
     raw["groups"] = [group for group in raw["groups"] if group]
     if raw.get("hosts"):  # a dropped process runs on no host: it is not defined either
@@ -436,6 +439,21 @@ def derive_profile(source: str | Path, target: str | Path, *, router: str | None
         raw["processes"][name]["restart"] = policy
     Path(target).write_text(yaml.safe_dump(raw, sort_keys=False))
     return load_profile(target)
+
+
+def _with_tls(raw: dict[str, Any], certs: Path) -> dict[str, Any]:
+    """A raw profile with ``security: {certs}`` and every ``tcp/`` endpoint (router, hosts, vias) made ``tls/``."""
+    def tls(endpoint: Any) -> Any:
+        return f"tls/{endpoint[4:]}" if isinstance(endpoint, str) and endpoint.startswith("tcp/") else endpoint
+
+    raw = dict(raw, security={"certs": str(certs)})
+    if "router" in raw:
+        raw["router"] = tls(raw["router"])
+    for host in (raw.get("hosts") or {}).values():
+        host["router"] = [tls(e) for e in host.get("router") or ()]
+        host["connect"] = [dict(link, via=tls(link["via"])) if isinstance(link, dict) else link
+                           for link in host.get("connect") or ()]
+    return raw
 
 
 RECORDER = "recorder"
