@@ -40,6 +40,12 @@ Run ids: a process started by the supervisor gets the supervisor's run id in the
 (:data:`RUN_ID_ENV`) and declares its token as ``<root>/@alive/<node>/<run>``
 (:meth:`Keys.own_alive`), so a supervisor gates its start-up on the tokens of its own processes only
 (:meth:`Keys.run_alive`), never on those of another stack that shares the bus.
+
+Who may use each key, and how large its payloads may be: :data:`KEY_RULES`, one :class:`KeyRule` per key
+family, with the roles (:data:`ROLES`, one certificate each) that may put on it and that may subscribe to it,
+and its payload cap. The routers' access control (:func:`htmpc_stack.security.acl.access_control`) is
+generated from it, every subscription drops a payload above its key's cap before decoding it
+(:func:`payload_cap`), and a test fails when a key of :class:`Keys` has no rule.
 """
 
 from __future__ import annotations
@@ -48,6 +54,7 @@ import os
 import re
 import secrets
 from dataclasses import dataclass
+from functools import cache, lru_cache
 
 PREFIX = "htmpc/@v1"
 """Protocol root; bump the version chunk on any incompatible key or message change."""
@@ -274,3 +281,156 @@ class Keys:
         if star != "*" or not key.startswith(f"{head}/"):
             raise ValueError(f"key {key!r} does not match {wildcard!r}")
         return check_name(key.removeprefix(f"{head}/"), "key chunk")
+
+
+# --- who may use each key, and its payload cap ---------------------------------------------------------------
+DRIVER, CONTROLLER, PLANNER, OPERATOR, RECORDER, MOCAP, PLANT, ROUTER = ROLES = (
+    "driver", "controller", "planner", "operator", "recorder", "mocap", "plant", "router")
+"""The roles of the bus, one certificate each (CN = the role): ``driver`` the UR10 and Ridgeback drivers,
+``controller`` htmpc, ``planner``, ``operator`` the command-line tools (the supervisor of ``up``/``demo``,
+``plan``, ``say``, ``event``, ``inject``, ``bench``), ``recorder``, ``mocap`` the motion-capture bridge,
+``plant`` simplant and the hardware emulators, ``router`` the Zenoh routers."""
+NODE_ROLES = (DRIVER, CONTROLLER, PLANNER, RECORDER, MOCAP, PLANT)
+"""The roles whose processes are nodes (:class:`~htmpc_stack.node.Node`): each publishes its NodeStatus and holds a
+liveliness token."""
+
+SMALL_PAYLOAD_BYTES = 4 * 1024
+"""Cap of the state, command, status and plant messages [bytes]: each is a few hundred bytes (the largest, a
+NodeStatus with a 500-character detail, under 2.5 KiB)."""
+TEXT_PAYLOAD_BYTES = 64 * 1024
+"""Cap of the messages with free text of no fixed length (PlanProgress.stopped, ControllerStatus.last_fallback,
+an instruction) [bytes]."""
+ANNOUNCEMENT_PAYLOAD_BYTES = 2**20
+"""Cap of a PlanAnnouncement (up to 2 x 200 lines of 400 characters) [bytes]."""
+WINDOW_PAYLOAD_BYTES = 2 * 2**20
+"""Cap of a task window [bytes]: a delivery window is under 1 KiB; this admits about 20 000 sampled 3-D
+reference points in all (the controller samples its window at 10 Hz)."""
+
+
+@dataclass(frozen=True)
+class KeyRule:
+    """Who may use one key family, relative to the robot's root.
+
+    ``pattern``: the key's chunks, ``*`` standing for one name chunk (``status/*``) and a final ``**`` for any
+    chunks after it (the liveliness tokens ``@alive/**``). ``put``: the roles that may publish on it (for a
+    liveliness rule: declare a token). ``subscribe``: the roles that may receive it. ``max_payload_bytes``: the
+    largest payload a subscriber decodes [bytes] (0: no payload, a liveliness token). ``what``: for people.
+    """
+
+    pattern: str
+    put: tuple[str, ...]
+    subscribe: tuple[str, ...]
+    max_payload_bytes: int
+    what: str
+    liveliness: bool = False
+
+    def __post_init__(self) -> None:
+        for role in (*self.put, *self.subscribe):
+            if role not in ROLES:
+                raise ValueError(f"key rule {self.pattern!r}: unknown role {role!r}; known: {', '.join(ROLES)}")
+
+    def key_expr(self, robot: str) -> str:
+        """The Zenoh key expression of the family for ``robot``."""
+        return f"{Keys(robot).root}/{self.pattern}"
+
+    def matches(self, relative: str) -> bool:
+        """Whether a concrete key (relative to the root, no wildcards) belongs to this family."""
+        return _pattern(self.pattern).fullmatch(relative) is not None
+
+
+def _readers(*roles: str) -> tuple[str, ...]:
+    """``roles`` and the recorder, which receives every data key."""
+    return (*roles, RECORDER)
+
+
+KEY_RULES: tuple[KeyRule, ...] = (
+    KeyRule("state/arm/joints", (DRIVER,), _readers(CONTROLLER, PLANNER, OPERATOR), SMALL_PAYLOAD_BYTES,
+            "ArmJointState, the UR10 driver's readings"),
+    KeyRule("state/base/odom", (DRIVER,), _readers(CONTROLLER, PLANNER, OPERATOR), SMALL_PAYLOAD_BYTES,
+            "BaseOdometry, the Ridgeback driver's readings"),
+    KeyRule("state/base/pose", (MOCAP,), _readers(CONTROLLER, PLANNER, OPERATOR), SMALL_PAYLOAD_BYTES,
+            "BasePose, the motion-capture bridge's"),
+    KeyRule("state/epoch/*", (PLANT, DRIVER, MOCAP), _readers(PLANNER, OPERATOR), SMALL_PAYLOAD_BYTES,
+            "StateEpoch of each source of state"),
+    KeyRule("mocap/bodies/*", (MOCAP,), _readers(PLANNER, OPERATOR), SMALL_PAYLOAD_BYTES,
+            "TrackedBody, the bridge's tracked bodies"),
+    KeyRule("cmd/arm/joint_velocity", (CONTROLLER,), _readers(DRIVER, OPERATOR), SMALL_PAYLOAD_BYTES,
+            "ArmJointVelocityCommand, the controller's"),
+    KeyRule("cmd/base/twist", (CONTROLLER,), _readers(DRIVER, OPERATOR), SMALL_PAYLOAD_BYTES,
+            "BaseTwistCommand, the controller's"),
+    KeyRule("plan/tasks", (PLANNER,), _readers(CONTROLLER, OPERATOR), WINDOW_PAYLOAD_BYTES,
+            "TaskWindow, the planner's"),
+    KeyRule("plan/progress", (PLANNER,), _readers(OPERATOR), TEXT_PAYLOAD_BYTES, "PlanProgress, the planner's"),
+    KeyRule("plan/instruction", (OPERATOR,), _readers(PLANNER), TEXT_PAYLOAD_BYTES,
+            "Instruction (htmpc-stack say)"),
+    KeyRule("plan/announcement", (PLANNER,), _readers(OPERATOR), ANNOUNCEMENT_PAYLOAD_BYTES,
+            "PlanAnnouncement, the planner's answer"),
+    KeyRule("plan/command", (OPERATOR,), _readers(PLANNER, DRIVER, CONTROLLER), SMALL_PAYLOAD_BYTES,
+            "PlanCommand (htmpc-stack plan): pause, resume (also the drivers' and the controller's hold), abort"),
+    KeyRule("plan/event", (OPERATOR,), _readers(PLANNER), SMALL_PAYLOAD_BYTES, "PlanEvent (htmpc-stack event)"),
+    KeyRule("ctrl/status", (CONTROLLER,), _readers(PLANNER, OPERATOR), TEXT_PAYLOAD_BYTES,
+            "ControllerStatus, the controller's"),
+    KeyRule("plant/step/request", (CONTROLLER,), _readers(PLANT), SMALL_PAYLOAD_BYTES,
+            "PlantStepRequest (lockstep), the controller's"),
+    KeyRule("plant/step/ack", (PLANT,), _readers(CONTROLLER, OPERATOR), SMALL_PAYLOAD_BYTES,
+            "PlantStepAck (lockstep), simplant's"),
+    KeyRule("plant/state/arm", (PLANT,), _readers(DRIVER, PLANT), SMALL_PAYLOAD_BYTES,
+            "the simulated UR10's truth: simplant -> the sim backend, the UR emulator"),
+    KeyRule("plant/state/base", (PLANT,), _readers(DRIVER, MOCAP, PLANT), SMALL_PAYLOAD_BYTES,
+            "the simulated base's truth: simplant -> the sim backends, the emulators"),
+    KeyRule("plant/bodies/*", (PLANT,), _readers(MOCAP, PLANT), SMALL_PAYLOAD_BYTES,
+            "the simulated bodies: simplant -> the sim mocap backend, the mocap emulator"),
+    KeyRule("plant/cmd/arm", (DRIVER, PLANT), _readers(PLANT), SMALL_PAYLOAD_BYTES,
+            "what the simulated UR10 executes: the sim backend or the UR emulator -> simplant"),
+    KeyRule("plant/cmd/base", (DRIVER, PLANT), _readers(PLANT), SMALL_PAYLOAD_BYTES,
+            "what the simulated base executes: the sim backend or the Ridgeback emulator -> simplant"),
+    KeyRule("emulator/*/control", (OPERATOR,), _readers(PLANT), SMALL_PAYLOAD_BYTES,
+            "EmulatorControl (htmpc-stack inject)"),
+    KeyRule("status/*", NODE_ROLES, _readers(CONTROLLER, OPERATOR), SMALL_PAYLOAD_BYTES,
+            "NodeStatus of every node (the controller follows the drivers')"),
+    KeyRule("@alive/**", (*NODE_ROLES, ROUTER), (OPERATOR,), 0,
+            "liveliness tokens of every process (the supervisor gates and watches them)", liveliness=True),
+)
+"""Every key family of the stack (see :class:`KeyRule`); ``tests/test_bus_keys.py`` fails when a key of
+:class:`Keys` has none."""
+
+ZENOH_MAX_MESSAGE_BYTES = max(rule.max_payload_bytes for rule in KEY_RULES) + 2**20
+"""The figure for Zenoh's own receive limit, ``transport/link/rx/max_message_size`` [bytes]: the largest cap
+and 1 MiB for the key, the attachment and the headers. Zenoh drops a fragmented message beyond it without
+closing the link; it applies only with shared memory off (``transport/shared_memory/enabled: false``: on one
+host Zenoh otherwise moves large payloads through shared memory, unfragmented)."""
+
+
+def rule_for(key: str) -> KeyRule | None:
+    """The rule of a concrete key of any robot (``htmpc/@v1/<robot>/...``), or None for a key outside the
+    layout."""
+    return _rule_for(key)
+
+
+def payload_cap(key: str) -> int:
+    """The largest payload a subscriber decodes on ``key`` [bytes]; the decoder's own bound for a key outside the
+    layout."""
+    rule = _rule_for(key)
+    return MAX_DECODED_BYTES if rule is None or rule.liveliness else rule.max_payload_bytes
+
+
+MAX_DECODED_BYTES = 8 * 2**20
+"""What :func:`htmpc_stack.messages.decode` accepts at most [bytes]: the cap of a key outside the layout."""
+
+
+@lru_cache(maxsize=4096)
+def _rule_for(key: str) -> KeyRule | None:
+    head = f"{PREFIX}/"
+    if not key.startswith(head):
+        return None
+    _robot, sep, relative = key[len(head):].partition("/")
+    if not sep:
+        return None
+    return next((rule for rule in KEY_RULES if rule.matches(relative)), None)
+
+
+@cache
+def _pattern(pattern: str) -> re.Pattern[str]:
+    chunks = [r"[^/]+" if chunk == "*" else r".+" if chunk == "**" else re.escape(chunk)
+              for chunk in pattern.split("/")]
+    return re.compile("/".join(chunks))

@@ -2,10 +2,16 @@
 
 Publishers: each :class:`Publisher` attaches its publisher id (the session id and a random suffix) to every
 sample as a Zenoh attachment; the wire format of the messages is unchanged. :class:`Latest` tracks the ids
-per key and reports a key fed by two publishers that alternate (a stray or hostile second publisher): a
-warning, at most one line per second per key, and the count in :attr:`Node.publisher_switches`, which makes
-the node's NodeStatus ``degraded`` while it grows. A publisher that replaces another (a restarted node)
-is not a second one: only a switch back to an id seen within ``PUBLISHER_FORGET_S`` counts.
+and sequence numbers per key (:class:`~htmpc_stack.runtime.publishers.PublisherTracker`) and reports a key fed
+by two sources: two ids publishing at once, or one id whose ``seq`` goes back (two streams under a copied
+id). A warning, at most one line per second per key; the counts in :attr:`Node.publisher_switches` and
+:attr:`Node.source_conflicts`, which make the node's NodeStatus ``degraded`` while they grow; and the live
+evidence in each :class:`~htmpc_stack.runtime.Input` (``conflict``), on which the drivers hold the robot and
+the controller commands zero. A publisher that replaces another (a restarted node) is not a second one.
+
+Payload caps: a subscription drops a payload larger than its key's cap (:func:`htmpc_stack.keys.payload_cap`:
+a few KiB for state and commands) before decoding it, counted with the rejected ones; a publisher refuses to
+send one.
 
 Threads: Zenoh runs subscription callbacks on its own threads. :class:`Latest` decodes and
 validates there (never raising) and hands the newest message to the loop thread under a lock;
@@ -28,9 +34,10 @@ from typing import Any, ClassVar, Generic
 
 import zenoh
 
-from htmpc_stack.keys import Keys, check_name
+from htmpc_stack.keys import Keys, check_name, payload_cap
 from htmpc_stack.messages import M, MessageError, NodeState, NodeStatus, clip_detail, decode
 from htmpc_stack.runtime import Input, Runner, runner_for
+from htmpc_stack.runtime.publishers import PUBLISHER_FORGET_S, PublisherTracker
 from htmpc_stack.zconfig import SessionConfig, open_session, peer_config
 from mm_description.errors import ConfigError
 from mm_description.validate import number, positive
@@ -39,10 +46,11 @@ MAX_RATE_HZ = 10_000.0
 """Fastest loop a node may request [Hz]."""
 REJECT_LOG_PERIOD_S = 1.0
 """At most one log line per subscription per this period about rejected payloads [s]."""
-PUBLISHER_FORGET_S = 2.0
-"""A publisher id not seen on a key for this long is forgotten (its node stopped or was restarted) [s]."""
 ANONYMOUS_PUBLISHER = "anonymous"
 """The publisher id of a sample without one (a plain ``session.put``, a tool outside the stack)."""
+
+__all__ = ["ANONYMOUS_PUBLISHER", "MAX_RATE_HZ", "PUBLISHER_FORGET_S", "REJECT_LOG_PERIOD_S", "Latest", "Node",
+           "NodeConfig", "Publisher"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -95,11 +103,12 @@ class Latest(Generic[M]):
         self._received_at = -math.inf
         self._received = 0
         self._rejected = 0
+        self._oversized = 0
         self._logged_at = -math.inf
-        self._seen: dict[str, dict[str, float]] = {}  # key -> publisher id -> last arrival [s, monotonic]
-        self._current: dict[str, str] = {}  # key -> publisher id of the newest message
-        self._switches = 0
+        self._caps: dict[str, int] = {}  # key -> its payload cap [bytes]
+        self._tracker = PublisherTracker()
         self._switch_logged_at: dict[str, float] = {}
+        self._conflict_logged_at: dict[str, float] = {}
 
     def get(self) -> M | None:
         """The newest valid message, or None before the first."""
@@ -119,7 +128,14 @@ class Latest(Generic[M]):
     def snapshot(self) -> Input[M]:
         """The newest message, its age [s] and the count received, as one consistent :class:`Input`."""
         with self._lock:
-            return Input(self._latest, time.monotonic() - self._received_at, self._received)
+            now = time.monotonic()
+            return Input(self._latest, now - self._received_at, self._received, self._tracker.conflict(now))
+
+    def conflict(self) -> str | None:
+        """Live evidence that a key of this subscription is fed by two sources, in words, or None (see
+        :mod:`htmpc_stack.runtime.publishers`)."""
+        with self._lock:
+            return self._tracker.conflict(time.monotonic())
 
     @property
     def received(self) -> int:
@@ -134,25 +150,43 @@ class Latest(Generic[M]):
             return self._rejected
 
     @property
+    def oversized(self) -> int:
+        """Payloads dropped undecoded because they exceeded their key's cap (counted in :attr:`rejected` too)."""
+        with self._lock:
+            return self._oversized
+
+    @property
     def publisher_switches(self) -> int:
         """Valid messages that came from a publisher other than the previous message's on the same key while
         that one is still publishing (two publishers alternating), since start."""
         with self._lock:
-            return self._switches
+            return self._tracker.switches
+
+    @property
+    def source_conflicts(self) -> int:
+        """Valid messages that showed a second source on their key (two ids at once, or one id's ``seq`` going
+        back), since start."""
+        with self._lock:
+            return self._tracker.evidence
 
     def publishers(self, key: str | None = None) -> tuple[str, ...]:
         """The publisher ids seen on ``key`` (default: this subscription's key) within PUBLISHER_FORGET_S."""
-        now = time.monotonic()
         with self._lock:
-            seen = self._seen.get(self.key if key is None else key, {})
-            return tuple(pid for pid, at in seen.items() if now - at <= PUBLISHER_FORGET_S)
+            return self._tracker.publishers(self.key if key is None else key, time.monotonic())
 
     def on_sample(self, sample: zenoh.Sample) -> None:
-        """Zenoh callback: decode, validate and store the sample; count and log rejects; never raise."""
+        """Zenoh callback: check the size, decode, validate and store the sample; count and log rejects; never
+        raise."""
         if sample.kind != zenoh.SampleKind.PUT:
             return
         key = str(sample.key_expr)
         try:
+            size, cap = len(sample.payload), self._cap(key)
+            if size > cap:  # before any copy or parse: a flood of large payloads costs no decoding
+                with self._lock:
+                    self._oversized += 1
+                raise MessageError("", f"payload of {size} bytes exceeds the cap of {key} ({cap} bytes); not decoded",
+                                   self.msg_type.__name__)
             message = decode(sample.payload.to_bytes(), self.msg_type)
             attachment = sample.attachment
             publisher = ANONYMOUS_PUBLISHER if attachment is None else attachment.to_bytes().decode(errors="replace")
@@ -165,30 +199,33 @@ class Latest(Generic[M]):
             self._by_key[key] = message
             self._received_at = now
             self._received += 1
-            report = self._track_publisher(key, publisher, now)
-        if report is not None:
+            reports = self._track_publisher(key, publisher, message.seq, now)
+        for report in reports:
             self._log.warning("%s", report)
         if self._on_message is not None:
             self._on_message(message)
 
-    def _track_publisher(self, key: str, publisher: str, now: float) -> str | None:
-        """Note the publisher of a message on ``key`` (lock held); a log line to write if it is a switch back
-        between two live publishers, at most one per REJECT_LOG_PERIOD_S per key."""
-        seen = self._seen.setdefault(key, {})
-        for pid in [pid for pid, at in seen.items() if now - at > PUBLISHER_FORGET_S]:
-            del seen[pid]
-        previous = self._current.get(key)
-        returning = publisher in seen
-        seen[publisher] = now
-        self._current[key] = publisher
-        if previous is None or previous == publisher or not returning:
-            return None  # the same publisher, the first one, or one that replaces the previous (a restart)
-        self._switches += 1
-        if now - self._switch_logged_at.get(key, -math.inf) < REJECT_LOG_PERIOD_S:
-            return None
-        self._switch_logged_at[key] = now
-        return (f"{len(seen)} publishers on {key} (ids {', '.join(sorted(seen))}): messages alternate between "
-                f"them ({self._switches} switches so far); a key of the stack has one publisher")
+    def _cap(self, key: str) -> int:
+        cap = self._caps.get(key)
+        if cap is None:
+            cap = self._caps[key] = payload_cap(key)
+        return cap
+
+    def _track_publisher(self, key: str, publisher: str, seq: int, now: float) -> list[str]:
+        """Note the publisher of a message on ``key`` (lock held); the log lines to write: a switch back between
+        two live publishers, or evidence of a second source, each at most once per REJECT_LOG_PERIOD_S per key."""
+        seen = self._tracker.observe(key, publisher, seq, now)
+        reports = []
+        if seen.evidence is not None and now - self._conflict_logged_at.get(key, -math.inf) >= REJECT_LOG_PERIOD_S:
+            self._conflict_logged_at[key] = now
+            reports.append(f"second source: {seen.evidence} ({self._tracker.evidence} messages showed it so far)")
+        if seen.switch and now - self._switch_logged_at.get(key, -math.inf) >= REJECT_LOG_PERIOD_S:
+            self._switch_logged_at[key] = now
+            ids = self._tracker.publishers(key, now)
+            reports.append(f"{len(ids)} publishers on {key} (ids {', '.join(sorted(ids))}): messages alternate "
+                           f"between them ({self._tracker.switches} switches so far); a key of the stack has one "
+                           "publisher")
+        return reports
 
     def _reject(self, key: str, error: Exception) -> None:
         now = time.monotonic()
@@ -227,6 +264,7 @@ class Publisher(Generic[M]):
         self.key = key
         self.msg_type = msg_type
         self._clock_ns = clock_ns
+        self._cap = payload_cap(key)
         self._seq = 0
         self._lock = threading.Lock()
         self.id = f"{session.zid()}-{secrets.token_hex(4)}"
@@ -242,12 +280,16 @@ class Publisher(Generic[M]):
 
         ``fields`` are the message's own fields; ``seq`` is assigned here and ``stamp_ns`` [ns]
         defaults to the node clock now (pass it for the time of a measurement).
-        Raises MessageError, sending nothing, if the fields are invalid.
+        Raises MessageError, sending nothing, if the fields are invalid or the payload exceeds the key's cap.
         """
         with self._lock:
             stamp = self._clock_ns() if stamp_ns is None else stamp_ns
             message = self.msg_type(stamp_ns=stamp, seq=self._seq, **fields)
-            self._publisher.put(message.encode(), attachment=self._attachment)
+            payload = message.encode()
+            if len(payload) > self._cap:  # its subscribers would drop it undecoded: say so here
+                raise MessageError("", f"payload of {len(payload)} bytes exceeds the cap of {self.key} "
+                                       f"({self._cap} bytes)", self.msg_type.__name__)
+            self._publisher.put(payload, attachment=self._attachment)
             self._seq += 1
         return message
 
@@ -363,6 +405,16 @@ class Node:
         """Messages, over all subscriptions, from a second live publisher of their key (see :class:`Latest`)."""
         return sum(inbox.publisher_switches for inbox in self._inboxes)
 
+    @property
+    def source_conflicts(self) -> int:
+        """Messages, over all subscriptions, that showed a second source on their key (see :class:`Latest`)."""
+        return sum(inbox.source_conflicts for inbox in self._inboxes)
+
+    def input_conflict(self) -> str | None:
+        """Live evidence of a second source on a key this node subscribes to, in words (the first found), or
+        None."""
+        return next((c for c in (inbox.conflict() for inbox in self._inboxes) if c is not None), None)
+
     # Lifecycle.
     def run(self, *, handle_signals: bool = True) -> None:
         """Loop until :meth:`stop` (or SIGINT/SIGTERM if ``handle_signals``), then :meth:`close`.
@@ -440,7 +492,8 @@ class Node:
                 faults = self._faults()
                 degraded = self.degraded()
                 state: NodeState = "running" if faults == window_faults and not degraded else "degraded"
-                detail = _status_detail(self.status_detail() if degraded else None, window_faults, faults)
+                detail = _status_detail(self.status_detail() if degraded else None, window_faults, faults,
+                                        self.input_conflict())
                 if periodic:  # a requested status between two periods reports the last period's rate
                     last_rate_hz = window_ticks / (tick_start - window_start)
                 self._publish_status(state, rate_hz=last_rate_hz, detail=detail)
@@ -455,8 +508,8 @@ class Node:
         if self._signalled is not None:
             self.log.info("%s received, stopping", self._signalled.name)
 
-    def _faults(self) -> tuple[int, int, int]:
-        return self.deadline_misses, self.dropped_messages, self.publisher_switches
+    def _faults(self) -> tuple[int, ...]:
+        return self.deadline_misses, self.dropped_messages, self.publisher_switches, self.source_conflicts
 
     def _publish_status(self, state: NodeState, *, rate_hz: float, detail: str | None = None) -> None:
         self._status.publish(
@@ -469,11 +522,15 @@ class Node:
         )
 
 
-def _status_detail(own: str | None, before: tuple[int, int, int], after: tuple[int, int, int]) -> str | None:
-    """The NodeStatus detail: the node's own words, then publisher switches if there were any in the period
-    (deadline misses and drops have their own fields)."""
+def _status_detail(own: str | None, before: tuple[int, ...], after: tuple[int, ...],
+                   conflict: str | None = None) -> str | None:
+    """The NodeStatus detail: the node's own words, then publisher switches if there were any in the period, then
+    the evidence of a second source (``conflict``) if more came in the period (deadline misses and drops have
+    their own fields). ``before``/``after``: (misses, drops, switches[, conflicts])."""
     parts = [own] if own else []
     switches = after[2] - before[2]
     if switches > 0:
         parts.append(f"{switches} message{'s' if switches > 1 else ''} from a second publisher of a key")
+    if conflict is not None and len(after) > 3 and after[3] > before[3] and (own is None or conflict not in own):
+        parts.append(f"second source: {conflict}")
     return "; ".join(parts) or None

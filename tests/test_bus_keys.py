@@ -109,3 +109,63 @@ def test_no_key_is_written_by_hand_elsewhere() -> None:
         if path not in allowed and "htmpc/@" in path.read_text(errors="replace")
     ]
     assert offenders == [], f"hand-written keys (use htmpc_stack.keys.Keys): {offenders}"
+
+
+# --- every key has a rule: who may put, who may subscribe, its payload cap (issue 21) ------------------------------
+def _keys_of_the_layout() -> dict[str, str]:
+    """Every key :class:`Keys` can build, by member name; a member the test does not know fails it, so that a key
+    added to :class:`Keys` cannot miss its rule in KEY_RULES."""
+    import inspect
+
+    helpers = {"root", "own_alive", "run_alive", "node_of_run", "name_in", "robot"}
+    wildcards = {"everything", "all_bodies", "all_plant_bodies", "all_status", "all_alive", "all_state_epochs"}
+    built: dict[str, str] = {}
+    for name, member in inspect.getmembers(Keys):
+        if name.startswith("_") or name in helpers or name in wildcards:
+            continue
+        if isinstance(member, property):
+            built[name] = getattr(KEYS, name)
+        elif inspect.isfunction(member):
+            params = [p for p in inspect.signature(member).parameters if p != "self"]
+            if params[:1] == ["node"] or params[:1] == ["source"] or params[:1] == ["name"]:
+                built[name] = member(KEYS, "x1")
+                if name == "alive":
+                    built["alive/run"] = member(KEYS, "x1", "r1")
+            else:
+                raise AssertionError(f"Keys.{name}: a new kind of member; give it a KeyRule and teach this test")
+        else:
+            raise AssertionError(f"Keys.{name}: a new kind of member; give it a KeyRule and teach this test")
+    return built
+
+
+def test_every_key_of_the_layout_has_exactly_one_rule() -> None:
+    from htmpc_stack.keys import KEY_RULES, rule_for
+
+    built = _keys_of_the_layout()
+    assert len(built) >= 25  # the enumeration found the layout
+    for name, key in built.items():
+        relative = key.removeprefix(f"{KEYS.root}/")
+        matching = [rule.pattern for rule in KEY_RULES if rule.matches(relative)]
+        assert len(matching) == 1, f"Keys.{name} ({key}) matches the rules {matching}: it needs exactly one"
+        assert rule_for(key) is not None
+    # And no rule is left without a key: a family removed from Keys goes from the table too.
+    used = {rule_for(key).pattern for key in built.values()}  # type: ignore[union-attr]
+    assert used == {rule.pattern for rule in KEY_RULES}
+
+
+def test_the_rules_say_who_may_put_on_the_keys_that_move_the_robot() -> None:
+    from htmpc_stack.keys import CONTROLLER, DRIVER, MOCAP, OPERATOR, PLANNER, PLANT, RECORDER, rule_for
+
+    def puts(key: str) -> tuple[str, ...]:
+        return rule_for(key).put  # type: ignore[union-attr]
+
+    assert puts(KEYS.cmd_arm_joint_velocity) == puts(KEYS.cmd_base_twist) == (CONTROLLER,)
+    assert puts(KEYS.state_arm_joints) == puts(KEYS.state_base_odom) == (DRIVER,)
+    assert puts(KEYS.state_base_pose) == puts(KEYS.mocap_body("a")) == (MOCAP,)
+    assert set(puts(KEYS.state_epoch("a"))) == {PLANT, DRIVER, MOCAP}
+    assert puts(KEYS.plan_tasks) == (PLANNER,)
+    assert puts(KEYS.plan_command) == puts(KEYS.plan_instruction) == puts(KEYS.plan_event) == (OPERATOR,)
+    from htmpc_stack.keys import KEY_RULES
+
+    assert all(RECORDER in rule.subscribe for rule in KEY_RULES if not rule.liveliness)
+    assert all(RECORDER not in rule.put for rule in KEY_RULES if rule.pattern not in ("status/*", "@alive/**"))

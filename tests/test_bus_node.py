@@ -345,6 +345,9 @@ class _Bytes:
     def to_bytes(self) -> bytes:
         return self._data
 
+    def __len__(self) -> int:
+        return len(self._data)
+
 
 class _Sample:
     """What :meth:`Latest.on_sample` reads of a Zenoh sample."""

@@ -14,14 +14,16 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, TypeVar, cast
 
+from htmpc_stack.keys import MAX_DECODED_BYTES
 from htmpc_stack.messages.schema import Int, MessageError, Struct, _describe, spec
 
 ENCODING = "json"
 """MCAP message encoding of every message."""
 SCHEMA_ENCODING = "jsonschema"
 """MCAP schema encoding of :func:`schema_json`."""
-MAX_PAYLOAD_BYTES = 8 * 2**20
-"""Payloads larger than this are rejected before parsing [bytes]."""
+MAX_PAYLOAD_BYTES = MAX_DECODED_BYTES
+"""Payloads larger than this are rejected before parsing [bytes]; a subscription drops a payload above its key's
+own, smaller cap (:func:`htmpc_stack.keys.payload_cap`) before it gets here."""
 
 STAMP = Int()
 COUNT = Int()

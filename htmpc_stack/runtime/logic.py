@@ -36,12 +36,14 @@ class Now:
 @dataclass(frozen=True)
 class Input(Generic[T]):
     """One input at the time of a call: its newest valid message (None before the first), how long ago that
-    arrived [s] (inf before the first; 0 in lockstep, where an instant's inputs are current by their stamps)
-    and how many valid messages arrived so far."""
+    arrived [s] (inf before the first; 0 in lockstep, where an instant's inputs are current by their stamps),
+    how many valid messages arrived so far, and ``conflict``: the words of live evidence that the key is fed by
+    two sources (:mod:`htmpc_stack.runtime.publishers`), None when there is none."""
 
     message: T | None = None
     age_s: float = math.inf
     received: int = 0
+    conflict: str | None = None
 
     @classmethod
     def current(cls, message: T | None) -> Input[T]:
