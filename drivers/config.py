@@ -5,11 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from drivers.logic import MAX_COMMAND_AGE_S
+from drivers.logic import AFTER_COMMAND_LOSS, MAX_COMMAND_AGE_S
 from htmpc_stack.node import NodeConfig
 from htmpc_stack.registry import BackendRegistry
 from mm_description.errors import ConfigError
-from mm_description.validate import boolean, number, positive
+from mm_description.validate import boolean, choice, number, positive
 
 LOCKSTEP_BACKEND = "sim"
 """The only backend that can run in lockstep: simulated time exists only in the simulated plant."""
@@ -30,6 +30,10 @@ class DriverConfig(NodeConfig):
     max_command_age_s: a command stamped more than this before or after the driver's clock is not executed
     [s] (the watchdog then ramps to zero as for a missing command); the clock is the stack clock (wall time)
     in real time and the newest plant stamp the driver has seen in lockstep.
+    after_command_loss: ``resume`` (the default: a command stream that stops is a watchdog trip, and the driver
+    follows the stream again when it comes back) or ``hold`` (the multi-host profiles: the driver holds the robot
+    until an operator resumes, ``htmpc-stack plan resume``, so that a cut link restored never moves the robot by
+    itself). A second source on the command key always holds, whatever this says.
     """
 
     BACKENDS: ClassVar[BackendRegistry]
@@ -38,6 +42,7 @@ class DriverConfig(NodeConfig):
     watchdog_s: float = 0.2
     lockstep: bool = False
     max_command_age_s: float = MAX_COMMAND_AGE_S
+    after_command_loss: str = "resume"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -45,6 +50,7 @@ class DriverConfig(NodeConfig):
         number("watchdog_s", self.watchdog_s, lo=1.0 / self.rate_hz, unit="s")  # at least one period
         boolean("lockstep", self.lockstep)
         positive("max_command_age_s", self.max_command_age_s, unit="s")
+        choice("after_command_loss", self.after_command_loss, AFTER_COMMAND_LOSS)
         if self.lockstep and self.backend != LOCKSTEP_BACKEND:
             raise ConfigError(
                 f"lockstep: only the {LOCKSTEP_BACKEND!r} backend runs on simulated time, not {self.backend!r}"

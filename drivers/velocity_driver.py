@@ -21,6 +21,12 @@ it). The wall-clock watchdog does not apply: simulated time only advances when t
 plant, and the plant holds zero after its own ``command_timeout_s`` of plant time. On shutdown the
 driver commands zero once, with no ramp: time does not advance.
 
+The operator's hold (:class:`drivers.logic.DriverLogic`): a second source on the command key, or (with
+``after_command_loss: hold``) a command stream lost while commanded, holds the driver: commands ignored, a ramp
+to rest, ``degraded`` with the hold in its NodeStatus detail (published at once; the controller then stops the
+whole robot, as for a device fault), until an operator's ``resume`` on ``plan/command`` (``htmpc-stack plan
+resume``), which the driver subscribes to and counts here.
+
 Malformed commands never get here: the bus layer rejects and counts them on decoding. Commands stamped
 more than ``max_command_age_s`` from the driver's clock (real time: the stack clock; lockstep: the newest
 plant stamp) are not executed (:class:`drivers.stamp_check.StampCheck`). A driver given ``position_bounds``
@@ -45,7 +51,7 @@ from drivers.limiter import VelocityLimiter
 from drivers.logic import BACKEND_SILENT_S, MAX_TICK_GAP_PERIODS, DriverLogic, Send
 from drivers.position_guard import PositionBounds
 from drivers.watchdog import CommandWatchdog
-from htmpc_stack.messages import Message, MessageError
+from htmpc_stack.messages import Message, MessageError, PlanCommand
 from htmpc_stack.node import Node
 from mm_description.limits import AxisLimits
 
@@ -74,10 +80,11 @@ class _RealTimeCommands:
     def tick(self, now_s: float) -> None:
         d = self._driver
         with d._command_lock:
+            command, resumes = d.commands.snapshot(), d.resumes
             if d.backend.executing:
-                d._send(d.logic.tick(d.commands.snapshot(), now_s, d.now_ns()))
+                d._send(d.logic.tick(command, now_s, d.now_ns(), resumes))
             else:  # the hardware stopped on its own: resume from rest
-                d._send(d.logic.hold(now_s))
+                d._send(d.logic.hold(now_s, command, resumes))
 
     def shutdown(self) -> None:
         """Decelerate within the limits, one send per nominal period, then command zero."""
@@ -133,9 +140,10 @@ class _LockstepCommands:
             d._send(send)
 
     def _forward(self, command: Message) -> None:
-        send = self._driver.logic.forward(command)
+        d = self._driver
+        send = d.logic.forward(command, d.commands.conflict(), d.resumes)
         if send is not None:
-            self._driver._send(send)
+            d._send(send)
 
 
 class VelocityDriver(Node, ABC, Generic[C, R]):
@@ -164,7 +172,8 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
             limits, rate_hz=config.rate_hz, watchdog_s=config.watchdog_s,
             what=f"{command_type.__name__} on {command_key}", command_velocity=self.command_velocity,
             backend=config.backend, start_s=time.monotonic(), max_command_age_s=config.max_command_age_s,
-            position_bounds=position_bounds, log=self.log)
+            position_bounds=position_bounds, after_command_loss=config.after_command_loss, driver=config.name,
+            log=self.log)
         self._started = False  # loop thread only: the first tick has enabled forwarding on arrival
         # The command path (limiter, backend.send): the loop thread, and in lockstep the command hook.
         self._command_lock = threading.Lock()
@@ -172,6 +181,9 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         self._reading_lock = threading.Lock()
         self._publishing = False
         self._reported_fault: str | None = None  # the backend's fault at the last status (loop thread)
+        self._reported_hold: str | None = None  # the hold's words at the last status (loop thread)
+        self._resume_lock = threading.Lock()
+        self._resumes = 0  # the operator's resumes received (Zenoh's thread counts, the command path reads)
 
         def realtime() -> _RealTimeCommands | _LockstepCommands:
             return _RealTimeCommands(self)
@@ -181,6 +193,7 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
 
         self._commands_path = self.runner.select(realtime=realtime, lockstep=lockstep)
         self.commands = self.subscribe(command_key, command_type, on_message=self._commands_path.on_command)
+        self.subscribe(self.keys.plan_command, PlanCommand, on_message=self._on_plan_command)
         try:
             self.backend = make_backend(self)
         except BaseException:
@@ -195,6 +208,18 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
     @property
     def watchdog(self) -> CommandWatchdog:
         return self.logic.watchdog
+
+    @property
+    def resumes(self) -> int:
+        """The operator's ``resume`` PlanCommands received so far."""
+        with self._resume_lock:
+            return self._resumes
+
+    def _on_plan_command(self, command: PlanCommand) -> None:
+        """Zenoh's thread: count a resume (pause and abort are the planner's)."""
+        if command.command == "resume":
+            with self._resume_lock:
+                self._resumes += 1
 
     @abstractmethod
     def command_velocity(self, command: C) -> NDArray[np.float64]:
@@ -222,6 +247,11 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
         now_s = time.monotonic()
         if self.backend.fault() != self._reported_fault:  # the controller must hear of it now, not in a period
             self.request_status()
+        with self._command_lock:
+            hold = self.logic.operator_hold.detail
+        if hold != self._reported_hold:  # a hold, its end or a refused resume: at once too
+            self._reported_hold = hold
+            self.request_status()
         if not self._started:
             self._started = True
             with self._reading_lock:
@@ -243,13 +273,19 @@ class VelocityDriver(Node, ABC, Generic[C, R]):
             else:
                 self.log.warning("backend fault cleared: %s", self._reported_fault)
             self._reported_fault = fault
+        with self._command_lock:
+            holding = self.logic.holding is not None
         with self._reading_lock:
-            return self.logic.degraded() or fault is not None
+            return self.logic.degraded() or fault is not None or holding
 
     def status_detail(self) -> str | None:
-        """The backend's fault in the device's words (as :meth:`degraded` last saw it), or its silence."""
-        if self._reported_fault is not None:
-            return self._reported_fault
+        """The hold (it says why, and how to resume), the backend's fault in the device's words (as :meth:`degraded`
+        last saw it), or its silence."""
+        with self._command_lock:
+            hold = self.logic.operator_hold.detail
+        parts = [text for text in (hold, self._reported_fault) if text is not None]
+        if parts:
+            return "; ".join(parts)
         with self._reading_lock:
             silent = self.logic.degraded()
         return f"no reading from the {self.config.backend} backend" if silent else None

@@ -187,7 +187,8 @@ class Latest(Generic[M]):
                     self._oversized += 1
                 raise MessageError("", f"payload of {size} bytes exceeds the cap of {key} ({cap} bytes); not decoded",
                                    self.msg_type.__name__)
-            message = decode(sample.payload.to_bytes(), self.msg_type)
+            payload = sample.payload.to_bytes()
+            message = decode(payload, self.msg_type)
             attachment = sample.attachment
             publisher = ANONYMOUS_PUBLISHER if attachment is None else attachment.to_bytes().decode(errors="replace")
         except Exception as error:  # whatever fails, the payload is dropped and Zenoh's thread lives on
@@ -199,7 +200,7 @@ class Latest(Generic[M]):
             self._by_key[key] = message
             self._received_at = now
             self._received += 1
-            reports = self._track_publisher(key, publisher, message.seq, now)
+            reports = self._track_publisher(key, publisher, message.seq, now, hash(payload))
         for report in reports:
             self._log.warning("%s", report)
         if self._on_message is not None:
@@ -211,10 +212,10 @@ class Latest(Generic[M]):
             cap = self._caps[key] = payload_cap(key)
         return cap
 
-    def _track_publisher(self, key: str, publisher: str, seq: int, now: float) -> list[str]:
+    def _track_publisher(self, key: str, publisher: str, seq: int, now: float, fingerprint: int) -> list[str]:
         """Note the publisher of a message on ``key`` (lock held); the log lines to write: a switch back between
         two live publishers, or evidence of a second source, each at most once per REJECT_LOG_PERIOD_S per key."""
-        seen = self._tracker.observe(key, publisher, seq, now)
+        seen = self._tracker.observe(key, publisher, seq, now, fingerprint)
         reports = []
         if seen.evidence is not None and now - self._conflict_logged_at.get(key, -math.inf) >= REJECT_LOG_PERIOD_S:
             self._conflict_logged_at[key] = now

@@ -222,3 +222,17 @@ def test_a_publisher_refuses_a_payload_above_its_keys_cap() -> None:
     tasks = tuple(Task(id=f"long_{i}", kind="ee", reference=reference, tolerance_m=0.1, hold_s=0.0) for i in range(8))
     with pytest.raises(MessageError, match="exceeds the cap"):  # a valid window of 8 x 20 000 samples
         publisher.publish(l_o=0, tasks=tasks)
+
+
+def test_an_intruder_repeating_the_publishers_current_seq_is_caught_but_a_re_sent_message_is_not() -> None:
+    tracker = PublisherTracker()
+    t = 0.0
+    for k in range(10):
+        t += PERIOD_S
+        tracker.observe(KEY, "ctrl", k, t, fingerprint=hash(("ctrl", k)))
+        t += PERIOD_S / 2  # the intruder right after each controller message, with the same seq, its own content
+        tracker.observe(KEY, "ctrl", k, t, fingerprint=hash(("intruder", k)))
+    assert tracker.conflict(t) is not None
+    resent = PublisherTracker()  # a tool re-sending one message until it is heard: a duplicate, one source
+    for j in range(20):
+        assert resent.observe(KEY, "anonymous", 0, j * 0.05, fingerprint=hash("the message")).evidence is None

@@ -416,3 +416,112 @@ def test_logic_without_positions_or_bounds_clips_nothing() -> None:
     plain.reading(1, now_s=0.0, every=True, positions=(-5.0,) * 6)  # no bounds: positions ignored
     assert plain.positions is None
     assert plain.tick(Input(arm_command(-1.0), age_s=0.0, received=1), now_s=0.008).velocity[0] < 0.0
+
+
+# --- the operator's hold (issue 21): a second source, or a lost stream with after_command_loss: hold -------------
+RESUME_CONFLICT = "2 ids publish cmd/arm/joint_velocity at once (ctrl, intruder); a key of the stack has one publisher"
+
+
+def _speed_up(logic: DriverLogic[ArmJointVelocityCommand], t: float, qd0: float = 1.0, ticks: int = 100) -> float:
+    period = 1.0 / 125.0
+    for _ in range(ticks):
+        t += period
+        logic.tick(Input(arm_command(qd0), age_s=0.0, received=1), now_s=t)
+    return t
+
+
+def test_logic_a_second_source_holds_the_driver_and_never_hands_it_the_robot(caplog) -> None:
+    """Before issue 21 the driver kept executing the newest command whoever sent it: the intruder drove."""
+    logic = arm_logic()
+    a_max, period = UR10_LIMITS.max_acceleration[0], 1.0 / 125.0
+    t = _speed_up(logic, 0.0)
+    assert logic.limiter.output[0] == pytest.approx(1.0) and logic.holding is None
+    intruder = arm_command(2.0)  # the newest command is the intruder's, and the bus layer saw two sources
+    outputs = []
+    for _ in range(200):
+        t += period
+        outputs.append(logic.tick(Input(intruder, age_s=0.0, received=1, conflict=RESUME_CONFLICT), now_s=t).velocity)
+    speeds = np.array([o[0] for o in outputs])
+    assert np.all(np.diff(np.concatenate(([1.0], speeds))) <= 1e-12)  # never toward the intruder's 2 rad/s
+    assert np.all(np.abs(np.diff(np.concatenate(([1.0], speeds)))) <= a_max * period + 1e-12)  # within the limits
+    assert speeds[-1] == 0.0 and logic.holding is not None and "second source" in logic.holding
+    detail = logic.operator_hold.detail
+    assert detail is not None and detail.startswith("holding the robot:") and "plan resume" in detail
+    # A resume while the second source is live: refused, said, still held.
+    t += period
+    assert logic.tick(Input(intruder, age_s=0.0, received=1, conflict=RESUME_CONFLICT), now_s=t, resumes=1) \
+        .velocity[0] == 0.0
+    assert logic.holding is not None and "resume was refused" in (logic.operator_hold.detail or "")
+    # The intruder gone (no evidence any more), the controller's commands alone: still held until a resume.
+    for _ in range(50):
+        t += period
+        assert logic.tick(Input(arm_command(1.0), age_s=0.0, received=1), now_s=t, resumes=1).velocity[0] == 0.0
+    t += period
+    sent = logic.tick(Input(arm_command(1.0), age_s=0.0, received=1), now_s=t, resumes=2)
+    assert logic.holding is None and sent.velocity[0] == pytest.approx(a_max * period)  # from rest, within bounds
+    assert "resumed by the operator" in caplog.text and "resume refused" in caplog.text
+
+
+def test_logic_a_resume_with_no_command_stream_keeps_the_hold() -> None:
+    logic = arm_logic()
+    t = _speed_up(logic, 0.0)
+    t += 1.0 / 125.0
+    logic.tick(Input(arm_command(1.0), age_s=0.0, received=1, conflict=RESUME_CONFLICT), now_s=t)
+    t += 5.0
+    logic.tick(Input(arm_command(1.0), age_s=5.0, received=1), now_s=t, resumes=1)  # everything silent
+    assert logic.holding is not None and "no fresh" in (logic.operator_hold.detail or "")
+
+
+@pytest.mark.parametrize("after_command_loss", ["resume", "hold"])
+def test_logic_after_command_loss_decides_whether_a_returning_stream_moves_the_robot(after_command_loss: str) -> None:
+    logic = DriverLogic(UR10_LIMITS, rate_hz=125.0, watchdog_s=0.2, what="arm commands",
+                        command_velocity=lambda c: np.asarray(c.qd), backend="sim", start_s=0.0,
+                        after_command_loss=after_command_loss)
+    period = 1.0 / 125.0
+    t = _speed_up(logic, 0.0, qd0=0.5)
+    command = arm_command(0.5)
+    for k in range(1, 100):  # the link is cut: the last command ages past the watchdog
+        t += period
+        logic.tick(Input(command, age_s=k * period, received=1), now_s=t)
+    assert logic.limiter.at_rest()
+    for _ in range(100):  # the link is back: the controller's stream is fresh again
+        t += period
+        logic.tick(Input(command, age_s=0.0, received=1), now_s=t)
+    if after_command_loss == "resume":
+        assert logic.holding is None and logic.limiter.output[0] == pytest.approx(0.5)
+        return
+    assert logic.holding is not None and "stream stopped" in logic.holding and logic.limiter.at_rest()
+    t += period
+    logic.tick(Input(command, age_s=0.0, received=1), now_s=t, resumes=1)
+    assert logic.holding is None
+    assert logic.limiter.output[0] == pytest.approx(UR10_LIMITS.max_acceleration[0] * period)
+
+
+def test_logic_no_stream_yet_is_not_a_lost_stream() -> None:
+    logic = DriverLogic(UR10_LIMITS, rate_hz=125.0, watchdog_s=0.2, what="arm commands",
+                        command_velocity=lambda c: np.asarray(c.qd), backend="sim", start_s=0.0,
+                        after_command_loss="hold")
+    for k in range(1, 200):
+        logic.tick(Input(), now_s=k / 125.0)
+    assert logic.holding is None
+
+
+def test_logic_lockstep_holds_on_a_second_source_too() -> None:
+    logic = arm_logic()
+    sent = None
+    for k in range(50):
+        sent = logic.forward(arm_command(1.0, stamp_ns=(k + 1) * 8 * MS))
+    assert sent is not None and sent.velocity[0] > 0.0
+    outputs = []
+    for k in range(50, 200):
+        out = logic.forward(arm_command(2.0, stamp_ns=(k + 1) * 8 * MS), conflict=RESUME_CONFLICT)
+        assert out is not None and out.stamp_ns == (k + 1) * 8 * MS  # the plant still gets its stamped command
+        outputs.append(out.velocity[0])
+    assert np.all(np.diff(outputs) <= 1e-12) and outputs[-1] == 0.0 and logic.holding is not None
+
+
+def test_after_command_loss_is_a_checked_driver_setting() -> None:
+    assert UR10Config(name="ur10", backend="sim").after_command_loss == "resume"
+    assert RidgebackConfig(name="ridgeback", backend="sim", after_command_loss="hold").after_command_loss == "hold"
+    with pytest.raises(ConfigError, match="after_command_loss 'stop': expected one of 'resume', 'hold'"):
+        UR10Config(name="ur10", backend="sim", after_command_loss="stop")

@@ -343,6 +343,82 @@ def test_malformed_and_out_of_range_commands_are_rejected_counted_and_nothing_mo
     assert np.max(np.abs(stack.plant_position() - before)) < 1e-3
 
 
+class Stream:
+    """A BaseTwistCommand stream at 50 Hz on its own thread, under a publisher id of its choosing (the Zenoh
+    attachment), numbered from ``first_seq``: the controller, or an intruder."""
+
+    def __init__(self, session: zenoh.Session, publisher_id: str, vx: float, first_seq: int = 0) -> None:
+        self._publisher = session.declare_publisher(KEYS.cmd_base_twist, express=True)
+        self._id, self.vx, self._seq = publisher_id.encode(), vx, first_seq
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(COMMAND_PERIOD_S):
+            message = BaseTwistCommand(stamp_ns=time.time_ns(), seq=self._seq, vx=self.vx, vy=0.0, wz=0.0)
+            self._publisher.put(message.encode(), attachment=self._id)
+            self._seq += 1
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._publisher.undeclare()
+
+
+def test_a_second_publisher_holds_the_base_until_an_operator_resumes(stack: Stack) -> None:
+    """Issue 21: a foreign session's fresh-stamped twist drove the base (the intruder drove alone once the controller
+    commanded zero), and a copied publisher id hid it. Now the driver holds the robot on a second source, with its
+    own id or a copied one, and only an operator's resume (with the intruder gone) gives it back."""
+    from drivers.logic import QUIET_BEFORE_RESUME_S
+    from htmpc_stack.messages import HOLD_PREFIX, PlanCommand
+    from htmpc_stack.runtime.publishers import SOURCE_OVERLAP_S
+
+    stack.settle()
+    controller = Stream(stack.session, "controller-1", vx=0.15)
+    intruder: Stream | None = None
+    operator = stack.session.declare_publisher(KEYS.plan_command)
+    resumes = 0
+
+    def resume() -> None:
+        nonlocal resumes
+        operator.put(PlanCommand(stamp_ns=time.time_ns(), seq=resumes, command="resume").encode())
+        resumes += 1
+
+    def holding() -> str:
+        status = stack.status("ridgeback")
+        return status.detail or "" if status.state == "degraded" else ""
+
+    try:
+        wait_until(lambda: stack.plant_velocity()[0] > 0.14, "the base to follow the controller")
+        for intruder_id, first_seq in (("intruder-9", 0), ("controller-1", 0)):  # its own id, then a copied one
+            intruder = Stream(stack.session, intruder_id, vx=0.6, first_seq=first_seq)
+            wait_until(lambda: holding().startswith(HOLD_PREFIX), "the driver to hold", timeout_s=5.0)
+            assert "second source" in holding() and ("intruder-9" in holding() or "seq went back" in holding())
+            wait_until(lambda: stack.at_rest(0.01), "the base to stop", timeout_s=5.0)
+            held_s = time.monotonic()
+            time.sleep(1.0)  # the intruder keeps publishing 0.6 m/s: the base stays where it stopped
+            assert max(m.vx for m in stack.watch("plant_cmd_base").since(held_s)) <= 1e-9
+            resume()  # the intruder still publishes: refused, and said
+            wait_until(lambda: "resume was refused" in holding(), "the refusal", timeout_s=5.0)
+            intruder.stop()
+            intruder = None
+            time.sleep(QUIET_BEFORE_RESUME_S + 0.3)  # the evidence ages out; the controller's stream alone
+            assert holding().startswith(HOLD_PREFIX) and stack.at_rest(0.01)  # still held: nobody resumed
+            resume()
+            wait_until(lambda: stack.plant_velocity()[0] > 0.14,
+                       f"the base to follow the controller again ({intruder_id})", timeout_s=5.0)
+            assert stack.plant_velocity()[0] < 0.16  # the controller's 0.15 m/s, not the intruder's 0.6
+    finally:
+        if intruder is not None:
+            intruder.stop()
+        controller.stop()
+        operator.undeclare()
+    stack.settle()
+    assert "holds the robot" in (stack.logs / "ridgeback.log").read_text()
+    time.sleep(SOURCE_OVERLAP_S)  # the next test's publisher is a newcomer, not a second source beside ours
+
+
 def test_a_stopped_driver_decelerates_then_commands_zero(stack: Stack) -> None:
     """Runs last: it stops the Ridgeback driver (SIGTERM) while the base moves."""
     stack.settle()

@@ -83,7 +83,7 @@ from htmpc_stack.messages.state import (
     StateEpoch,
     TrackedBody,
 )
-from htmpc_stack.messages.status import ControllerStatus, NodeState, NodeStatus, clip_detail
+from htmpc_stack.messages.status import HOLD_PREFIX, ControllerStatus, NodeState, NodeStatus, clip_detail
 
 __all__ = [
     "ANGLE",
@@ -133,6 +133,7 @@ __all__ = [
     "NodeStatus",
     "EmulatorControl",
     "clip_detail",
+    "HOLD_PREFIX",
     "Opt",
     "Instruction",
     "PlanAnnouncement",

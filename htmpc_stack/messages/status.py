@@ -16,6 +16,11 @@ DETAIL_PATTERN = rf"[^\x00-\x1f]{{0,{DETAIL_MAX_CHARS}}}"
 """NodeStatus.detail: one line of printable text; a node clips longer text (:func:`clip_detail`)."""
 
 
+HOLD_PREFIX = "holding the robot:"
+"""How a NodeStatus detail begins while the node holds the robot until an operator resumes
+(:class:`htmpc_stack.runtime.hold.OperatorHold`): the demo and the supervisor name it as the device fault it is."""
+
+
 def clip_detail(text: str) -> str:
     """``text`` as a valid NodeStatus detail: control characters replaced by spaces, clipped with an ellipsis."""
     line = "".join(" " if ord(ch) < 0x20 else ch for ch in text)

@@ -10,9 +10,11 @@ Two kinds of evidence that a key of the stack, which has one publisher, is fed b
   back-off), so a replacement is not a conflict; a stray or hostile session publishing beside the node is.
 - **One id, two streams**: a publisher numbers its messages 0, 1, 2, ... (``seq``), so the messages of one id
   strictly increase. An interleaving of two streams under a copied id breaks that at every switch from the
-  stream ahead to the one behind. ``REGRESSIONS_FOR_CONFLICT`` regressions within ``REGRESSION_WINDOW_S`` are a
-  conflict: one alone is not (a sample delivered twice or out of order while Zenoh changes a route, or an
-  anonymous tool that starts a new stream at 0 right after the previous one ended).
+  stream ahead to the one behind; an intruder that repeats the publisher's current ``seq`` with its own content
+  breaks it too (the same ``seq`` with another payload; the very same message again is a duplicate, not a
+  second source: a tool that re-sends until it is heard). ``REGRESSIONS_FOR_CONFLICT`` regressions within
+  ``REGRESSION_WINDOW_S`` are a conflict: one alone is not (a sample delivered out of order while Zenoh changes
+  a route, or an anonymous tool that starts a new stream at 0 right after the previous one ended).
 
 A conflict stays *live* for ``CONFLICT_MEMORY_S`` after its newest evidence (:meth:`PublisherTracker.conflict`):
 while both sources go on, the evidence keeps coming. The older report, :attr:`PublisherTracker.switches` (a
@@ -49,6 +51,7 @@ class Observation:
 class _Id:
     last_s: float
     last_seq: int
+    last_fingerprint: int | None
     regressions: list[float]
 
 
@@ -83,8 +86,10 @@ class PublisherTracker:
             return None
         return self._conflict[1]
 
-    def observe(self, key: str, publisher: str, seq: int, now_s: float) -> Observation:
-        """A valid message on ``key`` from ``publisher`` numbered ``seq`` arrived at ``now_s`` [s, monotonic]."""
+    def observe(self, key: str, publisher: str, seq: int, now_s: float, fingerprint: int | None = None) -> Observation:
+        """A valid message on ``key`` from ``publisher`` numbered ``seq`` arrived at ``now_s`` [s, monotonic];
+        ``fingerprint``: a hash of its payload, telling a duplicate (the same message again) from another message
+        under the same ``seq``."""
         seen = self._seen.setdefault(key, {})
         for pid in [pid for pid, rec in seen.items() if now_s - rec.last_s > PUBLISHER_FORGET_S]:
             del seen[pid]
@@ -97,15 +102,16 @@ class PublisherTracker:
             ids = ", ".join(sorted([publisher, *others]))
             evidence = f"{len(others) + 1} ids publish {key} at once ({ids}); a key of the stack has one publisher"
         if record is None:
-            seen[publisher] = _Id(now_s, seq, [])
+            seen[publisher] = _Id(now_s, seq, fingerprint, [])
         else:
-            if seq <= record.last_seq and now_s - record.last_s <= SOURCE_OVERLAP_S:
+            back = seq < record.last_seq or (seq == record.last_seq and fingerprint != record.last_fingerprint)
+            if back and now_s - record.last_s <= SOURCE_OVERLAP_S:
                 record.regressions = [t for t in record.regressions if now_s - t <= REGRESSION_WINDOW_S] + [now_s]
                 if len(record.regressions) >= REGRESSIONS_FOR_CONFLICT and evidence is None:
                     evidence = (f"two sources share the publisher id {publisher} on {key}: its seq went back from "
                                 f"{record.last_seq} to {seq} ({len(record.regressions)} times within "
                                 f"{REGRESSION_WINDOW_S:g} s); one publisher numbers its messages in order")
-            record.last_s, record.last_seq = now_s, seq
+            record.last_s, record.last_seq, record.last_fingerprint = now_s, seq, fingerprint
         self._current[key] = publisher
         if evidence is not None:
             self._evidence += 1
