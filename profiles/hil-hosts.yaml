@@ -65,6 +65,7 @@ processes:
       dashboard_port: 29999
       program: send
       rtde_rate_hz: 125.0
+      after_command_loss: hold   # the controller on another machine: a lost stream holds until plan resume
   ridgeback:
     module: drivers.ridgeback
     hardware: true
@@ -74,6 +75,7 @@ processes:
       can_channel: socket://127.0.0.1:29537
       can_bitrate: 1000000
       wheel_timeout_s: 0.5
+      after_command_loss: hold
   mocap:
     module: mocap_bridge
     hardware: true

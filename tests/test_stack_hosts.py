@@ -31,7 +31,7 @@ from typing import Any
 import pytest
 import yaml
 from delay_relay import Schedule
-from lab_stack import PYTHON, REPO, TESTS, LabStack, lab_or_skip, largest, moving, speed, still_since, wait_for
+from lab_stack import PYTHON, REPO, TESTS, LabStack, lab_or_skip, largest, moving, still_since, wait_for
 
 from drivers.config import DriverConfig
 from htmpc_stack.profile import Profile, derive_profile
@@ -78,8 +78,8 @@ def progress_at(tap: Any, task: int) -> bool:
 
 def assert_stops_and_holds(stack: LabStack, tap: Any, fault_ns: int, ready: Any) -> int:
     """After a fault at ``fault_ns`` that stops the controller's commands: the plant at rest within the stop bound;
-    once ``ready()`` (the fault over) and the controller's non-zero commands reach the robot again, the plant still
-    at rest and the drivers degraded (their hold). Returns when the drivers are seen holding."""
+    once ``ready()`` (the fault over) and the controller's commands reach the robot again, the plant still at rest
+    and the drivers degraded (their hold). Returns when the drivers are seen holding."""
     before = plant(tap, fault_ns - 500_000_000)
     before = [r for r in before if r["t_ns"] < fault_ns]
     assert moving(before, MOVING), "the robot was not moving when the fault came"
@@ -93,11 +93,12 @@ def assert_stops_and_holds(stack: LabStack, tap: Any, fault_ns: int, ready: Any)
     wait_for(ready, "the end of the fault", 60.0)
     back = time.time_ns()
 
-    def commanded() -> bool:  # the controller wants to move, and its commands reach the drivers again
-        commands = tap.records("cmd/base/twist", back) + tap.records("cmd/arm/joint_velocity", back)
-        return sum(speed(r) > 1e-3 for r in commands) >= 100  # a second of the controller's commands, at 100 Hz
+    def commanded() -> bool:  # a second of the controller's commands (100 Hz) reach the drivers again; they are
+        # zero: the controller follows the drivers' status and brakes while they hold (without the hold, the drivers
+        # follow the stream again, report ok, and the controller drives on)
+        return all(len(tap.records(key, back)) >= 100 for key in ("cmd/base/twist", "cmd/arm/joint_velocity"))
 
-    wait_for(commanded, "the controller's non-zero commands reaching the robot again", 90.0)
+    wait_for(commanded, "the controller's commands reaching the robot again", 90.0)
     held = plant(tap, back)
     assert not moving(held, AT_REST), (f"the robot moved ({largest(held):.3f}) when its commands came back, before "
                                        "the operator resumed")
