@@ -555,7 +555,7 @@ def cmd_inject(args: argparse.Namespace) -> int:
     message = EmulatorControl(stamp_ns=time.time_ns(), seq=0, command=command)  # validated before it is sent
     key = Keys(profile.robot).emulator_control(args.emulator)
     if not _send_once(profile, key, message, f"{command!r}", args.timeout, listener=f"emulator {args.emulator!r}",
-                      host=args.host):
+                      host=getattr(args, "host", None)):
         return 1
     print(f"sent {command!r} to {args.emulator} (its log says what it did)")
     return 0
@@ -609,7 +609,7 @@ def cmd_event(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     message = PlanEvent(stamp_ns=time.time_ns(), seq=0, name=" ".join(args.name))
     if not _send_once(profile, Keys(profile.robot).plan_event, message, f"event {message.name!r}", args.timeout,
-                      host=args.host):
+                      host=getattr(args, "host", None)):
         return 1
     print(f"sent event {message.name!r} (the planner's log says whether a task awaited it)")
     return 0
@@ -620,7 +620,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     message = PlanCommand(stamp_ns=time.time_ns(), seq=0, command=args.action)
     if not _send_once(profile, Keys(profile.robot).plan_command, message, f"plan {args.action}", args.timeout,
-                      host=args.host):
+                      host=getattr(args, "host", None)):
         return 1
     print(f"sent plan {args.action}")
     return 0

@@ -33,6 +33,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+from mm_description.errors import StackError
+
 log = logging.getLogger(__name__)
 
 SUBNET = ipaddress.IPv4Network("10.21.0.0/24")
@@ -44,7 +46,7 @@ HOSTS = ("robot", "compute", "operator")
 _NAME = re.compile(rf"{PREFIX}-(?P<pid>[0-9]+)-[0-9a-f]+-[a-z][a-z0-9]*")
 
 
-class LabError(RuntimeError):
+class LabError(StackError, RuntimeError):
     """A namespace, link or address could not be made; the message quotes the command and its output."""
 
 
