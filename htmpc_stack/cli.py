@@ -41,6 +41,7 @@ from typing import Any
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
+    HOLD_PREFIX,
     PLAN_COMMANDS,
     ControllerStatus,
     Instruction,
@@ -105,6 +106,7 @@ class MissionMonitor:
         self.events: list[str] = []
         """Restarts of sources of state and what the planner did about them, in order, for people."""
         self._resuming = False
+        self._holding: set[str] = set()  # nodes that hold the robot until an operator resumes
         self._lock = threading.Lock()
         session = supervisor.session
         self._subs = [
@@ -155,6 +157,13 @@ class MissionMonitor:
         self.nodes[msg.node] = msg
         if msg.detail is not None:
             self.details[msg.node] = msg.detail
+        holding = msg.state == "degraded" and msg.detail is not None and msg.detail.startswith(HOLD_PREFIX)
+        if holding and msg.node not in self._holding:  # a device fault of the stack's own making: say it now
+            self._holding.add(msg.node)
+            self.events.append(f"{msg.node} {msg.detail}")
+        elif not holding and msg.node in self._holding and msg.state == "running":
+            self._holding.discard(msg.node)
+            self.events.append(f"{msg.node}: resumed by the operator")
 
     def _epoch(self, msg: StateEpoch) -> None:
         known = self.epochs.get(msg.source)

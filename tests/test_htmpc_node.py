@@ -87,6 +87,8 @@ class Script:
         self._frozen: ControlInputs | None = None
         self._count = 0
         self.device_faults: dict[str, str] = {}
+        self.conflict: str | None = None  # the bus layer's evidence of a second source on an input
+        self.resumes = 0  # the operator's resumes
 
     def pause(self) -> None:
         self._frozen = self.inputs()
@@ -116,7 +118,7 @@ class Script:
             Input(BasePose(stamp_ns=stamp, seq=seq, x=x, y=y, yaw=yaw), 0.0, seq),
             Input(ArmJointState(stamp_ns=stamp, seq=seq, q=self.q, qd=(0.0,) * 6), 0.0, seq),
             Input(BaseOdometry(stamp_ns=stamp, seq=seq, vx=vx, vy=vy, wz=wz, x=None, y=None, yaw=None), 0.0, seq),
-            self.current_window(), dict(self.device_faults))
+            self.current_window(), dict(self.device_faults), self.conflict, self.resumes)
 
 
 class Run:
@@ -338,6 +340,35 @@ def test_a_device_fault_of_one_driver_stops_the_whole_robot_and_is_the_fallback_
     cleared_ns = run.clock.wall_ns()
     run.for_s(0.5)
     assert any(moving(c) for c in run.since(cleared_ns))  # the fault cleared: the controller plans again
+
+
+def test_a_second_source_on_an_input_holds_the_controller_until_an_operator_resumes(controller: HTMPC) -> None:
+    """Issue 21: a forged state/base/pose made the controller drive the real base 0.40 m, a forged window was
+    followed. Now the bus layer's evidence of a second source holds the controller: zero, no step, no window."""
+    run = make_run(controller)
+    logic = run.logic
+    run.script.window = task_window(ee_up_tasks(run.script.pose))
+    run.for_s(0.5)
+    assert any(moving(c) for c in run.since(0))
+    # A forged pose 0.4 m off, beside the real one (the bus layer saw two ids on state/base/pose).
+    run.script.pose = (0.4, 0.0, 0.0)
+    run.script.conflict = "2 ids publish htmpc/@v1/mm1/state/base/pose at once (mocap-1, intruder-1)"
+    forged_ns = run.clock.wall_ns()
+    run.for_s(1.0)
+    assert run.since(forged_ns) and not any(moving(c) for c in run.since(forged_ns))
+    assert logic.degraded() and "second source" in (run.last_status.last_fallback or "")
+    assert (logic.hold.detail or "").startswith("holding the robot:")
+    run.script.resumes = 1  # refused: the forger still publishes
+    run.for_s(0.5)
+    assert logic.hold.reason is not None and "refused" in (logic.hold.detail or "")
+    run.script.conflict, run.script.pose = None, (0.0, 0.0, 0.0)  # the forger is gone
+    quiet_ns = run.clock.wall_ns()
+    run.for_s(1.0)
+    assert not any(moving(c) for c in run.since(quiet_ns))  # still held: nobody resumed
+    run.script.resumes = 2
+    resumed_ns = run.clock.wall_ns()
+    run.for_s(0.5)
+    assert logic.hold.reason is None and any(moving(c) for c in run.since(resumed_ns))
 
 
 def test_unusable_windows_and_states_are_rejected_and_counted(controller: HTMPC) -> None:

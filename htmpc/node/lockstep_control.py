@@ -93,7 +93,8 @@ class LockstepControl:
         """The inputs of the instant, current by their stamps (no wall-clock ages)."""
         m = self._messages()
         return ControlInputs(Input.current(m.pose.message), Input.current(m.arm.message),
-                             Input.current(m.odom.message), m.window)
+                             Input.current(m.odom.message), m.window, source_conflict=m.source_conflict,
+                             resumes=m.resumes)
 
     def _await_instant(self) -> int | None:
         """The instant [ns] once all its inputs are in, or None (stopping, or waiting for the first window:

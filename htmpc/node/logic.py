@@ -17,6 +17,12 @@ from (the plan leads back in; logged once per excursion), so the node recovers o
 A new task window stamped more than ``max_window_age_s`` before or after the node's clock (simulated time in
 lockstep) is not followed: the previous window is kept. After :meth:`ControlLogic.close` only zero is
 commanded.
+
+A second source on one of its inputs (the bus layer's evidence in :attr:`ControlInputs.source_conflict`: a
+forged pose, odometry, joint state or task window beside the real one) holds the controller
+(:class:`htmpc_stack.runtime.hold.OperatorHold`): it commands zero, solves nothing and adopts no window until an
+operator resumes (``htmpc-stack plan resume``, counted in :attr:`ControlInputs.resumes`) with the second source
+gone, so the robot never follows the forgery, not even after it stops.
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ from htmpc.plan import Plan, stopping_plan
 from htmpc.tasks import TrackingTask
 from htmpc_stack.messages import ARM_DOF, ArmJointState, BaseOdometry, BasePose, Task, TaskWindow
 from htmpc_stack.runtime import Input, Now
+from htmpc_stack.runtime.hold import OperatorHold
 
 MAX_STATUS_TEXT = 200
 """Longest fallback reason a ControllerStatus carries [characters]."""
@@ -65,14 +72,17 @@ class ControlSettings:
 
 @dataclass(frozen=True)
 class ControlInputs:
-    """The newest state messages and task window at one call, and the hardware drivers that report a device
-    fault now (driver name -> the fault in the device's words, from their NodeStatus)."""
+    """The newest state messages and task window at one call, the hardware drivers that report a device
+    fault now (driver name -> the fault in the device's words, from their NodeStatus), the evidence of a second
+    source on an input (``source_conflict``, in words, or None) and the operator's resumes received so far."""
 
     pose: Input[BasePose]
     arm: Input[ArmJointState]
     odom: Input[BaseOdometry]
     window: TaskWindow | None = None
     device_faults: Mapping[str, str] = field(default_factory=dict)
+    source_conflict: str | None = None
+    resumes: int = 0
 
 
 @dataclass(frozen=True)
@@ -159,6 +169,7 @@ class ControlLogic:
         self._rejected_inputs = 0
         self._control_misses = 0
         self._closing = False
+        self.hold = OperatorHold("the controller", self._log)
 
     # ----------------------------------------------------------------------------------------------
     @property
@@ -201,10 +212,16 @@ class ControlLogic:
         ``now_ns`` [ns, stack clock]: a new window stamped more than ``max_window_age_s`` from it is refused
         (None: no stamp check)."""
         x = self._measure(inputs)
-        self._read_window(inputs.window, now_ns)
+        if inputs.source_conflict is not None:
+            self.hold.hold(f"a second source on its inputs: {inputs.source_conflict}")
+        self.hold.take_resumes(inputs.resumes, None if inputs.source_conflict is None else
+                               f"a second source on its inputs is still seen ({inputs.source_conflict})")
+        self._faults.set("source", self.hold.detail, logging.ERROR)
+        if self.hold.reason is None:  # holding: not even a window is adopted
+            self._read_window(inputs.window, now_ns)
         faults = "; ".join(f"{name}: {fault}" for name, fault in sorted(inputs.device_faults.items()))
         self._faults.set("device", faults or None, logging.ERROR)
-        return None if faults else x
+        return None if faults or self.hold.reason is not None else x
 
     def command(self, now_ns: int, x: np.ndarray | None) -> VelocityCommand | None:
         """The velocity command of the newest plan at ``now_ns`` for the state ``x``, or zero; None once closing."""
@@ -300,6 +317,8 @@ class ControlLogic:
         if pose is None or arm is None or odom is None or not all(self._fresh(inputs).values()):
             return None
         if inputs.device_faults:  # a driver's device does not execute commands: the whole robot stops
+            return None
+        if inputs.source_conflict is not None or self.hold.reason is not None:  # a forged input: no plan from it
             return None
         return state_vector(pose, arm, odom), max(pose.stamp_ns, arm.stamp_ns, odom.stamp_ns)
 

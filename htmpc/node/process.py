@@ -3,7 +3,8 @@
 Run as ``python -m htmpc.node --profile profiles/sim.yaml``.
 
 Inputs:   state/base/pose (BasePose, mocap), state/arm/joints (ArmJointState), state/base/odom
-          (BaseOdometry, body-frame twist), plan/tasks (TaskWindow).
+          (BaseOdometry, body-frame twist), plan/tasks (TaskWindow); status/<driver> (NodeStatus: device faults
+          and holds); plan/command (PlanCommand: an operator's resume ends the hold on a second source).
 Outputs:  cmd/arm/joint_velocity (ArmJointVelocityCommand) and cmd/base/twist (BaseTwistCommand, body
           frame) every loop tick and as each solve returns; ctrl/status (ControllerStatus) after every
           control step. Commands and ControllerStatus carry ``source_stamp_ns``, the stamp of the newest
@@ -18,6 +19,7 @@ the controller (:func:`build_controller`) and passes it in.
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from typing import Protocol
 
@@ -35,6 +37,7 @@ from htmpc_stack.messages import (
     BaseTwistCommand,
     ControllerStatus,
     NodeStatus,
+    PlanCommand,
     PlantStepRequest,
     TaskWindow,
 )
@@ -80,6 +83,9 @@ class HTMPCNode(Node):
         self._odom = self.subscribe(keys.state_base_odom, BaseOdometry, self._on_input)
         self._window_in = self.subscribe(keys.plan_tasks, TaskWindow, self._on_input)
         self._devices = {name: self.subscribe(keys.status(name), NodeStatus) for name in config.device_nodes}
+        self._resume_lock = threading.Lock()
+        self._resumes = 0
+        self.subscribe(keys.plan_command, PlanCommand, self._on_plan_command)
         self._arm_cmd = self.publisher(keys.cmd_arm_joint_velocity, ArmJointVelocityCommand, express=True)
         self._base_cmd = self.publisher(keys.cmd_base_twist, BaseTwistCommand, express=True)
         self._status_out = self.publisher(keys.ctrl_status, ControllerStatus)
@@ -132,9 +138,23 @@ class HTMPCNode(Node):
             self._engine.shutdown()
 
     # ----------------------------------------------------------------------------------------------
+    def status_detail(self) -> str | None:
+        """The hold on a second source of an input, in words, while it lasts."""
+        return self.logic.hold.detail
+
+    def _on_plan_command(self, command: PlanCommand) -> None:
+        """Zenoh's thread: count an operator's resume."""
+        if command.command == "resume":
+            with self._resume_lock:
+                self._resumes += 1
+
     def _inputs(self) -> ControlInputs:
-        return ControlInputs(self._pose.snapshot(), self._arm.snapshot(), self._odom.snapshot(), self._window_in.get(),
-                             device_faults=self._device_faults())
+        pose, arm, odom = self._pose.snapshot(), self._arm.snapshot(), self._odom.snapshot()
+        conflicts = (pose.conflict, arm.conflict, odom.conflict, self._window_in.conflict())
+        with self._resume_lock:
+            resumes = self._resumes
+        return ControlInputs(pose, arm, odom, self._window_in.get(), device_faults=self._device_faults(),
+                             source_conflict=next((c for c in conflicts if c is not None), None), resumes=resumes)
 
     def _device_faults(self) -> dict[str, str]:
         """The hardware drivers whose newest NodeStatus reports a device fault (degraded, with words) or that
