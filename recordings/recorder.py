@@ -5,7 +5,13 @@ liveliness token gates the supervisor's next group, so the recording covers the 
 NodeStatus reports what it wrote). It subscribes to ``Keys(robot).everything`` (``<root>/**``: all
 data, not the liveliness tokens) undecoded; the Zenoh callback only queues (key, payload, receive time) and a
 writer thread writes them (:class:`~recordings.writer.RecordingWriter`), so reception never waits for the disk.
-The queue is unbounded: nothing is dropped; its depth is reported (``max_queue`` in the status detail).
+
+The intake is bounded: a payload above its key's cap (:func:`htmpc_stack.keys.payload_cap`, checked before it
+is copied) is not recorded, and while the queue holds ``queue_max_messages`` messages or ``queue_max_mb`` of
+payloads the new ones are dropped; both are counted (``oversized``, ``overflow``), logged sparingly, reported
+in the NodeStatus (``dropped_messages``, and ``degraded`` with the counts as detail in a period where they
+grew) and in the closing summary. Before issue 21 a peer's stream of 5 MB payloads grew the queue and the file
+without bound (462 MB in one run).
 
 What is written (the channel contract is in :mod:`recordings.channels`): each payload byte for byte, with
 ``log_time`` = receive time [ns, wall clock], ``publish_time`` = its ``stamp_ns`` and ``sequence`` = its ``seq``.
@@ -19,7 +25,8 @@ With ``foxglove: true`` the stack's view of the robot is also converted to Foxgl
 
 Settings (profile ``processes.recorder.settings``): ``dir`` (default ``results/recordings``; the environment
 variable ``HTMPC_RECORD_DIR`` overrides both), ``rotate_mb`` / ``rotate_s`` (0: never rotate), ``flush_interval_s``
-(1.0), ``chunk_kb`` (256), ``foxglove`` (true), ``live_view`` (false) and ``live_view_port`` (8765): with
+(1.0), ``chunk_kb`` (256), ``foxglove`` (true), ``live_view`` (false), ``live_view_port`` (8765),
+``queue_max_messages`` (20 000: ten seconds of the stack's traffic) and ``queue_max_mb`` (64): with
 ``live_view: true`` the messages also go to ``recordings.live_view.LiveView`` on 127.0.0.1.
 """
 
@@ -43,7 +50,7 @@ from typing import Any
 
 import zenoh
 
-from htmpc_stack.keys import new_run_id, run_id_from_environment
+from htmpc_stack.keys import new_run_id, payload_cap, run_id_from_environment
 from htmpc_stack.launch import node_main
 from htmpc_stack.messages import MESSAGE_TYPES, MessageError, decode
 from htmpc_stack.node import Node, NodeConfig
@@ -61,6 +68,8 @@ DEFAULT_DIR = "results/recordings"
 MAX_HELD = 1000
 """Payloads held per key whose payloads have not named a known type yet."""
 PROJECT = "htmpc-stack"
+DROP_LOG_PERIOD_S = 1.0
+"""At most one log line per this period about dropped payloads [s]."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -76,6 +85,8 @@ class RecorderConfig(NodeConfig):
     foxglove: bool = True
     live_view: bool = False
     live_view_port: int = 8765
+    queue_max_messages: int = 20_000
+    queue_max_mb: float = 64.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -88,6 +99,8 @@ class RecorderConfig(NodeConfig):
         boolean("foxglove", self.foxglove)
         boolean("live_view", self.live_view)
         integer("live_view_port", self.live_view_port, lo=1, hi=65535)
+        integer("queue_max_messages", self.queue_max_messages, lo=1)
+        positive("queue_max_mb", self.queue_max_mb, unit="MB")
 
     @property
     def directory(self) -> Path:
@@ -155,6 +168,18 @@ class McapRecorder(Node):
         self.recorded = 0
         self.malformed = 0
         self.max_queue = 0
+        self._intake = threading.Lock()  # the queue's depth: Zenoh's threads add, the writer thread takes
+        self._queued = 0
+        self._queued_bytes = 0
+        self._queue_max = config.queue_max_messages
+        self._queue_max_bytes = int(config.queue_max_mb * 1e6)
+        self._caps: dict[str, int] = {}
+        self.overflow = 0
+        """Payloads dropped because the queue was full."""
+        self.oversized = 0
+        """Payloads not recorded because they exceeded their key's cap."""
+        self._drops_logged_at = -1e9
+        self._drops_reported = 0
         self._channels: dict[str, int] = {}  # key -> writer channel id
         self._types: dict[str, str] = {}  # key -> its channel's type name
         self._held: dict[str, list[tuple[bytes, int]]] = {}
@@ -173,11 +198,34 @@ class McapRecorder(Node):
             self.writer.close()
             raise
 
-    # Zenoh's thread: only queue.
+    # Zenoh's thread: only queue, within the bounds.
     def _on_sample(self, sample: zenoh.Sample) -> None:
         if sample.kind != zenoh.SampleKind.PUT or not self._accepting:
             return
-        self._queue.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+        key, size = str(sample.key_expr), len(sample.payload)
+        cap = self._caps.get(key)
+        if cap is None:
+            cap = self._caps[key] = payload_cap(key)
+        with self._intake:
+            if size > cap:
+                self.oversized += 1
+                why = f"a payload of {size} bytes on {key} exceeds its cap ({cap} bytes)"
+            elif self._queued >= self._queue_max or self._queued_bytes + size > self._queue_max_bytes:
+                self.overflow += 1
+                why = (f"the queue is full ({self._queued} messages, {self._queued_bytes} bytes; limits "
+                       f"{self._queue_max}, {self._queue_max_bytes})")
+            else:
+                self._queued += 1
+                self._queued_bytes += size
+                why = None
+        if why is None:
+            self._queue.put((key, sample.payload.to_bytes(), time.time_ns()))
+            return
+        now = time.monotonic()
+        if now - self._drops_logged_at >= DROP_LOG_PERIOD_S:
+            self._drops_logged_at = now
+            log.warning("not recorded: %s (%d oversized, %d dropped on a full queue so far)", why, self.oversized,
+                        self.overflow)
 
     # The writer thread.
     def _write_loop(self) -> None:
@@ -190,7 +238,10 @@ class McapRecorder(Node):
                     continue
                 if item is None:
                     break
-                self.max_queue = max(self.max_queue, self._queue.qsize() + 1)
+                with self._intake:
+                    self.max_queue = max(self.max_queue, self._queued)
+                    self._queued -= 1
+                    self._queued_bytes -= len(item[1])
                 self._record(*item)
                 self.writer.maybe_flush()
         except BaseException as error:  # a full disk, a bug: the node reports it and the supervisor sees it
@@ -277,13 +328,30 @@ class McapRecorder(Node):
         log.warning("the live view failed; recording goes on without it", exc_info=True)
         self._live_failed = True
 
+    @property
+    def dropped_messages(self) -> int:
+        """Rejected payloads of the node's own subscriptions, and the payloads not recorded (oversized, queue
+        full), since start."""
+        with self._intake:
+            dropped = self.oversized + self.overflow
+        return super().dropped_messages + dropped
+
     # The node's loop thread.
     def degraded(self) -> bool:
-        return self._error is not None
+        """The writer failed, or payloads were dropped in the period."""
+        with self._intake:
+            dropped = self.oversized + self.overflow
+        grew, self._drops_reported = dropped > self._drops_reported, dropped
+        return self._error is not None or grew
 
     def status_detail(self) -> str | None:
         if self._error is not None:
             return f"writer failed: {self._error}"
+        with self._intake:
+            oversized, overflow = self.oversized, self.overflow
+        if oversized or overflow:
+            return (f"not recorded so far: {oversized} payloads above their key's cap, {overflow} on a full queue "
+                    f"(limits {self._queue_max} messages, {self._queue_max_bytes / 1e6:g} MB)")
         return None
 
     def on_shutdown(self) -> None:
@@ -301,9 +369,12 @@ class McapRecorder(Node):
                 self._live.close()
             except Exception:
                 log.warning("closing the live view failed", exc_info=True)
-        log.info("recorded %d messages (%d received, %d malformed, queue at most %d) in %s", self.recorded,
-                 self.received, self.malformed, self.max_queue, ", ".join(map(str, paths)))
-        print(f"recorder: recorded {self.recorded} messages in {', '.join(map(str, paths))}", flush=True)
+        log.info("recorded %d messages (%d received, %d malformed, queue at most %d; not recorded: %d above their "
+                 "key's cap, %d on a full queue) in %s", self.recorded, self.received, self.malformed, self.max_queue,
+                 self.oversized, self.overflow, ", ".join(map(str, paths)))
+        dropped = (f" (not recorded: {self.oversized} above their key's cap, {self.overflow} on a full queue)"
+                   if self.oversized or self.overflow else "")
+        print(f"recorder: recorded {self.recorded} messages{dropped} in {', '.join(map(str, paths))}", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:

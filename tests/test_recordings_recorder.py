@@ -188,3 +188,62 @@ def test_the_recorder_does_not_import_the_live_view_unless_asked(router, tmp_pat
     finally:
         node.close()
     assert read_recording(node.writer.path).truncated is None
+
+
+class _Payload:
+    def __init__(self, data: bytes) -> None:
+        self._data = data
+
+    def to_bytes(self) -> bytes:
+        return self._data
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+
+class _Sample:
+    import zenoh as _zenoh
+
+    kind = _zenoh.SampleKind.PUT
+    attachment = None
+
+    def __init__(self, key: str, payload: bytes) -> None:
+        self.key_expr, self.payload = key, _Payload(payload)
+
+
+def test_the_recorders_intake_is_bounded_and_what_it_drops_is_counted(router, tmp_path, monkeypatch):
+    """Issue 21: a peer's stream of 5 MB payloads went into the queue and the file without bound (462 MB). Now a
+    payload above its key's cap is not recorded and a full queue drops the newcomers; both are counted."""
+    import threading
+
+    from helpers import fast_peer
+
+    from recordings.recorder import McapRecorder, RecorderConfig
+
+    monkeypatch.setenv("HTMPC_RECORD_DIR", str(tmp_path))
+    node = McapRecorder(RecorderConfig(name="recorder", session=fast_peer(router), queue_max_messages=50,
+                                       queue_max_mb=1.0))
+    release = threading.Event()
+    record = node._record
+    monkeypatch.setattr(node, "_record", lambda *item: (release.wait(30.0), record(*item)))  # a stalled disk
+    pose = BasePose(stamp_ns=time.time_ns(), seq=0, x=0.0, y=0.0, yaw=0.0).encode()
+    huge = pose[:-1] + b" " * 5_000_000 + b"}"  # valid JSON, a valid BasePose, 5 MB
+    try:
+        for _ in range(20):
+            node._on_sample(_Sample(KEYS.state_base_pose, huge))  # type: ignore[arg-type]
+        assert node.oversized == 20 and node._queued == 0
+        for _ in range(200):
+            node._on_sample(_Sample(KEYS.state_base_pose, pose))  # type: ignore[arg-type]
+        assert node._queued == 50 and node.overflow == 200 - 50  # 1 may sit in the writer: the bound holds
+        window = b'{"type":"TaskWindow","stamp_ns":1,"seq":0,"l_o":0,"tasks":[]}' + b" " * 600_000
+        node._on_sample(_Sample(KEYS.plan_tasks, window))  # type: ignore[arg-type]  # under the window's cap
+        assert node.overflow == 151  # but the queue is full
+        assert node.dropped_messages >= 171 and node.degraded()
+        assert "20 payloads above their key's cap, 151 on a full queue" in (node.status_detail() or "")
+        assert not node.degraded()  # nothing more dropped since the last status
+    finally:
+        release.set()
+        node.close()
+    recording = read_recording(node.writer.path)
+    assert recording.counts()[KEYS.state_base_pose] == node.recorded <= 51
+    assert node.writer.path.stat().st_size < 1_000_000
