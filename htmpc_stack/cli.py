@@ -21,6 +21,9 @@
                                                     progress until done (exit 0) or refused/stopped (1)
     htmpc-stack event "ball taken" --profile P       a named event: ends a task held until it
     htmpc-stack plan pause|resume|abort --profile P  pause (the robot brakes), resume or abort the running plan
+                                                    (resume also ends a driver's or the controller's hold)
+    htmpc-stack certs --out DIR [--host NAME=ADDR[,ADDR]]...
+                                                    a CA and a certificate per role and per host's router
 
 A profile is a file, or a bare name found in profiles/ (``--profile hil`` is ``profiles/hil.yaml``).
 """
@@ -554,6 +557,20 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_certs(args: argparse.Namespace) -> int:
+    """``htmpc-stack certs``: a CA and one certificate per role (and per host's router) into ``--out``."""
+    from htmpc_stack.security.certs import make_certs, parse_host  # noqa: PLC0415  (cryptography, only here)
+
+    routers = dict(parse_host(text) for text in args.host)
+    issued = make_certs(args.out, routers, days=args.days, reuse_ca=args.reuse_ca, overwrite=args.force)
+    print(f"CA: {issued.ca} (its key {issued.ca_key} stays here: never copy it to a host)")
+    for cn, (cert, key) in issued.certs.items():
+        print(f"  {cn:<20} {cert}  {key} (0600)")
+    print("copy ca.pem and each host's role certificates and keys to it (docs/SECURITY.md); nothing here is "
+          "committed")
+    return 0
+
+
 def say_live(args: argparse.Namespace, out: Any = None) -> int:
     """``htmpc-stack say TEXT``: send the instruction to the running stack's planner, print its announcement,
     follow its progress until done (0) or refused, stopped, timed out (1); Ctrl-C aborts the plan (130)."""
@@ -832,6 +849,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", type=profile_path, required=True, help="the running stack's profile")
     p.add_argument("--timeout", type=SECONDS, default=10.0, help="wait this long for the planner [s] (10)")
     p.set_defaults(func=cmd_plan)
+    certs_help = ("make a CA and one certificate per role (driver, controller, planner, operator, recorder, mocap, "
+                  "plant, router) and per host's router, for TLS with mutual authentication and access control")
+    p = sub.add_parser("certs", help=certs_help, description=certs_help)
+    p.add_argument("--out", default="certs", help="output folder (certs/, ignored by git); keys are written 0600")
+    p.add_argument("--host", action="append", default=[], metavar="NAME=ADDR[,ADDR]",
+                   help="a host's router: its certificate router-NAME carries these names and addresses "
+                        "(and localhost, 127.0.0.1); repeat per host")
+    p.add_argument("--days", type=_count, default=365, help="validity of the role and router certificates (365)")
+    p.add_argument("--reuse-ca", action="store_true",
+                   help="sign with the ca.pem/ca.key already in --out (a rotation of the role certificates)")
+    p.add_argument("--force", action="store_true", help="replace existing certificates and keys")
+    p.set_defaults(func=cmd_certs)
     say_help = "plan a verbal instruction (--dry-run: print the plan and the task sequence); say --help for more"
     # Its options are planner.language.cli.add_say_arguments, parsed when it runs (no prefix: every word is its).
     p = sub.add_parser("say", help=say_help, description=say_help, add_help=False, prefix_chars="\0")
