@@ -85,6 +85,7 @@ class HTMPCNode(Node):
         self._devices = {name: self.subscribe(keys.status(name), NodeStatus) for name in config.device_nodes}
         self._resume_lock = threading.Lock()
         self._resumes = 0
+        self._reported_hold: str | None = None
         self.subscribe(keys.plan_command, PlanCommand, self._on_plan_command)
         self._arm_cmd = self.publisher(keys.cmd_arm_joint_velocity, ArmJointVelocityCommand, express=True)
         self._base_cmd = self.publisher(keys.cmd_base_twist, BaseTwistCommand, express=True)
@@ -132,6 +133,10 @@ class HTMPCNode(Node):
     def step(self) -> None:
         if self._engine is not None:
             self._engine.tick()
+        hold = self.logic.hold.detail
+        if hold != self._reported_hold:  # a hold, its end or a refused resume: the NodeStatus now, not in a period
+            self._reported_hold = hold
+            self.request_status()
 
     def on_shutdown(self) -> None:
         if self._engine is not None:
