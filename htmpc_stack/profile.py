@@ -47,7 +47,7 @@ from htmpc_stack.deployment import (
     parse_security,
     router_role,
 )
-from htmpc_stack.keys import check_name
+from htmpc_stack.keys import ROLES, check_name
 from htmpc_stack.yaml_doc import Key, YamlDoc, dotted, load_yaml
 from htmpc_stack.zconfig import (
     SessionConfig,
@@ -203,10 +203,13 @@ class Profile:
             listen, connect = self.hosts[host].router, link_endpoints(self.hosts, host)
         if self.security is None:
             return router_config(listen, connect=connect, lease_ms=self.lease_ms, declared_hosts=self.declared_hosts)
-        from htmpc_stack.security.acl import access_control  # noqa: PLC0415  (only with security:)
+        from htmpc_stack.security.acl import access_control, payload_filters  # noqa: PLC0415  (only with security:)
 
+        nodes = {n: self.role(n) for n, p in self.processes.items() if p.module != ROUTER_MODULE}
+        acl = access_control(self.robot, routers=list(self.hosts), nodes=nodes)
         return router_config(listen, connect=connect, lease_ms=self.lease_ms, declared_hosts=self.declared_hosts,
-                             tls=self.security.files(router_role(host)), access_control=access_control(self.robot))
+                             tls=self.security.files(router_role(host)), access_control=acl,
+                             low_pass_filter=payload_filters(self.robot))
 
     def routers(self, host: str | None = None) -> list[str]:
         """The router processes (module ``htmpc_stack.router``) of ``host`` (None: of every host)."""
@@ -369,8 +372,6 @@ def _role(doc: YamlDoc, at: tuple[Key, ...], value: object) -> str | None:
     """A process's ``role:`` (its certificate when security is on), checked against the roles there are."""
     if value is None:
         return None
-    from htmpc_stack.security.certs import ROLES  # noqa: PLC0415
-
     if value not in ROLES:
         raise ProfileError(f"{doc.where(*at, 'role')}: role {value!r}: expected one of {', '.join(ROLES)}")
     return str(value)

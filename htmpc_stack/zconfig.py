@@ -143,6 +143,7 @@ class SessionConfig:
     ``declared_hosts``: the non-loopback hosts its endpoints may name (a profile's machines).
     ``tls``: every endpoint is then ``tls/``, and the session authenticates with these files.
     ``access_control``: Zenoh's ``access_control`` block (a router's; :mod:`htmpc_stack.security.acl`).
+    ``low_pass_filter``: Zenoh's ``low_pass_filter`` block (a router's: each key's payload cap).
     """
 
     mode: Literal["router", "peer", "client"]
@@ -153,6 +154,7 @@ class SessionConfig:
     declared_hosts: tuple[str, ...] = ()
     tls: TlsFiles | None = None
     access_control: Mapping[str, Any] | None = field(default=None, compare=False)
+    low_pass_filter: Sequence[Mapping[str, Any]] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         choice("mode", self.mode, ("router", "peer", "client"))
@@ -184,6 +186,8 @@ class SessionConfig:
                                   "are clients)")
             if not isinstance(self.access_control, Mapping) or self.access_control.get("enabled") is not True:
                 raise ConfigError("access_control: expected Zenoh's access_control block with enabled: true")
+        if self.low_pass_filter is not None and self.mode != "router":
+            raise ConfigError("low_pass_filter: only the routers filter payloads by size")
 
     def to_json5(self) -> str:
         """The Zenoh configuration document (JSON, a subset of JSON5)."""
@@ -205,10 +209,15 @@ class SessionConfig:
             doc["transport"] = {"link": link}
         if self.access_control is not None:
             doc["access_control"] = dict(self.access_control)
+        if self.low_pass_filter is not None:
+            doc["low_pass_filter"] = [dict(f) for f in self.low_pass_filter]
         return json.dumps(doc)
 
     def _tls_block(self, tls: TlsFiles) -> dict[str, object]:
-        block: dict[str, object] = {"root_ca_certificate": str(tls.root_ca_certificate), "enable_mtls": tls.mutual}
+        # verify_name_on_connect: the router's certificate must name the host dialled (its subjectAltNames);
+        # close_link_on_expiration: a link ends with the other side's certificate (htmpc_stack.security.tls).
+        block: dict[str, object] = {"root_ca_certificate": str(tls.root_ca_certificate), "enable_mtls": tls.mutual,
+                                    "verify_name_on_connect": True, "close_link_on_expiration": True}
         if tls.certificate is not None and tls.private_key is not None:
             block["connect_certificate"] = str(tls.certificate)
             block["connect_private_key"] = str(tls.private_key)
@@ -242,6 +251,7 @@ def router_config(
     declared_hosts: Sequence[str] = (),
     tls: TlsFiles | None = None,
     access_control: Mapping[str, Any] | None = None,
+    low_pass_filter: Sequence[Mapping[str, Any]] | None = None,
 ) -> SessionConfig:
     """A router listening on ``listen`` (loopback :7447 by default) and connecting to the routers in
     ``connect`` (other machines'; Zenoh retries them for ever)."""
@@ -254,6 +264,7 @@ def router_config(
         declared_hosts=_hosts(declared_hosts),
         tls=tls,
         access_control=access_control,
+        low_pass_filter=low_pass_filter,
     )
 
 

@@ -49,7 +49,8 @@ def forged(key: str, seq: int) -> Message:
         return BasePose(stamp_ns=stamp, seq=seq, x=3.0, y=3.0, yaw=0.0)
     if key.startswith("mocap/bodies/"):
         name = key.rpartition("/")[2]
-        return TrackedBody(stamp_ns=stamp, seq=seq, name=name, position=(3.0, 3.0, 1.0), quaternion=(0.0, 0.0, 0.0, 1.0))
+        return TrackedBody(stamp_ns=stamp, seq=seq, name=name, position=(3.0, 3.0, 1.0),
+                           quaternion=(0.0, 0.0, 0.0, 1.0))
     if key == "plan/tasks":
         task = Task(id="forged", kind="base", reference=TaskReference.waypoint((3.0, 3.0)), tolerance_m=0.05,
                     hold_s=60.0)

@@ -103,14 +103,16 @@ def test_tls_sessions_use_tls_endpoints_and_name_their_files(tmp_path) -> None:
                                       connect=["tls/10.0.0.2:7601"], declared_hosts=("10.0.0.1", "10.0.0.2"),
                                       tls=files, access_control=acl).to_json5())
     assert router["transport"]["link"]["tls"] == {
-        "root_ca_certificate": str(tmp_path / "ca.pem"), "enable_mtls": True,
+        "root_ca_certificate": str(tmp_path / "ca.pem"), "enable_mtls": True, "verify_name_on_connect": True,
+        "close_link_on_expiration": True,
         "connect_certificate": str(files.certificate), "connect_private_key": str(files.private_key),
         "listen_certificate": str(files.certificate), "listen_private_key": str(files.private_key)}
     assert router["access_control"] == acl and router["connect"]["endpoints"] == ["tls/10.0.0.2:7601"]
     client = json.loads(client_config([loopback_endpoint(7601, "tls")], tls=files).to_json5())
     assert "listen_certificate" not in client["transport"]["link"]["tls"]  # a client only connects
     bare = json.loads(client_config([loopback_endpoint(7601, "tls")], tls=TlsFiles(tmp_path / "ca.pem")).to_json5())
-    assert bare["transport"]["link"]["tls"] == {"root_ca_certificate": str(tmp_path / "ca.pem"), "enable_mtls": False}
+    assert bare["transport"]["link"]["tls"]["enable_mtls"] is False and "connect_certificate" not in bare[
+        "transport"]["link"]["tls"]
     with pytest.raises(ConfigError, match="every endpoint must be tls"):
         client_config([loopback_endpoint(7601)], tls=files)  # no plain TCP link beside TLS
     with pytest.raises(ConfigError, match="every endpoint must be tcp"):

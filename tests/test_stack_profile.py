@@ -118,7 +118,9 @@ def test_a_profile_with_placeholders_names_each_one_with_its_line(tmp_path):
 
 
 HARDWARE = Path(__file__).resolve().parents[1] / "profiles" / "hardware.yaml"
-FILLED = {"<UR10 controller IP address>": "192.168.1.10", "<125.0 for a CB3, 500.0 for an e-Series>": "125.0",
+FILLED = {"<the robot computer's LAN address>": "192.168.1.10",
+          "<this machine's certificates folder, e.g. /etc/htmpc/certs>": "/etc/htmpc/certs",
+          "<UR10 controller IP address>": "192.168.1.2", "<125.0 for a CB3, 500.0 for an e-Series>": "125.0",
           "<the Puma bus's SocketCAN interface, e.g. can0>": "can0", "<the Motive PC's IP address>": "192.168.1.20",
           "<y or z, as Motive streams>": "y", "<the name of the rigid body on the robot's base>": "ridgeback"}
 
@@ -134,8 +136,18 @@ def test_the_hardware_profile_names_every_address_to_fill_and_checks_once_filled
     filled = tmp_path / "hardware.yaml"
     filled.write_text(text)
     profile = load_profile(filled)
-    assert [n for g in profile.groups for n in g] == ["router", "ur10", "ridgeback", "mocap", "htmpc", "planner"]
+    assert [n for g in profile.groups for n in g] == ["router_robot", "router_compute", "router_operator", "recorder",
+                                                      "ur10", "ridgeback", "mocap", "htmpc", "planner"]
     assert {n: profile.process(n).settings["backend"] for n in ("ur10", "ridgeback", "mocap")} == {
         "ur10": "rtde", "ridgeback": "can", "mocap": "natnet"}
+    # Three machines on an authenticated bus: TLS everywhere, the drivers on the robot holding after a lost stream.
+    assert {h: profile.host_of(n) for n, h in (("ur10", "robot"), ("htmpc", "compute"), ("mocap", "compute"))} == {
+        "robot": "robot", "compute": "compute"}
+    assert profile.security is not None and str(profile.security.certs) == "/etc/htmpc/certs"
+    assert all(e.startswith("tls/") for host in profile.hosts.values() for e in host.router)
+    assert profile.router_session("router_compute").connect == ("tls/192.168.1.10:7447",)
+    assert profile.session("ur10").tls is not None and profile.session("ur10").tls.certificate.name == "driver.pem"
+    assert all(profile.process(n).settings["after_command_loss"] == "hold" for n in ("ur10", "ridgeback"))
     from htmpc_stack.preflight import check_profile
-    assert check_profile(str(filled)) == []  # every process's settings are valid (nothing is contacted)
+    for host in profile.hosts:  # every process's settings are valid (nothing is contacted)
+        assert check_profile(str(filled), host) == []

@@ -181,3 +181,44 @@ def test_the_recorder_of_a_multi_host_profile_is_declared(tmp_path: Path) -> Non
 def test_derived_profiles_keep_the_hosts_and_drop_processes_from_them(tmp_path: Path) -> None:
     profile = derive_profile(HIL_HOSTS, tmp_path / "p.yaml", drop=("recorder",))
     assert "recorder" not in profile.processes and "recorder" not in profile.hosts["compute"].processes
+
+
+def test_with_security_each_process_has_its_roles_certificate_and_each_router_the_access_control(
+        tmp_path: Path) -> None:
+    profile = derive_profile(HIL_HOSTS, tmp_path / "p.yaml", tls_certs=tmp_path / "certs")
+    assert profile.security is not None and profile.router_endpoint("compute") == "tls/127.0.0.1:7447"
+    certificate = {name: profile.session(name).tls.certificate.name  # type: ignore[union-attr]
+                   for name in ("ur10", "simplant", "ur_emulator", "mocap", "htmpc", "planner", "recorder")}
+    assert certificate == {"ur10": "driver.pem", "simplant": "plant.pem", "ur_emulator": "plant.pem",
+                           "mocap": "mocap.pem", "htmpc": "controller.pem", "planner": "planner.pem",
+                           "recorder": "recorder.pem"}
+    assert profile.tool_session("operator").tls.certificate.name == "operator.pem"  # type: ignore[union-attr]
+    router = profile.router_session("router_compute")
+    assert router.tls is not None and router.tls.certificate.name == "router-compute.pem"
+    assert router.connect == ("tls/10.21.0.1:7447",)
+    acl = router.access_control
+    assert acl is not None and acl["default_permission"] == "deny"
+    routers = next(s for s in acl["subjects"] if s["id"] == "routers")["cert_common_names"]
+    assert set(routers) >= {"router-robot", "router-compute", "router-operator"}
+    assert router.low_pass_filter  # each key's payload cap, on the router
+    doc = json.loads(router.to_json5())
+    assert doc["access_control"]["enabled"] is True and doc["transport"]["link"]["tls"]["enable_mtls"] is True
+
+
+def test_a_process_role_can_be_set_and_an_unknown_one_is_refused(tmp_path: Path) -> None:
+    raw = yaml.safe_load(HIL_HOSTS.read_text())
+    raw["processes"]["mocap_emulator"]["role"] = "mocap"
+    path = tmp_path / "src.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    profile = derive_profile(path, tmp_path / "p.yaml", tls_certs=tmp_path / "certs")
+    assert profile.session("mocap_emulator").tls.certificate.name == "mocap.pem"  # type: ignore[union-attr]
+    raw["processes"]["mocap_emulator"]["role"] = "admin"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    with pytest.raises(ProfileError, match=r"src.yaml:\d+: processes.mocap_emulator.role: role 'admin': expected one "
+                                           r"of driver, controller"):
+        load_profile(path)
+    raw["processes"]["mocap_emulator"].pop("role")
+    raw["processes"]["mocap_emulator"]["module"] = "my.emulator"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    with pytest.raises(ProfileError, match=r"processes.mocap_emulator: .*no role for module 'my.emulator'"):
+        derive_profile(path, tmp_path / "p.yaml", tls_certs=tmp_path / "certs")
