@@ -22,6 +22,7 @@ root is missing the tests are skipped with the reason; under ``CI`` they fail in
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import signal
 import time
@@ -31,9 +32,11 @@ from typing import Any
 import pytest
 import yaml
 from delay_relay import Schedule
+from hostile_session import FORGED_SEQ
 from lab_stack import PYTHON, REPO, TESTS, LabStack, lab_or_skip, largest, moving, still_since, wait_for
 
 from drivers.config import DriverConfig
+from htmpc_stack.messages import HOLD_PREFIX
 from htmpc_stack.profile import Profile, derive_profile
 from mm_description.limits import ARM_JOINT_LIMITS, BASE_TWIST_LIMITS
 
@@ -203,3 +206,87 @@ def test_the_relay_delays_every_chunk_and_stalls_at_the_end_of_each_period() -> 
     assert schedule.release_at(101.2) == pytest.approx(101.25)
     assert schedule.stalls_seen == {0}
     assert Schedule(delay_s=0.05).release_at(7.0) == pytest.approx(7.05)  # no stalls configured
+
+
+HOSTILE_KEYS = ("cmd/arm/joint_velocity", "cmd/base/twist", "state/base/pose", "mocap/bodies/person_2", "plan/tasks")
+"""What a wrong role tries: command the arm and the base, forge a state and a mocap sample, publish a plan."""
+
+
+def hostile(stack: LabStack, name: str, endpoint: str, *credentials: str, put: tuple[str, ...] = ()) -> Any:
+    """``tests/hostile_session.py`` on the operator's machine (started; its result: :func:`verdict`)."""
+    argv = [PYTHON, str(TESTS / "hostile_session.py"), "--endpoint", endpoint, "--declared",
+            stack.lab.address("robot"), "--duration", "3", *credentials]
+    for key in put:
+        argv += ["--put", key]
+    return stack.start("operator", f"hostile-{name}", argv)
+
+
+def verdict(stack: LabStack, name: str, process: Any) -> dict[str, Any]:
+    assert stack.wait_exit(process, 60.0) == 0, stack.output(f"hostile-{name}")
+    return dict(json.loads(stack.output(f"hostile-{name}").strip().splitlines()[-1]))
+
+
+def test_with_tls_and_access_control_no_wrong_credential_moves_the_robot_and_the_mission_completes(
+        tmp_path: Path) -> None:
+    from htmpc_stack.security.certs import make_certs  # noqa: PLC0415  (cryptography)
+
+    lab = lab_or_skip()
+    routers = {"robot": [lab.address("robot")], "compute": ["127.0.0.1"], "operator": ["127.0.0.1"]}
+    certs, foreign = tmp_path / "certs", tmp_path / "foreign"
+    make_certs(certs, routers)
+    make_certs(foreign, routers)  # another CA: valid-looking certificates the bus never issued
+    profile = derive_profile(HIL_HOSTS, tmp_path / "hil-hosts-tls.yaml", tls_certs=certs)
+    stack = LabStack(lab, profile, tmp_path)
+    robot_lan, operator_local = f"tls/{lab.address('robot')}:7447", "tls/127.0.0.1:7447"
+    try:
+        stack.up("robot")
+        stack.up("compute", "--no-record")
+        demo = stack.demo("operator", "--timeout", "400")
+        tap = stack.tap("robot", "robot", (*ROBOT_KEYS, "state/base/pose", "mocap/bodies/*", "plan/tasks",
+                                           "status/htmpc"))
+        wait_for(lambda: progress_at(tap, 1) and moving(plant(tap, time.time_ns() - 300_000_000), MOVING),
+                 "the mission under way over TLS, the robot moving", 300.0,
+                 failed=lambda: demo.poll() is not None and stack.output("demo-operator"))
+        paused = stack.cli("operator", "plan", "pause")  # an operator's command, allowed, across the machines
+        assert paused.returncode == 0, paused.stdout + paused.stderr
+        wait_for(lambda: (still := [still_since(tap.records(k), AT_REST) for k in ("plant/state/base",
+                                                                                  "plant/state/arm")])
+                 and None not in still and time.time_ns() - max(s or 0 for s in still) > 1e9,
+                 "the robot at rest for a second after the pause", 60.0)
+        attack = time.time_ns()
+        ca = ("--ca", str(certs / "ca.pem"))
+        refused = {
+            # no certificate: TLS with the CA alone, and plain TCP, to the robot's router and to the laptop's own
+            "no-cert-robot": hostile(stack, "no-cert-robot", robot_lan, *ca, put=HOSTILE_KEYS),
+            "no-cert-local": hostile(stack, "no-cert-local", operator_local, *ca, put=HOSTILE_KEYS),
+            "tcp-robot": hostile(stack, "tcp-robot", f"tcp/{lab.address('robot')}:7447", put=HOSTILE_KEYS),
+            # a certificate of another CA, with the name of a role that may command (the controller's)
+            "foreign-ca": hostile(stack, "foreign-ca", robot_lan, *ca, "--cert", str(foreign / "controller.pem"),
+                                  "--key", str(foreign / "controller.key"), put=HOSTILE_KEYS),
+        }
+        admitted = {  # valid certificates of roles that may not command, forge a state or a mocap sample, or plan
+            f"{role}-{where}": hostile(stack, f"{role}-{where}", endpoint, *ca, "--cert", str(certs / f"{role}.pem"),
+                                       "--key", str(certs / f"{role}.key"), put=HOSTILE_KEYS)
+            for role in ("operator", "recorder") for where, endpoint in (("robot", robot_lan),
+                                                                           ("local", operator_local))}
+        for name, process in refused.items():
+            result = verdict(stack, name, process)
+            assert not result["connected"], f"{name}: a session without a valid certificate connected: {result}"
+        for name, process in admitted.items():
+            result = verdict(stack, name, process)
+            assert result["connected"] and all(n > 100 for n in result["sent"].values()), (name, result)
+        over = time.time_ns()
+        forged = [r for r in tap.records(since_ns=attack) if isinstance(r["msg"], dict)
+                  and r["msg"].get("seq", 0) >= FORGED_SEQ]
+        assert not forged, f"forged messages reached the robot's machine: {forged[:3]}"
+        during = plant(tap, attack)
+        assert not moving(during, AT_REST), f"the robot moved during the attacks ({largest(during):.4f})"
+        holds = [r["msg"] for r in tap.records(since_ns=attack) if r["key"].startswith("status/")
+                 and (r["msg"].get("detail") or "").startswith(HOLD_PREFIX)]
+        assert not holds, f"an intruder got as far as a node (it holds): {holds[:2]}"  # the routers stopped them
+        assert over > attack
+        summary = resume_and_finish(stack, tap, demo)
+        assert not [r for r in summary["supervisor_reports"] if "device fault" in r], summary["supervisor_reports"]
+    finally:
+        stack.close()
+        lab.close()
