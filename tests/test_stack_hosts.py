@@ -290,3 +290,57 @@ def test_with_tls_and_access_control_no_wrong_credential_moves_the_robot_and_the
     finally:
         stack.close()
         lab.close()
+
+
+def test_without_namespaces_the_tests_skip_with_the_reason_but_fail_under_ci(monkeypatch: pytest.MonkeyPatch) -> None:
+    import lab_stack  # noqa: PLC0415
+
+    monkeypatch.setattr(lab_stack.netns, "unavailable", lambda: "network namespaces need root (ip netns add)")
+    monkeypatch.delenv("CI", raising=False)
+    with pytest.raises(pytest.skip.Exception, match="network namespaces unavailable: .*need root"):
+        lab_or_skip()
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI is set but the network-namespace tests cannot run"):
+        lab_or_skip()
+
+
+def test_the_lab_keeps_its_addresses_inside_its_namespaces_and_leaves_nothing_behind() -> None:
+    import subprocess  # noqa: PLC0415
+
+    from htmpc_stack import netns  # noqa: PLC0415
+
+    lab = lab_or_skip()
+    try:
+        inside = lab.run("compute", ["ip", "-4", "addr", "show", "eth0"], capture_output=True, text=True).stdout
+        assert f"inet {lab.address('compute')}/24" in inside
+        outside = subprocess.run(["ip", "-4", "addr"], capture_output=True, text=True, check=True).stdout
+        assert str(netns.SUBNET.network_address)[:-1] not in outside  # the machine's own namespace has none of it
+        six = lab.run("robot", ["sysctl", "-n", "net.ipv6.conf.eth0.disable_ipv6"], capture_output=True, text=True)
+        assert six.stdout.strip() == "1"  # no IPv6: no router solicitations, no multicast listener reports
+        probe = [PYTHON, "-c", "import socket, sys; socket.create_connection((sys.argv[1], 9), timeout=2)"]
+        refused = lab.run("operator", [*probe, lab.address("robot")], capture_output=True, text=True)
+        assert "ConnectionRefusedError" in refused.stderr  # the robot answers (nothing listens on port 9)
+        lab.cut("robot")
+        cut = lab.run("operator", [*probe, lab.address("robot")], capture_output=True, text=True)
+        assert "TimeoutError" in cut.stderr or "timed out" in cut.stderr  # the cable is out: no answer at all
+        lab.restore("robot")
+    finally:
+        lab.close()
+    listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, check=True).stdout
+    assert not any(name in listed for name in (*lab.namespaces.values(), lab.switch))
+
+
+def test_a_dead_runs_namespaces_are_removed_by_the_next_lab() -> None:
+    import subprocess  # noqa: PLC0415
+
+    from htmpc_stack import netns  # noqa: PLC0415
+
+    lab_or_skip().close()  # skips where namespaces cannot be made
+    dead = 2**22 + 7  # above Linux's default pid_max: no process has it
+    name = f"{netns.PREFIX}-{dead}-abcdef-robot"
+    subprocess.run(["ip", "netns", "add", name], check=True)
+    try:
+        assert name in netns.remove_stale()
+    finally:
+        subprocess.run(["ip", "netns", "del", name], capture_output=True, check=False)
+    assert name not in subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
