@@ -169,3 +169,14 @@ def test_the_rules_say_who_may_put_on_the_keys_that_move_the_robot() -> None:
 
     assert all(RECORDER in rule.subscribe for rule in KEY_RULES if not rule.liveliness)
     assert all(RECORDER not in rule.put for rule in KEY_RULES if rule.pattern not in ("status/*", "@alive/**"))
+
+
+def test_docs_security_lists_every_rule_as_the_code_has_it() -> None:
+    from htmpc_stack.keys import KEY_RULES
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "SECURITY.md").read_text()
+    for rule in KEY_RULES:
+        row = next((line for line in text.splitlines() if line.startswith(f"| `{rule.pattern}`")), None)
+        assert row is not None, f"docs/SECURITY.md has no row for {rule.pattern}"
+        cells = [cell.strip() for cell in row.strip("|").split("|")]
+        assert cells[1] == ", ".join(rule.put) and cells[2] == ", ".join(rule.subscribe), row
