@@ -352,7 +352,7 @@ def test_a_second_source_on_an_input_holds_the_controller_until_an_operator_resu
     assert any(moving(c) for c in run.since(0))
     # A forged pose 0.4 m off, beside the real one (the bus layer saw two ids on state/base/pose).
     run.script.pose = (0.4, 0.0, 0.0)
-    run.script.conflict = "2 ids publish htmpc/@v1/mm1/state/base/pose at once (mocap-1, intruder-1)"
+    run.script.conflict = f"2 ids publish {Keys('mm1').state_base_pose} at once (mocap-1, intruder-1)"
     forged_ns = run.clock.wall_ns()
     run.for_s(1.0)
     assert run.since(forged_ns) and not any(moving(c) for c in run.since(forged_ns))

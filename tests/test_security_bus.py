@@ -42,6 +42,7 @@ from htmpc_stack.security.tls import TlsFiles, tls_block, tls_endpoint
 pytestmark = pytest.mark.realtime
 
 KEYS = Keys("mm1")
+PROBE = f"{KEYS.root}/probe"  # a key outside the layout: no cap, no rule
 
 
 def _document(mode: str, *, listen: tuple[str, ...] = (), connect: tuple[str, ...] = (),
@@ -202,11 +203,11 @@ def test_zenohs_receive_limit_drops_a_5_mb_message_without_closing_the_link() ->
     sessions = [zenoh.open(_document("client", connect=(endpoint,), transport=limits)) for _ in range(2)]
     try:
         sizes: list[int] = []
-        sessions[1].declare_subscriber("htmpc/@v1/mm1/probe", lambda s: sizes.append(len(s.payload)))
+        sessions[1].declare_subscriber(PROBE, lambda s: sizes.append(len(s.payload)))
 
         def put_both() -> None:
-            sessions[0].put("htmpc/@v1/mm1/probe", b"x" * 5_000_000)
-            sessions[0].put("htmpc/@v1/mm1/probe", b"x" * 1_000)
+            sessions[0].put(PROBE, b"x" * 5_000_000)
+            sessions[0].put(PROBE, b"x" * 1_000)
             time.sleep(0.05)
 
         wait_until(lambda: sizes.count(1_000) >= 3, "the small messages after the large ones", retry=put_both)
