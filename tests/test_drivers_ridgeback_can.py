@@ -481,9 +481,15 @@ def test_odometry_follows_the_16_16_wrap() -> None:
             assert all(abs(v) > 32000 and v * clearpath.DIRECTION[w] < 0  # wrapped: the sign flipped
                        for w, v in ((w, pumas.wrapped(clearpath.DEVICE[w])) for w in clearpath.WHEELS))
         one_revolution_m = 2.0 * math.pi * WHEEL_RADIUS_M / clearpath.GEAR_RATIO
-        wait_for(lambda: base.backend.odometry[0] > one_revolution_m * 0.999, "the odometry")
-        x, y, yaw = base.backend.odometry
-        assert x == pytest.approx(one_revolution_m, rel=1e-3) and abs(y) < 1e-4 and abs(yaw) < 1e-6
+
+        def turned() -> bool:  # the four wheels' positions arrive in separate frames: until the last, a yaw shows
+            x, y, yaw = base.backend.odometry
+            return x == pytest.approx(one_revolution_m, rel=1e-3) and abs(y) < 1e-4 and abs(yaw) < 1e-6
+
+        try:
+            wait_for(turned, "the odometry of one revolution forward")
+        except AssertionError:
+            raise AssertionError(f"odometry {base.backend.odometry}, one revolution is {one_revolution_m} m") from None
 
 
 def test_a_restarted_driver_reconfigures_all_four_and_commanding_carries_on_as_clearpaths_driver() -> None:
