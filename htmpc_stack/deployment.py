@@ -42,9 +42,6 @@ ROUTER_MODULE = "htmpc_stack.router"
 HOST_NAME = re.compile(r"[a-z][a-z0-9-]{0,62}")
 """A host name: it goes into its router's certificate name, ``router-<host>``."""
 
-CA_FILE = "ca.pem"
-"""The certificate authority every session trusts, in ``security.certs``."""
-
 
 def router_role(host: str | None) -> str:
     """The certificate name (and common name) of a router: ``router-<host>``, or ``router`` on one machine."""
@@ -97,7 +94,7 @@ class Security:
 
     def files(self, role: str) -> TlsFiles:
         """The TLS files of a session of ``role`` (a process's role, or a router's :func:`router_role`)."""
-        return TlsFiles(self.certs / CA_FILE, self.certs / f"{role}.pem", self.certs / f"{role}.key")
+        return TlsFiles.of(self.certs, role)
 
 
 Error = Callable[[str], Exception]

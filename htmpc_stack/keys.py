@@ -315,6 +315,9 @@ class KeyRule:
     chunks after it (the liveliness tokens ``@alive/**``). ``put``: the roles that may publish on it (for a
     liveliness rule: declare a token). ``subscribe``: the roles that may receive it. ``max_payload_bytes``: the
     largest payload a subscriber decodes [bytes] (0: no payload, a liveliness token). ``what``: for people.
+    ``single_source``: one publisher feeds the key, so a second id beside it (or one id's ``seq`` going back) is
+    evidence of an intruder, on which its readers hold; False for the operator's keys, where any number of
+    ``htmpc-stack`` invocations, each with its own id, may publish at once.
     """
 
     pattern: str
@@ -323,6 +326,7 @@ class KeyRule:
     max_payload_bytes: int
     what: str
     liveliness: bool = False
+    single_source: bool = True
 
     def __post_init__(self) -> None:
         for role in (*self.put, *self.subscribe):
@@ -362,12 +366,14 @@ KEY_RULES: tuple[KeyRule, ...] = (
             "TaskWindow, the planner's"),
     KeyRule("plan/progress", (PLANNER,), _readers(OPERATOR), TEXT_PAYLOAD_BYTES, "PlanProgress, the planner's"),
     KeyRule("plan/instruction", (OPERATOR,), _readers(PLANNER), TEXT_PAYLOAD_BYTES,
-            "Instruction (htmpc-stack say)"),
+            "Instruction (htmpc-stack say)", single_source=False),
     KeyRule("plan/announcement", (PLANNER,), _readers(OPERATOR), ANNOUNCEMENT_PAYLOAD_BYTES,
             "PlanAnnouncement, the planner's answer"),
     KeyRule("plan/command", (OPERATOR,), _readers(PLANNER, DRIVER, CONTROLLER), SMALL_PAYLOAD_BYTES,
-            "PlanCommand (htmpc-stack plan): pause, resume (also the drivers' and the controller's hold), abort"),
-    KeyRule("plan/event", (OPERATOR,), _readers(PLANNER), SMALL_PAYLOAD_BYTES, "PlanEvent (htmpc-stack event)"),
+            "PlanCommand (htmpc-stack plan): pause, resume (also the drivers' and the controller's hold), abort",
+            single_source=False),
+    KeyRule("plan/event", (OPERATOR,), _readers(PLANNER), SMALL_PAYLOAD_BYTES, "PlanEvent (htmpc-stack event)",
+            single_source=False),
     KeyRule("ctrl/status", (CONTROLLER,), _readers(PLANNER, OPERATOR), TEXT_PAYLOAD_BYTES,
             "ControllerStatus, the controller's"),
     KeyRule("plant/step/request", (CONTROLLER,), _readers(PLANT), SMALL_PAYLOAD_BYTES,
@@ -385,7 +391,7 @@ KEY_RULES: tuple[KeyRule, ...] = (
     KeyRule("plant/cmd/base", (DRIVER, PLANT), _readers(PLANT), SMALL_PAYLOAD_BYTES,
             "what the simulated base executes: the sim backend or the Ridgeback emulator -> simplant"),
     KeyRule("emulator/*/control", (OPERATOR,), _readers(PLANT), SMALL_PAYLOAD_BYTES,
-            "EmulatorControl (htmpc-stack inject)"),
+            "EmulatorControl (htmpc-stack inject)", single_source=False),
     KeyRule("status/*", NODE_ROLES, _readers(CONTROLLER, OPERATOR), SMALL_PAYLOAD_BYTES,
             "NodeStatus of every node (the controller follows the drivers')"),
     KeyRule("@alive/**", (*NODE_ROLES, ROUTER), (OPERATOR,), 0,
@@ -412,6 +418,13 @@ def payload_cap(key: str) -> int:
     layout."""
     rule = _rule_for(key)
     return MAX_DECODED_BYTES if rule is None or rule.liveliness else rule.max_payload_bytes
+
+
+def single_source(key: str) -> bool:
+    """Whether one publisher feeds ``key`` (see :attr:`KeyRule.single_source`); True for a key outside the
+    layout."""
+    rule = _rule_for(key)
+    return rule is None or rule.single_source
 
 
 MAX_DECODED_BYTES = 8 * 2**20

@@ -7,7 +7,9 @@ by two sources: two ids publishing at once, or one id whose ``seq`` goes back (t
 id). A warning, at most one line per second per key; the counts in :attr:`Node.publisher_switches` and
 :attr:`Node.source_conflicts`, which make the node's NodeStatus ``degraded`` while they grow; and the live
 evidence in each :class:`~htmpc_stack.runtime.Input` (``conflict``), on which the drivers hold the robot and
-the controller commands zero. A publisher that replaces another (a restarted node) is not a second one.
+the controller commands zero. A publisher that replaces another (a restarted node) is not a second one. The
+operator's keys (:attr:`~htmpc_stack.keys.KeyRule.single_source` False: ``htmpc-stack say``, ``plan``,
+``event``, ``inject``) are not tracked: two invocations a moment apart are two ids at once, and no intruder.
 
 Payload caps: a subscription drops a payload larger than its key's cap (:func:`htmpc_stack.keys.payload_cap`:
 a few KiB for state and commands) before decoding it, counted with the rejected ones; a publisher refuses to
@@ -34,7 +36,7 @@ from typing import Any, ClassVar, Generic
 
 import zenoh
 
-from htmpc_stack.keys import Keys, check_name, payload_cap
+from htmpc_stack.keys import Keys, check_name, payload_cap, single_source
 from htmpc_stack.messages import M, MessageError, NodeState, NodeStatus, clip_detail, decode
 from htmpc_stack.runtime import Input, Runner, runner_for
 from htmpc_stack.runtime.publishers import PUBLISHER_FORGET_S, PublisherTracker
@@ -105,7 +107,7 @@ class Latest(Generic[M]):
         self._rejected = 0
         self._oversized = 0
         self._logged_at = -math.inf
-        self._caps: dict[str, int] = {}  # key -> its payload cap [bytes]
+        self._caps: dict[str, tuple[int, bool]] = {}  # key -> its payload cap [bytes], whether one source feeds it
         self._tracker = PublisherTracker()
         self._switch_logged_at: dict[str, float] = {}
         self._conflict_logged_at: dict[str, float] = {}
@@ -181,7 +183,7 @@ class Latest(Generic[M]):
             return
         key = str(sample.key_expr)
         try:
-            size, cap = len(sample.payload), self._cap(key)
+            size, (cap, one_source) = len(sample.payload), self._rule(key)
             if size > cap:  # before any copy or parse: a flood of large payloads costs no decoding
                 with self._lock:
                     self._oversized += 1
@@ -200,17 +202,17 @@ class Latest(Generic[M]):
             self._by_key[key] = message
             self._received_at = now
             self._received += 1
-            reports = self._track_publisher(key, publisher, message.seq, now, hash(payload))
+            reports = self._track_publisher(key, publisher, message.seq, now, hash(payload)) if one_source else []
         for report in reports:
             self._log.warning("%s", report)
         if self._on_message is not None:
             self._on_message(message)
 
-    def _cap(self, key: str) -> int:
-        cap = self._caps.get(key)
-        if cap is None:
-            cap = self._caps[key] = payload_cap(key)
-        return cap
+    def _rule(self, key: str) -> tuple[int, bool]:
+        rule = self._caps.get(key)
+        if rule is None:
+            rule = self._caps[key] = (payload_cap(key), single_source(key))
+        return rule
 
     def _track_publisher(self, key: str, publisher: str, seq: int, now: float, fingerprint: int) -> list[str]:
         """Note the publisher of a message on ``key`` (lock held); the log lines to write: a switch back between

@@ -31,6 +31,7 @@ from typing import Any, Literal
 
 import zenoh
 
+from htmpc_stack.keys import ZENOH_MAX_MESSAGE_BYTES
 from mm_description.errors import ConfigError
 from mm_description.validate import choice, integer
 
@@ -118,6 +119,13 @@ class TlsFiles:
             raise ConfigError("TLS: a certificate needs its private key and a private key its certificate; "
                               f"got certificate {self.certificate} and private key {self.private_key}")
 
+    @classmethod
+    def of(cls, certs_dir: str | Path, cn: str) -> TlsFiles:
+        """``ca.pem``, ``<cn>.pem`` and ``<cn>.key`` in ``certs_dir``, as ``htmpc-stack certs`` writes them (a
+        role's, or a router's ``router-<host>``); :meth:`check_files` names what is missing."""
+        folder = Path(certs_dir)
+        return cls(folder / "ca.pem", folder / f"{cn}.pem", folder / f"{cn}.key")
+
     @property
     def mutual(self) -> bool:
         """The session presents a certificate of its own."""
@@ -200,13 +208,14 @@ class SessionConfig:
             "listen": {"endpoints": list(self.listen)},
             "connect": {"endpoints": list(self.connect)},
         }
-        link: dict[str, object] = {}
+        # Zenoh's receive limit drops a larger message at the link, keeping the link; it applies only with shared
+        # memory off (on one host Zenoh would hand a large payload over unfragmented). docs/SECURITY.md.
+        link: dict[str, object] = {"rx": {"max_message_size": ZENOH_MAX_MESSAGE_BYTES}}
         if self.lease_ms is not None:
             link["tx"] = {"lease": self.lease_ms}
         if self.tls is not None:
             link["tls"] = self._tls_block(self.tls)
-        if link:
-            doc["transport"] = {"link": link}
+        doc["transport"] = {"link": link, "shared_memory": {"enabled": False}}
         if self.access_control is not None:
             doc["access_control"] = dict(self.access_control)
         if self.low_pass_filter is not None:

@@ -12,7 +12,7 @@ import logging
 import pytest
 
 from htmpc_stack import node as node_module
-from htmpc_stack.keys import SMALL_PAYLOAD_BYTES, WINDOW_PAYLOAD_BYTES, Keys, payload_cap
+from htmpc_stack.keys import SMALL_PAYLOAD_BYTES, WINDOW_PAYLOAD_BYTES, Keys, payload_cap, single_source
 from htmpc_stack.messages import ArmJointState, BaseTwistCommand, MessageError, TaskWindow
 from htmpc_stack.node import Latest, Publisher
 from htmpc_stack.runtime.publishers import (
@@ -236,3 +236,21 @@ def test_an_intruder_repeating_the_publishers_current_seq_is_caught_but_a_re_sen
     resent = PublisherTracker()  # a tool re-sending one message until it is heard: a duplicate, one source
     for j in range(20):
         assert resent.observe(KEY, "anonymous", 0, j * 0.05, fingerprint=hash("the message")).evidence is None
+
+
+def test_two_operators_at_once_on_the_operators_keys_are_not_a_second_source(clock: list[float]) -> None:
+    """Two ``htmpc-stack plan resume`` a moment apart are two sessions, each with its own id, on plan/command;
+    before, the drivers read that as an intruder and held. The same on a command key is one."""
+    from htmpc_stack.messages import PlanCommand  # noqa: PLC0415
+
+    assert not single_source(KEYS.plan_command) and not single_source(KEYS.plan_instruction)
+    assert single_source(KEY) and single_source(KEYS.state_base_pose)
+    operators = Latest(KEYS.plan_command, PlanCommand, logging.getLogger("test.sources"))
+    twists = Latest(KEY, BaseTwistCommand, logging.getLogger("test.sources"))
+    for k in range(6):
+        clock[0] += PERIOD_S
+        command = PlanCommand(stamp_ns=1, seq=0, command="resume").encode()
+        operators.on_sample(_Sample(KEYS.plan_command, command, f"operator-{k % 2}"))  # type: ignore[arg-type]
+        twists.on_sample(_Sample(KEY, twist(k), f"ctrl-{k % 2}"))  # type: ignore[arg-type]
+    assert operators.received == 6 and operators.conflict() is None and operators.source_conflicts == 0
+    assert twists.conflict() is not None and twists.source_conflicts >= 1

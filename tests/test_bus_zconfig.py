@@ -5,6 +5,7 @@ import json
 import pytest
 import zenoh
 
+from htmpc_stack.keys import ZENOH_MAX_MESSAGE_BYTES
 from htmpc_stack.zconfig import (
     DEFAULT_ROUTER_ENDPOINT,
     SessionConfig,
@@ -26,7 +27,8 @@ def test_defaults_are_loopback_without_multicast() -> None:
     assert peer["listen"]["endpoints"] == ["tcp/127.0.0.1:0"]
     for doc in (router, peer):
         assert doc["scouting"] == {"multicast": {"enabled": False}, "gossip": {"enabled": True}}
-        assert "transport" not in doc
+        assert doc["transport"] == {"link": {"rx": {"max_message_size": ZENOH_MAX_MESSAGE_BYTES}},
+                                    "shared_memory": {"enabled": False}}  # docs/SECURITY.md: Zenoh's limit
 
 
 def test_zenoh_reads_the_policy_back() -> None:

@@ -6,14 +6,12 @@ and 127.0.0.1), with ``access_control(...)`` and ``payload_filters(...)``. Each 
 puts and the wrong role's side by side and waits for the right role's to arrive: the wrong role's, sent as
 often, must not have.
 
-The sessions are configured here as :mod:`htmpc_stack.zconfig` does (multicast scouting off, explicit loopback
-endpoints), with the TLS block of :mod:`htmpc_stack.security.tls`; zconfig itself gains TLS in the multi-host
-work of the same issue.
+Every session is configured by :mod:`htmpc_stack.zconfig`, as the stack's are (multicast scouting off, explicit
+endpoints), the intruders' too: a session without a certificate, one with a foreign CA's.
 """
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 from collections.abc import Iterator
@@ -37,22 +35,12 @@ from htmpc_stack.keys import (
 )
 from htmpc_stack.security.acl import access_control, payload_filters, role_of
 from htmpc_stack.security.certs import make_certs
-from htmpc_stack.security.tls import TlsFiles, tls_block, tls_endpoint
+from htmpc_stack.zconfig import TlsFiles, client_config, loopback_endpoint, open_session, router_config
 
 pytestmark = pytest.mark.realtime
 
 KEYS = Keys("mm1")
 PROBE = f"{KEYS.root}/probe"  # a key outside the layout: no cap, no rule
-
-
-def _document(mode: str, *, listen: tuple[str, ...] = (), connect: tuple[str, ...] = (),
-              tls: dict | None = None, **extra: object) -> zenoh.Config:
-    doc: dict[str, object] = {"mode": mode, "scouting": {"multicast": {"enabled": False},
-                                                         "gossip": {"enabled": False}},
-                              "listen": {"endpoints": list(listen)}, "connect": {"endpoints": list(connect)},
-                              "transport": {"link": {"tls": tls or {}}}}
-    doc.update(extra)
-    return zenoh.Config.from_json5(json.dumps(doc))
 
 
 class Bus:
@@ -61,14 +49,14 @@ class Bus:
     def __init__(self, certs: Path, endpoint: str) -> None:
         self.certs, self.endpoint = certs, endpoint
         self._sessions: list[zenoh.Session] = []
-        self.router = zenoh.open(_document(
-            "router", listen=(endpoint,), tls=tls_block(TlsFiles.of(certs, ROUTER), listen=True, connect=False),
+        self.router = open_session(router_config(
+            (endpoint,), declared_hosts=("localhost",), tls=TlsFiles.of(certs, ROUTER),
             access_control=access_control("mm1", routers=["local"]), low_pass_filter=payload_filters("mm1")))
 
-    def client(self, role: str | None, *, tls: dict | None = None) -> zenoh.Session:
-        block = tls if tls is not None else tls_block(TlsFiles.of(self.certs, role)) if role else {
-            "root_ca_certificate": str(self.certs / "ca.pem")}
-        session = zenoh.open(_document("client", connect=(self.endpoint,), tls=block))
+    def client(self, role: str | None, *, tls: TlsFiles | None = None) -> zenoh.Session:
+        """A client of ``role``'s certificate; ``role`` None: the CA alone (no certificate of its own)."""
+        files = tls if tls is not None else TlsFiles.of(self.certs, role) if role else TlsFiles(self.certs / "ca.pem")
+        session = open_session(client_config((self.endpoint,), declared_hosts=("localhost",), tls=files))
         self._sessions.append(session)
         return session
 
@@ -87,7 +75,7 @@ def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def bus(certs: Path) -> Iterator[Bus]:
-    bus = Bus(certs, tls_endpoint("localhost", free_port()))
+    bus = Bus(certs, f"tls/localhost:{free_port()}")  # the router's certificate names localhost
     try:
         yield bus
     finally:
@@ -134,8 +122,7 @@ def test_a_session_without_a_certificate_or_with_a_foreign_one_cannot_connect(bu
     foreign = tmp_path / "foreign"
     make_certs(foreign)  # another CA: a valid-looking controller certificate the bus never issued
     with pytest.raises(zenoh.ZError):
-        bus.client(None, tls=tls_block(TlsFiles(bus.certs / "ca.pem", foreign / "controller.pem",
-                                                foreign / "controller.key")))
+        bus.client(None, tls=TlsFiles(bus.certs / "ca.pem", foreign / "controller.pem", foreign / "controller.key"))
 
 
 @pytest.mark.parametrize(("key", "subscriber", "right"), [
@@ -197,10 +184,9 @@ def test_the_router_drops_a_payload_above_its_keys_cap(bus: Bus) -> None:
 def test_zenohs_receive_limit_drops_a_5_mb_message_without_closing_the_link() -> None:
     """The figure for ``transport/link/rx/max_message_size`` (ZENOH_MAX_MESSAGE_BYTES), with shared memory off
     (on one host Zenoh otherwise hands a large payload over in shared memory, unfragmented, past the limit)."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    limits = {"link": {"rx": {"max_message_size": ZENOH_MAX_MESSAGE_BYTES}}, "shared_memory": {"enabled": False}}
-    router = zenoh.open(_document("router", listen=(endpoint,), transport=limits))
-    sessions = [zenoh.open(_document("client", connect=(endpoint,), transport=limits)) for _ in range(2)]
+    endpoint = loopback_endpoint(free_port())
+    router = open_session(router_config((endpoint,)))  # zconfig sets the limit and turns shared memory off
+    sessions = [open_session(client_config((endpoint,))) for _ in range(2)]
     try:
         sizes: list[int] = []
         sessions[1].declare_subscriber(PROBE, lambda s: sizes.append(len(s.payload)))
