@@ -947,9 +947,9 @@ def build_parser() -> argparse.ArgumentParser:
                   "plant, router) and per host's router, for TLS with mutual authentication and access control")
     p = sub.add_parser("certs", help=certs_help, description=certs_help)
     p.add_argument("--out", default="certs", help="output folder (certs/, ignored by git); keys are written 0600")
-    p.add_argument("--host", action="append", default=[], metavar="NAME=ADDR[,ADDR]",
+    p.add_argument("--host", action="append", default=[], metavar="NAME[=ADDR,...]",
                    help="a host's router: its certificate router-NAME carries these names and addresses "
-                        "(and localhost, 127.0.0.1); repeat per host")
+                        "(and localhost, 127.0.0.1; a bare NAME: a router on loopback only); repeat per host")
     p.add_argument("--days", type=_count, default=365, help="validity of the role and router certificates (365)")
     p.add_argument("--reuse-ca", action="store_true",
                    help="sign with the ca.pem/ca.key already in --out (a rotation of the role certificates)")

@@ -49,11 +49,12 @@ def test_existing_keys_are_refused_and_a_rotation_can_keep_the_ca(tmp_path: Path
     _cert(rotated.certs["driver"][0]).verify_directly_issued_by(_cert(rotated.ca))
 
 
-@pytest.mark.parametrize("text", ["robot", "robot=", "Robot=10.0.0.2", "1robot=10.0.0.2"])
+@pytest.mark.parametrize("text", ["robot=", "robot= ,", "Robot=10.0.0.2", "1robot=10.0.0.2", "Compute"])
 def test_host_options_are_checked(text: str) -> None:
     with pytest.raises(ConfigError):
         parse_host(text)
     assert parse_host("robot=10.0.0.2, robot.lab") == ("robot", ["10.0.0.2", "robot.lab"])
+    assert parse_host("compute") == ("compute", [])  # a router on loopback only: localhost and 127.0.0.1
 
 
 def test_the_cli_writes_the_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -204,10 +204,11 @@ def _load_ca(cert_path: Path, key_path: Path) -> tuple[x509.Certificate, ec.Elli
 
 
 def parse_host(text: str) -> tuple[str, list[str]]:
-    """``NAME=ADDR[,ADDR...]`` (the CLI's ``--host``) -> (name, addresses); raises ConfigError."""
+    """``NAME=ADDR[,ADDR...]`` (the CLI's ``--host``) -> (name, addresses), or a bare ``NAME`` -> (name, []): a
+    router that listens on loopback only (its certificate names localhost and 127.0.0.1); raises ConfigError."""
     name, sep, addresses = text.partition("=")
     parts = [a.strip() for a in addresses.split(",") if a.strip()]
-    if not sep or not parts:
-        raise ConfigError(f"--host {text!r}: expected NAME=ADDR[,ADDR...], e.g. robot=10.0.0.2,robot.lab")
+    if sep and not parts:
+        raise ConfigError(f"--host {text!r}: expected NAME or NAME=ADDR[,ADDR...], e.g. robot=10.0.0.2,robot.lab")
     router_name(name)
     return name, parts
