@@ -10,8 +10,9 @@ Here, on the sim profile (on a free port) with the recorder and a slow mission, 
 intruder on both command keys under its own id, then on the base under the controller's copied id; a forged
 pose; a forged window; each time the robot holds (the plant's own state says so), a status names it, a resume
 while the intruder is on is refused, and ``htmpc-stack plan resume`` once it is gone lets the mission go on.
-Then the 5 MB stream: dropped undecoded, the nodes keep their rates, the recorder stays small. The mission then
-completes.
+Then a stream of 5 MB and 200 kB payloads in turn: the 5 MB ones dropped by Zenoh at the link, the 200 kB ones
+undecoded by each subscriber (above the key's cap), counted; the nodes keep their rates, the recorder stays small.
+The mission then completes.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from helpers import free_port, wait_until
 
 from drivers.logic import QUIET_BEFORE_RESUME_S
 from htmpc_stack.cli import MissionMonitor, main
-from htmpc_stack.keys import Keys
+from htmpc_stack.keys import SMALL_PAYLOAD_BYTES, ZENOH_MAX_MESSAGE_BYTES, Keys
 from htmpc_stack.messages import (
     HOLD_PREFIX,
     ArmJointState,
@@ -224,11 +225,16 @@ def test_the_robot_holds_for_intruders_and_forgeries_resumes_on_the_operators_wo
         assert "source: holding the robot" in (monitor.controller.last_fallback or "") or \
             monitor.controller.fallback_count > 0
 
-        # 5. A flood of 5 MB valid payloads on the arm's state key: dropped undecoded, the loops keep their rates.
+        # 5. A flood of valid payloads on the arm's state key, 5 MB and 200 kB in turn: the 5 MB ones Zenoh drops at
+        # the link (above ZENOH_MAX_MESSAGE_BYTES, which every session of zconfig sets); the 200 kB ones pass
+        # Zenoh and are dropped undecoded by each subscriber above the key's cap, counted. The loops keep their
+        # rates.
         state = ArmJointState(stamp_ns=1, seq=0, q=(0.0,) * 6, qd=(0.0,) * 6).encode()
-        huge = state[:-1] + b" " * 5_000_000 + b"}"
+        huge, big = (state[:-1] + b" " * size + b"}" for size in (5_000_000, 200_000))
+        assert len(huge) > ZENOH_MAX_MESSAGE_BYTES > len(big) > SMALL_PAYLOAD_BYTES
         dropped_before = {n: s.dropped_messages for n, s in monitor.nodes.items()}
-        flood_s = attack(Attacker(supervisor, KEYS.state_arm_joints, "flooder-1", lambda seq: huge, period_s=0.1))
+        flood_s = attack(Attacker(supervisor, KEYS.state_arm_joints, "flooder-1",
+                                  lambda seq: huge if seq % 2 else big, period_s=0.05))
         time.sleep(4.0)
         stop_attack()
         wait_until(lambda: monitor.nodes["htmpc"].dropped_messages >= dropped_before["htmpc"] + 10,
