@@ -27,25 +27,17 @@ links; endpoints are ``tls/`` when ``security:`` is on and ``tcp/`` when it is o
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from htmpc_stack.keys import HOST_NAME
 from htmpc_stack.yaml_doc import Key, YamlDoc
 from htmpc_stack.zconfig import TlsFiles, check_endpoint, parse_endpoint
 from mm_description.errors import ConfigError
 
 ROUTER_MODULE = "htmpc_stack.router"
-
-HOST_NAME = re.compile(r"[a-z][a-z0-9-]{0,62}")
-"""A host name: it goes into its router's certificate name, ``router-<host>``."""
-
-
-def router_role(host: str | None) -> str:
-    """The certificate name (and common name) of a router: ``router-<host>``, or ``router`` on one machine."""
-    return "router" if host is None else f"router-{host}"
 
 
 @dataclass(frozen=True)

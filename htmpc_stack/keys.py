@@ -290,6 +290,20 @@ DRIVER, CONTROLLER, PLANNER, OPERATOR, RECORDER, MOCAP, PLANT, ROUTER = ROLES = 
 ``controller`` htmpc, ``planner``, ``operator`` the command-line tools (the supervisor of ``up``/``demo``,
 ``plan``, ``say``, ``event``, ``inject``, ``bench``), ``recorder``, ``mocap`` the motion-capture bridge,
 ``plant`` simplant and the hardware emulators, ``router`` the Zenoh routers."""
+HOST_NAME = re.compile(r"[a-z][a-z0-9-]{0,62}")
+"""A machine's name in a profile's ``hosts:``: it goes into its router's certificate name, ``router-<host>``."""
+
+
+def router_role(host: str | None) -> str:
+    """The certificate name and common name of a machine's router, ``router-<host>``, or ``router`` (the one
+    machine's); raises ValueError for a host name that cannot be one (:data:`HOST_NAME`)."""
+    if host is None:
+        return ROUTER
+    if not isinstance(host, str) or HOST_NAME.fullmatch(host) is None:
+        raise ValueError(f"host name {host!r}: expected 1-63 lowercase letters, digits or '-', starting with a letter")
+    return f"{ROUTER}-{host}"
+
+
 NODE_ROLES = (DRIVER, CONTROLLER, PLANNER, RECORDER, MOCAP, PLANT)
 """The roles whose processes are nodes (:class:`~htmpc_stack.node.Node`): each publishes its NodeStatus and holds a
 liveliness token."""

@@ -45,9 +45,8 @@ from htmpc_stack.deployment import (
     link_endpoints,
     parse_hosts,
     parse_security,
-    router_role,
 )
-from htmpc_stack.keys import ROLES, check_name
+from htmpc_stack.keys import ROLES, check_name, router_role
 from htmpc_stack.yaml_doc import Key, YamlDoc, dotted, load_yaml
 from htmpc_stack.zconfig import (
     SessionConfig,

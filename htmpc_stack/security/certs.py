@@ -23,7 +23,6 @@ from __future__ import annotations
 import datetime
 import ipaddress
 import os
-import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,13 +32,13 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from htmpc_stack.keys import ROLES, ROUTER
+from htmpc_stack.keys import ROLES, ROUTER, router_role
 from mm_description.errors import ConfigError
 
 __all__ = ["CA_FILE", "CA_KEY_FILE", "DEFAULT_OUT", "ROLES", "Issued", "make_certs", "parse_host", "router_name"]
 
-ROUTER_PREFIX = "router-"
-"""The CN of a host's router: ``router-<host>``."""
+ROUTER_PREFIX = f"{ROUTER}-"
+"""The CN of a host's router: ``router-<host>`` (:func:`htmpc_stack.keys.router_role`)."""
 LOCAL_NAMES = ("localhost", "127.0.0.1")
 """Names every router certificate also carries, so that each host's own clients reach it on loopback."""
 CA_FILE = "ca.pem"
@@ -50,8 +49,6 @@ CA_DAYS = 3650
 """Validity of a new CA [days]."""
 DEFAULT_OUT = "certs"
 """The default output folder (ignored by git)."""
-HOST_PATTERN = re.compile(r"[a-z][a-z0-9-]{0,62}")
-"""A host name as it goes into the router CN (lowercase letters, digits, '-')."""
 KEY_MODE = 0o600
 _CLOCK_SKEW = datetime.timedelta(minutes=5)
 """Certificates are valid from a little before now: a host whose clock is slightly behind accepts them."""
@@ -69,10 +66,12 @@ class Issued:
 
 def router_name(host: str) -> str:
     """The router CN of ``host``; raises ConfigError for a host name that cannot be one."""
-    if not isinstance(host, str) or HOST_PATTERN.fullmatch(host) is None:
-        raise ConfigError(f"router host {host!r}: expected 1-63 lowercase letters, digits or '-', "
-                          "starting with a letter")
-    return f"{ROUTER_PREFIX}{host}"
+    if host is None:
+        raise ConfigError("router host None: expected a host name")
+    try:
+        return router_role(host)
+    except ValueError as error:
+        raise ConfigError(f"router {error}") from None
 
 
 def make_certs(out_dir: str | Path, routers: Mapping[str, Sequence[str]] | None = None, *,
