@@ -150,3 +150,28 @@ class ScriptedState:
                     window = TaskWindow(stamp_ns=stamp, seq=seq, l_o=window.l_o, tasks=window.tasks).encode()
                 self._session.put(KEYS.plan_tasks, window)
             seq += 1
+
+
+class FakeBytes:
+    """What the bus layer reads of a Zenoh payload or attachment."""
+
+    def __init__(self, data: bytes) -> None:
+        self._data = data
+
+    def to_bytes(self) -> bytes:
+        return self._data
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+
+class FakeSample:
+    """What :meth:`htmpc_stack.node.Latest.on_sample` and the recorder read of a Zenoh sample: a put on ``key``
+    with ``payload``, from ``publisher`` (its id as the attachment) or without one."""
+
+    kind = zenoh.SampleKind.PUT
+
+    def __init__(self, key: str, payload: bytes, publisher: str | None = None) -> None:
+        self.key_expr = key
+        self.payload = FakeBytes(payload)
+        self.attachment = None if publisher is None else FakeBytes(publisher.encode())

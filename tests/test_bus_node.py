@@ -14,7 +14,7 @@ from contextlib import contextmanager
 
 import pytest
 import zenoh
-from helpers import LEASE_MS, fast_peer, running, wait_until
+from helpers import LEASE_MS, FakeSample, fast_peer, running, wait_until
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
@@ -338,28 +338,6 @@ def test_a_frozen_node_loses_its_token_after_the_lease(router: str, observer: ze
 
 
 # --- publisher ids (issue item 7: a key with two publishers is reported) -------------------------------------
-class _Bytes:
-    def __init__(self, data: bytes) -> None:
-        self._data = data
-
-    def to_bytes(self) -> bytes:
-        return self._data
-
-    def __len__(self) -> int:
-        return len(self._data)
-
-
-class _Sample:
-    """What :meth:`Latest.on_sample` reads of a Zenoh sample."""
-
-    kind = zenoh.SampleKind.PUT
-
-    def __init__(self, key: str, payload: bytes, publisher: str | None) -> None:
-        self.key_expr = key
-        self.payload = _Bytes(payload)
-        self.attachment = None if publisher is None else _Bytes(publisher.encode())
-
-
 def test_latest_reports_two_alternating_publishers_but_not_a_replaced_one(caplog, monkeypatch) -> None:
     import logging
 
@@ -373,7 +351,7 @@ def test_latest_reports_two_alternating_publishers_but_not_a_replaced_one(caplog
 
     def arrive(publisher: str | None, dt_s: float = 0.05) -> None:
         now[0] += dt_s
-        inbox.on_sample(_Sample(KEYS.plan_tasks, pose, publisher))  # type: ignore[arg-type]
+        inbox.on_sample(FakeSample(KEYS.plan_tasks, pose, publisher))  # type: ignore[arg-type]
 
     for _ in range(5):
         arrive("planner-1")

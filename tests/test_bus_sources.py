@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 
 import pytest
+from helpers import FakeSample
 
 from htmpc_stack import node as node_module
 from htmpc_stack.keys import SMALL_PAYLOAD_BYTES, WINDOW_PAYLOAD_BYTES, Keys, payload_cap, single_source
@@ -120,28 +121,6 @@ def test_the_old_switch_count_is_kept() -> None:
 
 
 # --- Latest: the evidence reaches the Input; payloads above the cap are never decoded -----------------------------
-class _Bytes:
-    def __init__(self, data: bytes) -> None:
-        self._data = data
-
-    def to_bytes(self) -> bytes:
-        return self._data
-
-    def __len__(self) -> int:
-        return len(self._data)
-
-
-class _Sample:
-    import zenoh as _zenoh
-
-    kind = _zenoh.SampleKind.PUT
-
-    def __init__(self, key: str, payload: bytes, publisher: str | None) -> None:
-        self.key_expr = key
-        self.payload = _Bytes(payload)
-        self.attachment = None if publisher is None else _Bytes(publisher.encode())
-
-
 @pytest.fixture
 def clock(monkeypatch: pytest.MonkeyPatch) -> list[float]:
     now = [100.0]
@@ -157,13 +136,13 @@ def test_the_input_carries_the_evidence_of_a_copied_id(clock: list[float]) -> No
     inbox = Latest(KEY, BaseTwistCommand, logging.getLogger("test.sources"))
     for k in range(20):
         clock[0] += PERIOD_S
-        inbox.on_sample(_Sample(KEY, twist(k), "ctrl-1"))  # type: ignore[arg-type]
+        inbox.on_sample(FakeSample(KEY, twist(k), "ctrl-1"))  # type: ignore[arg-type]
     assert inbox.snapshot().conflict is None
     for j in range(3):
         clock[0] += PERIOD_S / 2
-        inbox.on_sample(_Sample(KEY, twist(j), "ctrl-1"))  # type: ignore[arg-type]
+        inbox.on_sample(FakeSample(KEY, twist(j), "ctrl-1"))  # type: ignore[arg-type]
         clock[0] += PERIOD_S / 2
-        inbox.on_sample(_Sample(KEY, twist(20 + j), "ctrl-1"))  # type: ignore[arg-type]
+        inbox.on_sample(FakeSample(KEY, twist(20 + j), "ctrl-1"))  # type: ignore[arg-type]
     snapshot = inbox.snapshot()
     assert snapshot.conflict is not None and "ctrl-1" in snapshot.conflict
     assert inbox.source_conflicts >= 1 and inbox.conflict() == snapshot.conflict
@@ -187,11 +166,11 @@ def test_a_payload_above_its_keys_cap_is_dropped_and_counted_before_decoding(
     assert real_decode(padded, ArmJointState) is not None  # valid JSON, a valid message
     inbox = Latest(key, ArmJointState, logging.getLogger("test.sources"))
     for _ in range(3):
-        inbox.on_sample(_Sample(key, padded, "intruder"))  # type: ignore[arg-type]
+        inbox.on_sample(FakeSample(key, padded, "intruder"))  # type: ignore[arg-type]
     assert decoded == [] and inbox.received == 0
     assert inbox.oversized == 3 and inbox.rejected == 3
     assert "exceeds the cap" in caplog.text
-    inbox.on_sample(_Sample(key, state, "ur10"))  # type: ignore[arg-type]
+    inbox.on_sample(FakeSample(key, state, "ur10"))  # type: ignore[arg-type]
     assert inbox.received == 1 and decoded == [len(state)]
 
 
@@ -250,7 +229,7 @@ def test_two_operators_at_once_on_the_operators_keys_are_not_a_second_source(clo
     for k in range(6):
         clock[0] += PERIOD_S
         command = PlanCommand(stamp_ns=1, seq=0, command="resume").encode()
-        operators.on_sample(_Sample(KEYS.plan_command, command, f"operator-{k % 2}"))  # type: ignore[arg-type]
-        twists.on_sample(_Sample(KEY, twist(k), f"ctrl-{k % 2}"))  # type: ignore[arg-type]
+        operators.on_sample(FakeSample(KEYS.plan_command, command, f"operator-{k % 2}"))  # type: ignore[arg-type]
+        twists.on_sample(FakeSample(KEY, twist(k), f"ctrl-{k % 2}"))  # type: ignore[arg-type]
     assert operators.received == 6 and operators.conflict() is None and operators.source_conflicts == 0
     assert twists.conflict() is not None and twists.source_conflicts >= 1

@@ -13,7 +13,7 @@ import types
 from pathlib import Path
 
 import pytest
-from helpers import LEASE_MS, wait_until
+from helpers import LEASE_MS, FakeSample, wait_until
 from test_recordings_writer import js_counts
 
 from htmpc_stack.keys import Keys
@@ -190,27 +190,6 @@ def test_the_recorder_does_not_import_the_live_view_unless_asked(router, tmp_pat
     assert read_recording(node.writer.path).truncated is None
 
 
-class _Payload:
-    def __init__(self, data: bytes) -> None:
-        self._data = data
-
-    def to_bytes(self) -> bytes:
-        return self._data
-
-    def __len__(self) -> int:
-        return len(self._data)
-
-
-class _Sample:
-    import zenoh as _zenoh
-
-    kind = _zenoh.SampleKind.PUT
-    attachment = None
-
-    def __init__(self, key: str, payload: bytes) -> None:
-        self.key_expr, self.payload = key, _Payload(payload)
-
-
 def test_the_recorders_intake_is_bounded_and_what_it_drops_is_counted(router, tmp_path, monkeypatch):
     """Issue 21: a peer's stream of 5 MB payloads went into the queue and the file without bound (462 MB). Now a
     payload above its key's cap is not recorded and a full queue drops the newcomers; both are counted."""
@@ -230,13 +209,13 @@ def test_the_recorders_intake_is_bounded_and_what_it_drops_is_counted(router, tm
     huge = pose[:-1] + b" " * 5_000_000 + b"}"  # valid JSON, a valid BasePose, 5 MB
     try:
         for _ in range(20):
-            node._on_sample(_Sample(KEYS.state_base_pose, huge))  # type: ignore[arg-type]
+            node._on_sample(FakeSample(KEYS.state_base_pose, huge))  # type: ignore[arg-type]
         assert node.oversized == 20 and node._queued == 0
         for _ in range(200):
-            node._on_sample(_Sample(KEYS.state_base_pose, pose))  # type: ignore[arg-type]
+            node._on_sample(FakeSample(KEYS.state_base_pose, pose))  # type: ignore[arg-type]
         assert node._queued == 50 and node.overflow == 200 - 50  # 1 may sit in the writer: the bound holds
         window = b'{"type":"TaskWindow","stamp_ns":1,"seq":0,"l_o":0,"tasks":[]}' + b" " * 600_000
-        node._on_sample(_Sample(KEYS.plan_tasks, window))  # type: ignore[arg-type]  # under the window's cap
+        node._on_sample(FakeSample(KEYS.plan_tasks, window))  # type: ignore[arg-type]  # under the window's cap
         assert node.overflow == 151  # but the queue is full
         assert node.dropped_messages >= 171 and node.degraded()
         assert "20 payloads above their key's cap, 151 on a full queue" in (node.status_detail() or "")
