@@ -108,7 +108,7 @@ def expand_plan(plan: InstructionPlan, scene: Scene, architecture: ArchitectureN
         HierarchicalTaskArchitecture() if architecture == "ht" else SingleTaskArchitecture())
     if isinstance(plan.steps[0], WaitForEvent):
         raise InstructionError("a wait cannot be the first step: it keeps holding the previous step's target; "
-                               "say where first (deliver to ..., hold at ...)")
+                               "say where first (deliver to ..., hold at ...)", "incomplete")
     tasks: list[TaskSpec] = []
     for k in range(1, plan.rounds + 1):
         suffix = f"_r{k}" if plan.rounds > 1 else ""
@@ -174,7 +174,7 @@ def _expand_step(step: PlanStep, i: int, name: str, scene: Scene,
         else:
             pair = arch.mission([waypoint], [heading(entity)]).tasks
     except ConfigError as exc:
-        raise InstructionError(f"{where}: {entity.name} cannot be reached: {exc}") from exc
+        raise InstructionError(f"{where}: {entity.name} cannot be reached: {exc}", "out_of_reach") from exc
     base, ee = pair
     if event is not None:
         ee = replace(ee, completion=replace(ee.completion, event=event))
@@ -193,7 +193,7 @@ def _base_only(entity: SceneEntity, name: str, arch: HierarchicalTaskArchitectur
                                                stop_speed=arch.stop_speed), tuple(pose), arch.cruise_speed,
                               arch.yaw_rate)
     except ConfigError as exc:
-        raise InstructionError(f"{where}: {entity.name} cannot be reached: {exc}") from exc
+        raise InstructionError(f"{where}: {entity.name} cannot be reached: {exc}", "out_of_reach") from exc
 
 
 def _check_standoff(entity: SceneEntity, arch: HierarchicalTaskArchitecture | SingleTaskArchitecture,
@@ -204,13 +204,14 @@ def _check_standoff(entity: SceneEntity, arch: HierarchicalTaskArchitecture | Si
     anchor = arch.standoff_anchor
     if not math.hypot(xy[0] - anchor[0], xy[1] - anchor[1]) > arch.standoff:
         raise InstructionError(f"{where}: {entity.name} at ({xy[0]:g}, {xy[1]:g}) m is within the stand-off "
-                               f"{arch.standoff:g} m of {anchor}: the base has nowhere to stand short of it")
+                               f"{arch.standoff:g} m of {anchor}: the base has nowhere to stand short of it",
+                               "out_of_reach")
     base_xy = (arch.base_target(entity.target) if isinstance(arch, HierarchicalTaskArchitecture)
                else arch.base_pose(entity.target, 0.0)[0:2])
     try:
         check_base_target(tuple(base_xy), f"the base target for {entity.name}")
     except InputError as exc:
-        raise InstructionError(f"{where}: {exc}") from exc
+        raise InstructionError(f"{where}: {exc}", "out_of_reach") from exc
 
 
 def heading(entity: SceneEntity) -> float:

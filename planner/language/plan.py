@@ -42,7 +42,7 @@ def event_name(text: str) -> str:
     name = " ".join(kept)
     if not name or len(name) > EVENT_MAX_CHARS:
         raise InstructionError(f"{text!r} is not an event name: expected 1-{EVENT_MAX_CHARS} characters of "
-                               f"words (\"ball taken\")")
+                               f"words (\"ball taken\")", "incomplete")
     return name
 
 
@@ -227,7 +227,7 @@ def _step(value: object, where: str, scene: Scene) -> PlanStep:
                 try:
                     entity = scene.lookup(item, _ENTITY_FIELDS[name])
                 except InstructionError as exc:
-                    raise InstructionError(f"{at}: {exc}") from exc
+                    raise InstructionError(f"{at}: {exc}", exc.reason) from exc
                 item = entity.name
             elif "pattern" in spec:
                 item = event_name(item)
@@ -253,7 +253,7 @@ def check_height(xy: tuple[float, float], height: float, where: str) -> None:
         check_ee_target((xy[0], xy[1], height), "world", "EE target")
     except InputError as exc:
         raise InstructionError(f"{where}: a height of {height:g} m is out of reach: the arm reaches "
-                               f"0..{arm_reach().max_height_m:.2f} m above the floor ({exc})") from exc
+                               f"0..{arm_reach().max_height_m:.2f} m above the floor ({exc})", "out_of_reach") from exc
 
 
 def render_plan(plan: InstructionPlan) -> str:

@@ -23,7 +23,8 @@ Reference by name (:meth:`Scene.lookup`): case-insensitive, articles ("the", "a"
 read as spaces; the kind words ``person``/``place``/``object`` refer to every entity of that kind. A name
 that fits several entities is ambiguous. Typo policy: a word that is one edit (insertion, deletion,
 substitution or swap of two neighbouring letters) from a name or alias of at least 4 characters is taken
-for it when exactly one entity is that close; otherwise it is refused with the closest known names.
+for it when exactly one entity is that close, and never changes a number ("chair 9" is not "chair 1");
+otherwise it is refused with the closest known names.
 """
 
 from __future__ import annotations
@@ -143,7 +144,12 @@ class Scene:
         for e in self.entities:
             if normalize(e.name) == normalize(name):
                 return e
-        raise InstructionError(f"{name!r} is not in the scene {self.name!r}; known: {', '.join(self.names())}")
+        raise InstructionError(f"{name!r} is not in the scene {self.name!r}; known: {', '.join(self.names())}",
+                               "unknown_name")
+
+    def references(self) -> Mapping[str, tuple[str, ...]]:
+        """Every name and alias as compared (:func:`normalize`) -> the names of the entities it refers to."""
+        return {key: tuple(names) for key, names in self._index.items()}
 
     def of_kind(self, kind: EntityKind) -> list[SceneEntity]:
         return [e for e in self.entities if e.kind == kind]
@@ -153,19 +159,19 @@ class Scene:
         policy); an unknown, ambiguous or wrong-kind reference raises an :class:`InstructionError`."""
         key = normalize(text)
         if not key:
-            raise InstructionError(f"an empty name; known: {', '.join(self.names())}")
+            raise InstructionError(f"an empty name; known: {', '.join(self.names())}", "incomplete")
         if key in ENTITY_KINDS or key in ("people", "persons", "someone", "somebody"):
             kind = cast(EntityKind, "person" if key not in ENTITY_KINDS else key)
             found = self.of_kind(kind)
             if len(found) == 1:
                 return self._kind_checked(found[0], text, kinds)
             raise InstructionError(f"{text!r} is ambiguous: the scene has {len(found)} of kind {kind} "
-                                   f"({', '.join(e.name for e in found)}); name one")
+                                   f"({', '.join(e.name for e in found)}); name one", "ambiguous")
         matches = self._index.get(key)
         if matches is None:
             matches = self._typo(key, text)
         if len(matches) > 1:
-            raise InstructionError(f"{text!r} is ambiguous: it could be {', '.join(matches)}; name one")
+            raise InstructionError(f"{text!r} is ambiguous: it could be {', '.join(matches)}; name one", "ambiguous")
         return self._kind_checked(self.entity(matches[0]), text, kinds)
 
     def update(self, body_name: str, position: Sequence[float]) -> SceneEntity | None:
@@ -195,21 +201,27 @@ class Scene:
         if entity.kind not in kinds:
             fitting = [e.name for e in self.entities if e.kind in kinds]
             raise InstructionError(f"{text!r} is {entity.name}, a {entity.kind}; this needs a "
-                                   f"{' or '.join(kinds)}: {', '.join(fitting)}")
+                                   f"{' or '.join(kinds)}: {', '.join(fitting)}", "unknown_action")
         return entity
 
     def _typo(self, key: str, text: str) -> list[str]:
         """Entities one edit from ``key`` by a name or alias of >= TYPO_MIN_CHARS characters (the typo policy)."""
         close: list[str] = []
         for known, entities in self._index.items():
-            if len(known) >= TYPO_MIN_CHARS and edit_distance(key, known) <= 1:
+            if (len(known) >= TYPO_MIN_CHARS and _digits(key) == _digits(known)
+                    and edit_distance(key, known) <= 1):
                 close.extend(e for e in entities if e not in close)
         if close:
             return close
         ranked = sorted(self._index, key=lambda k: (edit_distance(key, k), k))
         closest = list(dict.fromkeys(self._index[k][0] for k in ranked))[:3]
         raise InstructionError(f"{text!r} is not in the scene {self.name!r}; closest: {', '.join(closest)}; "
-                               f"known: {', '.join(self.names())}")
+                               f"known: {', '.join(self.names())}", "unknown_name")
+
+
+def _digits(text: str) -> list[str]:
+    """The numbers in a name: a typo never changes one ("chair 9" is not "chair 1")."""
+    return re.findall(r"\d+", text)
 
 
 def edit_distance(a: str, b: str) -> int:
