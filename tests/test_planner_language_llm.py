@@ -182,3 +182,64 @@ def test_settings_are_checked():
         LLMSettings(base_url="127.0.0.1:8080")
     with pytest.raises(ConfigError, match="timeout"):
         LLMSettings(timeout_s=0)
+
+
+# --------------------------------------------------------------------------------------------------
+# both backends configured ("checked"): the embedded reader's plan and the model's, compared
+RED_BLUE = {"rounds": 1, "steps": [
+    {"action": "deliver_to", "person": "Red", "height_m": None, "item": "the cup"},
+    {"action": "deliver_to", "person": "Blue", "height_m": None, "item": None}]}
+BLUE_RED = {"rounds": 1, "steps": [RED_BLUE["steps"][1], RED_BLUE["steps"][0]]}
+
+
+def _checked(url: str):
+    from planner.language.checked import CheckedBackend
+    from planner.language.grammar import GrammarBackend
+
+    return CheckedBackend(GrammarBackend(), _backend(url))
+
+
+def test_checked_plans_when_both_agree_on_what_moves_the_robot(serve, scene):
+    server = serve([RED_BLUE])
+    planned = plan_instruction("bring the cup to Red, then to Blue", scene, backend=_checked(server.url))
+    assert planned.plan == InstructionPlan((DeliverTo("Red", None, "cup"), DeliverTo("Blue", None, "cup")))
+    assert len(server.requests) == 1  # the items differ ("the cup", None): not compared, the reader's kept
+
+
+def test_checked_refuses_a_disagreement_and_shows_both_plans(serve, scene):
+    from planner.language import InstructionError
+
+    server = serve([BLUE_RED])
+    with pytest.raises(InstructionError) as caught:
+        plan_instruction("deliver to Red, then Blue", scene, backend=_checked(server.url))
+    message = str(caught.value)
+    assert caught.value.reason == "disagreement" and "disagree; nothing planned" in message
+    reader, model = message.split("language model:")
+    assert "1. deliver to Red" in reader and "2. deliver to Blue" in reader
+    assert "1. deliver to Blue" in model and "2. deliver the cup to Red" in model
+
+
+def test_checked_keeps_the_readers_refusal_and_shows_the_models_plan(serve, scene):
+    from planner.language import InstructionError
+
+    server = serve([RED_BLUE])
+    with pytest.raises(InstructionError) as caught:
+        plan_instruction("deliver to Red and Blue, but not Yellow", scene, backend=_checked(server.url))
+    assert caught.value.reason == "negation"
+    assert "negation" in str(caught.value) and "the language model's plan was" in str(caught.value)
+
+
+def test_checked_with_the_model_down_plans_nothing(scene):
+    with pytest.raises(LanguageModelError, match="cannot reach the language model"):
+        plan_instruction("deliver to Red", scene, backend=_checked(f"http://127.0.0.1:{_free_port()}/v1"))
+
+
+def test_checked_by_name_and_through_say_dry_run(serve, scene, capsys, monkeypatch):
+    from planner.language.scene import DEFAULT_SCENE
+
+    server = serve([RED_BLUE, BLUE_RED])
+    monkeypatch.setenv("HTMPC_LLM_URL", server.url)
+    assert plan_instruction("deliver to Red, then Blue", scene, backend="checked").plan.steps[0] == DeliverTo("Red")
+    assert say_dry_run("deliver to Red, then Blue", DEFAULT_SCENE, "checked", "ht", llm_url=server.url) == 1
+    err = capsys.readouterr().err
+    assert "disagree" in err and "embedded reader:" in err and "language model:" in err

@@ -35,8 +35,9 @@ def add_say_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParse
                         help="print the plan and the task sequence, start nothing (exit 1 if it cannot be planned)")
     parser.add_argument("--scene", default=str(DEFAULT_SCENE),
                         help=f"scene file naming the people and places ({_relative(DEFAULT_SCENE)})")
-    parser.add_argument("--backend", choices=("grammar", "llm"), default="grammar",
-                        help="grammar: the embedded parser (default); llm: an OpenAI-compatible server")
+    parser.add_argument("--backend", choices=("grammar", "llm", "checked"), default="grammar",
+                        help="grammar: the embedded reader (default); llm: an OpenAI-compatible server; checked: "
+                             "both, and the plan runs only if they agree (a disagreement is refused, both shown)")
     parser.add_argument("--llm-url", default=None,
                         help="the LLM server's API root (default $HTMPC_LLM_URL or http://127.0.0.1:8080/v1)")
     parser.add_argument("--llm-model", default=None, help="model name for the LLM server ($HTMPC_LLM_MODEL)")
@@ -74,7 +75,14 @@ def say_dry_run(text: str, scene_path: str | Path, backend: str, architecture: s
 
     try:
         scene = load_scene(scene_path)
-        chosen = _llm(llm_url, llm_model, llm_timeout) if backend == "llm" else make_backend(backend)
+        if backend == "llm":
+            chosen = _llm(llm_url, llm_model, llm_timeout)
+        elif backend == "checked":
+            from planner.language.checked import CheckedBackend  # noqa: PLC0415
+
+            chosen = CheckedBackend(make_backend("grammar"), _llm(llm_url, llm_model, llm_timeout))
+        else:
+            chosen = make_backend(backend)
         planned = plan_instruction(text, scene, backend=chosen, architecture=architecture)  # type: ignore[arg-type]
     except StackError as exc:
         message = str(exc) if str(exc).startswith("cannot plan") else f"cannot plan {text!r}: {exc}"

@@ -3,7 +3,7 @@ expected (correct), refused though they should plan or refused for another reaso
 wrongly or planned though they should be refused (wrong); the frozen half (written before the reader, never
 edited) apart from the rest; and the median time to plan one instruction.
 
-``python -m planner.language.corpus [--verbose]`` (also ``htmpc-stack say --corpus``); exit status 1 if any
+``python -m planner.language.corpus [--verbose]``; exit status 1 if any
 instruction is planned wrongly.
 
 Corpus files (YAML, over the delivery scene): ``entries`` (or ``good`` / ``bad`` / ``more``), each with ``text``,

@@ -47,6 +47,8 @@ from planner.mission import BaseLine, BasePoseTarget, Completion, EETarget, Miss
 
 ArchitectureName = Literal["ht", "st"]
 ARCHITECTURES: tuple[ArchitectureName, ...] = ("ht", "st")
+BACKENDS = ("grammar", "llm", "checked")
+"""grammar: the embedded reader; llm: an OpenAI-compatible server; checked: both, and a disagreement refused."""
 NAME_CHARS = 64
 
 
@@ -76,8 +78,8 @@ class PlannedMission:
 def plan_instruction(text: str, scene: Scene, *, backend: str | PlanBackend = "grammar",
                      architecture: ArchitectureName = "ht", name: str = "instruction") -> PlannedMission:
     """Plan the verbal instruction ``text`` over ``scene`` with ``backend`` ("grammar", the embedded
-    deterministic parser; "llm", the OpenAI-compatible server of :class:`~planner.language.llm.LLMSettings`'
-    defaults; or a backend object) and expand it for ``architecture`` ("ht" or "st")."""
+    deterministic reader; "llm", the OpenAI-compatible server of :class:`~planner.language.llm.LLMSettings`'
+    defaults; "checked", both compared; or a backend object) and expand it for ``architecture`` ("ht" or "st")."""
     if architecture not in ARCHITECTURES:
         raise ConfigError(f"architecture {architecture!r}: expected one of {', '.join(ARCHITECTURES)}")
     chosen = make_backend(backend)
@@ -86,7 +88,8 @@ def plan_instruction(text: str, scene: Scene, *, backend: str | PlanBackend = "g
 
 
 def make_backend(backend: str | PlanBackend) -> PlanBackend:
-    """The backend called ``backend`` ("grammar" or "llm"), or ``backend`` itself."""
+    """The backend called ``backend`` ("grammar"; "llm"; "checked": both, compared, see
+    :mod:`planner.language.checked`), or ``backend`` itself."""
     if not isinstance(backend, str):
         return backend
     if backend == "grammar":
@@ -97,7 +100,13 @@ def make_backend(backend: str | PlanBackend) -> PlanBackend:
         from planner.language.llm import LLMBackend  # noqa: PLC0415  (openai only when used)
 
         return LLMBackend()
-    raise ConfigError(f"backend {backend!r}: expected grammar or llm")
+    if backend == "checked":
+        from planner.language.checked import CheckedBackend  # noqa: PLC0415
+        from planner.language.grammar import GrammarBackend  # noqa: PLC0415
+        from planner.language.llm import LLMBackend  # noqa: PLC0415
+
+        return CheckedBackend(GrammarBackend(), LLMBackend())
+    raise ConfigError(f"backend {backend!r}: expected {', '.join(BACKENDS)}")
 
 
 # --------------------------------------------------------------------------------------------------
