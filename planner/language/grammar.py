@@ -126,7 +126,7 @@ class Verb:
 
 
 @dataclass(frozen=True)
-class Name:
+class Ref:
     """A reference to the scene as written (resolved with :meth:`Scene.lookup` and the step's kinds)."""
 
     text: str
@@ -142,7 +142,7 @@ class Relation:
     word: str
 
 
-Token = str | Event | Duration | Height | Rounds | Verb | Name | Relation
+Token = str | Event | Duration | Height | Rounds | Verb | Ref | Relation
 
 
 def refuse(reason: str, message: str) -> InstructionError:
@@ -457,7 +457,7 @@ class Reader:
         return out
 
     def _names(self, words: list[Token]) -> list[Token]:
-        """Scene names (longest first), "everyone", typos of names: Name tokens."""
+        """Scene names (longest first), "everyone", typos of names: Ref tokens."""
         out: list[Token] = []
         i = 0
         while i < len(words):
@@ -467,14 +467,14 @@ class Reader:
                 i += 1
                 continue
             if w in EVERYONE:
-                out.append(Name(w, everyone=True))
+                out.append(Ref(w, everyone=True))
                 i += 1
                 continue
             if w in ALL_WORDS:
                 j = i + 1 + (1 if i + 1 < len(words) and words[i + 1] in ("the", "of") else 0)
                 j += 1 if j < len(words) and words[j] == "the" else 0
                 if j < len(words) and words[j] in PEOPLE_WORDS:
-                    out.append(Name(f"{w} {words[j]}", everyone=True))
+                    out.append(Ref(f"{w} {words[j]}", everyone=True))
                     i = j + 1
                     continue
             match = self._longest_name(words, i)
@@ -484,15 +484,15 @@ class Reader:
                 if _number(follower) is not None and not (isinstance(follower, str) and follower in NUMBER_WORDS
                                                           and i + n + 1 < len(words)
                                                           and words[i + n + 1] in ROUND_NOUNS):
-                    out.append(Name(f"{text} {follower}", known=False))  # "chair 9": a number it does not have
+                    out.append(Ref(f"{text} {follower}", known=False))  # "chair 9": a number it does not have
                     i += n + 1
                     continue
-                out.append(Name(text))
+                out.append(Ref(text))
                 i += n
                 continue
             typo = self._typo(words, i)
             if typo is not None:
-                out.append(Name(typo[0]))
+                out.append(Ref(typo[0]))
                 i += typo[1]
                 continue
             out.append(w)
@@ -778,14 +778,14 @@ class Reader:
 
     def _verbless(self, tokens: list[Token], ranks: list[tuple[int, int]], previous: _Parsed | None,
                   clause: _Clause) -> _Parsed:
-        names = [t for t in tokens if isinstance(t, Name)]
+        names = [t for t in tokens if isinstance(t, Ref)]
         if previous is not None and previous.action in ("deliver_to", "go_to", "pick_up_from"):
             verb = Verb(previous.action, previous.verb.word if previous.verb else "deliver")
             parsed = self._step(verb, tokens, previous, inherit_item=previous.item, inherited=True)
             parsed.attach_ranks(ranks, -1, tokens)
             return parsed
         for t in tokens:
-            if isinstance(t, Name) or t in ("and", "to", "the"):
+            if isinstance(t, Ref) or t in ("and", "to", "the"):
                 continue
             if isinstance(t, Height) and previous is not None and previous.verb is not None:
                 continue
@@ -821,8 +821,8 @@ class Reader:
         if len(events) + len(durations) > 1:
             raise refuse("conflict", "a step with two ends (two events, or an event and a time); say one")
         if verb.word == "take":
-            has_from = "from" in rest or "off" in rest and any(isinstance(t, Name) for t in rest)
-            has_to = any(t in ("to", "for") for t in rest) or (rest and isinstance(rest[0], Name))
+            has_from = "from" in rest or "off" in rest and any(isinstance(t, Ref) for t in rest)
+            has_to = any(t in ("to", "for") for t in rest) or (rest and isinstance(rest[0], Ref))
             if has_from and not has_to:
                 action = "pick_up_from"
             elif not has_to:
@@ -912,11 +912,11 @@ class Reader:
                  for w in event.words]
         return " ".join(words)
 
-    def _roles(self, action: Action, rest: list[Token], verb: Verb) -> tuple[list[str], list[Name]]:
+    def _roles(self, action: Action, rest: list[Token], verb: Verb) -> tuple[list[str], list[Ref]]:
         """The item words right after the verb, and the references of the step (after their prepositions,
         or right after the verb); a word with no place in the step is not understood."""
         preps = TARGET_PREPOSITIONS[action]
-        refs: list[Name] = []
+        refs: list[Ref] = []
         item: list[str] = []
         tokens = [t for t in rest if not isinstance(t, Event | Duration | Height)]
         i = 0
@@ -924,10 +924,11 @@ class Reader:
         bad = next((t for t in tokens if isinstance(t, str) and t in NEVER_ITEMS), None)
         if bad is not None:
             raise refuse("not_understood", f"cannot plan {self.text!r}: {bad!r} is not planned (alternatives, "
-                                           f"conditions and repeats of one step are not read); say each step")
+                                           f"conditions, repeats of one step, vague heights and sides are not "
+                                           f"read); say each step, with its height in metres")
         # a direct object: "give Blue the cup", "visit Blue", "serve Yellow"
         direct = False
-        if i < len(tokens) and isinstance(tokens[i], Name):
+        if i < len(tokens) and isinstance(tokens[i], Ref):
             refs.append(tokens[i])  # type: ignore[arg-type]
             direct = True
             i += 1
@@ -946,7 +947,7 @@ class Reader:
         if action in ("deliver_to", "pick_up_from", "hold_at_height") and item_here:
             while i < len(tokens):
                 t = tokens[i]
-                if isinstance(t, Name):
+                if isinstance(t, Ref):
                     if not refs or action != "deliver_to":
                         raise refuse("unknown_action", f"{t.text!r} after {_said(item) or verb.word!r}: it is not "
                                                        f"clear what to do with {t.text}; say \"{verb.word} ... to "
@@ -965,18 +966,19 @@ class Reader:
                 item.append(t)
                 i += 1
         # the references: preposition + name, "and" between them, particles
-        prepositions = 0
+        prepositions: set[str] = set()
         expecting = action == "go_to" and expecting_direct
         while i < len(tokens):
             t = tokens[i]
-            if isinstance(t, Name):
+            if isinstance(t, Ref):
                 refs.append(t)
                 expecting = False
                 i += 1
                 continue
             if t in PARTICLES or t in ("the", "and") or (t in preps):
                 expecting = expecting or t in preps or (t == "and" and bool(refs))
-                prepositions += t in preps
+                if t in preps:
+                    prepositions.add(str(t))
                 i += 1
                 if t in preps and i >= len(tokens):
                     raise refuse("incomplete", f"cannot plan {self.text!r}: it ends too early (after {t!r}); say "
@@ -992,14 +994,17 @@ class Reader:
                 while j < len(tokens) and isinstance(tokens[j], str) and tokens[j] not in ("and",) \
                         and tokens[j] not in preps:
                     j += 1
-                refs.append(Name(" ".join(str(x) for x in tokens[i:j]), known=False))
+                refs.append(Ref(" ".join(str(x) for x in tokens[i:j]), known=False))
                 i = j
                 expecting = False
                 continue
             raise self._not_understood(t, tokens)
-        if direct and prepositions and action == "deliver_to":
-            raise refuse("ambiguous", f"{verb.word} {refs[0].text} ... {refs[1].text}: which is the person to deliver "
-                                      f"to? say \"{verb.word} the cup to {refs[1].text}\"")
+        if (direct and prepositions and action in ("deliver_to", "go_to")) or (
+                len(prepositions) > 1 and action != "hold_at_height"):
+            names = " ... ".join(r.text for r in refs)
+            raise refuse("ambiguous", f"{verb.word} {names}: the names have different roles there (which is the "
+                                      f"person or the place of the step?); say one per step: \"{verb.word} to "
+                                      f"{refs[-1].text}\"")
         return item, refs
 
     def _ref_follows(self, tokens: Sequence[Token], i: int) -> bool:
@@ -1008,7 +1013,7 @@ class Reader:
         if i >= len(tokens):
             return True
         t = tokens[i]
-        return isinstance(t, Name) or (isinstance(t, str) and (t in PRONOUNS or t in PLACE_PRONOUNS
+        return isinstance(t, Ref) or (isinstance(t, str) and (t in PRONOUNS or t in PLACE_PRONOUNS
                                                                or not _known_word(t)))
 
     def _pronoun(self, word: str, action: Action) -> InstructionError:
@@ -1016,7 +1021,7 @@ class Reader:
         fitting = [e.name for e in self.scene if e.kind in kinds]
         return refuse("ambiguous", f"{word!r} is ambiguous: it does not say which; name one of {', '.join(fitting)}")
 
-    def _resolve(self, ref: Name, kinds: tuple[str, ...]) -> list[SceneEntity]:
+    def _resolve(self, ref: Ref, kinds: tuple[str, ...]) -> list[SceneEntity]:
         if ref.everyone:
             people = self.scene.of_kind("person")
             if "person" not in kinds or not people:
@@ -1027,7 +1032,7 @@ class Reader:
             raise self._pronoun(ref.text, "deliver_to" if kinds == ("person",) else "go_to")
         return [self.scene.lookup(ref.text, kinds)]  # type: ignore[arg-type]
 
-    def _one_place(self, refs: list[Name], previous: _Parsed | None, verb: Verb) -> SceneEntity:
+    def _one_place(self, refs: list[Ref], previous: _Parsed | None, verb: Verb) -> SceneEntity:
         if len(refs) > 1:
             raise refuse("conflict", f"{verb.word} at {', '.join(r.text for r in refs)}: a hold names one place")
         if refs:
@@ -1057,11 +1062,11 @@ class Reader:
         return places[0], phrase
 
     def _not_understood(self, token: Token, tokens: Sequence[Token]) -> InstructionError:
-        word = token.text if isinstance(token, Name) else (token.word if isinstance(token, Verb) else str(token))
+        word = token.text if isinstance(token, Ref) else (token.word if isinstance(token, Verb) else str(token))
         if isinstance(token, Height | Duration | Event | Rounds):
             word = _said([token])
             return refuse("not_understood", f"cannot plan {self.text!r}: {word!r} does not fit that step")
-        has_name = any(isinstance(t, Name) for t in tokens)
+        has_name = any(isinstance(t, Ref) for t in tokens)
         close = sorted((edit_distance(word, v), v) for v in VERBS if " " not in v)
         hint = ""
         if len(word) >= 4 and close and close[0][0] <= 2 and word not in VERBS:
@@ -1098,7 +1103,7 @@ class _Parsed:
         """Ranks said next to a name go to its step; others (before the verb) to the whole clause."""
         self.ranks = [None] * len(self.steps)
         self.ranked = bool(ranks)
-        names = [k for k, t in enumerate(tokens) if isinstance(t, Name)]
+        names = [k for k, t in enumerate(tokens) if isinstance(t, Ref)]
         for position, rank in ranks:
             near = [k for k in names if k == position - 1] or [k for k in names if k == position]
             if near and len(self.steps) > 1 and len(names) == len(self.steps):
@@ -1173,7 +1178,7 @@ def _said(tokens: Sequence[Token]) -> str:
             parts.append(f"for {t.seconds:g} s")
         elif isinstance(t, Event):
             parts.append("until " + " ".join(t.words))
-        elif isinstance(t, Name):
+        elif isinstance(t, Ref):
             parts.append(t.text)
         elif isinstance(t, Verb):
             parts.append(t.word)

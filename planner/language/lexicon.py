@@ -123,7 +123,8 @@ BODY_LEVEL_WORDS = frozenset({"height", "level", "high"})
 NEVER_ITEMS = frozenset({"again", "too", "both", "either", "only", "another", "more", "other", "others", "same",
                          "different", "whatever", "any", "anything", "something", "else", "reverse", "order",
                          "or", "if", "unless", "when", "while", "maybe", "perhaps", "possibly", "probably",
-                         "whoever", "wherever", "whichever", "everything"})
+                         "whoever", "wherever", "whichever", "everything", "high", "higher", "highest", "low",
+                         "lower", "lowest", "above", "below", "top", "bottom", "left"})
 """Words that carry a meaning the reader does not plan (repetition of one step, alternatives, conditions,
 uncertainty): never an item and never ignored, so the instruction is refused."""
 
