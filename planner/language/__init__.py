@@ -2,7 +2,7 @@
 backends that produce it (an embedded grammar, an OpenAI-compatible language model), and its expansion into
 the task sequence of an architecture. A library: no bus, no clock.
 
-Heavy backends load on use: ``planner.language.grammar`` (lark) and ``planner.language.llm`` (openai)."""
+Backends load on use: ``planner.language.grammar`` (the embedded reader) and ``planner.language.llm`` (openai)."""
 
 from planner.language.errors import InstructionError, LanguageModelError, SceneError
 from planner.language.expand import PlanBackend, PlannedMission, expand_plan, plan_instruction, render_tasks

@@ -93,7 +93,7 @@ def make_backend(backend: str | PlanBackend) -> PlanBackend:
     if not isinstance(backend, str):
         return backend
     if backend == "grammar":
-        from planner.language.grammar import GrammarBackend  # noqa: PLC0415  (lark only when used)
+        from planner.language.grammar import GrammarBackend  # noqa: PLC0415  (only when used)
 
         return GrammarBackend()
     if backend == "llm":
