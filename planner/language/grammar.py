@@ -248,8 +248,8 @@ class Reader:
         words = self._events(words)
         words = self._durations(words)
         words = self._heights(words)
-        words, rounds = self._rounds(words)
         words = self._fillers(words)
+        words, rounds = self._rounds(words)
         if not any(w != "," for w in words):
             raise self._empty()
         words = self._names(words)
@@ -436,8 +436,8 @@ class Reader:
             raise refuse("incomplete", "every round: how many rounds? say \"3 rounds\"")
         if found:
             at = out.index(found[0])
-            before = [x for x in out[:at] if x != "," and x not in ("and", "do", "it", "that", "this", "please")]
-            after = [x for x in out[at + 1:] if x != "," and x not in ("please", "thanks", "thank", "you")]
+            before = [x for x in out[:at] if x not in (",", "and")]
+            after = [x for x in out[at + 1:] if x not in (",", "and")]
             if before and after:
                 raise refuse("ambiguous", f"{found[0].said!r} in the middle: rounds are for the whole instruction; "
                                           f"say them at its start or its end")
@@ -533,11 +533,11 @@ class Reader:
         current: list[Token] = []
         flags: dict[str, object] = {}
 
-        def close() -> None:
+        def close() -> None:  # order words alone ("before that, ...") go with the next step
             nonlocal current, flags
-            if current or flags:
+            if current:
                 clauses.append(self._clause(current, flags))
-            current, flags = [], {}
+                current, flags = [], {}
 
         i = 0
         while i < len(words):
@@ -728,6 +728,9 @@ class Reader:
         verb_at, verb = self._verb(tokens)
         for (a, b) in MULTI_PREPOSITIONS:
             tokens = self._replace(tokens, a, (b,))
+        if verb is not None and verb.word in ("go", "come") and verb_at > 0 and verb_at == len(tokens) - 1 \
+                and all(isinstance(t, Ref) or t == "and" for t in tokens[:verb_at]):
+            verb, tokens = None, tokens[:verb_at]  # "Blue goes first": the order of a bare list
         if verb is None:
             return self._verbless(tokens, ranks, previous, clause)
         lead = [t for t in tokens[:verb_at] if t not in ("and", "go", "come")]

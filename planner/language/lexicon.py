@@ -69,14 +69,16 @@ FILLER_PHRASES: tuple[tuple[str, ...], ...] = tuple(tuple(p.split()) for p in so
     "in that order", "in this order", "in the order given", "do it", "do that", "do", "the person called",
     "the person named", "a person called", "person called", "person named", "the one called", "called",
     "named", "mind", "let us", "lets", "shall", "should", "must", "is", "are", "hi there", "hello there",
-    "hey there", "thanks a lot", "basically", "actually", "simply", "really",
+    "hey there", "thanks a lot", "basically", "actually", "simply", "really", "yo", "when you are ready",
+    "whenever you are ready", "your task", "your job", "the order is", "do this", "in total", "altogether",
+    "in all",
 ), key=lambda p: -len(p.split())))
 """Words and phrases that carry no step, name, order, repetition, height or event (longest first)."""
 
 NEGATIONS: tuple[tuple[str, ...], ...] = tuple(tuple(p.split()) for p in (
     "not", "no", "never", "except", "excluding", "exclude", "skip", "skipping", "without", "nor", "neither",
     "omit", "avoid", "instead", "nobody", "none", "nothing", "cancel", "forget", "leave out", "apart from",
-    "other than", "but not", "rather than",
+    "other than", "but not", "rather than", "all but",
 ))
 """A negation in any form makes the meaning uncertain: the instruction is refused, naming the word."""
 
