@@ -533,8 +533,12 @@ class Reader:
         current: list[Token] = []
         flags: dict[str, object] = {}
 
-        def close() -> None:  # order words alone ("before that, ...") go with the next step
+        def close() -> None:  # order words alone ("before that, ...", "First, Blue") go with the next step
             nonlocal current, flags
+            if len(current) == 1 and isinstance(current[0], str) and (current[0] in ORDINALS
+                                                                     or current[0] in LAST_WORDS):
+                flags["rank"] = ORDINALS.get(current[0], LAST)
+                current = []
             if current:
                 clauses.append(self._clause(current, flags))
                 current, flags = [], {}
@@ -582,7 +586,7 @@ class Reader:
         while tokens and tokens[0] == "and":
             tokens = tokens[1:]
         rank = flags.get("rank")
-        return _Clause(tokens, " ".join(str(t) for t in tokens), rank if isinstance(rank, int) else None,
+        return _Clause(tokens, _said(tokens), rank if isinstance(rank, int) else None,
                        bool(flags.get("before_previous")), bool(flags.get("after_next")))
 
     # --- blocks -----------------------------------------------------------------------------------
@@ -787,6 +791,10 @@ class Reader:
             parsed = self._step(verb, tokens, previous, inherit_item=previous.item, inherited=True)
             parsed.attach_ranks(ranks, -1, tokens)
             return parsed
+        if previous is not None:
+            raise refuse("unknown_action", f"{_said(tokens)!r} after {previous.verb.word if previous.verb else 'it'!r}"
+                                           f": say what to do there (a list continues a delivery, a pick-up or a "
+                                           f"go-to, not a {previous.action})")
         for t in tokens:
             if isinstance(t, Ref) or t in ("and", "to", "the"):
                 continue
