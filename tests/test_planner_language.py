@@ -306,3 +306,12 @@ def test_plan_dataclasses_are_frozen():
     step = HoldAtHeight("Red", 1.0, "x")
     with pytest.raises(AttributeError):
         step.height_m = 2.0  # type: ignore[misc]
+
+
+def test_say_dry_run_prints_back_the_plan_of_a_paraphrase(capsys):
+    text = "Could you please take the ball over to Yellow first, and then to Red at waist height?"
+    assert say_dry_run(text, ROOT / "planner" / "scenes" / "delivery.yaml", "grammar", "ht") == 0
+    out = capsys.readouterr().out
+    assert "1. deliver ball to Yellow" in out and "2. deliver ball to Red at 1.05 m" in out
+    assert say_dry_run("don't go to Red", ROOT / "planner" / "scenes" / "delivery.yaml", "grammar", "ht") == 1
+    assert "negation" in capsys.readouterr().err
