@@ -9,6 +9,9 @@ woman of the British adult population aged 19-65 in Pheasant & Haslegrave, *Body
 anthropometry", chapter 2): eye height 1630 / 1505 mm -> 1.57 m (used for "head height", "eye level");
 shoulder height 1425 / 1310 mm -> 1.37 m; elbow height 1090 / 1005 mm -> 1.05 m (used for "waist height":
 with the arms hanging, the natural waist is at the elbow's level); knee height 545 / 500 mm -> 0.52 m.
+Checked against Chan's pages when this was written: eye height (ch. 2, item 2) and the men's knee height
+(item 15); the shoulder and elbow heights and the women's knee height are Pheasant's figures not re-read
+there (to verify against the book). A scene may be of seated people: these are standing heights.
 """
 
 from __future__ import annotations
