@@ -173,6 +173,7 @@ def test_system_prompt_lists_the_names_by_kind(scene):
     prompt = system_prompt(scene)
     assert "- person: Red (also: red person, person 1, person_1); Blue" in prompt
     assert "- place: table" in prompt and "ball taken" in prompt
+    assert "head 1.57 m" in prompt and "waist 1.05 m" in prompt  # the embedded reader's figures, for "checked"
 
 
 def test_settings_are_checked():

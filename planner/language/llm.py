@@ -23,6 +23,7 @@ from typing import Any
 
 from mm_description.errors import ConfigError
 from planner.language.errors import InstructionError, LanguageModelError
+from planner.language.lexicon import BODY_HEIGHTS_M
 from planner.language.plan import PLAN_SCHEMA, InstructionPlan, validate_plan
 from planner.language.scene import ENTITY_KINDS, Scene
 
@@ -82,6 +83,8 @@ def system_prompt(scene: Scene) -> str:
         "Rules:",
         "- deliver_to needs a person; pick_up_from a place or object; go_to and hold_at_height any entity.",
         "- Heights are metres above the floor (90 cm is 0.9); null means the entity's usual height.",
+        "- Heights by body part are a standing adult's: " + ", ".join(
+            f"{part} {height:g} m" for part, height in BODY_HEIGHTS_M.items()) + ".",
         "- hold_at_height has exactly one of until_event (an event name) and duration_s (seconds).",
         "- Event names are lowercase words: \"until the ball is taken\" is \"ball taken\".",
         "- rounds is how many times the whole step list runs (\"twice\" is 2); 1 if not said.",
