@@ -165,9 +165,11 @@ def normalize_text(text: str) -> list[str]:
     text = re.sub(r"'re\b", " are", text)
     text = re.sub(r"'ve\b", " have", text)
     text = re.sub(r"'s\b", "", text)
-    text = re.sub(r"(?<=[a-z0-9])[_\-](?=[a-z0-9])", " ", text)
+    text = re.sub(r"(?<=\w)[_\-](?=\w)", " ", text)
+    text = re.sub(r"(?<![\w.])-(?=\d)", " minus", text)  # "-1 m": a sign, not a dash
     text = re.sub(r"(?<!\d)\.|\.(?!\d)|[;:!?,]", " , ", text)
-    text = re.sub(r"[^a-z0-9., ]", " ", text)
+    text = re.sub(r"[^\w., ]|_", " ", text)
+    text = text.replace(" minus", " -")
     text = re.sub(r"(\d)([a-z])", r"\1 \2", text)
     return text.split()
 
@@ -181,7 +183,7 @@ def _number(word: Token | None) -> float | None:
         return None
     if word in NUMBER_WORDS:
         return float(NUMBER_WORDS[word])
-    return float(word) if re.fullmatch(r"\d+(\.\d+)?", word) else None
+    return float(word) if re.fullmatch(r"-?\d+(\.\d+)?", word) else None
 
 
 def lemma(word: str) -> str:
@@ -217,6 +219,7 @@ class _Clause:
     rank: int | None = None
     before_previous: bool = False
     after_next: bool = False
+    but: bool = False
 
 
 @dataclass
@@ -553,6 +556,8 @@ class Reader:
             phrase = next((p for p in SEQUENCE_PHRASES if _at(words, i, p)), None)
             if phrase is not None and not _at(words, i, ("next", "to")):
                 close()
+                if phrase == ("but",):
+                    flags["but"] = True
                 if phrase[-1] in ("finally", "lastly", "last"):
                     flags["rank"] = LAST
                 i += len(phrase)
@@ -587,7 +592,7 @@ class Reader:
             tokens = tokens[1:]
         rank = flags.get("rank")
         return _Clause(tokens, _said(tokens), rank if isinstance(rank, int) else None,
-                       bool(flags.get("before_previous")), bool(flags.get("after_next")))
+                       bool(flags.get("before_previous")), bool(flags.get("after_next")), bool(flags.get("but")))
 
     # --- blocks -----------------------------------------------------------------------------------
     def _blocks(self, clauses: list[_Clause]) -> list[_Block]:
@@ -610,6 +615,9 @@ class Reader:
         for clause, parsed_parts in read:
             if self._is_constraint(parsed_parts, blocks):
                 continue
+            if clause.but and all(p.inherited and not p.ranked for _, p in parsed_parts):
+                raise refuse("ambiguous", f"'but {clause.said}': an exception or one more step? say each step, and "
+                                          f"leave out what is not to be done")
             main = [p for b, p in parsed_parts if not b]
             subs = [p for b, p in parsed_parts if b]
             ordered = subs + main if subs else [p for _, p in parsed_parts]

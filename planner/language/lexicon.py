@@ -81,7 +81,7 @@ FILLER_PHRASES: tuple[tuple[str, ...], ...] = tuple(tuple(p.split()) for p in so
 NEGATIONS: tuple[tuple[str, ...], ...] = tuple(tuple(p.split()) for p in (
     "not", "no", "never", "except", "excluding", "exclude", "skip", "skipping", "without", "nor", "neither",
     "omit", "avoid", "instead", "nobody", "none", "nothing", "cancel", "forget", "leave out", "apart from",
-    "other than", "but not", "rather than", "all but",
+    "other than", "but not", "rather than", "all but", "everyone but", "everybody but",
 ))
 """A negation in any form makes the meaning uncertain: the instruction is refused, naming the word."""
 
