@@ -942,9 +942,7 @@ class Reader:
         expecting_direct = False
         bad = next((t for t in tokens if isinstance(t, str) and t in NEVER_ITEMS), None)
         if bad is not None:
-            raise refuse("not_understood", f"cannot plan {self.text!r}: {bad!r} is not planned (alternatives, "
-                                           f"conditions, repeats of one step, vague heights and sides are not "
-                                           f"read); say each step, with its height in metres")
+            raise self._never(str(bad))
         # a direct object: "give Blue the cup", "visit Blue", "serve Yellow"
         direct = False
         if i < len(tokens) and isinstance(tokens[i], Ref):
@@ -1080,11 +1078,18 @@ class Reader:
                                        f"{len(places)} places ({', '.join(p.name for p in places)}); say \"from ...\"")
         return places[0], phrase
 
+    def _never(self, word: str) -> InstructionError:
+        return refuse("not_understood", f"cannot plan {self.text!r}: {word!r} is not planned (alternatives, "
+                                        f"conditions, repeats of one step, vague heights and sides, the manner of "
+                                        f"a move are not read); say each step, with its height in metres")
+
     def _not_understood(self, token: Token, tokens: Sequence[Token]) -> InstructionError:
         word = token.text if isinstance(token, Ref) else (token.word if isinstance(token, Verb) else str(token))
         if isinstance(token, Height | Duration | Event | Rounds):
             word = _said([token])
             return refuse("not_understood", f"cannot plan {self.text!r}: {word!r} does not fit that step")
+        if word in NEVER_ITEMS:
+            return self._never(word)
         has_name = any(isinstance(t, Ref) for t in tokens)
         close = sorted((edit_distance(word, v), v) for v in VERBS if " " not in v)
         hint = ""

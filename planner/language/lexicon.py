@@ -68,7 +68,7 @@ FILLER_PHRASES: tuple[tuple[str, ...], ...] = tuple(tuple(p.split()) for p in so
     "go ahead and", "go ahead", "thank you", "thanks", "thank", "cheers", "for me", "if possible",
     "you have", "you are", "you", "i", "we", "just", "now", "right now", "okay", "ok", "so", "um", "uh", "erm",
     "hmm", "well", "right", "alright", "all right", "hey", "hi", "hello", "robot", "job", "task", "next job",
-    "next task", "then also", "also", "quickly", "carefully", "gently", "slowly", "immediately", "at once",
+    "next task", "then also", "also", "immediately", "at once",
     "in that order", "in this order", "in the order given", "do it", "do that", "do", "the person called",
     "the person named", "a person called", "person called", "person named", "the one called", "called",
     "named", "mind", "let us", "lets", "shall", "should", "must", "is", "are", "hi there", "hello there",
@@ -129,9 +129,11 @@ NEVER_ITEMS = frozenset({"again", "too", "both", "either", "only", "another", "m
                          "different", "whatever", "any", "anything", "something", "else", "reverse", "order",
                          "or", "if", "unless", "when", "while", "maybe", "perhaps", "possibly", "probably",
                          "whoever", "wherever", "whichever", "everything", "high", "higher", "highest", "low",
-                         "lower", "lowest", "above", "below", "top", "bottom", "left"})
+                         "lower", "lowest", "above", "below", "top", "bottom", "left", "quickly", "slowly", "carefully",
+                         "gently", "fast", "slow", "careful", "faster", "slower"})
 """Words that carry a meaning the reader does not plan (repetition of one step, alternatives, conditions,
-uncertainty): never an item and never ignored, so the instruction is refused."""
+uncertainty, vague heights and sides, the manner or speed of a move): never an item and never ignored, so
+the instruction is refused."""
 
 UNTIL = frozenset({"until", "till", "til", "untill"})
 """Words that start an event: "until the ball is taken"."""
