@@ -851,7 +851,7 @@ class Reader:
         if action == "deliver_to" and (events or durations) and not inherited:
             action = "hold_at_height"
         parsed = _Parsed(self, verb, action, rest, inherited=inherited)
-        item_words, refs = self._roles(action, rest, verb)
+        item_words, refs = self._roles(action, rest, verb, inherited)
         item = _item(item_words)
         if item is None and inherit_item is not None:
             item = inherit_item
@@ -931,7 +931,8 @@ class Reader:
                  for w in event.words]
         return " ".join(words)
 
-    def _roles(self, action: Action, rest: list[Token], verb: Verb) -> tuple[list[str], list[Ref]]:
+    def _roles(self, action: Action, rest: list[Token], verb: Verb, inherited: bool = False
+               ) -> tuple[list[str], list[Ref]]:
         """The item words right after the verb, and the references of the step (after their prepositions,
         or right after the verb); a word with no place in the step is not understood."""
         preps = TARGET_PREPOSITIONS[action]
@@ -959,8 +960,8 @@ class Reader:
 
         # the item: plain words up to a preposition of the step or a name; after a name, only what starts like
         # one ("give Blue the cup", not "Red again")
-        item_here = i < len(tokens) and (not direct or tokens[i] in ARTICLES or _number(tokens[i]) is not None
-                                         or tokens[i] in PRONOUNS)
+        item_here = i < len(tokens) and (not (direct or inherited) or tokens[i] in ARTICLES
+                                         or _number(tokens[i]) is not None or tokens[i] in PRONOUNS)
         if action in ("deliver_to", "pick_up_from", "hold_at_height") and item_here:
             while i < len(tokens):
                 t = tokens[i]

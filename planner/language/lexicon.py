@@ -96,10 +96,11 @@ WAIT_IDIOMS: tuple[tuple[tuple[str, ...], tuple[str, ...]], ...] = tuple(
 ORDINALS: dict[str, int] = {"first": 1, "firstly": 1, "second": 2, "secondly": 2, "third": 3, "thirdly": 3,
                             "fourth": 4, "fifth": 5, "sixth": 6}
 LAST_WORDS = frozenset({"last", "lastly", "finally"})
-START_PHRASES: tuple[tuple[str, ...], ...] = (("start", "with"), ("begin", "with"), ("start", "by"),
-                                              ("begin", "by"), ("to", "begin", "with"), ("to", "start", "with"))
-END_PHRASES: tuple[tuple[str, ...], ...] = (("end", "with"), ("finish", "with"), ("end", "by"),
-                                            ("finish", "by"), ("at", "the", "end"))
+START_PHRASES: tuple[tuple[str, ...], ...] = tuple(tuple(p.split()) for p in (
+    "to begin with", "to start with", "start with", "begin with", "start by", "begin by", "starting with",
+    "beginning with", "starting by", "beginning by"))
+END_PHRASES: tuple[tuple[str, ...], ...] = tuple(tuple(p.split()) for p in (
+    "at the end", "end with", "finish with", "end by", "finish by", "ending with", "finishing with"))
 SEQUENCE_PHRASES: tuple[tuple[str, ...], ...] = tuple(tuple(p.split()) for p in (
     "and after that", "and afterwards", "and then", "after that", "after this", "afterwards", "then", "next",
     "later", "and finally", "and lastly", "and last", "but"))
