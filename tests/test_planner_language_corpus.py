@@ -136,3 +136,35 @@ def test_body_part_heights_are_the_documented_figures(scene):
     assert [s.height_m for s in plan.steps] == [1.57, 1.05]  # type: ignore[union-attr]
     with pytest.raises(InstructionError, match="no documented height for 'chest'"):
         plan_instruction("deliver to Blue at chest height", scene)
+
+
+SEATED = """entities:
+  - {name: Ann, kind: person, position: [0, 2], body_heights: {head: 1.2, shoulder: 1.0}}
+  - {name: Bob, kind: person, position: [2, 0]}
+"""
+
+
+def test_a_person_may_have_their_own_body_heights():
+    from planner.language import parse_scene
+    from planner.language.llm import system_prompt
+
+    seated = parse_scene(SEATED, "seated.yaml")
+    plan = plan_instruction("deliver to Ann and Bob at head height, then hold at Ann at waist height for 2 s",
+                            seated).plan
+    assert [s.height_m for s in plan.steps] == [1.2, 1.57, 1.05]  # type: ignore[union-attr]
+    assert "Ann (own body heights: head 1.2 m, shoulder 1 m)" in system_prompt(seated)
+
+
+@pytest.mark.parametrize(("entry", "words"), [
+    ("{head: 1.2, tail: 1}", "'tail' is not a body part"),
+    ("{head: -1}", "expected a height > 0"),
+    ("{head: 9}", "cannot reach it"),
+    ("[1.2]", "expected a mapping"),
+])
+def test_broken_body_heights_say_where(entry, words):
+    from planner.language import SceneError, parse_scene
+
+    with pytest.raises(SceneError) as caught:
+        parse_scene(f"entities:\n  - {{name: Ann, kind: person, position: [0, 2], body_heights: {entry}}}\n",
+                    "s.yaml")
+    assert words in str(caught.value) and "s.yaml:2" in str(caught.value)

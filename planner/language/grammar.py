@@ -103,8 +103,14 @@ class Duration:
 
 @dataclass(frozen=True)
 class Height:
+    """A height as said: in metres, or a body part's (``part``: the person's own figure if the scene has one)."""
+
     metres: float
     said: str
+    part: str | None = None
+
+    def at(self, entity: SceneEntity) -> float:
+        return entity.body_height(self.part) if self.part is not None else self.metres
 
 
 @dataclass(frozen=True)
@@ -376,7 +382,7 @@ class Reader:
                 while out and (out[-1] == "the" or out[-1] in APPROXIMATELY):
                     out.pop()
                 out.pop()  # "at" or "to"
-                out.append(Height(BODY_HEIGHTS_M[w], f"{w} {words[i + 1]}"))
+                out.append(Height(BODY_HEIGHTS_M[w], f"{w} {words[i + 1]}", w))
                 i += 2
                 continue
             out.append(w)
@@ -858,7 +864,7 @@ class Reader:
         if item is not None:
             self._last_item = item
         parsed.item = item
-        height = heights[0].metres if heights else None
+        height = heights[0] if heights else None
         end_event = event_name(self._event_text(events[0])) if events else None
         end_time = durations[0].seconds if durations else None
         steps: list[PlanStep] = []
@@ -871,17 +877,17 @@ class Reader:
                                                "as its own step: \"then hold it there until ...\"")
             for ref in refs:
                 for e in self._resolve(ref, ("person",)):
-                    steps.append(DeliverTo(e.name, height, item))
+                    steps.append(DeliverTo(e.name, None if height is None else height.at(e), item))
         elif action == "pick_up_from":
             if end_event or end_time:
                 raise refuse("not_understood", "a pick-up does not wait for an event or a time; say \"then hold ...\"")
             if refs:
                 for ref in refs:
                     for e in self._resolve(ref, ("place", "object")):
-                        steps.append(PickUpFrom(e.name, height, item))
+                        steps.append(PickUpFrom(e.name, None if height is None else height.at(e), item))
             else:
                 place, item2 = self._place_or_item(item)
-                steps.append(PickUpFrom(place.name, height, item2))
+                steps.append(PickUpFrom(place.name, None if height is None else height.at(place), item2))
         elif action == "go_to":
             if height is not None or end_event or end_time:
                 raise refuse("not_understood", f"{verb.word}: going somewhere moves the base only; a height or an "
@@ -894,8 +900,8 @@ class Reader:
         elif action == "hold_at_height":
             entity = self._one_place(refs, previous, verb)
             parsed.open_hold = end_event is None and end_time is None
-            steps.append(HoldAtHeight(entity.name, entity.height if height is None else height, end_event,
-                                      end_time))
+            steps.append(HoldAtHeight(entity.name, entity.height if height is None else height.at(entity),
+                                      end_event, end_time))
             parsed.hold_height_given = height is not None
         else:  # wait
             if height is not None:
@@ -1143,11 +1149,14 @@ class _Parsed:
         """A height said after the step, on its own: it is the height of the step's hand-overs."""
         steps: list[PlanStep] = []
         for step in self.steps:
-            if isinstance(step, DeliverTo | PickUpFrom) and step.height_m is None:
-                steps.append(type(step)(*((step.person,) if isinstance(step, DeliverTo) else (step.place,)),
-                                        height.metres, step.item))  # type: ignore[arg-type]
+            scene = self.reader.scene
+            if isinstance(step, DeliverTo) and step.height_m is None:
+                steps.append(DeliverTo(step.person, height.at(scene.entity(step.person)), step.item))
+            elif isinstance(step, PickUpFrom) and step.height_m is None:
+                steps.append(PickUpFrom(step.place, height.at(scene.entity(step.place)), step.item))
             elif isinstance(step, HoldAtHeight) and not self.hold_height_given:
-                steps.append(HoldAtHeight(step.target, height.metres, step.until_event, step.duration_s))
+                steps.append(HoldAtHeight(step.target, height.at(scene.entity(step.target)), step.until_event,
+                                          step.duration_s))
             else:
                 raise refuse("conflict" if isinstance(step, DeliverTo | PickUpFrom | HoldAtHeight) else
                              "not_understood", f"{height.said}: the step before it has a height already, or none")

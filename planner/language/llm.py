@@ -77,7 +77,9 @@ def system_prompt(scene: Scene) -> str:
     for kind in ENTITY_KINDS:
         entities = scene.of_kind(kind)
         if entities:
-            described = [e.name + (f" (also: {', '.join(e.aliases)})" if e.aliases else "") for e in entities]
+            described = [e.name + (f" (also: {', '.join(e.aliases)})" if e.aliases else "")
+                         + (f" (own body heights: {', '.join(f'{p} {h:g} m' for p, h in e.body_heights)})"
+                            if e.body_heights else "") for e in entities]
             lines.append(f"- {kind}: {'; '.join(described)}")
     lines += [
         "Rules:",

@@ -15,6 +15,8 @@ Scene file format (YAML; world frame: x, y on the floor, z up; SI units)::
         body_standoff: 0.35        # optional: the body stands this far beyond `position`, away from the
                                    # origin [m] (simplant's people stand 0.35 m behind their hand-over point)
         heading: 0.0               # optional: the single-task architecture's base heading there [rad]
+        body_heights: {head: 1.2}  # optional: a person's own heights of body parts [m] (seated, say); the
+                                   # others are a standing adult's (planner.language.lexicon.BODY_HEIGHTS_M)
 
 Every error names the file, the line and the field. Positions are checked against the workspace
 (:mod:`mm_description.workspace`): the base workspace for (x, y), the arm's reach for the height.
@@ -40,6 +42,7 @@ from htmpc_stack.yaml_doc import At, YamlDoc, load_yaml, parse_yaml
 from mm_description.errors import InputError
 from mm_description.workspace import check_base_target, check_ee_target
 from planner.language.errors import InstructionError, SceneError
+from planner.language.lexicon import BODY_HEIGHTS_M
 
 EntityKind = Literal["person", "place", "object"]
 ENTITY_KINDS: tuple[EntityKind, ...] = get_args(EntityKind)
@@ -53,7 +56,7 @@ DEFAULT_SCENE = SCENES_DIR / "delivery.yaml"
 _NAME = re.compile(r"^[a-z0-9][a-z0-9 _'-]{0,63}$", re.IGNORECASE)
 _ARTICLES = ("the", "a", "an")
 _ENTITY_REQUIRED = ("name", "kind", "position")
-_ENTITY_OPTIONAL = ("aliases", "height", "body", "body_standoff", "heading")
+_ENTITY_OPTIONAL = ("aliases", "height", "body", "body_standoff", "heading", "body_heights")
 
 
 def normalize(text: str) -> str:
@@ -77,6 +80,8 @@ class SceneEntity:
         body: the mocap body that moves it, or None (static).
         body_standoff: distance of the body beyond ``position``, away from the origin [m].
         heading: single-task base heading at it [rad], or None (then the architecture's rule).
+        body_heights: (body part, height [m]) pairs of its own ("head height" for a seated person), over the
+            standing adult's figures of :data:`planner.language.lexicon.BODY_HEIGHTS_M`.
     """
 
     name: str
@@ -87,6 +92,12 @@ class SceneEntity:
     body: str | None = None
     body_standoff: float = 0.0
     heading: float | None = None
+    body_heights: tuple[tuple[str, float], ...] = ()
+
+    def body_height(self, part: str) -> float:
+        """The height of ``part`` ("head", "waist", ...) [m]: its own, else a standing adult's."""
+        own = dict(self.body_heights)
+        return own.get(part, BODY_HEIGHTS_M[part])
 
     @property
     def target(self) -> tuple[float, float, float]:
@@ -291,9 +302,23 @@ def _entity(entry: object, at: At) -> SceneEntity:
     heading = e.get("heading")
     if heading is not None and not _is_number(heading):
         raise SceneError(f"{at / 'heading'}: expected a finite number [rad], got {heading!r}")
+    parts = e.get("body_heights", {})
+    if not isinstance(parts, dict):
+        raise SceneError(f"{at / 'body_heights'}: expected a mapping of body part to height [m], got {parts!r}")
+    for part, value in parts.items():
+        if part not in BODY_HEIGHTS_M:
+            raise SceneError(f"{at / 'body_heights' / str(part)}: {part!r} is not a body part; known: "
+                             f"{', '.join(BODY_HEIGHTS_M)}")
+        if not _is_number(value) or not float(value) > 0:
+            raise SceneError(f"{at / 'body_heights' / str(part)}: expected a height > 0 [m], got {value!r}")
+        try:
+            check_ee_target((*xy, float(value)), "world", f"entity {name!r} {part} height")
+        except InputError as exc:
+            raise SceneError(f"{at / 'body_heights' / str(part)}: {exc}; the robot cannot reach it") from exc
     return SceneEntity(name, cast(EntityKind, kind), xy, height,
                        tuple(_text(a, at / "aliases" / i) for i, a in enumerate(aliases)), body, standoff,
-                       None if heading is None else float(heading))
+                       None if heading is None else float(heading),
+                       tuple((str(p), float(v)) for p, v in parts.items()))
 
 
 def _mapping(value: object, at: At, required: tuple[str, ...], optional: tuple[str, ...]) -> Mapping[str, Any]:
