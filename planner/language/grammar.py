@@ -173,6 +173,7 @@ def normalize_text(text: str) -> list[str]:
     text = re.sub(r"'s\b", "", text)
     text = re.sub(r"(?<=\w)[_\-](?=\w)", " ", text)
     text = re.sub(r"(?<![\w.])-(?=\d)", " minus", text)  # "-1 m": a sign, not a dash
+    text = text.replace("/", " or ")  # "Red/Blue": one or the other
     text = re.sub(r"(?<!\d)\.|\.(?!\d)|[;:!?,]", " , ", text)
     text = re.sub(r"[^\w., ]|_", " ", text)
     text = text.replace(" minus", " -")
@@ -900,8 +901,12 @@ class Reader:
         elif action == "hold_at_height":
             entity = self._one_place(refs, previous, verb)
             parsed.open_hold = end_event is None and end_time is None
-            steps.append(HoldAtHeight(entity.name, entity.height if height is None else height.at(entity),
-                                      end_event, end_time))
+            z = entity.height if height is None else height.at(entity)
+            before = previous.steps[-1] if previous is not None and previous.steps else None
+            if height is None and not refs and isinstance(before, DeliverTo | PickUpFrom | HoldAtHeight) \
+                    and before.height_m is not None:
+                z = before.height_m  # "hold it there": where the end effector is
+            steps.append(HoldAtHeight(entity.name, z, end_event, end_time))
             parsed.hold_height_given = height is not None
         else:  # wait
             if height is not None:
