@@ -15,6 +15,8 @@ Scene file format (YAML; world frame: x, y on the floor, z up; SI units)::
         body_standoff: 0.35        # optional: the body stands this far beyond `position`, away from the
                                    # origin [m] (simplant's people stand 0.35 m behind their hand-over point)
         heading: 0.0               # optional: the single-task architecture's base heading there [rad]
+        body_heights: {head: 1.2}  # optional: a person's own heights of body parts [m] (seated, say); the
+                                   # others are a standing adult's (planner.language.lexicon.BODY_HEIGHTS_M)
 
 Every error names the file, the line and the field. Positions are checked against the workspace
 (:mod:`mm_description.workspace`): the base workspace for (x, y), the arm's reach for the height.
@@ -23,7 +25,8 @@ Reference by name (:meth:`Scene.lookup`): case-insensitive, articles ("the", "a"
 read as spaces; the kind words ``person``/``place``/``object`` refer to every entity of that kind. A name
 that fits several entities is ambiguous. Typo policy: a word that is one edit (insertion, deletion,
 substitution or swap of two neighbouring letters) from a name or alias of at least 4 characters is taken
-for it when exactly one entity is that close; otherwise it is refused with the closest known names.
+for it when exactly one entity is that close, and never changes a number ("chair 9" is not "chair 1");
+otherwise it is refused with the closest known names.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from htmpc_stack.yaml_doc import At, YamlDoc, load_yaml, parse_yaml
 from mm_description.errors import InputError
 from mm_description.workspace import check_base_target, check_ee_target
 from planner.language.errors import InstructionError, SceneError
+from planner.language.lexicon import BODY_HEIGHTS_M
 
 EntityKind = Literal["person", "place", "object"]
 ENTITY_KINDS: tuple[EntityKind, ...] = get_args(EntityKind)
@@ -52,7 +56,7 @@ DEFAULT_SCENE = SCENES_DIR / "delivery.yaml"
 _NAME = re.compile(r"^[a-z0-9][a-z0-9 _'-]{0,63}$", re.IGNORECASE)
 _ARTICLES = ("the", "a", "an")
 _ENTITY_REQUIRED = ("name", "kind", "position")
-_ENTITY_OPTIONAL = ("aliases", "height", "body", "body_standoff", "heading")
+_ENTITY_OPTIONAL = ("aliases", "height", "body", "body_standoff", "heading", "body_heights")
 
 
 def normalize(text: str) -> str:
@@ -76,6 +80,8 @@ class SceneEntity:
         body: the mocap body that moves it, or None (static).
         body_standoff: distance of the body beyond ``position``, away from the origin [m].
         heading: single-task base heading at it [rad], or None (then the architecture's rule).
+        body_heights: (body part, height [m]) pairs of its own ("head height" for a seated person), over the
+            standing adult's figures of :data:`planner.language.lexicon.BODY_HEIGHTS_M`.
     """
 
     name: str
@@ -86,6 +92,12 @@ class SceneEntity:
     body: str | None = None
     body_standoff: float = 0.0
     heading: float | None = None
+    body_heights: tuple[tuple[str, float], ...] = ()
+
+    def body_height(self, part: str) -> float:
+        """The height of ``part`` ("head", "waist", ...) [m]: its own, else a standing adult's."""
+        own = dict(self.body_heights)
+        return own.get(part, BODY_HEIGHTS_M[part])
 
     @property
     def target(self) -> tuple[float, float, float]:
@@ -143,7 +155,12 @@ class Scene:
         for e in self.entities:
             if normalize(e.name) == normalize(name):
                 return e
-        raise InstructionError(f"{name!r} is not in the scene {self.name!r}; known: {', '.join(self.names())}")
+        raise InstructionError(f"{name!r} is not in the scene {self.name!r}; known: {', '.join(self.names())}",
+                               "unknown_name")
+
+    def references(self) -> Mapping[str, tuple[str, ...]]:
+        """Every name and alias as compared (:func:`normalize`) -> the names of the entities it refers to."""
+        return {key: tuple(names) for key, names in self._index.items()}
 
     def of_kind(self, kind: EntityKind) -> list[SceneEntity]:
         return [e for e in self.entities if e.kind == kind]
@@ -153,19 +170,19 @@ class Scene:
         policy); an unknown, ambiguous or wrong-kind reference raises an :class:`InstructionError`."""
         key = normalize(text)
         if not key:
-            raise InstructionError(f"an empty name; known: {', '.join(self.names())}")
+            raise InstructionError(f"an empty name; known: {', '.join(self.names())}", "incomplete")
         if key in ENTITY_KINDS or key in ("people", "persons", "someone", "somebody"):
             kind = cast(EntityKind, "person" if key not in ENTITY_KINDS else key)
             found = self.of_kind(kind)
             if len(found) == 1:
                 return self._kind_checked(found[0], text, kinds)
             raise InstructionError(f"{text!r} is ambiguous: the scene has {len(found)} of kind {kind} "
-                                   f"({', '.join(e.name for e in found)}); name one")
+                                   f"({', '.join(e.name for e in found)}); name one", "ambiguous")
         matches = self._index.get(key)
         if matches is None:
             matches = self._typo(key, text)
         if len(matches) > 1:
-            raise InstructionError(f"{text!r} is ambiguous: it could be {', '.join(matches)}; name one")
+            raise InstructionError(f"{text!r} is ambiguous: it could be {', '.join(matches)}; name one", "ambiguous")
         return self._kind_checked(self.entity(matches[0]), text, kinds)
 
     def update(self, body_name: str, position: Sequence[float]) -> SceneEntity | None:
@@ -195,21 +212,27 @@ class Scene:
         if entity.kind not in kinds:
             fitting = [e.name for e in self.entities if e.kind in kinds]
             raise InstructionError(f"{text!r} is {entity.name}, a {entity.kind}; this needs a "
-                                   f"{' or '.join(kinds)}: {', '.join(fitting)}")
+                                   f"{' or '.join(kinds)}: {', '.join(fitting)}", "unknown_action")
         return entity
 
     def _typo(self, key: str, text: str) -> list[str]:
         """Entities one edit from ``key`` by a name or alias of >= TYPO_MIN_CHARS characters (the typo policy)."""
         close: list[str] = []
         for known, entities in self._index.items():
-            if len(known) >= TYPO_MIN_CHARS and edit_distance(key, known) <= 1:
+            if (len(known) >= TYPO_MIN_CHARS and _digits(key) == _digits(known)
+                    and edit_distance(key, known) <= 1):
                 close.extend(e for e in entities if e not in close)
         if close:
             return close
         ranked = sorted(self._index, key=lambda k: (edit_distance(key, k), k))
         closest = list(dict.fromkeys(self._index[k][0] for k in ranked))[:3]
         raise InstructionError(f"{text!r} is not in the scene {self.name!r}; closest: {', '.join(closest)}; "
-                               f"known: {', '.join(self.names())}")
+                               f"known: {', '.join(self.names())}", "unknown_name")
+
+
+def _digits(text: str) -> list[str]:
+    """The numbers in a name: a typo never changes one ("chair 9" is not "chair 1")."""
+    return re.findall(r"\d+", text)
 
 
 def edit_distance(a: str, b: str) -> int:
@@ -279,9 +302,23 @@ def _entity(entry: object, at: At) -> SceneEntity:
     heading = e.get("heading")
     if heading is not None and not _is_number(heading):
         raise SceneError(f"{at / 'heading'}: expected a finite number [rad], got {heading!r}")
+    parts = e.get("body_heights", {})
+    if not isinstance(parts, dict):
+        raise SceneError(f"{at / 'body_heights'}: expected a mapping of body part to height [m], got {parts!r}")
+    for part, value in parts.items():
+        if part not in BODY_HEIGHTS_M:
+            raise SceneError(f"{at / 'body_heights' / str(part)}: {part!r} is not a body part; known: "
+                             f"{', '.join(BODY_HEIGHTS_M)}")
+        if not _is_number(value) or not float(value) > 0:
+            raise SceneError(f"{at / 'body_heights' / str(part)}: expected a height > 0 [m], got {value!r}")
+        try:
+            check_ee_target((*xy, float(value)), "world", f"entity {name!r} {part} height")
+        except InputError as exc:
+            raise SceneError(f"{at / 'body_heights' / str(part)}: {exc}; the robot cannot reach it") from exc
     return SceneEntity(name, cast(EntityKind, kind), xy, height,
                        tuple(_text(a, at / "aliases" / i) for i, a in enumerate(aliases)), body, standoff,
-                       None if heading is None else float(heading))
+                       None if heading is None else float(heading),
+                       tuple((str(p), float(v)) for p, v in parts.items()))
 
 
 def _mapping(value: object, at: At, required: tuple[str, ...], optional: tuple[str, ...]) -> Mapping[str, Any]:
