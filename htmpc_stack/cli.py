@@ -873,8 +873,9 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--json", action="store_true", help="print the summary as JSON")
             p.add_argument("--say", metavar="INSTRUCTION", default=None,
                            help="run this instruction (planned in the planner's scene) instead of the mission file")
-            p.add_argument("--backend", choices=("grammar", "llm"), default="grammar",
-                           help="--say: the language backend (grammar)")
+            p.add_argument("--backend", choices=("grammar", "llm", "checked"), default="grammar",
+                           help="--say: the language backend (grammar; checked: the grammar and the LLM, a "
+                                "disagreement refused)")
             p.add_argument("--arch", choices=("ht", "st"), default="ht", help="--say: the task architecture (ht)")
     bench_help = "measure state-to-command latency, overhead beyond the solve and deadline misses (sim stack)"
     p = sub.add_parser("bench", help=bench_help, description=bench_help)
