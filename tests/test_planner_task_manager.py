@@ -249,7 +249,8 @@ def test_the_node_plans_instructions_announces_them_and_obeys_commands(router: s
 
     with ScriptedState(observer), running(node):
         wait_until(lambda: progress.last() is not None and last_progress().phase == "idle", "an idle planner")
-        assert windows.last() is not None and windows.last().tasks == ()  # type: ignore[union-attr]
+        # the window is its own key: it may arrive after the progress
+        wait_until(lambda: windows.last() is not None and windows.last().tasks == (), "an empty window")  # type: ignore[union-attr]
         refused = say("p1", "dance with Green")
         assert refused.accepted == "refused" and refused.error and refused.plan == ()
         accepted = say("p2", "deliver to Red, then Blue")
