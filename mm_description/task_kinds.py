@@ -48,17 +48,19 @@ EE = TaskKindSpec("ee", 3, "ee", None, "(x, y, z) [m], world frame; orientation 
 BASE = TaskKindSpec("base", 2, "base_xy", (0, 2), "(x, y) [m], world frame; yaw free", on_bus=True)
 """The base position tracks a planar world position."""
 BASE_POSE = TaskKindSpec("base_pose", 3, "base_pose", (0, 3), "(x [m], y [m], yaw [rad]), world frame",
-                         on_bus=False)
-"""The base pose tracks a world pose (the single-task architecture's base task)."""
+                         on_bus=True)
+"""The base pose tracks a world pose (the single-task architecture's base task, and its hold of the base while
+the arm works)."""
 
 TASK_KINDS: Mapping[str, TaskKindSpec] = MappingProxyType({k.name: k for k in (EE, BASE, BASE_POSE)})
 """Every task kind by its wire name."""
 
-TaskKind = Literal["ee", "base"]
+TaskKind = Literal["ee", "base", "base_pose"]
 """Wire names of the kinds the bus carries (those with ``on_bus``; a test keeps the two in step)."""
 
 TASK_POINT_DIM: Mapping[str, int] = MappingProxyType({k.name: k.dim for k in TASK_KINDS.values() if k.on_bus})
-"""Reference point dimension per task kind the bus carries: EE (x, y, z); base (x, y), its yaw is free."""
+"""Reference point dimension per task kind the bus carries: EE (x, y, z); base (x, y), its yaw is free; base pose
+(x, y, yaw)."""
 
 
 def task_kind(name: str) -> TaskKindSpec:

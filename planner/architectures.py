@@ -163,7 +163,7 @@ class HierarchicalTaskArchitecture:
         """The mission with EE task ``ee_name`` moved to ``position`` [m] and its base target moved with it."""
         index, spec, bases = _serving_base(mission, ee_name)
         position = EEWaypoint(_point3(position), name=ee_name).position
-        out = mission.with_task(index, EETarget(spec.name, spec.completion, position, spec.frame))
+        out = mission.with_task(index, EETarget(spec.name, spec.completion, position, spec.frame, spec.hold_base))
         for i in bases:
             if not isinstance(mission.tasks[i], BaseLine):
                 raise ConfigError(f"retarget: {mission.tasks[i].name!r} is not a BaseLine; HT-Arch bases are lines")
@@ -248,4 +248,4 @@ class SingleTaskArchitecture:
                                               stop_speed=self.stop_speed),
                         tuple(pose), self.cruise_speed, self.yaw_rate, serves=ee_name)
         target_b = world_to_base(pose, np.asarray(ee_position, dtype=float))
-        return base, EETarget(ee_name, ee_completion, tuple(target_b), "base")
+        return base, EETarget(ee_name, ee_completion, tuple(target_b), "base", hold_base=True)

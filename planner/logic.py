@@ -42,6 +42,7 @@ import numpy as np
 from htmpc.errors import ConfigError
 from htmpc.model import RobotModel
 from htmpc.references import ConstantReference, PiecewiseLinearReference
+from htmpc.tasks import TrackingTask
 from htmpc_stack.messages import (
     DURATION_BOUND_S,
     ArmJointState,
@@ -63,7 +64,9 @@ from planner.mission import ActiveTask, Measurement, Mission
 
 NS_PER_S = 1_000_000_000
 REASON_CHARS = 200
-"""Longest text of a ``stopped`` reason on the bus."""
+"""Longest text of a ``stopped`` or ``blocked_by`` reason on the bus."""
+ERROR_BOUND_M = 1000.0
+"""Largest position error a PlanProgress carries [m]; a larger one is reported as this."""
 
 RestartPolicy = Literal["stop", "resume"]
 """What the planner does when a source of state restarts (see the module docstring)."""
@@ -111,19 +114,34 @@ class MissionOrder:
 
 
 def task_message(active: ActiveTask, epoch_ns: int) -> Task:
-    """The bus form of an active task; its reference times [s] count from ``epoch_ns`` [ns]."""
-    ref = active.task.reference
+    """The bus form of an active task's own controller task (the first of :func:`window_tasks`); its
+    reference times [s] count from ``epoch_ns`` [ns]."""
+    return window_tasks(active, epoch_ns)[-1 if active.hold_base_pose is not None else 0]
+
+
+def window_tasks(active: ActiveTask, epoch_ns: int) -> tuple[Task, ...]:
+    """The bus form of what the controller tracks for an active task (:meth:`ActiveTask.controller_tasks`:
+    a pose task as one ``base_pose`` task, an EE task that holds the base below a ``base_pose`` hold);
+    reference times [s] count from ``epoch_ns`` [ns]. A hold carries no completion (tolerance and hold 0)."""
+    completion = active.spec.completion
+    out = []
+    for task in active.controller_tasks():
+        own = task.name == active.spec.name
+        out.append(Task(id=task.name, kind=cast(TaskKind, task.kind), reference=_reference(task, epoch_ns),
+                        tolerance_m=completion.tolerance if own else 0.0,
+                        hold_s=completion.hold_time if own else 0.0, lex_scale=task.lex_scale))
+    return tuple(out)
+
+
+def _reference(task: TrackingTask, epoch_ns: int) -> TaskReference:
+    ref = task.reference
     if isinstance(ref, ConstantReference):
-        reference = TaskReference.waypoint(ref.point)
-    elif isinstance(ref, PiecewiseLinearReference):
+        return TaskReference.waypoint(ref.point)
+    if isinstance(ref, PiecewiseLinearReference):
         start_ns = epoch_ns + round(float(ref.times[0]) * NS_PER_S)
         t_s = tuple((ref.times - ref.times[0]).tolist())
-        reference = TaskReference(start_ns=start_ns, t_s=t_s, points=tuple(map(tuple, ref.points.tolist())))
-    else:
-        raise ConfigError(f"task {active.spec.name!r}: a {type(ref).__name__} cannot be sent as a task reference")
-    completion = active.spec.completion
-    return Task(id=active.spec.name, kind=cast(TaskKind, active.task.kind), reference=reference,
-                tolerance_m=completion.tolerance, hold_s=completion.hold_time, lex_scale=active.task.lex_scale)
+        return TaskReference(start_ns=start_ns, t_s=t_s, points=tuple(map(tuple, ref.points.tolist())))
+    raise ConfigError(f"task {task.name!r}: a {type(ref).__name__} cannot be sent as a task reference")
 
 
 @dataclass(frozen=True)
@@ -161,6 +179,8 @@ class ProgressFields:
     phase: PlanPhase = "running"
     plan_id: str | None = None
     waiting_for: str | None = None
+    error_m: float | None = None
+    blocked_by: str | None = None
 
 
 @dataclass(frozen=True)
@@ -208,6 +228,8 @@ class PlannerLogic:
         self._resume_after: StateEpoch | None = None  # resume: the restart whose state is awaited
         self._stopped: str | None = None
         self._stopped_at = 0.0
+        self._head_error: float | None = None  # the current task's position error at the last update [m]
+        self._blocked_by: str | None = None  # what kept the current task from completing then
 
     def degraded(self) -> bool:
         """A state input is missing or stale."""
@@ -238,7 +260,7 @@ class PlannerLogic:
         elif self._window is not None:
             holding = self._stopped is not None or self._resume_after is not None or self._paused
             window = WindowFields(self._window.head, () if holding else
-                                  tuple(task_message(a, self.epoch_ns) for a in self._window.active))
+                                  tuple(t for a in self._window.active for t in window_tasks(a, self.epoch_ns)))
         return PlannerOutput(window, self._progress(t))
 
     # --- the task manager's inputs (called between ticks, by the node's loop) ------------------------
@@ -266,6 +288,7 @@ class PlannerLogic:
         self.order, self.mission = order, order.mission
         self._window = None
         self._held_s = 0.0
+        self._head_error = self._blocked_by = None
         self._finished_at = None
         self._stopped = None
         self._resume_after = None
@@ -348,6 +371,7 @@ class PlannerLogic:
             return
         status = self._window.update(m)
         self._held_s = status.hold_elapsed
+        self._head_error, self._blocked_by = status.head_error, status.blocked_by
         if status.finished and self.mission is not None:
             self._finished_at = m.t
             self._log.info("mission %r done in %.2f s", self.mission.name, m.t - self._started_at)
@@ -470,6 +494,11 @@ class PlannerLogic:
             l_o, task_id, elapsed = window.head, window.active[0].spec.name, end - self._started_at
             event = window.active[0].spec.completion.event
             waiting = event if event is not None and event in window.awaited_events else None
+        error = blocked = None
+        if window is not None and self._finished_at is None:
+            error, blocked = self._head_error, self._blocked_by
         return ProgressFields(l_o=l_o, n_tasks=n, task_id=task_id, held_s=min(self._held_s, DURATION_BOUND_S),
                               elapsed_s=min(elapsed, DURATION_BOUND_S), stopped=self._stopped,
-                              restarts=self._restarts, phase=self.phase, plan_id=plan_id, waiting_for=waiting)
+                              restarts=self._restarts, phase=self.phase, plan_id=plan_id, waiting_for=waiting,
+                              error_m=None if error is None else min(error, ERROR_BOUND_M),
+                              blocked_by=None if blocked is None else blocked[:REASON_CHARS])

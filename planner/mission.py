@@ -20,9 +20,10 @@ import numpy as np
 
 from htmpc.model import RobotModel
 from htmpc.params import NQ, NX
-from htmpc.references import ConstantReference, Reference, straight_line
-from htmpc.tasks import BasePositionTask, EEPositionTask, TrackingTask
+from htmpc.references import ConstantReference, PiecewiseLinearReference, Reference, straight_line
+from htmpc.tasks import BasePoseTask, BasePositionTask, EEPositionTask, TrackingTask
 from htmpc.validation import as_finite_array
+from htmpc_stack.messages import HOLD_BASE_SUFFIX
 from mm_description.errors import ConfigError, InputError
 from mm_description.frames import base_to_world, wrap_angle
 from mm_description.task_kinds import BASE, EE, TaskKindSpec
@@ -118,7 +119,9 @@ class ActiveTask:
         goal: world position completion is judged against: EE (3) or base (x, y) [m].
         activated_at: activation time [s].
         goal_yaw: final heading of a pose task [rad], else None.
-        yaw_reference: heading reference of a pose task [rad] (for a controller with a yaw task), else None.
+        yaw_reference: heading reference of a pose task [rad], else None.
+        hold_base_pose: an EE task of an architecture that moves the arm alone: the base pose (x, y, yaw)
+            [m, m, rad] measured at activation, which the controller holds while the arm works; else None.
     """
 
     index: int
@@ -128,6 +131,7 @@ class ActiveTask:
     activated_at: float
     goal_yaw: float | None = None
     yaw_reference: Reference | None = None
+    hold_base_pose: tuple[float, float, float] | None = None
 
     def error(self, m: Measurement) -> float:
         """Position error to the goal [m]."""
@@ -136,15 +140,64 @@ class ActiveTask:
     def satisfied(self, m: Measurement, events: frozenset[str] | set[str] = frozenset()) -> bool:
         """Every check of the completion criterion holds at ``m`` (the hold time is the window's job);
         a task awaiting an event is not satisfied until that event is among ``events`` (those arrived)."""
+        return self.unmet(m, events) is None
+
+    def unmet(self, m: Measurement, events: frozenset[str] | set[str] = frozenset()) -> str | None:
+        """The checks of the completion criterion that fail at ``m``, in words with their values and bounds
+        ("heading error 1.570 rad >= 0.050 rad"), joined by "; "; None when every check holds."""
         c = self.spec.completion
+        failed = []
         if c.event is not None and c.event not in events:
-            return False
-        if not self.error(m) < c.tolerance:
-            return False
+            failed.append(f"waiting for the event {c.event!r}")
+        error = self.error(m)
+        if not error < c.tolerance:
+            failed.append(f"position error {error:.3f} m >= {c.tolerance:.3f} m")
         if c.yaw_tolerance is not None and self.goal_yaw is not None:
-            if not abs(wrap_angle(m.base_pose[2] - self.goal_yaw)) < c.yaw_tolerance:
-                return False
-        return c.stop_speed is None or bool(np.linalg.norm(m.base_velocity) < c.stop_speed)
+            yaw_error = abs(wrap_angle(m.base_pose[2] - self.goal_yaw))
+            if not yaw_error < c.yaw_tolerance:
+                failed.append(f"heading error {yaw_error:.3f} rad >= {c.yaw_tolerance:.3f} rad")
+        if c.stop_speed is not None:
+            speed = float(np.linalg.norm(m.base_velocity))
+            if not speed < c.stop_speed:
+                failed.append(f"not stopped: base speed {speed:.3f} >= {c.stop_speed:.3f} (|(v_x, v_y, w)| "
+                              f"[m/s, rad/s])")
+        return "; ".join(failed) if failed else None
+
+    def controller_tasks(self) -> tuple[TrackingTask, ...]:
+        """What the controller tracks for this task, highest priority first.
+
+        A pose task (``yaw_reference`` set) is one :class:`~htmpc.tasks.BasePoseTask` on (x, y, yaw): its line
+        and its heading side by side, so the heading its completion checks is the controller's to reach. An EE
+        task that holds the base (``hold_base_pose`` set: the single-task architecture moves the arm alone) goes
+        below a task holding the base at that pose (named :func:`hold_base_name`). Any other: ``task`` alone.
+        """
+        if self.yaw_reference is not None:
+            return (BasePoseTask(pose_reference(self.task.reference, self.yaw_reference), name=self.task.name),)
+        if self.hold_base_pose is not None:
+            hold = BasePoseTask(ConstantReference(np.array(self.hold_base_pose)), name=hold_base_name(self.spec.name))
+            return hold, self.task
+        return (self.task,)
+
+
+NAME_CHARS = 64
+"""Longest task name on the bus (htmpc_stack.keys.NAME_PATTERN)."""
+
+
+def hold_base_name(ee_name: str) -> str:
+    """The name of the task holding the base for the EE task ``ee_name`` (one level above it; no task of the
+    mission): ``<ee_name><HOLD_BASE_SUFFIX>``, ``ee_name`` shortened to keep within :data:`NAME_CHARS`."""
+    return ee_name[:NAME_CHARS - len(HOLD_BASE_SUFFIX)] + HOLD_BASE_SUFFIX
+
+
+def pose_reference(line: Reference, heading: Reference) -> PiecewiseLinearReference:
+    """One (x, y, yaw) reference [m, m, rad] from a base line (x, y) and a heading (yaw), both piecewise
+    linear (:func:`htmpc.references.straight_line`): sampled at the union of their sample times, so it is
+    exact between them."""
+    if not (isinstance(line, PiecewiseLinearReference) and isinstance(heading, PiecewiseLinearReference)):
+        raise ConfigError(f"pose_reference: expected piecewise-linear line and heading, got "
+                          f"{type(line).__name__} and {type(heading).__name__}")
+    times = np.union1d(line.times, heading.times)
+    return PiecewiseLinearReference(times, np.hstack([line.sample(times), heading.sample(times)]))
 
 
 @dataclass(frozen=True)
@@ -175,11 +228,13 @@ class EETarget(TaskSpec):
     """Hold the end effector at ``position`` [m], given in the world frame or in the base frame.
 
     A base-frame target is placed in the world with the base pose measured at activation (the single-task
-    architecture moves the arm relative to a base that has stopped).
+    architecture moves the arm relative to a base that has stopped). ``hold_base``: the base is held at that
+    pose while the arm works (the single-task architecture's decoupling; :meth:`ActiveTask.controller_tasks`).
     """
 
     position: tuple[float, float, float]
     frame: Frame = "world"
+    hold_base: bool = False
 
     kind: ClassVar[TaskKindSpec] = EE
 
@@ -201,7 +256,9 @@ class EETarget(TaskSpec):
         goal = self.world_position(m.base_pose)
         scale = HELD_LEX_SCALE if self.completion.event is not None else 1.0
         task = EEPositionTask(ConstantReference(goal), name=self.name, lex_scale=scale)
-        return ActiveTask(index, self, task, goal, m.t)
+        pose = m.base_pose
+        hold = (float(pose[0]), float(pose[1]), float(pose[2])) if self.hold_base else None
+        return ActiveTask(index, self, task, goal, m.t, hold_base_pose=hold)
 
 
 @dataclass(frozen=True)

@@ -301,7 +301,8 @@ class PlannerNode(Node):
         p = output.progress
         self._progress_out.publish(l_o=p.l_o, n_tasks=p.n_tasks, task_id=p.task_id, held_s=p.held_s,
                                    elapsed_s=p.elapsed_s, stopped=p.stopped, restarts=p.restarts, phase=p.phase,
-                                   plan_id=p.plan_id, waiting_for=p.waiting_for)
+                                   plan_id=p.plan_id, waiting_for=p.waiting_for, error_m=p.error_m,
+                                   blocked_by=p.blocked_by)
 
     def on_shutdown(self) -> None:
         self._instructions.put(None)  # ends the worker

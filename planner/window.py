@@ -45,6 +45,8 @@ class WindowStatus:
         head_error: position error of the current task [m].
         hold_elapsed: time the current task's criterion has held without interruption [s] (0 after advancing).
         window: names of the tasks the controller sees, highest priority first.
+        blocked_by: what keeps the current task from completing, in words: the checks of its criterion that
+            fail (:meth:`planner.mission.ActiveTask.unmet`), or the hold time still to run; None once finished.
     """
 
     t: float
@@ -56,6 +58,7 @@ class WindowStatus:
     head_error: float
     hold_elapsed: float
     window: tuple[str, ...]
+    blocked_by: str | None = None
 
 
 class WindowTracker:
@@ -106,7 +109,8 @@ class WindowTracker:
         self._check_time(m)
         head = self._active[0]
         advanced = False
-        if not self.finished and head.satisfied(m, self._events):
+        unmet = None if self.finished else head.unmet(m, self._events)
+        if not self.finished and unmet is None:
             if self._inside_since is None:
                 self._inside_since = m.t
             if m.t - self._inside_since >= head.spec.completion.hold_time - TIME_EPSILON:
@@ -115,8 +119,14 @@ class WindowTracker:
         else:
             self._inside_since = None
         hold = 0.0 if self._inside_since is None else m.t - self._inside_since
+        blocked = None
+        if not self.finished:
+            current = self._active[0]
+            blocked = current.unmet(m, self._events) if advanced else unmet
+            if blocked is None:
+                blocked = f"held {hold:.2f} s of {current.spec.completion.hold_time:.2f} s"
         return WindowStatus(m.t, self.head, self._completed, len(self._mission), advanced, self.finished,
-                            self._active[0].error(m), hold, self._names())
+                            self._active[0].error(m), hold, self._names(), blocked)
 
     @property
     def awaited_events(self) -> tuple[str, ...]:

@@ -29,7 +29,8 @@ class HTMPCNodeConfig(NodeConfig):
             (1.1). The delivery demo uses 0.5.
         prepare: task-kind windows compiled and solved once before the node announces itself (so the first
             control step on such a window does no set-up); each one covers its
-            prefixes, so the default covers ("ee",), ("base",), ("ee", "base") and ("base", "ee").
+            prefixes, so the default covers ("ee",), ("base",), ("ee", "base") and ("base", "ee"), and the
+            single-task architecture's ("base_pose",) and ("base_pose", "ee").
         state_wait_s: longest a control tick waits for a fresh arm joint state [s] (at most half a control
             period); a later one (a stalled stream) is not waited for: the step runs on the newest state.
         realtime_priority: SCHED_FIFO priority (1..99) of the control thread, as robot control loops
@@ -61,7 +62,7 @@ class HTMPCNodeConfig(NodeConfig):
     state_timeout_s: float = 0.2
     plan_timeout_s: float = 0.5
     base_speed_limit_m_s: float | None = None
-    prepare: tuple[tuple[str, ...], ...] = (("ee", "base"), ("base", "ee"))
+    prepare: tuple[tuple[str, ...], ...] = (("ee", "base"), ("base", "ee"), ("base_pose",), ("base_pose", "ee"))
     state_wait_s: float = 0.006
     realtime_priority: int | None = None
     velocity_state: str = "commanded"

@@ -9,18 +9,20 @@ seconds since an epoch on the stack clock, ``t = (stamp_ns - epoch_ns) * 1e-9``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from htmpc.errors import InputError
 from htmpc.params import ARM, RobotLimits
 from htmpc.references import ConstantReference, PiecewiseLinearReference, Reference
-from htmpc.tasks import TrackingTask, task_type
+from htmpc.tasks import BasePoseTask, TrackingTask, task_type
 from htmpc_stack import messages as bus
 from htmpc_stack.state_estimate import state_vector
 from mm_description.frames import world_rates_to_body_twist
 from mm_description.geometry import EE_REACH_M
 
-__all__ = ["command_fields", "reference_from_message", "state_vector", "tasks_from_window"]
+__all__ = ["command_fields", "reference_from_message", "state_vector", "tasks_from_window", "yaw_near_reference"]
 
 NS_PER_S = 1e9
 
@@ -41,6 +43,20 @@ def reference_from_message(ref: bus.TaskReference, epoch_ns: int) -> Reference:
     if np.any(np.diff(times) <= 0):
         raise InputError(f"reference sample times {ref.t_s[:3]}... collapse on the controller clock")
     return PiecewiseLinearReference(times, points)
+
+
+def yaw_near_reference(yaw: float, tasks: Sequence[TrackingTask], t: float) -> float:
+    """The measured ``yaw`` [rad] shifted by a whole number of turns to within π of the heading reference at
+    ``t`` [s] of the first base pose task in ``tasks``; ``yaw`` itself if none tracks a heading.
+
+    The state's yaw is wrapped to [-π, π) (:func:`state_vector`) while a heading reference turns the short way
+    from where the base was, so it may run past ±π: compared unshifted, the base would turn a full circle back.
+    """
+    for task in tasks:
+        if isinstance(task, BasePoseTask):
+            reference = float(task.reference.at(t)[2])
+            return yaw + 2.0 * np.pi * round((reference - yaw) / (2.0 * np.pi))
+    return yaw
 
 
 def _check_workspace(task: bus.Task, limits: RobotLimits) -> None:

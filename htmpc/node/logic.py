@@ -37,7 +37,7 @@ import numpy as np
 
 from htmpc.controller import HTMPC, StepResult
 from htmpc.errors import InputError
-from htmpc.node.convert import command_fields, state_vector, tasks_from_window
+from htmpc.node.convert import command_fields, state_vector, tasks_from_window, yaw_near_reference
 from htmpc.node.faults import Faults
 from htmpc.params import NQ
 from htmpc.plan import Plan, stopping_plan
@@ -260,8 +260,9 @@ class ControlLogic:
                 self._fallback(self._faults.current or "no fresh state for the control step")
             return self._report(0.0, (), ())
         x, source_ns = snapshot
-        self._note_bounds(x)
         t = self.time_s(now_ns)
+        x[2] = yaw_near_reference(float(x[2]), tasks, t)  # a heading task: the yaw on its reference's branch
+        self._note_bounds(x)
         if not tasks:
             cfg = self.controller.config
             self._plan = stopping_plan(x, t, cfg.dt, cfg.horizon, cfg.limits)

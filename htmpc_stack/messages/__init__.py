@@ -48,6 +48,7 @@ from htmpc_stack.messages.message import (
 )
 from htmpc_stack.messages.plan import (
     ARCHITECTURES,
+    HOLD_BASE_SUFFIX,
     PLAN_COMMANDS,
     TASK_POINT_DIM,
     Instruction,
@@ -60,6 +61,7 @@ from htmpc_stack.messages.plan import (
     TaskKind,
     TaskReference,
     TaskWindow,
+    is_hold_task,
 )
 from htmpc_stack.messages.plant import EmulatorControl, PlantBaseState, PlantStepAck, PlantStepRequest
 from htmpc_stack.messages.schema import (
@@ -134,6 +136,7 @@ __all__ = [
     "EmulatorControl",
     "clip_detail",
     "HOLD_PREFIX",
+    "HOLD_BASE_SUFFIX",
     "Opt",
     "Instruction",
     "PlanAnnouncement",
@@ -154,6 +157,7 @@ __all__ = [
     "TaskWindow",
     "TrackedBody",
     "decode",
+    "is_hold_task",
     "schema_json",
     "spec",
 ]

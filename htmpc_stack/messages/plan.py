@@ -17,7 +17,7 @@ from mm_description.task_kinds import TASK_POINT_DIM, TaskKind
 
 @dataclass(frozen=True, kw_only=True)
 class TaskReference(Struct):
-    """Piecewise-linear position reference in the world frame, held outside its sample times.
+    """Piecewise-linear position (or pose) reference in the world frame, held outside its sample times.
 
     Before its first sample the reference is that sample, after its last the last one, so a
     single sample is a fixed waypoint: see :meth:`waypoint`.
@@ -29,12 +29,12 @@ class TaskReference(Struct):
     )
     points: tuple[tuple[float, ...], ...] = spec(
         Array(Array(COORDINATE, 2, 3), 1, MAX_REFERENCE_SAMPLES),
-        "sample positions, one per time, (x, y) or (x, y, z) [m]",
+        "sample positions, one per time, (x, y) or (x, y, z) [m], or a pose (x [m], y [m], yaw [rad])",
     )
 
     @classmethod
     def waypoint(cls, position: Sequence[float] | np.ndarray) -> TaskReference:
-        """A fixed target position (x, y) or (x, y, z) [m]."""
+        """A fixed target position (x, y) or (x, y, z) [m], or pose (x, y, yaw) [m, m, rad]."""
         return cls(start_ns=0, t_s=(0.0,), points=(tuple(position),))
 
     @property
@@ -58,7 +58,8 @@ class Task(Struct):
     """One task of the sequence: drive the end effector or the base along a reference."""
 
     id: str = spec(NAME, "task id, unique within the plan")
-    kind: TaskKind = spec(Str(choices=get_args(TaskKind)), "controlled point: 'ee' (x, y, z) or 'base' (x, y)")
+    kind: TaskKind = spec(Str(choices=get_args(TaskKind)), "controlled point: 'ee' (x, y, z), 'base' (x, y) or "
+                                                                 "'base_pose' (x, y, yaw)")
     reference: TaskReference = spec(Nested(TaskReference), "position reference of the controlled point")
     tolerance_m: float = spec(Float(0.0, 10.0), "completion tolerance on the position error [m]")
     hold_s: float = spec(DURATION, "time the error must stay within tolerance to complete [s]")
@@ -88,6 +89,16 @@ class TaskWindow(Message):
         for i, task_id in enumerate(ids):
             if task_id in ids[:i]:
                 raise MessageError(f"tasks[{i}].id", f"{task_id!r} is already used by tasks[{ids.index(task_id)}]")
+
+
+HOLD_BASE_SUFFIX = "--hold-base"
+"""Ends the id of a window task that holds the base still while the EE task after it moves the arm alone (the
+single-task architecture): it is none of the plan's tasks, ``l_o`` does not count it, and it has no completion."""
+
+
+def is_hold_task(task_id: str) -> bool:
+    """The window task ``task_id`` is a base hold (:data:`HOLD_BASE_SUFFIX`), not a plan task."""
+    return task_id.endswith(HOLD_BASE_SUFFIX)
 
 
 PlanPhase = Literal["idle", "running", "paused", "done", "stopped"]
@@ -122,6 +133,12 @@ class PlanProgress(Message):
     plan_id: str | None = spec(Opt(NAME), "the instruction's plan_id, or null for a mission file", default=None)
     waiting_for: str | None = spec(Opt(EVENT_NAME), "the event the active task is held until (PlanEvent), or null",
                                    default=None)
+    error_m: float | None = spec(Opt(Float(0.0, 1000.0)), "the active task's position error to its goal, as its "
+                                 "completion measures it [m], or null (not started, or done)", default=None)
+    blocked_by: str | None = spec(Opt(Str()), "what keeps the active task from completing, in words: each check of "
+                                  "its completion that fails with its value and bound (position, heading, "
+                                  "stopped, event), or the hold time still to run; null when not started or done",
+                                  default=None)
 
     @property
     def done(self) -> bool:
