@@ -5,6 +5,7 @@
     htmpc-stack demo [--profile profiles/sim.yaml]  the delivery mission end to end, then a summary
     htmpc-stack demo --profile P --host operator    several machines: this one's share, then the mission's summary
     htmpc-stack demo --say "deliver to Yellow, Red, then Blue"   an instruction instead of the mission file
+    htmpc-stack demo --arch both [--say ...]        HT-Arch, then ST-Arch: the ST/HT mission-time ratio
     htmpc-stack bench [--duration 120] [--control-rate 50[,100]] [--record] [--json]
                                                     state-to-command latency, overhead, deadline misses
     htmpc-stack bench --hosts [--duration 30]       the same on one host and across two (network namespaces),
@@ -65,6 +66,7 @@ from htmpc_stack.messages import (
     StateEpoch,
     TaskWindow,
     decode,
+    is_hold_task,
 )
 from htmpc_stack.profile import (
     DEFAULT_RECORD_DIR,
@@ -113,7 +115,10 @@ class MissionMonitor:
         self.finished_at: float | None = None
         self.task_errors: dict[str, float] = {}
         self.tasks: dict[str, tuple[str, float, int]] = {}
-        """Each task seen in a window: (kind, tolerance [m], plan index)."""
+        """Each task seen in a window: (kind, tolerance [m], plan index); base holds are no plan tasks."""
+        self.planner_checks: dict[str, tuple[float | None, str | None]] = {}
+        """Each task's last (position error to its goal [m], what kept it from completing) while it was the
+        planner's active task (PlanProgress): what its completion checks."""
         self.controller: ControllerStatus | None = None
         self.nodes: dict[str, NodeStatus] = {}
         self.details: dict[str, str] = {}  # each node's last NodeStatus detail
@@ -157,6 +162,8 @@ class MissionMonitor:
             self.events.append("planner: holding still until the new state arrives, then resuming from it")
             self._resuming = True
         self.progress = msg
+        if msg.task_id is not None and (msg.error_m is not None or msg.blocked_by is not None):
+            self.planner_checks[msg.task_id] = (msg.error_m, msg.blocked_by)
         if msg.done and self.finished_at is None:
             self.finished_at = time.monotonic()
 
@@ -164,7 +171,8 @@ class MissionMonitor:
         if self._resuming and msg.tasks:
             self._resuming = False
             self.events.append(f"planner: mission resumed at {msg.tasks[0].id}, window re-anchored at the new state")
-        for i, task in enumerate(msg.tasks):
+        plan_tasks = [task for task in msg.tasks if not is_hold_task(task.id)]
+        for i, task in enumerate(plan_tasks):
             self.tasks[task.id] = (task.kind, task.tolerance_m, msg.l_o + i)
 
     def _status(self, msg: ControllerStatus) -> None:
@@ -172,7 +180,8 @@ class MissionMonitor:
         if msg.trigger_received_ns and msg.source_stamp_ns:
             self.state_delays_ms.append((msg.trigger_received_ns - msg.source_stamp_ns) / 1e6)
         for task_id, err in zip(msg.window_ids, msg.task_errors_m, strict=False):
-            self.task_errors[task_id] = err  # the last error seen while the task was in the window
+            if not is_hold_task(task_id):
+                self.task_errors[task_id] = err  # the last error seen while the task was in the window
 
     def _node(self, msg: NodeStatus) -> None:
         self.nodes[msg.node] = msg
@@ -219,10 +228,13 @@ class MissionMonitor:
             ctrl = self.controller
             done_before = self.progress.l_o if self.progress else 0
             tasks = {}
-            for task_id, err in self.task_errors.items():
+            for task_id in dict.fromkeys([*self.tasks, *self.task_errors]):
                 kind, tolerance, index = self.tasks.get(task_id, (None, None, None))
-                tasks[task_id] = {"kind": kind, "last_error_m": err, "tolerance_m": tolerance,
-                                  "done": index is not None and index < done_before}
+                planner_error, blocked = self.planner_checks.get(task_id, (None, None))
+                done = index is not None and index < done_before
+                tasks[task_id] = {"kind": kind, "last_error_m": self.task_errors.get(task_id),
+                                  "planner_error_m": planner_error, "tolerance_m": tolerance, "done": done,
+                                  "blocked_by": None if done else blocked}
             misses: dict[str, dict[str, Any]] = {
                 n: {"loop": s.deadline_misses, "loop_rate_hz": s.rate_hz} for n, s in sorted(self.nodes.items())}
             if ctrl is not None:
@@ -236,8 +248,10 @@ class MissionMonitor:
                 # The planner's own account, on the stack clock: simulated time in lockstep.
                 "mission_time_s": self.progress.elapsed_s if self.progress else None,
                 "wall_time_s": wall,
-                # The controller's last report while each task was in the window (10 Hz): a task that
-                # completed can show a little more than its tolerance.
+                # The controller's last report while each task was in the window (10 Hz), to the reference at
+                # that instant (a base pose task: |(x, y, yaw)| mixed): a task that completed can show a little
+                # more than its tolerance. Each task's planner_error_m and blocked_by are what its completion
+                # checks (PlanProgress), the last while it was the active task.
                 "task_errors_m": dict(self.task_errors),
                 "tasks": tasks,
                 "controller": None if ctrl is None else {
@@ -289,13 +303,22 @@ def format_summary(summary: dict) -> list[str]:
         lines.append(f"  stopped by the planner: {stopped}")
     lines.extend(f"  event: {event}" for event in summary.get("events", ()) if event != f"planner: {stopped}")
     if summary["tasks"]:
-        lines.append(f"  {'task':<24} {'kind':<5} {'last error':>11} {'tolerance':>10}")
+        lines.append(f"  {'task':<24} {'kind':<9} {'error':>10} {'tolerance':>10}")
         for task_id, t in summary["tasks"].items():
             tol = "?" if t["tolerance_m"] is None else f"{1e3 * t['tolerance_m']:7.1f} mm"
+            error = t["last_error_m"]  # a done task: the controller's, to its reference (the planner's last
+            if (not t["done"] or t["kind"] == "base_pose" or error is None) and t.get("planner_error_m") is not None:
+                error = t["planner_error_m"]  # report is from the tick before it completed); a pose's mixes m, rad
+            shown = "?" if error is None else f"{1e3 * error:7.1f} mm"
             state = "done" if t["done"] else "not done"
-            lines.append(f"  {task_id:<24} {t['kind'] or '?':<5} {1e3 * t['last_error_m']:8.1f} mm {tol:>10}  {state}")
-        lines.append("  (last error: the controller's last report while the task was in its window, at its control "
-                     "rate; a task is done once within tolerance for its hold time)")
+            if not t["done"] and t.get("blocked_by"):
+                state += f": {t['blocked_by']}"
+            lines.append(f"  {task_id:<24} {t['kind'] or '?':<9} {shown:>10} {tol:>10}  {state}")
+        lines.append("  (error: for a task done, the controller's last report while it was in its window, at its "
+                     "control rate; for a task not done and a base pose, the planner's position error to its goal. "
+                     "A task is done once every check of its completion holds for its hold time: the position "
+                     "within tolerance and, for a base pose, the heading and stopped; a task not done names the "
+                     "checks that fail)")
     ctrl = summary["controller"]
     if ctrl is not None:
         last = f" (last: {ctrl['last_fallback']})" if ctrl["last_fallback"] else ""
@@ -408,20 +431,77 @@ def _print_say_plan(profile: Profile, text: str, backend: str, architecture: str
         sys.stdout = stdout
 
 
+DELIVERY_INSTRUCTION = "deliver to Red, Blue, then Yellow"
+"""What ``demo --arch both`` runs when no ``--say`` is given: one round of the paper's delivery."""
+PAPER_DELIVERY_SPEEDUP = 2.3
+"""ST-Arch mission time / HT-Arch mission time, delivery to three people, four rounds, on the authors' robot
+(paper Sec. VI-D; /work/shared/REFERENCE.md, "Paper headline results")."""
+IN_PROCESS_DELIVERY_SPEEDUP = "1.81x with july-2023, 1.20x with published (four rounds, ideal plant)"
+"""The same ratio from ``htmpc experiments delivery`` in one process (README, "Experiments")."""
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
+    if args.arch != "both":
+        return _demo(args, args.say, args.arch, Path(args.log_dir))[0]
+    say = args.say if args.say is not None else DELIVERY_INSTRUCTION
+    info = sys.stderr if args.json else sys.stdout
+    results: dict[str, dict[str, Any]] = {}
+    codes = []
+    for arch in ("ht", "st"):
+        print(f"--- {arch.upper()}-Arch: {say!r}", file=info, flush=True)
+        code, summary = _demo(args, say, arch, Path(args.log_dir) / arch, print_json=False)
+        codes.append(code)
+        results[arch] = summary
+    comparison = architecture_comparison(results["ht"], results["st"])
+    if args.json:
+        print(json.dumps({"instruction": say, "architectures": results, "comparison": comparison}, indent=2))
+    else:
+        for line in format_comparison(comparison):
+            print(line)
+    return 0 if all(code == 0 for code in codes) else 1
+
+
+def architecture_comparison(ht: dict[str, Any], st: dict[str, Any]) -> dict[str, Any]:
+    """HT-Arch against ST-Arch from two demo summaries: each mission time [s, stack time] and the ratio ST/HT
+    (None unless both missions completed)."""
+    both = ht.get("finished") and st.get("finished") and ht.get("mission_time_s")
+    return {
+        "ht_mission_time_s": ht.get("mission_time_s"), "ht_finished": bool(ht.get("finished")),
+        "st_mission_time_s": st.get("mission_time_s"), "st_finished": bool(st.get("finished")),
+        "st_over_ht": st["mission_time_s"] / ht["mission_time_s"] if both else None,
+        "paper": PAPER_DELIVERY_SPEEDUP, "in_process": IN_PROCESS_DELIVERY_SPEEDUP,
+    }
+
+
+def format_comparison(c: dict[str, Any]) -> list[str]:
+    """The comparison of :func:`architecture_comparison` for people."""
+    def run(arch: str) -> str:
+        time_s = c[f"{arch}_mission_time_s"]
+        shown = "?" if time_s is None else f"{time_s:.1f} s"
+        return f"{shown}{'' if c[f'{arch}_finished'] else ' (NOT completed)'}"
+
+    ratio = c["st_over_ht"]
+    return [f"HT-Arch {run('ht')}, ST-Arch {run('st')} of stack time: HT-Arch "
+            + ("? (both missions must complete)" if ratio is None else f"{ratio:.2f}x") + " faster than ST-Arch "
+            f"through the stack; paper {c['paper']}x (four rounds, real robot); in process {c['in_process']}"]
+
+
+def _demo(args: argparse.Namespace, say: str | None, arch: str, log_dir: Path,
+          print_json: bool = True) -> tuple[int, dict[str, Any]]:
+    """One demo run (:func:`cmd_demo`): its exit code and summary."""
     info = sys.stderr if args.json else sys.stdout  # with --json, stdout holds the summary only
     profile = load_profile(args.profile)
     what = "the delivery mission"
-    if args.say is not None:
-        profile = say_profile(profile, args.say, Path(args.log_dir), backend=args.backend, architecture=args.arch)
-        if _print_say_plan(profile, args.say, args.backend, args.arch, info) != 0:
-            return 1
-        what = f"the instruction {args.say!r}"
+    if say is not None:
+        profile = say_profile(profile, say, log_dir, backend=args.backend, architecture=arch)
+        if _print_say_plan(profile, say, args.backend, arch, info) != 0:
+            return 1, {"finished": False, "mission_time_s": None}
+        what = f"the instruction {say!r}"
     profile = recording_profile(profile, record=not args.no_record)
-    supervisor = Supervisor(profile, Path(args.log_dir), startup_timeout_s=args.startup_timeout, host=args.host,
+    supervisor = Supervisor(profile, log_dir, startup_timeout_s=args.startup_timeout, host=args.host,
                             await_all_groups=True)
     stop = StopFlag().install()
-    print(f"starting {_share(supervisor)} from {profile.path} (logs in {args.log_dir}, run {supervisor.run_id})...",
+    print(f"starting {_share(supervisor)} from {profile.path} (logs in {log_dir}, run {supervisor.run_id})...",
           file=info, flush=True)
     supervisor.start()
     monitor = MissionMonitor(supervisor)
@@ -437,7 +517,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         if time.monotonic() - last_report > 5.0 and monitor.progress is not None:
             last_report = time.monotonic()
             p = monitor.progress
-            print(f"  task {p.l_o}/{p.n_tasks} ({p.task_id})", file=info, flush=True)
+            blocked = f": {p.blocked_by}" if p.blocked_by else ""
+            print(f"  task {p.l_o}/{p.n_tasks} ({p.task_id}){blocked}", file=info, flush=True)
         return monitor.done or monitor.stopped is not None or stop.is_set()
 
     try:
@@ -451,7 +532,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     summary["recordings"] = [str(path) for path in recording_files(profile, supervisor.run_id)]
     success = ok and summary["finished"] and supervisor.failure is None
     if args.json:
-        print(json.dumps(summary, indent=2))
+        if print_json:
+            print(json.dumps(summary, indent=2))
     else:
         for line in format_summary(summary):
             print(line)
@@ -459,7 +541,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             print(f"  supervisor: {line}")
         for path in summary["recordings"]:
             print(f"  recording: {path} (htmpc-stack info {path}; Foxglove: open local file)")
-    return 0 if success else 1
+    return (0 if success else 1), summary
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -875,7 +957,10 @@ def build_parser() -> argparse.ArgumentParser:
                            help="run this instruction (planned in the planner's scene) instead of the mission file")
             p.add_argument("--backend", choices=("grammar", "llm"), default="grammar",
                            help="--say: the language backend (grammar)")
-            p.add_argument("--arch", choices=("ht", "st"), default="ht", help="--say: the task architecture (ht)")
+            p.add_argument("--arch", choices=("ht", "st", "both"), default="ht",
+                           help="--say: the task architecture (ht); both: the instruction (default "
+                                f"{DELIVERY_INSTRUCTION!r}) with HT-Arch, then ST-Arch, each in a fresh stack, "
+                                "and the ratio of their mission times beside the paper's")
     bench_help = "measure state-to-command latency, overhead beyond the solve and deadline misses (sim stack)"
     p = sub.add_parser("bench", help=bench_help, description=bench_help)
     p.add_argument("--duration", type=SECONDS, default=120.0, help="measurement time once the controller solves [s]")
