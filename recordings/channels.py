@@ -201,7 +201,8 @@ def task_scene(msg: TaskWindow) -> dict[str, Any]:
     identity = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
     entities = []
     for index, task in enumerate(msg.tasks):
-        points = [_vector(p[0], p[1], p[2] if len(p) > 2 else BASE_TARGET_Z_M) for p in task.reference.points]
+        # A base pose's third coordinate is its yaw [rad], not a height.
+        points = [_vector(p[0], p[1], p[2] if task.kind == "ee" else BASE_TARGET_Z_M) for p in task.reference.points]
         colour = EE_COLOUR if task.kind == "ee" else BASE_COLOUR
         goal = points[-1]
         diameter = max(2.0 * task.tolerance_m, 0.01)

@@ -133,7 +133,7 @@ def plot_base_path(data: RecordingData, path: Path) -> Path | None:
         for t in w.tasks:
             targets[t.id] = (t.kind, t.reference.points[-1])
     for task, (kind, point) in targets.items():
-        marker = "x" if kind == "base" else "o"
+        marker = "o" if kind == "ee" else "x"  # base and base_pose targets
         ax.plot(point[0], point[1], marker, color="tab:red", ms=8, mfc="none" if kind == "ee" else None)
         ax.annotate(task, (point[0], point[1]), textcoords="offset points", xytext=(5, 5), fontsize=8)
     if targets:

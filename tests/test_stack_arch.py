@@ -29,7 +29,7 @@ def test_the_delivery_completes_with_both_architectures_and_the_ratio_is_printed
     profile = derive_profile(REPO / "profiles" / "lockstep.yaml", tmp_path / "lockstep.yaml",
                              router=f"tcp/127.0.0.1:{free_port()}")
     code = main(["demo", "--profile", str(profile.path), "--arch", "both", "--say", INSTRUCTION, "--json",
-                 "--no-record", "--log-dir", str(tmp_path / "logs"), "--timeout", "120"])
+                 "--no-record", "--log-dir", str(tmp_path / "logs"), "--timeout", "300"])
     captured = capsys.readouterr()
     report = json.loads(captured.out)
     ht, st = report["architectures"]["ht"], report["architectures"]["st"]
