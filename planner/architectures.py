@@ -5,7 +5,8 @@
   the segment toward an anchor (the scene centre); HTMPC moves the base on toward the next task while
   the EE task above it holds.
 * Single-task architecture (ST-Arch, L = 1, arm and base decoupled): alternating base poses (straight
-  line and heading, then stopped) and EE targets expressed in the base frame.
+  line and heading, then stopped) and EE targets expressed in the base frame, reached with the base held
+  where it stopped (``EETarget.hold_base``; :meth:`planner.mission.ActiveTask.controller_tasks`).
 
 Defaults: REFERENCE.md, "Delivery tasks". The intermediate base waypoint of the architecture path test
 (Fig. 10) follows Burgess-Limerick et al. 2023: :func:`passing_waypoint`.

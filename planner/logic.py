@@ -7,7 +7,10 @@ The mission starts (its first L tasks are anchored, a base line starting where t
 complete state; a task completes once its criterion has held for its hold time (:mod:`planner.window`).
 While any state input is missing or older than ``state_timeout_s`` the window is not advanced and the
 logic reports ``degraded``; the last window keeps being published. After the last task the window keeps it
-(the controller goes on holding it) and the progress reports the plan done.
+(the controller goes on holding it) and the progress reports the plan done. The window carries, per active
+task, what the controller tracks (:func:`window_tasks`): a base pose as one ``base_pose`` task (line and heading),
+a single-task architecture's EE task below a hold of the base; the progress names what keeps the current task
+from completing (``blocked_by``: each failing check with its value and bound) and its position error.
 
 Restarts: each source of state announces its epoch (``StateEpoch``: the plant at each start; on hardware a
 driver or the motion capture after a discontinuity). A new epoch of a known source, or a first one that began
@@ -114,8 +117,8 @@ class MissionOrder:
 
 
 def task_message(active: ActiveTask, epoch_ns: int) -> Task:
-    """The bus form of an active task's own controller task (the first of :func:`window_tasks`); its
-    reference times [s] count from ``epoch_ns`` [ns]."""
+    """The bus form of an active task's own controller task (of :func:`window_tasks`, the one after its base
+    hold if it has one); its reference times [s] count from ``epoch_ns`` [ns]."""
     return window_tasks(active, epoch_ns)[-1 if active.hold_base_pose is not None else 0]
 
 
