@@ -453,6 +453,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         codes.append(code)
         results[arch] = summary
     comparison = architecture_comparison(results["ht"], results["st"])
+    controller = next((p for p in load_profile(args.profile).processes.values() if p.module == "htmpc.node"), None)
+    comparison["controller_params"] = None if controller is None else controller.settings.get("params")
     if args.json:
         print(json.dumps({"instruction": say, "architectures": results, "comparison": comparison}, indent=2))
     else:
@@ -481,7 +483,8 @@ def format_comparison(c: dict[str, Any]) -> list[str]:
         return f"{shown}{'' if c[f'{arch}_finished'] else ' (NOT completed)'}"
 
     ratio = c["st_over_ht"]
-    return [f"HT-Arch {run('ht')}, ST-Arch {run('st')} of stack time: HT-Arch "
+    params = c.get("controller_params") or "the node's default"
+    return [f"HT-Arch {run('ht')}, ST-Arch {run('st')} of stack time (controller params: {params}): HT-Arch "
             + ("? (both missions must complete)" if ratio is None else f"{ratio:.2f}x") + " faster than ST-Arch "
             f"through the stack; paper {c['paper']}x (four rounds, real robot); in process {c['in_process']}"]
 
