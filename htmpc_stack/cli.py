@@ -452,6 +452,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         code, summary = _demo(args, say, arch, Path(args.log_dir) / arch, print_json=False)
         codes.append(code)
         results[arch] = summary
+        if summary.get("interrupted"):  # Ctrl-C: no second stack
+            results.setdefault("st", {"finished": False, "mission_time_s": None})
+            break
     comparison = architecture_comparison(results["ht"], results["st"])
     controller = next((p for p in load_profile(args.profile).processes.values() if p.module == "htmpc.node"), None)
     comparison["controller_params"] = None if controller is None else controller.settings.get("params")
@@ -531,6 +534,7 @@ def _demo(args: argparse.Namespace, say: str | None, arch: str, log_dir: Path,
         monitor.close()
         supervisor.stop()
     summary["supervisor_reports"] = supervisor.reports
+    summary["interrupted"] = stop.is_set()
     summary["backends"] = profile_backends(profile)
     summary["recordings"] = [str(path) for path in recording_files(profile, supervisor.run_id)]
     success = ok and summary["finished"] and supervisor.failure is None
