@@ -19,7 +19,7 @@ from htmpc.references import ConstantReference, PiecewiseLinearReference, Refere
 from htmpc.tasks import BasePoseTask, TrackingTask, task_type
 from htmpc_stack import messages as bus
 from htmpc_stack.state_estimate import state_vector
-from mm_description.frames import world_rates_to_body_twist
+from mm_description.frames import world_rates_to_body_twist, wrap_angle
 from mm_description.geometry import EE_REACH_M
 
 __all__ = ["command_fields", "reference_from_message", "state_vector", "tasks_from_window", "yaw_near_reference"]
@@ -55,7 +55,7 @@ def yaw_near_reference(yaw: float, tasks: Sequence[TrackingTask], t: float) -> f
     for task in tasks:
         if isinstance(task, BasePoseTask):
             reference = float(task.reference.at(t)[2])
-            return yaw + 2.0 * np.pi * round((reference - yaw) / (2.0 * np.pi))
+            return reference + wrap_angle(yaw - reference)
     return yaw
 
 
