@@ -8,8 +8,8 @@ from typing import ClassVar
 from drivers.logic import AFTER_COMMAND_LOSS, MAX_COMMAND_AGE_S
 from htmpc_stack.node import NodeConfig
 from htmpc_stack.registry import BackendRegistry
-from mm_description.errors import ConfigError
-from mm_description.validate import boolean, choice, number, positive
+from stackbase.checks import boolean, choice, number, positive
+from stackbase.errors import ConfigError
 
 LOCKSTEP_BACKEND = "sim"
 """The only backend that can run in lockstep: simulated time exists only in the simulated plant."""

@@ -50,11 +50,11 @@ from htmpc_stack.runtime.hold import OperatorHold
 from htmpc_stack.runtime.publishers import CONFLICT_MEMORY_S, SOURCE_OVERLAP_S
 from htmpc_stack.runtime.source_watch import SourceWatch
 from mm_description.limits import AxisLimits
+from stackbase.units import NS_PER_S
 
 C = TypeVar("C", bound=Message)
 """The stack command message the driver executes."""
 
-NS_PER_S = 1_000_000_000
 BACKEND_SILENT_S = 1.0
 """A backend without a new reading for this long is reported (log, ``degraded`` status) [s]."""
 MAX_TICK_GAP_PERIODS = 2.0

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 BRAKING_FRACTION = 0.5
 """Share of each axis' acceleration bound the braking curve toward a position bound assumes."""

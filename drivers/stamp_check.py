@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import math
 
-NS_PER_S = 1_000_000_000
+from stackbase.units import NS_PER_S
 
 
 class StampCheck:

@@ -5,7 +5,7 @@ Every failure the library can diagnose raises one of these, never a bare ``asser
 
 from __future__ import annotations
 
-from mm_description.errors import ConfigError, InputError, StackError
+from stackbase.errors import ConfigError, InputError, StackError
 
 __all__ = ["ConfigError", "HTMPCError", "InputError", "ModelError", "SolverError", "StackError"]
 

@@ -78,7 +78,7 @@ from htmpc_stack.profile import (
     recording_profile,
 )
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted, Supervisor
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 PROFILES_DIR = Path(__file__).resolve().parent.parent / "profiles"
 DEFAULT_PROFILE = PROFILES_DIR / "sim.yaml"

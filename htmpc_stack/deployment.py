@@ -35,7 +35,7 @@ from typing import Any
 from htmpc_stack.keys import HOST_NAME
 from htmpc_stack.yaml_doc import Key, YamlDoc
 from htmpc_stack.zconfig import TlsFiles, check_endpoint, parse_endpoint
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 ROUTER_MODULE = "htmpc_stack.router"
 

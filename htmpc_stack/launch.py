@@ -8,14 +8,16 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-from htmpc_stack.profile import ProfileError, load_profile, node_config
-from mm_description.errors import StackError
+from htmpc_stack.profile import load_profile, node_config
+from stackbase.errors import ConfigError, DeviceError, StackError, exit_of
 
-EXIT_CONFIG = 2
+EXIT_CONFIG = ConfigError.exit_status
 """Exit status for a bad profile or configuration (the same settings will fail again)."""
-EXIT_START = 3
-"""Exit status for a start-up failure that is not a configuration error, e.g. a
-:class:`~mm_description.errors.DeviceError` (a device that could not be reached or started)."""
+EXIT_DEVICE = DeviceError.exit_status
+"""Exit status for a device that could not be reached or started (:class:`~stackbase.errors.DeviceError`)."""
+EXIT_START = StackError.exit_status
+"""Exit status for any other diagnosed start-up failure (e.g. a MuJoCo scene that does not compile); the
+other kinds' statuses are in :mod:`stackbase.errors`."""
 
 
 def configure_logging(name: str, level: str) -> None:
@@ -37,15 +39,14 @@ def node_main(
 
     With ``--check``, only load and check the configuration (and the files it names: the node config's
     ``preflight()``) and exit: the supervisor checks every process this way before it starts any.
-    Exit status: 0 after a clean shutdown (or a passed check), 2 (:data:`EXIT_CONFIG`) for a bad profile
-    or configuration (``<name>: configuration error: <msg>`` on stderr; a ``ValueError``, which includes
-    :class:`~mm_description.errors.ConfigError`), 3 (:data:`EXIT_START`) when the node could not start for
-    another diagnosed reason, any other :class:`~mm_description.errors.StackError` such as a
-    :class:`~mm_description.errors.DeviceError` (``<name>: start-up failed: <msg>`` on stderr).
+    Exit status: 0 after a clean shutdown (or a passed check); a process that cannot start exits with the
+    status of its failure's kind and says ``<name>: <label>: <msg>`` on stderr (:func:`stackbase.errors.exit_of`):
+    2 (:data:`EXIT_CONFIG`) ``configuration error``, 3 (:data:`EXIT_DEVICE`) ``device unreachable``,
+    4 (:data:`EXIT_START`) ``start-up failed``, 5 ``robot description missing``, 6 ``bad input``.
 
     With ``--probe`` (``htmpc-stack check``), call ``probe(config)``: it connects to the node's device, moves
     nothing and returns what it found, printed one line each on stdout (exit 0); a device that is missing
-    raises a :class:`~mm_description.errors.StackError` (exit 3). A node without a device prints so (exit 0).
+    raises a :class:`~stackbase.errors.DeviceError` (exit 3). A node without a device prints so (exit 0).
 
     ``missing_ok``: a process the profile does not declare runs with its configuration's defaults.
     """
@@ -58,40 +59,23 @@ def node_main(
                         help="connect to the configured device, print what it found, move nothing (0: it answered)")
     args = parser.parse_args(argv)
     config: Any
-    if args.probe:
+    if args.probe or not args.check:
         configure_logging(args.name, args.log_level)
-        try:
-            config = node_config(load_profile(args.profile), args.name, config_cls, missing_ok=missing_ok)
-        except (ProfileError, ValueError) as exc:
-            print(f"{args.name}: configuration error: {exc}", file=sys.stderr)
-            return EXIT_CONFIG
-        try:
+    try:
+        config = node_config(load_profile(args.profile), args.name, config_cls, missing_ok=missing_ok)
+        if args.probe:
             found = probe(config) if probe is not None else [f"{args.name}: no device to probe"]
-        except (StackError, OSError) as exc:  # the device is missing, refused, or answered nonsense
-            print(f"{args.name}: {exc}", file=sys.stderr)
-            return EXIT_START
-        for line in found:
-            print(line)
-        return 0
-    if args.check:
-        try:
-            config = node_config(load_profile(args.profile), args.name, config_cls, missing_ok=missing_ok)
+            print("\n".join(found))
+            return 0
+        if args.check:
             preflight = getattr(config, "preflight", None)
             if preflight is not None:
                 preflight()
-        except (ProfileError, ValueError) as exc:
-            print(f"{args.name}: configuration error: {exc}", file=sys.stderr)
-            return EXIT_CONFIG
-        return 0
-    configure_logging(args.name, args.log_level)
-    try:
-        config = node_config(load_profile(args.profile), args.name, config_cls, missing_ok=missing_ok)
+            return 0
         node = make_node(config)
-    except (ProfileError, ValueError) as exc:
-        print(f"{args.name}: configuration error: {exc}", file=sys.stderr)
-        return EXIT_CONFIG
-    except StackError as exc:
-        print(f"{args.name}: start-up failed: {exc}", file=sys.stderr)
-        return EXIT_START
+    except (StackError, OSError, ValueError) as exc:  # diagnosed; a bug keeps its traceback
+        status, label = exit_of(exc)
+        print(f"{args.name}: {label}: {exc}", file=sys.stderr)
+        return status
     node.run()
     return 0

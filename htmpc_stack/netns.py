@@ -33,7 +33,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from mm_description.errors import StackError
+from stackbase.errors import StackError
 
 log = logging.getLogger(__name__)
 

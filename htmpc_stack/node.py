@@ -41,8 +41,8 @@ from htmpc_stack.messages import M, MessageError, NodeState, NodeStatus, clip_de
 from htmpc_stack.runtime import Input, Runner, runner_for
 from htmpc_stack.runtime.publishers import PUBLISHER_FORGET_S, PublisherTracker
 from htmpc_stack.zconfig import SessionConfig, open_session, peer_config
-from mm_description.errors import ConfigError
-from mm_description.validate import number, positive
+from stackbase.checks import number, positive
+from stackbase.errors import ConfigError
 
 MAX_RATE_HZ = 10_000.0
 """Fastest loop a node may request [Hz]."""
@@ -69,7 +69,7 @@ class NodeConfig:
     status_period_s: float = 1.0
 
     def __post_init__(self) -> None:
-        """Raise :class:`~mm_description.errors.ConfigError` naming the first invalid setting."""
+        """Raise :class:`~stackbase.errors.ConfigError` naming the first invalid setting."""
         try:
             check_name(self.name, "node")
             check_name(self.robot, "robot")

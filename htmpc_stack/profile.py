@@ -56,8 +56,8 @@ from htmpc_stack.zconfig import (
     peer_config,
     router_config,
 )
-from mm_description.errors import ConfigError
-from mm_description.validate import boolean, integer, non_negative
+from stackbase.checks import boolean, integer, non_negative
+from stackbase.errors import ConfigError
 
 T = TypeVar("T")
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from htmpc_stack.keys import Keys
 from htmpc_stack.launch import configure_logging
 from htmpc_stack.profile import ProfileError, load_profile
 from htmpc_stack.zconfig import open_session
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 log = logging.getLogger(__name__)
 

@@ -56,7 +56,7 @@ from htmpc_stack.keys import ANY_STACK_ALIVE, PREFIX, RUN_ID_ENV, Keys, new_run_
 from htmpc_stack.messages import MessageError, NodeStatus, decode
 from htmpc_stack.profile import RECORDER_MODULE, ProcessSpec, Profile
 from htmpc_stack.zconfig import SessionConfig, open_session, parse_endpoint
-from mm_description.errors import StackError
+from stackbase.errors import StackError
 
 log = logging.getLogger(__name__)
 

@@ -32,8 +32,8 @@ from typing import Any, Literal
 import zenoh
 
 from htmpc_stack.keys import ZENOH_MAX_MESSAGE_BYTES
-from mm_description.errors import ConfigError
-from mm_description.validate import choice, integer
+from stackbase.checks import choice, integer
+from stackbase.errors import ConfigError
 
 DEFAULT_ROUTER_ENDPOINT = "tcp/127.0.0.1:7447"
 """Where the supervisor's router listens and every peer connects by default."""

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mm_description.errors import InputError
+from stackbase.errors import InputError
 
 
 def body_twist_to_world_rates(twist_body: ArrayLike, yaw: float) -> NDArray[np.float64]:

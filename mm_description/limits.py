@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from mm_description.errors import ConfigError
 from mm_description.geometry import WHEEL_LEVER_M
 from mm_description.joints import ARM, ARM_JOINTS, NQ
+from stackbase.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -24,8 +24,8 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mm_description.errors import InputError
 from mm_description.geometry import WHEEL_LEVER_M, WHEEL_RADIUS_M
+from stackbase.errors import InputError
 
 
 class Wheel(IntEnum):

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Literal
 
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import importlib.metadata
 from pathlib import Path
 
-from mm_description.errors import DescriptionError
+from stackbase.errors import DescriptionError
 
 _UR10_URDF = "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur10_robot.urdf"
 

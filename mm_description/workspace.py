@@ -18,10 +18,10 @@ import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from mm_description.errors import DescriptionError, InputError
 from mm_description.geometry import ARM_MOUNT_XYZ_M, EE_OFFSET_M, TOOL_FRAME
 from mm_description.limits import BASE_WORKSPACE_M
 from mm_description.urdf import ur10_urdf_path
+from stackbase.errors import DescriptionError, InputError
 
 GROUND_Z_M = 0.0
 """Height of the floor [m]: the EE point stays above it."""

@@ -6,12 +6,12 @@ import ipaddress
 from dataclasses import dataclass
 
 from htmpc_stack.node import NodeConfig
-from mm_description.errors import ConfigError
-from mm_description.validate import boolean, choice, integer, non_negative, positive
 from mocap_bridge.axes import UP_AXES
 from mocap_bridge.backend import MOCAP_BACKENDS
 from protocols.natnet import NatNetProtocolError
 from protocols.natnet.packets import parse_version
+from stackbase.checks import boolean, choice, integer, non_negative, positive
+from stackbase.errors import ConfigError
 
 DEFAULT_UP_AXIS = {"natnet": "y", "vrpn": "z"}
 """The up axis a capture-system backend assumes when the profile names none: Motive's NatNet default (y), VRPN

@@ -24,9 +24,9 @@ from htmpc_stack.messages import BasePose, MessageError, TrackedBody
 from htmpc_stack.node import Node, Publisher
 from mocap_bridge.backend import MOCAP_BACKENDS, MocapBackend
 from mocap_bridge.config import MocapConfig
-from mocap_bridge.errors import MocapError
 from mocap_bridge.frame import MocapFrame
 from mocap_bridge.logic import SILENT_S, FrameFields, MocapLogic
+from stackbase.errors import DeviceError
 
 __all__ = ["SILENT_S", "MocapBridge", "main"]
 
@@ -118,7 +118,7 @@ class _ProbeHost:
 
 def probe(config: MocapConfig) -> list[str]:
     """``htmpc-stack check``: connect the configured capture backend and wait for frames; the bodies it tracks.
-    Nothing is published. No frame, or none with the base, within :data:`PROBE_WAIT_S` raises MocapError."""
+    Nothing is published. No frame, or none with the base, within :data:`PROBE_WAIT_S` raises DeviceError."""
     if config.backend == "sim":
         return [f"{config.name}: backend sim: simplant's poses, no device to probe"]
     backend = MOCAP_BACKENDS.load(config.backend)(_ProbeHost(logging.getLogger(f"probe.{config.name}")), config)
@@ -137,7 +137,7 @@ def probe(config: MocapConfig) -> list[str]:
     finally:
         backend.close()
     if base is None:
-        raise MocapError(f"{config.backend}: no frame tracking the base body {config.base_body!r} within "
+        raise DeviceError(f"{config.backend}: no frame tracking the base body {config.base_body!r} within "
                          f"{PROBE_WAIT_S:g} s (bodies seen: {', '.join(sorted(seen)) or 'none'})")
     tracked = sorted(n for n, ok in seen.items() if ok)
     lost = sorted(n for n, ok in seen.items() if not ok)

@@ -20,9 +20,9 @@ from typing import Protocol
 
 import numpy as np
 
-from mm_description.errors import ConfigError
 from mm_description.frames import world_to_base
 from planner.mission import BaseLine, BasePoseTarget, Completion, EETarget, Mission, TaskSpec
+from stackbase.errors import ConfigError
 
 ROBOT_RADIUS = 0.5
 """Footprint radius of the mobile base [m] (architecture path test)."""

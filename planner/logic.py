@@ -11,6 +11,7 @@ logic reports ``degraded``; the last window keeps being published. After the las
 task, what the controller tracks (:func:`window_tasks`): a base pose as one ``base_pose`` task (line and heading),
 a single-task architecture's EE task below a hold of the base; the progress names what keeps the current task
 from completing (``blocked_by``: each failing check with its value and bound) and its position error.
+from stackbase.units import NS_PER_S
 
 Restarts: each source of state announces its epoch (``StateEpoch``: the plant at each start; on hardware a
 driver or the motion capture after a discontinuity). A new epoch of a known source, or a first one that began
@@ -60,12 +61,12 @@ from htmpc_stack.messages import (
 )
 from htmpc_stack.runtime import Input, Now
 from htmpc_stack.state_estimate import state_vector
-from mm_description.errors import InputError
 from planner import window as task_window
 from planner.architectures import Architecture
 from planner.mission import ActiveTask, Measurement, Mission
+from stackbase.errors import InputError
+from stackbase.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 REASON_CHARS = 200
 """Longest text of a ``stopped`` or ``blocked_by`` reason on the bus."""
 ERROR_BOUND_M = 1000.0

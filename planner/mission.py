@@ -24,9 +24,9 @@ from htmpc.references import ConstantReference, PiecewiseLinearReference, Refere
 from htmpc.tasks import BasePoseTask, BasePositionTask, EEPositionTask, TrackingTask
 from htmpc.validation import as_finite_array
 from htmpc_stack.messages import HOLD_BASE_SUFFIX
-from mm_description.errors import ConfigError, InputError
 from mm_description.frames import base_to_world, wrap_angle
 from mm_description.task_kinds import BASE, EE, TaskKindSpec
+from stackbase.errors import ConfigError, InputError
 
 Frame = Literal["world", "base"]
 

@@ -37,9 +37,9 @@ from typing import Any, cast
 
 from htmpc_stack.keys import check_name
 from htmpc_stack.yaml_doc import At, YamlDoc, load_yaml
-from mm_description.errors import ConfigError, InputError
 from mm_description.workspace import check_base_target, check_ee_target
 from planner.mission import BaseLine, Completion, EETarget, Mission, TaskSpec
+from stackbase.errors import ConfigError, InputError
 
 DEFAULT_WINDOW_SIZE = 2
 """L of the hierarchical-task architecture."""

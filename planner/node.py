@@ -62,8 +62,6 @@ from htmpc_stack.messages import (
 from htmpc_stack.node import Latest, Node, NodeConfig
 from htmpc_stack.runtime import Input, InstantGate, Now, state_instant
 from htmpc_stack.runtime.lockstep import POLL_S
-from mm_description.errors import ConfigError
-from mm_description.validate import boolean, choice, positive
 from planner.logic import (
     BODY_THRESHOLD_M,
     RESTART_POLICIES,
@@ -75,6 +73,8 @@ from planner.logic import (
 )
 from planner.mission_file import load_mission
 from planner.tasking import PlannedOrder, order_from_instruction
+from stackbase.checks import boolean, choice, positive
+from stackbase.errors import ConfigError
 
 __all__ = ["MISSIONS_DIR", "PlannerNode", "PlannerNodeConfig", "main", "task_message"]
 

@@ -21,9 +21,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from htmpc.tasks import TrackingTask
-from mm_description.errors import ConfigError, InputError
 from planner.architectures import Architecture
 from planner.mission import ActiveTask, Measurement, Mission
+from stackbase.errors import ConfigError, InputError
 
 log = logging.getLogger(__name__)
 

@@ -15,7 +15,7 @@ import threading
 
 import foxglove
 
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 DEFAULT_PORT = 8765
 """Foxglove's default WebSocket port."""

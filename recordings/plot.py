@@ -24,6 +24,8 @@ from typing import Any
 
 import matplotlib
 
+from stackbase.units import NS_PER_S
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
@@ -39,7 +41,6 @@ from htmpc_stack.messages import (  # noqa: E402
 )
 from recordings.source import RecordingUnreadableError, iter_recorded  # noqa: E402
 
-NS_PER_S = 1e9
 FIGURE_SIZE = (8, 5)
 DPI = 110
 

@@ -55,10 +55,10 @@ from htmpc_stack.launch import node_main
 from htmpc_stack.messages import MESSAGE_TYPES, MessageError, decode
 from htmpc_stack.node import Node, NodeConfig
 from htmpc_stack.profile import load_profile
-from mm_description.errors import ConfigError
-from mm_description.validate import boolean, integer, non_negative, positive
 from recordings.channels import ChannelSpec, converts, foxglove_messages, payload_header, stack_channel, untyped_channel
 from recordings.writer import RecordingWriter
+from stackbase.checks import boolean, integer, non_negative, positive
+from stackbase.errors import ConfigError
 
 log = logging.getLogger(__name__)
 

@@ -34,7 +34,6 @@ import zenoh
 from htmpc_stack.keys import PREFIX, Keys, check_name
 from htmpc_stack.messages import MessageError, PlantStepRequest, decode
 from htmpc_stack.zconfig import SessionConfig, open_session
-from mm_description.errors import StackError
 from recordings.source import (
     RecordedMessage,
     RecordingSummary,
@@ -42,12 +41,13 @@ from recordings.source import (
     iter_recorded,
     read_summary,
 )
+from stackbase.errors import StackError
+from stackbase.units import NS_PER_S
 
 REPLAY_PUBLISHER_ID = "replay"
 """The publisher id (Zenoh attachment) of every replayed sample."""
 STEP_REQUEST_KEY = "plant/step/request"
 """Relative key of the lockstep step requests the replay waits for."""
-NS_PER_S = 1_000_000_000
 log = logging.getLogger(__name__)
 
 

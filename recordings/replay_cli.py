@@ -17,7 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 from htmpc_stack.zconfig import DEFAULT_ROUTER_ENDPOINT, peer_config
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 log = logging.getLogger("htmpc-stack")
 

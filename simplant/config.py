@@ -3,7 +3,7 @@
 import math
 from dataclasses import dataclass
 
-from simplant.errors import PlantError
+from simplant.errors import PlantConfigError
 from simplant.robot import JOINT_NAMES, NUM_DOF, Q_HOME
 
 MAX_SERVO_FREQUENCY_X_TIMESTEP = 0.5
@@ -25,7 +25,7 @@ class MeasurementNoise:
     def __post_init__(self) -> None:
         for name, std in (("q_std", self.q_std), ("v_std", self.v_std)):
             if len(std) != NUM_DOF or not all(math.isfinite(s) and s >= 0.0 for s in std):
-                raise PlantError(f"MeasurementNoise.{name} must hold {NUM_DOF} finite values >= 0, got {std}")
+                raise PlantConfigError(f"MeasurementNoise.{name} must hold {NUM_DOF} finite values >= 0, got {std}")
 
 
 @dataclass(frozen=True)
@@ -52,11 +52,11 @@ class PlantConfig:
         for name in ("timestep_s", "servo_frequency_rad_s", "servo_damping_ratio"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise PlantError(f"PlantConfig.{name} must be finite and > 0, got {value}")
+                raise PlantConfigError(f"PlantConfig.{name} must be finite and > 0, got {value}")
         if self.servo_frequency_rad_s * self.timestep_s >= MAX_SERVO_FREQUENCY_X_TIMESTEP:
-            raise PlantError(
+            raise PlantConfigError(
                 f"servo_frequency_rad_s * timestep_s = {self.servo_frequency_rad_s * self.timestep_s:.3f} "
                 f"must stay below {MAX_SERVO_FREQUENCY_X_TIMESTEP} for a stable servo"
             )
         if len(self.q0) != NUM_DOF or not all(math.isfinite(v) for v in self.q0):
-            raise PlantError(f"PlantConfig.q0 must hold {NUM_DOF} finite values {JOINT_NAMES}, got {self.q0}")
+            raise PlantConfigError(f"PlantConfig.q0 must hold {NUM_DOF} finite values {JOINT_NAMES}, got {self.q0}")

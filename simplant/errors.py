@@ -1,6 +1,6 @@
-"""The one exception type the simulated plant raises."""
+"""The exception type the simulated plant raises, and its subclass for an invalid plant configuration."""
 
-from mm_description.errors import StackError
+from stackbase.errors import ConfigError, StackError
 
 
 class PlantError(StackError, ValueError):
@@ -10,3 +10,7 @@ class PlantError(StackError, ValueError):
     a missing robot description, a diverged simulation or a viewer without a display. A rejected
     request never reaches MuJoCo and leaves the plant state untouched.
     """
+
+
+class PlantConfigError(PlantError, ConfigError):
+    """An invalid plant configuration: a process that cannot start for it exits as a configuration error."""

@@ -56,8 +56,6 @@ from htmpc_stack.messages import (
 )
 from htmpc_stack.node import Node, NodeConfig, Publisher
 from htmpc_stack.runtime import InstantGate
-from mm_description.errors import ConfigError
-from mm_description.validate import boolean, positive
 from simplant.config import PlantConfig
 from simplant.errors import PlantError
 from simplant.logic import (
@@ -71,6 +69,9 @@ from simplant.logic import (
 )
 from simplant.plant import Plant
 from simplant.robot_model import BASE_BODY
+from stackbase.checks import boolean, positive
+from stackbase.errors import ConfigError
+from stackbase.units import NS_PER_S
 
 __all__ = ["COMMAND_WAIT_S", "MAX_CATCH_UP_S", "HeldCommand", "SimplantConfig", "SimplantNode", "main"]
 from simplant.viewer import launch_viewer
@@ -78,7 +79,7 @@ from simplant.viewer import launch_viewer
 if TYPE_CHECKING:
     import mujoco.viewer
 
-NS_PER_S = 1_000_000_000
+
 @dataclass(frozen=True, kw_only=True)
 class SimplantConfig(NodeConfig):
     """Settings of the plant process; all have defaults (``settings: {}`` runs 500 Hz physics in real time).

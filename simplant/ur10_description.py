@@ -10,11 +10,11 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
-from mm_description.errors import DescriptionError
 from mm_description.urdf import ur10_urdf_path
 from simplant.errors import PlantError
 from simplant.pose import Pose, Vec3
 from simplant.robot import ARM_JOINT_NAMES, TOOL_FRAME
+from stackbase.errors import DescriptionError
 
 URDF_SUFFIX = PurePosixPath("robots/ur_description/urdf/ur10_robot.urdf")
 BASE_LINK = "base_link"

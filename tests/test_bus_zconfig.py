@@ -16,7 +16,7 @@ from htmpc_stack.zconfig import (
     peer_config,
     router_config,
 )
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 
 def test_defaults_are_loopback_without_multicast() -> None:

@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 
-from mm_description.errors import InputError
 from mm_description.frames import (
     base_to_world,
     body_twist_to_world_rates,
@@ -13,6 +12,7 @@ from mm_description.frames import (
     world_to_base,
     wrap_angle,
 )
+from stackbase.errors import InputError
 
 
 def test_round_trip() -> None:

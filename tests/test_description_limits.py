@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mm_description import geometry, joints, limits
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 
 def test_description_imports_nothing_heavy() -> None:

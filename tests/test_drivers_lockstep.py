@@ -39,8 +39,8 @@ from htmpc_stack.messages import (
     decode,
 )
 from htmpc_stack.registry import BackendRegistry
-from mm_description.errors import ConfigError
 from mm_description.limits import BASE_MAX_ACCELERATION_M_S2 as MAX_ACCELERATION_M_S2
+from stackbase.errors import ConfigError
 
 KEYS = Keys("mm1")
 MS = 1_000_000  # [ns]

@@ -28,7 +28,6 @@ from drivers.ridgeback.backend import BASE_BACKENDS, BaseReading
 from drivers.ridgeback.can_backend import CanBaseBackend, State, fault_bit_names
 from drivers.ridgeback.config import RidgebackConfig
 from emulators.can_bus import SlcanBusServer, SocketcandBusServer, VirtualCanBus
-from mm_description.errors import ConfigError, DeviceError
 from mm_description.geometry import WHEEL_RADIUS_M
 from mm_description.mecanum import WHEEL_ORDER
 from protocols.puma import ids
@@ -50,6 +49,7 @@ from protocols.puma.messages import (
     decode,
 )
 from protocols.puma.sequence import configuration_steps
+from stackbase.errors import ConfigError, DeviceError
 
 WAIT_S = 30.0
 WHEEL_TIMEOUT_S = 1.0  # generous: a loaded machine may delay a reply by a cycle or two

@@ -20,8 +20,8 @@ from htmpc.params import ARM, BASE, RobotLimits
 from htmpc_stack.messages import ArmJointVelocityCommand
 from htmpc_stack.registry import BackendRegistry
 from htmpc_stack.runtime import Input
-from mm_description.errors import ConfigError, StackError
 from mm_description.limits import AxisLimits
+from stackbase.errors import ConfigError, StackError
 
 LIMITS = AxisLimits(names=("a", "b"), max_velocity=(1.0, 2.0), max_acceleration=(4.0, 2.0))
 DT = 0.01

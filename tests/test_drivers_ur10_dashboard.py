@@ -36,7 +36,7 @@ from emulators.ur.config import EmulatorConfig
 from emulators.ur.dashboard import GREETING as EMULATOR_GREETING
 from emulators.ur.dashboard import UNLOCK_TOO_EARLY
 from emulators.ur.emulator import UREmulator
-from mm_description.errors import DeviceError
+from stackbase.errors import DeviceError
 
 LOG = logging.getLogger("test_drivers_ur10_dashboard")
 

@@ -41,7 +41,6 @@ from emulators.ur.modes import RobotMode, RuntimeState, SafetyMode
 from emulators.ur.program import compile_script
 from emulators.ur.urscript.errors import CompileError
 from htmpc_stack.runtime.clock_mapping import ClockMapping
-from mm_description.errors import ConfigError, DeviceError
 from protocols.rtde import (
     ControllerVersion,
     PacketReader,
@@ -51,6 +50,7 @@ from protocols.rtde import (
     decode_payload,
     encode,
 )
+from stackbase.errors import ConfigError, DeviceError
 
 Q0 = (1.0, -1.5, 1.2, -0.5, 0.3, 0.1)
 DT_S = 1.0 / 125.0

@@ -153,7 +153,7 @@ def test_a_protective_stop_makes_the_driver_degraded_and_is_reported_in_the_robo
 
 
 @pytest.mark.parametrize(("extra", "status", "words"), [
-    ("startup_timeout_s: 0.5, reconnect_period_s: 0.1", 3, "ur10: start-up failed: the UR Dashboard at 127.0.0.1:"),
+    ("startup_timeout_s: 0.5, reconnect_period_s: 0.1", 3, "ur10: device unreachable: the UR Dashboard at 127.0.0.1:"),
     ("startup_timeout_s: 0.5, echo_timeout_s: 0.01", 2, "ur10: configuration error:"),
 ])
 def test_an_unreachable_controller_fails_the_start_with_status_3_a_bad_setting_with_2(

@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("mm_description", "htmpc", "planner", "experiments", "drivers", "mocap_bridge", "simplant", "recordings",
+PACKAGES = ("stackbase", "mm_description", "htmpc", "planner", "experiments", "drivers", "mocap_bridge", "simplant",
+            "recordings",
             "htmpc_stack", "protocols", "emulators")
 LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
 
@@ -46,7 +47,10 @@ def test_contracts_hold_on_the_source_tree(clean_tree: Path) -> None:
 @pytest.mark.parametrize(
     "module, forbidden_import, contract",
     [
-        ("mm_description/joints.py", "import scipy", "The robot description depends on numpy only"),
+        ("stackbase/units.py", "import numpy", "The stack's base (errors, checks of settings, units) imports nothing"),
+        ("stackbase/errors.py", "import mm_description.joints", "The stack's base (errors, checks of settings, units)"),
+        ("mm_description/joints.py", "import scipy", "The robot description depends on numpy and the stack's base"),
+        ("mm_description/joints.py", "import protocols.can_frame", "The robot description depends on numpy and"),
         ("htmpc/sqp.py", "import htmpc_stack.keys", "The controller library"),
         ("htmpc/tasks.py", "import planner.window", "The controller library"),
         ("drivers/ur10/limits.py", "import htmpc.params", "Drivers, mocap bridge and plant never load"),

@@ -12,8 +12,8 @@ import websockets
 from recording_files import KEYS, T0, arm
 
 from htmpc_stack.messages import ArmJointState, schema_json
-from mm_description.errors import ConfigError
 from recordings.live_view import LiveView
+from stackbase.errors import ConfigError
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 """The subprotocol of foxglove-sdk 0.30 (it refuses the older "foxglove.websocket.v1" with HTTP 400)."""

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from mm_description.errors import InputError
 from mm_description.geometry import WHEEL_LEVER_M, WHEEL_RADIUS_M
 from mm_description.mecanum import (
     WHEEL_ORDER,
@@ -16,6 +15,7 @@ from mm_description.mecanum import (
     twist_from_wheel_speeds,
     wheel_speeds_from_twist,
 )
+from stackbase.errors import InputError
 
 R, K = WHEEL_RADIUS_M, WHEEL_LEVER_M
 

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from htmpc_stack.messages import PlantBaseState, TrackedBody
-from mm_description.errors import ConfigError, StackError
 from mocap_bridge.capture import SimCapture
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.delay_line import DelayLine
@@ -14,6 +13,7 @@ from mocap_bridge.errors import MocapError
 from mocap_bridge.frame import BodyPose, MocapFrame
 from mocap_bridge.logic import SILENT_S, MocapLogic
 from mocap_bridge.pose_noise import PoseNoise
+from stackbase.errors import ConfigError, StackError
 
 MS = 1_000_000
 FRAME = MocapFrame(

@@ -14,12 +14,12 @@ from helpers import collecting, fast_peer, running, wait_until
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import BasePose, PlantBaseState, TrackedBody
 from htmpc_stack.registry import BackendRegistry
-from mm_description.errors import ConfigError
 from mocap_bridge.backend import MOCAP_BACKENDS, MocapBackend
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.errors import MocapError
 from mocap_bridge.frame import MocapFrame
 from mocap_bridge.node import MocapBridge
+from stackbase.errors import ConfigError
 
 KEYS = Keys("mm1")
 MS = 1_000_000

@@ -16,7 +16,6 @@ from emulators.mocap.natnet_server import NatNetServer
 from emulators.mocap.plant_source import PlantBodySource
 from emulators.mocap.source import RigidBodySample, StaticBodySource
 from htmpc_stack.messages import PlantBaseState, TrackedBody
-from mm_description.errors import ConfigError
 from mocap_bridge.backend import MOCAP_BACKENDS
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.frame import MocapFrame
@@ -30,6 +29,7 @@ from protocols.natnet.packets import (
     encode_response,
     encode_server_info,
 )
+from stackbase.errors import ConfigError
 
 YAW = -2.1
 Q_YAW = (0.0, 0.0, math.sin(YAW / 2), math.cos(YAW / 2))

@@ -12,12 +12,12 @@ import pytest
 from emulators.mocap.source import RigidBodySample, StaticBodySource
 from emulators.mocap.vrpn_server import VrpnServer
 from htmpc_stack.runtime.clock_mapping import ClockMapping
-from mm_description.errors import ConfigError
 from mocap_bridge.backend import MOCAP_BACKENDS
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.frame import MocapFrame
 from mocap_bridge.vrpn_backend import VrpnMocapBackend, planar
 from protocols.vrpn import TrackerPose
+from stackbase.errors import ConfigError
 
 TIMEOUT_S = 30.0
 YAW = 0.75

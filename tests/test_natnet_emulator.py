@@ -19,7 +19,6 @@ from natnet.version import Version as TheirVersion
 from emulators.mocap.natnet_server import NatNetServer
 from emulators.mocap.plant_source import TrajectoryBodySource, TrajectoryFileError
 from emulators.mocap.source import RigidBodySample, StaticBodySource
-from mm_description.errors import ConfigError
 from protocols.natnet.packets import (
     ConnectRequest,
     MessageId,
@@ -35,6 +34,7 @@ from protocols.natnet.packets import (
     encode_message_string,
     encode_request,
 )
+from stackbase.errors import ConfigError
 
 YAW = 0.8
 SCENE = [RigidBodySample("base", 1, (1.25, -0.5, 0.3), (0.0, 0.0, math.sin(YAW / 2), math.cos(YAW / 2))),

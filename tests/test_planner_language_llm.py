@@ -177,7 +177,7 @@ def test_system_prompt_lists_the_names_by_kind(scene):
 
 
 def test_settings_are_checked():
-    from mm_description.errors import ConfigError
+    from stackbase.errors import ConfigError
 
     with pytest.raises(ConfigError, match="base URL"):
         LLMSettings(base_url="127.0.0.1:8080")

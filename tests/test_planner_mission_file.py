@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from mm_description.errors import ConfigError, StackError
 from planner.mission_file import MissionFileError, load_mission
+from stackbase.errors import ConfigError, StackError
 
 
 def test_a_bad_mission_file_is_a_configuration_error_naming_the_field_once(tmp_path: Path) -> None:

@@ -18,7 +18,6 @@ from htmpc_stack.keys import Keys
 from htmpc_stack.messages import ArmJointState, BaseOdometry, BasePose, NodeStatus, PlanProgress, StateEpoch, TaskWindow
 from htmpc_stack.runtime import FakeClock, Input, Now
 from htmpc_stack.zconfig import peer_config
-from mm_description.errors import ConfigError
 from planner.architectures import HierarchicalTaskArchitecture
 from planner.logic import PlannerInputs, PlannerLogic, PlannerOutput, RestartPolicy, task_message
 from planner.mission import HELD_LEX_SCALE, BaseLine, Completion, EETarget, Measurement, Mission
@@ -26,6 +25,7 @@ from planner.mission_file import MissionFileError, load_mission, parse_mission
 from planner.node import MISSIONS_DIR, PlannerNode, PlannerNodeConfig, main
 from planner.scenarios import DELIVERY_EE_TARGETS
 from planner.window import WindowTracker
+from stackbase.errors import ConfigError
 
 KEYS = Keys("mm1")
 ROBOT = RobotModel()

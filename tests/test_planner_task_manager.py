@@ -29,12 +29,12 @@ from htmpc_stack.messages import (
 from htmpc_stack.profile import load_profile, node_config
 from htmpc_stack.runtime import FakeClock, Input, Now
 from htmpc_stack.zconfig import peer_config
-from mm_description.errors import ConfigError
 from planner.architectures import EEWaypoint, HierarchicalTaskArchitecture
 from planner.logic import Binding, MissionOrder, PlannerInputs, PlannerLogic, PlannerOutput
 from planner.mission import EETarget, Mission
 from planner.node import SCENES_DIR, PlannerNode, PlannerNodeConfig
 from planner.tasking import PlannedOrder
+from stackbase.errors import ConfigError
 
 ROBOT = RobotModel()
 KEYS = Keys("mm1")

@@ -7,7 +7,6 @@ import struct
 
 import pytest
 
-from mm_description.errors import InputError
 from protocols.puma import ids, messages, units
 from protocols.puma.encoding import (
     FIXED8_8_MAX,
@@ -22,6 +21,7 @@ from protocols.puma.encoding import (
     encode_uint,
 )
 from protocols.puma.errors import PumaProtocolError
+from stackbase.errors import InputError
 
 # PROTOCOLS.md, "Ridgeback base and Puma motor drivers".
 DOCUMENTED_IDS = {

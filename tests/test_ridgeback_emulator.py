@@ -23,11 +23,11 @@ from emulators.ridgeback.emulator import RidgebackEmulator, wheel_of
 from emulators.ridgeback.errors import RidgebackEmulatorError
 from emulators.ridgeback.puma_device import ACK_API, PumaDevice
 from emulators.ridgeback.wheel_source import FirstOrderWheelModel
-from mm_description.errors import ConfigError
 from mm_description.mecanum import Wheel
 from protocols.puma import ids
 from protocols.puma import messages as m
 from protocols.puma.sequence import configuration_steps, periodic_requests
+from stackbase.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[1]
 FL = clearpath.DEVICE["FL"]  # 5

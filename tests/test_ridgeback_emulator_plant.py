@@ -22,9 +22,9 @@ from emulators.ridgeback.node import RidgebackEmulatorNode, RidgebackEmulatorNod
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import BaseTwistCommand, PlantBaseState
 from htmpc_stack.profile import load_profile
-from mm_description.errors import ConfigError
 from protocols.puma import ids
 from protocols.puma import messages as m
+from stackbase.errors import ConfigError
 
 KEYS = Keys("mm1")
 REPO = Path(__file__).resolve().parents[1]

@@ -7,7 +7,6 @@ import struct
 
 import pytest
 
-from mm_description.errors import InputError
 from protocols.rtde import (
     IN_USE,
     INPUTS,
@@ -38,6 +37,7 @@ from protocols.rtde import (
     encode,
 )
 from protocols.rtde.fields import EXTERNAL_REGISTERS
+from stackbase.errors import InputError
 
 C, R = Sender.CLIENT, Sender.CONTROLLER
 

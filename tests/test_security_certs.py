@@ -12,7 +12,7 @@ from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 from htmpc_stack.cli import main
 from htmpc_stack.keys import ROLES
 from htmpc_stack.security.certs import make_certs, parse_host
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 
 def _cert(path: Path) -> x509.Certificate:

@@ -13,7 +13,6 @@ from typing import Any
 import pytest
 
 from emulators.can_bus import SlcanBusServer, VirtualCanBus
-from mm_description.errors import InputError
 from protocols.can_frame import CanFrame, CanFrameError
 from protocols.puma import messages
 from protocols.slcan.adapter import SlcanAdapter
@@ -27,6 +26,7 @@ from protocols.slcan.codec import (
     parse_line,
 )
 from protocols.slcan.errors import SlcanError
+from stackbase.errors import InputError
 from tests.helpers import wait_until
 
 TIMEOUT_S = 10.0

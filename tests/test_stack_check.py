@@ -17,7 +17,7 @@ from emulators.ur.config import EmulatorConfig
 from emulators.ur.emulator import UREmulator
 from emulators.ur.joint_source import FirstOrderJointModel
 from htmpc_stack.check import format_results, split_profile
-from htmpc_stack.launch import EXIT_START
+from htmpc_stack.launch import EXIT_DEVICE
 from htmpc_stack.profile import derive_profile, load_profile
 from htmpc_stack.zconfig import loopback_endpoint
 
@@ -72,7 +72,7 @@ def test_the_ur10_probe_reports_the_controller_and_moves_nothing(tmp_path: Path,
 
 def test_the_ur10_probe_of_a_missing_controller_names_it_and_exits_3(tmp_path: Path,
                                                                       capsys: pytest.CaptureFixture[str]) -> None:
-    assert ur10_main(["--profile", str(_profile(tmp_path, None)), "--probe"]) == EXIT_START
+    assert ur10_main(["--profile", str(_profile(tmp_path, None)), "--probe"]) == EXIT_DEVICE
     err = capsys.readouterr().err
     assert "UR Dashboard at 127.0.0.1" in err and "cannot connect" in err
 
@@ -120,14 +120,14 @@ def test_the_ridgeback_probe_names_a_silent_wheel_driver_and_exits_3(tmp_path: P
     with RidgebackEmulator(RidgebackEmulatorConfig(slcan_port=0)) as emu:
         emu.silence("RL")
         assert ridgeback_main(["--profile", str(_ridgeback_profile(tmp_path, emu.slcan_port)), "--probe"]) \
-            == EXIT_START
+            == EXIT_DEVICE
     err = capsys.readouterr().err
     assert "no answer within" in err and "RL (device 2)" in err, err
     assert "FL device 5: answering" in err  # the others are named as answering
 
 
 def test_the_ridgeback_probe_of_a_closed_port_exits_3(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert ridgeback_main(["--profile", str(_ridgeback_profile(tmp_path, free_port())), "--probe"]) == EXIT_START
+    assert ridgeback_main(["--profile", str(_ridgeback_profile(tmp_path, free_port())), "--probe"]) == EXIT_DEVICE
     assert "cannot be opened" in capsys.readouterr().err
 
 
@@ -180,7 +180,7 @@ def test_the_mocap_probe_lists_the_bodies_tracked_and_fails_without_the_base(
         out = capsys.readouterr().out
         assert "natnet: base 'base' at x 1.500 m, y -0.500 m" in out and "bodies tracked: red" in out
         server.set_tracking_lost("base")
-        assert mocap_main(["--profile", str(path), "--probe"]) == EXIT_START
+        assert mocap_main(["--profile", str(path), "--probe"]) == EXIT_DEVICE
         assert "no frame tracking the base body 'base'" in capsys.readouterr().err
 
 

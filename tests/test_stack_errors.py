@@ -9,11 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from mm_description.errors import ConfigError, InputError, StackError
+from drivers.errors import UnreachableError
+from simplant.errors import PlantConfigError, PlantError
+from stackbase.errors import ConfigError, DeviceError, InputError, StackError
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("mm_description", "htmpc", "htmpc_stack", "simplant", "planner", "drivers", "mocap_bridge", "recordings",
-            "experiments", "protocols", "emulators")
+PACKAGES = ("stackbase", "mm_description", "htmpc", "htmpc_stack", "simplant", "planner", "drivers", "mocap_bridge",
+            "recordings", "experiments", "protocols", "emulators")
 
 KNOWN_DUPLICATES: dict[str, set[str]] = {}
 """Class names defined twice with different meanings (none: a new duplicate fails the test)."""
@@ -27,10 +29,11 @@ EXPECTED_BASES: dict[str, tuple[type[BaseException], ...]] = {
     "planner.language.errors.InstructionError": (InputError,),
     "planner.language.errors.LanguageModelError": (StackError,),
     "drivers.errors.DriverError": (StackError, ValueError),
-    "drivers.errors.UnreachableError": (StackError, ValueError),
-    "mm_description.errors.DeviceError": (StackError,),
+    "drivers.errors.UnreachableError": (StackError, ValueError, DeviceError),
+    "stackbase.errors.DeviceError": (StackError,),
     "mocap_bridge.errors.MocapError": (StackError, ValueError),
     "simplant.errors.PlantError": (StackError, ValueError),
+    "simplant.errors.PlantConfigError": (PlantError, ConfigError),
     "protocols.rtde.errors.RTDEProtocolError": (InputError,),
     "protocols.puma.errors.PumaProtocolError": (InputError,),
     "protocols.slcan.errors.SlcanError": (InputError,),
@@ -79,12 +82,19 @@ def test_error_bases(qualified: str) -> None:
 
 
 def test_a_device_error_is_not_a_configuration_error() -> None:
-    from mm_description.errors import DeviceError
-
-    assert not issubclass(DeviceError, ValueError)  # launch: exit status 3 (start-up failed), not 2
+    assert not issubclass(DeviceError, ValueError)  # launch: exit status 3 (device unreachable), not 2
 
 
 def test_the_zconfig_policy_error_is_the_shared_config_error() -> None:
     from htmpc_stack import zconfig
 
     assert zconfig.ConfigError is ConfigError
+
+
+def test_the_exit_status_follows_the_kind_never_the_value_error_base() -> None:
+    from stackbase.errors import exit_of
+
+    assert exit_of(PlantError("the scene does not compile")) == (4, "start-up failed")  # a ValueError too
+    assert exit_of(PlantConfigError("PlantConfig.dt bad")) == (2, "configuration error")
+    assert exit_of(UnreachableError("no answer")) == (3, "device unreachable")
+    assert exit_of(ValueError("outside the hierarchy")) == (2, "configuration error")

@@ -7,10 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from htmpc_stack.launch import EXIT_CONFIG, EXIT_START, node_main
+from htmpc_stack.launch import EXIT_CONFIG, EXIT_DEVICE, EXIT_START, node_main
 from htmpc_stack.node import NodeConfig
 from htmpc_stack.profile import ProfileError, load_profile, node_config
-from mm_description.errors import ConfigError, DeviceError, StackError
+from recordings.errors import RecordingError
+from simplant.errors import PlantError
+from stackbase.errors import ConfigError, DescriptionError, DeviceError, StackError
 
 PROFILES = Path(__file__).resolve().parent.parent / "profiles"
 
@@ -84,11 +86,16 @@ def test_profile_errors_are_configuration_errors(tmp_path):
 
 
 @pytest.mark.parametrize(("error", "status", "words"), [
-    (DeviceError("UR controller not reachable"), EXIT_START, "n: start-up failed: UR controller not reachable"),
-    (ConfigError("rate_hz 0: bad"), EXIT_CONFIG, "n: configuration error: rate_hz 0: bad"),
-    (ValueError("input recipe refused"), EXIT_CONFIG, "n: configuration error: input recipe refused"),
+    (ConfigError("rate_hz 0: bad"), 2, "n: configuration error: rate_hz 0: bad"),
+    (ValueError("input recipe refused"), 2, "n: configuration error: input recipe refused"),
+    (DeviceError("UR controller not reachable"), 3, "n: device unreachable: UR controller not reachable"),
+    (ConnectionRefusedError(111, "Connection refused"), 3, "n: device unreachable: [Errno 111] Connection refused"),
+    (PlantError("MuJoCo could not compile the scene"), 4, "n: start-up failed: MuJoCo could not compile the scene"),
+    (DescriptionError("the UR10 URDF is not installed"), 5,
+     "n: robot description missing: the UR10 URDF is not installed"),
+    (RecordingError("trajectory.mcap: not an MCAP file"), 6, "n: bad input: trajectory.mcap: not an MCAP file"),
 ])
-def test_launch_tells_a_start_up_failure_from_a_configuration_error(tmp_path, capsys, error, status, words):
+def test_a_start_up_failure_exits_with_its_kinds_status_and_label(tmp_path, capsys, error, status, words):
     path = tmp_path / "p.yaml"
     path.write_text("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[n]]\n"
                     "processes: {n: {module: x, settings: {}}}\n")
@@ -98,7 +105,19 @@ def test_launch_tells_a_start_up_failure_from_a_configuration_error(tmp_path, ca
 
     assert node_main("example", "n", ExampleConfig, make_node, ["--profile", str(path)]) == status
     assert words in capsys.readouterr().err
-    assert (EXIT_CONFIG, EXIT_START) == (2, 3)
+    assert (EXIT_CONFIG, EXIT_DEVICE, EXIT_START) == (2, 3, 4)
+
+
+def test_a_bug_at_start_up_keeps_its_traceback(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[n]]\n"
+                    "processes: {n: {module: x, settings: {}}}\n")
+
+    def make_node(config):
+        raise KeyError("a bug")
+
+    with pytest.raises(KeyError):
+        node_main("example", "n", ExampleConfig, make_node, ["--profile", str(path)])
 
 
 def test_a_profile_with_placeholders_names_each_one_with_its_line(tmp_path):

@@ -12,7 +12,7 @@ import yaml
 from htmpc_stack.cli import main
 from htmpc_stack.profile import ProfileError, derive_profile, load_profile, recording_profile
 from htmpc_stack.supervisor import Supervisor
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 PROFILES = Path(__file__).resolve().parent.parent / "profiles"
 HIL_HOSTS = PROFILES / "hil-hosts.yaml"

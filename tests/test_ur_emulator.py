@@ -18,7 +18,6 @@ from emulators.ur.errors import EmulatorError
 from emulators.ur.joint_source import FirstOrderJointModel
 from emulators.ur.modes import RobotMode, RuntimeState, SafetyMode, SafetyStatusBits
 from emulators.ur.rtde_session import RTDESession
-from mm_description.errors import ConfigError
 from protocols.rtde import (
     IN_USE,
     NOT_FOUND,
@@ -46,6 +45,7 @@ from protocols.rtde import (
     decode_payload,
     encode,
 )
+from stackbase.errors import ConfigError
 
 Q0 = (0.1, -1.2, 1.3, -0.4, 0.5, 0.6)
 VERSION = ControllerVersion(5, 11, 1, 108318)

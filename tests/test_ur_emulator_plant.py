@@ -19,7 +19,7 @@ from htmpc_stack.keys import Keys
 from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand, EmulatorControl
 from htmpc_stack.preflight import check_profile
 from htmpc_stack.profile import load_profile
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 KEYS = Keys("mm1")
 REPO = Path(__file__).resolve().parents[1]

@@ -114,7 +114,7 @@ def test_a_client_speaking_garbage_is_dropped_and_the_server_serves_on() -> None
 
 
 def test_server_settings_are_validated() -> None:
-    from mm_description.errors import ConfigError
+    from stackbase.errors import ConfigError
 
     for kwargs in ({"rate_hz": 0.0}, {"latency_s": -1.0}, {"dropout": 1.5}):
         with pytest.raises(ConfigError):

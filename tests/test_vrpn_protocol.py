@@ -125,7 +125,7 @@ def test_decoder_rejects_garbage_with_a_protocol_error(garbage: bytes) -> None:
 
 
 def test_a_truncated_message_waits_for_the_rest_and_is_an_input_error() -> None:
-    from mm_description.errors import InputError
+    from stackbase.errors import InputError
 
     wire = encode_message(VrpnMessage(1, 2, 0, 0, b"12345678"))
     decoder = VrpnDecoder(cookie=False)

@@ -50,7 +50,7 @@ from drivers.ridgeback.puma_logic import (
 )
 from drivers.ridgeback.slcan_tcp_bus import SlcanTcpBus
 from htmpc_stack.node import Node
-from mm_description.errors import DeviceError
+from stackbase.errors import DeviceError
 
 __all__ = ["COMMAND_HOLD_S", "CanBaseBackend", "State", "error_frame_words", "fault_bit_names", "open_bus"]
 

@@ -4,7 +4,7 @@
 ``can_options``), asks each of the four drivers (FL 5, FR 4, RL 2, RR 3) for its power flag, fault status,
 speed and bus voltage (requests only: no configuration step, no set-point, nothing moves), repeats the
 requests not yet answered every :data:`PROBE_RESEND_S` for up to :data:`PROBE_WAIT_S`, and returns one line per
-wheel. A wheel that answered none of them raises :class:`~mm_description.errors.DeviceError` naming it (and the
+wheel. A wheel that answered none of them raises :class:`~stackbase.errors.DeviceError` naming it (and the
 ones that did answer), as does a bus that cannot be opened; ``--probe`` then exits 3.
 """
 
@@ -18,10 +18,10 @@ import can
 from drivers.ridgeback.can_backend import fault_bit_names, open_bus
 from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.wiring import DEVICE_NUMBER
-from mm_description.errors import DeviceError
 from mm_description.mecanum import WHEEL_ORDER, Wheel
 from protocols.puma.errors import PumaProtocolError
 from protocols.puma.messages import Request, StatusBusVoltage, StatusFault, StatusPower, StatusSpeed, decode
+from stackbase.errors import DeviceError
 
 PROBE_WAIT_S: Final = 1.5
 """How long the probe waits for the four drivers' answers [s]."""

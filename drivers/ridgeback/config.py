@@ -12,9 +12,9 @@ from drivers.config import DriverConfig
 from drivers.ridgeback.backend import BASE_BACKENDS
 from drivers.ridgeback.wiring import ENCODER_COUNTS, GEAR_RATIO
 from htmpc_stack.registry import BackendRegistry
-from mm_description.errors import ConfigError
 from mm_description.geometry import WHEEL_LEVER_M, WHEEL_RADIUS_M
-from mm_description.validate import boolean, choice, finite_vector, integer, number, positive
+from stackbase.checks import boolean, choice, finite_vector, integer, number, positive
+from stackbase.errors import ConfigError
 
 CAN_BACKEND: Final = "can"
 """The backend whose settings the ``can_*`` and Puma settings are (the ``sim`` backend ignores them)."""
@@ -67,7 +67,7 @@ class RidgebackConfig(DriverConfig):
     0.319 + 0.2755, and ``ridgeback_control/config/control.yaml:17-18`` (0.638 + 0.551) / 2; the ROS 2 r100
     ``control.yaml:24`` rounds it to 0.59). startup_timeout_s: how long the start may take [s] (30): the bus
     opening (retried every ``reconnect_period_s``) and the four drivers answering and verifying their configuration;
-    past it the driver fails to start (:class:`~mm_description.errors.DeviceError` naming the wheels that did not).
+    past it the driver fails to start (:class:`~stackbase.errors.DeviceError` naming the wheels that did not).
     resume_after_fault: after a fault (a wheel's fault status, a silent wheel, an error frame, the bus lost, a restart
     with ``on_power_reset: fault``) the driver re-configures the four drivers and commands
     again once all four answer without a fault (false, the default: it stays stopped until restarted).

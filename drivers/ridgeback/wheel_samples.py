@@ -18,7 +18,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Final
 
-from mm_description.errors import InputError
+from stackbase.errors import InputError
 
 REVS_SPAN: Final = 65536.0
 """The span of a 16.16 position [revolutions]: it wraps from +32768 to -32768."""

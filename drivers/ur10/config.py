@@ -8,8 +8,8 @@ from typing import ClassVar
 from drivers.config import DriverConfig
 from drivers.ur10.backend import ARM_BACKENDS
 from htmpc_stack.registry import BackendRegistry
-from mm_description.errors import ConfigError
-from mm_description.validate import boolean, choice, integer, number, positive
+from stackbase.checks import boolean, choice, integer, number, positive
+from stackbase.errors import ConfigError
 
 PROGRAM_MODES = ("send", "running")
 """``program``: the driver sends its URScript program on the secondary interface, or it already runs."""
@@ -57,7 +57,7 @@ class UR10Config(DriverConfig):
     Neither ever unlocks a protective stop or closes a safety popup. startup_timeout_s: how long the start
     may take [s]: the controller answering (RTDE, and the Dashboard if used; retried every
     ``reconnect_period_s``) and, with ``auto_power_on``, the arm reaching RUNNING; past it the driver
-    fails to start (:class:`~mm_description.errors.DeviceError`).
+    fails to start (:class:`~stackbase.errors.DeviceError`).
     """
 
     BACKENDS: ClassVar[BackendRegistry] = ARM_BACKENDS

@@ -69,7 +69,6 @@ from drivers.ur10.states import (
 from drivers.ur10.urscript import speedj_program
 from htmpc_stack.node import Node
 from htmpc_stack.runtime.clock_mapping import ClockMapping
-from mm_description.errors import DeviceError
 from protocols.rtde import (
     ControllerVersion,
     DataPackage,
@@ -93,6 +92,7 @@ from protocols.rtde import (
     encode,
 )
 from protocols.rtde.protocol import Packet, Value
+from stackbase.errors import DeviceError
 
 OUTPUT_FIELDS = ("timestamp", "actual_q", "actual_qd", "robot_mode", "safety_mode", "runtime_state")
 """What the backend reads every controller period (the counter echo is added to these)."""

@@ -25,8 +25,8 @@ import threading
 from collections.abc import Callable
 from itertools import count
 
-from mm_description.errors import InputError
 from protocols.can_frame import CanFrame
+from stackbase.errors import InputError
 
 log = logging.getLogger(__name__)
 

@@ -22,10 +22,10 @@ from emulators.mocap.plant_source import PlantBodySource
 from htmpc_stack.launch import node_main
 from htmpc_stack.messages import PlantBaseState, TrackedBody
 from htmpc_stack.node import Node, NodeConfig
-from mm_description.errors import ConfigError
-from mm_description.validate import choice, integer, non_negative, number
 from protocols.natnet import NatNetProtocolError
 from protocols.natnet.packets import parse_version
+from stackbase.checks import choice, integer, non_negative, number
+from stackbase.errors import ConfigError
 
 PROTOCOLS = ("natnet", "vrpn")
 

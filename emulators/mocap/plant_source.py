@@ -21,7 +21,7 @@ import yaml
 from emulators.mocap.source import CaptureFrame, RigidBodySample
 from htmpc_stack.messages import PlantBaseState, TrackedBody
 from htmpc_stack.node import Latest
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 BASE_ID = 1
 COLUMNS = ("t", "name", "x", "y", "z", "qx", "qy", "qz", "qw")

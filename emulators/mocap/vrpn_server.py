@@ -35,7 +35,6 @@ from typing import Self
 
 from emulators.mocap.motive_axes import UP_AXES, world_to_motive
 from emulators.mocap.source import BodySource, CaptureFrame
-from mm_description.validate import choice, non_negative, number, positive
 from protocols.vrpn import (
     CONNECTION_TYPES,
     CONTROL_SENDER,
@@ -56,6 +55,7 @@ from protocols.vrpn import (
     encode_pos_quat,
     stamp,
 )
+from stackbase.checks import choice, non_negative, number, positive
 
 SEND_TIMEOUT_S = 2.0
 """A client that does not take a frame's reports for this long is dropped [s]."""

@@ -11,7 +11,7 @@ from emulators.ridgeback.puma_device import (
     DEFAULT_SETPOINT_TIMEOUT_S,
     DEFAULT_TEMPERATURE_C,
 )
-from mm_description.validate import choice, integer, non_negative, number, positive
+from stackbase.checks import choice, integer, non_negative, number, positive
 
 DEFAULT_SLCAN_PORT = 29537
 """The emulator's SLCAN-over-TCP port (a choice: next to socketcand's 29536)."""

@@ -26,7 +26,7 @@ from emulators.ridgeback.wheel_source import PlantWheelSource
 from htmpc_stack.launch import node_main
 from htmpc_stack.messages import BaseTwistCommand, PlantBaseState
 from htmpc_stack.node import Node, NodeConfig
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from mm_description.errors import ConfigError
 from mm_description.joints import ARM, Q_HOME
-from mm_description.validate import boolean, choice, finite_vector, integer, non_negative, number
 from protocols.rtde.protocol import ControllerVersion
+from stackbase.checks import boolean, choice, finite_vector, integer, non_negative, number
+from stackbase.errors import ConfigError
 
 SERIES = ("cb3", "e-series")
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mm_description.errors import StackError
+from stackbase.errors import StackError
 
 
 class EmulatorError(StackError, ValueError):

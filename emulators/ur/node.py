@@ -19,8 +19,8 @@ from emulators.ur.plant_joints import PlantJointSource
 from htmpc_stack.launch import node_main
 from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand
 from htmpc_stack.node import Node, NodeConfig
-from mm_description.errors import ConfigError
-from mm_description.validate import boolean, choice
+from stackbase.checks import boolean, choice
+from stackbase.errors import ConfigError
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -15,10 +15,10 @@ import pinocchio as pin
 
 from htmpc.errors import ModelError
 from htmpc.params import NQ, Q_HOME, RobotLimits
-from mm_description.errors import DescriptionError
 from mm_description.geometry import ARM_MOUNT_XYZ_M, ARM_MOUNT_YAW_RAD, BASE_FRAME, EE_FRAME, EE_OFFSET_M, TOOL_FRAME
 from mm_description.joints import ARM_JOINTS, BASE_JOINTS
 from mm_description.urdf import ur10_urdf_path
+from stackbase.errors import DescriptionError
 
 __all__ = ["ARM_JOINTS", "BASE_FRAME", "BASE_JOINTS", "EE_FRAME", "RobotModel", "ur10_urdf_path"]
 

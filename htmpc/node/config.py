@@ -10,10 +10,9 @@ from htmpc.node.logic import ControlSettings
 from htmpc.paramsets import load_params
 from htmpc_stack.keys import check_name
 from htmpc_stack.node import NodeConfig
-from mm_description.errors import ConfigError
-from mm_description.validate import boolean, choice, integer, positive
-
-NS_PER_S = 1_000_000_000
+from stackbase.checks import boolean, choice, integer, positive
+from stackbase.errors import ConfigError
+from stackbase.units import NS_PER_S
 
 
 @dataclass(frozen=True, kw_only=True)

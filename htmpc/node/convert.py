@@ -21,10 +21,10 @@ from htmpc_stack import messages as bus
 from htmpc_stack.state_estimate import state_vector
 from mm_description.frames import world_rates_to_body_twist, wrap_angle
 from mm_description.geometry import EE_REACH_M
+from stackbase.units import NS_PER_S
 
 __all__ = ["command_fields", "reference_from_message", "state_vector", "tasks_from_window", "yaw_near_reference"]
 
-NS_PER_S = 1e9
 
 
 def command_fields(v: np.ndarray, yaw: float) -> tuple[tuple[float, ...], tuple[float, float, float]]:

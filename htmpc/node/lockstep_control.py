@@ -16,10 +16,11 @@ import time
 from collections.abc import Callable
 from functools import partial
 
-from htmpc.node.config import NS_PER_S, HTMPCNodeConfig
+from htmpc.node.config import HTMPCNodeConfig
 from htmpc.node.logic import ControlInputs, ControlLogic, StatusReport, VelocityCommand
 from htmpc_stack.runtime import Input, InstantGate, state_instant
 from htmpc_stack.runtime.lockstep import POLL_S
+from stackbase.units import NS_PER_S
 
 
 class LockstepControl:

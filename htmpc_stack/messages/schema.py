@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from mm_description.errors import InputError
+from stackbase.errors import InputError
 
 INT64_MAX = 2**63 - 1
 

@@ -52,7 +52,7 @@ from htmpc_stack.keys import (
     check_name,
 )
 from htmpc_stack.security.certs import ROUTER_PREFIX, router_name
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 ALL_MESSAGES = ("put", "delete", "declare_subscriber", "query", "reply", "declare_queryable", "liveliness_token",
                 "liveliness_query", "declare_liveliness_subscriber")

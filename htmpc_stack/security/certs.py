@@ -33,7 +33,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from htmpc_stack.keys import ROLES, ROUTER, router_role
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 __all__ = ["CA_FILE", "CA_KEY_FILE", "DEFAULT_OUT", "ROLES", "Issued", "make_certs", "parse_host", "router_name"]
 

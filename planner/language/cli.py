@@ -14,8 +14,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from mm_description.errors import StackError
 from planner.language.scene import DEFAULT_SCENE
+from stackbase.errors import StackError
 
 if TYPE_CHECKING:
     from planner.language.expand import PlanBackend

@@ -3,7 +3,7 @@ model that cannot be asked or does not answer with a valid plan."""
 
 from __future__ import annotations
 
-from mm_description.errors import ConfigError, InputError, StackError
+from stackbase.errors import ConfigError, InputError, StackError
 
 
 class SceneError(ConfigError):

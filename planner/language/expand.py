@@ -26,7 +26,6 @@ from dataclasses import dataclass, replace
 from typing import Literal, Protocol
 
 from htmpc_stack.keys import check_name
-from mm_description.errors import ConfigError, InputError
 from mm_description.frames import wrap_angle
 from mm_description.workspace import check_base_target
 from planner.architectures import EEWaypoint, HierarchicalTaskArchitecture, SingleTaskArchitecture
@@ -44,6 +43,7 @@ from planner.language.plan import (
 )
 from planner.language.scene import Scene, SceneEntity
 from planner.mission import BaseLine, BasePoseTarget, Completion, EETarget, Mission, TaskSpec
+from stackbase.errors import ConfigError, InputError
 
 ArchitectureName = Literal["ht", "st"]
 ARCHITECTURES: tuple[ArchitectureName, ...] = ("ht", "st")

@@ -21,11 +21,11 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
-from mm_description.errors import ConfigError
 from planner.language.errors import InstructionError, LanguageModelError
 from planner.language.lexicon import BODY_HEIGHTS_M
 from planner.language.plan import PLAN_SCHEMA, InstructionPlan, validate_plan
 from planner.language.scene import ENTITY_KINDS, Scene
+from stackbase.errors import ConfigError
 
 DEFAULT_URL = "http://127.0.0.1:8080/v1"
 """llama.cpp's ``llama-server`` default, on this machine."""

@@ -20,10 +20,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
-from mm_description.errors import InputError
 from mm_description.workspace import arm_reach, check_ee_target
 from planner.language.errors import InstructionError
 from planner.language.scene import ENTITY_KINDS, EntityKind, Scene
+from stackbase.errors import InputError
 
 MAX_ROUNDS = 100
 MAX_STEPS = 64

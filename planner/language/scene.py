@@ -39,10 +39,10 @@ from pathlib import Path
 from typing import Any, Literal, cast, get_args
 
 from htmpc_stack.yaml_doc import At, YamlDoc, load_yaml, parse_yaml
-from mm_description.errors import InputError
 from mm_description.workspace import check_base_target, check_ee_target
 from planner.language.errors import InstructionError, SceneError
 from planner.language.lexicon import BODY_HEIGHTS_M
+from stackbase.errors import InputError
 
 EntityKind = Literal["person", "place", "object"]
 ENTITY_KINDS: tuple[EntityKind, ...] = get_args(EntityKind)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mm_description.errors import InputError
+from stackbase.errors import InputError
 
 
 class SocketcandError(InputError):

@@ -19,12 +19,12 @@ from htmpc.node.config import HTMPCNodeConfig
 from htmpc.node.process import HTMPCNode, build_controller
 from htmpc_stack.messages import ArmJointVelocityCommand, BaseTwistCommand, Task, TaskReference, TaskWindow
 from htmpc_stack.node import Node, NodeConfig
+from stackbase.units import NS_PER_S
 
 from .robot_stack import KEYS, robot_stack
 
 pytestmark = pytest.mark.slow
 
-NS_PER_S = 1_000_000_000
 STAMP_1970_NS = 1 * NS_PER_S
 STAMP_2255_NS = (2255 - 1970) * 31_557_600 * NS_PER_S
 COMMAND_PERIOD_S = 0.02

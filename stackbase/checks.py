@@ -1,7 +1,7 @@
 """Checks of configuration values, in one wording for every node setting and library parameter.
 
 Each check returns the value, normalised (a number becomes a ``float``, a vector a tuple of floats),
-or raises :class:`~mm_description.errors.ConfigError` whose text names the field, quotes the value and
+or raises :class:`~stackbase.errors.ConfigError` whose text names the field, quotes the value and
 says what is valid: ``watchdog_s 0.001: expected a finite number >= 0.008 [s]``. The checks are
 strict where YAML and Python are loose: ``true`` is not a number, ``"false"`` is not a boolean and
 ``2.0`` is not an integer.
@@ -21,9 +21,7 @@ import numbers
 from collections.abc import Sequence
 from typing import TypeVar
 
-import numpy as np
-
-from mm_description.errors import ConfigError
+from stackbase.errors import ConfigError
 
 __all__ = ["boolean", "choice", "finite_vector", "integer", "non_negative", "number", "positive"]
 
@@ -36,7 +34,7 @@ def number(name: str, value: object, *, lo: float = -math.inf, hi: float = math.
 
     ``unit`` (e.g. ``"s"``, ``"m/s"``) is quoted in the error text.
     """
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+    if _is_bool(value) or not isinstance(value, numbers.Real):
         raise ConfigError(f"{name} {value!r}: expected {_interval(lo, hi, lo_open, hi_open)}{_unit(unit)}")
     x = float(value)
     below = x <= lo if lo_open else x < lo
@@ -58,14 +56,14 @@ def non_negative(name: str, value: object, *, unit: str = "") -> float:
 
 def boolean(name: str, value: object) -> bool:
     """``True`` or ``False`` exactly: the strings ``"false"`` or ``"no"`` and the number 0 are refused."""
-    if not isinstance(value, bool | np.bool_):
+    if not _is_bool(value):
         raise ConfigError(f"{name} {value!r}: expected true or false")
     return bool(value)
 
 
 def integer(name: str, value: object, *, lo: int | None = None, hi: int | None = None, unit: str = "") -> int:
     """An integer (not a bool, not a float such as 2.0) in [lo, hi]; a ``None`` bound is open."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+    if _is_bool(value) or not isinstance(value, numbers.Integral):
         raise ConfigError(f"{name} {value!r}: expected {_integer_range(lo, hi)}{_unit(unit)}")
     whole = int(value)
     if (lo is not None and whole < lo) or (hi is not None and whole > hi):
@@ -83,7 +81,7 @@ def choice(name: str, value: object, choices: Sequence[T]) -> T:
 
 def finite_vector(name: str, value: object, length: int | None = None, *, unit: str = "") -> tuple[float, ...]:
     """A sequence (list, tuple, NumPy array) of finite numbers, of exactly ``length`` items if given."""
-    items: object = value.tolist() if isinstance(value, np.ndarray) else value
+    items: object = _as_list(value)
     expected = f"{length} finite numbers" if length is not None else "a sequence of finite numbers"
     if not isinstance(items, list | tuple) or (length is not None and len(items) != length):
         raise ConfigError(f"{name} {_clip(value)}: expected {expected}{_unit(unit)}")
@@ -93,6 +91,18 @@ def finite_vector(name: str, value: object, length: int | None = None, *, unit: 
             raise ConfigError(f"{name} {_clip(value)}: expected {expected}{_unit(unit)}; {item!r} is not one")
         result.append(float(item))
     return tuple(result)
+
+
+def _is_bool(value: object) -> bool:
+    """A Python or NumPy boolean (NumPy's is recognised by name: this package does not import numpy)."""
+    kind = type(value)
+    return isinstance(value, bool) or (kind.__module__ == "numpy" and kind.__name__ in ("bool", "bool_"))
+
+
+def _as_list(value: object) -> object:
+    """An array (anything with ``tolist`` and ``ndim``, as a NumPy array) as a list; any other value as is."""
+    tolist = getattr(value, "tolist", None)
+    return tolist() if callable(tolist) and hasattr(value, "ndim") else value
 
 
 def _interval(lo: float, hi: float, lo_open: bool, hi_open: bool) -> str:

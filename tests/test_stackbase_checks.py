@@ -1,4 +1,4 @@
-"""mm_description.validate: one wording for every configuration check, strict about types."""
+"""stackbase.checks: one wording for every configuration check, strict about types."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from mm_description.errors import ConfigError, StackError
-from mm_description.validate import boolean, choice, finite_vector, integer, non_negative, number, positive
+from stackbase.checks import boolean, choice, finite_vector, integer, non_negative, number, positive
+from stackbase.errors import ConfigError, StackError
 
 
 def test_numbers_are_finite_reals_in_their_interval() -> None:
