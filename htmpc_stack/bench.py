@@ -64,10 +64,11 @@ from htmpc_stack.messages import (
     decode,
 )
 from htmpc_stack.profile import Profile, derive_profile, recording_files, recording_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from htmpc_stack.zconfig import loopback_endpoint, open_session
 
-SIM_PROFILE = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"
+SIM_PROFILE = packaged_profile("sim")
 BENCH_MISSION = "bench"
 """planner/missions/bench.yaml: the delivery round, then a long hold that keeps the window busy."""
 OVERHEAD_TARGET_MS = 0.5

@@ -42,13 +42,14 @@ from htmpc_stack.bench import _progress, free_port
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import BaseTwistCommand
 from htmpc_stack.profile import Profile, derive_profile, load_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from htmpc_stack.zconfig import loopback_endpoint
 from protocols.can_frame import CanFrame
 from protocols.puma import ids
 from protocols.slcan.codec import SlcanDecoder, StampedFrame, encode_command
 
-PROFILE: Final = Path(__file__).resolve().parent.parent / "profiles" / "hil-base.yaml"
+PROFILE: Final = packaged_profile("hil-base")
 KEEP: Final = ("router", "simplant", "ridgeback_emulator", "ridgeback")
 FIRMWARES: Final = ("streamed", "polled")
 BITRATE: Final = 1_000_000

@@ -1,8 +1,8 @@
 """``htmpc-stack``: run the distributed stack from a profile.
 
-    htmpc-stack up   --profile profiles/sim.yaml    start every group, run until Ctrl-C
+    htmpc-stack up   [--profile sim]                start every group, run until Ctrl-C
     htmpc-stack up   --profile P --host robot       several machines: this machine's share (docs/DEPLOYMENT.md)
-    htmpc-stack demo [--profile profiles/sim.yaml]  the delivery mission end to end, then a summary
+    htmpc-stack demo [--profile sim]                the delivery mission end to end, then a summary
     htmpc-stack demo --profile P --host operator    several machines: this one's share, then the mission's summary
     htmpc-stack demo --say "deliver to Yellow, Red, then Blue"   an instruction instead of the mission file
     htmpc-stack demo --arch both [--say ...]        HT-Arch, then ST-Arch: the ST/HT mission-time ratio
@@ -27,10 +27,12 @@
     htmpc-stack event "ball taken" --profile P       a named event: ends a task held until it
     htmpc-stack plan pause|resume|abort --profile P  pause (the robot brakes), resume or abort the running plan
                                                     (resume also ends a driver's or the controller's hold)
+    htmpc-stack profiles list | export DIR [NAME...] [--force]
+                                                    the packaged profiles; editable copies of them
     htmpc-stack certs --out DIR [--host NAME=ADDR[,ADDR]]...
                                                     a CA and a certificate per role and per host's router
 
-A profile is a file, or a bare name found in profiles/ (``--profile hil`` is ``profiles/hil.yaml``). With a
+A profile is a file, or the bare name of a packaged one (``--profile hil``; ``htmpc-stack profiles list``). With a
 profile of several ``hosts:``, every command that joins the bus says which machine it runs on (``--host NAME``,
 or the environment variable ``HTMPC_HOST``).
 """
@@ -50,6 +52,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+from htmpc_stack import profiles
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
     HOLD_PREFIX,
@@ -77,11 +80,12 @@ from htmpc_stack.profile import (
     recording_files,
     recording_profile,
 )
+from htmpc_stack.profiles import command as profiles_command
+from htmpc_stack.profiles import find_profile, packaged_profile
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted, Supervisor
 from stackbase.errors import ConfigError
 
-PROFILES_DIR = Path(__file__).resolve().parent.parent / "profiles"
-DEFAULT_PROFILE = PROFILES_DIR / "sim.yaml"
+DEFAULT_PROFILE = packaged_profile(profiles.DEFAULT)
 HOST_ENV = "HTMPC_HOST"
 """The machine a command runs on, for a profile of several hosts, when ``--host`` is not given."""
 log = logging.getLogger("htmpc-stack")
@@ -93,15 +97,11 @@ def add_host_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def profile_path(text: str) -> str:
-    """An argparse type: a profile file, or a bare name (no directory, no suffix) of one in ``profiles/``."""
-    path = Path(text)
-    if not path.exists() and path.parent == Path(".") and not path.suffix:
-        named = PROFILES_DIR / f"{text}.yaml"
-        if named.exists():
-            return str(named)
-        known = ", ".join(sorted(p.stem for p in PROFILES_DIR.glob("*.yaml")))
-        raise argparse.ArgumentTypeError(f"no profile file {text!r} and no profiles/{text}.yaml (known: {known})")
-    return text
+    """An argparse type: a profile file, or a packaged profile's name (:func:`~htmpc_stack.profiles.find_profile`)."""
+    try:
+        return str(find_profile(text))
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 class MissionMonitor:
@@ -948,7 +948,7 @@ def build_parser() -> argparse.ArgumentParser:
     ):
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.add_argument("--profile", type=profile_path, default=str(DEFAULT_PROFILE),
-                       help=f"profile YAML, or a name in profiles/ ({DEFAULT_PROFILE.stem})")
+                       help=f"profile YAML, or a packaged profile's name ({profiles.DEFAULT})")
         p.add_argument("--log-dir", default="results/stack-logs", help="per-process logs (results/stack-logs)")
         p.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                        help="seconds each group may take to come alive (180; the first run compiles)")
@@ -1008,7 +1008,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bench_driver)
     check_help = "connect to every configured device and print what it found, moving nothing (exit 1 if one is missing)"
     p = sub.add_parser("check", help=check_help, description=check_help)
-    p.add_argument("--profile", type=profile_path, required=True, help="profile YAML, or a name in profiles/")
+    p.add_argument("--profile", type=profile_path, required=True, help="profile YAML, or a packaged profile's name")
     p.add_argument("--log-dir", default="results/check-logs", help="logs of what it starts (results/check-logs)")
     p.add_argument("--startup-timeout", type=SECONDS, default=120.0,
                    help="seconds each group before the devices may take to come alive (120)")
@@ -1056,6 +1056,9 @@ def build_parser() -> argparse.ArgumentParser:
     from recordings.replay_cli import add_recording_commands  # noqa: PLC0415  (argument definitions only)
 
     add_recording_commands(sub, replay=cmd_replay, compare=cmd_compare, plot=cmd_plot)
+    p = sub.add_parser("profiles", help=profiles_command.HELP, description=profiles_command.HELP)
+    profiles_command.add_arguments(p)
+    p.set_defaults(func=profiles_command.run)
     return parser
 
 

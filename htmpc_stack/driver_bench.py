@@ -46,13 +46,13 @@ from htmpc_stack.bus_load import format_bus_report, run_bus_bench
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand
 from htmpc_stack.profile import Profile, derive_profile, load_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from htmpc_stack.zconfig import loopback_endpoint
 from mm_description.limits import ARM_JOINT_LIMITS
 
-PROFILES = Path(__file__).resolve().parent.parent / "profiles"
 BACKENDS = ("sim", "rtde")
-BACKEND_PROFILES = {"sim": PROFILES / "sim.yaml", "rtde": PROFILES / "hil-arm.yaml"}
+BACKEND_PROFILES = {"sim": packaged_profile("sim"), "rtde": packaged_profile("hil-arm")}
 KEEP = {"sim": ("router", "simplant", "ur10"), "rtde": ("router", "simplant", "ur_emulator", "ur10")}
 """The processes each backend's stack runs; the profile's others are dropped."""
 

@@ -47,6 +47,7 @@ from htmpc_stack.deployment import (
     parse_security,
 )
 from htmpc_stack.keys import ROLES, check_name, router_role
+from htmpc_stack.profiles import find_profile
 from htmpc_stack.yaml_doc import Key, YamlDoc, dotted, load_yaml
 from htmpc_stack.zconfig import (
     SessionConfig,
@@ -272,8 +273,8 @@ processes (every stall longer than the lease reads as a frozen process)."""
 
 def load_profile(path: str | Path) -> Profile:
     """Read and check a profile file; every error names the file, the line and the key."""
+    path = find_profile(path)  # a bare name: the packaged profile
     doc = load_yaml(path, ProfileError, "profile")
-    path = Path(path)
     raw = doc.data
     if not isinstance(raw, dict):
         raise ProfileError(f"{doc.where()}: expected a mapping at the top level (robot, router, groups, processes)")
@@ -416,7 +417,7 @@ def derive_profile(source: str | Path, target: str | Path, *, router: str | None
     per-process ``settings`` / ``restart`` overrides, the processes in ``drop`` left out, another ``hosts:``
     section, and with ``tls_certs`` (a folder made by ``htmpc-stack certs``) security on: every endpoint
     ``tls/`` (for tests and benchmarks), and load it."""
-    raw = yaml.safe_load(Path(source).read_text())
+    raw = yaml.safe_load(find_profile(source).read_text())
     if router is not None:
         raw["router"] = router
     if hosts is not None:

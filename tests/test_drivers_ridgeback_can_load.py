@@ -29,6 +29,7 @@ from helpers import wait_until
 from drivers.ridgeback.can_backend import CanBaseBackend
 from drivers.ridgeback.config import RidgebackConfig
 from htmpc_stack.profile import load_profile
+from htmpc_stack.profiles import packaged_profile
 
 pytestmark = [pytest.mark.realtime, pytest.mark.slow]
 
@@ -42,7 +43,7 @@ LOADED_S = 5.0
 
 def hil_settings() -> dict[str, Any]:
     """The Ridgeback driver's settings in profiles/hil.yaml, less its channel (the emulator's port is free)."""
-    settings = dict(load_profile(REPO / "profiles" / "hil.yaml").process("ridgeback").settings)
+    settings = dict(load_profile(packaged_profile("hil")).process("ridgeback").settings)
     settings.pop("can_channel")
     return settings
 

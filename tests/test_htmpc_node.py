@@ -43,6 +43,7 @@ from htmpc_stack.messages import (
     TaskWindow,
 )
 from htmpc_stack.profile import load_profile, node_config
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.runtime import FakeClock, Input, InstantGate, Now
 from htmpc_stack.zconfig import peer_config
 from mm_description.frames import body_twist_to_world_rates
@@ -227,7 +228,7 @@ def test_task_window_becomes_controller_tasks() -> None:
 
 
 def test_settings_have_defaults_and_are_checked() -> None:
-    profile = load_profile(REPO / "profiles" / "sim.yaml")
+    profile = load_profile(packaged_profile("sim"))
     config = node_config(profile, "htmpc", HTMPCNodeConfig, prepare=[["ee"], ["base", "ee"]])
     assert config.prepare == (("ee",), ("base", "ee"))
     assert config.controller_config().limits.v_max[0:2].tolist() == [config.base_speed_limit_m_s] * 2

@@ -27,6 +27,7 @@ from htmpc_stack.messages import (
     TrackedBody,
 )
 from htmpc_stack.profile import load_profile, node_config
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.runtime import FakeClock, Input, Now
 from htmpc_stack.zconfig import peer_config
 from planner.architectures import EEWaypoint, HierarchicalTaskArchitecture
@@ -215,7 +216,7 @@ def test_the_node_starts_idle_from_a_mission_file_or_from_an_instruction() -> No
 
 
 def test_demo_say_runs_the_profile_with_the_planner_given_the_instruction(tmp_path: Path) -> None:
-    profile = say_profile(load_profile(REPO / "profiles" / "lockstep.yaml"), "deliver to Blue", tmp_path,
+    profile = say_profile(load_profile(packaged_profile("lockstep")), "deliver to Blue", tmp_path,
                           backend="grammar", architecture="st")
     assert profile.path == tmp_path / SAY_PROFILE
     settings = profile.process("planner").settings

@@ -14,11 +14,12 @@ from test_recordings_writer import write_run
 from htmpc_stack.cli import main
 from htmpc_stack.keys import Keys
 from htmpc_stack.profile import ProfileError, load_profile, recording_files, recording_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from recordings.reader import read_recording
 
 FIXTURES = Path(__file__).parent / "fixtures"
-SIM = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"
+SIM = packaged_profile("sim")
 
 
 def test_up_and_demo_run_the_sim_profile_with_a_recorder_right_after_the_router(tmp_path):

@@ -23,6 +23,7 @@ from htmpc_stack.cli import MissionMonitor, main
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import PlanProgress, decode
 from htmpc_stack.profile import Profile, derive_profile, load_profile, recording_files, recording_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from recordings.compare import compare_recordings, parse_tolerances
 from recordings.source import iter_recorded, read_summary
@@ -39,7 +40,7 @@ COMMANDS = ("cmd/arm/joint_velocity", "cmd/base/twist")
 
 def _profile(tmp_path: Path, tag: str, *, drop: tuple[str, ...] = ()) -> tuple[Profile, str]:
     router = f"tcp/127.0.0.1:{free_port()}"
-    base = derive_profile(REPO / "profiles" / "lockstep.yaml", tmp_path / f"{tag}.yaml", router=router,
+    base = derive_profile(packaged_profile("lockstep"), tmp_path / f"{tag}.yaml", router=router,
                           settings={"planner": {"mission": str(SHORT_MISSION)}}, drop=drop)
     # The recorder declared in the file, with its own folder and without the Foxglove channels.
     raw = yaml.safe_load(base.path.read_text())

@@ -22,6 +22,7 @@ from emulators.ridgeback.node import RidgebackEmulatorNode, RidgebackEmulatorNod
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import BaseTwistCommand, PlantBaseState
 from htmpc_stack.profile import load_profile
+from htmpc_stack.profiles import packaged_profile
 from protocols.puma import ids
 from protocols.puma import messages as m
 from stackbase.errors import ConfigError
@@ -104,7 +105,7 @@ def test_emulator_node_settings_are_checked() -> None:
 
 
 def test_the_hil_base_profile_runs_the_ridgeback_on_can_against_the_emulator() -> None:
-    profile = load_profile(str(REPO / "profiles" / "hil-base.yaml"))
+    profile = load_profile(str(packaged_profile("hil-base")))
     ridgeback, emulator, ur10 = (profile.process(name) for name in ("ridgeback", "ridgeback_emulator", "ur10"))
     assert emulator.module == "emulators.ridgeback.node" and ur10.settings["backend"] == "sim"
     assert ridgeback.settings["backend"] == "can" and ridgeback.settings["can_interface"] == "slcan_tcp"
@@ -116,7 +117,7 @@ def test_the_hil_base_profile_runs_the_ridgeback_on_can_against_the_emulator() -
 
 
 def test_the_emulator_node_checks_its_profile_entry() -> None:
-    result = subprocess.run([sys.executable, "-m", "emulators.ridgeback.node", "--profile", "profiles/hil-base.yaml",
+    result = subprocess.run([sys.executable, "-m", "emulators.ridgeback.node", "--profile", "hil-base",
                              "--name", "ridgeback_emulator", "--check"], cwd=REPO, capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 0, result.stderr

@@ -223,7 +223,7 @@ def test_access_control_covers_every_role_and_denies_by_default() -> None:
 def test_each_process_has_a_role_from_its_module() -> None:
     from htmpc_stack.profile import load_profile
 
-    roles = {name: role_of(spec) for name, spec in load_profile("profiles/hil.yaml").processes.items()}
+    roles = {name: role_of(spec) for name, spec in load_profile("hil").processes.items()}
     assert roles["htmpc"] == CONTROLLER and roles["ur10"] == roles["ridgeback"] == DRIVER
     assert roles["router"] == ROUTER and roles["mocap"] == MOCAP and roles["planner"] == PLANNER
     assert all(role == "plant" for name, role in roles.items() if "emulator" in name or name == "simplant")

@@ -17,6 +17,7 @@ from helpers import free_port
 from htmpc_stack.cli import main
 from htmpc_stack.messages import HOLD_BASE_SUFFIX
 from htmpc_stack.profile import derive_profile
+from htmpc_stack.profiles import packaged_profile
 
 pytestmark = pytest.mark.slow
 
@@ -26,7 +27,7 @@ INSTRUCTION = "deliver to Red, Blue, then Yellow"
 
 def test_the_delivery_completes_with_both_architectures_and_the_ratio_is_printed(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    profile = derive_profile(REPO / "profiles" / "lockstep.yaml", tmp_path / "lockstep.yaml",
+    profile = derive_profile(packaged_profile("lockstep"), tmp_path / "lockstep.yaml",
                              router=f"tcp/127.0.0.1:{free_port()}")
     code = main(["demo", "--profile", str(profile.path), "--arch", "both", "--say", INSTRUCTION, "--json",
                  "--no-record", "--log-dir", str(tmp_path / "logs"), "--timeout", "300"])

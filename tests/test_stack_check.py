@@ -19,10 +19,11 @@ from emulators.ur.joint_source import FirstOrderJointModel
 from htmpc_stack.check import format_results, split_profile
 from htmpc_stack.launch import EXIT_DEVICE
 from htmpc_stack.profile import derive_profile, load_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.zconfig import loopback_endpoint
 
 REPO = Path(__file__).resolve().parents[1]
-HIL_ARM = REPO / "profiles" / "hil-arm.yaml"
+HIL_ARM = packaged_profile("hil-arm")
 Q0 = (1.0, -1.5, 1.2, -0.5, 0.3, 0.1)
 PROFILE = """\
 robot: mm1
@@ -41,8 +42,8 @@ def test_the_check_starts_what_stands_before_the_devices_and_probes_the_hardware
     before, devices = split_profile(load_profile(HIL_ARM))
     assert before.groups == (("router",), ("simplant",), ("ur_emulator",))
     assert devices == ("ur10",)
-    sim_before, sim_devices = split_profile(load_profile(REPO / "profiles" / "sim.yaml"))
-    assert sim_devices == () and sim_before.groups == load_profile(REPO / "profiles" / "sim.yaml").groups
+    sim_before, sim_devices = split_profile(load_profile(packaged_profile("sim")))
+    assert sim_devices == () and sim_before.groups == load_profile(packaged_profile("sim")).groups
     assert format_results([]) == ["no device processes in this profile (none is hardware: true): nothing to check"]
 
 
@@ -78,7 +79,7 @@ def test_the_ur10_probe_of_a_missing_controller_names_it_and_exits_3(tmp_path: P
 
 
 def test_a_node_without_a_device_says_so() -> None:
-    done = subprocess.run([sys.executable, "-m", "drivers.ur10", "--profile", str(REPO / "profiles" / "sim.yaml"),
+    done = subprocess.run([sys.executable, "-m", "drivers.ur10", "--profile", str(packaged_profile("sim")),
                            "--probe"], cwd=REPO, capture_output=True, text=True, timeout=60, check=False)
     assert done.returncode == 0 and "no device to probe" in done.stdout
 
@@ -132,7 +133,7 @@ def test_the_ridgeback_probe_of_a_closed_port_exits_3(tmp_path: Path, capsys: py
 
 
 def test_the_simulated_base_has_no_device_to_probe() -> None:
-    done = subprocess.run([sys.executable, "-m", "drivers.ridgeback", "--profile", str(REPO / "profiles" / "sim.yaml"),
+    done = subprocess.run([sys.executable, "-m", "drivers.ridgeback", "--profile", str(packaged_profile("sim")),
                            "--probe"], cwd=REPO, capture_output=True, text=True, timeout=60, check=False)
     assert done.returncode == 0 and "no device to probe" in done.stdout
 
@@ -187,7 +188,7 @@ def test_the_mocap_probe_lists_the_bodies_tracked_and_fails_without_the_base(
 @pytest.mark.slow
 def test_check_on_the_hil_base_profile_starts_the_emulator_and_finds_the_four_wheel_drivers(tmp_path: Path) -> None:
     port = free_port()
-    profile = derive_profile(REPO / "profiles" / "hil-base.yaml", tmp_path / "hil-base.yaml",
+    profile = derive_profile(packaged_profile("hil-base"), tmp_path / "hil-base.yaml",
                              router=loopback_endpoint(free_port()),
                              settings={"ridgeback_emulator": {"slcan_port": port},
                                        "ridgeback": {"can_channel": f"socket://127.0.0.1:{port}"}})

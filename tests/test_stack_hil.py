@@ -21,12 +21,13 @@ from helpers import collecting, free_port, wait_until
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import ArmJointVelocityCommand, BaseTwistCommand, PlanProgress
 from htmpc_stack.profile import Profile, derive_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.zconfig import loopback_endpoint, open_session, peer_config
 
 pytestmark = [pytest.mark.realtime, pytest.mark.slow]
 
 REPO = Path(__file__).resolve().parents[1]
-HIL = REPO / "profiles" / "hil.yaml"
+HIL = packaged_profile("hil")
 KEYS = Keys("mm1")
 
 

@@ -18,12 +18,13 @@ from helpers import collecting, free_port, wait_until
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import PlanProgress
 from htmpc_stack.profile import derive_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.zconfig import loopback_endpoint, open_session, peer_config
 
 pytestmark = [pytest.mark.realtime, pytest.mark.slow]
 
 REPO = Path(__file__).resolve().parents[1]
-HIL_BASE = REPO / "profiles" / "hil-base.yaml"
+HIL_BASE = packaged_profile("hil-base")
 
 
 def test_the_delivery_demo_completes_with_the_base_on_puma_can(tmp_path: Path) -> None:

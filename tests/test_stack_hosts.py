@@ -33,16 +33,17 @@ import pytest
 import yaml
 from delay_relay import Schedule
 from hostile_session import FORGED_SEQ
-from lab_stack import PYTHON, REPO, TESTS, LabStack, lab_or_skip, largest, moving, still_since, wait_for
+from lab_stack import PYTHON, TESTS, LabStack, lab_or_skip, largest, moving, still_since, wait_for
 
 from drivers.config import DriverConfig
 from htmpc_stack.messages import HOLD_PREFIX
 from htmpc_stack.profile import Profile, derive_profile
+from htmpc_stack.profiles import packaged_profile
 from mm_description.limits import ARM_JOINT_LIMITS, BASE_TWIST_LIMITS
 
 pytestmark = [pytest.mark.realtime, pytest.mark.slow]
 
-HIL_HOSTS = REPO / "profiles" / "hil-hosts.yaml"
+HIL_HOSTS = packaged_profile("hil-hosts")
 ROBOT_KEYS = ("plant/state/base", "plant/state/arm", "cmd/arm/joint_velocity", "cmd/base/twist", "status/ur10",
               "status/ridgeback", "plan/progress")
 AT_REST = 0.01

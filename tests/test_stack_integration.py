@@ -26,6 +26,7 @@ from htmpc_stack.messages import (
     decode,
 )
 from htmpc_stack.profile import derive_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 
 pytestmark = pytest.mark.slow
@@ -73,7 +74,7 @@ class PlantWatch:
 @pytest.fixture
 def stack(tmp_path):
     profile = derive_profile(
-        REPO / "profiles" / "sim.yaml", tmp_path / "profile.yaml",
+        packaged_profile("sim"), tmp_path / "profile.yaml",
         router=f"tcp/127.0.0.1:{free_port()}",
         settings={"planner": {"mission": str(SHORT_MISSION)}},
     )
@@ -118,7 +119,7 @@ def test_killing_the_controller_stops_the_robot_and_is_reported(stack):
 
 def test_malformed_messages_on_every_key_are_dropped_and_nothing_moves(tmp_path):
     # No planner: the robot has no task and must stay still whatever arrives on the bus.
-    profile = derive_profile(REPO / "profiles" / "sim.yaml", tmp_path / "profile.yaml",
+    profile = derive_profile(packaged_profile("sim"), tmp_path / "profile.yaml",
                              router=f"tcp/127.0.0.1:{free_port()}", drop=("planner",))
     supervisor = Supervisor(profile, tmp_path / "logs", startup_timeout_s=240)
     supervisor.start()

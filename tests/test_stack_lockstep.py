@@ -18,6 +18,7 @@ from htmpc_stack.cli import MissionMonitor
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand, MessageError, PlanProgress, decode
 from htmpc_stack.profile import derive_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 
 pytestmark = pytest.mark.slow
@@ -40,7 +41,7 @@ class Run:
 
 
 def run_mission(tmp_path: Path, tag: str) -> Run:
-    profile = derive_profile(REPO / "profiles" / "lockstep.yaml", tmp_path / f"{tag}.yaml",
+    profile = derive_profile(packaged_profile("lockstep"), tmp_path / f"{tag}.yaml",
                              router=f"tcp/127.0.0.1:{free_port()}",
                              settings={"planner": {"mission": str(SHORT_MISSION)}})
     subs: list = []

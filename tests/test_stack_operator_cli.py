@@ -13,13 +13,14 @@ from htmpc_stack.cli import cmd_event, cmd_inject, cmd_plan
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import EmulatorControl, PlanCommand, PlanEvent, decode
 from htmpc_stack.profile import derive_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.zconfig import loopback_endpoint, open_session, peer_config
 
 REPO = Path(__file__).resolve().parents[1]
 
 
 def _profile(tmp_path: Path, endpoint: str):
-    return derive_profile(REPO / "profiles" / "hil.yaml", tmp_path / "hil.yaml", router=endpoint)
+    return derive_profile(packaged_profile("hil"), tmp_path / "hil.yaml", router=endpoint)
 
 
 def test_inject_sends_the_command_to_the_emulator_that_listens(tmp_path: Path) -> None:

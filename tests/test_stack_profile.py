@@ -3,18 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import pytest
 
 from htmpc_stack.launch import EXIT_CONFIG, EXIT_DEVICE, EXIT_START, node_main
 from htmpc_stack.node import NodeConfig
 from htmpc_stack.profile import ProfileError, load_profile, node_config
+from htmpc_stack.profiles import packaged_profile
 from recordings.errors import RecordingError
 from simplant.errors import PlantError
 from stackbase.errors import ConfigError, DescriptionError, DeviceError, StackError
-
-PROFILES = Path(__file__).resolve().parent.parent / "profiles"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -25,7 +23,7 @@ class ExampleConfig(NodeConfig):
 
 
 def test_sim_profile_loads_and_lists_every_group():
-    profile = load_profile(PROFILES / "sim.yaml")
+    profile = load_profile(packaged_profile("sim"))
     assert profile.groups[0] == ("router",)
     assert [n for g in profile.groups for n in g][-1] == "planner"
     assert profile.session().to_json5().count("127.0.0.1") >= 1
@@ -136,7 +134,7 @@ def test_a_profile_with_placeholders_names_each_one_with_its_line(tmp_path):
     assert load_profile(path).process("ur10").settings["host"] == "192.168.1.10"
 
 
-HARDWARE = Path(__file__).resolve().parents[1] / "profiles" / "hardware.yaml"
+HARDWARE = packaged_profile("hardware")
 FILLED = {"<the robot computer's LAN address>": "192.168.1.10",
           "<this machine's certificates folder, e.g. /etc/htmpc/certs>": "/etc/htmpc/certs",
           "<UR10 controller IP address>": "192.168.1.2", "<125.0 for a CB3, 500.0 for an e-Series>": "125.0",

@@ -11,11 +11,11 @@ import yaml
 
 from htmpc_stack.cli import main
 from htmpc_stack.profile import ProfileError, derive_profile, load_profile, recording_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from stackbase.errors import ConfigError
 
-PROFILES = Path(__file__).resolve().parent.parent / "profiles"
-HIL_HOSTS = PROFILES / "hil-hosts.yaml"
+HIL_HOSTS = packaged_profile("hil-hosts")
 
 BASE = """\
 robot: mm1
@@ -62,7 +62,7 @@ def test_the_three_host_profile_places_every_process_and_links_the_routers_to_th
 
 def test_the_shipped_one_host_profiles_keep_the_peer_topology() -> None:
     for name in ("sim", "lockstep", "hil"):
-        profile = load_profile(PROFILES / f"{name}.yaml")
+        profile = load_profile(packaged_profile(name))
         assert not profile.client_mode and profile.hosts == {}
         assert json.loads(profile.session("htmpc").to_json5())["mode"] == "peer"
 
@@ -146,7 +146,7 @@ def test_a_host_is_named_where_the_profile_has_several(tmp_path: Path) -> None:
     with pytest.raises(ProfileError, match=r"no host 'laptop'; hosts: \['compute', 'operator', 'robot'\]"):
         Supervisor(profile, tmp_path / "logs", host="laptop")
     with pytest.raises(ProfileError, match="it has no hosts: section"):
-        Supervisor(load_profile(PROFILES / "sim.yaml"), tmp_path / "logs", host="robot")
+        Supervisor(load_profile(packaged_profile("sim")), tmp_path / "logs", host="robot")
     assert main(["up", "--profile", str(HIL_HOSTS), "--log-dir", str(tmp_path / "logs")]) == 2
 
 

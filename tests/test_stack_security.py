@@ -43,6 +43,7 @@ from htmpc_stack.messages import (
     decode,
 )
 from htmpc_stack.profile import derive_profile, recording_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 
 pytestmark = pytest.mark.slow
@@ -131,7 +132,7 @@ def stack(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[Sup
     mission = tmp_path / "slow.yaml"
     mission.write_text(MISSION)
     monkeypatch.setenv("HTMPC_RECORD_DIR", str(tmp_path / "recordings"))
-    profile = derive_profile(REPO / "profiles" / "sim.yaml", tmp_path / "profile.yaml",
+    profile = derive_profile(packaged_profile("sim"), tmp_path / "profile.yaml",
                              router=f"tcp/127.0.0.1:{free_port()}", settings={"planner": {"mission": str(mission)}})
     supervisor = Supervisor(recording_profile(profile, record=True), tmp_path / "logs", startup_timeout_s=240)
     supervisor.start()

@@ -25,6 +25,7 @@ from htmpc_stack.cli import cmd_event, say_live
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import BasePose, ControllerStatus, MessageError, PlanProgress, TaskWindow, TrackedBody, decode
 from htmpc_stack.profile import Profile, derive_profile
+from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from planner.architectures import HierarchicalTaskArchitecture
 from planner.mission import HELD_LEX_SCALE
@@ -78,7 +79,7 @@ class Bus:
 
 
 def start_stack(tmp_path: Path, planner_settings: dict) -> tuple[Profile, Supervisor]:
-    profile = derive_profile(REPO / "profiles" / "lockstep.yaml", tmp_path / "profile.yaml",
+    profile = derive_profile(packaged_profile("lockstep"), tmp_path / "profile.yaml",
                              router=f"tcp/127.0.0.1:{free_port()}", settings={"planner": planner_settings})
     supervisor = Supervisor(profile, tmp_path / "logs", startup_timeout_s=240)
     supervisor.start()

@@ -19,6 +19,7 @@ from htmpc_stack.keys import Keys
 from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand, EmulatorControl
 from htmpc_stack.preflight import check_profile
 from htmpc_stack.profile import load_profile
+from htmpc_stack.profiles import packaged_profile
 from stackbase.errors import ConfigError
 
 KEYS = Keys("mm1")
@@ -76,7 +77,7 @@ def test_emulator_node_settings_are_checked() -> None:
 
 @pytest.mark.filterwarnings("ignore:'emulators.ur.node' found in sys.modules")  # imported by this test module
 def test_the_hil_arm_profile_runs_the_ur10_on_rtde_against_the_emulator() -> None:
-    path = str(REPO / "profiles" / "hil-arm.yaml")
+    path = str(packaged_profile("hil-arm"))
     assert check_profile(path) == []  # every process's settings, as the supervisor checks them
     profile = load_profile(path)
     ur10, emulator = profile.process("ur10"), profile.process("ur_emulator")
@@ -87,7 +88,7 @@ def test_the_hil_arm_profile_runs_the_ur10_on_rtde_against_the_emulator() -> Non
 
 
 def test_the_emulator_node_checks_its_profile_entry() -> None:
-    result = subprocess.run([sys.executable, "-m", "emulators.ur.node", "--profile", "profiles/hil-arm.yaml",
+    result = subprocess.run([sys.executable, "-m", "emulators.ur.node", "--profile", "hil-arm",
                              "--name", "ur_emulator", "--check"], cwd=REPO, capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 0, result.stderr

@@ -16,8 +16,10 @@ from typing import Any
 import yaml
 from helpers import free_port
 
+from htmpc_stack.profiles import packaged_profile
+
 REPO = Path(__file__).resolve().parents[2]
-SIM_PROFILE = REPO / "profiles" / "sim.yaml"
+SIM_PROFILE = packaged_profile("sim")
 FIXTURES = REPO / "tests" / "fixtures"
 HERE = Path(__file__).resolve().parent
 
