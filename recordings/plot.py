@@ -1,6 +1,7 @@
 """Figures of one recording (``htmpc-stack plot FILE --out DIR``), in the look of the experiments' figures.
 
-PNG files (each only if the recording has its data):
+PNG files (each only if the recording has its data; :func:`plot_recording` says why one is not drawn, or drawn
+without a part, naming the message type, its channel and, for messages older than today's, the field that fails):
 
 - ``task_errors.png``: each window task's position error over time (ControllerStatus ``task_errors_m`` by
   ``window_ids``), with its tolerance when the task windows give it;
@@ -19,6 +20,8 @@ the experiments (import-linter).
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +37,7 @@ from htmpc_stack.messages import (  # noqa: E402
     MESSAGE_TYPES,
     BasePose,
     ControllerStatus,
+    Message,
     MessageError,
     NodeStatus,
     TaskWindow,
@@ -58,6 +62,21 @@ def _new(size: tuple[float, float] = FIGURE_SIZE) -> tuple[Figure, Any]:
     return plt.subplots(1, 1, figsize=size)
 
 
+CHANNELS: dict[type[Message], str] = {ControllerStatus: "ctrl/status", BasePose: "state/base/pose",
+                                      TaskWindow: "plan/tasks", NodeStatus: "status/<node>"}
+"""The messages the figures use and the channel (after the robot's key root) that carries each."""
+
+
+@dataclass
+class Undecodable:
+    """Messages of one type the recording holds but today's messages do not decode (an older recording)."""
+
+    count: int
+    topics: set[str]
+    error: str
+    """The first one's decode error: the field that fails."""
+
+
 class RecordingData:
     """The messages the figures use, decoded from a recording."""
 
@@ -68,15 +87,19 @@ class RecordingData:
         self.windows: list[TaskWindow] = []
         self.nodes: dict[str, list[NodeStatus]] = defaultdict(list)
         self.skipped = 0
+        self.undecodable: dict[type[Message], Undecodable] = {}
 
-    def add(self, schema_name: str, data: bytes) -> None:
+    def add(self, schema_name: str, data: bytes, topic: str = "?") -> None:
         cls = MESSAGE_TYPES.get(schema_name)
-        if cls not in (ControllerStatus, BasePose, TaskWindow, NodeStatus):
+        if cls is None or cls not in CHANNELS:
             return
         try:
             message = decode(data, cls)
-        except MessageError:
+        except MessageError as exc:
             self.skipped += 1
+            bad = self.undecodable.setdefault(cls, Undecodable(0, set(), str(exc)))
+            bad.count += 1
+            bad.topics.add(topic)
             return
         self.t0 = message.stamp_ns if self.t0 is None else min(self.t0, message.stamp_ns)
         if isinstance(message, ControllerStatus):
@@ -91,17 +114,29 @@ class RecordingData:
     def seconds(self, stamp_ns: int) -> float:
         return (stamp_ns - (self.t0 or 0)) / NS_PER_S
 
+    def has(self, cls: type[Message]) -> bool:
+        return bool({ControllerStatus: self.status, BasePose: self.poses, TaskWindow: self.windows,
+                     NodeStatus: self.nodes}[cls])
+
+    def why_missing(self, cls: type[Message]) -> str:
+        """Why the recording gives no ``cls`` messages: none on its channel, or none that decodes (and why)."""
+        name = cls.__name__
+        bad = self.undecodable.get(cls)
+        if bad is None:
+            return f"no {name} message in the recording (channel .../{CHANNELS[cls]})"
+        topics = ", ".join(sorted(bad.topics))
+        return (f"none of its {bad.count} {name} messages on {topics} decodes with today's {name} ({bad.error}): "
+                "a recording older than the message")
+
 
 def load(path: str | Path) -> RecordingData:
     data = RecordingData()
     for m in iter_recorded(path):
-        data.add(m.schema_name, m.data)
+        data.add(m.schema_name, m.data, m.topic)
     return data
 
 
-def plot_task_errors(data: RecordingData, path: Path) -> Path | None:
-    if not data.status:
-        return None
+def plot_task_errors(data: RecordingData, path: Path) -> Path:
     series: dict[str, tuple[list[float], list[float]]] = {}
     for s in sorted(data.status, key=lambda m: m.stamp_ns):
         for task, error in zip(s.window_ids, s.task_errors_m, strict=True):
@@ -121,9 +156,7 @@ def plot_task_errors(data: RecordingData, path: Path) -> Path | None:
     return _save(fig, path)
 
 
-def plot_base_path(data: RecordingData, path: Path) -> Path | None:
-    if not data.poses and not data.windows:
-        return None
+def plot_base_path(data: RecordingData, path: Path) -> Path:
     fig, ax = _new(size=(8, 6))
     if data.poses:
         poses = sorted(data.poses, key=lambda m: m.stamp_ns)
@@ -147,9 +180,7 @@ def plot_base_path(data: RecordingData, path: Path) -> Path | None:
     return _save(fig, path)
 
 
-def plot_solve_times(data: RecordingData, path: Path) -> Path | None:
-    if not data.status:
-        return None
+def plot_solve_times(data: RecordingData, path: Path) -> Path:
     status = sorted(data.status, key=lambda m: m.stamp_ns)
     fig, ax = _new()
     ax.plot([data.seconds(s.stamp_ns) for s in status], [s.solve_time_ms for s in status], color="tab:blue", lw=1.0)
@@ -158,9 +189,7 @@ def plot_solve_times(data: RecordingData, path: Path) -> Path | None:
     return _save(fig, path)
 
 
-def plot_deadline_misses(data: RecordingData, path: Path) -> Path | None:
-    if not data.status and not data.nodes:
-        return None
+def plot_deadline_misses(data: RecordingData, path: Path) -> Path:
     fig, ax = _new()
     for node, reports in sorted(data.nodes.items()):
         reports = sorted(reports, key=lambda m: m.stamp_ns)
@@ -176,15 +205,52 @@ def plot_deadline_misses(data: RecordingData, path: Path) -> Path | None:
     return _save(fig, path)
 
 
-def plot_recording(path: str | Path, out: Path) -> list[Path]:
-    """Write the figures of the recording at ``path`` into ``out``; the files written. Raises
-    RecordingUnreadableError for an unreadable file or one with nothing to plot."""
+@dataclass(frozen=True)
+class FigureSpec:
+    """One figure: its file, how it is drawn, and what each message type gives it (``needed``: not drawn
+    without it; otherwise it is drawn with what there is, as long as one of its inputs is there)."""
+
+    name: str
+    draw: Callable[[RecordingData, Path], Path]
+    inputs: tuple[tuple[type[Message], str], ...]
+    needed: tuple[type[Message], ...] = ()
+
+
+FIGURES = (
+    FigureSpec("task_errors.png", plot_task_errors,
+               ((ControllerStatus, "the task errors"), (TaskWindow, "the tolerances")), needed=(ControllerStatus,)),
+    FigureSpec("base_path.png", plot_base_path, ((BasePose, "the base path"), (TaskWindow, "the task targets"))),
+    FigureSpec("solve_times.png", plot_solve_times, ((ControllerStatus, "the solve times"),),
+               needed=(ControllerStatus,)),
+    FigureSpec("deadline_misses.png", plot_deadline_misses,
+               ((NodeStatus, "the nodes' misses"), (ControllerStatus, "the controller's misses"))),
+)
+
+
+@dataclass
+class PlotResult:
+    """What :func:`plot_recording` did: the files written, and one warning per figure not drawn or drawn
+    without a part (its file name, then what is missing and why)."""
+
+    written: list[Path] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+
+def plot_recording(path: str | Path, out: Path) -> PlotResult:
+    """Write the figures of the recording at ``path`` into ``out``. Raises RecordingUnreadableError for an
+    unreadable file or one with nothing to plot."""
     data = load(path)
-    written = [p for p in (plot_task_errors(data, out / "task_errors.png"),
-                           plot_base_path(data, out / "base_path.png"),
-                           plot_solve_times(data, out / "solve_times.png"),
-                           plot_deadline_misses(data, out / "deadline_misses.png")) if p is not None]
-    if not written:
+    result = PlotResult()
+    for figure in FIGURES:
+        missing = [(cls, part) for cls, part in figure.inputs if not data.has(cls)]
+        blocking = [(cls, part) for cls, part in missing if cls in figure.needed]
+        if blocking or len(missing) == len(figure.inputs):
+            why = "; ".join(f"{part}: {data.why_missing(cls)}" for cls, part in blocking or missing)
+            result.warnings.append(f"{figure.name} not drawn: {why}")
+            continue
+        result.written.append(figure.draw(data, out / figure.name))
+        result.warnings += [f"{figure.name} drawn without {part}: {data.why_missing(cls)}" for cls, part in missing]
+    if not result.written:
         raise RecordingUnreadableError(f"{path}: nothing to plot (no ControllerStatus, BasePose, TaskWindow or "
-                                       "NodeStatus messages)")
-    return written
+                                       "NodeStatus messages)\n  " + "\n  ".join(result.warnings))
+    return result

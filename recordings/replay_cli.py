@@ -221,10 +221,12 @@ def run_plot_command(args: argparse.Namespace) -> int:
     from recordings.source import RecordingUnreadableError  # noqa: PLC0415
 
     try:
-        written = plot_recording(args.file, Path(args.out))
+        result = plot_recording(args.file, Path(args.out))
     except RecordingUnreadableError as exc:
         print(f"htmpc-stack plot: error: {exc}", file=sys.stderr)
         return 2
-    for path in written:
+    for warning in result.warnings:
+        print(f"htmpc-stack plot: warning: {warning}", file=sys.stderr)
+    for path in result.written:
         print(path)
     return 0
