@@ -1,6 +1,6 @@
 # The simulated stack with the UR10 on the real protocol: the UR10 driver's backend is `rtde`, talking RTDE
 # (30004) and URScript (30002) to the UR controller emulator, whose joints are simplant's arm (plant/cmd/arm,
-# plant/state/arm). The base and the mocap stay on their sim backends. Same physics as profiles/sim.yaml.
+# plant/state/arm). The base and the mocap stay on their sim backends. Same physics as sim.yaml.
 robot: mm1
 router: tcp/127.0.0.1:7447
 lease_ms: 2000

@@ -1,7 +1,7 @@
 # The simulated stack with the Ridgeback base on the real protocol: the Ridgeback driver's backend is `can`,
 # talking Puma CAN (SLCAN over TCP, as python-can's slcan interface reaches a serial adapter) to the Ridgeback
 # emulator, whose four Puma drivers (FL 5, FR 4, RL 2, RR 3) turn simplant's base (plant/cmd/base,
-# plant/state/base). The UR10 and the mocap stay on their sim backends. Same physics as profiles/sim.yaml.
+# plant/state/base). The UR10 and the mocap stay on their sim backends. Same physics as sim.yaml.
 robot: mm1
 router: tcp/127.0.0.1:7447
 lease_ms: 2000

@@ -1,4 +1,4 @@
-# profiles/hil.yaml on three machines: the robot's onboard computer (simplant and the UR and Ridgeback emulators
+# hil.yaml on three machines: the robot's onboard computer (simplant and the UR and Ridgeback emulators
 # standing in for the robot, the drivers), a compute workstation (the controller, the planner, the recorder) and
 # the motion-capture PC, where the operator works too (the Motive emulator, the motion-capture bridge, the CLI).
 # A router per machine; every process is a client of its own machine's router; the compute and operator routers
@@ -6,7 +6,7 @@
 # robot 10.21.0.1, compute 10.21.0.2, operator 10.21.0.3); on real machines, put theirs. Start each machine's
 # share there: `htmpc-stack up --profile hil-hosts --host robot`, `... --host compute`, and on the operator's
 # machine `htmpc-stack demo --profile hil-hosts --host operator` (the mission and its summary). The bus is open
-# (no security:); profiles/hardware.yaml shows the same deployment with TLS and access control.
+# (no security:); hardware.yaml shows the same deployment with TLS and access control.
 robot: mm1
 lease_ms: 2000
 hosts:

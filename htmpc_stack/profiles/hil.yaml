@@ -2,7 +2,7 @@
 # driver on Puma CAN over SLCAN (backend can), the motion-capture bridge on OptiTrack NatNet (backend natnet),
 # against three emulators that stand in for the hardware and move simplant (the UR controller on its arm, the
 # four Puma motor drivers on its base, Motive on its base and people). Same physics, same mission as sim.yaml.
-# The hardware profile (profiles/hardware.yaml) has the same drivers, controller and planner without simplant
+# The hardware profile (hardware.yaml) has the same drivers, controller and planner without simplant
 # and the emulators; only addresses differ.
 robot: mm1
 router: tcp/127.0.0.1:7447

@@ -1,0 +1,92 @@
+"""The package as a lab installs it: ``pip wheel`` of the checkout, installed with its dependencies into a fresh
+virtual environment outside the checkout; from an empty folder, ``htmpc-stack`` finds its packaged profiles
+and runs the delivery demo in lockstep to 6/6 tasks (the profile exported and moved onto a free port).
+
+The checkout is on no path of the installed stack: the folder is empty, the environment is clean (no
+``PYTHONPATH``), and ``htmpc_stack`` (with every package of the stack) imports from the new environment.
+Costs: the wheel about 10 s, the environment about 10 s, the dependencies as fast as pip's cache and index
+(pip's own configuration applies: ``PIP_FIND_LINKS`` to a wheelhouse makes it local), the demo 30 s idle
+(minutes on a loaded 2-core machine); each step's time is in the failure message and printed (``-s``).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from helpers import free_port
+
+pytestmark = [pytest.mark.slow]
+
+REPO = Path(__file__).resolve().parents[1]
+STACK_PACKAGES = ("stackbase", "mm_description", "htmpc", "planner", "experiments", "drivers", "mocap_bridge",
+                  "simplant", "recordings", "htmpc_stack", "protocols", "emulators")
+
+
+def _sources(target: Path) -> Path:
+    """The checkout's files (tracked, and new ones git does not ignore) copied to ``target``: the wheel is
+    built from what a clone would hold, and the build writes nothing into the checkout."""
+    listed = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=REPO,
+                            capture_output=True, check=True).stdout.decode().split("\0")
+    for name in filter(None, listed):
+        source = REPO / name
+        if source.is_file():  # a tracked file deleted in the work tree is not listed as a file
+            (target / name).parent.mkdir(parents=True, exist_ok=True)
+            (target / name).write_bytes(source.read_bytes())
+    return target
+
+
+def _run(cmd: list[str | Path], times: dict[str, float], step: str, **kwargs) -> subprocess.CompletedProcess:
+    started = time.monotonic()
+    done = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, check=False, **kwargs)
+    times[step] = round(time.monotonic() - started, 1)
+    assert done.returncode == 0, f"{step} failed ({times}):\n{done.stdout[-4000:]}\n{done.stderr[-4000:]}"
+    return done
+
+
+def test_the_wheel_installed_elsewhere_runs_the_lockstep_demo_from_an_empty_folder(tmp_path: Path) -> None:
+    if not (REPO / ".git").exists():
+        pytest.skip("not a git checkout: the wheel is built from the checkout's tracked files")
+    times: dict[str, float] = {}
+    src = _sources(tmp_path / "src")
+    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", tmp_path / "dist", src], times,
+         "pip wheel")
+    (wheel,) = (tmp_path / "dist").glob("htmpc_stack-*.whl")
+    venv = tmp_path / "venv"
+    _run([sys.executable, "-m", "venv", venv], times, "venv")
+    bin_ = venv / "bin"
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
+    env["PATH"] = f"{bin_}{os.pathsep}{env.get('PATH', '')}"
+    _run([bin_ / "python", "-m", "pip", "install", "--quiet", "--no-compile", "-c", REPO / "constraints.txt",
+          wheel], times, "pip install", env=env, timeout=1800)
+
+    empty = tmp_path / "run"
+    empty.mkdir()
+    where = _run([bin_ / "python", "-c", "import importlib, sys\n"
+                  f"for name in {STACK_PACKAGES!r}: print(importlib.import_module(name).__file__)\n"
+                  "print('\\n'.join(p for p in sys.path if p))"], times, "imports", cwd=empty, env=env)
+    paths = where.stdout.split()
+    assert paths and all(str(REPO) not in p for p in paths), paths  # neither a module nor a path entry
+    assert all(Path(p).is_relative_to(venv) for p in paths[:len(STACK_PACKAGES)]), paths
+
+    refused = subprocess.run([bin_ / "htmpc-stack", "demo", "--profile", "lokstep"], cwd=empty, env=env,
+                             capture_output=True, text=True, check=False, timeout=120)
+    assert refused.returncode == 2 and "no packaged profile 'lokstep'; the packaged profiles: hardware" in \
+        refused.stderr, refused.stderr
+    exported = _run([bin_ / "htmpc-stack", "profiles", "export", "mine", "lockstep"], times, "export", cwd=empty,
+                    env=env)
+    assert exported.stdout.split() == ["mine/lockstep.yaml"]
+    profile = empty / "mine" / "lockstep.yaml"
+    raw = yaml.safe_load(profile.read_text())
+    raw["router"] = f"tcp/127.0.0.1:{free_port()}"  # the shipped port may be another stack's
+    profile.write_text(yaml.safe_dump(raw, sort_keys=False))
+    demo = _run([bin_ / "htmpc-stack", "demo", "--profile", "mine/lockstep.yaml", "--no-record", "--timeout", "900"],
+                times, "demo", cwd=empty, env=env, timeout=1800)
+    assert "mission completed: 6/6 tasks" in demo.stdout, f"{times}\n{demo.stdout}\n{demo.stderr}"
+    assert sorted(p.name for p in empty.iterdir()) == ["mine", "results"]  # the logs, nothing else
+    print(f"wheel test step times [s]: {times}")
