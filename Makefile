@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo sim test lint bench clean
+.PHONY: setup demo sim test lint bench sample clean
 
 setup: $(STAMP)
 
@@ -38,6 +38,10 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/htmpc bench --json
+
+# The shipped sample recording (recordings/samples/delivery-sim.mcap): the demo in simulation with today's recorder.
+sample: $(STAMP)
+	$(BIN)/python -m recordings.make_sample
 
 clean:
 	rm -rf $(VENV) results

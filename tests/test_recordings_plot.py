@@ -4,6 +4,7 @@ warning for each figure it cannot draw (or draws without a part), naming the mes
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from recording_files import KEYS, T0, arm, controller_status, mission_recording, pose, write_recording
 
@@ -12,6 +13,7 @@ from recordings.plot import plot_recording
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FIGURES = {"task_errors.png", "base_path.png", "solve_times.png", "deadline_misses.png"}
+SAMPLE = Path(__file__).resolve().parents[1] / "recordings" / "samples" / "delivery-sim.mcap"
 
 
 def test_every_figure_is_written(tmp_path):
@@ -64,3 +66,9 @@ def test_messages_older_than_todays_are_named_with_the_field_that_fails(tmp_path
                      "missing): a recording older than the message")
     assert any(w.startswith("base_path.png drawn without the task targets: no TaskWindow") for w in result.warnings)
 
+
+
+def test_the_shipped_sample_draws_all_four_figures(tmp_path):
+    """The sample made with today's recorder (``make sample``); the one before issue 23 drew two, silently."""
+    result = plot_recording(SAMPLE, tmp_path / "out")
+    assert {p.name for p in result.written} == FIGURES and result.warnings == [], result.warnings
