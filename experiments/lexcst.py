@@ -16,8 +16,9 @@ import numpy as np
 from experiments import figures
 from experiments.options import ExperimentOptions, Progress
 from experiments.square_wave_run import SquareWaveCase, SquareWaveRun, run_htmpc
-from htmpc.config import LexForm
 from htmpc.controller import HTMPC
+from htmpc.lexform import BOX, COST_STAGE, LexForm
+from htmpc.lexform import COST_TOTAL as TOTAL
 from htmpc.paramsets import available_params, load_params
 from htmpc.sim import TABLE_I_PEAK
 
@@ -34,7 +35,7 @@ class Variant:
 
     Attributes:
         key: identifier in the summary.
-        form: ``box`` or ``cost``.
+        form: the lexicographic form (:mod:`htmpc.lexform`).
         delta: δ [m for box, cost units for cost].
         level: "low", "high" or "zero" (Table I's columns).
         ee_weights: (Q, P) of the EE task [1/m²].
@@ -48,22 +49,22 @@ class Variant:
 
 
 TABLE_I = (
-    Variant("cost_low", "cost_stage", 0.00018, "low"),
-    Variant("cost_high", "cost_stage", 0.018, "high"),
-    Variant("box_low", "box", 0.001, "low"),
-    Variant("box_high", "box", 0.01, "high"),
-    Variant("box_zero", "box", 0.0, "zero"),
+    Variant("cost_low", COST_STAGE, 0.00018, "low"),
+    Variant("cost_high", COST_STAGE, 0.018, "high"),
+    Variant("box_low", BOX, 0.001, "low"),
+    Variant("box_high", BOX, 0.01, "high"),
+    Variant("box_zero", BOX, 0.0, "zero"),
 )
 SENSITIVITY = (
-    Variant("box_high_eew10", "box", 0.01, "high", (10.0, 100.0)),
-    Variant("box_low_eew10", "box", 0.001, "low", (10.0, 100.0)),
-    Variant("box_3mm", "box", 0.003, "mid"),
-    Variant("cost_high_eew10", "cost_stage", 0.18, "high", (10.0, 100.0)),
+    Variant("box_high_eew10", BOX, 0.01, "high", (10.0, 100.0)),
+    Variant("box_low_eew10", BOX, 0.001, "low", (10.0, 100.0)),
+    Variant("box_3mm", BOX, 0.003, "mid"),
+    Variant("cost_high_eew10", COST_STAGE, 0.18, "high", (10.0, 100.0)),
 )
 """Beyond Table I: EE weights x10 (a cost-form δ scaled x10 with them), and an intermediate box δ."""
 COST_TOTAL = (
-    Variant("cost_total_low", "cost_total", 0.00018, "low"),
-    Variant("cost_total_high", "cost_total", 0.018, "high"),
+    Variant("cost_total_low", TOTAL, 0.00018, "low"),
+    Variant("cost_total_high", TOTAL, 0.018, "high"),
 )
 """The cost-value form on the total J (the paper's equation) at Table I's tolerances, beside the authors'
 per-stage form (``cost_low``, ``cost_high``)."""
@@ -87,7 +88,8 @@ def settling_time(run: SquareWaveRun, band: float = SETTLING_BAND) -> float | No
 
 def _variant_summary(variant: Variant, run: SquareWaveRun) -> dict:
     return {
-        "form": variant.form, "delta": variant.delta, "level": variant.level, "ee_weights": list(variant.ee_weights),
+        "form": variant.form.name, "delta": variant.delta, "level": variant.level,
+        "ee_weights": list(variant.ee_weights),
         "ee_error_mm": {"mean": 1e3 * float(np.mean(run.ee_error)), "std": 1e3 * float(np.std(run.ee_error)),
                         "max": 1e3 * float(np.max(run.ee_error))},
         "part1": run.metric.part1, "part2": run.metric.part2,
@@ -119,7 +121,7 @@ def _run_set(options: ExperimentOptions, params: str, out, progress: Progress | 
     param_set = load_params(params)
     case = SquareWaveCase(tuple(TABLE_I_PEAK), options.duration)
     variants = TABLE_I + COST_TOTAL + SENSITIVITY
-    controllers: dict[tuple[str, float], HTMPC] = {}
+    controllers: dict[tuple[LexForm, float], HTMPC] = {}
     plants: dict = {}
     written: list[str] = []
     for plant in options.plants:

@@ -14,17 +14,17 @@ from __future__ import annotations
 import platform
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from htmpc.config import HTMPCConfig, QPSettings
-from htmpc.controller import HTMPC
+from htmpc.controller import HTMPC, StepResult
+from htmpc.lexform import LexBound
 from htmpc.qp import daqp_available
 from htmpc.sim import DoubleIntegratorPlant, SimConfig, home_state, square_wave_tasks
-from htmpc.sqp import LexBound
 from htmpc.stmpc import LevelProblem
 from htmpc.tasks import TrackingTask
 
@@ -100,6 +100,94 @@ def available_backends() -> list[QPSettings]:
 PHASES = ("linearise", "qp", "line_search", "other", "total")
 
 
+@dataclass
+class _SideBySide:
+    """What the side-by-side pass records per backend: phases per step [s], fallbacks, the steps' agreement with
+    the reference backend, the cost gaps to IPOPT per level, and IPOPT's own times."""
+
+    labels: list[str]
+    n_levels: int
+    phases: dict[str, list[list[float]]] = field(default_factory=dict)
+    fallbacks: dict[str, int] = field(default_factory=dict)
+    merit_diff: dict[str, list[float]] = field(default_factory=dict)
+    z_diff: dict[str, list[float]] = field(default_factory=dict)
+    gaps: dict[str, list[list[tuple[float, float]]]] = field(default_factory=dict)
+    ipopt_times: list[float] = field(default_factory=list)
+    compared: list[int] = field(default_factory=list)
+    ipopt_fail: int = 0
+
+    def __post_init__(self) -> None:
+        for label in self.labels:
+            self.phases[label], self.merit_diff[label], self.z_diff[label] = [], [], []
+            self.fallbacks[label] = 0
+            self.gaps[label] = [[] for _ in range(self.n_levels)]
+
+    def record(self, results: dict[str, StepResult], controllers: dict[str, HTMPC]) -> None:
+        """One control step of every backend: its phases, whether it fell back, its agreement."""
+        ref_levels = controllers[self.labels[0]].last_levels
+        for label in self.labels:
+            status = results[label].status
+            tm = status.timings
+            self.phases[label].append([tm.linearise, tm.qp, tm.line_search, tm.other, tm.total])
+            self.fallbacks[label] += status.fallback is not None
+            levels = controllers[label].last_levels
+            if status.fallback is None and results[self.labels[0]].status.fallback is None:
+                pairs = list(zip(levels, ref_levels, strict=True))
+                self.merit_diff[label].append(max(abs(a.merit - b.merit) / max(abs(b.merit), 1e-9) for a, b in pairs))
+                self.z_diff[label].append(max(float(np.max(np.abs(a.z - b.z))) for a, b in pairs))
+
+    def compare_ipopt(self, step: int, t: float, x: np.ndarray, warm: tuple[np.ndarray, np.ndarray],
+                      ipopt: list[IpoptLevel], tasks: Sequence[TrackingTask], results: dict[str, StepResult],
+                      controllers: dict[str, HTMPC]) -> None:
+        """IPOPT on this step's level sequence from the warm start ``warm`` (z, u_prev) of the reference."""
+        reference = controllers[self.labels[0]]
+        refs, weights = reference.task_parameters(t, tasks)
+        bounds: list[LexBound] = []
+        (z, u_prev), elapsed = warm, 0.0
+        saved_u_prev = reference.u_prev
+        reference._u_prev = u_prev  # the parameters of this step, not the next one
+        for level, level_ipopt in enumerate(ipopt, start=1):
+            p = reference.level_parameters(level_ipopt.problem, refs[:level], weights[:level], bounds)
+            z, merit, errors, dt_ipopt, ok = level_ipopt.solve(z, p, x, bounds)
+            elapsed += dt_ipopt
+            self.ipopt_fail += not ok
+            for label in self.labels:
+                if results[label].status.fallback is None:
+                    sqp_merit = controllers[label].last_levels[level - 1].merit
+                    self.gaps[label][level - 1].append((sqp_merit - merit, (sqp_merit - merit) / max(abs(merit), 1e-9)))
+            e_star = errors[level - 1]
+            w = weights[level - 1]
+            bounds.append(LexBound(e_star, 0.5 * float(np.sum((w * e_star.ravel()) ** 2)), w))
+        reference._u_prev = saved_u_prev
+        self.ipopt_times.append(elapsed)
+        self.compared.append(step)
+
+    def backend_summary(self, label: str, alone: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict:
+        """JSON-ready figures of backend ``label``: its times alone and side by side, agreement, cost gaps."""
+        ms, step_cpu = alone[label]
+        side = np.array(self.phases[label]) * 1e3
+        same = ms[self.compared, 4]
+        ipopt_ms = np.array(self.ipopt_times) * 1e3
+        merit_diff, z_diff = self.merit_diff[label], self.z_diff[label]
+        return {
+            "htmpc_step_ms": {phase: _stats(ms[:, i]) for i, phase in enumerate(PHASES)},
+            "htmpc_step_ms_side_by_side": {phase: _stats(side[:, i]) for i, phase in enumerate(PHASES)},
+            "step_cpu_ms": _stats(step_cpu),
+            "fallbacks": self.fallbacks[label],
+            "speedup_vs_reference_median": float(np.median(alone[self.labels[0]][0][:, 4]) / np.median(ms[:, 4])),
+            "ipopt_time_ratio_median": float(np.median(ipopt_ms / same)) if self.compared else float("nan"),
+            "cost_gap_per_level": [
+                {"level": i + 1, "absolute": _stats(np.array(g)[:, 0]), "relative": _stats(np.array(g)[:, 1])}
+                for i, g in enumerate(self.gaps[label]) if g
+            ],
+            "agreement_with_reference": {
+                "merit_relative_max": float(np.max(merit_diff)) if merit_diff else float("nan"),
+                "merit_relative_median": float(np.median(merit_diff)) if merit_diff else float("nan"),
+                "z_max_abs": float(np.max(z_diff)) if z_diff else float("nan"),
+            },
+        }
+
+
 def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
                   progress: Callable[[int, int], None] | None = None,
                   backends: Sequence[QPSettings] | None = None) -> dict:
@@ -132,56 +220,18 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
     plant = DoubleIntegratorPlant(home_state(reference))
     n_steps = int(round(sim.duration / sim.control_period))
     n_sub = int(round(sim.control_period / sim.command_period))
-    phases: dict[str, list[list[float]]] = {label: [] for label in labels}
-    ipopt_times: list[float] = []
-    compared: list[int] = []
-    gaps: dict[str, list[list[tuple[float, float]]]] = {label: [[] for _ in kinds] for label in labels}
-    merit_diff: dict[str, list[float]] = {label: [] for label in labels}
-    z_diff: dict[str, list[float]] = {label: [] for label in labels}
-    fallbacks = dict.fromkeys(labels, 0)
-    ipopt_fail = 0
+    record = _SideBySide(labels, len(kinds))
     for step in range(n_steps):
         t = step * sim.control_period
         x = plant.x.copy()
-        z_ws, u_prev = reference.warm_start(x, t), reference.u_prev
+        warm = reference.warm_start(x, t), reference.u_prev
         results = {}
         for k in range(len(labels)):
             label = labels[(step + k) % len(labels)]
             results[label] = controllers[label].step(t, x, tasks)
-        ref_levels = reference.last_levels
-        for label in labels:
-            status = results[label].status
-            tm = status.timings
-            phases[label].append([tm.linearise, tm.qp, tm.line_search, tm.other, tm.total])
-            fallbacks[label] += status.fallback is not None
-            levels = controllers[label].last_levels
-            if status.fallback is None and results[labels[0]].status.fallback is None:
-                merit_diff[label].append(max(abs(a.merit - b.merit) / max(abs(b.merit), 1e-9)
-                                             for a, b in zip(levels, ref_levels, strict=True)))
-                z_diff[label].append(max(float(np.max(np.abs(a.z - b.z))) for a, b in zip(levels, ref_levels,
-                                                                                           strict=True)))
+        record.record(results, controllers)
         if ipopt_every and step % ipopt_every == 0 and results[labels[0]].status.fallback is None:
-            refs, weights = reference.task_parameters(t, tasks)
-            bounds: list[LexBound] = []
-            z, elapsed = z_ws, 0.0
-            saved_u_prev = reference.u_prev
-            reference._u_prev = u_prev  # the parameters of this step, not the next one
-            for level, level_ipopt in enumerate(ipopt, start=1):
-                p = reference.level_parameters(level_ipopt.problem, refs[:level], weights[:level], bounds)
-                z, merit, errors, dt_ipopt, ok = level_ipopt.solve(z, p, x, bounds)
-                elapsed += dt_ipopt
-                ipopt_fail += not ok
-                for label in labels:
-                    if results[label].status.fallback is None:
-                        sqp_merit = controllers[label].last_levels[level - 1].merit
-                        gaps[label][level - 1].append((sqp_merit - merit,
-                                                       (sqp_merit - merit) / max(abs(merit), 1e-9)))
-                e_star = errors[level - 1]
-                w = weights[level - 1]
-                bounds.append(LexBound(e_star, 0.5 * float(np.sum((w * e_star.ravel()) ** 2)), w))
-            reference._u_prev = saved_u_prev
-            ipopt_times.append(elapsed)
-            compared.append(step)
+            record.compare_ipopt(step, t, x, warm, ipopt, tasks, results, controllers)
         for j in range(n_sub):
             plant.apply(results[labels[0]].plan.velocity_command(t + (j + 1) * sim.command_period, cfg.limits),
                         sim.command_period)
@@ -191,37 +241,21 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
     # The timing: each backend alone in its own closed loop, as in a controller process (side by side, each
     # controller's code and data are evicted by the others' between its steps, which costs it ~30 %).
     alone = {label: _timing_pass(controllers[label], tasks, sim, cfg) for label in labels}
-    ipopt_ms = np.array(ipopt_times) * 1e3
+    per_backend = {label: record.backend_summary(label, alone) for label in labels}
+    return _report(cfg, record, per_backend, alone, n_steps, prepare_s)
+
+
+def _report(cfg: HTMPCConfig, record: _SideBySide, per_backend: dict[str, dict],
+            alone: dict[str, tuple[np.ndarray, np.ndarray]], n_steps: int, prepare_s: float) -> dict:
+    labels, compared = record.labels, record.compared
     nan_stats = {"median": float("nan"), "p99": float("nan"), "mean": float("nan")}
-    per_backend: dict[str, dict] = {}
-    for label in labels:
-        ms, step_cpu = alone[label]
-        side = np.array(phases[label]) * 1e3
-        same = ms[compared, 4]
-        per_backend[label] = {
-            "htmpc_step_ms": {phase: _stats(ms[:, i]) for i, phase in enumerate(PHASES)},
-            "htmpc_step_ms_side_by_side": {phase: _stats(side[:, i]) for i, phase in enumerate(PHASES)},
-            "step_cpu_ms": _stats(step_cpu),
-            "fallbacks": fallbacks[label],
-            "speedup_vs_reference_median": float(np.median(alone[labels[0]][0][:, 4]) / np.median(ms[:, 4])),
-            "ipopt_time_ratio_median": float(np.median(ipopt_ms / same)) if compared else float("nan"),
-            "cost_gap_per_level": [
-                {"level": i + 1, "absolute": _stats(np.array(g)[:, 0]), "relative": _stats(np.array(g)[:, 1])}
-                for i, g in enumerate(gaps[label]) if g
-            ],
-            "agreement_with_reference": {
-                "merit_relative_max": float(np.max(merit_diff[label])) if merit_diff[label] else float("nan"),
-                "merit_relative_median": float(np.median(merit_diff[label])) if merit_diff[label] else float("nan"),
-                "z_max_abs": float(np.max(z_diff[label])) if z_diff[label] else float("nan"),
-            },
-        }
     first = per_backend[labels[0]]
     fastest = min(labels, key=lambda label: per_backend[label]["htmpc_step_ms"]["total"]["median"])
     return {
         "scenario": "square wave 16 s, peak (0.5278, -1.9324), N 10, dt 0.1, tasks [ee, base], "
                     "soft bounds + jerk + self-collision, MAX_ITER 1",
         "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
-        "params": cfg.params_name, "lex_form": cfg.lex_form, "lex_tolerance": cfg.lex_tolerance,
+        "params": cfg.params_name, "lex_form": cfg.lex_form.name, "lex_tolerance": cfg.lex_tolerance,
         "steps": n_steps, "prepare_s": prepare_s,
         "reference_backend": labels[0], "fastest_backend": fastest,
         "htmpc_step_ms": first["htmpc_step_ms"],
@@ -230,9 +264,9 @@ def run_benchmark(config: HTMPCConfig | None = None, ipopt_every: int = 4,
                     "the process waited for a core; on a loaded machine the wall-clock figures are above it",
         "backends": per_backend,
         "ipopt": {
-            "compared_steps": len(ipopt_times),
-            "failures": ipopt_fail,
-            "ipopt_step_ms": _stats(ipopt_ms) if compared else nan_stats,
+            "compared_steps": len(record.ipopt_times),
+            "failures": record.ipopt_fail,
+            "ipopt_step_ms": _stats(np.array(record.ipopt_times) * 1e3) if compared else nan_stats,
             "htmpc_step_ms_same_steps": _stats(alone[labels[0]][0][compared, 4]) if compared else nan_stats,
             "time_ratio_median": first["ipopt_time_ratio_median"],
             "cost_gap_per_level": first["cost_gap_per_level"],

@@ -15,8 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from htmpc.config import LEX_FORMS, HTMPCConfig
+from htmpc.config import HTMPCConfig
 from htmpc.errors import ConfigError, StackError
+from htmpc.lexform import LEX_FORMS, lex_form_named
 from htmpc.paramsets import DEFAULT_PARAMS, available_params, load_params
 
 
@@ -57,16 +58,18 @@ def number(low: float | None = None, *, strict: bool = False, integer: bool = Fa
 def _config(args: argparse.Namespace) -> HTMPCConfig:
     """The parameter set named by ``--params``, with the options given on the command line."""
     overrides: dict[str, Any] = {"weighted_sum": getattr(args, "weighted_sum", False)}
-    for option, field in (("lex_form", "lex_form"), ("delta", "lex_tolerance"), ("max_iter", "max_iter")):
+    for option, field in (("delta", "lex_tolerance"), ("max_iter", "max_iter")):
         if getattr(args, option) is not None:
             overrides[field] = getattr(args, option)
+    if getattr(args, "lex_form", None) is not None:
+        overrides["lex_form"] = lex_form_named(args.lex_form)
     return load_params(args.params).config(**overrides)
 
 
 def _add_controller_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--params", default=DEFAULT_PARAMS, metavar="NAME|PATH",
                    help=f"parameter set: {', '.join(available_params())} or a TOML file ({DEFAULT_PARAMS})")
-    p.add_argument("--lex-form", choices=LEX_FORMS, default=None,
+    p.add_argument("--lex-form", choices=list(LEX_FORMS), default=None,
                    help="lexicographic constraint: box |e| <= |e*| (proposed), cost_stage J_k <= J*_k per stage "
                         "(baseline, the authors' code) or cost_total J <= J* (the paper's equation); "
                         "default: the parameter set's (box)")
@@ -90,7 +93,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     controller.prepare([t.kind for t in tasks])
     result = simulate(controller, tasks, home_state(controller), sim_cfg, progress=progress_bar("htmpc sim"))
     summary = {"scenario": {"peak": list(args.peak), "duration_s": args.duration, "params": config.params_name,
-                            "lex_form": config.lex_form, "delta": config.lex_tolerance,
+                            "lex_form": config.lex_form.name, "delta": config.lex_tolerance,
                             "max_iter": config.max_iter, "noise_std": args.noise,
                             "delay_steps": args.delay, "weighted_sum": args.weighted_sum,
                             "waypoints": args.waypoints},

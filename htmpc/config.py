@@ -6,13 +6,9 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from htmpc.errors import ConfigError
+from htmpc.lexform import BOX, LEX_FORMS, LexForm
 from htmpc.params import EffortWeights, RobotLimits, SoftConstraintParams
 
-LexForm = Literal["box", "cost_stage", "cost_total"]
-"""Lexicographic constraint: ``box`` |e_k,p| <= |e*_k,p| (proposed); the cost-value baseline either per stage,
-``cost_stage`` J_i,k <= J*_i,k for every k (the authors' code, REFERENCE.md "Random square-wave tests"), or on
-the total, ``cost_total`` J_i <= J_i* (the paper's equation)."""
-LEX_FORMS: tuple[str, ...] = ("box", "cost_stage", "cost_total")
 DEFAULT_TASK_WEIGHTS = (1.0, 10.0)
 """(Q, P) of a tracking task unless it says otherwise (the defaults of :class:`htmpc.tasks.TrackingTask`)."""
 
@@ -82,7 +78,10 @@ class HTMPCConfig:
     Attributes:
         horizon: N, prediction steps.
         dt: discretisation step [s].
-        lex_form: lexicographic constraint formulation.
+        lex_form: lexicographic constraint formulation (:mod:`htmpc.lexform`): ``BOX`` |e_k,p| <= |e*_k,p|
+            (proposed); the cost-value baseline either per stage, ``COST_STAGE`` J_i,k <= J*_i,k for every k (the
+            authors' code, REFERENCE.md "Random square-wave tests"), or on the total, ``COST_TOTAL`` J_i <= J_i*
+            (the paper's equation). By name: :func:`htmpc.lexform.lex_form_named`.
         lex_tolerance: delta_i, allowed violation of each higher level's lexicographic constraint in
             the line-search acceptance test [m for ``box``, cost units for the cost forms]; one value for
             every level, or one per level (highest priority first; the last applies to deeper levels).
@@ -92,7 +91,7 @@ class HTMPCConfig:
 
     horizon: int = 10
     dt: float = 0.1
-    lex_form: LexForm = "box"
+    lex_form: LexForm = BOX
     lex_tolerance: float | tuple[float, ...] = 0.01
     max_iter: int = 1
     hessian_regularisation: float = 1e-6
@@ -133,8 +132,9 @@ class HTMPCConfig:
             raise ConfigError(f"horizon must be an integer >= 1, got {self.horizon!r}")
         if not self.dt > 0:
             raise ConfigError(f"dt must be > 0 s, got {self.dt}")
-        if self.lex_form not in LEX_FORMS:
-            raise ConfigError(f"lex_form must be one of {list(LEX_FORMS)}, got {self.lex_form!r}")
+        if not isinstance(self.lex_form, LexForm):
+            raise ConfigError(f"lex_form must be a form of htmpc.lexform (by name, lex_form_named: "
+                              f"{list(LEX_FORMS)}), got {self.lex_form!r}")
         tolerances = self.lex_tolerance if isinstance(self.lex_tolerance, tuple) else (self.lex_tolerance,)
         if not tolerances or not all(isinstance(d, int | float) and d >= 0 for d in tolerances):
             raise ConfigError(f"lex_tolerance must be a number >= 0 or a non-empty tuple of them, got "

@@ -23,12 +23,13 @@ from htmpc.codegen import BufferedFunction, CodegenSettings, compile_functions
 from htmpc.config import HTMPCConfig
 from htmpc.errors import InputError, SolverError
 from htmpc.layout import Layout, rollout
+from htmpc.lexform import LexBound
 from htmpc.model import CollisionModel, Kinematics, RobotModel
 from htmpc.params import NQ, NU, NX
 from htmpc.plan import Plan, stopping_plan
 from htmpc.qp import make_qp_solver
 from htmpc.references import ConstantReference
-from htmpc.sqp import LevelResult, LevelSolver, LexBound, Timings
+from htmpc.sqp import LevelResult, LevelSolver, Timings
 from htmpc.stmpc import LevelProblem, SymbolicModel, constants_vector, horizon_sqrt_weights
 from htmpc.tasks import TASK_TYPES, TrackingTask, task_type
 from htmpc.validation import as_finite_array
@@ -319,12 +320,7 @@ class HTMPC:
         for sl, w in zip(layout.sqrt_weights, weights, strict=True):
             p[sl] = w
         for sl, bound in zip(layout.lex, bounds, strict=True):
-            if problem.lex_form == "box":
-                p[sl] = np.abs(bound.errors[1:]).ravel()
-            elif problem.lex_form == "cost_stage":
-                p[sl] = bound.stage_costs
-            else:
-                p[sl] = bound.cost
+            p[sl] = problem.lex_form.parameters(bound)
         p[layout.constants] = self._constants
         return p
 

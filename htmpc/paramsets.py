@@ -17,6 +17,7 @@ import numpy as np
 
 from htmpc.config import HTMPCConfig, LineSearchParams
 from htmpc.errors import ConfigError
+from htmpc.lexform import lex_form_named
 from htmpc.params import BarrierParams, EffortWeights, SoftConstraintParams
 
 DEFAULT_PARAMS = "published"
@@ -88,6 +89,11 @@ def _parse(data: dict, source: str) -> ParamSet:
     _unknown("[controller]", ctrl, _CONTROLLER_KEYS, source)
     if "line_search" in ctrl:
         ctrl["line_search"] = LineSearchParams(**ctrl["line_search"])
+    if "lex_form" in ctrl:
+        try:
+            ctrl["lex_form"] = lex_form_named(ctrl["lex_form"])
+        except ConfigError as exc:
+            raise ConfigError(f"parameter set {source}: [controller] {exc}") from None
     if isinstance(ctrl.get("lex_tolerance"), list):
         ctrl["lex_tolerance"] = tuple(ctrl["lex_tolerance"])
     tasks = tuple((kind, float(w["stage"]), float(w["terminal"])) for kind, w in data.get("tasks", {}).items())

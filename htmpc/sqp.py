@@ -2,7 +2,8 @@
 
 A trial step t dz is accepted when it decreases the level's merit sufficiently (Armijo,
 merit(z + t dz) <= merit(z) + alpha t grad.dz) and keeps every higher level's lexicographic constraint
-within its tolerance delta (the only place delta enters):
+within its tolerance delta (the only place delta enters), the violation as its form measures it
+(:meth:`htmpc.lexform.LexForm.violation`):
   box:        max_{k>=1, p} |e_i,kp(z + t dz)| - |e*_i,kp| <= delta
   cost_stage: max_{k>=1} J_i,k(z + t dz) - J*_i,k <= delta   (the authors' per-stage form)
   cost_total: J_i(z + t dz) - J_i* <= delta
@@ -22,31 +23,10 @@ from htmpc.codegen import BufferedFunction
 from htmpc.config import HTMPCConfig
 from htmpc.errors import SolverError
 from htmpc.layout import rollout
+from htmpc.lexform import LexBound
 from htmpc.params import NX
 from htmpc.qp import QPSolver
 from htmpc.stmpc import LevelProblem
-
-
-@dataclass(frozen=True)
-class LexBound:
-    """What level i leaves for the levels below: its optimal errors e*_i (N+1, s) and cost J*_i, and the
-    tolerance delta_i the line search allows beyond them (None: the configuration's for that level)."""
-
-    errors: np.ndarray
-    cost: float
-    sqrt_weights: np.ndarray
-    tolerance: float | None = None
-
-    @property
-    def stage_costs(self) -> np.ndarray:
-        """J*_i,k = 1/2 |sqrt(W_k) e*_i,k|^2 for k = 1..N (the per-stage cost bounds)."""
-        return stage_costs(self.errors, self.sqrt_weights)
-
-
-def stage_costs(errors: np.ndarray, sqrt_weights: np.ndarray) -> np.ndarray:
-    """1/2 |sqrt(W_k) e_k|^2 for k = 1..N of residuals ``errors`` (N+1, s) and k-major ``sqrt_weights``."""
-    weighted = sqrt_weights.reshape(errors.shape) * errors
-    return 0.5 * np.sum(weighted[1:] ** 2, axis=1)
 
 
 @dataclass
@@ -128,12 +108,7 @@ class LevelSolver:
         (<= 0 when the trial point is acceptable)."""
         worst = -np.inf
         for level, (e, bound) in enumerate(zip(errors, bounds, strict=False), start=1):
-            if self.problem.lex_form == "box":
-                violation = float(np.max(np.abs(e[1:]) - np.abs(bound.errors[1:])))
-            elif self.problem.lex_form == "cost_stage":
-                violation = float(np.max(stage_costs(e, bound.sqrt_weights) - bound.stage_costs))
-            else:
-                violation = 0.5 * float(np.sum((bound.sqrt_weights * e.ravel()) ** 2)) - bound.cost
+            violation = self.problem.lex_form.violation(e, bound)
             delta = self.config.tolerance(level) if bound.tolerance is None else bound.tolerance
             worst = max(worst, violation - delta)
         return worst

@@ -16,10 +16,7 @@ the inlined SX code was ~900 kB per level and ran from memory, not cache, in the
 the inputs alone: with dz = S du (S = [T; I], the states' exact response to the inputs, constant) the QP
 data are S'PS, S'q and A_in S, with no equality rows.
 
-Lexicographic constraints (i < l), linearised at z:
-  box        (proposed):            -|e*_i,kp| <= e_i,kp + J_i,kp dz <= |e*_i,kp|, k = 1..N
-  cost_stage (baseline, authors'):   J_i,k + grad J_i,k . dz <= J*_i,k, one row per stage k = 1..N
-  cost_total (baseline, paper eq.):  J_i + grad J_i . dz <= J_i*, one row on the task's total cost
+Lexicographic constraints (i < l), linearised at z: the rows of the configured form (:mod:`htmpc.lexform`).
 Their tolerance delta enters only the line-search acceptance test (see sqp.py), not these rows.
 """
 
@@ -33,8 +30,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from htmpc.barrier import relaxed_log_barrier
-from htmpc.config import HTMPCConfig, LexForm
+from htmpc.config import HTMPCConfig
 from htmpc.layout import Layout, discrete_dynamics, rollout
+from htmpc.lexform import LexForm
 from htmpc.model.collision import CollisionModel
 from htmpc.model.kinematics import Kinematics
 from htmpc.params import NQ, NU, NX
@@ -103,6 +101,55 @@ def _nonzeros(expr: ca.SX) -> ca.SX:
     return ca.sparsity_cast(expr, ca.Sparsity.dense(expr.nnz(), 1))
 
 
+def _residuals(tasks: list[Any], c: dict[str, Any], v: list[Any], u: list[Any], du: list[Any]) -> Any:
+    """The least-squares residuals rho: the weighted task residuals, then the effort's (velocity, acceleration,
+    jerk), so that the effort cost's Gauss-Newton Hessian is exact."""
+    res = list(tasks)
+    for name, seq in (("sqrt_velocity_weight", v), ("sqrt_acceleration_weight", u), ("sqrt_jerk_weight", du)):
+        res.extend(c[name] * s for s in seq)
+    return ca.vertcat(*res)
+
+
+def _barrier_groups(sym: SymbolicModel, config: HTMPCConfig, c: dict[str, Any], q: list[Any], v: list[Any],
+                    u: list[Any], du: list[Any]) -> list[tuple[Any, Any, Any]]:
+    """The soft constraints h >= 0 of the relaxed log barrier, (h, mu, zeta) per group: the bounds, then the
+    self-collision distances when the model has pairs."""
+    n = config.horizon
+    bound_h = []
+    for k in range(1, n + 1):
+        bound_h += [q[k] - c["q_lower"], c["q_upper"] - q[k], c["v_max"] - v[k], v[k] + c["v_max"]]
+    for k in range(n):
+        bound_h += [c["a_max"] - u[k], u[k] + c["a_max"]]
+        if config.soft.jerk_bounds:
+            if config.soft.jerk_barrier == "per_step":  # the authors': h = j_max dt - du_k
+                limit = c["j_max"] * config.dt
+                bound_h += [limit - du[k], du[k] + limit]
+            else:
+                jerk = du[k] / config.dt
+                bound_h += [c["j_max"] - jerk, jerk + c["j_max"]]
+    groups = [(ca.vertcat(*bound_h), c["bounds_mu"], c["bounds_zeta"])]
+    if sym.distances is not None:
+        col_h = ca.vertcat(*[sym.distances(q[k]) - c["collision_margin"] for k in range(1, n + 1)])
+        groups.append((col_h, c["collision_mu"], c["collision_zeta"]))
+    return groups
+
+
+def _gauss_newton(rho: Any, groups: list[tuple[Any, Any, Any]], z: Any) -> tuple[Any, Any, Any]:
+    """Merit 1/2 |rho|^2 + the barriers' values, its Gauss-Newton Hessian and its gradient in ``z``."""
+    merit = 0.5 * ca.sumsqr(rho)
+    jac_rho = ca.jacobian(rho, z)
+    hess = ca.mtimes(jac_rho.T, jac_rho)
+    grad = ca.mtimes(jac_rho.T, rho)
+    for h, mu, zeta in groups:
+        value, d1, d2 = relaxed_log_barrier(h, mu, zeta)
+        jac_h = ca.jacobian(h, z)
+        scaled = ca.mtimes(ca.diag(ca.sqrt(d2)), jac_h)
+        merit += ca.sum1(value)
+        hess += ca.mtimes(scaled.T, scaled)
+        grad += ca.mtimes(jac_h.T, d1)
+    return merit, hess, grad
+
+
 class SymbolicModel:
     """Symbolic pieces shared by all levels: tracked points per task kind and collision distances."""
 
@@ -135,10 +182,7 @@ class LevelProblem:
     def __init__(self, sym: SymbolicModel, config: HTMPCConfig, kinds: tuple[str, ...], lex_form: LexForm,
                  weighted_sum: bool = False, condensed: bool = False, expression: Literal["MX", "SX"] = "MX"):
         xt: Any = ca.MX if expression == "MX" else ca.SX  # the stubs type SX and MX apart
-        self.kinds = kinds
-        self.condensed = condensed
-        self.lex_form = lex_form
-        self.weighted_sum = weighted_sum
+        self.kinds, self.condensed, self.lex_form, self.weighted_sum = kinds, condensed, lex_form, weighted_sum
         n = config.horizon
         self.layout = lay = Layout(n)
         dims = [sym.dims[k] for k in kinds]
@@ -148,7 +192,7 @@ class LevelProblem:
         refs = [xt.sym(f"r{i}", d * (n + 1)) for i, d in enumerate(dims)]
         sqrt_w = [xt.sym(f"w{i}", d * (n + 1)) for i, d in enumerate(dims)]
         n_lex = 0 if weighted_sum else len(kinds) - 1
-        lex_sizes = [{"box": d * n, "cost_stage": n, "cost_total": 1}[lex_form] for d in dims[:n_lex]]
+        lex_sizes = [lex_form.parameter_size(d, n) for d in dims[:n_lex]]
         lex_par = [xt.sym(f"lex{i}", s) for i, s in enumerate(lex_sizes)]
         consts = xt.sym("c", N_CONSTANTS)
         c = _unpack_constants(consts)
@@ -167,97 +211,47 @@ class LevelProblem:
 
         # Least-squares residuals: current task and effort (exact Hessian for the quadratic effort).
         objective_levels = range(len(kinds)) if weighted_sum else [len(kinds) - 1]
-        res = [sqrt_w[i] * errors[i] for i in objective_levels]
-        for name, seq in (("sqrt_velocity_weight", v[:n]), ("sqrt_acceleration_weight", u),
-                          ("sqrt_jerk_weight", du)):
-            res.extend(c[name] * s for s in seq)
-        rho = ca.vertcat(*res)
-
-        # Soft constraints h >= 0 through the relaxed log barrier.
-        bound_h = []
-        for k in range(1, n + 1):
-            bound_h += [q[k] - c["q_lower"], c["q_upper"] - q[k], c["v_max"] - v[k], v[k] + c["v_max"]]
-        for k in range(n):
-            bound_h += [c["a_max"] - u[k], u[k] + c["a_max"]]
-            if config.soft.jerk_bounds:
-                if config.soft.jerk_barrier == "per_step":  # the authors': h = j_max dt - du_k
-                    limit = c["j_max"] * config.dt
-                    bound_h += [limit - du[k], du[k] + limit]
-                else:
-                    jerk = du[k] / config.dt
-                    bound_h += [c["j_max"] - jerk, jerk + c["j_max"]]
-        groups = [(ca.vertcat(*bound_h), c["bounds_mu"], c["bounds_zeta"])]
-        if sym.distances is not None:
-            col_h = ca.vertcat(*[sym.distances(q[k]) - c["collision_margin"] for k in range(1, n + 1)])
-            groups.append((col_h, c["collision_mu"], c["collision_zeta"]))
-
-        merit = 0.5 * ca.sumsqr(rho)
-        jac_rho = ca.jacobian(rho, z)
-        hess = ca.mtimes(jac_rho.T, jac_rho)
-        grad = ca.mtimes(jac_rho.T, rho)
-        for h, mu, zeta in groups:
-            value, d1, d2 = relaxed_log_barrier(h, mu, zeta)
-            jac_h = ca.jacobian(h, z)
-            scaled = ca.mtimes(ca.diag(ca.sqrt(d2)), jac_h)
-            merit += ca.sum1(value)
-            hess += ca.mtimes(scaled.T, scaled)
-            grad += ca.mtimes(jac_h.T, d1)
+        rho = _residuals([sqrt_w[i] * errors[i] for i in objective_levels], c, v[:n], u, du)
+        merit, hess, grad = _gauss_newton(rho, _barrier_groups(sym, config, c, q, v, u, du), z)
         hess += c["hessian_regularisation"] * xt.eye(lay.nz)
 
         # Constraints: fixed initial state and dynamics (constant), then lexicographic rows.
         a_eq, b_eq = self._dynamics_rows(lay, config.dt)
         a_rows, b_rows = [xt(ca.DM(a_eq))], [xt(ca.DM(b_eq))]
         for i in range(n_lex):
-            e_i = errors[i]
-            if lex_form == "box":
-                e_future = e_i[dims[i] :]  # k = 1..N; e_0 is fixed by x_0
-                jac = ca.jacobian(e_future, z)
-                bound = lex_par[i]
-                a_rows += [jac, -jac]
-                b_rows += [bound - e_future, bound + e_future]
-            elif lex_form == "cost_stage":
-                # One row per stage k = 1..N (the authors' form): J_i,k + grad J_i,k . dz <= J*_i,k, with
-                # J_i,k = 1/2 |sqrt(W_k) e_i,k|^2 (W_N = P). Stage 0 is fixed by x_0 and gets no row.
-                d = dims[i]
-                stage = ca.vertcat(*[0.5 * ca.sumsqr(sqrt_w[i][k * d : (k + 1) * d] * e_i[k * d : (k + 1) * d])
-                                     for k in range(1, n + 1)])
-                a_rows.append(ca.jacobian(stage, z))
-                b_rows.append(lex_par[i] - stage)
-            else:
-                cost_i = 0.5 * ca.sumsqr(sqrt_w[i] * e_i)
-                a_rows.append(ca.jacobian(cost_i, z))
-                b_rows.append(lex_par[i] - cost_i)
-        if condensed:
-            # dz = S du (the step keeps the dynamics and x_0): the QP in the inputs alone, S constant.
-            s_mat = ca.DM(input_map(lay, config.dt))
-            p_upper = ca.triu(ca.mtimes(s_mat.T, ca.mtimes(hess, s_mat)))
-            grad = ca.mtimes(s_mat.T, grad)
-            a_in = ca.vertcat(*a_rows[1:]) if n_lex else xt(0, lay.nz)
-            a_mat = ca.mtimes(a_in, s_mat)
-            b_vec = ca.densify(ca.vertcat(*b_rows[1:])) if n_lex else xt(0, 1)
-            self.n_eq = 0
-        else:
-            p_upper = ca.triu(hess)
-            a_mat = ca.vertcat(*a_rows)
-            b_vec = ca.densify(ca.vertcat(*b_rows))
-            self.n_eq = a_eq.shape[0]
+            a_lex, b_lex = lex_form.rows(z, errors[i], sqrt_w[i], lex_par[i], dims[i], n)
+            a_rows += a_lex
+            b_rows += b_lex
+        p_upper, grad, a_mat, b_vec = self._qp_matrices(xt, hess, grad, a_rows, b_rows, config.dt)
+        self.n_eq = 0 if condensed else a_eq.shape[0]
         self.n_ineq = a_mat.shape[0] - self.n_eq
 
-        self.z, self.p, self.merit_expr, self.errors = z, params, merit, errors
-        self.a_eq = a_eq
+        self.z, self.p, self.merit_expr, self.errors, self.a_eq = z, params, merit, errors, a_eq
         self.p_pattern = _csc(p_upper.sparsity())
         self.a_pattern = _csc(a_mat.sparsity())
+        name = f"{'sum_' if weighted_sum else ''}{'_'.join(kinds)}"
+        error_names = [f"e{i}" for i in range(len(kinds))]
         self.qp = ca.Function(
-            f"qp{'c' if condensed else ''}_{'sum_' if weighted_sum else ''}{'_'.join(kinds)}",
-            [z, params],
+            f"qp{'c' if condensed else ''}_{name}", [z, params],
             [_nonzeros(p_upper), ca.densify(grad), _nonzeros(a_mat), b_vec, merit, *errors],
-            ["z", "p"],
-            ["P", "q", "A", "b", "merit"] + [f"e{i}" for i in range(len(kinds))],
+            ["z", "p"], ["P", "q", "A", "b", "merit", *error_names],
         )
-        self.merit = ca.Function(
-            f"merit_{'sum_' if weighted_sum else ''}{'_'.join(kinds)}", [z, params], [merit, *errors], ["z", "p"],
-            ["merit"] + [f"e{i}" for i in range(len(kinds))],
-        )
+        self.merit = ca.Function(f"merit_{name}", [z, params], [merit, *errors], ["z", "p"], ["merit", *error_names])
+
+    def _qp_matrices(self, xt: Any, hess: Any, grad: Any, a_rows: list[Any], b_rows: list[Any],
+                     dt: float) -> tuple[Any, Any, Any, Any]:
+        """(P upper triangle, q, A, b) of the QP from the Gauss-Newton Hessian and gradient in z and the rows
+        [dynamics, lexicographic...]: in z, or condensed, in the inputs alone with no equality rows."""
+        if not self.condensed:
+            return ca.triu(hess), grad, ca.vertcat(*a_rows), ca.densify(ca.vertcat(*b_rows))
+        # dz = S du (the step keeps the dynamics and x_0): the QP in the inputs alone, S constant.
+        lay = self.layout
+        s_mat = ca.DM(input_map(lay, dt))
+        p_upper = ca.triu(ca.mtimes(s_mat.T, ca.mtimes(hess, s_mat)))
+        has_lex = len(a_rows) > 1
+        a_in = ca.vertcat(*a_rows[1:]) if has_lex else xt(0, lay.nz)
+        b_vec = ca.densify(ca.vertcat(*b_rows[1:])) if has_lex else xt(0, 1)
+        return p_upper, ca.mtimes(s_mat.T, grad), ca.mtimes(a_in, s_mat), b_vec
 
     def full_step(self, step: np.ndarray) -> np.ndarray:
         """The step in z of a QP solution: itself, or for a condensed QP (a step in the inputs) the inputs'

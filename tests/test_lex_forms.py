@@ -10,15 +10,17 @@ import pytest
 from htmpc.config import HTMPCConfig, QPSettings
 from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError
+from htmpc.lexform import BOX, COST_STAGE, COST_TOTAL, LexBound, lex_form_named, stage_costs
 from htmpc.sim import SimConfig, home_state, simulate, square_wave_tasks
-from htmpc.sqp import LevelSolver, LexBound, stage_costs
+from htmpc.sqp import LevelSolver
 
 
 def _capture_level2(monkeypatch, form: str) -> tuple[HTMPC, dict]:
     """Run 2 s of the Table I square wave with ``form`` and keep level 2's last linearisation point and step."""
     # Clarabel (interior point, 1e-6 feasibility): the rows are checked to 1e-7 below, tighter than DAQP's
     # active-set tolerance in its least-distance form (tests/test_qp_backends.py compares the two).
-    ht = HTMPC(HTMPCConfig(lex_form=form, lex_tolerance=0.018 if form != "box" else 0.01, qp=QPSettings()))
+    ht = HTMPC(HTMPCConfig(lex_form=lex_form_named(form), lex_tolerance=0.018 if form != "box" else 0.01,
+                           qp=QPSettings()))
     seen: dict = {}
     original = LevelSolver.solve
 
@@ -77,8 +79,8 @@ def test_box_rows_hold_in_the_qp_solution(monkeypatch):
 
 def test_line_search_takes_the_max_over_stages_for_cost_stage():
     """A trial that lowers the total cost but raises one stage is refused per stage, accepted on the total."""
-    ht = HTMPC(HTMPCConfig(lex_form="cost_stage", lex_tolerance=0.0))
-    ht_total = HTMPC(HTMPCConfig(lex_form="cost_total", lex_tolerance=0.0))
+    ht = HTMPC(HTMPCConfig(lex_form=COST_STAGE, lex_tolerance=0.0))
+    ht_total = HTMPC(HTMPCConfig(lex_form=COST_TOTAL, lex_tolerance=0.0))
     n = ht.config.horizon
     e_star = np.full((n + 1, 3), 0.01)
     sqrt_w = np.ones((n + 1) * 3)
@@ -99,9 +101,15 @@ def test_stage_costs_and_bounds():
     assert LexBound(e, 0.0, w).stage_costs.shape == (2,)
 
 
-def test_unknown_form_is_refused():
-    with pytest.raises(ConfigError, match="cost_stage"):
-        HTMPCConfig(lex_form="cost")  # type: ignore[arg-type]
+def test_an_unknown_form_name_is_refused_with_the_valid_names():
+    with pytest.raises(ConfigError, match=r"\['box', 'cost_stage', 'cost_total'\], got 'cost'"):
+        lex_form_named("cost")
+    assert lex_form_named("cost_total") is COST_TOTAL
+
+
+def test_the_configuration_takes_a_form_not_its_name():
+    with pytest.raises(ConfigError, match="lex_form_named.*cost_stage"):
+        HTMPCConfig(lex_form="cost_stage")  # type: ignore[arg-type]
 
 
 def test_a_task_with_a_smaller_lex_scale_gives_way_less_to_the_tasks_below_it():
@@ -122,7 +130,7 @@ def test_a_task_with_a_smaller_lex_scale_gives_way_less_to_the_tasks_below_it():
 
 def test_the_line_search_allows_a_bound_its_own_tolerance():
     solver = LevelSolver.__new__(LevelSolver)
-    solver.problem = type("P", (), {"lex_form": "box"})()
+    solver.problem = type("P", (), {"lex_form": BOX})()
     solver.config = HTMPCConfig(lex_tolerance=0.01)
     errors = [np.array([[0.0], [0.015]])]  # one stage past the bound 0.01 by 0.005
     bound = LexBound(np.array([[0.0], [0.01]]), 0.0, np.ones(2))

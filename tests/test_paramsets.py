@@ -8,6 +8,7 @@ import pytest
 from htmpc.config import HTMPCConfig
 from htmpc.controller import HTMPC
 from htmpc.errors import ConfigError
+from htmpc.lexform import BOX, COST_STAGE
 from htmpc.paramsets import DEFAULT_PARAMS, available_params, load_params
 from htmpc.references import ConstantReference
 from htmpc.tasks import EEPositionTask
@@ -64,8 +65,8 @@ def test_a_file_path_and_overrides(tmp_path):
     path.write_text(body.replace('name = "published"', 'name = "mine"').replace("lex_tolerance = 0.01",
                                                                                 "lex_tolerance = 0.002"))
     ps = load_params(path)
-    assert ps.name == "mine" and ps.config().lex_tolerance == 0.002
-    assert ps.config(lex_form="cost_stage").lex_form == "cost_stage"
+    assert ps.name == "mine" and ps.config().lex_tolerance == 0.002 and ps.config().lex_form is BOX
+    assert ps.config(lex_form=COST_STAGE).lex_form == COST_STAGE
 
 
 def test_bad_sets_are_refused(tmp_path):
@@ -74,6 +75,9 @@ def test_bad_sets_are_refused(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\nprovenance = "y"\n[controller]\nhorizn = 10\n')
     with pytest.raises(ConfigError, match="horizn"):
+        load_params(bad)
+    bad.write_text('name = "x"\nprovenance = "y"\n[controller]\nlex_form = "cost"\n')
+    with pytest.raises(ConfigError, match=r"bad.toml: \[controller\] lex_form must be one of \['box', 'cost_stage'"):
         load_params(bad)
     bad.write_text('name = "x"\n')
     with pytest.raises(ConfigError, match="provenance"):
