@@ -76,7 +76,24 @@ def _lexcst(s: dict) -> list[str]:
              "authors' code has it: the cost rows of Table I); `cost_total` J <= J* on the total (the paper's "
              "equation; extra rows, compared with the same paper numbers). The paper's Table I is simulation "
              "data (its Sec. VI), so the `authors` plant is the closest to it.", "",
-             "| parameter set | plant | mean relative error (8 numbers) | worst EE mean off by | four EE means "
+             *_fit_table(sets)]
+    lines += _goal(sets)
+    lines.append("")
+    for name, plants in sets.items():
+        for plant, p in plants.items():
+            lines += [f"**parameter set {name}, {plant} plant** ({p['description']})", "",
+                      *_table_i_rows(p, paper), "", _fit_line(p["fit"]), ""]
+    ideal = s["plants"].get("ideal") or next(iter(s["plants"].values()))
+    lines += [_verdict(ideal["table_i"], main), ""]
+    lines += [*COST_FORM_NOTE, ""]
+    lines += _sensitivity(ideal, main)
+    lines += ["", *[f"![{f}](lexcst/{f})" for f in s["figures"]], ""]
+    return lines
+
+
+def _fit_table(sets: dict[str, dict]) -> list[str]:
+    """One row per parameter set and plant: how close its Table I is to the paper's."""
+    lines = ["| parameter set | plant | mean relative error (8 numbers) | worst EE mean off by | four EE means "
              "within 30 % | Part 2 order cost / box |", "|---|---|---|---|---|---|"]
     for name, plants in sets.items():
         for plant, p in plants.items():
@@ -86,6 +103,11 @@ def _lexcst(s: dict) -> list[str]:
                          f"| {'yes' if fit['ee_means_within_30pct'] else 'no'} | "
                          f"{'yes' if fit['part2_order_cost'] else 'no'} / "
                          f"{'yes' if fit['part2_order_box'] else 'no'} |")
+    return lines
+
+
+def _goal(sets: dict[str, dict]) -> list[str]:
+    """Whether one configuration reaches the paper's Table I, and the closest one."""
     best = min(((name, plant, p["fit"]) for name, plants in sets.items() for plant, p in plants.items()),
                key=lambda x: (-sum(e <= 0.3 for e in x[2]["ee_mean_relative_error"].values()),
                               x[2]["mean_relative_error"]))
@@ -93,7 +115,7 @@ def _lexcst(s: dict) -> list[str]:
     off = {k: e for k, e in best[2]["ee_mean_relative_error"].items() if e > 0.3}
     goal = "reached" if best[2]["ee_means_within_30pct"] and best[2]["part2_order_cost"] and \
         best[2]["part2_order_box"] else "not reached"
-    lines += ["", f"Goal (one configuration with all four EE means within 30 % of the paper and Fig. 6's Part 2 "
+    return ["", f"Goal (one configuration with all four EE means within 30 % of the paper and Fig. 6's Part 2 "
               f"ordering): **{goal}**. Closest configuration (most EE means within 30 %, then the smallest mean "
               f"relative error): parameter set **{best[0]}**, {best[1]} plant, mean relative error "
               f"{_pct(best[2]['mean_relative_error'])}; EE means within 30 % of the paper: "
@@ -108,13 +130,10 @@ def _lexcst(s: dict) -> list[str]:
               "set gives cost (low) 3.20 mm but box (high) 12.4 mm; a small sweep of the EE weight (Q 1, 2) and "
               "the velocity weight (0.1, 0.03, 0.01) never had cost (low) above 1.8 mm while box (high) stayed "
               "within 30 % (the cost form's degenerate linearisation below holds cost (low) far inside its δ)."]
-    lines.append("")
-    for name, plants in sets.items():
-        for plant, p in plants.items():
-            lines += [f"**parameter set {name}, {plant} plant** ({p['description']})", "",
-                      *_table_i_rows(p, paper), "", _fit_line(p["fit"]), ""]
-    ideal = s["plants"].get("ideal") or next(iter(s["plants"].values()))
-    t = ideal["table_i"]
+
+
+def _verdict(t: dict, main: str) -> str:
+    """Does the box form beat the cost-value baseline at high δ (on Table I ``t``)?"""
     box, cost = t["box_high"], t["cost_high"]
     ee_better = box["ee_error_mm"]["mean"] < cost["ee_error_mm"]["mean"]
     base_better = box["part2"] < cost["part2"]
@@ -124,10 +143,14 @@ def _lexcst(s: dict) -> list[str]:
                f"{box['part2']:.3f} vs {cost['part2']:.3f}) and not on the EE task" if base_better else
                "the box form beats the cost-value baseline at high δ on the EE task only" if ee_better else
                "the box form does NOT beat the cost-value baseline at high δ here")
-    lines += [f"Verdict ({main}, ideal): {verdict} (EE {box['ee_error_mm']['mean']:.2f} vs "
-              f"{cost['ee_error_mm']['mean']:.2f} mm, Part 2 {box['part2']:.3f} vs {cost['part2']:.3f}).", ""]
-    lines += [*COST_FORM_NOTE, ""]
-    lines += [f"Sensitivity ({main}, ideal plant; box form unless stated; EE weights relative to the set's):", "",
+    return (f"Verdict ({main}, ideal): {verdict} (EE {box['ee_error_mm']['mean']:.2f} vs "
+            f"{cost['ee_error_mm']['mean']:.2f} mm, Part 2 {box['part2']:.3f} vs {cost['part2']:.3f}).")
+
+
+def _sensitivity(ideal: dict, main: str) -> list[str]:
+    """The sensitivity table (box form unless stated) on the ideal plant."""
+    t = ideal["table_i"]
+    lines = [f"Sensitivity ({main}, ideal plant; box form unless stated; EE weights relative to the set's):", "",
               "| setting | δ | EE weights (Q, P) x set | EE avg / std [mm] | Part 1 | Part 2 "
               "| base error at switch [m] |",
               "|---|---|---|---|---|---|---|"]
@@ -135,7 +158,6 @@ def _lexcst(s: dict) -> list[str]:
         lines.append(f"| {key} ({v['form']}) | {v['delta']:g} | {v['ee_weights'][0]:g}, {v['ee_weights'][1]:g} | "
                      f"{_ms(v['ee_error_mm'])} | {v['part1']:.3f} | {v['part2']:.3f} | "
                      f"{v['base_error_at_switch_m']:.3f} |")
-    lines += ["", *[f"![{f}](lexcst/{f})" for f in s["figures"]], ""]
     return lines
 
 

@@ -11,7 +11,6 @@ logic reports ``degraded``; the last window keeps being published. After the las
 task, what the controller tracks (:func:`window_tasks`): a base pose as one ``base_pose`` task (line and heading),
 a single-task architecture's EE task below a hold of the base; the progress names what keeps the current task
 from completing (``blocked_by``: each failing check with its value and bound) and its position error.
-from stackbase.units import NS_PER_S
 
 Restarts: each source of state announces its epoch (``StateEpoch``: the plant at each start; on hardware a
 driver or the motion capture after a discontinuity). A new epoch of a known source, or a first one that began
@@ -39,14 +38,12 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal, cast, get_args
+from typing import Any, Literal, get_args
 
 import numpy as np
 
 from htmpc.errors import ConfigError
 from htmpc.model import RobotModel
-from htmpc.references import ConstantReference, PiecewiseLinearReference
-from htmpc.tasks import TrackingTask
 from htmpc_stack.messages import (
     DURATION_BOUND_S,
     ArmJointState,
@@ -55,15 +52,15 @@ from htmpc_stack.messages import (
     PlanPhase,
     StateEpoch,
     Task,
-    TaskKind,
-    TaskReference,
     TrackedBody,
 )
 from htmpc_stack.runtime import Input, Now
 from htmpc_stack.state_estimate import state_vector
 from planner import window as task_window
 from planner.architectures import Architecture
-from planner.mission import ActiveTask, Measurement, Mission
+from planner.mission import Measurement, Mission
+from planner.task_messages import task_message as task_message  # re-exported: planner.node, the tests
+from planner.task_messages import window_tasks
 from stackbase.errors import InputError
 from stackbase.units import NS_PER_S
 
@@ -115,37 +112,6 @@ class MissionOrder:
     bindings: tuple[Binding, ...] = field(default_factory=tuple)
     locate: Callable[[str, tuple[float, float]], tuple[float, float] | None] | None = field(default=None,
                                                                                         compare=False)
-
-
-def task_message(active: ActiveTask, epoch_ns: int) -> Task:
-    """The bus form of an active task's own controller task (of :func:`window_tasks`, the one after its base
-    hold if it has one); its reference times [s] count from ``epoch_ns`` [ns]."""
-    return window_tasks(active, epoch_ns)[-1 if active.hold_base_pose is not None else 0]
-
-
-def window_tasks(active: ActiveTask, epoch_ns: int) -> tuple[Task, ...]:
-    """The bus form of what the controller tracks for an active task (:meth:`ActiveTask.controller_tasks`:
-    a pose task as one ``base_pose`` task, an EE task that holds the base below a ``base_pose`` hold);
-    reference times [s] count from ``epoch_ns`` [ns]. A hold carries no completion (tolerance and hold 0)."""
-    completion = active.spec.completion
-    out = []
-    for task in active.controller_tasks():
-        own = task.name == active.spec.name
-        out.append(Task(id=task.name, kind=cast(TaskKind, task.kind), reference=_reference(task, epoch_ns),
-                        tolerance_m=completion.tolerance if own else 0.0,
-                        hold_s=completion.hold_time if own else 0.0, lex_scale=task.lex_scale))
-    return tuple(out)
-
-
-def _reference(task: TrackingTask, epoch_ns: int) -> TaskReference:
-    ref = task.reference
-    if isinstance(ref, ConstantReference):
-        return TaskReference.waypoint(ref.point)
-    if isinstance(ref, PiecewiseLinearReference):
-        start_ns = epoch_ns + round(float(ref.times[0]) * NS_PER_S)
-        t_s = tuple((ref.times - ref.times[0]).tolist())
-        return TaskReference(start_ns=start_ns, t_s=t_s, points=tuple(map(tuple, ref.points.tolist())))
-    raise ConfigError(f"task {task.name!r}: a {type(ref).__name__} cannot be sent as a task reference")
 
 
 @dataclass(frozen=True)
