@@ -309,10 +309,9 @@ class Reader:
                ) -> tuple[list[str], list[Ref]]:
         """The item words right after the verb, and the references of the step (after their prepositions,
         or right after the verb); a word with no place in the step is not understood."""
-        preps = TARGET_PREPOSITIONS[action]
         refs: list[Ref] = []
         item: list[str] = []
-        tokens = [t for t in rest if not isinstance(t, Event | Duration | Height)]
+        tokens: list[Token] = [t for t in rest if not isinstance(t, Event | Duration | Height)]
         i = 0
         expecting_direct = False
         bad = next((t for t in tokens if isinstance(t, str) and t in NEVER_ITEMS), None)
@@ -337,29 +336,49 @@ class Reader:
         item_here = i < len(tokens) and (not (direct or inherited) or tokens[i] in ARTICLES
                                          or number_value(tokens[i]) is not None or tokens[i] in PRONOUNS)
         if action in ("deliver_to", "pick_up_from", "hold_at_height") and item_here:
-            while i < len(tokens):
-                t = tokens[i]
-                if isinstance(t, Ref):
-                    if not refs or action != "deliver_to":
-                        raise refuse("unknown_action", f"{t.text!r} after {said_of(item) or verb.word!r}: it is not "
-                                                       f"clear what to do with {t.text}; say \"{verb.word} ... to "
-                                                       f"{t.text}\"")
-                    break
-                if not isinstance(t, str) or t == "and":
-                    break
-                if t in preps and ref_follows(tokens, i + 1):
-                    break
-                if t in PLACE_PRONOUNS:
-                    break
-                if t in ALL_PREPOSITIONS and not item and t not in ("of",):
-                    break
-                if is_verb_start(tokens, i) and t not in ("present",):
-                    raise self._not_understood(t, tokens)
-                item.append(t)
-                i += 1
+            i = self._item_words(tokens, i, action, verb, refs, item)
         # the references: preposition + name, "and" between them, particles
+        prepositions = self._step_references(tokens, i, action, refs, action == "go_to" and expecting_direct)
+        if (direct and prepositions and action in ("deliver_to", "go_to")) or (
+                len(prepositions) > 1 and action != "hold_at_height"):
+            names = " ... ".join(r.text for r in refs)
+            raise refuse("ambiguous", f"{verb.word} {names}: the names have different roles there (which is the "
+                                      f"person or the place of the step?); say one per step: \"{verb.word} to "
+                                      f"{refs[-1].text}\"")
+        return item, refs
+
+    def _item_words(self, tokens: list[Token], i: int, action: Action, verb: Verb, refs: list[Ref],
+                    item: list[str]) -> int:
+        """The item's words from ``tokens[i]`` appended to ``item``, up to a preposition of the step or a name;
+        the index after them."""
+        preps = TARGET_PREPOSITIONS[action]
+        while i < len(tokens):
+            t = tokens[i]
+            if isinstance(t, Ref):
+                if not refs or action != "deliver_to":
+                    raise refuse("unknown_action", f"{t.text!r} after {said_of(item) or verb.word!r}: it is not "
+                                                   f"clear what to do with {t.text}; say \"{verb.word} ... to "
+                                                   f"{t.text}\"")
+                break
+            if not isinstance(t, str) or t == "and":
+                break
+            if t in preps and ref_follows(tokens, i + 1):
+                break
+            if t in PLACE_PRONOUNS:
+                break
+            if t in ALL_PREPOSITIONS and not item and t not in ("of",):
+                break
+            if is_verb_start(tokens, i) and t not in ("present",):
+                raise self._not_understood(t, tokens)
+            item.append(t)
+            i += 1
+        return i
+
+    def _step_references(self, tokens: list[Token], i: int, action: Action, refs: list[Ref],
+                         expecting: bool) -> set[str]:
+        """The step's references from ``tokens[i]`` on appended to ``refs``; the prepositions said before them."""
+        preps = TARGET_PREPOSITIONS[action]
         prepositions: set[str] = set()
-        expecting = action == "go_to" and expecting_direct
         while i < len(tokens):
             t = tokens[i]
             if isinstance(t, Ref):
@@ -391,13 +410,7 @@ class Reader:
                 expecting = False
                 continue
             raise self._not_understood(t, tokens)
-        if (direct and prepositions and action in ("deliver_to", "go_to")) or (
-                len(prepositions) > 1 and action != "hold_at_height"):
-            names = " ... ".join(r.text for r in refs)
-            raise refuse("ambiguous", f"{verb.word} {names}: the names have different roles there (which is the "
-                                      f"person or the place of the step?); say one per step: \"{verb.word} to "
-                                      f"{refs[-1].text}\"")
-        return item, refs
+        return prepositions
 
     def _never(self, word: str) -> InstructionError:
         return refuse("not_understood", f"cannot plan {self.text!r}: {word!r} is not planned (alternatives, "
