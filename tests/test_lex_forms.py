@@ -137,3 +137,14 @@ def test_the_line_search_allows_a_bound_its_own_tolerance():
     assert solver._lex_violation(errors, [bound]) == pytest.approx(-0.005)  # within the config's delta 0.01
     tight = LexBound(bound.errors, 0.0, np.ones(2), tolerance=0.001)
     assert solver._lex_violation(errors, [tight]) == pytest.approx(0.004)  # beyond its own delta 0.001
+
+
+def test_the_command_line_names_a_form_and_refuses_an_unknown_one(capsys):
+    from htmpc.cli import _config, build_parser
+
+    parser = build_parser()
+    assert _config(parser.parse_args(["sim", "--lex-form", "cost_total"])).lex_form is COST_TOTAL
+    assert _config(parser.parse_args(["sim"])).lex_form is BOX  # the parameter set's
+    with pytest.raises(SystemExit):
+        parser.parse_args(["sim", "--lex-form", "cost"])
+    assert "'box', 'cost_stage', 'cost_total'" in capsys.readouterr().err
