@@ -29,6 +29,41 @@ class ConfigError(StackError, ValueError):
     label = "configuration error"
 
 
+class SettingError(ConfigError):
+    """A setting's value is invalid; the error names the setting.
+
+    ``path`` is where the setting is (``("rtde", "port")`` in a nested group of settings, ``("prepare", 0)`` an
+    item of a list), ``field`` its dotted form (``rtde.port``, ``prepare[0]``) and ``detail`` what is wrong;
+    the text is ``f"{field} {detail}"``: ``watchdog_s 0.001: expected a finite number >= 0.008 [s]``. A
+    profile loader reports the file and line of the setting from ``path``, never from the text.
+    """
+
+    def __init__(self, path: str | int | tuple[str | int, ...], detail: str) -> None:
+        self.path: tuple[str | int, ...] = path if isinstance(path, tuple) else (path,)
+        self.detail = detail
+        super().__init__(f"{self.field} {detail}" if self.path else detail)
+
+    @property
+    def field(self) -> str:
+        """The dotted path: ``rtde.port``, ``prepare[0][1]``."""
+        return dotted(self.path)
+
+    def within(self, *prefix: str | int) -> SettingError:
+        """The same error for the setting seen from ``prefix`` (the group of settings that holds it)."""
+        return SettingError((*prefix, *self.path), self.detail)
+
+    def __reduce__(self) -> tuple[type[SettingError], tuple[tuple[str | int, ...], str]]:
+        return SettingError, (self.path, self.detail)
+
+
+def dotted(path: tuple[str | int, ...]) -> str:
+    """``("rtde", "port")`` as ``rtde.port``, ``("prepare", 0, 1)`` as ``prepare[0][1]``."""
+    text = ""
+    for part in path:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
+
+
 class InputError(StackError, ValueError):
     """A run-time input is malformed: wrong shape, NaN/Inf, or outside its declared range."""
 
