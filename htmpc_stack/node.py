@@ -36,13 +36,14 @@ from typing import Any, ClassVar, Generic
 
 import zenoh
 
-from htmpc_stack.keys import Keys, check_name, payload_cap, single_source
+from htmpc_stack.keys import NAME_PATTERN, NAME_RULE, Keys, payload_cap, single_source
 from htmpc_stack.messages import M, MessageError, NodeState, NodeStatus, clip_detail, decode
 from htmpc_stack.runtime import Input, Runner, runner_for
 from htmpc_stack.runtime.publishers import PUBLISHER_FORGET_S, PublisherTracker
 from htmpc_stack.zconfig import SessionConfig, open_session, peer_config
-from stackbase.checks import number, positive
+from stackbase.checks import Number, Text
 from stackbase.errors import ConfigError
+from stackbase.settings import Settings, setting
 
 MAX_RATE_HZ = 10_000.0
 """Fastest loop a node may request [Hz]."""
@@ -55,28 +56,27 @@ __all__ = ["ANONYMOUS_PUBLISHER", "MAX_RATE_HZ", "PUBLISHER_FORGET_S", "REJECT_L
            "NodeConfig", "Publisher"]
 
 
+NAME = Text(NAME_PATTERN.pattern, NAME_RULE)
+"""The kind of a node's, a robot's or a device's name: one key chunk (:data:`htmpc_stack.keys.NAME_PATTERN`)."""
+
+
 @dataclass(frozen=True, kw_only=True)
-class NodeConfig:
-    """Bus settings of a node; a node's own typed configuration extends this class.
+class NodeConfig(Settings):
+    """Bus settings of a node; a node's own typed configuration extends this class (:mod:`stackbase.settings`).
 
     ``rate_hz`` [Hz] is the loop rate, ``status_period_s`` [s] the NodeStatus period.
     """
 
-    name: str
-    rate_hz: float
-    robot: str = "mm1"
+    name: str = setting(NAME, doc="the process's name in the profile (the node's key chunk)")
+    rate_hz: float = setting(Number(lo=0.0, hi=MAX_RATE_HZ, lo_open=True, hi_open=True, unit="Hz"),
+                             doc="loop rate")
+    robot: str = setting(NAME, "mm1", "the robot's name (from the profile)")
     session: SessionConfig = field(default_factory=peer_config)
-    status_period_s: float = 1.0
+    status_period_s: float = setting(Number(lo=0.0, lo_open=True, unit="s"), 1.0, "NodeStatus period")
 
     def __post_init__(self) -> None:
-        """Raise :class:`~stackbase.errors.ConfigError` naming the first invalid setting."""
-        try:
-            check_name(self.name, "node")
-            check_name(self.robot, "robot")
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
-        number("rate_hz", self.rate_hz, lo=0.0, hi=MAX_RATE_HZ, lo_open=True, hi_open=True, unit="Hz")
-        positive("status_period_s", self.status_period_s, unit="s")
+        """Raise :class:`~stackbase.errors.SettingError` naming the first invalid setting."""
+        super().__post_init__()
         if not isinstance(self.session, SessionConfig):
             raise ConfigError(f"session: expected a SessionConfig, got {type(self.session).__name__}")
 

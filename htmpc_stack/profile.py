@@ -47,7 +47,7 @@ from htmpc_stack.deployment import (
     parse_security,
 )
 from htmpc_stack.keys import ROLES, check_name, router_role
-from htmpc_stack.yaml_doc import Key, YamlDoc, dotted, load_yaml
+from htmpc_stack.yaml_doc import At, Key, YamlDoc, dotted, load_yaml, mapping
 from htmpc_stack.zconfig import (
     SessionConfig,
     check_endpoint,
@@ -56,8 +56,9 @@ from htmpc_stack.zconfig import (
     peer_config,
     router_config,
 )
-from stackbase.checks import boolean, integer, non_negative
-from stackbase.errors import ConfigError
+from stackbase.checks import Integer, Number, boolean, integer
+from stackbase.errors import ConfigError, SettingError
+from stackbase.settings import Settings, setting
 
 T = TypeVar("T")
 
@@ -66,16 +67,12 @@ class ProfileError(ConfigError):
     """A profile file is missing, malformed or inconsistent; the message names the file and the key."""
 
 
-@dataclass(frozen=True)
-class RestartPolicy:
+@dataclass(frozen=True, kw_only=True)
+class RestartPolicy(Settings):
     """Restart a crashed process at most ``max_restarts`` times, waiting ``backoff_s`` [s], doubling."""
 
-    max_restarts: int = 0
-    backoff_s: float = 1.0
-
-    def __post_init__(self) -> None:
-        integer("max_restarts", self.max_restarts, lo=0)
-        non_negative("backoff_s", self.backoff_s, unit="s")
+    max_restarts: int = setting(Integer(lo=0), 0, "restarts of a crashed process before the stack stops")
+    backoff_s: float = setting(Number(lo=0.0, unit="s"), 1.0, "wait before the first restart, doubled each time")
 
 
 @dataclass(frozen=True)
@@ -238,13 +235,17 @@ def _require(doc: YamlDoc, mapping: dict, path: tuple[Key, ...], key: str, kind:
     return value
 
 
-def _checked(doc: YamlDoc, path: tuple[Key, ...], check: Callable[..., T], value: object, **bounds: Any) -> T:
-    """``check(key, value, **bounds)`` for the value at ``path``; its ConfigError re-raised as a ProfileError
-    naming the file and the line."""
+def _checked(doc: YamlDoc, at: tuple[Key, ...], build: Callable[[], T]) -> T:
+    """``build()``; a :class:`SettingError` it raises re-raised as a ProfileError naming the file and the line of
+    the failing setting (its path, under ``at``), any other ConfigError with the line of ``at``."""
     try:
-        return check(str(path[-1]), value, **bounds)
+        return build()
+    except ProfileError:
+        raise
+    except SettingError as exc:
+        raise ProfileError(f"{doc.where_key(*at, *exc.path)}: {exc}") from exc
     except ConfigError as exc:
-        raise ProfileError(f"{doc.where_key(*path)}: {exc}") from exc
+        raise ProfileError(f"{doc.where(*at)}: {exc}") from exc
 
 
 PLACEHOLDER = re.compile(r"<[^<>]+>")
@@ -270,91 +271,27 @@ MIN_LEASE_MS = 500
 processes (every stall longer than the lease reads as a frozen process)."""
 
 
+TOP_KEYS = ("robot", "router", "lease_ms", "groups", "processes", "hosts", "security")
+PROCESS_KEYS = ("module", "settings", "hardware", "restart", "nice", "role")
+
+
 def load_profile(path: str | Path) -> Profile:
     """Read and check a profile file; every error names the file, the line and the key."""
     doc = load_yaml(path, ProfileError, "profile")
     path = Path(path)
-    raw = doc.data
-    if not isinstance(raw, dict):
-        raise ProfileError(f"{doc.where()}: expected a mapping at the top level (robot, router, groups, processes)")
-    unknown = sorted(set(raw) - {"robot", "router", "lease_ms", "groups", "processes", "hosts", "security"})
-    if unknown:
-        raise ProfileError(f"{doc.where(unknown[0])}: unknown keys {unknown}; "
-                           "valid: robot, router, lease_ms, groups, processes, hosts, security")
+    raw = mapping(doc.data, At(doc), (), TOP_KEYS, ProfileError, what="at the top level (robot, router, groups, "
+                  "processes)")
     robot = _require(doc, raw, (), "robot", str)
     try:
         check_name(robot, "robot")
     except ValueError as exc:
         raise ProfileError(f"{doc.where('robot')}: {exc}") from exc
-    unfilled = [f"{doc.where(*path)}: {value}" for section in ("router", "hosts", "security", "processes")
-                for path, value in _placeholders(raw.get(section) or {}, (section,), within=section != "processes")]
-    if unfilled:
-        raise ProfileError(f"{path}: {len(unfilled)} placeholder{'s' if len(unfilled) > 1 else ''} to fill in "
-                           "with the robot's own values:\n  " + "\n  ".join(unfilled))
+    _refuse_placeholders(doc, path, raw)
     security = parse_security(doc, raw["security"], ProfileError) if "security" in raw else None
-    router: str | None = None
-    if "hosts" in raw:
-        if "router" in raw:
-            raise ProfileError(f"{doc.where('router')}: with hosts:, each host's router has its own endpoints "
-                               "(hosts.<host>.router); remove router:")
-    else:
-        try:
-            router = check_endpoint(_require(doc, raw, (), "router", str), listen=True)
-        except ValueError as exc:
-            raise ProfileError(f"{doc.where('router')}: {exc}") from exc
-        proto = "tls" if security is not None else "tcp"
-        if parse_endpoint(router).proto != proto:
-            raise ProfileError(f"{doc.where('router')}: {router!r}: "
-                               f"{'security: is on: every link is TLS' if security else 'no security:'}; "
-                               f"expected {proto}/<host>:<port>")
-    lease_ms = _checked(doc, ("lease_ms",), integer, raw.get("lease_ms", 2000), lo=MIN_LEASE_MS, unit="ms")
-    processes: dict[str, ProcessSpec] = {}
-    for name, spec in _require(doc, raw, (), "processes", dict).items():
-        at: tuple[Key, ...] = ("processes", name)
-        if not isinstance(spec, dict):
-            raise ProfileError(f"{doc.where(*at)}: expected a mapping (module, settings, hardware, restart, nice, "
-                               "role)")
-        extra = sorted(set(spec) - {"module", "settings", "hardware", "restart", "nice", "role"})
-        if extra:
-            raise ProfileError(f"{doc.where(*at, extra[0])}: unknown keys {extra}; "
-                               "valid: module, settings, hardware, restart, nice, role")
-        restart = spec.get("restart", {}) or {}
-        if not isinstance(restart, dict):
-            raise ProfileError(f"{doc.where(*at, 'restart')}: expected a mapping {{max_restarts, backoff_s}}, "
-                               f"got {restart!r}")
-        extra = sorted(set(restart) - {"max_restarts", "backoff_s"})
-        if extra:
-            raise ProfileError(f"{doc.where(*at, 'restart', extra[0])}: unknown keys {extra}; "
-                               "valid: max_restarts, backoff_s")
-        policy = RestartPolicy(
-            max_restarts=_checked(doc, (*at, "restart", "max_restarts"), integer, restart.get("max_restarts", 0), lo=0),
-            backoff_s=_checked(doc, (*at, "restart", "backoff_s"), non_negative, restart.get("backoff_s", 1.0),
-                               unit="s"),
-        )
-        settings = spec.get("settings") or {}
-        if not isinstance(settings, dict):
-            raise ProfileError(f"{doc.where(*at, 'settings')}: expected a mapping, got {settings!r}")
-        processes[name] = ProcessSpec(
-            name=name, module=_require(doc, spec, at, "module", str), settings=dict(settings),
-            hardware=_checked(doc, (*at, "hardware"), boolean, spec.get("hardware", False)), restart=policy,
-            nice=_checked(doc, (*at, "nice"), integer, spec.get("nice", 0), lo=-20, hi=19),
-            role=_role(doc, at, spec.get("role")),
-        )
-    raw_groups = _require(doc, raw, (), "groups", list)
-    for i, group in enumerate(raw_groups):
-        if not isinstance(group, list) or not all(isinstance(n, str) for n in group):
-            raise ProfileError(
-                f"{doc.where('groups', i)}: each group is a list of process names started together, e.g. "
-                f"groups: [[router], [simplant], [ur10, ridgeback, mocap], [htmpc], [planner]]; got {group!r}")
-    groups = tuple(tuple(g) for g in raw_groups)
-    listed = [n for g in groups for n in g]
-    missing = sorted(set(listed) - set(processes))
-    if missing:
-        raise ProfileError(f"{doc.where('groups')}: groups name processes that are not defined: {missing}; "
-                           f"defined: {sorted(processes)}")
-    if len(listed) != len(set(listed)):
-        twice = sorted({n for n in listed if listed.count(n) > 1})
-        raise ProfileError(f"{doc.where('groups')}: {twice} appear in more than one group")
+    router = _router(doc, raw, security)
+    lease_ms = _checked(doc, (), lambda: integer("lease_ms", raw.get("lease_ms", 2000), lo=MIN_LEASE_MS, unit="ms"))
+    processes = {name: _process(doc, name, spec) for name, spec in _require(doc, raw, (), "processes", dict).items()}
+    groups = _groups(doc, _require(doc, raw, (), "groups", list), processes)
     hosts = (parse_hosts(doc, raw["hosts"], processes, tls=security is not None, error=ProfileError)
              if "hosts" in raw else {})
     profile = Profile(path, robot, router, lease_ms, groups, processes, doc, hosts, security)
@@ -365,6 +302,68 @@ def load_profile(path: str | Path) -> Profile:
             except ValueError as exc:
                 raise ProfileError(f"{doc.where_key('processes', name, 'module')}: {exc}") from exc
     return profile
+
+
+def _refuse_placeholders(doc: YamlDoc, path: Path, raw: dict[str, Any]) -> None:
+    unfilled = [f"{doc.where(*at)}: {value}" for section in ("router", "hosts", "security", "processes")
+                for at, value in _placeholders(raw.get(section) or {}, (section,), within=section != "processes")]
+    if unfilled:
+        raise ProfileError(f"{path}: {len(unfilled)} placeholder{'s' if len(unfilled) > 1 else ''} to fill in "
+                           "with the robot's own values:\n  " + "\n  ".join(unfilled))
+
+
+def _router(doc: YamlDoc, raw: dict[str, Any], security: Security | None) -> str | None:
+    """The one machine's router endpoint (None with ``hosts:``, where each host has its own)."""
+    if "hosts" in raw:
+        if "router" in raw:
+            raise ProfileError(f"{doc.where('router')}: with hosts:, each host's router has its own endpoints "
+                               "(hosts.<host>.router); remove router:")
+        return None
+    try:
+        router = check_endpoint(_require(doc, raw, (), "router", str), listen=True)
+    except ValueError as exc:
+        raise ProfileError(f"{doc.where('router')}: {exc}") from exc
+    proto = "tls" if security is not None else "tcp"
+    if parse_endpoint(router).proto != proto:
+        raise ProfileError(f"{doc.where('router')}: {router!r}: "
+                           f"{'security: is on: every link is TLS' if security else 'no security:'}; "
+                           f"expected {proto}/<host>:<port>")
+    return router
+
+
+def _process(doc: YamlDoc, name: str, raw: object) -> ProcessSpec:
+    """One entry of ``processes:``."""
+    at: tuple[Key, ...] = ("processes", name)
+    spec = mapping(raw, At(doc, at), (), PROCESS_KEYS, ProfileError, what="(" + ", ".join(PROCESS_KEYS) + ")")
+    restart = mapping(spec.get("restart") or {}, At(doc, (*at, "restart")), (), ("max_restarts", "backoff_s"),
+                      ProfileError, what="{max_restarts, backoff_s}")
+    settings = spec.get("settings") or {}
+    if not isinstance(settings, dict):
+        raise ProfileError(f"{doc.where(*at, 'settings')}: expected a mapping, got {settings!r}")
+    return _checked(doc, at, lambda: ProcessSpec(
+        name=name, module=_require(doc, spec, at, "module", str), settings=dict(settings),
+        hardware=boolean("hardware", spec.get("hardware", False)),
+        restart=_checked(doc, (*at, "restart"), lambda: RestartPolicy(**restart)),
+        nice=integer("nice", spec.get("nice", 0), lo=-20, hi=19), role=_role(doc, at, spec.get("role"))))
+
+
+def _groups(doc: YamlDoc, raw: list[Any], processes: dict[str, ProcessSpec]) -> tuple[tuple[str, ...], ...]:
+    """``groups:``: lists of process names started together, each process defined and in one group only."""
+    for i, group in enumerate(raw):
+        if not isinstance(group, list) or not all(isinstance(n, str) for n in group):
+            raise ProfileError(
+                f"{doc.where('groups', i)}: each group is a list of process names started together, e.g. "
+                f"groups: [[router], [simplant], [ur10, ridgeback, mocap], [htmpc], [planner]]; got {group!r}")
+    groups = tuple(tuple(g) for g in raw)
+    listed = [n for g in groups for n in g]
+    missing = sorted(set(listed) - set(processes))
+    if missing:
+        raise ProfileError(f"{doc.where('groups')}: groups name processes that are not defined: {missing}; "
+                           f"defined: {sorted(processes)}")
+    if len(listed) != len(set(listed)):
+        twice = sorted({n for n in listed if listed.count(n) > 1})
+        raise ProfileError(f"{doc.where('groups')}: {twice} appear in more than one group")
+    return groups
 
 
 def _role(doc: YamlDoc, at: tuple[Key, ...], value: object) -> str | None:
@@ -397,15 +396,11 @@ def node_config(profile: Profile, name: str, cls: type[T], *, missing_ok: bool =
             settings[key] = tuple(value)
     try:
         return cls(name=name, robot=profile.robot, session=profile.session(name), **settings)  # type: ignore[call-arg]
-    except (TypeError, ValueError) as exc:
-        named = _SETTING_NAMED.match(str(exc))
-        where = (profile.where_key(*at, named.group(1)) if named and named.group(1) in settings
-                 else profile.where(*at))
+    except SettingError as exc:
+        where = profile.where_key(*at, *exc.path) if exc.path and exc.path[0] in settings else profile.where(*at)
         raise ProfileError(f"{where}: {exc}") from exc
-
-
-_SETTING_NAMED = re.compile(r"^([A-Za-z_]\w*)")
-"""The setting an error message is about: the validators' messages start with the field's name."""
+    except (TypeError, ValueError) as exc:
+        raise ProfileError(f"{profile.where(*at)}: {exc}") from exc
 
 
 def derive_profile(source: str | Path, target: str | Path, *, router: str | None = None,

@@ -15,6 +15,8 @@ from typing import Any
 
 import yaml
 
+from stackbase.errors import dotted
+
 Key = str | int
 """A mapping key or a sequence index."""
 
@@ -68,12 +70,20 @@ class At:
         return self.doc.where_key(*self.path)
 
 
-def dotted(path: tuple[Key, ...]) -> str:
-    """``("tasks", 2, "position")`` as ``tasks[2].position``."""
-    text = ""
-    for key in path:
-        text += f"[{key}]" if isinstance(key, int) else (f".{key}" if text else str(key))
-    return text
+def mapping(value: object, at: At, required: tuple[str, ...], optional: tuple[str, ...],
+            error: Callable[[str], Exception], *, what: str = "") -> dict[str, Any]:
+    """``value`` (the YAML value at ``at``) as a mapping that has every ``required`` key and no key beyond
+    ``optional``; otherwise ``error(message)``: ``file:line: steps[0]: missing target``, ``file:line:
+    tasks[0].colour: unknown colour; valid: kind, name, position``. ``what`` describes the mapping expected."""
+    if not isinstance(value, dict):
+        raise error(f"{at}: expected a mapping{f' {what}' if what else ''}, got {value!r}")
+    missing = [key for key in required if key not in value]
+    if missing:
+        raise error(f"{at}: missing {', '.join(missing)}")
+    unknown = sorted(str(key) for key in value if key not in required + optional)
+    if unknown:
+        raise error(f"{at / unknown[0]}: unknown {', '.join(unknown)}; valid: {', '.join(required + optional)}")
+    return value
 
 
 def load_yaml(path: str | Path, error: Callable[[str], Exception], what: str = "file") -> YamlDoc:

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any, cast
 
 from htmpc_stack.keys import check_name
-from htmpc_stack.yaml_doc import At, YamlDoc, load_yaml
+from htmpc_stack.yaml_doc import At, YamlDoc, load_yaml, mapping
 from mm_description.workspace import check_base_target, check_ee_target
 from planner.mission import BaseLine, Completion, EETarget, Mission, TaskSpec
 from stackbase.errors import ConfigError, InputError
@@ -167,16 +167,7 @@ def _renamed(spec: TaskSpec, suffix: str, at: At) -> TaskSpec:
 
 # --------------------------------------------------------------------------------------------------
 def _mapping(value: object, at: At, required: tuple[str, ...], optional: tuple[str, ...]) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise MissionFileError(f"{at}: expected a mapping, got {value!r}")
-    missing = [key for key in required if key not in value]
-    if missing:
-        raise MissionFileError(f"{at}: missing {', '.join(missing)}")
-    unknown = sorted(str(key) for key in value if key not in required + optional)
-    if unknown:
-        raise MissionFileError(f"{at / unknown[0]}: unknown {', '.join(unknown)}; "
-                               f"valid: {', '.join(required + optional)}")
-    return value
+    return mapping(value, at, required, optional, MissionFileError)
 
 
 def _number(entry: Mapping[str, Any], key: str, at: At, *, positive: bool) -> float:

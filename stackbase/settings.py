@@ -43,7 +43,7 @@ from typing import Any
 from stackbase.checks import Kind
 from stackbase.errors import SettingError
 
-__all__ = ["Entry", "Group", "Settings", "arg_type", "entries", "markdown_table", "rows", "setting", "show"]
+__all__ = ["Declared", "Group", "Settings", "arg_type", "entries", "markdown_table", "rows", "setting", "show"]
 
 _KEY = "stackbase.setting"
 
@@ -102,7 +102,7 @@ class Group(Kind):
 
 
 @dataclass(frozen=True)
-class Entry:
+class Declared:
     """One declared setting of a class: name, kind, default (``dataclasses.MISSING``: required) and doc."""
 
     name: str
@@ -115,10 +115,10 @@ class Entry:
         return self.default is dataclasses.MISSING
 
 
-_ENTRIES: dict[type, tuple[Entry, ...]] = {}
+_ENTRIES: dict[type, tuple[Declared, ...]] = {}
 
 
-def entries(cls: type) -> tuple[Entry, ...]:
+def entries(cls: type) -> tuple[Declared, ...]:
     """The declared settings of ``cls`` in field order, a redeclared default taking its kind and doc from the
     nearest base class that declares it."""
     found = _ENTRIES.get(cls)
@@ -128,14 +128,14 @@ def entries(cls: type) -> tuple[Entry, ...]:
     return found
 
 
-def _entry(cls: type, f: dataclasses.Field[Any]) -> Entry | None:
+def _entry(cls: type, f: dataclasses.Field[Any]) -> Declared | None:
     declared = next((vars(base)["__dataclass_fields__"][f.name].metadata[_KEY] for base in cls.__mro__
                      if f.name in vars(base).get("__dataclass_fields__", {})
                      and _KEY in vars(base)["__dataclass_fields__"][f.name].metadata), None)
     if declared is None:
         return None
     default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
-    return Entry(f.name, declared[0], default, declared[1])
+    return Declared(f.name, declared[0], default, declared[1])
 
 
 def rows(cls: type, prefix: str = "") -> list[dict[str, str]]:

@@ -12,7 +12,9 @@ from htmpc_stack.node import NodeConfig
 from htmpc_stack.profile import ProfileError, load_profile, node_config
 from recordings.errors import RecordingError
 from simplant.errors import PlantError
-from stackbase.errors import ConfigError, DescriptionError, DeviceError, StackError
+from stackbase.checks import Integer, Number, Text
+from stackbase.errors import ConfigError, DescriptionError, DeviceError, SettingError, StackError
+from stackbase.settings import Group, Settings, setting
 
 PROFILES = Path(__file__).resolve().parent.parent / "profiles"
 
@@ -170,3 +172,32 @@ def test_the_hardware_profile_names_every_address_to_fill_and_checks_once_filled
     from htmpc_stack.preflight import check_profile
     for host in profile.hosts:  # every process's settings are valid (nothing is contacted)
         assert check_profile(str(filled), host) == []
+
+
+@dataclass(frozen=True, kw_only=True)
+class _Link(Settings):
+    host: str = setting(Text(), "127.0.0.1", "address")
+    port: int = setting(Integer(lo=1, hi=65535), 30004, "port")
+
+
+@dataclass(frozen=True, kw_only=True)
+class _LinkedConfig(NodeConfig):
+    rate_hz: float = 50.0
+    link: _Link = setting(Group(_Link), factory=_Link, doc="the device link")
+    timeout_s: float = setting(Number(lo=0.0, lo_open=True, unit="s"), 1.0, "timeout")
+
+    def _check(self) -> None:
+        if self.timeout_s > 10:
+            raise SettingError("timeout_s", f"{self.timeout_s}: link.port {self.link.port} needs less")
+
+
+def test_the_line_of_a_failing_setting_comes_from_the_errors_path_not_its_text(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[n]]\nprocesses:\n  n:\n    module: x\n"
+                    "    settings:\n      link:\n        host: h\n        port: 0\n      timeout_s: 1\n")
+    with pytest.raises(ProfileError, match=rf"^{path}:10: processes.n.settings.link: link.port 0: expected an "
+                                           r"integer in \[1, 65535\]$"):
+        node_config(load_profile(path), "n", _LinkedConfig)
+    path.write_text(path.read_text().replace("port: 0", "port: 1").replace("timeout_s: 1", "timeout_s: 20"))
+    with pytest.raises(ProfileError, match=rf"^{path}:11: processes.n.settings: timeout_s 20.0: link.port 1"):
+        node_config(load_profile(path), "n", _LinkedConfig)

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, cast, get_args
 
-from htmpc_stack.yaml_doc import At, YamlDoc, load_yaml, parse_yaml
+from htmpc_stack.yaml_doc import At, YamlDoc, load_yaml, mapping, parse_yaml
 from mm_description.workspace import check_base_target, check_ee_target
 from planner.language.errors import InstructionError, SceneError
 from planner.language.lexicon import BODY_HEIGHTS_M
@@ -322,15 +322,7 @@ def _entity(entry: object, at: At) -> SceneEntity:
 
 
 def _mapping(value: object, at: At, required: tuple[str, ...], optional: tuple[str, ...]) -> Mapping[str, Any]:
-    if not isinstance(value, dict):
-        raise SceneError(f"{at}: expected a mapping, got {value!r}")
-    missing = [key for key in required if key not in value]
-    if missing:
-        raise SceneError(f"{at}: missing {', '.join(missing)}")
-    unknown = sorted(str(key) for key in value if key not in required + optional)
-    if unknown:
-        raise SceneError(f"{at / unknown[0]}: unknown {', '.join(unknown)}; valid: {', '.join(required + optional)}")
-    return value
+    return mapping(value, at, required, optional, SceneError)
 
 
 def _is_number(value: object) -> bool:
