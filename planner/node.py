@@ -73,8 +73,9 @@ from planner.logic import (
 )
 from planner.mission_file import load_mission
 from planner.tasking import PlannedOrder, order_from_instruction
-from stackbase.checks import boolean, choice, positive
+from stackbase.checks import Boolean, Choice, Number, OrNone, Text
 from stackbase.errors import ConfigError
+from stackbase.settings import setting
 
 __all__ = ["MISSIONS_DIR", "PlannerNode", "PlannerNodeConfig", "main", "task_message"]
 
@@ -94,49 +95,32 @@ def _named_file(value: str, folder: Path) -> Path:
 
 @dataclass(frozen=True, kw_only=True)
 class PlannerNodeConfig(NodeConfig):
-    """The planner node's ``settings``; every field has a default, so ``settings: {}`` works.
-
-    Attributes:
-        rate_hz: loop rate: window updates and publications [Hz].
-        mission: a mission name (a file ``planner/missions/<name>.yaml``) or a path to a mission file
-            (relative to the working directory); default: the delivery to three people, one round.
-        state_timeout_s: state older than this pauses the mission [s] (real time only).
-        lockstep: follow the simulated time of a lockstep stack (see the module docstring).
-        on_plant_restart: what a restart of a source of state (the plant) does to a running mission: ``stop``
-            (default: the world the mission was planned in is gone, so an operator decides; the robot brakes)
-            or ``resume`` (re-anchor the window's tasks at the new state and carry on).
-        scene: the people, places and objects instructions name: a name in ``planner/scenes`` or a path.
-        instruction: an instruction in words planned at start and run instead of the mission file; None: none.
-        backend: the language backend of ``instruction`` (instructions on the bus name their own).
-        architecture: ``ht`` or ``st``, of ``instruction``.
-        body_threshold_m: a person bound to pending tasks who moves farther than this replans them [m].
-    """
+    """The planner node's ``settings``; every field has a default, so ``settings: {}`` works."""
 
     name: str = "planner"
-    rate_hz: float = 20.0
-    mission: str = "delivery"
-    state_timeout_s: float = 0.5
-    lockstep: bool = False
-    on_plant_restart: RestartPolicy = "stop"
-    scene: str = "delivery"
-    instruction: str | None = None
-    backend: str = "grammar"
-    architecture: str = "ht"
-    body_threshold_m: float = BODY_THRESHOLD_M
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        boolean("lockstep", self.lockstep)
-        choice("on_plant_restart", self.on_plant_restart, RESTART_POLICIES)
-        choice("architecture", self.architecture, ARCHITECTURES)
-        positive("state_timeout_s", self.state_timeout_s, unit="s")
-        positive("body_threshold_m", self.body_threshold_m, unit="m")
-        if not isinstance(self.mission, str) or not self.mission:
-            raise ConfigError(f"mission {self.mission!r}: expected a mission name, a file path or {NO_MISSION!r}")
-        if not isinstance(self.scene, str) or not self.scene:
-            raise ConfigError(f"scene {self.scene!r}: expected a scene name or a file path")
-        if self.instruction is not None and not (isinstance(self.instruction, str) and self.instruction.strip()):
-            raise ConfigError(f"instruction {self.instruction!r}: expected an instruction in words, or leave it out")
+    rate_hz: float = 20.0  # [Hz] window updates and publications
+    mission: str = setting(
+        Text(r"(?s).+", "naming a mission, a file path or 'none'"), "delivery",
+        "a mission name (a file planner/missions/<name>.yaml) or a path to a mission file (relative to the working "
+        f"directory); {NO_MISSION!r}: start idle; default: the delivery to three people, one round")
+    state_timeout_s: float = setting(Number(lo=0.0, lo_open=True, unit="s"), 0.5,
+                                     "state older than this pauses the mission (real time only)")
+    lockstep: bool = setting(Boolean(), False, "follow the simulated time of a lockstep stack")
+    on_plant_restart: RestartPolicy = setting(
+        Choice(RESTART_POLICIES), "stop",
+        "what a restart of a source of state (the plant) does to a running mission: stop (the world the mission "
+        "was planned in is gone, so an operator decides; the robot brakes) or resume (re-anchor the window's "
+        "tasks at the new state and carry on)")
+    scene: str = setting(Text(r"(?s).+", "naming a scene or a file path"), "delivery",
+                         "the people, places and objects instructions name: a name in planner/scenes or a path")
+    instruction: str | None = setting(
+        OrNone(Text(r"(?s).*\S.*", "of words")), None,
+        "an instruction in words planned at start and run instead of the mission file; null: none")
+    backend: str = setting(Text(), "grammar",
+                           "the language backend of instruction (instructions on the bus name their own)")
+    architecture: str = setting(Choice(ARCHITECTURES), "ht", "ht or st, of instruction")
+    body_threshold_m: float = setting(Number(lo=0.0, lo_open=True, unit="m"), BODY_THRESHOLD_M,
+                                      "a person bound to pending tasks who moves farther than this replans them")
 
     def mission_path(self) -> Path | None:
         """The mission file (a bare name is looked up in :data:`MISSIONS_DIR`), or None for ``mission: none``."""

@@ -57,8 +57,8 @@ from htmpc_stack.node import Node, NodeConfig
 from htmpc_stack.profile import load_profile
 from recordings.channels import ChannelSpec, converts, foxglove_messages, payload_header, stack_channel, untyped_channel
 from recordings.writer import RecordingWriter
-from stackbase.checks import boolean, integer, non_negative, positive
-from stackbase.errors import ConfigError
+from stackbase.checks import Boolean, Integer, Number, Text
+from stackbase.settings import setting
 
 log = logging.getLogger(__name__)
 
@@ -77,30 +77,20 @@ class RecorderConfig(NodeConfig):
     """Settings of the recorder (see the module docstring); ``rate_hz`` is its housekeeping loop [Hz]."""
 
     rate_hz: float = 10.0
-    dir: str = DEFAULT_DIR
-    rotate_mb: float = 0.0
-    rotate_s: float = 0.0
-    flush_interval_s: float = 1.0
-    chunk_kb: int = 256
-    foxglove: bool = True
-    live_view: bool = False
-    live_view_port: int = 8765
-    queue_max_messages: int = 20_000
-    queue_max_mb: float = 64.0
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if not isinstance(self.dir, str) or not self.dir:
-            raise ConfigError(f"dir: expected a folder name, got {self.dir!r}")
-        non_negative("rotate_mb", self.rotate_mb, unit="MB")
-        non_negative("rotate_s", self.rotate_s, unit="s")
-        positive("flush_interval_s", self.flush_interval_s, unit="s")
-        integer("chunk_kb", self.chunk_kb, lo=1, hi=64 * 1024, unit="KiB")
-        boolean("foxglove", self.foxglove)
-        boolean("live_view", self.live_view)
-        integer("live_view_port", self.live_view_port, lo=1, hi=65535)
-        integer("queue_max_messages", self.queue_max_messages, lo=1)
-        positive("queue_max_mb", self.queue_max_mb, unit="MB")
+    dir: str = setting(Text(r"(?s).+", "naming a folder"), DEFAULT_DIR,
+                       f"folder of the MCAP files (the environment variable {RECORD_DIR_ENV} overrides it)")
+    rotate_mb: float = setting(Number(lo=0.0, unit="MB"), 0.0, "start a new file at this size (0: never)")
+    rotate_s: float = setting(Number(lo=0.0, unit="s"), 0.0, "start a new file after this time (0: never)")
+    flush_interval_s: float = setting(Number(lo=0.0, lo_open=True, unit="s"), 1.0, "write to the disk this often")
+    chunk_kb: int = setting(Integer(lo=1, hi=64 * 1024, unit="KiB"), 256, "MCAP chunk size")
+    foxglove: bool = setting(Boolean(), True, "also write the stack's view as Foxglove well-known channels")
+    live_view: bool = setting(Boolean(), False, "also send the messages to the live view on 127.0.0.1")
+    live_view_port: int = setting(Integer(lo=1, hi=65535), 8765, "the live view's port")
+    queue_max_messages: int = setting(Integer(lo=1), 20_000,
+                                      "messages queued for the writer before new ones are dropped (ten seconds "
+                                      "of the stack's traffic)")
+    queue_max_mb: float = setting(Number(lo=0.0, lo_open=True, unit="MB"), 64.0,
+                                  "payloads queued for the writer before new ones are dropped")
 
     @property
     def directory(self) -> Path:

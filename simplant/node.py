@@ -69,8 +69,9 @@ from simplant.logic import (
 )
 from simplant.plant import Plant
 from simplant.robot_model import BASE_BODY
-from stackbase.checks import boolean, positive
-from stackbase.errors import ConfigError
+from stackbase.checks import Boolean, Number
+from stackbase.errors import SettingError
+from stackbase.settings import setting
 from stackbase.units import NS_PER_S
 
 __all__ = ["COMMAND_WAIT_S", "MAX_CATCH_UP_S", "HeldCommand", "SimplantConfig", "SimplantNode", "main"]
@@ -84,35 +85,28 @@ if TYPE_CHECKING:
 class SimplantConfig(NodeConfig):
     """Settings of the plant process; all have defaults (``settings: {}`` runs 500 Hz physics in real time).
 
-    rate_hz: loop rate [Hz]; in real time each tick steps a whole number of physics steps, in lockstep
-        it is how often step requests are served. timestep_s: physics step [s]. lockstep: advance only
-        on ``plant/step/request``. viewer: open the MuJoCo viewer if a display exists. scene: add the
-        delivery scene (chairs, people). bodies_rate_hz: publication rate of the world bodies [Hz].
-        command_timeout_s: an actuator command older than this, in plant time, is replaced by zero [s].
+    ``rate_hz``: in real time each tick steps a whole number of physics steps, in lockstep it is how often step
+    requests are served.
     """
 
     rate_hz: float = 250.0
-    timestep_s: float = 0.002
-    lockstep: bool = False
-    viewer: bool = False
-    scene: bool = True
-    bodies_rate_hz: float = 100.0
-    command_timeout_s: float = 0.5
+    timestep_s: float = setting(Number(lo=0.0, lo_open=True, unit="s"), 0.002, "physics step")
+    lockstep: bool = setting(Boolean(), False, "advance only on plant/step/request")
+    viewer: bool = setting(Boolean(), False, "open the MuJoCo viewer if a display exists")
+    scene: bool = setting(Boolean(), True, "add the delivery scene (chairs, people)")
+    bodies_rate_hz: float = setting(Number(lo=0.0, lo_open=True, unit="Hz"), 100.0,
+                                    "publication rate of the world bodies")
+    command_timeout_s: float = setting(Number(lo=0.0, lo_open=True, unit="s"), 0.5,
+                                       "an actuator command older than this, in plant time, is replaced by zero")
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        for name in ("lockstep", "viewer", "scene"):
-            boolean(name, getattr(self, name))
-        positive("bodies_rate_hz", self.bodies_rate_hz, unit="Hz")
-        positive("command_timeout_s", self.command_timeout_s, unit="s")
-        positive("timestep_s", self.timestep_s, unit="s")
+    def _check(self) -> None:
         self.plant_config()  # raises PlantError for a timestep the plant cannot take
         if abs(self.timestep_s * NS_PER_S - self.timestep_ns) > 1e-6:
-            raise ConfigError(f"timestep_s {self.timestep_s!r}: must be a whole number of nanoseconds")
+            raise SettingError("timestep_s", f"{self.timestep_s!r}: must be a whole number of nanoseconds")
         ratio = 1.0 / (self.rate_hz * self.timestep_s)
         if not self.lockstep and (round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9):
-            raise ConfigError(
-                f"rate_hz {self.rate_hz!r}: a real-time tick must be a whole number of {self.timestep_s} s "
+            raise SettingError(
+                "rate_hz", f"{self.rate_hz!r}: a real-time tick must be a whole number of {self.timestep_s} s "
                 f"physics steps, e.g. rate_hz {1 / self.timestep_s:g}, {1 / (2 * self.timestep_s):g} "
                 f"or {1 / (5 * self.timestep_s):g}"
             )

@@ -240,7 +240,7 @@ def test_settings_have_defaults_and_are_checked() -> None:
                        ({"plan_timeout_s": 0.05}, "control period"), ({"prepare": [["ee", "arm"]]}, "prepare"),
                        ({"base_speed_limit_m_s": -0.5}, "base_speed_limit_m_s"), ({"lockstep": "false"}, "lockstep"),
                        ({"realtime_priority": 1.5}, "realtime_priority"), ({"velocity_state": "fast"}, "commanded"),
-                       ({"qp_backend": "osqp"}, "QP backend")]:
+                       ({"qp_backend": "osqp"}, "qp_backend 'osqp': expected one of 'clarabel'")]:
         with pytest.raises(ConfigError, match=match):
             HTMPCNodeConfig(session=peer_config(), **bad)
 
