@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo sim test lint bench clean
+.PHONY: setup demo sim test lint bench settings-doc clean
 
 setup: $(STAMP)
 
@@ -38,6 +38,10 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/htmpc bench --json
+
+# docs/SETTINGS.md, generated from the nodes' settings declarations (tests/test_settings_doc.py checks it is current).
+settings-doc: $(STAMP)
+	$(BIN)/htmpc-stack settings --markdown > docs/SETTINGS.md
 
 clean:
 	rm -rf $(VENV) results

@@ -1053,10 +1053,20 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("say", help=say_help, description=say_help, add_help=False, prefix_chars="\0")
     p.add_argument("say_args", nargs="*", help="the instruction and the options of say")
     p.set_defaults(func=cmd_say)
+    p = sub.add_parser("settings", help="print every node's settings (name, type, unit, default, bounds, doc)")
+    p.add_argument("node", nargs="?", help="a node's module, as in a profile (default: every node)")
+    p.add_argument("--markdown", action="store_true", help="print docs/SETTINGS.md")
+    p.set_defaults(func=cmd_settings)
     from recordings.replay_cli import add_recording_commands  # noqa: PLC0415  (argument definitions only)
 
     add_recording_commands(sub, replay=cmd_replay, compare=cmd_compare, plot=cmd_plot)
     return parser
+
+
+def cmd_settings(args: argparse.Namespace) -> int:
+    from stack_cli.settings import run  # noqa: PLC0415  (the command's module, above the plumbing; issue 23's CLI)
+
+    return run(args)
 
 
 def _show_progress() -> None:

@@ -291,7 +291,6 @@ class Items(Kind):
     item: Kind
     min_len: int = 0
     max_len: int | None = None
-    type_name = "list"
 
     def parse(self, name: str | int | tuple[str | int, ...], value: object) -> tuple[Any, ...]:
         items = _as_list(value)
@@ -303,10 +302,18 @@ class Items(Kind):
     def _fits(self, n: int) -> bool:
         return self.min_len <= n and (self.max_len is None or n <= self.max_len)
 
+    @property
+    def type_name(self) -> str:  # type: ignore[override]
+        return f"list of {self.item.type_name}"
+
     def expected(self) -> str:
-        return f"a list of {self.bounds() or 'any number of'} items, each {self.item.expected()}"
+        return f"a list of {self._length() or 'any number of'} items, each {self.item.expected()}"
 
     def bounds(self) -> str:
+        length, each = self._length(), self.item.bounds()
+        return "; ".join(part for part in (f"{length} items" if length else "", f"each {each}" if each else "") if part)
+
+    def _length(self) -> str:
         if self.max_len is None:
             return f">= {self.min_len}" if self.min_len else ""
         return str(self.max_len) if self.min_len == self.max_len else f"{self.min_len}-{self.max_len}"

@@ -43,7 +43,8 @@ from typing import Any
 from stackbase.checks import Kind
 from stackbase.errors import SettingError
 
-__all__ = ["Declared", "Group", "Settings", "arg_type", "entries", "markdown_table", "rows", "setting", "show"]
+__all__ = ["Declared", "Group", "Settings", "arg_type", "entries", "markdown_table", "rows", "setting", "show",
+           "text_table"]
 
 _KEY = "stackbase.setting"
 
@@ -138,34 +139,49 @@ def _entry(cls: type, f: dataclasses.Field[Any]) -> Declared | None:
     return Declared(f.name, declared[0], default, declared[1])
 
 
-def rows(cls: type, prefix: str = "") -> list[dict[str, str]]:
-    """One row per setting of ``cls`` (a nested :class:`Group`'s rows follow under ``prefix.``): name, type,
-    unit, default, bounds, doc, as text."""
+def rows(cls: type, prefix: str = "", *, skip: tuple[str, ...] = ()) -> list[dict[str, str]]:
+    """One row per field of ``cls`` but those in ``skip`` (a nested :class:`Group`'s rows follow under
+    ``prefix.``): name, type, unit, default, bounds, doc, as text. A field not declared with :func:`setting`
+    (a configuration not yet declared with the spec) shows its annotation as its type, and no bounds or doc."""
+    declared = {entry.name: entry for entry in entries(cls)}
     table = []
-    for entry in entries(cls):
-        kind = entry.kind
-        name = f"{prefix}{entry.name}"
-        if isinstance(kind, Group):
-            table.append(dict(name=name, type="group", unit="", default="", bounds="", doc=entry.doc))
-            table.extend(rows(kind.cls, f"{name}."))
+    for f in dataclasses.fields(cls):
+        if f.name in skip or not f.init:
             continue
-        default = "(required)" if entry.required else show(entry.default)
-        table.append(dict(name=name, type=kind.type_name, unit=kind.unit, default=default, bounds=kind.bounds(),
-                          doc=entry.doc))
+        entry = declared.get(f.name)
+        name = f"{prefix}{f.name}"
+        if entry is None:
+            default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
+            table.append(dict(name=name, type=str(f.type), unit="", bounds="", doc="",
+                              default="(required)" if default is dataclasses.MISSING else show(default)))
+        elif isinstance(entry.kind, Group):
+            table.append(dict(name=name, type="group", unit="", default="", bounds="", doc=entry.doc))
+            table.extend(rows(entry.kind.cls, f"{name}."))
+        else:
+            table.append(dict(name=name, type=entry.kind.type_name, unit=entry.kind.unit, bounds=entry.kind.bounds(),
+                              default="(required)" if entry.required else show(entry.default), doc=entry.doc))
     return table
 
 
 COLUMNS = ("name", "type", "unit", "default", "bounds", "doc")
 
 
-def markdown_table(cls: type) -> str:
-    """The settings of ``cls`` as a Markdown table (docs/SETTINGS.md)."""
+def markdown_table(cls: type, *, skip: tuple[str, ...] = ()) -> str:
+    """The settings of ``cls`` as a Markdown table (docs/SETTINGS.md), without the fields in ``skip``."""
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    for row in rows(cls):
+    for row in rows(cls, skip=skip):
         cells = [row[c].replace("|", "\\|") for c in COLUMNS]
         cells[0] = f"`{cells[0]}`"
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def text_table(cls: type, *, skip: tuple[str, ...] = ()) -> str:
+    """The settings of ``cls`` as aligned columns for a terminal, without the fields in ``skip``."""
+    table = [dict(zip(COLUMNS, COLUMNS, strict=True)), *rows(cls, skip=skip)]
+    widths = {c: max(len(row[c]) for row in table) for c in COLUMNS[:-1]}
+    return "\n".join("  ".join([*(row[c].ljust(widths[c]) for c in COLUMNS[:-1]), row["doc"]]).rstrip()
+                     for row in table)
 
 
 def show(value: object) -> str:
