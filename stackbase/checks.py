@@ -294,8 +294,10 @@ class Items(Kind):
 
     def parse(self, name: str | int | tuple[str | int, ...], value: object) -> tuple[Any, ...]:
         items = _as_list(value)
-        if not isinstance(items, list | tuple) or not self._fits(len(items)):
+        if not isinstance(items, list | tuple):
             raise self.fail(name, value)
+        if not self._fits(len(items)):
+            raise self.fail(name, value, f"got {len(items)}")
         path = name if isinstance(name, tuple) else (name,)
         return tuple(self.item.parse((*path, i), item) for i, item in enumerate(items))
 
@@ -351,7 +353,9 @@ class OrNone(Kind):
             return None
         try:
             return self.item.parse(name, value)
-        except SettingError:
+        except SettingError as exc:
+            if len(exc.path) > (len(name) if isinstance(name, tuple) else 1):
+                raise  # an error inside the value (an item of a list, a field of a group) names itself
             raise self.fail(name, value) from None
 
     def expected(self) -> str:

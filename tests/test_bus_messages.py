@@ -131,7 +131,7 @@ def test_values_are_normalised_and_immutable() -> None:
 
 
 def test_construction_validates_too() -> None:
-    with pytest.raises(MessageError, match=r"BaseTwistCommand\.vx: nan is not finite"):
+    with pytest.raises(MessageError, match=r"BaseTwistCommand\.vx: nan: expected a number in \[-2.2, 2.2\]"):
         BaseTwistCommand(stamp_ns=0, seq=0, vx=math.nan, vy=0.0, wz=0.0)
     with pytest.raises(MessageError, match=r"TaskReference\.t_s\[1\]"):
         TaskReference(start_ns=0, t_s=(1.0, 1.0), points=((0, 0), (1, 1)))
@@ -254,20 +254,20 @@ BAD_PAYLOADS: dict[str, tuple[bytes, type[Message], str]] = {
     "NaN literal": (mutated(ARM, q=[math.nan, *Q_HOME[1:]]), ArmJointState, "NaN is not a finite number"),
     "Infinity literal": (mutated(BODY, position=[math.inf, 0, 0]), TrackedBody, "Infinity"),
     "-Infinity literal": (mutated(ODOM, vx=-math.inf), BaseOdometry, "-Infinity"),
-    "overflowing number": (ARM.encode().replace(b"[0.0,", b"[1e999,"), ArmJointState, r"qd\[0\]: inf is not finite"),
+    "overflowing number": (ARM.encode().replace(b"[0.0,", b"[1e999,"), ArmJointState, r"qd\[0\]: inf: expected a"),
     "huge integer": (ARM.encode().replace(b'"seq":42', b'"seq":' + b"9" * 5000), ArmJointState, "not valid JSON"),
     "deep nesting": (b"[" * 100_000 + b"]" * 100_000, ArmJointState, "not valid JSON"),
     "oversized": (b" " * (MAX_PAYLOAD_BYTES + 1), ArmJointState, "exceeds"),
-    "short vector": (mutated(ARM, q=Q_HOME[:5]), ArmJointState, "q: expected 6 items, got 5"),
-    "long vector": (mutated(ARM, qd=[0.0] * 7), ArmJointState, "qd: expected 6 items, got 7"),
-    "scalar for vector": (mutated(ARM, q=1.0), ArmJointState, "q: expected an array, got float"),
-    "joint out of range": (mutated(ARM, q=[13.0, *Q_HOME[1:]]), ArmJointState, r"q\[0\]: 13.0 is outside"),
-    "speed out of range": (mutated(EXAMPLES[2], vx=10.0), BaseTwistCommand, "vx: 10.0 is outside"),
-    "negative seq": (mutated(ARM, seq=-1), ArmJointState, "seq: -1 is outside"),
-    "float for int": (mutated(ARM, stamp_ns=1.5), ArmJointState, "stamp_ns: expected an integer, got float"),
-    "bool for number": (mutated(EXAMPLES[2], wz=True), BaseTwistCommand, "wz: expected a number, got bool"),
-    "string for number": (mutated(EXAMPLES[2], wz="1"), BaseTwistCommand, "wz: expected a number, got str"),
-    "null for number": (mutated(EXAMPLES[2], wz=None), BaseTwistCommand, "wz: expected a number, got null"),
+    "short vector": (mutated(ARM, q=Q_HOME[:5]), ArmJointState, r"q: \[.*: expected a list of 6 .*; got 5$"),
+    "long vector": (mutated(ARM, qd=[0.0] * 7), ArmJointState, r"qd: \[.*: expected a list of 6 items, .*; got 7$"),
+    "scalar for vector": (mutated(ARM, q=1.0), ArmJointState, "q: 1.0: expected a list of 6 items"),
+    "joint out of range": (mutated(ARM, q=[13.0, *Q_HOME[1:]]), ArmJointState, r"q\[0\]: 13.0: expected a"),
+    "speed out of range": (mutated(EXAMPLES[2], vx=10.0), BaseTwistCommand, r"vx: 10.0: expected a number in \["),
+    "negative seq": (mutated(ARM, seq=-1), ArmJointState, r"seq: -1: expected an integer in \[0, "),
+    "float for int": (mutated(ARM, stamp_ns=1.5), ArmJointState, "stamp_ns: 1.5: expected an integer"),
+    "bool for number": (mutated(EXAMPLES[2], wz=True), BaseTwistCommand, "wz: True: expected a number"),
+    "string for number": (mutated(EXAMPLES[2], wz="1"), BaseTwistCommand, "wz: '1': expected a number"),
+    "null for number": (mutated(EXAMPLES[2], wz=None), BaseTwistCommand, "wz: None: expected a number"),
     "missing field": (mutated(ARM, qd=...), ArmJointState, "qd: missing"),
     "missing stamp": (mutated(ARM, stamp_ns=...), ArmJointState, "stamp_ns: missing"),
     "extra field": (mutated(ARM, tau=[0.0] * 6), ArmJointState, "tau: unexpected field"),
@@ -276,14 +276,14 @@ BAD_PAYLOADS: dict[str, tuple[bytes, type[Message], str]] = {
     "unknown type": (mutated(ARM, type="JointState"), ArmJointState, "unknown message type 'JointState'"),
     "type not a string": (mutated(ARM, type=["ArmJointState"]), ArmJointState, "unknown message type"),
     "wrong type": (EXAMPLES[1].encode(), ArmJointState, "expected ArmJointState, got ArmJointVelocityCommand"),
-    "bad name": (mutated(BODY, name="Person 1"), TrackedBody, "name: 'Person 1' does not match"),
+    "bad name": (mutated(BODY, name="Person 1"), TrackedBody, "name: 'Person 1': expected a string matching"),
     "quaternion norm": (mutated(BODY, quaternion=[0, 0, 0, 0.9]), TrackedBody, "quaternion: norm 0.9 is not 1"),
     "partial pose": (mutated(ODOM, x=1.0), BaseOdometry, "all numbers or all null"),
-    "bad enum": (mutated(EXAMPLES[9], state="crashed"), NodeStatus, "state: 'crashed' is not one of"),
+    "bad enum": (mutated(EXAMPLES[9], state="crashed"), NodeStatus, "state: 'crashed': expected one of 'starting', "),
     "errors per task": (mutated(EXAMPLES[8], task_errors_m=[0.1]), ControllerStatus, "1 errors for 2"),
     "progress past end": (mutated(EXAMPLES[7], l_o=7), PlanProgress, "l_o: 7 is past the last of 6"),
     "done without null": (mutated(EXAMPLES[7], l_o=6), PlanProgress, "task_id: must be null"),
-    "zero step": (mutated(EXAMPLES[10], duration_ns=0), PlantStepRequest, "duration_ns: 0 is outside"),
+    "zero step": (mutated(EXAMPLES[10], duration_ns=0), PlantStepRequest, r"duration_ns: 0: expected an"),
     "task not an object": (mutated(WINDOW, tasks=[1]), TaskWindow, r"tasks\[0\]: expected an object, got int"),
     "nested missing": (
         mutated(WINDOW, tasks=[{k: v for k, v in TASK.items() if k != "hold_s"}]),
@@ -317,7 +317,7 @@ BAD_PAYLOADS: dict[str, tuple[bytes, type[Message], str]] = {
         r"tasks\[0\]\.reference: kind 'base' needs 2-D points, got 3-D",
     ),
     "duplicate task ids": (mutated(WINDOW, tasks=[TASK, TASK]), TaskWindow, r"tasks\[1\]\.id: 'base2' is already"),
-    "too many tasks": (mutated(WINDOW, tasks=[TASK] * 9), TaskWindow, "tasks: expected 0-8 items, got 9"),
+    "too many tasks": (mutated(WINDOW, tasks=[TASK] * 9), TaskWindow, r"tasks: \[.*: expected a list of 0-8 .*; got 9"),
 }
 
 

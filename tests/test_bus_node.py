@@ -104,7 +104,7 @@ def test_publish_validates_before_sending(router: str) -> None:
         assert publisher.publish(x=1.0, y=2.0, yaw=0.5, stamp_ns=7) == BasePose(
             stamp_ns=7, seq=0, x=1.0, y=2.0, yaw=0.5
         )
-        with pytest.raises(MessageError, match=r"BasePose\.yaw: nan is not finite"):
+        with pytest.raises(MessageError, match=r"BasePose\.yaw: nan: expected a number in"):
             publisher.publish(x=1.0, y=2.0, yaw=math.nan)
         assert publisher.publish(x=1.0, y=2.0, yaw=0.5).seq == 1  # nothing was sent for the bad one
     finally:

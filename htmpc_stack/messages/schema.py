@@ -11,16 +11,13 @@ top-level :class:`~htmpc_stack.messages.message.Message`, its registry and the c
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
-import re
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
-import numpy as np
-
-from stackbase.errors import InputError
+from stackbase.checks import Choice, Integer, Items, Kind, Number, OrNone, Text
+from stackbase.errors import InputError, SettingError
 
 INT64_MAX = 2**63 - 1
 
@@ -41,15 +38,13 @@ class MessageError(InputError):
 
 
 # ---------------------------------------------------------------------------------------------
-# Field specs: each validates and normalises a value, encodes it and describes it as JSON Schema.
+# Field specs: the kinds of stackbase.checks (one validation system for settings and messages), each with its
+# JSON encoding and its JSON Schema. A failing value raises SettingError at its path; Struct turns it into a
+# MessageError naming the message type and the path (``ArmJointState.q[0]: 13.0: expected a number in [...]``).
 
 
-class Spec(ABC):
-    """Type, shape and range of one field."""
-
-    @abstractmethod
-    def parse(self, value: object, path: str) -> Any:
-        """Return ``value`` normalised (e.g. a list becomes a tuple), or raise MessageError at ``path``."""
+class Spec(Kind):
+    """Type, shape and range of one field: :meth:`parse` (a kind's check), :meth:`to_json`, :meth:`schema`."""
 
     def to_json(self, value: Any) -> Any:
         return value
@@ -58,65 +53,64 @@ class Spec(ABC):
     def schema(self) -> dict[str, Any]:
         """JSON Schema of the field's JSON value."""
 
+    def json_schema(self) -> dict[str, Any]:
+        return self.schema()
+
+
+class _Checked(Spec):
+    """A field checked by a stackbase kind (:attr:`kind`, made once per spec)."""
+
+    @cached_property
+    def kind(self) -> Kind:
+        raise NotImplementedError
+
+    def parse(self, name: str | int | tuple[str | int, ...], value: object) -> Any:
+        return self.kind.parse(name, value)
+
+    def expected(self) -> str:
+        return self.kind.expected()
+
 
 @dataclass(frozen=True)
-class Int(Spec):
+class Int(_Checked):
     """An integer in [lo, hi]."""
 
     lo: int = 0
     hi: int = INT64_MAX
 
-    def parse(self, value: object, path: str) -> int:
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-            raise MessageError(path, f"expected an integer, got {_describe(value)}")
-        number = int(value)
-        if not self.lo <= number <= self.hi:
-            raise MessageError(path, f"{number} is outside [{self.lo}, {self.hi}]")
-        return number
+    @cached_property
+    def kind(self) -> Kind:
+        return Integer(self.lo, self.hi)
 
     def schema(self) -> dict[str, Any]:
         return {"type": "integer", "minimum": self.lo, "maximum": self.hi}
 
 
 @dataclass(frozen=True)
-class Float(Spec):
+class Float(_Checked):
     """A finite number in [lo, hi]; integers are accepted and converted."""
 
     lo: float
     hi: float
 
-    def parse(self, value: object, path: str) -> float:
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise MessageError(path, f"expected a number, got {_describe(value)}")
-        try:
-            number = float(value)
-        except OverflowError:
-            number = math.inf
-        if not math.isfinite(number):
-            raise MessageError(path, f"{number} is not finite")
-        if not self.lo <= number <= self.hi:
-            raise MessageError(path, f"{number} is outside [{self.lo}, {self.hi}]")
-        return number
+    @cached_property
+    def kind(self) -> Kind:
+        return Number(self.lo, self.hi)
 
     def schema(self) -> dict[str, Any]:
         return {"type": "number", "minimum": self.lo, "maximum": self.hi}
 
 
 @dataclass(frozen=True)
-class Str(Spec):
+class Str(_Checked):
     """A string: one of ``choices`` if given, else a full match of ``pattern``."""
 
     pattern: str = r"[^\x00-\x1f]{0,200}"
     choices: tuple[str, ...] = ()
 
-    def parse(self, value: object, path: str) -> str:
-        if not isinstance(value, str):
-            raise MessageError(path, f"expected a string, got {_describe(value)}")
-        if self.choices and value not in self.choices:
-            raise MessageError(path, f"{_clip(value)} is not one of {', '.join(map(repr, self.choices))}")
-        if not self.choices and re.fullmatch(self.pattern, value) is None:
-            raise MessageError(path, f"{_clip(value)} does not match {self.pattern!r}")
-        return value
+    @cached_property
+    def kind(self) -> Kind:
+        return Choice(self.choices) if self.choices else Text(self.pattern)
 
     def schema(self) -> dict[str, Any]:
         if self.choices:
@@ -125,13 +119,14 @@ class Str(Spec):
 
 
 @dataclass(frozen=True)
-class Opt(Spec):
+class Opt(_Checked):
     """``item`` or ``None`` (JSON ``null``)."""
 
     item: Spec
 
-    def parse(self, value: object, path: str) -> Any:
-        return None if value is None else self.item.parse(value, path)
+    @cached_property
+    def kind(self) -> Kind:
+        return OrNone(self.item)
 
     def to_json(self, value: Any) -> Any:
         return None if value is None else self.item.to_json(value)
@@ -145,22 +140,16 @@ class Opt(Spec):
 
 
 @dataclass(frozen=True)
-class Array(Spec):
+class Array(_Checked):
     """A sequence (list, tuple, NumPy array) of ``min_len``..``max_len`` items, stored as a tuple."""
 
     item: Spec
     min_len: int
     max_len: int
 
-    def parse(self, value: object, path: str) -> tuple[Any, ...]:
-        if isinstance(value, np.ndarray):
-            value = value.tolist()
-        if not isinstance(value, list | tuple):
-            raise MessageError(path, f"expected an array, got {_describe(value)}")
-        if not self.min_len <= len(value) <= self.max_len:
-            expected = self.min_len if self.min_len == self.max_len else f"{self.min_len}-{self.max_len}"
-            raise MessageError(path, f"expected {expected} items, got {len(value)}")
-        return tuple(self.item.parse(item, f"{path}[{i}]") for i, item in enumerate(value))
+    @cached_property
+    def kind(self) -> Kind:
+        return Items(self.item, self.min_len, self.max_len)
 
     def to_json(self, value: tuple[Any, ...]) -> list[Any]:
         return [self.item.to_json(item) for item in value]
@@ -180,13 +169,17 @@ class Nested(Spec):
 
     cls: type[Struct]
 
-    def parse(self, value: object, path: str) -> Struct:
+    def parse(self, name: str | int | tuple[str | int, ...], value: object) -> Struct:
         if isinstance(value, self.cls):
             return value
+        path = name if isinstance(name, tuple) else (name,)
         try:
             return self.cls._from_json(value)
         except MessageError as error:
-            raise MessageError(".".join(p for p in (path, error.field) if p), error.reason) from None
+            raise SettingError((*path, error.field) if error.field else path, error.reason) from None
+
+    def expected(self) -> str:
+        return f"a {self.cls.__name__} object"
 
     def to_json(self, value: Struct) -> dict[str, Any]:
         return value.to_json()
@@ -207,11 +200,6 @@ def _describe(value: object) -> str:
     return "null" if value is None else type(value).__name__
 
 
-def _clip(text: str, limit: int = 40) -> str:
-    """``repr(text)``, shortened: error messages end up in logs."""
-    return repr(text) if len(text) <= limit else f"{text[:limit]!r}... ({len(text)} characters)"
-
-
 # ---------------------------------------------------------------------------------------------
 # The generic mechanism.
 
@@ -226,8 +214,10 @@ class Struct:
     def __post_init__(self) -> None:
         try:
             for name, field_spec, _ in _fields(type(self)):
-                object.__setattr__(self, name, field_spec.parse(getattr(self, name), name))
+                object.__setattr__(self, name, field_spec.parse(name, getattr(self, name)))
             self._check()
+        except SettingError as error:
+            raise MessageError(error.field, error.detail, type(self).__name__) from None
         except MessageError as error:
             raise MessageError(error.field, error.reason, type(self).__name__) from None
 
