@@ -22,6 +22,7 @@ import numpy as np
 
 from mm_description.frames import world_to_base
 from planner.mission import BaseLine, BasePoseTarget, Completion, EETarget, Mission, TaskSpec
+from stackbase.checks import finite_vector
 from stackbase.errors import ConfigError
 
 ROBOT_RADIUS = 0.5
@@ -47,10 +48,8 @@ class EEWaypoint:
     name: str = ""
 
     def __post_init__(self) -> None:
-        arr = np.asarray(self.position, dtype=float).ravel()
-        if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-            raise ConfigError(f"EEWaypoint {self.name!r}: position must be 3 finite numbers [m], got {self.position!r}")
-        object.__setattr__(self, "position", tuple(float(v) for v in arr))
+        position = np.asarray(self.position, dtype=float).ravel()
+        object.__setattr__(self, "position", finite_vector(f"EEWaypoint {self.name!r} position", position, 3, unit="m"))
 
 
 def standoff_point(target_xy: np.ndarray, anchor_xy: np.ndarray, distance: float) -> np.ndarray:

@@ -26,16 +26,14 @@ from htmpc.validation import as_finite_array
 from htmpc_stack.messages import HOLD_BASE_SUFFIX
 from mm_description.frames import base_to_world, wrap_angle
 from mm_description.task_kinds import BASE, EE, TaskKindSpec
+from stackbase.checks import finite_vector
 from stackbase.errors import ConfigError, InputError
 
 Frame = Literal["world", "base"]
 
 
 def _finite_tuple(value: object, size: int, name: str) -> tuple[float, ...]:
-    arr = np.asarray(value, dtype=float).ravel()
-    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{name}: expected {size} finite numbers, got {value!r}")
-    return tuple(float(v) for v in arr)
+    return finite_vector(name, np.asarray(value, dtype=float).ravel(), size)
 
 
 HELD_LEX_SCALE = 0.1

@@ -39,7 +39,8 @@ from htmpc_stack.keys import check_name
 from htmpc_stack.yaml_doc import At, YamlDoc, load_yaml, mapping
 from mm_description.workspace import check_base_target, check_ee_target
 from planner.mission import BaseLine, Completion, EETarget, Mission, TaskSpec
-from stackbase.errors import ConfigError, InputError
+from stackbase.checks import Vector
+from stackbase.errors import ConfigError, InputError, SettingError
 
 DEFAULT_WINDOW_SIZE = 2
 """L of the hierarchical-task architecture."""
@@ -181,12 +182,11 @@ def _number(entry: Mapping[str, Any], key: str, at: At, *, positive: bool) -> fl
 
 
 def _vector(entry: Mapping[str, Any], key: str, size: int, at: At) -> tuple[float, ...]:
-    value = entry[key]
-    numbers = value if isinstance(value, list) and len(value) == size else None
-    if numbers is None or not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                                  for v in numbers):
-        raise MissionFileError(f"{at / key}: expected {size} finite numbers [m], got {value!r}")
-    return tuple(float(v) for v in numbers)
+    value, kind = entry[key], Vector(size, unit="m")
+    try:
+        return kind.parse(key, value if isinstance(value, list) else None)
+    except SettingError:
+        raise MissionFileError(f"{at / key}: expected {kind.expected()}, got {value!r}") from None
 
 
 def _count(top: Mapping[str, Any], key: str, at: At, default: int) -> int:

@@ -21,15 +21,17 @@ from htmpc_stack.messages import BaseTwistCommand, PlantBaseState
 from htmpc_stack.messages.fields import BASE_SPEED_BOUND_M_S, BASE_YAW_RATE_BOUND_RAD_S
 from htmpc_stack.node import Latest, Publisher
 from mm_description.mecanum import twist_from_wheel_speeds, wheel_speeds_from_twist
+from stackbase.checks import finite_vector
+from stackbase.errors import SettingError
 
 N_WHEELS = 4
 
 
 def _vector4(values: Sequence[float] | np.ndarray, what: str) -> np.ndarray:
-    array = np.asarray(values, dtype=float)
-    if array.shape != (N_WHEELS,) or not np.all(np.isfinite(array)):
-        raise RidgebackEmulatorError(f"{what} must be 4 finite values (FL, FR, RL, RR), got {values!r}")
-    return array
+    try:
+        return np.asarray(finite_vector(what, np.asarray(values, dtype=float), N_WHEELS, unit="rad/s"))
+    except SettingError as exc:
+        raise RidgebackEmulatorError(f"{exc} (FL, FR, RL, RR)") from None
 
 
 @dataclass(frozen=True)

@@ -17,15 +17,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from emulators.ur.errors import EmulatorError
+from stackbase.checks import finite_vector
+from stackbase.errors import SettingError
 
 N_JOINTS = 6
 
 
 def _vector6(values: Sequence[float] | np.ndarray, what: str) -> np.ndarray:
-    array = np.asarray(values, dtype=float)
-    if array.shape != (N_JOINTS,) or not np.all(np.isfinite(array)):
-        raise EmulatorError(f"{what} must be 6 finite values, got {values!r}")
-    return array
+    try:
+        return np.asarray(finite_vector(what, np.asarray(values, dtype=float), N_JOINTS))
+    except SettingError as exc:
+        raise EmulatorError(str(exc)) from None
 
 
 @dataclass(frozen=True)

@@ -42,7 +42,8 @@ from htmpc_stack.yaml_doc import At, YamlDoc, load_yaml, mapping, parse_yaml
 from mm_description.workspace import check_base_target, check_ee_target
 from planner.language.errors import InstructionError, SceneError
 from planner.language.lexicon import BODY_HEIGHTS_M
-from stackbase.errors import InputError
+from stackbase.checks import Vector
+from stackbase.errors import InputError, SettingError
 
 EntityKind = Literal["person", "place", "object"]
 ENTITY_KINDS: tuple[EntityKind, ...] = get_args(EntityKind)
@@ -281,9 +282,11 @@ def _entity(entry: object, at: At) -> SceneEntity:
     if kind not in ENTITY_KINDS:
         raise SceneError(f"{at / 'kind'}: {kind!r} is not a kind; known kinds: {', '.join(ENTITY_KINDS)}")
     position = e["position"]
-    if not (isinstance(position, list) and len(position) == 2 and all(_is_number(v) for v in position)):
-        raise SceneError(f"{at / 'position'}: expected 2 finite numbers (x, y) [m], got {position!r}")
-    xy = (float(position[0]), float(position[1]))
+    try:
+        x, y = Vector(2, unit="m").parse("position", position if isinstance(position, list) else None)
+    except SettingError:
+        raise SceneError(f"{at / 'position'}: expected 2 finite numbers (x, y) [m], got {position!r}") from None
+    xy = (x, y)
     height = _number(e, "height", at, DEFAULT_HEIGHT_M)
     try:
         check_base_target(xy, f"entity {name!r} position")
