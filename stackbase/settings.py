@@ -29,7 +29,8 @@ doc="...")``): a mapping becomes the nested class, its errors name ``rtde.port``
 and the listing shows its rows under the prefix ``rtde.``. A subclass may redeclare a field's default with a
 plain annotation (``name: str = "htmpc"``): the kind and doc are inherited. A field declared without
 :func:`setting` (e.g. a session object the node's loader fills in) is not a setting: neither checked nor
-listed. :func:`arg_type` turns a kind into an argparse ``type=`` callable with the same checks and wording.
+listed. :func:`same_as` declares a field as another class declares it (a node's setting passed on to a library's
+settings class). :func:`arg_type` turns a kind into an argparse ``type=`` callable with the same checks and wording.
 """
 
 from __future__ import annotations
@@ -43,8 +44,8 @@ from typing import Any
 from stackbase.checks import Kind
 from stackbase.errors import SettingError
 
-__all__ = ["Declared", "Group", "Settings", "arg_type", "entries", "markdown_table", "rows", "setting", "show",
-           "text_table"]
+__all__ = ["Declared", "Group", "Settings", "arg_type", "entries", "markdown_table", "rows", "same_as", "setting",
+           "show", "text_table"]
 
 _KEY = "stackbase.setting"
 
@@ -56,6 +57,16 @@ def setting(kind: Kind, default: Any = dataclasses.MISSING, doc: str = "", *,
     ``factory`` makes the default of a mutable or costly value, as ``dataclasses.field(default_factory=...)``.
     """
     return dataclasses.field(default=default, default_factory=factory, metadata={_KEY: (kind, doc)})
+
+
+def same_as(cls: type, name: str, default: Any = dataclasses.MISSING) -> Any:
+    """Declare a setting as ``cls`` declares its field ``name`` (kind and doc; its default unless ``default``):
+    a node's setting that it hands to a library's settings class keeps one declaration."""
+    entry = next((e for e in entries(cls) if e.name == name), None)
+    if entry is None:
+        raise TypeError(f"{cls.__name__} declares no setting {name!r}")
+    chosen = entry.default if default is dataclasses.MISSING else default
+    return setting(entry.kind, chosen, entry.doc)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -24,68 +24,47 @@ from htmpc_stack.messages import PlantBaseState, TrackedBody
 from htmpc_stack.node import Node, NodeConfig
 from protocols.natnet import NatNetProtocolError
 from protocols.natnet.packets import parse_version
-from stackbase.checks import choice, integer, non_negative, number
-from stackbase.errors import ConfigError
+from stackbase.checks import Choice, Integer, Items, Number, Text
+from stackbase.errors import SettingError
+from stackbase.settings import setting
 
 PROTOCOLS = ("natnet", "vrpn")
+_PORT = Integer(lo=0, hi=65535)
+_BODY = Text(r"(?s).*\S.*", "naming a rigid body")
 
 
 @dataclass(frozen=True, kw_only=True)
 class MocapEmulatorConfig(NodeConfig):
-    """protocols: which servers to run (``natnet``, ``vrpn``); rate_hz: the capture rate [Hz] (120, Motive's
-    default; also the node's status tick); natnet_command_port (1510), natnet_data_port (1511), vrpn_port
-    (3883): ports on 127.0.0.1 (0: a free one); natnet_version: the bitstream streamed to clients that do not
-    ask for one (3.0, 3.1, 4.0, 4.1); up_axis: ``y`` (Motive's default) or ``z``; latency_s: capture to send
-    [s]; dropout: probability that a frame is not sent; seed: of the dropout; base_body: the base's rigid body
-    name; base_marker_height_m: the z of the base's body [m]; lost: bodies streamed untracked from the start;
-    natnet_cameras: camera descriptions in NatNet 4.x MODELDEF (4); vrpn_up_axis: the VRPN server's up axis,
-    ``z`` (Vicon's, the default) or ``y`` (Motive's VRPN output in its default y-up setting)."""
+    """The emulated motion-capture system(s) on simplant (servers on 127.0.0.1); ``rate_hz`` is the capture rate
+    [Hz] (120, Motive's default; also the node's status tick)."""
 
     rate_hz: float = 120.0
-    protocols: tuple[str, ...] = ("natnet",)
-    natnet_command_port: int = 1510
-    natnet_data_port: int = 1511
-    vrpn_port: int = 3883
-    natnet_version: str = "4.1"
-    up_axis: str = "y"
-    latency_s: float = 0.0
-    dropout: float = 0.0
-    seed: int = 0
-    base_body: str = "base"
-    base_marker_height_m: float = 0.0
-    lost: tuple[str, ...] = ()
-    natnet_cameras: int = 4
-    vrpn_up_axis: str = "z"
+    protocols: tuple[str, ...] = setting(Items(Choice(PROTOCOLS), min_len=1, max_len=2), ("natnet",),
+                                         "which servers to run: natnet, vrpn or both")
+    natnet_command_port: int = setting(_PORT, 1510, "NatNet command port (0: a free one)")
+    natnet_data_port: int = setting(_PORT, 1511, "NatNet data port (0: a free one)")
+    vrpn_port: int = setting(_PORT, 3883, "VRPN port (0: a free one)")
+    natnet_version: str = setting(Text(), "4.1", "the bitstream streamed to clients that do not ask for one: a "
+                                  "supported version (3.0, 3.1, 4.0, 4.1, or in four numbers, 4.1.0.0)")
+    up_axis: str = setting(Choice(UP_AXES), "y", "NatNet's up axis: y (Motive's default) or z")
+    latency_s: float = setting(Number(lo=0.0, unit="s"), 0.0, "capture to send")
+    dropout: float = setting(Number(lo=0.0, hi=1.0, hi_open=True), 0.0, "probability that a frame is not sent")
+    seed: int = setting(Integer(lo=0), 0, "seed of the dropout")
+    base_body: str = setting(_BODY, "base", "the base's rigid body name")
+    base_marker_height_m: float = setting(Number(lo=-10.0, hi=10.0, unit="m"), 0.0, "the z of the base's body")
+    lost: tuple[str, ...] = setting(Items(_BODY), (), "bodies streamed untracked from the start")
+    natnet_cameras: int = setting(Integer(lo=0, hi=64), 4, "camera descriptions in NatNet 4.x MODELDEF")
+    vrpn_up_axis: str = setting(Choice(UP_AXES), "z",
+                                "the VRPN server's up axis: z (Vicon's, the default) or y (Motive's VRPN output in "
+                                "its default y-up setting)")
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        object.__setattr__(self, "protocols", tuple(self.protocols))
-        object.__setattr__(self, "lost", tuple(self.lost))
-        if not self.protocols:
-            raise ConfigError("protocols: name at least one of natnet, vrpn")
-        for protocol in self.protocols:
-            choice("protocols", protocol, PROTOCOLS)
+    def _check(self) -> None:
         if len(set(self.protocols)) != len(self.protocols):
-            raise ConfigError(f"protocols: {list(self.protocols)} names one twice")
-        number("rate_hz", self.rate_hz, lo=1.0, hi=1000.0, unit="Hz")
-        for name in ("natnet_command_port", "natnet_data_port", "vrpn_port"):
-            integer(name, getattr(self, name), lo=0, hi=65535)
+            raise SettingError("protocols", f"{list(self.protocols)} names one twice")
         try:
             parse_version(self.natnet_version)
         except (NatNetProtocolError, AttributeError) as error:
-            raise ConfigError(f"natnet_version: {error}") from None
-        choice("up_axis", self.up_axis, UP_AXES)
-        choice("vrpn_up_axis", self.vrpn_up_axis, UP_AXES)
-        integer("natnet_cameras", self.natnet_cameras, lo=0, hi=64)
-        non_negative("latency_s", self.latency_s, unit="s")
-        number("dropout", self.dropout, lo=0.0, hi=1.0)
-        if self.dropout >= 1.0:
-            raise ConfigError("dropout: must be < 1 (a probability of losing a frame)")
-        integer("seed", self.seed, lo=0)
-        number("base_marker_height_m", self.base_marker_height_m, lo=-10.0, hi=10.0, unit="m")
-        for name in (self.base_body, *self.lost):
-            if not isinstance(name, str) or not name.strip():
-                raise ConfigError(f"rigid body name {name!r}: expected a non-empty name")
+            raise SettingError("natnet_version", f"{self.natnet_version!r}: {error}") from None
 
 
 class MocapEmulatorNode(Node):

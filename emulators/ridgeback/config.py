@@ -4,14 +4,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from emulators.ridgeback.errors import RidgebackEmulatorError
 from emulators.ridgeback.puma_device import (
     DEFAULT_BUS_VOLTAGE_V,
     DEFAULT_FREE_SPEED_RPM,
     DEFAULT_SETPOINT_TIMEOUT_S,
     DEFAULT_TEMPERATURE_C,
 )
-from stackbase.checks import choice, integer, non_negative, number, positive
+from stackbase.checks import Choice, Integer, Number, OrNone, Text, number
+from stackbase.errors import SettingError
+from stackbase.settings import Settings, setting
 
 DEFAULT_SLCAN_PORT = 29537
 """The emulator's SLCAN-over-TCP port (a choice: next to socketcand's 29536)."""
@@ -26,48 +27,46 @@ DEFAULT_STATUS_STREAM_RATE_HZ = 10.0
 """How often a streaming driver sends its fault status (an assumption)."""
 
 
+PORT_OR_NONE = OrNone(Integer(lo=0, hi=65535))
+"""A TCP port on 127.0.0.1 (0: a free one), or None: no such server."""
+STREAM_HZ = Number(lo=0.1, hi=1000.0, unit="Hz")
+"""A firmware stream's rate; at most the control tick's (checked with it)."""
+
+
 @dataclass(frozen=True, kw_only=True)
-class RidgebackEmulatorConfig:
-    """``slcan_port`` / ``socketcand_port``: the TCP servers of the bus (0 = a free port, None = no such
-    server; both may run, on the one bus); ``rate_hz``: the control tick; ``setpoint_timeout_s``: each
-    driver's set-point watchdog; ``tau_s``: the standalone first-order wheel lag; ``can_channel``: the
-    channel name a socketcand client opens; ``feedback``: the firmware's behaviour, ``streamed`` (the default: each
-    driver sends its speed, position and current every ``1 / stream_rate_hz`` and its fault status every
-    ``1 / status_stream_rate_hz``, unrequested, and answers requests too) or ``polled`` (it answers requests only).
-    127.0.0.1 only."""
+class RidgebackEmulatorConfig(Settings):
+    """The Puma drivers' emulator (127.0.0.1 only): the bus's TCP servers (both may run, on the one bus) and the
+    firmware's behaviour."""
 
-    host: str = "127.0.0.1"
-    slcan_port: int | None = DEFAULT_SLCAN_PORT
-    socketcand_port: int | None = None
-    can_channel: str = "can0"
-    rate_hz: float = DEFAULT_RATE_HZ
-    setpoint_timeout_s: float = DEFAULT_SETPOINT_TIMEOUT_S
-    tau_s: float = 0.05
-    bus_voltage_v: float = DEFAULT_BUS_VOLTAGE_V
-    temperature_c: float = DEFAULT_TEMPERATURE_C
-    free_speed_rpm: float = DEFAULT_FREE_SPEED_RPM
-    feedback: str = "streamed"
-    stream_rate_hz: float = DEFAULT_STREAM_RATE_HZ
-    status_stream_rate_hz: float = DEFAULT_STATUS_STREAM_RATE_HZ
+    host: str = setting(Choice(("127.0.0.1", "localhost")), "127.0.0.1", "the servers' address (loopback only)")
+    slcan_port: int | None = setting(PORT_OR_NONE, DEFAULT_SLCAN_PORT,
+                                     "the bus's SLCAN-over-TCP server (0: a free port, null: none)")
+    socketcand_port: int | None = setting(PORT_OR_NONE, None,
+                                          "the bus's socketcand server (0: a free port, null: none)")
+    can_channel: str = setting(Text(r"[^\W\d]\w*", "naming a channel, such as can0"), "can0",
+                               "the channel name a socketcand client opens")
+    rate_hz: float = setting(Number(lo=1.0, hi=1000.0, unit="Hz"), DEFAULT_RATE_HZ, "the control tick")
+    setpoint_timeout_s: float = setting(Number(lo=0.0, lo_open=True, unit="s"), DEFAULT_SETPOINT_TIMEOUT_S,
+                                        "each driver's set-point watchdog (at least two control ticks)")
+    tau_s: float = setting(Number(lo=0.0, unit="s"), 0.05, "the standalone first-order wheel lag")
+    bus_voltage_v: float = setting(Number(lo=0.0, hi=127.0, unit="V"), DEFAULT_BUS_VOLTAGE_V, "the bus voltage")
+    temperature_c: float = setting(Number(lo=-40.0, hi=127.0, unit="degC"), DEFAULT_TEMPERATURE_C,
+                                   "the drivers' temperature")
+    free_speed_rpm: float = setting(Number(lo=0.0, lo_open=True, unit="RPM"), DEFAULT_FREE_SPEED_RPM,
+                                    "the motors' free speed")
+    feedback: str = setting(Choice(FIRMWARE_FEEDBACK), "streamed",
+                            "the firmware's: streamed (speed, position and current sent unrequested every "
+                            "1 / stream_rate_hz, the fault status every 1 / status_stream_rate_hz, and answers to "
+                            "requests) or polled (answers to requests only)")
+    stream_rate_hz: float = setting(STREAM_HZ, DEFAULT_STREAM_RATE_HZ,
+                                    "streamed feedback: speed, position and current (1 Hz to rate_hz)")
+    status_stream_rate_hz: float = setting(STREAM_HZ, DEFAULT_STATUS_STREAM_RATE_HZ,
+                                           "streamed feedback: the fault status (0.1 Hz to rate_hz)")
 
-    def __post_init__(self) -> None:
-        choice("host", self.host, ("127.0.0.1", "localhost"))
-        for name in ("slcan_port", "socketcand_port"):
-            port = getattr(self, name)
-            if port is not None:
-                integer(name, port, lo=0, hi=65535)
-        if not isinstance(self.can_channel, str) or not self.can_channel.isidentifier():
-            raise RidgebackEmulatorError(f"can_channel must be a name such as can0, got {self.can_channel!r}")
-        number("rate_hz", self.rate_hz, lo=1.0, hi=1000.0, unit="Hz")
-        positive("setpoint_timeout_s", self.setpoint_timeout_s, unit="s")
-        non_negative("tau_s", self.tau_s, unit="s")
-        number("bus_voltage_v", self.bus_voltage_v, lo=0.0, hi=127.0, unit="V")
-        number("temperature_c", self.temperature_c, lo=-40.0, hi=127.0, unit="degC")
-        positive("free_speed_rpm", self.free_speed_rpm, unit="RPM")
-        choice("feedback", self.feedback, FIRMWARE_FEEDBACK)
+    def _check(self) -> None:
         number("stream_rate_hz", self.stream_rate_hz, lo=1.0, hi=self.rate_hz, unit="Hz (at most rate_hz)")
         number("status_stream_rate_hz", self.status_stream_rate_hz, lo=0.1, hi=self.rate_hz,
                unit="Hz (at most rate_hz)")
         if self.setpoint_timeout_s < 2.0 / self.rate_hz:
-            raise RidgebackEmulatorError(f"setpoint_timeout_s ({self.setpoint_timeout_s} s) must be at least two "
-                                         f"control ticks ({2.0 / self.rate_hz} s)")
+            raise SettingError("setpoint_timeout_s", f"({self.setpoint_timeout_s} s) must be at least two control "
+                               f"ticks ({2.0 / self.rate_hz} s)")

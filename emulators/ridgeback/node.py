@@ -15,45 +15,34 @@ from dataclasses import dataclass
 from emulators.control import ControlQueue
 from emulators.ridgeback.config import (
     DEFAULT_RATE_HZ,
-    DEFAULT_SLCAN_PORT,
-    DEFAULT_STATUS_STREAM_RATE_HZ,
-    DEFAULT_STREAM_RATE_HZ,
     RidgebackEmulatorConfig,
 )
 from emulators.ridgeback.emulator import RidgebackEmulator
-from emulators.ridgeback.puma_device import DEFAULT_SETPOINT_TIMEOUT_S
 from emulators.ridgeback.wheel_source import PlantWheelSource
 from htmpc_stack.launch import node_main
 from htmpc_stack.messages import BaseTwistCommand, PlantBaseState
 from htmpc_stack.node import Node, NodeConfig
-from stackbase.errors import ConfigError
+from stackbase.errors import SettingError
+from stackbase.settings import same_as
 
 
 @dataclass(frozen=True, kw_only=True)
 class RidgebackEmulatorNodeConfig(NodeConfig):
-    """rate_hz: the control tick [Hz] (100); slcan_port / socketcand_port: the bus's TCP servers on 127.0.0.1
-    (0: a free port, null: none; at least one); can_channel: the socketcand channel name; setpoint_timeout_s:
-    each driver's set-point watchdog [s] (0.2, at least two ticks); feedback: the firmware's, ``streamed`` (the
-    default: speed, position and current sent unrequested at stream_rate_hz [Hz] (50), the fault status at
-    status_stream_rate_hz [Hz] (10)) or ``polled`` (answers to requests only)."""
+    """The Puma drivers' emulator node: a :class:`RidgebackEmulatorConfig` on simplant's base."""
 
-    rate_hz: float = DEFAULT_RATE_HZ
-    slcan_port: int | None = DEFAULT_SLCAN_PORT
-    socketcand_port: int | None = None
-    can_channel: str = "can0"
-    setpoint_timeout_s: float = DEFAULT_SETPOINT_TIMEOUT_S
-    feedback: str = "streamed"
-    stream_rate_hz: float = DEFAULT_STREAM_RATE_HZ
-    status_stream_rate_hz: float = DEFAULT_STATUS_STREAM_RATE_HZ
+    rate_hz: float = DEFAULT_RATE_HZ  # [Hz] the control tick
+    slcan_port: int | None = same_as(RidgebackEmulatorConfig, "slcan_port")
+    socketcand_port: int | None = same_as(RidgebackEmulatorConfig, "socketcand_port")
+    can_channel: str = same_as(RidgebackEmulatorConfig, "can_channel")
+    setpoint_timeout_s: float = same_as(RidgebackEmulatorConfig, "setpoint_timeout_s")
+    feedback: str = same_as(RidgebackEmulatorConfig, "feedback")
+    stream_rate_hz: float = same_as(RidgebackEmulatorConfig, "stream_rate_hz")
+    status_stream_rate_hz: float = same_as(RidgebackEmulatorConfig, "status_stream_rate_hz")
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
+    def _check(self) -> None:
         if self.slcan_port is None and self.socketcand_port is None:
-            raise ConfigError("slcan_port and socketcand_port are both null: the bus would have no server")
-        try:
-            self.emulator_config()
-        except ValueError as error:
-            raise ConfigError(str(error)) from None
+            raise SettingError("slcan_port", "and socketcand_port are both null: the bus would have no server")
+        self.emulator_config()  # the emulator's own checks (SettingError naming the setting)
 
     def emulator_config(self) -> RidgebackEmulatorConfig:
         return RidgebackEmulatorConfig(slcan_port=self.slcan_port, socketcand_port=self.socketcand_port,

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from mm_description.joints import ARM, Q_HOME
 from protocols.rtde.protocol import ControllerVersion
-from stackbase.checks import boolean, choice, finite_vector, integer, non_negative, number
-from stackbase.errors import ConfigError
+from stackbase.checks import Boolean, Choice, Integer, Number, OrNone, Text, Vector
+from stackbase.errors import SettingError
+from stackbase.settings import Settings, setting
 
 SERIES = ("cb3", "e-series")
 
@@ -21,45 +22,39 @@ CONTROLLER_VERSIONS = {
 """What GET_URCONTROL_VERSION reports (the Dashboard's PolyscopeVersion matches)."""
 
 
+PORT = Integer(lo=0, hi=65535)
+"""A TCP port on 127.0.0.1; 0 picks a free one."""
+
+
 @dataclass(frozen=True, kw_only=True)
-class EmulatorConfig:
-    """``rate_hz`` None means the series' RTDE rate (125 Hz CB3, 500 Hz e-Series); a port of 0 picks a free one.
+class EmulatorConfig(Settings):
+    """The UR controller emulator's settings (127.0.0.1 only)."""
 
-    ``max_protocol``: the highest RTDE protocol version accepted (1 emulates firmware without protocol 2).
-    ``remote_control``: an e-Series pendant starts in Remote Control (False: Local mode); a CB3 has no such mode.
-    ``controller_version``: what GET_URCONTROL_VERSION reports (None: the series', :data:`CONTROLLER_VERSIONS`),
-    e.g. a PolyScope X 10.x at the e-Series rate.
-    """
-
-    host: str = "127.0.0.1"
-    rtde_port: int = 30004
-    dashboard_port: int = 29999
-    secondary_port: int = 30002
-    series: str = "cb3"
-    rate_hz: float | None = None
-    q0: tuple[float, ...] = field(default_factory=lambda: tuple(float(q) for q in Q_HOME[ARM]))
-    tau_s: float = 0.02
-    program_name: str = "htmpc_rtde.urp"
-    unlock_delay_s: float = 5.0
-    max_protocol: int = 2
-    remote_control: bool = True
+    host: str = setting(Choice(("127.0.0.1", "localhost")), "127.0.0.1", "the servers' address (loopback only)")
+    rtde_port: int = setting(PORT, 30004, "RTDE port (0: a free one)")
+    dashboard_port: int = setting(PORT, 29999, "Dashboard server port (0: a free one)")
+    secondary_port: int = setting(PORT, 30002, "secondary interface port, URScript (0: a free one)")
+    series: str = setting(Choice(SERIES), "cb3", "the controller generation")
+    rate_hz: float | None = setting(OrNone(Number(lo=1.0, hi=1000.0, unit="Hz")), None,
+                                    "the control tick; null: the series' RTDE rate (125 Hz CB3, 500 Hz e-Series)")
+    q0: tuple[float, ...] = setting(Vector(6, unit="rad"), factory=lambda: tuple(float(q) for q in Q_HOME[ARM]),
+                                    doc="the arm's joint positions at start")
+    tau_s: float = setting(Number(lo=0.0, unit="s"), 0.02, "the joints' first-order lag")
+    program_name: str = setting(Text(), "htmpc_rtde.urp", "the program the Dashboard reports loaded")
+    unlock_delay_s: float = setting(Number(lo=0.0, unit="s"), 5.0,
+                                    "how long after a protective stop it may be unlocked")
+    max_protocol: int = setting(Integer(lo=1, hi=2), 2,
+                                "the highest RTDE protocol version accepted (1 emulates firmware without protocol 2)")
+    remote_control: bool = setting(Boolean(), True,
+                                   "an e-Series pendant starts in Remote Control (false: Local mode); a CB3 has "
+                                   "no such mode")
     controller_version: ControllerVersion | None = None
+    """What GET_URCONTROL_VERSION reports (None: the series', :data:`CONTROLLER_VERSIONS`), e.g. a PolyScope X
+    10.x at the e-Series rate."""
 
-    def __post_init__(self) -> None:
-        choice("host", self.host, ("127.0.0.1", "localhost"))
-        integer("rtde_port", self.rtde_port, lo=0, hi=65535)
-        integer("dashboard_port", self.dashboard_port, lo=0, hi=65535)
-        integer("secondary_port", self.secondary_port, lo=0, hi=65535)
-        choice("series", self.series, SERIES)
-        if self.rate_hz is not None:
-            number("rate_hz", self.rate_hz, lo=1.0, hi=1000.0, unit="Hz")
-        object.__setattr__(self, "q0", finite_vector("q0", self.q0, 6, unit="rad"))
-        non_negative("tau_s", self.tau_s, unit="s")
-        non_negative("unlock_delay_s", self.unlock_delay_s, unit="s")
-        integer("max_protocol", self.max_protocol, lo=1, hi=2)
-        boolean("remote_control", self.remote_control)
+    def _check(self) -> None:
         if not self.remote_control and self.series == "cb3":
-            raise ConfigError("remote_control: false needs series: e-series (a CB3 has no Local/Remote mode)")
+            raise SettingError("remote_control", "false needs series: e-series (a CB3 has no Local/Remote mode)")
 
     @property
     def control_rate_hz(self) -> float:

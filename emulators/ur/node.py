@@ -19,37 +19,32 @@ from emulators.ur.plant_joints import PlantJointSource
 from htmpc_stack.launch import node_main
 from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand
 from htmpc_stack.node import Node, NodeConfig
-from stackbase.checks import boolean, choice
-from stackbase.errors import ConfigError
+from stackbase.checks import Boolean, choice
+from stackbase.settings import same_as, setting
 
 
 @dataclass(frozen=True, kw_only=True)
 class URControllerNodeConfig(NodeConfig):
-    """series: ``cb3`` or ``e-series``; rate_hz: the control tick [Hz] (None: the series' RTDE rate); ports as
-    on a controller (a port of 0 picks a free one); power_on: power the arm and release its brakes at start;
-    unlock_delay_s: how long after a protective stop it may be unlocked [s]; remote_control: an e-Series pendant
-    in Remote Control at start (false: Local mode; ``htmpc-stack inject ur_emulator remote`` switches)."""
+    """The UR controller emulator node: an :class:`EmulatorConfig` on simplant's arm; ``htmpc-stack inject
+    ur_emulator remote`` switches an e-Series pendant between Local and Remote Control."""
 
     rate_hz: float = 0.0  # 0: the series' rate
-    series: str = "cb3"
-    rtde_port: int = 30004
-    dashboard_port: int = 29999
-    secondary_port: int = 30002
-    power_on: bool = True
-    unlock_delay_s: float = 5.0
-    remote_control: bool = True
+    series: str = same_as(EmulatorConfig, "series")
+    rtde_port: int = same_as(EmulatorConfig, "rtde_port")
+    dashboard_port: int = same_as(EmulatorConfig, "dashboard_port")
+    secondary_port: int = same_as(EmulatorConfig, "secondary_port")
+    power_on: bool = setting(Boolean(), True, "power the arm and release its brakes at start")
+    unlock_delay_s: float = same_as(EmulatorConfig, "unlock_delay_s")
+    remote_control: bool = same_as(EmulatorConfig, "remote_control")
 
     def __post_init__(self) -> None:
         choice("series", self.series, SERIES)
         if self.rate_hz == 0.0:
             object.__setattr__(self, "rate_hz", DEFAULT_RATE_HZ[self.series])
         super().__post_init__()
-        boolean("power_on", self.power_on)
-        boolean("remote_control", self.remote_control)
-        try:
-            self.emulator_config()
-        except ValueError as error:
-            raise ConfigError(str(error)) from None
+
+    def _check(self) -> None:
+        self.emulator_config()  # the emulator's own checks (SettingError naming the setting)
 
     def emulator_config(self) -> EmulatorConfig:
         return EmulatorConfig(rtde_port=self.rtde_port, dashboard_port=self.dashboard_port,
