@@ -23,3 +23,12 @@ def test_every_node_of_the_shipped_profiles_has_its_table(capsys) -> None:
     out = capsys.readouterr().out
     assert "timestep_s" in out and "physics step" in out and "> 0" in out and "htmpc.node" not in out
     assert set(node_configs()) == {module for module, _, _ in NODES}
+
+
+def test_htmpc_stack_settings_is_a_command(capsys) -> None:
+    from htmpc_stack.cli import main  # noqa: PLC0415
+
+    assert main(["settings", "planner.node"]) == 0
+    assert "on_plant_restart" in capsys.readouterr().out
+    assert main(["settings", "nothing"]) == 2
+    assert "known: htmpc.node" in capsys.readouterr().err
