@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import re
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -47,7 +46,7 @@ from htmpc_stack.deployment import (
     parse_security,
 )
 from htmpc_stack.keys import ROLES, check_name, router_role
-from htmpc_stack.yaml_doc import At, Key, YamlDoc, dotted, load_yaml, mapping
+from htmpc_stack.yaml_doc import At, Key, YamlDoc, dotted, load_yaml, mapping, placeholders
 from htmpc_stack.zconfig import (
     SessionConfig,
     check_endpoint,
@@ -248,24 +247,6 @@ def _checked(doc: YamlDoc, at: tuple[Key, ...], build: Callable[[], T]) -> T:
         raise ProfileError(f"{doc.where(*at)}: {exc}") from exc
 
 
-PLACEHOLDER = re.compile(r"<[^<>]+>")
-"""A setting written ``<what to fill in>`` (e.g. ``host: <UR10 controller address>``) is a placeholder: a profile
-with one is refused, naming each one, until it is filled (``profiles/hardware.yaml``)."""
-
-
-def _placeholders(value: object, path: tuple[Key, ...], *, within: bool = False) -> list[tuple[tuple[Key, ...], str]]:
-    """Every placeholder string under ``value`` with its path, in file order: a whole ``<...>`` string, or with
-    ``within`` one that holds a placeholder (an endpoint ``tls/<the robot's address>:7447``)."""
-    if isinstance(value, str):
-        found = PLACEHOLDER.search(value) if within else PLACEHOLDER.fullmatch(value.strip())
-        return [(path, value)] if found else []
-    if isinstance(value, dict):
-        return [found for key, item in value.items() for found in _placeholders(item, (*path, key), within=within)]
-    if isinstance(value, list):
-        return [found for i, item in enumerate(value) for found in _placeholders(item, (*path, i), within=within)]
-    return []
-
-
 MIN_LEASE_MS = 500
 """Shortest liveliness lease a profile may set [ms]: below it, a loaded machine loses tokens of live
 processes (every stall longer than the lease reads as a frozen process)."""
@@ -306,7 +287,7 @@ def load_profile(path: str | Path) -> Profile:
 
 def _refuse_placeholders(doc: YamlDoc, path: Path, raw: dict[str, Any]) -> None:
     unfilled = [f"{doc.where(*at)}: {value}" for section in ("router", "hosts", "security", "processes")
-                for at, value in _placeholders(raw.get(section) or {}, (section,), within=section != "processes")]
+                for at, value in placeholders(raw.get(section) or {}, (section,), within=section != "processes")]
     if unfilled:
         raise ProfileError(f"{path}: {len(unfilled)} placeholder{'s' if len(unfilled) > 1 else ''} to fill in "
                            "with the robot's own values:\n  " + "\n  ".join(unfilled))

@@ -8,6 +8,7 @@ settings.lease_ms``, the line of the nearest part of that path the file has.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,6 +85,24 @@ def mapping(value: object, at: At, required: tuple[str, ...], optional: tuple[st
     if unknown:
         raise error(f"{at / unknown[0]}: unknown {', '.join(unknown)}; valid: {', '.join(required + optional)}")
     return value
+
+
+PLACEHOLDER = re.compile(r"<[^<>]+>")
+"""A setting written ``<what to fill in>`` (e.g. ``host: <UR10 controller address>``) is a placeholder: a profile
+with one is refused, naming each one, until it is filled (``profiles/hardware.yaml``)."""
+
+
+def placeholders(value: object, path: tuple[Key, ...], *, within: bool = False) -> list[tuple[tuple[Key, ...], str]]:
+    """Every placeholder string under ``value`` with its path, in file order: a whole ``<...>`` string, or with
+    ``within`` one that holds a placeholder (an endpoint ``tls/<the robot's address>:7447``)."""
+    if isinstance(value, str):
+        found = PLACEHOLDER.search(value) if within else PLACEHOLDER.fullmatch(value.strip())
+        return [(path, value)] if found else []
+    if isinstance(value, dict):
+        return [found for key, item in value.items() for found in placeholders(item, (*path, key), within=within)]
+    if isinstance(value, list):
+        return [found for i, item in enumerate(value) for found in placeholders(item, (*path, i), within=within)]
+    return []
 
 
 def load_yaml(path: str | Path, error: Callable[[str], Exception], what: str = "file") -> YamlDoc:
