@@ -39,7 +39,9 @@ class SettingError(ConfigError):
     """
 
     def __init__(self, path: str | int | tuple[str | int, ...], detail: str) -> None:
-        self.path: tuple[str | int, ...] = path if isinstance(path, tuple) else (path,)
+        """``path``: the setting's path, or its dotted name (``"rtde.port"`` is the path ``("rtde", "port")``)."""
+        self.path: tuple[str | int, ...] = (path if isinstance(path, tuple)
+                                            else tuple(path.split(".")) if isinstance(path, str) else (path,))
         self.detail = detail
         super().__init__(f"{self.field} {detail}" if self.path else detail)
 

@@ -68,6 +68,12 @@ def test_an_error_names_the_failing_setting_in_its_path(settings: dict, path: tu
     assert pickle.loads(pickle.dumps(caught.value)).path == path
 
 
+def test_a_dotted_name_is_a_path() -> None:
+    with pytest.raises(SettingError) as caught:
+        Number(lo=1.0).parse("rtde.port_s", 0)
+    assert caught.value.path == ("rtde", "port_s") and str(caught.value).startswith("rtde.port_s 0: expected")
+
+
 def test_a_redeclared_default_keeps_its_kind_and_doc() -> None:
     assert Fast().rate_hz == 500.0
     with pytest.raises(SettingError, match="rate_hz -1"):
