@@ -80,12 +80,15 @@ class Number(Kind):
     type_name = "number"
 
     def parse(self, name: str | int | tuple[str | int, ...], value: object) -> float:
-        if _is_bool(value) or not isinstance(value, numbers.Real):
+        if type(value) is float:  # the common case first: messages carry thousands of numbers a second
+            x = value
+        elif _is_bool(value) or not isinstance(value, numbers.Real):
             raise self.fail(name, value)
-        try:
-            x = float(value)
-        except OverflowError:
-            raise self.fail(name, value) from None
+        else:
+            try:
+                x = float(value)
+            except OverflowError:
+                raise self.fail(name, value) from None
         below = x <= self.lo if self.lo_open else x < self.lo
         above = x >= self.hi if self.hi_open else x > self.hi
         if not math.isfinite(x) or below or above:
@@ -298,8 +301,11 @@ class Items(Kind):
             raise self.fail(name, value)
         if not self._fits(len(items)):
             raise self.fail(name, value, f"got {len(items)}")
-        path = name if isinstance(name, tuple) else (name,)
-        return tuple(self.item.parse((*path, i), item) for i, item in enumerate(items))
+        try:  # without a path per item (a tuple each) unless one fails
+            return tuple([self.item.parse(name, item) for item in items])
+        except SettingError:
+            path = name if isinstance(name, tuple) else (name,)
+            return tuple([self.item.parse((*path, i), item) for i, item in enumerate(items)])
 
     def _fits(self, n: int) -> bool:
         return self.min_len <= n and (self.max_len is None or n <= self.max_len)
