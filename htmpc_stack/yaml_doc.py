@@ -8,12 +8,15 @@ settings.lease_ms``, the line of the nearest part of that path the file has.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
+
+from stackbase.errors import dotted
 
 Key = str | int
 """A mapping key or a sequence index."""
@@ -68,12 +71,38 @@ class At:
         return self.doc.where_key(*self.path)
 
 
-def dotted(path: tuple[Key, ...]) -> str:
-    """``("tasks", 2, "position")`` as ``tasks[2].position``."""
-    text = ""
-    for key in path:
-        text += f"[{key}]" if isinstance(key, int) else (f".{key}" if text else str(key))
-    return text
+def mapping(value: object, at: At, required: tuple[str, ...], optional: tuple[str, ...],
+            error: Callable[[str], Exception], *, what: str = "") -> dict[str, Any]:
+    """``value`` (the YAML value at ``at``) as a mapping that has every ``required`` key and no key beyond
+    ``optional``; otherwise ``error(message)``: ``file:line: steps[0]: missing target``, ``file:line:
+    tasks[0].colour: unknown colour; valid: kind, name, position``. ``what`` describes the mapping expected."""
+    if not isinstance(value, dict):
+        raise error(f"{at}: expected a mapping{f' {what}' if what else ''}, got {value!r}")
+    missing = [key for key in required if key not in value]
+    if missing:
+        raise error(f"{at}: missing {', '.join(missing)}")
+    unknown = sorted(str(key) for key in value if key not in required + optional)
+    if unknown:
+        raise error(f"{at / unknown[0]}: unknown {', '.join(unknown)}; valid: {', '.join(required + optional)}")
+    return value
+
+
+PLACEHOLDER = re.compile(r"<[^<>]+>")
+"""A setting written ``<what to fill in>`` (e.g. ``host: <UR10 controller address>``) is a placeholder: a profile
+with one is refused, naming each one, until it is filled (``profiles/hardware.yaml``)."""
+
+
+def placeholders(value: object, path: tuple[Key, ...], *, within: bool = False) -> list[tuple[tuple[Key, ...], str]]:
+    """Every placeholder string under ``value`` with its path, in file order: a whole ``<...>`` string, or with
+    ``within`` one that holds a placeholder (an endpoint ``tls/<the robot's address>:7447``)."""
+    if isinstance(value, str):
+        found = PLACEHOLDER.search(value) if within else PLACEHOLDER.fullmatch(value.strip())
+        return [(path, value)] if found else []
+    if isinstance(value, dict):
+        return [found for key, item in value.items() for found in placeholders(item, (*path, key), within=within)]
+    if isinstance(value, list):
+        return [found for i, item in enumerate(value) for found in placeholders(item, (*path, i), within=within)]
+    return []
 
 
 def load_yaml(path: str | Path, error: Callable[[str], Exception], what: str = "file") -> YamlDoc:
