@@ -15,6 +15,7 @@ import os
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -24,8 +25,11 @@ from helpers import free_port
 pytestmark = [pytest.mark.slow]
 
 REPO = Path(__file__).resolve().parents[1]
-STACK_PACKAGES = ("stackbase", "mm_description", "htmpc", "planner", "experiments", "drivers", "mocap_bridge",
-                  "simplant", "recordings", "htmpc_stack", "protocols", "emulators")
+
+
+def _packages(root: Path) -> list[str]:
+    """The top-level packages of a source tree (a folder with an ``__init__.py``), tests aside."""
+    return sorted(p.parent.name for p in root.glob("*/__init__.py") if p.parent.name != "tests")
 
 
 def _sources(target: Path) -> Path:
@@ -57,6 +61,10 @@ def test_the_wheel_installed_elsewhere_runs_the_lockstep_demo_from_an_empty_fold
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", tmp_path / "dist", src], times,
          "pip wheel")
     (wheel,) = (tmp_path / "dist").glob("htmpc_stack-*.whl")
+    packages = _packages(src)
+    shipped = sorted({n.split("/")[0] for n in zipfile.ZipFile(wheel).namelist() if n.count("/") == 1
+                      and n.endswith("/__init__.py")})
+    assert shipped == packages, f"pyproject's packages list: the wheel has {shipped}, the checkout {packages}"
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", venv], times, "venv")
     bin_ = venv / "bin"
@@ -68,11 +76,11 @@ def test_the_wheel_installed_elsewhere_runs_the_lockstep_demo_from_an_empty_fold
     empty = tmp_path / "run"
     empty.mkdir()
     where = _run([bin_ / "python", "-c", "import importlib, sys\n"
-                  f"for name in {STACK_PACKAGES!r}: print(importlib.import_module(name).__file__)\n"
+                  f"for name in {packages!r}: print(importlib.import_module(name).__file__)\n"
                   "print('\\n'.join(p for p in sys.path if p))"], times, "imports", cwd=empty, env=env)
     paths = where.stdout.split()
     assert paths and all(str(REPO) not in p for p in paths), paths  # neither a module nor a path entry
-    assert all(Path(p).is_relative_to(venv) for p in paths[:len(STACK_PACKAGES)]), paths
+    assert all(Path(p).is_relative_to(venv) for p in paths[:len(packages)]), paths
 
     refused = subprocess.run([bin_ / "htmpc-stack", "demo", "--profile", "lokstep"], cwd=empty, env=env,
                              capture_output=True, text=True, check=False, timeout=120)
