@@ -80,7 +80,6 @@ from htmpc_stack.profile import (
     recording_files,
     recording_profile,
 )
-from htmpc_stack.profiles import command as profiles_command
 from htmpc_stack.profiles import find_profile, packaged_profile
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted, Supervisor
 from stackbase.errors import ConfigError
@@ -1060,6 +1059,8 @@ def build_parser() -> argparse.ArgumentParser:
     from recordings.replay_cli import add_recording_commands  # noqa: PLC0415  (argument definitions only)
 
     add_recording_commands(sub, replay=cmd_replay, compare=cmd_compare, plot=cmd_plot)
+    from stack_cli import profiles as profiles_command  # noqa: PLC0415  (the command's module, above the plumbing)
+
     p = sub.add_parser("profiles", help=profiles_command.HELP, description=profiles_command.HELP)
     profiles_command.add_arguments(p)
     p.set_defaults(func=profiles_command.run)
