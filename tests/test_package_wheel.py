@@ -1,12 +1,17 @@
-"""The package as a lab installs it: ``pip wheel`` of the checkout, installed with its dependencies into a fresh
-virtual environment outside the checkout; from an empty folder, ``htmpc-stack`` finds its packaged profiles
-and runs the delivery demo in lockstep to 6/6 tasks (the profile exported and moved onto a free port).
+"""The package as a lab installs it: ``pip wheel`` of the checkout, installed into a fresh virtual environment
+outside the checkout; from an empty folder, ``htmpc-stack`` finds its packaged profiles and runs the delivery
+demo in lockstep to 6/6 tasks (the profile exported and moved onto a free port).
 
 The checkout is on no path of the installed stack: the folder is empty, the environment is clean (no
 ``PYTHONPATH``), and ``htmpc_stack`` (with every package of the stack) imports from the new environment.
-Costs: the wheel about 10 s, the environment about 10 s, the dependencies as fast as pip's cache and index
-(pip's own configuration applies: ``PIP_FIND_LINKS`` to a wheelhouse makes it local), the demo 30 s idle
-(minutes on a loaded 2-core machine); each step's time is in the failure message and printed (``-s``).
+
+The third-party dependencies are the test environment's own (the lock file's versions), reached through a
+``.pth`` line naming its site-packages: a plain path entry, so the editable install's finder there is not
+run and the checkout stays off the path (asserted). The wheel goes in with ``--no-deps`` and ``pip check``
+then proves its declared dependencies are met. Downloading them again (about 1 GB, pip keeps no cache on
+these machines) would cost minutes of every CI run; ``HTMPC_WHEEL_TEST_DEPS=install`` does it anyway.
+Costs: the wheel about 10 s, the environment about 10 s, the demo 30 s idle (minutes on a loaded 2-core
+machine); each step's time is in the failure message and printed (``-s``).
 """
 
 from __future__ import annotations
@@ -53,6 +58,21 @@ def _run(cmd: list[str | Path], times: dict[str, float], step: str, **kwargs) ->
     return done
 
 
+def _install(bin_: Path, wheel: Path, venv: Path, env: dict[str, str], times: dict[str, float]) -> list[str]:
+    """Install the wheel into the venv; return the borrowed site-packages (none with the full install)."""
+    if os.environ.get("HTMPC_WHEEL_TEST_DEPS") == "install":
+        _run([bin_ / "python", "-m", "pip", "install", "--quiet", "--no-compile", "-c", REPO / "constraints.txt",
+              wheel], times, "pip install", env=env, timeout=1800)
+        return []
+    borrowed = [p for p in sys.path if p.endswith("site-packages") and Path(p).is_dir()]
+    (site,) = venv.glob("lib/python*/site-packages")
+    (site / "zz_test_dependencies.pth").write_text("".join(f"{p}\n" for p in borrowed))
+    _run([bin_ / "python", "-m", "pip", "install", "--quiet", "--no-compile", "--no-deps", wheel], times,
+         "pip install", env=env, timeout=600)
+    _run([bin_ / "python", "-m", "pip", "check"], times, "pip check", env=env)
+    return borrowed
+
+
 def test_the_wheel_installed_elsewhere_runs_the_lockstep_demo_from_an_empty_folder(tmp_path: Path) -> None:
     if not (REPO / ".git").exists():
         pytest.skip("not a git checkout: the wheel is built from the checkout's tracked files")
@@ -70,8 +90,7 @@ def test_the_wheel_installed_elsewhere_runs_the_lockstep_demo_from_an_empty_fold
     bin_ = venv / "bin"
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
     env["PATH"] = f"{bin_}{os.pathsep}{env.get('PATH', '')}"
-    _run([bin_ / "python", "-m", "pip", "install", "--quiet", "--no-compile", "-c", REPO / "constraints.txt",
-          wheel], times, "pip install", env=env, timeout=1800)
+    deps_dirs = _install(bin_, wheel, venv, env, times)
 
     empty = tmp_path / "run"
     empty.mkdir()
@@ -79,7 +98,7 @@ def test_the_wheel_installed_elsewhere_runs_the_lockstep_demo_from_an_empty_fold
                   f"for name in {packages!r}: print(importlib.import_module(name).__file__)\n"
                   "print('\\n'.join(p for p in sys.path if p))"], times, "imports", cwd=empty, env=env)
     paths = where.stdout.split()
-    assert paths and all(str(REPO) not in p for p in paths), paths  # neither a module nor a path entry
+    assert paths and all(str(REPO) not in p for p in paths if p not in deps_dirs), paths  # no module, no entry
     assert all(Path(p).is_relative_to(venv) for p in paths[:len(packages)]), paths
 
     refused = subprocess.run([bin_ / "htmpc-stack", "demo", "--profile", "lokstep"], cwd=empty, env=env,
