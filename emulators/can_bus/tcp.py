@@ -4,22 +4,20 @@ Each client is one node of a :class:`~emulators.can_bus.bus.VirtualCanBus`. A cl
 socket and hands the bytes to the protocol (:meth:`TcpClient.on_bytes`); deliveries from the bus are
 written by the delivering thread with a send timeout (a client that stops reading for
 ``SEND_TIMEOUT_S`` leaves the bus). :meth:`TcpBusServer.close` stops accepting, shuts every client
-socket down, joins every thread and closes every socket.
+socket down, joins every thread and closes every socket (the life cycle of :class:`~emulators.service.EmulatorService`).
 """
 
 from __future__ import annotations
 
 import socket
 import threading
-from types import TracebackType
-from typing import Self
 
 from emulators.can_bus.bus import Listener, VirtualCanBus
+from emulators.service import JOIN_TIMEOUT_S, EmulatorService
 from protocols.can_frame import CanFrame
 
 POLL_S = 0.1
 SEND_TIMEOUT_S = 5.0
-JOIN_TIMEOUT_S = 5.0
 
 
 class TcpClient:
@@ -85,21 +83,30 @@ class TcpClient:
                 pass
 
 
-class TcpBusServer:
-    """A CAN bus served over TCP on ``host`` (127.0.0.1) and ``port`` (0 = any free port)."""
+class TcpBusServer(EmulatorService):
+    """A CAN bus served over TCP on ``host`` (127.0.0.1) and ``port`` (0 = any free port), from construction on."""
 
     client_type: type[TcpClient] = TcpClient
 
     def __init__(self, host: str = "127.0.0.1", port: int = 0, *, bus: VirtualCanBus | None = None,
                  seed: int | None = 0) -> None:
+        super().__init__()
+        self.thread_name = type(self).__name__
         self.bus = bus if bus is not None else VirtualCanBus(seed=seed)
-        self.closing = False
         self._clients: list[TcpClient] = []
         self._clients_lock = threading.Lock()
         self._listener = socket.create_server((host, port))
         self._listener.settimeout(POLL_S)
-        self._accept_thread = threading.Thread(target=self._accept, name=f"{type(self).__name__}-accept", daemon=True)
-        self._accept_thread.start()
+        self.start()
+
+    def _open(self) -> None:
+        self._on_close(self._disconnect_clients)
+        self._spawn(self._accept, "accept")
+
+    @property
+    def closing(self) -> bool:
+        """:meth:`close` has been called: the accepting and client threads end."""
+        return self.stopping
 
     @property
     def port(self) -> int:
@@ -161,14 +168,14 @@ class TcpBusServer:
                 self._clients.append(client)
             client.thread.start()
 
-    def close(self) -> None:
-        """Stop accepting, disconnect every client, join every thread, close every socket (idempotent)."""
-        self.closing = True
+    def _wake(self) -> None:
         try:
             self._listener.close()
         except OSError:
             pass
-        self._accept_thread.join(JOIN_TIMEOUT_S)
+
+    def _disconnect_clients(self) -> None:
+        """Disconnect every client and join its thread (after the accepting thread has ended)."""
         with self._clients_lock:
             clients, self._clients = self._clients, []
         for client in clients:
@@ -179,10 +186,3 @@ class TcpBusServer:
         for client in clients:
             if client.thread.ident is not None:
                 client.thread.join(JOIN_TIMEOUT_S)
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.close()

@@ -8,13 +8,11 @@ It serves a trajectory file (``--trajectory FILE``, CSV or YAML, see
 from __future__ import annotations
 
 import argparse
-import logging
-import signal
-import threading
 
 from emulators.mocap.natnet_server import NatNetServer
 from emulators.mocap.plant_source import TrajectoryBodySource
 from emulators.mocap.source import BodySource, RigidBodySample, StaticBodySource
+from emulators.service import emulator_main
 
 FIXED_SCENE = (RigidBodySample("base", 1, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
                RigidBodySample("person", 2, (2.0, 1.0, 1.7), (0.0, 0.0, 0.0, 1.0)))
@@ -32,20 +30,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--up-axis", choices=("y", "z"), default="y")
     parser.add_argument("--natnet-version", default="4.1")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    emulator_main(parser, argv, _server)
+
+
+def _server(args: argparse.Namespace) -> NatNetServer:
     source: BodySource = (TrajectoryBodySource(args.trajectory, loop=args.loop) if args.trajectory
                           else StaticBodySource(FIXED_SCENE))
-    server = NatNetServer(source, command_port=args.command_port, data_port=args.data_port, rate_hz=args.rate_hz,
-                          latency_s=args.latency_s, dropout=args.dropout, seed=args.seed, up_axis=args.up_axis,
-                          version=args.natnet_version)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    with server:
-        try:
-            stop.wait()
-        except KeyboardInterrupt:
-            pass
+    return NatNetServer(source, command_port=args.command_port, data_port=args.data_port, rate_hz=args.rate_hz,
+                        latency_s=args.latency_s, dropout=args.dropout, seed=args.seed, up_axis=args.up_axis,
+                        version=args.natnet_version)
 
 
 if __name__ == "__main__":

@@ -58,6 +58,7 @@ from dataclasses import dataclass
 
 from emulators.mocap.motive_axes import UP_AXES, UP_AXIS_CODES, world_to_motive
 from emulators.mocap.source import BodySource, CaptureFrame, RigidBodySample
+from emulators.service import EmulatorService
 from protocols.natnet import NatNetProtocolError
 from protocols.natnet.packets import (
     MODELS_CHANGED,
@@ -105,8 +106,33 @@ class _Client:
     last_heard_s: float
 
 
-class NatNetServer:
+def _check_settings(host: str, command_port: int, data_port: int, rate_hz: float, latency_s: float, dropout: float,
+                    up_axis: str, clock_frequency_hz: int, counts: dict[str, int]) -> None:
+    """A ValueError naming the first setting out of its range."""
+    if host not in HOSTS:
+        raise ValueError(f"host must be 127.0.0.1 (loopback, unicast only), got {host!r}")
+    for name, port in (("command_port", command_port), ("data_port", data_port)):
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise ValueError(f"{name} must be an integer 0-65535, got {port!r}")
+    if not 0.0 < rate_hz <= 1000.0:
+        raise ValueError(f"rate_hz must be in (0, 1000] Hz, got {rate_hz!r}")
+    if not latency_s >= 0.0:
+        raise ValueError(f"latency_s must be >= 0 s, got {latency_s!r}")
+    if not 0.0 <= dropout < 1.0:
+        raise ValueError(f"dropout must be a probability in [0, 1), got {dropout!r}")
+    if up_axis not in UP_AXES:
+        raise ValueError(f"up_axis must be 'y' or 'z', got {up_axis!r}")
+    if clock_frequency_hz <= 0:
+        raise ValueError(f"clock_frequency_hz must be > 0, got {clock_frequency_hz!r}")
+    for name, count in counts.items():
+        if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= 64:
+            raise ValueError(f"{name} must be an integer 0-64, got {count!r}")
+
+
+class NatNetServer(EmulatorService):
     """The emulated server (see the module). ``start()`` opens the sockets and threads; ``close()`` stops them."""
+
+    thread_name = "natnet"
 
     def __init__(self, source: BodySource, *, host: str = "127.0.0.1", command_port: int = 1510,
                  data_port: int = 1511, rate_hz: float = 120.0, latency_s: float = 0.0, dropout: float = 0.0,
@@ -115,24 +141,9 @@ class NatNetServer:
                  clock_frequency_hz: int = 10_000_000, client_timeout_s: float = 10.0, cameras: int = 4,
                  force_plates: int = 0, devices: int = 0,
                  clock_ns: Callable[[], int] = time.time_ns, log: logging.Logger | None = None) -> None:
-        if host not in HOSTS:
-            raise ValueError(f"host must be 127.0.0.1 (loopback, unicast only), got {host!r}")
-        for name, port in (("command_port", command_port), ("data_port", data_port)):
-            if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
-                raise ValueError(f"{name} must be an integer 0-65535, got {port!r}")
-        if not 0.0 < rate_hz <= 1000.0:
-            raise ValueError(f"rate_hz must be in (0, 1000] Hz, got {rate_hz!r}")
-        if not latency_s >= 0.0:
-            raise ValueError(f"latency_s must be >= 0 s, got {latency_s!r}")
-        if not 0.0 <= dropout < 1.0:
-            raise ValueError(f"dropout must be a probability in [0, 1), got {dropout!r}")
-        if up_axis not in UP_AXES:
-            raise ValueError(f"up_axis must be 'y' or 'z', got {up_axis!r}")
-        if clock_frequency_hz <= 0:
-            raise ValueError(f"clock_frequency_hz must be > 0, got {clock_frequency_hz!r}")
-        for name, count in (("cameras", cameras), ("force_plates", force_plates), ("devices", devices)):
-            if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= 64:
-                raise ValueError(f"{name} must be an integer 0-64, got {count!r}")
+        super().__init__()
+        _check_settings(host, command_port, data_port, rate_hz, latency_s, dropout, up_axis, clock_frequency_hz,
+                        {"cameras": cameras, "force_plates": force_plates, "devices": devices})
         self.version: Version = (parse_version(version, supported_only=False) if isinstance(version, str)
                                  else check_version(version))
         if self.version[:2] < (3, 0):
@@ -159,8 +170,6 @@ class NatNetServer:
         self._extra_descriptions = self._fixed_descriptions(cameras, force_plates, devices)
         self._clients: dict[Address, _Client] = {}
         self._newest: tuple[FrameOfData, int] | None = None  # the newest frame sent, its capture stamp
-        self._stop = threading.Event()
-        self._threads: list[threading.Thread] = []
         self._command: socket.socket | None = None
         self._data: socket.socket | None = None
         self._start_ns = 0
@@ -171,48 +180,31 @@ class NatNetServer:
         self.requests: collections.Counter[int] = collections.Counter()
         """Packets handled, by message id."""
 
-    # -- life cycle ---------------------------------------------------------------------------------------
-    def start(self) -> NatNetServer:
+    # -- life cycle (start, close and ``with``: :class:`~emulators.service.EmulatorService`) -----------------
+    def _open(self) -> None:
         command = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._on_close(command.close)
         data = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._on_close(data.close)
         # A client on this host may bind the announced data port too, as libmotioncapture 1.1 does in unicast
         # (it then waits there in vain: unicast frames go to the address a client CONNECTs from, where the SDK's
         # PacketClient reads them, a2eb0c0 PacketClient.cpp:478-480). The command port stays exclusive.
         data.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            command.bind((self._host, self._ports[0]))
-            data.bind((self._host, self._ports[1]))
-        except OSError:
-            command.close()
-            data.close()
-            raise
+        command.bind((self._host, self._ports[0]))
+        data.bind((self._host, self._ports[1]))
         command.settimeout(0.1)
         self._command, self._data = command, data
+        self._on_close(self._forget_sockets)
         self._start_ns = self._clock_ns()
-        self._stop.clear()
-        self._threads = [threading.Thread(target=self._serve_commands, name="natnet-command", daemon=True),
-                         threading.Thread(target=self._stream, name="natnet-data", daemon=True)]
-        for thread in self._threads:
-            thread.start()
+        self._spawn(self._serve_commands, "command")
+        self._spawn(self._stream, "data")
+
+    def _started(self) -> None:
         self._log.info("NatNet %s server on 127.0.0.1: command port %d, data port %d, %g Hz, %s up",
                        format_version(self.version), self.command_port, self.data_port, self.rate_hz, self.up_axis)
-        return self
 
-    def close(self) -> None:
-        self._stop.set()
-        for thread in self._threads:
-            thread.join(timeout=5.0)
-        self._threads = []
-        for sock in (self._command, self._data):
-            if sock is not None:
-                sock.close()
+    def _forget_sockets(self) -> None:
         self._command = self._data = None
-
-    def __enter__(self) -> NatNetServer:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     @property
     def command_port(self) -> int:

@@ -30,11 +30,11 @@ import selectors
 import socket
 import threading
 import time
-from types import TracebackType
 from typing import Self
 
 from emulators.mocap.motive_axes import UP_AXES, world_to_motive
 from emulators.mocap.source import BodySource, CaptureFrame
+from emulators.service import EmulatorService
 from protocols.vrpn import (
     CONNECTION_TYPES,
     CONTROL_SENDER,
@@ -61,7 +61,6 @@ SEND_TIMEOUT_S = 2.0
 """A client that does not take a frame's reports for this long is dropped [s]."""
 CONNECT_TIMEOUT_S = 2.0
 """Connecting back to a classic client [s]."""
-JOIN_TIMEOUT_S = 5.0
 SENSOR = 0
 """Vicon Tracker and Motive report every rigid body as sensor 0 of its own tracker."""
 
@@ -85,12 +84,15 @@ class _Peer:
                                       message.payload, self.sequence))
 
 
-class VrpnServer:
+class VrpnServer(EmulatorService):
     """The server (see the module docstring); ``port`` 0 picks a free port (read :attr:`port` after :meth:`start`)."""
+
+    thread_name = "VrpnServer"
 
     def __init__(self, source: BodySource, *, host: str = "127.0.0.1", port: int = 3883, rate_hz: float = 100.0,
                  latency_s: float = 0.0, dropout: float = 0.0, seed: int = 0, clock_offset_s: float = 0.0,
                  up_axis: str = "z") -> None:
+        super().__init__()
         self._source = source
         self._up_axis = choice("up_axis", up_axis, UP_AXES)
         self._host = host
@@ -110,8 +112,7 @@ class VrpnServer:
         self._tcp: socket.socket | None = None
         self._udp: socket.socket | None = None
         self._wake_r, self._wake_w = socket.socketpair()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._on_close(self._close_selector)
         self.frames_sent = 0
         """Frames whose reports went out (to the clients connected then)."""
         self.reports_dropped = 0
@@ -130,10 +131,11 @@ class VrpnServer:
         with self._lock:
             return sum(peer.ready for peer in self._peers.values())
 
-    def start(self) -> Self:
-        """Bind the TCP listen socket and the UDP lob socket on one port, then serve on a thread."""
-        if self._thread is not None:
-            return self
+    def start(self, *, clock: bool = True) -> Self:
+        """Bind the TCP listen socket and the UDP lob socket on one port, then serve on a thread (idempotent)."""
+        return self if self.running else super().start(clock=clock)
+
+    def _open(self) -> None:
         for _ in range(20 if self._port == 0 else 1):
             tcp = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
             tcp.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -158,10 +160,11 @@ class VrpnServer:
         self._selector.register(tcp, selectors.EVENT_READ, "accept")
         self._selector.register(udp, selectors.EVENT_READ, "lob")
         self._selector.register(self._wake_r, selectors.EVENT_READ, "wake")
-        self._thread = threading.Thread(target=self._run, name=f"VrpnServer-{self._port}", daemon=True)
-        self._thread.start()
+        self._on_close(self._close_sockets)
+        self._spawn(self._run, str(self._port))
+
+    def _started(self) -> None:
         _log.info("VRPN server on %s:%d (TCP and UDP), %d trackers", self._host, self._port, len(self._senders) - 1)
-        return self
 
     def lose(self, name: str) -> None:
         """The capture system loses ``name``: its reports stop until :meth:`regain`."""
@@ -173,30 +176,25 @@ class VrpnServer:
         with self._lock:
             self._lost.discard(name)
 
-    def close(self) -> None:
-        """Stop serving: close every client connection (they see the server go away) and both sockets."""
-        self._stop.set()
+    def _wake(self) -> None:
         try:
             self._wake_w.send(b"x")
         except OSError:
             pass
-        if self._thread is not None:
-            self._thread.join(JOIN_TIMEOUT_S)
-            self._thread = None
+
+    def _close_sockets(self) -> None:
+        """Close every client connection (they see the server go away) and both sockets."""
         for peer in list(self._peers.values()):
             self._drop(peer, None)
-        for sock in (self._tcp, self._udp, self._wake_r, self._wake_w):
+        for sock in (self._tcp, self._udp):
             if sock is not None:
                 sock.close()
         self._tcp = self._udp = None
+
+    def _close_selector(self) -> None:
+        self._wake_r.close()
+        self._wake_w.close()
         self._selector.close()
-
-    def __enter__(self) -> Self:
-        return self.start()
-
-    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
-                 traceback: TracebackType | None) -> None:
-        self.close()
 
     # The serving thread.
     def _run(self) -> None:

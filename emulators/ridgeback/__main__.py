@@ -11,8 +11,6 @@ the firmware answer requests only (default ``streamed``).
 from __future__ import annotations
 
 import argparse
-import logging
-import signal
 import sys
 import threading
 
@@ -25,6 +23,7 @@ from emulators.ridgeback.config import (
 )
 from emulators.ridgeback.emulator import RidgebackEmulator
 from emulators.ridgeback.puma_device import DEFAULT_SETPOINT_TIMEOUT_S
+from emulators.service import emulator_main
 
 
 def _port(text: str) -> int | None:
@@ -50,8 +49,10 @@ def main(argv: list[str] | None = None) -> None:
                         help="a driver reporting fault CODE, its motor stopped (repeatable)")
     parser.add_argument("--bus-off", action="store_true", help="start with the bus off")
     parser.add_argument("--exit-on-eof", action="store_true", help="stop when stdin ends")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    emulator_main(parser, argv, _emulator, _ready)
+
+
+def _emulator(args: argparse.Namespace) -> RidgebackEmulator:
     config = RidgebackEmulatorConfig(slcan_port=args.slcan_port, socketcand_port=args.socketcand_port,
                                      can_channel=args.can_channel, rate_hz=args.rate_hz,
                                      setpoint_timeout_s=args.setpoint_timeout_s, tau_s=args.tau_s,
@@ -63,29 +64,27 @@ def main(argv: list[str] | None = None) -> None:
     for item in args.fault:
         wheel, _, code = item.partition("=")
         emulator.fault(wheel, int(code, 0))
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    with emulator.start():
-        if args.bus_off:
-            emulator.bus_off(True)
-        if emulator.slcan is not None:
-            print(f"slcan {emulator.slcan_channel}", flush=True)
-        if emulator.socketcand is not None:
-            print(f"socketcand 127.0.0.1 {emulator.socketcand_port}", flush=True)
-        print("ready", flush=True)
+    return emulator
 
-        def controls() -> None:
-            for line in sys.stdin:
-                if line.strip():
-                    print(emulator.apply_control(line), flush=True)
-            if args.exit_on_eof:
-                stop.set()
 
-        threading.Thread(target=controls, name="ridgeback-emulator-controls", daemon=True).start()
-        try:
-            stop.wait()
-        except KeyboardInterrupt:
-            pass
+def _ready(args: argparse.Namespace, emulator: RidgebackEmulator, stop: threading.Event) -> None:
+    """Faults at start, the servers' lines and ``ready`` on stdout, then the controls read from stdin."""
+    if args.bus_off:
+        emulator.bus_off(True)
+    if emulator.slcan is not None:
+        print(f"slcan {emulator.slcan_channel}", flush=True)
+    if emulator.socketcand is not None:
+        print(f"socketcand 127.0.0.1 {emulator.socketcand_port}", flush=True)
+    print("ready", flush=True)
+
+    def controls() -> None:
+        for line in sys.stdin:
+            if line.strip():
+                print(emulator.apply_control(line), flush=True)
+        if args.exit_on_eof:
+            stop.set()
+
+    threading.Thread(target=controls, name="ridgeback-emulator-controls", daemon=True).start()
 
 
 if __name__ == "__main__":

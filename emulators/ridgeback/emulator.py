@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import logging
 import threading
-import time
 
 import numpy as np
 
@@ -35,6 +34,7 @@ from emulators.ridgeback.errors import RidgebackEmulatorError
 from emulators.ridgeback.puma_device import PumaDevice
 from emulators.ridgeback.wheel_source import FirstOrderWheelModel, WheelSample, WheelSource
 from emulators.ridgeback.wiring import DEVICE_NUMBER, motor_revs, motor_rpm, wheel_rad_s
+from emulators.service import EmulatorService
 from mm_description.mecanum import Wheel
 
 log = logging.getLogger(__name__)
@@ -54,14 +54,18 @@ def wheel_of(name: str | int | Wheel) -> Wheel:
     raise RidgebackEmulatorError(f"a wheel is one of FL, FR, RL, RR, got {name!r}")
 
 
-class RidgebackEmulator:
+class RidgebackEmulator(EmulatorService):
     """Four emulated Puma drivers on one CAN bus (see the module docstring)."""
 
+    thread_name = "ridgeback-emulator"
+
     def __init__(self, config: RidgebackEmulatorConfig | None = None, wheels: WheelSource | None = None) -> None:
+        super().__init__()
         self.config = config or RidgebackEmulatorConfig()
         c = self.config
         self.wheels = wheels if wheels is not None else FirstOrderWheelModel(c.tau_s)
         self.dt_s = 1.0 / c.rate_hz
+        self.tick_s = self.dt_s
         self.bus = VirtualCanBus()
         self.devices: dict[Wheel, PumaDevice] = {
             wheel: PumaDevice(number, setpoint_timeout_s=c.setpoint_timeout_s, bus_voltage_v=c.bus_voltage_v,
@@ -81,53 +85,30 @@ class RidgebackEmulator:
         self.last_command = np.zeros(len(Wheel))
         """The wheel speed commands [rad/s] of the last tick (FL, FR, RL, RR)."""
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self.slcan: SlcanBusServer | None = None
         self.socketcand: SocketcandBusServer | None = None
-        self._started = False
 
-    # -- life cycle ------------------------------------------------------------------------------------------
+    # -- life cycle (start, close, ``with`` and the tick thread: :class:`~emulators.service.EmulatorService`) ----
 
-    def start(self, *, clock: bool = True) -> RidgebackEmulator:
-        """Serve the bus on the configured ports; with ``clock`` run the control tick on a thread."""
-        if self._started:
-            raise RidgebackEmulatorError("emulator already started")
-        self._started = True
+    def _already_started(self) -> Exception:
+        return RidgebackEmulatorError("emulator already started")
+
+    def _open(self) -> None:
+        """Serve the bus on the configured ports (the tick thread: ``start(clock=True)``)."""
         c = self.config
         self.bus.add_listener(self._on_frame)
-        try:
-            if c.slcan_port is not None:
-                self.slcan = SlcanBusServer(c.host, c.slcan_port, bus=self.bus)
-            if c.socketcand_port is not None:
-                self.socketcand = SocketcandBusServer(c.host, c.socketcand_port, bus=self.bus,
-                                                      can_channel=c.can_channel)
-        except OSError:
-            self.close()
-            raise
-        if clock:
-            self._thread = threading.Thread(target=self._run, name="ridgeback-emulator-tick", daemon=True)
-            self._thread.start()
+        self._on_close(lambda: self.bus.remove_listener(self._on_frame))
+        if c.slcan_port is not None:
+            self.slcan = SlcanBusServer(c.host, c.slcan_port, bus=self.bus)
+            self._on_close(self.slcan.close)
+        if c.socketcand_port is not None:
+            self.socketcand = SocketcandBusServer(c.host, c.socketcand_port, bus=self.bus, can_channel=c.can_channel)
+            self._on_close(self.socketcand.close)
+
+    def _started(self) -> None:
         log.info("Ridgeback emulator: SLCAN %s, socketcand %s, %.0f Hz, set-point watchdog %.3f s",
                  self.slcan.port if self.slcan else "off", self.socketcand.port if self.socketcand else "off",
-                 c.rate_hz, c.setpoint_timeout_s)
-        return self
-
-    def close(self) -> None:
-        """Stop the tick thread and both servers (idempotent)."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        for server in (self.slcan, self.socketcand):
-            if server is not None:
-                server.close()
-        self.bus.remove_listener(self._on_frame)
-
-    def __enter__(self) -> RidgebackEmulator:
-        return self if self._started else self.start()
-
-    def __exit__(self, *_: object) -> None:
-        self.close()
+                 self.config.rate_hz, self.config.setpoint_timeout_s)
 
     @property
     def slcan_port(self) -> int:
@@ -213,16 +194,6 @@ class RidgebackEmulator:
                 else:
                     self.replies_lost += 1
         return self.last_sample
-
-    def _run(self) -> None:
-        next_due = time.monotonic()
-        while not self._stop.is_set():
-            self.step()
-            next_due += self.dt_s
-            now = time.monotonic()
-            if next_due < now - 10 * self.dt_s:  # far behind (a loaded machine): skip, do not burst
-                next_due = now
-            self._stop.wait(max(0.0, next_due - now))
 
     # -- faults ----------------------------------------------------------------------------------------------
 

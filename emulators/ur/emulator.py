@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import logging
 import threading
-import time
 
+from emulators.service import EmulatorService
 from emulators.ur.config import EmulatorConfig
 from emulators.ur.controller import URController
 from emulators.ur.errors import EmulatorError
@@ -36,11 +36,15 @@ from protocols.rtde.protocol import MessageLevel
 log = logging.getLogger(__name__)
 
 
-class UREmulator:
+class UREmulator(EmulatorService):
+    thread_name = "ur-emulator"
+
     def __init__(self, config: EmulatorConfig | None = None, joints: JointSource | None = None) -> None:
+        super().__init__()
         self.config = config or EmulatorConfig()
         self.joints = joints if joints is not None else FirstOrderJointModel(self.config.q0, self.config.tau_s)
         self.dt_s = 1.0 / self.config.control_rate_hz
+        self.tick_s = self.dt_s
         self.controller = URController(self.joints, program_name=self.config.program_name,
                                        unlock_delay_s=self.config.unlock_delay_s,
                                        remote_control=self.config.remote_control, step_s=self.dt_s)
@@ -50,8 +54,6 @@ class UREmulator:
         self.tick_count = 0
         self._drop_ticks = 0
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self.rtde: RTDEServer | None = None
         self.dashboard: DashboardServer | None = None
         self.secondary: SecondaryServer | None = None
@@ -60,47 +62,29 @@ class UREmulator:
         self.scripts_ignored = 0
         """Scripts sent on a secondary connection opened in Local mode (e-Series), not run."""
 
-    # -- life cycle ------------------------------------------------------------------------------------------
+    # -- life cycle (start, close, ``with`` and the tick thread: :class:`~emulators.service.EmulatorService`) ----
 
-    def start(self, *, clock: bool = True) -> UREmulator:
-        if self.rtde is not None:
-            raise EmulatorError("emulator already started")
+    def _already_started(self) -> Exception:
+        return EmulatorError("emulator already started")
+
+    def _open(self) -> None:
         c = self.config
         self.rtde = RTDEServer(self.controller, c.host, c.rtde_port, rate_hz=c.control_rate_hz,
                                version=c.reported_version, max_protocol=c.max_protocol)
-        try:
-            self.dashboard = DashboardServer(self.controller, c.host, c.dashboard_port, series=c.series)
-            self.secondary = SecondaryServer(c.host, c.secondary_port, self.run_script,
-                                             writable=lambda: self.controller.remote_control,
-                                             on_ignored=self._ignore_script)
-        except OSError:
-            self.rtde.server.close()
-            if self.dashboard is not None:
-                self.dashboard.server.close()
-            raise
+        self._on_close(self.rtde.server.close)
+        self.dashboard = DashboardServer(self.controller, c.host, c.dashboard_port, series=c.series)
+        self._on_close(self.dashboard.server.close)
+        self.secondary = SecondaryServer(c.host, c.secondary_port, self.run_script,
+                                         writable=lambda: self.controller.remote_control,
+                                         on_ignored=self._ignore_script)
+        self._on_close(self.secondary.server.close)
         self.rtde.server.start()
         self.dashboard.server.start()
         self.secondary.server.start()
-        if clock:
-            self._thread = threading.Thread(target=self._run, name="ur-emulator-tick", daemon=True)
-            self._thread.start()
-        log.info("UR emulator (%s) on RTDE %d, Dashboard %d, secondary %d, %.0f Hz", c.series, self.rtde_port,
-                 self.dashboard_port, self.secondary_port, c.control_rate_hz)
-        return self
 
-    def close(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        for server in (self.rtde, self.dashboard, self.secondary):
-            if server is not None:
-                server.server.close()
-
-    def __enter__(self) -> UREmulator:
-        return self if self.rtde is not None else self.start()
-
-    def __exit__(self, *_: object) -> None:
-        self.close()
+    def _started(self) -> None:
+        log.info("UR emulator (%s) on RTDE %d, Dashboard %d, secondary %d, %.0f Hz", self.config.series,
+                 self.rtde_port, self.dashboard_port, self.secondary_port, self.config.control_rate_hz)
 
     @property
     def rtde_port(self) -> int:
@@ -165,16 +149,6 @@ class UREmulator:
                     self._drop_ticks -= 1
             if self.rtde is not None and not dropped:
                 self.rtde.send_due(tick)
-
-    def _run(self) -> None:
-        next_due = time.monotonic()
-        while not self._stop.is_set():
-            self.step()
-            next_due += self.dt_s
-            now = time.monotonic()
-            if next_due < now - 10 * self.dt_s:  # far behind (a loaded machine): skip, do not burst
-                next_due = now
-            self._stop.wait(max(0.0, next_due - now))
 
     # -- faults ----------------------------------------------------------------------------------------------
 
