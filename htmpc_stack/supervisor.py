@@ -32,19 +32,15 @@ link to it, is down) and comes back.
 
 from __future__ import annotations
 
-import ctypes
-import json
 import logging
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 from typing import IO, Any
@@ -52,10 +48,23 @@ from typing import IO, Any
 import zenoh
 
 from htmpc_stack.deployment import ROUTER_MODULE
-from htmpc_stack.keys import ANY_STACK_ALIVE, PREFIX, RUN_ID_ENV, Keys, new_run_id
+from htmpc_stack.keys import PREFIX, RUN_ID_ENV, Keys, new_run_id
 from htmpc_stack.messages import MessageError, NodeStatus, decode
-from htmpc_stack.profile import RECORDER_MODULE, ProcessSpec, Profile
-from htmpc_stack.zconfig import SessionConfig, open_session, parse_endpoint
+from htmpc_stack.processes import (
+    PREFLIGHT_TIMEOUT_S,
+    ManagedProcess,
+    accepts_connections,
+    child_setup,
+    kill_leftovers,
+    port_in_use,
+    preflight_problems,
+    stack_on,
+    stop_processes,
+    tail,
+    write_json,
+)
+from htmpc_stack.profile import RECORDER_MODULE, Profile
+from htmpc_stack.zconfig import open_session, parse_endpoint
 from stackbase.errors import StackError
 
 log = logging.getLogger(__name__)
@@ -84,113 +93,6 @@ progress = logging.getLogger(PROGRESS_LOGGER)
 
 PROGRESS_LINE = re.compile(r"\bcompiling\b")
 """Log lines of a starting process relayed as progress: the controller's first build (``htmpc.codegen``)."""
-
-PREFLIGHT_TIMEOUT_S = 120.0
-"""Longest the profile check may take (it imports every node's modules once) [s]."""
-
-PR_SET_PDEATHSIG = 1
-"""Linux ``prctl`` option: the signal a process gets when the thread that started it exits."""
-
-
-@dataclass
-class ManagedProcess:
-    """A running process of the stack and its bookkeeping."""
-
-    spec: ProcessSpec
-    log_path: Path
-    popen: subprocess.Popen | None = None
-    restarts: int = 0
-    alive: bool = False
-    stopping: bool = False
-    events: list[str] = field(default_factory=list)
-    log_offset: int = 0
-    """Size of the log when this process was last spawned [bytes]: its own output starts there."""
-    relayed_offset: int = 0
-    """How far the log has been scanned for progress lines [bytes]."""
-
-    @property
-    def pid(self) -> int | None:
-        return self.popen.pid if self.popen else None
-
-    @property
-    def started(self) -> bool:
-        """A process was spawned for it (it may have exited since)."""
-        return self.popen is not None
-
-    def exited(self) -> int | None:
-        """Exit code, or None while it runs (and if it was never started: see :attr:`started`)."""
-        return None if self.popen is None else self.popen.poll()
-
-    @property
-    def running(self) -> bool:
-        return self.popen is not None and self.popen.poll() is None
-
-
-def tail(path: Path, lines: int = 15, offset: int = 0) -> str:
-    """The last lines of a log file from byte ``offset`` on (one spawn's own output), for error messages."""
-    try:
-        with open(path, "rb") as f:
-            f.seek(offset)
-            text = f.read().decode(errors="replace")
-    except OSError:
-        return "(no log)"
-    kept = [line for line in text.splitlines() if not line.startswith("--- supervisor:")]
-    return "\n".join(kept[-lines:]) if kept else "(nothing written)"
-
-
-def _child_setup(parent_pid: int) -> Callable[[], None] | None:
-    """What a child runs between fork and exec: die with the supervisor (Linux parent-death signal).
-
-    SIGTERM, so a node still shuts down cleanly (the controller and the drivers command zero); a
-    process still in its constructor has no handler yet and ends at once. The parent-death signal is
-    sent when the *thread* that spawned the child ends: spawn from a thread that lives as long as the
-    supervisor (the CLI spawns from the main thread). None where prctl is unavailable.
-    """
-    if not sys.platform.startswith("linux"):
-        return None
-    try:
-        prctl = ctypes.CDLL(None, use_errno=True).prctl  # resolved before fork: no loading in the child
-    except (OSError, AttributeError):
-        return None
-    sigterm = int(signal.SIGTERM)
-
-    def setup() -> None:
-        prctl(PR_SET_PDEATHSIG, sigterm, 0, 0, 0)
-        if os.getppid() != parent_pid:  # the supervisor died before prctl took effect
-            os.kill(os.getpid(), sigterm)
-
-    return setup
-
-
-def port_in_use(endpoint: str) -> OSError | None:
-    """None if a listener could bind ``endpoint`` (``tcp/`` or ``tls/<host>:<port>``) now, else the bind error."""
-    parts = parse_endpoint(endpoint)
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as Zenoh's listener: TIME_WAIT is no obstacle
-        try:
-            probe.bind((parts.host, parts.port))
-        except OSError as exc:
-            return exc
-    return None
-
-
-def stack_on(config: SessionConfig, wait_s: float = 2.0) -> list[str]:
-    """The liveliness tokens that answer on the Zenoh router ``config`` connects to (any robot, any run)."""
-    try:
-        session = open_session(config)
-    except zenoh.ZError:  # a client finds no router there (or the router refuses its credentials)
-        return []
-    try:
-        deadline = time.monotonic() + wait_s
-        while True:
-            replies = session.liveliness().get(ANY_STACK_ALIVE, timeout=min(1.0, wait_s))
-            keys = sorted({str(r.ok.key_expr) for r in replies if r.ok is not None})
-            if keys or time.monotonic() >= deadline:
-                return keys
-            time.sleep(0.2)  # the connection to the router may still be under way
-    finally:
-        session.close()
-
 
 class Supervisor:
     """Runs the processes of a :class:`Profile`.
@@ -244,7 +146,7 @@ class Supervisor:
         self._interrupted: signal.Signals | None = None  # set by signal handlers: no locks there
         self._started = False
         self._stopping = False
-        self._child_setup = _child_setup(os.getpid())
+        self._child_setup = child_setup(os.getpid())
 
     def _gated_groups(self, await_all: bool) -> tuple[tuple[str, ...], ...]:
         groups = self.profile.groups
@@ -301,9 +203,7 @@ class Supervisor:
             "router": self.profile.router_endpoint(self.host), "profile": str(self.profile.path),
             "processes": {n: p.pid for n, p in self.processes.items() if p.pid is not None},
         }
-        tmp = self.log_dir / "run.json.tmp"
-        tmp.write_text(json.dumps(doc, indent=2))
-        tmp.replace(self.log_dir / "run.json")
+        write_json(self.log_dir / "run.json", doc)
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
@@ -388,15 +288,10 @@ class Supervisor:
         anything starts; raise :class:`StartupError` quoting every problem found."""
         progress.info("checking the profile, the node settings and the files they name...")
         try:
-            command = [sys.executable, "-m", "htmpc_stack.preflight", "--profile", str(self.profile.path)]
-            if self.host is not None:
-                command += ["--host", self.host]
-            result = subprocess.run(command, capture_output=True, text=True, timeout=PREFLIGHT_TIMEOUT_S,
-                                    stdin=subprocess.DEVNULL)
+            problems = preflight_problems(self.profile.path, self.host, PREFLIGHT_TIMEOUT_S)
         except subprocess.TimeoutExpired as exc:
             raise StartupError("profile check", f"no answer within {PREFLIGHT_TIMEOUT_S:g} s") from exc
-        if result.returncode != 0:
-            problems = (result.stderr or result.stdout).strip() or f"exit status {result.returncode}"
+        if problems is not None:
             raise StartupError("profile check", f"nothing was started:\n{problems}")
 
     def check_router_port(self) -> None:
@@ -531,25 +426,14 @@ class Supervisor:
             self._check_interrupted(group)
             if any(self.processes[n].exited() is not None for n in group if n in self.processes):
                 return
-            try:
-                socket.create_connection((parts.host, parts.port), timeout=1.0).close()
+            if accepts_connections(parts.host, parts.port):
                 return
-            except OSError:
-                time.sleep(0.1)
+            time.sleep(0.1)
 
     def _relay_progress(self, names: list[str]) -> None:
         """Relay the new progress lines (:data:`PROGRESS_LINE`) of the processes still starting."""
         for name in names:
-            proc = self.processes[name]
-            try:
-                with open(proc.log_path, "rb") as f:
-                    f.seek(proc.relayed_offset)
-                    chunk = f.read()
-            except OSError:
-                continue
-            complete = chunk[:chunk.rfind(b"\n") + 1]
-            proc.relayed_offset += len(complete)
-            for line in complete.decode(errors="replace").splitlines():
+            for line in self.processes[name].new_log_lines():
                 if PROGRESS_LINE.search(line):
                     _, _, message = line.partition(": ")
                     progress.info("  %s: %s", name, message or line)
@@ -598,26 +482,8 @@ class Supervisor:
             procs = [self.processes[n] for n in group if n in self.processes and self.processes[n].running]
             if not procs:
                 continue
-            for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-                for proc in procs:
-                    if proc.running:
-                        proc.stopping = True
-                        self._signal(proc, sig)
-                deadline = time.monotonic() + self.stop_timeout_s
-                while time.monotonic() < deadline and any(p.running for p in procs):
-                    time.sleep(0.05)
-                if not any(p.running for p in procs):
-                    break
-                if sig is not signal.SIGKILL:
-                    log.warning("%s still running after %s; escalating",
-                                ", ".join(p.spec.name for p in procs if p.running), sig.name)
-        for proc in self.processes.values():
-            if proc.popen is not None:
-                proc.popen.poll()
-                try:
-                    os.killpg(proc.popen.pid, signal.SIGKILL)  # its group: only what it started
-                except (ProcessLookupError, PermissionError):
-                    pass
+            stop_processes(procs, self.stop_timeout_s)
+        kill_leftovers(self.processes.values())
         if self._liveliness_sub is not None:
             self._liveliness_sub.undeclare()
             self._liveliness_sub = None
@@ -630,12 +496,3 @@ class Supervisor:
         for f in self._logs.values():
             f.close()
         self._logs.clear()
-
-    @staticmethod
-    def _signal(proc: ManagedProcess, sig: signal.Signals) -> None:
-        if proc.popen is None:
-            return
-        try:
-            os.killpg(proc.popen.pid, sig)  # its process group (pgid = its PID): only processes we started
-        except ProcessLookupError:
-            pass

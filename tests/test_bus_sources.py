@@ -12,7 +12,7 @@ import logging
 import pytest
 from helpers import FakeSample
 
-from htmpc_stack import node as node_module
+from htmpc_stack import pubsub as pubsub_module
 from htmpc_stack.keys import SMALL_PAYLOAD_BYTES, WINDOW_PAYLOAD_BYTES, Keys, payload_cap, single_source
 from htmpc_stack.messages import ArmJointState, BaseTwistCommand, MessageError, TaskWindow
 from htmpc_stack.node import Latest, Publisher
@@ -124,7 +124,7 @@ def test_the_old_switch_count_is_kept() -> None:
 @pytest.fixture
 def clock(monkeypatch: pytest.MonkeyPatch) -> list[float]:
     now = [100.0]
-    monkeypatch.setattr(node_module.time, "monotonic", lambda: now[0])
+    monkeypatch.setattr(pubsub_module.time, "monotonic", lambda: now[0])
     return now
 
 
@@ -153,13 +153,13 @@ def test_a_payload_above_its_keys_cap_is_dropped_and_counted_before_decoding(
     """A 5 MB *valid* payload (a state message padded with JSON whitespace) decoded fine before: under the
     decoder's 8 MiB bound."""
     decoded: list[int] = []
-    real_decode = node_module.decode
+    real_decode = pubsub_module.decode
 
     def counting_decode(payload, expected):  # type: ignore[no-untyped-def]
         decoded.append(len(payload))
         return real_decode(payload, expected)
 
-    monkeypatch.setattr(node_module, "decode", counting_decode)
+    monkeypatch.setattr(pubsub_module, "decode", counting_decode)
     key = KEYS.state_arm_joints
     state = ArmJointState(stamp_ns=1, seq=0, q=(0.0,) * 6, qd=(0.0,) * 6).encode()
     padded = state[:-1] + b" " * 5_000_000 + b"}"

@@ -11,17 +11,14 @@ byte stream into packets. Data-package payloads are packed and unpacked by a :cl
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum, IntEnum
 
 from protocols.rtde.errors import RTDEProtocolError
+from protocols.rtde.framing import HEADER, HEADER_SIZE, MAX_PACKET_SIZE
+from protocols.rtde.framing import PacketReader as PacketReader
 from protocols.rtde.types import IN_USE, NOT_FOUND, FieldType
-
-HEADER = struct.Struct(">HB")
-HEADER_SIZE = HEADER.size
-MAX_PACKET_SIZE = 0xFFFF
-"""Largest packet the uint16 size field can describe [bytes], header included."""
 
 PROTOCOL_VERSIONS = (1, 2)
 
@@ -467,37 +464,3 @@ def decode(data: bytes, sender: Sender, version: int = 2) -> Packet:
     if size != len(data):
         raise RTDEProtocolError(f"header announces {size} bytes but {len(data)} were given")
     return decode_payload(kind, data[HEADER_SIZE:], sender, version)
-
-
-class PacketReader:
-    """Splits a byte stream into (type, payload) frames; a size below the header or above ``max_size`` is an error.
-
-    ``feed(chunk)`` returns every frame completed by the chunk; a partial frame waits for the next chunk.
-    After an error the stream has lost its framing: the caller closes the connection.
-    """
-
-    def __init__(self, max_size: int = MAX_PACKET_SIZE) -> None:
-        if not HEADER_SIZE <= max_size <= MAX_PACKET_SIZE:
-            raise RTDEProtocolError(f"max_size {max_size} outside {HEADER_SIZE}..{MAX_PACKET_SIZE}")
-        self._max = max_size
-        self._buffer = bytearray()
-
-    @property
-    def pending(self) -> int:
-        """Bytes held back waiting for the rest of a frame."""
-        return len(self._buffer)
-
-    def feed(self, chunk: bytes) -> list[tuple[int, bytes]]:
-        self._buffer.extend(chunk)
-        return list(self._frames())
-
-    def _frames(self) -> Iterator[tuple[int, bytes]]:
-        while len(self._buffer) >= HEADER_SIZE:
-            size, kind = HEADER.unpack_from(self._buffer)
-            if size < HEADER_SIZE or size > self._max:
-                raise RTDEProtocolError(f"frame size {size} outside {HEADER_SIZE}..{self._max}: stream out of sync")
-            if len(self._buffer) < size:
-                return
-            payload = bytes(self._buffer[HEADER_SIZE:size])
-            del self._buffer[:size]
-            yield kind, payload

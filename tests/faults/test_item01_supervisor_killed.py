@@ -16,8 +16,8 @@ import time
 import pytest
 from helpers import free_port
 
+from htmpc_stack.processes import port_in_use
 from htmpc_stack.profile import derive_profile
-from htmpc_stack.supervisor import port_in_use
 
 from .stack import SIM_PROFILE, Cli, assert_none_left, run_pids, short_profile
 

@@ -20,19 +20,16 @@ knows no controller. A name called but neither a builtin nor a ``def`` / ``threa
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Generator, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from emulators.ur.urscript import nodes as n
 from emulators.ur.urscript.errors import CompileError, ScriptRuntimeError, ScriptValueError
+from emulators.ur.urscript.values import Value, arith, copy_value, list_position, negate, operate, truth
 
 RUNAWAY_STATEMENTS = 100_000
 """Statements a thread may run in one tick without using time before it is a runaway thread."""
-
-Value = Any
-"""A URScript value: int, float, bool, str, list of values, or a thread handle."""
 
 Wait = Generator[int, None, Value]
 """A blocking call: yields the ticks it takes, returns its value."""
@@ -270,14 +267,14 @@ class Interpreter:
                     yield from self._value(expr, frame)
                 case n.If(branches=branches, orelse=orelse):
                     for condition, body in branches:
-                        if _truth(self._eval(condition, frame)):
+                        if truth(self._eval(condition, frame)):
                             yield from self._block(body, frame)
                             break
                     else:
                         if orelse is not None:
                             yield from self._block(orelse, frame)
                 case n.While(condition=condition, body=body):
-                    while _truth(self._eval(condition, frame)):
+                    while truth(self._eval(condition, frame)):
                         self._statements += 1
                         if self._statements > RUNAWAY_STATEMENTS:
                             raise _Runaway
@@ -336,9 +333,9 @@ class Interpreter:
                 raise ScriptValueError(f"{call.func}() has no parameter {name!r}")
         for i, param in enumerate(function.params):
             if i < len(args):
-                frame.locals[param.name] = _copy(args[i])
+                frame.locals[param.name] = copy_value(args[i])
             elif param.name in kwargs:
-                frame.locals[param.name] = _copy(kwargs[param.name])
+                frame.locals[param.name] = copy_value(kwargs[param.name])
             elif param.default is not None:
                 frame.locals[param.name] = self._eval(param.default, _Scope())
             else:
@@ -370,7 +367,7 @@ class Interpreter:
             items = self._lookup(base.id, frame, base.line)
             if not isinstance(items, list):
                 raise ScriptValueError(f"{base.id} is not a list")
-            items[_position(items, self._eval(target.index, frame))] = _copy(value)
+            items[list_position(items, self._eval(target.index, frame))] = copy_value(value)
             return
         name = target.id
         if scope == "global":
@@ -379,9 +376,9 @@ class Interpreter:
             frame.declared_local.add(name)
         if frame.body or name in frame.declared_global or (
                 name not in frame.declared_local and name not in frame.locals and name in self.globals):
-            self.globals[name] = _copy(value)
+            self.globals[name] = copy_value(value)
         else:
-            frame.locals[name] = _copy(value)
+            frame.locals[name] = copy_value(value)
 
     def _lookup(self, name: str, frame: _Scope, line: int) -> Value:
         if name in frame.locals and name not in frame.declared_global:
@@ -404,18 +401,18 @@ class Interpreter:
                 items = self._eval(base, frame)
                 if not isinstance(items, list):
                     raise ScriptValueError("only a list can be indexed")
-                return items[_position(items, self._eval(index, frame))]
+                return items[list_position(items, self._eval(index, frame))]
             case n.Unary(op=op, operand=operand):
                 value = self._eval(operand, frame)
                 if op == "not":
-                    return not _truth(value)
-                return _negate(value) if op == "-" else _arith("*", 1, value)
+                    return not truth(value)
+                return negate(value) if op == "-" else arith("*", 1, value)
             case n.Binary(op="and", left=left, right=right):
-                return _truth(self._eval(left, frame)) and _truth(self._eval(right, frame))
+                return truth(self._eval(left, frame)) and truth(self._eval(right, frame))
             case n.Binary(op="or", left=left, right=right):
-                return _truth(self._eval(left, frame)) or _truth(self._eval(right, frame))
+                return truth(self._eval(left, frame)) or truth(self._eval(right, frame))
             case n.Binary(op=op, left=left, right=right):
-                return _operate(op, self._eval(left, frame), self._eval(right, frame))
+                return operate(op, self._eval(left, frame), self._eval(right, frame))
             case n.Call(func=func, args=args, kwargs=kwargs):
                 builtin = self._builtins.get(func)
                 if builtin is not None and not builtin.blocking:  # the common case, without a generator
@@ -438,83 +435,3 @@ class Interpreter:
 
 def _line_of(statement: n.Statement) -> int:
     return getattr(statement, "line", 0)
-
-
-def _truth(value: Value) -> bool:
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, int | float):
-        return value != 0
-    raise ScriptValueError(f"a condition must be a boolean or a number, got {_type(value)}")
-
-
-def _type(value: Value) -> str:
-    return "list" if isinstance(value, list) else type(value).__name__
-
-
-def _copy(value: Value) -> Value:
-    return [_copy(v) for v in value] if isinstance(value, list) else value
-
-
-def _position(items: list[Value], index: Value) -> int:
-    if isinstance(index, bool) or not isinstance(index, int):
-        raise ScriptValueError(f"a list index must be an integer, got {_type(index)}")
-    if not 0 <= index < len(items):
-        raise ScriptValueError(f"index {index} out of range for a list of {len(items)}")
-    return index
-
-
-def _number(value: Value) -> int | float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ScriptValueError(f"expected a number, got {_type(value)}")
-    return value
-
-
-def _arith(op: str, a: Value, b: Value) -> Value:
-    if isinstance(a, list) or isinstance(b, list):
-        if isinstance(a, list) and isinstance(b, list):
-            if len(a) != len(b):
-                raise ScriptValueError(f"lists of {len(a)} and {len(b)} cannot be combined")
-            return [_arith(op, x, y) for x, y in zip(a, b, strict=True)]
-        if op in ("+", "-", "%"):
-            raise ScriptValueError(f"{op} of a list and a number")
-        if isinstance(a, list):
-            return [_arith(op, x, b) for x in a]
-        return [_arith(op, a, y) for y in b]
-    x, y = _number(a), _number(b)
-    match op:
-        case "+":
-            return x + y
-        case "-":
-            return x - y
-        case "*":
-            return x * y
-        case "/":
-            if y == 0:
-                raise ScriptValueError("division by zero")
-            return x / y
-        case "%":
-            if y == 0:
-                raise ScriptValueError("modulo by zero")
-            return math.fmod(x, y) if isinstance(x, float) or isinstance(y, float) else x % y
-    raise ScriptValueError(f"unknown operator {op}")  # pragma: no cover
-
-
-def _negate(value: Value) -> Value:
-    if isinstance(value, list):
-        return [_negate(v) for v in value]
-    return -_number(value)
-
-
-def _operate(op: str, a: Value, b: Value) -> Value:
-    match op:
-        case "==":
-            return a == b
-        case "!=":
-            return a != b
-        case "<" | "<=" | ">" | ">=":
-            x, y = _number(a), _number(b)
-            return {"<": x < y, "<=": x <= y, ">": x > y, ">=": x >= y}[op]
-    if op in ("+", "-") and isinstance(a, str) and isinstance(b, str):
-        raise ScriptValueError("strings are joined with str_cat(), not +")
-    return _arith(op, a, b)
