@@ -55,6 +55,7 @@ import re
 import secrets
 from dataclasses import dataclass
 from functools import cache, lru_cache
+from typing import Any, Self, overload
 
 PREFIX = "htmpc/@v1"
 """Protocol root; bump the version chunk on any incompatible key or message change."""
@@ -92,6 +93,22 @@ def run_id_from_environment() -> str | None:
     return None if not value else check_name(value, "run id")
 
 
+class _Key(property):
+    """A key of the layout under the robot's root: ``Keys("mm1").<name>`` is ``htmpc/@v1/mm1/<path>``."""
+
+    def __init__(self, path: str, doc: str | None = None) -> None:
+        super().__init__(lambda keys: f"{keys.root}/{path}", doc=doc)
+        self.__doc__ = doc  # a subclass of property keeps its class's docstring otherwise
+        self.path = path
+
+    @overload
+    def __get__(self, instance: None, owner: type | None = None, /) -> Self: ...
+    @overload
+    def __get__(self, instance: object, owner: type | None = None, /) -> str: ...
+    def __get__(self, instance: object, owner: type | None = None, /) -> Any:
+        return super().__get__(instance, owner)
+
+
 @dataclass(frozen=True)
 class Keys:
     """Key expressions of one robot, e.g. ``Keys("mm1").cmd_base_twist``."""
@@ -107,108 +124,50 @@ class Keys:
         return f"{PREFIX}/{self.robot}"
 
     # State, measured by the drivers and the motion-capture bridge.
-    @property
-    def state_arm_joints(self) -> str:
-        return f"{self.root}/state/arm/joints"
-
-    @property
-    def state_base_odom(self) -> str:
-        """Wheel odometry twist of the base."""
-        return f"{self.root}/state/base/odom"
-
-    @property
-    def state_base_pose(self) -> str:
-        """Motion-capture pose of the base in the world frame."""
-        return f"{self.root}/state/base/pose"
+    state_arm_joints = _Key("state/arm/joints")
+    state_base_odom = _Key("state/base/odom", "Wheel odometry twist of the base.")
+    state_base_pose = _Key("state/base/pose", "Motion-capture pose of the base in the world frame.")
 
     def state_epoch(self, source: str) -> str:
         """The epoch a source of state announces (a restart or discontinuity starts a new one)."""
         return f"{self.root}/state/epoch/{check_name(source, 'source')}"
 
-    @property
-    def all_state_epochs(self) -> str:
-        return f"{self.root}/state/epoch/*"
+    all_state_epochs = _Key("state/epoch/*")
 
     def mocap_body(self, name: str) -> str:
         """A tracked body (person, object) by its motion-capture name."""
         return f"{self.root}/mocap/bodies/{check_name(name, 'body')}"
 
     # Commands, consumed by the drivers.
-    @property
-    def cmd_arm_joint_velocity(self) -> str:
-        return f"{self.root}/cmd/arm/joint_velocity"
-
-    @property
-    def cmd_base_twist(self) -> str:
-        return f"{self.root}/cmd/base/twist"
+    cmd_arm_joint_velocity = _Key("cmd/arm/joint_velocity")
+    cmd_base_twist = _Key("cmd/base/twist")
 
     # Planning and control.
-    @property
-    def plan_tasks(self) -> str:
-        """The task window the controller executes."""
-        return f"{self.root}/plan/tasks"
-
-    @property
-    def plan_progress(self) -> str:
-        return f"{self.root}/plan/progress"
-
-    @property
-    def plan_instruction(self) -> str:
-        """An instruction in words for the planner to plan and run (``htmpc-stack say``)."""
-        return f"{self.root}/plan/instruction"
-
-    @property
-    def plan_announcement(self) -> str:
-        """The planner's answer to an instruction: the plan it accepted, or why it refused."""
-        return f"{self.root}/plan/announcement"
-
-    @property
-    def plan_command(self) -> str:
-        """Pause, resume or abort the running plan."""
-        return f"{self.root}/plan/command"
-
-    @property
-    def plan_event(self) -> str:
-        """A named event (\"ball taken\") that ends an EE task held until it."""
-        return f"{self.root}/plan/event"
-
-    @property
-    def ctrl_status(self) -> str:
-        return f"{self.root}/ctrl/status"
+    plan_tasks = _Key("plan/tasks", "The task window the controller executes.")
+    plan_progress = _Key("plan/progress")
+    plan_instruction = _Key("plan/instruction",
+                            "An instruction in words for the planner to plan and run (``htmpc-stack say``).")
+    plan_announcement = _Key("plan/announcement",
+                             "The planner's answer to an instruction: the plan it accepted, or why it refused.")
+    plan_command = _Key("plan/command", "Pause, resume or abort the running plan.")
+    plan_event = _Key("plan/event", "A named event (\"ball taken\") that ends an EE task held until it.")
+    ctrl_status = _Key("ctrl/status")
 
     # Lockstep simulation: a request to advance the plant, acknowledged once it has stepped.
-    @property
-    def plant_step_request(self) -> str:
-        return f"{self.root}/plant/step/request"
-
-    @property
-    def plant_step_ack(self) -> str:
-        return f"{self.root}/plant/step/ack"
+    plant_step_request = _Key("plant/step/request")
+    plant_step_ack = _Key("plant/step/ack")
 
     # Simulated plant: raw truth and actuator inputs, used only by the sim backends.
-    @property
-    def plant_state_arm(self) -> str:
-        """True UR10 joint state of the simulated plant."""
-        return f"{self.root}/plant/state/arm"
-
-    @property
-    def plant_state_base(self) -> str:
-        """True base pose (world frame) and twist (base frame) of the simulated plant."""
-        return f"{self.root}/plant/state/base"
+    plant_state_arm = _Key("plant/state/arm", "True UR10 joint state of the simulated plant.")
+    plant_state_base = _Key("plant/state/base",
+                            "True base pose (world frame) and twist (base frame) of the simulated plant.")
 
     def plant_body(self, name: str) -> str:
         """True pose of a body of the simulated world (person, object) by its name."""
         return f"{self.root}/plant/bodies/{check_name(name, 'body')}"
 
-    @property
-    def plant_cmd_arm(self) -> str:
-        """Joint velocities the simulated UR10 executes."""
-        return f"{self.root}/plant/cmd/arm"
-
-    @property
-    def plant_cmd_base(self) -> str:
-        """Base-frame twist the simulated Ridgeback executes."""
-        return f"{self.root}/plant/cmd/base"
+    plant_cmd_arm = _Key("plant/cmd/arm", "Joint velocities the simulated UR10 executes.")
+    plant_cmd_base = _Key("plant/cmd/base", "Base-frame twist the simulated Ridgeback executes.")
 
     def emulator_control(self, name: str) -> str:
         """Fault injection into the hardware emulator process ``name`` (a command in words)."""
@@ -248,28 +207,12 @@ class Keys:
         return check_name(key[len(head):-len(tail)], "node")
 
     # Wildcards.
-    @property
-    def everything(self) -> str:
-        """All data of the robot (not the liveliness tokens): what the recorder subscribes to."""
-        return f"{self.root}/**"
-
-    @property
-    def all_bodies(self) -> str:
-        return f"{self.root}/mocap/bodies/*"
-
-    @property
-    def all_plant_bodies(self) -> str:
-        return f"{self.root}/plant/bodies/*"
-
-    @property
-    def all_status(self) -> str:
-        return f"{self.root}/status/*"
-
-    @property
-    def all_alive(self) -> str:
-        """Liveliness wildcard of the tokens without a run id: use with
-        ``session.liveliness().declare_subscriber``."""
-        return f"{self.root}/@alive/*"
+    everything = _Key("**", "All data of the robot (not the liveliness tokens): what the recorder subscribes to.")
+    all_bodies = _Key("mocap/bodies/*")
+    all_plant_bodies = _Key("plant/bodies/*")
+    all_status = _Key("status/*")
+    all_alive = _Key("@alive/*", """Liveliness wildcard of the tokens without a run id: use with
+        ``session.liveliness().declare_subscriber``.""")
 
     def name_in(self, key: str, wildcard: str) -> str:
         """The name that ``key`` has in place of the final ``*`` of ``wildcard``.

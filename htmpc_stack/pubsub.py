@@ -17,6 +17,7 @@ from typing import Any, Generic
 import zenoh
 
 from htmpc_stack.keys import payload_cap, single_source
+from htmpc_stack.locked import Locked
 from htmpc_stack.messages import M, MessageError, decode
 from htmpc_stack.runtime import Input
 from htmpc_stack.runtime.publishers import PublisherTracker
@@ -81,23 +82,11 @@ class Latest(Generic[M]):
         with self._lock:
             return self._tracker.conflict(time.monotonic())
 
-    @property
-    def received(self) -> int:
-        """Valid messages received."""
-        with self._lock:
-            return self._received
-
-    @property
-    def rejected(self) -> int:
-        """Payloads dropped because they failed decoding or validation."""
-        with self._lock:
-            return self._rejected
-
-    @property
-    def oversized(self) -> int:
-        """Payloads dropped undecoded because they exceeded their key's cap (counted in :attr:`rejected` too)."""
-        with self._lock:
-            return self._oversized
+    received: Locked[int] = Locked("_received", "Valid messages received.")
+    rejected: Locked[int] = Locked("_rejected", "Payloads dropped because they failed decoding or validation.")
+    oversized: Locked[int] = Locked("_oversized",
+                                    "Payloads dropped undecoded because they exceeded their key's cap (counted in "
+                                    ":attr:`rejected` too).")
 
     @property
     def publisher_switches(self) -> int:

@@ -18,37 +18,11 @@ from emulators.ur.errors import EmulatorError
 from emulators.ur.joint_source import FirstOrderJointModel
 from emulators.ur.modes import RobotMode, RuntimeState, SafetyMode, SafetyStatusBits
 from emulators.ur.rtde_session import RTDESession
-from protocols.rtde import (
-    IN_USE,
-    NOT_FOUND,
-    ControllerVersion,
-    DataPackage,
-    FieldType,
-    GetControllerVersion,
-    MessageLevel,
-    PacketReader,
-    Pause,
-    PauseReply,
-    ProtocolVersionReply,
-    Recipe,
-    RequestProtocolVersion,
-    RTDEProtocolError,
-    Sender,
-    SetupInputs,
-    SetupInputsReply,
-    SetupOutputs,
-    SetupOutputsReply,
-    Start,
-    StartReply,
-    TextMessage,
-    decode,
-    decode_payload,
-    encode,
-)
+from protocols import rtde
 from stackbase.errors import ConfigError
 
 Q0 = (0.1, -1.2, 1.3, -0.4, 0.5, 0.6)
-VERSION = ControllerVersion(5, 11, 1, 108318)
+VERSION = rtde.ControllerVersion(5, 11, 1, 108318)
 
 
 def controller(**kwargs: object) -> URController:
@@ -60,11 +34,11 @@ def session(ctrl: URController, client_id: int = 1, rate_hz: float = 500.0) -> R
 
 
 def replies(data: bytes, version: int = 2) -> list[object]:
-    return [decode_payload(k, p, Sender.CONTROLLER, version) for k, p in PacketReader().feed(data)]
+    return [rtde.decode_payload(k, p, rtde.Sender.CONTROLLER, version) for k, p in rtde.PacketReader().feed(data)]
 
 
 def ask(s: RTDESession, packet: object, version: int = 2) -> list[object]:
-    return replies(s.receive(encode(packet, s.protocol_version)), version)  # type: ignore[arg-type]
+    return replies(s.receive(rtde.encode(packet, s.protocol_version)), version)  # type: ignore[arg-type]
 
 
 def running(ctrl: URController) -> None:
@@ -79,39 +53,39 @@ def running(ctrl: URController) -> None:
 def test_version_negotiation_and_controller_version() -> None:
     s = session(controller())
     assert s.protocol_version == 1
-    assert ask(s, RequestProtocolVersion(3)) == [ProtocolVersionReply(False)]
+    assert ask(s, rtde.RequestProtocolVersion(3)) == [rtde.ProtocolVersionReply(False)]
     assert s.protocol_version == 1
-    assert s.receive(encode(RequestProtocolVersion(2), 1)) == b"\x00\x04V\x01"
+    assert s.receive(rtde.encode(rtde.RequestProtocolVersion(2), 1)) == b"\x00\x04V\x01"
     assert s.protocol_version == 2
-    assert ask(s, GetControllerVersion()) == [VERSION]
+    assert ask(s, rtde.GetControllerVersion()) == [VERSION]
 
 
 def test_output_setup_lists_real_types_and_not_found() -> None:
     s = session(controller())
-    ask(s, RequestProtocolVersion(2))
+    ask(s, rtde.RequestProtocolVersion(2))
     names = ("timestamp", "actual_q", "robot_mode", "runtime_state", "joint_mode", "output_int_register_30")
-    assert ask(s, SetupOutputs(names, 500.0)) == [
-        SetupOutputsReply(1, ("DOUBLE", "VECTOR6D", "INT32", "UINT32", "VECTOR6INT32", "INT32"))]
-    assert ask(s, SetupOutputs(("timestamp", "no_such_field"), 125.0)) == [
-        SetupOutputsReply(0, ("DOUBLE", NOT_FOUND))]
-    assert ask(s, SetupOutputs(("actual_qd",), 125.0)) == [SetupOutputsReply(2, ("VECTOR6D",))]
+    assert ask(s, rtde.SetupOutputs(names, 500.0)) == [
+        rtde.SetupOutputsReply(1, ("DOUBLE", "VECTOR6D", "INT32", "UINT32", "VECTOR6INT32", "INT32"))]
+    assert ask(s, rtde.SetupOutputs(("timestamp", "no_such_field"), 125.0)) == [
+        rtde.SetupOutputsReply(0, ("DOUBLE", rtde.NOT_FOUND))]
+    assert ask(s, rtde.SetupOutputs(("actual_qd",), 125.0)) == [rtde.SetupOutputsReply(2, ("VECTOR6D",))]
 
 
 def test_data_flows_after_start_at_the_requested_rate_and_stops_after_pause() -> None:
     ctrl = controller()
     s = session(ctrl)
-    ask(s, RequestProtocolVersion(2))
-    ask(s, SetupOutputs(("timestamp", "actual_q"), 500.0))
-    ask(s, SetupOutputs(("robot_mode",), 125.0))
+    ask(s, rtde.RequestProtocolVersion(2))
+    ask(s, rtde.SetupOutputs(("timestamp", "actual_q"), 500.0))
+    ask(s, rtde.SetupOutputs(("robot_mode",), 125.0))
     assert s.due(1) == b""  # not started
-    assert ask(s, Start()) == [StartReply(True)]
-    fast = Recipe(1, ("timestamp", "actual_q"), (FieldType.DOUBLE, FieldType.VECTOR6D))
-    slow = Recipe(2, ("robot_mode",), (FieldType.INT32,))
+    assert ask(s, rtde.Start()) == [rtde.StartReply(True)]
+    fast = rtde.Recipe(1, ("timestamp", "actual_q"), (rtde.FieldType.DOUBLE, rtde.FieldType.VECTOR6D))
+    slow = rtde.Recipe(2, ("robot_mode",), (rtde.FieldType.INT32,))
     counts = {1: 0, 2: 0}
     for tick in range(1, 9):
         ctrl.tick(0.002)
         for package in replies(s.due(tick)):
-            assert isinstance(package, DataPackage)
+            assert isinstance(package, rtde.DataPackage)
             counts[package.recipe_id or 0] += 1
             if package.recipe_id == 1:
                 values = fast.unpack(package)
@@ -120,14 +94,15 @@ def test_data_flows_after_start_at_the_requested_rate_and_stops_after_pause() ->
             else:
                 assert slow.unpack(package) == {"robot_mode": int(RobotMode.POWER_OFF)}
     assert counts == {1: 8, 2: 2}  # 125 Hz of a 500 Hz tick: every 4th
-    assert ask(s, Pause()) == [PauseReply(True)]
+    assert ask(s, rtde.Pause()) == [rtde.PauseReply(True)]
     assert s.due(12) == b""
 
 
 def test_protocol_1_data_packages_carry_no_recipe_id() -> None:
     s = session(controller())
-    assert ask(s, SetupOutputs(("robot_mode", "safety_mode")), 1) == [SetupOutputsReply(None, ("INT32", "INT32"))]
-    ask(s, Start(), 1)
+    assert ask(s, rtde.SetupOutputs(("robot_mode", "safety_mode")), 1) == [
+        rtde.SetupOutputsReply(None, ("INT32", "INT32"))]
+    ask(s, rtde.Start(), 1)
     data = s.due(1)
     assert data == struct.pack(">HBii", 11, ord("U"), int(RobotMode.POWER_OFF), int(SafetyMode.NORMAL))
 
@@ -135,9 +110,9 @@ def test_protocol_1_data_packages_carry_no_recipe_id() -> None:
 def test_protocol_1_input_packages_name_their_recipe_by_its_id() -> None:
     ctrl = controller()
     s = session(ctrl)
-    first = ask(s, SetupInputs(("input_int_register_30",)), 1)
-    second = ask(s, SetupInputs(("input_double_register_31",)), 1)
-    assert first == [SetupInputsReply(1, ("INT32",))] and second == [SetupInputsReply(2, ("DOUBLE",))]
+    first = ask(s, rtde.SetupInputs(("input_int_register_30",)), 1)
+    second = ask(s, rtde.SetupInputs(("input_double_register_31",)), 1)
+    assert first == [rtde.SetupInputsReply(1, ("INT32",))] and second == [rtde.SetupInputsReply(2, ("DOUBLE",))]
     # The recipe id leads the payload, as UR's clients send it (built here from that layout).
     assert s.receive(struct.pack(">HBBi", 8, ord("U"), 1, 42)) == b""
     assert s.receive(struct.pack(">HBBd", 12, ord("U"), 2, 0.5)) == b""
@@ -146,40 +121,41 @@ def test_protocol_1_input_packages_name_their_recipe_by_its_id() -> None:
 
 def test_start_without_any_recipe_is_refused() -> None:
     s = session(controller())
-    ask(s, RequestProtocolVersion(2))
-    assert ask(s, Start()) == [StartReply(False)]
+    ask(s, rtde.RequestProtocolVersion(2))
+    assert ask(s, rtde.Start()) == [rtde.StartReply(False)]
 
 
 def test_inputs_are_exclusive_between_clients_shared_within_one_and_released_on_close() -> None:
     ctrl = controller()
     a, b = session(ctrl, 1), session(ctrl, 2)
     for s in (a, b):
-        ask(s, RequestProtocolVersion(2))
-    assert ask(a, SetupInputs(("input_int_register_23", "input_int_register_18"))) == [
-        SetupInputsReply(1, ("INT32", "INT32"))]
-    assert ask(a, SetupInputs(("input_int_register_23", "speed_slider_fraction"))) == [
-        SetupInputsReply(2, ("INT32", "DOUBLE"))]  # ur_rtde repeats register 23 in every recipe
-    assert ask(b, SetupInputs(("input_int_register_18", "input_double_register_24"))) == [
-        SetupInputsReply(0, (IN_USE, "DOUBLE"))]
-    assert ask(b, SetupInputs(("bogus", "input_double_register_24"))) == [SetupInputsReply(0, (NOT_FOUND, "DOUBLE"))]
-    assert ask(b, SetupInputs(("input_double_register_24",))) == [SetupInputsReply(1, ("DOUBLE",))]
+        ask(s, rtde.RequestProtocolVersion(2))
+    assert ask(a, rtde.SetupInputs(("input_int_register_23", "input_int_register_18"))) == [
+        rtde.SetupInputsReply(1, ("INT32", "INT32"))]
+    assert ask(a, rtde.SetupInputs(("input_int_register_23", "speed_slider_fraction"))) == [
+        rtde.SetupInputsReply(2, ("INT32", "DOUBLE"))]  # ur_rtde repeats register 23 in every recipe
+    assert ask(b, rtde.SetupInputs(("input_int_register_18", "input_double_register_24"))) == [
+        rtde.SetupInputsReply(0, (rtde.IN_USE, "DOUBLE"))]
+    assert ask(b, rtde.SetupInputs(("bogus", "input_double_register_24"))) == [
+        rtde.SetupInputsReply(0, (rtde.NOT_FOUND, "DOUBLE"))]
+    assert ask(b, rtde.SetupInputs(("input_double_register_24",))) == [rtde.SetupInputsReply(1, ("DOUBLE",))]
     a.close()
-    assert ask(b, SetupInputs(("input_int_register_18",))) == [SetupInputsReply(2, ("INT32",))]
+    assert ask(b, rtde.SetupInputs(("input_int_register_18",))) == [rtde.SetupInputsReply(2, ("INT32",))]
 
 
 def test_input_data_reaches_the_controller_and_its_outputs() -> None:
     ctrl = controller()
     s = session(ctrl)
-    ask(s, RequestProtocolVersion(2))
+    ask(s, rtde.RequestProtocolVersion(2))
     names = ("input_int_register_24", "input_double_register_25", "speed_slider_mask", "speed_slider_fraction",
              "standard_digital_output_mask", "standard_digital_output")
-    (granted,) = ask(s, SetupInputs(names))
-    assert isinstance(granted, SetupInputsReply)
-    recipe = Recipe.from_reply(names, granted)
+    (granted,) = ask(s, rtde.SetupInputs(names))
+    assert isinstance(granted, rtde.SetupInputsReply)
+    recipe = rtde.Recipe.from_reply(names, granted)
     package = recipe.pack({"input_int_register_24": -7, "input_double_register_25": 0.25, "speed_slider_mask": 1,
                            "speed_slider_fraction": 0.4, "standard_digital_output_mask": 0b101,
                            "standard_digital_output": 0b111})
-    assert s.receive(encode(package)) == b""  # no START needed (ur_rtde's IO interface sends none)
+    assert s.receive(rtde.encode(package)) == b""  # no START needed (ur_rtde's IO interface sends none)
     assert ctrl.input_value("input_int_register_24") == -7
     assert ctrl.values(["input_int_register_24", "input_double_register_25", "target_speed_fraction",
                         "actual_digital_output_bits"]) == {
@@ -190,23 +166,25 @@ def test_input_data_reaches_the_controller_and_its_outputs() -> None:
 def test_bad_input_data_gets_an_error_message_and_is_ignored() -> None:
     ctrl = controller()
     s = session(ctrl)
-    ask(s, RequestProtocolVersion(2))
-    ask(s, SetupInputs(("input_int_register_30",)))
-    (unknown,) = ask(s, DataPackage(9, b"\x00\x00\x00\x01"))
-    assert isinstance(unknown, TextMessage) and unknown.level is MessageLevel.ERROR and "recipe id 9" in unknown.message
-    (short,) = ask(s, DataPackage(1, b"\x00\x01"))
-    assert isinstance(short, TextMessage) and "expected 4" in short.message
+    ask(s, rtde.RequestProtocolVersion(2))
+    ask(s, rtde.SetupInputs(("input_int_register_30",)))
+    (unknown,) = ask(s, rtde.DataPackage(9, b"\x00\x00\x00\x01"))
+    assert isinstance(unknown, rtde.TextMessage) and unknown.level is rtde.MessageLevel.ERROR
+    assert "recipe id 9" in unknown.message
+    (short,) = ask(s, rtde.DataPackage(1, b"\x00\x01"))
+    assert isinstance(short, rtde.TextMessage) and "expected 4" in short.message
     assert ctrl.input_value("input_int_register_30") == 0
 
 
 def test_a_broken_stream_raises_for_the_server_to_close() -> None:
     s = session(controller())
-    with pytest.raises(RTDEProtocolError, match="unknown RTDE package type"):
+    with pytest.raises(rtde.RTDEProtocolError, match="unknown RTDE package type"):
         s.receive(b"\x00\x03X")
-    with pytest.raises(RTDEProtocolError, match="out of sync"):
+    with pytest.raises(rtde.RTDEProtocolError, match="out of sync"):
         session(controller()).receive(b"\xff\xffO" + b"x" * 10)  # larger than a setup package may be
-    with pytest.raises(RTDEProtocolError, match="unexpected payload"):
-        session(controller()).receive(encode(StartReply(True)))  # a controller's reply is not a client's START
+    with pytest.raises(rtde.RTDEProtocolError, match="unexpected payload"):
+        # a controller's reply is not a client's START
+        session(controller()).receive(rtde.encode(rtde.StartReply(True)))
 
 
 # -- controller modes, faults and joints --------------------------------------------------------------------
@@ -400,18 +378,18 @@ class Client:
 
     def __init__(self, port: int) -> None:
         self.sock = socket.create_connection(("127.0.0.1", port), timeout=5.0)
-        self.reader = PacketReader()
+        self.reader = rtde.PacketReader()
         self.pending: list[object] = []
 
     def send(self, packet: object) -> None:
-        self.sock.sendall(encode(packet))  # type: ignore[arg-type]
+        self.sock.sendall(rtde.encode(packet))  # type: ignore[arg-type]
 
     def next(self) -> object:
         while not self.pending:
             chunk = self.sock.recv(65536)
             if not chunk:
                 raise ConnectionError("closed by the emulator")
-            self.pending += [decode_payload(k, p, Sender.CONTROLLER) for k, p in self.reader.feed(chunk)]
+            self.pending += [rtde.decode_payload(k, p, rtde.Sender.CONTROLLER) for k, p in self.reader.feed(chunk)]
         return self.pending.pop(0)
 
     def close(self) -> None:
@@ -425,16 +403,16 @@ def emulator() -> UREmulator:
     emu.close()
 
 
-def handshake(emu: UREmulator, names: tuple[str, ...]) -> tuple[Client, Recipe]:
+def handshake(emu: UREmulator, names: tuple[str, ...]) -> tuple[Client, rtde.Recipe]:
     client = Client(emu.rtde_port)
-    client.send(RequestProtocolVersion(2))
-    assert client.next() == ProtocolVersionReply(True)
-    client.send(SetupOutputs(names, 125.0))
+    client.send(rtde.RequestProtocolVersion(2))
+    assert client.next() == rtde.ProtocolVersionReply(True)
+    client.send(rtde.SetupOutputs(names, 125.0))
     granted = client.next()
-    assert isinstance(granted, SetupOutputsReply)
-    client.send(Start())
-    assert client.next() == StartReply(True)
-    return client, Recipe.from_reply(names, granted)
+    assert isinstance(granted, rtde.SetupOutputsReply)
+    client.send(rtde.Start())
+    assert client.next() == rtde.StartReply(True)
+    return client, rtde.Recipe.from_reply(names, granted)
 
 
 def test_server_sends_one_data_package_per_tick_and_drops_on_request(emulator: UREmulator) -> None:
@@ -451,11 +429,11 @@ def test_server_sends_one_data_package_per_tick_and_drops_on_request(emulator: U
 
 def test_server_closes_on_garbage_and_serves_the_next_client(emulator: UREmulator) -> None:
     bad = Client(emulator.rtde_port)
-    bad.send(RequestProtocolVersion(2))
-    assert bad.next() == ProtocolVersionReply(True)
+    bad.send(rtde.RequestProtocolVersion(2))
+    assert bad.next() == rtde.ProtocolVersionReply(True)
     bad.sock.sendall(b"\x00\x01garbage")
     message = bad.next()
-    assert isinstance(message, TextMessage) and message.level is MessageLevel.EXCEPTION
+    assert isinstance(message, rtde.TextMessage) and message.level is rtde.MessageLevel.EXCEPTION
     with pytest.raises((ConnectionError, OSError)):
         bad.next()
     client, recipe = handshake(emulator, ("robot_mode",))
@@ -480,7 +458,7 @@ def test_protective_stop_fault_is_announced_and_reported(emulator: UREmulator) -
     client, recipe = handshake(emulator, ("safety_mode", "safety_status_bits"))
     emulator.protective_stop()
     message = client.next()
-    assert isinstance(message, TextMessage) and message.level is MessageLevel.ERROR
+    assert isinstance(message, rtde.TextMessage) and message.level is rtde.MessageLevel.ERROR
     emulator.step()
     values = recipe.unpack(client.next())  # type: ignore[arg-type]
     assert values["safety_mode"] == SafetyMode.PROTECTIVE_STOP
@@ -502,8 +480,8 @@ def test_dashboard_server_speaks_lines(emulator: UREmulator) -> None:
 
 def test_decode_of_a_whole_reply_matches_the_stream_reader() -> None:
     s = session(controller())
-    data = s.receive(encode(RequestProtocolVersion(2)))
-    assert decode(data, Sender.CONTROLLER) == ProtocolVersionReply(True)
+    data = s.receive(rtde.encode(rtde.RequestProtocolVersion(2)))
+    assert rtde.decode(data, rtde.Sender.CONTROLLER) == rtde.ProtocolVersionReply(True)
 
 
 def _free_port() -> int:
@@ -537,15 +515,15 @@ def test_the_emulator_runs_as_a_process_and_stops_on_sigterm() -> None:
         with dash:
             assert dash.makefile().readline().strip() == GREETING
         client = Client(rtde_port)
-        client.send(RequestProtocolVersion(2))
-        assert client.next() == ProtocolVersionReply(True)
-        client.send(GetControllerVersion())
-        assert client.next() == ControllerVersion(5, 11, 1, 108318)
-        client.send(SetupOutputs(("timestamp",), 500.0))
+        client.send(rtde.RequestProtocolVersion(2))
+        assert client.next() == rtde.ProtocolVersionReply(True)
+        client.send(rtde.GetControllerVersion())
+        assert client.next() == rtde.ControllerVersion(5, 11, 1, 108318)
+        client.send(rtde.SetupOutputs(("timestamp",), 500.0))
         client.next()
-        client.send(Start())
-        assert client.next() == StartReply(True)
-        assert isinstance(client.next(), DataPackage)  # the tick thread pushes data
+        client.send(rtde.Start())
+        assert client.next() == rtde.StartReply(True)
+        assert isinstance(client.next(), rtde.DataPackage)  # the tick thread pushes data
         client.close()
     finally:
         proc.terminate()

@@ -33,6 +33,7 @@ from emulators.ur.modes import JointMode, RobotMode, RobotStatusBits, RuntimeSta
 from emulators.ur.program import URScriptProgram
 from emulators.ur.urscript.errors import URScriptError
 from emulators.ur.urscript.interpreter import CompiledProgram
+from htmpc_stack.locked import Locked
 from protocols.rtde.fields import INPUTS, OUTPUTS
 from protocols.rtde.protocol import Value
 from protocols.rtde.types import IN_USE, FieldType
@@ -122,11 +123,7 @@ class URController:
 
     # -- time ------------------------------------------------------------------------------------------------
 
-    @property
-    def time_s(self) -> float:
-        """Controller time since start [s] (RTDE ``timestamp``)."""
-        with self._lock:
-            return self._time_s
+    time_s: Locked[float] = Locked("_time_s", "Controller time since start [s] (RTDE ``timestamp``).")
 
     def tick(self, dt_s: float) -> None:
         """Advance one control period of ``dt_s`` [s]: the program runs one tick and the joints move, if they
@@ -234,11 +231,9 @@ class URController:
             self._runtime = RuntimeState.STOPPED
             self._qd_command[:] = 0.0
 
-    @property
-    def program(self) -> URScriptProgram | None:
-        """The running (or paused) program (None: none, or one the emulator does not run)."""
-        with self._lock:
-            return self._program
+    program: Locked[URScriptProgram | None] = Locked("_program",
+                                                     "The running (or paused) program (None: none, or one the "
+                                                     "emulator does not run).")
 
     # -- without the program, tests act through these ----------------------------------------------------------
 
@@ -340,31 +335,18 @@ class URController:
 
     # -- Dashboard side --------------------------------------------------------------------------------------
 
-    @property
-    def remote_control(self) -> bool:
-        """e-Series: the pendant is in Remote Control (False: Local; a CB3 has no such mode and is always True)."""
-        with self._lock:
-            return self._remote_control
+    remote_control: Locked[bool] = Locked("_remote_control",
+                                          "e-Series: the pendant is in Remote Control (False: Local; a CB3 has no "
+                                          "such mode and is always True).")
 
     def set_remote_control(self, remote: bool) -> None:
         """The operator switches the pendant between Local (False) and Remote (True) control."""
         with self._lock:
             self._remote_control = bool(remote)
 
-    @property
-    def robot_mode(self) -> RobotMode:
-        with self._lock:
-            return self._robot_mode
-
-    @property
-    def safety_mode(self) -> SafetyMode:
-        with self._lock:
-            return self._safety_mode
-
-    @property
-    def runtime_state(self) -> RuntimeState:
-        with self._lock:
-            return self._runtime
+    robot_mode: Locked[RobotMode] = Locked("_robot_mode")
+    safety_mode: Locked[SafetyMode] = Locked("_safety_mode")
+    runtime_state: Locked[RuntimeState] = Locked("_runtime")
 
     def power_on(self) -> None:
         with self._lock:
