@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager
 from types import TracebackType
-from typing import Self, TypeVar
+from typing import Protocol, Self, TypeVar
 
 JOIN_TIMEOUT_S = 5.0
 """How long :meth:`EmulatorService.close` waits for each thread [s]."""
@@ -31,9 +31,16 @@ FAR_BEHIND_TICKS = 10
 E = TypeVar("E", bound=AbstractContextManager[object])
 
 
+class _Serving(Protocol):
+    @property
+    def port(self) -> int: ...
+
+
 class EmulatorService:
     """Start, close and the tick thread of an emulator (see the module docstring)."""
 
+    error_type: type[Exception] = RuntimeError
+    """The emulator's own error: a second start, a port asked of a server that is not serving."""
     tick_s: float | None = None
     """The control period [s] :meth:`step` is run at with ``start(clock=True)``; None: no tick thread."""
     thread_name = "emulator"
@@ -53,8 +60,11 @@ class EmulatorService:
     def _started(self) -> None:
         """Called once open (and ticking): say so in the log."""
 
-    def _already_started(self) -> Exception:
-        return RuntimeError(f"{type(self).__name__} already started")
+    def _port_of(self, server: _Serving | None, missing: str) -> int:
+        """The port ``server`` serves on; the emulator's error saying ``missing`` when there is none."""
+        if server is None:
+            raise self.error_type(missing)
+        return server.port
 
     def _wake(self) -> None:
         """Wake the emulator's own threads so they see the stop (a selector's wake socket)."""
@@ -89,7 +99,7 @@ class EmulatorService:
     def start(self, *, clock: bool = True) -> Self:
         """Open the emulator; with ``clock`` (and a ``tick_s``) run :meth:`step` on a thread every ``tick_s``."""
         if self._running:
-            raise self._already_started()
+            raise self.error_type("emulator already started")
         self._running = True
         self._stop.clear()
         try:

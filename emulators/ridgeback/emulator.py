@@ -58,6 +58,7 @@ class RidgebackEmulator(EmulatorService):
     """Four emulated Puma drivers on one CAN bus (see the module docstring)."""
 
     thread_name = "ridgeback-emulator"
+    error_type = RidgebackEmulatorError
 
     def __init__(self, config: RidgebackEmulatorConfig | None = None, wheels: WheelSource | None = None) -> None:
         super().__init__()
@@ -90,9 +91,6 @@ class RidgebackEmulator(EmulatorService):
 
     # -- life cycle (start, close, ``with`` and the tick thread: :class:`~emulators.service.EmulatorService`) ----
 
-    def _already_started(self) -> Exception:
-        return RidgebackEmulatorError("emulator already started")
-
     def _open(self) -> None:
         """Serve the bus on the configured ports (the tick thread: ``start(clock=True)``)."""
         c = self.config
@@ -112,9 +110,7 @@ class RidgebackEmulator(EmulatorService):
 
     @property
     def slcan_port(self) -> int:
-        if self.slcan is None:
-            raise RidgebackEmulatorError("no SLCAN server (not started, or slcan_port None)")
-        return self.slcan.port
+        return self._port_of(self.slcan, "no SLCAN server (not started, or slcan_port None)")
 
     @property
     def slcan_channel(self) -> str:
@@ -123,9 +119,7 @@ class RidgebackEmulator(EmulatorService):
 
     @property
     def socketcand_port(self) -> int:
-        if self.socketcand is None:
-            raise RidgebackEmulatorError("no socketcand server (not started, or socketcand_port None)")
-        return self.socketcand.port
+        return self._port_of(self.socketcand, "no socketcand server (not started, or socketcand_port None)")
 
     @property
     def time_s(self) -> float:

@@ -38,6 +38,7 @@ log = logging.getLogger(__name__)
 
 class UREmulator(EmulatorService):
     thread_name = "ur-emulator"
+    error_type = EmulatorError
 
     def __init__(self, config: EmulatorConfig | None = None, joints: JointSource | None = None) -> None:
         super().__init__()
@@ -64,9 +65,6 @@ class UREmulator(EmulatorService):
 
     # -- life cycle (start, close, ``with`` and the tick thread: :class:`~emulators.service.EmulatorService`) ----
 
-    def _already_started(self) -> Exception:
-        return EmulatorError("emulator already started")
-
     def _open(self) -> None:
         c = self.config
         self.rtde = RTDEServer(self.controller, c.host, c.rtde_port, rate_hz=c.control_rate_hz,
@@ -88,21 +86,15 @@ class UREmulator(EmulatorService):
 
     @property
     def rtde_port(self) -> int:
-        if self.rtde is None:
-            raise EmulatorError("emulator not started")
-        return self.rtde.port
+        return self._port_of(self.rtde, "emulator not started")
 
     @property
     def dashboard_port(self) -> int:
-        if self.dashboard is None:
-            raise EmulatorError("emulator not started")
-        return self.dashboard.port
+        return self._port_of(self.dashboard, "emulator not started")
 
     @property
     def secondary_port(self) -> int:
-        if self.secondary is None:
-            raise EmulatorError("emulator not started")
-        return self.secondary.port
+        return self._port_of(self.secondary, "emulator not started")
 
     # -- URScript --------------------------------------------------------------------------------------------
 
