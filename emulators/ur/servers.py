@@ -15,6 +15,7 @@ import socket
 import threading
 from collections.abc import Callable
 
+from emulators.service import JOIN_TIMEOUT_S, EmulatorService
 from emulators.ur.controller import URController
 from emulators.ur.dashboard import GREETING, reply
 from emulators.ur.rtde_session import RTDESession
@@ -58,11 +59,13 @@ class Connection:
             self.sock.close()
 
 
-class TCPServer:
-    """Accepts connections on ``host:port`` and runs ``serve(connection)`` on a thread per client."""
+class TCPServer(EmulatorService):
+    """Accepts connections on ``host:port`` (bound at construction) and, once started, runs ``serve(connection)``
+    on a thread per client (the life cycle of :class:`~emulators.service.EmulatorService`)."""
 
     def __init__(self, name: str, host: str, port: int, serve: Callable[[Connection], None]) -> None:
-        self.name = name
+        super().__init__()
+        self.name = self.thread_name = name
         self._serve = serve
         self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self._listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -70,14 +73,13 @@ class TCPServer:
         self._listener.listen(8)
         self._listener.settimeout(0.2)
         self.port: int = self._listener.getsockname()[1]
-        self._stop = threading.Event()
         self.connections: list[Connection] = []
         self._lock = threading.Lock()
-        self._thread = threading.Thread(target=self._accept, name=f"{name}-accept", daemon=True)
-        self._threads: list[threading.Thread] = []
+        self._client_threads: list[threading.Thread] = []
 
-    def start(self) -> None:
-        self._thread.start()
+    def _open(self) -> None:
+        self._on_close(self._join_clients)
+        self._spawn(self._accept, "accept")
 
     def _accept(self) -> None:
         while not self._stop.is_set():
@@ -91,7 +93,7 @@ class TCPServer:
             with self._lock:
                 self.connections = [c for c in self.connections if not c.closed.is_set()] + [connection]
             thread = threading.Thread(target=self._run, args=(connection,), name=f"{self.name}-client", daemon=True)
-            self._threads = [t for t in self._threads if t.is_alive()] + [thread]
+            self._client_threads = [t for t in self._client_threads if t.is_alive()] + [thread]
             thread.start()
 
     def _run(self, connection: Connection) -> None:
@@ -108,14 +110,15 @@ class TCPServer:
         for connection in connections:
             connection.close()
 
-    def close(self) -> None:
-        self._stop.set()
+    def _wake(self) -> None:
+        """Stop accepting and close every connection, so that every thread ends."""
         with contextlib.suppress(OSError):
             self._listener.close()
         self.disconnect_all()
-        self._thread.join(timeout=2.0)
-        for thread in self._threads:
-            thread.join(timeout=2.0)
+
+    def _join_clients(self) -> None:
+        for thread in self._client_threads:
+            thread.join(timeout=JOIN_TIMEOUT_S)
 
 
 def _recv(connection: Connection) -> bytes | None:
