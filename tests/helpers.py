@@ -22,6 +22,7 @@ LEASE_MS = 1000
 """Liveliness lease of the test sessions: a frozen peer's tokens vanish after 1 s, not 10."""
 
 N = TypeVar("N", bound=Node)
+T = TypeVar("T")
 KEYS = Keys("mm1")
 ARM_HOME = tuple(float(q) for q in Q_HOME[3:])
 """The UR10's home joint positions [rad]."""
@@ -32,6 +33,18 @@ def free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
+
+
+def free_ports(n: int) -> list[int]:
+    """``n`` different TCP ports on 127.0.0.1 that were free a moment ago (held together while picked)."""
+    probes = [socket.socket() for _ in range(n)]
+    try:
+        for probe in probes:
+            probe.bind(("127.0.0.1", 0))
+        return [int(probe.getsockname()[1]) for probe in probes]
+    finally:
+        for probe in probes:
+            probe.close()
 
 
 @contextmanager
@@ -50,18 +63,24 @@ def fast_peer(router: str) -> SessionConfig:
     return peer_config([router], lease_ms=LEASE_MS, scouting_delay_ms=0)
 
 
-def wait_until(condition: Callable[[], object], what: str, timeout_s: float = 10.0, *,
-               retry: Callable[[], None] | None = None) -> None:
-    """Poll ``condition`` until true, calling ``retry`` first each time (a put before discovery is lost)."""
+def wait_until(condition: Callable[[], T], what: str, timeout_s: float = 10.0, *,
+               retry: Callable[[], None] | None = None, failed: Callable[[], object] | None = None,
+               period_s: float = 0.002) -> T:
+    """Poll ``condition`` every ``period_s`` [s] until it is true and return its value; fail after ``timeout_s``
+    [s], or at once when ``failed()`` is true (its value, e.g. a process's output, is quoted). ``retry`` runs
+    before each poll (a put before discovery is lost)."""
     deadline = time.monotonic() + timeout_s
     while True:
         if retry is not None:
             retry()
-        if condition():
-            return
+        value = condition()
+        if value:
+            return value
+        if failed is not None and (why := failed()):
+            raise AssertionError(f"waiting for {what}: failed:\n{why}")
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(0.002)
+            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+        time.sleep(period_s)
 
 
 @contextmanager

@@ -16,7 +16,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -165,19 +165,6 @@ class LabStack:
             except subprocess.TimeoutExpired:
                 process.kill()
                 process.wait(timeout=10)
-
-
-def wait_for(condition: Callable[[], object], what: str, timeout_s: float, *,
-             failed: Callable[[], object] | None = None, period_s: float = 0.1) -> None:
-    """Poll ``condition`` until true; fail after ``timeout_s`` [s], or at once when ``failed()`` is true (its value,
-    e.g. a process's output, is quoted)."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if failed is not None and (why := failed()):
-            raise AssertionError(f"waiting for {what}: failed:\n{why}")
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
-        time.sleep(period_s)
 
 
 def speed(record: dict[str, Any]) -> float:

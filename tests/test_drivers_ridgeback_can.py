@@ -15,7 +15,7 @@ import math
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from types import SimpleNamespace
 from typing import Any
@@ -23,6 +23,7 @@ from typing import Any
 import clearpath_reference as clearpath
 import numpy as np
 import pytest
+from helpers import wait_until
 
 from drivers.ridgeback.backend import BASE_BACKENDS, BaseReading
 from drivers.ridgeback.can_backend import CanBaseBackend, State, fault_bit_names
@@ -55,16 +56,6 @@ WAIT_S = 30.0
 WHEEL_TIMEOUT_S = 1.0  # generous: a loaded machine may delay a reply by a cycle or two
 LOG = logging.getLogger("test_drivers_ridgeback_can")
 DEVICES = tuple(clearpath.DEVICE[w] for w in clearpath.WHEELS)  # FL 5, FR 4, RL 2, RR 3
-
-
-def wait_for(predicate: Callable[[], Any], what: str, timeout_s: float = WAIT_S) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = predicate()
-        if value:
-            return value
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.005)
 
 
 class ScriptedPumaResponder:
@@ -210,10 +201,11 @@ class Base:
         backend.on_reading(self.readings.append)
 
     def until_executing(self) -> None:
-        wait_for(lambda: self.backend.executing, f"commanding (fault: {self.backend.fault()})")
+        wait_until(lambda: self.backend.executing, f"commanding (fault: {self.backend.fault()})", timeout_s=WAIT_S)
 
     def until_faulted(self) -> str:
-        wait_for(lambda: self.backend.fault() is not None and not self.backend.executing, "the fault")
+        wait_until(lambda: self.backend.fault() is not None and not self.backend.executing, "the fault",
+                   timeout_s=WAIT_S)
         fault = self.backend.fault()
         assert fault is not None
         return fault
@@ -222,7 +214,7 @@ class Base:
 def until_commanding(base: Base, pumas: ScriptedPumaResponder) -> None:
     """Commanding, and the four zero set-points the backend sends before it commands have arrived."""
     base.until_executing()
-    wait_for(lambda: len(pumas.setpoints_since(0)) >= 4, "the zero set-points at start")
+    wait_until(lambda: len(pumas.setpoints_since(0)) >= 4, "the zero set-points at start", timeout_s=WAIT_S)
     assert all(s.value == 0.0 for s in pumas.setpoints_since(0)[:4])
 
 
@@ -326,11 +318,13 @@ def test_start_up_configures_each_driver_in_order_byte_exact_over_slcan() -> Non
     with slcan_base(speed_gains=(0.25, 0.015, 0.001), encoder_counts=2048) as (base, pumas, _):
         base.until_executing()
         for device in DEVICES:
-            wait_for(lambda d=device: pumas.count(d, StatusFault.API), "a status request")  # type: ignore[misc]
+            wait_until(lambda d=device: pumas.count(d, StatusFault.API), "a status request",
+                       timeout_s=WAIT_S)  # type: ignore[misc]
             assert_configured_in_order(pumas.frames(device), device, gains=(0.25, 0.015, 0.001), counts=2048)
         # then each cycle: speed, position, fault and power requests of every driver
-        wait_for(lambda: all(pumas.count(d, api) >= 3 for d in DEVICES
-                             for api in (StatusSpeed.API, StatusPosition.API, StatusFault.API)), "status requests")
+        wait_until(lambda: all(pumas.count(d, api) >= 3 for d in DEVICES
+                               for api in (StatusSpeed.API, StatusPosition.API, StatusFault.API)), "status requests",
+                   timeout_s=WAIT_S)
         assert base.backend.state is State.COMMANDING and base.backend.fault() is None
 
 
@@ -387,8 +381,8 @@ def test_a_twist_sends_clearpaths_golden_speed_set_points_over_slcan(twist: tupl
         until_commanding(base, pumas)
         before = len(pumas.setpoints_since(0))
         base.backend.send(np.array(twist))
-        sent = wait_for(lambda: pumas.setpoints_since(before)[:4] if len(pumas.setpoints_since(before)) >= 4
-                        else None, "the four set-points")
+        sent = wait_until(lambda: pumas.setpoints_since(before)[:4] if len(pumas.setpoints_since(before)) >= 4
+                          else None, "the four set-points", timeout_s=WAIT_S)
         omega = clearpath.wheel_speeds(*twist)
         expected = {clearpath.DEVICE[w]: clearpath.fixed16_16(clearpath.setpoint_rpm(w, omega[w]))
                     for w in clearpath.WHEELS}
@@ -413,8 +407,8 @@ def test_the_lever_and_the_gear_ratio_are_settings(settings: dict[str, float], k
         until_commanding(base, pumas)
         before = len(pumas.setpoints_since(0))
         base.backend.send(np.array([0.2, -0.1, 0.5]))
-        sent = wait_for(lambda: pumas.setpoints_since(before)[:4] if len(pumas.setpoints_since(before)) >= 4
-                        else None, "the four set-points")
+        sent = wait_until(lambda: pumas.setpoints_since(before)[:4] if len(pumas.setpoints_since(before)) >= 4
+                          else None, "the four set-points", timeout_s=WAIT_S)
         omega = clearpath.wheel_speeds(0.2, -0.1, 0.5, k=k)
         assert {s.device: s.to_frame()[1] for s in sent} == {
             clearpath.DEVICE[w]: clearpath.fixed16_16(clearpath.setpoint_rpm(w, omega[w], gear))
@@ -443,10 +437,11 @@ def test_against_streaming_firmware_only_the_power_flag_is_requested_as_clearpat
     with slcan_base() as (base, pumas, _):
         pumas.stream(50.0)
         until_commanding(base, pumas)
-        wait_for(lambda: all(all(base.backend.logic.streamed(w).values()) for w in WHEEL_ORDER), "auto to settle")
+        wait_until(lambda: all(all(base.backend.logic.streamed(w).values()) for w in WHEEL_ORDER), "auto to settle",
+                   timeout_s=WAIT_S)
         rates = pumas.requests_per_s(2.0)
         readings = len(base.readings)
-        wait_for(lambda: len(base.readings) > readings + 10, "readings of the streamed speeds")
+        wait_until(lambda: len(base.readings) > readings + 10, "readings of the streamed speeds", timeout_s=WAIT_S)
     LOG.warning("requests/s against a streaming firmware: %s", rates)
     assert rates["StatusSpeed"] == rates["StatusPosition"] == rates["StatusFault"] == 0.0, rates
     assert 4 * 25 * 0.6 <= rates["StatusPower"] <= 4 * 25 * 1.1, rates  # ridgeback_hardware.cpp:129-135
@@ -473,10 +468,10 @@ def test_odometry_follows_the_16_16_wrap() -> None:
             pumas.position_revs.update({clearpath.DEVICE[w]: clearpath.DIRECTION[w] * (32768 - 0.5)
                                         for w in clearpath.WHEELS})
         base.until_executing()
-        wait_for(lambda: base.readings, "a reading")
+        wait_until(lambda: base.readings, "a reading", timeout_s=WAIT_S)
         with pumas.lock:  # then one revolution forward over 20 cycles: across the wrap
             pumas.position_steps = ({clearpath.DEVICE[w]: clearpath.DIRECTION[w] / 20 for w in clearpath.WHEELS}, 20)
-        wait_for(lambda: pumas.position_steps is None, "the wheels' turn")
+        wait_until(lambda: pumas.position_steps is None, "the wheels' turn", timeout_s=WAIT_S)
         with pumas.lock:
             assert all(abs(v) > 32000 and v * clearpath.DIRECTION[w] < 0  # wrapped: the sign flipped
                        for w, v in ((w, pumas.wrapped(clearpath.DEVICE[w])) for w in clearpath.WHEELS))
@@ -487,7 +482,7 @@ def test_odometry_follows_the_16_16_wrap() -> None:
             return x == pytest.approx(one_revolution_m, rel=1e-3) and abs(y) < 1e-4 and abs(yaw) < 1e-6
 
         try:
-            wait_for(turned, "the odometry of one revolution forward")
+            wait_until(turned, "the odometry of one revolution forward", timeout_s=WAIT_S)
         except AssertionError:
             raise AssertionError(f"odometry {base.backend.odometry}, one revolution is {one_revolution_m} m") from None
 
@@ -498,16 +493,18 @@ def test_a_restarted_driver_reconfigures_all_four_and_commanding_carries_on_as_c
         until_commanding(base, pumas)
         marks = {d: len(pumas.frames(d)) for d in DEVICES}
         pumas.reboot(2)
-        wait_for(lambda: base.backend.counters.power_resets >= 1, "the restart seen")
+        wait_until(lambda: base.backend.counters.power_resets >= 1, "the restart seen", timeout_s=WAIT_S)
         for d in DEVICES:  # every driver configured again (its gains written and read back again)
-            wait_for(lambda d=d: SpeedP(d, 0.1).to_frame() in pumas.frames(d)[marks[d]:], f"device {d} again")  # type: ignore[misc]
+            wait_until(lambda d=d: SpeedP(d, 0.1).to_frame() in pumas.frames(d)[marks[d]:], f"device {d} again",
+                       timeout_s=WAIT_S)  # type: ignore[misc]
         base.until_executing()
         assert base.backend.fault() is None and base.backend.state is State.COMMANDING
         with pumas.lock:
             assert pumas.power[2] == 0 and pumas.mode[2] == ids.ControlMode.SPEED
         before = len(pumas.setpoints_since(0))
         base.backend.send(np.array([0.2, 0.0, 0.0]))
-        wait_for(lambda: any(s.value != 0.0 for s in pumas.setpoints_since(before)), "commanding again")
+        wait_until(lambda: any(s.value != 0.0 for s in pumas.setpoints_since(before)), "commanding again",
+                   timeout_s=WAIT_S)
 
 
 def test_the_speed_replies_read_back_as_clearpaths_conversion_gives_them() -> None:
@@ -526,7 +523,7 @@ def test_the_speed_replies_read_back_as_clearpaths_conversion_gives_them() -> No
             r = base.readings[-1] if base.readings else None
             return r if r is not None and r.stamp_ns > before and abs(r.vx - expected[0]) < 1e-6 else None
 
-        reading = wait_for(latest, "a reading of the new speeds")
+        reading = wait_until(latest, "a reading of the new speeds", timeout_s=WAIT_S)
         assert np.allclose([reading.vx, reading.vy, reading.wz], expected, atol=1e-9, rtol=0.0)
         assert reading.vx > 0.0 and reading.stamp_ns <= time.time_ns()
 
@@ -534,13 +531,14 @@ def test_the_speed_replies_read_back_as_clearpaths_conversion_gives_them() -> No
 def test_odometry_integrates_the_wheel_positions() -> None:
     with slcan_base() as (base, pumas, _):
         base.until_executing()
-        wait_for(lambda: base.readings, "a reading")
+        wait_until(lambda: base.readings, "a reading", timeout_s=WAIT_S)
         with pumas.lock:  # one wheel revolution forward over 40 cycles: Clearpath's joint position + 2 pi
             # (driver.cpp:616-620: rad = revs * 2 pi / (gear * direction), so revs = gear * direction)
             pumas.position_steps = ({clearpath.DEVICE[w]: clearpath.GEAR_RATIO * clearpath.DIRECTION[w] / 40
                                      for w in clearpath.WHEELS}, 40)
-        wait_for(lambda: pumas.position_steps is None, "the wheels' turn")
-        wait_for(lambda: base.backend.odometry[0] > 2.0 * math.pi * WHEEL_RADIUS_M * 0.9999, "the odometry")
+        wait_until(lambda: pumas.position_steps is None, "the wheels' turn", timeout_s=WAIT_S)
+        wait_until(lambda: base.backend.odometry[0] > 2.0 * math.pi * WHEEL_RADIUS_M * 0.9999, "the odometry",
+                   timeout_s=WAIT_S)
         x, y, yaw = base.backend.odometry
         assert x == pytest.approx(2.0 * math.pi * WHEEL_RADIUS_M, abs=1e-4)
         # the responder moves all four at FL's request but their replies arrive over a few ms: matched in time by
@@ -554,8 +552,8 @@ def test_frames_of_other_devices_and_undecodable_frames_are_counted_not_fatal() 
         server.send(StatusSpeed(7, 1.0).arbitration_id, StatusSpeed(7, 1.0).to_frame()[1])  # another device
         server.send(0x123, b"\x01", is_extended=False)  # a standard id
         server.send(StatusSpeed.API | 5, b"\x01\x02\x03")  # a driver's id, a wrong length
-        wait_for(lambda: base.backend.counters.undecodable_frames >= 1 and base.backend.counters.ignored_frames >= 2,
-                 "the counts")
+        wait_until(lambda: base.backend.counters.undecodable_frames >= 1 and base.backend.counters.ignored_frames >= 2,
+                   "the counts", timeout_s=WAIT_S)
         assert base.backend.executing and base.backend.fault() is None
 
 
@@ -566,18 +564,18 @@ def test_a_fault_status_stops_all_four_and_names_the_wheel() -> None:
     with slcan_base() as (base, pumas, _):
         until_commanding(base, pumas)
         base.backend.send(np.array([0.3, 0.0, 0.0]))
-        wait_for(lambda: len(pumas.setpoints_since(4)) >= 4, "the set-points")
+        wait_until(lambda: len(pumas.setpoints_since(4)) >= 4, "the set-points", timeout_s=WAIT_S)
         before = len(pumas.setpoints_since(0))
         with pumas.lock:
             pumas.fault_bits[2] = int(ids.Fault.CURRENT | ids.Fault.TEMPERATURE)
         fault = base.until_faulted()
         assert "RL (device 2) fault status 0x03: CURRENT, TEMPERATURE" in fault
-        zeros = wait_for(lambda: pumas.setpoints_since(before) if len(pumas.setpoints_since(before)) >= 4 else None,
-                         "the zero set-points")
+        zeros = wait_until(lambda: pumas.setpoints_since(before) if len(pumas.setpoints_since(before)) >= 4 else None,
+                           "the zero set-points", timeout_s=WAIT_S)
         assert sorted(s.device for s in zeros) == sorted(DEVICES) and all(s.value == 0.0 for s in zeros)
         base.backend.send(np.array([0.3, 0.0, 0.0]))  # dropped while faulted
         status = pumas.count(5, StatusFault.API)
-        wait_for(lambda: pumas.count(5, StatusFault.API) > status + 5, "more status cycles")
+        wait_until(lambda: pumas.count(5, StatusFault.API) > status + 5, "more status cycles", timeout_s=WAIT_S)
         assert all(s.value == 0.0 for s in pumas.setpoints_since(before)) and not base.backend.executing
 
 
@@ -589,8 +587,8 @@ def test_a_silent_driver_stops_the_others_and_is_named() -> None:
             pumas.silent.add(4)
         fault = base.until_faulted()
         assert "FR (device 4) silent for" in fault and "wheel_timeout_s 0.5: no answer" in fault
-        zeros = wait_for(lambda: pumas.setpoints_since(before) if len(pumas.setpoints_since(before)) >= 3 else None,
-                         "the zero set-points")
+        zeros = wait_until(lambda: pumas.setpoints_since(before) if len(pumas.setpoints_since(before)) >= 3 else None,
+                           "the zero set-points", timeout_s=WAIT_S)
         assert {s.device for s in zeros} == {5, 2, 3} and all(s.value == 0.0 for s in zeros)
 
 
@@ -628,9 +626,9 @@ def test_a_stalled_process_is_not_taken_for_silent_drivers() -> None:
     with slcan_base(wheel_timeout_s=0.2) as (base, pumas, _):
         until_commanding(base, pumas)
         stalled = stall_after_the_next_requests(base.backend, 1.0)
-        wait_for(stalled.is_set, "the stall")
+        wait_until(stalled.is_set, "the stall", timeout_s=WAIT_S)
         before = pumas.count(5, StatusSpeed.API)
-        wait_for(lambda: pumas.count(5, StatusSpeed.API) > before + 10, "cycles after the stall")
+        wait_until(lambda: pumas.count(5, StatusSpeed.API) > before + 10, "cycles after the stall", timeout_s=WAIT_S)
         assert base.backend.fault() is None and base.backend.executing
         assert base.backend.counters.stalls == 1
 
@@ -687,7 +685,7 @@ def test_resume_after_fault_reconfigures_and_commands_again() -> None:
         assert again[first:first + 2] == [power_write, Request.of(StatusPower, 5).to_frame()]
         before = len(pumas.setpoints_since(0))
         base.backend.send(np.array([0.2, 0.0, 0.0]))
-        wait_for(lambda: len(pumas.setpoints_since(before)) >= 4, "set-points after the recovery")
+        wait_until(lambda: len(pumas.setpoints_since(before)) >= 4, "set-points after the recovery", timeout_s=WAIT_S)
 
 
 def test_without_resume_after_fault_the_base_stays_stopped() -> None:
@@ -699,7 +697,7 @@ def test_without_resume_after_fault_the_base_stays_stopped() -> None:
         with pumas.lock:
             pumas.fault_bits[3] = 0
         status = pumas.count(3, StatusFault.API)
-        wait_for(lambda: pumas.count(3, StatusFault.API) > status + 10, "more status cycles")
+        wait_until(lambda: pumas.count(3, StatusFault.API) > status + 10, "more status cycles", timeout_s=WAIT_S)
         assert not base.backend.executing and base.backend.fault() is not None
         assert StatusPower(3, 1).to_frame() not in pumas.frames(3)[-40:]  # not configured again
 

@@ -13,13 +13,14 @@ import socket
 import struct
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 import pytest
+from helpers import free_ports, wait_until
 
 from drivers.errors import DriverError
 from drivers.ur10.backend import ARM_BACKENDS, ArmReading
@@ -56,16 +57,6 @@ Q0 = (1.0, -1.5, 1.2, -0.5, 0.3, 0.1)
 DT_S = 1.0 / 125.0
 WAIT_S = 30.0
 LOG = logging.getLogger("test_drivers_ur10_rtde")
-
-
-def wait_for(predicate: Callable[[], Any], what: str, timeout_s: float = WAIT_S) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = predicate()
-        if value:
-            return value
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.002)
 
 
 @contextmanager
@@ -105,7 +96,8 @@ class Arm:
         for _ in range(n):
             before = len(self.readings)
             self.emu.step()
-            wait_for(lambda b=before: len(self.readings) > b, "the data package")  # type: ignore[misc]
+            wait_until(lambda b=before: len(self.readings) > b, "the data package",
+                       timeout_s=WAIT_S)  # type: ignore[misc]
 
     def command(self, qd: tuple[float, ...], ticks: int) -> None:
         """Send ``qd`` before each of ``ticks`` ticks, as the driver does, each applied before the tick."""
@@ -113,8 +105,8 @@ class Arm:
         for _ in range(ticks):
             self.backend.send(np.array(qd))
             counter = self.backend.counter
-            wait_for(lambda c=counter: self.emu.controller.input_value(self.backend.counter_field) == c,
-                     "the command in the registers")
+            wait_until(lambda c=counter: self.emu.controller.input_value(self.backend.counter_field) == c,
+                       "the command in the registers", timeout_s=WAIT_S)
             self.tick()
         del counter
 
@@ -172,9 +164,9 @@ def test_the_emulator_refuses_a_script_outside_its_urscript_subset(script: str, 
 def test_a_refused_script_is_reported_over_rtde_as_an_error(emulator: UREmulator) -> None:
     reader, sock = PacketReader(), socket.create_connection(("127.0.0.1", emulator.rtde_port), timeout=10.0)
     try:
-        wait_for(lambda: emulator.rtde is not None and emulator.rtde.sessions(), "the RTDE session")
+        wait_until(lambda: emulator.rtde is not None and emulator.rtde.sessions(), "the RTDE session", timeout_s=WAIT_S)
         send_script("127.0.0.1", emulator.secondary_port, "movej([0, 0, 0, 0, 0, 0])\n", 10.0)
-        wait_for(lambda: emulator.scripts_refused, "the refusal")
+        wait_until(lambda: emulator.scripts_refused, "the refusal", timeout_s=WAIT_S)
         frames: list[tuple[int, bytes]] = []
         while not frames:
             frames = reader.feed(sock.recv(4096))
@@ -247,8 +239,8 @@ def test_a_protective_stop_stops_commanding_and_is_reported_in_the_robots_words(
     arm.command((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=5)
     arm.emu.protective_stop()
     arm.tick()
-    fault = wait_for(lambda: (f := arm.backend.fault()) and "emulated fault" in f and "PROTECTIVE_STOP" in f and f,
-                     "the robot's words")
+    fault = wait_until(lambda: (f := arm.backend.fault()) and "emulated fault" in f and "PROTECTIVE_STOP" in f and f,
+                       "the robot's words", timeout_s=WAIT_S)
     assert "Protective stop: emulated fault" in fault and "PROTECTIVE_STOP" in fault
     assert not arm.backend.commanding
     sent = arm.backend.sent_packages
@@ -268,7 +260,7 @@ def test_after_a_protective_stop_the_driver_resumes_once_the_robot_is_ready_if_a
         arm.until_commanding()
         emulator.protective_stop()
         arm.tick(3)
-        wait_for(lambda: not arm.backend.commanding, "the fault")
+        wait_until(lambda: not arm.backend.commanding, "the fault", timeout_s=WAIT_S)
         arm.tick(10)
         assert not arm.backend.commanding  # still in a protective stop: not ready
         assert emulator.controller.unlock_protective_stop()
@@ -286,11 +278,12 @@ def test_reconnect_after_a_dropped_connection(emulator: UREmulator) -> None:
         arm.until_commanding()
         arm.command((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=5)
         emulator.disconnect_clients()
-        wait_for(lambda: (f := arm.backend.fault()) and "connection" in f, "the lost connection")
+        wait_until(lambda: (f := arm.backend.fault()) and "connection" in f, "the lost connection", timeout_s=WAIT_S)
         assert not arm.backend.commanding
         count = len(arm.readings)
         # Nothing stale is announced while disconnected; after the reconnection readings flow again.
-        wait_for(lambda: arm.backend.protocol_version is not None, "the reconnection")  # set up and started
+        wait_until(lambda: arm.backend.protocol_version is not None, "the reconnection",
+                   timeout_s=WAIT_S)  # set up and started
         assert len(arm.readings) == count
         arm.until_commanding()
         arm.command((0.0, -0.2, 0.0, 0.0, 0.0, 0.0), ticks=20)
@@ -304,11 +297,12 @@ def test_an_emergency_stop_and_a_stopped_program_are_faults(arm: Arm) -> None:
     arm.until_commanding()
     arm.emu.controller.stop()  # the operator stops the program on the pendant
     arm.tick()
-    wait_for(lambda: (f := arm.backend.fault()) and "program STOPPED" in f, "the stopped program")
+    wait_until(lambda: (f := arm.backend.fault()) and "program STOPPED" in f, "the stopped program", timeout_s=WAIT_S)
     assert not arm.backend.commanding
     arm.emu.emergency_stop()
     arm.tick()
-    fault = wait_for(lambda: (f := arm.backend.fault()) and "emergency stop" in f and f, "the e-stop words")
+    fault = wait_until(lambda: (f := arm.backend.fault()) and "emergency stop" in f and f, "the e-stop words",
+                       timeout_s=WAIT_S)
     assert "ROBOT_EMERGENCY_STOP" in fault and "program STOPPED" in fault  # the first fault, then the robot's
 
 
@@ -323,7 +317,7 @@ def test_an_e_series_safety_stop_is_a_named_fault(code: int, name: str) -> None:
             arm.until_commanding()
             emu.safety_stop(SafetyMode(code))
             arm.tick()
-            fault = wait_for(lambda: arm.backend.fault(), "the fault")
+            fault = wait_until(lambda: arm.backend.fault(), "the fault", timeout_s=WAIT_S)
             assert f"safety mode {name}" in fault and not arm.backend.commanding
         finally:
             arm.close()
@@ -358,7 +352,8 @@ def test_an_odd_package_is_logged_and_skipped_never_a_dropped_connection(
     # src/rtde/rtde_parser.cpp:149-154 logs a package "not parsed completely" and skips it.
     arm.until_commanding()
     arm.emu.send_raw(_odd_packages(arm.emu)[kind])
-    wait_for(lambda: getattr(arm.backend, "skipped_packages", 0) or arm.backend.fault(), "the package handled")
+    wait_until(lambda: getattr(arm.backend, "skipped_packages", 0) or arm.backend.fault(), "the package handled",
+               timeout_s=WAIT_S)
     assert arm.backend.fault() is None, arm.backend.fault()
     arm.command((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=20)
     assert arm.readings[-1].qd[0] == pytest.approx(0.1)
@@ -498,7 +493,7 @@ def test_the_controller_side_rtde_watchdog_on_the_counter_stops_the_program_as_a
         assert emulator.controller.runtime_state is RuntimeState.PLAYING  # the program's own watchdog stopped it
         arm.tick(4)
         assert emulator.controller.runtime_state is RuntimeState.STOPPED
-        fault = wait_for(lambda: arm.backend.fault(), "the fault")
+        fault = wait_until(lambda: arm.backend.fault(), "the fault", timeout_s=WAIT_S)
         assert "program STOPPED" in fault and "input_int_register_24 not updated" in fault, fault
     finally:
         arm.close()
@@ -537,7 +532,8 @@ def test_an_e_series_in_local_mode_is_said_on_the_status_and_commanded_once_in_r
         try:
             fault = arm.backend.fault()
             assert fault is not None and "Local mode" in fault and "Remote Control" in fault, fault
-            wait_for(lambda: (arm.tick(), emu.scripts_ignored >= 1)[1], "the program sent and ignored")
+            wait_until(lambda: (arm.tick(), emu.scripts_ignored >= 1)[1], "the program sent and ignored",
+                       timeout_s=WAIT_S)
             assert not arm.backend.commanding and emu.controller.program is None
             assert "Local mode" in (arm.backend.fault() or "")
             emu.controller.set_remote_control(True)  # on the pendant
@@ -695,19 +691,8 @@ def test_a_protective_stop_at_start_is_never_unlocked(caplog: pytest.LogCaptureF
             arm.close()
 
 
-def _free_ports(n: int) -> list[int]:
-    probes = [socket.socket() for _ in range(n)]
-    try:
-        for probe in probes:
-            probe.bind(("127.0.0.1", 0))
-        return [probe.getsockname()[1] for probe in probes]
-    finally:
-        for probe in probes:
-            probe.close()
-
-
 def test_the_start_is_retried_until_the_controller_answers(caplog: pytest.LogCaptureFixture) -> None:
-    rtde, dashboard, secondary = _free_ports(3)
+    rtde, dashboard, secondary = free_ports(3)
     config = EmulatorConfig(rtde_port=rtde, dashboard_port=dashboard, secondary_port=secondary, q0=Q0)
     emu = UREmulator(config, FirstOrderJointModel(Q0, tau_s=0.0))
     failed: list[BaseException] = []
@@ -741,7 +726,7 @@ def test_the_start_is_retried_until_the_controller_answers(caplog: pytest.LogCap
 @pytest.mark.parametrize(("use_dashboard", "what"), [(True, "the UR Dashboard"), (False, "the UR controller's RTDE")])
 def test_a_controller_unreachable_until_the_startup_timeout_is_a_device_error(
         use_dashboard: bool, what: str, caplog: pytest.LogCaptureFixture) -> None:
-    rtde, dashboard = _free_ports(2)
+    rtde, dashboard = free_ports(2)
     config = UR10Config(name="ur10", backend="rtde", rtde_port=rtde, dashboard_port=dashboard,
                         use_dashboard=use_dashboard, reconnect_period_s=0.1, startup_timeout_s=0.5)
     with pytest.raises(DeviceError, match=f"{what} at 127.0.0.1:\\d+ not reachable within startup_timeout_s "

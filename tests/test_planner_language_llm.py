@@ -4,7 +4,6 @@ answers to /v1/chat/completions, a server that is down, one that is too slow."""
 from __future__ import annotations
 
 import json
-import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -12,6 +11,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
 import pytest
+from helpers import free_port
 
 from planner.language import InstructionPlan, LanguageModelError, load_scene, plan_instruction
 from planner.language.cli import say_dry_run
@@ -136,14 +136,8 @@ def test_still_invalid_after_the_retry_is_a_clear_error(serve, scene):
     assert "nothing planned" in message and len(server.requests) == 2
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def test_a_server_that_is_down_is_a_clear_error_at_once(scene):
-    url = f"http://127.0.0.1:{_free_port()}/v1"
+    url = f"http://127.0.0.1:{free_port()}/v1"
     start = time.monotonic()
     with pytest.raises(LanguageModelError, match="cannot reach the language model at .*is the server running"):
         _backend(url).plan("deliver to Red", scene)
@@ -164,7 +158,7 @@ def test_say_dry_run_with_the_llm_backend(serve, capsys):
     server = serve([VALID])
     assert say_dry_run("deliver to Red, then hold for Blue", DEFAULT_SCENE, "llm", "ht", llm_url=server.url) == 0
     assert "2. hold at Blue at 1.2 m until event 'ball taken'" in capsys.readouterr().out
-    down = f"http://127.0.0.1:{_free_port()}/v1"
+    down = f"http://127.0.0.1:{free_port()}/v1"
     assert say_dry_run("deliver to Red", DEFAULT_SCENE, "llm", "ht", llm_url=down) == 1
     assert "cannot reach the language model" in capsys.readouterr().err
 
@@ -232,7 +226,7 @@ def test_checked_keeps_the_readers_refusal_and_shows_the_models_plan(serve, scen
 
 def test_checked_with_the_model_down_plans_nothing(scene):
     with pytest.raises(LanguageModelError, match="cannot reach the language model"):
-        plan_instruction("deliver to Red", scene, backend=_checked(f"http://127.0.0.1:{_free_port()}/v1"))
+        plan_instruction("deliver to Red", scene, backend=_checked(f"http://127.0.0.1:{free_port()}/v1"))
 
 
 def test_checked_by_name_and_through_say_dry_run(serve, scene, capsys, monkeypatch):

@@ -32,8 +32,9 @@ from typing import Any
 import pytest
 import yaml
 from delay_relay import Schedule
+from helpers import wait_until
 from hostile_session import FORGED_SEQ
-from lab_stack import PYTHON, REPO, TESTS, LabStack, lab_or_skip, largest, moving, still_since, wait_for
+from lab_stack import PYTHON, REPO, TESTS, LabStack, lab_or_skip, largest, moving, still_since
 
 from drivers.config import DriverConfig
 from htmpc_stack.messages import HOLD_PREFIX
@@ -87,13 +88,13 @@ def assert_stops_and_holds(stack: LabStack, tap: Any, fault_ns: int, ready: Any)
     before = [r for r in before if r["t_ns"] < fault_ns]
     assert moving(before, MOVING), "the robot was not moving when the fault came"
     bound = stop_bound_s(stack.profile, before)
-    wait_for(lambda: all(still_since(tap.records(k, fault_ns), AT_REST) is not None
-                         for k in ("plant/state/base", "plant/state/arm")),
-             "the plant at rest after the fault", 30.0)
+    wait_until(lambda: all(still_since(tap.records(k, fault_ns), AT_REST) is not None
+                           for k in ("plant/state/base", "plant/state/arm")),
+               "the plant at rest after the fault", 30.0, period_s=0.1)
     rested = max(still_since(tap.records(k, fault_ns), AT_REST) or 0 for k in ("plant/state/base", "plant/state/arm"))
     took = (rested - fault_ns) / 1e9
     assert took <= bound, f"the robot took {took:.2f} s to rest (bound {bound:.2f} s: watchdog + stop ramp + slack)"
-    wait_for(ready, "the end of the fault", 60.0)
+    wait_until(ready, "the end of the fault", 60.0, period_s=0.1)
     back = time.time_ns()
 
     def commanded() -> bool:  # a second of the controller's commands (100 Hz) reach the drivers again; they are
@@ -101,7 +102,7 @@ def assert_stops_and_holds(stack: LabStack, tap: Any, fault_ns: int, ready: Any)
         # follow the stream again, report ok, and the controller drives on)
         return all(len(tap.records(key, back)) >= 100 for key in ("cmd/base/twist", "cmd/arm/joint_velocity"))
 
-    wait_for(commanded, "the controller's commands reaching the robot again", 90.0)
+    wait_until(commanded, "the controller's commands reaching the robot again", 90.0, period_s=0.1)
     held = plant(tap, back)
     assert not moving(held, AT_REST), (f"the robot moved ({largest(held):.3f}) when its commands came back, before "
                                        "the operator resumed")
@@ -114,7 +115,8 @@ def resume_and_finish(stack: LabStack, tap: Any, demo: Any) -> dict[str, Any]:
     resumed = time.time_ns()
     result = stack.cli("operator", "plan", "resume")
     assert result.returncode == 0, result.stdout + result.stderr
-    wait_for(lambda: moving(plant(tap, resumed), MOVING), "the robot moving after the operator's resume", 60.0)
+    wait_until(lambda: moving(plant(tap, resumed), MOVING), "the robot moving after the operator's resume", 60.0,
+               period_s=0.1)
     status = stack.wait_exit(demo, 400.0)
     summary = stack.summary()
     assert status == 0, stack.output("demo-operator")[-3000:]
@@ -132,9 +134,9 @@ def test_the_delivery_across_three_hosts_stops_when_the_robot_is_cut_off_and_hol
         stack.up("compute")
         demo = stack.demo("operator", "--timeout", "400")
         tap = stack.tap("robot", "robot", ROBOT_KEYS)
-        wait_for(lambda: progress_at(tap, 2) and moving(plant(tap, time.time_ns() - 300_000_000), MOVING),
-                 "the mission on its second leg, the robot moving", 300.0,
-                 failed=lambda: demo.poll() is not None and stack.output("demo-operator"))
+        wait_until(lambda: progress_at(tap, 2) and moving(plant(tap, time.time_ns() - 300_000_000), MOVING),
+                   "the mission on its second leg, the robot moving", 300.0,
+                   failed=lambda: demo.poll() is not None and stack.output("demo-operator"), period_s=0.1)
         cut = time.time_ns()
         lab.cut("robot")
 
@@ -171,14 +173,14 @@ def test_a_slow_stalling_compute_link_is_reported_and_a_compute_router_restart_h
         stack.start("compute", "relay", [PYTHON, str(TESTS / "delay_relay.py"), "--listen", "127.0.0.1:7450",
                                          "--target", f"{lab.address('robot')}:7447", "--delay-ms", "50",
                                          "--stall-ms", "80", "--stall-every-s", "3"])
-        wait_for(lambda: "listening" in stack.output("relay"), "the relay", 30.0)
+        wait_until(lambda: "listening" in stack.output("relay"), "the relay", 30.0, period_s=0.1)
         stack.up("robot")
         stack.up("compute", "--no-record")
         demo = stack.demo("operator", "--timeout", "400")
         tap = stack.tap("robot", "robot", ROBOT_KEYS)
-        wait_for(lambda: progress_at(tap, 3) and moving(plant(tap, time.time_ns() - 300_000_000), MOVING),
-                 "the mission half done over the slow link, the robot moving", 300.0,
-                 failed=lambda: demo.poll() is not None and stack.output("demo-operator"))
+        wait_until(lambda: progress_at(tap, 3) and moving(plant(tap, time.time_ns() - 300_000_000), MOVING),
+                   "the mission half done over the slow link, the robot moving", 300.0,
+                   failed=lambda: demo.poll() is not None and stack.output("demo-operator"), period_s=0.1)
         killed = time.time_ns()
         os.kill(stack.pid_of("compute", "router_compute"), signal.SIGKILL)
 
@@ -244,15 +246,15 @@ def test_with_tls_and_access_control_no_wrong_credential_moves_the_robot_and_the
         demo = stack.demo("operator", "--timeout", "400")
         tap = stack.tap("robot", "robot", (*ROBOT_KEYS, "state/base/pose", "mocap/bodies/*", "plan/tasks",
                                            "status/htmpc"))
-        wait_for(lambda: progress_at(tap, 1) and moving(plant(tap, time.time_ns() - 300_000_000), MOVING),
-                 "the mission under way over TLS, the robot moving", 300.0,
-                 failed=lambda: demo.poll() is not None and stack.output("demo-operator"))
+        wait_until(lambda: progress_at(tap, 1) and moving(plant(tap, time.time_ns() - 300_000_000), MOVING),
+                   "the mission under way over TLS, the robot moving", 300.0,
+                   failed=lambda: demo.poll() is not None and stack.output("demo-operator"), period_s=0.1)
         paused = stack.cli("operator", "plan", "pause")  # an operator's command, allowed, across the machines
         assert paused.returncode == 0, paused.stdout + paused.stderr
-        wait_for(lambda: (still := [still_since(tap.records(k), AT_REST) for k in ("plant/state/base",
-                                                                                  "plant/state/arm")])
-                 and None not in still and time.time_ns() - max(s or 0 for s in still) > 1e9,
-                 "the robot at rest for a second after the pause", 60.0)
+        wait_until(lambda: (still := [still_since(tap.records(k), AT_REST) for k in ("plant/state/base",
+                                                                                    "plant/state/arm")])
+                   and None not in still and time.time_ns() - max(s or 0 for s in still) > 1e9,
+                   "the robot at rest for a second after the pause", 60.0, period_s=0.1)
         attack = time.time_ns()
         ca = ("--ca", str(certs / "ca.pem"))
         refused = {

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import free_port
 
 from emulators.ur.config import EmulatorConfig
 from emulators.ur.controller import URController
@@ -484,12 +485,6 @@ def test_decode_of_a_whole_reply_matches_the_stream_reader() -> None:
     assert rtde.decode(data, rtde.Sender.CONTROLLER) == rtde.ProtocolVersionReply(True)
 
 
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
-
-
 @pytest.mark.slow
 def test_the_emulator_runs_as_a_process_and_stops_on_sigterm() -> None:
     import os
@@ -497,7 +492,7 @@ def test_the_emulator_runs_as_a_process_and_stops_on_sigterm() -> None:
     import sys
     import time
 
-    rtde_port, dash_port, secondary_port = _free_port(), _free_port(), _free_port()
+    rtde_port, dash_port, secondary_port = free_port(), free_port(), free_port()
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     proc = subprocess.Popen([sys.executable, "-m", "emulators.ur", "--rtde-port", str(rtde_port), "--dashboard-port",
                              str(dash_port), "--secondary-port", str(secondary_port), "--series", "e-series"],

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import socket
 import struct
-import time
 from collections.abc import Iterator
 
 import pytest
+from helpers import wait_until
 
 from emulators.ur.config import EmulatorConfig
 from emulators.ur.emulator import UREmulator
@@ -93,13 +93,6 @@ def setup(request: pytest.FixtureRequest) -> Iterator[tuple[UREmulator, Client, 
         emu.close()
 
 
-def wait_for(predicate: object, what: str) -> None:
-    deadline = time.monotonic() + TIMEOUT_S
-    while not predicate():  # type: ignore[operator]
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.002)
-
-
 def test_a_ur_client_negotiates_subscribes_reads_writes_pauses_and_starts_again(
         setup: tuple[UREmulator, Client, float, int]) -> None:
     emu, client, frequency, every = setup
@@ -148,7 +141,8 @@ def test_a_ur_client_negotiates_subscribes_reads_writes_pauses_and_starts_again(
 
     # An input package: recipe id first, then the values (serialize.py:129-142, 206-208; rtde.py:200-208).
     client.sock.sendall(package("U", struct.pack(">Bid", input_id, 4242, 0.3125)))
-    wait_for(lambda: emu.controller.input_value("input_int_register_24") == 4242, "the input registers")
+    wait_until(lambda: emu.controller.input_value("input_int_register_24") == 4242, "the input registers",
+               timeout_s=TIMEOUT_S)
     _, values = tick_until_data()
     assert values["output_int_register_24"] == 4242 and values["output_double_register_24"] == 0.625  # echoed
 

@@ -66,7 +66,7 @@ def _up(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
          r"groups\[0\]: each group is a list of process names started together, e.g. groups: \[\[router\]"),
     ],
 )
-def test_item05_bad_profile_values_are_refused_at_load_with_their_line(tmp_path, edit, value, line_text, message):
+def test_bad_profile_values_are_refused_at_load_with_their_line(tmp_path, edit, value, line_text, message):
     path = _profile_with(tmp_path, edit, value)
     result = _up(tmp_path, "--profile", str(path))
     assert result.returncode == 2, result.stdout + result.stderr
@@ -76,7 +76,7 @@ def test_item05_bad_profile_values_are_refused_at_load_with_their_line(tmp_path,
     assert not (tmp_path / "logs" / "run.json").exists()  # nothing was started
 
 
-def test_item05_a_negative_startup_timeout_is_refused(tmp_path):
+def test_a_negative_startup_timeout_is_refused(tmp_path):
     result = _up(tmp_path, "--startup-timeout", "-5")
     assert result.returncode == 2 and "startup-timeout" in result.stderr, result.stderr
     assert not (tmp_path / "logs" / "run.json").exists()

@@ -43,7 +43,7 @@ def inject(observer, stamp_ns_of, seconds: float, qd: float = 0.5) -> None:
         time.sleep(COMMAND_PERIOD_S)
 
 
-def test_item07_commands_stamped_in_1970_or_2255_are_not_executed(tmp_path):
+def test_commands_stamped_in_1970_or_2255_are_not_executed(tmp_path):
     with robot_stack(tmp_path) as stack:
         start = stack.arm.last()
         assert start is not None
@@ -63,7 +63,7 @@ def test_item07_commands_stamped_in_1970_or_2255_are_not_executed(tmp_path):
         assert max(abs(s.qd[1]) for s in stack.arm.since(since)) > 0.3
 
 
-def test_item07_a_second_publisher_of_the_task_window_is_reported(router, observer, caplog):
+def test_a_second_publisher_of_the_task_window_is_reported(router, observer, caplog):
     caplog.set_level(logging.WARNING)
     controller = build_controller(HTMPCNodeConfig(session=fast_peer(router)))
     node = HTMPCNode(HTMPCNodeConfig(session=fast_peer(router), status_period_s=0.2), controller)

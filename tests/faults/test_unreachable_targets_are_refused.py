@@ -45,7 +45,7 @@ def _profile_running(tmp_path: Path, mission: Path) -> Path:
         (1, [0.0, 2.0, 3.5], r"tasks\[1\]\.position: target height 3.5 m is above the highest the EE can reach"),
     ],
 )
-def test_item06_unreachable_targets_are_refused_before_anything_starts(tmp_path, task, position, message):
+def test_unreachable_targets_are_refused_before_anything_starts(tmp_path, task, position, message):
     import re
 
     mission = _mission_with(tmp_path, task, position)

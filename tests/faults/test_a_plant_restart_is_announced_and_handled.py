@@ -37,7 +37,7 @@ from htmpc_stack.profile import derive_profile
 from htmpc_stack.zconfig import open_session
 
 from .stack import SIM_PROFILE, Cli, assert_none_left, run_pids
-from .test_item10_output import _Supervisor
+from .test_the_output_says_what_happens import _Supervisor
 
 NAMES = ("router", "simplant", "ur10", "ridgeback", "mocap", "planner")
 FIRST_TASK = "base_to_person_1"
@@ -86,7 +86,7 @@ def _line_start(window: TaskWindow) -> tuple[int, tuple[float, ...]]:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("policy", ["stop", "resume"])
-def test_item09_a_plant_restart_is_announced_and_the_planner_stops_or_resumes(tmp_path, policy):
+def test_a_plant_restart_is_announced_and_the_planner_stops_or_resumes(tmp_path, policy):
     profile = derive_profile(SIM_PROFILE, tmp_path / "sim-no-controller.yaml", router=f"tcp/127.0.0.1:{free_port()}",
                              drop=("htmpc",), settings={"planner": {"on_plant_restart": policy}})
     keys = Keys(profile.robot)
@@ -154,7 +154,7 @@ def test_item09_a_plant_restart_is_announced_and_the_planner_stops_or_resumes(tm
         assert_none_left(pids.values())
 
 
-def test_item09_the_demo_monitor_reports_the_restart_and_the_decision():
+def test_the_demo_monitor_reports_the_restart_and_the_decision():
     stamp = {"stamp_ns": time.time_ns(), "seq": 0}
     reason = "plant started: the simulated world is at its initial state"
 

@@ -26,7 +26,7 @@ pytestmark = pytest.mark.slow
 PLANT_AND_DRIVERS = ("router", "simplant", "ur10", "ridgeback", "mocap")
 
 
-def test_item01_children_die_with_a_killed_supervisor_and_a_taken_port_is_refused(tmp_path):
+def test_children_die_with_a_killed_supervisor_and_a_taken_port_is_refused(tmp_path):
     # The sim stack without the controller and the planner (no compile): real nodes, real shutdown paths.
     profile = derive_profile(SIM_PROFILE, tmp_path / "sim-short.yaml", router=f"tcp/127.0.0.1:{free_port()}",
                              drop=("htmpc", "planner"))

@@ -38,7 +38,7 @@ def inject(observer, qd0: float, seconds: float) -> None:
         time.sleep(COMMAND_PERIOD_S)
 
 
-def test_item08_the_driver_stops_a_joint_at_its_bound_and_lets_it_back(tmp_path):
+def test_the_driver_stops_a_joint_at_its_bound_and_lets_it_back(tmp_path):
     lower = UR10_POSITION_BOUNDS.lower[0]  # the shoulder pan: [0, pi]; it starts at pi/2
     with robot_stack(tmp_path) as stack:
         start = stack.arm.last()
@@ -54,7 +54,7 @@ def test_item08_the_driver_stops_a_joint_at_its_bound_and_lets_it_back(tmp_path)
         assert stack.arm.since(since)[-1].q[0] > states[-1].q[0] + 0.1
 
 
-def test_item08_the_controller_plans_a_joint_past_its_bound_back_inside_and_recovers(router, observer, caplog):
+def test_the_controller_plans_a_joint_past_its_bound_back_inside_and_recovers(router, observer, caplog):
     """The shoulder pan 0.7 rad below its bound (beyond the old 0.5 rad slack, which left the node degraded for
     good): the node's commands bring it back inside (the scripted arm follows them) and it reports running."""
     caplog.set_level(logging.INFO)

@@ -17,7 +17,7 @@ from .stack import Cli, assert_none_left, run_pids, running, short_profile
 pytestmark = pytest.mark.slow
 
 
-def test_item04_ctrl_c_while_a_process_is_still_starting(tmp_path):
+def test_ctrl_c_while_a_process_is_still_starting(tmp_path):
     profile = short_profile(tmp_path / "p.yaml", {
         "slow": {"module": "fault_slow_node", "settings": {"start_delay_s": 300.0,
                                                            "start_message": "compiling fake_qp (1 kB of C)"}},

@@ -29,7 +29,7 @@ def started_pids(sup: Supervisor) -> list[int]:
     return [p.pid for p in sup.processes.values() if p.pid is not None]
 
 
-def test_item03_early_failure_is_reported_fast_with_its_cause(tmp_path, caplog):
+def test_early_failure_is_reported_fast_with_its_cause(tmp_path, caplog):
     caplog.set_level(logging.WARNING, logger="htmpc_stack.supervisor")
     profile = load_profile(short_profile(tmp_path / "p.yaml", {
         "good": {"module": "supervised_dummy"},
@@ -50,7 +50,7 @@ def test_item03_early_failure_is_reported_fast_with_its_cause(tmp_path, caplog):
     assert_none_left(started_pids(sup))
 
 
-def test_item03_router_that_cannot_listen_is_reported_with_its_own_words(tmp_path, monkeypatch):
+def test_router_that_cannot_listen_is_reported_with_its_own_words(tmp_path, monkeypatch):
     # The port is taken after the pre-flight check (a race): the router itself fails, and says why.
     monkeypatch.setattr(Supervisor, "check_router_port", lambda self: None)
     with socket.socket() as squatter:

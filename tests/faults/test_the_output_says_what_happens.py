@@ -25,7 +25,7 @@ from .stack import Cli, assert_none_left, run_pids, short_profile
 
 
 @pytest.mark.slow
-def test_item10_startup_progress_on_the_console_and_fresh_logs_per_run(tmp_path):
+def test_startup_progress_on_the_console_and_fresh_logs_per_run(tmp_path):
     profile = short_profile(tmp_path / "p.yaml", {
         "slow": {"module": "fault_slow_node", "settings": {"start_delay_s": 1.0,
                                                            "start_message": "compiling fake_qp (1 kB of C)"}},
@@ -56,7 +56,7 @@ def test_item10_startup_progress_on_the_console_and_fresh_logs_per_run(tmp_path)
 
 
 @pytest.mark.slow
-def test_item10_startup_error_quotes_only_this_run_and_long_waits_are_reported(tmp_path, caplog):
+def test_startup_error_quotes_only_this_run_and_long_waits_are_reported(tmp_path, caplog):
     caplog.set_level(logging.INFO, logger=PROGRESS_LOGGER)
     profile = load_profile(short_profile(tmp_path / "p.yaml", {
         "slow": {"module": "fault_slow_node", "settings": {"start_delay_s": 2.5}},
@@ -94,7 +94,7 @@ class _Supervisor:
     session = _Session()
 
 
-def test_item10_demo_summary_shows_tolerances_and_named_deadline_misses():
+def test_demo_summary_shows_tolerances_and_named_deadline_misses():
     stamp = {"stamp_ns": time.time_ns(), "seq": 0}
     monitor = MissionMonitor(_Supervisor())  # type: ignore[arg-type]
     base = Task(id="base_to_person_1", kind="base", reference=TaskReference.waypoint((0.0, 1.2)), tolerance_m=0.8,
@@ -135,7 +135,7 @@ def test_item10_demo_summary_shows_tolerances_and_named_deadline_misses():
     (htmpc_main, ["sim", "--peak", "inf", "0"], "--peak"),
     (htmpc_main, ["sim", "--delay", "-1"], "--delay"),
 ])
-def test_item10_bad_numbers_are_refused_with_a_clear_error(main, argv, option, capsys):
+def test_bad_numbers_are_refused_with_a_clear_error(main, argv, option, capsys):
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2

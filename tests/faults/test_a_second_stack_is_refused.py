@@ -21,7 +21,7 @@ from .stack import Cli, assert_none_left, run_pids, running, short_profile
 pytestmark = pytest.mark.slow
 
 
-def test_item02_second_stack_refused_and_gates_count_only_own_tokens(tmp_path):
+def test_a_second_stack_is_refused_refused_and_gates_count_only_own_tokens(tmp_path):
     profile = short_profile(tmp_path / "a.yaml", {"a": {"module": "supervised_dummy"},
                                                   "b": {"module": "supervised_dummy"}}, [["a"], ["b"]])
     first = Cli(tmp_path, "first", "up", "--profile", str(profile), "--log-dir", str(tmp_path / "logs1"))
