@@ -16,8 +16,8 @@ import time
 import pytest
 from helpers import free_port
 
+from htmpc_stack.processes import port_in_use
 from htmpc_stack.profile import derive_profile
-from htmpc_stack.supervisor import port_in_use
 
 from .stack import SIM_PROFILE, Cli, assert_none_left, run_pids, short_profile
 
@@ -26,7 +26,7 @@ pytestmark = pytest.mark.slow
 PLANT_AND_DRIVERS = ("router", "simplant", "ur10", "ridgeback", "mocap")
 
 
-def test_item01_children_die_with_a_killed_supervisor_and_a_taken_port_is_refused(tmp_path):
+def test_children_die_with_a_killed_supervisor_and_a_taken_port_is_refused(tmp_path):
     # The sim stack without the controller and the planner (no compile): real nodes, real shutdown paths.
     profile = derive_profile(SIM_PROFILE, tmp_path / "sim-short.yaml", router=f"tcp/127.0.0.1:{free_port()}",
                              drop=("htmpc", "planner"))
