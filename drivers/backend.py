@@ -9,6 +9,8 @@ from typing import ClassVar, Generic, Protocol, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from htmpc_stack.registry import Backend
+
 
 class StampedReading(Protocol):
     """What the driver needs of every reading: its time."""
@@ -23,8 +25,11 @@ R = TypeVar("R", bound=StampedReading)
 """The backend's reading type (e.g. arm joint state, base wheel odometry)."""
 
 
-class VelocityBackend(ABC, Generic[R]):
+class VelocityBackend(Backend, ABC, Generic[R]):
     """Sends velocity commands to the hardware and returns its readings.
+
+    As every :class:`~htmpc_stack.registry.Backend`, the class declares its ``Settings``, whether it
+    ``supports_lockstep`` and ``probe(config)``; the driver builds it as ``cls(node, config)``.
 
     The driver calls :meth:`send` from its loop thread once per tick in real time, and from the thread
     that delivered the stack command in lockstep (one call at a time, never concurrently); it calls

@@ -55,6 +55,8 @@ BACKENDS = ("sim", "rtde")
 BACKEND_PROFILES = {"sim": PROFILES / "sim.yaml", "rtde": PROFILES / "hil-arm.yaml"}
 KEEP = {"sim": ("router", "simplant", "ur10"), "rtde": ("router", "simplant", "ur_emulator", "ur10")}
 """The processes each backend's stack runs; the profile's others are dropped."""
+EMULATOR = "ur_emulator"
+"""The controller's emulator: in a stack that runs it, it and the driver's backend section get free ports."""
 
 JOINT = 5
 """The stepped joint: wrist 3 (light, mid-range at home, far from its bounds)."""
@@ -287,10 +289,10 @@ def backend_profile(backend: str, target: Path) -> Profile:
     source = BACKEND_PROFILES[backend]
     names = load_profile(source).processes
     settings: dict[str, dict[str, Any]] = {}
-    if backend == "rtde":
-        rtde, secondary, dashboard = free_port(), free_port(), free_port()
-        settings = {"ur_emulator": {"rtde_port": rtde, "secondary_port": secondary, "dashboard_port": dashboard},
-                    "ur10": {"rtde_port": rtde, "secondary_port": secondary, "dashboard_port": dashboard}}
+    if EMULATOR in KEEP[backend]:
+        ports = {"rtde_port": free_port(), "secondary_port": free_port(), "dashboard_port": free_port()}
+        section = names["ur10"].settings["backend"]  # the driver's backend section, named after it
+        settings = {EMULATOR: ports, "ur10": {section: ports}}
     return derive_profile(source, target, router=loopback_endpoint(free_port()), settings=settings,
                           drop=tuple(n for n in names if n not in KEEP[backend]))
 

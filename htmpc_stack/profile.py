@@ -386,7 +386,11 @@ def node_config(profile: Profile, name: str, cls: type[T], *, missing_ok: bool =
     spec = ProcessSpec(name, "") if missing_ok and name not in profile.processes else profile.process(name)
     at: tuple[Key, ...] = ("processes", name, "settings")
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    settings = {**spec.settings, **overrides}
+    given = {**spec.settings, **overrides}
+    try:  # a driver's backend section (drivers.config.DriverConfig.profile_settings)
+        settings = getattr(cls, "profile_settings", dict)(given)
+    except ConfigError as exc:
+        raise ProfileError(f"{_where(profile, at, exc, given)}: {exc}") from exc
     unknown = sorted(set(settings) - set(fields))
     if unknown:
         valid = sorted(set(fields) - {"name", "robot", "session"})
@@ -398,14 +402,24 @@ def node_config(profile: Profile, name: str, cls: type[T], *, missing_ok: bool =
     try:
         return cls(name=name, robot=profile.robot, session=profile.session(name), **settings)  # type: ignore[call-arg]
     except (TypeError, ValueError) as exc:
-        named = _SETTING_NAMED.match(str(exc))
-        where = (profile.where_key(*at, named.group(1)) if named and named.group(1) in settings
-                 else profile.where(*at))
-        raise ProfileError(f"{where}: {exc}") from exc
+        raise ProfileError(f"{_where(profile, at, exc, given)}: {exc}") from exc
 
 
-_SETTING_NAMED = re.compile(r"^([A-Za-z_]\w*)")
-"""The setting an error message is about: the validators' messages start with the field's name."""
+def _where(profile: Profile, at: tuple[Key, ...], exc: Exception, settings: dict[str, Any]) -> str:
+    """The file and line of the setting ``exc`` is about (the first one its message names), else the section's."""
+    named = _SETTING_NAMED.match(str(exc))
+    if not named or named.group(1) not in settings:
+        return profile.where(*at)
+    key, inner = named.group(1), named.group(2)  # inner: a setting of the section ``key`` (a backend's)
+    section = settings[key]
+    if inner and isinstance(section, dict) and inner in section:
+        return profile.where_key(*at, key, inner)
+    return profile.where_key(*at, key)
+
+
+_SETTING_NAMED = re.compile(r"^([A-Za-z_]\w*)(?:\.([A-Za-z_]\w*))?")
+"""The setting an error message is about: the validators' messages start with the field's name (a backend's
+setting with its section's: ``rtde.rtde_port``)."""
 
 
 def derive_profile(source: str | Path, target: str | Path, *, router: str | None = None,
@@ -434,11 +448,20 @@ def derive_profile(source: str | Path, target: str | Path, *, router: str | None
     for name, values in (settings or {}).items():
         if name not in raw.get("processes", {}):
             raise ProfileError(f"{source}: no process {name!r} to override; known: {sorted(raw['processes'])}")
-        raw["processes"][name]["settings"] = {**(raw["processes"][name].get("settings") or {}), **values}
+        raw["processes"][name]["settings"] = _merged(raw["processes"][name].get("settings") or {}, values)
     for name, policy in (restart or {}).items():
         raw["processes"][name]["restart"] = policy
     Path(target).write_text(yaml.safe_dump(raw, sort_keys=False))
     return load_profile(target)
+
+
+def _merged(settings: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` with ``values`` over them; a section (a backend's mapping) merged key by key."""
+    out = dict(settings)
+    for key, value in values.items():
+        old = out.get(key)
+        out[key] = {**old, **value} if isinstance(old, dict) and isinstance(value, dict) else value
+    return out
 
 
 def _with_tls(raw: dict[str, Any], certs: Path) -> dict[str, Any]:

@@ -49,15 +49,16 @@ processes:
     hardware: true          # never restarted; its exit stops the robot's share
     settings:
       backend: rtde
-      host: <UR10 controller IP address>
-      rtde_port: 30004
-      secondary_port: 30002
-      dashboard_port: 29999
-      program: send           # or running: htmpc_speedj already runs on the pendant
-      rtde_rate_hz: <125.0 for a CB3, 500.0 for an e-Series>
-      auto_power_on: false    # power on and release the brakes on the pendant
-      resume_after_fault: false
       after_command_loss: hold   # a lost command stream (a cut link) holds the robot until plan resume
+      rtde:
+        host: <UR10 controller IP address>
+        rtde_port: 30004
+        secondary_port: 30002
+        dashboard_port: 29999
+        program: send         # or running: htmpc_speedj already runs on the pendant
+        rtde_rate_hz: <125.0 for a CB3, 500.0 for an e-Series>
+        auto_power_on: false  # power on and release the brakes on the pendant
+        resume_after_fault: false
   ridgeback:
     module: drivers.ridgeback
     hardware: true

@@ -26,18 +26,19 @@ processes:
     hardware: true          # as on the robot: never restarted; its exit stops the stack
     settings:
       backend: rtde
-      host: 127.0.0.1
-      rtde_port: 30004
-      secondary_port: 30002
-      program: send           # the driver sends htmpc_speedj on start (running: it already runs on the pendant)
-      program_watchdog_s: 0.1 # the program stops the arm when the command counter stalls this long
-      rtde_rate_hz: 125.0     # CB3; 500 for an e-Series
-      resume_after_fault: false
-      echo_timeout_s: 1.0     # while commanding, the program's counter echo must move this often (>= program_watchdog_s)
-      dashboard_port: 29999
-      use_dashboard: true     # at start, log robot mode, safety status and program state (read only by default)
-      auto_power_on: false    # true: power the arm on and release its brakes over the Dashboard at start
-      startup_timeout_s: 30.0 # the controller must answer (retried every reconnect_period_s) within this, else exit 3
+      rtde:
+        host: 127.0.0.1
+        rtde_port: 30004
+        secondary_port: 30002
+        program: send         # the driver sends htmpc_speedj on start (running: it already runs on the pendant)
+        program_watchdog_s: 0.1 # the program stops the arm when the command counter stalls this long
+        rtde_rate_hz: 125.0   # CB3; 500 for an e-Series
+        resume_after_fault: false
+        echo_timeout_s: 1.0   # while commanding, the program's counter echo must move this often (>= program_watchdog_s)
+        dashboard_port: 29999
+        use_dashboard: true   # at start, log robot mode, safety status and program state (read only by default)
+        auto_power_on: false  # true: power the arm on and release its brakes over the Dashboard at start
+        startup_timeout_s: 30.0 # the controller must answer (retried every reconnect_period_s) within this, else exit 3
   ridgeback:
     module: drivers.ridgeback
     settings: {backend: sim}

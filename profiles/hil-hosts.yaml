@@ -59,13 +59,14 @@ processes:
     hardware: true
     settings:
       backend: rtde
-      host: 127.0.0.1         # the UR controller (its emulator, on the robot's computer)
-      rtde_port: 30004
-      secondary_port: 30002
-      dashboard_port: 29999
-      program: send
-      rtde_rate_hz: 125.0
       after_command_loss: hold   # the controller on another machine: a lost stream holds until plan resume
+      rtde:
+        host: 127.0.0.1       # the UR controller (its emulator, on the robot's computer)
+        rtde_port: 30004
+        secondary_port: 30002
+        dashboard_port: 29999
+        program: send
+        rtde_rate_hz: 125.0
   ridgeback:
     module: drivers.ridgeback
     hardware: true

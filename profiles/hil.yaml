@@ -35,12 +35,13 @@ processes:
     hardware: true          # never restarted; its exit stops the stack
     settings:
       backend: rtde
-      host: 127.0.0.1         # the UR controller
-      rtde_port: 30004
-      secondary_port: 30002
-      dashboard_port: 29999
-      program: send           # the driver sends htmpc_speedj (running: it already runs on the pendant)
-      rtde_rate_hz: 125.0     # CB3; 500 for an e-Series
+      rtde:
+        host: 127.0.0.1       # the UR controller
+        rtde_port: 30004
+        secondary_port: 30002
+        dashboard_port: 29999
+        program: send         # the driver sends htmpc_speedj (running: it already runs on the pendant)
+        rtde_rate_hz: 125.0   # CB3; 500 for an e-Series
   ridgeback:
     module: drivers.ridgeback
     hardware: true

@@ -122,7 +122,7 @@ def test_each_backend_runs_only_the_arms_processes_on_free_ports(tmp_path: Path)
     emulator, driver = rtde.processes["ur_emulator"].settings, rtde.processes["ur10"].settings
     assert driver["backend"] == "rtde"
     ports = ("rtde_port", "secondary_port", "dashboard_port")
-    assert [driver[p] for p in ports] == [emulator[p] for p in ports]  # the driver dials the emulator
+    assert [driver["rtde"][p] for p in ports] == [emulator[p] for p in ports]  # the driver dials the emulator
     assert not {emulator["rtde_port"], emulator["secondary_port"], emulator["dashboard_port"]} & {30004, 30002, 29999}
     assert rtde.router != "tcp/127.0.0.1:7447" and sim.router != "tcp/127.0.0.1:7447"
 

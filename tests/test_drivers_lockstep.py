@@ -15,15 +15,14 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import ClassVar
 
 import pytest
 import zenoh
 from helpers import fast_peer, running, wait_until
 
-from drivers.config import DriverConfig
 from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.node import RidgebackDriver
+from drivers.ur10.backend import ARM_BACKENDS
 from drivers.ur10.config import UR10Config
 from drivers.ur10.limits import UR10_LIMITS
 from drivers.ur10.node import UR10Driver
@@ -38,7 +37,6 @@ from htmpc_stack.messages import (
     PlantBaseState,
     decode,
 )
-from htmpc_stack.registry import BackendRegistry
 from mm_description.limits import BASE_MAX_ACCELERATION_M_S2 as MAX_ACCELERATION_M_S2
 from stackbase.errors import ConfigError
 
@@ -297,22 +295,12 @@ def test_lockstep_forwards_every_plant_state_as_read_repeats_included(
 # Configuration.
 
 
-@dataclass(frozen=True, kw_only=True)
-class TwoBackendConfig(DriverConfig):
-    """A driver with a simulated and a hardware backend (never loaded)."""
-
-    BACKENDS: ClassVar[BackendRegistry] = BackendRegistry(
-        "test backend", {"sim": "drivers.ur10.sim_backend:SimArmBackend", "rtde": "no.such.module:Backend"}
-    )
-    rate_hz: float = 125.0
-
-
 def test_lockstep_is_a_setting_of_the_sim_backend_only() -> None:
-    assert not TwoBackendConfig(name="ur10", backend="rtde").lockstep
-    assert TwoBackendConfig(name="ur10", backend="sim", lockstep=True).lockstep
+    assert not UR10Config(name="ur10", backend="rtde").lockstep
     assert UR10Config(name="ur10", backend="sim", lockstep=True).lockstep
+    assert ARM_BACKENDS.load("sim").supports_lockstep and not ARM_BACKENDS.load("rtde").supports_lockstep
     with pytest.raises(ConfigError, match="^lockstep: only the 'sim' backend .*not 'rtde'"):
-        TwoBackendConfig(name="ur10", backend="rtde", lockstep=True)
+        UR10Config(name="ur10", backend="rtde", lockstep=True)
     with pytest.raises(ConfigError, match="^lockstep 'yes': expected true or false"):
         RidgebackConfig(name="ridgeback", backend="sim", lockstep="yes")  # type: ignore[arg-type]
 

@@ -324,8 +324,8 @@ POWERED_OFF = {"robotmode": "Robotmode: POWER_OFF", "safetystatus": "Safetystatu
 ])
 def test_auto_power_on_without_the_arm_coming_up_is_a_device_error(power_on_reply: str, message: str) -> None:
     with fake_server(answering({**POWERED_OFF, "power on": power_on_reply})) as port:
-        config = UR10Config(name="ur10", backend="rtde", rtde_port=1, dashboard_port=port, auto_power_on=True,
-                            startup_timeout_s=0.5)
+        config = UR10Config(name="ur10", backend="rtde", backend_settings={
+            "rtde_port": 1, "dashboard_port": port, "auto_power_on": True, "startup_timeout_s": 0.5})
         with pytest.raises(DeviceError, match=message):
             RTDEArmBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
 
@@ -335,8 +335,8 @@ def test_an_e_series_safety_stop_at_start_is_named_and_waited_out(caplog: pytest
                "programState": "PAUSED htmpc_rtde.urp", "PolyscopeVersion": "URSoftware 5.11.1.108318 (Jan 26 2022)",
                "is in remote control": "true"}
     with fake_server(answering(replies)) as port:
-        config = UR10Config(name="ur10", backend="rtde", rtde_port=1, dashboard_port=port, startup_timeout_s=0.5,
-                            reconnect_period_s=0.1)
+        config = UR10Config(name="ur10", backend="rtde", backend_settings={
+            "rtde_port": 1, "dashboard_port": port, "startup_timeout_s": 0.5, "reconnect_period_s": 0.1})
         with pytest.raises(DeviceError, match="the UR controller's RTDE at 127.0.0.1:1 not reachable"):
             RTDEArmBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
     assert "safety status IMMI_SAFEGUARD_STOP: clear it on the pendant" in caplog.text

@@ -33,6 +33,7 @@ from drivers.ur10.rtde_backend import (
     connect,
     send_script,
 )
+from drivers.ur10.rtde_settings import RTDESettings
 from drivers.ur10.urscript import speedj_program
 from emulators.ur.config import EmulatorConfig
 from emulators.ur.emulator import UREmulator
@@ -95,7 +96,9 @@ class Arm:
         c = emu.config  # fixed ports are known before the emulator has started
         ports = {"rtde_port": c.rtde_port or emu.rtde_port, "secondary_port": c.secondary_port or emu.secondary_port,
                  "dashboard_port": c.dashboard_port or emu.dashboard_port}
-        self.config = UR10Config(name="ur10", backend="rtde", connect_timeout_s=10.0, **{**ports, **settings})
+        self.config = UR10Config(name="ur10", backend="rtde",
+                                 backend_settings={"connect_timeout_s": 10.0, **ports, **settings})
+        self.rtde = RTDESettings.of(self.config)
         self.backend = RTDEArmBackend(SimpleNamespace(log=LOG), self.config)  # type: ignore[arg-type]
         self.readings: list[ArmReading] = []
         self.backend.on_reading(self.readings.append)
@@ -189,18 +192,18 @@ def test_a_refused_script_is_reported_over_rtde_as_an_error(emulator: UREmulator
 
 
 def test_rtde_settings_are_checked_and_the_backend_is_registered() -> None:
-    config = UR10Config(name="ur10", backend="rtde")
+    config = RTDESettings.of(UR10Config(name="ur10", backend="rtde"))
     assert (config.host, config.rtde_port, config.secondary_port, config.program) == ("127.0.0.1", 30004, 30002,
                                                                                       "send")
-    assert ARM_BACKENDS.load("rtde") is RTDEArmBackend
+    assert ARM_BACKENDS.load("rtde") is RTDEArmBackend and ARM_BACKENDS.settings_class("rtde") is RTDESettings
     assert (config.dashboard_port, config.use_dashboard, config.auto_power_on, config.startup_timeout_s,
             config.echo_timeout_s) == (29999, True, False, 30.0, 1.0)
     for bad in ({"program": "upload"}, {"register": 23}, {"register": 42}, {"program_watchdog_s": 0.01},
                 {"rtde_rate_hz": 0.0}, {"resume_after_fault": "yes"}, {"host": ""}, {"echo_timeout_s": 0.05},
                 {"dashboard_port": 0}, {"use_dashboard": 1}, {"auto_power_on": "true"}, {"startup_timeout_s": 0.0},
                 {"auto_power_on": True, "use_dashboard": False}):
-        with pytest.raises(ConfigError):
-            UR10Config(name="ur10", backend="rtde", **bad)
+        with pytest.raises(ConfigError, match=f"^rtde\\.{next(iter(bad))}[ :]"):
+            UR10Config(name="ur10", backend="rtde", backend_settings=bad)
 
 
 # -- against the emulator ----------------------------------------------------------------------------------------
@@ -209,7 +212,7 @@ def test_rtde_settings_are_checked_and_the_backend_is_registered() -> None:
 def test_a_joint_speed_step_is_executed_at_the_commanded_speed(arm: Arm) -> None:
     arm.until_commanding()
     program = arm.emu.controller.program
-    assert program is not None and program.interpreter.globals["WATCHDOG_S"] == arm.config.program_watchdog_s
+    assert program is not None and program.interpreter.globals["WATCHDOG_S"] == arm.rtde.program_watchdog_s
     q_start = np.array(arm.readings[-1].q)
     qd = (0.2, 0.0, -0.1, 0.0, 0.0, 0.3)
     arm.command(qd, ticks=50)
@@ -230,7 +233,7 @@ def test_the_counter_watchdog_stops_the_arm_when_the_driver_stops_sending(arm: A
     qd = (0.0, 0.5, 0.0, 0.0, 0.0, 0.0)
     arm.command(qd, ticks=30)
     assert arm.readings[-1].qd[1] == pytest.approx(0.5)
-    watchdog_ticks = round(arm.config.program_watchdog_s / DT_S)
+    watchdog_ticks = round(arm.rtde.program_watchdog_s / DT_S)
     arm.tick(watchdog_ticks - 1)  # no command: the arm holds its speed until the watchdog time
     assert arm.readings[-1].qd[1] == pytest.approx(0.5)
     arm.tick(40)
@@ -470,7 +473,7 @@ def test_the_program_takes_its_step_from_the_controller_on_polyscope_x() -> None
             arm.until_commanding()
             arm.command((0.2, 0.0, 0.0, 0.0, 0.0, 0.0), ticks=100)
             held = _ticks_until_it_slows(arm, 0)
-            assert abs(held * 0.002 - arm.config.program_watchdog_s) <= 0.004, held  # 0.1 s at 2 ms a tick
+            assert abs(held * 0.002 - arm.rtde.program_watchdog_s) <= 0.004, held  # 0.1 s at 2 ms a tick
         finally:
             arm.close()
 
@@ -742,8 +745,9 @@ def test_the_start_is_retried_until_the_controller_answers(caplog: pytest.LogCap
 def test_a_controller_unreachable_until_the_startup_timeout_is_a_device_error(
         use_dashboard: bool, what: str, caplog: pytest.LogCaptureFixture) -> None:
     rtde, dashboard = _free_ports(2)
-    config = UR10Config(name="ur10", backend="rtde", rtde_port=rtde, dashboard_port=dashboard,
-                        use_dashboard=use_dashboard, reconnect_period_s=0.1, startup_timeout_s=0.5)
+    config = UR10Config(name="ur10", backend="rtde", backend_settings={
+        "rtde_port": rtde, "dashboard_port": dashboard, "use_dashboard": use_dashboard, "reconnect_period_s": 0.1,
+        "startup_timeout_s": 0.5})
     with pytest.raises(DeviceError, match=f"{what} at 127.0.0.1:\\d+ not reachable within startup_timeout_s "
                                           "0.5 s") as info:
         RTDEArmBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]

@@ -41,8 +41,9 @@ processes:
   ur10:
     module: drivers.ur10
     hardware: true
-    settings: {{backend: rtde, rtde_port: {rtde}, secondary_port: {secondary}, dashboard_port: {dashboard},
-               program_watchdog_s: 0.1, status_period_s: 0.2, controller_watchdog_s: 30.0}}
+    settings: {{backend: rtde, status_period_s: 0.2,
+               rtde: {{rtde_port: {rtde}, secondary_port: {secondary}, dashboard_port: {dashboard},
+                      program_watchdog_s: 0.1, controller_watchdog_s: 30.0}}}}
 """
 # controller_watchdog_s: the controller's backstop (rtde_set_watchdog) would stop the program of a driver frozen
 # longer than it; here the program's own watchdog is under test, and a frozen driver is thawed to command again.
@@ -167,7 +168,7 @@ groups: [[ur10]]
 processes:
   ur10:
     module: drivers.ur10
-    settings: {{backend: rtde, rtde_port: {free_port()}, dashboard_port: {free_port()}, {extra}}}
+    settings: {{backend: rtde, rtde: {{rtde_port: {free_port()}, dashboard_port: {free_port()}, {extra}}}}}
 """)
     result = subprocess.run([sys.executable, "-m", "drivers.ur10", "--profile", str(profile), "--name", "ur10"],
                             cwd=REPO, capture_output=True, text=True, timeout=120.0)

@@ -32,8 +32,8 @@ processes:
   ur10:
     module: drivers.ur10
     hardware: true
-    settings: {{backend: rtde, rtde_port: {rtde}, secondary_port: {secondary}, dashboard_port: {dashboard},
-               connect_timeout_s: 1.0}}
+    settings: {{backend: rtde, rtde: {{rtde_port: {rtde}, secondary_port: {secondary}, dashboard_port: {dashboard},
+                                     connect_timeout_s: 1.0}}}}
 """
 
 
@@ -142,7 +142,7 @@ def test_check_on_the_hil_arm_profile_starts_the_emulator_and_finds_the_controll
     rtde, secondary, dashboard = free_port(), free_port(), free_port()
     ports = {"rtde_port": rtde, "secondary_port": secondary, "dashboard_port": dashboard}
     profile = derive_profile(HIL_ARM, tmp_path / "hil-arm.yaml", router=loopback_endpoint(free_port()),
-                             settings={"ur_emulator": ports, "ur10": ports})
+                             settings={"ur_emulator": ports, "ur10": {"rtde": ports}})
     done = subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "check", "--profile", str(profile.path),
                            "--log-dir", str(tmp_path / "logs")], cwd=REPO, capture_output=True, text=True,
                           timeout=240, check=False)

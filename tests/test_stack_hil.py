@@ -35,7 +35,7 @@ def hil_profile(tmp_path: Path, **extra: dict[str, object]) -> Profile:
     rtde, secondary, dashboard, slcan, command, data = (free_port() for _ in range(6))
     arm = {"rtde_port": rtde, "secondary_port": secondary, "dashboard_port": dashboard}
     settings: dict[str, dict[str, object]] = {
-        "ur_emulator": arm, "ur10": arm,
+        "ur_emulator": arm, "ur10": {"rtde": arm},
         "ridgeback_emulator": {"slcan_port": slcan}, "ridgeback": {"can_channel": f"socket://127.0.0.1:{slcan}"},
         "mocap_emulator": {"natnet_command_port": command, "natnet_data_port": data},
         "mocap": {"natnet_command_port": command},

@@ -38,7 +38,7 @@ processes:
     settings: {{rtde_port: {rtde}, secondary_port: {secondary}, dashboard_port: {dashboard}}}
   ur10:
     module: drivers.ur10
-    settings: {{backend: rtde, rtde_port: {rtde}, secondary_port: {secondary}, dashboard_port: {dashboard}}}
+    settings: {{backend: rtde, rtde: {{rtde_port: {rtde}, secondary_port: {secondary}, dashboard_port: {dashboard}}}}}
 """
 NODES = {"simplant": "simplant.node", "ur_emulator": "emulators.ur.node", "ur10": "drivers.ur10"}
 

@@ -124,7 +124,7 @@ def test_a_profile_with_placeholders_names_each_one_with_its_line(tmp_path):
     path = tmp_path / "robot.yaml"
     path.write_text("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[ur10]]\nprocesses:\n  ur10:\n"
                     "    module: drivers.ur10\n    settings:\n      backend: rtde\n"
-                    "      host: <UR10 controller address>\n      channels: [can0, <second bus>]\n")
+                    "      rtde: {host: <UR10 controller address>}\n      channels: [can0, <second bus>]\n")
     with pytest.raises(ProfileError) as error:
         load_profile(path)
     text = str(error.value)
@@ -133,7 +133,7 @@ def test_a_profile_with_placeholders_names_each_one_with_its_line(tmp_path):
     assert f"{path}:10" in text and "<second bus>" in text
     path.write_text(path.read_text().replace("<UR10 controller address>", "192.168.1.10")
                     .replace("<second bus>", "can1"))
-    assert load_profile(path).process("ur10").settings["host"] == "192.168.1.10"
+    assert load_profile(path).process("ur10").settings["rtde"]["host"] == "192.168.1.10"
 
 
 HARDWARE = Path(__file__).resolve().parents[1] / "profiles" / "hardware.yaml"

@@ -18,6 +18,7 @@ class SimBaseBackend(BaseBackend):
     """
 
     announces_readings = True
+    supports_lockstep = True
 
     def __init__(self, node: Node, config: RidgebackConfig) -> None:
         del config  # the simulated base needs no connection settings

@@ -47,11 +47,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def probe(config: UR10Config) -> list[str]:
-    """``--probe``: the ``rtde`` backend asks the controller what it is; the ``sim`` backend has no device."""
-    if config.backend == "rtde":
-        from drivers.ur10.rtde_backend import probe as probe_controller
-        return probe_controller(config)
-    return [f"{config.name}: backend {config.backend}: the simulated arm, no device to probe"]
+    """``--probe``: the backend's own probe (the ``rtde`` backend asks the controller what it is; the ``sim``
+    backend has no device)."""
+    return ARM_BACKENDS.probe(config)
 
 
 if __name__ == "__main__":

@@ -58,6 +58,7 @@ from drivers.ur10.backend import ArmBackend, ArmReading
 from drivers.ur10.config import UR10Config
 from drivers.ur10.dashboard import REMOTE_CONTROL_QUERY_SINCE, SAFETY_OK, DashboardClient
 from drivers.ur10.limits import UR10_LIMITS
+from drivers.ur10.rtde_settings import RTDESettings
 from drivers.ur10.states import (
     ROBOT_MODE_NAMES,
     ROBOT_MODE_RUNNING,
@@ -313,7 +314,7 @@ def probe(config: UR10Config) -> list[str]:
     """``htmpc-stack check``: what the UR controller says about itself, over the Dashboard (if ``use_dashboard``)
     and RTDE (an output recipe only: no input registers are taken, so it works beside a running driver).
     Nothing is commanded. An unreachable or refusing controller raises :class:`DriverError`."""
-    c, log = config, logging.getLogger(__name__)
+    c, log = RTDESettings.of(config), logging.getLogger(__name__)
     lines = []
     if c.use_dashboard:
         with DashboardClient(c.host, c.dashboard_port, timeout_s=c.connect_timeout_s) as dashboard:
@@ -375,18 +376,23 @@ class RTDEArmBackend(ArmBackend):
     """The UR10 on a UR controller over RTDE; see the module docstring. Readings are announced as they arrive."""
 
     announces_readings = True
+    Settings = RTDESettings
+
+    @classmethod
+    def probe(cls, config: UR10Config) -> list[str]:
+        return probe(config)
 
     def __init__(self, node: Node, config: UR10Config) -> None:
         self._log = node.log
-        self._config = config
-        reg = config.register
+        self._config = RTDESettings.of(config)
+        reg = self._config.register
         self.speed_fields = tuple(f"input_double_register_{reg + i}" for i in range(6))
         self.accel_field = f"input_double_register_{reg + 6}"
         self.counter_field = f"input_int_register_{reg}"
         self.echo_field = f"output_int_register_{reg}"
         self.output_fields = (*OUTPUT_FIELDS, self.echo_field)
         self.input_fields = (*self.speed_fields, self.accel_field, self.counter_field)
-        self.clock = ClockMapping(max(1, round(CLOCK_WINDOW_S * config.rtde_rate_hz)))
+        self.clock = ClockMapping(max(1, round(CLOCK_WINDOW_S * self._config.rtde_rate_hz)))
         self._lock = threading.Lock()  # the connection, the counter and the command state
         self._stop = threading.Event()
         self._counter = 0

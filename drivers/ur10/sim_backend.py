@@ -18,6 +18,8 @@ class SimArmBackend(ArmBackend):
     """
 
     announces_readings = True
+    supports_lockstep = True
+    device = "the simulated arm"
 
     def __init__(self, node: Node, config: UR10Config) -> None:
         del config  # the simulated arm needs no connection settings
