@@ -81,7 +81,7 @@ def test_the_hil_arm_profile_runs_the_ur10_on_rtde_against_the_emulator() -> Non
     profile = load_profile(path)
     ur10, emulator = profile.process("ur10"), profile.process("ur_emulator")
     assert ur10.settings["backend"] == "rtde" and emulator.module == "emulators.ur.node"
-    assert ur10.settings["rtde_port"] == emulator.settings["rtde_port"]
+    assert ur10.settings["rtde"]["rtde_port"] == emulator.settings["rtde_port"]
     groups = [list(g) for g in profile.groups]
     assert groups.index(["ur_emulator"]) < next(i for i, g in enumerate(groups) if "ur10" in g)
 
