@@ -47,6 +47,7 @@ from htmpc_stack.deployment import (
     parse_security,
 )
 from htmpc_stack.keys import ROLES, check_name, router_role
+from htmpc_stack.registry import SECTION_FIELD
 from htmpc_stack.yaml_doc import Key, YamlDoc, dotted, load_yaml
 from htmpc_stack.zconfig import (
     SessionConfig,
@@ -393,7 +394,7 @@ def node_config(profile: Profile, name: str, cls: type[T], *, missing_ok: bool =
         raise ProfileError(f"{_where(profile, at, exc, given)}: {exc}") from exc
     unknown = sorted(set(settings) - set(fields))
     if unknown:
-        valid = sorted(set(fields) - {"name", "robot", "session"})
+        valid = sorted(set(fields) - {"name", "robot", "session", SECTION_FIELD})  # a section: under its name
         raise ProfileError(f"{profile.where(*at, unknown[0])}: unknown settings {unknown}; valid: {valid}")
     hints = typing.get_type_hints(cls)
     for key, value in list(settings.items()):

@@ -78,3 +78,9 @@ def test_each_backend_declares_its_settings_lockstep_and_probe() -> None:
         "ur10: backend sim: the simulated arm, no device to probe"]
     with pytest.raises(ConfigError, match=r"^unknown UR10 backend 'ur5'; known: rtde, sim"):
         UR10Config(name="ur10", backend="ur5")
+
+
+def test_an_unknown_node_setting_lists_the_node_level_ones_only(tmp_path: Path) -> None:
+    with pytest.raises(ProfileError, match=r"unknown settings \['watchdog'\]; valid: \[") as error:
+        _config(tmp_path, "      watchdog: 0.1\n")
+    assert "'watchdog_s'" in str(error.value) and "backend_settings" not in str(error.value)
