@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, ClassVar, TypeVar
 
-from stackbase.errors import ConfigError
+from stackbase.errors import ConfigError, SettingError
 
 SECTION_FIELD = "backend_settings"
 """The configuration field that holds the chosen backend's settings (a :class:`BackendSettings`)."""
@@ -115,17 +115,17 @@ class BackendRegistry:
     def settings(self, name: str, value: object, config: Any) -> BackendSettings:
         """Backend ``name``'s settings from ``value``: its profile section (a mapping; None: every default) or
         already its settings, checked against the node's ``config`` (:meth:`BackendSettings.check_with`).
-        Errors start with ``name.``: ``rtde.rtde_port 0: expected ...``."""
+        Errors are :class:`SettingError` with the path from the section: ``rtde.rtde_port 0: expected ...``."""
         cls = self.settings_class(name)
         if value is None:
             value = {}
         if not isinstance(value, (cls, Mapping)):
-            raise ConfigError(f"{name} {value!r}: expected the {name} backend's settings, a mapping")
+            raise SettingError(name, f"{value!r}: expected the {name} backend's settings, a mapping")
         settings = value if isinstance(value, BackendSettings) else _build(cls, name, value)
         try:
             settings.check_with(config)
         except ConfigError as error:
-            raise ConfigError(f"{name}.{error}") from None
+            raise _within(name, error) from None
         return settings
 
     def check_lockstep(self, name: str, lockstep: bool) -> None:
@@ -149,11 +149,12 @@ class BackendRegistry:
         out = {key: value for key, value in settings.items() if key not in self.entries}
         for key in settings:
             if key in self.entries and key != backend:
-                raise ConfigError(f"{key}: the settings of the {key!r} backend, but backend is {backend!r}: give "
-                                  f"only the chosen backend's section (backend: {key}, {key}: {{...}})")
+                raise SettingError(key, f"(a section): the settings of the {key!r} backend, but backend is "
+                                        f"{backend!r}: give only the chosen backend's section "
+                                        f"(backend: {key}, {key}: {{...}})")
         if SECTION_FIELD in settings:
-            raise ConfigError(f"{SECTION_FIELD}: write the backend's settings under its name: "
-                              f"settings: {{backend: {backend}, {backend}: {{...}}}}")
+            raise SettingError(SECTION_FIELD, f"(in a profile): write the backend's settings under its name: "
+                                              f"settings: {{backend: {backend}, {backend}: {{...}}}}")
         if isinstance(backend, str) and backend in settings:
             out[SECTION_FIELD] = settings[backend]
         for key in out:
@@ -166,8 +167,9 @@ class BackendRegistry:
         names = sorted(self.names, key=lambda n: n != backend)
         owner = next((n for n in names if key in _field_names(self.settings_class(n))), None)
         if owner is not None:
-            raise ConfigError(f"{key}: a setting of the {owner!r} backend, given in its own section: "
-                              f"settings: {{backend: {owner}, {owner}: {{{key}: {json.dumps(value, default=str)}}}}}")
+            shown = json.dumps(value, default=str)
+            raise SettingError(key, f"{shown}: a setting of the {owner!r} backend, given in its own section: "
+                                    f"settings: {{backend: {owner}, {owner}: {{{key}: {shown}}}}}")
 
 
 def _field_names(cls: type) -> set[str]:
@@ -179,12 +181,17 @@ def _build(cls: type[S], name: str, section: Mapping[str, Any]) -> S:
     valid = _field_names(cls)
     unknown = sorted(set(section) - valid)
     if unknown:
-        raise ConfigError(f"{name}.{unknown[0]}: unknown setting of the {name!r} backend; valid: "
-                          f"{', '.join(sorted(valid)) or 'none'}")
+        raise SettingError((name, unknown[0]), f"(unknown): not a setting of the {name!r} backend; valid: "
+                                               f"{', '.join(sorted(valid)) or 'none'}")
     hints = typing.get_type_hints(cls)
     values = {key: tuple(v) if isinstance(v, list) and "tuple" in str(hints.get(key, "")) else v
               for key, v in section.items()}
     try:
         return cls(**values)
     except ConfigError as error:
-        raise ConfigError(f"{name}.{error}") from None
+        raise _within(name, error) from None
+
+
+def _within(name: str, error: ConfigError) -> SettingError:
+    """``error`` of a setting of backend ``name``'s section, its path from the node's settings."""
+    return error.within(name) if isinstance(error, SettingError) else SettingError(name, str(error))

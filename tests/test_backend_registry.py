@@ -46,7 +46,8 @@ def test_an_old_flat_setting_is_refused_with_the_new_form(tmp_path: Path, flat: 
     with pytest.raises(ProfileError) as error:
         _config(tmp_path, f"      {flat}\n")
     text = str(error.value)
-    assert f"profile.yaml:9: processes.ur10.settings: {key}: a setting of the 'rtde' backend" in text, text
+    assert f"profile.yaml:9: processes.ur10.settings: {key} " in text, text
+    assert ": a setting of the 'rtde' backend, given in its own section" in text, text
     assert f"settings: {{backend: rtde, rtde: {{{key}: " in text and value in text, text
 
 
@@ -54,23 +55,23 @@ def test_a_bad_backend_setting_names_its_own_line(tmp_path: Path) -> None:
     with pytest.raises(ProfileError) as error:
         _config(tmp_path, "      rtde:\n        host: 10.0.0.1\n        rtde_port: 0\n")
     assert "profile.yaml:11: processes.ur10.settings.rtde: rtde.rtde_port 0: expected" in str(error.value)
-    with pytest.raises(ProfileError, match=r"profile.yaml:9: .*rtde.hots: unknown setting of the 'rtde' backend; "
-                                           "valid: auto_power_on, "):
+    with pytest.raises(ProfileError, match=r"profile.yaml:9: .*rtde.hots \(unknown\): not a setting of the 'rtde' "
+                                           "backend; valid: auto_power_on, "):
         _config(tmp_path, "      rtde: {hots: 10.0.0.1}\n")
     with pytest.raises(ProfileError, match=r"rtde.program_watchdog_s 0.01: expected a number in \[0.016, 10\]"):
         _config(tmp_path, "      rtde: {program_watchdog_s: 0.01}\n")  # two driver periods at 125 Hz
 
 
 def test_a_section_of_a_backend_not_chosen_is_refused() -> None:
-    with pytest.raises(ConfigError, match=r"^rtde: the settings of the 'rtde' backend, but backend is 'sim'"):
+    with pytest.raises(ConfigError, match=r"^rtde \(a section\): the settings of the 'rtde' backend, but backend is"):
         UR10Config.profile_settings({"backend": "sim", "rtde": {"host": "10.0.0.1"}})
-    with pytest.raises(ConfigError, match=r"^backend_settings: write the backend's settings under its name"):
+    with pytest.raises(ConfigError, match=r"^backend_settings \(in a profile\): write the backend's settings under"):
         UR10Config.profile_settings({"backend": "rtde", "backend_settings": {}})
 
 
 def test_each_backend_declares_its_settings_lockstep_and_probe() -> None:
     assert ARM_BACKENDS.settings_class("sim") is NoSettings and ARM_BACKENDS.settings_class("rtde") is RTDESettings
-    with pytest.raises(ConfigError, match=r"^sim.host: unknown setting of the 'sim' backend; valid: none"):
+    with pytest.raises(ConfigError, match=r"^sim.host \(unknown\): not a setting of the 'sim' backend; valid: none"):
         UR10Config(name="ur10", backend="sim", backend_settings={"host": "10.0.0.1"})
     with pytest.raises(ConfigError, match=r"^lockstep: only the 'sim' backend runs on simulated time, not 'rtde'"):
         UR10Config(name="ur10", backend="rtde", lockstep=True)

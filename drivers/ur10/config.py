@@ -12,8 +12,7 @@ from htmpc_stack.registry import BackendRegistry
 
 @dataclass(frozen=True, kw_only=True)
 class UR10Config(DriverConfig):
-    """UR10 driver settings; ``settings: {backend: sim}`` suffices, ``{backend: rtde, rtde: {host: ...}}`` for the
-    arm (:class:`drivers.ur10.rtde_settings.RTDESettings`).
+    """UR10 driver settings; ``settings: {backend: sim}`` suffices, ``{backend: rtde, rtde: {host: ...}}`` for the arm.
 
     rate_hz: command forwarding and joint state publication rate [Hz] in real time (125, the CB3 RTDE rate);
     in lockstep, commands and joint states are forwarded as they arrive (see :class:`DriverConfig`).

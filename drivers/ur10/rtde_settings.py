@@ -7,7 +7,7 @@ from typing import Any
 
 from htmpc_stack.registry import BackendSettings
 from stackbase.checks import boolean, choice, integer, number, positive
-from stackbase.errors import ConfigError
+from stackbase.errors import SettingError
 
 PROGRAM_MODES = ("send", "running")
 """``program``: the driver sends its URScript program on the secondary interface, or it already runs."""
@@ -73,7 +73,7 @@ class RTDESettings(BackendSettings):
 
     def __post_init__(self) -> None:
         if not isinstance(self.host, str) or not self.host.strip():
-            raise ConfigError(f"host {self.host!r}: expected the controller's address, e.g. '127.0.0.1'")
+            raise SettingError("host", f"{self.host!r}: expected the controller's address, e.g. '127.0.0.1'")
         integer("rtde_port", self.rtde_port, lo=1, hi=65535)
         integer("secondary_port", self.secondary_port, lo=1, hi=65535)
         choice("program", self.program, PROGRAM_MODES)
@@ -91,8 +91,8 @@ class RTDESettings(BackendSettings):
         boolean("use_dashboard", self.use_dashboard)
         boolean("auto_power_on", self.auto_power_on)
         if self.auto_power_on and not self.use_dashboard:
-            raise ConfigError("auto_power_on: true needs use_dashboard: true (the arm is powered on over the "
-                              "Dashboard)")
+            raise SettingError("auto_power_on", "true: needs use_dashboard: true (the arm is powered on over the "
+                                                "Dashboard)")
         positive("startup_timeout_s", self.startup_timeout_s, unit="s")
 
     def check_with(self, config: Any) -> None:
