@@ -6,8 +6,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from htmpc_stack.registry import BackendSettings
-from stackbase.checks import boolean, choice, integer, number, positive
+from stackbase.checks import Boolean, Choice, Integer, Number, Text, number
 from stackbase.errors import SettingError
+from stackbase.settings import Settings, setting
 
 PROGRAM_MODES = ("send", "running")
 """``program``: the driver sends its URScript program on the secondary interface, or it already runs."""
@@ -19,9 +20,12 @@ LAST_EXTERNAL_REGISTER = 47
 REGISTERS_USED = 7
 """Input double registers the ``rtde`` backend writes from ``register``: six joint speeds and the acceleration."""
 
+PORT = Integer(lo=1, hi=65535)
+POSITIVE_S = Number(lo=0.0, lo_open=True, unit="s")
+
 
 @dataclass(frozen=True, kw_only=True)
-class RTDESettings(BackendSettings):
+class RTDESettings(BackendSettings, Settings):
     """The ``rtde`` backend's settings: ``settings: {backend: rtde, rtde: {host: 192.168.1.10}}``.
 
     host: the UR controller's address. rtde_port: RTDE (30004). secondary_port: the secondary interface,
@@ -54,46 +58,41 @@ class RTDESettings(BackendSettings):
     fails to start (:class:`~stackbase.errors.DeviceError`).
     """
 
-    host: str = "127.0.0.1"
-    rtde_port: int = 30004
-    secondary_port: int = 30002
-    program: str = "send"
-    program_watchdog_s: float = 0.1
-    rtde_rate_hz: float = 125.0
-    register: int = FIRST_EXTERNAL_REGISTER
-    resume_after_fault: bool = False
-    connect_timeout_s: float = 2.0
-    reconnect_period_s: float = 1.0
-    echo_timeout_s: float = 1.0
-    controller_watchdog_s: float = 1.0
-    dashboard_port: int = 29999
-    use_dashboard: bool = True
-    auto_power_on: bool = False
-    startup_timeout_s: float = 30.0
+    host: str = setting(Text(pattern=r"\S+", what="without spaces (a host name or IP address)"), "127.0.0.1",
+                        "the UR controller's address")
+    rtde_port: int = setting(PORT, 30004, "RTDE port")
+    secondary_port: int = setting(PORT, 30002, "the secondary interface's port, where URScript is sent")
+    program: str = setting(Choice(PROGRAM_MODES), "send", "send: the driver sends its URScript program; running: it "
+                           "already runs on the pendant")
+    program_watchdog_s: float = setting(Number(lo=0.0, hi=10.0, lo_open=True, unit="s"), 0.1,
+                                        "the program stops the arm when the command counter stalls this long (at "
+                                        "least two driver periods)")
+    rtde_rate_hz: float = setting(Number(lo=1.0, hi=500.0, unit="Hz"), 125.0,
+                                  "the controller's output rate (at most 125 on a CB3, 500 on an e-Series)")
+    register: int = setting(Integer(lo=FIRST_EXTERNAL_REGISTER, hi=LAST_EXTERNAL_REGISTER - REGISTERS_USED + 1),
+                            FIRST_EXTERNAL_REGISTER, "first input register of the recipe (external clients' 24-47)")
+    resume_after_fault: bool = setting(Boolean(), False, "after a fault, command again once the robot is ready")
+    connect_timeout_s: float = setting(POSITIVE_S, 2.0, "TCP connect and handshake timeout (each Dashboard reply's)")
+    reconnect_period_s: float = setting(POSITIVE_S, 1.0, "time between reconnection attempts, at start-up too")
+    echo_timeout_s: float = setting(Number(lo=0.0, hi=60.0, unit="s"), 1.0,
+                                    "the program's counter echo must move this often while commanding (at least "
+                                    "program_watchdog_s)")
+    controller_watchdog_s: float = setting(Number(lo=0.0, hi=60.0, unit="s"), 1.0,
+                                           "the controller's RTDE watchdog on the counter (at least twice "
+                                           "program_watchdog_s)")
+    dashboard_port: int = setting(PORT, 29999, "the Dashboard server's port")
+    use_dashboard: bool = setting(Boolean(), True, "at start, read and log the robot's state over the Dashboard")
+    auto_power_on: bool = setting(Boolean(), False, "at start, power the arm on and release its brakes over the "
+                                  "Dashboard (needs use_dashboard)")
+    startup_timeout_s: float = setting(POSITIVE_S, 30.0, "how long the start may take, else a DeviceError")
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.host, str) or not self.host.strip():
-            raise SettingError("host", f"{self.host!r}: expected the controller's address, e.g. '127.0.0.1'")
-        integer("rtde_port", self.rtde_port, lo=1, hi=65535)
-        integer("secondary_port", self.secondary_port, lo=1, hi=65535)
-        choice("program", self.program, PROGRAM_MODES)
-        number("program_watchdog_s", self.program_watchdog_s, lo=0.0, hi=10.0, lo_open=True, unit="s")
-        number("rtde_rate_hz", self.rtde_rate_hz, lo=1.0, hi=500.0, unit="Hz")
-        integer("register", self.register, lo=FIRST_EXTERNAL_REGISTER,
-                hi=LAST_EXTERNAL_REGISTER - REGISTERS_USED + 1)
-        boolean("resume_after_fault", self.resume_after_fault)
-        positive("connect_timeout_s", self.connect_timeout_s, unit="s")
-        positive("reconnect_period_s", self.reconnect_period_s, unit="s")
+    def _check(self) -> None:
         number("echo_timeout_s", self.echo_timeout_s, lo=self.program_watchdog_s, hi=60.0, unit="s")
         number("controller_watchdog_s", self.controller_watchdog_s, lo=2.0 * self.program_watchdog_s, hi=60.0,
                unit="s")
-        integer("dashboard_port", self.dashboard_port, lo=1, hi=65535)
-        boolean("use_dashboard", self.use_dashboard)
-        boolean("auto_power_on", self.auto_power_on)
         if self.auto_power_on and not self.use_dashboard:
             raise SettingError("auto_power_on", "true: needs use_dashboard: true (the arm is powered on over the "
                                                 "Dashboard)")
-        positive("startup_timeout_s", self.startup_timeout_s, unit="s")
 
     def check_with(self, config: Any) -> None:
         """``program_watchdog_s`` at least two of the driver's periods (``config.rate_hz``)."""
