@@ -47,6 +47,7 @@ from htmpc_stack.deployment import (
 )
 from htmpc_stack.keys import ROLES, check_name, router_role
 from htmpc_stack.profiles import find_profile
+from htmpc_stack.registry import SECTION_FIELD
 from htmpc_stack.yaml_doc import At, Key, YamlDoc, dotted, load_yaml, mapping, placeholders
 from htmpc_stack.zconfig import (
     SessionConfig,
@@ -367,10 +368,14 @@ def node_config(profile: Profile, name: str, cls: type[T], *, missing_ok: bool =
     spec = ProcessSpec(name, "") if missing_ok and name not in profile.processes else profile.process(name)
     at: tuple[Key, ...] = ("processes", name, "settings")
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    settings = {**spec.settings, **overrides}
+    given = {**spec.settings, **overrides}
+    try:  # a driver's backend section (drivers.config.DriverConfig.profile_settings)
+        settings = getattr(cls, "profile_settings", dict)(given)
+    except ConfigError as exc:
+        raise ProfileError(f"{_where(profile, at, exc, given)}: {exc}") from exc
     unknown = sorted(set(settings) - set(fields))
     if unknown:
-        valid = sorted(set(fields) - {"name", "robot", "session"})
+        valid = sorted(set(fields) - {"name", "robot", "session", SECTION_FIELD})  # a section: under its name
         raise ProfileError(f"{profile.where(*at, unknown[0])}: unknown settings {unknown}; valid: {valid}")
     hints = typing.get_type_hints(cls)
     for key, value in list(settings.items()):
@@ -379,10 +384,21 @@ def node_config(profile: Profile, name: str, cls: type[T], *, missing_ok: bool =
     try:
         return cls(name=name, robot=profile.robot, session=profile.session(name), **settings)  # type: ignore[call-arg]
     except SettingError as exc:
-        where = profile.where_key(*at, *exc.path) if exc.path and exc.path[0] in settings else profile.where(*at)
-        raise ProfileError(f"{where}: {exc}") from exc
+        raise ProfileError(f"{_where(profile, at, exc, given)}: {exc}") from exc
     except (TypeError, ValueError) as exc:
         raise ProfileError(f"{profile.where(*at)}: {exc}") from exc
+
+
+def _where(profile: Profile, at: tuple[Key, ...], exc: ConfigError, settings: dict[str, Any]) -> str:
+    """The file and line of the setting a :class:`SettingError` names by its path (a backend's setting in its
+    section: ``("rtde", "rtde_port")``), as far as the file has it; else the settings' own line."""
+    path = exc.path if isinstance(exc, SettingError) else ()
+    if not path or path[0] not in settings:
+        return profile.where(*at)
+    section = settings[path[0]]
+    if len(path) > 1 and isinstance(section, dict) and path[1] not in section:  # a default: the section's line
+        return profile.where_key(*at, path[0])
+    return profile.where_key(*at, *path)
 
 
 def derive_profile(source: str | Path, target: str | Path, *, router: str | None = None,
@@ -411,11 +427,20 @@ def derive_profile(source: str | Path, target: str | Path, *, router: str | None
     for name, values in (settings or {}).items():
         if name not in raw.get("processes", {}):
             raise ProfileError(f"{source}: no process {name!r} to override; known: {sorted(raw['processes'])}")
-        raw["processes"][name]["settings"] = {**(raw["processes"][name].get("settings") or {}), **values}
+        raw["processes"][name]["settings"] = _merged(raw["processes"][name].get("settings") or {}, values)
     for name, policy in (restart or {}).items():
         raw["processes"][name]["restart"] = policy
     Path(target).write_text(yaml.safe_dump(raw, sort_keys=False))
     return load_profile(target)
+
+
+def _merged(settings: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` with ``values`` over them; a section (a backend's mapping) merged key by key."""
+    out = dict(settings)
+    for key, value in values.items():
+        old = out.get(key)
+        out[key] = {**old, **value} if isinstance(old, dict) and isinstance(value, dict) else value
+    return out
 
 
 def _with_tls(raw: dict[str, Any], certs: Path) -> dict[str, Any]:

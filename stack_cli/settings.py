@@ -9,6 +9,7 @@ equal to this output (``make settings-doc`` writes it).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import sys
 
@@ -30,8 +31,9 @@ NODES: tuple[tuple[str, str, str], ...] = (
 )
 """Each node a profile runs: the module a profile's ``module:`` names, where its configuration class is, its name."""
 
-FROM_PROFILE = ("name", "robot", "session")
-"""Fields every node has that a profile's ``settings:`` does not set (the process's name, the robot, the session)."""
+FROM_PROFILE = ("name", "robot", "session", "backend_settings")
+"""Fields a profile's ``settings:`` does not set by their name: the process's name, the robot, the session, and the
+chosen backend's settings (a section named after the backend, listed by :func:`backend_sections`)."""
 
 HEADER = """# Settings of the nodes
 
@@ -47,12 +49,25 @@ def node_configs() -> dict[str, type]:
     return {module: getattr(importlib.import_module(where), name) for module, where, name in NODES}
 
 
+def backend_sections(cls: type) -> list[tuple[str, type]]:
+    """A node that chooses a backend (its ``BACKENDS`` registry): each backend's own settings, by its name (the
+    profile's section: ``rtde: {...}``), those with none left out."""
+    registry = getattr(cls, "BACKENDS", None)
+    if registry is None:
+        return []
+    found = [(name, registry.settings_class(name)) for name in registry.names]
+    return [(name, settings) for name, settings in found if dataclasses.fields(settings)]
+
+
 def markdown() -> str:
     """docs/SETTINGS.md: the header, then one section per node."""
     sections = [HEADER]
     for module, cls in node_configs().items():
         doc = (cls.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
         sections.append(f"## `{module}` ({cls.__name__})\n\n{doc}\n\n{markdown_table(cls, skip=FROM_PROFILE)}\n")
+        for name, settings in backend_sections(cls):
+            sections.append(f"Backend `{name}` (`{name}:` in `settings`, {settings.__name__}):\n\n"
+                            f"{markdown_table(settings, prefix=f'{name}.')}\n")
     return "\n".join(sections)
 
 
@@ -73,6 +88,9 @@ def run(args: argparse.Namespace) -> int:
     for module, cls in node_configs().items():
         if args.node in (None, module):
             sys.stdout.write(f"{module} ({cls.__name__})\n{text_table(cls, skip=FROM_PROFILE)}\n\n")
+            for name, settings in backend_sections(cls):
+                sys.stdout.write(f"{module}, backend {name} ({settings.__name__})\n"
+                                 f"{text_table(settings, prefix=f'{name}.')}\n\n")
     return 0
 
 

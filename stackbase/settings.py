@@ -177,19 +177,21 @@ def rows(cls: type, prefix: str = "", *, skip: tuple[str, ...] = ()) -> list[dic
 COLUMNS = ("name", "type", "unit", "default", "bounds", "doc")
 
 
-def markdown_table(cls: type, *, skip: tuple[str, ...] = ()) -> str:
-    """The settings of ``cls`` as a Markdown table (docs/SETTINGS.md), without the fields in ``skip``."""
+def markdown_table(cls: type, *, skip: tuple[str, ...] = (), prefix: str = "") -> str:
+    """The settings of ``cls`` as a Markdown table (docs/SETTINGS.md), without the fields in ``skip``; each name
+    after ``prefix`` (a section's: ``rtde.``)."""
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    for row in rows(cls, skip=skip):
+    for row in rows(cls, prefix, skip=skip):
         cells = [row[c].replace("|", "\\|") for c in COLUMNS]
         cells[0] = f"`{cells[0]}`"
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-def text_table(cls: type, *, skip: tuple[str, ...] = ()) -> str:
-    """The settings of ``cls`` as aligned columns for a terminal, without the fields in ``skip``."""
-    table = [dict(zip(COLUMNS, COLUMNS, strict=True)), *rows(cls, skip=skip)]
+def text_table(cls: type, *, skip: tuple[str, ...] = (), prefix: str = "") -> str:
+    """The settings of ``cls`` as aligned columns for a terminal, without the fields in ``skip``; each name after
+    ``prefix``."""
+    table = [dict(zip(COLUMNS, COLUMNS, strict=True)), *rows(cls, prefix, skip=skip)]
     widths = {c: max(len(row[c]) for row in table) for c in COLUMNS[:-1]}
     return "\n".join("  ".join([*(row[c].ljust(widths[c]) for c in COLUMNS[:-1]), row["doc"]]).rstrip()
                      for row in table)
