@@ -204,7 +204,7 @@ def bench_profile(firmware: str, target: Path) -> Profile:
     names = load_profile(PROFILE).processes
     return derive_profile(PROFILE, target, router=loopback_endpoint(free_port()),
                           settings={"ridgeback_emulator": {"slcan_port": port, "feedback": firmware},
-                                    "ridgeback": {"can_channel": f"socket://127.0.0.1:{port}"}},
+                                    "ridgeback": {"can": {"channel": f"socket://127.0.0.1:{port}"}}},
                           drop=tuple(n for n in names if n not in KEEP))
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
-from htmpc_stack.registry import BackendRegistry
+from htmpc_stack.registry import Backend, BackendRegistry
 from mocap_bridge.errors import MocapError
 from mocap_bridge.frame import MocapFrame
 
@@ -13,8 +13,11 @@ FrameSink = Callable[[MocapFrame, int], None]
 """Lockstep: publishes a frame with its transmit stamp [ns, simulated time]; must not raise."""
 
 
-class MocapBackend(ABC):
+class MocapBackend(Backend, ABC):
     """A source of motion-capture frames; the bridge calls :meth:`read` once per tick, then :meth:`close`.
+
+    As every :class:`~htmpc_stack.registry.Backend`, the class declares its ``Settings``, whether it
+    ``supports_lockstep`` and ``probe(config)``.
 
     In lockstep the bridge instead calls :meth:`start_lockstep` once, never :meth:`read`, then :meth:`close`.
     """

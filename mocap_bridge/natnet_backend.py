@@ -2,8 +2,8 @@
 :mod:`protocols.natnet` (no third-party client: see docs/MOCAP_EMULATOR.md).
 
 One UDP socket on a free port (bound to 127.0.0.1 when Motive is on loopback, as in the tests and the hil
-profile; to every interface for a Motive on the lab network) talks to Motive's command port (``natnet_command_port``):
-it sends CONNECT with the wanted bitstream (``natnet_version``; ``server``: whatever the server streams), settles
+profile; to every interface for a Motive on the lab network) talks to Motive's command port (``natnet.command_port``):
+it sends CONNECT with the wanted bitstream (``natnet.version``; ``server``: whatever the server streams), settles
 the bitstream (below), asks for the model definitions (rigid body names by id) and receives the frames Motive
 sends to that address (the SDK's PacketClient reads unicast frames on its command socket too,
 whoenig/NatNetSDKCrossplatform@a2eb0c0 ``samples/PacketClient/PacketClient.cpp:478-480``). A receive thread does
@@ -13,7 +13,7 @@ again when a frame holds an id it does not know or flags "tracked models changed
 longer in the definitions is dropped at once (a body renamed in Motive is published under its new name).
 
 The bitstream: SERVERINFO names the server's own NatNet version S (the SDK's PacketClient keeps it apart from the
-stream's, PacketClient.cpp:418-430). With ``natnet_version: server`` and S one this bridge decodes (3.0, 3.1, 4.0,
+stream's, PacketClient.cpp:418-430). With ``natnet.version: server`` and S one this bridge decodes (3.0, 3.1, 4.0,
 4.1), S is streamed; with a version W set and S the same, W. Otherwise the bridge asks for a bitstream with the
 REQUEST ``Bitstream,M.m`` (as the SDK's Python sample does, Vortex5Root/NatNetSDK_4.1.0@6764d86
 ``natnetsdk/NatNetClient.py:158``): W first when set and not newer than S, then 4.1 and down, each not newer
@@ -45,7 +45,8 @@ import threading
 import time
 
 from htmpc_stack.node import Node
-from mocap_bridge.backend import MocapBackend
+from mocap_bridge.backend_settings import NatNetSettings
+from mocap_bridge.capture_backend import CaptureBackend
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.errors import MocapError
 from mocap_bridge.frame import MocapFrame
@@ -64,18 +65,21 @@ def _loopback(host: str) -> bool:
         return False
 
 
-class NatNetMocapBackend(MocapBackend):
+class NatNetMocapBackend(CaptureBackend):
     """The ``natnet`` backend (see the module): built by the bridge as ``NatNetMocapBackend(node, config)``."""
+
+    Settings = NatNetSettings
 
     def __init__(self, node: Node, config: MocapConfig) -> None:
         self._log = node.log
         self._now_ns = node.now_ns
-        self._server = (config.natnet_host, config.natnet_command_port)
+        settings = NatNetSettings.of(config)
+        self._server = (settings.host, settings.command_port)
         self._lock = threading.Lock()  # the session, against the receive thread
         self._stop = threading.Event()
-        self._session = NatNetSession(config, self._log)
+        self._session = NatNetSession(settings, self._log)
         self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        local = "127.0.0.1" if _loopback(config.natnet_host) else ""
+        local = "127.0.0.1" if _loopback(settings.host) else ""
         try:
             self._socket.bind((local, 0))
             self._socket.settimeout(RECEIVE_TIMEOUT_S)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Final
 
 from mocap_bridge.axes import capture_to_world
-from mocap_bridge.config import MocapConfig
+from mocap_bridge.backend_settings import NatNetSettings
 from mocap_bridge.frame import BodyPose, MocapFrame
 from protocols.natnet import NatNetProtocolError
 from protocols.natnet.packets import (
@@ -66,12 +66,11 @@ class _Body:
 class NatNetSession:
     """The ``natnet`` backend's decisions (see the module docstring). Not thread-safe: the shell holds a lock."""
 
-    def __init__(self, config: MocapConfig, log: logging.Logger) -> None:
+    def __init__(self, settings: NatNetSettings, log: logging.Logger) -> None:
         self._log = log
-        self._config = config
-        self._wanted: Version = NO_VERSION if config.natnet_version == "server" else parse_version(
-            config.natnet_version)
-        self._server = (config.natnet_host, config.natnet_command_port)
+        self._config = settings
+        self._wanted: Version = NO_VERSION if settings.version == "server" else parse_version(settings.version)
+        self._server = (settings.host, settings.command_port)
         self.version: Version | None = None
         """The bitstream version streamed to this client (None until settled)."""
         self.server_version: Version | None = None
@@ -183,7 +182,7 @@ class NatNetSession:
             self._settled(wanted, now_s, out)
             return
         if wanted != NO_VERSION and wanted[:2] > server[:2]:
-            self._log.warning("natnet: natnet_version %s is newer than the server's NatNet %s", format_version(wanted),
+            self._log.warning("natnet: natnet.version %s is newer than the server's NatNet %s", format_version(wanted),
                               format_version(server))
             if is_supported(server):
                 self._settled(server, now_s, out)
@@ -197,7 +196,7 @@ class NatNetSession:
             server = format_version(self.server_version or NO_VERSION)
             decodable = ", ".join(f"{v[0]}.{v[1]}" for v in reversed(DECODABLE))
             self._log.error("natnet: %s:%d streams NatNet %s and gave none of the bitstreams this bridge decodes "
-                            "(%s); set Motive's streaming bitstream or natnet_version; connecting again in %g s",
+                            "(%s); set Motive's streaming bitstream or natnet.version; connecting again in %g s",
                             *self._server, server, decodable, NEGOTIATION_RETRY_S)
             self._asking = self.server_version = None
             self._connect_after_s = now_s + NEGOTIATION_RETRY_S

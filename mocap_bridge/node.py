@@ -12,12 +12,9 @@ watches for silence. The logic (frames to messages, silence, rejects) is :class:
 
 from __future__ import annotations
 
-import logging
 import sys
 import threading
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
 
 from htmpc_stack.launch import node_main
 from htmpc_stack.messages import BasePose, MessageError, TrackedBody
@@ -26,7 +23,6 @@ from mocap_bridge.backend import MOCAP_BACKENDS, MocapBackend
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.frame import MocapFrame
 from mocap_bridge.logic import SILENT_S, FrameFields, MocapLogic
-from stackbase.errors import DeviceError
 
 __all__ = ["SILENT_S", "MocapBridge", "main"]
 
@@ -104,50 +100,8 @@ class MocapBridge(Node):
             self._bodies[name].publish(**stamps, name=name, position=pose.position, quaternion=pose.quaternion)
 
 
-PROBE_WAIT_S = 3.0
-"""How long ``--probe`` waits for a frame that shows the base [s]."""
-
-
-@dataclass(frozen=True)
-class _ProbeHost:
-    """What a capture backend needs of its node, for ``--probe`` (no bus)."""
-
-    log: logging.Logger
-    now_ns: Callable[[], int] = time.time_ns
-
-
-def probe(config: MocapConfig) -> list[str]:
-    """``htmpc-stack check``: connect the configured capture backend and wait for frames; the bodies it tracks.
-    Nothing is published. No frame, or none with the base, within :data:`PROBE_WAIT_S` raises DeviceError."""
-    if config.backend == "sim":
-        return [f"{config.name}: backend sim: simplant's poses, no device to probe"]
-    backend = MOCAP_BACKENDS.load(config.backend)(_ProbeHost(logging.getLogger(f"probe.{config.name}")), config)
-    seen: dict[str, bool] = {}
-    base: tuple[float, float, float] | None = None
-    try:
-        deadline = time.monotonic() + PROBE_WAIT_S
-        while time.monotonic() < deadline and base is None:
-            frame = backend.read()
-            if frame is None:
-                time.sleep(0.02)
-                continue
-            base = frame.base if frame.base is not None else base
-            seen.update(dict.fromkeys(frame.bodies, True))
-            seen.update(dict.fromkeys((n for n in frame.lost if n != config.base_body), False))
-    finally:
-        backend.close()
-    if base is None:
-        raise DeviceError(f"{config.backend}: no frame tracking the base body {config.base_body!r} within "
-                         f"{PROBE_WAIT_S:g} s (bodies seen: {', '.join(sorted(seen)) or 'none'})")
-    tracked = sorted(n for n, ok in seen.items() if ok)
-    lost = sorted(n for n, ok in seen.items() if not ok)
-    return [f"{config.backend}: base {config.base_body!r} at x {base[0]:.3f} m, y {base[1]:.3f} m, "
-            f"yaw {base[2]:.3f} rad; bodies tracked: {', '.join(tracked) or 'none'}"
-            + (f"; not tracked: {', '.join(lost)}" if lost else "")]
-
-
 def main(argv: list[str] | None = None) -> int:
-    return node_main("Motion-capture bridge", "mocap", MocapConfig, MocapBridge, argv, probe=probe)
+    return node_main("Motion-capture bridge", "mocap", MocapConfig, MocapBridge, argv, probe=MOCAP_BACKENDS.probe)
 
 
 if __name__ == "__main__":

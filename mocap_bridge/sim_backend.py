@@ -7,6 +7,7 @@ import threading
 from htmpc_stack.messages import PlantBaseState, TrackedBody
 from htmpc_stack.node import Node
 from mocap_bridge.backend import FrameSink, MocapBackend
+from mocap_bridge.backend_settings import SimSettings
 from mocap_bridge.capture import SimCapture
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.frame import MocapFrame
@@ -21,10 +22,15 @@ class SimMocapBackend(MocapBackend):
     base state, on Zenoh's thread, the sink gets the frame of each plant instant with transmit stamp t.
     """
 
+    Settings = SimSettings
+    supports_lockstep = True
+    device = "simplant's poses"
+
     def __init__(self, node: Node, config: MocapConfig) -> None:
         self._log = node.log
-        self._capture = SimCapture(PoseNoise(config.position_noise_std_m, config.orientation_noise_std_rad,
-                                             config.seed), config.latency_ns, node.log)
+        s = SimSettings.of(config)
+        self._capture = SimCapture(PoseNoise(s.position_noise_std_m, s.orientation_noise_std_rad, s.seed),
+                                   s.latency_ns, node.log)
         self._lock = threading.Lock()  # lockstep: the capture, and the order of frames handed to the sink
         self._sink: FrameSink | None = None
         self._bodies = node.subscribe(node.keys.all_plant_bodies, TrackedBody)

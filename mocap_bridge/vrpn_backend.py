@@ -1,6 +1,6 @@
 """Motion-capture backend ``vrpn``: the trackers of a VRPN server (Vicon Tracker, Motive) by name.
 
-Its own client, on :mod:`protocols.vrpn`: a thread connects directly over TCP to ``vrpn_host:vrpn_port`` (the
+Its own client, on :mod:`protocols.vrpn`: a thread connects directly over TCP to ``vrpn.host:vrpn.port`` (the
 ``tcp://`` way; VRPN servers accept on their listen port, so no UDP call-back is needed), exchanges cookies,
 learns the server's sender and type names from its descriptions and keeps the newest ``vrpn_Tracker Pos_Quat``
 report (sensor 0) of each tracker it wants: ``base_body`` and ``bodies`` (empty: every tracker the server
@@ -26,7 +26,8 @@ import threading
 from collections.abc import Callable
 
 from htmpc_stack.node import Node
-from mocap_bridge.backend import MocapBackend
+from mocap_bridge.backend_settings import VrpnSettings
+from mocap_bridge.capture_backend import CaptureBackend
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.frame import MocapFrame
 from mocap_bridge.vrpn_session import VrpnSession, planar
@@ -42,15 +43,18 @@ RECEIVE_POLL_S = 0.2
 JOIN_TIMEOUT_S = 5.0
 
 
-class VrpnMocapBackend(MocapBackend):
+class VrpnMocapBackend(CaptureBackend):
     """See the module docstring. ``connections`` counts the connections made (each reconnection adds one)."""
+
+    Settings = VrpnSettings
 
     def __init__(self, node: Node, config: MocapConfig) -> None:
         self._log: logging.Logger = node.log
         self._now_ns: Callable[[], int] = node.now_ns
-        self._address = (config.vrpn_host, config.vrpn_port)
+        settings = VrpnSettings.of(config)
+        self._address = (settings.host, settings.port)
         self._lock = threading.Lock()  # the session, against the receive thread
-        self._session = VrpnSession(config)
+        self._session = VrpnSession(settings)
         self._stop = threading.Event()
         self._sock: socket.socket | None = None
         self.connected = threading.Event()

@@ -16,7 +16,7 @@ from typing import Final
 
 from htmpc_stack.runtime.clock_mapping import ClockMapping
 from mocap_bridge.axes import capture_to_world
-from mocap_bridge.config import MocapConfig
+from mocap_bridge.backend_settings import VrpnSettings
 from mocap_bridge.frame import BodyPose, MocapFrame
 from protocols.vrpn import POS_QUAT, Cookie, NameTable, TrackerPose, VrpnDecoder, decode_pos_quat, encode_cookie
 
@@ -43,7 +43,7 @@ def planar(pose: TrackerPose) -> tuple[float, float, float]:
 class VrpnSession:
     """The ``vrpn`` backend's decisions (see the module docstring). Not thread-safe: the shell holds a lock."""
 
-    def __init__(self, config: MocapConfig) -> None:
+    def __init__(self, config: VrpnSettings) -> None:
         self._base = config.base_body
         self._bodies = config.bodies
         self._stale_ns = round(config.stale_after_s * 1e9)

@@ -64,21 +64,23 @@ processes:
     hardware: true
     settings:
       backend: can
-      can_interface: socketcan
-      can_channel: <the Puma bus's SocketCAN interface, e.g. can0>
-      can_bitrate: 1000000
-      resume_after_fault: false
       after_command_loss: hold
+      can:                    # the can backend's own settings (docs/RIDGEBACK_CAN.md)
+        interface: socketcan
+        channel: <the Puma bus's SocketCAN interface, e.g. can0>
+        bitrate: 1000000
+        resume_after_fault: false
   mocap:
     module: mocap_bridge
     hardware: true
     settings:
-      backend: natnet         # or vrpn with vrpn_host / vrpn_port
-      natnet_host: <the Motive PC's IP address>
-      natnet_command_port: 1510
-      up_axis: <y or z, as Motive streams>
-      base_body: <the name of the rigid body on the robot's base>
-      bodies: []              # the people and objects to publish by name; empty: every body Motive streams
+      backend: natnet         # or vrpn, with a vrpn section: {host, port, base_body, bodies, up_axis}
+      natnet:
+        host: <the Motive PC's IP address>
+        command_port: 1510
+        up_axis: <y or z, as Motive streams>
+        base_body: <the name of the rigid body on the robot's base>
+        bodies: []            # the people and objects to publish by name; empty: every body Motive streams
   htmpc:
     module: htmpc.node
     nice: -10

@@ -33,10 +33,11 @@ processes:
     hardware: true              # as on the robot: never restarted; its exit stops the stack
     settings:
       backend: can
-      can_interface: slcan_tcp  # SLCAN over TCP read in chunks, each frame stamped by the adapter (robot: socketcan)
-      can_channel: socket://127.0.0.1:29537
-      can_bitrate: 1000000
-      wheel_timeout_s: 0.5    # the robot's 0.2 s is too tight for emulators on a shared machine (their stalls)
+      can:
+        interface: slcan_tcp  # SLCAN over TCP read in chunks, each frame stamped by the adapter (robot: socketcan)
+        channel: socket://127.0.0.1:29537
+        bitrate: 1000000
+        wheel_timeout_s: 0.5  # the robot's 0.2 s is too tight for emulators on a shared machine (their stalls)
   mocap:
     module: mocap_bridge
     settings: {backend: sim}

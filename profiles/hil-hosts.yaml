@@ -72,20 +72,22 @@ processes:
     hardware: true
     settings:
       backend: can
-      can_interface: slcan_tcp
-      can_channel: socket://127.0.0.1:29537
-      can_bitrate: 1000000
-      wheel_timeout_s: 0.5
       after_command_loss: hold
+      can:
+        interface: slcan_tcp
+        channel: socket://127.0.0.1:29537
+        bitrate: 1000000
+        wheel_timeout_s: 0.5
   mocap:
     module: mocap_bridge
     hardware: true
     settings:
       backend: natnet
-      natnet_host: 127.0.0.1  # Motive (its emulator) on this same machine
-      natnet_command_port: 1510
-      up_axis: y
-      base_body: base
+      natnet:
+        host: 127.0.0.1       # Motive (its emulator) on this same machine
+        command_port: 1510
+        up_axis: y
+        base_body: base
   htmpc:
     module: htmpc.node
     nice: -10

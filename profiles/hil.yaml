@@ -47,19 +47,21 @@ processes:
     hardware: true
     settings:
       backend: can
-      can_interface: slcan_tcp                # on the robot: socketcan (SLCAN over TCP, read in chunks, stamped)
-      can_channel: socket://127.0.0.1:29537   # on the robot: can0
-      can_bitrate: 1000000
-      wheel_timeout_s: 0.5    # the robot's 0.2 s is too tight for emulators on a shared machine (their stalls)
+      can:
+        interface: slcan_tcp                # on the robot: socketcan (SLCAN over TCP, read in chunks, stamped)
+        channel: socket://127.0.0.1:29537   # on the robot: can0
+        bitrate: 1000000
+        wheel_timeout_s: 0.5  # the robot's 0.2 s is too tight for emulators on a shared machine (their stalls)
   mocap:
     module: mocap_bridge
     hardware: true          # a device process: probed by htmpc-stack check, never restarted
     settings:
       backend: natnet
-      natnet_host: 127.0.0.1  # the Motive PC
-      natnet_command_port: 1510
-      up_axis: y              # Motive's streaming setting
-      base_body: base         # the rigid body on the robot's base
+      natnet:
+        host: 127.0.0.1       # the Motive PC
+        command_port: 1510
+        up_axis: y            # Motive's streaming setting
+        base_body: base       # the rigid body on the robot's base
   htmpc:
     module: htmpc.node
     nice: -10               # needs privileges; without them the supervisor says so and runs it at 0

@@ -73,7 +73,7 @@ def test_the_bench_runs_only_the_bases_processes_on_free_ports(tmp_path: Path) -
     assert [n for g in profile.groups for n in g] == list(KEEP)
     emulator, driver = profile.process("ridgeback_emulator").settings, profile.process("ridgeback").settings
     assert emulator["feedback"] == "polled" and emulator["slcan_port"] != 29537
-    assert driver["can_channel"] == f"socket://127.0.0.1:{emulator['slcan_port']}" and driver["backend"] == "can"
+    assert driver["can"]["channel"] == f"socket://127.0.0.1:{emulator['slcan_port']}" and driver["backend"] == "can"
 
 
 @pytest.mark.slow

@@ -26,6 +26,7 @@ import pytest
 
 from drivers.ridgeback.backend import BASE_BACKENDS, BaseReading
 from drivers.ridgeback.can_backend import CanBaseBackend, State, fault_bit_names
+from drivers.ridgeback.can_settings import CanSettings
 from drivers.ridgeback.config import RidgebackConfig
 from emulators.can_bus import SlcanBusServer, SocketcandBusServer, VirtualCanBus
 from mm_description.geometry import WHEEL_RADIUS_M
@@ -226,11 +227,15 @@ def until_commanding(base: Base, pumas: ScriptedPumaResponder) -> None:
     assert all(s.value == 0.0 for s in pumas.setpoints_since(0)[:4])
 
 
+def can_config(**settings: Any) -> RidgebackConfig:
+    """The driver's settings with ``settings`` as the ``can`` backend's section."""
+    return RidgebackConfig(name="ridgeback", backend="can", backend_settings=settings)
+
+
 def slcan_config(server: SlcanBusServer, **settings: Any) -> RidgebackConfig:
     settings.setdefault("startup_timeout_s", WAIT_S)
     settings.setdefault("wheel_timeout_s", WHEEL_TIMEOUT_S)
-    return RidgebackConfig(name="ridgeback", backend="can", can_interface="slcan", can_channel=server.channel,
-                           can_options={"sleep_after_open": 0.0}, **settings)
+    return can_config(interface="slcan", channel=server.channel, options={"sleep_after_open": 0.0}, **settings)
 
 
 @contextmanager
@@ -286,32 +291,44 @@ def assert_configured_in_order(frames: list[tuple[int, bytes]], device: int, **k
 
 
 def test_can_settings_defaults_validation_and_registry() -> None:
-    c = RidgebackConfig(name="ridgeback", backend="can")
-    assert (c.can_interface, c.can_channel, c.can_bitrate, c.status_rate_hz, c.wheel_timeout_s) == (
+    c = CanSettings.of(can_config())
+    assert (c.interface, c.channel, c.bitrate, c.status_rate_hz, c.wheel_timeout_s) == (
         "socketcan", "can0", 1_000_000, 25.0, 0.2)
     assert (c.speed_gains, c.encoder_counts, c.startup_timeout_s, c.resume_after_fault, c.reconnect_period_s) == (
         (0.1, 0.01, 0.0), 1024, 30.0, False, 1.0)
-    assert dict(c.can_options) == {}
+    assert dict(c.options) == {}
     # the r100 values: gear 34.97 (ridgeback_hardware.cpp:50), radius 0.0759, k 0.5945 (control.yaml:17-18)
     assert (c.feedback, c.on_power_reset, c.gear_ratio, c.wheel_radius_m, c.wheel_lever_m) == (
         "auto", "reconfigure", clearpath.GEAR_RATIO, clearpath.WHEEL_RADIUS_M, pytest.approx(clearpath.K_M, abs=1e-12))
-    assert RidgebackConfig(name="ridgeback", backend="can", can_interface="slcan_tcp").can_interface == "slcan_tcp"
-    assert BASE_BACKENDS.load("can") is CanBaseBackend
+    assert CanSettings.of(can_config(interface="slcan_tcp")).interface == "slcan_tcp"
+    assert BASE_BACKENDS.load("can") is CanBaseBackend and BASE_BACKENDS.settings_class("can") is CanSettings
     from_yaml: Any = [1, 2, 3]  # a YAML list
-    assert RidgebackConfig(name="ridgeback", backend="can", speed_gains=from_yaml).speed_gains == (1.0, 2.0, 3.0)
-    RidgebackConfig(name="ridgeback", backend="sim", can_interface="not-python-can")  # the sim backend ignores it
-    with pytest.raises(ConfigError, match="socketcand.*virtual|slcan.*socketcan"):
-        RidgebackConfig(name="ridgeback", backend="can", can_interface="pcan-usb")
-    for bad in ({"can_interface": ""}, {"can_channel": ""}, {"can_bitrate": 0}, {"can_bitrate": 1e6},
+    assert CanSettings.of(can_config(speed_gains=from_yaml)).speed_gains == (1.0, 2.0, 3.0)
+    with pytest.raises(ConfigError, match=r"^can\.interface 'pcan-usb'.*(socketcand.*virtual|slcan.*socketcan)"):
+        can_config(interface="pcan-usb")
+    for bad in ({"interface": ""}, {"channel": ""}, {"bitrate": 0}, {"bitrate": 1e6},
                 {"status_rate_hz": 0.0}, {"status_rate_hz": 500.0}, {"wheel_timeout_s": 0.01},
                 {"speed_gains": (0.1, 0.01)}, {"speed_gains": (0.1, -0.01, 0.0)}, {"speed_gains": (0.1, 0.0, 1e6)},
                 {"speed_gains": (0.1, math.nan, 0.0)}, {"encoder_counts": 0}, {"encoder_counts": 1024.0},
                 {"startup_timeout_s": 0.0}, {"resume_after_fault": "false"}, {"reconnect_period_s": 0.0},
-                {"can_options": {"bitrate": 500000}}, {"can_options": ["host"]}, {"feedback": "sometimes"},
+                {"options": {"bitrate": 500000}}, {"options": ["host"]}, {"feedback": "sometimes"},
                 {"on_power_reset": "ignore"}, {"gear_ratio": 0.0}, {"gear_ratio": math.inf}, {"wheel_lever_m": -0.59},
-                {"wheel_radius_m": 0.0}):
-        with pytest.raises(ConfigError):
-            RidgebackConfig(name="ridgeback", backend="can", **bad)
+                {"wheel_radius_m": 0.0}, {"can_interface": "slcan"}):
+        with pytest.raises(ConfigError, match=rf"^can\.{next(iter(bad))}"):
+            can_config(**bad)
+
+
+def test_the_flat_can_settings_of_before_are_refused_with_the_new_form() -> None:
+    """Backends own their settings: a profile's ``can_channel: can1`` (or ``wheel_timeout_s``) at the driver's level
+    is refused with the section it belongs in; the ``sim`` backend has no ``can`` section."""
+    with pytest.raises(ConfigError, match=r'^can_channel: .*settings: \{backend: can, can: \{channel: "can1"\}\}'):
+        RidgebackConfig.profile_settings({"backend": "can", "can_channel": "can1"})
+    with pytest.raises(ConfigError, match=r"^wheel_timeout_s: .*settings: \{backend: can, can: \{wheel_timeout_s: 0.5"):
+        RidgebackConfig.profile_settings({"backend": "can", "wheel_timeout_s": 0.5})
+    with pytest.raises(ConfigError, match=r"^can: the settings of the 'can' backend, but backend is 'sim'"):
+        RidgebackConfig.profile_settings({"backend": "sim", "can": {"channel": "can1"}})
+    keywords = RidgebackConfig.profile_settings({"backend": "can", "rate_hz": 40.0, "can": {"channel": "can1"}})
+    assert CanSettings.of(RidgebackConfig(name="ridgeback", **keywords)).channel == "can1"
 
 
 def test_fault_bits_are_named_from_the_protocol() -> None:
@@ -365,8 +382,8 @@ def test_an_unreachable_bus_is_retried_then_fails_the_start() -> None:
     server = SlcanBusServer()
     channel = server.channel
     server.close()  # nothing listens there any more
-    config = RidgebackConfig(name="ridgeback", backend="can", can_interface="slcan", can_channel=channel,
-                             can_options={"sleep_after_open": 0.0}, startup_timeout_s=0.3, reconnect_period_s=0.1)
+    config = can_config(interface="slcan", channel=channel, options={"sleep_after_open": 0.0}, startup_timeout_s=0.3,
+                        reconnect_period_s=0.1)
     with pytest.raises(DeviceError, match="cannot be opened within startup_timeout_s"):
         CanBaseBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
 
@@ -651,9 +668,8 @@ def test_bus_off_error_frame_over_socketcand_stops_the_base() -> None:
     pumas = ScriptedPumaResponder(bus)
     backend: CanBaseBackend | None = None
     try:
-        config = RidgebackConfig(name="ridgeback", backend="can", can_interface="socketcand", can_channel="can0",
-                                 can_options={"host": "127.0.0.1", "port": server.port}, startup_timeout_s=WAIT_S,
-                                 resume_after_fault=True, wheel_timeout_s=WHEEL_TIMEOUT_S)
+        config = can_config(interface="socketcand", channel="can0", options={"host": "127.0.0.1", "port": server.port},
+                            startup_timeout_s=WAIT_S, resume_after_fault=True, wheel_timeout_s=WHEEL_TIMEOUT_S)
         backend = CanBaseBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
         base = Base(backend)
         base.until_executing()

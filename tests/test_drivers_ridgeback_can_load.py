@@ -41,9 +41,9 @@ LOADED_S = 5.0
 
 
 def hil_settings() -> dict[str, Any]:
-    """The Ridgeback driver's settings in profiles/hil.yaml, less its channel (the emulator's port is free)."""
-    settings = dict(load_profile(REPO / "profiles" / "hil.yaml").process("ridgeback").settings)
-    settings.pop("can_channel")
+    """The Ridgeback driver's ``can`` settings in profiles/hil.yaml, less its channel (the emulator's port is free)."""
+    settings = dict(load_profile(REPO / "profiles" / "hil.yaml").process("ridgeback").settings["can"])
+    settings.pop("channel")
     return settings
 
 
@@ -88,7 +88,7 @@ def test_a_silent_wheel_is_named_within_wheel_timeout_s_beside_cpu_bound_process
     settings = hil_settings()
     timeout_s = float(settings["wheel_timeout_s"])
     with emulator_process() as (emulator, channel), cpu_load(3 * (os.cpu_count() or 2)):
-        config = RidgebackConfig(name="ridgeback", can_channel=channel, **settings)
+        config = RidgebackConfig(name="ridgeback", backend="can", backend_settings={"channel": channel, **settings})
         backend = CanBaseBackend(SimpleNamespace(log=LOG), config)  # type: ignore[arg-type]
         stop = threading.Event()
 

@@ -49,8 +49,8 @@ processes:
   ridgeback:
     module: drivers.ridgeback
     hardware: true
-    settings: {{backend: can, can_interface: slcan, can_channel: "{channel}", can_options: {{sleep_after_open: 0}},
-               startup_timeout_s: 30.0, wheel_timeout_s: 1.0}}
+    settings: {{backend: can, can: {{interface: slcan, channel: "{channel}", options: {{sleep_after_open: 0}},
+                                   startup_timeout_s: 30.0, wheel_timeout_s: 1.0}}}}
 """
 # wheel_timeout_s 1 s, not the robot's 0.2 s: on a loaded 2-core machine the emulator process itself stalls for
 # tenths of a second, which the driver would rightly take for silent wheel drivers.

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from htmpc_stack.messages import PlantBaseState, TrackedBody
+from mocap_bridge.backend_settings import NatNetSettings, SimSettings, VrpnSettings
 from mocap_bridge.capture import SimCapture
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.delay_line import DelayLine
@@ -127,13 +128,16 @@ def test_each_pose_draws_from_its_own_stream_so_other_bodies_do_not_change_its_n
 def test_noise_and_config_reject_bad_values() -> None:
     with pytest.raises(MocapError, match="position_std_m"):
         PoseNoise(-0.1, 0.0, seed=0)
-    assert MocapConfig(name="mocap", backend="sim").latency_ns == 0
-    assert MocapConfig(name="mocap", backend="sim", latency_s=0.025).latency_ns == 25 * MS
+    assert SimSettings.of(MocapConfig(name="mocap", backend="sim")).latency_ns == 0
+    assert SimSettings.of(MocapConfig(name="mocap", backend="sim", backend_settings={"latency_s": 0.025})).latency_ns \
+        == 25 * MS
     assert not MocapConfig(name="mocap", backend="sim").lockstep
     assert MocapConfig(name="mocap", backend="sim", lockstep=True).lockstep
-    bad_values = ({"latency_s": -1.0}, {"orientation_noise_std_rad": math.nan}, {"seed": -1}, {"seed": 2.0},
-                  {"position_noise_std_m": "0.1"}, {"lockstep": 1}, {"lockstep": "false"})
-    for bad in bad_values:
+    for bad in ({"latency_s": -1.0}, {"orientation_noise_std_rad": math.nan}, {"seed": -1}, {"seed": 2.0},
+                {"position_noise_std_m": "0.1"}):
+        with pytest.raises(ConfigError, match=f"^sim\\.{next(iter(bad))} .*: expected "):
+            MocapConfig(name="mocap", backend="sim", backend_settings=bad)
+    for bad in ({"lockstep": 1}, {"lockstep": "false"}):
         with pytest.raises(ConfigError, match=f"^{next(iter(bad))} .*: expected "):
             MocapConfig(name="mocap", **{"backend": "sim", **bad})
     with pytest.raises(ValueError, match="vicon"):  # not a registered backend (natnet is, since the NatNet backend)
@@ -213,10 +217,27 @@ def test_bridge_logic_withholds_an_untracked_base_and_reports_the_lost_bodies(ca
 
 
 def test_capture_servers_are_unicast_hosts_of_any_address_never_multicast() -> None:
-    config = MocapConfig(name="mocap", backend="natnet", natnet_host="192.168.1.20", vrpn_host="vicon-pc")
-    assert (config.natnet_host, config.vrpn_host) == ("192.168.1.20", "vicon-pc")  # the lab's own servers
-    for setting in ("natnet_host", "vrpn_host"):
-        with pytest.raises(ConfigError, match="multicast"):
-            MocapConfig(name="mocap", backend="natnet", **{setting: "239.255.42.99"})
+    natnet = MocapConfig(name="mocap", backend="natnet", backend_settings={"host": "192.168.1.20"})
+    vrpn = MocapConfig(name="mocap", backend="vrpn", backend_settings={"host": "vicon-pc"})
+    assert (NatNetSettings.of(natnet).host, VrpnSettings.of(vrpn).host) == ("192.168.1.20", "vicon-pc")  # the lab's
+    for backend in ("natnet", "vrpn"):
+        with pytest.raises(ConfigError, match=rf"^{backend}\.host .*multicast"):
+            MocapConfig(name="mocap", backend=backend, backend_settings={"host": "239.255.42.99"})
         with pytest.raises(ConfigError, match="host name or IP"):
-            MocapConfig(name="mocap", backend="natnet", **{setting: "two words"})
+            MocapConfig(name="mocap", backend=backend, backend_settings={"host": "two words"})
+
+
+def test_the_flat_settings_of_before_are_refused_with_the_new_form() -> None:
+    """Backends own their settings: ``natnet_command_port: 1511`` or ``base_body: base`` at the bridge's level is
+    refused with the section it belongs in."""
+    with pytest.raises(ConfigError, match=r"^natnet_command_port: .*settings: \{backend: natnet, natnet: "
+                                          r"\{command_port: 1511\}\}"):
+        MocapConfig.profile_settings({"backend": "natnet", "natnet_command_port": 1511})
+    with pytest.raises(ConfigError, match=r'^vrpn_host: .*\{backend: vrpn, vrpn: \{host: "vicon-pc"\}\}'):
+        MocapConfig.profile_settings({"backend": "natnet", "vrpn_host": "vicon-pc"})
+    with pytest.raises(ConfigError, match=r'^base_body: .*\{backend: natnet, natnet: \{base_body: "base"\}\}'):
+        MocapConfig.profile_settings({"backend": "natnet", "base_body": "base"})
+    with pytest.raises(ConfigError, match=r"^latency_s: .*\{backend: sim, sim: \{latency_s: 0.02\}\}"):
+        MocapConfig.profile_settings({"backend": "sim", "latency_s": 0.02})
+    keywords = MocapConfig.profile_settings({"backend": "vrpn", "rate_hz": 50.0, "vrpn": {"port": 3884}})
+    assert VrpnSettings.of(MocapConfig(name="mocap", **keywords)).port == 3884

@@ -28,8 +28,13 @@ SETTLE_S = 0.2
 """Time for stray publications to arrive before counting them [s]."""
 
 
+SIM_SETTINGS = ("latency_s", "position_noise_std_m", "orientation_noise_std_rad", "seed")
+"""The ``sim`` backend's own settings (its section), apart from the bridge's."""
+
+
 def bridge(router: str, **settings: object) -> MocapBridge:
-    settings = {"backend": "sim", "lockstep": True, **settings}
+    sim = {key: settings.pop(key) for key in SIM_SETTINGS if key in settings}
+    settings = {"backend": "sim", "lockstep": True, "backend_settings": sim, **settings}
     return MocapBridge(MocapConfig(name="mocap", session=fast_peer(router), status_period_s=0.2, **settings))
 
 

@@ -17,6 +17,7 @@ from emulators.mocap.plant_source import PlantBodySource
 from emulators.mocap.source import RigidBodySample, StaticBodySource
 from htmpc_stack.messages import PlantBaseState, TrackedBody
 from mocap_bridge.backend import MOCAP_BACKENDS
+from mocap_bridge.backend_settings import NatNetSettings
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.frame import MocapFrame
 from mocap_bridge.natnet_backend import NatNetMocapBackend
@@ -41,7 +42,8 @@ TIMEOUT_S = 15.0
 
 
 def backend(server: NatNetServer, **settings: object) -> NatNetMocapBackend:
-    config = MocapConfig(name="mocap", backend="natnet", natnet_command_port=server.command_port, **settings)
+    config = MocapConfig(name="mocap", backend="natnet",
+                         backend_settings={"command_port": server.command_port, **settings})
     node = types.SimpleNamespace(log=logging.getLogger("test.natnet"), now_ns=time.time_ns)
     return NatNetMocapBackend(node, config)  # type: ignore[arg-type]
 
@@ -98,7 +100,7 @@ def test_every_version_and_z_up(server_version: str, version: str) -> None:
     whole MODELDEF before 4.1, so no names and no poses)."""
     with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, up_axis="z", version=server_version,
                       force_plates=1, devices=1) as served:
-        client = backend(served, up_axis="z", natnet_version=version)
+        client = backend(served, up_axis="z", version=version)
         try:
             frame = next_frame(client, lambda f: f.base is not None)
         finally:
@@ -114,7 +116,7 @@ def test_a_server_newer_than_the_codec_is_asked_for_a_bitstream_the_bridge_decod
     """Finding 6: SERVERINFO names NatNet 4.2 (a newer Motive); the bridge asks ``Bitstream,4.1`` (or the version
     it is set to) instead of reconnecting forever, then reads the poses."""
     with NatNetServer(StaticBodySource(SCENE), command_port=0, data_port=0, version="4.2") as served:
-        client = backend(served, natnet_version=version)
+        client = backend(served, version=version)
         try:
             frame = next_frame(client, lambda f: f.base is not None)
             assert list(served.clients.values()) == [client.version]
@@ -131,8 +133,8 @@ def test_a_server_that_refuses_every_bitstream_is_not_reconnected_every_second()
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(0.2)
     info = ServerInfo(NatNetSender("Motive", (9, 0, 0, 0), (5, 0, 0, 0)), 10_000_000, 1511, False)
-    config = MocapConfig(name="mocap", backend="natnet", natnet_command_port=sock.getsockname()[1],
-                         natnet_version="server")
+    config = MocapConfig(name="mocap", backend="natnet",
+                         backend_settings={"command_port": sock.getsockname()[1], "version": "server"})
     node = types.SimpleNamespace(log=logging.getLogger("test.natnet"), now_ns=time.time_ns)
     client = NatNetMocapBackend(node, config)  # type: ignore[arg-type]
     connects, asked = 0, []
@@ -229,13 +231,12 @@ def test_stale_when_the_server_stops_and_back_after_a_restart() -> None:
 
 
 def test_settings() -> None:
-    config = MocapConfig(name="mocap", backend="natnet")
-    assert (config.natnet_host, config.natnet_command_port, config.natnet_version, config.up_axis) == \
-        ("127.0.0.1", 1510, "4.1", "y")
-    for bad in ({"natnet_host": "239.255.42.99"}, {"natnet_command_port": 0}, {"natnet_version": "2.9"},
-                {"natnet_version": "four"}, {"up_axis": "x"}):
-        with pytest.raises(ConfigError):
-            MocapConfig(name="mocap", backend="natnet", **bad)
+    config = NatNetSettings.of(MocapConfig(name="mocap", backend="natnet"))
+    assert (config.host, config.command_port, config.version, config.up_axis) == ("127.0.0.1", 1510, "4.1", "y")
+    for bad in ({"host": "239.255.42.99"}, {"command_port": 0}, {"version": "2.9"}, {"version": "four"},
+                {"up_axis": "x"}):
+        with pytest.raises(ConfigError, match=rf"^natnet\.{next(iter(bad))}"):
+            MocapConfig(name="mocap", backend="natnet", backend_settings=bad)
 
 
 class _Fixed:

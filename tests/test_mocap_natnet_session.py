@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import logging
 
-from mocap_bridge.config import MocapConfig
+from mocap_bridge.backend_settings import NatNetSettings
 from mocap_bridge.natnet_session import (
     KEEPALIVE_PERIOD_S,
     NEGOTIATION_RETRY_S,
@@ -35,7 +35,7 @@ V41 = (4, 1, 0, 0)
 
 
 def session(**settings: object) -> NatNetSession:
-    return NatNetSession(MocapConfig(name="mocap", backend="natnet", up_axis="z", **settings), LOG)
+    return NatNetSession(NatNetSettings(up_axis="z", **settings), LOG)  # type: ignore[arg-type]
 
 
 def ids(packets: list[bytes]) -> list[int]:

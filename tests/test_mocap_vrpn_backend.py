@@ -13,6 +13,7 @@ from emulators.mocap.source import RigidBodySample, StaticBodySource
 from emulators.mocap.vrpn_server import VrpnServer
 from htmpc_stack.runtime.clock_mapping import ClockMapping
 from mocap_bridge.backend import MOCAP_BACKENDS
+from mocap_bridge.backend_settings import VrpnSettings
 from mocap_bridge.config import MocapConfig
 from mocap_bridge.frame import MocapFrame
 from mocap_bridge.vrpn_backend import VrpnMocapBackend, planar
@@ -37,7 +38,8 @@ class StubNode:
 
 
 def backend(port: int, **settings: object) -> VrpnMocapBackend:
-    config = MocapConfig(name="mocap", backend="vrpn", vrpn_port=port, stale_after_s=0.3, **settings)  # type: ignore[arg-type]
+    config = MocapConfig(name="mocap", backend="vrpn",
+                         backend_settings={"port": port, "stale_after_s": 0.3, **settings})
     return VrpnMocapBackend(StubNode(), config)  # type: ignore[arg-type]
 
 
@@ -53,11 +55,11 @@ def wait_frame(source: VrpnMocapBackend, accept: Callable[[MocapFrame], bool]) -
 
 def test_registered_and_configured() -> None:
     assert MOCAP_BACKENDS.load("vrpn") is VrpnMocapBackend
-    config = MocapConfig(name="mocap", backend="vrpn")
-    assert (config.vrpn_host, config.vrpn_port) == ("127.0.0.1", 3883)
-    for bad in ({"vrpn_port": 0}, {"vrpn_port": 70000}, {"vrpn_host": ""}, {"vrpn_host": 5}):
-        with pytest.raises(ConfigError):
-            MocapConfig(name="mocap", backend="vrpn", **bad)  # type: ignore[arg-type]
+    config = VrpnSettings.of(MocapConfig(name="mocap", backend="vrpn"))
+    assert (config.host, config.port) == ("127.0.0.1", 3883)
+    for bad in ({"port": 0}, {"port": 70000}, {"host": ""}, {"host": 5}):
+        with pytest.raises(ConfigError, match=rf"^vrpn\.{next(iter(bad))}"):
+            MocapConfig(name="mocap", backend="vrpn", backend_settings=bad)
 
 
 def test_up_axis_y_for_motive_s_vrpn_output_and_z_by_default() -> None:
@@ -65,7 +67,7 @@ def test_up_axis_y_for_motive_s_vrpn_output_and_z_by_default() -> None:
     z-up world; the vrpn backend's default stays ``z`` (Vicon's convention)."""
     tilted = (0.1, -0.2, 0.3, math.sqrt(1 - 0.14))
     bodies = [BODIES[0], RigidBodySample("tilted", 4, (0.5, -1.5, 2.0), tilted)]
-    assert MocapConfig(name="mocap", backend="vrpn").up_axis == "z"
+    assert VrpnSettings.of(MocapConfig(name="mocap", backend="vrpn")).up_axis == "z"
     with VrpnServer(StaticBodySource(bodies), port=0, up_axis="y") as server:
         source = backend(server.port, up_axis="y")
         try:

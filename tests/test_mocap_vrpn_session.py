@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from mocap_bridge.config import MocapConfig
+from mocap_bridge.backend_settings import VrpnSettings
 from mocap_bridge.vrpn_session import VrpnSession
 from protocols.vrpn import (
     POS_QUAT,
@@ -30,7 +30,7 @@ TYPE_ID = 2
 
 
 def session(**settings: object) -> VrpnSession:
-    s = VrpnSession(MocapConfig(name="mocap", backend="vrpn", **settings))
+    s = VrpnSession(VrpnSettings(**settings))  # type: ignore[arg-type]
     assert s.start() == encode_cookie()
     return s
 

@@ -107,9 +107,9 @@ def test_the_hil_base_profile_runs_the_ridgeback_on_can_against_the_emulator() -
     profile = load_profile(str(REPO / "profiles" / "hil-base.yaml"))
     ridgeback, emulator, ur10 = (profile.process(name) for name in ("ridgeback", "ridgeback_emulator", "ur10"))
     assert emulator.module == "emulators.ridgeback.node" and ur10.settings["backend"] == "sim"
-    assert ridgeback.settings["backend"] == "can" and ridgeback.settings["can_interface"] == "slcan_tcp"
-    assert ridgeback.settings["can_channel"] == f"socket://127.0.0.1:{emulator.settings['slcan_port']}"
-    assert ridgeback.settings["can_bitrate"] == 1000000
+    can = ridgeback.settings["can"]
+    assert ridgeback.settings["backend"] == "can" and can["interface"] == "slcan_tcp"
+    assert can["channel"] == f"socket://127.0.0.1:{emulator.settings['slcan_port']}" and can["bitrate"] == 1000000
     groups = [list(g) for g in profile.groups]
     assert groups.index(["simplant"]) < groups.index(["ridgeback_emulator"]) < next(
         i for i, g in enumerate(groups) if "ridgeback" in g)

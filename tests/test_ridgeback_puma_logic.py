@@ -14,7 +14,7 @@ import clearpath_reference as clearpath
 import numpy as np
 import pytest
 
-from drivers.ridgeback.config import RidgebackConfig
+from drivers.ridgeback.can_settings import CanSettings
 from drivers.ridgeback.puma_logic import Actions, PumaBaseLogic, State
 from drivers.ridgeback.wheel_samples import MatchedSamples, Sample, unwrap_revs
 from protocols.puma import ids
@@ -85,7 +85,7 @@ class Rig:
 
 
 def rig(**settings: object) -> Rig:
-    config = RidgebackConfig(name="ridgeback", backend="can", wheel_timeout_s=0.2, **settings)  # type: ignore[arg-type]
+    config = CanSettings(wheel_timeout_s=0.2, **settings)  # type: ignore[arg-type]
     logic = PumaBaseLogic(config, LOG, 0.0)
     logic.bus_opened(0.0)
     return Rig(logic, streams_faults=config.feedback == "streamed")

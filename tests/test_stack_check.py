@@ -91,8 +91,8 @@ processes:
   ridgeback:
     module: drivers.ridgeback
     hardware: true
-    settings: {{backend: can, can_interface: slcan, can_channel: "socket://127.0.0.1:{port}",
-               can_options: {{sleep_after_open: 0}}}}
+    settings: {{backend: can, can: {{interface: slcan, channel: "socket://127.0.0.1:{port}",
+                                   options: {{sleep_after_open: 0}}}}}}
 """
 
 
@@ -161,7 +161,7 @@ processes:
   mocap:
     module: mocap_bridge
     hardware: true
-    settings: {{backend: natnet, natnet_command_port: {port}, base_body: base}}
+    settings: {{backend: natnet, natnet: {{command_port: {port}, base_body: base}}}}
 """
 
 
@@ -190,7 +190,7 @@ def test_check_on_the_hil_base_profile_starts_the_emulator_and_finds_the_four_wh
     profile = derive_profile(REPO / "profiles" / "hil-base.yaml", tmp_path / "hil-base.yaml",
                              router=loopback_endpoint(free_port()),
                              settings={"ridgeback_emulator": {"slcan_port": port},
-                                       "ridgeback": {"can_channel": f"socket://127.0.0.1:{port}"}})
+                                       "ridgeback": {"can": {"channel": f"socket://127.0.0.1:{port}"}}})
     done = subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "check", "--profile", str(profile.path),
                            "--log-dir", str(tmp_path / "logs")], cwd=REPO, capture_output=True, text=True,
                           timeout=240, check=False)

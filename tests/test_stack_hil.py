@@ -36,9 +36,9 @@ def hil_profile(tmp_path: Path, **extra: dict[str, object]) -> Profile:
     arm = {"rtde_port": rtde, "secondary_port": secondary, "dashboard_port": dashboard}
     settings: dict[str, dict[str, object]] = {
         "ur_emulator": arm, "ur10": {"rtde": arm},
-        "ridgeback_emulator": {"slcan_port": slcan}, "ridgeback": {"can_channel": f"socket://127.0.0.1:{slcan}"},
+        "ridgeback_emulator": {"slcan_port": slcan}, "ridgeback": {"can": {"channel": f"socket://127.0.0.1:{slcan}"}},
         "mocap_emulator": {"natnet_command_port": command, "natnet_data_port": data},
-        "mocap": {"natnet_command_port": command},
+        "mocap": {"natnet": {"command_port": command}},
     }
     for name, values in extra.items():
         settings[name] = {**settings.get(name, {}), **values}

@@ -30,7 +30,7 @@ def test_the_delivery_demo_completes_with_the_base_on_puma_can(tmp_path: Path) -
     port = free_port()
     profile = derive_profile(HIL_BASE, tmp_path / "hil-base.yaml", router=loopback_endpoint(free_port()),
                              settings={"ridgeback_emulator": {"slcan_port": port},
-                                       "ridgeback": {"can_channel": f"socket://127.0.0.1:{port}"}})
+                                       "ridgeback": {"can": {"channel": f"socket://127.0.0.1:{port}"}}})
     assert profile.process("ridgeback").settings["backend"] == "can"
     logs = tmp_path / "logs"
     done = subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "demo", "--profile", str(profile.path),
@@ -51,7 +51,7 @@ def test_a_wheel_drivers_power_reset_during_the_delivery_is_reconfigured_and_the
     port = free_port()
     profile = derive_profile(HIL_BASE, tmp_path / "hil-base.yaml", router=loopback_endpoint(free_port()),
                              settings={"ridgeback_emulator": {"slcan_port": port},
-                                       "ridgeback": {"can_channel": f"socket://127.0.0.1:{port}"}})
+                                       "ridgeback": {"can": {"channel": f"socket://127.0.0.1:{port}"}}})
     logs = tmp_path / "logs"
     session = open_session(peer_config(connect=(profile.router,), listen=(), lease_ms=profile.lease_ms))
     demo = subprocess.Popen([sys.executable, "-m", "htmpc_stack.cli", "demo", "--profile", str(profile.path),

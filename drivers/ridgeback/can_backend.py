@@ -1,6 +1,7 @@
 """Ridgeback backend ``can``: the base's four Puma motor drivers on a CAN bus, through python-can.
 
-The bus is ``can.Bus(interface=can_interface, channel=can_channel, bitrate=can_bitrate, **can_options)``
+The settings are :class:`~drivers.ridgeback.can_settings.CanSettings` (the profile's ``can`` section).
+The bus is ``can.Bus(interface=interface, channel=channel, bitrate=bitrate, **options)``
 (``socketcan``/``can0`` on the robot; ``slcan_tcp`` (:mod:`drivers.ridgeback.slcan_tcp_bus`) or ``socketcand``
 against an emulated bus); docs/RIDGEBACK_CAN.md lists the facts and their sources.
 
@@ -37,7 +38,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drivers.ridgeback.backend import BaseBackend, BaseReading
-from drivers.ridgeback.config import SLCAN_TCP, RidgebackConfig
+from drivers.ridgeback.can_settings import SLCAN_TCP, CanSettings
+from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.puma_logic import (
     COMMAND_HOLD_S,
     Actions,
@@ -58,22 +60,23 @@ RECEIVE_TIMEOUT_S: Final = 0.05
 """The receive thread's ``bus.recv`` timeout [s]: how soon it notices :meth:`~CanBaseBackend.close`."""
 
 
-def open_bus(config: RidgebackConfig) -> can.BusABC:
+def open_bus(settings: CanSettings) -> can.BusABC:
     """The CAN bus of the settings: :class:`SlcanTcpBus` for ``slcan_tcp``, else python-can's ``can.Bus``."""
-    c = config
-    if c.can_interface == SLCAN_TCP:
-        return SlcanTcpBus(c.can_channel, bitrate=c.can_bitrate, **c.can_options)
-    return can.Bus(interface=c.can_interface, channel=c.can_channel, bitrate=c.can_bitrate, **c.can_options)
+    s = settings
+    if s.interface == SLCAN_TCP:
+        return SlcanTcpBus(s.channel, bitrate=s.bitrate, **s.options)
+    return can.Bus(interface=s.interface, channel=s.channel, bitrate=s.bitrate, **s.options)
 
 
 class CanBaseBackend(BaseBackend):
     """The Ridgeback's four Puma drivers over python-can; see the module docstring."""
 
     announces_readings = True
+    Settings = CanSettings
 
-    def __init__(self, node: Node, config: RidgebackConfig) -> None:
+    def __init__(self, node: Node, driver_config: RidgebackConfig) -> None:
         self._log: logging.Logger = node.log
-        self._config = config
+        config = self._config = CanSettings.of(driver_config)
         self._period_s = 1.0 / config.status_rate_hz
         self._lock = threading.Lock()  # the logic and the bus reference
         self._send_lock = threading.Lock()  # one frame at a time on the bus
@@ -141,6 +144,13 @@ class CanBaseBackend(BaseBackend):
         with self._lock:
             return Counters(**vars(self._logic.counters))
 
+    @classmethod
+    def probe(cls, config: RidgebackConfig) -> list[str]:
+        """``--probe``: the four Puma drivers asked for their status (:mod:`drivers.ridgeback.can_probe`)."""
+        from drivers.ridgeback.can_probe import probe as probe_drivers
+
+        return probe_drivers(config)
+
     @property
     def logic(self) -> PumaBaseLogic:
         """The decisions (for tests; hold no reference across threads)."""
@@ -171,11 +181,11 @@ class CanBaseBackend(BaseBackend):
             except (can.CanError, OSError) as error:
                 left = deadline - time.monotonic()
                 if left <= 0.0:
-                    raise DeviceError(f"the CAN bus {c.can_interface} {c.can_channel} cannot be opened within "
+                    raise DeviceError(f"the CAN bus {c.bus_name} cannot be opened within "
                                       f"startup_timeout_s {c.startup_timeout_s:g} s ({count} attempts): "
                                       f"{error}") from None
-                self._log.warning("start-up: cannot open the CAN bus %s %s (attempt %d): %s; trying again in "
-                                  "%.1f s", c.can_interface, c.can_channel, count, error,
+                self._log.warning("start-up: cannot open the CAN bus %s (attempt %d): %s; trying again in "
+                                  "%.1f s", c.bus_name, count, error,
                                   min(c.reconnect_period_s, left))
                 time.sleep(min(c.reconnect_period_s, left))
 
@@ -190,8 +200,8 @@ class CanBaseBackend(BaseBackend):
         with self._lock:
             missing = self._logic.start_problems()
         raise DeviceError(f"the Puma drivers did not answer their configuration within startup_timeout_s "
-                          f"{self._config.startup_timeout_s:g} s on {self._config.can_interface} "
-                          f"{self._config.can_channel}: {'; '.join(missing)}")
+                          f"{self._config.startup_timeout_s:g} s on {self._config.bus_name}: "
+                          f"{'; '.join(missing)}")
 
     # -- the cycle thread ------------------------------------------------------------------------------------
 
@@ -230,8 +240,8 @@ class CanBaseBackend(BaseBackend):
         with self._lock:
             self._bus = bus
             self._logic.bus_opened(time.monotonic())
-        self._log.warning("re-opened the CAN bus %s %s; commanding %s", self._config.can_interface,
-                          self._config.can_channel, "once the four drivers answer without a fault"
+        self._log.warning("re-opened the CAN bus %s; commanding %s", self._config.bus_name,
+                          "once the four drivers answer without a fault"
                           if self._config.resume_after_fault else "not resumed (resume_after_fault: false)")
 
     # -- the receive thread ----------------------------------------------------------------------------------

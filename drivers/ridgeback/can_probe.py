@@ -1,7 +1,7 @@
 """``htmpc-stack check`` for the Ridgeback's ``can`` backend: are the four Puma drivers on the bus, and how are they?
 
-:func:`probe` opens the bus with the profile's settings (``can_interface``, ``can_channel``, ``can_bitrate``,
-``can_options``), asks each of the four drivers (FL 5, FR 4, RL 2, RR 3) for its power flag, fault status,
+:func:`probe` opens the bus with the profile's settings (its ``can`` section: ``interface``, ``channel``, ``bitrate``,
+``options``), asks each of the four drivers (FL 5, FR 4, RL 2, RR 3) for its power flag, fault status,
 speed and bus voltage (requests only: no configuration step, no set-point, nothing moves), repeats the
 requests not yet answered every :data:`PROBE_RESEND_S` for up to :data:`PROBE_WAIT_S`, and returns one line per
 wheel. A wheel that answered none of them raises :class:`~stackbase.errors.DeviceError` naming it (and the
@@ -16,6 +16,7 @@ from typing import Final
 import can
 
 from drivers.ridgeback.can_backend import fault_bit_names, open_bus
+from drivers.ridgeback.can_settings import CanSettings
 from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.wiring import DEVICE_NUMBER
 from mm_description.mecanum import WHEEL_ORDER, Wheel
@@ -51,10 +52,10 @@ def _describe(wheel: Wheel, device: int, values: dict[type, float]) -> str:
 def probe(config: RidgebackConfig, wait_s: float = PROBE_WAIT_S) -> list[str]:
     """The four wheel drivers' answers, one line each; DeviceError if the bus cannot be opened or a driver is
     silent. Only requests are sent: nothing is configured or commanded."""
-    c = config
-    where = f"CAN bus {c.can_interface} {c.can_channel}"
+    settings = CanSettings.of(config)
+    where = f"CAN bus {settings.bus_name}"
     try:
-        bus = open_bus(c)
+        bus = open_bus(settings)
     except (can.CanError, OSError, ValueError) as error:
         raise DeviceError(f"the {where} cannot be opened: {error}") from None
     devices = {DEVICE_NUMBER[w]: w for w in WHEEL_ORDER}

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drivers.ridgeback.backend import BASE_BACKENDS, BaseReading
-from drivers.ridgeback.config import CAN_BACKEND, RidgebackConfig
+from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.limits import RIDGEBACK_LIMITS
 from drivers.velocity_driver import VelocityDriver
 from htmpc_stack.keys import Keys
@@ -46,16 +46,7 @@ class RidgebackDriver(VelocityDriver[BaseTwistCommand, BaseReading]):
 
 def main(argv: list[str] | None = None) -> int:
     return node_main("Ridgeback base driver", "ridgeback", RidgebackConfig, RidgebackDriver, argv,
-                     probe=probe)
-
-
-def probe(config: RidgebackConfig) -> list[str]:
-    """``--probe``: the ``can`` backend asks the four Puma drivers for their status; the ``sim`` backend has no
-    device."""
-    if config.backend == CAN_BACKEND:
-        from drivers.ridgeback.can_probe import probe as probe_drivers
-        return probe_drivers(config)
-    return [f"{config.name}: backend {config.backend}: the simulated base, no device to probe"]
+                     probe=BASE_BACKENDS.probe)
 
 
 if __name__ == "__main__":

@@ -58,7 +58,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
-from drivers.ridgeback.config import RidgebackConfig
+from drivers.ridgeback.can_settings import CanSettings
 from drivers.ridgeback.puma_wheels import (
     ANSWER_SLACK_S,
     CAN_ERR_BUSOFF,
@@ -106,8 +106,8 @@ SETPOINT_SPACING: Final = 0.75
 class PumaBaseLogic:
     """The ``can`` backend's decisions (see the module docstring). Not thread-safe: the shell holds a lock."""
 
-    def __init__(self, config: RidgebackConfig, log: logging.Logger, now_s: float) -> None:
-        self._config = config
+    def __init__(self, settings: CanSettings, log: logging.Logger, now_s: float) -> None:
+        config = self._config = settings
         self._log = log
         self._period_s = 1.0 / config.status_rate_hz
         self._timeout_s = config.wheel_timeout_s
@@ -198,7 +198,7 @@ class PumaBaseLogic:
 
     def bus_lost(self, why: str, now_s: float) -> None:
         self._bus_open = False
-        self._set_fault(f"CAN bus {self._config.can_interface} {self._config.can_channel} lost ({why})", now_s,
+        self._set_fault(f"CAN bus {self._config.bus_name} lost ({why})", now_s,
                         answering=False)
 
     def idle(self, now_s: float) -> None:

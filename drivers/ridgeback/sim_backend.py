@@ -19,6 +19,7 @@ class SimBaseBackend(BaseBackend):
 
     announces_readings = True
     supports_lockstep = True
+    device = "the simulated base"
 
     def __init__(self, node: Node, config: RidgebackConfig) -> None:
         del config  # the simulated base needs no connection settings

@@ -1,4 +1,5 @@
-"""``can_interface: slcan_tcp``: an SLCAN adapter reached over TCP, read in chunks, each frame stamped at the adapter.
+"""``can: {interface: slcan_tcp}``: an SLCAN adapter reached over TCP, read in chunks, each frame stamped at the
+adapter.
 
 Why not python-can's own ``slcan`` with a ``socket://`` channel: it reads the socket one byte at a time (pyserial's
 ``socket://`` ``in_waiting`` is the socket's readiness, 0 or 1, not a count, so python-can 4.6 ``slcan._read``
@@ -42,7 +43,7 @@ from protocols.slcan.errors import SlcanError
 log = logging.getLogger(__name__)
 
 INTERFACE: Final = "slcan_tcp"
-"""The ``can_interface`` name of this bus."""
+"""The ``interface`` name of this bus (the ``can`` section's)."""
 CHUNK_BYTES: Final = 65536
 CONNECT_TIMEOUT_S: Final = 5.0
 BITRATE_CODE: Final = {rate: code for code, rate in BITRATE_CODES.items()}

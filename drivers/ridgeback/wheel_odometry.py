@@ -13,7 +13,7 @@ from typing import Final
 import numpy as np
 
 from drivers.ridgeback.backend import BaseReading
-from drivers.ridgeback.config import RidgebackConfig
+from drivers.ridgeback.can_settings import CanSettings
 from drivers.ridgeback.wiring import motor_revs_to_wheel, motor_rpm_to_wheel
 from mm_description.mecanum import WHEEL_ORDER, integrate_twist, twist_from_wheel_speeds
 
@@ -24,7 +24,7 @@ ODOMETRY_LOG_S: Final = 10.0
 class WheelOdometry:
     """The twist and the integrated pose of the four wheels (see the module docstring)."""
 
-    def __init__(self, config: RidgebackConfig, log: logging.Logger, now_s: float) -> None:
+    def __init__(self, config: CanSettings, log: logging.Logger, now_s: float) -> None:
         self._config = config
         self._log = log
         self._last_angles: list[float] | None = None
