@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Final
 
+from drivers.device_link import RetryTimer
 from mocap_bridge.axes import capture_to_world
 from mocap_bridge.backend_settings import NatNetSettings
 from mocap_bridge.frame import BodyPose, MocapFrame
@@ -79,11 +80,10 @@ class NatNetSession:
         self._asking: Version | None = None  # the Bitstream request awaiting its RESPONSE
         self._asked_s = -math.inf
         self._tries = 0
-        self._connect_after_s = -math.inf  # no CONNECT before this time (after a failed negotiation)
         self._last_packet_s = -math.inf
-        self._last_connect_s = -math.inf
-        self._last_keepalive_s = -math.inf
-        self._modeldef_asked_s = -math.inf
+        self._connect = RetryTimer(RECONNECT_PERIOD_S)  # postponed NEGOTIATION_RETRY_S after a failed negotiation
+        self._keepalive = RetryTimer(KEEPALIVE_PERIOD_S)
+        self._modeldef = RetryTimer(MODELDEF_RETRY_S)
         self.clock_frequency_hz = 0
         self.names: dict[int, str] = {}
         """The rigid bodies' names by id, from the model definitions."""
@@ -109,13 +109,10 @@ class NatNetSession:
                 else:
                     self._log.warning("natnet: no answer to Bitstream,%d.%d", *self._asking[:2])
                     self._ask_next(now_s, out)
-        elif self.version is None and now_s >= self._connect_after_s \
-                and now_s - self._last_connect_s >= RECONNECT_PERIOD_S:
+        elif self.version is None and self._connect.due(now_s):
             out.append(encode_connect(ConnectRequest(NatNetSender("htmpc mocap_bridge"), False, self._wanted)))
-            self._last_connect_s = now_s
-        elif self.version is not None and now_s - self._last_keepalive_s >= KEEPALIVE_PERIOD_S:
+        elif self.version is not None and self._keepalive.due(now_s):
             out.append(encode_empty(MessageId.KEEPALIVE))
-            self._last_keepalive_s = now_s
         return out
 
     def datagram(self, data: bytes, now_s: float, arrival_ns: int, sender: object = None) -> list[bytes]:
@@ -199,7 +196,7 @@ class NatNetSession:
                             "(%s); set Motive's streaming bitstream or natnet.version; connecting again in %g s",
                             *self._server, server, decodable, NEGOTIATION_RETRY_S)
             self._asking = self.server_version = None
-            self._connect_after_s = now_s + NEGOTIATION_RETRY_S
+            self._connect.postpone(now_s, NEGOTIATION_RETRY_S)
             return
         self._ask(self._candidates.pop(0), 1, now_s, out)
 
@@ -215,9 +212,11 @@ class NatNetSession:
         self._ask_model_definitions(now_s, out, force=True)
 
     def _ask_model_definitions(self, now_s: float, out: list[bytes], force: bool = False) -> None:
-        if force or now_s - self._modeldef_asked_s >= MODELDEF_RETRY_S:
-            self._modeldef_asked_s = now_s
-            out.append(encode_empty(MessageId.REQUEST_MODELDEF))
+        if force:
+            self._modeldef.postpone(now_s)
+        elif not self._modeldef.due(now_s):
+            return
+        out.append(encode_empty(MessageId.REQUEST_MODELDEF))
 
     # -- frames ---------------------------------------------------------------------------------------------
     def _configured(self) -> tuple[str, ...]:

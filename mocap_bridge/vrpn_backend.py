@@ -12,7 +12,8 @@ Each report is stamped on the stack clock: its server time plus the least-delay 
 :meth:`VrpnMocapBackend.read` returns a frame when a report arrived since the last read: the base's planar pose
 (x, y and the yaw of its z-up quaternion) and the other bodies; a tracker not reported for ``stale_after_s`` (or
 never) is lost (VRPN servers just stop reporting a body they lose): with the base lost the frame has no base
-pose. A server that goes away (or sends garbage) is reconnected every ``RECONNECT_S``.
+pose. A server that goes away (or sends garbage) is reconnected every ``RECONNECT_S`` (the device link,
+:class:`drivers.device_link.DeviceLink`; the first failure after a loss is logged as a warning, the rest at debug).
 
 The decisions are :class:`~mocap_bridge.vrpn_session.VrpnSession` (bytes and their arrival in, frames out); this
 module is the shell around it: the connection, the receive thread and a lock.
@@ -25,7 +26,9 @@ import socket
 import threading
 from collections.abc import Callable
 
+from drivers.device_link import DeviceLink
 from htmpc_stack.node import Node
+from htmpc_stack.runtime.clock import SystemClock
 from mocap_bridge.backend_settings import VrpnSettings
 from mocap_bridge.capture_backend import CaptureBackend
 from mocap_bridge.config import MocapConfig
@@ -56,6 +59,11 @@ class VrpnMocapBackend(CaptureBackend):
         self._lock = threading.Lock()  # the session, against the receive thread
         self._session = VrpnSession(settings)
         self._stop = threading.Event()
+        self._clock = SystemClock()
+        self._link = DeviceLink(f"VRPN server {settings.host}:{settings.port}",
+                                lambda: socket.create_connection(self._address, timeout=CONNECT_TIMEOUT_S),
+                                period_s=RECONNECT_S, log=self._log, clock=self._clock, wait=self._stop.wait,
+                                failed="unreachable", first_level=logging.WARNING)
         self._sock: socket.socket | None = None
         self.connected = threading.Event()
         """Set while connected with the cookies exchanged."""
@@ -82,18 +90,11 @@ class VrpnMocapBackend(CaptureBackend):
 
     # The receive thread.
     def _run(self) -> None:
-        reported_down = False
         while not self._stop.is_set():
-            try:
-                sock = socket.create_connection(self._address, timeout=CONNECT_TIMEOUT_S)
-            except OSError as error:
-                if not reported_down:
-                    self._log.warning("VRPN server %s:%d unreachable (%s); retrying every %g s", *self._address,
-                                      error, RECONNECT_S)
-                    reported_down = True
-                self._stop.wait(RECONNECT_S)
+            sock = self._link.reconnect(self._clock.monotonic_s())
+            if sock is None:
+                self._stop.wait(self._link.wait_s(self._clock.monotonic_s()))
                 continue
-            reported_down = False
             self._sock = sock
             try:
                 why = self._serve(sock)
@@ -106,7 +107,7 @@ class VrpnMocapBackend(CaptureBackend):
                 sock.close()
             if not self._stop.is_set():
                 self._log.warning("VRPN server %s:%d: connection lost (%s); reconnecting", *self._address, why)
-                self._stop.wait(RECONNECT_S)
+                self._link.lost(self._clock.monotonic_s())
 
     def _serve(self, sock: socket.socket) -> str:
         """One connection, until it ends: why it ended."""

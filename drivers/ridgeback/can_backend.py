@@ -14,7 +14,8 @@ is left to read; a *cycle* thread runs :meth:`~PumaBaseLogic.cycle` at ``status_
 a cycle. One lock guards the logic; frames are put on the bus outside it, one at a time.
 
 Start-up (in the constructor, bounded by ``startup_timeout_s``): the bus is opened, again every
-``reconnect_period_s`` while python-can cannot open it; then every driver is configured by
+``reconnect_period_s`` while python-can cannot open it (the device link, :class:`drivers.device_link.DeviceLink`,
+which also re-opens a lost bus); then every driver is configured by
 :func:`protocols.puma.sequence.configuration_steps`, one step per cycle; a driver that has not verified its last step
 by ``startup_timeout_s`` fails the start with a :class:`DeviceError` naming the wheel, its device number and the
 step it was at. The backend commands once all four are configured and each has reported a fault status of zero.
@@ -37,6 +38,7 @@ import can
 import numpy as np
 from numpy.typing import NDArray
 
+from drivers.device_link import Deadline, DeviceLink
 from drivers.ridgeback.backend import BaseBackend, BaseReading
 from drivers.ridgeback.can_settings import SLCAN_TCP, CanSettings
 from drivers.ridgeback.config import RidgebackConfig
@@ -52,10 +54,13 @@ from drivers.ridgeback.puma_logic import (
 )
 from drivers.ridgeback.slcan_tcp_bus import SlcanTcpBus
 from htmpc_stack.node import Node
+from htmpc_stack.runtime.clock import SystemClock
 from stackbase.errors import DeviceError
 
 __all__ = ["COMMAND_HOLD_S", "CanBaseBackend", "State", "error_frame_words", "fault_bit_names", "open_bus"]
 
+BUS_DOWN: Final = (can.CanError, OSError)
+"""What python-can raises when the bus cannot be opened: tried again every ``reconnect_period_s``."""
 RECEIVE_TIMEOUT_S: Final = 0.05
 """The receive thread's ``bus.recv`` timeout [s]: how soon it notices :meth:`~CanBaseBackend.close`."""
 
@@ -82,12 +87,15 @@ class CanBaseBackend(BaseBackend):
         self._send_lock = threading.Lock()  # one frame at a time on the bus
         self._stop = threading.Event()
         self._logic = PumaBaseLogic(config, self._log, time.monotonic())
-        self._next_open_s = -float("inf")
+        self._link = DeviceLink(f"the CAN bus {config.bus_name}", lambda: open_bus(config),
+                                period_s=config.reconnect_period_s, log=self._log, clock=SystemClock(),
+                                wait=self._stop.wait, unreachable=BUS_DOWN, reconnecting_on=BUS_DOWN,
+                                failed="cannot be opened")
         self.sent_commands = 0
         """Commands that put set-points on the bus (four frames each)."""
         self._bus: can.BusABC | None = None
-        deadline = time.monotonic() + config.startup_timeout_s
-        self._bus = self._open_until(deadline)
+        deadline = Deadline.after(config.startup_timeout_s, SystemClock())
+        self._bus = self._link.start(deadline)
         with self._lock:
             self._logic.bus_opened(time.monotonic())
         self._receiver = threading.Thread(target=self._receive_loop, name="ridgeback-can-receive", daemon=True)
@@ -170,31 +178,12 @@ class CanBaseBackend(BaseBackend):
 
     # -- start-up --------------------------------------------------------------------------------------------
 
-    def _open_until(self, deadline: float) -> can.BusABC:
-        """Open the bus, again every ``reconnect_period_s`` while it cannot be opened, until ``deadline``."""
-        c = self._config
-        count = 0
-        while True:
-            count += 1
-            try:
-                return open_bus(c)
-            except (can.CanError, OSError) as error:
-                left = deadline - time.monotonic()
-                if left <= 0.0:
-                    raise DeviceError(f"the CAN bus {c.bus_name} cannot be opened within "
-                                      f"startup_timeout_s {c.startup_timeout_s:g} s ({count} attempts): "
-                                      f"{error}") from None
-                self._log.warning("start-up: cannot open the CAN bus %s (attempt %d): %s; trying again in "
-                                  "%.1f s", c.bus_name, count, error,
-                                  min(c.reconnect_period_s, left))
-                time.sleep(min(c.reconnect_period_s, left))
-
-    def _wait_configured(self, deadline: float) -> None:
+    def _wait_configured(self, deadline: Deadline) -> None:
         while True:
             with self._lock:
                 if self._logic.configured:
                     return
-            if time.monotonic() > deadline:
+            if deadline.passed(time.monotonic()):
                 break
             time.sleep(min(0.01, self._period_s))
         with self._lock:
@@ -229,13 +218,8 @@ class CanBaseBackend(BaseBackend):
         self._send_frames(actions.frames)
 
     def _reopen(self, now: float) -> None:
-        if now < self._next_open_s:
-            return
-        self._next_open_s = now + self._config.reconnect_period_s
-        try:
-            bus = open_bus(self._config)
-        except (can.CanError, OSError) as error:
-            self._log.debug("re-opening the CAN bus failed: %s", error)
+        bus = self._link.reconnect(now)
+        if bus is None:
             return
         with self._lock:
             self._bus = bus
@@ -287,7 +271,7 @@ class CanBaseBackend(BaseBackend):
         with self._lock:
             if self._bus is bus:
                 self._bus = None
-            self._next_open_s = time.monotonic() + self._config.reconnect_period_s
+            self._link.lost(time.monotonic())
             self._logic.bus_lost(why, time.monotonic())
         try:
             bus.shutdown()
