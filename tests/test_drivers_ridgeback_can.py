@@ -29,6 +29,7 @@ from drivers.ridgeback.can_backend import CanBaseBackend, State, fault_bit_names
 from drivers.ridgeback.can_settings import CanSettings
 from drivers.ridgeback.config import RidgebackConfig
 from emulators.can_bus import SlcanBusServer, SocketcandBusServer, VirtualCanBus
+from htmpc_stack.profile import ProfileError, load_profile, node_config
 from mm_description.geometry import WHEEL_RADIUS_M
 from mm_description.mecanum import WHEEL_ORDER
 from protocols.puma import ids
@@ -329,6 +330,31 @@ def test_the_flat_can_settings_of_before_are_refused_with_the_new_form() -> None
         RidgebackConfig.profile_settings({"backend": "sim", "can": {"channel": "can1"}})
     keywords = RidgebackConfig.profile_settings({"backend": "can", "rate_hz": 40.0, "can": {"channel": "can1"}})
     assert CanSettings.of(RidgebackConfig(name="ridgeback", **keywords)).channel == "can1"
+
+
+PROFILE_HEAD = """\
+robot: mm1
+router: tcp/127.0.0.1:7447
+groups: [[ridgeback]]
+processes:
+  ridgeback:
+    module: drivers.ridgeback
+    settings:
+      backend: can
+"""
+
+
+@pytest.mark.parametrize(("lines", "line", "message"), [
+    ("      can:\n        channel: can1\n        wheel_timeout_s: 0.01\n", 11, "can.wheel_timeout_s 0.01"),
+    ("      can_channel: can1\n", 9, 'can_channel: a setting of the \'can\' backend, now \'channel\''),
+])
+def test_a_bad_can_setting_in_a_profile_is_named_at_its_line(tmp_path: Any, lines: str, line: int,
+                                                             message: str) -> None:
+    path = tmp_path / "profile.yaml"
+    path.write_text(PROFILE_HEAD + lines)
+    with pytest.raises(ProfileError) as error:
+        node_config(load_profile(path), "ridgeback", RidgebackConfig)
+    assert f"{path}:{line}" in str(error.value) and message in str(error.value)
 
 
 def test_fault_bits_are_named_from_the_protocol() -> None:

@@ -1,11 +1,13 @@
 """The motion-capture bridge's library without Zenoh: delay line, pose noise, configuration."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from htmpc_stack.messages import PlantBaseState, TrackedBody
+from htmpc_stack.profile import ProfileError, load_profile, node_config
 from mocap_bridge.backend_settings import NatNetSettings, SimSettings, VrpnSettings
 from mocap_bridge.capture import SimCapture
 from mocap_bridge.config import MocapConfig
@@ -241,3 +243,12 @@ def test_the_flat_settings_of_before_are_refused_with_the_new_form() -> None:
         MocapConfig.profile_settings({"backend": "sim", "latency_s": 0.02})
     keywords = MocapConfig.profile_settings({"backend": "vrpn", "rate_hz": 50.0, "vrpn": {"port": 3884}})
     assert VrpnSettings.of(MocapConfig(name="mocap", **keywords)).port == 3884
+
+
+def test_a_bad_natnet_setting_in_a_profile_is_named_at_its_line(tmp_path: Path) -> None:
+    path = tmp_path / "profile.yaml"
+    path.write_text("robot: mm1\nrouter: tcp/127.0.0.1:7447\ngroups: [[mocap]]\nprocesses:\n  mocap:\n"
+                    "    module: mocap_bridge\n    settings:\n      backend: natnet\n      natnet:\n"
+                    "        host: 192.168.1.20\n        command_port: 0\n")
+    with pytest.raises(ProfileError, match=rf"^{path}:11: .*natnet\.command_port 0"):
+        node_config(load_profile(path), "mocap", MocapConfig)
