@@ -17,9 +17,9 @@ class SimBaseBackend(BaseBackend):
     Each plant state is announced as it arrives (on Zenoh's thread), repeats of a stamp included.
     """
 
-    announces_readings = True
-    supports_lockstep = True
     device = "the simulated base"
+    supports_lockstep = True
+    announces_readings = True
 
     def __init__(self, node: Node, config: RidgebackConfig) -> None:
         del config  # the simulated base needs no connection settings
