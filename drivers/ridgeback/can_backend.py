@@ -1,6 +1,7 @@
 """Ridgeback backend ``can``: the base's four Puma motor drivers on a CAN bus, through python-can.
 
-The bus is ``can.Bus(interface=can_interface, channel=can_channel, bitrate=can_bitrate, **can_options)``
+The settings are :class:`~drivers.ridgeback.can_settings.CanSettings` (the profile's ``can`` section).
+The bus is ``can.Bus(interface=interface, channel=channel, bitrate=bitrate, **options)``
 (``socketcan``/``can0`` on the robot; ``slcan_tcp`` (:mod:`drivers.ridgeback.slcan_tcp_bus`) or ``socketcand``
 against an emulated bus); docs/RIDGEBACK_CAN.md lists the facts and their sources.
 
@@ -13,7 +14,8 @@ is left to read; a *cycle* thread runs :meth:`~PumaBaseLogic.cycle` at ``status_
 a cycle. One lock guards the logic; frames are put on the bus outside it, one at a time.
 
 Start-up (in the constructor, bounded by ``startup_timeout_s``): the bus is opened, again every
-``reconnect_period_s`` while python-can cannot open it; then every driver is configured by
+``reconnect_period_s`` while python-can cannot open it (the device link, :class:`drivers.device_link.DeviceLink`,
+which also re-opens a lost bus); then every driver is configured by
 :func:`protocols.puma.sequence.configuration_steps`, one step per cycle; a driver that has not verified its last step
 by ``startup_timeout_s`` fails the start with a :class:`DeviceError` naming the wheel, its device number and the
 step it was at. The backend commands once all four are configured and each has reported a fault status of zero.
@@ -36,8 +38,10 @@ import can
 import numpy as np
 from numpy.typing import NDArray
 
+from drivers.device_link import Deadline, DeviceLink
 from drivers.ridgeback.backend import BaseBackend, BaseReading
-from drivers.ridgeback.config import SLCAN_TCP, RidgebackConfig
+from drivers.ridgeback.can_settings import SLCAN_TCP, CanSettings
+from drivers.ridgeback.config import RidgebackConfig
 from drivers.ridgeback.puma_logic import (
     COMMAND_HOLD_S,
     Actions,
@@ -50,41 +54,48 @@ from drivers.ridgeback.puma_logic import (
 )
 from drivers.ridgeback.slcan_tcp_bus import SlcanTcpBus
 from htmpc_stack.node import Node
+from htmpc_stack.runtime.clock import SystemClock
 from stackbase.errors import DeviceError
 
 __all__ = ["COMMAND_HOLD_S", "CanBaseBackend", "State", "error_frame_words", "fault_bit_names", "open_bus"]
 
+BUS_DOWN: Final = (can.CanError, OSError)
+"""What python-can raises when the bus cannot be opened: tried again every ``reconnect_period_s``."""
 RECEIVE_TIMEOUT_S: Final = 0.05
 """The receive thread's ``bus.recv`` timeout [s]: how soon it notices :meth:`~CanBaseBackend.close`."""
 
 
-def open_bus(config: RidgebackConfig) -> can.BusABC:
+def open_bus(settings: CanSettings) -> can.BusABC:
     """The CAN bus of the settings: :class:`SlcanTcpBus` for ``slcan_tcp``, else python-can's ``can.Bus``."""
-    c = config
-    if c.can_interface == SLCAN_TCP:
-        return SlcanTcpBus(c.can_channel, bitrate=c.can_bitrate, **c.can_options)
-    return can.Bus(interface=c.can_interface, channel=c.can_channel, bitrate=c.can_bitrate, **c.can_options)
+    s = settings
+    if s.interface == SLCAN_TCP:
+        return SlcanTcpBus(s.channel, bitrate=s.bitrate, **s.options)
+    return can.Bus(interface=s.interface, channel=s.channel, bitrate=s.bitrate, **s.options)
 
 
 class CanBaseBackend(BaseBackend):
     """The Ridgeback's four Puma drivers over python-can; see the module docstring."""
 
     announces_readings = True
+    Settings = CanSettings
 
-    def __init__(self, node: Node, config: RidgebackConfig) -> None:
+    def __init__(self, node: Node, driver_config: RidgebackConfig) -> None:
         self._log: logging.Logger = node.log
-        self._config = config
+        config = self._config = CanSettings.of(driver_config)
         self._period_s = 1.0 / config.status_rate_hz
         self._lock = threading.Lock()  # the logic and the bus reference
         self._send_lock = threading.Lock()  # one frame at a time on the bus
         self._stop = threading.Event()
         self._logic = PumaBaseLogic(config, self._log, time.monotonic())
-        self._next_open_s = -float("inf")
+        self._link = DeviceLink(f"the CAN bus {config.bus_name}", lambda: open_bus(config),
+                                period_s=config.reconnect_period_s, log=self._log, clock=SystemClock(),
+                                wait=self._stop.wait, unreachable=BUS_DOWN, reconnecting_on=BUS_DOWN,
+                                failed="cannot be opened")
         self.sent_commands = 0
         """Commands that put set-points on the bus (four frames each)."""
         self._bus: can.BusABC | None = None
-        deadline = time.monotonic() + config.startup_timeout_s
-        self._bus = self._open_until(deadline)
+        deadline = Deadline.after(config.startup_timeout_s, SystemClock())
+        self._bus = self._link.start(deadline)
         with self._lock:
             self._logic.bus_opened(time.monotonic())
         self._receiver = threading.Thread(target=self._receive_loop, name="ridgeback-can-receive", daemon=True)
@@ -141,6 +152,13 @@ class CanBaseBackend(BaseBackend):
         with self._lock:
             return Counters(**vars(self._logic.counters))
 
+    @classmethod
+    def probe(cls, config: RidgebackConfig) -> list[str]:
+        """``--probe``: the four Puma drivers asked for their status (:mod:`drivers.ridgeback.can_probe`)."""
+        from drivers.ridgeback.can_probe import probe as probe_drivers
+
+        return probe_drivers(config)
+
     @property
     def logic(self) -> PumaBaseLogic:
         """The decisions (for tests; hold no reference across threads)."""
@@ -160,38 +178,19 @@ class CanBaseBackend(BaseBackend):
 
     # -- start-up --------------------------------------------------------------------------------------------
 
-    def _open_until(self, deadline: float) -> can.BusABC:
-        """Open the bus, again every ``reconnect_period_s`` while it cannot be opened, until ``deadline``."""
-        c = self._config
-        count = 0
-        while True:
-            count += 1
-            try:
-                return open_bus(c)
-            except (can.CanError, OSError) as error:
-                left = deadline - time.monotonic()
-                if left <= 0.0:
-                    raise DeviceError(f"the CAN bus {c.can_interface} {c.can_channel} cannot be opened within "
-                                      f"startup_timeout_s {c.startup_timeout_s:g} s ({count} attempts): "
-                                      f"{error}") from None
-                self._log.warning("start-up: cannot open the CAN bus %s %s (attempt %d): %s; trying again in "
-                                  "%.1f s", c.can_interface, c.can_channel, count, error,
-                                  min(c.reconnect_period_s, left))
-                time.sleep(min(c.reconnect_period_s, left))
-
-    def _wait_configured(self, deadline: float) -> None:
+    def _wait_configured(self, deadline: Deadline) -> None:
         while True:
             with self._lock:
                 if self._logic.configured:
                     return
-            if time.monotonic() > deadline:
+            if deadline.passed(time.monotonic()):
                 break
             time.sleep(min(0.01, self._period_s))
         with self._lock:
             missing = self._logic.start_problems()
         raise DeviceError(f"the Puma drivers did not answer their configuration within startup_timeout_s "
-                          f"{self._config.startup_timeout_s:g} s on {self._config.can_interface} "
-                          f"{self._config.can_channel}: {'; '.join(missing)}")
+                          f"{self._config.startup_timeout_s:g} s on {self._config.bus_name}: "
+                          f"{'; '.join(missing)}")
 
     # -- the cycle thread ------------------------------------------------------------------------------------
 
@@ -219,19 +218,14 @@ class CanBaseBackend(BaseBackend):
         self._send_frames(actions.frames)
 
     def _reopen(self, now: float) -> None:
-        if now < self._next_open_s:
-            return
-        self._next_open_s = now + self._config.reconnect_period_s
-        try:
-            bus = open_bus(self._config)
-        except (can.CanError, OSError) as error:
-            self._log.debug("re-opening the CAN bus failed: %s", error)
+        bus = self._link.reconnect(now)
+        if bus is None:
             return
         with self._lock:
             self._bus = bus
             self._logic.bus_opened(time.monotonic())
-        self._log.warning("re-opened the CAN bus %s %s; commanding %s", self._config.can_interface,
-                          self._config.can_channel, "once the four drivers answer without a fault"
+        self._log.warning("re-opened the CAN bus %s; commanding %s", self._config.bus_name,
+                          "once the four drivers answer without a fault"
                           if self._config.resume_after_fault else "not resumed (resume_after_fault: false)")
 
     # -- the receive thread ----------------------------------------------------------------------------------
@@ -277,7 +271,7 @@ class CanBaseBackend(BaseBackend):
         with self._lock:
             if self._bus is bus:
                 self._bus = None
-            self._next_open_s = time.monotonic() + self._config.reconnect_period_s
+            self._link.lost(time.monotonic())
             self._logic.bus_lost(why, time.monotonic())
         try:
             bus.shutdown()
