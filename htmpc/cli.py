@@ -7,7 +7,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 from htmpc.config import LEX_FORMS, HTMPCConfig
 from htmpc.errors import ConfigError, StackError
 from htmpc.paramsets import DEFAULT_PARAMS, available_params, load_params
+from stackbase.argtypes import number  # the argparse number type of every command line (htmpc, experiments)
 
 
 def progress_bar(label: str):
@@ -32,26 +32,6 @@ def progress_bar(label: str):
             sys.stderr.flush()
 
     return report
-
-
-def number(low: float | None = None, *, strict: bool = False, integer: bool = False):
-    """An argparse type: a finite number (an integer if ``integer``), at least ``low`` (above it if ``strict``).
-
-    NaN and infinities are refused, so ``--noise nan`` is an error instead of a silent run.
-    """
-    kind = "an integer" if integer else "a finite number"
-    bound = "" if low is None else f" {'>' if strict else '>='} {low:g}"
-
-    def parse(text: str) -> float | int:
-        try:
-            value: float | int = int(text) if integer else float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not {kind}") from None
-        if not math.isfinite(value) or (low is not None and (value < low or (strict and value == low))):
-            raise argparse.ArgumentTypeError(f"{text} is not {kind}{bound}")
-        return value
-
-    return parse
 
 
 def _config(args: argparse.Namespace) -> HTMPCConfig:

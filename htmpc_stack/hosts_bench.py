@@ -70,7 +70,7 @@ def _certs(folder: Path, routers: dict[str, list[str]]) -> Path:
 def _across(lab: netns.Lab, profile: Profile, duration_s: float, control_rate_hz: float, log_dir: Path,
             startup_timeout_s: float, stop: threading.Event) -> dict[str, Any]:
     """The robot's share in its namespace (``up``), the bench's measuring side in the compute one."""
-    cli = [sys.executable, "-m", "htmpc_stack.cli"]
+    cli = [sys.executable, "-m", "stack_cli"]
     with open(log_dir / "robot.out", "wb") as out:
         robot = lab.popen("robot", [*cli, "up", "--profile", str(profile.path), "--host", "robot", "--no-record",
                                     "--log-dir", str(log_dir / "robot"), "--startup-timeout", str(startup_timeout_s)],

@@ -98,13 +98,13 @@ class LabStack:
 
     def up(self, host: str, *extra: str) -> subprocess.Popen[Any]:
         """``htmpc-stack up --host HOST`` in ``host``."""
-        return self.start(host, f"up-{host}", [PYTHON, "-m", "htmpc_stack.cli", "up", "--profile",
+        return self.start(host, f"up-{host}", [PYTHON, "-m", "stack_cli", "up", "--profile",
                                                str(self.profile.path), "--host", host, "--log-dir",
                                                str(self.folder / f"logs-{host}"), *extra])
 
     def demo(self, host: str, *extra: str) -> subprocess.Popen[Any]:
         """``htmpc-stack demo --host HOST --json`` in ``host`` (its JSON summary: :meth:`summary`)."""
-        return self.start(host, f"demo-{host}", [PYTHON, "-m", "htmpc_stack.cli", "demo", "--profile",
+        return self.start(host, f"demo-{host}", [PYTHON, "-m", "stack_cli", "demo", "--profile",
                                                  str(self.profile.path), "--host", host, "--json", "--log-dir",
                                                  str(self.folder / f"logs-{host}"), *extra])
 
@@ -127,7 +127,7 @@ class LabStack:
 
     def cli(self, host: str, *argv: str, timeout_s: float = 90.0) -> subprocess.CompletedProcess[str]:
         """``htmpc-stack ARGV --profile P --host HOST`` in ``host``, to completion."""
-        return self.lab.run(host, [PYTHON, "-m", "htmpc_stack.cli", *argv, "--profile", str(self.profile.path),
+        return self.lab.run(host, [PYTHON, "-m", "stack_cli", *argv, "--profile", str(self.profile.path),
                                    "--host", host], cwd=REPO, env=self.env, capture_output=True, text=True,
                             timeout=timeout_s)
 

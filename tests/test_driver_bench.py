@@ -146,7 +146,7 @@ def test_the_report_puts_the_backends_side_by_side() -> None:
 
 
 def test_the_command_line_takes_duration_steps_json_and_log_dir(capsys: pytest.CaptureFixture[str]) -> None:
-    from htmpc_stack.cli import build_parser, main
+    from stack_cli.main import build_parser, main
 
     args = build_parser().parse_args(["bench-driver", "--duration", "12", "--steps", "4", "--json",
                                       "--log-dir", "/tmp/x"])
@@ -165,7 +165,7 @@ def test_the_command_line_takes_duration_steps_json_and_log_dir(capsys: pytest.C
 @pytest.mark.realtime
 def test_a_short_run_of_both_backends_reports_positive_finite_figures(tmp_path: Path) -> None:
     out = subprocess.run(
-        [sys.executable, "-m", "htmpc_stack.cli", "bench-driver", "--duration", "6", "--steps", "6", "--json",
+        [sys.executable, "-m", "stack_cli", "bench-driver", "--duration", "6", "--steps", "6", "--json",
          "--log-dir", str(tmp_path / "logs")],
         cwd=REPO, capture_output=True, text=True, timeout=300, check=True,
     )

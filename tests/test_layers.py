@@ -16,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("stackbase", "mm_description", "htmpc", "planner", "experiments", "drivers", "mocap_bridge", "simplant",
             "recordings",
-            "htmpc_stack", "protocols", "emulators")
+            "htmpc_stack", "protocols", "emulators", "stack_cli")
 LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
 
 
@@ -58,6 +58,10 @@ def test_contracts_hold_on_the_source_tree(clean_tree: Path) -> None:
         ("drivers/ridgeback/limits.py", "import drivers.ur10.limits", "The hardware faces are siblings"),
         ("planner/window.py", "import simplant.plant", "The planner uses the controller library"),
         ("htmpc_stack/keys.py", "import htmpc.controller", "The bus plumbing knows messages"),
+        ("htmpc_stack/supervisor.py", "import stack_cli.monitor", "The bus plumbing knows messages"),
+        ("htmpc_stack/profile.py", "import recordings.reader", "The bus plumbing knows messages"),
+        ("stack_cli/check.py", "import drivers.ur10", "The command line drives the stack through the plumbing"),
+        ("stack_cli/run.py", "import htmpc.controller", "The command line drives the stack through the plumbing"),
         ("drivers/logic.py", "import htmpc_stack.node", "Node logic (inputs in, outputs out, time passed in)"),
         ("htmpc/node/logic.py", "import zenoh", "Node logic (inputs in, outputs out, time passed in)"),
         ("protocols/rtde/protocol.py", "import htmpc_stack.keys", "Wire protocols are pure codecs"),

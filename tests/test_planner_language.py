@@ -12,7 +12,6 @@ from typing import Any
 import pytest
 import yaml
 
-from htmpc_stack.cli import main as stack_main
 from planner.language import (
     PLAN_SCHEMA,
     InstructionError,
@@ -30,6 +29,7 @@ from planner.language.plan import STEP_TYPES, DeliverTo, HoldAtHeight, event_nam
 from planner.language.scene import edit_distance
 from planner.mission import BaseLine, BasePoseTarget, EETarget, Mission
 from planner.mission_file import load_mission
+from stack_cli.main import main as stack_main
 
 ROOT = Path(__file__).resolve().parent.parent
 CORPUS = yaml.safe_load((ROOT / "tests" / "fixtures" / "instructions.yaml").read_text())

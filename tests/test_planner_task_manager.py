@@ -13,7 +13,6 @@ import zenoh
 from helpers import ARM_HOME, Inbox, ScriptedState, fast_peer, running, wait_until
 
 from htmpc.model import RobotModel
-from htmpc_stack.cli import SAY_PROFILE, say_profile
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
     ArmJointState,
@@ -34,6 +33,7 @@ from planner.logic import Binding, MissionOrder, PlannerInputs, PlannerLogic, Pl
 from planner.mission import EETarget, Mission
 from planner.node import SCENES_DIR, PlannerNode, PlannerNodeConfig
 from planner.tasking import PlannedOrder
+from stack_cli.run import SAY_PROFILE, say_profile
 from stackbase.errors import ConfigError
 
 ROBOT = RobotModel()

@@ -11,11 +11,11 @@ import pytest
 from helpers import free_port, wait_until
 from test_recordings_writer import write_run
 
-from htmpc_stack.cli import main
 from htmpc_stack.keys import Keys
 from htmpc_stack.profile import ProfileError, load_profile, recording_files, recording_profile
 from htmpc_stack.supervisor import Supervisor
 from recordings.reader import read_recording
+from stack_cli.main import main
 
 FIXTURES = Path(__file__).parent / "fixtures"
 SIM = Path(__file__).resolve().parent.parent / "profiles" / "sim.yaml"

@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 from recording_files import KEYS, T0, arm_command, mission_recording, window, write_recording
 
-from htmpc_stack.cli import main
 from recordings.compare import DEFAULT_TOLERANCE, compare_recordings, flatten, parse_tolerances
+from stack_cli.main import main
 
 
 def test_identical_recordings_are_the_same(tmp_path, capsys):

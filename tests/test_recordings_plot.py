@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from recording_files import KEYS, T0, arm, mission_recording, write_recording
 
-from htmpc_stack.cli import main
 from recordings.plot import plot_recording
+from stack_cli.main import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FIGURES = {"task_errors.png", "base_path.png", "solve_times.png", "deadline_misses.png"}

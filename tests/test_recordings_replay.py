@@ -9,7 +9,6 @@ import pytest
 from helpers import wait_until
 from recording_files import KEYS, T0, arm, arm_command, mission_recording, pose, write_recording
 
-from htmpc_stack.cli import main
 from htmpc_stack.messages import PlantStepRequest
 from recordings.replay import (
     REPLAY_PUBLISHER_ID,
@@ -22,6 +21,7 @@ from recordings.replay import (
     step_barriers,
 )
 from recordings.source import RecordingUnreadableError, iter_recorded, read_summary
+from stack_cli.main import main
 
 MS = 1_000_000
 

@@ -19,13 +19,14 @@ import pytest
 import yaml
 from helpers import free_port
 
-from htmpc_stack.cli import MissionMonitor, main
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import PlanProgress, decode
 from htmpc_stack.profile import Profile, derive_profile, load_profile, recording_files, recording_profile
 from htmpc_stack.supervisor import Supervisor
 from recordings.compare import compare_recordings, parse_tolerances
 from recordings.source import iter_recorded, read_summary
+from stack_cli.main import main
+from stack_cli.monitor import MissionMonitor
 
 pytestmark = pytest.mark.slow
 

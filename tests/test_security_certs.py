@@ -9,9 +9,9 @@ import pytest
 from cryptography import x509
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from htmpc_stack.cli import main
 from htmpc_stack.keys import ROLES
 from htmpc_stack.security.certs import make_certs, parse_host
+from stack_cli.main import main
 from stackbase.errors import ConfigError
 
 

@@ -14,9 +14,9 @@ from pathlib import Path
 import pytest
 from helpers import free_port
 
-from htmpc_stack.cli import main
 from htmpc_stack.messages import HOLD_BASE_SUFFIX
 from htmpc_stack.profile import derive_profile
+from stack_cli.main import main
 
 pytestmark = pytest.mark.slow
 

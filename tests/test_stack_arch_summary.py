@@ -10,14 +10,9 @@ from __future__ import annotations
 from types import SimpleNamespace
 from typing import Any
 
-from htmpc_stack.cli import (
-    PAPER_DELIVERY_SPEEDUP,
-    MissionMonitor,
-    architecture_comparison,
-    format_comparison,
-    format_summary,
-)
 from htmpc_stack.messages import ControllerStatus, PlanProgress, Task, TaskReference, TaskWindow
+from stack_cli.monitor import MissionMonitor, MissionSummary
+from stack_cli.report import PAPER_DELIVERY_SPEEDUP, architecture_comparison, format_comparison, format_summary
 
 
 class FakeSession:
@@ -51,19 +46,19 @@ def test_the_table_names_the_check_that_blocks_a_task_and_skips_base_holds() -> 
                                task_errors_m=(0.001, 0.02), fallback_count=0, last_fallback=None, deadline_misses=0))
     m._progress(PlanProgress(stamp_ns=2, seq=1, l_o=2, n_tasks=2, task_id=None, held_s=0.0))
     summary = m.summary()
-    assert list(summary["tasks"]) == ["to_blue", "blue"]  # the hold is none of the plan's tasks
-    assert summary["tasks"]["blue"]["done"] and summary["tasks"]["blue"]["blocked_by"] is None
-    assert summary["finished"]
+    assert list(summary.tasks) == ["to_blue", "blue"]  # the hold is none of the plan's tasks
+    assert summary.tasks["blue"].done and summary.tasks["blue"].blocked_by is None
+    assert summary.finished
 
 
 def test_the_comparison_gives_the_ratio_beside_the_paper_and_the_in_process_figure() -> None:
-    comparison = architecture_comparison({"finished": True, "mission_time_s": 20.0},
-                                         {"finished": True, "mission_time_s": 30.0})
+    comparison = architecture_comparison(MissionSummary(finished=True, mission_time_s=20.0),
+                                         MissionSummary(finished=True, mission_time_s=30.0))
     assert comparison["st_over_ht"] == 1.5 and comparison["paper"] == PAPER_DELIVERY_SPEEDUP == 2.3
     (line,) = format_comparison(comparison)
     assert "HT-Arch 20.0 s, ST-Arch 30.0 s" in line and "1.50x faster" in line and "paper 2.3x" in line
     assert "1.81x with july-2023" in line
-    unfinished = architecture_comparison({"finished": True, "mission_time_s": 20.0},
-                                         {"finished": False, "mission_time_s": 120.0})
+    unfinished = architecture_comparison(MissionSummary(finished=True, mission_time_s=20.0),
+                                         MissionSummary(finished=False, mission_time_s=120.0))
     assert unfinished["st_over_ht"] is None
     assert "ST-Arch 120.0 s (NOT completed)" in format_comparison(unfinished)[0]

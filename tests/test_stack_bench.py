@@ -67,7 +67,7 @@ def test_deadline_misses_over_the_window_count_lost_statuses_as_ticks() -> None:
 @pytest.mark.slow
 def test_a_short_bench_run_reports_finite_figures(tmp_path: Path) -> None:
     out = subprocess.run(
-        [sys.executable, "-m", "htmpc_stack.cli", "bench", "--duration", "10", "--json",
+        [sys.executable, "-m", "stack_cli", "bench", "--duration", "10", "--json",
          "--log-dir", str(tmp_path / "logs")],
         cwd=REPO, capture_output=True, text=True, timeout=240, check=True,
     )

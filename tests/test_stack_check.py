@@ -143,7 +143,7 @@ def test_check_on_the_hil_arm_profile_starts_the_emulator_and_finds_the_controll
     ports = {"rtde_port": rtde, "secondary_port": secondary, "dashboard_port": dashboard}
     profile = derive_profile(HIL_ARM, tmp_path / "hil-arm.yaml", router=loopback_endpoint(free_port()),
                              settings={"ur_emulator": ports, "ur10": ports})
-    done = subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "check", "--profile", str(profile.path),
+    done = subprocess.run([sys.executable, "-m", "stack_cli", "check", "--profile", str(profile.path),
                            "--log-dir", str(tmp_path / "logs")], cwd=REPO, capture_output=True, text=True,
                           timeout=240, check=False)
     assert done.returncode == 0, done.stdout + done.stderr
@@ -191,7 +191,7 @@ def test_check_on_the_hil_base_profile_starts_the_emulator_and_finds_the_four_wh
                              router=loopback_endpoint(free_port()),
                              settings={"ridgeback_emulator": {"slcan_port": port},
                                        "ridgeback": {"can_channel": f"socket://127.0.0.1:{port}"}})
-    done = subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "check", "--profile", str(profile.path),
+    done = subprocess.run([sys.executable, "-m", "stack_cli", "check", "--profile", str(profile.path),
                            "--log-dir", str(tmp_path / "logs")], cwd=REPO, capture_output=True, text=True,
                           timeout=240, check=False)
     assert done.returncode == 0, done.stdout + done.stderr

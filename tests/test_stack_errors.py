@@ -15,7 +15,7 @@ from stackbase.errors import ConfigError, DeviceError, InputError, StackError
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("stackbase", "mm_description", "htmpc", "htmpc_stack", "simplant", "planner", "drivers", "mocap_bridge",
-            "recordings", "experiments", "protocols", "emulators")
+            "recordings", "experiments", "protocols", "emulators", "stack_cli")
 
 KNOWN_DUPLICATES: dict[str, set[str]] = {}
 """Class names defined twice with different meanings (none: a new duplicate fails the test)."""

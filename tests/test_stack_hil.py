@@ -47,7 +47,7 @@ def hil_profile(tmp_path: Path, **extra: dict[str, object]) -> Profile:
 
 def demo(profile: Profile, tmp_path: Path, *args: str) -> subprocess.Popen[str]:
     env = {**os.environ, "HTMPC_RECORD_DIR": str(tmp_path / "recordings")}
-    return subprocess.Popen([sys.executable, "-m", "htmpc_stack.cli", "demo", "--profile", str(profile.path),
+    return subprocess.Popen([sys.executable, "-m", "stack_cli", "demo", "--profile", str(profile.path),
                              "--log-dir", str(tmp_path / "logs"), *args], cwd=REPO, env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
@@ -102,7 +102,7 @@ def test_a_fault_in_an_emulator_during_the_mission_stops_the_robot_and_is_named(
                 collecting(session, KEYS.plan_progress, PlanProgress) as progress:
             wait_until(lambda: progress and progress[-1].elapsed_s > 4.0 and any(any(c.qd) for c in arm[-20:]),
                        "the mission under way, the arm moving", timeout_s=300.0)
-            inject = subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "inject", "--profile",
+            inject = subprocess.run([sys.executable, "-m", "stack_cli", "inject", "--profile",
                                      str(profile.path), emulator, *command.split()], cwd=REPO, capture_output=True,
                                     text=True, timeout=60, check=False)
             assert inject.returncode == 0, inject.stdout + inject.stderr

@@ -33,7 +33,7 @@ def test_the_delivery_demo_completes_with_the_base_on_puma_can(tmp_path: Path) -
                                        "ridgeback": {"can_channel": f"socket://127.0.0.1:{port}"}})
     assert profile.process("ridgeback").settings["backend"] == "can"
     logs = tmp_path / "logs"
-    done = subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "demo", "--profile", str(profile.path),
+    done = subprocess.run([sys.executable, "-m", "stack_cli", "demo", "--profile", str(profile.path),
                            "--log-dir", str(logs), "--timeout", "90"], cwd=REPO, capture_output=True, text=True,
                           timeout=300, check=False)
     assert done.returncode == 0, f"{done.stdout}\n{done.stderr}\nlogs in {logs}"
@@ -54,13 +54,13 @@ def test_a_wheel_drivers_power_reset_during_the_delivery_is_reconfigured_and_the
                                        "ridgeback": {"can_channel": f"socket://127.0.0.1:{port}"}})
     logs = tmp_path / "logs"
     session = open_session(peer_config(connect=(profile.router,), listen=(), lease_ms=profile.lease_ms))
-    demo = subprocess.Popen([sys.executable, "-m", "htmpc_stack.cli", "demo", "--profile", str(profile.path),
+    demo = subprocess.Popen([sys.executable, "-m", "stack_cli", "demo", "--profile", str(profile.path),
                              "--log-dir", str(logs), "--timeout", "120"], cwd=REPO, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:
         with collecting(session, Keys(profile.robot).plan_progress, PlanProgress) as progress:
             wait_until(lambda: progress and progress[-1].elapsed_s > 3.0, "the mission under way", timeout_s=300.0)
-            inject = subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "inject", "--profile", str(profile.path),
+            inject = subprocess.run([sys.executable, "-m", "stack_cli", "inject", "--profile", str(profile.path),
                                      "ridgeback_emulator", "power-reset", "RL"], cwd=REPO, capture_output=True,
                                     text=True, timeout=60, check=False)
             assert inject.returncode == 0, inject.stdout + inject.stderr

@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 from helpers import free_port
 
-from htmpc_stack.cli import MissionMonitor
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
     ArmJointState,
@@ -27,6 +26,7 @@ from htmpc_stack.messages import (
 )
 from htmpc_stack.profile import derive_profile
 from htmpc_stack.supervisor import Supervisor
+from stack_cli.monitor import MissionMonitor
 
 pytestmark = pytest.mark.slow
 
@@ -93,7 +93,7 @@ def test_short_mission_completes_end_to_end(stack):
         summary = monitor.summary()
     finally:
         monitor.close()
-    assert summary["tasks_done"] == summary["tasks_total"] == 2
+    assert summary.tasks_done == summary.tasks_total == 2
     assert stack.failure is None
 
 

@@ -14,11 +14,11 @@ from pathlib import Path
 import pytest
 from helpers import free_port
 
-from htmpc_stack.cli import MissionMonitor
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import ArmJointState, ArmJointVelocityCommand, MessageError, PlanProgress, decode
 from htmpc_stack.profile import derive_profile
 from htmpc_stack.supervisor import Supervisor
+from stack_cli.monitor import MissionMonitor, MissionSummary
 
 pytestmark = pytest.mark.slow
 
@@ -36,7 +36,7 @@ class Run:
     """The plant's true arm joint positions by stamp."""
     done_ns: int | None = None
     """Stamp of the first progress message reporting the mission done."""
-    summary: dict | None = None
+    summary: MissionSummary | None = None
 
 
 def run_mission(tmp_path: Path, tag: str) -> Run:
@@ -99,9 +99,9 @@ def run_mission(tmp_path: Path, tag: str) -> Run:
 
 def test_two_lockstep_runs_are_identical(tmp_path):
     first, second = run_mission(tmp_path, "first"), run_mission(tmp_path, "second")
-    assert first.summary is not None and first.summary["tasks_done"] == first.summary["tasks_total"] == 2
+    assert first.summary is not None and first.summary.tasks_done == first.summary.tasks_total == 2
     assert first.done_ns is not None and first.done_ns == second.done_ns
-    assert first.summary["mission_time_s"] == second.summary["mission_time_s"]
+    assert first.summary.mission_time_s == second.summary.mission_time_s
     # Every instant up to the end of the mission: one command, the same in both runs.
     instants = sorted(stamp for stamp in first.commands if stamp <= first.done_ns)
     assert len(instants) > 100 and instants == sorted(s for s in second.commands if s <= first.done_ns)

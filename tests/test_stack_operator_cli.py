@@ -9,11 +9,11 @@ from pathlib import Path
 
 from helpers import free_port, wait_until
 
-from htmpc_stack.cli import cmd_event, cmd_inject, cmd_plan
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import EmulatorControl, PlanCommand, PlanEvent, decode
 from htmpc_stack.profile import derive_profile
 from htmpc_stack.zconfig import loopback_endpoint, open_session, peer_config
+from stack_cli.operator import cmd_event, cmd_inject, cmd_plan
 
 REPO = Path(__file__).resolve().parents[1]
 

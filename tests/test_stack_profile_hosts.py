@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from htmpc_stack.cli import main
 from htmpc_stack.profile import ProfileError, derive_profile, load_profile, recording_profile
 from htmpc_stack.supervisor import Supervisor
+from stack_cli.main import main
 from stackbase.errors import ConfigError
 
 PROFILES = Path(__file__).resolve().parent.parent / "profiles"

@@ -27,7 +27,6 @@ import pytest
 from helpers import free_port, wait_until
 
 from drivers.logic import QUIET_BEFORE_RESUME_S
-from htmpc_stack.cli import MissionMonitor, main
 from htmpc_stack.keys import SMALL_PAYLOAD_BYTES, ZENOH_MAX_MESSAGE_BYTES, Keys
 from htmpc_stack.messages import (
     HOLD_PREFIX,
@@ -44,6 +43,8 @@ from htmpc_stack.messages import (
 )
 from htmpc_stack.profile import derive_profile, recording_profile
 from htmpc_stack.supervisor import Supervisor
+from stack_cli.main import main
+from stack_cli.monitor import MissionMonitor
 
 pytestmark = pytest.mark.slow
 

@@ -21,13 +21,14 @@ import pytest
 import yaml
 from helpers import free_port
 
-from htmpc_stack.cli import cmd_event, say_live
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import BasePose, ControllerStatus, MessageError, PlanProgress, TaskWindow, TrackedBody, decode
 from htmpc_stack.profile import Profile, derive_profile
 from htmpc_stack.supervisor import Supervisor
 from planner.architectures import HierarchicalTaskArchitecture
 from planner.mission import HELD_LEX_SCALE
+from stack_cli.operator import cmd_event
+from stack_cli.say import say_live
 
 pytestmark = pytest.mark.slow
 

@@ -2,8 +2,8 @@
 without a stack (this module); the live path (send it to a running stack) belongs to the task manager.
 
 :func:`add_say_arguments` defines the subcommand's options for both paths; :func:`say_main` parses them
-and runs the dry run (``htmpc_stack.cli`` hands the subcommand's words to it, importing this module only
-when ``say`` runs).
+and runs the dry run (``stack_cli.say`` adds these options to ``htmpc-stack say``, importing this module only
+when ``say`` is the command given).
 """
 
 from __future__ import annotations

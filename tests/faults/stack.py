@@ -48,12 +48,12 @@ def short_profile(path: Path, processes: dict[str, dict[str, Any]], groups: list
 
 
 class Cli:
-    """``python -m htmpc_stack.cli ARGS`` in its own process group, output in files."""
+    """``python -m stack_cli ARGS`` in its own process group, output in files."""
 
     def __init__(self, tmp: Path, tag: str, *args: str) -> None:
         self.out_path, self.err_path = tmp / f"{tag}.out", tmp / f"{tag}.err"
         self._out, self._err = open(self.out_path, "wb"), open(self.err_path, "wb")  # noqa: SIM115
-        self.popen = subprocess.Popen([sys.executable, "-m", "htmpc_stack.cli", *args], cwd=REPO,
+        self.popen = subprocess.Popen([sys.executable, "-m", "stack_cli", *args], cwd=REPO,
                                       env=child_env(), stdout=self._out, stderr=self._err,
                                       stdin=subprocess.DEVNULL, process_group=0)
 

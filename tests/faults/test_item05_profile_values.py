@@ -40,7 +40,7 @@ def _line_of(path: Path, text: str) -> int:
 
 
 def _up(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "up", "--log-dir", str(tmp_path / "logs"),
+    return subprocess.run([sys.executable, "-m", "stack_cli", "up", "--log-dir", str(tmp_path / "logs"),
                            *args], cwd=REPO, env=child_env(), capture_output=True, text=True, timeout=120,
                           stdin=subprocess.DEVNULL)
 

@@ -50,7 +50,7 @@ def test_item06_unreachable_targets_are_refused_before_anything_starts(tmp_path,
 
     mission = _mission_with(tmp_path, task, position)
     profile = _profile_running(tmp_path, mission)
-    result = subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "demo", "--profile", str(profile),
+    result = subprocess.run([sys.executable, "-m", "stack_cli", "demo", "--profile", str(profile),
                              "--log-dir", str(tmp_path / "logs"), "--timeout", "30"], cwd=REPO, env=child_env(),
                             capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
     assert result.returncode == 2, result.stdout + result.stderr

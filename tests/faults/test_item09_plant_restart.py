@@ -22,7 +22,6 @@ import time
 import pytest
 from helpers import Inbox, fast_peer, free_port, wait_until
 
-from htmpc_stack.cli import MissionMonitor, format_summary
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import (
     BasePose,
@@ -35,6 +34,8 @@ from htmpc_stack.messages import (
 )
 from htmpc_stack.profile import derive_profile
 from htmpc_stack.zconfig import open_session
+from stack_cli.monitor import MissionMonitor
+from stack_cli.report import format_summary
 
 from .stack import SIM_PROFILE, Cli, assert_none_left, run_pids
 from .test_item10_output import _Supervisor

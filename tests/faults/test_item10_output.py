@@ -15,11 +15,12 @@ import time
 import pytest
 
 from htmpc.cli import main as htmpc_main
-from htmpc_stack.cli import MissionMonitor, format_summary
-from htmpc_stack.cli import main as stack_main
 from htmpc_stack.messages import ControllerStatus, NodeStatus, PlanProgress, Task, TaskReference, TaskWindow
 from htmpc_stack.profile import load_profile
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, Supervisor
+from stack_cli.main import main as stack_main
+from stack_cli.monitor import MissionMonitor
+from stack_cli.report import format_summary
 
 from .stack import Cli, assert_none_left, run_pids, short_profile
 
@@ -119,7 +120,7 @@ def test_item10_demo_summary_shows_tolerances_and_named_deadline_misses():
     assert "NodeStatus" in text and "ControllerStatus" in text
     assert "0 deadline misses" not in text
     assert "1/2 tasks" in text
-    assert summary["deadline_misses"]["htmpc"] == {"loop": 25, "loop_rate_hz": 100.0, "control_thread": 0}
+    assert summary.deadline_misses["htmpc"] == {"loop": 25, "loop_rate_hz": 100.0, "control_thread": 0}
 
     nothing = MissionMonitor(_Supervisor())  # type: ignore[arg-type]
     assert "0/? tasks" in format_summary(nothing.summary())[0]
