@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import sys
 import time
 from collections.abc import Callable
@@ -20,8 +19,9 @@ from stackbase.errors import ConfigError
 log = logging.getLogger("htmpc-stack")
 
 
-def run_replay_command(args: argparse.Namespace) -> int:
-    from recordings.replay import ReplayOptions, StepGate, plan_replay  # noqa: PLC0415
+def prepare_replay(args: argparse.Namespace) -> tuple[Any, Any] | int:
+    """``replay``'s plan and options from its arguments, checked before anything opens; or exit status 2."""
+    from recordings.replay import ReplayOptions, plan_replay  # noqa: PLC0415
     from recordings.source import RecordingUnreadableError  # noqa: PLC0415
 
     try:
@@ -33,22 +33,17 @@ def run_replay_command(args: argparse.Namespace) -> int:
     except (RecordingUnreadableError, ValueError, ConfigError) as exc:
         print(f"htmpc-stack replay: error: {exc}", file=sys.stderr)
         return 2
-    gate = StepGate() if plan.lockstep else None
-    stopped = [False]
-    previous: dict[int, Any] = {}
-    try:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            previous[signum] = signal.signal(signum, lambda *_: stopped.__setitem__(0, True))
-    except ValueError:  # not the main thread: no handlers
-        pass
-    try:
-        return _replay(args, plan, options, gate, stopped)
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, signal.SIG_DFL if handler is None else handler)
+    return plan, options
 
 
-def _replay(args: argparse.Namespace, plan: Any, options: Any, gate: Any, stopped: list[bool]) -> int:
+def run_replay_command(args: argparse.Namespace, plan: Any, options: Any, stop: Callable[[], bool]) -> int:
+    """Replay the prepared ``plan`` (:func:`prepare_replay`) until it ends or ``stop()``."""
+    from recordings.replay import StepGate  # noqa: PLC0415
+
+    return _replay(args, plan, options, StepGate() if plan.lockstep else None, stop)
+
+
+def _replay(args: argparse.Namespace, plan: Any, options: Any, gate: Any, stop: Callable[[], bool]) -> int:
     from recordings.replay import BusSink, ReplayStalledError, run_replay, time_progress  # noqa: PLC0415
     from recordings.source import RecordedMessage, RecordingUnreadableError  # noqa: PLC0415
 
@@ -77,7 +72,7 @@ def _replay(args: argparse.Namespace, plan: Any, options: Any, gate: Any, stoppe
         mode = "lockstep (waits for the live stack's step requests)" if plan.lockstep else "timed"
         print(f"replaying {len(plan.topics)} keys of {plan.robot} from {args.file} ({mode})", file=sys.stderr,
               flush=True)
-        result = run_replay(plan, options, send, gate=gate, stop=lambda: stopped[0], progress=time_progress())
+        result = run_replay(plan, options, send, gate=gate, stop=stop, progress=time_progress())
     except ReplayStalledError as exc:
         print(f"htmpc-stack replay: {exc}", file=sys.stderr)
         return 1

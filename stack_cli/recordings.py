@@ -10,6 +10,7 @@ import sys
 
 from htmpc_stack.zconfig import DEFAULT_ROUTER_ENDPOINT
 from stack_cli.command import Command
+from stack_cli.stop import StopFlag
 from stackbase.argtypes import PORT, names, number
 
 SPEED = number(0.0, strict=True, words={"max": None})
@@ -41,9 +42,13 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from recordings.replay_cli import run_replay_command  # noqa: PLC0415
+    from recordings.replay_cli import prepare_replay, run_replay_command  # noqa: PLC0415
 
-    return run_replay_command(args)
+    prepared = prepare_replay(args)
+    if isinstance(prepared, int):
+        return prepared
+    with StopFlag() as stop:  # SIGINT, SIGTERM: the replay ends (the handlers before are back afterwards)
+        return run_replay_command(args, *prepared, stop.is_set)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:

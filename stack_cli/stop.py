@@ -6,6 +6,7 @@ import signal
 import threading
 import time
 from types import FrameType
+from typing import Any
 
 POLL_S = 0.05
 """How often :meth:`StopFlag.wait` looks at the flag [s]."""
@@ -19,6 +20,7 @@ class StopFlag(threading.Event):
     def __init__(self) -> None:
         super().__init__()
         self.signum: int | None = None
+        self._previous: dict[int, Any] = {}
 
     def install(self) -> StopFlag:
         """Handle SIGINT and SIGTERM from now on (on the main thread only: signals reach it alone, and a test
@@ -28,6 +30,17 @@ class StopFlag(threading.Event):
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, self._handler)
         return self
+
+    def __enter__(self) -> StopFlag:
+        """:meth:`install`, keeping the handlers it replaces for :meth:`__exit__` to put back."""
+        if threading.current_thread() is threading.main_thread():
+            self._previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+        return self.install()
+
+    def __exit__(self, *_exc: object) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+        self._previous = {}
 
     def _handler(self, signum: int, _frame: FrameType | None) -> None:
         self.signum = signum

@@ -123,3 +123,10 @@ def test_the_summary_is_typed_and_its_json_keeps_the_demo_s_keys_in_order() -> N
                                   "done": True, "blocked_by": None}
     assert data["state_delay_ms"] == {"median": 2.0, "p99": 3.0, "n": 3}
     assert Spread.of([]) == Spread(None, None, 0)
+
+
+def test_a_stop_flag_as_a_context_puts_the_handlers_before_back() -> None:
+    before = signal.getsignal(signal.SIGINT)
+    with StopFlag() as stop:
+        assert signal.getsignal(signal.SIGINT) == stop._handler
+    assert signal.getsignal(signal.SIGINT) is before
