@@ -33,11 +33,12 @@ COMMANDS: tuple[Command, ...] = (
 
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     """The parser of every command. Given the command line ``argv``, only the chosen command's arguments are
-    defined (``say``'s come from the planner, slow to import): the others are listed with their help."""
+    defined (``say``'s come from the planner, slow to import), none without a command (``--help``): the
+    others are listed with their help."""
     parser = argparse.ArgumentParser(prog="htmpc-stack", description="Run the HTMPC stack's processes from a profile.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = parser.add_subparsers(dest="command", required=True)
-    chosen = None if argv is None else next((word for word in argv if not word.startswith("-")), None)
+    chosen = None if argv is None else next((word for word in argv if not word.startswith("-")), "")
     for command in COMMANDS:
         command.register(sub, arguments=chosen is None or chosen == command.name)
     return parser

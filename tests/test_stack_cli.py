@@ -53,6 +53,8 @@ def test_only_the_chosen_command_defines_its_arguments() -> None:
 def test_help_and_other_commands_do_not_load_the_planner() -> None:
     code = ("import sys\nfrom stack_cli.main import build_parser\nbuild_parser(['check', '--profile', 'sim'])\n"
             "assert not [m for m in sys.modules if m.split('.')[0] in ('planner', 'htmpc')], 'planner loaded'\n"
+            "build_parser(['--help'])\n"
+            "assert not [m for m in sys.modules if m.split('.')[0] in ('planner', 'htmpc')], 'planner loaded'\n"
             "build_parser(['say', 'deliver to Red'])\nassert 'planner.language.cli' in sys.modules")
     subprocess.run([sys.executable, "-c", code], cwd=REPO, check=True, timeout=120)
 
