@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted
-from stack_cli import bench, certs, check, operator, recordings, run, say
+from stack_cli import bench, certs, check, operator, recordings, run, say, settings
 from stack_cli.command import Command
 from stackbase.errors import ConfigError
 
@@ -23,12 +23,13 @@ COMMANDS: tuple[Command, ...] = (
     operator.PLAN,
     certs.CERTS,
     say.SAY,
+    Command.of("settings", settings),
     recordings.REPLAY,
     recordings.COMPARE,
     recordings.PLOT,
-    # A command in a module of its own (add_arguments, run, HELP): Command.of("name", module),
 )
-"""The subcommands, in the order ``htmpc-stack --help`` lists them."""
+"""The subcommands, in the order ``htmpc-stack --help`` lists them. A command in a module of its own (with
+``add_arguments(parser)``, ``run(args)`` and ``HELP``) is one line: ``Command.of("name", module)``."""
 
 
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
