@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo sim test lint bench settings-doc clean
+.PHONY: setup demo sim test lint bench sample settings-doc clean
 
 setup: $(STAMP)
 
@@ -38,6 +38,10 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/htmpc bench --json
+
+# The shipped sample recording (recordings/samples/delivery-sim.mcap): the demo in simulation with today's recorder.
+sample: $(STAMP)
+	$(BIN)/python -m recordings.make_sample
 
 # docs/SETTINGS.md, generated from the nodes' settings declarations (tests/test_settings_doc.py checks it is current).
 settings-doc: $(STAMP)

@@ -1,8 +1,8 @@
 """``htmpc-stack``: run the distributed stack from a profile (the command line above the bus plumbing).
 
-    htmpc-stack up   --profile profiles/sim.yaml    start every group, run until Ctrl-C
+    htmpc-stack up   [--profile sim]                start every group, run until Ctrl-C
     htmpc-stack up   --profile P --host robot       several machines: this machine's share (docs/DEPLOYMENT.md)
-    htmpc-stack demo [--profile profiles/sim.yaml]  the delivery mission end to end, then a summary
+    htmpc-stack demo [--profile sim]                the delivery mission end to end, then a summary
     htmpc-stack demo --profile P --host operator    several machines: this one's share, then the mission's summary
     htmpc-stack demo --say "deliver to Yellow, Red, then Blue"   an instruction instead of the mission file
     htmpc-stack demo --arch both [--say ...]        HT-Arch, then ST-Arch: the ST/HT mission-time ratio
@@ -27,10 +27,12 @@
     htmpc-stack event "ball taken" --profile P       a named event: ends a task held until it
     htmpc-stack plan pause|resume|abort --profile P  pause (the robot brakes), resume or abort the running plan
                                                     (resume also ends a driver's or the controller's hold)
+    htmpc-stack profiles list | export DIR [NAME...] [--force]
+                                                    the packaged profiles; editable copies of them
     htmpc-stack certs --out DIR [--host NAME=ADDR[,ADDR]]...
                                                     a CA and a certificate per role and per host's router
 
-A profile is a file, or a bare name found in profiles/ (``--profile hil`` is ``profiles/hil.yaml``). With a
+A profile is a file, or the bare name of a packaged one (``--profile hil``; ``htmpc-stack profiles list``). With a
 profile of several ``hosts:``, every command that joins the bus says which machine it runs on (``--host NAME``,
 or the environment variable ``HTMPC_HOST``).
 

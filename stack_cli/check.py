@@ -12,7 +12,7 @@ from stackbase.argtypes import SECONDS
 
 
 def add_check_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--profile", type=profile_path, required=True, help="profile YAML, or a name in profiles/")
+    p.add_argument("--profile", type=profile_path, required=True, help="profile YAML, or a packaged profile's name")
     p.add_argument("--log-dir", default="results/check-logs", help="logs of what it starts (results/check-logs)")
     p.add_argument("--startup-timeout", type=SECONDS, default=120.0,
                    help="seconds each group before the devices may take to come alive (120)")

@@ -6,13 +6,15 @@ import argparse
 import os
 from pathlib import Path
 
+from htmpc_stack import profiles
 from htmpc_stack.profile import DEFAULT_RECORD_DIR, RECORD_DIR_ENV
+from htmpc_stack.profiles import find_profile, packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from stackbase.argtypes import SECONDS
+from stackbase.errors import ConfigError
 
 REPO = Path(__file__).resolve().parent.parent
-PROFILES_DIR = REPO / "profiles"
-DEFAULT_PROFILE = PROFILES_DIR / "sim.yaml"
+DEFAULT_PROFILE = packaged_profile(profiles.DEFAULT)
 HOST_ENV = "HTMPC_HOST"
 """The machine a command runs on, for a profile of several hosts, when ``--host`` is not given."""
 
@@ -23,15 +25,11 @@ def add_host_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def profile_path(text: str) -> str:
-    """An argparse type: a profile file, or a bare name (no directory, no suffix) of one in ``profiles/``."""
-    path = Path(text)
-    if not path.exists() and path.parent == Path(".") and not path.suffix:
-        named = PROFILES_DIR / f"{text}.yaml"
-        if named.exists():
-            return str(named)
-        known = ", ".join(sorted(p.stem for p in PROFILES_DIR.glob("*.yaml")))
-        raise argparse.ArgumentTypeError(f"no profile file {text!r} and no profiles/{text}.yaml (known: {known})")
-    return text
+    """An argparse type: a profile file, or a packaged profile's name (:func:`~htmpc_stack.profiles.find_profile`)."""
+    try:
+        return str(find_profile(text))
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def add_running_profile(parser: argparse.ArgumentParser, listener: str) -> None:
@@ -45,7 +43,7 @@ def add_running_profile(parser: argparse.ArgumentParser, listener: str) -> None:
 def add_stack_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of a command that starts the stack (``up``, ``demo``)."""
     parser.add_argument("--profile", type=profile_path, default=str(DEFAULT_PROFILE),
-                        help=f"profile YAML, or a name in profiles/ ({DEFAULT_PROFILE.stem})")
+                        help=f"profile YAML, or a packaged profile's name ({profiles.DEFAULT})")
     parser.add_argument("--log-dir", default="results/stack-logs", help="per-process logs (results/stack-logs)")
     parser.add_argument("--startup-timeout", type=SECONDS, default=180.0,
                         help="seconds each group may take to come alive (180; the first run compiles)")

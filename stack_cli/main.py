@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 
 from htmpc_stack.supervisor import PROGRESS_LOGGER, StartupError, StartupInterrupted
-from stack_cli import bench, certs, check, operator, recordings, run, say, settings
+from stack_cli import bench, certs, check, operator, profiles, recordings, run, say, settings
 from stack_cli.command import Command
 from stackbase.errors import ConfigError
 
@@ -27,6 +27,7 @@ COMMANDS: tuple[Command, ...] = (
     recordings.REPLAY,
     recordings.COMPARE,
     recordings.PLOT,
+    Command.of("profiles", profiles),
 )
 """The subcommands, in the order ``htmpc-stack --help`` lists them. A command in a module of its own (with
 ``add_arguments(parser)``, ``run(args)`` and ``HELP``) is one line: ``Command.of("name", module)``."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from htmpc_stack.profiles import packaged_names, packaged_profile
 from stack_cli.settings import NODES, markdown, node_configs, run
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "SETTINGS.md"
@@ -15,9 +16,9 @@ def test_the_checked_in_settings_doc_is_the_generated_one() -> None:
 
 
 def test_every_node_of_the_shipped_profiles_has_its_table(capsys) -> None:
-    profiles = Path(__file__).resolve().parents[1] / "profiles"
-    modules = {line.split("module:")[1].strip() for path in profiles.glob("*.yaml")
-               for line in path.read_text().splitlines() if "module:" in line}
+    modules = {line.split("module:")[1].strip() for name in packaged_names()
+               for line in packaged_profile(name).read_text().splitlines() if "module:" in line}
+    assert {"simplant.node", "htmpc.node", "planner.node"} <= modules
     assert modules - {"htmpc_stack.router"} <= {module for module, _, _ in NODES}
     assert run(argparse.Namespace(node="simplant.node", markdown=False)) == 0
     out = capsys.readouterr().out

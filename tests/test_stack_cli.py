@@ -26,7 +26,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def test_the_commands_are_listed_in_their_order_each_once() -> None:
     assert [c.name for c in COMMANDS] == ["up", "demo", "bench", "info", "bench-driver", "check", "inject", "event",
-                                          "plan", "certs", "say", "settings", "replay", "compare", "plot"]
+                                          "plan", "certs", "say", "settings", "replay", "compare", "plot", "profiles"]
 
 
 def test_a_module_with_add_arguments_and_run_is_a_command_in_one_line() -> None:
