@@ -34,7 +34,7 @@ def record_demo(profile: str, work: Path, timeout_s: float) -> Path:
     """Run the demo on ``profile`` (on a free port) with the recorder into ``work``; its one recording."""
     derived = derive_profile(profile, work / "profile.yaml", router=loopback_endpoint(free_port()))
     env = {**os.environ, RECORD_DIR_ENV: str(work / "recording")}
-    done = subprocess.run([sys.executable, "-m", "htmpc_stack.cli", "demo", "--profile", str(derived.path),
+    done = subprocess.run([sys.executable, "-m", "stack_cli", "demo", "--profile", str(derived.path),
                            "--log-dir", str(work / "logs")], env=env, timeout=timeout_s, check=False)
     if done.returncode != 0:
         raise SystemExit(f"make_sample: the demo failed (exit {done.returncode}; logs in {work / 'logs'})")

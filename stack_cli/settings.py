@@ -72,8 +72,7 @@ def markdown() -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("node", nargs="?", choices=[module for module, _, _ in NODES],
-                        help="the node's module, as a profile's module: names it (default: every node)")
+    parser.add_argument("node", nargs="?", help="a node's module, as in a profile (default: every node)")
     parser.add_argument("--markdown", action="store_true", help="print docs/SETTINGS.md")
 
 

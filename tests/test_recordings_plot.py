@@ -8,8 +8,8 @@ from pathlib import Path
 
 from recording_files import KEYS, T0, arm, controller_status, mission_recording, pose, write_recording
 
-from htmpc_stack.cli import main
 from recordings.plot import plot_recording
+from stack_cli.main import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FIGURES = {"task_errors.png", "base_path.png", "solve_times.png", "deadline_misses.png"}

@@ -27,7 +27,7 @@ def test_every_node_of_the_shipped_profiles_has_its_table(capsys) -> None:
 
 
 def test_htmpc_stack_settings_is_a_command(capsys) -> None:
-    from htmpc_stack.cli import main  # noqa: PLC0415
+    from stack_cli.main import main  # noqa: PLC0415
 
     assert main(["settings", "planner.node"]) == 0
     assert "on_plant_restart" in capsys.readouterr().out

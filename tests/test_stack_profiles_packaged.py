@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from htmpc_stack.cli import main
 from htmpc_stack.profile import derive_profile, load_profile
 from htmpc_stack.profiles import export_profiles, find_profile, packaged_names, packaged_profile
+from stack_cli.main import main
 from stackbase.errors import ConfigError
 
 SHIPPED = {"sim", "lockstep", "hil", "hil-arm", "hil-base", "hil-hosts", "hardware"}
