@@ -31,6 +31,12 @@ NODES: tuple[tuple[str, str, str], ...] = (
 )
 """Each node a profile runs: the module a profile's ``module:`` names, where its configuration class is, its name."""
 
+PROCESS_NAMES = {"htmpc": "htmpc.node", "planner": "planner.node", "simplant": "simplant.node", "ur10": "drivers.ur10",
+                 "ridgeback": "drivers.ridgeback", "mocap": "mocap_bridge", "recorder": "recordings.recorder",
+                 "ur_emulator": "emulators.ur.node", "ridgeback_emulator": "emulators.ridgeback.node",
+                 "mocap_emulator": "emulators.mocap.node"}
+"""The names the shipped profiles give each node's process, accepted for its module (``settings ur10``)."""
+
 FROM_PROFILE = ("name", "robot", "session", "backend_settings")
 """Fields a profile's ``settings:`` does not set by their name: the process's name, the robot, the session, and the
 chosen backend's settings (a section named after the backend, listed by :func:`backend_sections`)."""
@@ -72,20 +78,23 @@ def markdown() -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("node", nargs="?", help="a node's module, as in a profile (default: every node)")
+    parser.add_argument("node", nargs="?", help="a node's module or its process name in the shipped profiles "
+                                                "(drivers.ur10 or ur10; default: every node)")
     parser.add_argument("--markdown", action="store_true", help="print docs/SETTINGS.md")
 
 
 def run(args: argparse.Namespace) -> int:
     known = [module for module, _, _ in NODES]
-    if args.node is not None and args.node not in known:
-        print(f"htmpc-stack settings: no node {args.node!r}; known: {', '.join(known)}", file=sys.stderr)
+    node = PROCESS_NAMES.get(args.node, args.node)
+    if node is not None and node not in known:
+        print(f"htmpc-stack settings: no node {args.node!r}; known: {', '.join(known)} "
+              f"(or a process name: {', '.join(PROCESS_NAMES)})", file=sys.stderr)
         return 2
     if args.markdown:
         sys.stdout.write(markdown())
         return 0
     for module, cls in node_configs().items():
-        if args.node in (None, module):
+        if node in (None, module):
             sys.stdout.write(f"{module} ({cls.__name__})\n{text_table(cls, skip=FROM_PROFILE)}\n\n")
             for name, settings in backend_sections(cls):
                 sys.stdout.write(f"{module}, backend {name} ({settings.__name__})\n"
