@@ -1,6 +1,6 @@
 """``htmpc-stack bench``: state-to-command latency, the stack's overhead beyond the solve, deadline misses.
 
-The simulated stack (``profiles/sim.yaml`` on a free loopback port, the controller at ``control_rate_hz``,
+The simulated stack (the ``sim`` profile on a free loopback port, the controller at ``control_rate_hz``,
 the ``bench`` mission, which keeps a task window busy) is started with the :class:`Supervisor`; the bench
 listens on the supervisor's session and computes, per plan:
 
@@ -311,7 +311,7 @@ def run_bench(duration_s: float, control_rate_hz: float, log_dir: Path, startup_
     """Start the simulated stack, measure for ``duration_s`` [s] once the controller solves, stop it.
 
     ``record`` adds the MCAP recorder (:func:`~htmpc_stack.profile.recording_profile`); its files are listed
-    under ``recordings``. ``profile``: run this one (with :func:`bench_settings`) instead of ``profiles/sim.yaml``
+    under ``recordings``. ``profile``: run this one (with :func:`bench_settings`) instead of the ``sim`` profile
     on a free loopback port; with ``host``, only that host's share of it (the others' started on their machines:
     :mod:`htmpc_stack.hosts_bench`)."""
     stop = stop or threading.Event()

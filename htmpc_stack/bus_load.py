@@ -2,7 +2,7 @@
 
 For each firmware of the Ridgeback emulator (``streamed``: the speed, position, current and fault status come
 unrequested, as Clearpath's driver expects; ``polled``: they are only answered), the bench starts
-``profiles/hil-base.yaml``'s router, simplant, ``ridgeback_emulator`` and ``ridgeback`` (``backend: can`` on
+the ``hil-base`` profile's router, simplant, ``ridgeback_emulator`` and ``ridgeback`` (``backend: can`` on
 ``slcan_tcp``, ``feedback: auto``) on free ports, plays the controller (``cmd/base/twist`` every 20 ms, forward
 0.2 m/s and back), and joins the emulated bus as one more SLCAN client (:class:`BusSniffer`: it sees every other
 client's frames and every frame of the emulated drivers). Over the window it counts, per second (:func:`tally`):

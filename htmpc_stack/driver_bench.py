@@ -3,8 +3,8 @@
 Each backend runs in its own stack, started with the :class:`Supervisor` on a free loopback port with
 only the processes the arm needs (no controller, no planner, no base, no mocap):
 
-* ``sim``: ``profiles/sim.yaml``: router, simplant, ur10 (``backend: sim``: driver <-> simplant over the bus);
-* ``rtde``: ``profiles/hil-arm.yaml``: router, simplant, ur_emulator, ur10 (``backend: rtde``: driver ->
+* ``sim``: the ``sim`` profile: router, simplant, ur10 (``backend: sim``: driver <-> simplant over the bus);
+* ``rtde``: the ``hil-arm`` profile: router, simplant, ur_emulator, ur10 (``backend: rtde``: driver ->
   RTDE/URScript -> the UR controller emulator :mod:`emulators.ur.node` -> simplant's arm), on free ports
   instead of the fixed 30004/30002/29999.
 

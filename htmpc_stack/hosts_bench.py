@@ -3,7 +3,7 @@ TLS and access control, one after the other in the same run.
 
 Four runs of the simulated stack at the same control rate, each measured for the same duration:
 
-* one host, open bus: ``profiles/sim.yaml`` on a free loopback port, as ``htmpc-stack bench`` runs it;
+* one host, open bus: the ``sim`` profile on a free loopback port, as ``htmpc-stack bench`` runs it;
 * one host, TLS: the same with ``security:`` (every process a client of the router over TLS with mutual
   authentication, the router enforcing the access control rules), certificates made for the run;
 * two hosts, open bus, and two hosts, TLS: network namespaces of a :class:`~htmpc_stack.netns.Lab` for a robot
@@ -43,7 +43,7 @@ RUNS = ("one host", "one host, TLS", "two hosts", "two hosts, TLS")
 
 
 def hosts_raw(lab: netns.Lab) -> dict[str, Any]:
-    """``profiles/sim.yaml`` with a ``hosts:`` section: the robot's and the compute machine's share (lab addresses)."""
+    """the ``sim`` profile with a ``hosts:`` section: the robot's and the compute machine's share (lab addresses)."""
     raw = yaml.safe_load(SIM_PROFILE.read_text())
     raw.pop("router")
     router = raw["processes"].pop("router")

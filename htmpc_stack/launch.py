@@ -51,7 +51,8 @@ def node_main(
     ``missing_ok``: a process the profile does not declare runs with its configuration's defaults.
     """
     parser = argparse.ArgumentParser(description=description)
-    parser.add_argument("--profile", required=True, help="profile YAML file (e.g. profiles/sim.yaml)")
+    parser.add_argument("--profile", required=True,
+                        help="a packaged profile by name (sim, lockstep, hil, ...) or a profile YAML file")
     parser.add_argument("--name", default=default_name, help=f"process name in the profile ({default_name})")
     parser.add_argument("--log-level", default="info", help="debug, info, warning or error (info)")
     parser.add_argument("--check", action="store_true", help="check the configuration and exit (0: valid)")

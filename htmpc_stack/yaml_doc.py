@@ -89,7 +89,7 @@ def mapping(value: object, at: At, required: tuple[str, ...], optional: tuple[st
 
 PLACEHOLDER = re.compile(r"<[^<>]+>")
 """A setting written ``<what to fill in>`` (e.g. ``host: <UR10 controller address>``) is a placeholder: a profile
-with one is refused, naming each one, until it is filled (``profiles/hardware.yaml``)."""
+with one is refused, naming each one, until it is filled (the ``hardware`` profile)."""
 
 
 def placeholders(value: object, path: tuple[Key, ...], *, within: bool = False) -> list[tuple[tuple[Key, ...], str]]:

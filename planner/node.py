@@ -3,7 +3,7 @@
 This module is the shell: the bus side, and the feed its runner selects (real time: the newest state at
 each tick; lockstep: each new simulated instant once). The logic is :class:`planner.logic.PlannerLogic`.
 
-Run as ``python -m planner.node --profile profiles/sim.yaml``; the ``mission`` setting names the file
+Run as ``python -m planner.node --profile sim``; the ``mission`` setting names the file
 (``none``: start idle, waiting for an instruction), ``instruction`` an instruction in words to plan and run at
 start instead (in the ``scene``, with ``backend`` and ``architecture``).
 

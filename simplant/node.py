@@ -1,6 +1,6 @@
 """The simulated plant as a stack process: :class:`simplant.Plant` on the bus, in real time or in lockstep.
 
-Run: ``python -m simplant.node --profile profiles/sim.yaml``. Only the ``sim`` backends of the drivers and
+Run: ``python -m simplant.node --profile sim``. Only the ``sim`` backends of the drivers and
 the motion-capture bridge talk to it, over the plant keys (see :mod:`htmpc_stack.keys`):
 
 - in: ``plant/cmd/arm`` (ArmJointVelocityCommand [rad/s]), ``plant/cmd/base`` (BaseTwistCommand in the

@@ -1,6 +1,6 @@
 """The controller process: HTMPC on the measured state, joint and base velocity commands at 100 Hz.
 
-Run as ``python -m htmpc.node --profile profiles/sim.yaml``.
+Run as ``python -m htmpc.node --profile sim``.
 
 Inputs:   state/base/pose (BasePose, mocap), state/arm/joints (ArmJointState), state/base/odom
           (BaseOdometry, body-frame twist), plan/tasks (TaskWindow); status/<driver> (NodeStatus: device faults
