@@ -9,6 +9,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -80,3 +81,13 @@ def test_a_forbidden_import_breaks_its_contract(tmp_path: Path, module: str, for
     # The report lists the broken contracts' names (wrapped at 80 columns) after that heading.
     broken_section = " ".join(result.stdout.split("Broken contracts", 1)[1].split())
     assert contract in broken_section, result.stdout
+
+
+def test_the_controller_library_contract_names_every_module_but_its_process() -> None:
+    """The library's contract lists its modules (no ignores); a new module left off the list would escape it."""
+    contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+    (library,) = [c for c in contracts if c["name"].startswith("The controller library")]
+    modules = {p.stem if p.is_file() else p.name for p in (ROOT / "htmpc").iterdir()
+               if (p.suffix == ".py" and p.stem != "__init__") or (p / "__init__.py").is_file()}
+    assert sorted(library["source_modules"]) == sorted(f"htmpc.{m}" for m in modules - {"node"})
+    assert not any("ignore_imports" in c for c in contracts)
