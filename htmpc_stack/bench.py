@@ -63,7 +63,8 @@ from htmpc_stack.messages import (
     MessageError,
     decode,
 )
-from htmpc_stack.profile import Profile, derive_profile, recording_files, recording_profile
+from htmpc_stack.profile import Profile, derive_profile
+from htmpc_stack.profile_recorder import recording_files, recording_profile
 from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from htmpc_stack.zconfig import loopback_endpoint, open_session
@@ -310,7 +311,7 @@ def run_bench(duration_s: float, control_rate_hz: float, log_dir: Path, startup_
               host: str | None = None) -> dict[str, Any]:
     """Start the simulated stack, measure for ``duration_s`` [s] once the controller solves, stop it.
 
-    ``record`` adds the MCAP recorder (:func:`~htmpc_stack.profile.recording_profile`); its files are listed
+    ``record`` adds the MCAP recorder (:func:`~htmpc_stack.profile_recorder.recording_profile`); its files are listed
     under ``recordings``. ``profile``: run this one (with :func:`bench_settings`) instead of the ``sim`` profile
     on a free loopback port; with ``host``, only that host's share of it (the others' started on their machines:
     :mod:`htmpc_stack.hosts_bench`)."""

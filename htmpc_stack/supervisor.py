@@ -63,7 +63,8 @@ from htmpc_stack.processes import (
     tail,
     write_json,
 )
-from htmpc_stack.profile import RECORDER_MODULE, Profile
+from htmpc_stack.profile import Profile
+from htmpc_stack.profile_recorder import RECORDER_MODULE
 from htmpc_stack.zconfig import open_session, parse_endpoint
 from stackbase.errors import StackError
 

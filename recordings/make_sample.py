@@ -18,7 +18,8 @@ import tempfile
 from pathlib import Path
 
 from htmpc_stack.bench import free_port
-from htmpc_stack.profile import RECORD_DIR_ENV, derive_profile
+from htmpc_stack.profile import derive_profile
+from htmpc_stack.profile_recorder import RECORD_DIR_ENV
 from htmpc_stack.zconfig import loopback_endpoint
 from recordings.channels import ChannelSpec
 from recordings.reader import read_recording

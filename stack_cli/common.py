@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 from htmpc_stack import profiles
-from htmpc_stack.profile import DEFAULT_RECORD_DIR, RECORD_DIR_ENV
+from htmpc_stack.profile_recorder import DEFAULT_RECORD_DIR, RECORD_DIR_ENV
 from htmpc_stack.profiles import find_profile, packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from stackbase.argtypes import SECONDS

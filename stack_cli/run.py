@@ -9,7 +9,8 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
-from htmpc_stack.profile import Profile, derive_profile, load_profile, recording_files, recording_profile
+from htmpc_stack.profile import Profile, derive_profile, load_profile
+from htmpc_stack.profile_recorder import recording_files, recording_profile
 from htmpc_stack.supervisor import Supervisor
 from stack_cli.command import Command
 from stack_cli.common import REPO, add_stack_arguments, share

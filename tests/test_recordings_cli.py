@@ -12,7 +12,8 @@ from helpers import free_port, wait_until
 from test_recordings_writer import write_run
 
 from htmpc_stack.keys import Keys
-from htmpc_stack.profile import ProfileError, load_profile, recording_files, recording_profile
+from htmpc_stack.profile import ProfileError, load_profile
+from htmpc_stack.profile_recorder import recording_files, recording_profile
 from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from recordings.reader import read_recording

@@ -21,7 +21,8 @@ from helpers import free_port
 
 from htmpc_stack.keys import Keys
 from htmpc_stack.messages import PlanProgress, decode
-from htmpc_stack.profile import Profile, derive_profile, load_profile, recording_files, recording_profile
+from htmpc_stack.profile import Profile, derive_profile, load_profile
+from htmpc_stack.profile_recorder import recording_files, recording_profile
 from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from recordings.compare import compare_recordings, parse_tolerances

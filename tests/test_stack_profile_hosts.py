@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from htmpc_stack.profile import ProfileError, derive_profile, load_profile, recording_profile
+from htmpc_stack.profile import ProfileError, derive_profile, load_profile
+from htmpc_stack.profile_recorder import recording_profile
 from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from stack_cli.main import main

@@ -41,7 +41,8 @@ from htmpc_stack.messages import (
     TaskWindow,
     decode,
 )
-from htmpc_stack.profile import derive_profile, recording_profile
+from htmpc_stack.profile import derive_profile
+from htmpc_stack.profile_recorder import recording_profile
 from htmpc_stack.profiles import packaged_profile
 from htmpc_stack.supervisor import Supervisor
 from stack_cli.main import main
