@@ -6,39 +6,43 @@ import dataclasses
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
-from htmpc_stack.node import NodeConfig
-from htmpc_stack.registry import BackendSettings, NoSettings
+from htmpc_stack.node import MAX_RATE_HZ, NodeConfig
+from htmpc_stack.registry import BackendRegistry, BackendSettings, NoSettings
 from mocap_bridge.backend import MOCAP_BACKENDS
 from mocap_bridge.backend_settings import RENAMED
-from stackbase.checks import boolean
-from stackbase.errors import ConfigError
+from stackbase.checks import Boolean, Number, Text
+from stackbase.errors import SettingError
+from stackbase.settings import setting
 
 
 @dataclass(frozen=True, kw_only=True)
 class MocapConfig(NodeConfig):
     """Bridge settings; ``settings: {backend: sim}`` suffices.
 
-    rate_hz: frame rate [Hz]. backend: name in :data:`MOCAP_BACKENDS` (required); its own settings are its
-    section, named after it (:mod:`mocap_bridge.backend_settings`): ``sim: {latency_s: 0.02}``,
-    ``natnet: {host: 192.168.1.20, base_body: base}``, ``vrpn: {host: vicon-pc, port: 3883}``; in Python,
-    ``backend_settings`` (the settings, or the section as a mapping). lockstep (a backend on simulated time,
-    ``sim``; with simplant in lockstep): publish exactly one frame per plant instant as its state arrives, stamped
-    in simulated time, instead of the newest frame per tick.
+    The backend's own settings are its section, named after it (:mod:`mocap_bridge.backend_settings`):
+    ``sim: {latency_s: 0.02}``, ``natnet: {host: 192.168.1.20, base_body: base}``, ``vrpn: {host: vicon-pc, port:
+    3883}``; in Python, ``backend_settings`` (the settings, or the section as a mapping).
     """
 
-    rate_hz: float = 100.0
-    backend: str
-    backend_settings: BackendSettings | Mapping[str, Any] | None = None
-    lockstep: bool = False
+    BACKENDS: ClassVar[BackendRegistry] = MOCAP_BACKENDS
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        MOCAP_BACKENDS.check(self.backend)
-        boolean("lockstep", self.lockstep)
-        MOCAP_BACKENDS.check_lockstep(self.backend, self.lockstep)
-        object.__setattr__(self, "backend_settings", MOCAP_BACKENDS.settings(self.backend, self.backend_settings, self))
+    rate_hz: float = setting(Number(lo=0.0, hi=MAX_RATE_HZ, lo_open=True, hi_open=True, unit="Hz"), 100.0,
+                             "frame rate")
+    backend: str = setting(Text(), doc="the backend's name in the bridge's registry (sim, natnet, vrpn); required")
+    backend_settings: BackendSettings | Mapping[str, Any] | None = None
+    lockstep: bool = setting(Boolean(), False,
+                             "with simplant in lockstep (a backend on simulated time, sim): publish exactly one frame "
+                             "per plant instant as its state arrives, stamped in simulated time, instead of the "
+                             "newest frame per tick")
+
+    def _check(self) -> None:
+        """The backend registered, lockstep only with a backend on simulated time, and the backend's own settings
+        (its section) checked."""
+        self.BACKENDS.check(self.backend)
+        self.BACKENDS.check_lockstep(self.backend, self.lockstep)
+        object.__setattr__(self, "backend_settings", self.BACKENDS.settings(self.backend, self.backend_settings, self))
 
     @property
     def settings(self) -> BackendSettings:
@@ -52,6 +56,6 @@ class MocapConfig(NodeConfig):
         the sections refused with their new form (:meth:`~htmpc_stack.registry.BackendRegistry.sections`)."""
         for old in sorted(RENAMED.keys() & settings.keys()):
             (backend, new), value = RENAMED[old], json.dumps(settings[old], default=str)
-            raise ConfigError(f"{old}: a setting of the {backend!r} backend, now {new!r} in its own section: "
-                              f"settings: {{backend: {backend}, {backend}: {{{new}: {value}}}}}")
-        return MOCAP_BACKENDS.sections(settings, {f.name for f in dataclasses.fields(cls)})
+            raise SettingError(old, f"{value}: a setting of the {backend!r} backend, now {new!r} in its own "
+                                    f"section: settings: {{backend: {backend}, {backend}: {{{new}: {value}}}}}")
+        return cls.BACKENDS.sections(settings, {f.name for f in dataclasses.fields(cls)})

@@ -314,11 +314,11 @@ def test_can_settings_defaults_validation_and_registry() -> None:
 def test_the_flat_can_settings_of_before_are_refused_with_the_new_form() -> None:
     """Backends own their settings: a profile's ``can_channel: can1`` (or ``wheel_timeout_s``) at the driver's level
     is refused with the section it belongs in; the ``sim`` backend has no ``can`` section."""
-    with pytest.raises(ConfigError, match=r'^can_channel: .*settings: \{backend: can, can: \{channel: "can1"\}\}'):
+    with pytest.raises(ConfigError, match=r'^can_channel "can1": .*\{backend: can, can: \{channel: "can1"\}\}'):
         RidgebackConfig.profile_settings({"backend": "can", "can_channel": "can1"})
-    with pytest.raises(ConfigError, match=r"^wheel_timeout_s: .*settings: \{backend: can, can: \{wheel_timeout_s: 0.5"):
+    with pytest.raises(ConfigError, match=r"^wheel_timeout_s 0.5: .*\{backend: can, can: \{wheel_timeout_s: 0.5"):
         RidgebackConfig.profile_settings({"backend": "can", "wheel_timeout_s": 0.5})
-    with pytest.raises(ConfigError, match=r"^can: the settings of the 'can' backend, but backend is 'sim'"):
+    with pytest.raises(ConfigError, match=r"^can \(a section\): the settings of the 'can' backend, but backend"):
         RidgebackConfig.profile_settings({"backend": "sim", "can": {"channel": "can1"}})
     keywords = RidgebackConfig.profile_settings({"backend": "can", "rate_hz": 40.0, "can": {"channel": "can1"}})
     assert CanSettings.of(RidgebackConfig(name="ridgeback", **keywords)).channel == "can1"
@@ -338,7 +338,7 @@ processes:
 
 @pytest.mark.parametrize(("lines", "line", "message"), [
     ("      can:\n        channel: can1\n        wheel_timeout_s: 0.01\n", 11, "can.wheel_timeout_s 0.01"),
-    ("      can_channel: can1\n", 9, 'can_channel: a setting of the \'can\' backend, now \'channel\''),
+    ("      can_channel: can1\n", 9, 'can_channel "can1": a setting of the \'can\' backend, now \'channel\''),
 ])
 def test_a_bad_can_setting_in_a_profile_is_named_at_its_line(tmp_path: Any, lines: str, line: int,
                                                              message: str) -> None:

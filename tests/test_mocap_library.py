@@ -232,14 +232,14 @@ def test_capture_servers_are_unicast_hosts_of_any_address_never_multicast() -> N
 def test_the_flat_settings_of_before_are_refused_with_the_new_form() -> None:
     """Backends own their settings: ``natnet_command_port: 1511`` or ``base_body: base`` at the bridge's level is
     refused with the section it belongs in."""
-    with pytest.raises(ConfigError, match=r"^natnet_command_port: .*settings: \{backend: natnet, natnet: "
+    with pytest.raises(ConfigError, match=r"^natnet_command_port 1511: .*settings: \{backend: natnet, natnet: "
                                           r"\{command_port: 1511\}\}"):
         MocapConfig.profile_settings({"backend": "natnet", "natnet_command_port": 1511})
-    with pytest.raises(ConfigError, match=r'^vrpn_host: .*\{backend: vrpn, vrpn: \{host: "vicon-pc"\}\}'):
+    with pytest.raises(ConfigError, match=r'^vrpn_host "vicon-pc": .*\{backend: vrpn, vrpn: \{host: "vicon-pc"\}\}'):
         MocapConfig.profile_settings({"backend": "natnet", "vrpn_host": "vicon-pc"})
-    with pytest.raises(ConfigError, match=r'^base_body: .*\{backend: natnet, natnet: \{base_body: "base"\}\}'):
+    with pytest.raises(ConfigError, match=r'^base_body "base": .*\{backend: natnet, natnet: \{base_body: "base"\}\}'):
         MocapConfig.profile_settings({"backend": "natnet", "base_body": "base"})
-    with pytest.raises(ConfigError, match=r"^latency_s: .*\{backend: sim, sim: \{latency_s: 0.02\}\}"):
+    with pytest.raises(ConfigError, match=r"^latency_s 0.02: .*\{backend: sim, sim: \{latency_s: 0.02\}\}"):
         MocapConfig.profile_settings({"backend": "sim", "latency_s": 0.02})
     keywords = MocapConfig.profile_settings({"backend": "vrpn", "rate_hz": 50.0, "vrpn": {"port": 3884}})
     assert VrpnSettings.of(MocapConfig(name="mocap", **keywords)).port == 3884

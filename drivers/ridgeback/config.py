@@ -10,23 +10,26 @@ from typing import Any, ClassVar
 from drivers.config import DriverConfig
 from drivers.ridgeback.backend import BASE_BACKENDS
 from drivers.ridgeback.can_settings import RENAMED
+from htmpc_stack.node import MAX_RATE_HZ
 from htmpc_stack.registry import BackendRegistry
-from stackbase.errors import ConfigError
+from stackbase.checks import Number
+from stackbase.errors import SettingError
+from stackbase.settings import setting
 
 
 @dataclass(frozen=True, kw_only=True)
 class RidgebackConfig(DriverConfig):
     """Ridgeback driver settings; ``settings: {backend: sim}`` suffices.
 
-    rate_hz: command forwarding and odometry publication rate [Hz] in real time (50, the Ridgeback's control
-    rate); in lockstep, commands and odometry are forwarded as they arrive (see :class:`DriverConfig`).
     The backend's own settings are its section: ``can: {...}`` for the four Puma drivers on CAN
     (:class:`drivers.ridgeback.can_settings.CanSettings`); the ``sim`` backend has none.
     """
 
     BACKENDS: ClassVar[BackendRegistry] = BASE_BACKENDS
 
-    rate_hz: float = 50.0
+    rate_hz: float = setting(Number(lo=0.0, hi=MAX_RATE_HZ, lo_open=True, hi_open=True, unit="Hz"), 50.0,
+                             "command forwarding and odometry publication rate in real time (the Ridgeback's control "
+                             "rate); in lockstep, commands and odometry are forwarded as they arrive")
 
     @classmethod
     def profile_settings(cls, settings: Mapping[str, Any]) -> dict[str, Any]:
@@ -34,6 +37,6 @@ class RidgebackConfig(DriverConfig):
         refused with their new names."""
         for old in sorted(RENAMED.keys() & settings.keys()):
             new, value = RENAMED[old], json.dumps(settings[old], default=str)
-            raise ConfigError(f"{old}: a setting of the 'can' backend, now {new!r} in its own section: "
-                              f"settings: {{backend: can, can: {{{new}: {value}}}}}")
+            raise SettingError(old, f"{value}: a setting of the 'can' backend, now {new!r} in its own section: "
+                                    f"settings: {{backend: can, can: {{{new}: {value}}}}}")
         return super().profile_settings(settings)
