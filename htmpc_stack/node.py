@@ -52,6 +52,8 @@ __all__ = ["ANONYMOUS_PUBLISHER", "MAX_RATE_HZ", "PUBLISHER_FORGET_S", "REJECT_L
 
 NAME = Text(NAME_PATTERN.pattern, NAME_RULE)
 """The kind of a node's, a robot's or a device's name: one key chunk (:data:`htmpc_stack.keys.NAME_PATTERN`)."""
+RATE = Number(lo=0.0, hi=MAX_RATE_HZ, lo_open=True, hi_open=True, unit="Hz")
+"""The kind of a loop rate ``rate_hz`` [Hz], for a node that redeclares it with its own doc."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -62,8 +64,7 @@ class NodeConfig(Settings):
     """
 
     name: str = setting(NAME, doc="the process's name in the profile (the node's key chunk)")
-    rate_hz: float = setting(Number(lo=0.0, hi=MAX_RATE_HZ, lo_open=True, hi_open=True, unit="Hz"),
-                             doc="loop rate")
+    rate_hz: float = setting(RATE, doc="loop rate")
     robot: str = setting(NAME, "mm1", "the robot's name (from the profile)")
     session: SessionConfig = field(default_factory=peer_config)
     status_period_s: float = setting(Number(lo=0.0, lo_open=True, unit="s"), 1.0, "NodeStatus period")

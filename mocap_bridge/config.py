@@ -8,11 +8,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from htmpc_stack.node import MAX_RATE_HZ, NodeConfig
+from htmpc_stack.node import RATE, NodeConfig
 from htmpc_stack.registry import BackendRegistry, BackendSettings, NoSettings
 from mocap_bridge.backend import MOCAP_BACKENDS
 from mocap_bridge.backend_settings import RENAMED
-from stackbase.checks import Boolean, Number, Text
+from stackbase.checks import Boolean, Text
 from stackbase.errors import SettingError
 from stackbase.settings import setting
 
@@ -28,7 +28,7 @@ class MocapConfig(NodeConfig):
 
     BACKENDS: ClassVar[BackendRegistry] = MOCAP_BACKENDS
 
-    rate_hz: float = setting(Number(lo=0.0, hi=MAX_RATE_HZ, lo_open=True, hi_open=True, unit="Hz"), 100.0,
+    rate_hz: float = setting(RATE, 100.0,
                              "frame rate")
     backend: str = setting(Text(), doc="the backend's name in the bridge's registry (sim, natnet, vrpn); required")
     backend_settings: BackendSettings | Mapping[str, Any] | None = None

@@ -10,9 +10,8 @@ from typing import Any, ClassVar
 from drivers.config import DriverConfig
 from drivers.ridgeback.backend import BASE_BACKENDS
 from drivers.ridgeback.can_settings import RENAMED
-from htmpc_stack.node import MAX_RATE_HZ
+from htmpc_stack.node import RATE
 from htmpc_stack.registry import BackendRegistry
-from stackbase.checks import Number
 from stackbase.errors import SettingError
 from stackbase.settings import setting
 
@@ -27,7 +26,7 @@ class RidgebackConfig(DriverConfig):
 
     BACKENDS: ClassVar[BackendRegistry] = BASE_BACKENDS
 
-    rate_hz: float = setting(Number(lo=0.0, hi=MAX_RATE_HZ, lo_open=True, hi_open=True, unit="Hz"), 50.0,
+    rate_hz: float = setting(RATE, 50.0,
                              "command forwarding and odometry publication rate in real time (the Ridgeback's control "
                              "rate); in lockstep, commands and odometry are forwarded as they arrive")
 
