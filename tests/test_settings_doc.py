@@ -33,3 +33,20 @@ def test_htmpc_stack_settings_is_a_command(capsys) -> None:
     assert "on_plant_restart" in capsys.readouterr().out
     assert main(["settings", "nothing"]) == 2
     assert "known: htmpc.node" in capsys.readouterr().err
+
+
+def test_the_drivers_and_the_bridge_declare_every_setting_and_list_their_backends() -> None:
+    """Each setting of the drivers, the bridge and their backends has its kind and doc from the spec (an undeclared
+    field lists its Python annotation and no doc), and the bridge lists its backends' sections as the drivers do."""
+    from stack_cli.settings import FROM_PROFILE, backend_sections  # noqa: PLC0415
+    from stackbase.settings import rows  # noqa: PLC0415
+
+    kinds = {"number", "integer", "boolean", "choice", "vector", "text", "mapping", "host", "list of text"}
+    configs = node_configs()
+    for module in ("drivers.ur10", "drivers.ridgeback", "mocap_bridge"):
+        tables = [rows(configs[module], skip=FROM_PROFILE)]
+        tables += [rows(settings, f"{name}.") for name, settings in backend_sections(configs[module])]
+        for row in (row for table in tables for row in table):
+            assert row["type"] in kinds and row["doc"], (module, row)
+    assert [name for name, _ in backend_sections(configs["mocap_bridge"])] == ["natnet", "sim", "vrpn"]
+    assert [name for name, _ in backend_sections(configs["drivers.ridgeback"])] == ["can"]
