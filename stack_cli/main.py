@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -71,6 +72,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, StartupError) as exc:  # ConfigError: a profile (ProfileError), a setting, a session
         print(f"htmpc-stack: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (`htmpc-stack settings | head`): quiet, as a shell tool is
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error when Python flushes
+        return 141  # 128 + SIGPIPE, what a shell reports for a tool that a pipe's reader stopped
 
 
 if __name__ == "__main__":

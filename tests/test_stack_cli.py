@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from stack_cli.command import Command
-from stack_cli.main import COMMANDS, build_parser
+from stack_cli.main import COMMANDS, build_parser, main
 from stack_cli.monitor import MissionSummary, Spread, TaskResult
 from stack_cli.stop import StopFlag
 from stackbase.argtypes import COUNT, PORT, SECONDS, names, number, numbers
@@ -132,3 +132,25 @@ def test_a_stop_flag_as_a_context_puts_the_handlers_before_back() -> None:
     with StopFlag() as stop:
         assert signal.getsignal(signal.SIGINT) == stop._handler
     assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_a_reader_that_stops_early_gets_no_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``htmpc-stack settings | head -1``: the pipe's reader is gone; the command ends quietly with 141."""
+    read_end, write_end = os.pipe()
+
+    class ClosedPipe:
+        def write(self, text: str) -> int:
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def fileno(self) -> int:
+            return write_end
+
+        def flush(self) -> None:
+            pass
+
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    try:
+        assert main(["settings"]) == 141
+    finally:
+        os.close(read_end)
+        os.close(write_end)
