@@ -9,13 +9,13 @@ from typing import Any, ClassVar
 
 from drivers.logic import AFTER_COMMAND_LOSS, MAX_COMMAND_AGE_S
 from htmpc_stack.node import NodeConfig
-from htmpc_stack.registry import BackendRegistry, BackendSettings, NoSettings
+from htmpc_stack.registry import BackendChoice, BackendRegistry, BackendSettings
 from stackbase.checks import Boolean, Choice, Number, Text, number
 from stackbase.settings import setting
 
 
 @dataclass(frozen=True, kw_only=True)
-class DriverConfig(NodeConfig):
+class DriverConfig(NodeConfig, BackendChoice):
     """A driver process: its backend, its command watchdog and its timing mode.
 
     The backend's own settings are a section named after it (``rtde: {...}``, the backend class's ``Settings``;
@@ -49,16 +49,8 @@ class DriverConfig(NodeConfig):
     def _check(self) -> None:
         """The backend registered, the watchdog at least one period, lockstep only with a backend that supports
         it, and the backend's own settings (its section) checked."""
-        self.BACKENDS.check(self.backend)
         number("watchdog_s", self.watchdog_s, lo=1.0 / self.rate_hz, unit="s")  # at least one period
-        self.BACKENDS.check_lockstep(self.backend, self.lockstep)
-        object.__setattr__(self, "backend_settings", self.BACKENDS.settings(self.backend, self.backend_settings, self))
-
-    @property
-    def settings(self) -> BackendSettings:
-        """The backend's own settings (checked: a :class:`BackendSettings` once constructed)."""
-        settings = self.backend_settings
-        return settings if isinstance(settings, BackendSettings) else NoSettings()
+        self._check_backend()
 
     @classmethod
     def profile_settings(cls, settings: Mapping[str, Any]) -> dict[str, Any]:

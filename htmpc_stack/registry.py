@@ -172,6 +172,30 @@ class BackendRegistry:
                                     f"settings: {{backend: {owner}, {owner}: {{{key}: {shown}}}}}")
 
 
+class BackendChoice:
+    """The part of a node's configuration that chooses a backend from its ``BACKENDS`` registry and holds that
+    backend's settings (the drivers' and the mocap bridge's): the dataclass declares the fields ``backend``,
+    ``backend_settings`` and ``lockstep``; its ``_check`` calls :meth:`_check_backend`."""
+
+    BACKENDS: ClassVar[BackendRegistry]
+    backend: str
+    backend_settings: BackendSettings | Mapping[str, Any] | None
+    lockstep: bool
+
+    def _check_backend(self) -> None:
+        """The backend registered, lockstep only with a backend that supports it, its own settings (its section)
+        checked and kept as its ``Settings``."""
+        self.BACKENDS.check(self.backend)
+        self.BACKENDS.check_lockstep(self.backend, self.lockstep)
+        object.__setattr__(self, "backend_settings", self.BACKENDS.settings(self.backend, self.backend_settings, self))
+
+    @property
+    def settings(self) -> BackendSettings:
+        """The backend's own settings (checked: a :class:`BackendSettings` once constructed)."""
+        settings = self.backend_settings
+        return settings if isinstance(settings, BackendSettings) else NoSettings()
+
+
 def _field_names(cls: type) -> set[str]:
     return {f.name for f in dataclasses.fields(cls)}
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from htmpc_stack.node import RATE, NodeConfig
-from htmpc_stack.registry import BackendRegistry, BackendSettings, NoSettings
+from htmpc_stack.registry import BackendChoice, BackendRegistry, BackendSettings
 from mocap_bridge.backend import MOCAP_BACKENDS
 from mocap_bridge.backend_settings import RENAMED
 from stackbase.checks import Boolean, Text
@@ -18,7 +18,7 @@ from stackbase.settings import setting
 
 
 @dataclass(frozen=True, kw_only=True)
-class MocapConfig(NodeConfig):
+class MocapConfig(NodeConfig, BackendChoice):
     """Bridge settings; ``settings: {backend: sim}`` suffices.
 
     The backend's own settings are its section, named after it (:mod:`mocap_bridge.backend_settings`):
@@ -40,15 +40,7 @@ class MocapConfig(NodeConfig):
     def _check(self) -> None:
         """The backend registered, lockstep only with a backend on simulated time, and the backend's own settings
         (its section) checked."""
-        self.BACKENDS.check(self.backend)
-        self.BACKENDS.check_lockstep(self.backend, self.lockstep)
-        object.__setattr__(self, "backend_settings", self.BACKENDS.settings(self.backend, self.backend_settings, self))
-
-    @property
-    def settings(self) -> BackendSettings:
-        """The backend's own settings (checked: a :class:`BackendSettings` once constructed)."""
-        settings = self.backend_settings
-        return settings if isinstance(settings, BackendSettings) else NoSettings()
+        self._check_backend()
 
     @classmethod
     def profile_settings(cls, settings: Mapping[str, Any]) -> dict[str, Any]:
