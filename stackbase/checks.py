@@ -5,9 +5,9 @@ A *kind* (:class:`Number`, :class:`Integer`, :class:`Boolean`, :class:`Choice`, 
 open or closed), choices. :meth:`Kind.parse` returns the value normalised (a number becomes a ``float``, a
 sequence a tuple) or raises :class:`~stackbase.errors.SettingError` whose text names the field, quotes the
 value and says what is valid: ``watchdog_s 0.001: expected a finite number >= 0.008 [s]``; its ``path``
-attribute names the field. A kind also describes itself (:meth:`Kind.expected`, :meth:`Kind.bounds`), gives
-its JSON Schema and reads a command-line word (:meth:`Kind.from_text`). The kinds are strict where YAML and
-Python are loose: ``true`` is not a number, ``"false"`` is not a boolean and ``2.0`` is not an integer.
+attribute names the field. A kind also describes itself (:meth:`Kind.expected`, :meth:`Kind.bounds`) and gives
+its JSON Schema. The kinds are strict where YAML and Python are loose: ``true`` is not a number, ``"false"`` is
+not a boolean and ``2.0`` is not an integer.
 
 The functions (:func:`number`, :func:`positive`, :func:`integer`, ...) are the same checks for one value::
 
@@ -58,10 +58,6 @@ class Kind(ABC):
     def json_schema(self) -> dict[str, Any]:
         """JSON Schema (draft 2020-12) of the value."""
         return {}
-
-    def from_text(self, text: str) -> object:
-        """The candidate value a command-line word stands for (then given to :meth:`parse`)."""
-        return text
 
     def fail(self, name: str | int | tuple[str | int, ...], value: object, why: str = "") -> SettingError:
         """The error for ``value`` at ``name``: ``<name> <value>: expected <what>[; <why>]``."""
@@ -124,12 +120,6 @@ class Number(Kind):
                 schema[f"exclusive{key.title()}" if is_open else key] = end
         return schema
 
-    def from_text(self, text: str) -> object:
-        try:
-            return float(text)
-        except ValueError:
-            return text
-
 
 @dataclass(frozen=True)
 class Integer(Kind):
@@ -170,12 +160,6 @@ class Integer(Kind):
             schema["maximum"] = self.hi
         return schema
 
-    def from_text(self, text: str) -> object:
-        try:
-            return int(text)
-        except ValueError:
-            return text
-
 
 @dataclass(frozen=True)
 class Boolean(Kind):
@@ -193,9 +177,6 @@ class Boolean(Kind):
 
     def json_schema(self) -> dict[str, Any]:
         return {"type": "boolean"}
-
-    def from_text(self, text: str) -> object:
-        return {"true": True, "false": False}.get(text.lower(), text)
 
 
 @dataclass(frozen=True)
@@ -219,9 +200,6 @@ class Choice(Kind):
 
     def json_schema(self) -> dict[str, Any]:
         return {"enum": list(self.choices)}
-
-    def from_text(self, text: str) -> object:
-        return next((c for c in self.choices if str(c) == text), text)
 
 
 @dataclass(frozen=True)
@@ -253,12 +231,6 @@ class Vector(Kind):
         if self.length is not None:
             schema.update(minItems=self.length, maxItems=self.length)
         return schema
-
-    def from_text(self, text: str) -> object:
-        try:
-            return [float(word) for word in text.split(",")]
-        except ValueError:
-            return text
 
 
 @dataclass(frozen=True)
@@ -336,9 +308,6 @@ class Items(Kind):
             schema["maxItems"] = self.max_len
         return schema
 
-    def from_text(self, text: str) -> object:
-        return [self.item.from_text(word) for word in text.split(",")] if text else []
-
 
 @dataclass(frozen=True)
 class OrNone(Kind):
@@ -372,9 +341,6 @@ class OrNone(Kind):
 
     def json_schema(self) -> dict[str, Any]:
         return {"anyOf": [self.item.json_schema(), {"type": "null"}]}
-
-    def from_text(self, text: str) -> object:
-        return None if text.lower() in ("null", "none") else self.item.from_text(text)
 
 
 # ---------------------------------------------------------------------------------------------

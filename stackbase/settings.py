@@ -30,12 +30,11 @@ and the listing shows its rows under the prefix ``rtde.``. A subclass may redecl
 plain annotation (``name: str = "htmpc"``): the kind and doc are inherited. A field declared without
 :func:`setting` (e.g. a session object the node's loader fills in) is not a setting: neither checked nor
 listed. :func:`same_as` declares a field as another class declares it (a node's setting passed on to a library's
-settings class). :func:`arg_type` turns a kind into an argparse ``type=`` callable with the same checks and wording.
+settings class).
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -44,7 +43,7 @@ from typing import Any
 from stackbase.checks import Kind
 from stackbase.errors import SettingError
 
-__all__ = ["Declared", "Group", "Settings", "arg_type", "entries", "markdown_table", "rows", "same_as", "setting",
+__all__ = ["Declared", "Group", "Settings", "entries", "markdown_table", "rows", "same_as", "setting",
            "show", "text_table"]
 
 _KEY = "stackbase.setting"
@@ -208,18 +207,3 @@ def show(value: object) -> str:
     if isinstance(value, Settings):
         return ""
     return str(value)
-
-
-def arg_type(kind: Kind, name: str = "") -> Callable[[str], Any]:
-    """An argparse ``type=`` callable: the word read as ``kind`` (:meth:`Kind.from_text`) and checked by it;
-    an invalid word is an ``argparse.ArgumentTypeError`` in the kind's wording (``expected a finite number
-    > 0 [Hz]``)."""
-
-    def parse(text: str) -> Any:
-        try:
-            return kind.parse(name or "value", kind.from_text(text))
-        except SettingError as exc:
-            raise argparse.ArgumentTypeError(f"{text!r}: {exc.detail.partition(': ')[2] or exc.detail}") from None
-
-    parse.__name__ = kind.type_name  # argparse names the type in "invalid <type> value"
-    return parse

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import pickle
 from dataclasses import dataclass, field
 
@@ -10,7 +9,7 @@ import pytest
 
 from stackbase.checks import Boolean, Choice, Integer, Items, Number, OrNone, Text, Vector
 from stackbase.errors import ConfigError, SettingError
-from stackbase.settings import Group, Settings, arg_type, entries, markdown_table, rows, setting
+from stackbase.settings import Group, Settings, entries, markdown_table, rows, setting
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -89,17 +88,6 @@ def test_the_listing_shows_every_setting_with_the_nested_groups() -> None:
     assert table["prepare"]["default"] == "[ee]" and table["limit_m_s"]["default"] == "null"
     assert table["link.watchdog_s"]["bounds"] == ">= 0.008" and table["mode"]["bounds"] == "speed | servo"
     assert "| `link.port` | integer |  | 30004 | [1, 65535] | its port |" in markdown_table(Node)
-
-
-def test_a_kind_is_an_argparse_type_with_the_same_checks() -> None:
-    parser = argparse.ArgumentParser(exit_on_error=False)
-    parser.add_argument("--rate", type=arg_type(Number(lo=0.0, lo_open=True, unit="Hz")))
-    parser.add_argument("--home", type=arg_type(Vector(3)))
-    parser.add_argument("--on", type=arg_type(Boolean()))
-    args = parser.parse_args(["--rate", "50", "--home", "1,2,3", "--on", "true"])
-    assert (args.rate, args.home, args.on) == (50.0, (1.0, 2.0, 3.0), True)
-    with pytest.raises(argparse.ArgumentTypeError, match=r"'-1': expected a finite number > 0 \[Hz\]"):
-        arg_type(Number(lo=0.0, lo_open=True, unit="Hz"))("-1")
 
 
 def test_kinds_give_their_json_schema() -> None:
